@@ -1,0 +1,1 @@
+//! f64 CPU references of the model and of the SG integrals.

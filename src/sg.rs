@@ -1,0 +1,147 @@
+//! Spherical Gaussian lobes (METHOD.md §3) and their JSON file format (§7).
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// Largest lobe count the fit and shade passes accept.
+pub const MAX_LOBES: usize = 64;
+
+/// One lobe `G(w) = mu exp(lambda (w . xi - 1))`, world space.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Lobe {
+    /// Unit axis `xi`.
+    pub axis: [f64; 3],
+    /// Sharpness `lambda` (> 0).
+    pub sharpness: f64,
+    /// RGB amplitude `mu` (>= 0).
+    pub amplitude: [f64; 3],
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LobeFile {
+    lobes: Vec<Lobe>,
+}
+
+impl Lobe {
+    /// Radiance of the lobe in direction `w` (unit). Uses `|w - xi|^2 / 2` for `1 - w.xi`,
+    /// which does not cancel for nearby directions.
+    pub fn eval(&self, w: [f64; 3]) -> [f64; 3] {
+        let d2: f64 = (0..3).map(|k| (w[k] - self.axis[k]).powi(2)).sum();
+        let g = (-self.sharpness * 0.5 * d2).exp();
+        self.amplitude.map(|m| m * g)
+    }
+}
+
+/// Checks a lobe count against `1..=MAX_LOBES`.
+pub fn validate_lobe_count(n: usize) -> Result<()> {
+    if n == 0 || n > MAX_LOBES {
+        return Err(Error::param(
+            "lobes",
+            n,
+            format!("lobe count must lie in 1..={MAX_LOBES}"),
+        ));
+    }
+    Ok(())
+}
+
+/// Checks every lobe's values; `origin` names where they came from.
+pub fn validate_lobes(lobes: &[Lobe], origin: &Path) -> Result<()> {
+    if lobes.is_empty() || lobes.len() > MAX_LOBES {
+        return Err(Error::file(
+            origin,
+            format!("{} lobes; expected 1..={MAX_LOBES}", lobes.len()),
+        ));
+    }
+    for (i, l) in lobes.iter().enumerate() {
+        let len = l.axis.iter().map(|a| a * a).sum::<f64>().sqrt();
+        if !l.axis.iter().all(|a| a.is_finite()) || (len - 1.0).abs() > 1e-3 {
+            return Err(Error::file(
+                origin,
+                format!("lobe {i}: axis {:?} is not a unit vector", l.axis),
+            ));
+        }
+        if !(l.sharpness.is_finite() && l.sharpness > 0.0) {
+            return Err(Error::file(
+                origin,
+                format!("lobe {i}: sharpness {} must be finite and > 0", l.sharpness),
+            ));
+        }
+        if !l.amplitude.iter().all(|a| a.is_finite() && *a >= 0.0) {
+            return Err(Error::file(
+                origin,
+                format!(
+                    "lobe {i}: amplitude {:?} must be finite and >= 0",
+                    l.amplitude
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Reads lobes from the JSON of METHOD.md §7; renormalises axes within 1e-3 of unit length.
+pub fn load_lobes(path: &Path) -> Result<Vec<Lobe>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let file: LobeFile = serde_json::from_str(&text)
+        .map_err(|e| Error::file(path, format!("not a lobe file: {e}")))?;
+    validate_lobes(&file.lobes, path)?;
+    Ok(file
+        .lobes
+        .into_iter()
+        .map(|mut l| {
+            let len = l.axis.iter().map(|a| a * a).sum::<f64>().sqrt();
+            l.axis = l.axis.map(|a| a / len);
+            l
+        })
+        .collect())
+}
+
+/// Writes lobes as JSON; the file appears only when complete.
+pub fn save_lobes(path: &Path, lobes: &[Lobe]) -> Result<()> {
+    let text = serde_json::to_string_pretty(&LobeFile {
+        lobes: lobes.to_vec(),
+    })
+    .map_err(|e| Error::file(path, format!("cannot encode lobes: {e}")))?;
+    crate::output::write_atomically(path, text.as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn json_round_trip() {
+        let dir = std::env::temp_dir().join(format!("sgcloth-sg-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("lobes.json");
+        let lobes = vec![
+            Lobe {
+                axis: [0.0, 1.0, 0.0],
+                sharpness: 3.5,
+                amplitude: [1.0, 2.0, 3.0],
+            },
+            Lobe {
+                axis: [0.6, 0.0, 0.8],
+                sharpness: 1200.0,
+                amplitude: [1e4, 9e3, 8e3],
+            },
+        ];
+        save_lobes(&path, &lobes).unwrap();
+        assert_eq!(load_lobes(&path).unwrap(), lobes);
+        std::fs::write(&path, r#"{"lobes": [{"axis": [0,0,2], "sharpness": 1, "amplitude": [1,1,1]}]}"#).unwrap();
+        let e = load_lobes(&path).unwrap_err().to_string();
+        assert!(e.contains("lobes.json") && e.contains("unit"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn lobe_counts() {
+        assert!(validate_lobe_count(0).is_err());
+        assert!(validate_lobe_count(65).is_err());
+        assert!(validate_lobe_count(1).is_ok() && validate_lobe_count(64).is_ok());
+    }
+}
