@@ -2,13 +2,18 @@
 //!
 //! The method is specified in `METHOD.md`; the modules follow its sections: [`envmap`] (§7),
 //! [`sg`] (§3, §5), [`fabric`] (§2), the f64 CPU references in [`reference`], and the Vulkan
-//! passes in [`passes`] over the context in [`gpu`].
+//! passes in [`passes`] over the context in [`gpu`], tied together by [`render`].
 
 pub mod envmap;
 pub mod error;
 pub mod fabric;
+pub mod gpu;
+pub mod layouts;
 pub mod output;
+pub mod passes;
 pub mod reference;
+pub mod render;
+// pub mod gbuffer;
 pub mod sg;
 
 pub use error::{Error, Result};

@@ -1,1 +1,363 @@
-fn main() {}
+//! The `sgcloth` command line: `render` and `fit`.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{bail, Context as _, Result};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
+use sgcloth::fabric::Fabric;
+use sgcloth::gpu::{Context, ContextOptions};
+use sgcloth::layouts::GpuGBufferTexel;
+use sgcloth::passes::azimuthal_table::TableConfig;
+use sgcloth::passes::gbuffer::{Camera, Shape};
+use sgcloth::passes::sg_fit::FitConfig;
+use sgcloth::passes::shade::{LambdaPhiMode, ShadeConfig};
+use sgcloth::render::{self, GBufferInput, LobeSource, RenderSettings};
+use sgcloth::sg;
+
+/// The environment map used when `--env` is not given.
+const BUNDLED_ENV: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/envmaps/sunrise.exr");
+
+#[derive(Parser)]
+#[command(
+    name = "sgcloth",
+    version,
+    about = "Renders woven cloth under environment lighting with spherical Gaussians on Vulkan compute",
+    long_about = "Renders woven cloth (Sadeghi microcylinder model: surface reflection, volume \
+                  scattering, Fresnel) under an environment map fitted with spherical Gaussians, \
+                  integrated per lobe almost in closed form, on Vulkan compute shaders.\n\n\
+                  Environment variables: SGCLOTH_VALIDATION=1|0 turns the Khronos validation \
+                  layer on or off (on by default in debug builds)."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render an image (EXR with R G B A, and a tone-mapped PNG beside it).
+    Render(RenderArgs),
+    /// Fit spherical Gaussian lobes to an environment map and save them as JSON.
+    Fit(FitArgs),
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ShapeArg {
+    /// Unit sphere, threads along the meridians.
+    Sphere,
+    /// A hanging cloth with folds, threads along the warp.
+    Drape,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum LambdaPhiArg {
+    /// lambda_phi evaluated at every quadrature node (more accurate near the thread axis).
+    Node,
+    /// lambda_phi frozen per lobe as lambda cos^2(theta_xi) (Xu et al. 2011).
+    Frozen,
+}
+
+#[derive(Args)]
+struct EnvArgs {
+    /// Environment map, lat-long EXR or Radiance .hdr (width = 2 x height, +Y up).
+    /// Default: the bundled assets/envmaps/sunrise.exr.
+    #[arg(long, value_name = "PATH")]
+    env: Option<PathBuf>,
+    /// Replace NaN/Inf texels by the mean of their finite neighbours instead of failing.
+    #[arg(long)]
+    fix_nonfinite: bool,
+    /// Vulkan device to use: a case-insensitive substring of its name (default: the first
+    /// Vulkan 1.2+ compute device, discrete GPUs first).
+    #[arg(long, value_name = "NAME")]
+    device: Option<String>,
+}
+
+#[derive(Args)]
+struct FitOptions {
+    /// Adam steps of the lobe optimisation.
+    #[arg(long, default_value_t = FitConfig::default().steps, value_name = "N")]
+    fit_steps: u32,
+    /// Largest width of the grid the map is averaged into for fitting (height is half).
+    #[arg(long, default_value_t = FitConfig::default().grid_width, value_name = "W")]
+    fit_grid: u32,
+}
+
+#[derive(Args)]
+struct RenderArgs {
+    #[command(flatten)]
+    env: EnvArgs,
+    /// G-buffer EXR (channels N.X N.Y N.Z T.X T.Y T.Z, optional V.X V.Y V.Z and A);
+    /// the image takes its size.
+    #[arg(long, value_name = "PATH", conflicts_with_all = ["shape", "size"])]
+    gbuffer: Option<PathBuf>,
+    /// Built-in shape (default sphere).
+    #[arg(long, value_enum)]
+    shape: Option<ShapeArg>,
+    /// Image size for built-in shapes.
+    #[arg(long, value_name = "WxH", default_value = "512x512")]
+    size: String,
+    /// Fabric preset: linen-plain or satin-charmeuse (default linen-plain). The options
+    /// below override single parameters of it.
+    #[arg(long, value_name = "NAME")]
+    fabric: Option<String>,
+    /// Refractive index (> 1).
+    #[arg(long, value_name = "F")]
+    eta: Option<f64>,
+    /// Volume albedo, each in [0, 1].
+    #[arg(long, value_name = "R,G,B")]
+    albedo: Option<String>,
+    /// Isotropic scattering fraction k_d in [0, 1].
+    #[arg(long, value_name = "F")]
+    kd: Option<f64>,
+    /// Surface reflection width gamma_s, degrees (> 0).
+    #[arg(long = "gamma-s", value_name = "DEG")]
+    gamma_s: Option<f64>,
+    /// Volume scattering width gamma_v, degrees (> 0).
+    #[arg(long = "gamma-v", value_name = "DEG")]
+    gamma_v: Option<f64>,
+    /// Number of SG lobes to fit (1..=64).
+    #[arg(long, value_name = "N", default_value_t = 10, conflicts_with = "lobes_file")]
+    lobes: usize,
+    /// Use lobes from a JSON file (METHOD.md §7) instead of fitting.
+    #[arg(long, value_name = "PATH")]
+    lobes_file: Option<PathBuf>,
+    /// Save the lobes used to this JSON file.
+    #[arg(long, value_name = "PATH")]
+    save_lobes: Option<PathBuf>,
+    /// Piecewise-linear quadrature intervals in theta_i (1..=64).
+    #[arg(long, value_name = "N", default_value_t = 4)]
+    intervals: u32,
+    /// How the azimuthal sharpness lambda_phi is evaluated.
+    #[arg(long, value_enum, default_value = "node")]
+    lambda_phi: LambdaPhiArg,
+    /// Azimuthal table size: lambda samples x u samples.
+    #[arg(long, value_name = "WxH", default_value = "128x64")]
+    table_size: String,
+    /// Exposure multiplier for the PNG (the EXR is never scaled).
+    #[arg(long, value_name = "F", default_value_t = 1.0)]
+    exposure: f32,
+    #[command(flatten)]
+    fit: FitOptions,
+    /// Output EXR path; a tone-mapped PNG is written beside it.
+    #[arg(long, value_name = "PATH.exr")]
+    out: PathBuf,
+}
+
+#[derive(Args)]
+struct FitArgs {
+    #[command(flatten)]
+    env: EnvArgs,
+    /// Number of lobes (1..=64).
+    #[arg(long, value_name = "N")]
+    lobes: usize,
+    #[command(flatten)]
+    fit: FitOptions,
+    /// Output JSON path.
+    #[arg(long, value_name = "PATH.json")]
+    out: PathBuf,
+}
+
+fn parse_size(s: &str, what: &str) -> Result<(u32, u32)> {
+    let parse = || -> Option<(u32, u32)> {
+        let (w, h) = s.split_once(['x', 'X'])?;
+        Some((w.trim().parse().ok()?, h.trim().parse().ok()?))
+    };
+    match parse() {
+        Some((w, h)) if w > 0 && h > 0 => Ok((w, h)),
+        _ => bail!("invalid {what} {s:?}: expected WxH with positive integers, e.g. 512x512"),
+    }
+}
+
+fn load_env(args: &EnvArgs) -> Result<EnvMap> {
+    let path = args
+        .env
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(BUNDLED_ENV));
+    let policy = if args.fix_nonfinite {
+        NonFinitePolicy::Replace
+    } else {
+        NonFinitePolicy::Error
+    };
+    let env = envmap::load(&path, policy)?;
+    if let Some(summary) = env.report.summary() {
+        eprintln!("{}: {summary}", path.display());
+    }
+    Ok(env)
+}
+
+fn fabric_from(args: &RenderArgs) -> Result<Fabric> {
+    let mut f = Fabric::preset(args.fabric.as_deref().unwrap_or("linen-plain"))?;
+    if let Some(eta) = args.eta {
+        f.eta = eta;
+    }
+    if let Some(a) = &args.albedo {
+        let parts: Vec<&str> = a.split(',').collect();
+        let values: Option<Vec<f64>> = parts.iter().map(|p| p.trim().parse().ok()).collect();
+        match values {
+            Some(v) if v.len() == 3 => f.albedo = [v[0], v[1], v[2]],
+            _ => bail!("invalid --albedo {a:?}: expected three numbers R,G,B"),
+        }
+    }
+    if let Some(kd) = args.kd {
+        f.kd = kd;
+    }
+    if let Some(g) = args.gamma_s {
+        f.gamma_s = g.to_radians();
+    }
+    if let Some(g) = args.gamma_v {
+        f.gamma_v = g.to_radians();
+    }
+    f.validate()?;
+    Ok(f)
+}
+
+fn check_out_dir(path: &Path) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        if !dir.is_dir() {
+            bail!("{}: output directory does not exist", dir.display());
+        }
+    }
+    Ok(())
+}
+
+fn gbuffer_input(args: &RenderArgs) -> Result<(GBufferInput, u32, u32)> {
+    if let Some(path) = &args.gbuffer {
+        let g = sgcloth::gbuffer::load(path)?;
+        if g.invalid > 0 {
+            eprintln!(
+                "{}: {} texels with NaN/Inf vectors treated as background",
+                path.display(),
+                g.invalid
+            );
+        }
+        let texels = g
+            .texels
+            .iter()
+            .map(|t| GpuGBufferTexel {
+                normal_coverage: [t.normal[0], t.normal[1], t.normal[2], t.coverage],
+                tangent: [t.tangent[0], t.tangent[1], t.tangent[2], 0.0],
+                view: [t.view[0], t.view[1], t.view[2], 0.0],
+            })
+            .collect();
+        return Ok((GBufferInput::Texels(texels), g.width, g.height));
+    }
+    let (w, h) = parse_size(&args.size, "--size")?;
+    let shape = match args.shape.unwrap_or(ShapeArg::Sphere) {
+        ShapeArg::Sphere => Shape::Sphere,
+        ShapeArg::Drape => Shape::Drape,
+    };
+    Ok((GBufferInput::Shape(shape, Camera::default_for(shape)), w, h))
+}
+
+fn fit_config(lobes: usize, opts: &FitOptions) -> Result<FitConfig> {
+    sg::validate_lobe_count(lobes)?;
+    if !(2..=4096).contains(&opts.fit_grid) {
+        bail!("invalid --fit-grid {}: must lie in 2..=4096", opts.fit_grid);
+    }
+    Ok(FitConfig {
+        lobes,
+        steps: opts.fit_steps,
+        grid_width: opts.fit_grid,
+        ..FitConfig::default()
+    })
+}
+
+fn run_render(args: &RenderArgs) -> Result<()> {
+    check_out_dir(&args.out)?;
+    let fabric = fabric_from(args)?;
+    let lobes = match &args.lobes_file {
+        Some(p) => LobeSource::Given(sg::load_lobes(p)?),
+        None => LobeSource::Fit(fit_config(args.lobes, &args.fit)?),
+    };
+    let (tw, th) = parse_size(&args.table_size, "--table-size")?;
+    let table = TableConfig {
+        lambda_samples: tw,
+        u_samples: th,
+        ..TableConfig::default()
+    };
+    table.validate()?;
+    let shade = ShadeConfig {
+        intervals: args.intervals,
+        lambda_phi: match args.lambda_phi {
+            LambdaPhiArg::Node => LambdaPhiMode::PerNode,
+            LambdaPhiArg::Frozen => LambdaPhiMode::Frozen,
+        },
+    };
+    shade.validate()?;
+    let env = load_env(&args.env)?;
+    let (gbuffer, width, height) = gbuffer_input(args)?;
+    let ctx = Context::new(&ContextOptions::from_env(args.env.device.clone()))?;
+    println!("device: {}", ctx.describe());
+    let settings = RenderSettings {
+        width,
+        height,
+        gbuffer,
+        fabric,
+        lobes,
+        shade,
+        table,
+    };
+    let out = render::render(&ctx, &env, &settings)?;
+    if let Some(e) = out.fit_error {
+        println!(
+            "fit: {} lobes, relative error {:.2}%",
+            out.lobes.len(),
+            100.0 * e
+        );
+    }
+    for (name, ms) in &out.pass_ms {
+        println!("gpu {name:<16} {ms:10.3} ms");
+    }
+    println!("host wall (submit to fence) {:.3} ms", out.wall_s * 1e3);
+    let png = sgcloth::output::write_render(&args.out, width, height, &out.rgba, args.exposure)?;
+    println!("wrote {} and {}", args.out.display(), png.display());
+    if let Some(p) = &args.save_lobes {
+        sg::save_lobes(p, &out.lobes)?;
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+fn run_fit(args: &FitArgs) -> Result<()> {
+    check_out_dir(&args.out)?;
+    let config = fit_config(args.lobes, &args.fit)?;
+    let env = load_env(&args.env)?;
+    let ctx = Context::new(&ContextOptions::from_env(args.env.device.clone()))?;
+    println!("device: {}", ctx.describe());
+    let (result, ms) = render::fit(&ctx, &env, config)?;
+    println!(
+        "fit: {} lobes, relative error {:.2}% (solid-angle weighted L2 on the fit grid)",
+        result.lobes.len(),
+        100.0 * result.relative_error
+    );
+    println!("gpu sg fit {ms:.3} ms");
+    sg::save_lobes(&args.out, &result.lobes)
+        .with_context(|| format!("saving lobes to {}", args.out.display()))?;
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Render(a) => run_render(a),
+        Command::Fit(a) => run_fit(a),
+    };
+    match result {
+        Ok(()) => {
+            let messages = sgcloth::gpu::context::validation_messages();
+            if !messages.is_empty() {
+                eprintln!("error: {} Vulkan validation messages", messages.len());
+                return ExitCode::FAILURE;
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,136 @@
+// G-buffer pass for built-in shapes seen by a perspective camera: world-space normal,
+// thread tangent, and the unit direction toward the viewer per pixel.
+//   sphere: unit sphere at the origin, tangent along the meridians (d p / d theta).
+//   drape:  a hanging cloth z = h(x, y) on [-1.2, 1.2] x [-1, 1] with vertical folds, the
+//           warp (tangent) along d p / d y.
+// Background pixels get coverage 0 and view = -ray, so the shade pass can show the map.
+#version 460
+#include "common.glsl"
+#include "layouts.glsl"
+
+layout(local_size_x_id = 0, local_size_y_id = 1) in;
+layout(push_constant) uniform Push { GBufferParams params; } pc;
+layout(set = 0, binding = 0) writeonly buffer GBufferBuf { GpuGBufferTexel gbuffer[]; };
+
+const float DRAPE_X = 1.2;
+const float DRAPE_Y = 1.0;
+
+// Height of the drape and its gradient (dh/dx, dh/dy).
+vec3 drape_height(vec2 p) {
+    float fold = 0.5 + 0.5 * (1.0 - p.y);          // folds deepen toward the hem
+    float phase = 5.0 * p.x + 0.6 * sin(2.0 * p.y);
+    float h = 0.15 * fold * sin(phase) - 0.1 * p.y * p.y;
+    float dh_dx = 0.15 * fold * 5.0 * cos(phase);
+    float dh_dy = -0.075 * sin(phase) + 0.15 * fold * cos(phase) * 1.2 * cos(2.0 * p.y)
+                - 0.2 * p.y;
+    return vec3(h, dh_dx, dh_dy);
+}
+
+bool hit_sphere(vec3 o, vec3 d, out vec3 n, out vec3 t) {
+    float b = dot(o, d);
+    float c = dot(o, o) - 1.0;
+    float disc = b * b - c;
+    if (disc < 0.0) {
+        return false;
+    }
+    float s = -b - sqrt(disc);
+    if (s < 0.0) {
+        return false;
+    }
+    vec3 p = o + s * d;
+    n = normalize(p);
+    float theta = acos(clamp(n.y, -1.0, 1.0));
+    float phi = atan(n.z, n.x);
+    t = vec3(cos(theta) * cos(phi), -sin(theta), cos(theta) * sin(phi));
+    return true;
+}
+
+float drape_gap(vec3 p) {
+    return p.z - drape_height(p.xy).x;
+}
+
+bool inside_drape(vec3 p) {
+    return abs(p.x) <= DRAPE_X && abs(p.y) <= DRAPE_Y;
+}
+
+bool hit_drape(vec3 o, vec3 d, out vec3 n, out vec3 t) {
+    // The surface lies in the slab z in [-0.4, 0.3]; march through it, then bisect.
+    const float z_hi = 0.3;
+    const float z_lo = -0.4;
+    if (abs(d.z) < 1e-6) {
+        return false;
+    }
+    float s0 = (z_hi - o.z) / d.z;
+    float s1 = (z_lo - o.z) / d.z;
+    if (s0 > s1) {
+        float tmp = s0;
+        s0 = s1;
+        s1 = tmp;
+    }
+    s0 = max(s0, 0.0);
+    const int STEPS = 256;
+    float ds = (s1 - s0) / float(STEPS);
+    float prev_s = s0;
+    float prev_g = drape_gap(o + s0 * d);
+    for (int k = 1; k <= STEPS; ++k) {
+        float s = s0 + float(k) * ds;
+        float g = drape_gap(o + s * d);
+        if (sign(g) != sign(prev_g)) {
+            float a = prev_s;
+            float b = s;
+            float ga = prev_g;
+            for (int it = 0; it < 24; ++it) {
+                float m = 0.5 * (a + b);
+                float gm = drape_gap(o + m * d);
+                if (sign(gm) == sign(ga)) {
+                    a = m;
+                    ga = gm;
+                } else {
+                    b = m;
+                }
+            }
+            vec3 p = o + 0.5 * (a + b) * d;
+            if (inside_drape(p)) {
+                vec3 hg = drape_height(p.xy);
+                n = normalize(vec3(-hg.y, -hg.z, 1.0));
+                t = normalize(vec3(0.0, 1.0, hg.z));
+                return true;
+            }
+        }
+        prev_s = s;
+        prev_g = g;
+    }
+    return false;
+}
+
+void main() {
+    uvec2 px = gl_GlobalInvocationID.xy;
+    uint width = pc.params.dims.x;
+    uint height = pc.params.dims.y;
+    if (px.x >= width || px.y >= height) {
+        return;
+    }
+    // Pixel centre in normalised device coordinates, +y up (row 0 is the top row).
+    vec2 ndc = vec2((float(px.x) + 0.5) / float(width) * 2.0 - 1.0,
+                    1.0 - (float(px.y) + 0.5) / float(height) * 2.0);
+    float tan_half = pc.params.eye_tan.w;
+    float aspect = pc.params.forward_aspect.w;
+    vec3 d = normalize(pc.params.forward_aspect.xyz + ndc.x * tan_half * aspect * pc.params.right.xyz
+                       + ndc.y * tan_half * pc.params.up.xyz);
+    vec3 o = pc.params.eye_tan.xyz;
+    vec3 n = vec3(0.0);
+    vec3 t = vec3(0.0);
+    bool hit = pc.params.dims.z == GBUFFER_SHAPE_SPHERE ? hit_sphere(o, d, n, t)
+                                                         : hit_drape(o, d, n, t);
+    GpuGBufferTexel g;
+    g.view = vec4(-d, 0.0);
+    if (hit) {
+        n = faceforward(n, d, n);
+        g.normal_coverage = vec4(n, 1.0);
+        g.tangent = vec4(t, 0.0);
+    } else {
+        g.normal_coverage = vec4(0.0);
+        g.tangent = vec4(0.0);
+    }
+    gbuffer[px.y * width + px.x] = g;
+}

@@ -1,0 +1,167 @@
+// The SG-integrated Sadeghi cloth model (METHOD.md §2–3). Needs, before inclusion:
+//   sampler2DArray azimuthal_table  (layers: N_1..N_4, N_5..N_8, N_9 N_10)
+// and the function `vec4 table_fetch(float lambda_phi, float u, int layer)` defined by
+// including table_lookup.glsl. The f64 twin is src/reference/sg_closed.rs.
+#ifndef SGCLOTH_CLOTH_GLSL
+#define SGCLOTH_CLOTH_GLSL
+
+#include "common.glsl"
+
+// e^{-x} I0(x) for x >= 0, Abramowitz & Stegun 9.8.1 and 9.8.2 (relative error < 2e-7).
+// I0 itself overflows fp32 near x = 90 and is never formed.
+float bessel_i0_scaled(float x) {
+    x = abs(x);
+    if (x < 3.75) {
+        float t = x / 3.75;
+        t *= t;
+        float i0 = 1.0 + t * (3.5156229 + t * (3.0899424 + t * (1.2067492
+                 + t * (0.2659732 + t * (0.0360768 + t * 0.0045813)))));
+        return i0 * exp(-x);
+    }
+    float t = 3.75 / x;
+    float p = 0.39894228 + t * (0.01328592 + t * (0.00225319 + t * (-0.00157565
+            + t * (0.00916281 + t * (-0.02057706 + t * (0.02635537
+            + t * (-0.01647633 + t * 0.00392377)))))));
+    return p * inversesqrt(x);
+}
+
+// Fibre frame of METHOD.md §1 for one shaded point.
+struct FibreFrame {
+    vec3 t;
+    vec3 n;
+    vec3 b;
+};
+
+// theta = asin(w . t) in [-pi/2, pi/2], phi = atan2(w . b, w . n).
+vec2 fibre_angles(FibreFrame f, vec3 w) {
+    float st = clamp(dot(w, f.t), -1.0, 1.0);
+    float x = dot(w, f.n);
+    float y = dot(w, f.b);
+    // atan2 of the projection: accurate even when w is nearly parallel to t.
+    float theta = atan(st, length(vec2(x, y)));
+    float phi = (x == 0.0 && y == 0.0) ? 0.0 : atan(y, x);
+    return vec2(theta, phi);
+}
+
+// The three terms of f_s, each SG-integrated separately.
+const int TERM_SURFACE = 0;   // F_r cos(phi_d/2) g(gamma_s, theta_h)
+const int TERM_VOLUME = 1;    // F_t^2 (1 - k_d) g(gamma_v, theta_h) A / (cos theta_i + cos theta_o)
+const int TERM_ISOTROPIC = 2; // F_t^2 k_d A / (cos theta_i + cos theta_o)
+
+// Per-lobe quantities shared by the three terms.
+struct LobeInFrame {
+    float lambda;        // SG sharpness
+    float theta_xi;      // longitudinal angle of the axis
+    float cos_theta_xi;
+    float u;             // |phi_xi - phi_o| wrapped, in [0, pi]
+};
+
+// The smooth part h(theta_i) of one term at one node: everything but the Gaussians that
+// are integrated exactly. Includes cos^2(theta_i) (the fibre cosine and the measure),
+// 1/cos^2(theta_d), the ratio of the exact circular Gaussian of the lobe to its 1D
+// stand-in, and the azimuthal integral Z(lambda_phi) sum_p c_p(cos theta_d) N_p.
+float smooth_part(int term, float theta_i, float theta_o, float cos_theta_o, LobeInFrame l,
+                  float f0, bool frozen_lambda_phi) {
+    float cos_i = cos(theta_i);
+    float cos_d = max(cos(0.5 * (theta_i - theta_o)), 1e-7);
+    float d = theta_i - l.theta_xi;
+    // lambda (cos d - 1 + d^2/2) >= 0, series where the two terms cancel.
+    float d2 = d * d;
+    float excess = abs(d) < 0.3
+        ? d2 * d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0 - d2 * (1.0 / 40320.0)))
+        : (cos(d) - 1.0 + 0.5 * d2);
+    float ratio = exp(l.lambda * excess);
+
+    float lambda_phi = frozen_lambda_phi ? l.lambda * l.cos_theta_xi * l.cos_theta_xi
+                                         : l.lambda * cos_i * l.cos_theta_xi;
+    float z = TWO_PI * bessel_i0_scaled(lambda_phi);
+    float a = cos_d;
+    float na = -a;
+    // Powers (-a)^k, k = 1..10.
+    float p1 = na, p2 = na * na, p3 = p2 * na, p4 = p2 * p2, p5 = p4 * na;
+    vec4 n1 = table_fetch(lambda_phi, l.u, 0);
+    vec4 n2 = table_fetch(lambda_phi, l.u, 1);
+    float azimuthal;
+    float geometric = cos_i * cos_i / (cos_d * cos_d);
+    if (term == TERM_SURFACE) {
+        // F_r c = F0 c + (1 - F0) sum_k C(5,k) (-a)^k c^(k+1): c^1 has coefficient 1.
+        float g = 1.0 - f0;
+        vec4 c1 = vec4(1.0, g * 5.0 * p1, g * 10.0 * p2, g * 10.0 * p3);
+        vec2 c2 = vec2(g * 5.0 * p4, g * p5);
+        azimuthal = dot(c1, n1) + dot(c2, n2.xy);
+    } else {
+        // F_t^2 = (1 - F0)^2 (1 - 2 q^5 + q^10), q = 1 - a c: c^0 cancels.
+        float g = (1.0 - f0) * (1.0 - f0);
+        float p6 = p5 * na, p7 = p6 * na, p8 = p4 * p4, p9 = p8 * na, p10 = p5 * p5;
+        vec4 n3 = table_fetch(lambda_phi, l.u, 2);
+        vec4 c1 = g * vec4(10.0 * p1 - 10.0 * p1, 45.0 * p2 - 20.0 * p2,
+                           120.0 * p3 - 20.0 * p3, 210.0 * p4 - 10.0 * p4);
+        vec4 c2 = g * vec4(252.0 * p5 - 2.0 * p5, 210.0 * p6, 120.0 * p7, 45.0 * p8);
+        vec2 c3 = g * vec2(10.0 * p9, p10);
+        azimuthal = dot(c1, n1) + dot(c2, n2) + dot(c3, n3.xy);
+        geometric /= max(cos_i + cos_theta_o, 1e-7);
+    }
+    return max(geometric * ratio * z * azimuthal, 0.0);
+}
+
+// Integral over theta_i of h(theta_i) exp(-(theta_i - m)^2 / (2 s^2)) on [m - 4s, m + 4s]
+// clipped to [-pi/2, pi/2], h linear on each of `intervals` equal pieces (Xu et al. 2011):
+//   Integral_{x0}^{x1} (h0 + k (x - x0)) G = h0 E + k (M - u0 E),
+//   E = s sqrt(pi/2) [erf(u1 / (sqrt2 s)) - erf(u0 / (sqrt2 s))],
+//   M = s^2 [exp(-u0^2 / 2s^2) - exp(-u1^2 / 2s^2)],  u_k = x_k - m, k = (h1 - h0) / (x1 - x0).
+float longitudinal_integral(int term, float m, float s, int intervals, float theta_o,
+                            float cos_theta_o, LobeInFrame l, float f0, bool frozen) {
+    float lo = max(m - 4.0 * s, -HALF_PI);
+    float hi = min(m + 4.0 * s, HALF_PI);
+    if (!(hi > lo)) {
+        return 0.0;
+    }
+    float width = (hi - lo) / float(intervals);
+    float inv_s = 1.0 / (SQRT2 * s);
+    float x0 = lo;
+    float h0 = smooth_part(term, x0, theta_o, cos_theta_o, l, f0, frozen);
+    float a0 = (x0 - m) * inv_s;
+    float sum = 0.0;
+    for (int k = 1; k <= intervals; ++k) {
+        float x1 = (k == intervals) ? hi : lo + float(k) * width;
+        float h1 = smooth_part(term, x1, theta_o, cos_theta_o, l, f0, frozen);
+        float a1 = (x1 - m) * inv_s;
+        float e = s * SQRT_HALF_PI * erf_diff(a0, a1);
+        // exp(-a0^2) - exp(-a1^2) = -exp(-a0^2) expm1(a0^2 - a1^2), no cancellation.
+        float mm = -s * s * exp(-a0 * a0) * expm1_safe((a0 - a1) * (a0 + a1));
+        float u0 = x0 - m;
+        float slope = (h1 - h0) / (x1 - x0);
+        sum += h0 * e + slope * (mm - u0 * e);
+        x0 = x1;
+        h0 = h1;
+        a0 = a1;
+    }
+    return max(sum, 0.0);
+}
+
+// One term of one lobe (without the amplitude): the product of the lobe's longitudinal
+// Gaussian exp(-lambda (theta_i - theta_xi)^2 / 2) with the model's Gaussian in theta_i,
+// centred at -theta_o with standard deviation 2 gamma (theta_h = (theta_i + theta_o) / 2),
+// is a Gaussian of precision P = lambda + beta, beta = 1 / (4 gamma^2), mean
+// m = (lambda theta_xi - beta theta_o) / P, scaled by exp(-kappa (theta_xi + theta_o)^2 / 2),
+// kappa = lambda beta / P (stable as lambda -> infinity). The isotropic term has beta = 0.
+float term_integral(int term, float gamma, float theta_o, float cos_theta_o, LobeInFrame l,
+                    float f0, int intervals, bool frozen) {
+    float beta = (term == TERM_ISOTROPIC) ? 0.0 : 1.0 / (4.0 * gamma * gamma);
+    float precision_ = l.lambda + beta;
+    float m = (l.lambda * l.theta_xi - beta * theta_o) / precision_;
+    float s = inversesqrt(precision_);
+    float kappa = (term == TERM_ISOTROPIC) ? 0.0 : l.lambda * beta / precision_;
+    float dt = l.theta_xi + theta_o;
+    float scale = exp(-0.5 * kappa * dt * dt);
+    if (term != TERM_ISOTROPIC) {
+        scale *= INV_SQRT_TWO_PI / gamma;
+    }
+    if (scale == 0.0) {
+        return 0.0;
+    }
+    return scale * longitudinal_integral(term, m, s, intervals, theta_o, cos_theta_o, l, f0,
+                                         frozen);
+}
+
+#endif

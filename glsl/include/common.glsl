@@ -1,0 +1,49 @@
+// Shared math for every sgcloth shader. No bindings here.
+#ifndef SGCLOTH_COMMON_GLSL
+#define SGCLOTH_COMMON_GLSL
+
+const float PI = 3.14159265358979;
+const float TWO_PI = 6.28318530717959;
+const float HALF_PI = 1.57079632679490;
+const float SQRT_HALF_PI = 1.25331413731550;   // sqrt(pi / 2)
+const float INV_SQRT_TWO_PI = 0.398942280401433;
+const float SQRT2 = 1.41421356237310;
+
+// exp(x) - 1 without cancellation for small |x|.
+float expm1_safe(float x) {
+    if (abs(x) < 1e-2) {
+        return x * (1.0 + x * (0.5 + x * (1.0 / 6.0 + x * (1.0 / 24.0))));
+    }
+    return exp(x) - 1.0;
+}
+
+// erfc(x) for x >= 0, Abramowitz & Stegun 7.1.26 (absolute error < 1.5e-7).
+float erfc_pos(float x) {
+    float t = 1.0 / (1.0 + 0.3275911 * x);
+    float poly = t * (0.254829592 + t * (-0.284496736 + t * (1.421413741
+               + t * (-1.453152027 + t * 1.061405429))));
+    return poly * exp(-x * x);
+}
+
+// erf(b) - erf(a) for a <= b, from the tails when both lie on one side (no cancellation).
+float erf_diff(float a, float b) {
+    if (a >= 0.0) {
+        return erfc_pos(a) - erfc_pos(b);
+    }
+    if (b <= 0.0) {
+        return erfc_pos(-b) - erfc_pos(-a);
+    }
+    return (1.0 - erfc_pos(-a)) + (1.0 - erfc_pos(b));
+}
+
+// Wraps an angle into [-pi, pi].
+float wrap_angle(float x) {
+    return x - TWO_PI * floor((x + PI) / TWO_PI);
+}
+
+// True when every component is finite.
+bool all_finite(vec3 v) {
+    return !any(isnan(v)) && !any(isinf(v));
+}
+
+#endif

@@ -1,0 +1,79 @@
+// GLSL twins of the #[repr(C)] structs in src/layouts.rs; a test checks the offsets.
+#ifndef SGCLOTH_LAYOUTS_GLSL
+#define SGCLOTH_LAYOUTS_GLSL
+
+// One spherical Gaussian: axis.xyz, sharpness in axis.w; RGB amplitude.
+struct GpuLobe {
+    vec4 axis_sharpness;
+    vec4 amplitude;
+};
+
+// One G-buffer texel, world space: normal.xyz + coverage in normal.w; tangent.xyz;
+// view.xyz (unit direction toward the viewer; for background pixels the negated ray).
+struct GpuGBufferTexel {
+    vec4 normal_coverage;
+    vec4 tangent;
+    vec4 view;
+};
+
+// Azimuthal table: lambda axis (x) log-spaced in [lambda_min, lambda_max], u axis (y) in [0, pi].
+struct TableParams {
+    vec4 lambda_range;   // ln lambda_min, ln lambda_max, width (lambda samples), height (u samples)
+    uvec4 sizes;         // width, height, quadrature nodes, unused
+};
+
+// Per-dispatch shading parameters (push constants).
+struct ShadeParams {
+    vec4 albedo_kd;      // RGB albedo, k_d
+    vec4 fabric;         // F0, gamma_s, gamma_v (radians), unused
+    vec4 table_lambda;   // ln lambda_min, ln lambda_max, table width, table height
+    uvec4 dims;          // image width, height, lobe count, flags (SHADE_FLAG_*)
+};
+
+const uint SHADE_FLAG_BACKGROUND_ENV = 1u;    // background pixels show the environment map
+const uint SHADE_FLAG_FROZEN_LAMBDA_PHI = 2u; // lambda_phi = lambda cos^2(theta_xi) per lobe
+
+#endif
+
+#ifndef SGCLOTH_FIT_LAYOUTS
+#define SGCLOTH_FIT_LAYOUTS
+// One texel of the fit grid: mean radiance (rgb) and solid angle (w); centre direction.
+struct FitTexel {
+    vec4 radiance_weight;
+    vec4 direction;
+};
+
+// Optimiser state of one lobe: parameters (axis vector xyz, ln lambda; ln mu rgb) and the
+// Adam moments of each.
+struct FitLobeState {
+    vec4 p0;
+    vec4 p1;
+    vec4 m0;
+    vec4 m1;
+    vec4 v0;
+    vec4 v1;
+};
+
+// Push constants of the fit kernels.
+struct FitParams {
+    uvec4 dims;     // fit width, fit height, lobe count, step index
+    uvec4 source;   // source width, source height, block size, total steps
+    vec4 adam;      // learning rate of ln parameters, of the axis, beta1, beta2
+    vec4 limits;    // ln lambda_min, ln lambda_max, loss epsilon (absolute), mean radiance
+};
+#endif
+
+#ifndef SGCLOTH_GBUFFER_LAYOUTS
+#define SGCLOTH_GBUFFER_LAYOUTS
+// Camera and shape of the G-buffer pass.
+struct GBufferParams {
+    vec4 eye_tan;         // camera position, tan(fov_y / 2)
+    vec4 forward_aspect;  // forward (unit), width / height
+    vec4 right;           // right (unit)
+    vec4 up;              // up (unit)
+    uvec4 dims;           // width, height, shape (GBUFFER_SHAPE_*), unused
+};
+
+const uint GBUFFER_SHAPE_SPHERE = 0u;
+const uint GBUFFER_SHAPE_DRAPE = 1u;
+#endif

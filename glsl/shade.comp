@@ -1,0 +1,104 @@
+// Shade pass: SG-integrated cloth radiance for every G-buffer texel (METHOD.md §3).
+// L_o = sum_j mu_j (S_j + A (V_j + I_j)), each term integrated in closed form in phi (the
+// azimuthal table) and by piecewise-linear Gaussian quadrature in theta_i.
+#version 460
+#include "common.glsl"
+#include "layouts.glsl"
+#include "envmap.glsl"
+
+layout(local_size_x_id = 0, local_size_y_id = 1) in;
+layout(constant_id = 2) const int INTERVALS = 4;
+layout(constant_id = 3) const uint MAX_LOBES = 64;
+
+layout(push_constant) uniform Push { ShadeParams params; } pc;
+layout(set = 0, binding = 0) readonly buffer GBufferBuf { GpuGBufferTexel gbuffer[]; };
+layout(set = 0, binding = 1) readonly buffer LobeBuf { GpuLobe lobes[]; };
+layout(set = 0, binding = 2) uniform sampler2DArray azimuthal_table;
+layout(set = 0, binding = 3) uniform sampler2D environment;
+layout(set = 0, binding = 4) writeonly buffer OutBuf { vec4 radiance[]; };
+
+// Table texel centres: lambda_k = exp(ln_min + k (ln_max - ln_min) / (W - 1)),
+// u_i = pi i / (H - 1); texture coordinate of a sample x in [0, 1]: (x (W - 1) + 0.5) / W.
+vec4 table_fetch(float lambda_phi, float u, int layer) {
+    float ln_min = pc.params.table_lambda.x;
+    float ln_max = pc.params.table_lambda.y;
+    float w = pc.params.table_lambda.z;
+    float h = pc.params.table_lambda.w;
+    float x = clamp((log(max(lambda_phi, 1e-30)) - ln_min) / (ln_max - ln_min), 0.0, 1.0);
+    float y = clamp(u / PI, 0.0, 1.0);
+    vec2 st = vec2((x * (w - 1.0) + 0.5) / w, (y * (h - 1.0) + 0.5) / h);
+    return textureLod(azimuthal_table, vec3(st, float(layer)), 0.0);
+}
+
+#include "cloth.glsl"
+
+void main() {
+    uvec2 px = gl_GlobalInvocationID.xy;
+    uint width = pc.params.dims.x;
+    uint height = pc.params.dims.y;
+    if (px.x >= width || px.y >= height) {
+        return;
+    }
+    uint index = px.y * width + px.x;
+    GpuGBufferTexel g = gbuffer[index];
+    vec3 view = g.view.xyz;
+    bool background_env = (pc.params.dims.w & SHADE_FLAG_BACKGROUND_ENV) != 0u;
+    float coverage = g.normal_coverage.w;
+    vec3 t = g.tangent.xyz;
+    float t_len = length(t);
+    float v_len = length(view);
+    bool valid = coverage > 0.0 && all_finite(t) && all_finite(view)
+              && all_finite(g.normal_coverage.xyz) && t_len > 1e-12 && v_len > 1e-12;
+    if (!valid) {
+        vec4 bg = vec4(0.0);
+        if (background_env && all_finite(view) && v_len > 1e-12) {
+            bg = vec4(textureLod(environment, latlong_uv(-view / v_len), 0.0).rgb, 1.0);
+        }
+        radiance[index] = bg;
+        return;
+    }
+
+    // Orthonormal fibre frame (METHOD.md §1). When the normal is parallel to the tangent
+    // (or missing) any perpendicular serves: f_s depends on phi only through phi_d.
+    FibreFrame f;
+    f.t = t / t_len;
+    vec3 n = g.normal_coverage.xyz;
+    n = all_finite(n) ? n - dot(n, f.t) * f.t : vec3(0.0);
+    if (length(n) < 1e-6 * max(length(g.normal_coverage.xyz), 1e-30) || length(n) < 1e-20) {
+        vec3 helper = abs(f.t.x) < 0.9 ? vec3(1.0, 0.0, 0.0) : vec3(0.0, 1.0, 0.0);
+        n = helper - dot(helper, f.t) * f.t;
+    }
+    f.n = normalize(n);
+    f.b = cross(f.t, f.n);
+    vec3 wo = view / v_len;
+    vec2 ang_o = fibre_angles(f, wo);
+    float theta_o = ang_o.x;
+    float cos_theta_o = cos(theta_o);
+
+    float f0 = pc.params.fabric.x;
+    float gamma_s = pc.params.fabric.y;
+    float gamma_v = pc.params.fabric.z;
+    vec3 albedo = pc.params.albedo_kd.rgb;
+    float kd = pc.params.albedo_kd.w;
+    bool frozen = (pc.params.dims.w & SHADE_FLAG_FROZEN_LAMBDA_PHI) != 0u;
+    uint count = min(pc.params.dims.z, MAX_LOBES);
+
+    vec3 sum = vec3(0.0);
+    for (uint j = 0u; j < count; ++j) {
+        GpuLobe lobe = lobes[j];
+        vec2 ang = fibre_angles(f, lobe.axis_sharpness.xyz);
+        LobeInFrame l;
+        l.lambda = lobe.axis_sharpness.w;
+        l.theta_xi = ang.x;
+        l.cos_theta_xi = cos(ang.x);
+        l.u = abs(wrap_angle(ang.y - ang_o.y));
+        float surface = term_integral(TERM_SURFACE, gamma_s, theta_o, cos_theta_o, l, f0,
+                                      INTERVALS, frozen);
+        float volume = (1.0 - kd) * term_integral(TERM_VOLUME, gamma_v, theta_o, cos_theta_o,
+                                                  l, f0, INTERVALS, frozen);
+        float isotropic = kd * term_integral(TERM_ISOTROPIC, 1.0, theta_o, cos_theta_o, l, f0,
+                                             INTERVALS, frozen);
+        sum += lobe.amplitude.rgb * (surface + albedo * (volume + isotropic));
+    }
+    radiance[index] = vec4(max(sum, vec3(0.0)), 1.0);
+}

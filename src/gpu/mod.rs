@@ -1,0 +1,15 @@
+//! The Vulkan layer: context, memory-owning resources, compute pipelines, command recording
+//! and GPU timestamps. Everything here is RAII: dropping a resource frees it, dropping the
+//! last handle on the [`Context`] waits idle and tears down in reverse order.
+
+pub mod buffer;
+pub mod context;
+pub mod image;
+pub mod pipeline;
+pub mod timestamps;
+
+pub use buffer::Buffer;
+pub use context::{Context, ContextOptions};
+pub use image::Image;
+pub use pipeline::{Binding, ComputePipeline};
+pub use timestamps::Timestamps;

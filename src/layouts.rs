@@ -1,0 +1,123 @@
+//! Structs shared with GLSL. Each is `#[repr(C)]` + `Pod` with `vec4`-sized fields; its twin
+//! of the same name is in `glsl/include/layouts.glsl`, and `tests/layouts.rs` checks the
+//! member offsets against the compiled SPIR-V.
+
+use bytemuck::{Pod, Zeroable};
+
+/// One spherical Gaussian: `axis_sharpness = (xi, lambda)`, `amplitude = (mu, 0)`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GpuLobe {
+    /// Unit axis in xyz, sharpness in w.
+    pub axis_sharpness: [f32; 4],
+    /// RGB amplitude, w unused.
+    pub amplitude: [f32; 4],
+}
+
+/// One G-buffer texel, world space.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GpuGBufferTexel {
+    /// Normal in xyz, coverage in w (0 = background).
+    pub normal_coverage: [f32; 4],
+    /// Thread tangent in xyz.
+    pub tangent: [f32; 4],
+    /// Unit direction toward the viewer in xyz (for background: the negated camera ray).
+    pub view: [f32; 4],
+}
+
+/// Parameters of the azimuthal table pass.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct TableParams {
+    /// ln lambda_min, ln lambda_max, width, height.
+    pub lambda_range: [f32; 4],
+    /// width, height, Simpson panels per piece, unused.
+    pub sizes: [u32; 4],
+}
+
+/// Per-dispatch parameters of the shade pass (push constants).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct ShadeParams {
+    /// RGB albedo, k_d.
+    pub albedo_kd: [f32; 4],
+    /// F0, gamma_s, gamma_v (radians), unused.
+    pub fabric: [f32; 4],
+    /// ln lambda_min, ln lambda_max, table width, table height.
+    pub table_lambda: [f32; 4],
+    /// Image width, height, lobe count, flags.
+    pub dims: [u32; 4],
+}
+
+/// Background pixels show the environment map.
+pub const SHADE_FLAG_BACKGROUND_ENV: u32 = 1;
+/// Freeze `lambda_phi = lambda cos^2(theta_xi)` per lobe instead of per quadrature node.
+pub const SHADE_FLAG_FROZEN_LAMBDA_PHI: u32 = 2;
+
+/// One texel of the fit grid.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct FitTexel {
+    /// Mean radiance (rgb) and solid angle (w).
+    pub radiance_weight: [f32; 4],
+    /// Centre direction.
+    pub direction: [f32; 4],
+}
+
+/// Optimiser state of one lobe.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct FitLobeState {
+    /// Axis vector, ln lambda.
+    pub p0: [f32; 4],
+    /// ln mu (rgb).
+    pub p1: [f32; 4],
+    /// First moments.
+    pub m0: [f32; 4],
+    /// First moments.
+    pub m1: [f32; 4],
+    /// Second moments.
+    pub v0: [f32; 4],
+    /// Second moments.
+    pub v1: [f32; 4],
+}
+
+/// Push constants of the fit kernels.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct FitParams {
+    /// Fit width, fit height, lobe count, step index.
+    pub dims: [u32; 4],
+    /// Source width, source height, block size, total steps.
+    pub source: [u32; 4],
+    /// Learning rate of ln parameters, of the axis, beta1, beta2.
+    pub adam: [f32; 4],
+    /// ln lambda_min, ln lambda_max, loss epsilon, mean radiance.
+    pub limits: [f32; 4],
+}
+
+/// Parameters of the G-buffer pass for built-in shapes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GBufferParams {
+    /// Camera position, tan(fov_y / 2).
+    pub eye_tan: [f32; 4],
+    /// Camera forward (unit), aspect ratio.
+    pub forward_aspect: [f32; 4],
+    /// Camera right (unit).
+    pub right: [f32; 4],
+    /// Camera up (unit).
+    pub up: [f32; 4],
+    /// Image width, height, shape, unused.
+    pub dims: [u32; 4],
+}
+
+const _: () = assert!(std::mem::size_of::<GpuLobe>() == 32);
+const _: () = assert!(std::mem::size_of::<GpuGBufferTexel>() == 48);
+const _: () = assert!(std::mem::size_of::<TableParams>() == 32);
+const _: () = assert!(std::mem::size_of::<ShadeParams>() == 64);
+const _: () = assert!(std::mem::size_of::<FitTexel>() == 32);
+const _: () = assert!(std::mem::size_of::<FitLobeState>() == 96);
+const _: () = assert!(std::mem::size_of::<FitParams>() == 64);
+const _: () = assert!(std::mem::size_of::<GBufferParams>() == 80);

@@ -1,0 +1,171 @@
+//! G-buffer pass (`glsl/gbuffer.comp`): built-in shapes seen by a perspective camera, or a
+//! G-buffer given by the user, in one host-visible buffer the shade pass reads.
+
+use std::sync::Arc;
+
+use ash::vk;
+use glam::Vec3;
+use gpu_allocator::MemoryLocation;
+
+use super::{groups, spirv, workgroup_2d_constants, WORKGROUP_2D};
+use crate::error::{Error, Result};
+use crate::gpu::pipeline::Resource;
+use crate::gpu::{Binding, Buffer, ComputePipeline, Context, Timestamps};
+use crate::layouts::{GBufferParams, GpuGBufferTexel};
+
+/// A built-in shape.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Shape {
+    /// Unit sphere at the origin, tangent along the meridians.
+    Sphere,
+    /// A hanging cloth with vertical folds, tangent along the warp.
+    Drape,
+}
+
+impl Shape {
+    fn id(self) -> u32 {
+        match self {
+            Shape::Sphere => 0,
+            Shape::Drape => 1,
+        }
+    }
+}
+
+/// A pinhole camera.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    /// Eye position.
+    pub eye: Vec3,
+    /// Point looked at.
+    pub target: Vec3,
+    /// Vertical field of view, degrees.
+    pub fov_y_deg: f32,
+}
+
+impl Camera {
+    /// The default view of a shape.
+    pub fn default_for(shape: Shape) -> Self {
+        match shape {
+            Shape::Sphere => Camera {
+                eye: Vec3::new(0.0, 0.0, 3.2),
+                target: Vec3::ZERO,
+                fov_y_deg: 40.0,
+            },
+            Shape::Drape => Camera {
+                eye: Vec3::new(0.6, 0.3, 3.4),
+                target: Vec3::new(0.0, -0.05, 0.0),
+                fov_y_deg: 40.0,
+            },
+        }
+    }
+
+    fn params(&self, shape: Shape, width: u32, height: u32) -> Result<GBufferParams> {
+        let forward = (self.target - self.eye).normalize_or_zero();
+        if forward == Vec3::ZERO || !(1.0..179.0).contains(&self.fov_y_deg) {
+            return Err(Error::param(
+                "camera",
+                format!("{self:?}"),
+                "eye must differ from target and fov lie in [1, 179) degrees",
+            ));
+        }
+        let world_up = if forward.y.abs() > 0.999 { Vec3::Z } else { Vec3::Y };
+        let right = forward.cross(world_up).normalize();
+        let up = right.cross(forward);
+        let tan_half = (self.fov_y_deg.to_radians() * 0.5).tan();
+        Ok(GBufferParams {
+            eye_tan: [self.eye.x, self.eye.y, self.eye.z, tan_half],
+            forward_aspect: [forward.x, forward.y, forward.z, width as f32 / height as f32],
+            right: [right.x, right.y, right.z, 0.0],
+            up: [up.x, up.y, up.z, 0.0],
+            dims: [width, height, shape.id(), 0],
+        })
+    }
+}
+
+/// Where the G-buffer comes from.
+pub enum GBufferSource<'a> {
+    /// Generated on the GPU.
+    Shape(Shape, Camera),
+    /// Given texels, row-major, row 0 at the top.
+    Texels(&'a [GpuGBufferTexel]),
+}
+
+/// The G-buffer and, for shapes, the pipeline generating it.
+pub struct GBufferPass {
+    /// The texels, one per pixel.
+    pub buffer: Buffer,
+    /// Image size.
+    pub width: u32,
+    /// Image size.
+    pub height: u32,
+    generate: Option<(ComputePipeline, GBufferParams)>,
+}
+
+impl GBufferPass {
+    /// Prepares the G-buffer of a `width` x `height` image.
+    pub fn new(ctx: &Arc<Context>, width: u32, height: u32, source: GBufferSource) -> Result<Self> {
+        let n = width as u64 * height as u64;
+        let size = n * std::mem::size_of::<GpuGBufferTexel>() as u64;
+        let mut buffer = Buffer::new(
+            ctx,
+            "gbuffer",
+            size,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            MemoryLocation::CpuToGpu,
+        )?;
+        let generate = match source {
+            GBufferSource::Texels(texels) => {
+                if texels.len() as u64 != n {
+                    return Err(Error::param(
+                        "gbuffer",
+                        texels.len(),
+                        format!("expected {width}x{height} = {n} texels"),
+                    ));
+                }
+                buffer.write(bytemuck::cast_slice(texels))?;
+                None
+            }
+            GBufferSource::Shape(shape, camera) => {
+                let params = camera.params(shape, width, height)?;
+                let p = ComputePipeline::new(
+                    ctx,
+                    "gbuffer",
+                    spirv::GBUFFER,
+                    &[Binding::StorageBuffer],
+                    std::mem::size_of::<GBufferParams>() as u32,
+                    &workgroup_2d_constants(),
+                )?;
+                p.bind(&[Resource::Buffer(&buffer)])?;
+                Some((p, params))
+            }
+        };
+        Ok(GBufferPass {
+            buffer,
+            width,
+            height,
+            generate,
+        })
+    }
+
+    /// Records the generation (nothing for given texels).
+    pub fn record(&self, cmd: vk::CommandBuffer, timestamps: &mut Timestamps) {
+        if let Some((p, params)) = &self.generate {
+            timestamps.begin(cmd, "gbuffer");
+            p.dispatch(
+                cmd,
+                [
+                    groups(self.width, WORKGROUP_2D[0]),
+                    groups(self.height, WORKGROUP_2D[1]),
+                    1,
+                ],
+                bytemuck::bytes_of(params),
+            );
+            timestamps.end(cmd);
+        }
+    }
+
+    /// Whether the G-buffer shows a built-in shape (so the background shows the map).
+    pub fn is_shape(&self) -> bool {
+        self.generate.is_some()
+    }
+}

@@ -1,0 +1,30 @@
+//! The compute passes: one module per pass, each with a GLSL file of the same name.
+//!
+//! Constants shared with the shaders live here once and reach GLSL as specialization
+//! constants (ids 0 and 1 are always the workgroup size).
+
+pub mod azimuthal_table;
+pub mod gbuffer;
+pub mod sg_fit;
+pub mod shade;
+
+/// SPIR-V of every shader, compiled by build.rs.
+pub mod spirv {
+    include!(concat!(env!("OUT_DIR"), "/shaders.rs"));
+}
+
+/// Workgroup of the 2D (per-pixel, per-texel) passes: 8 x 8 = 64 invocations, a multiple of
+/// lavapipe's subgroup size 8 and of every desktop GPU's.
+pub const WORKGROUP_2D: [u32; 2] = [8, 8];
+/// Workgroup of the 1D and reduction kernels (a power of two, <= 1024 for `shared` arrays).
+pub const WORKGROUP_1D: u32 = 256;
+
+/// Workgroups needed to cover `n` items with groups of `size`.
+pub fn groups(n: u32, size: u32) -> u32 {
+    n.div_ceil(size)
+}
+
+/// Specialization constants for the workgroup size.
+pub fn workgroup_2d_constants() -> [(u32, u32); 2] {
+    [(0, WORKGROUP_2D[0]), (1, WORKGROUP_2D[1])]
+}

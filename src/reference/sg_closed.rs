@@ -1,0 +1,266 @@
+//! f64 twin of the shade pass (`glsl/include/cloth.glsl`): the SG-integrated cloth model of
+//! METHOD.md §3, computed exactly the way the GPU computes it, with the azimuthal integrals
+//! taken from a pluggable source (exact `N_p`, or a table interpolated like the texture).
+//! Comparing it with [`super::integrate::sg_lit`] measures the method's own error; comparing
+//! it with the GPU measures fp32 and texture-filtering error.
+
+use std::f64::consts::PI;
+
+use super::azimuthal::bessel_i0_scaled;
+use super::model::{FibreFrame, Terms};
+use crate::fabric::Fabric;
+use crate::sg::Lobe;
+
+/// Source of `N_p(lambda_phi, u)` for p = 1..=10.
+pub trait Azimuthal {
+    /// `N_p` for p = 1..=10 at `(lambda_phi, u)`, `u` in [0, pi].
+    fn n(&self, lambda_phi: f64, u: f64) -> [f64; 10];
+}
+
+/// Exact `N_p` by quadrature (slow; for method-error measurements).
+pub struct ExactAzimuthal;
+
+impl Azimuthal for ExactAzimuthal {
+    fn n(&self, lambda_phi: f64, u: f64) -> [f64; 10] {
+        std::array::from_fn(|p| super::azimuthal::n_p(p as u32 + 1, lambda_phi, u))
+    }
+}
+
+/// A table sampled with bilinear filtering and clamping, as the shade pass samples it.
+pub struct TableAzimuthal {
+    /// ln of the smallest lambda.
+    pub ln_min: f64,
+    /// ln of the largest lambda.
+    pub ln_max: f64,
+    /// Lambda samples.
+    pub width: usize,
+    /// u samples.
+    pub height: usize,
+    /// `N_p` at `[p - 1][u_index][lambda_index]`.
+    pub values: Vec<Vec<Vec<f32>>>,
+}
+
+impl TableAzimuthal {
+    /// Builds a table of exact values on the sample grid of the GPU table.
+    pub fn exact(lambda_min: f64, lambda_max: f64, width: usize, height: usize) -> Self {
+        let (ln_min, ln_max) = (lambda_min.ln(), lambda_max.ln());
+        let values = (1..=10)
+            .map(|p| {
+                (0..height)
+                    .map(|i| {
+                        let u = PI * i as f64 / (height - 1) as f64;
+                        (0..width)
+                            .map(|k| {
+                                let l =
+                                    (ln_min + k as f64 * (ln_max - ln_min) / (width - 1) as f64).exp();
+                                super::azimuthal::n_p(p, l, u) as f32
+                            })
+                            .collect()
+                    })
+                    .collect()
+            })
+            .collect();
+        TableAzimuthal {
+            ln_min,
+            ln_max,
+            width,
+            height,
+            values,
+        }
+    }
+}
+
+impl Azimuthal for TableAzimuthal {
+    fn n(&self, lambda_phi: f64, u: f64) -> [f64; 10] {
+        let x = ((lambda_phi.max(1e-300).ln() - self.ln_min) / (self.ln_max - self.ln_min))
+            .clamp(0.0, 1.0)
+            * (self.width - 1) as f64;
+        let y = (u / PI).clamp(0.0, 1.0) * (self.height - 1) as f64;
+        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        let (x1, y1) = ((x0 + 1).min(self.width - 1), (y0 + 1).min(self.height - 1));
+        let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+        std::array::from_fn(|p| {
+            let v = &self.values[p];
+            let a = v[y0][x0] as f64 * (1.0 - fx) + v[y0][x1] as f64 * fx;
+            let b = v[y1][x0] as f64 * (1.0 - fx) + v[y1][x1] as f64 * fx;
+            a * (1.0 - fy) + b * fy
+        })
+    }
+}
+
+/// How lambda_phi is evaluated (see `passes::shade::LambdaPhiMode`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LambdaPhi {
+    /// At each quadrature node.
+    PerNode,
+    /// Once per lobe, `lambda cos^2(theta_xi)`.
+    Frozen,
+}
+
+#[derive(Clone, Copy)]
+enum Term {
+    Surface,
+    Volume,
+    Isotropic,
+}
+
+struct LobeInFrame {
+    lambda: f64,
+    theta_xi: f64,
+    cos_theta_xi: f64,
+    u: f64,
+}
+
+fn fibre_angles(f: &FibreFrame, w: [f64; 3]) -> (f64, f64) {
+    let a = f.angles(w);
+    (a.theta, a.phi)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn smooth_part(
+    term: Term,
+    theta_i: f64,
+    theta_o: f64,
+    cos_theta_o: f64,
+    l: &LobeInFrame,
+    f0: f64,
+    mode: LambdaPhi,
+    az: &dyn Azimuthal,
+) -> f64 {
+    let cos_i = theta_i.cos();
+    let cos_d = (0.5 * (theta_i - theta_o)).cos().max(1e-7);
+    let d = theta_i - l.theta_xi;
+    let ratio = (l.lambda * (d.cos() - 1.0 + 0.5 * d * d)).exp();
+    let lambda_phi = match mode {
+        LambdaPhi::Frozen => l.lambda * l.cos_theta_xi * l.cos_theta_xi,
+        LambdaPhi::PerNode => l.lambda * cos_i * l.cos_theta_xi,
+    };
+    let z = 2.0 * PI * bessel_i0_scaled(lambda_phi);
+    let n = az.n(lambda_phi, l.u);
+    let na = -cos_d;
+    let pw: [f64; 11] = std::array::from_fn(|k| na.powi(k as i32));
+    let binom = |n: u64, k: u64| -> f64 {
+        (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
+    };
+    let mut geometric = cos_i * cos_i / (cos_d * cos_d);
+    let azimuthal = match term {
+        Term::Surface => {
+            // F_r c = F0 c + (1 - F0) sum_k C(5,k) (-a)^k c^(k+1).
+            let mut s = f0 * n[0];
+            for k in 0..=5u64 {
+                s += (1.0 - f0) * binom(5, k) * pw[k as usize] * n[k as usize];
+            }
+            s
+        }
+        Term::Volume | Term::Isotropic => {
+            // F_t^2 = (1 - F0)^2 (1 - 2 q^5 + q^10), q = 1 - a c; the c^0 terms cancel.
+            let g = (1.0 - f0) * (1.0 - f0);
+            let mut s = 0.0;
+            for p in 1..=10u64 {
+                let mut c = binom(10, p);
+                if p <= 5 {
+                    c -= 2.0 * binom(5, p);
+                }
+                s += g * c * pw[p as usize] * n[p as usize - 1];
+            }
+            geometric /= (cos_i + cos_theta_o).max(1e-7);
+            s
+        }
+    };
+    (geometric * ratio * z * azimuthal).max(0.0)
+}
+
+fn erf_diff(a: f64, b: f64) -> f64 {
+    if a >= 0.0 {
+        libm::erfc(a) - libm::erfc(b)
+    } else if b <= 0.0 {
+        libm::erfc(-b) - libm::erfc(-a)
+    } else {
+        libm::erf(b) - libm::erf(a)
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn term_integral(
+    term: Term,
+    gamma: f64,
+    theta_o: f64,
+    cos_theta_o: f64,
+    l: &LobeInFrame,
+    f0: f64,
+    intervals: u32,
+    mode: LambdaPhi,
+    az: &dyn Azimuthal,
+) -> f64 {
+    let iso = matches!(term, Term::Isotropic);
+    let beta = if iso { 0.0 } else { 1.0 / (4.0 * gamma * gamma) };
+    let precision = l.lambda + beta;
+    let m = (l.lambda * l.theta_xi - beta * theta_o) / precision;
+    let s = precision.powf(-0.5);
+    let kappa = if iso { 0.0 } else { l.lambda * beta / precision };
+    let dt = l.theta_xi + theta_o;
+    let mut scale = (-0.5 * kappa * dt * dt).exp();
+    if !iso {
+        scale /= (2.0 * PI).sqrt() * gamma;
+    }
+    let lo = (m - 4.0 * s).max(-PI / 2.0);
+    let hi = (m + 4.0 * s).min(PI / 2.0);
+    if scale == 0.0 || hi <= lo {
+        return 0.0;
+    }
+    let width = (hi - lo) / intervals as f64;
+    let inv = 1.0 / (2f64.sqrt() * s);
+    let h = |x: f64| smooth_part(term, x, theta_o, cos_theta_o, l, f0, mode, az);
+    let mut sum = 0.0;
+    let (mut x0, mut h0) = (lo, h(lo));
+    for k in 1..=intervals {
+        let x1 = if k == intervals { hi } else { lo + k as f64 * width };
+        let h1 = h(x1);
+        let (a0, a1) = ((x0 - m) * inv, (x1 - m) * inv);
+        let e = s * (PI / 2.0).sqrt() * erf_diff(a0, a1);
+        let mm = -s * s * (-a0 * a0).exp() * ((a0 - a1) * (a0 + a1)).exp_m1();
+        let slope = (h1 - h0) / (x1 - x0);
+        sum += h0 * e + slope * (mm - (x0 - m) * e);
+        x0 = x1;
+        h0 = h1;
+    }
+    scale * sum.max(0.0)
+}
+
+/// SG-integrated radiance toward `wo` of `lobes` on `fabric` at a point with fibre frame
+/// `frame`: the f64 twin of the shade pass.
+pub fn shade(
+    lobes: &[Lobe],
+    fabric: &Fabric,
+    frame: &FibreFrame,
+    wo: [f64; 3],
+    intervals: u32,
+    mode: LambdaPhi,
+    az: &dyn Azimuthal,
+) -> Terms {
+    let (theta_o, phi_o) = fibre_angles(frame, wo);
+    let cos_theta_o = theta_o.cos();
+    let f0 = fabric.f0();
+    let mut out = Terms::default();
+    for lobe in lobes {
+        let (theta_xi, phi_xi) = fibre_angles(frame, lobe.axis);
+        let l = LobeInFrame {
+            lambda: lobe.sharpness,
+            theta_xi,
+            cos_theta_xi: theta_xi.cos(),
+            u: super::model::wrap_angle(phi_xi - phi_o).abs(),
+        };
+        let t = |term, gamma| {
+            term_integral(term, gamma, theta_o, cos_theta_o, &l, f0, intervals, mode, az)
+        };
+        let s = t(Term::Surface, fabric.gamma_s);
+        let v = (1.0 - fabric.kd) * t(Term::Volume, fabric.gamma_v);
+        let i = fabric.kd * t(Term::Isotropic, 1.0);
+        for c in 0..3 {
+            out.surface[c] += lobe.amplitude[c] * s;
+            out.volume_gaussian[c] += lobe.amplitude[c] * fabric.albedo[c] * v;
+            out.volume_isotropic[c] += lobe.amplitude[c] * fabric.albedo[c] * i;
+        }
+    }
+    out
+}

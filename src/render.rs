@@ -1,0 +1,208 @@
+//! The whole pipeline in one submission: azimuthal table, SG fit, G-buffer, shade.
+
+use std::sync::Arc;
+
+use ash::vk;
+
+use crate::envmap::EnvMap;
+use crate::error::{Error, Result};
+use crate::fabric::Fabric;
+use crate::gpu::image::Addressing;
+use crate::gpu::pipeline::compute_barrier;
+use crate::gpu::{Buffer, Context, Image, Timestamps};
+use crate::layouts::{GpuGBufferTexel, GpuLobe};
+use crate::passes::azimuthal_table::{AzimuthalTable, TableConfig};
+use crate::passes::gbuffer::{Camera, GBufferPass, GBufferSource, Shape};
+use crate::passes::sg_fit::{FitConfig, SgFit};
+use crate::passes::shade::{ShadeConfig, ShadePass};
+use crate::sg::{validate_lobe_count, Lobe};
+
+/// Where the lobes come from.
+#[derive(Clone, Debug)]
+pub enum LobeSource {
+    /// Fitted on the GPU.
+    Fit(FitConfig),
+    /// Given (e.g. loaded from a lobe file).
+    Given(Vec<Lobe>),
+}
+
+/// Where the G-buffer comes from.
+#[derive(Clone, Debug)]
+pub enum GBufferInput {
+    /// A built-in shape seen by a camera.
+    Shape(Shape, Camera),
+    /// Texels given by the user (row-major, row 0 at the top).
+    Texels(Vec<GpuGBufferTexel>),
+}
+
+/// Everything a render needs besides the map.
+#[derive(Clone, Debug)]
+pub struct RenderSettings {
+    /// Image width.
+    pub width: u32,
+    /// Image height.
+    pub height: u32,
+    /// The G-buffer.
+    pub gbuffer: GBufferInput,
+    /// The fabric.
+    pub fabric: Fabric,
+    /// The lobes.
+    pub lobes: LobeSource,
+    /// Shade settings.
+    pub shade: ShadeConfig,
+    /// Table settings.
+    pub table: TableConfig,
+}
+
+/// What a render produced.
+#[derive(Clone, Debug)]
+pub struct RenderOutput {
+    /// Image width.
+    pub width: u32,
+    /// Image height.
+    pub height: u32,
+    /// Linear RGB radiance and coverage, row-major, row 0 at the top.
+    pub rgba: Vec<[f32; 4]>,
+    /// The lobes used.
+    pub lobes: Vec<Lobe>,
+    /// Relative error of the fit, when fitted.
+    pub fit_error: Option<f64>,
+    /// GPU time of each pass, milliseconds (timestamp queries).
+    pub pass_ms: Vec<(String, f64)>,
+    /// Host wall time from submit to completion, seconds.
+    pub wall_s: f64,
+}
+
+/// Largest image side accepted.
+pub const MAX_IMAGE_SIDE: u32 = 8192;
+
+/// Uploads a map as an RGBA32F texture (u repeats, v clamps).
+pub fn upload_environment(ctx: &Arc<Context>, env: &EnvMap) -> Result<Image> {
+    let image = Image::new_rgba32f(
+        ctx,
+        "environment map",
+        env.width,
+        env.height,
+        1,
+        Addressing::RepeatU,
+    )?;
+    let texels: Vec<[f32; 4]> = env.texels.iter().map(|t| [t[0], t[1], t[2], 1.0]).collect();
+    image.upload(&texels)?;
+    Ok(image)
+}
+
+/// Converts lobes to their GPU form.
+pub fn gpu_lobes(lobes: &[Lobe]) -> Vec<GpuLobe> {
+    lobes
+        .iter()
+        .map(|l| GpuLobe {
+            axis_sharpness: [
+                l.axis[0] as f32,
+                l.axis[1] as f32,
+                l.axis[2] as f32,
+                l.sharpness as f32,
+            ],
+            amplitude: [
+                l.amplitude[0] as f32,
+                l.amplitude[1] as f32,
+                l.amplitude[2] as f32,
+                0.0,
+            ],
+        })
+        .collect()
+}
+
+/// Renders `env` with `settings` in one submission.
+pub fn render(ctx: &Arc<Context>, env: &EnvMap, settings: &RenderSettings) -> Result<RenderOutput> {
+    let (w, h) = (settings.width, settings.height);
+    if w == 0 || h == 0 || w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE {
+        return Err(Error::param(
+            "size",
+            format!("{w}x{h}"),
+            format!("each side must lie in 1..={MAX_IMAGE_SIDE}"),
+        ));
+    }
+    settings.fabric.validate()?;
+    settings.shade.validate()?;
+    let env_image = upload_environment(ctx, env)?;
+    let table = AzimuthalTable::new(ctx, settings.table)?;
+    let gbuffer = match &settings.gbuffer {
+        GBufferInput::Shape(shape, camera) => {
+            GBufferPass::new(ctx, w, h, GBufferSource::Shape(*shape, *camera))?
+        }
+        GBufferInput::Texels(t) => GBufferPass::new(ctx, w, h, GBufferSource::Texels(t))?,
+    };
+    let (fit, given) = match &settings.lobes {
+        LobeSource::Fit(config) => (Some(SgFit::new(ctx, env, &env_image, *config)?), None),
+        LobeSource::Given(lobes) => {
+            validate_lobe_count(lobes.len())?;
+            let buffer = Buffer::with_data(
+                ctx,
+                "given lobes",
+                &gpu_lobes(lobes),
+                vk::BufferUsageFlags::STORAGE_BUFFER,
+            )?;
+            (None, Some(buffer))
+        }
+    };
+    let lobe_count = match &settings.lobes {
+        LobeSource::Fit(c) => c.lobes,
+        LobeSource::Given(l) => l.len(),
+    };
+    let lobe_buffer = match (&fit, &given) {
+        (Some(f), _) => &f.lobes,
+        (None, Some(b)) => b,
+        (None, None) => unreachable!("one lobe source is always set"),
+    };
+    let shade = ShadePass::new(ctx, settings.shade, &gbuffer, lobe_buffer, &table, &env_image)?;
+    let mut timestamps = Timestamps::new(ctx, 8)?;
+    let wall_s = ctx.submit_and_wait(|cmd| {
+        timestamps.reset(cmd);
+        table.record(cmd, &mut timestamps);
+        if let Some(f) = &fit {
+            f.record(ctx, cmd, &mut timestamps);
+        }
+        gbuffer.record(cmd, &mut timestamps);
+        compute_barrier(ctx, cmd);
+        shade.record(cmd, &mut timestamps, &settings.fabric, lobe_count);
+        compute_barrier(ctx, cmd);
+        Ok(())
+    })?;
+    let pass_ms = timestamps.read()?;
+    let rgba: Vec<[f32; 4]> = shade.output.read()?;
+    let (lobes, fit_error) = match (&fit, &settings.lobes) {
+        (Some(f), _) => {
+            let r = f.result()?;
+            (r.lobes, Some(r.relative_error))
+        }
+        (None, LobeSource::Given(l)) => (l.clone(), None),
+        (None, LobeSource::Fit(_)) => unreachable!("fit is set for LobeSource::Fit"),
+    };
+    Ok(RenderOutput {
+        width: w,
+        height: h,
+        rgba: rgba[..(w * h) as usize].to_vec(),
+        lobes,
+        fit_error,
+        pass_ms,
+        wall_s,
+    })
+}
+
+/// Fits lobes to `env` alone; returns the result and the fit pass's GPU time (ms).
+pub fn fit(
+    ctx: &Arc<Context>,
+    env: &EnvMap,
+    config: FitConfig,
+) -> Result<(crate::passes::sg_fit::FitResult, f64)> {
+    let env_image = upload_environment(ctx, env)?;
+    let fit = SgFit::new(ctx, env, &env_image, config)?;
+    let mut timestamps = Timestamps::new(ctx, 1)?;
+    ctx.submit_and_wait(|cmd| {
+        timestamps.reset(cmd);
+        fit.record(ctx, cmd, &mut timestamps);
+        Ok(())
+    })?;
+    let ms = timestamps.read()?.first().map(|t| t.1).unwrap_or(0.0);
+    Ok((fit.result()?, ms))
+}

@@ -1,0 +1,197 @@
+//! The command line: bad input gives a clear error naming the file or value, a non-zero
+//! exit, and no output file; good input renders and fits.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_sgcloth"));
+    c.env("SGCLOTH_VALIDATION", "1");
+    c
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("sgcloth-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+/// Runs and expects failure whose stderr contains every `needle`; no file may appear in `dir`.
+fn fails(args: &[&str], needles: &[&str], dir: &Path) {
+    let out = bin().args(args).output().expect("run sgcloth");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{args:?} should fail; stderr: {stderr}");
+    for n in needles {
+        assert!(stderr.contains(n), "{args:?}: stderr should name {n:?}:\n{stderr}");
+    }
+    let left: Vec<_> = std::fs::read_dir(dir)
+        .expect("read dir")
+        .flatten()
+        .map(|e| e.file_name())
+        .filter(|n| !n.to_string_lossy().starts_with("input"))
+        .collect();
+    assert!(left.is_empty(), "{args:?} left files behind: {left:?}");
+}
+
+fn write_map(path: &Path, w: usize, h: usize, f: impl Fn(usize, usize) -> [f32; 3]) {
+    use exr::prelude::*;
+    write_rgb_file(path, w, h, |x, y| {
+        let c = f(x, y);
+        (c[0], c[1], c[2])
+    })
+    .expect("write test map");
+}
+
+#[test]
+fn bad_inputs_fail_cleanly() {
+    let dir = temp_dir("bad");
+    let out = dir.join("out.exr");
+    let out_s = out.to_str().expect("utf8");
+    let good = dir.join("input-good.exr");
+    write_map(&good, 16, 8, |_, _| [1.0, 1.0, 1.0]);
+    let good_s = good.to_str().expect("utf8");
+
+    // Missing file.
+    let missing = dir.join("input-missing.exr");
+    fails(
+        &["render", "--env", missing.to_str().expect("utf8"), "--out", out_s],
+        &["input-missing.exr"],
+        &dir,
+    );
+    // Truncated EXR.
+    let bytes = std::fs::read(&good).expect("read");
+    let truncated = dir.join("input-truncated.exr");
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).expect("write");
+    fails(
+        &["render", "--env", truncated.to_str().expect("utf8"), "--out", out_s],
+        &["input-truncated.exr"],
+        &dir,
+    );
+    // A 3x2 map.
+    let odd = dir.join("input-3x2.exr");
+    write_map(&odd, 3, 2, |_, _| [1.0; 3]);
+    fails(
+        &["render", "--env", odd.to_str().expect("utf8"), "--out", out_s],
+        &["input-3x2.exr", "3x2"],
+        &dir,
+    );
+    // NaN and Inf texels.
+    for (name, v) in [("nan", f32::NAN), ("inf", f32::INFINITY)] {
+        let p = dir.join(format!("input-{name}.exr"));
+        write_map(&p, 16, 8, |x, y| if x == 5 && y == 3 { [v, 1.0, 1.0] } else { [1.0; 3] });
+        fails(
+            &["render", "--env", p.to_str().expect("utf8"), "--out", out_s],
+            &[&format!("input-{name}.exr"), "(5, 3)"],
+            &dir,
+        );
+    }
+    // Invalid fabric values.
+    for (flag, value, name) in [
+        ("--eta", "1.0", "eta"),
+        ("--eta", "0.5", "eta"),
+        ("--gamma-s", "0", "gamma-s"),
+        ("--gamma-v", "-3", "gamma-v"),
+        ("--kd", "1.5", "kd"),
+        ("--albedo", "0.5,1.2,0.5", "albedo"),
+        ("--albedo", "0.5,0.5", "albedo"),
+        ("--fabric", "velvet", "velvet"),
+    ] {
+        fails(
+            &["render", "--env", good_s, "--size", "8x8", flag, value, "--out", out_s],
+            &[name],
+            &dir,
+        );
+    }
+    // Lobe counts 0 and 65.
+    for n in ["0", "65"] {
+        fails(
+            &["render", "--env", good_s, "--size", "8x8", "--lobes", n, "--out", out_s],
+            &["lobes", n],
+            &dir,
+        );
+        let json = dir.join("lobes.json");
+        fails(
+            &["fit", "--env", good_s, "--lobes", n, "--out", json.to_str().expect("utf8")],
+            &["lobes", n],
+            &dir,
+        );
+    }
+    // A corrupt lobe file.
+    let bad_lobes = dir.join("input-lobes.json");
+    std::fs::write(&bad_lobes, "{\"lobes\": [}").expect("write");
+    fails(
+        &[
+            "render", "--env", good_s, "--size", "8x8", "--lobes-file",
+            bad_lobes.to_str().expect("utf8"), "--out", out_s,
+        ],
+        &["input-lobes.json"],
+        &dir,
+    );
+    // A bad size and a missing output directory.
+    fails(
+        &["render", "--env", good_s, "--size", "0x8", "--out", out_s],
+        &["size"],
+        &dir,
+    );
+    fails(
+        &["render", "--env", good_s, "--size", "8x8", "--out", "/nonexistent-dir/x.exr"],
+        &["nonexistent-dir"],
+        &dir,
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn render_and_fit_write_their_outputs() {
+    let dir = temp_dir("good");
+    let env = dir.join("input-sky.exr");
+    write_map(&env, 64, 32, |x, y| {
+        let sky = 0.5 + y as f32 / 32.0;
+        if (x, y) == (20, 8) { [5e3, 5e3, 4e3] } else { [sky, sky, 1.2 * sky] }
+    });
+    let env_s = env.to_str().expect("utf8");
+    let json = dir.join("lobes.json");
+    let out = bin()
+        .args(["fit", "--env", env_s, "--lobes", "4", "--out", json.to_str().expect("utf8")])
+        .output()
+        .expect("run");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("relative error"), "{stdout}");
+    let lobes = sgcloth::sg::load_lobes(&json).expect("lobes written");
+    assert_eq!(lobes.len(), 4);
+
+    let exr = dir.join("render.exr");
+    let out = bin()
+        .args([
+            "render", "--env", env_s, "--shape", "drape", "--size", "24x16", "--fabric",
+            "satin-charmeuse", "--lobes-file", json.to_str().expect("utf8"), "--out",
+            exr.to_str().expect("utf8"),
+        ])
+        .output()
+        .expect("run");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("gpu shade"), "render prints pass times: {stdout}");
+    assert!(exr.exists() && dir.join("render.png").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn help_explains_every_option() {
+    for sub in [&["--help"][..], &["render", "--help"], &["fit", "--help"]] {
+        let out = bin().args(sub).output().expect("run");
+        assert!(out.status.success());
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(text.contains("Usage"), "{text}");
+    }
+    let out = bin().args(["render", "--help"]).output().expect("run");
+    let text = String::from_utf8_lossy(&out.stdout);
+    for opt in [
+        "--env", "--gbuffer", "--shape", "--size", "--fabric", "--eta", "--albedo", "--kd",
+        "--gamma-s", "--gamma-v", "--lobes", "--lobes-file", "--intervals", "--out", "--device",
+    ] {
+        assert!(text.contains(opt), "render --help lacks {opt}");
+    }
+}

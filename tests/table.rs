@@ -1,0 +1,54 @@
+//! The azimuthal table filled on the GPU against the f64 quadrature of N_p, at several
+//! table sizes, including the range edges (lambda_min, lambda_max, u = 0, u = pi).
+
+mod common;
+
+use sgcloth::gpu::Timestamps;
+use sgcloth::passes::azimuthal_table::{AzimuthalTable, TableConfig, TABLE_MAX_POWER};
+use sgcloth::reference::azimuthal::n_p;
+
+#[test]
+fn table_texels_match_f64_quadrature() {
+    for (w, h) in [(128, 64), (32, 16)] {
+        let config = TableConfig {
+            lambda_samples: w,
+            u_samples: h,
+            ..TableConfig::default()
+        };
+        let values = common::with_gpu(|ctx| {
+            let table = AzimuthalTable::new(ctx, config).expect("table");
+            let mut ts = Timestamps::new(ctx, 1).expect("timestamps");
+            ctx.submit_and_wait(|cmd| {
+                ts.reset(cmd);
+                table.record(cmd, &mut ts);
+                Ok(())
+            })
+            .expect("submit");
+            let ms = ts.read().expect("timestamps")[0].1;
+            println!("table {w}x{h}: {ms:.3} ms on {}", ctx.describe());
+            table.read().expect("read")
+        });
+        let mut worst = (0.0f64, 0u32, 0u32, 0u32);
+        for p in 1..=TABLE_MAX_POWER {
+            for i in 0..h {
+                for k in 0..w {
+                    let want = n_p(p, config.lambda_at(k), config.u_at(i));
+                    let got = values[p as usize - 1][i as usize][k as usize] as f64;
+                    assert!(got.is_finite() && (0.0..=1.0 + 1e-6).contains(&got));
+                    let err = (got - want).abs();
+                    if err > worst.0 {
+                        worst = (err, p, k, i);
+                    }
+                }
+            }
+        }
+        let (err, p, k, i) = worst;
+        println!(
+            "{w}x{h}: worst |N_p GPU - f64| = {err:.2e} at p={p}, lambda={:.4e}, u={:.4}",
+            config.lambda_at(k),
+            config.u_at(i)
+        );
+        // f32 Simpson with 256 panels per piece: measured worst ~1e-6 on lavapipe.
+        assert!(err < 2e-5, "table error {err:.3e} at p={p} k={k} i={i}");
+    }
+}
