@@ -104,8 +104,33 @@ float smooth_part(int term, float theta_i, float theta_o, float cos_theta_o, Lob
     return max(geometric * ratio * z * azimuthal, 0.0);
 }
 
+// Smallest grading scale of the breakpoints, radians (twin: MIN_GRADE_SCALE).
+const float MIN_GRADE_SCALE = 1e-3;
+
+// Breakpoint k of K on [lo, hi] (twin: reference::sg_closed::partition): equal pieces,
+// except where the range reaches the pole opposite the view, where cos^2(theta_i) /
+// cos^2(theta_d) rises from 0 to 4 within e = pi/2 - |theta_o| of the pole. There the
+// breakpoints are graded geometrically from the pole, d(t) = e ((1 + L/e)^t - 1).
+float breakpoint(int k, int count, float lo, float hi, int grade, float e) {
+    if (k == 0) {
+        return lo;
+    }
+    if (k == count) {
+        return hi;
+    }
+    float t = float(k) / float(count);
+    float len = hi - lo;
+    if (grade < 0) {
+        return lo + e * (pow(1.0 + len / e, t) - 1.0);
+    }
+    if (grade > 0) {
+        return hi - e * (pow(1.0 + len / e, 1.0 - t) - 1.0);
+    }
+    return lo + t * len;
+}
+
 // Integral over theta_i of h(theta_i) exp(-(theta_i - m)^2 / (2 s^2)) on [m - 4s, m + 4s]
-// clipped to [-pi/2, pi/2], h linear on each of `intervals` equal pieces (Xu et al. 2011):
+// clipped to [-pi/2, pi/2], h linear between the breakpoints (Xu et al. 2011):
 //   Integral_{x0}^{x1} (h0 + k (x - x0)) G = h0 E + k (M - u0 E),
 //   E = s sqrt(pi/2) [erf(u1 / (sqrt2 s)) - erf(u0 / (sqrt2 s))],
 //   M = s^2 [exp(-u0^2 / 2s^2) - exp(-u1^2 / 2s^2)],  u_k = x_k - m, k = (h1 - h0) / (x1 - x0).
@@ -116,22 +141,24 @@ float longitudinal_integral(int term, float m, float s, int intervals, float the
     if (!(hi > lo)) {
         return 0.0;
     }
-    float width = (hi - lo) / float(intervals);
+    int grade = (lo <= -HALF_PI + 1e-6 && theta_o > 0.0) ? -1
+              : ((hi >= HALF_PI - 1e-6 && theta_o < 0.0) ? 1 : 0);
+    float e = max(HALF_PI - abs(theta_o), MIN_GRADE_SCALE);
     float inv_s = 1.0 / (SQRT2 * s);
     float x0 = lo;
     float h0 = smooth_part(term, x0, theta_o, cos_theta_o, l, f0, frozen);
     float a0 = (x0 - m) * inv_s;
     float sum = 0.0;
     for (int k = 1; k <= intervals; ++k) {
-        float x1 = (k == intervals) ? hi : lo + float(k) * width;
+        float x1 = breakpoint(k, intervals, lo, hi, grade, e);
         float h1 = smooth_part(term, x1, theta_o, cos_theta_o, l, f0, frozen);
         float a1 = (x1 - m) * inv_s;
-        float e = s * SQRT_HALF_PI * erf_diff(a0, a1);
+        float e_k = s * SQRT_HALF_PI * erf_diff(a0, a1);
         // exp(-a0^2) - exp(-a1^2) = -exp(-a0^2) expm1(a0^2 - a1^2), no cancellation.
         float mm = -s * s * exp(-a0 * a0) * expm1_safe((a0 - a1) * (a0 + a1));
         float u0 = x0 - m;
-        float slope = (h1 - h0) / (x1 - x0);
-        sum += h0 * e + slope * (mm - u0 * e);
+        float slope = (h1 - h0) / max(x1 - x0, 1e-30);
+        sum += h0 * e_k + slope * (mm - u0 * e_k);
         x0 = x1;
         h0 = h1;
         a0 = a1;

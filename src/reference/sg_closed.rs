@@ -208,23 +208,59 @@ fn term_integral(
     if scale == 0.0 || hi <= lo {
         return 0.0;
     }
-    let width = (hi - lo) / intervals as f64;
+    let nodes = partition(lo, hi, intervals, theta_o);
     let inv = 1.0 / (2f64.sqrt() * s);
     let h = |x: f64| smooth_part(term, x, theta_o, cos_theta_o, l, f0, mode, az);
     let mut sum = 0.0;
     let (mut x0, mut h0) = (lo, h(lo));
-    for k in 1..=intervals {
-        let x1 = if k == intervals { hi } else { lo + k as f64 * width };
+    for &x1 in &nodes[1..] {
         let h1 = h(x1);
         let (a0, a1) = ((x0 - m) * inv, (x1 - m) * inv);
         let e = s * (PI / 2.0).sqrt() * erf_diff(a0, a1);
         let mm = -s * s * (-a0 * a0).exp() * ((a0 - a1) * (a0 + a1)).exp_m1();
-        let slope = (h1 - h0) / (x1 - x0);
+        let slope = (h1 - h0) / (x1 - x0).max(1e-30);
         sum += h0 * e + slope * (mm - (x0 - m) * e);
         x0 = x1;
         h0 = h1;
     }
     scale * sum.max(0.0)
+}
+
+/// Smallest grading scale of [`partition`], radians.
+pub const MIN_GRADE_SCALE: f64 = 1e-3;
+
+/// Breakpoints of the piecewise-linear quadrature on `[lo, hi]`.
+///
+/// Equal pieces, except where the range reaches the pole of the thread opposite the view
+/// (theta_i -> -sign(theta_o) pi/2). There `cos^2(theta_i) / cos^2(theta_d)` rises from 0 to
+/// 4 within `e = pi/2 - |theta_o|` of the pole, far below the piece width when the view is
+/// near the thread axis, and equal pieces miss it (-59% on linen's surface term at 0.4 deg
+/// from the axis, 4 pieces). The breakpoints are then graded geometrically from that pole,
+/// `d(t) = e ((1 + L / e)^t - 1)` for `t = k / K`, which is near-uniform when `e >> L` and
+/// resolves the scale `e` when `e << L`; the node count stays `K + 1`.
+pub fn partition(lo: f64, hi: f64, intervals: u32, theta_o: f64) -> Vec<f64> {
+    let k = intervals as usize;
+    let len = hi - lo;
+    let e = (PI / 2.0 - theta_o.abs()).max(MIN_GRADE_SCALE);
+    let graded = |t: f64| e * ((1.0 + len / e).powf(t) - 1.0);
+    let grade_lo = lo <= -PI / 2.0 + 1e-6 && theta_o > 0.0;
+    let grade_hi = hi >= PI / 2.0 - 1e-6 && theta_o < 0.0;
+    (0..=k)
+        .map(|i| {
+            let t = i as f64 / k as f64;
+            if i == 0 {
+                lo
+            } else if i == k {
+                hi
+            } else if grade_lo {
+                lo + graded(t)
+            } else if grade_hi {
+                hi - graded(1.0 - t)
+            } else {
+                lo + t * len
+            }
+        })
+        .collect()
 }
 
 /// SG-integrated radiance toward `wo` of `lobes` on `fabric` at a point with fibre frame
