@@ -6,9 +6,12 @@
 
 pub mod envmap;
 pub mod error;
+mod exrio;
 pub mod fabric;
 pub mod output;
 pub mod reference;
 pub mod sg;
+#[cfg(test)]
+mod testutil;
 
 pub use error::{Error, Result};
