@@ -1,13 +1,14 @@
 //! sgcloth: woven cloth under environment lighting with spherical Gaussians, on Vulkan compute.
 //!
-//! The method is specified in `METHOD.md`; the modules follow its sections: [`envmap`] (§7),
-//! [`sg`] (§3, §5), [`fabric`] (§2), the f64 CPU references in [`reference`], and the Vulkan
-//! passes in [`passes`] over the context in [`gpu`].
+//! The method is specified in `METHOD.md`; the modules follow its sections: [`envmap`],
+//! [`gbuffer`] and [`output`] (§7), [`sg`] (§3, §5), [`fabric`] (§2), the f64 CPU references
+//! in [`reference`], and the Vulkan passes in [`passes`] over the context in [`gpu`].
 
 pub mod envmap;
 pub mod error;
 mod exrio;
 pub mod fabric;
+pub mod gbuffer;
 pub mod output;
 pub mod reference;
 pub mod sg;
