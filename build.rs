@@ -19,7 +19,10 @@ fn main() {
         .filter(|p| p.extension().is_some_and(|e| e == "comp"))
         .collect();
     sources.sort();
-    for entry in fs::read_dir(&include_dir).expect("glsl/include/ must exist").flatten() {
+    for entry in fs::read_dir(&include_dir)
+        .expect("glsl/include/ must exist")
+        .flatten()
+    {
         println!("cargo:rerun-if-changed={}", entry.path().display());
     }
 
@@ -28,7 +31,10 @@ fn main() {
     let mut failures = Vec::new();
     for src in &sources {
         println!("cargo:rerun-if-changed={}", src.display());
-        let name = src.file_stem().and_then(|s| s.to_str()).expect("shader name");
+        let name = src
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .expect("shader name");
         let text = fs::read_to_string(src).expect("shader source readable");
         let mut options = shaderc::CompileOptions::new().expect("shaderc options");
         options.set_target_env(

@@ -154,7 +154,14 @@ pub fn render(ctx: &Arc<Context>, env: &EnvMap, settings: &RenderSettings) -> Re
         (None, Some(b)) => b,
         (None, None) => unreachable!("one lobe source is always set"),
     };
-    let shade = ShadePass::new(ctx, settings.shade, &gbuffer, lobe_buffer, &table, &env_image)?;
+    let shade = ShadePass::new(
+        ctx,
+        settings.shade,
+        &gbuffer,
+        lobe_buffer,
+        &table,
+        &env_image,
+    )?;
     let mut timestamps = Timestamps::new(ctx, 8)?;
     let wall_s = ctx.submit_and_wait(|cmd| {
         timestamps.reset(cmd);

@@ -132,7 +132,11 @@ mod tests {
         ];
         save_lobes(&path, &lobes).unwrap();
         assert_eq!(load_lobes(&path).unwrap(), lobes);
-        std::fs::write(&path, r#"{"lobes": [{"axis": [0,0,2], "sharpness": 1, "amplitude": [1,1,1]}]}"#).unwrap();
+        std::fs::write(
+            &path,
+            r#"{"lobes": [{"axis": [0,0,2], "sharpness": 1, "amplitude": [1,1,1]}]}"#,
+        )
+        .unwrap();
         let e = load_lobes(&path).unwrap_err().to_string();
         assert!(e.contains("lobes.json") && e.contains("unit"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();

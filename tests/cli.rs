@@ -21,9 +21,15 @@ fn temp_dir(name: &str) -> PathBuf {
 fn fails(args: &[&str], needles: &[&str], dir: &Path) {
     let out = bin().args(args).output().expect("run sgcloth");
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "{args:?} should fail; stderr: {stderr}");
+    assert!(
+        !out.status.success(),
+        "{args:?} should fail; stderr: {stderr}"
+    );
     for n in needles {
-        assert!(stderr.contains(n), "{args:?}: stderr should name {n:?}:\n{stderr}");
+        assert!(
+            stderr.contains(n),
+            "{args:?}: stderr should name {n:?}:\n{stderr}"
+        );
     }
     let left: Vec<_> = std::fs::read_dir(dir)
         .expect("read dir")
@@ -55,7 +61,13 @@ fn bad_inputs_fail_cleanly() {
     // Missing file.
     let missing = dir.join("input-missing.exr");
     fails(
-        &["render", "--env", missing.to_str().expect("utf8"), "--out", out_s],
+        &[
+            "render",
+            "--env",
+            missing.to_str().expect("utf8"),
+            "--out",
+            out_s,
+        ],
         &["input-missing.exr"],
         &dir,
     );
@@ -64,7 +76,13 @@ fn bad_inputs_fail_cleanly() {
     let truncated = dir.join("input-truncated.exr");
     std::fs::write(&truncated, &bytes[..bytes.len() / 2]).expect("write");
     fails(
-        &["render", "--env", truncated.to_str().expect("utf8"), "--out", out_s],
+        &[
+            "render",
+            "--env",
+            truncated.to_str().expect("utf8"),
+            "--out",
+            out_s,
+        ],
         &["input-truncated.exr"],
         &dir,
     );
@@ -72,14 +90,26 @@ fn bad_inputs_fail_cleanly() {
     let odd = dir.join("input-3x2.exr");
     write_map(&odd, 3, 2, |_, _| [1.0; 3]);
     fails(
-        &["render", "--env", odd.to_str().expect("utf8"), "--out", out_s],
+        &[
+            "render",
+            "--env",
+            odd.to_str().expect("utf8"),
+            "--out",
+            out_s,
+        ],
         &["input-3x2.exr", "3x2"],
         &dir,
     );
     // NaN and Inf texels.
     for (name, v) in [("nan", f32::NAN), ("inf", f32::INFINITY)] {
         let p = dir.join(format!("input-{name}.exr"));
-        write_map(&p, 16, 8, |x, y| if x == 5 && y == 3 { [v, 1.0, 1.0] } else { [1.0; 3] });
+        write_map(&p, 16, 8, |x, y| {
+            if x == 5 && y == 3 {
+                [v, 1.0, 1.0]
+            } else {
+                [1.0; 3]
+            }
+        });
         fails(
             &["render", "--env", p.to_str().expect("utf8"), "--out", out_s],
             &[&format!("input-{name}.exr"), "(5, 3)"],
@@ -98,7 +128,9 @@ fn bad_inputs_fail_cleanly() {
         ("--fabric", "velvet", "velvet"),
     ] {
         fails(
-            &["render", "--env", good_s, "--size", "8x8", flag, value, "--out", out_s],
+            &[
+                "render", "--env", good_s, "--size", "8x8", flag, value, "--out", out_s,
+            ],
             &[name],
             &dir,
         );
@@ -106,13 +138,23 @@ fn bad_inputs_fail_cleanly() {
     // Lobe counts 0 and 65.
     for n in ["0", "65"] {
         fails(
-            &["render", "--env", good_s, "--size", "8x8", "--lobes", n, "--out", out_s],
+            &[
+                "render", "--env", good_s, "--size", "8x8", "--lobes", n, "--out", out_s,
+            ],
             &["lobes", n],
             &dir,
         );
         let json = dir.join("lobes.json");
         fails(
-            &["fit", "--env", good_s, "--lobes", n, "--out", json.to_str().expect("utf8")],
+            &[
+                "fit",
+                "--env",
+                good_s,
+                "--lobes",
+                n,
+                "--out",
+                json.to_str().expect("utf8"),
+            ],
             &["lobes", n],
             &dir,
         );
@@ -122,8 +164,15 @@ fn bad_inputs_fail_cleanly() {
     std::fs::write(&bad_lobes, "{\"lobes\": [}").expect("write");
     fails(
         &[
-            "render", "--env", good_s, "--size", "8x8", "--lobes-file",
-            bad_lobes.to_str().expect("utf8"), "--out", out_s,
+            "render",
+            "--env",
+            good_s,
+            "--size",
+            "8x8",
+            "--lobes-file",
+            bad_lobes.to_str().expect("utf8"),
+            "--out",
+            out_s,
         ],
         &["input-lobes.json"],
         &dir,
@@ -135,7 +184,15 @@ fn bad_inputs_fail_cleanly() {
         &dir,
     );
     fails(
-        &["render", "--env", good_s, "--size", "8x8", "--out", "/nonexistent-dir/x.exr"],
+        &[
+            "render",
+            "--env",
+            good_s,
+            "--size",
+            "8x8",
+            "--out",
+            "/nonexistent-dir/x.exr",
+        ],
         &["nonexistent-dir"],
         &dir,
     );
@@ -148,16 +205,32 @@ fn render_and_fit_write_their_outputs() {
     let env = dir.join("input-sky.exr");
     write_map(&env, 64, 32, |x, y| {
         let sky = 0.5 + y as f32 / 32.0;
-        if (x, y) == (20, 8) { [5e3, 5e3, 4e3] } else { [sky, sky, 1.2 * sky] }
+        if (x, y) == (20, 8) {
+            [5e3, 5e3, 4e3]
+        } else {
+            [sky, sky, 1.2 * sky]
+        }
     });
     let env_s = env.to_str().expect("utf8");
     let json = dir.join("lobes.json");
     let out = bin()
-        .args(["fit", "--env", env_s, "--lobes", "4", "--out", json.to_str().expect("utf8")])
+        .args([
+            "fit",
+            "--env",
+            env_s,
+            "--lobes",
+            "4",
+            "--out",
+            json.to_str().expect("utf8"),
+        ])
         .output()
         .expect("run");
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(stdout.contains("relative error"), "{stdout}");
     let lobes = sgcloth::sg::load_lobes(&json).expect("lobes written");
     assert_eq!(lobes.len(), 4);
@@ -165,15 +238,32 @@ fn render_and_fit_write_their_outputs() {
     let exr = dir.join("render.exr");
     let out = bin()
         .args([
-            "render", "--env", env_s, "--shape", "drape", "--size", "24x16", "--fabric",
-            "satin-charmeuse", "--lobes-file", json.to_str().expect("utf8"), "--out",
+            "render",
+            "--env",
+            env_s,
+            "--shape",
+            "drape",
+            "--size",
+            "24x16",
+            "--fabric",
+            "satin-charmeuse",
+            "--lobes-file",
+            json.to_str().expect("utf8"),
+            "--out",
             exr.to_str().expect("utf8"),
         ])
         .output()
         .expect("run");
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert!(stdout.contains("gpu shade"), "render prints pass times: {stdout}");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("gpu shade"),
+        "render prints pass times: {stdout}"
+    );
     assert!(exr.exists() && dir.join("render.png").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -189,8 +279,21 @@ fn help_explains_every_option() {
     let out = bin().args(["render", "--help"]).output().expect("run");
     let text = String::from_utf8_lossy(&out.stdout);
     for opt in [
-        "--env", "--gbuffer", "--shape", "--size", "--fabric", "--eta", "--albedo", "--kd",
-        "--gamma-s", "--gamma-v", "--lobes", "--lobes-file", "--intervals", "--out", "--device",
+        "--env",
+        "--gbuffer",
+        "--shape",
+        "--size",
+        "--fabric",
+        "--eta",
+        "--albedo",
+        "--kd",
+        "--gamma-s",
+        "--gamma-v",
+        "--lobes",
+        "--lobes-file",
+        "--intervals",
+        "--out",
+        "--device",
     ] {
         assert!(text.contains(opt), "render --help lacks {opt}");
     }

@@ -35,7 +35,10 @@ fn a_sun_gets_its_own_lobe() {
     let sun_dir = EnvMap::direction(w, h, si, sj);
     let sun_energy = 1e5 * EnvMap::solid_angle(w, h, sj);
     let (result, ms) = common::with_gpu(|ctx| fit(ctx, &env, FitConfig::default()).expect("fit"));
-    println!("fit {ms:.1} ms, relative error {:.4}", result.relative_error);
+    println!(
+        "fit {ms:.1} ms, relative error {:.4}",
+        result.relative_error
+    );
     let sun = result
         .lobes
         .iter()
@@ -51,9 +54,21 @@ fn a_sun_gets_its_own_lobe() {
     );
     // The fit grid is 128x64 (2.8 deg texels): the lobe sits within a texel of the sun.
     assert!(angle < 2.0, "sun lobe {angle} deg away");
-    assert!(sun.sharpness > 300.0, "sun lobe too broad: {}", sun.sharpness);
-    assert!((energy / sun_energy - 1.0).abs() < 0.1, "sun energy ratio {}", energy / sun_energy);
-    assert!(result.relative_error < 0.05, "fit error {}", result.relative_error);
+    assert!(
+        sun.sharpness > 300.0,
+        "sun lobe too broad: {}",
+        sun.sharpness
+    );
+    assert!(
+        (energy / sun_energy - 1.0).abs() < 0.1,
+        "sun energy ratio {}",
+        energy / sun_energy
+    );
+    assert!(
+        result.relative_error < 0.05,
+        "fit error {}",
+        result.relative_error
+    );
 }
 
 #[test]
@@ -62,25 +77,38 @@ fn fit_is_deterministic_and_improves_with_lobes() {
     let (a, b, errors) = common::with_gpu(|ctx| {
         let a = fit(ctx, &env, FitConfig::default()).expect("fit").0;
         let b = fit(ctx, &env, FitConfig::default()).expect("fit").0;
-        let errors: Vec<(usize, f64)> = [1usize, 4, 16, 64]
-            .iter()
-            .map(|&j| {
-                let r = fit(ctx, &env, FitConfig { lobes: j, ..FitConfig::default() })
+        let errors: Vec<(usize, f64)> =
+            [1usize, 4, 16, 64]
+                .iter()
+                .map(|&j| {
+                    let r = fit(
+                        ctx,
+                        &env,
+                        FitConfig {
+                            lobes: j,
+                            ..FitConfig::default()
+                        },
+                    )
                     .expect("fit")
                     .0;
-                assert_eq!(r.lobes.len(), j);
-                assert!(r.lobes.iter().all(|l| l.sharpness > 0.0
-                    && l.amplitude.iter().all(|m| m.is_finite() && *m >= 0.0)));
-                (j, r.relative_error)
-            })
-            .collect();
+                    assert_eq!(r.lobes.len(), j);
+                    assert!(r.lobes.iter().all(|l| l.sharpness > 0.0
+                        && l.amplitude.iter().all(|m| m.is_finite() && *m >= 0.0)));
+                    (j, r.relative_error)
+                })
+                .collect();
         (a, b, errors)
     });
     assert_eq!(a.lobes, b.lobes, "two fits of one map differ");
     assert_eq!(a.relative_error, b.relative_error);
     println!("errors by lobe count: {errors:?}");
     for w in errors.windows(2) {
-        assert!(w[1].1 <= w[0].1 * 1.01, "error grew from {:?} to {:?}", w[0], w[1]);
+        assert!(
+            w[1].1 <= w[0].1 * 1.01,
+            "error grew from {:?} to {:?}",
+            w[0],
+            w[1]
+        );
     }
 }
 
@@ -88,10 +116,23 @@ fn fit_is_deterministic_and_improves_with_lobes() {
 fn tiny_and_constant_maps_fit() {
     common::with_gpu(|ctx| {
         let tiny = EnvMap::constant(2, 1, [1.0, 2.0, 3.0]);
-        let r = fit(ctx, &tiny, FitConfig { lobes: 3, ..FitConfig::default() }).expect("2x1 fit").0;
+        let r = fit(
+            ctx,
+            &tiny,
+            FitConfig {
+                lobes: 3,
+                ..FitConfig::default()
+            },
+        )
+        .expect("2x1 fit")
+        .0;
         assert!(r.relative_error.is_finite());
         let black = EnvMap::constant(16, 8, [0.0; 3]);
         let r = fit(ctx, &black, FitConfig::default()).expect("black fit").0;
-        assert!(r.lobes.iter().all(|l| l.amplitude == [0.0; 3]), "{:?}", r.lobes);
+        assert!(
+            r.lobes.iter().all(|l| l.amplitude == [0.0; 3]),
+            "{:?}",
+            r.lobes
+        );
     });
 }

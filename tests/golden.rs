@@ -28,8 +28,11 @@ fn lum(p: [f32; 4]) -> f64 {
 fn sphere_linen_matches_golden() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let golden = root.join("tests/golden/sphere_linen_48.exr");
-    let env = envmap::load(&root.join("assets/envmaps/sunrise.exr"), NonFinitePolicy::Error)
-        .expect("bundled map");
+    let env = envmap::load(
+        &root.join("assets/envmaps/sunrise.exr"),
+        NonFinitePolicy::Error,
+    )
+    .expect("bundled map");
     let (w, h) = (48, 48);
     let out = common::with_gpu(|ctx| {
         render(

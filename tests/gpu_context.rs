@@ -13,7 +13,10 @@ fn unknown_device_name_is_a_clear_error() {
     .err()
     .expect("no device should match");
     let text = e.to_string();
-    assert!(text.contains("no-such-gpu-xyz") && text.contains("devices present"), "{text}");
+    assert!(
+        text.contains("no-such-gpu-xyz") && text.contains("devices present"),
+        "{text}"
+    );
 }
 
 #[test]

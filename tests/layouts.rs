@@ -46,7 +46,12 @@ fn struct_offsets(spv: &[u8]) -> HashMap<String, Vec<Vec<(String, u32)>>> {
         members.sort();
         let named = members
             .iter()
-            .map(|(m, off)| (member_names.get(&(id, *m)).cloned().unwrap_or_default(), *off))
+            .map(|(m, off)| {
+                (
+                    member_names.get(&(id, *m)).cloned().unwrap_or_default(),
+                    *off,
+                )
+            })
             .collect();
         out.entry(name.clone()).or_default().push(named);
     }
@@ -81,32 +86,75 @@ fn shared_structs_match_their_glsl_twins() {
             "shade",
             spirv::SHADE,
             vec![
-                layout!(GpuLobe { axis_sharpness, amplitude }),
-                layout!(GpuGBufferTexel { normal_coverage, tangent, view }),
-                layout!(ShadeParams { albedo_kd, fabric, table_lambda, dims }),
+                layout!(GpuLobe {
+                    axis_sharpness,
+                    amplitude
+                }),
+                layout!(GpuGBufferTexel {
+                    normal_coverage,
+                    tangent,
+                    view
+                }),
+                layout!(ShadeParams {
+                    albedo_kd,
+                    fabric,
+                    table_lambda,
+                    dims
+                }),
             ],
         ),
         (
             "azimuthal_table",
             spirv::AZIMUTHAL_TABLE,
-            vec![layout!(TableParams { lambda_range, sizes })],
+            vec![layout!(TableParams {
+                lambda_range,
+                sizes
+            })],
         ),
         (
             "sg_fit",
             spirv::SG_FIT,
             vec![
-                layout!(GpuLobe { axis_sharpness, amplitude }),
-                layout!(FitTexel { radiance_weight, direction }),
-                layout!(FitLobeState { p0, p1, m0, m1, v0, v1 }),
-                layout!(FitParams { dims, source, adam, limits }),
+                layout!(GpuLobe {
+                    axis_sharpness,
+                    amplitude
+                }),
+                layout!(FitTexel {
+                    radiance_weight,
+                    direction
+                }),
+                layout!(FitLobeState {
+                    p0,
+                    p1,
+                    m0,
+                    m1,
+                    v0,
+                    v1
+                }),
+                layout!(FitParams {
+                    dims,
+                    source,
+                    adam,
+                    limits
+                }),
             ],
         ),
         (
             "gbuffer",
             spirv::GBUFFER,
             vec![
-                layout!(GpuGBufferTexel { normal_coverage, tangent, view }),
-                layout!(GBufferParams { eye_tan, forward_aspect, right, up, dims }),
+                layout!(GpuGBufferTexel {
+                    normal_coverage,
+                    tangent,
+                    view
+                }),
+                layout!(GBufferParams {
+                    eye_tan,
+                    forward_aspect,
+                    right,
+                    up,
+                    dims
+                }),
             ],
         ),
     ];
@@ -115,7 +163,11 @@ fn shared_structs_match_their_glsl_twins() {
             check(spv, shader, name, &fields);
             // vec4-sized members: the std430 size is the last offset + 16.
             let last = fields.last().map(|f| f.1).unwrap_or(0);
-            assert_eq!(size, last + 16, "{name}: size {size} vs last member at {last}");
+            assert_eq!(
+                size,
+                last + 16,
+                "{name}: size {size} vs last member at {last}"
+            );
         }
     }
 }

@@ -18,7 +18,9 @@ use sgcloth::reference::model::FibreFrame;
 use sgcloth::render::{render, GBufferInput, LobeSource, RenderSettings};
 
 fn asset(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/envmaps").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("assets/envmaps")
+        .join(name)
 }
 
 fn lum(c: [f64; 3]) -> f64 {
@@ -39,7 +41,11 @@ fn sphere_points(n: usize) -> Vec<([f64; 3], [f64; 3], [f64; 3])> {
             let p = [x, y, (1.0 - r2).sqrt()];
             let theta = p[1].acos();
             let phi = p[2].atan2(p[0]);
-            let t = [theta.cos() * phi.cos(), -theta.sin(), theta.cos() * phi.sin()];
+            let t = [
+                theta.cos() * phi.cos(),
+                -theta.sin(),
+                theta.cos() * phi.sin(),
+            ];
             out.push((p, t, [0.0, 0.0, 1.0]));
         }
     }

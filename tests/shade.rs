@@ -162,7 +162,10 @@ fn gpu_shading_matches_twin_and_sg_lit_integral() {
             let exact = sg_lit(&lobes, &fabric, &frame, c.view, Accuracy::default());
             let g = gpu.rgba[i];
             let g = [g[0] as f64, g[1] as f64, g[2] as f64];
-            assert!(g.iter().all(|v| v.is_finite() && *v >= 0.0), "case {i}: {g:?}");
+            assert!(
+                g.iter().all(|v| v.is_finite() && *v >= 0.0),
+                "case {i}: {g:?}"
+            );
             let e_twin = common::rel(lum(g), lum(twin), 1e-6 + 1e-4 * lum(twin));
             let e_method = common::rel(lum(twin), lum(exact), 1e-6);
             sq_method += e_method * e_method;
@@ -192,10 +195,20 @@ fn gpu_shading_matches_twin_and_sg_lit_integral() {
             describe(worst_method.1)
         );
         // fp32 arithmetic, A&S erf/Bessel, texture filtering: measured worst 0 on lavapipe.
-        assert!(worst_twin.0 < 2e-3, "GPU vs twin {:.3e} at {}", worst_twin.0, describe(worst_twin.1));
+        assert!(
+            worst_twin.0 < 2e-3,
+            "GPU vs twin {:.3e} at {}",
+            worst_twin.0,
+            describe(worst_twin.1)
+        );
         // The method's own error at 4 intervals (METHOD.md §3): bounds set from the measured
         // values on lavapipe with margin.
         assert!(rmse < 0.10, "SG method RMSE {:.3}", rmse);
-        assert!(worst_method.0 < 0.30, "SG method worst {:.3} at {}", worst_method.0, describe(worst_method.1));
+        assert!(
+            worst_method.0 < 0.30,
+            "SG method worst {:.3} at {}",
+            worst_method.0,
+            describe(worst_method.1)
+        );
     }
 }

@@ -26,4 +26,3 @@ fn a_validation_error_is_caught() {
         &after[before..]
     );
 }
-

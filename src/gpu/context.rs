@@ -280,7 +280,10 @@ impl Context {
         Ok(Arc::new(ctx))
     }
 
-    fn pick_device(instance: &ash::Instance, wanted: Option<&str>) -> Result<(vk::PhysicalDevice, u32)> {
+    fn pick_device(
+        instance: &ash::Instance,
+        wanted: Option<&str>,
+    ) -> Result<(vk::PhysicalDevice, u32)> {
         // SAFETY: plain enumeration.
         let devices = unsafe { instance.enumerate_physical_devices() }?;
         let mut candidates = Vec::new();
@@ -404,7 +407,10 @@ impl Context {
 
     /// Records commands into a fresh primary command buffer, submits them, and waits.
     /// Returns the host wall time from submit to fence signal, in seconds.
-    pub fn submit_and_wait(&self, record: impl FnOnce(vk::CommandBuffer) -> Result<()>) -> Result<f64> {
+    pub fn submit_and_wait(
+        &self,
+        record: impl FnOnce(vk::CommandBuffer) -> Result<()>,
+    ) -> Result<f64> {
         let info = vk::CommandBufferAllocateInfo::default()
             .command_pool(self.command_pool)
             .level(vk::CommandBufferLevel::PRIMARY)
@@ -420,7 +426,10 @@ impl Context {
             // SAFETY: recording.
             unsafe { self.device.end_command_buffer(cmd) }?;
             // SAFETY: valid device.
-            let fence = unsafe { self.device.create_fence(&vk::FenceCreateInfo::default(), None) }?;
+            let fence = unsafe {
+                self.device
+                    .create_fence(&vk::FenceCreateInfo::default(), None)
+            }?;
             let cmds = [cmd];
             let submit = [vk::SubmitInfo::default().command_buffers(&cmds)];
             let start = std::time::Instant::now();

@@ -232,7 +232,12 @@ impl ComputePipeline {
     /// Records a dispatch of `groups` workgroups with `push` as push constants, inside a
     /// debug label carrying the pipeline's name.
     pub fn dispatch(&self, cmd: vk::CommandBuffer, groups: [u32; 3], push: &[u8]) {
-        assert_eq!(push.len() as u32, self.push_size, "{}: push constant size", self.name);
+        assert_eq!(
+            push.len() as u32,
+            self.push_size,
+            "{}: push constant size",
+            self.name
+        );
         let d = &self.ctx.device;
         self.ctx.begin_label(cmd, &self.name);
         // SAFETY: cmd is recording; the set was bound with `bind`.

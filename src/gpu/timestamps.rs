@@ -45,7 +45,10 @@ impl Timestamps {
 
     /// Records the start of pass `name`.
     pub fn begin(&mut self, cmd: vk::CommandBuffer, name: &str) {
-        assert!((self.names.len() as u32) < self.capacity, "timestamp pool full");
+        assert!(
+            (self.names.len() as u32) < self.capacity,
+            "timestamp pool full"
+        );
         let q = self.names.len() as u32 * 2;
         self.names.push(name.to_string());
         // SAFETY: cmd is recording; the query was reset.

@@ -61,7 +61,9 @@ impl TableConfig {
                 return Err(Error::param(name, v, "must lie in 2..=4096"));
             }
         }
-        if !(self.lambda_min > 0.0 && self.lambda_max > self.lambda_min && self.lambda_max.is_finite())
+        if !(self.lambda_min > 0.0
+            && self.lambda_max > self.lambda_min
+            && self.lambda_max.is_finite())
         {
             return Err(Error::param(
                 "table lambda range",
@@ -160,8 +162,13 @@ impl AzimuthalTable {
 
     /// Reads the table back: `N_p` at `[p - 1][u_index][lambda_index]`.
     pub fn read(&self) -> Result<Vec<Vec<Vec<f32>>>> {
-        let texels = self.image.download(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)?;
-        let (w, h) = (self.config.lambda_samples as usize, self.config.u_samples as usize);
+        let texels = self
+            .image
+            .download(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)?;
+        let (w, h) = (
+            self.config.lambda_samples as usize,
+            self.config.u_samples as usize,
+        );
         let mut out = vec![vec![vec![0.0f32; w]; h]; TABLE_MAX_POWER as usize];
         for p in 0..TABLE_MAX_POWER as usize {
             let (layer, channel) = (p / 4, p % 4);

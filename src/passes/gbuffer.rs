@@ -68,13 +68,22 @@ impl Camera {
                 "eye must differ from target and fov lie in [1, 179) degrees",
             ));
         }
-        let world_up = if forward.y.abs() > 0.999 { Vec3::Z } else { Vec3::Y };
+        let world_up = if forward.y.abs() > 0.999 {
+            Vec3::Z
+        } else {
+            Vec3::Y
+        };
         let right = forward.cross(world_up).normalize();
         let up = right.cross(forward);
         let tan_half = (self.fov_y_deg.to_radians() * 0.5).tan();
         Ok(GBufferParams {
             eye_tan: [self.eye.x, self.eye.y, self.eye.z, tan_half],
-            forward_aspect: [forward.x, forward.y, forward.z, width as f32 / height as f32],
+            forward_aspect: [
+                forward.x,
+                forward.y,
+                forward.z,
+                width as f32 / height as f32,
+            ],
             right: [right.x, right.y, right.z, 0.0],
             up: [up.x, up.y, up.z, 0.0],
             dims: [width, height, shape.id(), 0],

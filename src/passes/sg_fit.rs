@@ -130,7 +130,13 @@ impl SgFit {
             storage,
             MemoryLocation::GpuOnly,
         )?;
-        let scratch = Buffer::new(ctx, "sg_fit scratch", n * 16, storage, MemoryLocation::GpuOnly)?;
+        let scratch = Buffer::new(
+            ctx,
+            "sg_fit scratch",
+            n * 16,
+            storage,
+            MemoryLocation::GpuOnly,
+        )?;
         let lobes = Buffer::new(
             ctx,
             "sg_fit lobes",
@@ -188,7 +194,11 @@ impl SgFit {
             ])?;
             pipelines.push(p);
         }
-        let mean = (env.texels.iter().map(|t| (t[0] + t[1] + t[2]) as f64).sum::<f64>()
+        let mean = (env
+            .texels
+            .iter()
+            .map(|t| (t[0] + t[1] + t[2]) as f64)
+            .sum::<f64>()
             / (3.0 * env.texels.len().max(1) as f64)) as f32;
         Ok(SgFit {
             config,
@@ -238,7 +248,11 @@ impl SgFit {
         let p0 = self.params(0);
         let push = |s: u32| bytemuck::bytes_of(&self.params(s)).to_vec();
         timestamps.begin(cmd, "sg fit");
-        self.pipelines[0].dispatch(cmd, [groups(n, WORKGROUP_1D), 1, 1], bytemuck::bytes_of(&p0));
+        self.pipelines[0].dispatch(
+            cmd,
+            [groups(n, WORKGROUP_1D), 1, 1],
+            bytemuck::bytes_of(&p0),
+        );
         compute_barrier(ctx, cmd);
         self.pipelines[1].dispatch(cmd, [1, 1, 1], bytemuck::bytes_of(&p0));
         compute_barrier(ctx, cmd);

@@ -158,7 +158,12 @@ impl ShadePass {
                 0.0,
             ],
             table_lambda: self.table.shader_range(),
-            dims: [self.width, self.height, lobe_count.min(MAX_LOBES) as u32, flags],
+            dims: [
+                self.width,
+                self.height,
+                lobe_count.min(MAX_LOBES) as u32,
+                flags,
+            ],
         };
         timestamps.begin(cmd, "shade");
         self.pipeline.dispatch(

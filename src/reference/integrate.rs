@@ -169,9 +169,7 @@ pub fn brute_force_env_terms(
     wo: [f64; 3],
 ) -> Terms {
     assert!(
-        dirs.width == env.width
-            && dirs.height == env.height
-            && env.texels.len() == dirs.dirs.len(),
+        dirs.width == env.width && dirs.height == env.height && env.texels.len() == dirs.dirs.len(),
         "EnvDirections for {}x{} used with a {}x{} map of {} texels",
         dirs.width,
         dirs.height,
@@ -199,7 +197,8 @@ pub fn brute_force_env_terms(
         let theta_i = wt.atan2(cos_theta_i);
         let pi_ = [wn / cos_theta_i, wb / cos_theta_i];
         let c = 0.5 * (pi_[0] + view.perp[0]).hypot(pi_[1] + view.perp[1]);
-        let long = Longitudinal::with_cosines(fabric, theta_i, view.theta, cos_theta_i, view.cos_theta);
+        let long =
+            Longitudinal::with_cosines(fabric, theta_i, view.theta, cos_theta_i, view.cos_theta);
         let (frc, ft2) = azimuthal_factors(f0, long.cos_theta_d, c);
         let weight = cos_theta_i * dirs.solid_angle[idx / width];
         let (s, vg, vi) = (
@@ -305,9 +304,18 @@ fn integrate_lobe(
             }
             let cos_theta = theta.cos();
             let weight = w_theta * lobe_theta * cos_theta * cos_theta;
-            let long = Longitudinal::with_cosines(fabric, theta, view.theta, cos_theta, view.cos_theta);
+            let long =
+                Longitudinal::with_cosines(fabric, theta, view.theta, cos_theta, view.cos_theta);
             let lambda_phi = lambda * cos_theta * cos_theta_xi;
-            let (i_s, i_v) = phi_integrals(f0, long.cos_theta_d, lambda_phi, y_kink, y_spec, rule, split);
+            let (i_s, i_v) = phi_integrals(
+                f0,
+                long.cos_theta_d,
+                lambda_phi,
+                y_kink,
+                y_spec,
+                rule,
+                split,
+            );
             out.surface += weight * long.surface * i_s;
             out.volume_gaussian += weight * long.volume_gaussian * i_v;
             out.volume_isotropic += weight * long.volume_isotropic * i_v;
@@ -363,7 +371,10 @@ fn phi_integrals(
         1.0
     };
     let mut breaks = Breaks::new(-reach, reach);
-    breaks.graded(0.0, 0.5 * s, reach).point(y_kink).point(y_spec);
+    breaks
+        .graded(0.0, 0.5 * s, reach)
+        .point(y_kink)
+        .point(y_spec);
     let breaks = breaks.finish(MAX_PANEL_PHI);
     let (mut i_s, mut i_v) = (0.0, 0.0);
     for_each_panel(&breaks, split, |a, b| {
@@ -420,7 +431,15 @@ pub fn sg_lit_terms(
     for lobe in lobes {
         let axis = frame.angles(lobe.axis);
         let lambda = lobe.sharpness.max(0.0);
-        let s = integrate_lobe(fabric, &view, axis.theta, axis.phi, lambda, &rule, accuracy.split());
+        let s = integrate_lobe(
+            fabric,
+            &view,
+            axis.theta,
+            axis.phi,
+            lambda,
+            &rule,
+            accuracy.split(),
+        );
         total.add(&lobe_terms(fabric, s, lobe.amplitude));
     }
     total
@@ -563,7 +582,10 @@ mod tests {
                     }
                 }
                 let r = terms_rel(&got, &want);
-                assert!(r < 1e-9, "{name} view {to},{po}: fast {got:?}\n direct {want:?}\n rel {r:e}");
+                assert!(
+                    r < 1e-9,
+                    "{name} view {to},{po}: fast {got:?}\n direct {want:?}\n rel {r:e}"
+                );
             }
         }
     }
@@ -585,7 +607,11 @@ mod tests {
         let f = f_s_terms_dirs(&fab, &frame, d, wo).total();
         for k in 0..3 {
             let want = f[k] * env.texels[(j * w + i) as usize][k] as f64 * wgt;
-            assert!(rel(got[k], want) < 1e-12, "channel {k}: got {}, want {want}", got[k]);
+            assert!(
+                rel(got[k], want) < 1e-12,
+                "channel {k}: got {}, want {want}",
+                got[k]
+            );
         }
     }
 
@@ -596,7 +622,15 @@ mod tests {
                 let (frame, wo) = frame_and_view(to, po);
                 let a = directional_albedo_terms(&fab, &frame, wo, Accuracy::default());
                 let b = directional_albedo_terms(&fab, &frame, wo, Accuracy::default().doubled());
-                let c = directional_albedo_terms(&fab, &frame, wo, Accuracy { order: 20, split: 3 });
+                let c = directional_albedo_terms(
+                    &fab,
+                    &frame,
+                    wo,
+                    Accuracy {
+                        order: 20,
+                        split: 3,
+                    },
+                );
                 let (rab, rac) = (terms_rel(&a, &b), terms_rel(&a, &c));
                 assert!(
                     rab < 1e-9 && rac < 1e-9,
@@ -614,7 +648,11 @@ mod tests {
         // The midpoint rule of the map against the converged quadrature. Measured worst
         // relative error over the views below (see the assertion messages for each value):
         // the map error, O(h^2), shrinks about 4x per doubling of the map.
-        let tolerances = [(256u32, 128u32, 2e-2), (512, 256, 5e-3), (1024, 512, 1.5e-3)];
+        let tolerances = [
+            (256u32, 128u32, 2e-2),
+            (512, 256, 5e-3),
+            (1024, 512, 1.5e-3),
+        ];
         for (name, fab) in presets() {
             for (w, h, tol) in tolerances {
                 let env = EnvMap::constant(w, h, [1.0; 3]);
@@ -670,7 +708,11 @@ mod tests {
         let (w, h) = (512, 256);
         let dirs = EnvDirections::new(w, h);
         let cases: [(&str, Vec<Lobe>, f64); 3] = [
-            ("broad", vec![lobe([0.2, 1.0, 0.1], 2.0, [1.0, 0.5, 0.25])], 2e-3),
+            (
+                "broad",
+                vec![lobe([0.2, 1.0, 0.1], 2.0, [1.0, 0.5, 0.25])],
+                2e-3,
+            ),
             (
                 "two lobes",
                 vec![
@@ -679,7 +721,11 @@ mod tests {
                 ],
                 3e-3,
             ),
-            ("sharp", vec![lobe([0.7, 0.3, -0.5], 300.0, [50.0, 40.0, 30.0])], 1e-2),
+            (
+                "sharp",
+                vec![lobe([0.7, 0.3, -0.5], 300.0, [50.0, 40.0, 30.0])],
+                1e-2,
+            ),
         ];
         for (case, lobes, tol) in &cases {
             let env = sampled_sg_map(w, h, lobes);
@@ -716,7 +762,8 @@ mod tests {
                     for axis in [random, cone, near_axis, wo] {
                         let lobes = [lobe(axis, lambda, [1.0; 3])];
                         let a = sg_lit_terms(&lobes, &fab, &frame, wo, Accuracy::default());
-                        let b = sg_lit_terms(&lobes, &fab, &frame, wo, Accuracy::default().doubled());
+                        let b =
+                            sg_lit_terms(&lobes, &fab, &frame, wo, Accuracy::default().doubled());
                         let r = terms_rel(&a, &b);
                         worst = worst.max(r);
                         assert!(
@@ -745,18 +792,38 @@ mod tests {
             [c * v[0] - s * v[2], v[1], s * v[0] + c * v[2]]
         };
         let frame_r = FibreFrame::new(rot(frame.t), rot(frame.n)).unwrap();
-        let lobes_r = lobes.map(|l| Lobe { axis: rot(l.axis), ..l });
+        let lobes_r = lobes.map(|l| Lobe {
+            axis: rot(l.axis),
+            ..l
+        });
         for (name, fab) in presets() {
             let a = sg_lit(&lobes, &fab, &frame, wo, Accuracy::default());
             let b = sg_lit(&lobes_r, &fab, &frame_r, rot(wo), Accuracy::default());
             let sum: Vec<[f64; 3]> = lobes
                 .iter()
-                .map(|l| sg_lit(std::slice::from_ref(l), &fab, &frame, wo, Accuracy::default()))
+                .map(|l| {
+                    sg_lit(
+                        std::slice::from_ref(l),
+                        &fab,
+                        &frame,
+                        wo,
+                        Accuracy::default(),
+                    )
+                })
                 .collect();
             for k in 0..3 {
-                assert!(rel(a[k], b[k]) < 1e-9, "{name}[{k}]: {} vs rotated {}", a[k], b[k]);
+                assert!(
+                    rel(a[k], b[k]) < 1e-9,
+                    "{name}[{k}]: {} vs rotated {}",
+                    a[k],
+                    b[k]
+                );
                 let s = sum[0][k] + sum[1][k];
-                assert!(rel(a[k], s) < 1e-12, "{name}[{k}]: {} vs sum of lobes {s}", a[k]);
+                assert!(
+                    rel(a[k], s) < 1e-12,
+                    "{name}[{k}]: {} vs sum of lobes {s}",
+                    a[k]
+                );
             }
         }
     }
@@ -768,13 +835,25 @@ mod tests {
         let lobes = [lobe([0.0, 1.0, 0.0], 10.0, [1.0; 3])];
         // View exactly along the thread: still finite (the integrand stays bounded).
         let on_axis = sg_lit(&lobes, &fab, &frame, frame.t, Accuracy::default());
-        assert!(on_axis.iter().all(|x| x.is_finite() && *x >= 0.0), "{on_axis:?}");
-        let nan = sg_lit(&lobes, &fab, &frame, [f64::NAN, 0.0, 0.0], Accuracy::default());
+        assert!(
+            on_axis.iter().all(|x| x.is_finite() && *x >= 0.0),
+            "{on_axis:?}"
+        );
+        let nan = sg_lit(
+            &lobes,
+            &fab,
+            &frame,
+            [f64::NAN, 0.0, 0.0],
+            Accuracy::default(),
+        );
         assert!(nan.iter().all(|x| x.is_nan()), "{nan:?}");
         let silly = Accuracy { order: 0, split: 0 };
         let v = sg_lit(&lobes, &fab, &frame, [0.0, 0.0, 1.0], silly);
         assert!(v.iter().all(|x| x.is_finite()), "{v:?}");
-        assert_eq!(sg_lit(&[], &fab, &frame, [0.0, 0.0, 1.0], Accuracy::default()), [0.0; 3]);
+        assert_eq!(
+            sg_lit(&[], &fab, &frame, [0.0, 0.0, 1.0], Accuracy::default()),
+            [0.0; 3]
+        );
     }
 
     /// Timings (run with `--ignored --nocapture`).
@@ -791,7 +870,10 @@ mod tests {
             for _ in 0..n {
                 acc += brute_force_env_terms(&dirs, &env, &fab, &frame, wo).total()[0];
             }
-            println!("{name}: brute_force_env 256x128 {:.2} ms/call ({acc:.3})", t.elapsed().as_secs_f64() * 1e3 / n as f64);
+            println!(
+                "{name}: brute_force_env 256x128 {:.2} ms/call ({acc:.3})",
+                t.elapsed().as_secs_f64() * 1e3 / n as f64
+            );
             for lambda in [1e-4, 30.0, 2000.0] {
                 for (to, po) in [(30.0, 40.0), (85.0, 10.0)] {
                     let (frame, wo) = frame_and_view(to, po);
@@ -807,7 +889,11 @@ mod tests {
             }
             let t = std::time::Instant::now();
             let v = directional_albedo(&fab, &frame, wo);
-            println!("{name}: directional_albedo {:.2} ms ({:.4e})", t.elapsed().as_secs_f64() * 1e3, v[0]);
+            println!(
+                "{name}: directional_albedo {:.2} ms ({:.4e})",
+                t.elapsed().as_secs_f64() * 1e3,
+                v[0]
+            );
         }
     }
 }

@@ -51,8 +51,9 @@ impl TableAzimuthal {
                         let u = PI * i as f64 / (height - 1) as f64;
                         (0..width)
                             .map(|k| {
-                                let l =
-                                    (ln_min + k as f64 * (ln_max - ln_min) / (width - 1) as f64).exp();
+                                let l = (ln_min
+                                    + k as f64 * (ln_max - ln_min) / (width - 1) as f64)
+                                    .exp();
                                 super::azimuthal::n_p(p, l, u) as f32
                             })
                             .collect()
@@ -193,11 +194,19 @@ fn term_integral(
     az: &dyn Azimuthal,
 ) -> f64 {
     let iso = matches!(term, Term::Isotropic);
-    let beta = if iso { 0.0 } else { 1.0 / (4.0 * gamma * gamma) };
+    let beta = if iso {
+        0.0
+    } else {
+        1.0 / (4.0 * gamma * gamma)
+    };
     let precision = l.lambda + beta;
     let m = (l.lambda * l.theta_xi - beta * theta_o) / precision;
     let s = precision.powf(-0.5);
-    let kappa = if iso { 0.0 } else { l.lambda * beta / precision };
+    let kappa = if iso {
+        0.0
+    } else {
+        l.lambda * beta / precision
+    };
     let dt = l.theta_xi + theta_o;
     let mut scale = (-0.5 * kappa * dt * dt).exp();
     if !iso {
@@ -287,7 +296,17 @@ pub fn shade(
             u: super::model::wrap_angle(phi_xi - phi_o).abs(),
         };
         let t = |term, gamma| {
-            term_integral(term, gamma, theta_o, cos_theta_o, &l, f0, intervals, mode, az)
+            term_integral(
+                term,
+                gamma,
+                theta_o,
+                cos_theta_o,
+                &l,
+                f0,
+                intervals,
+                mode,
+                az,
+            )
         };
         let s = t(Term::Surface, fabric.gamma_s);
         let v = (1.0 - fabric.kd) * t(Term::Volume, fabric.gamma_v);
