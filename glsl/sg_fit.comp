@@ -50,6 +50,22 @@ float sg_shape(vec3 w, vec3 xi, float lambda) {
     return exp(-0.5 * lambda * dot(d, d));
 }
 
+// A lobe seen through a fit texel: the SG convolved with the texel's footprint, taken as a
+// Gaussian of variance s2 = omega / (2 pi) per axis (the Gaussian whose peak 1 / (2 pi s2)
+// equals the height 1 / omega of a box of area omega). The sharpness becomes
+// lambda' = lambda / (1 + lambda s2) and the peak scales by lambda' / lambda, so the lobe's
+// energy 2 pi mu / lambda is kept however sharp it is: a one-texel sun is matched by a lobe
+// of the right energy instead of one that falls between texel centres.
+float sg_on_texel(vec3 w, vec3 xi, float lambda, float s2) {
+    float scale = 1.0 / (1.0 + lambda * s2);
+    vec3 d = w - xi;
+    return scale * exp(-0.5 * lambda * scale * dot(d, d));
+}
+
+float footprint(FitTexel g) {
+    return g.radiance_weight.w / TWO_PI;
+}
+
 uint texel_count() {
     return pc.params.dims.x * pc.params.dims.y;
 }
@@ -146,11 +162,13 @@ void greedy() {
         barrier();
         // exp(lambda (cos r - 1)) = 1/2 on a cap of solid angle 2 pi (1 - cos r).
         float lambda = clamp(TWO_PI * log(2.0) / omega, exp(ln_min), exp(ln_max));
+        // The peak texel sees the lobe scaled by 1 / (1 + lambda s2).
+        mu *= 1.0 + lambda * footprint(grid[peak_i]);
         if (!(peak > 0.0)) {
             mu = vec3(0.0);
         }
         for (uint t = lid; t < n; t += wg) {
-            scratch[t].rgb -= mu * sg_shape(grid[t].direction.xyz, axis, lambda);
+            scratch[t].rgb -= mu * sg_on_texel(grid[t].direction.xyz, axis, lambda, footprint(grid[t]));
         }
         if (lid == 0u) {
             lobes[j].axis_sharpness = vec4(axis, lambda);
@@ -168,12 +186,14 @@ void greedy() {
     }
 }
 
-vec3 fitted(vec3 w) {
+vec3 fitted(FitTexel g) {
     vec3 sum = vec3(0.0);
     uint count = pc.params.dims.z;
+    float s2 = footprint(g);
     for (uint j = 0u; j < count; ++j) {
         GpuLobe l = lobes[j];
-        sum += l.amplitude.rgb * sg_shape(w, l.axis_sharpness.xyz, l.axis_sharpness.w);
+        sum += l.amplitude.rgb * sg_on_texel(g.direction.xyz, l.axis_sharpness.xyz,
+                                             l.axis_sharpness.w, s2);
     }
     return sum;
 }
@@ -185,7 +205,7 @@ void loss_grad() {
     }
     FitTexel g = grid[t];
     vec3 eps = vec3(pc.params.limits.z);
-    vec3 fit = fitted(g.direction.xyz);
+    vec3 fit = fitted(g);
     vec3 r = log(fit + eps) - log(g.radiance_weight.rgb + eps);
     // Normalised by the total solid angle 4 pi.
     scratch[t] = vec4(2.0 * g.radiance_weight.w / (4.0 * PI) * r / (fit + eps), 0.0);
@@ -200,20 +220,25 @@ void adam() {
     vec3 xi = l.axis_sharpness.xyz;
     float lambda = l.axis_sharpness.w;
     vec3 mu = l.amplitude.rgb;
-    // Gradient: d mu_c -> sum_t D_tc G_tc, d ln lambda -> sum D.G lambda (w.xi - 1),
-    // d xi -> sum D.G lambda w (projected onto the tangent plane of xi below).
+    // Gradient of the texel-filtered lobe v = a exp(-lambda a q), a = 1 / (1 + lambda s2),
+    // q = |w - xi|^2 / 2: d/d ln mu_c -> D_c mu_c v, d/d ln lambda -> (a - 1 - a lambda a q)
+    // D.mu v, d/d xi -> D.mu v lambda a w (projected onto the tangent plane of xi below).
     vec3 g_mu = vec3(0.0);
     float g_lambda = 0.0;
     vec3 g_xi = vec3(0.0);
     for (uint t = lid; t < n; t += wg) {
-        vec3 w = grid[t].direction.xyz;
+        FitTexel g = grid[t];
+        vec3 w = g.direction.xyz;
         vec3 d = w - xi;
-        float e = exp(-0.5 * lambda * dot(d, d));
-        vec3 dg = scratch[t].rgb * mu * e;
+        float a = 1.0 / (1.0 + lambda * footprint(g));
+        float q = 0.5 * dot(d, d);
+        float la = lambda * a;
+        float v = a * exp(-la * q);
+        vec3 dg = scratch[t].rgb * mu * v;
         float s = dg.r + dg.g + dg.b;
         g_mu += dg;
-        g_lambda += s * lambda * (-0.5 * dot(d, d));
-        g_xi += s * lambda * w;
+        g_lambda += s * (a - 1.0 - a * la * q);
+        g_xi += s * la * w;
     }
     float grads[7] = float[7](g_xi.x, g_xi.y, g_xi.z, g_lambda, g_mu.r, g_mu.g, g_mu.b);
     float total[7];
@@ -268,9 +293,12 @@ void gram() {
         GpuLobe lk = lobes[k];
         float sum = 0.0;
         for (uint t = 0u; t < n; ++t) {
-            vec3 w = grid[t].direction.xyz;
-            sum += grid[t].radiance_weight.w * sg_shape(w, li.axis_sharpness.xyz, li.axis_sharpness.w)
-                 * sg_shape(w, lk.axis_sharpness.xyz, lk.axis_sharpness.w);
+            FitTexel g = grid[t];
+            vec3 w = g.direction.xyz;
+            float s2 = footprint(g);
+            sum += g.radiance_weight.w
+                 * sg_on_texel(w, li.axis_sharpness.xyz, li.axis_sharpness.w, s2)
+                 * sg_on_texel(w, lk.axis_sharpness.xyz, lk.axis_sharpness.w, s2);
         }
         normal_eq[i * count + k] = sum;
     } else {
@@ -278,7 +306,8 @@ void gram() {
         for (uint t = 0u; t < n; ++t) {
             FitTexel g = grid[t];
             sum += g.radiance_weight.w * g.radiance_weight.rgb
-                 * sg_shape(g.direction.xyz, li.axis_sharpness.xyz, li.axis_sharpness.w);
+                 * sg_on_texel(g.direction.xyz, li.axis_sharpness.xyz, li.axis_sharpness.w,
+                               footprint(g));
         }
         uint base = count * count + 3u * i;
         normal_eq[base] = sum.r;
@@ -329,7 +358,7 @@ void fit_error() {
     float ref = 0.0;
     for (uint t = lid; t < n; t += wg) {
         FitTexel g = grid[t];
-        vec3 d = fitted(g.direction.xyz) - g.radiance_weight.rgb;
+        vec3 d = fitted(g) - g.radiance_weight.rgb;
         err += g.radiance_weight.w * dot(d, d);
         ref += g.radiance_weight.w * dot(g.radiance_weight.rgb, g.radiance_weight.rgb);
     }

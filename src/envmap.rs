@@ -457,8 +457,8 @@ fn sanitize(
                 path,
                 format!(
                     "{} texels are not finite ({} NaN, {} Inf); the first is texel \
-                     (column {}, row {}) = [{r}, {g}, {b}] (load with the Replace policy to \
-                     replace them by the mean of their neighbours)",
+                     (column {}, row {}) = [{r}, {g}, {b}] (the Replace policy, `sgcloth --fix-nonfinite`, \
+                     replaces them by the mean of their neighbours)",
                     non_finite.len(),
                     report.nan,
                     report.inf,

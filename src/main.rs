@@ -104,19 +104,19 @@ struct RenderArgs {
     #[arg(long, value_name = "NAME")]
     fabric: Option<String>,
     /// Refractive index (> 1).
-    #[arg(long, value_name = "F")]
+    #[arg(long, value_name = "F", allow_hyphen_values = true)]
     eta: Option<f64>,
     /// Volume albedo, each in [0, 1].
-    #[arg(long, value_name = "R,G,B")]
+    #[arg(long, value_name = "R,G,B", allow_hyphen_values = true)]
     albedo: Option<String>,
     /// Isotropic scattering fraction k_d in [0, 1].
-    #[arg(long, value_name = "F")]
+    #[arg(long, value_name = "F", allow_hyphen_values = true)]
     kd: Option<f64>,
     /// Surface reflection width gamma_s, degrees (> 0).
-    #[arg(long = "gamma-s", value_name = "DEG")]
+    #[arg(long = "gamma-s", value_name = "DEG", allow_hyphen_values = true)]
     gamma_s: Option<f64>,
     /// Volume scattering width gamma_v, degrees (> 0).
-    #[arg(long = "gamma-v", value_name = "DEG")]
+    #[arg(long = "gamma-v", value_name = "DEG", allow_hyphen_values = true)]
     gamma_v: Option<f64>,
     /// Number of SG lobes to fit (1..=64).
     #[arg(

@@ -40,7 +40,7 @@ fn fails(args: &[&str], needles: &[&str], dir: &Path) {
     assert!(left.is_empty(), "{args:?} left files behind: {left:?}");
 }
 
-fn write_map(path: &Path, w: usize, h: usize, f: impl Fn(usize, usize) -> [f32; 3]) {
+fn write_map(path: &Path, w: usize, h: usize, f: impl Fn(usize, usize) -> [f32; 3] + Sync) {
     use exr::prelude::*;
     write_rgb_file(path, w, h, |x, y| {
         let c = f(x, y);
@@ -112,7 +112,7 @@ fn bad_inputs_fail_cleanly() {
         });
         fails(
             &["render", "--env", p.to_str().expect("utf8"), "--out", out_s],
-            &[&format!("input-{name}.exr"), "(5, 3)"],
+            &[&format!("input-{name}.exr"), "column 5, row 3"],
             &dir,
         );
     }

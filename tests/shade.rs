@@ -194,18 +194,19 @@ fn gpu_shading_matches_twin_and_sg_lit_integral() {
             100.0 * worst_method.0,
             describe(worst_method.1)
         );
-        // fp32 arithmetic, A&S erf/Bessel, texture filtering: measured worst 0 on lavapipe.
+        // fp32 arithmetic, A&S erf/Bessel, texture filtering: measured worst 6.4e-5 on lavapipe.
         assert!(
             worst_twin.0 < 2e-3,
             "GPU vs twin {:.3e} at {}",
             worst_twin.0,
             describe(worst_twin.1)
         );
-        // The method's own error at 4 intervals (METHOD.md §3): bounds set from the measured
-        // values on lavapipe with margin.
-        assert!(rmse < 0.10, "SG method RMSE {:.3}", rmse);
+        // The method's own error at 4 intervals (METHOD.md §3), measured on lavapipe with
+        // graded breakpoints: linen RMSE 3.65%, worst 8.75% (0.5 deg from the axis); satin
+        // RMSE 2.0%, worst 3.8%. Uniform breakpoints gave 11.7% and 32%.
+        assert!(rmse < 0.06, "SG method RMSE {:.3}", rmse);
         assert!(
-            worst_method.0 < 0.30,
+            worst_method.0 < 0.15,
             "SG method worst {:.3} at {}",
             worst_method.0,
             describe(worst_method.1)

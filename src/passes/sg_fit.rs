@@ -10,6 +10,8 @@
 //! 3. Adam on all parameters (axis, ln lambda, ln mu) of a log-space loss
 //!    `sum_t w_t sum_c (ln(L^_tc + e) - ln(L_tc + e))^2`, so the sky is not drowned by the
 //!    sun, with a cosine-decayed learning rate.
+//!    Every comparison with the grid sees a lobe through the texel's footprint (the SG
+//!    convolved with a Gaussian of the texel's area), so energy is matched at any sharpness.
 //! 4. The amplitudes are re-solved by non-negative linear least squares (solid-angle
 //!    weighted) with axes and sharpness fixed, which restores the energy of every lobe.
 //! 5. The relative L2 error of the fit over the grid is measured.
