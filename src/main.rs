@@ -39,7 +39,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Render an image (EXR with R G B A, and a tone-mapped PNG beside it).
-    Render(RenderArgs),
+    Render(Box<RenderArgs>),
     /// Fit spherical Gaussian lobes to an environment map and save them as JSON.
     Fit(FitArgs),
 }

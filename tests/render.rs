@@ -6,11 +6,10 @@ mod common;
 
 use std::path::PathBuf;
 
-use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
+use sgcloth::envmap::{self, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
 use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::azimuthal_table::TableConfig;
-use sgcloth::passes::gbuffer::{Camera, Shape};
 use sgcloth::passes::sg_fit::FitConfig;
 use sgcloth::passes::shade::ShadeConfig;
 use sgcloth::reference::integrate::{brute_force_env_terms, EnvDirections};

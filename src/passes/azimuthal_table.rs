@@ -170,9 +170,9 @@ impl AzimuthalTable {
             self.config.u_samples as usize,
         );
         let mut out = vec![vec![vec![0.0f32; w]; h]; TABLE_MAX_POWER as usize];
-        for p in 0..TABLE_MAX_POWER as usize {
+        for (p, rows) in out.iter_mut().enumerate() {
             let (layer, channel) = (p / 4, p % 4);
-            for (i, row) in out[p].iter_mut().enumerate() {
+            for (i, row) in rows.iter_mut().enumerate() {
                 for (k, v) in row.iter_mut().enumerate() {
                     *v = texels[layer * w * h + i * w + k][channel];
                 }

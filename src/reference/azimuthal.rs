@@ -46,7 +46,7 @@ pub fn t_p(p: u32, lambda: f64, u: f64) -> f64 {
 
 /// [`t_p`] with a given rule and every panel split into `split` parts (convergence tests).
 fn t_p_refined(p: u32, lambda: f64, u: f64, rule: &GaussLegendre, split: usize) -> f64 {
-    if !(lambda >= 0.0) || !u.is_finite() {
+    if lambda.is_nan() || lambda < 0.0 || !u.is_finite() {
         return f64::NAN;
     }
     let y_kink = wrap_angle(PI - wrap_angle(u));
