@@ -2,7 +2,8 @@
 // thread tangent, and the unit direction toward the viewer per pixel.
 //   sphere: unit sphere at the origin, tangent along the meridians (d p / d theta).
 //   drape:  a hanging cloth z = h(x, y) on [-1.2, 1.2] x [-1, 1] with vertical folds, the
-//           warp (tangent) along d p / d y.
+//           warp (tangent) across the folds, along d p / d x. (Threads along the fold axis
+//           would not show the folds: the model depends on the tangent, not the normal.)
 // Background pixels get coverage 0 and view = -ray, so the shade pass can show the map.
 #version 460
 #include "common.glsl"
@@ -93,7 +94,7 @@ bool hit_drape(vec3 o, vec3 d, out vec3 n, out vec3 t) {
             if (inside_drape(p)) {
                 vec3 hg = drape_height(p.xy);
                 n = normalize(vec3(-hg.y, -hg.z, 1.0));
-                t = normalize(vec3(0.0, 1.0, hg.z));
+                t = normalize(vec3(1.0, 0.0, hg.y));
                 return true;
             }
         }

@@ -141,9 +141,10 @@ struct RenderArgs {
     /// Azimuthal table size: lambda samples x u samples.
     #[arg(long, value_name = "WxH", default_value = "128x64")]
     table_size: String,
-    /// Exposure multiplier for the PNG (the EXR is never scaled).
-    #[arg(long, value_name = "F", default_value_t = 1.0)]
-    exposure: f32,
+    /// Exposure multiplier for the PNG, or `auto` (the median luminance of the covered
+    /// pixels maps to 0.5). The EXR is never scaled.
+    #[arg(long, value_name = "F|auto", default_value = "auto")]
+    exposure: String,
     #[command(flatten)]
     fit: FitOptions,
     /// Output EXR path; a tone-mapped PNG is written beside it.
@@ -272,6 +273,7 @@ fn fit_config(lobes: usize, opts: &FitOptions) -> Result<FitConfig> {
 
 fn run_render(args: &RenderArgs) -> Result<()> {
     check_out_dir(&args.out)?;
+    exposure_for(&args.exposure, &[])?;
     let fabric = fabric_from(args)?;
     let lobes = match &args.lobes_file {
         Some(p) => LobeSource::Given(sg::load_lobes(p)?),
@@ -317,13 +319,35 @@ fn run_render(args: &RenderArgs) -> Result<()> {
         println!("gpu {name:<16} {ms:10.3} ms");
     }
     println!("host wall (submit to fence) {:.3} ms", out.wall_s * 1e3);
-    let png = sgcloth::output::write_render(&args.out, width, height, &out.rgba, args.exposure)?;
+    let exposure = exposure_for(&args.exposure, &out.rgba)?;
+    let png = sgcloth::output::write_render(&args.out, width, height, &out.rgba, exposure)?;
     println!("wrote {} and {}", args.out.display(), png.display());
     if let Some(p) = &args.save_lobes {
         sg::save_lobes(p, &out.lobes)?;
         println!("wrote {}", p.display());
     }
     Ok(())
+}
+
+/// The PNG exposure: a number, or `auto` from the median luminance of covered pixels.
+fn exposure_for(arg: &str, rgba: &[[f32; 4]]) -> Result<f32> {
+    if arg != "auto" {
+        return match arg.parse::<f32>() {
+            Ok(e) if e.is_finite() && e > 0.0 => Ok(e),
+            _ => bail!("invalid --exposure {arg:?}: expected a positive number or auto"),
+        };
+    }
+    let mut lum: Vec<f32> = rgba
+        .iter()
+        .filter(|p| p[3] > 0.0)
+        .map(|p| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2])
+        .filter(|l| l.is_finite() && *l > 0.0)
+        .collect();
+    if lum.is_empty() {
+        return Ok(1.0);
+    }
+    lum.sort_by(f32::total_cmp);
+    Ok(0.5 / lum[lum.len() / 2])
 }
 
 fn run_fit(args: &FitArgs) -> Result<()> {

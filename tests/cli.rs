@@ -298,3 +298,75 @@ fn help_explains_every_option() {
         assert!(text.contains(opt), "render --help lacks {opt}");
     }
 }
+
+#[test]
+fn gbuffer_exr_renders_with_coverage() {
+    use sgcloth::gbuffer::{GBuffer, GBufferTexel};
+    let dir = temp_dir("gbuffer");
+    let env = dir.join("input-env.exr");
+    write_map(&env, 32, 16, |_, y| [1.0 + y as f32 * 0.1; 3]);
+    // 4x2: covered texels, one background, one with a NaN tangent, one zero tangent.
+    let covered = GBufferTexel {
+        normal: [0.0, 0.0, 1.0],
+        tangent: [1.0, 0.2, 0.0],
+        view: [0.0, 0.3, 1.0],
+        coverage: 1.0,
+    };
+    let mut texels = vec![covered; 8];
+    texels[1].coverage = 0.0;
+    texels[2].tangent = [f32::NAN, 0.0, 0.0];
+    texels[3].tangent = [0.0; 3];
+    texels[5].normal = texels[5].tangent; // tangent parallel to the normal
+    let gb = GBuffer {
+        width: 4,
+        height: 2,
+        texels,
+        invalid: 0,
+    };
+    let gpath = dir.join("input-gbuffer.exr");
+    gb.save(&gpath).expect("save G-buffer");
+    let exr = dir.join("shaded.exr");
+    let out = bin()
+        .args([
+            "render",
+            "--env",
+            env.to_str().expect("utf8"),
+            "--gbuffer",
+            gpath.to_str().expect("utf8"),
+            "--lobes",
+            "2",
+            "--out",
+            exr.to_str().expect("utf8"),
+        ])
+        .output()
+        .expect("run");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (w, h, px) = sgcloth::output::read_exr_rgba(&exr).expect("output");
+    assert_eq!((w, h), (4, 2));
+    for (i, p) in px.iter().enumerate() {
+        assert!(
+            p.iter().all(|v| v.is_finite() && *v >= 0.0),
+            "pixel {i}: {p:?}"
+        );
+        let background = matches!(i, 1..=3);
+        if background {
+            assert_eq!(*p, [0.0; 4], "pixel {i} is background: {p:?}");
+        } else {
+            assert_eq!(p[3], 1.0, "pixel {i} coverage");
+            assert!(p[0] + p[1] + p[2] > 0.0, "pixel {i} lit: {p:?}");
+        }
+    }
+    // Same tangent and view: the normal does not change the result (no shadowing).
+    let d: f32 = (0..3).map(|c| (px[0][c] - px[5][c]).abs()).sum();
+    assert!(
+        d < 1e-4 * (px[0][0] + px[0][1] + px[0][2]),
+        "{:?} vs {:?}",
+        px[0],
+        px[5]
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

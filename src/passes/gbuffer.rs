@@ -18,7 +18,7 @@ use crate::layouts::{GBufferParams, GpuGBufferTexel};
 pub enum Shape {
     /// Unit sphere at the origin, tangent along the meridians.
     Sphere,
-    /// A hanging cloth with vertical folds, tangent along the warp.
+    /// A hanging cloth with vertical folds, tangent along the warp (across the folds).
     Drape,
 }
 
