@@ -202,8 +202,8 @@ fn gpu_shading_matches_twin_and_sg_lit_integral() {
             describe(worst_twin.1)
         );
         // The method's own error at 4 intervals (METHOD.md §3), measured on lavapipe with
-        // graded breakpoints: linen RMSE 3.65%, worst 8.75% (0.5 deg from the axis); satin
-        // RMSE 2.0%, worst 3.8%. Uniform breakpoints gave 11.7% and 32%.
+        // graded breakpoints and 8 intervals within 30 deg of the axis: linen RMSE 3.2%,
+        // worst 5.1%; satin RMSE 1.2%, worst 2.6%. Uniform breakpoints gave 11.7% and 32%.
         assert!(rmse < 0.06, "SG method RMSE {:.3}", rmse);
         assert!(
             worst_method.0 < 0.15,

@@ -172,6 +172,12 @@ float longitudinal_integral(int term, float m, float s, int intervals, float the
 // is a Gaussian of precision P = lambda + beta, beta = 1 / (4 gamma^2), mean
 // m = (lambda theta_xi - beta theta_o) / P, scaled by exp(-kappa (theta_xi + theta_o)^2 / 2),
 // kappa = lambda beta / P (stable as lambda -> infinity). The isotropic term has beta = 0.
+// Views within 30 degrees of the thread axis get twice the intervals (twin:
+// effective_intervals): there the integrand is large and varies fast.
+int effective_intervals(int intervals, float theta_o) {
+    return abs(theta_o) > HALF_PI - PI / 6.0 ? 2 * intervals : intervals;
+}
+
 float term_integral(int term, float gamma, float theta_o, float cos_theta_o, LobeInFrame l,
                     float f0, int intervals, bool frozen) {
     float beta = (term == TERM_ISOTROPIC) ? 0.0 : 1.0 / (4.0 * gamma * gamma);
@@ -187,8 +193,8 @@ float term_integral(int term, float gamma, float theta_o, float cos_theta_o, Lob
     if (scale == 0.0) {
         return 0.0;
     }
-    return scale * longitudinal_integral(term, m, s, intervals, theta_o, cos_theta_o, l, f0,
-                                         frozen);
+    return scale * longitudinal_integral(term, m, s, effective_intervals(intervals, theta_o),
+                                         theta_o, cos_theta_o, l, f0, frozen);
 }
 
 #endif

@@ -217,7 +217,7 @@ fn term_integral(
     if scale == 0.0 || hi <= lo {
         return 0.0;
     }
-    let nodes = partition(lo, hi, intervals, theta_o);
+    let nodes = partition(lo, hi, effective_intervals(intervals, theta_o), theta_o);
     let inv = 1.0 / (2f64.sqrt() * s);
     let h = |x: f64| smooth_part(term, x, theta_o, cos_theta_o, l, f0, mode, az);
     let mut sum = 0.0;
@@ -270,6 +270,21 @@ pub fn partition(lo: f64, hi: f64, intervals: u32, theta_o: f64) -> Vec<f64> {
             }
         })
         .collect()
+}
+
+/// Views within this angle of the thread axis get twice the intervals (radians): there the
+/// integrand is large and varies fast (`1/cos^2(theta_d)` and the pole of `cos^2(theta_i)`).
+pub const NEAR_AXIS: f64 = PI / 6.0;
+
+/// The interval count used for a view at `theta_o`: `2 K` within [`NEAR_AXIS`] of the thread
+/// axis, else `K`. Measured on linen, 0.4 deg from the axis, a broad lobe: surface +9% at 4
+/// graded intervals, +3% at 8; a white furnace there: -11% / +2%.
+pub fn effective_intervals(intervals: u32, theta_o: f64) -> u32 {
+    if theta_o.abs() > PI / 2.0 - NEAR_AXIS {
+        2 * intervals
+    } else {
+        intervals
+    }
 }
 
 /// SG-integrated radiance toward `wo` of `lobes` on `fabric` at a point with fibre frame
