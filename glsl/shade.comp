@@ -9,6 +9,13 @@
 layout(local_size_x_id = 0, local_size_y_id = 1) in;
 layout(constant_id = 2) const int INTERVALS = 4;
 layout(constant_id = 3) const uint MAX_LOBES = 64;
+// Which terms are evaluated (a disabled term costs nothing) and how lambda_phi is formed.
+layout(constant_id = 4) const bool ENABLE_SURFACE = true;
+layout(constant_id = 5) const bool ENABLE_VOLUME = true;
+layout(constant_id = 6) const bool ENABLE_ISOTROPIC = true;
+layout(constant_id = 7) const bool FROZEN_LAMBDA_PHI = false;
+// Background pixels show the environment map (built-in shapes) or stay 0 (G-buffer input).
+layout(constant_id = 8) const bool BACKGROUND_ENV = false;
 
 layout(push_constant) uniform Push { ShadeParams params; } pc;
 layout(set = 0, binding = 0) readonly buffer GBufferBuf { GpuGBufferTexel gbuffer[]; };
@@ -42,7 +49,6 @@ void main() {
     uint index = px.y * width + px.x;
     GpuGBufferTexel g = gbuffer[index];
     vec3 view = g.view.xyz;
-    bool background_env = (pc.params.dims.w & SHADE_FLAG_BACKGROUND_ENV) != 0u;
     float coverage = g.normal_coverage.w;
     vec3 t = g.tangent.xyz;
     float t_len = length(t);
@@ -51,7 +57,7 @@ void main() {
               && all_finite(g.normal_coverage.xyz) && t_len > 1e-12 && v_len > 1e-12;
     if (!valid) {
         vec4 bg = vec4(0.0);
-        if (background_env && all_finite(view) && v_len > 1e-12) {
+        if (BACKGROUND_ENV && all_finite(view) && v_len > 1e-12) {
             bg = vec4(textureLod(environment, latlong_uv(-view / v_len), 0.0).rgb, 1.0);
         }
         radiance[index] = bg;
@@ -80,7 +86,7 @@ void main() {
     float gamma_v = pc.params.fabric.z;
     vec3 albedo = pc.params.albedo_kd.rgb;
     float kd = pc.params.albedo_kd.w;
-    bool frozen = (pc.params.dims.w & SHADE_FLAG_FROZEN_LAMBDA_PHI) != 0u;
+    bool frozen = FROZEN_LAMBDA_PHI;
     uint count = min(pc.params.dims.z, MAX_LOBES);
 
     vec3 sum = vec3(0.0);
@@ -92,12 +98,21 @@ void main() {
         l.theta_xi = ang.x;
         l.cos_theta_xi = cos(ang.x);
         l.u = abs(wrap_angle(ang.y - ang_o.y));
-        float surface = term_integral(TERM_SURFACE, gamma_s, theta_o, cos_theta_o, l, f0,
-                                      INTERVALS, frozen);
-        float volume = (1.0 - kd) * term_integral(TERM_VOLUME, gamma_v, theta_o, cos_theta_o,
-                                                  l, f0, INTERVALS, frozen);
-        float isotropic = kd * term_integral(TERM_ISOTROPIC, 1.0, theta_o, cos_theta_o, l, f0,
-                                             INTERVALS, frozen);
+        float surface = 0.0;
+        float volume = 0.0;
+        float isotropic = 0.0;
+        if (ENABLE_SURFACE) {
+            surface = term_integral(TERM_SURFACE, gamma_s, theta_o, cos_theta_o, l, f0,
+                                    INTERVALS, frozen);
+        }
+        if (ENABLE_VOLUME) {
+            volume = (1.0 - kd) * term_integral(TERM_VOLUME, gamma_v, theta_o, cos_theta_o, l,
+                                                f0, INTERVALS, frozen);
+        }
+        if (ENABLE_ISOTROPIC) {
+            isotropic = kd * term_integral(TERM_ISOTROPIC, 1.0, theta_o, cos_theta_o, l, f0,
+                                           INTERVALS, frozen);
+        }
         sum += lobe.amplitude.rgb * (surface + albedo * (volume + isotropic));
     }
     radiance[index] = vec4(max(sum, vec3(0.0)), 1.0);

@@ -46,14 +46,10 @@ pub struct ShadeParams {
     pub fabric: [f32; 4],
     /// ln lambda_min, ln lambda_max, table width, table height.
     pub table_lambda: [f32; 4],
-    /// Image width, height, lobe count, flags.
+    /// Image width, height, lobe count, unused.
     pub dims: [u32; 4],
 }
 
-/// Background pixels show the environment map.
-pub const SHADE_FLAG_BACKGROUND_ENV: u32 = 1;
-/// Freeze `lambda_phi = lambda cos^2(theta_xi)` per lobe instead of per quadrature node.
-pub const SHADE_FLAG_FROZEN_LAMBDA_PHI: u32 = 2;
 
 /// One texel of the fit grid.
 #[repr(C)]

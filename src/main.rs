@@ -292,6 +292,7 @@ fn run_render(args: &RenderArgs) -> Result<()> {
             LambdaPhiArg::Node => LambdaPhiMode::PerNode,
             LambdaPhiArg::Frozen => LambdaPhiMode::Frozen,
         },
+        ..ShadeConfig::default()
     };
     shade.validate()?;
     let env = load_env(&args.env)?;

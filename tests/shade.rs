@@ -139,6 +139,7 @@ fn gpu_shading_matches_twin_and_sg_lit_integral() {
                 shade: ShadeConfig {
                     intervals: 4,
                     lambda_phi: LambdaPhiMode::PerNode,
+                    ..ShadeConfig::default()
                 },
                 table,
             };

@@ -27,11 +27,8 @@ struct ShadeParams {
     vec4 albedo_kd;      // RGB albedo, k_d
     vec4 fabric;         // F0, gamma_s, gamma_v (radians), unused
     vec4 table_lambda;   // ln lambda_min, ln lambda_max, table width, table height
-    uvec4 dims;          // image width, height, lobe count, flags (SHADE_FLAG_*)
+    uvec4 dims;          // image width, height, lobe count, unused
 };
-
-const uint SHADE_FLAG_BACKGROUND_ENV = 1u;    // background pixels show the environment map
-const uint SHADE_FLAG_FROZEN_LAMBDA_PHI = 2u; // lambda_phi = lambda cos^2(theta_xi) per lobe
 
 #endif
 

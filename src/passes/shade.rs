@@ -12,7 +12,7 @@ use crate::error::{Error, Result};
 use crate::fabric::Fabric;
 use crate::gpu::pipeline::Resource;
 use crate::gpu::{Binding, Buffer, ComputePipeline, Context, Image, Timestamps};
-use crate::layouts::{ShadeParams, SHADE_FLAG_BACKGROUND_ENV, SHADE_FLAG_FROZEN_LAMBDA_PHI};
+use crate::layouts::ShadeParams;
 use crate::sg::MAX_LOBES;
 
 /// Largest number of quadrature intervals accepted.
@@ -28,13 +28,43 @@ pub enum LambdaPhiMode {
     Frozen,
 }
 
+/// Which terms of the model are evaluated; each reaches the shader as a specialization
+/// constant, so a disabled term is compiled out.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Terms {
+    /// Surface reflection.
+    pub surface: bool,
+    /// Volume scattering, Gaussian part `(1 - k_d) g(gamma_v)`.
+    pub volume: bool,
+    /// Volume scattering, isotropic part `k_d`.
+    pub isotropic: bool,
+}
+
+impl Terms {
+    /// Every term.
+    pub const ALL: Terms = Terms {
+        surface: true,
+        volume: true,
+        isotropic: true,
+    };
+}
+
+impl Default for Terms {
+    fn default() -> Self {
+        Terms::ALL
+    }
+}
+
 /// Settings of the shade pass.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShadeConfig {
-    /// Piecewise-linear quadrature intervals in theta_i (the paper uses 4).
+    /// Piecewise-linear quadrature intervals in theta_i (the paper uses 4; views within 30
+    /// degrees of the thread axis get twice as many).
     pub intervals: u32,
     /// Azimuthal sharpness mode.
     pub lambda_phi: LambdaPhiMode,
+    /// Terms evaluated.
+    pub terms: Terms,
 }
 
 impl Default for ShadeConfig {
@@ -42,6 +72,7 @@ impl Default for ShadeConfig {
         ShadeConfig {
             intervals: 4,
             lambda_phi: LambdaPhiMode::PerNode,
+            terms: Terms::ALL,
         }
     }
 }
@@ -67,9 +98,7 @@ pub struct ShadePass {
     pub output: Buffer,
     width: u32,
     height: u32,
-    config: ShadeConfig,
     table: crate::passes::azimuthal_table::TableConfig,
-    background_env: bool,
 }
 
 impl ShadePass {
@@ -109,6 +138,11 @@ impl ShadePass {
                 (1, WORKGROUP_2D[1]),
                 (2, config.intervals),
                 (3, MAX_LOBES as u32),
+                (4, config.terms.surface as u32),
+                (5, config.terms.volume as u32),
+                (6, config.terms.isotropic as u32),
+                (7, (config.lambda_phi == LambdaPhiMode::Frozen) as u32),
+                (8, gbuffer.is_shape() as u32),
             ],
         )?;
         pipeline.bind(&[
@@ -123,9 +157,7 @@ impl ShadePass {
             output,
             width,
             height,
-            config,
             table: table.config,
-            background_env: gbuffer.is_shape(),
         })
     }
 
@@ -137,13 +169,6 @@ impl ShadePass {
         fabric: &Fabric,
         lobe_count: usize,
     ) {
-        let mut flags = 0;
-        if self.background_env {
-            flags |= SHADE_FLAG_BACKGROUND_ENV;
-        }
-        if self.config.lambda_phi == LambdaPhiMode::Frozen {
-            flags |= SHADE_FLAG_FROZEN_LAMBDA_PHI;
-        }
         let params = ShadeParams {
             albedo_kd: [
                 fabric.albedo[0] as f32,
@@ -162,7 +187,7 @@ impl ShadePass {
                 self.width,
                 self.height,
                 lobe_count.min(MAX_LOBES) as u32,
-                flags,
+                0,
             ],
         };
         timestamps.begin(cmd, "shade");
