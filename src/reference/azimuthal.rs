@@ -46,11 +46,15 @@ pub fn t_p(p: u32, lambda: f64, u: f64) -> f64 {
 
 /// [`t_p`] with a given rule and every panel split into `split` parts (convergence tests).
 fn t_p_refined(p: u32, lambda: f64, u: f64, rule: &GaussLegendre, split: usize) -> f64 {
-    if !(lambda >= 0.0) || !u.is_finite() {
+    if lambda.is_nan() || lambda < 0.0 || !u.is_finite() {
         return f64::NAN;
     }
     let y_kink = wrap_angle(PI - wrap_angle(u));
-    let s = if lambda > 1.0 { lambda.sqrt().recip() } else { 1.0 };
+    let s = if lambda > 1.0 {
+        lambda.sqrt().recip()
+    } else {
+        1.0
+    };
     let reach = if lambda > 0.5 * T_P_CUTOFF {
         2.0 * (0.5 * T_P_CUTOFF / lambda).sqrt().asin()
     } else {
@@ -180,10 +184,16 @@ mod tests {
         ] {
             let got = bessel_i0_scaled(x);
             let want = i0e_series(x);
-            assert!(rel(got, want) < 1e-13, "i0e({x}): got {got:e}, want {want:e}");
+            assert!(
+                rel(got, want) < 1e-13,
+                "i0e({x}): got {got:e}, want {want:e}"
+            );
         }
         // Published values (Abramowitz & Stegun table 9.8; scipy.special.i0e).
-        for (x, want) in [(1.0, 0.465_759_607_593_640_4), (10.0, 0.127_833_337_163_428_6)] {
+        for (x, want) in [
+            (1.0, 0.465_759_607_593_640_4),
+            (10.0, 0.127_833_337_163_428_6),
+        ] {
             let got = bessel_i0_scaled(x);
             assert!(rel(got, want) < 1e-14, "i0e({x}): got {got}, want {want}");
         }
@@ -195,16 +205,27 @@ mod tests {
 
     #[test]
     fn t_p_at_zero_sharpness_is_the_beta_integral() {
-        let listed = [4.0, PI, 8.0 / 3.0, 3.0 * PI / 4.0, 32.0 / 15.0, 5.0 * PI / 8.0];
+        let listed = [
+            4.0,
+            PI,
+            8.0 / 3.0,
+            3.0 * PI / 4.0,
+            32.0 / 15.0,
+            5.0 * PI / 8.0,
+        ];
         for (p, want) in (1..=6).zip(listed) {
             for u in [0.0, 1.0, PI] {
                 let got = t_p(p, 0.0, u);
-                assert!(rel(got, want) < 1e-13, "T_{p}(0, {u}): got {got}, want {want}");
+                assert!(
+                    rel(got, want) < 1e-13,
+                    "T_{p}(0, {u}): got {got}, want {want}"
+                );
             }
         }
         for p in 0..=10u32 {
             let pf = p as f64;
-            let want = 2.0 * PI.sqrt() * libm::tgamma((pf + 1.0) / 2.0) / libm::tgamma(pf / 2.0 + 1.0);
+            let want =
+                2.0 * PI.sqrt() * libm::tgamma((pf + 1.0) / 2.0) / libm::tgamma(pf / 2.0 + 1.0);
             let got = t_p(p, 0.0, 0.3);
             assert!(rel(got, want) < 1e-13, "T_{p}(0): got {got}, want {want}");
         }
@@ -216,7 +237,10 @@ mod tests {
             for u in [0.0, 0.5, 2.0, 3.0, PI, -2.5] {
                 let got = t_p(0, lambda, u);
                 let want = 2.0 * PI * bessel_i0_scaled(lambda);
-                assert!(rel(got, want) < 1e-12, "T_0({lambda}, {u}): got {got}, want {want}");
+                assert!(
+                    rel(got, want) < 1e-12,
+                    "T_0({lambda}, {u}): got {got}, want {want}"
+                );
             }
         }
     }
@@ -256,7 +280,10 @@ mod tests {
                         .sum::<f64>()
                         * h;
                     let got = t_p(p, lambda, u);
-                    assert!(rel(got, want) < 1e-11, "T_{p}({lambda}, {u}): got {got:e}, trapezoid {want:e}");
+                    assert!(
+                        rel(got, want) < 1e-11,
+                        "T_{p}({lambda}, {u}): got {got:e}, trapezoid {want:e}"
+                    );
                 }
             }
         }
@@ -283,7 +310,10 @@ mod tests {
             }
             // At the kink N_p -> 0 like lambda^(-p/2).
             let at_kink = n_p(p, 1e6, PI);
-            assert!(p == 0 || at_kink < 1e-3f64.powi(p as i32) * 1e3, "N_{p}(1e6, pi) = {at_kink}");
+            assert!(
+                p == 0 || at_kink < 1e-3f64.powi(p as i32) * 1e3,
+                "N_{p}(1e6, pi) = {at_kink}"
+            );
         }
     }
 
@@ -296,8 +326,14 @@ mod tests {
                     let a = n_p(p, lambda, u);
                     let b = n_p(p, lambda, -u);
                     assert!(rel(a, b) < 1e-13, "N_{p}({lambda}, ±{u}): {a} vs {b}");
-                    assert!((0.0..=1.0 + 1e-13).contains(&a), "N_{p}({lambda}, {u}) = {a}");
-                    assert!(a < prev || (p == 0), "N_{p}({lambda}, {u}) = {a} not below N_(p-1) = {prev}");
+                    assert!(
+                        (0.0..=1.0 + 1e-13).contains(&a),
+                        "N_{p}({lambda}, {u}) = {a}"
+                    );
+                    assert!(
+                        a < prev || (p == 0),
+                        "N_{p}({lambda}, {u}) = {a} not below N_(p-1) = {prev}"
+                    );
                     prev = a;
                 }
                 let n0 = n_p(0, lambda, u);

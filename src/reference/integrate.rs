@@ -27,8 +27,9 @@ pub struct Accuracy {
 }
 
 impl Default for Accuracy {
-    /// 12 nodes per panel, no extra splitting: about 1e-7 relative on the presets (see the
-    /// convergence tests).
+    /// 12 nodes per panel, no extra splitting: within ~1e-14 relative of 24 nodes on panels
+    /// split in two, for both presets, `lambda` from 1e-4 to 1e4 and views down to 0.5 deg
+    /// from the thread axis (order 8 is within ~1e-10, order 4 within ~1e-5).
     fn default() -> Self {
         Accuracy {
             order: 12,
@@ -169,9 +170,7 @@ pub fn brute_force_env_terms(
     wo: [f64; 3],
 ) -> Terms {
     assert!(
-        dirs.width == env.width
-            && dirs.height == env.height
-            && env.texels.len() == dirs.dirs.len(),
+        dirs.width == env.width && dirs.height == env.height && env.texels.len() == dirs.dirs.len(),
         "EnvDirections for {}x{} used with a {}x{} map of {} texels",
         dirs.width,
         dirs.height,
@@ -199,7 +198,8 @@ pub fn brute_force_env_terms(
         let theta_i = wt.atan2(cos_theta_i);
         let pi_ = [wn / cos_theta_i, wb / cos_theta_i];
         let c = 0.5 * (pi_[0] + view.perp[0]).hypot(pi_[1] + view.perp[1]);
-        let long = Longitudinal::with_cosines(fabric, theta_i, view.theta, cos_theta_i, view.cos_theta);
+        let long =
+            Longitudinal::with_cosines(fabric, theta_i, view.theta, cos_theta_i, view.cos_theta);
         let (frc, ft2) = azimuthal_factors(f0, long.cos_theta_d, c);
         let weight = cos_theta_i * dirs.solid_angle[idx / width];
         let (s, vg, vi) = (
@@ -305,9 +305,18 @@ fn integrate_lobe(
             }
             let cos_theta = theta.cos();
             let weight = w_theta * lobe_theta * cos_theta * cos_theta;
-            let long = Longitudinal::with_cosines(fabric, theta, view.theta, cos_theta, view.cos_theta);
+            let long =
+                Longitudinal::with_cosines(fabric, theta, view.theta, cos_theta, view.cos_theta);
             let lambda_phi = lambda * cos_theta * cos_theta_xi;
-            let (i_s, i_v) = phi_integrals(f0, long.cos_theta_d, lambda_phi, y_kink, y_spec, rule, split);
+            let (i_s, i_v) = phi_integrals(
+                f0,
+                long.cos_theta_d,
+                lambda_phi,
+                y_kink,
+                y_spec,
+                rule,
+                split,
+            );
             out.surface += weight * long.surface * i_s;
             out.volume_gaussian += weight * long.volume_gaussian * i_v;
             out.volume_isotropic += weight * long.volume_isotropic * i_v;
@@ -363,7 +372,10 @@ fn phi_integrals(
         1.0
     };
     let mut breaks = Breaks::new(-reach, reach);
-    breaks.graded(0.0, 0.5 * s, reach).point(y_kink).point(y_spec);
+    breaks
+        .graded(0.0, 0.5 * s, reach)
+        .point(y_kink)
+        .point(y_spec);
     let breaks = breaks.finish(MAX_PANEL_PHI);
     let (mut i_s, mut i_v) = (0.0, 0.0);
     for_each_panel(&breaks, split, |a, b| {
@@ -392,9 +404,11 @@ fn lobe_terms(fabric: &Fabric, s: ScalarTerms, mu: [f64; 3]) -> Terms {
 /// `Integral (sum_j G_j(w)) f_s(w, w_o) cos(theta_i) dw` over the sphere for world-space SG
 /// lobes, by the fine quadrature derived above, RGB.
 ///
-/// Accurate to about 1e-7 relative with [`Accuracy::default`] for sharpness `1e-4 ..= 1e4`
-/// and widths down to satin's 2.5 deg, including views within a degree of the thread axis
-/// (see the convergence tests). Lobe axes need not be unit; `sharpness` must be `>= 0`
+/// With [`Accuracy::default`], converged to ~1e-14 relative (doubling the nodes or raising
+/// the order changes nothing above that) for sharpness `1e-4 ..= 1e4` and widths down to
+/// satin's 2.5 deg, including views within 0.5 deg of the thread axis; it agrees with an
+/// independent integration around the lobe axis to 1.3e-8 for sharp lobes and with sampled-SG
+/// maps to their quadrature error (see the tests). Lobe axes need not be unit; `sharpness` must be `>= 0`
 /// (negative is treated as 0). `wo` need not be unit; a non-finite `wo` gives NaN.
 pub fn sg_lit(
     lobes: &[Lobe],
@@ -420,7 +434,15 @@ pub fn sg_lit_terms(
     for lobe in lobes {
         let axis = frame.angles(lobe.axis);
         let lambda = lobe.sharpness.max(0.0);
-        let s = integrate_lobe(fabric, &view, axis.theta, axis.phi, lambda, &rule, accuracy.split());
+        let s = integrate_lobe(
+            fabric,
+            &view,
+            axis.theta,
+            axis.phi,
+            lambda,
+            &rule,
+            accuracy.split(),
+        );
         total.add(&lobe_terms(fabric, s, lobe.amplitude));
     }
     total
@@ -428,7 +450,8 @@ pub fn sg_lit_terms(
 
 /// The directional albedo `Integral f_s(w_i, w_o) cos(theta_i) dw_i` over the sphere: what
 /// a constant environment of radiance 1 returns (the white furnace), RGB. The quadrature of
-/// [`sg_lit`] with a lobe of sharpness 0; accurate to about 1e-9 relative.
+/// [`sg_lit`] with a lobe of sharpness 0; converged to ~1e-15 relative, and brute-force sums
+/// over constant maps approach it as O(h^2) in the texel size (see the tests).
 pub fn directional_albedo(fabric: &Fabric, frame: &FibreFrame, wo: [f64; 3]) -> [f64; 3] {
     directional_albedo_terms(fabric, frame, wo, Accuracy::default()).total()
 }
@@ -563,7 +586,10 @@ mod tests {
                     }
                 }
                 let r = terms_rel(&got, &want);
-                assert!(r < 1e-9, "{name} view {to},{po}: fast {got:?}\n direct {want:?}\n rel {r:e}");
+                assert!(
+                    r < 1e-9,
+                    "{name} view {to},{po}: fast {got:?}\n direct {want:?}\n rel {r:e}"
+                );
             }
         }
     }
@@ -585,7 +611,11 @@ mod tests {
         let f = f_s_terms_dirs(&fab, &frame, d, wo).total();
         for k in 0..3 {
             let want = f[k] * env.texels[(j * w + i) as usize][k] as f64 * wgt;
-            assert!(rel(got[k], want) < 1e-12, "channel {k}: got {}, want {want}", got[k]);
+            assert!(
+                rel(got[k], want) < 1e-12,
+                "channel {k}: got {}, want {want}",
+                got[k]
+            );
         }
     }
 
@@ -596,7 +626,15 @@ mod tests {
                 let (frame, wo) = frame_and_view(to, po);
                 let a = directional_albedo_terms(&fab, &frame, wo, Accuracy::default());
                 let b = directional_albedo_terms(&fab, &frame, wo, Accuracy::default().doubled());
-                let c = directional_albedo_terms(&fab, &frame, wo, Accuracy { order: 20, split: 3 });
+                let c = directional_albedo_terms(
+                    &fab,
+                    &frame,
+                    wo,
+                    Accuracy {
+                        order: 20,
+                        split: 3,
+                    },
+                );
                 let (rab, rac) = (terms_rel(&a, &b), terms_rel(&a, &c));
                 assert!(
                     rab < 1e-9 && rac < 1e-9,
@@ -611,10 +649,20 @@ mod tests {
 
     #[test]
     fn constant_map_matches_directional_albedo() {
-        // The midpoint rule of the map against the converged quadrature. Measured worst
-        // relative error over the views below (see the assertion messages for each value):
-        // the map error, O(h^2), shrinks about 4x per doubling of the map.
-        let tolerances = [(256u32, 128u32, 2e-2), (512, 256, 5e-3), (1024, 512, 1.5e-3)];
+        // The midpoint rule of the map against the converged quadrature: the difference is
+        // the map's own quadrature error. Measured worst relative error over VIEWS (both
+        // presets; the worst is always satin viewed 0.5 deg from the thread axis, where f_s
+        // varies on a 0.5 deg scale near the opposite pole):
+        //   256x128: linen 7.2e-4, satin 3.0e-3;  512x256: 4.8e-5, 1.9e-4;
+        //   1024x512: 2.0e-5, 7.9e-5.
+        // For ordinary views the error is O(h^2) (4x per doubling: linen at theta_o = 0 gives
+        // 3.2e-5, 7.9e-6, 2.0e-6, 4.8e-7, 1.2e-7 from 256 to 4096 columns); near the axis it
+        // converges unevenly but reaches ~1e-6 at 4096x2048. Tolerances: about 2x the worst.
+        let tolerances = [
+            (256u32, 128u32, 6e-3),
+            (512, 256, 4e-4),
+            (1024, 512, 1.6e-4),
+        ];
         for (name, fab) in presets() {
             for (w, h, tol) in tolerances {
                 let env = EnvMap::constant(w, h, [1.0; 3]);
@@ -666,20 +714,31 @@ mod tests {
     #[test]
     fn sg_lit_matches_brute_force_on_a_sampled_sg_map() {
         // The map is G sampled at texel centres, 512 x 256; its own midpoint error bounds the
-        // agreement. Lobes up to lambda = 300 (width 3.3 deg, ~5 texels).
+        // agreement. Lobes up to lambda = 300 (width 3.3 deg, ~5 texels). Measured worst
+        // relative difference over VIEWS and both presets: broad 1.8e-4 (satin, 0.5 deg from
+        // the axis; 1e-6 to 5e-5 elsewhere), two lobes 5.3e-5, sharp 6.6e-5 (sharper lobes
+        // are resolved better here: f_s is smooth across them). Tolerances: about 3x.
         let (w, h) = (512, 256);
         let dirs = EnvDirections::new(w, h);
         let cases: [(&str, Vec<Lobe>, f64); 3] = [
-            ("broad", vec![lobe([0.2, 1.0, 0.1], 2.0, [1.0, 0.5, 0.25])], 2e-3),
+            (
+                "broad",
+                vec![lobe([0.2, 1.0, 0.1], 2.0, [1.0, 0.5, 0.25])],
+                5e-4,
+            ),
             (
                 "two lobes",
                 vec![
                     lobe([0.5, 0.7, -0.4], 20.0, [3.0, 2.0, 1.0]),
                     lobe([-0.6, 0.2, 0.7], 60.0, [1.0, 1.0, 2.0]),
                 ],
-                3e-3,
+                2e-4,
             ),
-            ("sharp", vec![lobe([0.7, 0.3, -0.5], 300.0, [50.0, 40.0, 30.0])], 1e-2),
+            (
+                "sharp",
+                vec![lobe([0.7, 0.3, -0.5], 300.0, [50.0, 40.0, 30.0])],
+                2e-4,
+            ),
         ];
         for (case, lobes, tol) in &cases {
             let env = sampled_sg_map(w, h, lobes);
@@ -716,7 +775,8 @@ mod tests {
                     for axis in [random, cone, near_axis, wo] {
                         let lobes = [lobe(axis, lambda, [1.0; 3])];
                         let a = sg_lit_terms(&lobes, &fab, &frame, wo, Accuracy::default());
-                        let b = sg_lit_terms(&lobes, &fab, &frame, wo, Accuracy::default().doubled());
+                        let b =
+                            sg_lit_terms(&lobes, &fab, &frame, wo, Accuracy::default().doubled());
                         let r = terms_rel(&a, &b);
                         worst = worst.max(r);
                         assert!(
@@ -724,6 +784,26 @@ mod tests {
                             "{name} view ({to}, {po}) lambda {lambda} axis {axis:?}: {:?} vs doubled {:?}, rel {r:e}",
                             a.total(),
                             b.total()
+                        );
+                        // Higher order on the same panels: converges exponentially (order 8
+                        // is already within ~1e-10), so a missed feature would show here.
+                        let c = sg_lit_terms(
+                            &lobes,
+                            &fab,
+                            &frame,
+                            wo,
+                            Accuracy {
+                                order: 20,
+                                split: 1,
+                            },
+                        );
+                        let r = terms_rel(&a, &c);
+                        worst = worst.max(r);
+                        assert!(
+                            r < 1e-9,
+                            "{name} view ({to}, {po}) lambda {lambda} axis {axis:?}: {:?} vs order 20 {:?}, rel {r:e}",
+                            a.total(),
+                            c.total()
                         );
                     }
                 }
@@ -745,18 +825,38 @@ mod tests {
             [c * v[0] - s * v[2], v[1], s * v[0] + c * v[2]]
         };
         let frame_r = FibreFrame::new(rot(frame.t), rot(frame.n)).unwrap();
-        let lobes_r = lobes.map(|l| Lobe { axis: rot(l.axis), ..l });
+        let lobes_r = lobes.map(|l| Lobe {
+            axis: rot(l.axis),
+            ..l
+        });
         for (name, fab) in presets() {
             let a = sg_lit(&lobes, &fab, &frame, wo, Accuracy::default());
             let b = sg_lit(&lobes_r, &fab, &frame_r, rot(wo), Accuracy::default());
             let sum: Vec<[f64; 3]> = lobes
                 .iter()
-                .map(|l| sg_lit(std::slice::from_ref(l), &fab, &frame, wo, Accuracy::default()))
+                .map(|l| {
+                    sg_lit(
+                        std::slice::from_ref(l),
+                        &fab,
+                        &frame,
+                        wo,
+                        Accuracy::default(),
+                    )
+                })
                 .collect();
             for k in 0..3 {
-                assert!(rel(a[k], b[k]) < 1e-9, "{name}[{k}]: {} vs rotated {}", a[k], b[k]);
+                assert!(
+                    rel(a[k], b[k]) < 1e-9,
+                    "{name}[{k}]: {} vs rotated {}",
+                    a[k],
+                    b[k]
+                );
                 let s = sum[0][k] + sum[1][k];
-                assert!(rel(a[k], s) < 1e-12, "{name}[{k}]: {} vs sum of lobes {s}", a[k]);
+                assert!(
+                    rel(a[k], s) < 1e-12,
+                    "{name}[{k}]: {} vs sum of lobes {s}",
+                    a[k]
+                );
             }
         }
     }
@@ -768,13 +868,96 @@ mod tests {
         let lobes = [lobe([0.0, 1.0, 0.0], 10.0, [1.0; 3])];
         // View exactly along the thread: still finite (the integrand stays bounded).
         let on_axis = sg_lit(&lobes, &fab, &frame, frame.t, Accuracy::default());
-        assert!(on_axis.iter().all(|x| x.is_finite() && *x >= 0.0), "{on_axis:?}");
-        let nan = sg_lit(&lobes, &fab, &frame, [f64::NAN, 0.0, 0.0], Accuracy::default());
+        assert!(
+            on_axis.iter().all(|x| x.is_finite() && *x >= 0.0),
+            "{on_axis:?}"
+        );
+        let nan = sg_lit(
+            &lobes,
+            &fab,
+            &frame,
+            [f64::NAN, 0.0, 0.0],
+            Accuracy::default(),
+        );
         assert!(nan.iter().all(|x| x.is_nan()), "{nan:?}");
         let silly = Accuracy { order: 0, split: 0 };
         let v = sg_lit(&lobes, &fab, &frame, [0.0, 0.0, 1.0], silly);
         assert!(v.iter().all(|x| x.is_finite()), "{v:?}");
-        assert_eq!(sg_lit(&[], &fab, &frame, [0.0, 0.0, 1.0], Accuracy::default()), [0.0; 3]);
+        assert_eq!(
+            sg_lit(&[], &fab, &frame, [0.0, 0.0, 1.0], Accuracy::default()),
+            [0.0; 3]
+        );
+    }
+
+    /// `Integral G f_s cos(theta_i) dw` for one lobe in coordinates centred on its axis,
+    /// `w = cos(a) xi + sin(a) (cos(b) e1 + sin(b) e2)`, `dw = sin(a) da db`, with `f_s`
+    /// from the model's direct path ([`f_s_terms_dirs`]): independent of the fibre-frame
+    /// factorisation, and efficient only for sharp lobes (the range of `a` is cut where
+    /// `lambda (1 - cos a) > 60`).
+    fn sharp_lobe_in_own_frame(l: &Lobe, fab: &Fabric, frame: &FibreFrame, wo: [f64; 3]) -> Terms {
+        let xi = l.axis;
+        let helper = if xi[0].abs() < 0.9 {
+            [1.0, 0.0, 0.0]
+        } else {
+            [0.0, 1.0, 0.0]
+        };
+        let e1 = FibreFrame::new(xi, helper).unwrap().n;
+        let e2 = FibreFrame::new(xi, helper).unwrap().b;
+        let a_max = (1.0 - 60.0 / l.sharpness).acos();
+        let s = l.sharpness.sqrt().recip();
+        let mut breaks = Breaks::new(0.0, a_max);
+        breaks.graded(0.0, 0.25 * s, a_max);
+        let breaks = breaks.finish(0.5 * s);
+        let rule = GaussLegendre::new(24);
+        let nb = 720;
+        let mut out = Terms::default();
+        for_each_panel(&breaks, 1, |lo, hi| {
+            rule.for_each_node(lo, hi, |a, wa| {
+                let g = (-2.0 * l.sharpness * (0.5 * a).sin().powi(2)).exp();
+                for kb in 0..nb {
+                    let b = 2.0 * PI * kb as f64 / nb as f64;
+                    let (sa, ca) = a.sin_cos();
+                    let (sb, cb) = b.sin_cos();
+                    let w: [f64; 3] =
+                        std::array::from_fn(|k| ca * xi[k] + sa * (cb * e1[k] + sb * e2[k]));
+                    let cos_i = frame.angles(w).theta.cos();
+                    let weight = wa * (2.0 * PI / nb as f64) * sa * g * cos_i;
+                    let f = f_s_terms_dirs(fab, frame, w, wo);
+                    out.add(&f.scaled(l.amplitude.map(|m| m * weight)));
+                }
+            });
+        });
+        out
+    }
+
+    #[test]
+    fn sharp_lobes_match_integration_around_their_axis() {
+        let mut worst = 0.0f64;
+        for (name, fab) in presets() {
+            for (to, po) in [(30.0, 40.0), (-85.0, 100.0), (88.0, 10.0)] {
+                let (frame, wo) = frame_and_view(to, po);
+                let cone = frame.direction(-to.to_radians() + 0.01, po.to_radians() + 0.4);
+                let near_axis = frame.direction(87f64.to_radians(), 1.0);
+                let other = frame.direction(-0.3, 2.0);
+                for lambda in [2000.0, 1e4] {
+                    for axis in [cone, near_axis, other] {
+                        let l = lobe(axis, lambda, [1.0, 2.0, 0.5]);
+                        let got = sg_lit_terms(&[l], &fab, &frame, wo, Accuracy::default());
+                        let want = sharp_lobe_in_own_frame(&l, &fab, &frame, wo);
+                        let r = terms_rel(&got, &want);
+                        worst = worst.max(r);
+                        // Measured worst: 1.3e-8 (the own-frame rule's error).
+                        assert!(
+                            r < 1e-7,
+                            "{name} view ({to}, {po}) lambda {lambda} axis {axis:?}: sg_lit {:?}, own frame {:?}, rel {r:e}",
+                            got.total(),
+                            want.total()
+                        );
+                    }
+                }
+            }
+        }
+        println!("sharp lobes vs own-frame integration: worst rel {worst:.2e}");
     }
 
     /// Timings (run with `--ignored --nocapture`).
@@ -791,7 +974,10 @@ mod tests {
             for _ in 0..n {
                 acc += brute_force_env_terms(&dirs, &env, &fab, &frame, wo).total()[0];
             }
-            println!("{name}: brute_force_env 256x128 {:.2} ms/call ({acc:.3})", t.elapsed().as_secs_f64() * 1e3 / n as f64);
+            println!(
+                "{name}: brute_force_env 256x128 {:.2} ms/call ({acc:.3})",
+                t.elapsed().as_secs_f64() * 1e3 / n as f64
+            );
             for lambda in [1e-4, 30.0, 2000.0] {
                 for (to, po) in [(30.0, 40.0), (85.0, 10.0)] {
                     let (frame, wo) = frame_and_view(to, po);
@@ -807,7 +993,11 @@ mod tests {
             }
             let t = std::time::Instant::now();
             let v = directional_albedo(&fab, &frame, wo);
-            println!("{name}: directional_albedo {:.2} ms ({:.4e})", t.elapsed().as_secs_f64() * 1e3, v[0]);
+            println!(
+                "{name}: directional_albedo {:.2} ms ({:.4e})",
+                t.elapsed().as_secs_f64() * 1e3,
+                v[0]
+            );
         }
     }
 }

@@ -271,8 +271,7 @@ pub fn f_s_terms(fabric: &Fabric, theta_i: f64, theta_o: f64, phi_d: f64) -> Ter
     Terms {
         surface: [s; 3],
         volume_gaussian: f_rv_gaussian(fabric, theta_i, theta_o, phi_d).map(|v| v * inv_cos2_d),
-        volume_isotropic: f_rv_isotropic(fabric, theta_i, theta_o, phi_d)
-            .map(|v| v * inv_cos2_d),
+        volume_isotropic: f_rv_isotropic(fabric, theta_i, theta_o, phi_d).map(|v| v * inv_cos2_d),
     }
 }
 
@@ -374,7 +373,10 @@ mod tests {
         assert!(dot(cross(f.t, f.n), f.b) > 0.999_999);
         // Nearly parallel but accepted: the frame is still orthonormal.
         let f = FibreFrame::new([1.0, 0.0, 0.0], [1.0, 1e-5, 0.0]).unwrap();
-        assert!(dot(f.t, f.n).abs() < 1e-15 && (f.n[1] - 1.0).abs() < 1e-15, "{f:?}");
+        assert!(
+            dot(f.t, f.n).abs() < 1e-15 && (f.n[1] - 1.0).abs() < 1e-15,
+            "{f:?}"
+        );
     }
 
     #[test]
@@ -426,7 +428,10 @@ mod tests {
             for k in [-2.0, -1.0, 1.0, 3.0] {
                 let b = f_s(&fab, 0.2, -0.4, phi_d + 2.0 * PI * k);
                 for c in 0..3 {
-                    assert!(close(a[c], b[c], 1e-12), "phi_d={phi_d} k={k}: {a:?} vs {b:?}");
+                    assert!(
+                        close(a[c], b[c], 1e-12),
+                        "phi_d={phi_d} k={k}: {a:?} vs {b:?}"
+                    );
                 }
             }
         }
@@ -460,14 +465,13 @@ mod tests {
                     ("volume_gaussian", t.volume_gaussian[k], vg),
                     ("volume_isotropic", t.volume_isotropic[k], vi),
                     ("total", f_s(&fab, ti, to, pd)[k], surf + vg + vi),
-                    (
-                        "f_rv",
-                        f_rv(&fab, ti, to, pd)[k],
-                        (vg + vi) * c2,
-                    ),
+                    ("f_rv", f_rv(&fab, ti, to, pd)[k], (vg + vi) * c2),
                 ];
                 for (part, got, want) in pairs {
-                    assert!(close(got, want, 1e-12), "{name} {part}[{k}]: got {got}, want {want}");
+                    assert!(
+                        close(got, want, 1e-12),
+                        "{name} {part}[{k}]: got {got}, want {want}"
+                    );
                 }
             }
         }
@@ -533,7 +537,11 @@ mod tests {
         // No cancellation at grazing incidence: F_t ~ 5 (1 - F0) x.
         let x = 1e-12;
         let want = 5.0 * (1.0 - f0) * x;
-        assert!(close(fresnel_t(f0, x), want, 1e-9), "F_t({x}) = {}, want {want}", fresnel_t(f0, x));
+        assert!(
+            close(fresnel_t(f0, x), want, 1e-9),
+            "F_t({x}) = {}, want {want}",
+            fresnel_t(f0, x)
+        );
     }
 
     #[test]

@@ -208,7 +208,10 @@ mod tests {
         for n in [1usize, 2, 5, 12, 20, 40] {
             let rule = GaussLegendre::new(n);
             let wsum: f64 = rule.weights.iter().sum();
-            assert!((wsum - 2.0).abs() < 1e-13, "n={n}: weights sum {wsum}, want 2");
+            assert!(
+                (wsum - 2.0).abs() < 1e-13,
+                "n={n}: weights sum {wsum}, want 2"
+            );
             for deg in 0..2 * n {
                 let got = rule.integrate(0.0, 1.0, |x| x.powi(deg as i32));
                 let want = 1.0 / (deg as f64 + 1.0);
@@ -227,9 +230,16 @@ mod tests {
         b.graded(0.3, s, 100.0);
         let breaks = b.finish(0.25);
         let rule = GaussLegendre::new(12);
-        let got = rule.integrate_panels(&breaks, 1, |x| (-(x - 0.3f64).powi(2) / (2.0 * s * s)).exp());
+        let got = rule.integrate_panels(&breaks, 1, |x| {
+            (-(x - 0.3f64).powi(2) / (2.0 * s * s)).exp()
+        });
         let want = s * (2.0 * std::f64::consts::PI).sqrt();
         assert!((got / want - 1.0).abs() < 1e-12, "got {got}, want {want}");
-        assert!(breaks.windows(2).all(|w| w[1] > w[0] && w[1] - w[0] <= 0.25 + 1e-15));
+        assert!(
+            breaks
+                .windows(2)
+                .all(|w| w[1] > w[0] && w[1] - w[0] <= 0.25 + 1e-15),
+            "breaks not increasing or wider than 0.25: {breaks:?}"
+        );
     }
 }
