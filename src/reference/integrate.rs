@@ -39,6 +39,10 @@ impl Default for Accuracy {
 }
 
 impl Accuracy {
+    /// 6 nodes per panel: within ~1e-8 relative of the default at about a quarter of the
+    /// cost, for comparisons over many pixels.
+    pub const FAST: Accuracy = Accuracy { order: 6, split: 1 };
+
     /// Twice the nodes in each dimension (every panel split in two).
     pub fn doubled(self) -> Self {
         Accuracy {
@@ -784,6 +788,14 @@ mod tests {
                             "{name} view ({to}, {po}) lambda {lambda} axis {axis:?}: {:?} vs doubled {:?}, rel {r:e}",
                             a.total(),
                             b.total()
+                        );
+                        let f = sg_lit_terms(&lobes, &fab, &frame, wo, Accuracy::FAST);
+                        let r_fast = terms_rel(&a, &f);
+                        assert!(
+                            r_fast < 1e-7,
+                            "{name} view ({to}, {po}) lambda {lambda} axis {axis:?}: {:?} vs FAST {:?}, rel {r_fast:e}",
+                            a.total(),
+                            f.total()
                         );
                         // Higher order on the same panels: converges exponentially (order 8
                         // is already within ~1e-10), so a missed feature would show here.
