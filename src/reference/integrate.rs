@@ -976,6 +976,15 @@ mod tests {
     #[test]
     #[ignore]
     fn timing_report() {
+        let t = std::time::Instant::now();
+        let mut acc = 0.0;
+        for k in 0..1000 {
+            acc += super::super::azimuthal::n_p(5, 10f64.powf(k as f64 * 6e-3), 0.003 * k as f64);
+        }
+        println!(
+            "n_p: {:.1} us/call ({acc:.3})",
+            t.elapsed().as_secs_f64() * 1e3
+        );
         let env = EnvMap::constant(256, 128, [1.0; 3]);
         let dirs = EnvDirections::new(256, 128);
         for (name, fab) in presets() {
@@ -1003,6 +1012,14 @@ mod tests {
                     );
                 }
             }
+            let lobes = [lobe([0.3, 0.8, -0.2], 30.0, [1.0; 3])];
+            let t = std::time::Instant::now();
+            let v = sg_lit(&lobes, &fab, &frame, wo, Accuracy::FAST);
+            println!(
+                "{name}: sg_lit FAST lambda 30 {:.2} ms/lobe ({:.4e})",
+                t.elapsed().as_secs_f64() * 1e3,
+                v[0]
+            );
             let t = std::time::Instant::now();
             let v = directional_albedo(&fab, &frame, wo);
             println!(
