@@ -27,8 +27,9 @@ pub struct Accuracy {
 }
 
 impl Default for Accuracy {
-    /// 12 nodes per panel, no extra splitting: about 1e-7 relative on the presets (see the
-    /// convergence tests).
+    /// 12 nodes per panel, no extra splitting: within ~1e-14 relative of 24 nodes on panels
+    /// split in two, for both presets, `lambda` from 1e-4 to 1e4 and views down to 0.5 deg
+    /// from the thread axis (order 8 is within ~1e-10, order 4 within ~1e-5).
     fn default() -> Self {
         Accuracy {
             order: 12,
@@ -38,6 +39,10 @@ impl Default for Accuracy {
 }
 
 impl Accuracy {
+    /// 6 nodes per panel: within ~1e-8 relative of the default at about a quarter of the
+    /// cost, for comparisons over many pixels.
+    pub const FAST: Accuracy = Accuracy { order: 6, split: 1 };
+
     /// Twice the nodes in each dimension (every panel split in two).
     pub fn doubled(self) -> Self {
         Accuracy {
@@ -403,9 +408,11 @@ fn lobe_terms(fabric: &Fabric, s: ScalarTerms, mu: [f64; 3]) -> Terms {
 /// `Integral (sum_j G_j(w)) f_s(w, w_o) cos(theta_i) dw` over the sphere for world-space SG
 /// lobes, by the fine quadrature derived above, RGB.
 ///
-/// Accurate to about 1e-7 relative with [`Accuracy::default`] for sharpness `1e-4 ..= 1e4`
-/// and widths down to satin's 2.5 deg, including views within a degree of the thread axis
-/// (see the convergence tests). Lobe axes need not be unit; `sharpness` must be `>= 0`
+/// With [`Accuracy::default`], converged to ~1e-14 relative (doubling the nodes or raising
+/// the order changes nothing above that) for sharpness `1e-4 ..= 1e4` and widths down to
+/// satin's 2.5 deg, including views within 0.5 deg of the thread axis; it agrees with an
+/// independent integration around the lobe axis to 1.3e-8 for sharp lobes and with sampled-SG
+/// maps to their quadrature error (see the tests). Lobe axes need not be unit; `sharpness` must be `>= 0`
 /// (negative is treated as 0). `wo` need not be unit; a non-finite `wo` gives NaN.
 pub fn sg_lit(
     lobes: &[Lobe],
@@ -447,7 +454,8 @@ pub fn sg_lit_terms(
 
 /// The directional albedo `Integral f_s(w_i, w_o) cos(theta_i) dw_i` over the sphere: what
 /// a constant environment of radiance 1 returns (the white furnace), RGB. The quadrature of
-/// [`sg_lit`] with a lobe of sharpness 0; accurate to about 1e-9 relative.
+/// [`sg_lit`] with a lobe of sharpness 0; converged to ~1e-15 relative, and brute-force sums
+/// over constant maps approach it as O(h^2) in the texel size (see the tests).
 pub fn directional_albedo(fabric: &Fabric, frame: &FibreFrame, wo: [f64; 3]) -> [f64; 3] {
     directional_albedo_terms(fabric, frame, wo, Accuracy::default()).total()
 }
@@ -645,13 +653,19 @@ mod tests {
 
     #[test]
     fn constant_map_matches_directional_albedo() {
-        // The midpoint rule of the map against the converged quadrature. Measured worst
-        // relative error over the views below (see the assertion messages for each value):
-        // the map error, O(h^2), shrinks about 4x per doubling of the map.
+        // The midpoint rule of the map against the converged quadrature: the difference is
+        // the map's own quadrature error. Measured worst relative error over VIEWS (both
+        // presets; the worst is always satin viewed 0.5 deg from the thread axis, where f_s
+        // varies on a 0.5 deg scale near the opposite pole):
+        //   256x128: linen 7.2e-4, satin 3.0e-3;  512x256: 4.8e-5, 1.9e-4;
+        //   1024x512: 2.0e-5, 7.9e-5.
+        // For ordinary views the error is O(h^2) (4x per doubling: linen at theta_o = 0 gives
+        // 3.2e-5, 7.9e-6, 2.0e-6, 4.8e-7, 1.2e-7 from 256 to 4096 columns); near the axis it
+        // converges unevenly but reaches ~1e-6 at 4096x2048. Tolerances: about 2x the worst.
         let tolerances = [
-            (256u32, 128u32, 2e-2),
-            (512, 256, 5e-3),
-            (1024, 512, 1.5e-3),
+            (256u32, 128u32, 6e-3),
+            (512, 256, 4e-4),
+            (1024, 512, 1.6e-4),
         ];
         for (name, fab) in presets() {
             for (w, h, tol) in tolerances {
@@ -704,14 +718,17 @@ mod tests {
     #[test]
     fn sg_lit_matches_brute_force_on_a_sampled_sg_map() {
         // The map is G sampled at texel centres, 512 x 256; its own midpoint error bounds the
-        // agreement. Lobes up to lambda = 300 (width 3.3 deg, ~5 texels).
+        // agreement. Lobes up to lambda = 300 (width 3.3 deg, ~5 texels). Measured worst
+        // relative difference over VIEWS and both presets: broad 1.8e-4 (satin, 0.5 deg from
+        // the axis; 1e-6 to 5e-5 elsewhere), two lobes 5.3e-5, sharp 6.6e-5 (sharper lobes
+        // are resolved better here: f_s is smooth across them). Tolerances: about 3x.
         let (w, h) = (512, 256);
         let dirs = EnvDirections::new(w, h);
         let cases: [(&str, Vec<Lobe>, f64); 3] = [
             (
                 "broad",
                 vec![lobe([0.2, 1.0, 0.1], 2.0, [1.0, 0.5, 0.25])],
-                2e-3,
+                5e-4,
             ),
             (
                 "two lobes",
@@ -719,12 +736,12 @@ mod tests {
                     lobe([0.5, 0.7, -0.4], 20.0, [3.0, 2.0, 1.0]),
                     lobe([-0.6, 0.2, 0.7], 60.0, [1.0, 1.0, 2.0]),
                 ],
-                3e-3,
+                2e-4,
             ),
             (
                 "sharp",
                 vec![lobe([0.7, 0.3, -0.5], 300.0, [50.0, 40.0, 30.0])],
-                1e-2,
+                2e-4,
             ),
         ];
         for (case, lobes, tol) in &cases {
@@ -771,6 +788,34 @@ mod tests {
                             "{name} view ({to}, {po}) lambda {lambda} axis {axis:?}: {:?} vs doubled {:?}, rel {r:e}",
                             a.total(),
                             b.total()
+                        );
+                        let f = sg_lit_terms(&lobes, &fab, &frame, wo, Accuracy::FAST);
+                        let r_fast = terms_rel(&a, &f);
+                        assert!(
+                            r_fast < 1e-7,
+                            "{name} view ({to}, {po}) lambda {lambda} axis {axis:?}: {:?} vs FAST {:?}, rel {r_fast:e}",
+                            a.total(),
+                            f.total()
+                        );
+                        // Higher order on the same panels: converges exponentially (order 8
+                        // is already within ~1e-10), so a missed feature would show here.
+                        let c = sg_lit_terms(
+                            &lobes,
+                            &fab,
+                            &frame,
+                            wo,
+                            Accuracy {
+                                order: 20,
+                                split: 1,
+                            },
+                        );
+                        let r = terms_rel(&a, &c);
+                        worst = worst.max(r);
+                        assert!(
+                            r < 1e-9,
+                            "{name} view ({to}, {po}) lambda {lambda} axis {axis:?}: {:?} vs order 20 {:?}, rel {r:e}",
+                            a.total(),
+                            c.total()
                         );
                     }
                 }
@@ -856,10 +901,90 @@ mod tests {
         );
     }
 
+    /// `Integral G f_s cos(theta_i) dw` for one lobe in coordinates centred on its axis,
+    /// `w = cos(a) xi + sin(a) (cos(b) e1 + sin(b) e2)`, `dw = sin(a) da db`, with `f_s`
+    /// from the model's direct path ([`f_s_terms_dirs`]): independent of the fibre-frame
+    /// factorisation, and efficient only for sharp lobes (the range of `a` is cut where
+    /// `lambda (1 - cos a) > 60`).
+    fn sharp_lobe_in_own_frame(l: &Lobe, fab: &Fabric, frame: &FibreFrame, wo: [f64; 3]) -> Terms {
+        let xi = l.axis;
+        let helper = if xi[0].abs() < 0.9 {
+            [1.0, 0.0, 0.0]
+        } else {
+            [0.0, 1.0, 0.0]
+        };
+        let e1 = FibreFrame::new(xi, helper).unwrap().n;
+        let e2 = FibreFrame::new(xi, helper).unwrap().b;
+        let a_max = (1.0 - 60.0 / l.sharpness).acos();
+        let s = l.sharpness.sqrt().recip();
+        let mut breaks = Breaks::new(0.0, a_max);
+        breaks.graded(0.0, 0.25 * s, a_max);
+        let breaks = breaks.finish(0.5 * s);
+        let rule = GaussLegendre::new(24);
+        let nb = 720;
+        let mut out = Terms::default();
+        for_each_panel(&breaks, 1, |lo, hi| {
+            rule.for_each_node(lo, hi, |a, wa| {
+                let g = (-2.0 * l.sharpness * (0.5 * a).sin().powi(2)).exp();
+                for kb in 0..nb {
+                    let b = 2.0 * PI * kb as f64 / nb as f64;
+                    let (sa, ca) = a.sin_cos();
+                    let (sb, cb) = b.sin_cos();
+                    let w: [f64; 3] =
+                        std::array::from_fn(|k| ca * xi[k] + sa * (cb * e1[k] + sb * e2[k]));
+                    let cos_i = frame.angles(w).theta.cos();
+                    let weight = wa * (2.0 * PI / nb as f64) * sa * g * cos_i;
+                    let f = f_s_terms_dirs(fab, frame, w, wo);
+                    out.add(&f.scaled(l.amplitude.map(|m| m * weight)));
+                }
+            });
+        });
+        out
+    }
+
+    #[test]
+    fn sharp_lobes_match_integration_around_their_axis() {
+        let mut worst = 0.0f64;
+        for (name, fab) in presets() {
+            for (to, po) in [(30.0, 40.0), (-85.0, 100.0), (88.0, 10.0)] {
+                let (frame, wo) = frame_and_view(to, po);
+                let cone = frame.direction(-to.to_radians() + 0.01, po.to_radians() + 0.4);
+                let near_axis = frame.direction(87f64.to_radians(), 1.0);
+                let other = frame.direction(-0.3, 2.0);
+                for lambda in [2000.0, 1e4] {
+                    for axis in [cone, near_axis, other] {
+                        let l = lobe(axis, lambda, [1.0, 2.0, 0.5]);
+                        let got = sg_lit_terms(&[l], &fab, &frame, wo, Accuracy::default());
+                        let want = sharp_lobe_in_own_frame(&l, &fab, &frame, wo);
+                        let r = terms_rel(&got, &want);
+                        worst = worst.max(r);
+                        // Measured worst: 1.3e-8 (the own-frame rule's error).
+                        assert!(
+                            r < 1e-7,
+                            "{name} view ({to}, {po}) lambda {lambda} axis {axis:?}: sg_lit {:?}, own frame {:?}, rel {r:e}",
+                            got.total(),
+                            want.total()
+                        );
+                    }
+                }
+            }
+        }
+        println!("sharp lobes vs own-frame integration: worst rel {worst:.2e}");
+    }
+
     /// Timings (run with `--ignored --nocapture`).
     #[test]
     #[ignore]
     fn timing_report() {
+        let t = std::time::Instant::now();
+        let mut acc = 0.0;
+        for k in 0..1000 {
+            acc += super::super::azimuthal::n_p(5, 10f64.powf(k as f64 * 6e-3), 0.003 * k as f64);
+        }
+        println!(
+            "n_p: {:.1} us/call ({acc:.3})",
+            t.elapsed().as_secs_f64() * 1e3
+        );
         let env = EnvMap::constant(256, 128, [1.0; 3]);
         let dirs = EnvDirections::new(256, 128);
         for (name, fab) in presets() {
@@ -887,6 +1012,14 @@ mod tests {
                     );
                 }
             }
+            let lobes = [lobe([0.3, 0.8, -0.2], 30.0, [1.0; 3])];
+            let t = std::time::Instant::now();
+            let v = sg_lit(&lobes, &fab, &frame, wo, Accuracy::FAST);
+            println!(
+                "{name}: sg_lit FAST lambda 30 {:.2} ms/lobe ({:.4e})",
+                t.elapsed().as_secs_f64() * 1e3,
+                v[0]
+            );
             let t = std::time::Instant::now();
             let v = directional_albedo(&fab, &frame, wo);
             println!(

@@ -235,8 +235,11 @@ mod tests {
         });
         let want = s * (2.0 * std::f64::consts::PI).sqrt();
         assert!((got / want - 1.0).abs() < 1e-12, "got {got}, want {want}");
-        assert!(breaks
-            .windows(2)
-            .all(|w| w[1] > w[0] && w[1] - w[0] <= 0.25 + 1e-15));
+        assert!(
+            breaks
+                .windows(2)
+                .all(|w| w[1] > w[0] && w[1] - w[0] <= 0.25 + 1e-15),
+            "breaks not increasing or wider than 0.25: {breaks:?}"
+        );
     }
 }
