@@ -31,7 +31,7 @@ const uint ERROR = 6u;
 layout(push_constant) uniform Push { FitParams params; } pc;
 layout(set = 0, binding = 0) uniform sampler2D source_map;
 layout(set = 0, binding = 1) buffer FitGrid { FitTexel grid[]; };
-layout(set = 0, binding = 2) buffer Scratch { vec4 scratch[]; };    // residual / dloss per texel
+layout(set = 0, binding = 2) coherent buffer Scratch { vec4 scratch[]; };    // residual / dloss per texel
 layout(set = 0, binding = 3) buffer Lobes { GpuLobe lobes[]; };
 layout(set = 0, binding = 4) buffer State { FitLobeState state[]; };
 layout(set = 0, binding = 5) buffer Normal { float normal_eq[]; };  // G (J x J), b (J x 3)
@@ -68,6 +68,12 @@ float footprint(FitTexel g) {
 
 uint texel_count() {
     return pc.params.dims.x * pc.params.dims.y;
+}
+
+// Makes this workgroup's writes to the scratch buffer visible to all its invocations.
+void sync_scratch() {
+    memoryBarrierBuffer();
+    barrier();
 }
 
 // Sum of red[0..n) into red[0] in a fixed order (n = workgroup size, a power of two).
@@ -120,6 +126,7 @@ void greedy() {
     float ln_min = pc.params.limits.x;
     float ln_max = pc.params.limits.y;
     for (uint j = 0u; j < count; ++j) {
+        sync_scratch();
         // Brightest residual (luminance), lowest index on ties.
         float best = -1.0;
         uint best_i = 0u;
@@ -182,7 +189,7 @@ void greedy() {
             state[j].v0 = vec4(0.0);
             state[j].v1 = vec4(0.0);
         }
-        barrier();
+        sync_scratch();
     }
 }
 
@@ -330,7 +337,7 @@ void nnls() {
         trace += normal_eq[i * count + i];
     }
     float ridge = 1e-6 * trace / float(count);
-    float x[64];
+    float x[MAX_LOBES];
     for (uint i = 0u; i < count; ++i) {
         x[i] = lobes[i].amplitude[c];
     }

@@ -48,38 +48,38 @@ void main() {
     }
     uint index = px.y * width + px.x;
     GpuGBufferTexel g = gbuffer[index];
-    vec3 view = g.view.xyz;
-    float coverage = g.normal_coverage.w;
-    vec3 t = g.tangent.xyz;
-    float t_len = length(t);
-    float v_len = length(view);
-    bool valid = coverage > 0.0 && all_finite(t) && all_finite(view)
-              && all_finite(g.normal_coverage.xyz) && t_len > 1e-12 && v_len > 1e-12;
+    float coverage = clamp(g.normal_coverage.w, 0.0, 1.0);
+    // Vectors need not be unit: scale by the largest component first so that length()
+    // neither overflows (1e20) nor underflows (1e-30) in fp32.
+    vec3 t = scaled_direction(g.tangent.xyz);
+    vec3 view = scaled_direction(g.view.xyz);
+    bool valid = coverage > 0.0 && t != vec3(0.0) && view != vec3(0.0);
     if (!valid) {
+        // Background: coverage 0; built-in shapes show the map along the camera ray.
         vec4 bg = vec4(0.0);
-        if (BACKGROUND_ENV && all_finite(view) && v_len > 1e-12) {
-            bg = vec4(textureLod(environment, latlong_uv(-view / v_len), 0.0).rgb, 1.0);
+        if (BACKGROUND_ENV && view != vec3(0.0)) {
+            bg = vec4(textureLod(environment, latlong_uv(-view), 0.0).rgb, 0.0);
         }
         radiance[index] = bg;
         return;
     }
 
-    // Orthonormal fibre frame (METHOD.md §1). When the normal is parallel to the tangent
-    // (or missing) any perpendicular serves: f_s depends on phi only through phi_d.
+    // Orthonormal fibre frame (METHOD.md §1). When the normal is parallel to the tangent,
+    // missing or not finite, any perpendicular serves: f_s depends on phi only through phi_d.
     FibreFrame f;
-    f.t = t / t_len;
-    vec3 n = g.normal_coverage.xyz;
-    n = all_finite(n) ? n - dot(n, f.t) * f.t : vec3(0.0);
-    if (length(n) < 1e-6 * max(length(g.normal_coverage.xyz), 1e-30) || length(n) < 1e-20) {
+    f.t = t;
+    vec3 n = scaled_direction(g.normal_coverage.xyz);
+    n = n - dot(n, f.t) * f.t;
+    if (length(n) < 1e-6) {
         vec3 helper = abs(f.t.x) < 0.9 ? vec3(1.0, 0.0, 0.0) : vec3(0.0, 1.0, 0.0);
         n = helper - dot(helper, f.t) * f.t;
     }
     f.n = normalize(n);
     f.b = cross(f.t, f.n);
-    vec3 wo = view / v_len;
-    vec2 ang_o = fibre_angles(f, wo);
+    vec3 wo = view;
+    vec3 ang_o = fibre_angles(f, wo);
     float theta_o = ang_o.x;
-    float cos_theta_o = cos(theta_o);
+    float psi_o = ang_o.z;
 
     float f0 = pc.params.fabric.x;
     float gamma_s = pc.params.fabric.y;
@@ -92,28 +92,28 @@ void main() {
     vec3 sum = vec3(0.0);
     for (uint j = 0u; j < count; ++j) {
         GpuLobe lobe = lobes[j];
-        vec2 ang = fibre_angles(f, lobe.axis_sharpness.xyz);
+        vec3 ang = fibre_angles(f, lobe.axis_sharpness.xyz);
         LobeInFrame l;
         l.lambda = lobe.axis_sharpness.w;
         l.theta_xi = ang.x;
-        l.cos_theta_xi = cos(ang.x);
+        l.cos_theta_xi = sin(ang.z);
         l.u = abs(wrap_angle(ang.y - ang_o.y));
         float surface = 0.0;
         float volume = 0.0;
         float isotropic = 0.0;
         if (ENABLE_SURFACE) {
-            surface = term_integral(TERM_SURFACE, gamma_s, theta_o, cos_theta_o, l, f0,
+            surface = term_integral(TERM_SURFACE, gamma_s, theta_o, psi_o, l, f0,
                                     INTERVALS, frozen);
         }
         if (ENABLE_VOLUME) {
-            volume = (1.0 - kd) * term_integral(TERM_VOLUME, gamma_v, theta_o, cos_theta_o, l,
+            volume = (1.0 - kd) * term_integral(TERM_VOLUME, gamma_v, theta_o, psi_o, l,
                                                 f0, INTERVALS, frozen);
         }
         if (ENABLE_ISOTROPIC) {
-            isotropic = kd * term_integral(TERM_ISOTROPIC, 1.0, theta_o, cos_theta_o, l, f0,
+            isotropic = kd * term_integral(TERM_ISOTROPIC, 1.0, theta_o, psi_o, l, f0,
                                            INTERVALS, frozen);
         }
         sum += lobe.amplitude.rgb * (surface + albedo * (volume + isotropic));
     }
-    radiance[index] = vec4(max(sum, vec3(0.0)), 1.0);
+    radiance[index] = vec4(max(sum, vec3(0.0)), coverage);
 }

@@ -9,7 +9,6 @@ pub enum Error {
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,
-        #[source]
         source: std::io::Error,
     },
     /// A file was read but its content is not acceptable (corrupt, wrong size, bad values).
@@ -29,7 +28,6 @@ pub enum Error {
     #[error("GPU allocation of '{name}' failed: {source}")]
     Allocation {
         name: String,
-        #[source]
         source: gpu_allocator::AllocationError,
     },
 }

@@ -20,6 +20,9 @@ pub struct Fabric {
     pub gamma_v: f64,
 }
 
+/// Smallest Gaussian width accepted, degrees (1 / (4 gamma^2) stays far inside fp32).
+pub const MIN_WIDTH_DEG: f64 = 0.01;
+
 /// Names of the built-in presets, for help texts.
 pub const PRESET_NAMES: [&str; 2] = ["linen-plain", "satin-charmeuse"];
 
@@ -101,11 +104,11 @@ impl Fabric {
         }
         for (name, g) in [("gamma-s", self.gamma_s), ("gamma-v", self.gamma_v)] {
             let deg = g.to_degrees();
-            if !(g.is_finite() && g > 0.0 && deg <= 90.0) {
+            if !(MIN_WIDTH_DEG..=90.0).contains(&deg) {
                 return Err(Error::param(
                     name,
                     format!("{deg} deg"),
-                    "Gaussian width must be finite, > 0 and <= 90 degrees",
+                    format!("Gaussian width must lie in [{MIN_WIDTH_DEG}, 90] degrees"),
                 ));
             }
         }

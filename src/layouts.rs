@@ -50,7 +50,6 @@ pub struct ShadeParams {
     pub dims: [u32; 4],
 }
 
-
 /// One texel of the fit grid.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]

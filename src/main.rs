@@ -17,6 +17,9 @@ use sgcloth::passes::shade::{LambdaPhiMode, ShadeConfig};
 use sgcloth::render::{self, GBufferInput, LobeSource, RenderSettings};
 use sgcloth::sg;
 
+/// Most Adam steps of a fit (each records two dispatches into one command buffer).
+const MAX_FIT_STEPS: u32 = 10_000;
+
 /// The environment map used when `--env` is not given.
 const BUNDLED_ENV: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/envmaps/sunrise.exr");
 
@@ -132,7 +135,8 @@ struct RenderArgs {
     /// Save the lobes used to this JSON file.
     #[arg(long, value_name = "PATH")]
     save_lobes: Option<PathBuf>,
-    /// Piecewise-linear quadrature intervals in theta_i (1..=64).
+    /// Piecewise-linear quadrature intervals in theta_i (1..=64); views within 30 degrees of
+    /// the thread axis use twice as many.
     #[arg(long, value_name = "N", default_value_t = 4)]
     intervals: u32,
     /// How the azimuthal sharpness lambda_phi is evaluated.
@@ -143,7 +147,12 @@ struct RenderArgs {
     table_size: String,
     /// Exposure multiplier for the PNG, or `auto` (the median luminance of the covered
     /// pixels maps to 0.5). The EXR is never scaled.
-    #[arg(long, value_name = "F|auto", default_value = "auto")]
+    #[arg(
+        long,
+        value_name = "F|auto",
+        default_value = "auto",
+        allow_hyphen_values = true
+    )]
     exposure: String,
     #[command(flatten)]
     fit: FitOptions,
@@ -220,11 +229,39 @@ fn fabric_from(args: &RenderArgs) -> Result<Fabric> {
     Ok(f)
 }
 
-fn check_out_dir(path: &Path) -> Result<()> {
+/// Checks an output path before any work: its directory exists, it is not a directory, and
+/// it has the expected extension.
+fn check_out_path(path: &Path, extension: &str) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         if !dir.is_dir() {
             bail!("{}: output directory does not exist", dir.display());
         }
+    }
+    if path.is_dir() {
+        bail!(
+            "{}: is a directory, expected a .{extension} file",
+            path.display()
+        );
+    }
+    let ok = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case(extension));
+    if !ok {
+        bail!("{}: expected a .{extension} file", path.display());
+    }
+    Ok(())
+}
+
+/// Fails when the validation layer reported anything (before outputs are written).
+fn check_validation() -> Result<()> {
+    let messages = sgcloth::gpu::context::validation_messages();
+    if !messages.is_empty() {
+        bail!(
+            "{} Vulkan validation messages; no output written:\n{}",
+            messages.len(),
+            messages.join("\n")
+        );
     }
     Ok(())
 }
@@ -260,6 +297,12 @@ fn gbuffer_input(args: &RenderArgs) -> Result<(GBufferInput, u32, u32)> {
 
 fn fit_config(lobes: usize, opts: &FitOptions) -> Result<FitConfig> {
     sg::validate_lobe_count(lobes)?;
+    if !(1..=MAX_FIT_STEPS).contains(&opts.fit_steps) {
+        bail!(
+            "invalid --fit-steps {}: must lie in 1..={MAX_FIT_STEPS}",
+            opts.fit_steps
+        );
+    }
     if !(2..=4096).contains(&opts.fit_grid) {
         bail!("invalid --fit-grid {}: must lie in 2..=4096", opts.fit_grid);
     }
@@ -272,7 +315,10 @@ fn fit_config(lobes: usize, opts: &FitOptions) -> Result<FitConfig> {
 }
 
 fn run_render(args: &RenderArgs) -> Result<()> {
-    check_out_dir(&args.out)?;
+    check_out_path(&args.out, "exr")?;
+    if let Some(p) = &args.save_lobes {
+        check_out_path(p, "json")?;
+    }
     exposure_for(&args.exposure, &[])?;
     let fabric = fabric_from(args)?;
     let lobes = match &args.lobes_file {
@@ -320,11 +366,22 @@ fn run_render(args: &RenderArgs) -> Result<()> {
         println!("gpu {name:<16} {ms:10.3} ms");
     }
     println!("host wall (submit to fence) {:.3} ms", out.wall_s * 1e3);
+    check_validation()?;
     let exposure = exposure_for(&args.exposure, &out.rgba)?;
-    let png = sgcloth::output::write_render(&args.out, width, height, &out.rgba, exposure)?;
-    println!("wrote {} and {}", args.out.display(), png.display());
+    // The lobe file first: if the images then fail, it is removed again.
     if let Some(p) = &args.save_lobes {
         sg::save_lobes(p, &out.lobes)?;
+    }
+    match sgcloth::output::write_render(&args.out, width, height, &out.rgba, exposure) {
+        Ok(png) => println!("wrote {} and {}", args.out.display(), png.display()),
+        Err(e) => {
+            if let Some(p) = &args.save_lobes {
+                let _ = std::fs::remove_file(p);
+            }
+            return Err(e.into());
+        }
+    }
+    if let Some(p) = &args.save_lobes {
         println!("wrote {}", p.display());
     }
     Ok(())
@@ -352,7 +409,7 @@ fn exposure_for(arg: &str, rgba: &[[f32; 4]]) -> Result<f32> {
 }
 
 fn run_fit(args: &FitArgs) -> Result<()> {
-    check_out_dir(&args.out)?;
+    check_out_path(&args.out, "json")?;
     let config = fit_config(args.lobes, &args.fit)?;
     let env = load_env(&args.env)?;
     let ctx = Context::new(&ContextOptions::from_env(args.env.device.clone()))?;
@@ -364,6 +421,7 @@ fn run_fit(args: &FitArgs) -> Result<()> {
         100.0 * result.relative_error
     );
     println!("gpu sg fit {ms:.3} ms");
+    check_validation()?;
     sg::save_lobes(&args.out, &result.lobes)
         .with_context(|| format!("saving lobes to {}", args.out.display()))?;
     println!("wrote {}", args.out.display());

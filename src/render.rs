@@ -73,8 +73,32 @@ pub struct RenderOutput {
     pub wall_s: f64,
 }
 
-/// Largest image side accepted.
+/// Largest image side accepted (the device's storage-buffer range may allow less).
 pub const MAX_IMAGE_SIDE: u32 = 8192;
+
+/// Widest map uploaded for the background: wider maps (up to 16384 x 8192) are box-averaged
+/// on the host first, which keeps their energy (128 MiB of RGBA32F at 4096 x 2048).
+pub const MAX_UPLOAD_WIDTH: u32 = 4096;
+
+/// The map as uploaded: `env` itself, or its box average when wider than
+/// [`MAX_UPLOAD_WIDTH`].
+pub fn upload_source(env: &EnvMap) -> std::borrow::Cow<'_, EnvMap> {
+    if env.width > MAX_UPLOAD_WIDTH {
+        std::borrow::Cow::Owned(env.downsample(MAX_UPLOAD_WIDTH))
+    } else {
+        std::borrow::Cow::Borrowed(env)
+    }
+}
+
+/// The map the fit reads: the uploaded map when it halves exactly to the fit grid (the GPU
+/// box-averages it), else its host box average at the grid width.
+pub fn fit_source(env: &EnvMap, config: &FitConfig) -> Option<EnvMap> {
+    if crate::passes::sg_fit::halves_to_grid(env.width, env.height, config.grid_width) {
+        None
+    } else {
+        Some(env.downsample(config.grid_width))
+    }
+}
 
 /// Uploads a map as an RGBA32F texture (u repeats, v clamps).
 pub fn upload_environment(ctx: &Arc<Context>, env: &EnvMap) -> Result<Image> {
@@ -124,6 +148,7 @@ pub fn render(ctx: &Arc<Context>, env: &EnvMap, settings: &RenderSettings) -> Re
     }
     settings.fabric.validate()?;
     settings.shade.validate()?;
+    let env = &*upload_source(env);
     let env_image = upload_environment(ctx, env)?;
     let table = AzimuthalTable::new(ctx, settings.table)?;
     let gbuffer = match &settings.gbuffer {
@@ -132,8 +157,15 @@ pub fn render(ctx: &Arc<Context>, env: &EnvMap, settings: &RenderSettings) -> Re
         }
         GBufferInput::Texels(t) => GBufferPass::new(ctx, w, h, GBufferSource::Texels(t))?,
     };
+    let mut fit_image = None;
     let (fit, given) = match &settings.lobes {
-        LobeSource::Fit(config) => (Some(SgFit::new(ctx, env, &env_image, *config)?), None),
+        LobeSource::Fit(config) => match fit_source(env, config) {
+            None => (Some(SgFit::new(ctx, env, &env_image, *config)?), None),
+            Some(small) => {
+                let image = fit_image.insert(upload_environment(ctx, &small)?);
+                (Some(SgFit::new(ctx, &small, image, *config)?), None)
+            }
+        },
         LobeSource::Given(lobes) => {
             validate_lobe_count(lobes.len())?;
             let buffer = Buffer::with_data(
@@ -202,8 +234,11 @@ pub fn fit(
     env: &EnvMap,
     config: FitConfig,
 ) -> Result<(crate::passes::sg_fit::FitResult, f64)> {
-    let env_image = upload_environment(ctx, env)?;
-    let fit = SgFit::new(ctx, env, &env_image, config)?;
+    let env = &*upload_source(env);
+    let small = fit_source(env, &config);
+    let source = small.as_ref().unwrap_or(env);
+    let env_image = upload_environment(ctx, source)?;
+    let fit = SgFit::new(ctx, source, &env_image, config)?;
     let mut timestamps = Timestamps::new(ctx, 1)?;
     ctx.submit_and_wait(|cmd| {
         timestamps.reset(cmd);

@@ -9,6 +9,12 @@ use crate::error::{Error, Result};
 /// Largest lobe count the fit and shade passes accept.
 pub const MAX_LOBES: usize = 64;
 
+/// Largest lobe sharpness accepted (a lobe of 1e8 is 0.006 degrees wide; beyond, fp32
+/// products of sharpness and angles lose meaning).
+pub const MAX_SHARPNESS: f64 = 1e8;
+/// Largest lobe amplitude accepted (sums of lobes stay finite in fp32).
+pub const MAX_AMPLITUDE: f64 = 1e30;
+
 /// One lobe `G(w) = mu exp(lambda (w . xi - 1))`, world space.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Lobe {
@@ -64,17 +70,24 @@ pub fn validate_lobes(lobes: &[Lobe], origin: &Path) -> Result<()> {
                 format!("lobe {i}: axis {:?} is not a unit vector", l.axis),
             ));
         }
-        if !(l.sharpness.is_finite() && l.sharpness > 0.0) {
-            return Err(Error::file(
-                origin,
-                format!("lobe {i}: sharpness {} must be finite and > 0", l.sharpness),
-            ));
-        }
-        if !l.amplitude.iter().all(|a| a.is_finite() && *a >= 0.0) {
+        if !(l.sharpness > 0.0 && l.sharpness <= MAX_SHARPNESS) {
             return Err(Error::file(
                 origin,
                 format!(
-                    "lobe {i}: amplitude {:?} must be finite and >= 0",
+                    "lobe {i}: sharpness {} must lie in (0, {MAX_SHARPNESS:e}]",
+                    l.sharpness
+                ),
+            ));
+        }
+        if !l
+            .amplitude
+            .iter()
+            .all(|a| (0.0..=MAX_AMPLITUDE).contains(a))
+        {
+            return Err(Error::file(
+                origin,
+                format!(
+                    "lobe {i}: amplitude {:?} must lie in [0, {MAX_AMPLITUDE:e}]",
                     l.amplitude
                 ),
             ));

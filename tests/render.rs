@@ -104,7 +104,10 @@ fn render_matches_brute_force_over_the_map() {
             100.0 * rel_rmse,
             100.0 * worst
         );
-        // Fit error (10 lobes) plus the 4-interval integration error, measured on lavapipe.
+        // Fit error (10 lobes) plus the integration error, measured on lavapipe: linen RMSE
+        // 3.5% (worst pixel 6.3%), satin 11.7% (37%): satin's 2.5 deg highlight sees the sun
+        // lobe's shape, which the 128x64 fit grid does not resolve.
         assert!(rel_rmse < 0.15, "relative RMSE {rel_rmse:.3}");
+        assert!(worst < 0.5, "worst pixel {worst:.3}");
     }
 }

@@ -145,10 +145,20 @@ fn check(cases: &[Case], twin_tol: f64, method_tol: f64) -> Worst {
     let mut failures = Vec::new();
     for (case, gpu) in cases.iter().zip(&gpu) {
         for (i, p) in case.points.iter().enumerate() {
+            // The references see the GPU's inputs: the f32-rounded vectors.
+            let r = |v: [f64; 3]| v.map(|x| x as f32 as f64);
+            let p = &Point {
+                t: r(p.t),
+                n: r(p.n),
+                v: r(p.v),
+            };
             let at = format!("{} #{i} (t={:.5?}, v={:.5?})", case.name, p.t, p.v);
             for (k, term) in gpu[i].iter().enumerate() {
                 if !term.iter().all(|x| x.is_finite() && *x >= 0.0) {
-                    failures.push(format!("{at}: {} not finite/non-negative: {term:?}", TERM_NAMES[k]));
+                    failures.push(format!(
+                        "{at}: {} not finite/non-negative: {term:?}",
+                        TERM_NAMES[k]
+                    ));
                 }
             }
             let Some(frame) = FibreFrame::new(p.t, p.n) else {
@@ -163,7 +173,13 @@ fn check(cases: &[Case], twin_tol: f64, method_tol: f64) -> Worst {
                 LambdaPhi::PerNode,
                 &cpu_table,
             ));
-            let exact = parts(&sg_lit_terms(&case.lobes, &case.fabric, &frame, p.v, Accuracy::FAST));
+            let exact = parts(&sg_lit_terms(
+                &case.lobes,
+                &case.fabric,
+                &frame,
+                p.v,
+                Accuracy::FAST,
+            ));
             let total: f64 = exact.iter().map(|t| lum(*t)).sum();
             let floor = 1e-6 * total + 1e-300;
             for k in 0..3 {
@@ -173,10 +189,16 @@ fn check(cases: &[Case], twin_tol: f64, method_tol: f64) -> Worst {
                 Worst::note(&mut worst.twin[k], e_twin, at.clone());
                 Worst::note(&mut worst.method[k], e_method, at.clone());
                 if e_twin > twin_tol {
-                    failures.push(format!("{at}: {} GPU {g:.6e} vs twin {tw:.6e}", TERM_NAMES[k]));
+                    failures.push(format!(
+                        "{at}: {} GPU {g:.6e} vs twin {tw:.6e}",
+                        TERM_NAMES[k]
+                    ));
                 }
                 if e_method > method_tol {
-                    failures.push(format!("{at}: {} twin {tw:.6e} vs SG-lit {ex:.6e}", TERM_NAMES[k]));
+                    failures.push(format!(
+                        "{at}: {} twin {tw:.6e} vs SG-lit {ex:.6e}",
+                        TERM_NAMES[k]
+                    ));
                 }
             }
         }
@@ -191,12 +213,20 @@ fn check(cases: &[Case], twin_tol: f64, method_tol: f64) -> Worst {
             worst.method[k].1
         );
     }
-    assert!(failures.is_empty(), "{} failures:\n{}", failures.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} failures:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
     worst
 }
 
 fn presets() -> [(&'static str, Fabric); 2] {
-    [("linen", Fabric::linen_plain()), ("satin", Fabric::satin_charmeuse())]
+    [
+        ("linen", Fabric::linen_plain()),
+        ("satin", Fabric::satin_charmeuse()),
+    ]
 }
 
 fn lobe(axis: [f64; 3], sharpness: f64) -> Lobe {

@@ -32,16 +32,25 @@ struct FibreFrame {
     vec3 b;
 };
 
-// theta = asin(w . t) in [-pi/2, pi/2], phi = atan2(w . b, w . n).
-vec2 fibre_angles(FibreFrame f, vec3 w) {
+// theta = asin(w . t) in [-pi/2, pi/2], phi = atan2(w . b, w . n), and the distance from
+// the nearest pole psi = pi/2 - |theta|, each by atan2 of the projections so that all stay
+// accurate when w is nearly parallel to t (cos(theta) = sin(psi) without cancellation).
+vec3 fibre_angles(FibreFrame f, vec3 w) {
     float st = clamp(dot(w, f.t), -1.0, 1.0);
     float x = dot(w, f.n);
     float y = dot(w, f.b);
-    // atan2 of the projection: accurate even when w is nearly parallel to t.
-    float theta = atan(st, length(vec2(x, y)));
+    float r = length(vec2(x, y));
+    float theta = atan(st, r);
     float phi = (x == 0.0 && y == 0.0) ? 0.0 : atan(y, x);
-    return vec2(theta, phi);
+    return vec3(theta, phi, atan(r, abs(st)));
 }
+
+// Smallest pole distance a quadrature node is evaluated at (radians): at the pole itself
+// cos^2(theta_i) / cos^2(theta_d) is 0/0 when the view is on the axis too, and near it the
+// ratio varies on the scale of the view's pole distance, which fp32 rounding of unit vectors
+// perturbs by ~1e-8; at 1e-4 that noise moves a node's value by ~1e-4, and the node stays
+// well inside the first graded piece (>= 1.5e-3 wide).
+const float MIN_POLE_DISTANCE = 1e-4;
 
 // The three terms of f_s, each SG-integrated separately.
 const int TERM_SURFACE = 0;   // F_r cos(phi_d/2) g(gamma_s, theta_h)
@@ -60,10 +69,16 @@ struct LobeInFrame {
 // are integrated exactly. Includes cos^2(theta_i) (the fibre cosine and the measure),
 // 1/cos^2(theta_d), the ratio of the exact circular Gaussian of the lobe to its 1D
 // stand-in, and the azimuthal integral Z(lambda_phi) sum_p c_p(cos theta_d) N_p.
-float smooth_part(int term, float theta_i, float theta_o, float cos_theta_o, LobeInFrame l,
+float smooth_part(int term, float theta_i, float theta_o, float psi_o, LobeInFrame l,
                   float f0, bool frozen_lambda_phi) {
-    float cos_i = cos(theta_i);
-    float cos_d = max(cos(0.5 * (theta_i - theta_o)), 1e-7);
+    float psi_i = max(HALF_PI - abs(theta_i), MIN_POLE_DISTANCE);
+    float cos_i = sin(psi_i);
+    float cos_theta_o = sin(psi_o);
+    // Opposite hemispheres: |theta_d| = pi/2 - (psi_i + psi_o) / 2, so cos(theta_d) is a sine
+    // of small angles there instead of a cosine near pi/2.
+    float cos_d = theta_i * theta_o < 0.0 ? sin(0.5 * (psi_i + psi_o))
+                                          : cos(0.5 * (theta_i - theta_o));
+    cos_d = max(cos_d, 1e-7);
     float d = theta_i - l.theta_xi;
     // lambda (cos d - 1 + d^2/2) >= 0, series where the two terms cancel.
     float d2 = d * d;
@@ -135,7 +150,7 @@ float breakpoint(int k, int count, float lo, float hi, int grade, float e) {
 //   E = s sqrt(pi/2) [erf(u1 / (sqrt2 s)) - erf(u0 / (sqrt2 s))],
 //   M = s^2 [exp(-u0^2 / 2s^2) - exp(-u1^2 / 2s^2)],  u_k = x_k - m, k = (h1 - h0) / (x1 - x0).
 float longitudinal_integral(int term, float m, float s, int intervals, float theta_o,
-                            float cos_theta_o, LobeInFrame l, float f0, bool frozen) {
+                            float psi_o, LobeInFrame l, float f0, bool frozen) {
     float lo = max(m - 4.0 * s, -HALF_PI);
     float hi = min(m + 4.0 * s, HALF_PI);
     if (!(hi > lo)) {
@@ -143,15 +158,15 @@ float longitudinal_integral(int term, float m, float s, int intervals, float the
     }
     int grade = (lo <= -HALF_PI + 1e-6 && theta_o > 0.0) ? -1
               : ((hi >= HALF_PI - 1e-6 && theta_o < 0.0) ? 1 : 0);
-    float e = max(HALF_PI - abs(theta_o), MIN_GRADE_SCALE);
+    float e = max(psi_o, MIN_GRADE_SCALE);
     float inv_s = 1.0 / (SQRT2 * s);
     float x0 = lo;
-    float h0 = smooth_part(term, x0, theta_o, cos_theta_o, l, f0, frozen);
+    float h0 = smooth_part(term, x0, theta_o, psi_o, l, f0, frozen);
     float a0 = (x0 - m) * inv_s;
     float sum = 0.0;
     for (int k = 1; k <= intervals; ++k) {
         float x1 = breakpoint(k, intervals, lo, hi, grade, e);
-        float h1 = smooth_part(term, x1, theta_o, cos_theta_o, l, f0, frozen);
+        float h1 = smooth_part(term, x1, theta_o, psi_o, l, f0, frozen);
         float a1 = (x1 - m) * inv_s;
         float e_k = s * SQRT_HALF_PI * erf_diff(a0, a1);
         // exp(-a0^2) - exp(-a1^2) = -exp(-a0^2) expm1(a0^2 - a1^2), no cancellation.
@@ -178,7 +193,7 @@ int effective_intervals(int intervals, float theta_o) {
     return abs(theta_o) > HALF_PI - PI / 6.0 ? 2 * intervals : intervals;
 }
 
-float term_integral(int term, float gamma, float theta_o, float cos_theta_o, LobeInFrame l,
+float term_integral(int term, float gamma, float theta_o, float psi_o, LobeInFrame l,
                     float f0, int intervals, bool frozen) {
     float beta = (term == TERM_ISOTROPIC) ? 0.0 : 1.0 / (4.0 * gamma * gamma);
     float precision_ = l.lambda + beta;
@@ -194,7 +209,7 @@ float term_integral(int term, float gamma, float theta_o, float cos_theta_o, Lob
         return 0.0;
     }
     return scale * longitudinal_integral(term, m, s, effective_intervals(intervals, theta_o),
-                                         theta_o, cos_theta_o, l, f0, frozen);
+                                         theta_o, psi_o, l, f0, frozen);
 }
 
 #endif

@@ -46,4 +46,17 @@ bool all_finite(vec3 v) {
     return !any(isnan(v)) && !any(isinf(v));
 }
 
+// Unit vector along v, or 0 when v is zero or not finite. Scales by the largest component
+// before normalising, so that any finite fp32 vector works.
+vec3 scaled_direction(vec3 v) {
+    if (!all_finite(v)) {
+        return vec3(0.0);
+    }
+    float m = max(abs(v.x), max(abs(v.y), abs(v.z)));
+    if (m == 0.0) {
+        return vec3(0.0);
+    }
+    return normalize(v / m);
+}
+
 #endif

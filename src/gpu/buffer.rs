@@ -30,6 +30,13 @@ impl Buffer {
         location: MemoryLocation,
     ) -> Result<Self> {
         let size = size.max(4);
+        let limit = ctx.properties.limits.max_storage_buffer_range as u64;
+        if usage.contains(vk::BufferUsageFlags::STORAGE_BUFFER) && size > limit {
+            return Err(Error::Vulkan(format!(
+                "buffer '{name}' of {size} bytes exceeds the device's storage-buffer range of \
+                 {limit} bytes (use a smaller image or map)"
+            )));
+        }
         let info = vk::BufferCreateInfo::default()
             .size(size)
             .usage(usage)

@@ -245,16 +245,40 @@ impl Context {
             .queue_family_index(queue_family)
             .flags(vk::CommandPoolCreateFlags::RESET_COMMAND_BUFFER);
         // SAFETY: valid device.
-        let command_pool = unsafe { device.create_command_pool(&pool_info, None) }?;
-        let allocator = Allocator::new(&AllocatorCreateDesc {
-            instance: instance.clone(),
-            device: device.clone(),
-            physical_device,
-            debug_settings: Default::default(),
-            buffer_device_address: false,
-            allocation_sizes: Default::default(),
-        })
-        .map_err(|e| Error::Vulkan(format!("gpu-allocator: {e}")))?;
+        let pool_and_allocator = unsafe { device.create_command_pool(&pool_info, None) }
+            .map_err(Error::from)
+            .and_then(|pool| {
+                Allocator::new(&AllocatorCreateDesc {
+                    instance: instance.clone(),
+                    device: device.clone(),
+                    physical_device,
+                    debug_settings: Default::default(),
+                    buffer_device_address: false,
+                    allocation_sizes: Default::default(),
+                })
+                .map(|a| (pool, a))
+                .map_err(|e| {
+                    // SAFETY: the pool is unused.
+                    unsafe { device.destroy_command_pool(pool, None) };
+                    Error::Vulkan(format!("gpu-allocator: {e}"))
+                })
+            });
+        let (command_pool, allocator) = match pool_and_allocator {
+            Ok(p) => p,
+            Err(e) => {
+                // SAFETY: reverse-order teardown of what exists.
+                unsafe {
+                    device.destroy_device(None);
+                    if let Some(di) = &debug_instance {
+                        if messenger != vk::DebugUtilsMessengerEXT::null() {
+                            di.destroy_debug_utils_messenger(messenger, None);
+                        }
+                    }
+                    instance.destroy_instance(None);
+                }
+                return Err(e);
+            }
+        };
         let debug_device = debug_instance
             .as_ref()
             .map(|_| ash::ext::debug_utils::Device::new(&instance, &device));

@@ -23,7 +23,7 @@ use gpu_allocator::MemoryLocation;
 
 use super::{groups, spirv, WORKGROUP_1D};
 use crate::envmap::EnvMap;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::gpu::pipeline::{compute_barrier, Resource};
 use crate::gpu::{Binding, Buffer, ComputePipeline, Context, Image, Timestamps};
 use crate::layouts::{FitLobeState, FitParams, FitTexel, GpuLobe};
@@ -66,6 +66,17 @@ impl Default for FitConfig {
             epsilon: 0.02,
         }
     }
+}
+
+/// Whether `env` halves exactly down to at most `grid_width` columns (else the host must
+/// box-average it first).
+pub fn halves_to_grid(width: u32, height: u32, grid_width: u32) -> bool {
+    let (mut w, mut h) = (width, height);
+    while w > grid_width.max(2) && w % 2 == 0 && h % 2 == 0 {
+        w /= 2;
+        h /= 2;
+    }
+    w <= grid_width.max(2)
 }
 
 /// The fit's result.
@@ -120,6 +131,14 @@ impl SgFit {
         while grid_w > config.grid_width.max(2) && grid_w % 2 == 0 && grid_h % 2 == 0 {
             grid_w /= 2;
             grid_h /= 2;
+        }
+        if grid_w > config.grid_width.max(2) {
+            return Err(Error::param(
+                "fit grid",
+                format!("{}x{}", env.width, env.height),
+                "the map does not halve down to the fit grid; box-average it first \
+                 (render::fit_source does)",
+            ));
         }
         let block = env.width / grid_w;
         let n = (grid_w * grid_h) as u64;

@@ -183,12 +183,7 @@ impl ShadePass {
                 0.0,
             ],
             table_lambda: self.table.shader_range(),
-            dims: [
-                self.width,
-                self.height,
-                lobe_count.min(MAX_LOBES) as u32,
-                0,
-            ],
+            dims: [self.width, self.height, lobe_count.min(MAX_LOBES) as u32, 0],
         };
         timestamps.begin(cmd, "shade");
         self.pipeline.dispatch(

@@ -112,24 +112,38 @@ struct LobeInFrame {
     u: f64,
 }
 
-fn fibre_angles(f: &FibreFrame, w: [f64; 3]) -> (f64, f64) {
+/// `(theta, phi, psi)` with `psi = pi/2 - |theta|` computed without cancellation.
+fn fibre_angles(f: &FibreFrame, w: [f64; 3]) -> (f64, f64, f64) {
     let a = f.angles(w);
-    (a.theta, a.phi)
+    let dot = |u: [f64; 3]| w[0] * u[0] + w[1] * u[1] + w[2] * u[2];
+    let r = dot(f.n).hypot(dot(f.b));
+    (a.theta, a.phi, r.atan2(dot(f.t).abs()))
 }
+
+/// Smallest pole distance a node is evaluated at (twin of `MIN_POLE_DISTANCE`).
+pub const MIN_POLE_DISTANCE: f64 = 1e-4;
 
 #[allow(clippy::too_many_arguments)]
 fn smooth_part(
     term: Term,
     theta_i: f64,
     theta_o: f64,
-    cos_theta_o: f64,
+    psi_o: f64,
     l: &LobeInFrame,
     f0: f64,
     mode: LambdaPhi,
     az: &dyn Azimuthal,
 ) -> f64 {
-    let cos_i = theta_i.cos();
-    let cos_d = (0.5 * (theta_i - theta_o)).cos().max(1e-7);
+    let psi_i = (PI / 2.0 - theta_i.abs()).max(MIN_POLE_DISTANCE);
+    let cos_i = psi_i.sin();
+    let cos_theta_o = psi_o.sin();
+    // Opposite hemispheres: |theta_d| = pi/2 - (psi_i + psi_o) / 2.
+    let cos_d = if theta_i * theta_o < 0.0 {
+        (0.5 * (psi_i + psi_o)).sin()
+    } else {
+        (0.5 * (theta_i - theta_o)).cos()
+    }
+    .max(1e-7);
     let d = theta_i - l.theta_xi;
     let ratio = (l.lambda * (d.cos() - 1.0 + 0.5 * d * d)).exp();
     let lambda_phi = match mode {
@@ -186,7 +200,7 @@ fn term_integral(
     term: Term,
     gamma: f64,
     theta_o: f64,
-    cos_theta_o: f64,
+    psi_o: f64,
     l: &LobeInFrame,
     f0: f64,
     intervals: u32,
@@ -219,7 +233,7 @@ fn term_integral(
     }
     let nodes = partition(lo, hi, effective_intervals(intervals, theta_o), theta_o);
     let inv = 1.0 / (2f64.sqrt() * s);
-    let h = |x: f64| smooth_part(term, x, theta_o, cos_theta_o, l, f0, mode, az);
+    let h = |x: f64| smooth_part(term, x, theta_o, psi_o, l, f0, mode, az);
     let mut sum = 0.0;
     let (mut x0, mut h0) = (lo, h(lo));
     for &x1 in &nodes[1..] {
@@ -298,31 +312,19 @@ pub fn shade(
     mode: LambdaPhi,
     az: &dyn Azimuthal,
 ) -> Terms {
-    let (theta_o, phi_o) = fibre_angles(frame, wo);
-    let cos_theta_o = theta_o.cos();
+    let (theta_o, phi_o, psi_o) = fibre_angles(frame, wo);
     let f0 = fabric.f0();
     let mut out = Terms::default();
     for lobe in lobes {
-        let (theta_xi, phi_xi) = fibre_angles(frame, lobe.axis);
+        let (theta_xi, phi_xi, psi_xi) = fibre_angles(frame, lobe.axis);
         let l = LobeInFrame {
             lambda: lobe.sharpness,
             theta_xi,
-            cos_theta_xi: theta_xi.cos(),
+            cos_theta_xi: psi_xi.sin(),
             u: super::model::wrap_angle(phi_xi - phi_o).abs(),
         };
-        let t = |term, gamma| {
-            term_integral(
-                term,
-                gamma,
-                theta_o,
-                cos_theta_o,
-                &l,
-                f0,
-                intervals,
-                mode,
-                az,
-            )
-        };
+        let t =
+            |term, gamma| term_integral(term, gamma, theta_o, psi_o, &l, f0, intervals, mode, az);
         let s = t(Term::Surface, fabric.gamma_s);
         let v = (1.0 - fabric.kd) * t(Term::Volume, fabric.gamma_v);
         let i = fabric.kd * t(Term::Isotropic, 1.0);
