@@ -37,6 +37,11 @@ vec4 table_fetch(float lambda_phi, float u, int layer) {
     return textureLod(azimuthal_table, vec3(st, float(layer)), 0.0);
 }
 
+// Whether lambda_phi lies above the last tabulated sharpness.
+bool beyond_table(float lambda_phi) {
+    return log(max(lambda_phi, 1e-30)) > pc.params.table_lambda.y;
+}
+
 #include "cloth.glsl"
 
 void main() {

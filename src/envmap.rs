@@ -141,6 +141,31 @@ impl EnvMap {
         }
     }
 
+    /// Nearest-neighbour enlargement by the smallest integer factor that makes the width at
+    /// least `min_width`: the same piecewise-constant radiance on finer texels (a map's
+    /// texels are patches of constant radiance, so a tiny map is fitted and integrated as
+    /// such, not as a few point samples). Returns a copy when already wide enough.
+    pub fn enlarge(&self, min_width: u32) -> EnvMap {
+        if self.width >= min_width {
+            return self.clone();
+        }
+        let f = min_width.div_ceil(self.width);
+        let (w, h) = (self.width * f, self.height * f);
+        let mut texels = Vec::with_capacity((w * h) as usize);
+        for j in 0..h {
+            for i in 0..w {
+                texels.push(self.texel(i / f, j / f));
+            }
+        }
+        EnvMap {
+            width: w,
+            height: h,
+            texels,
+            source: self.source.clone(),
+            report: self.report.clone(),
+        }
+    }
+
     /// Texel `(i, j)`.
     pub fn texel(&self, i: u32, j: u32) -> [f32; 3] {
         self.texels[(j * self.width + i) as usize]

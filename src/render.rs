@@ -90,10 +90,17 @@ pub fn upload_source(env: &EnvMap) -> std::borrow::Cow<'_, EnvMap> {
     }
 }
 
+/// Narrowest map the fit reads: smaller maps are enlarged (nearest neighbour) to this width,
+/// so that their texels are fitted as the constant patches they are, not as a few samples.
+pub const MIN_FIT_WIDTH: u32 = 64;
+
 /// The map the fit reads: the uploaded map when it halves exactly to the fit grid (the GPU
-/// box-averages it), else its host box average at the grid width.
+/// box-averages it); else its host box average at the grid width, or its enlargement when
+/// narrower than [`MIN_FIT_WIDTH`].
 pub fn fit_source(env: &EnvMap, config: &FitConfig) -> Option<EnvMap> {
-    if crate::passes::sg_fit::halves_to_grid(env.width, env.height, config.grid_width) {
+    if env.width < MIN_FIT_WIDTH.min(config.grid_width) {
+        Some(env.enlarge(MIN_FIT_WIDTH.min(config.grid_width)))
+    } else if crate::passes::sg_fit::halves_to_grid(env.width, env.height, config.grid_width) {
         None
     } else {
         Some(env.downsample(config.grid_width))

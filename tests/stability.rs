@@ -6,6 +6,8 @@
 //! constants) and compared per term with the f64 twin of the shade pass (fp32 and texture
 //! error) and with the fine-quadrature SG-lit integral of the same lobes (the method's error).
 
+#![allow(clippy::needless_range_loop)]
+
 mod common;
 
 use rand::{Rng, SeedableRng};
@@ -22,6 +24,16 @@ use sgcloth::render::{render, GBufferInput, LobeSource, RenderSettings};
 use sgcloth::sg::Lobe;
 
 const TERM_NAMES: [&str; 3] = ["surface", "volume", "isotropic"];
+
+/// GPU against the f64 twin, relative to the term plus 1e-3 of the point's total. The worst
+/// measured on lavapipe is 2.1e-3, the surface term at eta = 1.001, where the Fresnel
+/// polynomial's alternating coefficients (sum of magnitudes ~32) cancel in fp32; elsewhere
+/// below 1.3e-4.
+const TWIN_TOL: f64 = 5e-3;
+/// The method (f64 twin) against the SG-lit quadrature, relative to the term plus 5% of the
+/// point's total. Worst measured: 11.9%, the isotropic term of a lambda = 1 lobe at 0.01 deg
+/// from the thread axis with the view 0.005 deg from it; elsewhere below 6.3%.
+const METHOD_TOL: f64 = 0.2;
 
 fn unit(v: [f64; 3]) -> [f64; 3] {
     let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
@@ -265,5 +277,504 @@ fn grazing_views_and_lights() {
             });
         }
     }
-    check(&cases, 2e-3, 0.25);
+    check(&cases, TWIN_TOL, METHOD_TOL);
+}
+
+fn seed() -> u64 {
+    let seed = std::env::var("SGCLOTH_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(20261214);
+    println!("seed {seed} (set SGCLOTH_SEED to reproduce)");
+    seed
+}
+
+fn random_points(rng: &mut impl Rng, n: usize) -> Vec<Point> {
+    (0..n)
+        .map(|_| Point {
+            t: random_unit(rng),
+            n: random_unit(rng),
+            v: random_unit(rng),
+        })
+        .collect()
+}
+
+#[test]
+fn sharpness_axes_and_table_edges() {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed());
+    let t = unit([0.0, 1.0, 0.0]);
+    let n = unit([0.0, 0.0, 1.0]);
+    let v = unit([0.5, 0.3, 0.81]);
+    let mut cases = Vec::new();
+    for (fname, fabric) in presets() {
+        for &lambda in &[1e-4, 1e-2, 1.0, 1e2, 1e4, 1e6] {
+            let mut points = random_points(&mut rng, 6);
+            points.push(Point { t, n, v });
+            let base = Point { t, n, v };
+            // Axis within 0.1 deg of the thread, axis opposite the view, axis at the view's
+            // azimuth (u = 0) and opposite it (u = pi), at the same theta.
+            let phi_o = v[0].atan2(v[2]);
+            let at_azimuth = |phi: f64| unit([phi.sin() * 0.6, 0.8, phi.cos() * 0.6]);
+            let lobes = vec![
+                lobe(tilt(t, 0.1, n), lambda),
+                lobe(v.map(|x| -x), lambda),
+                lobe(at_azimuth(phi_o), lambda),
+                lobe(at_azimuth(phi_o + std::f64::consts::PI), lambda),
+            ];
+            let _ = base;
+            cases.push(Case {
+                name: format!("sharpness {fname} lambda={lambda:e}"),
+                points,
+                lobes,
+                fabric,
+            });
+        }
+    }
+    check(&cases, TWIN_TOL, METHOD_TOL);
+}
+
+#[test]
+fn fabric_extremes() {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed() + 1);
+    let extremes = [
+        (
+            "gamma 0.5",
+            Fabric::from_degrees(1.5, [0.5; 3], 0.3, 0.5, 0.5),
+        ),
+        (
+            "gamma 60",
+            Fabric::from_degrees(1.5, [0.5; 3], 0.3, 60.0, 60.0),
+        ),
+        (
+            "eta 1.001",
+            Fabric::from_degrees(1.001, [0.5; 3], 0.3, 12.0, 24.0),
+        ),
+        (
+            "eta 3",
+            Fabric::from_degrees(3.0, [0.5; 3], 0.3, 12.0, 24.0),
+        ),
+        (
+            "kd 0",
+            Fabric::from_degrees(1.46, [0.5; 3], 0.0, 12.0, 24.0),
+        ),
+        (
+            "kd 1",
+            Fabric::from_degrees(1.46, [0.5; 3], 1.0, 12.0, 24.0),
+        ),
+        (
+            "albedo 0",
+            Fabric::from_degrees(1.46, [0.0; 3], 0.3, 12.0, 24.0),
+        ),
+        (
+            "albedo 1",
+            Fabric::from_degrees(1.46, [1.0; 3], 0.3, 2.5, 5.0),
+        ),
+    ];
+    let mut cases = Vec::new();
+    for (name, fabric) in extremes {
+        let fabric = fabric.expect("valid extreme fabric");
+        let mut points = random_points(&mut rng, 8);
+        // Two views near the thread axis.
+        for deg in [0.5, 5.0] {
+            let t = random_unit(&mut rng);
+            let side = random_unit(&mut rng);
+            points.push(Point {
+                t,
+                n: side,
+                v: tilt(t, deg, side),
+            });
+        }
+        let lobes: Vec<Lobe> = (0..4)
+            .map(|_| lobe(random_unit(&mut rng), 10f64.powf(rng.gen_range(-1.0..3.5))))
+            .collect();
+        cases.push(Case {
+            name: name.to_string(),
+            points,
+            lobes,
+            fabric,
+        });
+    }
+    let worst = check(&cases, TWIN_TOL, METHOD_TOL);
+    let _ = worst;
+}
+
+#[test]
+fn one_and_sixty_four_lobes() {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed() + 2);
+    let mut cases = Vec::new();
+    for (fname, fabric) in presets() {
+        for j in [1usize, 64] {
+            let lobes: Vec<Lobe> = (0..j)
+                .map(|_| lobe(random_unit(&mut rng), 10f64.powf(rng.gen_range(-1.0..3.0))))
+                .collect();
+            cases.push(Case {
+                name: format!("J={j} {fname}"),
+                points: random_points(&mut rng, if j == 1 { 24 } else { 4 }),
+                lobes,
+                fabric,
+            });
+        }
+    }
+    check(&cases, TWIN_TOL, METHOD_TOL);
+}
+
+#[test]
+fn random_fabrics_views_and_lobes() {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed() + 3);
+    let mut cases = Vec::new();
+    for k in 0..6 {
+        let fabric = Fabric::from_degrees(
+            rng.gen_range(1.01..2.5),
+            [
+                rng.gen_range(0.0..1.0),
+                rng.gen_range(0.0..1.0),
+                rng.gen_range(0.0..1.0),
+            ],
+            rng.gen_range(0.0..1.0),
+            rng.gen_range(1.0..40.0),
+            rng.gen_range(1.0..50.0),
+        )
+        .expect("random fabric in range");
+        let lobes: Vec<Lobe> = (0..3)
+            .map(|_| lobe(random_unit(&mut rng), 10f64.powf(rng.gen_range(-2.0..4.0))))
+            .collect();
+        cases.push(Case {
+            name: format!("random #{k} {fabric:?}"),
+            points: random_points(&mut rng, 12),
+            lobes,
+            fabric,
+        });
+    }
+    check(&cases, TWIN_TOL, METHOD_TOL);
+}
+
+/// Degenerate G-buffer texels give a defined result: coverage 0 for a zero, NaN or infinite
+/// tangent or view (never NaN); any normal (zero, NaN, parallel to the tangent) gives the
+/// same radiance as a perpendicular one, since the model depends on the tangent and view
+/// only; huge and tiny finite vectors work; a view along the tangent is finite.
+#[test]
+fn degenerate_gbuffer_texels() {
+    let t = [0.3f32, 0.8, 0.2];
+    let v = [0.1f32, 0.2, 0.97];
+    let n_good = [0.9f32, -0.3, -0.1];
+    let tx = |n: [f32; 3], t: [f32; 3], v: [f32; 3], a: f32| GpuGBufferTexel {
+        normal_coverage: [n[0], n[1], n[2], a],
+        tangent: [t[0], t[1], t[2], 0.0],
+        view: [v[0], v[1], v[2], 0.0],
+    };
+    let nan = f32::NAN;
+    let inf = f32::INFINITY;
+    let texels = vec![
+        tx(n_good, t, v, 1.0),          // 0 reference
+        tx([0.0; 3], t, v, 1.0),        // 1 zero normal
+        tx([nan, 0.0, 0.0], t, v, 1.0), // 2 NaN normal
+        tx(t, t, v, 1.0),               // 3 normal parallel to the tangent
+        tx(
+            n_good.map(|x| x * 1e20),
+            t.map(|x| x * 1e20),
+            v.map(|x| x * 1e-20),
+            1.0,
+        ), // 4 scales
+        tx(n_good, [0.0; 3], v, 1.0),   // 5 zero tangent
+        tx(n_good, [nan, 1.0, 0.0], v, 1.0), // 6 NaN tangent
+        tx(n_good, [inf, 1.0, 0.0], v, 1.0), // 7 infinite tangent
+        tx(n_good, t, [0.0; 3], 1.0),   // 8 zero view
+        tx(n_good, t, [nan, 0.0, 1.0], 1.0), // 9 NaN view
+        tx(n_good, t, v, 0.0),          // 10 coverage 0
+        tx(n_good, t, t, 1.0),          // 11 view along the tangent
+        tx(n_good, t, t.map(|x| -x), 1.0), // 12 view against the tangent
+        tx(n_good, t, v, nan),          // 13 NaN coverage
+    ];
+    let env = EnvMap::constant(2, 1, [0.0; 3]);
+    let lobes = vec![lobe([0.2, 0.9, 0.3], 30.0), lobe([-0.5, 0.1, 0.8], 2.0)];
+    let out = common::with_gpu(|ctx| {
+        render(
+            ctx,
+            &env,
+            &RenderSettings {
+                width: texels.len() as u32,
+                height: 1,
+                gbuffer: GBufferInput::Texels(texels.clone()),
+                fabric: Fabric::linen_plain(),
+                lobes: LobeSource::Given(lobes),
+                shade: ShadeConfig::default(),
+                table: TableConfig::default(),
+            },
+        )
+        .expect("render")
+    });
+    let px = &out.rgba;
+    for (i, p) in px.iter().enumerate() {
+        assert!(
+            p.iter().all(|x| x.is_finite() && *x >= 0.0),
+            "texel {i}: {p:?}"
+        );
+    }
+    let reference = px[0];
+    assert!(reference[0] > 0.0 && reference[3] == 1.0);
+    for i in [1, 2, 3, 4] {
+        let d: f32 = (0..3).map(|c| (px[i][c] - reference[c]).abs()).sum();
+        let scale: f32 = reference[..3].iter().sum();
+        assert!(d <= 2e-5 * scale, "texel {i}: {:?} vs {reference:?}", px[i]);
+        assert_eq!(px[i][3], 1.0, "texel {i} coverage");
+    }
+    for i in [5, 6, 7, 8, 9, 10, 13] {
+        assert_eq!(px[i], [0.0; 4], "texel {i} must be background");
+    }
+    for i in [11, 12] {
+        assert!(px[i][0] > 0.0 && px[i][3] == 1.0, "texel {i}: {:?}", px[i]);
+    }
+}
+
+/// White furnace: under a constant environment of radiance 1 the rendered radiance is the
+/// directional albedo `Integral f_s cos(theta_i) dw_i` of the model. The constant is one lobe
+/// of sharpness 1e-4 (within 2e-4 of 1 everywhere). The model as specified does not
+/// conserve energy (the paper's Table 1 albedos unscaled, `1/cos^2(theta_d)`): its albedo
+/// ranges from 2.9 to 20 over these views for the presets, largest with the view along the thread, and is
+/// reported, not clamped.
+#[test]
+fn white_furnace_matches_directional_albedo() {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed() + 4);
+    let constant = vec![Lobe {
+        axis: [0.0, 1.0, 0.0],
+        sharpness: 1e-4,
+        amplitude: [1.0; 3],
+    }];
+    let mut points = random_points(&mut rng, 10);
+    for deg in [0.01, 1.0, 10.0, 45.0, 89.99] {
+        let t = random_unit(&mut rng);
+        let side = random_unit(&mut rng);
+        points.push(Point {
+            t,
+            n: side,
+            v: tilt(t, deg, side),
+        });
+    }
+    let texels: Vec<GpuGBufferTexel> = points.iter().map(texel).collect();
+    let env = EnvMap::constant(2, 1, [0.0; 3]);
+    for (name, fabric) in presets() {
+        let out = common::with_gpu(|ctx| {
+            render(
+                ctx,
+                &env,
+                &RenderSettings {
+                    width: texels.len() as u32,
+                    height: 1,
+                    gbuffer: GBufferInput::Texels(texels.clone()),
+                    fabric,
+                    lobes: LobeSource::Given(constant.clone()),
+                    shade: ShadeConfig::default(),
+                    table: TableConfig::default(),
+                },
+            )
+            .expect("render")
+        });
+        let mut worst = (0.0f64, 0usize);
+        let (mut lo, mut hi) = (f64::MAX, 0.0f64);
+        for (i, p) in points.iter().enumerate() {
+            let r = |v: [f64; 3]| v.map(|x| x as f32 as f64);
+            let frame = FibreFrame::new(r(p.t), r(p.n)).expect("frame");
+            let albedo = lum(sgcloth::reference::integrate::directional_albedo(
+                &fabric,
+                &frame,
+                r(p.v),
+            ));
+            let g = out.rgba[i];
+            let got = lum([g[0] as f64, g[1] as f64, g[2] as f64]);
+            let e = (got - albedo).abs() / albedo;
+            lo = lo.min(albedo);
+            hi = hi.max(albedo);
+            if e > worst.0 {
+                worst = (e, i);
+            }
+        }
+        let d: f64 = (0..3)
+            .map(|k| points[worst.1].v[k] * points[worst.1].t[k])
+            .sum::<f64>()
+            .abs()
+            .acos()
+            .to_degrees();
+        println!(
+            "{name}: furnace albedo {lo:.3}..{hi:.3}; GPU vs albedo worst {:.2}% (view {d:.2} deg from the axis)",
+            100.0 * worst.0
+        );
+        // Measured on lavapipe: linen 4.9% (view 0.01 deg from the axis), satin 1.8%.
+        assert!(worst.0 < 0.08, "{name}: furnace error {:.3}", worst.0);
+    }
+}
+
+fn sphere_points() -> Vec<Point> {
+    let mut pts = Vec::new();
+    for j in 0..6 {
+        for i in 0..6 {
+            let x = (i as f64 + 0.5) / 6.0 * 2.0 - 1.0;
+            let y = 1.0 - (j as f64 + 0.5) / 6.0 * 2.0;
+            let r2 = x * x + y * y;
+            if r2 < 0.95 {
+                let p = [x, y, (1.0 - r2).sqrt()];
+                let t = unit([-p[1] * p[0], 1.0 - p[1] * p[1], -p[1] * p[2]]);
+                pts.push(Point {
+                    t,
+                    n: p,
+                    v: [0.0, 0.0, 1.0],
+                });
+            }
+        }
+    }
+    pts
+}
+
+/// Hostile maps through the whole pipeline (GPU fit of 10 lobes, table, shade): finite,
+/// non-negative radiance, and the relative RMSE against the f64 brute force over the map.
+/// Measured on lavapipe (linen, a sphere of 28 points): one hot texel 13.2% (the fit of a
+/// one-texel sun), constant 3.7%, 2x1 3.7% (fitted as its enlargement), NaN/Inf/negative
+/// replaced 4.0%; the black map gives exactly 0.
+#[test]
+fn hostile_environment_maps() {
+    use sgcloth::envmap::{load, NonFinitePolicy};
+    use sgcloth::passes::sg_fit::FitConfig;
+    use sgcloth::reference::integrate::{brute_force_env_terms, EnvDirections};
+    let dir = std::env::temp_dir().join(format!("sgcloth-stability-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let mut maps: Vec<(&str, EnvMap, Option<f64>)> = Vec::new();
+    // A sun: one texel of 1e5 on black.
+    let mut sun = EnvMap::constant(64, 32, [0.0; 3]);
+    sun.texels[10 * 64 + 20] = [1e5; 3];
+    maps.push(("one hot texel on black", sun, Some(0.2)));
+    maps.push((
+        "constant (furnace)",
+        EnvMap::constant(64, 32, [1.0; 3]),
+        Some(0.08),
+    ));
+    maps.push(("all black", EnvMap::constant(64, 32, [0.0; 3]), None));
+    maps.push(("2x1", EnvMap::constant(2, 1, [0.5, 1.0, 2.0]), Some(0.06)));
+    // NaN, Inf and negative texels, loaded with the Replace policy.
+    let path = dir.join("bad.exr");
+    {
+        use exr::prelude::*;
+        write_rgb_file(&path, 64, 32, |x, y| match (x, y) {
+            (3, 3) => (f32::NAN, 1.0, 1.0),
+            (7, 9) => (f32::INFINITY, 1.0, 1.0),
+            (30, 20) => (-5.0, 1.0, 1.0),
+            _ => (1.0, 0.5 + y as f32 / 32.0, 1.0),
+        })
+        .expect("write map");
+    }
+    let bad = load(&path, NonFinitePolicy::Replace).expect("Replace loads it");
+    assert_eq!(
+        (bad.report.nan, bad.report.inf, bad.report.negative),
+        (1, 1, 1)
+    );
+    maps.push(("NaN/Inf/negative, replaced", bad, Some(0.07)));
+    let points = sphere_points();
+    let texels: Vec<GpuGBufferTexel> = points.iter().map(texel).collect();
+    let fabric = Fabric::linen_plain();
+    for (name, env, tolerance) in &maps {
+        let out = common::with_gpu(|ctx| {
+            render(
+                ctx,
+                env,
+                &RenderSettings {
+                    width: texels.len() as u32,
+                    height: 1,
+                    gbuffer: GBufferInput::Texels(texels.clone()),
+                    fabric,
+                    lobes: LobeSource::Fit(FitConfig::default()),
+                    shade: ShadeConfig::default(),
+                    table: TableConfig::default(),
+                },
+            )
+            .expect("render")
+        });
+        assert!(
+            out.rgba
+                .iter()
+                .all(|p| p.iter().all(|x| x.is_finite() && *x >= 0.0)),
+            "{name}: non-finite or negative output"
+        );
+        // The ground truth of a tiny map is the integral of its piecewise-constant texels, so
+        // the brute force runs on its nearest-neighbour enlargement to at least 256 x 128.
+        let reference_map = env.enlarge(256);
+        let env_ref = &reference_map;
+        let dirs = EnvDirections::new(env_ref.width, env_ref.height);
+        let (mut sq, mut sq_ref) = (0.0, 0.0);
+        for (i, p) in points.iter().enumerate() {
+            let r = |v: [f64; 3]| v.map(|x| x as f32 as f64);
+            let frame = FibreFrame::new(r(p.t), r(p.n)).expect("frame");
+            let reference =
+                lum(brute_force_env_terms(&dirs, env_ref, &fabric, &frame, r(p.v)).total());
+            let g = out.rgba[i];
+            let got = lum([g[0] as f64, g[1] as f64, g[2] as f64]);
+            sq += (got - reference).powi(2);
+            sq_ref += reference * reference;
+        }
+        match tolerance {
+            None => {
+                assert!(
+                    out.rgba.iter().all(|p| p[..3] == [0.0; 3]),
+                    "{name}: black map lit"
+                );
+                println!("{name}: all pixels exactly 0");
+            }
+            Some(tol) => {
+                let e = (sq / sq_ref).sqrt();
+                println!(
+                    "{name}: fit error {:.2}%, render vs brute force relative RMSE {:.2}% (limit {:.0}%)",
+                    100.0 * out.fit_error.unwrap_or(f64::NAN),
+                    100.0 * e,
+                    100.0 * tol
+                );
+                assert!(e < *tol, "{name}: relative RMSE {e:.3}");
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A 16384 x 8192 map (the largest accepted) is box-averaged on the host to 4096 x 2048
+/// before upload (energy kept), and renders.
+#[test]
+fn largest_map_is_downsampled_and_renders() {
+    use sgcloth::passes::sg_fit::FitConfig;
+    let (w, h) = (16384u32, 8192u32);
+    let mut env = EnvMap::constant(w, h, [0.0; 3]);
+    for j in 0..h {
+        let sky = 0.2 + (j as f32 / h as f32);
+        for i in 0..w {
+            env.texels[(j * w + i) as usize] = [sky, sky, 1.1 * sky];
+        }
+    }
+    env.texels[(2000 * w + 5000) as usize] = [1e6; 3];
+    let small = sgcloth::render::upload_source(&env);
+    assert_eq!((small.width, small.height), (4096, 2048));
+    let rel =
+        (small.luminance_integral() - env.luminance_integral()).abs() / env.luminance_integral();
+    assert!(rel < 1e-4, "downsampling changed the energy by {rel:e}");
+    drop(small);
+    let out = common::with_gpu(|ctx| {
+        render(
+            ctx,
+            &env,
+            &RenderSettings {
+                width: 16,
+                height: 16,
+                gbuffer: GBufferInput::Shape(
+                    sgcloth::passes::gbuffer::Shape::Sphere,
+                    sgcloth::passes::gbuffer::Camera::default_for(
+                        sgcloth::passes::gbuffer::Shape::Sphere,
+                    ),
+                ),
+                fabric: Fabric::satin_charmeuse(),
+                lobes: LobeSource::Fit(FitConfig::default()),
+                shade: ShadeConfig::default(),
+                table: TableConfig::default(),
+            },
+        )
+        .expect("render")
+    });
+    assert!(out
+        .rgba
+        .iter()
+        .all(|p| p.iter().all(|x| x.is_finite() && *x >= 0.0)));
+    assert!(out.rgba.iter().any(|p| p[3] == 1.0), "sphere covers pixels");
 }

@@ -1,7 +1,6 @@
-// The SG-integrated Sadeghi cloth model (METHOD.md §2–3). Needs, before inclusion:
-//   sampler2DArray azimuthal_table  (layers: N_1..N_4, N_5..N_8, N_9 N_10)
-// and the function `vec4 table_fetch(float lambda_phi, float u, int layer)` defined by
-// including table_lookup.glsl. The f64 twin is src/reference/sg_closed.rs.
+// The SG-integrated Sadeghi cloth model (METHOD.md §2–3). Needs, before inclusion, the
+// functions `vec4 table_fetch(float lambda_phi, float u, int layer)` (layers N_1..N_4,
+// N_5..N_8, N_9 N_10) and `bool beyond_table(float lambda_phi)`. The f64 twin is src/reference/sg_closed.rs.
 #ifndef SGCLOTH_CLOTH_GLSL
 #define SGCLOTH_CLOTH_GLSL
 
@@ -65,6 +64,63 @@ struct LobeInFrame {
     float u;             // |phi_xi - phi_o| wrapped, in [0, pi]
 };
 
+// Fresnel factor of a term at c = cos(phi_d / 2): F_r c (surface) or F_t^2 (volume).
+float fresnel_factor(int term, float a, float f0, float c) {
+    float q = 1.0 - a * c;
+    float q2 = q * q;
+    float q5 = q2 * q2 * q;
+    if (term == TERM_SURFACE) {
+        return (f0 + (1.0 - f0) * q5) * c;
+    }
+    float ft = (1.0 - f0) * (1.0 - q5);
+    return ft * ft;
+}
+
+// The normalised azimuthal integral sum_p c_p N_p from the table: the Fresnel factor is a
+// polynomial in c with coefficients polynomial in a = cos(theta_d) (METHOD.md §3).
+float azimuthal_from_table(int term, float a, float f0, float lambda_phi, float u) {
+    float na = -a;
+    // Powers (-a)^k, k = 1..10.
+    float p1 = na, p2 = na * na, p3 = p2 * na, p4 = p2 * p2, p5 = p4 * na;
+    vec4 n1 = table_fetch(lambda_phi, u, 0);
+    vec4 n2 = table_fetch(lambda_phi, u, 1);
+    if (term == TERM_SURFACE) {
+        // F_r c = F0 c + (1 - F0) sum_k C(5,k) (-a)^k c^(k+1): c^1 has coefficient 1.
+        float g = 1.0 - f0;
+        vec4 c1 = vec4(1.0, g * 5.0 * p1, g * 10.0 * p2, g * 10.0 * p3);
+        vec2 c2 = vec2(g * 5.0 * p4, g * p5);
+        return dot(c1, n1) + dot(c2, n2.xy);
+    }
+    // F_t^2 = (1 - F0)^2 (1 - 2 q^5 + q^10), q = 1 - a c: c^0 cancels.
+    float g = (1.0 - f0) * (1.0 - f0);
+    float p6 = p5 * na, p7 = p6 * na, p8 = p4 * p4, p9 = p8 * na, p10 = p5 * p5;
+    vec4 n3 = table_fetch(lambda_phi, u, 2);
+    vec4 c1 = g * vec4(0.0, 25.0 * p2, 100.0 * p3, 200.0 * p4);
+    vec4 c2 = g * vec4(250.0 * p5, 210.0 * p6, 120.0 * p7, 45.0 * p8);
+    vec2 c3 = g * vec2(10.0 * p9, p10);
+    return dot(c1, n1) + dot(c2, n2) + dot(c3, n3.xy);
+}
+
+// Beyond the table (lambda_phi > lambda_max) the von Mises weight of width 1/sqrt(lambda_phi)
+// is a normal one to O(1/lambda_phi), and E[P(|cos((u + y) / 2)|)] over y ~ N(0, 1/lambda_phi)
+// is taken by 8-point Gauss-Hermite quadrature of the Fresnel factor itself. Clamping to the
+// last table column instead overestimates the kink at u = pi by sqrt(lambda_phi/lambda_max).
+const float GH_NODES[4] = float[4](0.539079811351375, 1.63651904243511, 2.80248586128754,
+                                   4.14454718612589);
+const float GH_WEIGHTS[4] = float[4](0.373012257679077, 0.117239907661759,
+                                     0.00963522012078826, 0.000112614538375367);
+
+float azimuthal_sharp(int term, float a, float f0, float lambda_phi, float u) {
+    float width = inversesqrt(lambda_phi);
+    float sum = 0.0;
+    for (int k = 0; k < 4; ++k) {
+        float y = GH_NODES[k] * width;
+        sum += GH_WEIGHTS[k] * (fresnel_factor(term, a, f0, abs(cos(0.5 * (u + y))))
+                              + fresnel_factor(term, a, f0, abs(cos(0.5 * (u - y)))));
+    }
+    return sum;
+}
+
 // The smooth part h(theta_i) of one term at one node: everything but the Gaussians that
 // are integrated exactly. Includes cos^2(theta_i) (the fibre cosine and the measure),
 // 1/cos^2(theta_d), the ratio of the exact circular Gaussian of the lobe to its 1D
@@ -91,31 +147,13 @@ float smooth_part(int term, float theta_i, float theta_o, float psi_o, LobeInFra
                                          : l.lambda * cos_i * l.cos_theta_xi;
     float z = TWO_PI * bessel_i0_scaled(lambda_phi);
     float a = cos_d;
-    float na = -a;
-    // Powers (-a)^k, k = 1..10.
-    float p1 = na, p2 = na * na, p3 = p2 * na, p4 = p2 * p2, p5 = p4 * na;
-    vec4 n1 = table_fetch(lambda_phi, l.u, 0);
-    vec4 n2 = table_fetch(lambda_phi, l.u, 1);
-    float azimuthal;
     float geometric = cos_i * cos_i / (cos_d * cos_d);
-    if (term == TERM_SURFACE) {
-        // F_r c = F0 c + (1 - F0) sum_k C(5,k) (-a)^k c^(k+1): c^1 has coefficient 1.
-        float g = 1.0 - f0;
-        vec4 c1 = vec4(1.0, g * 5.0 * p1, g * 10.0 * p2, g * 10.0 * p3);
-        vec2 c2 = vec2(g * 5.0 * p4, g * p5);
-        azimuthal = dot(c1, n1) + dot(c2, n2.xy);
-    } else {
-        // F_t^2 = (1 - F0)^2 (1 - 2 q^5 + q^10), q = 1 - a c: c^0 cancels.
-        float g = (1.0 - f0) * (1.0 - f0);
-        float p6 = p5 * na, p7 = p6 * na, p8 = p4 * p4, p9 = p8 * na, p10 = p5 * p5;
-        vec4 n3 = table_fetch(lambda_phi, l.u, 2);
-        vec4 c1 = g * vec4(10.0 * p1 - 10.0 * p1, 45.0 * p2 - 20.0 * p2,
-                           120.0 * p3 - 20.0 * p3, 210.0 * p4 - 10.0 * p4);
-        vec4 c2 = g * vec4(252.0 * p5 - 2.0 * p5, 210.0 * p6, 120.0 * p7, 45.0 * p8);
-        vec2 c3 = g * vec2(10.0 * p9, p10);
-        azimuthal = dot(c1, n1) + dot(c2, n2) + dot(c3, n3.xy);
+    if (term != TERM_SURFACE) {
         geometric /= max(cos_i + cos_theta_o, 1e-7);
     }
+    float azimuthal = beyond_table(lambda_phi)
+        ? azimuthal_sharp(term, a, f0, lambda_phi, l.u)
+        : azimuthal_from_table(term, a, f0, lambda_phi, l.u);
     return max(geometric * ratio * z * azimuthal, 0.0);
 }
 

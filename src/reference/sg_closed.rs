@@ -15,6 +15,12 @@ use crate::sg::Lobe;
 pub trait Azimuthal {
     /// `N_p` for p = 1..=10 at `(lambda_phi, u)`, `u` in [0, pi].
     fn n(&self, lambda_phi: f64, u: f64) -> [f64; 10];
+
+    /// Whether `lambda_phi` lies beyond the source's range (the shade pass then uses
+    /// Gauss–Hermite quadrature of the Fresnel factor instead).
+    fn beyond(&self, _lambda_phi: f64) -> bool {
+        false
+    }
 }
 
 /// Exact `N_p` by quadrature (slow; for method-error measurements).
@@ -72,6 +78,10 @@ impl TableAzimuthal {
 }
 
 impl Azimuthal for TableAzimuthal {
+    fn beyond(&self, lambda_phi: f64) -> bool {
+        lambda_phi.max(1e-300).ln() > self.ln_max
+    }
+
     fn n(&self, lambda_phi: f64, u: f64) -> [f64; 10] {
         let x = ((lambda_phi.max(1e-300).ln() - self.ln_min) / (self.ln_max - self.ln_min))
             .clamp(0.0, 1.0)
@@ -123,6 +133,75 @@ fn fibre_angles(f: &FibreFrame, w: [f64; 3]) -> (f64, f64, f64) {
 /// Smallest pole distance a node is evaluated at (twin of `MIN_POLE_DISTANCE`).
 pub const MIN_POLE_DISTANCE: f64 = 1e-4;
 
+/// `F_r c` (surface) or `F_t^2` (volume) at `c = cos(phi_d / 2)`, `a = cos(theta_d)`.
+fn fresnel_factor(term: Term, a: f64, f0: f64, c: f64) -> f64 {
+    let q5 = (1.0 - a * c).powi(5);
+    match term {
+        Term::Surface => (f0 + (1.0 - f0) * q5) * c,
+        Term::Volume | Term::Isotropic => ((1.0 - f0) * (1.0 - q5)).powi(2),
+    }
+}
+
+/// `sum_p c_p(a) N_p`: the Fresnel factor expanded in powers of `c` (METHOD.md §3).
+fn azimuthal_from_table(term: Term, a: f64, f0: f64, n: &[f64; 10]) -> f64 {
+    let na = -a;
+    let pw: [f64; 11] = std::array::from_fn(|k| na.powi(k as i32));
+    let binom = |n: u64, k: u64| -> f64 {
+        (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
+    };
+    match term {
+        Term::Surface => {
+            // F_r c = F0 c + (1 - F0) sum_k C(5,k) (-a)^k c^(k+1).
+            let mut s = f0 * n[0];
+            for k in 0..=5u64 {
+                s += (1.0 - f0) * binom(5, k) * pw[k as usize] * n[k as usize];
+            }
+            s
+        }
+        Term::Volume | Term::Isotropic => {
+            // F_t^2 = (1 - F0)^2 (1 - 2 q^5 + q^10), q = 1 - a c; the c^0 terms cancel.
+            let g = (1.0 - f0) * (1.0 - f0);
+            let mut s = 0.0;
+            for p in 1..=10u64 {
+                let mut c = binom(10, p);
+                if p <= 5 {
+                    c -= 2.0 * binom(5, p);
+                }
+                s += g * c * pw[p as usize] * n[p as usize - 1];
+            }
+            s
+        }
+    }
+}
+
+/// Probabilists' Gauss–Hermite nodes (positive half) and weights, 8 points.
+const GH_NODES: [f64; 4] = [
+    0.539079811351375,
+    1.63651904243511,
+    2.80248586128754,
+    4.14454718612589,
+];
+const GH_WEIGHTS: [f64; 4] = [
+    0.373012257679077,
+    0.117239907661759,
+    0.00963522012078826,
+    0.000112614538375367,
+];
+
+/// Beyond the table: `E[P(|cos((u + y) / 2)|)]`, `y ~ N(0, 1 / lambda_phi)`, by 8-point
+/// Gauss–Hermite quadrature (twin of `azimuthal_sharp` in cloth.glsl).
+fn azimuthal_sharp(term: Term, a: f64, f0: f64, lambda_phi: f64, u: f64) -> f64 {
+    let width = lambda_phi.powf(-0.5);
+    (0..4)
+        .map(|k| {
+            let y = GH_NODES[k] * width;
+            GH_WEIGHTS[k]
+                * (fresnel_factor(term, a, f0, (0.5 * (u + y)).cos().abs())
+                    + fresnel_factor(term, a, f0, (0.5 * (u - y)).cos().abs()))
+        })
+        .sum()
+}
+
 #[allow(clippy::too_many_arguments)]
 fn smooth_part(
     term: Term,
@@ -151,36 +230,14 @@ fn smooth_part(
         LambdaPhi::PerNode => l.lambda * cos_i * l.cos_theta_xi,
     };
     let z = 2.0 * PI * bessel_i0_scaled(lambda_phi);
-    let n = az.n(lambda_phi, l.u);
-    let na = -cos_d;
-    let pw: [f64; 11] = std::array::from_fn(|k| na.powi(k as i32));
-    let binom = |n: u64, k: u64| -> f64 {
-        (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
-    };
     let mut geometric = cos_i * cos_i / (cos_d * cos_d);
-    let azimuthal = match term {
-        Term::Surface => {
-            // F_r c = F0 c + (1 - F0) sum_k C(5,k) (-a)^k c^(k+1).
-            let mut s = f0 * n[0];
-            for k in 0..=5u64 {
-                s += (1.0 - f0) * binom(5, k) * pw[k as usize] * n[k as usize];
-            }
-            s
-        }
-        Term::Volume | Term::Isotropic => {
-            // F_t^2 = (1 - F0)^2 (1 - 2 q^5 + q^10), q = 1 - a c; the c^0 terms cancel.
-            let g = (1.0 - f0) * (1.0 - f0);
-            let mut s = 0.0;
-            for p in 1..=10u64 {
-                let mut c = binom(10, p);
-                if p <= 5 {
-                    c -= 2.0 * binom(5, p);
-                }
-                s += g * c * pw[p as usize] * n[p as usize - 1];
-            }
-            geometric /= (cos_i + cos_theta_o).max(1e-7);
-            s
-        }
+    if !matches!(term, Term::Surface) {
+        geometric /= (cos_i + cos_theta_o).max(1e-7);
+    }
+    let azimuthal = if az.beyond(lambda_phi) {
+        azimuthal_sharp(term, cos_d, f0, lambda_phi, l.u)
+    } else {
+        azimuthal_from_table(term, cos_d, f0, &az.n(lambda_phi, l.u))
     };
     (geometric * ratio * z * azimuthal).max(0.0)
 }
