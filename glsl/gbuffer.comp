@@ -69,7 +69,16 @@ bool hit_drape(vec3 o, vec3 d, out vec3 n, out vec3 t) {
         s1 = tmp;
     }
     s0 = max(s0, 0.0);
-    const int STEPS = 256;
+    // The segment's footprint in x, y lies between its end points: skip rays that miss the
+    // cloth's rectangle entirely.
+    vec2 p0 = (o + s0 * d).xy;
+    vec2 p1 = (o + s1 * d).xy;
+    if (max(p0.x, p1.x) < -DRAPE_X || min(p0.x, p1.x) > DRAPE_X
+        || max(p0.y, p1.y) < -DRAPE_Y || min(p0.y, p1.y) > DRAPE_Y) {
+        return false;
+    }
+    // The slab is crossed in under 1 unit; 24 steps resolve the folds (wavelength 1.26).
+    const int STEPS = 24;
     float ds = (s1 - s0) / float(STEPS);
     float prev_s = s0;
     float prev_g = drape_gap(o + s0 * d);
@@ -80,7 +89,7 @@ bool hit_drape(vec3 o, vec3 d, out vec3 n, out vec3 t) {
             float a = prev_s;
             float b = s;
             float ga = prev_g;
-            for (int it = 0; it < 24; ++it) {
+            for (int it = 0; it < 16; ++it) {
                 float m = 0.5 * (a + b);
                 float gm = drape_gap(o + m * d);
                 if (sign(gm) == sign(ga)) {

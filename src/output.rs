@@ -2,7 +2,8 @@
 //!
 //! A render is an EXR with `R G B` linear radiance and `A` coverage (f32, ZIP), and a PNG
 //! beside it for viewing: `exposure * RGB`, tone mapped with Narkowicz's fit of the ACES
-//! filmic curve, encoded with the sRGB OETF, 8 bits per channel, alpha = `A`.
+//! filmic curve, encoded with the sRGB OETF, 8 bits per channel, opaque (coverage stays in
+//! the EXR's `A`; a viewing image shows the background the render drew).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -122,7 +123,7 @@ fn to_u8(x: f32) -> u8 {
 }
 
 /// One pixel for viewing: `srgb_oetf(aces_narkowicz(exposure * c))` for R, G, B (NaN as 0);
-/// alpha is `A` clamped to [0, 1] (NaN as 0). RGB is not divided by alpha.
+/// alpha is opaque (coverage lives in the EXR). RGB is not divided by alpha.
 pub fn tonemap_pixel(rgba: [f32; 4], exposure: f32) -> [u8; 4] {
     let colour = |c: f32| {
         let c = if c.is_nan() { 0.0 } else { c };
@@ -132,7 +133,7 @@ pub fn tonemap_pixel(rgba: [f32; 4], exposure: f32) -> [u8; 4] {
         colour(rgba[0]),
         colour(rgba[1]),
         colour(rgba[2]),
-        to_u8(rgba[3]),
+        255,
     ]
 }
 
@@ -298,7 +299,7 @@ mod tests {
         assert!((above - below).abs() < 1e-5, "{below} {above}");
         assert_eq!(
             tonemap_pixel([f32::NAN, 0.0, f32::INFINITY, f32::NAN], 1.0),
-            [0, 0, 255, 0]
+            [0, 0, 255, 255]
         );
         assert_eq!(tonemap_pixel([0.0, 0.0, 0.0, 1.0], 1.0), [0, 0, 0, 255]);
     }
