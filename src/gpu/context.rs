@@ -441,6 +441,7 @@ impl Context {
             .command_buffer_count(1);
         // SAFETY: valid pool; the buffer is freed below on every path.
         let cmd = unsafe { self.device.allocate_command_buffers(&info) }?[0];
+        self.name(cmd, "frame commands");
         let result = (|| {
             let begin = vk::CommandBufferBeginInfo::default()
                 .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
@@ -454,6 +455,7 @@ impl Context {
                 self.device
                     .create_fence(&vk::FenceCreateInfo::default(), None)
             }?;
+            self.name(fence, "frame fence");
             let cmds = [cmd];
             let submit = [vk::SubmitInfo::default().command_buffers(&cmds)];
             let start = std::time::Instant::now();

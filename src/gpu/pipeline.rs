@@ -164,6 +164,8 @@ impl ComputePipeline {
         ctx.name(p.pipeline, name);
         ctx.name(p.layout, name);
         ctx.name(p.set, name);
+        ctx.name(p.set_layout, name);
+        ctx.name(p.pool, name);
         Ok(p)
     }
 
