@@ -116,3 +116,30 @@ const _: () = assert!(std::mem::size_of::<FitTexel>() == 32);
 const _: () = assert!(std::mem::size_of::<FitLobeState>() == 96);
 const _: () = assert!(std::mem::size_of::<FitParams>() == 64);
 const _: () = assert!(std::mem::size_of::<GBufferParams>() == 80);
+
+/// Parameters of one chunk of the reference pass.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct ReferenceParams {
+    /// RGB albedo, k_d.
+    pub albedo_kd: [f32; 4],
+    /// F0, gamma_s, gamma_v (radians), unused.
+    pub fabric: [f32; 4],
+    /// Image width, height, unused, unused.
+    pub dims: [u32; 4],
+    /// Map width, map height, first texel of the chunk, texels in the chunk.
+    pub map: [u32; 4],
+}
+
+/// Compensated per-pixel sum of the reference pass.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct ReferenceAccum {
+    /// RGB sum, coverage in w.
+    pub sum: [f32; 4],
+    /// Kahan compensation.
+    pub compensation: [f32; 4],
+}
+
+const _: () = assert!(std::mem::size_of::<ReferenceParams>() == 64);
+const _: () = assert!(std::mem::size_of::<ReferenceAccum>() == 32);

@@ -12,6 +12,7 @@ use sgcloth::gpu::{Context, ContextOptions};
 use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::azimuthal_table::TableConfig;
 use sgcloth::passes::gbuffer::{Camera, Shape};
+use sgcloth::passes::reference::ReferenceSource;
 use sgcloth::passes::sg_fit::FitConfig;
 use sgcloth::passes::shade::{LambdaPhiMode, ShadeConfig};
 use sgcloth::render::{self, GBufferInput, LobeSource, RenderSettings};
@@ -53,6 +54,17 @@ enum ShapeArg {
     Sphere,
     /// A hanging cloth with folds, threads along the warp.
     Drape,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum MethodArg {
+    /// The SG method: lobes integrated against the model almost in closed form (fast).
+    Sg,
+    /// Ground truth: equation (1) by brute force over every texel of the map, on the GPU.
+    Reference,
+    /// The fitted SG sum integrated by the same brute force: its difference from
+    /// `reference` is the fit's error, its difference from `sg` the closed form's.
+    SgReference,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -139,6 +151,13 @@ struct RenderArgs {
     /// the thread axis use twice as many.
     #[arg(long, value_name = "N", default_value_t = 4)]
     intervals: u32,
+    /// Integration method.
+    #[arg(long, value_enum, default_value = "sg")]
+    method: MethodArg,
+    /// For --method reference|sg-reference: box-average the map to at most this width first
+    /// (default: the map as loaded, up to 4096 wide).
+    #[arg(long, value_name = "W")]
+    reference_width: Option<u32>,
     /// How the azimuthal sharpness lambda_phi is evaluated.
     #[arg(long, value_enum, default_value = "node")]
     lambda_phi: LambdaPhiArg,
@@ -332,6 +351,11 @@ fn run_render(args: &RenderArgs) -> Result<()> {
         ..TableConfig::default()
     };
     table.validate()?;
+    if let Some(w) = args.reference_width {
+        if w < 2 {
+            bail!("invalid --reference-width {w}: must be at least 2");
+        }
+    }
     let shade = ShadeConfig {
         intervals: args.intervals,
         lambda_phi: match args.lambda_phi {
@@ -354,7 +378,32 @@ fn run_render(args: &RenderArgs) -> Result<()> {
         shade,
         table,
     };
-    let out = render::render(&ctx, &env, &settings)?;
+    let out = match args.method {
+        MethodArg::Sg => render::render(&ctx, &env, &settings)?,
+        MethodArg::Reference | MethodArg::SgReference => {
+            let source = if args.method == MethodArg::Reference {
+                ReferenceSource::Map
+            } else {
+                ReferenceSource::Lobes
+            };
+            let env = match args.reference_width {
+                Some(w) => env.downsample(w),
+                None => env,
+            };
+            let bar = indicatif::ProgressBar::new(env.texels.len() as u64);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "reference {bar:40} {pos}/{len} texels, {elapsed} (eta {eta})",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            let out = render::render_reference(&ctx, &env, &settings, source, |done, _| {
+                bar.set_position(done)
+            })?;
+            bar.finish_and_clear();
+            out
+        }
+    };
     if let Some(e) = out.fit_error {
         println!(
             "fit: {} lobes, relative error {:.2}%",

@@ -129,12 +129,7 @@ pub fn tonemap_pixel(rgba: [f32; 4], exposure: f32) -> [u8; 4] {
         let c = if c.is_nan() { 0.0 } else { c };
         to_u8(srgb_oetf(aces_narkowicz(exposure * c)))
     };
-    [
-        colour(rgba[0]),
-        colour(rgba[1]),
-        colour(rgba[2]),
-        255,
-    ]
+    [colour(rgba[0]), colour(rgba[1]), colour(rgba[2]), 255]
 }
 
 /// The bytes of a tone-mapped 8-bit RGBA PNG file.

@@ -13,6 +13,7 @@ use crate::gpu::{Buffer, Context, Image, Timestamps};
 use crate::layouts::{GpuGBufferTexel, GpuLobe};
 use crate::passes::azimuthal_table::{AzimuthalTable, TableConfig};
 use crate::passes::gbuffer::{Camera, GBufferPass, GBufferSource, Shape};
+use crate::passes::reference::{ReferencePass, ReferenceSource};
 use crate::passes::sg_fit::{FitConfig, SgFit};
 use crate::passes::shade::{ShadeConfig, ShadePass};
 use crate::sg::{validate_lobe_count, Lobe};
@@ -254,4 +255,90 @@ pub fn fit(
     })?;
     let ms = timestamps.read()?.first().map(|t| t.1).unwrap_or(0.0);
     Ok((fit.result()?, ms))
+}
+
+/// Renders with the brute-force reference pass instead of the SG closed form: over the map's
+/// texels ([`ReferenceSource::Map`], equation (1) exactly), or over the SG sum fitted to it
+/// (or given) evaluated at the same texels ([`ReferenceSource::Lobes`]). `settings.shade`
+/// and `settings.table` are not used. `progress(done, total)` reports texels integrated.
+pub fn render_reference(
+    ctx: &Arc<Context>,
+    env: &EnvMap,
+    settings: &RenderSettings,
+    source: ReferenceSource,
+    progress: impl FnMut(u64, u64),
+) -> Result<RenderOutput> {
+    let (w, h) = (settings.width, settings.height);
+    if w == 0 || h == 0 || w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE {
+        return Err(Error::param(
+            "size",
+            format!("{w}x{h}"),
+            format!("each side must lie in 1..={MAX_IMAGE_SIDE}"),
+        ));
+    }
+    settings.fabric.validate()?;
+    let env = &*upload_source(env);
+    let gbuffer = match &settings.gbuffer {
+        GBufferInput::Shape(shape, camera) => {
+            GBufferPass::new(ctx, w, h, GBufferSource::Shape(*shape, *camera))?
+        }
+        GBufferInput::Texels(t) => GBufferPass::new(ctx, w, h, GBufferSource::Texels(t))?,
+    };
+    // Lobes: fitted (on the GPU) or given; a placeholder when integrating the map itself.
+    let mut fit_error = None;
+    let lobes: Vec<Lobe> = match (source, &settings.lobes) {
+        (ReferenceSource::Map, _) => Vec::new(),
+        (ReferenceSource::Lobes, LobeSource::Given(l)) => {
+            validate_lobe_count(l.len())?;
+            l.clone()
+        }
+        (ReferenceSource::Lobes, LobeSource::Fit(config)) => {
+            let (r, _) = fit(ctx, env, *config)?;
+            fit_error = Some(r.relative_error);
+            r.lobes
+        }
+    };
+    let mut timestamps = Timestamps::new(ctx, 1)?;
+    let wall_gbuffer = ctx.submit_and_wait(|cmd| {
+        timestamps.reset(cmd);
+        gbuffer.record(cmd, &mut timestamps);
+        compute_barrier(ctx, cmd);
+        Ok(())
+    })?;
+    let mut pass_ms = timestamps.read()?;
+    let reference = ReferencePass::new(ctx, &gbuffer, env, &lobes, source)?;
+    let start = std::time::Instant::now();
+    let ms = reference.run(&settings.fabric, progress)?;
+    let wall_s = wall_gbuffer + start.elapsed().as_secs_f64();
+    pass_ms.push((
+        match source {
+            ReferenceSource::Map => "reference".to_string(),
+            ReferenceSource::Lobes => "sg-reference".to_string(),
+        },
+        ms,
+    ));
+    let mut rgba = reference.result()?;
+    if gbuffer.is_shape() {
+        // Background: the map along the camera ray (nearest texel), coverage 0.
+        let texels: Vec<GpuGBufferTexel> = gbuffer.buffer.read()?;
+        for (p, g) in rgba.iter_mut().zip(&texels) {
+            if g.normal_coverage[3] <= 0.0 {
+                let d = [-g.view[0] as f64, -g.view[1] as f64, -g.view[2] as f64];
+                let (u, v) = EnvMap::uv_of(d);
+                let i = ((u * env.width as f64) as u32).min(env.width - 1);
+                let j = ((v * env.height as f64) as u32).min(env.height - 1);
+                let c = env.texel(i, j);
+                *p = [c[0], c[1], c[2], 0.0];
+            }
+        }
+    }
+    Ok(RenderOutput {
+        width: w,
+        height: h,
+        rgba,
+        lobes,
+        fit_error,
+        pass_ms,
+        wall_s,
+    })
 }

@@ -74,3 +74,20 @@ struct GBufferParams {
 const uint GBUFFER_SHAPE_SPHERE = 0u;
 const uint GBUFFER_SHAPE_DRAPE = 1u;
 #endif
+
+#ifndef SGCLOTH_REFERENCE_LAYOUTS
+#define SGCLOTH_REFERENCE_LAYOUTS
+// Parameters of one chunk of the brute-force reference pass.
+struct ReferenceParams {
+    vec4 albedo_kd;   // RGB albedo, k_d
+    vec4 fabric;      // F0, gamma_s, gamma_v (radians), unused
+    uvec4 dims;       // image width, height, unused, unused
+    uvec4 map;        // map width, map height, first texel of the chunk, texels in the chunk
+};
+
+// Compensated per-pixel sum: sum.rgb and the running compensation (Kahan).
+struct ReferenceAccum {
+    vec4 sum;
+    vec4 compensation;
+};
+#endif

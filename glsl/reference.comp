@@ -1,0 +1,72 @@
+// Reference pass: equation (1) of METHOD.md by brute force over every texel of a lat-long
+// map, solid-angle weighted, in chunks of texels added to a compensated per-pixel sum (so
+// that a 1024x512 map over a 512x512 image runs as many short submissions). Each texel
+// arrives as its radiance times its solid angle and its centre direction (FitTexel);
+// zero texels are skipped.
+#version 460
+#include "common.glsl"
+#include "layouts.glsl"
+#include "model.glsl"
+
+layout(local_size_x_id = 0, local_size_y_id = 1) in;
+
+layout(push_constant) uniform Push { ReferenceParams params; } pc;
+layout(set = 0, binding = 0) readonly buffer GBufferBuf { GpuGBufferTexel gbuffer[]; };
+layout(set = 0, binding = 1) readonly buffer MapBuf { FitTexel texels[]; };
+layout(set = 0, binding = 2) buffer AccumBuf { ReferenceAccum accum[]; };
+
+void main() {
+    uvec2 px = gl_GlobalInvocationID.xy;
+    uint width = pc.params.dims.x;
+    if (px.x >= width || px.y >= pc.params.dims.y) {
+        return;
+    }
+    uint index = px.y * width + px.x;
+    GpuGBufferTexel g = gbuffer[index];
+    vec3 t = scaled_direction(g.tangent.xyz);
+    vec3 view = scaled_direction(g.view.xyz);
+    if (!(clamp(g.normal_coverage.w, 0.0, 1.0) > 0.0) || t == vec3(0.0) || view == vec3(0.0)) {
+        return;
+    }
+    vec3 n = scaled_direction(g.normal_coverage.xyz);
+    n = n - dot(n, t) * t;
+    if (length(n) < 1e-6) {
+        vec3 helper = abs(t.x) < 0.9 ? vec3(1.0, 0.0, 0.0) : vec3(0.0, 1.0, 0.0);
+        n = helper - dot(helper, t) * t;
+    }
+    n = normalize(n);
+    vec3 b = cross(t, n);
+    FibreDir o = fibre_dir(t, n, b, view);
+
+    float f0 = pc.params.fabric.x;
+    float gamma_s = pc.params.fabric.y;
+    float gamma_v = pc.params.fabric.z;
+    float kd = pc.params.albedo_kd.w;
+    vec3 albedo = pc.params.albedo_kd.rgb;
+    uint first = pc.params.map.z;
+    uint last = first + pc.params.map.w;
+    // Kahan sums of the three terms' RGB radiance over the chunk.
+    // `precise`: the compiler must not reassociate the compensation away.
+    precise vec3 sum = vec3(0.0);
+    precise vec3 comp = vec3(0.0);
+    for (uint k = first; k < last; ++k) {
+        vec3 l = texels[k].radiance_weight.rgb;
+        if (l == vec3(0.0)) {
+            continue;
+        }
+        vec3 w = texels[k].direction.xyz;
+        vec3 terms = scattering_terms(fibre_dir(t, n, b, w), o, f0, gamma_s, gamma_v, kd);
+        vec3 value = l * (terms.x + albedo * (terms.y + terms.z));
+        precise vec3 y = value - comp;
+        precise vec3 s = sum + y;
+        comp = (s - sum) - y;
+        sum = s;
+    }
+    // Add the chunk to the pixel's compensated total.
+    ReferenceAccum a = accum[index];
+    precise vec3 y = sum - a.compensation.rgb;
+    precise vec3 s = a.sum.rgb + y;
+    a.compensation.rgb = (s - a.sum.rgb) - y;
+    a.sum = vec4(s, 1.0);
+    accum[index] = a;
+}

@@ -1,0 +1,170 @@
+//! The GPU reference pass against the f64 brute force of equation (1): the same sum over the
+//! same texels, so they must agree to 1e-4 relative; and the SG-reference variant against the
+//! f64 brute force over a map filled with the same SG sum.
+
+mod common;
+
+use std::path::PathBuf;
+
+use rand::{Rng, SeedableRng};
+
+use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
+use sgcloth::fabric::Fabric;
+use sgcloth::layouts::GpuGBufferTexel;
+use sgcloth::passes::reference::ReferenceSource;
+use sgcloth::reference::integrate::{brute_force_env_terms, EnvDirections};
+use sgcloth::reference::model::FibreFrame;
+use sgcloth::render::{render_reference, GBufferInput, LobeSource, RenderSettings};
+use sgcloth::sg::Lobe;
+
+fn unit(v: [f64; 3]) -> [f64; 3] {
+    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    v.map(|x| x / l)
+}
+
+fn random_unit(rng: &mut impl Rng) -> [f64; 3] {
+    loop {
+        let v: [f64; 3] = std::array::from_fn(|_| rng.gen_range(-1.0..1.0));
+        let l2: f64 = v.iter().map(|x| x * x).sum();
+        if (0.01..1.0).contains(&l2) {
+            return unit(v);
+        }
+    }
+}
+
+/// Random points, f32-exact so the GPU and the f64 reference see the same vectors.
+fn points(n: usize) -> Vec<([f64; 3], [f64; 3], [f64; 3])> {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+    let r = |v: [f64; 3]| v.map(|x| x as f32 as f64);
+    (0..n)
+        .map(|_| {
+            let t = random_unit(&mut rng);
+            (r(t), r(random_unit(&mut rng)), r(random_unit(&mut rng)))
+        })
+        .collect()
+}
+
+fn texels(points: &[([f64; 3], [f64; 3], [f64; 3])]) -> Vec<GpuGBufferTexel> {
+    points
+        .iter()
+        .map(|(t, n, v)| GpuGBufferTexel {
+            normal_coverage: [n[0] as f32, n[1] as f32, n[2] as f32, 1.0],
+            tangent: [t[0] as f32, t[1] as f32, t[2] as f32, 0.0],
+            view: [v[0] as f32, v[1] as f32, v[2] as f32, 0.0],
+        })
+        .collect()
+}
+
+fn compare(
+    name: &str,
+    env: &EnvMap,
+    gpu: &[[f32; 4]],
+    pts: &[([f64; 3], [f64; 3], [f64; 3])],
+    fabric: &Fabric,
+) -> f64 {
+    let dirs = EnvDirections::new(env.width, env.height);
+    let mut worst = 0.0f64;
+    for (i, (t, n, v)) in pts.iter().enumerate() {
+        let frame = FibreFrame::new(*t, *n).expect("frame");
+        let want = brute_force_env_terms(&dirs, env, fabric, &frame, *v).total();
+        for c in 0..3 {
+            let e = (gpu[i][c] as f64 - want[c]).abs() / want[c].abs().max(1e-30);
+            worst = worst.max(e);
+        }
+        assert_eq!(gpu[i][3], 1.0, "coverage");
+    }
+    println!("{name}: GPU reference vs f64 brute force, worst relative {worst:.2e}");
+    worst
+}
+
+#[test]
+fn reference_pass_matches_f64_brute_force() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/envmaps/sunrise.exr");
+    let env = envmap::load(&path, NonFinitePolicy::Error)
+        .expect("bundled map")
+        .downsample(256);
+    let pts = points(24);
+    for fabric in [Fabric::linen_plain(), Fabric::satin_charmeuse()] {
+        let out = common::with_gpu(|ctx| {
+            render_reference(
+                ctx,
+                &env,
+                &RenderSettings {
+                    width: pts.len() as u32,
+                    height: 1,
+                    gbuffer: GBufferInput::Texels(texels(&pts)),
+                    fabric,
+                    lobes: LobeSource::Given(Vec::new()),
+                    shade: Default::default(),
+                    table: Default::default(),
+                },
+                ReferenceSource::Map,
+                |_, _| {},
+            )
+            .expect("reference render")
+        });
+        let worst = compare("map", &env, &out.rgba, &pts, &fabric);
+        // The same sum in fp32 (Kahan-compensated) and f64: measured ~1e-6 on lavapipe.
+        assert!(worst < 1e-4, "reference pass differs by {worst:e}");
+    }
+}
+
+#[test]
+fn sg_reference_matches_brute_force_of_the_sg_map() {
+    let (w, h) = (128u32, 64u32);
+    let lobes = vec![
+        Lobe {
+            axis: unit([0.3, 0.8, 0.5]),
+            sharpness: 40.0,
+            amplitude: [20.0, 18.0, 15.0],
+        },
+        Lobe {
+            axis: [0.0, 1.0, 0.0],
+            sharpness: 1.0,
+            amplitude: [0.5, 0.7, 1.0],
+        },
+        Lobe {
+            axis: unit([-0.5, -0.2, 0.8]),
+            sharpness: 5.0,
+            amplitude: [0.8, 0.4, 0.2],
+        },
+    ];
+    // The map the SG-reference integrates: the SG sum at every texel centre.
+    let mut sg_map = EnvMap::constant(w, h, [0.0; 3]);
+    for j in 0..h {
+        for i in 0..w {
+            let d = EnvMap::direction(w, h, i, j);
+            let mut c = [0.0f64; 3];
+            for l in &lobes {
+                let v = l.eval(d);
+                for k in 0..3 {
+                    c[k] += v[k];
+                }
+            }
+            sg_map.texels[(j * w + i) as usize] = c.map(|x| x as f32);
+        }
+    }
+    let pts = points(16);
+    let fabric = Fabric::linen_plain();
+    let out = common::with_gpu(|ctx| {
+        render_reference(
+            ctx,
+            &EnvMap::constant(w, h, [0.0; 3]),
+            &RenderSettings {
+                width: pts.len() as u32,
+                height: 1,
+                gbuffer: GBufferInput::Texels(texels(&pts)),
+                fabric,
+                lobes: LobeSource::Given(lobes.clone()),
+                shade: Default::default(),
+                table: Default::default(),
+            },
+            ReferenceSource::Lobes,
+            |_, _| {},
+        )
+        .expect("sg-reference render")
+    });
+    let worst = compare("sg", &sg_map, &out.rgba, &pts, &fabric);
+    // fp32 SG evaluation per texel on top of the same sum: measured ~1e-6 on lavapipe.
+    assert!(worst < 1e-4, "sg-reference differs by {worst:e}");
+}
