@@ -46,6 +46,42 @@ enum Command {
     Render(Box<RenderArgs>),
     /// Fit spherical Gaussian lobes to an environment map and save them as JSON.
     Fit(FitArgs),
+    /// Benchmarks (GPU timestamp queries; device and driver printed).
+    #[command(subcommand)]
+    Bench(BenchCommand),
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// Render the default scene (bundled map, linen-plain, sphere, 10 lobes) repeatedly and
+    /// report min/median/p95 GPU time per pass and per frame, and host wall time.
+    Frame(BenchFrameArgs),
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum FrameModeArg {
+    /// Every pass each frame (table, fit, G-buffer, shade).
+    Full,
+    /// Only the shade pass after the first frame (a fabric edit).
+    Shade,
+}
+
+#[derive(Args)]
+struct BenchFrameArgs {
+    #[command(flatten)]
+    env: EnvArgs,
+    /// Image size.
+    #[arg(long, value_name = "WxH", default_value = "512x512")]
+    size: String,
+    /// Timed frames.
+    #[arg(long, value_name = "N", default_value_t = 20)]
+    frames: usize,
+    /// Untimed frames first (lavapipe compiles each pipeline at its first dispatch).
+    #[arg(long, value_name = "N", default_value_t = 2)]
+    warmup: usize,
+    /// Which passes each frame runs.
+    #[arg(long, value_enum, default_value = "full")]
+    mode: FrameModeArg,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -477,11 +513,96 @@ fn run_fit(args: &FitArgs) -> Result<()> {
     Ok(())
 }
 
+/// min, median and 95th percentile of `v` (nearest rank).
+fn stats(v: &mut [f64]) -> (f64, f64, f64) {
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v[((q * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)];
+    (v[0], at(0.5), at(0.95))
+}
+
+fn run_bench_frame(args: &BenchFrameArgs) -> Result<()> {
+    if args.frames == 0 {
+        bail!("invalid --frames 0: need at least one timed frame");
+    }
+    let (width, height) = parse_size(&args.size, "--size")?;
+    let env = load_env(&args.env)?;
+    let ctx = Context::new(&ContextOptions::from_env(args.env.device.clone()))?;
+    println!("device: {}", ctx.describe());
+    let fabric = Fabric::linen_plain();
+    let settings = RenderSettings {
+        width,
+        height,
+        gbuffer: GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
+        fabric,
+        lobes: LobeSource::Fit(FitConfig::default()),
+        shade: ShadeConfig::default(),
+        table: TableConfig::default(),
+    };
+    let mut renderer = render::Renderer::new(&ctx, &env, &settings)?;
+    let mode = match args.mode {
+        FrameModeArg::Full => render::FrameMode::Full,
+        FrameModeArg::Shade => render::FrameMode::ShadeOnly,
+    };
+    // The first frame runs everything (and compiles); then warm-up, then timed frames.
+    renderer.frame(&fabric, render::FrameMode::Full)?;
+    for _ in 0..args.warmup {
+        renderer.frame(&fabric, mode)?;
+    }
+    let mut per_pass: Vec<(String, Vec<f64>)> = Vec::new();
+    let (mut frame_gpu, mut wall) = (Vec::new(), Vec::new());
+    for k in 0..args.frames {
+        // A fabric edit per frame (k_d varies) so the shade pass never sees a constant input.
+        let f = Fabric {
+            kd: 0.3 + 0.01 * (k % 10) as f64,
+            ..fabric
+        };
+        let t = renderer.frame(&f, mode)?;
+        for (name, ms) in &t.pass_ms {
+            match per_pass.iter_mut().find(|p| &p.0 == name) {
+                Some(p) => p.1.push(*ms),
+                None => per_pass.push((name.clone(), vec![*ms])),
+            }
+        }
+        frame_gpu.push(t.pass_ms.iter().map(|p| p.1).sum::<f64>());
+        wall.push(t.wall_s * 1e3);
+    }
+    println!(
+        "{} frames of {width}x{height} after {} warm-up, mode {}; milliseconds min / median / p95",
+        args.frames,
+        args.warmup,
+        if mode == render::FrameMode::Full {
+            "full"
+        } else {
+            "shade"
+        }
+    );
+    for (name, v) in per_pass.iter_mut() {
+        let (a, b, c) = stats(v);
+        println!("gpu {name:<16} {a:10.3} {b:10.3} {c:10.3}");
+    }
+    let (a, b, c) = stats(&mut frame_gpu);
+    println!("gpu frame (sum)      {a:10.3} {b:10.3} {c:10.3}");
+    let (wa, wb, wc) = stats(&mut wall);
+    println!("host wall            {wa:10.3} {wb:10.3} {wc:10.3}");
+    // Cross-check: on lavapipe, timestamps collapse after any draw call on the device; the
+    // GPU sum must stay close to (below) the host's submit-to-fence time.
+    let ratio = b / wb;
+    println!("gpu/host median ratio {ratio:.3}");
+    if !(0.5..=1.05).contains(&ratio) {
+        eprintln!(
+            "warning: GPU timestamps ({b:.3} ms) and host wall time ({wb:.3} ms) disagree; \
+             trust the host time"
+        );
+    }
+    check_validation()
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Render(a) => run_render(a),
         Command::Fit(a) => run_fit(a),
+        Command::Bench(BenchCommand::Frame(a)) => run_bench_frame(a),
     };
     match result {
         Ok(()) => {

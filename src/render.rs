@@ -144,95 +144,187 @@ pub fn gpu_lobes(lobes: &[Lobe]) -> Vec<GpuLobe> {
         .collect()
 }
 
+/// Which passes a frame runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FrameMode {
+    /// Every pass, the table and the fit included (what a first frame needs, and what a
+    /// benchmark times).
+    Full,
+    /// Only what changes with the fabric: the shade pass (the paper's interactive editing).
+    /// The table, the lobes and the G-buffer of the previous frame are reused.
+    ShadeOnly,
+}
+
+/// The passes of a render, kept alive so that later frames reuse what does not change.
+pub struct Renderer {
+    ctx: Arc<Context>,
+    width: u32,
+    height: u32,
+    lobe_count: usize,
+    given_lobes: Option<Vec<Lobe>>,
+    timestamps: Timestamps,
+    // Declared before the resources they read (drop order is irrelevant to Vulkan here:
+    // nothing is in flight when a Renderer is dropped).
+    shade: ShadePass,
+    fit: Option<SgFit>,
+    gbuffer: GBufferPass,
+    table: AzimuthalTable,
+    _given_buffer: Option<Buffer>,
+    _fit_image: Option<Image>,
+    _env_image: Image,
+    frames: u64,
+}
+
+/// GPU and host time of one frame.
+#[derive(Clone, Debug)]
+pub struct FrameTimes {
+    /// GPU milliseconds of each pass that ran (timestamp queries).
+    pub pass_ms: Vec<(String, f64)>,
+    /// Host seconds from submit to fence.
+    pub wall_s: f64,
+}
+
+impl Renderer {
+    /// Creates every pass of `settings` for `env` (nothing runs yet).
+    pub fn new(ctx: &Arc<Context>, env: &EnvMap, settings: &RenderSettings) -> Result<Self> {
+        let (w, h) = (settings.width, settings.height);
+        if w == 0 || h == 0 || w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE {
+            return Err(Error::param(
+                "size",
+                format!("{w}x{h}"),
+                format!("each side must lie in 1..={MAX_IMAGE_SIDE}"),
+            ));
+        }
+        settings.fabric.validate()?;
+        settings.shade.validate()?;
+        let env = &*upload_source(env);
+        let env_image = upload_environment(ctx, env)?;
+        let table = AzimuthalTable::new(ctx, settings.table)?;
+        let gbuffer = match &settings.gbuffer {
+            GBufferInput::Shape(shape, camera) => {
+                GBufferPass::new(ctx, w, h, GBufferSource::Shape(*shape, *camera))?
+            }
+            GBufferInput::Texels(t) => GBufferPass::new(ctx, w, h, GBufferSource::Texels(t))?,
+        };
+        let mut fit_image = None;
+        let mut given_buffer = None;
+        let mut given_lobes = None;
+        let fit = match &settings.lobes {
+            LobeSource::Fit(config) => Some(match fit_source(env, config) {
+                None => SgFit::new(ctx, env, &env_image, *config)?,
+                Some(small) => {
+                    let image = fit_image.insert(upload_environment(ctx, &small)?);
+                    SgFit::new(ctx, &small, image, *config)?
+                }
+            }),
+            LobeSource::Given(lobes) => {
+                validate_lobe_count(lobes.len())?;
+                given_buffer = Some(Buffer::with_data(
+                    ctx,
+                    "given lobes",
+                    &gpu_lobes(lobes),
+                    vk::BufferUsageFlags::STORAGE_BUFFER,
+                )?);
+                given_lobes = Some(lobes.clone());
+                None
+            }
+        };
+        let lobe_count = match &settings.lobes {
+            LobeSource::Fit(c) => c.lobes,
+            LobeSource::Given(l) => l.len(),
+        };
+        let lobe_buffer = match (&fit, &given_buffer) {
+            (Some(f), _) => &f.lobes,
+            (None, Some(b)) => b,
+            (None, None) => unreachable!("one lobe source is always set"),
+        };
+        let shade = ShadePass::new(
+            ctx,
+            settings.shade,
+            &gbuffer,
+            lobe_buffer,
+            &table,
+            &env_image,
+        )?;
+        Ok(Renderer {
+            ctx: ctx.clone(),
+            width: w,
+            height: h,
+            lobe_count,
+            given_lobes,
+            timestamps: Timestamps::new(ctx, 8)?,
+            shade,
+            fit,
+            gbuffer,
+            table,
+            _given_buffer: given_buffer,
+            _fit_image: fit_image,
+            _env_image: env_image,
+            frames: 0,
+        })
+    }
+
+    /// Renders one frame with `fabric`; the first frame always runs every pass.
+    pub fn frame(&mut self, fabric: &Fabric, mode: FrameMode) -> Result<FrameTimes> {
+        fabric.validate()?;
+        let full = mode == FrameMode::Full || self.frames == 0;
+        let ctx = self.ctx.clone();
+        let (table, fit, gbuffer, shade) = (&self.table, &self.fit, &self.gbuffer, &self.shade);
+        let timestamps = &mut self.timestamps;
+        let lobe_count = self.lobe_count;
+        let wall_s = ctx.submit_and_wait(|cmd| {
+            timestamps.reset(cmd);
+            if full {
+                table.record(cmd, timestamps);
+                if let Some(f) = fit {
+                    f.record(&ctx, cmd, timestamps);
+                }
+                gbuffer.record(cmd, timestamps);
+                compute_barrier(&ctx, cmd);
+            }
+            shade.record(cmd, timestamps, fabric, lobe_count);
+            compute_barrier(&ctx, cmd);
+            Ok(())
+        })?;
+        self.frames += 1;
+        Ok(FrameTimes {
+            pass_ms: self.timestamps.read()?,
+            wall_s,
+        })
+    }
+
+    /// The last frame's image: linear RGB and coverage.
+    pub fn image(&self) -> Result<Vec<[f32; 4]>> {
+        let rgba: Vec<[f32; 4]> = self.shade.output.read()?;
+        Ok(rgba[..(self.width * self.height) as usize].to_vec())
+    }
+
+    /// The lobes in use and, when fitted, the fit's relative error.
+    pub fn lobes(&self) -> Result<(Vec<Lobe>, Option<f64>)> {
+        match (&self.fit, &self.given_lobes) {
+            (Some(f), _) => {
+                let r = f.result()?;
+                Ok((r.lobes, Some(r.relative_error)))
+            }
+            (None, Some(l)) => Ok((l.clone(), None)),
+            (None, None) => unreachable!("one lobe source is always set"),
+        }
+    }
+}
+
 /// Renders `env` with `settings` in one submission.
 pub fn render(ctx: &Arc<Context>, env: &EnvMap, settings: &RenderSettings) -> Result<RenderOutput> {
-    let (w, h) = (settings.width, settings.height);
-    if w == 0 || h == 0 || w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE {
-        return Err(Error::param(
-            "size",
-            format!("{w}x{h}"),
-            format!("each side must lie in 1..={MAX_IMAGE_SIDE}"),
-        ));
-    }
-    settings.fabric.validate()?;
-    settings.shade.validate()?;
-    let env = &*upload_source(env);
-    let env_image = upload_environment(ctx, env)?;
-    let table = AzimuthalTable::new(ctx, settings.table)?;
-    let gbuffer = match &settings.gbuffer {
-        GBufferInput::Shape(shape, camera) => {
-            GBufferPass::new(ctx, w, h, GBufferSource::Shape(*shape, *camera))?
-        }
-        GBufferInput::Texels(t) => GBufferPass::new(ctx, w, h, GBufferSource::Texels(t))?,
-    };
-    let mut fit_image = None;
-    let (fit, given) = match &settings.lobes {
-        LobeSource::Fit(config) => match fit_source(env, config) {
-            None => (Some(SgFit::new(ctx, env, &env_image, *config)?), None),
-            Some(small) => {
-                let image = fit_image.insert(upload_environment(ctx, &small)?);
-                (Some(SgFit::new(ctx, &small, image, *config)?), None)
-            }
-        },
-        LobeSource::Given(lobes) => {
-            validate_lobe_count(lobes.len())?;
-            let buffer = Buffer::with_data(
-                ctx,
-                "given lobes",
-                &gpu_lobes(lobes),
-                vk::BufferUsageFlags::STORAGE_BUFFER,
-            )?;
-            (None, Some(buffer))
-        }
-    };
-    let lobe_count = match &settings.lobes {
-        LobeSource::Fit(c) => c.lobes,
-        LobeSource::Given(l) => l.len(),
-    };
-    let lobe_buffer = match (&fit, &given) {
-        (Some(f), _) => &f.lobes,
-        (None, Some(b)) => b,
-        (None, None) => unreachable!("one lobe source is always set"),
-    };
-    let shade = ShadePass::new(
-        ctx,
-        settings.shade,
-        &gbuffer,
-        lobe_buffer,
-        &table,
-        &env_image,
-    )?;
-    let mut timestamps = Timestamps::new(ctx, 8)?;
-    let wall_s = ctx.submit_and_wait(|cmd| {
-        timestamps.reset(cmd);
-        table.record(cmd, &mut timestamps);
-        if let Some(f) = &fit {
-            f.record(ctx, cmd, &mut timestamps);
-        }
-        gbuffer.record(cmd, &mut timestamps);
-        compute_barrier(ctx, cmd);
-        shade.record(cmd, &mut timestamps, &settings.fabric, lobe_count);
-        compute_barrier(ctx, cmd);
-        Ok(())
-    })?;
-    let pass_ms = timestamps.read()?;
-    let rgba: Vec<[f32; 4]> = shade.output.read()?;
-    let (lobes, fit_error) = match (&fit, &settings.lobes) {
-        (Some(f), _) => {
-            let r = f.result()?;
-            (r.lobes, Some(r.relative_error))
-        }
-        (None, LobeSource::Given(l)) => (l.clone(), None),
-        (None, LobeSource::Fit(_)) => unreachable!("fit is set for LobeSource::Fit"),
-    };
+    let mut renderer = Renderer::new(ctx, env, settings)?;
+    let times = renderer.frame(&settings.fabric, FrameMode::Full)?;
+    let (lobes, fit_error) = renderer.lobes()?;
     Ok(RenderOutput {
-        width: w,
-        height: h,
-        rgba: rgba[..(w * h) as usize].to_vec(),
+        width: settings.width,
+        height: settings.height,
+        rgba: renderer.image()?,
         lobes,
         fit_error,
-        pass_ms,
-        wall_s,
+        pass_ms: times.pass_ms,
+        wall_s: times.wall_s,
     })
 }
 

@@ -370,3 +370,32 @@ fn gbuffer_exr_renders_with_coverage() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn bench_frame_reports_pass_statistics() {
+    let out = bin()
+        .args([
+            "bench", "frame", "--size", "16x16", "--frames", "3", "--warmup", "1",
+        ])
+        .output()
+        .expect("run");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for needle in [
+        "device:",
+        "gpu shade",
+        "gpu sg fit",
+        "gpu frame (sum)",
+        "host wall",
+        "ratio",
+    ] {
+        assert!(
+            stdout.contains(needle),
+            "bench frame output lacks {needle:?}:\n{stdout}"
+        );
+    }
+}

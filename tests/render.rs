@@ -111,3 +111,46 @@ fn render_matches_brute_force_over_the_map() {
         assert!(worst < 0.5, "worst pixel {worst:.3}");
     }
 }
+
+/// A fabric edit re-runs only the shade pass and gives the image a full render gives.
+#[test]
+fn shade_only_frames_match_full_renders() {
+    use sgcloth::passes::gbuffer::{Camera, Shape};
+    use sgcloth::render::{FrameMode, Renderer};
+    let env = envmap::load(&asset("sunrise.exr"), NonFinitePolicy::Error)
+        .expect("map")
+        .downsample(256);
+    let settings = RenderSettings {
+        width: 24,
+        height: 24,
+        gbuffer: GBufferInput::Shape(Shape::Drape, Camera::default_for(Shape::Drape)),
+        fabric: Fabric::linen_plain(),
+        lobes: LobeSource::Fit(FitConfig::default()),
+        shade: ShadeConfig::default(),
+        table: TableConfig::default(),
+    };
+    let satin = Fabric::satin_charmeuse();
+    let (edited, passes, full) = common::with_gpu(|ctx| {
+        let mut r = Renderer::new(ctx, &env, &settings).expect("renderer");
+        r.frame(&settings.fabric, FrameMode::Full)
+            .expect("first frame");
+        let t = r.frame(&satin, FrameMode::ShadeOnly).expect("edit");
+        let edited = r.image().expect("image");
+        let full = render(
+            ctx,
+            &env,
+            &RenderSettings {
+                fabric: satin,
+                ..settings.clone()
+            },
+        )
+        .expect("full render");
+        (edited, t.pass_ms, full.rgba)
+    });
+    let names: Vec<&str> = passes.iter().map(|p| p.0.as_str()).collect();
+    assert_eq!(names, ["shade"], "a fabric edit runs only the shade pass");
+    assert_eq!(
+        edited, full,
+        "reused table, lobes and G-buffer give the same image"
+    );
+}
