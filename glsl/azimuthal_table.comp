@@ -14,6 +14,8 @@
 #include "layouts.glsl"
 
 layout(local_size_x_id = 0, local_size_y_id = 1) in;
+// Highest power p the enabled effects need (1..10); higher powers are left 0.
+layout(constant_id = 2) const int POWERS = 10;
 layout(push_constant) uniform Push { TableParams params; } pc;
 layout(set = 0, binding = 0, rgba32f) writeonly uniform image2DArray table;
 
@@ -31,7 +33,7 @@ void accumulate(float lambda, float u, float y0, float y1, uint nodes,
         float weight = wk * h / 3.0 * exp(-2.0 * lambda * sh * sh);
         float c = abs(cos(0.5 * (u + y)));
         float cp = 1.0;
-        for (int p = 0; p < 10; ++p) {
+        for (int p = 0; p < POWERS; ++p) {
             cp *= c;
             num[p] += weight * cp;
         }

@@ -16,6 +16,8 @@ layout(constant_id = 6) const bool ENABLE_ISOTROPIC = true;
 layout(constant_id = 7) const bool FROZEN_LAMBDA_PHI = false;
 // Background pixels show the environment map (built-in shapes) or stay 0 (G-buffer input).
 layout(constant_id = 8) const bool BACKGROUND_ENV = false;
+// Schlick Fresnel; off: F_r = F_t = 1 (the surface term then needs only N_1, the volume none).
+layout(constant_id = 9) const bool FRESNEL = true;
 
 layout(push_constant) uniform Push { ShadeParams params; } pc;
 layout(set = 0, binding = 0) readonly buffer GBufferBuf { GpuGBufferTexel gbuffer[]; };

@@ -14,7 +14,7 @@ use sgcloth::passes::azimuthal_table::TableConfig;
 use sgcloth::passes::gbuffer::{Camera, Shape};
 use sgcloth::passes::reference::ReferenceSource;
 use sgcloth::passes::sg_fit::FitConfig;
-use sgcloth::passes::shade::{LambdaPhiMode, ShadeConfig};
+use sgcloth::passes::shade::{Effects, LambdaPhiMode, ShadeConfig};
 use sgcloth::render::{self, GBufferInput, LobeSource, RenderSettings};
 use sgcloth::sg;
 
@@ -187,6 +187,11 @@ struct RenderArgs {
     /// the thread axis use twice as many.
     #[arg(long, value_name = "N", default_value_t = 4)]
     intervals: u32,
+    /// Effects to evaluate, comma-separated: surface, volume (its (1 - k_d) Gaussian part),
+    /// kd (its isotropic part), fresnel (Schlick; off: F_r = F_t = 1), or all. Unlisted
+    /// effects are off; effects the fabric makes zero (albedo 0, k_d 0 or 1) are off anyway.
+    #[arg(long, value_name = "LIST", default_value = "all")]
+    effects: String,
     /// Integration method.
     #[arg(long, value_enum, default_value = "sg")]
     method: MethodArg,
@@ -398,7 +403,8 @@ fn run_render(args: &RenderArgs) -> Result<()> {
             LambdaPhiArg::Node => LambdaPhiMode::PerNode,
             LambdaPhiArg::Frozen => LambdaPhiMode::Frozen,
         },
-        ..ShadeConfig::default()
+        effects: Effects::parse(&args.effects)?,
+        auto_effects: true,
     };
     shade.validate()?;
     let env = load_env(&args.env)?;

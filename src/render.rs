@@ -15,7 +15,7 @@ use crate::passes::azimuthal_table::{AzimuthalTable, TableConfig};
 use crate::passes::gbuffer::{Camera, GBufferPass, GBufferSource, Shape};
 use crate::passes::reference::{ReferencePass, ReferenceSource};
 use crate::passes::sg_fit::{FitConfig, SgFit};
-use crate::passes::shade::{ShadeConfig, ShadePass};
+use crate::passes::shade::{Effects, ShadeConfig, ShadePass};
 use crate::sg::{validate_lobe_count, Lobe};
 
 /// Where the lobes come from.
@@ -163,9 +163,11 @@ pub struct Renderer {
     lobe_count: usize,
     given_lobes: Option<Vec<Lobe>>,
     timestamps: Timestamps,
-    // Declared before the resources they read (drop order is irrelevant to Vulkan here:
-    // nothing is in flight when a Renderer is dropped).
-    shade: ShadePass,
+    shade_config: ShadeConfig,
+    // One shade pipeline per effective effect set met so far (a fabric edit that zeroes a
+    // term switches to the pipeline without it), and which ran last.
+    shades: Vec<(Effects, ShadePass)>,
+    last_shade: usize,
     fit: Option<SgFit>,
     gbuffer: GBufferPass,
     table: AzimuthalTable,
@@ -199,7 +201,8 @@ impl Renderer {
         settings.shade.validate()?;
         let env = &*upload_source(env);
         let env_image = upload_environment(ctx, env)?;
-        let table = AzimuthalTable::new(ctx, settings.table)?;
+        let table =
+            AzimuthalTable::new(ctx, settings.table, settings.shade.effects.table_powers())?;
         let gbuffer = match &settings.gbuffer {
             GBufferInput::Shape(shape, camera) => {
                 GBufferPass::new(ctx, w, h, GBufferSource::Shape(*shape, *camera))?
@@ -238,9 +241,11 @@ impl Renderer {
             (None, Some(b)) => b,
             (None, None) => unreachable!("one lobe source is always set"),
         };
+        let effects = settings.shade.effects_for(&settings.fabric);
         let shade = ShadePass::new(
             ctx,
             settings.shade,
+            effects,
             &gbuffer,
             lobe_buffer,
             &table,
@@ -253,7 +258,9 @@ impl Renderer {
             lobe_count,
             given_lobes,
             timestamps: Timestamps::new(ctx, 8)?,
-            shade,
+            shade_config: settings.shade,
+            shades: vec![(effects, shade)],
+            last_shade: 0,
             fit,
             gbuffer,
             table,
@@ -269,7 +276,31 @@ impl Renderer {
         fabric.validate()?;
         let full = mode == FrameMode::Full || self.frames == 0;
         let ctx = self.ctx.clone();
-        let (table, fit, gbuffer, shade) = (&self.table, &self.fit, &self.gbuffer, &self.shade);
+        let effects = self.shade_config.effects_for(fabric);
+        let index = match self.shades.iter().position(|(e, _)| *e == effects) {
+            Some(i) => i,
+            None => {
+                let lobe_buffer = match (&self.fit, &self._given_buffer) {
+                    (Some(f), _) => &f.lobes,
+                    (None, Some(b)) => b,
+                    (None, None) => unreachable!("one lobe source is always set"),
+                };
+                let pass = ShadePass::new(
+                    &ctx,
+                    self.shade_config,
+                    effects,
+                    &self.gbuffer,
+                    lobe_buffer,
+                    &self.table,
+                    &self._env_image,
+                )?;
+                self.shades.push((effects, pass));
+                self.shades.len() - 1
+            }
+        };
+        self.last_shade = index;
+        let shade = &self.shades[index].1;
+        let (table, fit, gbuffer) = (&self.table, &self.fit, &self.gbuffer);
         let timestamps = &mut self.timestamps;
         let lobe_count = self.lobe_count;
         let wall_s = ctx.submit_and_wait(|cmd| {
@@ -295,7 +326,7 @@ impl Renderer {
 
     /// The last frame's image: linear RGB and coverage.
     pub fn image(&self) -> Result<Vec<[f32; 4]>> {
-        let rgba: Vec<[f32; 4]> = self.shade.output.read()?;
+        let rgba: Vec<[f32; 4]> = self.shades[self.last_shade].1.output.read()?;
         Ok(rgba[..(self.width * self.height) as usize].to_vec())
     }
 

@@ -16,7 +16,7 @@ use sgcloth::envmap::EnvMap;
 use sgcloth::fabric::Fabric;
 use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::azimuthal_table::TableConfig;
-use sgcloth::passes::shade::{ShadeConfig, Terms};
+use sgcloth::passes::shade::{Effects, ShadeConfig};
 use sgcloth::reference::integrate::{sg_lit_terms, Accuracy};
 use sgcloth::reference::model::{self, FibreFrame};
 use sgcloth::reference::sg_closed::{self, LambdaPhi, TableAzimuthal};
@@ -88,10 +88,11 @@ fn gpu_terms(ctx: &std::sync::Arc<sgcloth::gpu::Context>, case: &Case) -> Vec<[[
     let texels: Vec<GpuGBufferTexel> = case.points.iter().map(texel).collect();
     let mut out = vec![[[0.0; 3]; 3]; texels.len()];
     for term in 0..3 {
-        let terms = Terms {
+        let effects = Effects {
             surface: term == 0,
             volume: term == 1,
             isotropic: term == 2,
+            fresnel: true,
         };
         let r = render(
             ctx,
@@ -103,7 +104,7 @@ fn gpu_terms(ctx: &std::sync::Arc<sgcloth::gpu::Context>, case: &Case) -> Vec<[[
                 fabric: case.fabric,
                 lobes: LobeSource::Given(case.lobes.clone()),
                 shade: ShadeConfig {
-                    terms,
+                    effects,
                     ..ShadeConfig::default()
                 },
                 table: TableConfig::default(),

@@ -16,7 +16,7 @@ fn table_texels_match_f64_quadrature() {
             ..TableConfig::default()
         };
         let values = common::with_gpu(|ctx| {
-            let table = AzimuthalTable::new(ctx, config).expect("table");
+            let table = AzimuthalTable::new(ctx, config, TABLE_MAX_POWER).expect("table");
             let mut ts = Timestamps::new(ctx, 1).expect("timestamps");
             ctx.submit_and_wait(|cmd| {
                 ts.reset(cmd);

@@ -1,6 +1,7 @@
 // The SG-integrated Sadeghi cloth model (METHOD.md §2–3). Needs, before inclusion, the
 // functions `vec4 table_fetch(float lambda_phi, float u, int layer)` (layers N_1..N_4,
-// N_5..N_8, N_9 N_10) and `bool beyond_table(float lambda_phi)`. The f64 twin is src/reference/sg_closed.rs.
+// N_5..N_8, N_9 N_10) and `bool beyond_table(float lambda_phi)`, and the boolean constant
+// FRESNEL (Schlick Fresnel on, or F_r = F_t = 1). The f64 twin is src/reference/sg_closed.rs.
 #ifndef SGCLOTH_CLOTH_GLSL
 #define SGCLOTH_CLOTH_GLSL
 
@@ -66,6 +67,9 @@ struct LobeInFrame {
 
 // Fresnel factor of a term at c = cos(phi_d / 2): F_r c (surface) or F_t^2 (volume).
 float fresnel_factor(int term, float a, float f0, float c) {
+    if (!FRESNEL) {
+        return term == TERM_SURFACE ? c : 1.0;
+    }
     float q = 1.0 - a * c;
     float q2 = q * q;
     float q5 = q2 * q2 * q;
@@ -79,6 +83,10 @@ float fresnel_factor(int term, float a, float f0, float c) {
 // The normalised azimuthal integral sum_p c_p N_p from the table: the Fresnel factor is a
 // polynomial in c with coefficients polynomial in a = cos(theta_d) (METHOD.md §3).
 float azimuthal_from_table(int term, float a, float f0, float lambda_phi, float u) {
+    if (!FRESNEL) {
+        // F_r = 1: the surface needs N_1 only; F_t = 1: the volume's factor is N_0 = 1.
+        return term == TERM_SURFACE ? table_fetch(lambda_phi, u, 0).x : 1.0;
+    }
     float na = -a;
     // Powers (-a)^k, k = 1..10.
     float p1 = na, p2 = na * na, p3 = p2 * na, p4 = p2 * p2, p5 = p4 * na;

@@ -106,8 +106,9 @@ pub struct AzimuthalTable {
 }
 
 impl AzimuthalTable {
-    /// Creates the texture and pipeline (nothing is computed until `record`).
-    pub fn new(ctx: &Arc<Context>, config: TableConfig) -> Result<Self> {
+    /// Creates the texture and pipeline (nothing is computed until `record`), filling powers
+    /// `1..=powers` (at most [`TABLE_MAX_POWER`]; higher ones are left 0).
+    pub fn new(ctx: &Arc<Context>, config: TableConfig, powers: u32) -> Result<Self> {
         config.validate()?;
         let image = Image::new_rgba32f(
             ctx,
@@ -123,7 +124,11 @@ impl AzimuthalTable {
             spirv::AZIMUTHAL_TABLE,
             &[Binding::StorageImage],
             std::mem::size_of::<TableParams>() as u32,
-            &workgroup_2d_constants(),
+            &[
+                workgroup_2d_constants()[0],
+                workgroup_2d_constants()[1],
+                (2, powers.clamp(1, TABLE_MAX_POWER)),
+            ],
         )?;
         pipeline.bind(&[Resource::Storage(&image)])?;
         Ok(AzimuthalTable {

@@ -28,30 +28,91 @@ pub enum LambdaPhiMode {
     Frozen,
 }
 
-/// Which terms of the model are evaluated; each reaches the shader as a specialization
-/// constant, so a disabled term is compiled out.
+/// Which effects of the model are evaluated; each reaches the shader as a specialization
+/// constant, so a disabled effect is compiled out (no ALU, no table fetches).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Terms {
+pub struct Effects {
     /// Surface reflection.
     pub surface: bool,
     /// Volume scattering, Gaussian part `(1 - k_d) g(gamma_v)`.
     pub volume: bool,
     /// Volume scattering, isotropic part `k_d`.
     pub isotropic: bool,
+    /// Schlick Fresnel (off: `F_r = F_t = 1`).
+    pub fresnel: bool,
 }
 
-impl Terms {
-    /// Every term.
-    pub const ALL: Terms = Terms {
+/// Names of the effects on the command line, in order.
+pub const EFFECT_NAMES: [&str; 4] = ["surface", "volume", "kd", "fresnel"];
+
+impl Effects {
+    /// Every effect.
+    pub const ALL: Effects = Effects {
         surface: true,
         volume: true,
         isotropic: true,
+        fresnel: true,
     };
+
+    /// Parses a comma-separated list of [`EFFECT_NAMES`] (or `all`); unlisted effects are off.
+    pub fn parse(list: &str) -> Result<Effects> {
+        let mut e = Effects {
+            surface: false,
+            volume: false,
+            isotropic: false,
+            fresnel: false,
+        };
+        for name in list.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+            match name {
+                "all" => e = Effects::ALL,
+                "surface" => e.surface = true,
+                "volume" => e.volume = true,
+                "kd" => e.isotropic = true,
+                "fresnel" => e.fresnel = true,
+                other => {
+                    return Err(Error::param(
+                        "effects",
+                        other,
+                        format!("unknown effect; known: all, {}", EFFECT_NAMES.join(", ")),
+                    ))
+                }
+            }
+        }
+        if !(e.surface || e.volume || e.isotropic) {
+            return Err(Error::param(
+                "effects",
+                list,
+                "enable at least one of surface, volume, kd",
+            ));
+        }
+        Ok(e)
+    }
+
+    /// These effects less those the fabric's parameters make zero: the volume's Gaussian part
+    /// when the albedo is 0 or k_d = 1, its isotropic part when the albedo is 0 or k_d = 0.
+    pub fn effective(self, fabric: &Fabric) -> Effects {
+        let dark = fabric.albedo.iter().all(|a| *a == 0.0);
+        Effects {
+            volume: self.volume && !dark && fabric.kd < 1.0,
+            isotropic: self.isotropic && !dark && fabric.kd > 0.0,
+            ..self
+        }
+    }
+
+    /// Highest power p of `cos(phi_d / 2)` the table must hold for these effects.
+    pub fn table_powers(self) -> u32 {
+        match (self.fresnel, self.volume || self.isotropic, self.surface) {
+            (true, true, _) => 10,
+            (true, false, true) => 6,
+            (false, _, true) => 1,
+            _ => 0,
+        }
+    }
 }
 
-impl Default for Terms {
+impl Default for Effects {
     fn default() -> Self {
-        Terms::ALL
+        Effects::ALL
     }
 }
 
@@ -63,8 +124,10 @@ pub struct ShadeConfig {
     pub intervals: u32,
     /// Azimuthal sharpness mode.
     pub lambda_phi: LambdaPhiMode,
-    /// Terms evaluated.
-    pub terms: Terms,
+    /// Effects evaluated (before [`Effects::effective`]).
+    pub effects: Effects,
+    /// Switch off effects the fabric's parameters make zero ([`Effects::effective`]).
+    pub auto_effects: bool,
 }
 
 impl Default for ShadeConfig {
@@ -72,12 +135,22 @@ impl Default for ShadeConfig {
         ShadeConfig {
             intervals: 4,
             lambda_phi: LambdaPhiMode::PerNode,
-            terms: Terms::ALL,
+            effects: Effects::ALL,
+            auto_effects: true,
         }
     }
 }
 
 impl ShadeConfig {
+    /// The effects a frame with `fabric` evaluates.
+    pub fn effects_for(&self, fabric: &Fabric) -> Effects {
+        if self.auto_effects {
+            self.effects.effective(fabric)
+        } else {
+            self.effects
+        }
+    }
+
     /// Checks the interval count.
     pub fn validate(&self) -> Result<()> {
         if !(1..=MAX_INTERVALS).contains(&self.intervals) {
@@ -103,10 +176,12 @@ pub struct ShadePass {
 
 impl ShadePass {
     /// Prepares shading of `gbuffer` with `lobes` (a buffer of `GpuLobe`), the table and the
-    /// environment texture (for the background of built-in shapes).
+    /// environment texture (for the background of built-in shapes), evaluating `effects`
+    /// (already reduced to what the fabric needs).
     pub fn new(
         ctx: &Arc<Context>,
         config: ShadeConfig,
+        effects: Effects,
         gbuffer: &GBufferPass,
         lobes: &Buffer,
         table: &AzimuthalTable,
@@ -138,11 +213,12 @@ impl ShadePass {
                 (1, WORKGROUP_2D[1]),
                 (2, config.intervals),
                 (3, MAX_LOBES as u32),
-                (4, config.terms.surface as u32),
-                (5, config.terms.volume as u32),
-                (6, config.terms.isotropic as u32),
+                (4, effects.surface as u32),
+                (5, effects.volume as u32),
+                (6, effects.isotropic as u32),
                 (7, (config.lambda_phi == LambdaPhiMode::Frozen) as u32),
                 (8, gbuffer.is_shape() as u32),
+                (9, effects.fresnel as u32),
             ],
         )?;
         pipeline.bind(&[

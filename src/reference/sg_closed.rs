@@ -120,6 +120,7 @@ struct LobeInFrame {
     theta_xi: f64,
     cos_theta_xi: f64,
     u: f64,
+    fresnel: bool,
 }
 
 /// `(theta, phi, psi)` with `psi = pi/2 - |theta|` computed without cancellation.
@@ -234,10 +235,16 @@ fn smooth_part(
     if !matches!(term, Term::Surface) {
         geometric /= (cos_i + cos_theta_o).max(1e-7);
     }
-    let azimuthal = if az.beyond(lambda_phi) {
-        azimuthal_sharp(term, cos_d, f0, lambda_phi, l.u)
-    } else {
-        azimuthal_from_table(term, cos_d, f0, &az.n(lambda_phi, l.u))
+    let azimuthal = match (l.fresnel, term) {
+        // Without Fresnel (F_r = F_t = 1) the volume's factor is N_0 = 1 and the surface's N_1;
+        // beyond the table the surface's is the Schlick factor with F0 = 1, which is c.
+        (false, Term::Volume | Term::Isotropic) => 1.0,
+        (false, Term::Surface) if az.beyond(lambda_phi) => {
+            azimuthal_sharp(term, cos_d, 1.0, lambda_phi, l.u)
+        }
+        (false, Term::Surface) => az.n(lambda_phi, l.u)[0],
+        (true, _) if az.beyond(lambda_phi) => azimuthal_sharp(term, cos_d, f0, lambda_phi, l.u),
+        (true, _) => azimuthal_from_table(term, cos_d, f0, &az.n(lambda_phi, l.u)),
     };
     (geometric * ratio * z * azimuthal).max(0.0)
 }
@@ -359,7 +366,7 @@ pub fn effective_intervals(intervals: u32, theta_o: f64) -> u32 {
 }
 
 /// SG-integrated radiance toward `wo` of `lobes` on `fabric` at a point with fibre frame
-/// `frame`: the f64 twin of the shade pass.
+/// `frame`: the f64 twin of the shade pass, Schlick Fresnel on.
 pub fn shade(
     lobes: &[Lobe],
     fabric: &Fabric,
@@ -368,6 +375,21 @@ pub fn shade(
     intervals: u32,
     mode: LambdaPhi,
     az: &dyn Azimuthal,
+) -> Terms {
+    shade_with_fresnel(lobes, fabric, frame, wo, intervals, mode, az, true)
+}
+
+/// [`shade`] with Fresnel on or off (off: `F_r = F_t = 1`).
+#[allow(clippy::too_many_arguments)]
+pub fn shade_with_fresnel(
+    lobes: &[Lobe],
+    fabric: &Fabric,
+    frame: &FibreFrame,
+    wo: [f64; 3],
+    intervals: u32,
+    mode: LambdaPhi,
+    az: &dyn Azimuthal,
+    fresnel: bool,
 ) -> Terms {
     let (theta_o, phi_o, psi_o) = fibre_angles(frame, wo);
     let f0 = fabric.f0();
@@ -379,6 +401,7 @@ pub fn shade(
             theta_xi,
             cos_theta_xi: psi_xi.sin(),
             u: super::model::wrap_angle(phi_xi - phi_o).abs(),
+            fresnel,
         };
         let t =
             |term, gamma| term_integral(term, gamma, theta_o, psi_o, &l, f0, intervals, mode, az);
