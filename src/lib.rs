@@ -5,6 +5,7 @@
 //! in [`reference`], and the Vulkan passes in [`passes`] over the context in [`gpu`], tied
 //! together by [`render`].
 
+pub mod cache;
 pub mod envmap;
 pub mod error;
 mod exrio;

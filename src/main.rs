@@ -180,6 +180,18 @@ struct RenderArgs {
     /// Use lobes from a JSON file (METHOD.md §7) instead of fitting.
     #[arg(long, value_name = "PATH")]
     lobes_file: Option<PathBuf>,
+    /// Do not read or write the on-disk cache of fitted lobes (keyed by the map's content and
+    /// the fit settings; in $SGCLOTH_CACHE_DIR, $XDG_CACHE_HOME/sgcloth or ~/.cache/sgcloth).
+    #[arg(long)]
+    no_cache: bool,
+    /// Render this many frames (SG method); after the first, only the shade pass runs.
+    /// Outputs are numbered: out_0000.exr, out_0001.exr, ...
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    frames: usize,
+    /// Animate one fabric parameter linearly over the frames: kd|eta|gamma-s|gamma-v:FROM:TO
+    /// (widths in degrees), e.g. kd:0:1.
+    #[arg(long, value_name = "PARAM:FROM:TO", allow_hyphen_values = true)]
+    animate: Option<String>,
     /// Save the lobes used to this JSON file.
     #[arg(long, value_name = "PATH")]
     save_lobes: Option<PathBuf>,
@@ -381,9 +393,22 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     }
     exposure_for(&args.exposure, &[])?;
     let fabric = fabric_from(args)?;
-    let lobes = match &args.lobes_file {
+    let mut lobes = match &args.lobes_file {
         Some(p) => LobeSource::Given(sg::load_lobes(p)?),
         None => LobeSource::Fit(fit_config(args.lobes, &args.fit)?),
+    };
+    if !(1..=MAX_FRAMES).contains(&args.frames) {
+        bail!(
+            "invalid --frames {}: must lie in 1..={MAX_FRAMES}",
+            args.frames
+        );
+    }
+    if args.frames > 1 && args.method != MethodArg::Sg {
+        bail!("--frames needs --method sg");
+    }
+    let animation = match &args.animate {
+        Some(a) => Some(parse_animation(a, &fabric, args.frames)?),
+        None => None,
     };
     let (tw, th) = parse_size(&args.table_size, "--table-size")?;
     let table = TableConfig {
@@ -409,6 +434,24 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     shade.validate()?;
     let env = load_env(&args.env)?;
     let (gbuffer, width, height) = gbuffer_input(args)?;
+    // A static map is fitted once: the cache holds fits keyed by content and settings.
+    let mut cached_error = None;
+    let fit_to_store = match &lobes {
+        LobeSource::Fit(config) if !args.no_cache => match sgcloth::cache::lookup(&env, config) {
+            Some((l, e)) => {
+                println!(
+                    "fit: cached ({} lobes, key {:016x})",
+                    l.len(),
+                    sgcloth::cache::key(&env, config)
+                );
+                cached_error = Some(e);
+                lobes = LobeSource::Given(l);
+                None
+            }
+            None => Some(*config),
+        },
+        _ => None,
+    };
     let ctx = Context::new(&ContextOptions::from_env(args.env.device.clone()))?;
     println!("device: {}", ctx.describe());
     let settings = RenderSettings {
@@ -420,7 +463,17 @@ fn run_render(args: &RenderArgs) -> Result<()> {
         shade,
         table,
     };
-    let out = match args.method {
+    if args.frames > 1 {
+        return run_frames(
+            args,
+            &ctx,
+            &env,
+            &settings,
+            animation.as_ref(),
+            fit_to_store,
+        );
+    }
+    let mut out = match args.method {
         MethodArg::Sg => render::render(&ctx, &env, &settings)?,
         MethodArg::Reference | MethodArg::SgReference => {
             let source = if args.method == MethodArg::Reference {
@@ -428,9 +481,13 @@ fn run_render(args: &RenderArgs) -> Result<()> {
             } else {
                 ReferenceSource::Lobes
             };
+            let reduced;
             let env = match args.reference_width {
-                Some(w) => env.downsample(w),
-                None => env,
+                Some(w) => {
+                    reduced = env.downsample(w);
+                    &reduced
+                }
+                None => &env,
             };
             let bar = indicatif::ProgressBar::new(env.texels.len() as u64);
             bar.set_style(
@@ -439,13 +496,17 @@ fn run_render(args: &RenderArgs) -> Result<()> {
                 )
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
             );
-            let out = render::render_reference(&ctx, &env, &settings, source, |done, _| {
+            let out = render::render_reference(&ctx, env, &settings, source, |done, _| {
                 bar.set_position(done)
             })?;
             bar.finish_and_clear();
             out
         }
     };
+    if let (Some(config), Some(e)) = (fit_to_store, out.fit_error) {
+        sgcloth::cache::store(&env, &config, &out.lobes, e);
+    }
+    out.fit_error = out.fit_error.or(cached_error);
     if let Some(e) = out.fit_error {
         println!(
             "fit: {} lobes, relative error {:.2}%",
@@ -473,6 +534,114 @@ fn run_render(args: &RenderArgs) -> Result<()> {
         }
     }
     if let Some(p) = &args.save_lobes {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// Most frames of one `render --frames` call.
+const MAX_FRAMES: usize = 100_000;
+
+/// A fabric parameter animated linearly over the frames.
+struct Animation {
+    param: String,
+    from: f64,
+    to: f64,
+}
+
+fn parse_animation(arg: &str, base: &Fabric, frames: usize) -> Result<Animation> {
+    let parts: Vec<&str> = arg.split(':').collect();
+    let bad = || {
+        anyhow::anyhow!("invalid --animate {arg:?}: expected PARAM:FROM:TO with PARAM kd, eta, gamma-s or gamma-v")
+    };
+    if parts.len() != 3 || !["kd", "eta", "gamma-s", "gamma-v"].contains(&parts[0]) {
+        return Err(bad());
+    }
+    let from: f64 = parts[1].trim().parse().map_err(|_| bad())?;
+    let to: f64 = parts[2].trim().parse().map_err(|_| bad())?;
+    let a = Animation {
+        param: parts[0].to_string(),
+        from,
+        to,
+    };
+    // Both ends must be valid fabrics.
+    animated(base, Some(&a), 0, frames).validate()?;
+    animated(base, Some(&a), frames.saturating_sub(1), frames).validate()?;
+    Ok(a)
+}
+
+fn animated(base: &Fabric, a: Option<&Animation>, k: usize, frames: usize) -> Fabric {
+    let Some(a) = a else { return *base };
+    let t = if frames > 1 {
+        k as f64 / (frames - 1) as f64
+    } else {
+        0.0
+    };
+    let v = a.from + t * (a.to - a.from);
+    let mut f = *base;
+    match a.param.as_str() {
+        "kd" => f.kd = v,
+        "eta" => f.eta = v,
+        "gamma-s" => f.gamma_s = v.to_radians(),
+        _ => f.gamma_v = v.to_radians(),
+    }
+    f
+}
+
+/// `out.exr` -> `out_0007.exr`.
+fn numbered(path: &Path, k: usize) -> PathBuf {
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!("{stem}_{k:04}.exr"))
+}
+
+fn run_frames(
+    args: &RenderArgs,
+    ctx: &std::sync::Arc<Context>,
+    env: &EnvMap,
+    settings: &RenderSettings,
+    animation: Option<&Animation>,
+    fit_to_store: Option<FitConfig>,
+) -> Result<()> {
+    let mut renderer = render::Renderer::new(ctx, env, settings)?;
+    for k in 0..args.frames {
+        let fabric = animated(&settings.fabric, animation, k, args.frames);
+        let mode = if k == 0 {
+            render::FrameMode::Full
+        } else {
+            render::FrameMode::ShadeOnly
+        };
+        let t = renderer.frame(&fabric, mode)?;
+        if k == 0 {
+            if let (Some(config), (lobes, Some(e))) = (fit_to_store, renderer.lobes()?) {
+                sgcloth::cache::store(env, &config, &lobes, e);
+            }
+        }
+        let passes: Vec<String> = t
+            .pass_ms
+            .iter()
+            .map(|(n, ms)| format!("{n} {ms:.3} ms"))
+            .collect();
+        println!(
+            "frame {k}: {} (host {:.3} ms)",
+            passes.join(", "),
+            t.wall_s * 1e3
+        );
+        check_validation()?;
+        let rgba = renderer.image()?;
+        let exposure = exposure_for(&args.exposure, &rgba)?;
+        let path = numbered(&args.out, k);
+        sgcloth::output::write_render(&path, settings.width, settings.height, &rgba, exposure)?;
+    }
+    println!(
+        "wrote {} .. {}",
+        numbered(&args.out, 0).display(),
+        numbered(&args.out, args.frames - 1).display()
+    );
+    if let Some(p) = &args.save_lobes {
+        sg::save_lobes(p, &renderer.lobes()?.0)?;
         println!("wrote {}", p.display());
     }
     Ok(())

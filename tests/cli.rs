@@ -7,6 +7,11 @@ use std::process::Command;
 fn bin() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_sgcloth"));
     c.env("SGCLOTH_VALIDATION", "1");
+    // A cache of this test process only (the lobe cache must not leak between runs).
+    c.env(
+        "SGCLOTH_CACHE_DIR",
+        std::env::temp_dir().join(format!("sgcloth-cli-cache-{}", std::process::id())),
+    );
     c
 }
 
@@ -398,4 +403,116 @@ fn bench_frame_reports_pass_statistics() {
             "bench frame output lacks {needle:?}:\n{stdout}"
         );
     }
+}
+
+#[test]
+fn lobe_cache_hits_and_misses() {
+    let dir = temp_dir("cache");
+    let cache = dir.join("cache");
+    let env = dir.join("input-sky.exr");
+    write_map(&env, 32, 16, |x, y| {
+        [0.5 + y as f32 * 0.05, 0.4 + x as f32 * 0.01, 1.0]
+    });
+    let run = |map: &Path| {
+        let out = bin()
+            .env("SGCLOTH_CACHE_DIR", &cache)
+            .args([
+                "render",
+                "--env",
+                map.to_str().expect("utf8"),
+                "--size",
+                "8x8",
+                "--lobes",
+                "3",
+            ])
+            .args(["--out", dir.join("r.exr").to_str().expect("utf8")])
+            .output()
+            .expect("run");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let first = run(&env);
+    assert!(
+        first.contains("gpu sg fit") && !first.contains("cached"),
+        "miss: {first}"
+    );
+    let second = run(&env);
+    assert!(
+        second.contains("fit: cached") && !second.contains("gpu sg fit"),
+        "hit: {second}"
+    );
+    // One texel changed: a different key, so the map is fitted again.
+    write_map(&env, 32, 16, |x, y| {
+        if (x, y) == (3, 3) {
+            [9.0; 3]
+        } else {
+            [0.5 + y as f32 * 0.05, 0.4 + x as f32 * 0.01, 1.0]
+        }
+    });
+    let third = run(&env);
+    assert!(
+        third.contains("gpu sg fit") && !third.contains("cached"),
+        "changed map: {third}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn animated_frames_rerun_only_the_shade_pass() {
+    let dir = temp_dir("frames");
+    let env = dir.join("input-sky.exr");
+    write_map(&env, 32, 16, |_, y| [0.5 + y as f32 * 0.05; 3]);
+    let out = bin()
+        .args([
+            "render",
+            "--env",
+            env.to_str().expect("utf8"),
+            "--size",
+            "8x8",
+            "--lobes",
+            "2",
+        ])
+        .args(["--frames", "3", "--animate", "kd:0:1", "--out"])
+        .arg(dir.join("anim.exr"))
+        .output()
+        .expect("run");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let frames: Vec<&str> = stdout.lines().filter(|l| l.starts_with("frame ")).collect();
+    assert_eq!(frames.len(), 3, "{stdout}");
+    assert!(frames[0].contains("azimuthal table"), "{}", frames[0]);
+    for f in &frames[1..] {
+        assert!(
+            f.contains("shade") && !f.contains("table") && !f.contains("fit"),
+            "{f}"
+        );
+    }
+    for k in 0..3 {
+        assert!(dir.join(format!("anim_{k:04}.exr")).exists());
+    }
+    let bad = bin()
+        .args([
+            "render",
+            "--env",
+            env.to_str().expect("utf8"),
+            "--frames",
+            "2",
+            "--animate",
+            "kd:0:2",
+        ])
+        .arg("--out")
+        .arg(dir.join("bad.exr"))
+        .output()
+        .expect("run");
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("kd"));
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,0 +1,91 @@
+//! On-disk cache of fitted lobes, keyed by the map's content and the fit settings, so a
+//! static environment is fitted once (METHOD.md §5's fit is the slow, map-only part).
+//!
+//! The key is a 64-bit FNV-1a hash of the map's size and texels (after sanitising), the fit
+//! settings, and [`CACHE_VERSION`]; the file is `<dir>/lobes-<key>.json` in the lobe JSON
+//! format with the fit error beside the lobes. The directory is `$SGCLOTH_CACHE_DIR`, else
+//! `$XDG_CACHE_HOME/sgcloth`, else `~/.cache/sgcloth`. A missing, unreadable or corrupt entry
+//! is a miss, never an error.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::envmap::EnvMap;
+use crate::passes::sg_fit::FitConfig;
+use crate::sg::{validate_lobes, Lobe};
+
+/// Bumped whenever the fit's algorithm changes, so older entries stop matching.
+pub const CACHE_VERSION: u64 = 1;
+
+#[derive(Serialize, Deserialize)]
+struct Entry {
+    lobes: Vec<Lobe>,
+    relative_error: f64,
+}
+
+/// 64-bit FNV-1a.
+struct Fnv(u64);
+
+impl Fnv {
+    fn new() -> Self {
+        Fnv(0xcbf2_9ce4_8422_2325)
+    }
+    fn bytes(&mut self, b: &[u8]) {
+        for &x in b {
+            self.0 ^= x as u64;
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+}
+
+/// The cache key of fitting `env` with `config`.
+pub fn key(env: &EnvMap, config: &FitConfig) -> u64 {
+    let mut h = Fnv::new();
+    h.bytes(&CACHE_VERSION.to_le_bytes());
+    h.bytes(&env.width.to_le_bytes());
+    h.bytes(&env.height.to_le_bytes());
+    h.bytes(bytemuck::cast_slice(&env.texels));
+    h.bytes(format!("{config:?}").as_bytes());
+    h.0
+}
+
+/// The cache directory.
+pub fn dir() -> Option<PathBuf> {
+    if let Some(d) = std::env::var_os("SGCLOTH_CACHE_DIR") {
+        return Some(PathBuf::from(d));
+    }
+    if let Some(d) = std::env::var_os("XDG_CACHE_HOME") {
+        return Some(PathBuf::from(d).join("sgcloth"));
+    }
+    std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache/sgcloth"))
+}
+
+fn entry_path(dir: &Path, key: u64) -> PathBuf {
+    dir.join(format!("lobes-{key:016x}.json"))
+}
+
+/// The cached fit of `env` with `config`, if any: lobes and relative error.
+pub fn lookup(env: &EnvMap, config: &FitConfig) -> Option<(Vec<Lobe>, f64)> {
+    let path = entry_path(&dir()?, key(env, config));
+    let text = std::fs::read_to_string(&path).ok()?;
+    let entry: Entry = serde_json::from_str(&text).ok()?;
+    validate_lobes(&entry.lobes, &path).ok()?;
+    (entry.lobes.len() == config.lobes).then_some((entry.lobes, entry.relative_error))
+}
+
+/// Stores a fit; failures (read-only disk, no home) only cost a refit later.
+pub fn store(env: &EnvMap, config: &FitConfig, lobes: &[Lobe], relative_error: f64) {
+    let Some(dir) = dir() else { return };
+    if std::fs::create_dir_all(&dir).is_err() {
+        return;
+    }
+    let entry = Entry {
+        lobes: lobes.to_vec(),
+        relative_error,
+    };
+    if let Ok(text) = serde_json::to_string(&entry) {
+        let _ =
+            crate::output::write_atomically(&entry_path(&dir, key(env, config)), text.as_bytes());
+    }
+}
