@@ -56,6 +56,21 @@ enum BenchCommand {
     /// Render the default scene (bundled map, linen-plain, sphere, 10 lobes) repeatedly and
     /// report min/median/p95 GPU time per pass and per frame, and host wall time.
     Frame(BenchFrameArgs),
+    /// GPU time of the shade pass for each effect combination on the default scene, of the
+    /// table for the powers each needs, and the time each cache saves.
+    Effects(BenchEffectsArgs),
+}
+
+#[derive(Args)]
+struct BenchEffectsArgs {
+    #[command(flatten)]
+    env: EnvArgs,
+    /// Image size.
+    #[arg(long, value_name = "WxH", default_value = "256x256")]
+    size: String,
+    /// Timed frames per combination.
+    #[arg(long, value_name = "N", default_value_t = 7)]
+    frames: usize,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -772,12 +787,101 @@ fn run_bench_frame(args: &BenchFrameArgs) -> Result<()> {
     check_validation()
 }
 
+fn median(v: &mut [f64]) -> f64 {
+    stats(v).1
+}
+
+fn run_bench_effects(args: &BenchEffectsArgs) -> Result<()> {
+    if args.frames == 0 {
+        bail!("invalid --frames 0: need at least one timed frame");
+    }
+    let (width, height) = parse_size(&args.size, "--size")?;
+    let env = load_env(&args.env)?;
+    let ctx = Context::new(&ContextOptions::from_env(args.env.device.clone()))?;
+    println!("device: {}", ctx.describe());
+    let fabric = Fabric::linen_plain();
+    let combos = [
+        "surface,volume,kd,fresnel",
+        "surface,volume,kd",
+        "surface,volume,fresnel",
+        "surface,fresnel",
+        "surface",
+        "volume,kd,fresnel",
+        "volume,fresnel",
+        "kd,fresnel",
+    ];
+    println!(
+        "default scene (bundled map, linen-plain, sphere {width}x{height}, 10 lobes); median of {} frames, ms",
+        args.frames
+    );
+    println!(
+        "{:<28} {:>10} {:>10} {:>8}",
+        "effects", "shade", "table", "powers"
+    );
+    let mut full_frame = Vec::new();
+    let mut fit_ms = Vec::new();
+    let mut table_all = 0.0;
+    let mut shade_all = 0.0;
+    for (i, combo) in combos.iter().enumerate() {
+        let effects = Effects::parse(combo)?;
+        let settings = RenderSettings {
+            width,
+            height,
+            gbuffer: GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
+            fabric,
+            lobes: LobeSource::Fit(FitConfig::default()),
+            shade: ShadeConfig {
+                effects,
+                auto_effects: false,
+                ..ShadeConfig::default()
+            },
+            table: TableConfig::default(),
+        };
+        let mut r = render::Renderer::new(&ctx, &env, &settings)?;
+        r.frame(&fabric, render::FrameMode::Full)?; // compiles every pipeline
+        let (mut shade, mut table) = (Vec::new(), Vec::new());
+        for _ in 0..args.frames {
+            let t = r.frame(&fabric, render::FrameMode::Full)?;
+            for (name, ms) in &t.pass_ms {
+                match name.as_str() {
+                    "shade" => shade.push(*ms),
+                    "azimuthal table" => table.push(*ms),
+                    "sg fit" if i == 0 => fit_ms.push(*ms),
+                    _ => {}
+                }
+            }
+            if i == 0 {
+                full_frame.push(t.pass_ms.iter().map(|p| p.1).sum::<f64>());
+            }
+        }
+        let (s, t) = (median(&mut shade), median(&mut table));
+        if i == 0 {
+            table_all = t;
+            shade_all = s;
+        }
+        println!(
+            "{combo:<28} {s:>10.3} {t:>10.3} {:>8}",
+            effects.table_powers()
+        );
+    }
+    let full = median(&mut full_frame);
+    let fit = median(&mut fit_ms);
+    println!("caches (all effects):");
+    println!("  lobe cache hit saves the fit pass:       {fit:10.3} ms");
+    println!("  table reused across frames saves:        {table_all:10.3} ms per frame");
+    println!(
+        "  fabric edit: full frame {full:.3} ms, only the shade pass re-runs ({shade_all:.3} ms)"
+    );
+    check_validation()
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Render(a) => run_render(a),
         Command::Fit(a) => run_fit(a),
         Command::Bench(BenchCommand::Frame(a)) => run_bench_frame(a),
+        Command::Bench(BenchCommand::Effects(a)) => run_bench_effects(a),
     };
     match result {
         Ok(()) => {

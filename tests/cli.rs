@@ -516,3 +516,29 @@ fn animated_frames_rerun_only_the_shade_pass() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("kd"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn bench_effects_lists_every_combination() {
+    let out = bin()
+        .args(["bench", "effects", "--size", "8x8", "--frames", "1"])
+        .output()
+        .expect("run");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for needle in [
+        "surface,volume,kd,fresnel",
+        "kd,fresnel",
+        "lobe cache hit",
+        "table reused",
+        "fabric edit",
+    ] {
+        assert!(
+            stdout.contains(needle),
+            "bench effects lacks {needle:?}:\n{stdout}"
+        );
+    }
+}
