@@ -115,6 +115,20 @@ impl Fabric {
         Ok(())
     }
 
+    /// The shaders' packing: `albedo_kd = (A, k_d)` and `fabric = (F0, gamma_s, gamma_v, 0)`.
+    pub fn gpu_params(&self) -> ([f32; 4], [f32; 4]) {
+        let a = self.albedo.map(|x| x as f32);
+        (
+            [a[0], a[1], a[2], self.kd as f32],
+            [
+                self.f0() as f32,
+                self.gamma_s as f32,
+                self.gamma_v as f32,
+                0.0,
+            ],
+        )
+    }
+
     /// Schlick's normal-incidence reflectance `F0 = ((eta - 1) / (eta + 1))^2`.
     pub fn f0(&self) -> f64 {
         let r = (self.eta - 1.0) / (self.eta + 1.0);

@@ -4,9 +4,11 @@
 
 mod common;
 
+use common::{random_unit, unit};
+
 use std::path::PathBuf;
 
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
@@ -16,21 +18,6 @@ use sgcloth::reference::integrate::{brute_force_env_terms, EnvDirections};
 use sgcloth::reference::model::FibreFrame;
 use sgcloth::render::{render_reference, GBufferInput, LobeSource, RenderSettings};
 use sgcloth::sg::Lobe;
-
-fn unit(v: [f64; 3]) -> [f64; 3] {
-    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    v.map(|x| x / l)
-}
-
-fn random_unit(rng: &mut impl Rng) -> [f64; 3] {
-    loop {
-        let v: [f64; 3] = std::array::from_fn(|_| rng.gen_range(-1.0..1.0));
-        let l2: f64 = v.iter().map(|x| x * x).sum();
-        if (0.01..1.0).contains(&l2) {
-            return unit(v);
-        }
-    }
-}
 
 /// Random points, f32-exact so the GPU and the f64 reference see the same vectors.
 fn points(n: usize) -> Vec<([f64; 3], [f64; 3], [f64; 3])> {

@@ -4,6 +4,8 @@
 
 mod common;
 
+use common::{random_unit, unit};
+
 use rand::{Rng, SeedableRng};
 
 use sgcloth::envmap::EnvMap;
@@ -16,25 +18,6 @@ use sgcloth::reference::model::FibreFrame;
 use sgcloth::reference::sg_closed::{self, LambdaPhi, TableAzimuthal};
 use sgcloth::render::{render, GBufferInput, LobeSource, RenderSettings};
 use sgcloth::sg::Lobe;
-
-fn unit(v: [f64; 3]) -> [f64; 3] {
-    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    v.map(|x| x / l)
-}
-
-fn random_unit(rng: &mut impl Rng) -> [f64; 3] {
-    loop {
-        let v = [
-            rng.gen_range(-1.0..1.0),
-            rng.gen_range(-1.0..1.0),
-            rng.gen_range(-1.0..1.0),
-        ];
-        let l2: f64 = v.iter().map(|x| x * x).sum();
-        if (0.01..1.0).contains(&l2) {
-            return unit(v);
-        }
-    }
-}
 
 /// A direction within `max_deg` of `axis` (either sign).
 fn near(rng: &mut impl Rng, axis: [f64; 3], max_deg: f64) -> [f64; 3] {

@@ -10,6 +10,8 @@
 
 mod common;
 
+use common::{random_unit, unit};
+
 use rand::{Rng, SeedableRng};
 
 use sgcloth::envmap::EnvMap;
@@ -34,21 +36,6 @@ const TWIN_TOL: f64 = 5e-3;
 /// point's total. Worst measured: 11.9%, the isotropic term of a lambda = 1 lobe at 0.01 deg
 /// from the thread axis with the view 0.005 deg from it; elsewhere below 6.3%.
 const METHOD_TOL: f64 = 0.2;
-
-fn unit(v: [f64; 3]) -> [f64; 3] {
-    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    v.map(|x| x / l)
-}
-
-fn random_unit(rng: &mut impl Rng) -> [f64; 3] {
-    loop {
-        let v: [f64; 3] = std::array::from_fn(|_| rng.gen_range(-1.0..1.0));
-        let l2: f64 = v.iter().map(|x| x * x).sum();
-        if (0.01..1.0).contains(&l2) {
-            return unit(v);
-        }
-    }
-}
 
 /// `axis` tilted by `deg` degrees toward a direction perpendicular to it.
 fn tilt(axis: [f64; 3], deg: f64, toward: [f64; 3]) -> [f64; 3] {

@@ -142,21 +142,12 @@ impl ReferencePass {
         let mut timestamps = Timestamps::new(&self.ctx, 1)?;
         let mut gpu_ms = 0.0;
         let mut first = 0u64;
+        let (albedo_kd, fabric_params) = fabric.gpu_params();
         while first < total {
             let count = chunk.min(total - first);
             let params = ReferenceParams {
-                albedo_kd: [
-                    fabric.albedo[0] as f32,
-                    fabric.albedo[1] as f32,
-                    fabric.albedo[2] as f32,
-                    fabric.kd as f32,
-                ],
-                fabric: [
-                    fabric.f0() as f32,
-                    fabric.gamma_s as f32,
-                    fabric.gamma_v as f32,
-                    0.0,
-                ],
+                albedo_kd,
+                fabric: fabric_params,
                 dims: [self.width, self.height, 0, 0],
                 map: [self.map_width, self.map_height, first as u32, count as u32],
             };

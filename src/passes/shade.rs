@@ -245,19 +245,10 @@ impl ShadePass {
         fabric: &Fabric,
         lobe_count: usize,
     ) {
+        let (albedo_kd, fabric_params) = fabric.gpu_params();
         let params = ShadeParams {
-            albedo_kd: [
-                fabric.albedo[0] as f32,
-                fabric.albedo[1] as f32,
-                fabric.albedo[2] as f32,
-                fabric.kd as f32,
-            ],
-            fabric: [
-                fabric.f0() as f32,
-                fabric.gamma_s as f32,
-                fabric.gamma_v as f32,
-                0.0,
-            ],
+            albedo_kd,
+            fabric: fabric_params,
             table_lambda: self.table.shader_range(),
             dims: [self.width, self.height, lobe_count.min(MAX_LOBES) as u32, 0],
         };

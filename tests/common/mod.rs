@@ -45,3 +45,20 @@ pub fn with_gpu<T>(body: impl FnOnce(&Arc<Context>) -> T) -> T {
 pub fn rel(a: f64, b: f64, floor: f64) -> f64 {
     (a - b).abs() / b.abs().max(floor)
 }
+
+/// `v` scaled to unit length.
+pub fn unit(v: [f64; 3]) -> [f64; 3] {
+    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    v.map(|x| x / l)
+}
+
+/// A uniformly random unit vector (rejection sampling in the unit ball).
+pub fn random_unit(rng: &mut impl rand::Rng) -> [f64; 3] {
+    loop {
+        let v: [f64; 3] = std::array::from_fn(|_| rng.gen_range(-1.0..1.0));
+        let l2: f64 = v.iter().map(|x| x * x).sum();
+        if (0.01..1.0).contains(&l2) {
+            return unit(v);
+        }
+    }
+}
