@@ -17,6 +17,7 @@ pub mod output;
 pub mod passes;
 pub mod reference;
 pub mod render;
+pub mod scene;
 pub mod sg;
 #[cfg(test)]
 mod testutil;

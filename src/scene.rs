@@ -1,0 +1,1315 @@
+//! Scene files: a TOML description of the environment, camera, objects (shape, mesh or
+//! G-buffer, each with a fabric and an effect set) and quality settings.
+//!
+//! `assets/scenes/example.toml` documents the format. Every section and key is optional
+//! except at least one `[[object]]`; unknown keys, wrong types and bad values are
+//! [`Error::BadFile`] errors whose message reads `file.toml:LINE: key: what is wrong`, with
+//! the key as a path (`object[1].fabric.eta`, objects counted from 0).
+
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use glam::Vec3;
+use serde::de::{self, Deserializer, MapAccess, Visitor};
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::envmap::EnvMap;
+use crate::error::{Error, Result};
+use crate::fabric::Fabric;
+use crate::passes::azimuthal_table::TableConfig;
+use crate::passes::gbuffer::{Camera, Shape};
+use crate::passes::sg_fit::FitConfig;
+use crate::passes::shade::{Effects, LambdaPhiMode, ShadeConfig, EFFECT_NAMES, MAX_INTERVALS};
+use crate::render::MAX_IMAGE_SIDE;
+use crate::sg::MAX_LOBES;
+
+/// A loaded scene, every default filled in and every path resolved.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scene {
+    /// The environment map and how it is transformed.
+    pub environment: EnvironmentSpec,
+    /// The camera.
+    pub camera: CameraSpec,
+    /// The objects, at least one.
+    pub objects: Vec<ObjectSpec>,
+    /// Quality settings.
+    pub quality: QualitySpec,
+}
+
+/// `[environment]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnvironmentSpec {
+    /// The map, resolved against the scene file's directory; `None`: the bundled default.
+    pub path: Option<PathBuf>,
+    /// Rotation about +Y, degrees, right-handed (counter-clockwise seen from above): a feature
+    /// at azimuth `phi` moves to `phi - rotation`. Finite.
+    pub rotation_deg: f64,
+    /// Factor on the map's radiance, finite and >= 0.
+    pub intensity: f64,
+}
+
+/// `[camera]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraSpec {
+    /// Eye position.
+    pub position: Vec3,
+    /// Point looked at (differs from `position`).
+    pub target: Vec3,
+    /// Vertical field of view, degrees, in (0, 180).
+    pub fov_deg: f32,
+    /// Image width, 1..=[`MAX_IMAGE_SIDE`].
+    pub width: u32,
+    /// Image height, 1..=[`MAX_IMAGE_SIDE`].
+    pub height: u32,
+}
+
+/// Where an object's G-buffer comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ObjectSource {
+    /// A built-in shape (`shape = "sphere"` or `"drape"`).
+    Shape(Shape),
+    /// An OBJ mesh (`mesh = "..."`), resolved against the scene file's directory.
+    Mesh(PathBuf),
+    /// A G-buffer EXR (`gbuffer = "..."`), resolved against the scene file's directory.
+    GBuffer(PathBuf),
+}
+
+/// One `[[object]]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObjectSpec {
+    /// Its geometry.
+    pub source: ObjectSource,
+    /// Its fabric (default: linen-plain).
+    pub fabric: Fabric,
+    /// Its effects (default: all).
+    pub effects: Effects,
+}
+
+/// `[quality]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QualitySpec {
+    /// Lobe count, 1..=[`MAX_LOBES`].
+    pub lobes: usize,
+    /// Quadrature intervals, 1..=[`MAX_INTERVALS`].
+    pub intervals: u32,
+    /// Table size (`table_size = [lambda samples, u samples]`); range as the default.
+    pub table: TableConfig,
+    /// Azimuthal sharpness mode (`lambda_phi = "node"` or `"frozen"`).
+    pub lambda_phi: LambdaPhiMode,
+}
+
+impl Default for EnvironmentSpec {
+    fn default() -> Self {
+        EnvironmentSpec {
+            path: None,
+            rotation_deg: 0.0,
+            intensity: 1.0,
+        }
+    }
+}
+
+impl Default for CameraSpec {
+    /// `Camera::default_for(Shape::Sphere)` at 512 x 512.
+    fn default() -> Self {
+        let c = Camera::default_for(Shape::Sphere);
+        CameraSpec {
+            position: c.eye,
+            target: c.target,
+            fov_deg: c.fov_y_deg,
+            width: 512,
+            height: 512,
+        }
+    }
+}
+
+impl Default for QualitySpec {
+    /// The defaults of [`FitConfig`], [`ShadeConfig`] and [`TableConfig`].
+    fn default() -> Self {
+        let shade = ShadeConfig::default();
+        QualitySpec {
+            lobes: FitConfig::default().lobes,
+            intervals: shade.intervals,
+            table: TableConfig::default(),
+            lambda_phi: shade.lambda_phi,
+        }
+    }
+}
+
+impl CameraSpec {
+    /// The camera of the G-buffer pass.
+    pub fn camera(&self) -> Camera {
+        Camera {
+            eye: self.position,
+            target: self.target,
+            fov_y_deg: self.fov_deg,
+        }
+    }
+}
+
+impl QualitySpec {
+    /// The default fit settings with this lobe count.
+    pub fn fit_config(&self) -> FitConfig {
+        FitConfig {
+            lobes: self.lobes,
+            ..FitConfig::default()
+        }
+    }
+
+    /// Shade settings for an object with `effects`.
+    pub fn shade_config(&self, effects: Effects) -> ShadeConfig {
+        ShadeConfig {
+            intervals: self.intervals,
+            lambda_phi: self.lambda_phi,
+            effects,
+            ..ShadeConfig::default()
+        }
+    }
+}
+
+impl Scene {
+    /// Rotates `env` about +Y by [`EnvironmentSpec::rotation_deg`] and multiplies it by
+    /// [`EnvironmentSpec::intensity`].
+    ///
+    /// The rotation is a cyclic shift of every row in u: output column `i` takes the input at
+    /// column `i + rotation / 360 * W` (wrapping), a whole-texel copy when that shift is an
+    /// integer and linear interpolation between the two neighbouring columns otherwise.
+    pub fn apply_rotation_intensity(&self, env: &mut EnvMap) {
+        rotate_and_scale(
+            env,
+            self.environment.rotation_deg,
+            self.environment.intensity,
+        );
+    }
+}
+
+fn rotate_and_scale(env: &mut EnvMap, rotation_deg: f64, intensity: f64) {
+    let w = env.width as usize;
+    if w == 0 {
+        return;
+    }
+    let turns = (rotation_deg / 360.0).rem_euclid(1.0);
+    let shift = turns * w as f64;
+    let whole = shift.round();
+    let exact = (shift - whole).abs() <= 1e-9 * w as f64;
+    let k = intensity as f32;
+    if exact && (whole as usize).is_multiple_of(w) && k == 1.0 {
+        return;
+    }
+    let mut row = vec![[0f32; 3]; w];
+    for src in env.texels.chunks_exact_mut(w) {
+        if exact {
+            let s = whole as usize % w;
+            for (i, out) in row.iter_mut().enumerate() {
+                *out = src[(i + s) % w];
+            }
+        } else {
+            let base = shift.floor() as usize % w;
+            let f = (shift - shift.floor()) as f32;
+            for (i, out) in row.iter_mut().enumerate() {
+                let a = src[(i + base) % w];
+                let b = src[(i + base + 1) % w];
+                *out = std::array::from_fn(|c| a[c] + f * (b[c] - a[c]));
+            }
+        }
+        for (dst, t) in src.iter_mut().zip(&row) {
+            *dst = t.map(|c| c * k);
+        }
+    }
+}
+
+/// Reads and parses a scene file.
+pub fn load(path: &Path) -> Result<Scene> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    parse(&text, path)
+}
+
+/// Parses a scene; `path` names the file in messages and is the base of relative paths.
+pub fn parse(text: &str, path: &Path) -> Result<Scene> {
+    let ctx = Ctx { text, path };
+    let raw: RawScene = toml::from_str(text).map_err(|e| ctx.toml_error(&e))?;
+    ctx.build(raw)
+}
+
+// ---------------------------------------------------------------------------------------
+// Raw (as written) form.
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScene {
+    environment: Option<RawEnvironment>,
+    camera: Option<RawCamera>,
+    #[serde(default)]
+    object: Vec<RawObject>,
+    quality: Option<RawQuality>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawEnvironment {
+    path: Option<Spanned<String>>,
+    rotation: Option<Spanned<f64>>,
+    intensity: Option<Spanned<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCamera {
+    position: Option<Spanned<[f64; 3]>>,
+    target: Option<Spanned<[f64; 3]>>,
+    fov: Option<Spanned<f64>>,
+    size: Option<Spanned<[i64; 2]>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawObject {
+    shape: Option<Spanned<String>>,
+    mesh: Option<Spanned<String>>,
+    gbuffer: Option<Spanned<String>>,
+    fabric: Option<Spanned<RawFabric>>,
+    effects: Option<Spanned<Vec<Spanned<String>>>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawQuality {
+    lobes: Option<Spanned<i64>>,
+    intervals: Option<Spanned<i64>>,
+    table_size: Option<Spanned<[i64; 2]>>,
+    lambda_phi: Option<Spanned<String>>,
+}
+
+/// `fabric = "preset"` or `fabric = { ... }`.
+enum RawFabric {
+    Preset(String),
+    Inline(InlineFabric),
+}
+
+/// Inline fabric: every parameter, or a `preset` and the parameters that differ from it.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct InlineFabric {
+    preset: Option<Spanned<String>>,
+    eta: Option<Spanned<f64>>,
+    albedo: Option<Spanned<[f64; 3]>>,
+    kd: Option<Spanned<f64>>,
+    gamma_s: Option<Spanned<f64>>,
+    gamma_v: Option<Spanned<f64>>,
+}
+
+impl<'de> Deserialize<'de> for RawFabric {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = RawFabric;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a preset name or a table of fabric parameters")
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> std::result::Result<RawFabric, E> {
+                Ok(RawFabric::Preset(v.to_string()))
+            }
+            fn visit_map<A: MapAccess<'de>>(
+                self,
+                map: A,
+            ) -> std::result::Result<RawFabric, A::Error> {
+                InlineFabric::deserialize(de::value::MapAccessDeserializer::new(map))
+                    .map(RawFabric::Inline)
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Validation.
+
+struct Ctx<'a> {
+    text: &'a str,
+    path: &'a Path,
+}
+
+impl Ctx<'_> {
+    /// `path:LINE: key: message`, the line of byte `span.start`; the error's `path` is
+    /// `path:LINE`, so that it displays as compilers print locations.
+    fn err(&self, span: Range<usize>, key: &str, message: impl std::fmt::Display) -> Error {
+        let at = format!("{}:{}", self.path.display(), line_of(self.text, span.start));
+        Error::file(at, format!("{key}: {message}"))
+    }
+
+    fn toml_error(&self, e: &toml::de::Error) -> Error {
+        let message = e.message().trim();
+        match e.span() {
+            Some(span) => {
+                let key = key_at(self.text, span.start);
+                let key = if key.is_empty() { "(top level)" } else { &key };
+                self.err(span, key, message)
+            }
+            None => Error::file(format!("{}:1", self.path.display()), message),
+        }
+    }
+
+    fn resolve(&self, p: &str) -> PathBuf {
+        let p = Path::new(p);
+        if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            self.path.parent().unwrap_or(Path::new("")).join(p)
+        }
+    }
+
+    fn build(&self, raw: RawScene) -> Result<Scene> {
+        let environment = match raw.environment {
+            Some(e) => self.environment(e)?,
+            None => EnvironmentSpec::default(),
+        };
+        let camera = match raw.camera {
+            Some(c) => self.camera(c)?,
+            None => CameraSpec::default(),
+        };
+        if raw.object.is_empty() {
+            return Err(self.err(0..0, "object", "a scene needs at least one [[object]]"));
+        }
+        let objects = raw
+            .object
+            .into_iter()
+            .enumerate()
+            .map(|(i, o)| self.object(i, o))
+            .collect::<Result<Vec<_>>>()?;
+        let quality = match raw.quality {
+            Some(q) => self.quality(q)?,
+            None => QualitySpec::default(),
+        };
+        Ok(Scene {
+            environment,
+            camera,
+            objects,
+            quality,
+        })
+    }
+
+    fn environment(&self, e: RawEnvironment) -> Result<EnvironmentSpec> {
+        let mut out = EnvironmentSpec::default();
+        if let Some(p) = e.path {
+            if p.get_ref().is_empty() {
+                return Err(self.err(p.span(), "environment.path", "empty path"));
+            }
+            out.path = Some(self.resolve(p.get_ref()));
+        }
+        if let Some(r) = e.rotation {
+            if !r.get_ref().is_finite() {
+                return Err(self.err(r.span(), "environment.rotation", "must be finite"));
+            }
+            out.rotation_deg = *r.get_ref();
+        }
+        if let Some(k) = e.intensity {
+            let v = *k.get_ref();
+            if !(v.is_finite() && v >= 0.0 && v <= f32::MAX as f64) {
+                return Err(self.err(
+                    k.span(),
+                    "environment.intensity",
+                    format!("{v}: must be finite and >= 0"),
+                ));
+            }
+            out.intensity = v;
+        }
+        Ok(out)
+    }
+
+    fn vec3(&self, v: &Spanned<[f64; 3]>, key: &str) -> Result<Vec3> {
+        let a = v.get_ref();
+        if !a
+            .iter()
+            .all(|c| c.is_finite() && c.abs() <= f32::MAX as f64)
+        {
+            return Err(self.err(v.span(), key, format!("{a:?}: must be finite")));
+        }
+        Ok(Vec3::new(a[0] as f32, a[1] as f32, a[2] as f32))
+    }
+
+    fn camera(&self, c: RawCamera) -> Result<CameraSpec> {
+        let mut out = CameraSpec::default();
+        if let Some(p) = &c.position {
+            out.position = self.vec3(p, "camera.position")?;
+        }
+        if let Some(t) = &c.target {
+            out.target = self.vec3(t, "camera.target")?;
+        }
+        if out.position == out.target {
+            let span = c.target.as_ref().or(c.position.as_ref()).map(|s| s.span());
+            return Err(self.err(
+                span.unwrap_or(0..0),
+                if c.target.is_some() {
+                    "camera.target"
+                } else {
+                    "camera.position"
+                },
+                "camera position and target must differ",
+            ));
+        }
+        if let Some(f) = c.fov {
+            let v = *f.get_ref();
+            if !(v > 0.0 && v < 180.0) {
+                return Err(self.err(
+                    f.span(),
+                    "camera.fov",
+                    format!("{v}: vertical field of view must lie in (0, 180) degrees"),
+                ));
+            }
+            out.fov_deg = v as f32;
+        }
+        if let Some(s) = c.size {
+            let [w, h] = *s.get_ref();
+            let side = 1..=MAX_IMAGE_SIDE as i64;
+            if !(side.contains(&w) && side.contains(&h)) {
+                return Err(self.err(
+                    s.span(),
+                    "camera.size",
+                    format!("[{w}, {h}]: width and height must lie in 1..={MAX_IMAGE_SIDE}"),
+                ));
+            }
+            (out.width, out.height) = (w as u32, h as u32);
+        }
+        Ok(out)
+    }
+
+    fn object(&self, i: usize, o: RawObject) -> Result<ObjectSpec> {
+        let key = format!("object[{i}]");
+        let given: Vec<(&str, &Spanned<String>)> = [
+            ("shape", &o.shape),
+            ("mesh", &o.mesh),
+            ("gbuffer", &o.gbuffer),
+        ]
+        .into_iter()
+        .filter_map(|(n, v)| v.as_ref().map(|v| (n, v)))
+        .collect();
+        let source = match given.as_slice() {
+            [] => {
+                let span = o
+                    .fabric
+                    .as_ref()
+                    .map(|f| f.span())
+                    .or(o.effects.as_ref().map(|e| e.span()))
+                    .or_else(|| nth_array_table(self.text, "object", i))
+                    .unwrap_or(0..0);
+                return Err(self.err(
+                    span,
+                    &key,
+                    "needs exactly one of shape, mesh, gbuffer; none given",
+                ));
+            }
+            [(name, v)] => {
+                let s = v.get_ref();
+                match *name {
+                    "shape" => ObjectSource::Shape(match s.as_str() {
+                        "sphere" => Shape::Sphere,
+                        "drape" => Shape::Drape,
+                        other => {
+                            return Err(self.err(
+                                v.span(),
+                                &format!("{key}.shape"),
+                                format!("unknown shape \"{other}\"; known: sphere, drape"),
+                            ))
+                        }
+                    }),
+                    _ if s.is_empty() => {
+                        return Err(self.err(v.span(), &format!("{key}.{name}"), "empty path"))
+                    }
+                    "mesh" => ObjectSource::Mesh(self.resolve(s)),
+                    _ => ObjectSource::GBuffer(self.resolve(s)),
+                }
+            }
+            [(a, _), (b, v), ..] => {
+                return Err(self.err(
+                    v.span(),
+                    &format!("{key}.{b}"),
+                    format!("needs exactly one of shape, mesh, gbuffer; {a} is also given"),
+                ))
+            }
+        };
+        let fabric = match o.fabric {
+            None => Fabric::linen_plain(),
+            Some(f) => self.fabric(&format!("{key}.fabric"), f)?,
+        };
+        let effects = match o.effects {
+            None => Effects::ALL,
+            Some(e) => self.effects(&format!("{key}.effects"), e)?,
+        };
+        Ok(ObjectSpec {
+            source,
+            fabric,
+            effects,
+        })
+    }
+
+    fn preset(&self, key: &str, name: &Spanned<String>) -> Result<Fabric> {
+        Fabric::preset(name.get_ref()).map_err(|_| {
+            self.err(
+                name.span(),
+                key,
+                format!(
+                    "unknown preset \"{}\"; known: {}",
+                    name.get_ref(),
+                    crate::fabric::PRESET_NAMES.join(", ")
+                ),
+            )
+        })
+    }
+
+    fn fabric(&self, key: &str, f: Spanned<RawFabric>) -> Result<Fabric> {
+        let span = f.span();
+        let inline = match f.into_inner() {
+            RawFabric::Preset(name) => {
+                return self.preset(key, &Spanned::new(span, name));
+            }
+            RawFabric::Inline(inline) => inline,
+        };
+        let mut fabric = match &inline.preset {
+            Some(p) => self.preset(&format!("{key}.preset"), p)?,
+            None => {
+                let missing: Vec<&str> = [
+                    ("eta", inline.eta.is_none()),
+                    ("albedo", inline.albedo.is_none()),
+                    ("kd", inline.kd.is_none()),
+                    ("gamma_s", inline.gamma_s.is_none()),
+                    ("gamma_v", inline.gamma_v.is_none()),
+                ]
+                .into_iter()
+                .filter_map(|(n, m)| m.then_some(n))
+                .collect();
+                if !missing.is_empty() {
+                    return Err(self.err(
+                        span,
+                        key,
+                        format!(
+                            "missing {} (give every parameter, or a preset to start from)",
+                            missing.join(", ")
+                        ),
+                    ));
+                }
+                Fabric::linen_plain()
+            }
+        };
+        if let Some(v) = &inline.eta {
+            fabric.eta = *v.get_ref();
+        }
+        if let Some(v) = &inline.albedo {
+            fabric.albedo = *v.get_ref();
+        }
+        if let Some(v) = &inline.kd {
+            fabric.kd = *v.get_ref();
+        }
+        if let Some(v) = &inline.gamma_s {
+            fabric.gamma_s = v.get_ref().to_radians();
+        }
+        if let Some(v) = &inline.gamma_v {
+            fabric.gamma_v = v.get_ref().to_radians();
+        }
+        fabric.validate().map_err(|e| {
+            let Error::BadParameter {
+                name,
+                value,
+                message,
+            } = &e
+            else {
+                return self.err(span.clone(), key, e);
+            };
+            let (sub, s) = match name.as_str() {
+                "eta" => ("eta".to_string(), inline.eta.as_ref().map(Spanned::span)),
+                "kd" => ("kd".to_string(), inline.kd.as_ref().map(Spanned::span)),
+                "gamma-s" => ("gamma_s".into(), inline.gamma_s.as_ref().map(Spanned::span)),
+                "gamma-v" => ("gamma_v".into(), inline.gamma_v.as_ref().map(Spanned::span)),
+                channel => {
+                    let c = ["albedo.R", "albedo.G", "albedo.B"]
+                        .iter()
+                        .position(|n| *n == channel)
+                        .unwrap_or(0);
+                    (
+                        format!("albedo[{c}]"),
+                        inline.albedo.as_ref().map(Spanned::span),
+                    )
+                }
+            };
+            self.err(
+                s.unwrap_or(span.clone()),
+                &format!("{key}.{sub}"),
+                format!("{value}: {message}"),
+            )
+        })?;
+        Ok(fabric)
+    }
+
+    fn effects(&self, key: &str, e: Spanned<Vec<Spanned<String>>>) -> Result<Effects> {
+        for (i, name) in e.get_ref().iter().enumerate() {
+            let n = name.get_ref().as_str();
+            if n != "all" && !EFFECT_NAMES.contains(&n) {
+                return Err(self.err(
+                    name.span(),
+                    &format!("{key}[{i}]"),
+                    format!(
+                        "unknown effect \"{n}\"; known: all, {}",
+                        EFFECT_NAMES.join(", ")
+                    ),
+                ));
+            }
+        }
+        let list: Vec<&str> = e.get_ref().iter().map(|s| s.get_ref().as_str()).collect();
+        Effects::parse(&list.join(","))
+            .map_err(|_| self.err(e.span(), key, "enable at least one of surface, volume, kd"))
+    }
+
+    fn quality(&self, q: RawQuality) -> Result<QualitySpec> {
+        let mut out = QualitySpec::default();
+        if let Some(l) = q.lobes {
+            let v = *l.get_ref();
+            if !(1..=MAX_LOBES as i64).contains(&v) {
+                return Err(self.err(
+                    l.span(),
+                    "quality.lobes",
+                    format!("{v}: lobe count must lie in 1..={MAX_LOBES}"),
+                ));
+            }
+            out.lobes = v as usize;
+        }
+        if let Some(n) = q.intervals {
+            let v = *n.get_ref();
+            if !(1..=MAX_INTERVALS as i64).contains(&v) {
+                return Err(self.err(
+                    n.span(),
+                    "quality.intervals",
+                    format!("{v}: interval count must lie in 1..={MAX_INTERVALS}"),
+                ));
+            }
+            out.intervals = v as u32;
+        }
+        if let Some(t) = q.table_size {
+            let [a, b] = *t.get_ref();
+            if !((2..=4096).contains(&a) && (2..=4096).contains(&b)) {
+                return Err(self.err(
+                    t.span(),
+                    "quality.table_size",
+                    format!("[{a}, {b}]: lambda and u samples must lie in 2..=4096"),
+                ));
+            }
+            out.table.lambda_samples = a as u32;
+            out.table.u_samples = b as u32;
+            out.table
+                .validate()
+                .map_err(|e| self.err(t.span(), "quality.table_size", e))?;
+        }
+        if let Some(m) = q.lambda_phi {
+            out.lambda_phi = match m.get_ref().as_str() {
+                "node" => LambdaPhiMode::PerNode,
+                "frozen" => LambdaPhiMode::Frozen,
+                other => {
+                    return Err(self.err(
+                        m.span(),
+                        "quality.lambda_phi",
+                        format!("unknown mode \"{other}\"; known: node, frozen"),
+                    ))
+                }
+            };
+        }
+        Ok(out)
+    }
+}
+
+/// 1-based line of byte `offset` in `text`.
+fn line_of(text: &str, offset: usize) -> usize {
+    let offset = offset.min(text.len());
+    text.as_bytes()[..offset]
+        .iter()
+        .filter(|b| **b == b'\n')
+        .count()
+        + 1
+}
+
+/// The span of the header of the `n`-th (from 0) `[[name]]` in `text`.
+fn nth_array_table(text: &str, name: &str, n: usize) -> Option<Range<usize>> {
+    let mut offset = 0;
+    let mut count = 0;
+    for line in text.split_inclusive('\n') {
+        let t = line.trim();
+        if let Some(inner) = t.strip_prefix("[[").and_then(|t| t.split("]]").next()) {
+            if inner.trim() == name {
+                if count == n {
+                    return Some(offset..offset + line.len());
+                }
+                count += 1;
+            }
+        }
+        offset += line.len();
+    }
+    None
+}
+
+/// The dotted key path (`object[1].fabric.eta`) of the key or value at byte `offset`, read
+/// by a small TOML lexer: table headers, keys, inline tables, arrays, strings, comments.
+fn key_at(text: &str, offset: usize) -> String {
+    enum Frame {
+        Inline(Option<String>),
+        Array(usize),
+    }
+    let b = text.as_bytes();
+    let offset = offset.min(b.len());
+    let mut header = String::new();
+    let mut counts: Vec<(String, usize)> = Vec::new();
+    let mut top_key: Option<String> = None;
+    let mut stack: Vec<Frame> = Vec::new();
+    let mut expect_key = true;
+    let mut pos = 0;
+    let is_key_char = |c: u8| c.is_ascii_alphanumeric() || matches!(c, b'_' | b'-');
+    // Reads a (dotted, possibly quoted) key at `pos`; returns it and the position after it.
+    let read_key = |mut p: usize| -> (String, usize) {
+        let mut parts = Vec::new();
+        loop {
+            while p < b.len() && (b[p] == b' ' || b[p] == b'\t') {
+                p += 1;
+            }
+            if p >= b.len() {
+                break;
+            }
+            if b[p] == b'"' || b[p] == b'\'' {
+                let q = b[p];
+                let start = p + 1;
+                p += 1;
+                while p < b.len() && b[p] != q && b[p] != b'\n' {
+                    p += if b[p] == b'\\' && q == b'"' { 2 } else { 1 };
+                }
+                parts.push(text[start..p.min(b.len())].to_string());
+                p += 1;
+            } else {
+                let start = p;
+                while p < b.len() && is_key_char(b[p]) {
+                    p += 1;
+                }
+                if p == start {
+                    break;
+                }
+                parts.push(text[start..p].to_string());
+            }
+            while p < b.len() && (b[p] == b' ' || b[p] == b'\t') {
+                p += 1;
+            }
+            if p < b.len() && b[p] == b'.' {
+                p += 1;
+            } else {
+                break;
+            }
+        }
+        (parts.join("."), p.min(b.len()))
+    };
+    while pos < b.len() {
+        let c = b[pos];
+        if pos >= offset && !(expect_key && (is_key_char(c) || c == b'"' || c == b'\'')) {
+            break;
+        }
+        match c {
+            b' ' | b'\t' | b'\r' => pos += 1,
+            b'\n' => {
+                if stack.is_empty() {
+                    expect_key = true;
+                }
+                pos += 1;
+            }
+            b'#' => {
+                while pos < b.len() && b[pos] != b'\n' {
+                    pos += 1;
+                }
+            }
+            b'[' if expect_key && stack.is_empty() => {
+                let double = b.get(pos + 1) == Some(&b'[');
+                let (name, p) = read_key(pos + if double { 2 } else { 1 });
+                header = if double {
+                    let n = match counts.iter_mut().find(|(k, _)| *k == name) {
+                        Some((_, n)) => {
+                            *n += 1;
+                            *n
+                        }
+                        None => {
+                            counts.push((name.clone(), 0));
+                            0
+                        }
+                    };
+                    format!("{name}[{n}]")
+                } else {
+                    name
+                };
+                top_key = None;
+                pos = p;
+                while pos < b.len() && b[pos] != b'\n' && b[pos] != b'#' {
+                    pos += 1;
+                }
+            }
+            _ if expect_key && (is_key_char(c) || c == b'"' || c == b'\'') => {
+                let (key, p) = read_key(pos);
+                match stack.last_mut() {
+                    Some(Frame::Inline(k)) => *k = Some(key),
+                    _ => top_key = Some(key),
+                }
+                expect_key = false;
+                pos = p;
+                if pos < b.len() && b[pos] == b'=' {
+                    pos += 1;
+                }
+            }
+            b'"' | b'\'' => {
+                let triple = b[pos..].starts_with(if c == b'"' { b"\"\"\"" } else { b"'''" });
+                if triple {
+                    let close: &[u8] = if c == b'"' { b"\"\"\"" } else { b"'''" };
+                    pos += 3;
+                    while pos < b.len() && !b[pos..].starts_with(close) {
+                        pos += if b[pos] == b'\\' && c == b'"' { 2 } else { 1 };
+                    }
+                    pos += 3;
+                } else {
+                    pos += 1;
+                    while pos < b.len() && b[pos] != c && b[pos] != b'\n' {
+                        pos += if b[pos] == b'\\' && c == b'"' { 2 } else { 1 };
+                    }
+                    pos += 1;
+                }
+            }
+            b'[' => {
+                stack.push(Frame::Array(0));
+                pos += 1;
+            }
+            b'{' => {
+                stack.push(Frame::Inline(None));
+                expect_key = true;
+                pos += 1;
+            }
+            b']' | b'}' => {
+                stack.pop();
+                expect_key = false;
+                pos += 1;
+            }
+            b',' => {
+                match stack.last_mut() {
+                    Some(Frame::Array(i)) => *i += 1,
+                    Some(Frame::Inline(k)) => {
+                        *k = None;
+                        expect_key = true;
+                    }
+                    None => {}
+                }
+                pos += 1;
+            }
+            _ => pos += 1,
+        }
+    }
+    let mut parts: Vec<String> = Vec::new();
+    if !header.is_empty() {
+        parts.push(header);
+    }
+    if let Some(k) = top_key {
+        parts.push(k);
+    }
+    for f in stack {
+        match f {
+            Frame::Inline(Some(k)) => parts.push(k),
+            Frame::Inline(None) => {}
+            Frame::Array(i) => {
+                if let Some(last) = parts.last_mut() {
+                    last.push_str(&format!("[{i}]"));
+                }
+            }
+        }
+    }
+    parts.join(".")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SCENES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/scenes");
+
+    fn p() -> &'static Path {
+        Path::new("dir/bad.toml")
+    }
+
+    /// Parses `text` (which must fail) and checks the message names file, line and key.
+    fn fails(text: &str, line: usize, key: &str) -> String {
+        let e = parse(text, p()).expect_err(text);
+        let s = e.to_string();
+        assert!(matches!(e, Error::BadFile { .. }), "{s}");
+        assert!(
+            s.contains(&format!("bad.toml:{line}: ")),
+            "want line {line}: {s}"
+        );
+        assert!(s.contains(&format!(" {key}: ")), "want key {key}: {s}");
+        s
+    }
+
+    const OBJ: &str = "[[object]]\nshape = \"sphere\"\n";
+
+    #[test]
+    fn example_files_parse() {
+        let s = load(&Path::new(SCENES).join("example.toml")).unwrap();
+        let env = s.environment.path.clone().unwrap();
+        assert!(env.ends_with("scenes/../envmaps/sunrise.exr"), "{env:?}");
+        assert!(env.exists());
+        assert_eq!(s.objects.len(), 1);
+        assert_eq!(s.objects[0].source, ObjectSource::Shape(Shape::Sphere));
+        assert_eq!(s.objects[0].fabric, Fabric::linen_plain());
+        assert_eq!(s.objects[0].effects, Effects::ALL);
+        // The example spells out the defaults.
+        assert_eq!(s.camera, CameraSpec::default());
+        assert_eq!(s.quality, QualitySpec::default());
+        assert_eq!(
+            (s.environment.rotation_deg, s.environment.intensity),
+            (0.0, 1.0)
+        );
+
+        let d = load(&Path::new(SCENES).join("drape-satin.toml")).unwrap();
+        assert!(d.environment.path.unwrap().exists());
+        assert_eq!(d.objects[0].source, ObjectSource::Shape(Shape::Drape));
+        assert_eq!(d.objects[0].fabric, Fabric::satin_charmeuse());
+        assert_eq!((d.camera.width, d.camera.height), (640, 480));
+        assert_eq!(d.quality.lobes, 16);
+    }
+
+    #[test]
+    fn defaults() {
+        let s = parse(OBJ, p()).unwrap();
+        assert_eq!(s.environment, EnvironmentSpec::default());
+        assert_eq!(s.environment.path, None);
+        let c = Camera::default_for(Shape::Sphere);
+        assert_eq!(s.camera.camera(), c);
+        assert_eq!((s.camera.width, s.camera.height), (512, 512));
+        assert_eq!(s.quality.lobes, FitConfig::default().lobes);
+        assert_eq!(s.quality.intervals, ShadeConfig::default().intervals);
+        assert_eq!(s.quality.table, TableConfig::default());
+        assert_eq!(s.quality.lambda_phi, LambdaPhiMode::PerNode);
+        assert_eq!(s.objects[0].fabric, Fabric::linen_plain());
+        assert_eq!(s.objects[0].effects, Effects::ALL);
+        // Partial sections keep the other defaults.
+        let s = parse(
+            &format!("[camera]\nfov = 30\n{OBJ}[quality]\nlambda_phi = \"frozen\"\n"),
+            p(),
+        )
+        .unwrap();
+        assert_eq!(s.camera.fov_deg, 30.0);
+        assert_eq!(s.camera.position, c.eye);
+        assert_eq!(s.quality.lambda_phi, LambdaPhiMode::Frozen);
+        assert_eq!(s.quality.lobes, 10);
+    }
+
+    #[test]
+    fn inline_fabric_and_effects() {
+        let text = "[[object]]\nmesh = \"m.obj\"\n\
+            fabric = { eta = 1.5, albedo = [0.1, 0.2, 0.3], kd = 0.4, gamma_s = 10, gamma_v = 20.0 }\n\
+            effects = [\"surface\", \"fresnel\"]\n\
+            [[object]]\ngbuffer = \"/abs/g.exr\"\nfabric = { preset = \"satin-charmeuse\", kd = 0.5 }\n";
+        let s = parse(text, p()).unwrap();
+        assert_eq!(
+            s.objects[0].fabric,
+            Fabric::from_degrees(1.5, [0.1, 0.2, 0.3], 0.4, 10.0, 20.0).unwrap()
+        );
+        assert_eq!(
+            s.objects[0].effects,
+            Effects::parse("surface,fresnel").unwrap()
+        );
+        assert_eq!(
+            s.objects[1].fabric,
+            Fabric {
+                kd: 0.5,
+                ..Fabric::satin_charmeuse()
+            }
+        );
+        let q = s.quality.shade_config(s.objects[0].effects);
+        assert_eq!(q.effects, s.objects[0].effects);
+    }
+
+    #[test]
+    fn relative_paths_resolve_against_the_scene_directory() {
+        let text = "[environment]\npath = \"maps/a.exr\"\n\
+            [[object]]\nmesh = \"../m/cloth.obj\"\n[[object]]\ngbuffer = \"/abs/g.exr\"\n";
+        let s = parse(text, Path::new("/scenes/x/s.toml")).unwrap();
+        assert_eq!(
+            s.environment.path,
+            Some(PathBuf::from("/scenes/x/maps/a.exr"))
+        );
+        assert_eq!(
+            s.objects[0].source,
+            ObjectSource::Mesh(PathBuf::from("/scenes/x/../m/cloth.obj"))
+        );
+        assert_eq!(
+            s.objects[1].source,
+            ObjectSource::GBuffer(PathBuf::from("/abs/g.exr"))
+        );
+        // A bare file name resolves against the working directory.
+        let s = parse(text, Path::new("s.toml")).unwrap();
+        assert_eq!(s.environment.path, Some(PathBuf::from("maps/a.exr")));
+    }
+
+    #[test]
+    fn unknown_keys_and_wrong_types() {
+        fails("[camera]\nfov = 40\nzoom = 2\n", 3, "camera.zoom");
+        fails(&format!("{OBJ}\n[colour]\nx = 1\n"), 4, "colour");
+        fails(&format!("{OBJ}colour = \"red\"\n"), 3, "object[0].colour");
+        fails(
+            &format!("{OBJ}[[object]]\nshape = \"drape\"\nfabric = {{ eta = 1.5, gloss = 2 }}\n"),
+            5,
+            "object[1].fabric.gloss",
+        );
+        fails(
+            &format!("[camera]\n\nfov = \"wide\"\n{OBJ}"),
+            3,
+            "camera.fov",
+        );
+        fails(
+            &format!("[camera]\nsize = [512, 512.5]\n{OBJ}"),
+            2,
+            "camera.size[1]",
+        );
+        fails(
+            &format!("[camera]\nposition = [1, 2]\n{OBJ}"),
+            2,
+            "camera.position",
+        );
+        fails(
+            &format!("{OBJ}[quality]\nlobes = 1.5\n"),
+            4,
+            "quality.lobes",
+        );
+        fails(
+            &format!("{OBJ}effects = [\n  \"surface\",\n  3,\n]\n"),
+            5,
+            "object[0].effects[1]",
+        );
+        fails(&format!("{OBJ}fabric = 3\n"), 3, "object[0].fabric");
+        fails(
+            &format!("[environment]\nintensity = \"bright\"\n{OBJ}"),
+            2,
+            "environment.intensity",
+            // A syntax error: the key is the last one read before it.
+        );
+        fails(
+            "[[object]]\nshape = \"sphere\"\nfabric = { eta = 1.5 ",
+            3,
+            "object[0].fabric.eta",
+        );
+    }
+
+    #[test]
+    fn bad_values() {
+        for fov in ["0", "180", "-5", "nan"] {
+            fails(&format!("[camera]\nfov = {fov}\n{OBJ}"), 2, "camera.fov");
+        }
+        fails(
+            &format!("\n[camera]\nsize = [0, 512]\n{OBJ}"),
+            3,
+            "camera.size",
+        );
+        fails(
+            &format!("[camera]\nsize = [512, 0]\n{OBJ}"),
+            2,
+            "camera.size",
+        );
+        fails(
+            &format!("[camera]\nposition = [1, 2, 3]\ntarget = [1, 2, 3]\n{OBJ}"),
+            3,
+            "camera.target",
+        );
+        for n in ["0", "65", "-1"] {
+            fails(
+                &format!("{OBJ}[quality]\nlobes = {n}\n"),
+                4,
+                "quality.lobes",
+            );
+            fails(
+                &format!("{OBJ}[quality]\n\nintervals = {n}\n"),
+                5,
+                "quality.intervals",
+            );
+        }
+        fails(
+            &format!("{OBJ}[quality]\ntable_size = [1, 64]\n"),
+            4,
+            "quality.table_size",
+        );
+        fails(
+            &format!("{OBJ}[quality]\nlambda_phi = \"fast\"\n"),
+            4,
+            "quality.lambda_phi",
+        );
+        fails(
+            &format!("{OBJ}fabric = \"velvet\"\n"),
+            3,
+            "object[0].fabric",
+        );
+        let s = fails(
+            &format!("{OBJ}[[object]]\nshape = \"drape\"\n\nfabric = {{ preset = \"silk\" }}\n"),
+            6,
+            "object[1].fabric.preset",
+        );
+        assert!(s.contains("silk"), "{s}");
+        fails(
+            &format!("{OBJ}effects = [\"surface\", \"glow\"]\n"),
+            3,
+            "object[0].effects[1]",
+        );
+        fails(
+            &format!("{OBJ}effects = [\"fresnel\"]\n"),
+            3,
+            "object[0].effects",
+        );
+        fails(&format!("{OBJ}effects = []\n"), 3, "object[0].effects");
+        fails("[[object]]\nshape = \"cube\"\n", 2, "object[0].shape");
+        fails(
+            "[environment]\nrotation = inf\n[[object]]\nshape = \"sphere\"\n",
+            2,
+            "environment.rotation",
+        );
+        fails(
+            "[environment]\nintensity = -1\n[[object]]\nshape = \"sphere\"\n",
+            2,
+            "environment.intensity",
+        );
+        fails(
+            "[environment]\nintensity = nan\n[[object]]\nshape = \"sphere\"\n",
+            2,
+            "environment.intensity",
+        );
+    }
+
+    #[test]
+    fn invalid_fabric_values_name_the_parameter() {
+        let base = "eta = 1.46, albedo = [0.2, 0.8, 1.0], kd = 0.3, gamma_s = 12.0, gamma_v = 24.0";
+        let cases = [
+            ("eta = 1.46", "eta = 0.9", "eta"),
+            (
+                "albedo = [0.2, 0.8, 1.0]",
+                "albedo = [0.2, 1.8, 1.0]",
+                "albedo[1]",
+            ),
+            ("kd = 0.3", "kd = -0.1", "kd"),
+            ("gamma_s = 12.0", "gamma_s = 0.0", "gamma_s"),
+            ("gamma_v = 24.0", "gamma_v = 100", "gamma_v"),
+        ];
+        for (from, to, key) in cases {
+            let fabric = base.replace(from, to);
+            let text =
+                format!("{OBJ}[[object]]\nshape = \"drape\"\n# note\nfabric = {{ {fabric} }}\n");
+            fails(&text, 6, &format!("object[1].fabric.{key}"));
+        }
+        // Multi-line inline content is not TOML 1.0, but a preset override on its own line is.
+        fails(
+            &format!("{OBJ}fabric = {{ preset = \"linen-plain\", eta = 1 }}\n"),
+            3,
+            "object[0].fabric.eta",
+        );
+        // Missing parameters without a preset.
+        let s = fails(
+            &format!("{OBJ}fabric = {{ eta = 1.5 }}\n"),
+            3,
+            "object[0].fabric",
+        );
+        assert!(s.contains("albedo"), "{s}");
+    }
+
+    #[test]
+    fn objects_need_exactly_one_source() {
+        fails("[camera]\nfov = 40\n", 1, "object");
+        fails(
+            &format!("{OBJ}\n[[object]]\nfabric = \"linen-plain\"\n"),
+            5,
+            "object[1]",
+        );
+        fails(&format!("{OBJ}\n[[object]]\n"), 4, "object[1]");
+        fails(&format!("{OBJ}mesh = \"a.obj\"\n"), 3, "object[0].mesh");
+        fails(
+            "[[object]]\ngbuffer = \"g.exr\"\nshape = \"sphere\"\n",
+            2,
+            "object[0].gbuffer",
+        );
+        fails("[[object]]\nmesh = \"\"\n", 2, "object[0].mesh");
+    }
+
+    #[test]
+    fn key_paths() {
+        let t = "a = 1\n[t]\n\"q k\" = { x = [1, { y = 2 }] }\n[[o]]\n[[o]]\nz.w = 3\n";
+        assert_eq!(key_at(t, t.find("a =").unwrap()), "a");
+        assert_eq!(key_at(t, t.find("2 }").unwrap()), "t.q k.x[1].y");
+        assert_eq!(key_at(t, t.find("[1,").unwrap()), "t.q k.x");
+        assert_eq!(key_at(t, t.find("3\n").unwrap()), "o[1].z.w");
+    }
+
+    fn hot_map(w: u32, h: u32, i: u32, j: u32) -> EnvMap {
+        let mut env = EnvMap::constant(w, h, [0.0; 3]);
+        env.texels[(j * w + i) as usize] = [1.0, 2.0, 3.0];
+        env
+    }
+
+    fn scene_with(rotation: f64, intensity: f64) -> Scene {
+        let mut s = parse(OBJ, p()).unwrap();
+        s.environment.rotation_deg = rotation;
+        s.environment.intensity = intensity;
+        s
+    }
+
+    fn hot_column(env: &EnvMap) -> u32 {
+        let i = env.texels.iter().position(|t| t[0] > 0.5).unwrap() as u32;
+        i % env.width
+    }
+
+    #[test]
+    fn rotation_shifts_columns() {
+        let (w, h) = (64, 32);
+        for (deg, col) in [
+            (90.0, 10 + 64 - 16),
+            (-90.0, 10 + 16),
+            (360.0, 10),
+            (450.0, 10 + 48),
+        ] {
+            let mut env = hot_map(w, h, 10, 5);
+            scene_with(deg, 1.0).apply_rotation_intensity(&mut env);
+            assert_eq!(hot_column(&env), col % w, "{deg} degrees");
+            assert_eq!(env.texel(col % w, 5), [1.0, 2.0, 3.0]);
+            assert_eq!(env.texels.iter().filter(|t| t[0] != 0.0).count(), 1);
+        }
+        // Positive rotation is right-handed about +Y: the hot texel's direction turns from
+        // phi to phi - rotation, i.e. (x, z) -> (x cos a + z sin a, -x sin a + z cos a).
+        let mut env = hot_map(w, h, 10, 5);
+        scene_with(90.0, 1.0).apply_rotation_intensity(&mut env);
+        let before = EnvMap::direction(w, h, 10, 5);
+        let after = EnvMap::direction(w, h, hot_column(&env), 5);
+        assert!((after[0] - before[2]).abs() < 1e-9 && (after[2] + before[0]).abs() < 1e-9);
+        // A fractional shift interpolates linearly and keeps the row sums.
+        let mut env = hot_map(w, h, 10, 5);
+        scene_with(360.0 / 64.0 * 0.25, 1.0).apply_rotation_intensity(&mut env);
+        assert!(
+            (env.texel(9, 5)[0] - 0.25).abs() < 1e-6,
+            "{:?}",
+            env.texel(9, 5)
+        );
+        assert!(
+            (env.texel(10, 5)[0] - 0.75).abs() < 1e-6,
+            "{:?}",
+            env.texel(10, 5)
+        );
+        let sum: f32 = env.texels.iter().map(|t| t[2]).sum();
+        assert!((sum - 3.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn intensity_scales() {
+        let mut env = hot_map(16, 8, 3, 2);
+        env.texels[0] = [0.5, 0.25, 4.0];
+        let before = env.clone();
+        scene_with(0.0, 2.5).apply_rotation_intensity(&mut env);
+        for (a, b) in env.texels.iter().zip(&before.texels) {
+            for c in 0..3 {
+                assert_eq!(a[c], b[c] * 2.5);
+            }
+        }
+        let mut env = before.clone();
+        scene_with(0.0, 1.0).apply_rotation_intensity(&mut env);
+        assert_eq!(env.texels, before.texels);
+        let mut env = before.clone();
+        scene_with(0.0, 0.0).apply_rotation_intensity(&mut env);
+        assert!(env.texels.iter().all(|t| *t == [0.0; 3]));
+    }
+}
