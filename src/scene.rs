@@ -1237,6 +1237,23 @@ mod tests {
         assert_eq!(key_at(t, t.find("3\n").unwrap()), "o[1].z.w");
     }
 
+    #[test]
+    fn inline_object_array_and_missing_file() {
+        let s = parse(
+            "object = [{ shape = \"drape\" }, { mesh = \"m.obj\" }]\n",
+            p(),
+        )
+        .unwrap();
+        assert_eq!(s.objects.len(), 2);
+        fails(
+            "object = [{ shape = \"drape\" },\n  { shape = \"sphere\", foo = 1 }]\n",
+            2,
+            "object[1].foo",
+        );
+        let e = load(Path::new("/nonexistent/scene.toml")).unwrap_err();
+        assert!(matches!(e, Error::Io { .. }), "{e}");
+    }
+
     fn hot_map(w: u32, h: u32, i: u32, j: u32) -> EnvMap {
         let mut env = EnvMap::constant(w, h, [0.0; 3]);
         env.texels[(j * w + i) as usize] = [1.0, 2.0, 3.0];
