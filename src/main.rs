@@ -16,6 +16,7 @@ use sgcloth::passes::reference::ReferenceSource;
 use sgcloth::passes::sg_fit::FitConfig;
 use sgcloth::passes::shade::{Effects, LambdaPhiMode, ShadeConfig};
 use sgcloth::render::{self, GBufferInput, LobeSource, RenderSettings};
+use sgcloth::scene::{self, ObjectSource, Scene};
 use sgcloth::sg;
 
 /// Most Adam steps of a fit (each records two dispatches into one command buffer).
@@ -162,9 +163,13 @@ struct RenderArgs {
     /// Built-in shape (default sphere).
     #[arg(long, value_enum)]
     shape: Option<ShapeArg>,
-    /// Image size for built-in shapes.
-    #[arg(long, value_name = "WxH", default_value = "512x512")]
-    size: String,
+    /// Image size for built-in shapes [default: 512x512].
+    #[arg(long, value_name = "WxH")]
+    size: Option<String>,
+    /// Scene file (TOML, see assets/scenes/example.toml): map, camera, object, fabric,
+    /// effects, quality. The other options override its values.
+    #[arg(long, value_name = "PATH")]
+    scene: Option<PathBuf>,
     /// Fabric preset: linen-plain or satin-charmeuse (default linen-plain). The options
     /// below override single parameters of it.
     #[arg(long, value_name = "NAME")]
@@ -184,14 +189,9 @@ struct RenderArgs {
     /// Volume scattering width gamma_v, degrees (> 0).
     #[arg(long = "gamma-v", value_name = "DEG", allow_hyphen_values = true)]
     gamma_v: Option<f64>,
-    /// Number of SG lobes to fit (1..=64).
-    #[arg(
-        long,
-        value_name = "N",
-        default_value_t = 10,
-        conflicts_with = "lobes_file"
-    )]
-    lobes: usize,
+    /// Number of SG lobes to fit (1..=64) [default: 10].
+    #[arg(long, value_name = "N", conflicts_with = "lobes_file")]
+    lobes: Option<usize>,
     /// Use lobes from a JSON file (METHOD.md §7) instead of fitting.
     #[arg(long, value_name = "PATH")]
     lobes_file: Option<PathBuf>,
@@ -210,15 +210,16 @@ struct RenderArgs {
     /// Save the lobes used to this JSON file.
     #[arg(long, value_name = "PATH")]
     save_lobes: Option<PathBuf>,
-    /// Piecewise-linear quadrature intervals in theta_i (1..=64); views within 30 degrees of
-    /// the thread axis use twice as many.
-    #[arg(long, value_name = "N", default_value_t = 4)]
-    intervals: u32,
+    /// Piecewise-linear quadrature intervals in theta_i (1..=64) [default: 4]; views within
+    /// 30 degrees of the thread axis use twice as many.
+    #[arg(long, value_name = "N")]
+    intervals: Option<u32>,
     /// Effects to evaluate, comma-separated: surface, volume (its (1 - k_d) Gaussian part),
     /// kd (its isotropic part), fresnel (Schlick; off: F_r = F_t = 1), or all. Unlisted
-    /// effects are off; effects the fabric makes zero (albedo 0, k_d 0 or 1) are off anyway.
-    #[arg(long, value_name = "LIST", default_value = "all")]
-    effects: String,
+    /// effects are off; effects the fabric makes zero (albedo 0, k_d 0 or 1) are off anyway
+    /// [default: all].
+    #[arg(long, value_name = "LIST")]
+    effects: Option<String>,
     /// Integration method.
     #[arg(long, value_enum, default_value = "sg")]
     method: MethodArg,
@@ -227,11 +228,13 @@ struct RenderArgs {
     #[arg(long, value_name = "W")]
     reference_width: Option<u32>,
     /// How the azimuthal sharpness lambda_phi is evaluated.
-    #[arg(long, value_enum, default_value = "node")]
-    lambda_phi: LambdaPhiArg,
+    /// [default: node]
+    #[arg(long, value_enum)]
+    lambda_phi: Option<LambdaPhiArg>,
     /// Azimuthal table size: lambda samples x u samples.
-    #[arg(long, value_name = "WxH", default_value = "128x64")]
-    table_size: String,
+    /// [default: 128x64]
+    #[arg(long, value_name = "WxH")]
+    table_size: Option<String>,
     /// Exposure multiplier for the PNG, or `auto` (the median luminance of the covered
     /// pixels maps to 0.5). The EXR is never scaled.
     #[arg(
@@ -290,8 +293,12 @@ fn load_env(args: &EnvArgs) -> Result<EnvMap> {
     Ok(env)
 }
 
-fn fabric_from(args: &RenderArgs) -> Result<Fabric> {
-    let mut f = Fabric::preset(args.fabric.as_deref().unwrap_or("linen-plain"))?;
+fn fabric_from(args: &RenderArgs, base: Option<Fabric>) -> Result<Fabric> {
+    let mut f = match (&args.fabric, base) {
+        (Some(name), _) => Fabric::preset(name)?,
+        (None, Some(b)) => b,
+        (None, None) => Fabric::linen_plain(),
+    };
     if let Some(eta) = args.eta {
         f.eta = eta;
     }
@@ -353,8 +360,8 @@ fn check_validation() -> Result<()> {
     Ok(())
 }
 
-fn gbuffer_input(args: &RenderArgs) -> Result<(GBufferInput, u32, u32)> {
-    if let Some(path) = &args.gbuffer {
+fn load_gbuffer(path: &Path) -> Result<(GBufferInput, u32, u32)> {
+    {
         let g = sgcloth::gbuffer::load(path)?;
         if g.invalid > 0 {
             eprintln!(
@@ -374,12 +381,35 @@ fn gbuffer_input(args: &RenderArgs) -> Result<(GBufferInput, u32, u32)> {
             .collect();
         return Ok((GBufferInput::Texels(texels), g.width, g.height));
     }
-    let (w, h) = parse_size(&args.size, "--size")?;
-    let shape = match args.shape.unwrap_or(ShapeArg::Sphere) {
-        ShapeArg::Sphere => Shape::Sphere,
-        ShapeArg::Drape => Shape::Drape,
+}
+
+/// The G-buffer: `--gbuffer`/`--shape` first, then the scene's object, then the sphere.
+fn gbuffer_input(args: &RenderArgs, scene: Option<&Scene>) -> Result<(GBufferInput, u32, u32)> {
+    if let Some(path) = &args.gbuffer {
+        return load_gbuffer(path);
+    }
+    let object = scene.and_then(|s| s.objects.first());
+    let size = match (&args.size, scene) {
+        (Some(s), _) => parse_size(s, "--size")?,
+        (None, Some(sc)) => (sc.camera.width, sc.camera.height),
+        (None, None) => (512, 512),
     };
-    Ok((GBufferInput::Shape(shape, Camera::default_for(shape)), w, h))
+    let shape = match (args.shape, object.map(|o| &o.source)) {
+        (Some(ShapeArg::Sphere), _) => Shape::Sphere,
+        (Some(ShapeArg::Drape), _) => Shape::Drape,
+        (None, Some(ObjectSource::Shape(s))) => *s,
+        (None, Some(ObjectSource::GBuffer(p))) => return load_gbuffer(p),
+        (None, Some(ObjectSource::Mesh(p))) => bail!(
+            "{}: mesh objects are not supported by this build of sgcloth",
+            p.display()
+        ),
+        (None, None) => Shape::Sphere,
+    };
+    let camera = match scene {
+        Some(sc) => sc.camera.camera(),
+        None => Camera::default_for(shape),
+    };
+    Ok((GBufferInput::Shape(shape, camera), size.0, size.1))
 }
 
 fn fit_config(lobes: usize, opts: &FitOptions) -> Result<FitConfig> {
@@ -407,10 +437,23 @@ fn run_render(args: &RenderArgs) -> Result<()> {
         check_out_path(p, "json")?;
     }
     exposure_for(&args.exposure, &[])?;
-    let fabric = fabric_from(args)?;
+    let scene = args.scene.as_deref().map(scene::load).transpose()?;
+    if let (Some(sc), Some(p)) = (&scene, &args.scene) {
+        if sc.objects.len() != 1 {
+            bail!(
+                "{}: {} objects; this version renders scenes of exactly one object",
+                p.display(),
+                sc.objects.len()
+            );
+        }
+    }
+    let object = scene.as_ref().and_then(|s| s.objects.first());
+    let quality = scene.as_ref().map(|s| &s.quality);
+    let fabric = fabric_from(args, object.map(|o| o.fabric))?;
+    let lobe_count = args.lobes.or(quality.map(|q| q.lobes)).unwrap_or(10);
     let mut lobes = match &args.lobes_file {
         Some(p) => LobeSource::Given(sg::load_lobes(p)?),
-        None => LobeSource::Fit(fit_config(args.lobes, &args.fit)?),
+        None => LobeSource::Fit(fit_config(lobe_count, &args.fit)?),
     };
     if !(1..=MAX_FRAMES).contains(&args.frames) {
         bail!(
@@ -425,11 +468,17 @@ fn run_render(args: &RenderArgs) -> Result<()> {
         Some(a) => Some(parse_animation(a, &fabric, args.frames)?),
         None => None,
     };
-    let (tw, th) = parse_size(&args.table_size, "--table-size")?;
-    let table = TableConfig {
-        lambda_samples: tw,
-        u_samples: th,
-        ..TableConfig::default()
+    let table = match (&args.table_size, quality) {
+        (Some(t), _) => {
+            let (tw, th) = parse_size(t, "--table-size")?;
+            TableConfig {
+                lambda_samples: tw,
+                u_samples: th,
+                ..TableConfig::default()
+            }
+        }
+        (None, Some(q)) => q.table,
+        (None, None) => TableConfig::default(),
     };
     table.validate()?;
     if let Some(w) = args.reference_width {
@@ -438,17 +487,39 @@ fn run_render(args: &RenderArgs) -> Result<()> {
         }
     }
     let shade = ShadeConfig {
-        intervals: args.intervals,
-        lambda_phi: match args.lambda_phi {
-            LambdaPhiArg::Node => LambdaPhiMode::PerNode,
-            LambdaPhiArg::Frozen => LambdaPhiMode::Frozen,
+        intervals: args
+            .intervals
+            .or(quality.map(|q| q.intervals))
+            .unwrap_or(ShadeConfig::default().intervals),
+        lambda_phi: match (args.lambda_phi, quality) {
+            (Some(LambdaPhiArg::Node), _) => LambdaPhiMode::PerNode,
+            (Some(LambdaPhiArg::Frozen), _) => LambdaPhiMode::Frozen,
+            (None, Some(q)) => q.lambda_phi,
+            (None, None) => LambdaPhiMode::PerNode,
         },
-        effects: Effects::parse(&args.effects)?,
+        effects: match (&args.effects, object) {
+            (Some(list), _) => Effects::parse(list)?,
+            (None, Some(o)) => o.effects,
+            (None, None) => Effects::ALL,
+        },
         auto_effects: true,
     };
     shade.validate()?;
-    let env = load_env(&args.env)?;
-    let (gbuffer, width, height) = gbuffer_input(args)?;
+    let mut env = match (
+        &args.env.env,
+        scene.as_ref().and_then(|s| s.environment.path.clone()),
+    ) {
+        (None, Some(path)) => load_env(&EnvArgs {
+            env: Some(path),
+            fix_nonfinite: args.env.fix_nonfinite,
+            device: None,
+        })?,
+        _ => load_env(&args.env)?,
+    };
+    if let Some(sc) = &scene {
+        sc.apply_rotation_intensity(&mut env);
+    }
+    let (gbuffer, width, height) = gbuffer_input(args, scene.as_ref())?;
     // A static map is fitted once: the cache holds fits keyed by content and settings.
     let mut cached_error = None;
     let fit_to_store = match &lobes {
