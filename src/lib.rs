@@ -13,6 +13,7 @@ pub mod fabric;
 pub mod gbuffer;
 pub mod gpu;
 pub mod layouts;
+pub mod mesh;
 pub mod output;
 pub mod passes;
 pub mod reference;
