@@ -143,3 +143,36 @@ pub struct ReferenceAccum {
 
 const _: () = assert!(std::mem::size_of::<ReferenceParams>() == 64);
 const _: () = assert!(std::mem::size_of::<ReferenceAccum>() == 32);
+
+/// One triangle of the raster pass: first vertex and the two edges from it.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GpuTriangle {
+    /// First vertex, unused w.
+    pub p0: [f32; 4],
+    /// Second vertex minus the first, unused w.
+    pub e1: [f32; 4],
+    /// Third vertex minus the first, unused w.
+    pub e2: [f32; 4],
+}
+
+/// Vertex normals and tangents of one triangle of the raster pass.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GpuTriangleShading {
+    /// Normal of the first vertex.
+    pub n0: [f32; 4],
+    /// Normal of the second vertex.
+    pub n1: [f32; 4],
+    /// Normal of the third vertex.
+    pub n2: [f32; 4],
+    /// Tangent of the first vertex (xyz), bitangent sign (w).
+    pub t0: [f32; 4],
+    /// Tangent of the second vertex.
+    pub t1: [f32; 4],
+    /// Tangent of the third vertex.
+    pub t2: [f32; 4],
+}
+
+const _: () = assert!(std::mem::size_of::<GpuTriangle>() == 48);
+const _: () = assert!(std::mem::size_of::<GpuTriangleShading>() == 96);

@@ -157,6 +157,33 @@ fn shared_structs_match_their_glsl_twins() {
                 }),
             ],
         ),
+        (
+            "raster",
+            spirv::RASTER,
+            vec![
+                layout!(GpuGBufferTexel {
+                    normal_coverage,
+                    tangent,
+                    view
+                }),
+                layout!(GBufferParams {
+                    eye_tan,
+                    forward_aspect,
+                    right,
+                    up,
+                    dims
+                }),
+                layout!(GpuTriangle { p0, e1, e2 }),
+                layout!(GpuTriangleShading {
+                    n0,
+                    n1,
+                    n2,
+                    t0,
+                    t1,
+                    t2
+                }),
+            ],
+        ),
     ];
     for (shader, spv, structs) in cases {
         for (name, fields, size) in structs {

@@ -91,3 +91,23 @@ struct ReferenceAccum {
     vec4 compensation;
 };
 #endif
+
+#ifndef SGCLOTH_RASTER_LAYOUTS
+#define SGCLOTH_RASTER_LAYOUTS
+// One triangle of the raster pass: first vertex and the edges to the other two (w unused).
+struct GpuTriangle {
+    vec4 p0;
+    vec4 e1;
+    vec4 e2;
+};
+
+// Vertex normals and tangents (xyz; w = bitangent sign) of one triangle.
+struct GpuTriangleShading {
+    vec4 n0;
+    vec4 n1;
+    vec4 n2;
+    vec4 t0;
+    vec4 t1;
+    vec4 t2;
+};
+#endif

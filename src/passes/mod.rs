@@ -5,6 +5,7 @@
 
 pub mod azimuthal_table;
 pub mod gbuffer;
+pub mod raster;
 pub mod reference;
 pub mod sg_fit;
 pub mod shade;

@@ -1,0 +1,97 @@
+// Raster pass: a triangle mesh seen by a perspective camera, into the G-buffer, by ray
+// casting in compute (no draw calls: lavapipe's timestamps break after one). The host bins
+// the triangles into the screen tiles their projected bounding boxes touch (one tile per
+// workgroup); each invocation tests its pixel's ray against its tile's triangles
+// (Moller-Trumbore, both faces), keeps the nearest hit and interpolates the vertex normals
+// and tangents barycentrically, the tangent made orthogonal to the normal (Gram-Schmidt).
+// Same conventions as gbuffer.comp: row 0 at the top, view = unit direction toward the eye,
+// the normal faces the viewer, background pixels get coverage 0 and view = -ray.
+#version 460
+#include "common.glsl"
+#include "layouts.glsl"
+
+layout(local_size_x_id = 0, local_size_y_id = 1) in;
+// dims: width, height, triangle count, tiles per row.
+layout(push_constant) uniform Push { GBufferParams params; } pc;
+layout(set = 0, binding = 0) writeonly buffer GBufferBuf { GpuGBufferTexel gbuffer[]; };
+layout(set = 0, binding = 1) readonly buffer TriangleBuf { GpuTriangle triangles[]; };
+layout(set = 0, binding = 2) readonly buffer ShadingBuf { GpuTriangleShading shading[]; };
+// Tile t's triangles are tile_list[tile_start[t] .. tile_start[t + 1]].
+layout(set = 0, binding = 3) readonly buffer TileStartBuf { uint tile_start[]; };
+layout(set = 0, binding = 4) readonly buffer TileListBuf { uint tile_list[]; };
+
+// Barycentric slack so that rays through a shared edge never fall between its triangles.
+const float EDGE_EPS = 1e-6;
+
+void main() {
+    uvec2 px = gl_GlobalInvocationID.xy;
+    uint width = pc.params.dims.x;
+    uint height = pc.params.dims.y;
+    if (px.x >= width || px.y >= height) {
+        return;
+    }
+    vec2 ndc = vec2((float(px.x) + 0.5) / float(width) * 2.0 - 1.0,
+                    1.0 - (float(px.y) + 0.5) / float(height) * 2.0);
+    float tan_half = pc.params.eye_tan.w;
+    float aspect = pc.params.forward_aspect.w;
+    vec3 d = normalize(pc.params.forward_aspect.xyz + ndc.x * tan_half * aspect * pc.params.right.xyz
+                       + ndc.y * tan_half * pc.params.up.xyz);
+    vec3 o = pc.params.eye_tan.xyz;
+
+    uint tile = gl_WorkGroupID.y * pc.params.dims.w + gl_WorkGroupID.x;
+    uint begin = tile_start[tile];
+    uint end = tile_start[tile + 1];
+    float best = 1.0 / 0.0;
+    uint best_tri = 0xffffffffu;
+    vec2 best_uv = vec2(0.0);
+    for (uint k = begin; k < end; ++k) {
+        uint i = tile_list[k];
+        GpuTriangle tri = triangles[i];
+        vec3 e1 = tri.e1.xyz;
+        vec3 e2 = tri.e2.xyz;
+        vec3 pvec = cross(d, e2);
+        float det = dot(e1, pvec);
+        if (det == 0.0) {
+            continue;
+        }
+        float inv = 1.0 / det;
+        vec3 tvec = o - tri.p0.xyz;
+        float u = dot(tvec, pvec) * inv;
+        if (u < -EDGE_EPS || u > 1.0 + EDGE_EPS) {
+            continue;
+        }
+        vec3 qvec = cross(tvec, e1);
+        float v = dot(d, qvec) * inv;
+        if (v < -EDGE_EPS || u + v > 1.0 + EDGE_EPS) {
+            continue;
+        }
+        float s = dot(e2, qvec) * inv;
+        if (s > 0.0 && s < best) {
+            best = s;
+            best_tri = i;
+            best_uv = vec2(u, v);
+        }
+    }
+
+    GpuGBufferTexel g;
+    g.view = vec4(-d, 0.0);
+    if (best_tri != 0xffffffffu) {
+        GpuTriangle tri = triangles[best_tri];
+        GpuTriangleShading sh = shading[best_tri];
+        vec3 w = vec3(1.0 - best_uv.x - best_uv.y, best_uv.x, best_uv.y);
+        vec3 ng = cross(tri.e1.xyz, tri.e2.xyz);
+        vec3 n = scaled_direction(w.x * sh.n0.xyz + w.y * sh.n1.xyz + w.z * sh.n2.xyz);
+        if (n == vec3(0.0)) {
+            n = scaled_direction(ng);
+        }
+        n = faceforward(n, d, ng);
+        vec3 t = w.x * sh.t0.xyz + w.y * sh.t1.xyz + w.z * sh.t2.xyz;
+        t = scaled_direction(t - dot(t, n) * n);
+        g.normal_coverage = vec4(n, 1.0);
+        g.tangent = vec4(t, 0.0);
+    } else {
+        g.normal_coverage = vec4(0.0);
+        g.tangent = vec4(0.0);
+    }
+    gbuffer[px.y * width + px.x] = g;
+}
