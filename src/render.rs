@@ -11,6 +11,7 @@ use crate::gpu::image::Addressing;
 use crate::gpu::pipeline::compute_barrier;
 use crate::gpu::{Buffer, Context, Image, Timestamps};
 use crate::layouts::{GpuGBufferTexel, GpuLobe};
+use crate::mesh::Mesh;
 use crate::passes::azimuthal_table::{AzimuthalTable, TableConfig};
 use crate::passes::gbuffer::{Camera, GBufferPass, GBufferSource, Shape};
 use crate::passes::reference::{ReferencePass, ReferenceSource};
@@ -34,6 +35,8 @@ pub enum GBufferInput {
     Shape(Shape, Camera),
     /// Texels given by the user (row-major, row 0 at the top).
     Texels(Vec<GpuGBufferTexel>),
+    /// A mesh (world space) seen by a camera, rasterised on the GPU.
+    Mesh(Mesh, Camera),
 }
 
 /// Everything a render needs besides the map.
@@ -208,6 +211,9 @@ impl Renderer {
                 GBufferPass::new(ctx, w, h, GBufferSource::Shape(*shape, *camera))?
             }
             GBufferInput::Texels(t) => GBufferPass::new(ctx, w, h, GBufferSource::Texels(t))?,
+            GBufferInput::Mesh(mesh, camera) => {
+                GBufferPass::new(ctx, w, h, GBufferSource::Mesh(mesh, *camera))?
+            }
         };
         let mut fit_image = None;
         let mut given_buffer = None;
@@ -406,6 +412,9 @@ pub fn render_reference(
             GBufferPass::new(ctx, w, h, GBufferSource::Shape(*shape, *camera))?
         }
         GBufferInput::Texels(t) => GBufferPass::new(ctx, w, h, GBufferSource::Texels(t))?,
+        GBufferInput::Mesh(mesh, camera) => {
+            GBufferPass::new(ctx, w, h, GBufferSource::Mesh(mesh, *camera))?
+        }
     };
     // Lobes: fitted (on the GPU) or given; a placeholder when integrating the map itself.
     let mut fit_error = None;

@@ -1,5 +1,6 @@
-//! G-buffer pass (`glsl/gbuffer.comp`): built-in shapes seen by a perspective camera, or a
-//! G-buffer given by the user, in one host-visible buffer the shade pass reads.
+//! G-buffer pass (`glsl/gbuffer.comp`): built-in shapes seen by a perspective camera, a mesh
+//! rasterised by [`super::raster`], or a G-buffer given by the user, in one host-visible
+//! buffer the shade pass reads.
 
 use std::sync::Arc;
 
@@ -7,11 +8,13 @@ use ash::vk;
 use glam::Vec3;
 use gpu_allocator::MemoryLocation;
 
+use super::raster::RasterPass;
 use super::{groups, spirv, workgroup_2d_constants, WORKGROUP_2D};
 use crate::error::{Error, Result};
 use crate::gpu::pipeline::Resource;
 use crate::gpu::{Binding, Buffer, ComputePipeline, Context, Timestamps};
 use crate::layouts::{GBufferParams, GpuGBufferTexel};
+use crate::mesh::Mesh;
 
 /// A built-in shape.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -59,7 +62,8 @@ impl Camera {
         }
     }
 
-    fn params(&self, shape: Shape, width: u32, height: u32) -> Result<GBufferParams> {
+    /// The pass parameters of this camera for a `width` x `height` image; `dims.z` = `id`.
+    pub(crate) fn params(&self, id: u32, width: u32, height: u32) -> Result<GBufferParams> {
         let forward = (self.target - self.eye).normalize_or_zero();
         if forward == Vec3::ZERO || !(1.0..179.0).contains(&self.fov_y_deg) {
             return Err(Error::param(
@@ -86,7 +90,7 @@ impl Camera {
             ],
             right: [right.x, right.y, right.z, 0.0],
             up: [up.x, up.y, up.z, 0.0],
-            dims: [width, height, shape.id(), 0],
+            dims: [width, height, id, 0],
         })
     }
 }
@@ -97,6 +101,15 @@ pub enum GBufferSource<'a> {
     Shape(Shape, Camera),
     /// Given texels, row-major, row 0 at the top.
     Texels(&'a [GpuGBufferTexel]),
+    /// A mesh rasterised on the GPU (world space).
+    Mesh(&'a Mesh, Camera),
+}
+
+/// How the texels are generated.
+enum Generator {
+    Given,
+    Shape(ComputePipeline, GBufferParams),
+    Mesh(Box<RasterPass>),
 }
 
 /// The G-buffer and, for shapes, the pipeline generating it.
@@ -107,7 +120,7 @@ pub struct GBufferPass {
     pub width: u32,
     /// Image size.
     pub height: u32,
-    generate: Option<(ComputePipeline, GBufferParams)>,
+    generate: Generator,
 }
 
 impl GBufferPass {
@@ -132,10 +145,14 @@ impl GBufferPass {
                     ));
                 }
                 buffer.write(bytemuck::cast_slice(texels))?;
-                None
+                Generator::Given
+            }
+            GBufferSource::Mesh(mesh, camera) => {
+                let params = camera.params(0, width, height)?;
+                Generator::Mesh(Box::new(RasterPass::new(ctx, mesh, params, &buffer)?))
             }
             GBufferSource::Shape(shape, camera) => {
-                let params = camera.params(shape, width, height)?;
+                let params = camera.params(shape.id(), width, height)?;
                 let p = ComputePipeline::new(
                     ctx,
                     "gbuffer",
@@ -145,7 +162,7 @@ impl GBufferPass {
                     &workgroup_2d_constants(),
                 )?;
                 p.bind(&[Resource::Buffer(&buffer)])?;
-                Some((p, params))
+                Generator::Shape(p, params)
             }
         };
         Ok(GBufferPass {
@@ -158,7 +175,10 @@ impl GBufferPass {
 
     /// Records the generation (nothing for given texels).
     pub fn record(&self, cmd: vk::CommandBuffer, timestamps: &mut Timestamps) {
-        if let Some((p, params)) = &self.generate {
+        if let Generator::Mesh(raster) = &self.generate {
+            raster.record(cmd, timestamps);
+        }
+        if let Generator::Shape(p, params) = &self.generate {
             timestamps.begin(cmd, "gbuffer");
             p.dispatch(
                 cmd,
@@ -173,8 +193,9 @@ impl GBufferPass {
         }
     }
 
-    /// Whether the G-buffer shows a built-in shape (so the background shows the map).
+    /// Whether the G-buffer shows a built-in shape or a mesh seen by a camera (so the
+    /// background shows the map).
     pub fn is_shape(&self) -> bool {
-        self.generate.is_some()
+        !matches!(self.generate, Generator::Given)
     }
 }
