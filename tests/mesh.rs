@@ -1,0 +1,374 @@
+//! Meshes: MikkTSpace tangents of UV-mapped shapes against their analytic values, the GPU
+//! raster pass against analytic ray casts, OBJ errors, and the bundled draped cloth.
+
+mod common;
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use glam::Vec3;
+use sgcloth::envmap::{self, NonFinitePolicy};
+use sgcloth::fabric::Fabric;
+use sgcloth::gpu::pipeline::compute_barrier;
+use sgcloth::gpu::{Context, Timestamps};
+use sgcloth::layouts::GpuGBufferTexel;
+use sgcloth::mesh::{self, Mesh};
+use sgcloth::passes::azimuthal_table::TableConfig;
+use sgcloth::passes::gbuffer::{Camera, GBufferPass, GBufferSource};
+use sgcloth::passes::shade::ShadeConfig;
+use sgcloth::render::{render, GBufferInput, LobeSource, RenderSettings};
+use sgcloth::sg::Lobe;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn v3(a: [f32; 4]) -> Vec3 {
+    Vec3::new(a[0], a[1], a[2])
+}
+
+/// Angle in radians between two directions (0 when either is zero: callers check lengths).
+fn angle(a: Vec3, b: Vec3) -> f32 {
+    a.normalize_or_zero()
+        .dot(b.normalize_or_zero())
+        .clamp(-1.0, 1.0)
+        .acos()
+}
+
+/// Tolerance of MikkTSpace tangents on the plane: fp32 rounding.
+const PLANE_TANGENT_TOL: f32 = 1e-5;
+/// Tolerance (radians) of MikkTSpace tangents on a 32 x 64 sphere away from the poles.
+const SPHERE_TANGENT_TOL: f32 = 2e-3;
+
+#[test]
+fn plane_tangents_are_plus_x() {
+    let m = mesh::uv_plane(6);
+    assert_eq!(m.triangle_count(), 72);
+    for (t, n) in m.tangents.iter().zip(&m.normals) {
+        assert!((v3(*t) - Vec3::X).length() < PLANE_TANGENT_TOL, "{t:?}");
+        assert_eq!(*n, [0.0, 0.0, 1.0]);
+        assert_eq!(t[3].abs(), 1.0);
+    }
+}
+
+#[test]
+fn sphere_tangents_follow_the_parallels() {
+    let m = mesh::uv_sphere(32, 64);
+    let mut checked = 0;
+    let mut worst = 0.0f32;
+    for ((p, t), uv) in m.positions.iter().zip(&m.tangents).zip(&m.uvs) {
+        let theta = uv[1] * std::f32::consts::PI;
+        if theta.sin() < 0.2 {
+            continue;
+        }
+        let f = uv[0] * 2.0 * std::f32::consts::PI;
+        let want = Vec3::new(-f.sin(), 0.0, f.cos());
+        let got = v3(*t);
+        assert!((got.length() - 1.0).abs() < 1e-4, "unit tangent at {p:?}");
+        worst = worst.max(angle(got, want));
+        checked += 1;
+    }
+    assert!(checked > 1500, "{checked}");
+    assert!(
+        worst < SPHERE_TANGENT_TOL,
+        "worst tangent error {worst} rad"
+    );
+    eprintln!("sphere: worst MikkTSpace tangent error {worst:.2e} rad");
+}
+
+/// Rasterises `mesh` at `w` x `h` and reads the texels back.
+fn raster(
+    ctx: &Arc<Context>,
+    mesh: &Mesh,
+    camera: Camera,
+    w: u32,
+    h: u32,
+) -> (Vec<GpuGBufferTexel>, f64) {
+    let pass = GBufferPass::new(ctx, w, h, GBufferSource::Mesh(mesh, camera)).expect("pass");
+    assert!(pass.is_shape());
+    let mut ts = Timestamps::new(ctx, 1).expect("timestamps");
+    ctx.submit_and_wait(|cmd| {
+        ts.reset(cmd);
+        pass.record(cmd, &mut ts);
+        compute_barrier(ctx, cmd);
+        Ok(())
+    })
+    .expect("submit");
+    let times = ts.read().expect("timestamps");
+    assert_eq!(times.len(), 1);
+    assert_eq!(times[0].0, "raster");
+    (pass.buffer.read().expect("read"), times[0].1)
+}
+
+/// The camera ray through the centre of pixel (i, j), as gbuffer.comp computes it.
+fn ray(camera: &Camera, i: u32, j: u32, w: u32, h: u32) -> Vec3 {
+    let forward = (camera.target - camera.eye).normalize();
+    let right = forward.cross(Vec3::Y).normalize();
+    let up = right.cross(forward);
+    let tan_half = (camera.fov_y_deg.to_radians() * 0.5).tan();
+    let x = (i as f32 + 0.5) / w as f32 * 2.0 - 1.0;
+    let y = 1.0 - (j as f32 + 0.5) / h as f32 * 2.0;
+    (forward + x * tan_half * (w as f32 / h as f32) * right + y * tan_half * up).normalize()
+}
+
+/// Tolerance of rasterised directions against the analytic ones at pixel centres: fp32 for
+/// the flat plane; for the 48 x 96 sphere, the faceting (the interpolated normal and tangent
+/// differ from the sphere's at the hit of the inscribed polygon by O(h^2)).
+const PLANE_RASTER_TOL: f32 = 1e-4;
+const SPHERE_RASTER_TOL: f32 = 5e-3;
+
+#[test]
+fn raster_of_the_plane_matches_the_analytic_plane() {
+    let camera = Camera {
+        eye: Vec3::new(0.3, -0.2, 3.0),
+        target: Vec3::ZERO,
+        fov_y_deg: 45.0,
+    };
+    let (w, h) = (64, 48);
+    let m = mesh::uv_plane(4);
+    let (texels, _) = common::with_gpu(|ctx| raster(ctx, &m, camera, w, h));
+    let (mut inside, mut outside) = (0, 0);
+    for j in 0..h {
+        for i in 0..w {
+            let g = &texels[(j * w + i) as usize];
+            let d = ray(&camera, i, j, w, h);
+            assert!((v3(g.view) + d).length() < 1e-5, "view at ({i}, {j})");
+            let s = -camera.eye.z / d.z;
+            let p = camera.eye + s * d;
+            let margin = 1.0 - p.x.abs().max(p.y.abs());
+            if margin.abs() < 1e-3 {
+                continue;
+            }
+            if margin > 0.0 {
+                inside += 1;
+                assert_eq!(g.normal_coverage[3], 1.0, "coverage at ({i}, {j})");
+                assert!(angle(v3(g.normal_coverage), Vec3::Z) < PLANE_RASTER_TOL);
+                assert!(angle(v3(g.tangent), Vec3::X) < PLANE_RASTER_TOL);
+            } else {
+                outside += 1;
+                assert_eq!(g.normal_coverage, [0.0; 4], "background at ({i}, {j})");
+                assert_eq!(g.tangent, [0.0; 4]);
+            }
+        }
+    }
+    assert!(inside > 500 && outside > 500, "{inside} {outside}");
+}
+
+#[test]
+fn raster_of_the_sphere_matches_the_analytic_sphere() {
+    let camera = Camera {
+        eye: Vec3::new(0.0, 0.0, 3.2),
+        target: Vec3::ZERO,
+        fov_y_deg: 40.0,
+    };
+    let (w, h) = (64, 64);
+    let m = mesh::uv_sphere(48, 96);
+    let (texels, _) = common::with_gpu(|ctx| raster(ctx, &m, camera, w, h));
+    let (mut checked, mut background) = (0, 0);
+    let (mut worst_n, mut worst_t) = (0.0f32, 0.0f32);
+    for j in 0..h {
+        for i in 0..w {
+            let g = &texels[(j * w + i) as usize];
+            let d = ray(&camera, i, j, w, h);
+            let b = camera.eye.dot(d);
+            let disc = b * b - (camera.eye.length_squared() - 1.0);
+            // Distance of the ray from the centre: 1 at the silhouette.
+            let miss = (camera.eye.length_squared() - b * b).sqrt();
+            if miss > 1.0 + 1e-3 {
+                background += 1;
+                assert_eq!(g.normal_coverage[3], 0.0, "background at ({i}, {j})");
+                continue;
+            }
+            let p = camera.eye + (-b - disc.max(0.0).sqrt()) * d;
+            // Away from the silhouette (where the inscribed mesh is missed) and the poles.
+            if p.dot(-d) < 0.3 || (1.0 - p.y * p.y).sqrt() < 0.3 {
+                continue;
+            }
+            assert_eq!(g.normal_coverage[3], 1.0, "coverage at ({i}, {j})");
+            let f = p.z.atan2(p.x);
+            let want_t = Vec3::new(-f.sin(), 0.0, f.cos());
+            worst_n = worst_n.max(angle(v3(g.normal_coverage), p));
+            worst_t = worst_t.max(angle(v3(g.tangent), want_t));
+            assert!(v3(g.tangent).dot(v3(g.normal_coverage)).abs() < 1e-5);
+            checked += 1;
+        }
+    }
+    assert!(checked > 800 && background > 800, "{checked} {background}");
+    eprintln!("sphere raster: worst normal {worst_n:.2e} rad, tangent {worst_t:.2e} rad");
+    assert!(worst_n < SPHERE_RASTER_TOL, "normal error {worst_n} rad");
+    assert!(worst_t < SPHERE_RASTER_TOL, "tangent error {worst_t} rad");
+}
+
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(name: &str) -> Self {
+        let p = std::env::temp_dir().join(format!("sgcloth-mesh-{name}-{}", std::process::id()));
+        std::fs::create_dir_all(&p).unwrap();
+        TempDir(p)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+#[test]
+fn bad_obj_files_are_errors_naming_the_file() {
+    let dir = TempDir::new("bad");
+    let tri_uv = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n";
+    let cases: [(&str, &[u8], &str); 7] = [
+        (
+            "no_uvs.obj",
+            b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+            "texture coordinates",
+        ),
+        ("garbage.obj", b"\xff\xfe\x00binary\x80 garbage\n", "OBJ"),
+        ("bad_face.obj", b"v 0 0 0\nvt 0 0\nf 1/1 7/1 9/1\n", "OBJ"),
+        ("empty.obj", b"# nothing\n", "no triangles"),
+        (
+            "nan.obj",
+            b"v 0 0 0\nv nan 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n",
+            "non-finite",
+        ),
+        (
+            "degenerate.obj",
+            b"v 0 0 0\nv 1 1 1\nv 2 2 2\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n",
+            "degenerate",
+        ),
+        ("ok.obj", tri_uv.as_bytes(), ""),
+    ];
+    for (name, bytes, want) in cases {
+        let path = dir.0.join(name);
+        std::fs::write(&path, bytes).unwrap();
+        match mesh::load_obj(&path) {
+            Ok(m) => {
+                assert!(want.is_empty(), "{name} loaded");
+                assert_eq!(m.triangle_count(), 1);
+                // Normals computed: +z for this counter-clockwise triangle.
+                assert_eq!(m.normals[0], [0.0, 0.0, 1.0]);
+                assert!((v3(m.tangents[0]) - Vec3::X).length() < 1e-6);
+            }
+            Err(e) => {
+                let e = e.to_string();
+                assert!(!want.is_empty(), "{name}: {e}");
+                assert!(e.contains(name) && e.contains(want), "{name}: {e}");
+            }
+        }
+    }
+    let e = mesh::load_obj(dir.0.join("absent.obj"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("absent.obj"), "{e}");
+}
+
+fn drape_path() -> PathBuf {
+    root().join("assets/meshes/drape.obj")
+}
+
+/// The bundled file is the generator's output, to the 6 decimals written (set
+/// SGCLOTH_WRITE_DRAPE=1 to rewrite it).
+#[test]
+fn bundled_drape_matches_its_generator() {
+    let generated = mesh::drape(40, 30);
+    if std::env::var_os("SGCLOTH_WRITE_DRAPE").is_some() {
+        std::fs::write(drape_path(), generated.to_obj(mesh::DRAPE_OBJ_HEADER)).unwrap();
+    }
+    let bytes = std::fs::metadata(drape_path())
+        .expect("assets/meshes/drape.obj")
+        .len();
+    assert!(bytes < 300_000, "{bytes} bytes");
+    let bundled = mesh::load_obj(drape_path()).expect("drape.obj");
+    // Compared corner by corner: the loader numbers vertices in order of first use.
+    assert_eq!(bundled.indices.len(), generated.indices.len());
+    let close = |a: &[f32], b: &[f32], tol: f32| a.iter().zip(b).all(|(x, y)| (x - y).abs() < tol);
+    for (k, (&i, &j)) in bundled.indices.iter().zip(&generated.indices).enumerate() {
+        let (i, j) = (i as usize, j as usize);
+        assert!(
+            close(&bundled.positions[i], &generated.positions[j], 2e-6),
+            "corner {k}"
+        );
+        assert!(
+            close(&bundled.uvs[i], &generated.uvs[j], 2e-6),
+            "uv of corner {k}"
+        );
+        assert!(
+            close(&bundled.normals[i], &generated.normals[j], 2e-5),
+            "normal of corner {k}"
+        );
+        assert!(
+            close(&bundled.tangents[i], &generated.tangents[j], 1e-3),
+            "tangent of corner {k}"
+        );
+    }
+}
+
+#[test]
+fn bundled_drape_loads_and_renders_finite() {
+    let m = mesh::load_obj(drape_path()).expect("drape.obj");
+    assert_eq!(m.triangle_count(), 2400);
+    assert_eq!(m.positions.len(), 41 * 31);
+    // The warp runs across the folds: tangents have no y component and are unit.
+    for t in &m.tangents {
+        assert!(
+            t[1].abs() < 0.05 && (v3(*t).length() - 1.0).abs() < 1e-4,
+            "{t:?}"
+        );
+    }
+    let camera = Camera::default_for(sgcloth::passes::gbuffer::Shape::Drape);
+    let (texels, ms) = common::with_gpu(|ctx| raster(ctx, &m, camera, 512, 512));
+    eprintln!("raster of drape.obj at 512x512: {ms:.2} ms (GPU timestamps)");
+    let covered = texels
+        .iter()
+        .filter(|t| t.normal_coverage[3] == 1.0)
+        .count();
+    assert!(covered > 512 * 512 / 4, "{covered}");
+    for t in &texels {
+        let all: Vec<f32> = [t.normal_coverage, t.tangent, t.view].concat();
+        assert!(all.iter().all(|c| c.is_finite()));
+        if t.normal_coverage[3] == 1.0 {
+            assert!((v3(t.normal_coverage).length() - 1.0).abs() < 1e-4);
+            assert!((v3(t.tangent).length() - 1.0).abs() < 1e-4);
+        }
+    }
+
+    // The whole pipeline on it: finite radiance, the map in the background.
+    let env = envmap::load(
+        &root().join("assets/envmaps/sunrise.exr"),
+        NonFinitePolicy::Error,
+    )
+    .expect("map")
+    .downsample(128);
+    let lobes = vec![
+        Lobe {
+            axis: [0.0, 1.0, 0.0],
+            sharpness: 4.0,
+            amplitude: [1.0, 0.9, 0.8],
+        },
+        Lobe {
+            axis: [0.6, 0.0, 0.8],
+            sharpness: 20.0,
+            amplitude: [2.0, 1.5, 1.0],
+        },
+    ];
+    let settings = RenderSettings {
+        width: 48,
+        height: 40,
+        gbuffer: GBufferInput::Mesh(m, camera),
+        fabric: Fabric::linen_plain(),
+        lobes: LobeSource::Given(lobes),
+        shade: ShadeConfig::default(),
+        table: TableConfig::default(),
+    };
+    let out = common::with_gpu(|ctx| render(ctx, &env, &settings)).expect("render");
+    assert!(out.pass_ms.iter().any(|p| p.0 == "raster"));
+    let covered = out.rgba.iter().filter(|p| p[3] > 0.0).count();
+    assert!(covered > 48 * 40 / 4 && covered < 48 * 40, "{covered}");
+    for p in &out.rgba {
+        assert!(p.iter().all(|c| c.is_finite() && *c >= 0.0), "{p:?}");
+    }
+    let background_lit = out.rgba.iter().any(|p| p[3] == 0.0 && p[0] > 0.0);
+    assert!(background_lit, "the map shows in the background");
+}
