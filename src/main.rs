@@ -158,11 +158,15 @@ struct RenderArgs {
     env: EnvArgs,
     /// G-buffer EXR (channels N.X N.Y N.Z T.X T.Y T.Z, optional V.X V.Y V.Z and A);
     /// the image takes its size.
-    #[arg(long, value_name = "PATH", conflicts_with_all = ["shape", "size"])]
+    #[arg(long, value_name = "PATH", conflicts_with_all = ["shape", "size", "mesh"])]
     gbuffer: Option<PathBuf>,
     /// Built-in shape (default sphere).
-    #[arg(long, value_enum)]
+    #[arg(long, value_enum, conflicts_with = "mesh")]
     shape: Option<ShapeArg>,
+    /// OBJ mesh with UVs (thread tangents from the UVs by MikkTSpace, along increasing u),
+    /// ray-cast into the G-buffer in compute; seen by the drape's default camera.
+    #[arg(long, value_name = "PATH")]
+    mesh: Option<PathBuf>,
     /// Image size for built-in shapes [default: 512x512].
     #[arg(long, value_name = "WxH")]
     size: Option<String>,
@@ -361,26 +365,24 @@ fn check_validation() -> Result<()> {
 }
 
 fn load_gbuffer(path: &Path) -> Result<(GBufferInput, u32, u32)> {
-    {
-        let g = sgcloth::gbuffer::load(path)?;
-        if g.invalid > 0 {
-            eprintln!(
-                "{}: {} texels with NaN/Inf vectors treated as background",
-                path.display(),
-                g.invalid
-            );
-        }
-        let texels = g
-            .texels
-            .iter()
-            .map(|t| GpuGBufferTexel {
-                normal_coverage: [t.normal[0], t.normal[1], t.normal[2], t.coverage],
-                tangent: [t.tangent[0], t.tangent[1], t.tangent[2], 0.0],
-                view: [t.view[0], t.view[1], t.view[2], 0.0],
-            })
-            .collect();
-        return Ok((GBufferInput::Texels(texels), g.width, g.height));
+    let g = sgcloth::gbuffer::load(path)?;
+    if g.invalid > 0 {
+        eprintln!(
+            "{}: {} texels with NaN/Inf vectors treated as background",
+            path.display(),
+            g.invalid
+        );
     }
+    let texels = g
+        .texels
+        .iter()
+        .map(|t| GpuGBufferTexel {
+            normal_coverage: [t.normal[0], t.normal[1], t.normal[2], t.coverage],
+            tangent: [t.tangent[0], t.tangent[1], t.tangent[2], 0.0],
+            view: [t.view[0], t.view[1], t.view[2], 0.0],
+        })
+        .collect();
+    Ok((GBufferInput::Texels(texels), g.width, g.height))
 }
 
 /// The G-buffer: `--gbuffer`/`--shape` first, then the scene's object, then the sphere.
@@ -389,6 +391,20 @@ fn gbuffer_input(args: &RenderArgs, scene: Option<&Scene>) -> Result<(GBufferInp
         return load_gbuffer(path);
     }
     let object = scene.and_then(|s| s.objects.first());
+    if let Some(path) = &args.mesh {
+        let (w, h) = match &args.size {
+            Some(s) => parse_size(s, "--size")?,
+            None => (512, 512),
+        };
+        let camera = scene
+            .map(|sc| sc.camera.camera())
+            .unwrap_or(Camera::default_for(Shape::Drape));
+        return Ok((
+            GBufferInput::Mesh(sgcloth::mesh::load_obj(path)?, camera),
+            w,
+            h,
+        ));
+    }
     let size = match (&args.size, scene) {
         (Some(s), _) => parse_size(s, "--size")?,
         (None, Some(sc)) => (sc.camera.width, sc.camera.height),
@@ -399,10 +415,13 @@ fn gbuffer_input(args: &RenderArgs, scene: Option<&Scene>) -> Result<(GBufferInp
         (Some(ShapeArg::Drape), _) => Shape::Drape,
         (None, Some(ObjectSource::Shape(s))) => *s,
         (None, Some(ObjectSource::GBuffer(p))) => return load_gbuffer(p),
-        (None, Some(ObjectSource::Mesh(p))) => bail!(
-            "{}: mesh objects are not supported by this build of sgcloth",
-            p.display()
-        ),
+        (None, Some(ObjectSource::Mesh(p))) => {
+            let mesh = sgcloth::mesh::load_obj(p)?;
+            let camera = scene
+                .map(|sc| sc.camera.camera())
+                .unwrap_or(Camera::default_for(Shape::Drape));
+            return Ok((GBufferInput::Mesh(mesh, camera), size.0, size.1));
+        }
         (None, None) => Shape::Sphere,
     };
     let camera = match scene {

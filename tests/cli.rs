@@ -542,3 +542,56 @@ fn bench_effects_lists_every_combination() {
         );
     }
 }
+
+#[test]
+fn scenes_and_meshes_render_and_broken_scenes_name_file_key_and_line() {
+    let dir = temp_dir("scene");
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let exr = dir.join("scene.exr");
+    let out = bin()
+        .arg("render")
+        .arg("--scene")
+        .arg(root.join("assets/scenes/example.toml"))
+        .args(["--size", "12x12", "--lobes", "2", "--out"])
+        .arg(&exr)
+        .output()
+        .expect("run");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (w, h, _) = sgcloth::output::read_exr_rgba(&exr).expect("output");
+    assert_eq!((w, h), (12, 12), "--size overrides the scene's camera size");
+    let mesh_out = dir.join("mesh.exr");
+    let out = bin()
+        .arg("render")
+        .arg("--mesh")
+        .arg(root.join("assets/meshes/drape.obj"))
+        .args(["--size", "12x12", "--lobes", "2", "--out"])
+        .arg(&mesh_out)
+        .output()
+        .expect("run");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("gpu raster"));
+    let dir = dir.join("broken");
+    std::fs::create_dir_all(&dir).expect("mkdir");
+    let broken = dir.join("input-broken.toml");
+    std::fs::write(&broken, "[camera]\nfov = 40.0\n\n[[object]]\nshape = \"sphere\"\nfabric = { preset = \"linen-plain\", eta = 0.9 }\n").expect("write");
+    fails(
+        &[
+            "render",
+            "--scene",
+            broken.to_str().expect("utf8"),
+            "--out",
+            dir.join("x.exr").to_str().expect("utf8"),
+        ],
+        &["input-broken.toml:6", "eta"],
+        &dir,
+    );
+    let _ = std::fs::remove_dir_all(dir.parent().expect("parent"));
+}
