@@ -65,11 +65,11 @@ impl Camera {
     /// The pass parameters of this camera for a `width` x `height` image; `dims.z` = `id`.
     pub(crate) fn params(&self, id: u32, width: u32, height: u32) -> Result<GBufferParams> {
         let forward = (self.target - self.eye).normalize_or_zero();
-        if forward == Vec3::ZERO || !(1.0..179.0).contains(&self.fov_y_deg) {
+        if forward == Vec3::ZERO || !(self.fov_y_deg > 0.0 && self.fov_y_deg < 180.0) {
             return Err(Error::param(
                 "camera",
                 format!("{self:?}"),
-                "eye must differ from target and fov lie in [1, 179) degrees",
+                "eye must differ from target and fov lie in (0, 180) degrees",
             ));
         }
         let world_up = if forward.y.abs() > 0.999 {
