@@ -800,14 +800,24 @@ fn stats(v: &mut [f64]) -> (f64, f64, f64) {
     (v[0], at(0.5), at(0.95))
 }
 
-fn run_bench_frame(args: &BenchFrameArgs) -> Result<()> {
-    if args.frames == 0 {
+/// What every benchmark starts with: the size, the map, the context (device printed).
+fn bench_setup(
+    env: &EnvArgs,
+    size: &str,
+    frames: usize,
+) -> Result<(u32, u32, EnvMap, std::sync::Arc<Context>)> {
+    if frames == 0 {
         bail!("invalid --frames 0: need at least one timed frame");
     }
-    let (width, height) = parse_size(&args.size, "--size")?;
-    let env = load_env(&args.env)?;
-    let ctx = Context::new(&ContextOptions::from_env(args.env.device.clone()))?;
+    let (width, height) = parse_size(size, "--size")?;
+    let map = load_env(env)?;
+    let ctx = Context::new(&ContextOptions::from_env(env.device.clone()))?;
     println!("device: {}", ctx.describe());
+    Ok((width, height, map, ctx))
+}
+
+fn run_bench_frame(args: &BenchFrameArgs) -> Result<()> {
+    let (width, height, env, ctx) = bench_setup(&args.env, &args.size, args.frames)?;
     let fabric = Fabric::linen_plain();
     let settings = RenderSettings {
         width,
@@ -882,13 +892,7 @@ fn median(v: &mut [f64]) -> f64 {
 }
 
 fn run_bench_effects(args: &BenchEffectsArgs) -> Result<()> {
-    if args.frames == 0 {
-        bail!("invalid --frames 0: need at least one timed frame");
-    }
-    let (width, height) = parse_size(&args.size, "--size")?;
-    let env = load_env(&args.env)?;
-    let ctx = Context::new(&ContextOptions::from_env(args.env.device.clone()))?;
-    println!("device: {}", ctx.describe());
+    let (width, height, env, ctx) = bench_setup(&args.env, &args.size, args.frames)?;
     let fabric = Fabric::linen_plain();
     let combos = [
         "surface,volume,kd,fresnel",

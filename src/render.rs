@@ -147,6 +147,29 @@ pub fn gpu_lobes(lobes: &[Lobe]) -> Vec<GpuLobe> {
         .collect()
 }
 
+/// Checks an image size against [`MAX_IMAGE_SIDE`].
+fn check_size(w: u32, h: u32) -> Result<()> {
+    if w == 0 || h == 0 || w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE {
+        return Err(Error::param(
+            "size",
+            format!("{w}x{h}"),
+            format!("each side must lie in 1..={MAX_IMAGE_SIDE}"),
+        ));
+    }
+    Ok(())
+}
+
+/// The G-buffer pass of `settings`' input.
+fn gbuffer_pass(ctx: &Arc<Context>, settings: &RenderSettings) -> Result<GBufferPass> {
+    let (w, h) = (settings.width, settings.height);
+    let source = match &settings.gbuffer {
+        GBufferInput::Shape(shape, camera) => GBufferSource::Shape(*shape, *camera),
+        GBufferInput::Texels(t) => GBufferSource::Texels(t),
+        GBufferInput::Mesh(mesh, camera) => GBufferSource::Mesh(mesh, *camera),
+    };
+    GBufferPass::new(ctx, w, h, source)
+}
+
 /// Which passes a frame runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FrameMode {
@@ -193,28 +216,14 @@ impl Renderer {
     /// Creates every pass of `settings` for `env` (nothing runs yet).
     pub fn new(ctx: &Arc<Context>, env: &EnvMap, settings: &RenderSettings) -> Result<Self> {
         let (w, h) = (settings.width, settings.height);
-        if w == 0 || h == 0 || w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE {
-            return Err(Error::param(
-                "size",
-                format!("{w}x{h}"),
-                format!("each side must lie in 1..={MAX_IMAGE_SIDE}"),
-            ));
-        }
+        check_size(w, h)?;
         settings.fabric.validate()?;
         settings.shade.validate()?;
         let env = &*upload_source(env);
         let env_image = upload_environment(ctx, env)?;
         let table =
             AzimuthalTable::new(ctx, settings.table, settings.shade.effects.table_powers())?;
-        let gbuffer = match &settings.gbuffer {
-            GBufferInput::Shape(shape, camera) => {
-                GBufferPass::new(ctx, w, h, GBufferSource::Shape(*shape, *camera))?
-            }
-            GBufferInput::Texels(t) => GBufferPass::new(ctx, w, h, GBufferSource::Texels(t))?,
-            GBufferInput::Mesh(mesh, camera) => {
-                GBufferPass::new(ctx, w, h, GBufferSource::Mesh(mesh, *camera))?
-            }
-        };
+        let gbuffer = gbuffer_pass(ctx, settings)?;
         let mut fit_image = None;
         let mut given_buffer = None;
         let mut given_lobes = None;
@@ -398,24 +407,10 @@ pub fn render_reference(
     progress: impl FnMut(u64, u64),
 ) -> Result<RenderOutput> {
     let (w, h) = (settings.width, settings.height);
-    if w == 0 || h == 0 || w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE {
-        return Err(Error::param(
-            "size",
-            format!("{w}x{h}"),
-            format!("each side must lie in 1..={MAX_IMAGE_SIDE}"),
-        ));
-    }
+    check_size(w, h)?;
     settings.fabric.validate()?;
     let env = &*upload_source(env);
-    let gbuffer = match &settings.gbuffer {
-        GBufferInput::Shape(shape, camera) => {
-            GBufferPass::new(ctx, w, h, GBufferSource::Shape(*shape, *camera))?
-        }
-        GBufferInput::Texels(t) => GBufferPass::new(ctx, w, h, GBufferSource::Texels(t))?,
-        GBufferInput::Mesh(mesh, camera) => {
-            GBufferPass::new(ctx, w, h, GBufferSource::Mesh(mesh, *camera))?
-        }
-    };
+    let gbuffer = gbuffer_pass(ctx, settings)?;
     // Lobes: fitted (on the GPU) or given; a placeholder when integrating the map itself.
     let mut fit_error = None;
     let lobes: Vec<Lobe> = match (source, &settings.lobes) {
