@@ -14,6 +14,20 @@ pub enum Error {
     /// A file was read but its content is not acceptable (corrupt, wrong size, bad values).
     #[error("{path}: {message}")]
     BadFile { path: PathBuf, message: String },
+    /// A text file (a scene) was read but a value at a known line is not acceptable;
+    /// displayed as compilers print locations: `file.toml:LINE: key: message`, or
+    /// `file.toml:LINE: message` when no key applies (`key` empty).
+    #[error("{}:{line}: {}{message}", path.display(), key_prefix(key))]
+    BadFileAt {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// The key as a dotted path (`object[1].fabric.eta`), or empty.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
     /// A parameter given by the user is out of its valid range.
     #[error("invalid parameter {name} = {value}: {message}")]
     BadParameter {
@@ -53,12 +67,36 @@ impl Error {
         }
     }
 
+    /// A bad-file error at `line` of `path`, about `key` (empty: none).
+    pub fn file_at(
+        path: impl Into<PathBuf>,
+        line: usize,
+        key: impl Into<String>,
+        message: impl Into<String>,
+    ) -> Self {
+        Error::BadFileAt {
+            path: path.into(),
+            line,
+            key: key.into(),
+            message: message.into(),
+        }
+    }
+
     /// An I/O error on a path.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io {
             path: path.into(),
             source,
         }
+    }
+}
+
+/// `key: ` before the message of [`Error::BadFileAt`], nothing without a key.
+fn key_prefix(key: &str) -> String {
+    if key.is_empty() {
+        String::new()
+    } else {
+        format!("{key}: ")
     }
 }
 

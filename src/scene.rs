@@ -3,7 +3,7 @@
 //!
 //! `assets/scenes/example.toml` documents the format. Every section and key is optional
 //! except at least one `[[object]]`; unknown keys, wrong types and bad values are
-//! [`Error::BadFile`] errors whose message reads `file.toml:LINE: key: what is wrong`, with
+//! [`Error::BadFileAt`] errors whose message reads `file.toml:LINE: key: what is wrong`, with
 //! the key as a path (`object[1].fabric.eta`, objects counted from 0).
 
 use std::ops::Range;
@@ -330,11 +330,14 @@ struct Ctx<'a> {
 }
 
 impl Ctx<'_> {
-    /// `path:LINE: key: message`, the line of byte `span.start`; the error's `path` is
-    /// `path:LINE`, so that it displays as compilers print locations.
+    /// `path:LINE: key: message`, the line of byte `span.start`.
     fn err(&self, span: Range<usize>, key: &str, message: impl std::fmt::Display) -> Error {
-        let at = format!("{}:{}", self.path.display(), line_of(self.text, span.start));
-        Error::file(at, format!("{key}: {message}"))
+        Error::file_at(
+            self.path,
+            line_of(self.text, span.start),
+            key,
+            message.to_string(),
+        )
     }
 
     fn toml_error(&self, e: &toml::de::Error) -> Error {
@@ -345,7 +348,7 @@ impl Ctx<'_> {
                 let key = if key.is_empty() { "(top level)" } else { &key };
                 self.err(span, key, message)
             }
-            None => Error::file(format!("{}:1", self.path.display()), message),
+            None => Error::file_at(self.path, 1, "", message),
         }
     }
 
@@ -933,7 +936,16 @@ mod tests {
     fn fails(text: &str, line: usize, key: &str) -> String {
         let e = parse(text, p()).expect_err(text);
         let s = e.to_string();
-        assert!(matches!(e, Error::BadFile { .. }), "{s}");
+        let Error::BadFileAt {
+            path,
+            line: at,
+            key: k,
+            ..
+        } = &e
+        else {
+            panic!("want Error::BadFileAt: {s}");
+        };
+        assert_eq!((path.as_path(), *at, k.as_str()), (p(), line, key), "{s}");
         assert!(
             s.contains(&format!("bad.toml:{line}: ")),
             "want line {line}: {s}"
@@ -1226,6 +1238,21 @@ mod tests {
             "object[0].gbuffer",
         );
         fails("[[object]]\nmesh = \"\"\n", 2, "object[0].mesh");
+    }
+
+    #[test]
+    fn errors_display_as_file_line_key_message() {
+        let e = parse("[camera]\nfov = 40\nzoom = 2\n", p()).unwrap_err();
+        let s = e.to_string();
+        assert!(s.starts_with("dir/bad.toml:3: camera.zoom: "), "{s}");
+        assert_eq!(
+            Error::file_at("a.toml", 7, "", "no key").to_string(),
+            "a.toml:7: no key"
+        );
+        assert_eq!(
+            Error::file_at("a.toml", 2, "camera.fov", "too wide").to_string(),
+            "a.toml:2: camera.fov: too wide"
+        );
     }
 
     #[test]
