@@ -28,7 +28,8 @@ pub enum Resource<'a> {
     Storage(&'a Image),
 }
 
-/// One compute pipeline with one descriptor set.
+/// One compute pipeline with one descriptor set, or several of the same layout (one per
+/// set of resources the same shader runs on, e.g. one per object).
 pub struct ComputePipeline {
     ctx: Arc<Context>,
     name: String,
@@ -38,7 +39,7 @@ pub struct ComputePipeline {
     /// The pipeline layout.
     pub layout: vk::PipelineLayout,
     pool: vk::DescriptorPool,
-    set: vk::DescriptorSet,
+    sets: Vec<vk::DescriptorSet>,
     /// The pipeline.
     pub pipeline: vk::Pipeline,
     push_size: u32,
@@ -55,6 +56,22 @@ impl ComputePipeline {
         push_size: u32,
         specialization: &[(u32, u32)],
     ) -> Result<Self> {
+        Self::with_sets(ctx, name, spirv, bindings, push_size, specialization, 1)
+    }
+
+    /// As [`ComputePipeline::new`], with `sets` (at least 1) descriptor sets of the same
+    /// layout, bound with [`ComputePipeline::bind_set`] and dispatched with
+    /// [`ComputePipeline::dispatch_set`].
+    pub fn with_sets(
+        ctx: &Arc<Context>,
+        name: &str,
+        spirv: &[u8],
+        bindings: &[Binding],
+        push_size: u32,
+        specialization: &[(u32, u32)],
+        sets: u32,
+    ) -> Result<Self> {
+        assert!(sets >= 1, "{name}: a pipeline needs a descriptor set");
         let limit = ctx.properties.limits.max_push_constants_size;
         if push_size > limit {
             return Err(Error::Vulkan(format!(
@@ -71,7 +88,7 @@ impl ComputePipeline {
             set_layout: vk::DescriptorSetLayout::null(),
             layout: vk::PipelineLayout::null(),
             pool: vk::DescriptorPool::null(),
-            set: vk::DescriptorSet::null(),
+            sets: Vec::new(),
             pipeline: vk::Pipeline::null(),
             push_size,
         };
@@ -111,30 +128,31 @@ impl ComputePipeline {
             for b in bindings {
                 let ty = Self::descriptor_type(*b);
                 match sizes.iter_mut().find(|s| s.ty == ty) {
-                    Some(s) => s.descriptor_count += 1,
+                    Some(s) => s.descriptor_count += sets,
                     None => sizes.push(vk::DescriptorPoolSize {
                         ty,
-                        descriptor_count: 1,
+                        descriptor_count: sets,
                     }),
                 }
             }
             if sizes.is_empty() {
                 sizes.push(vk::DescriptorPoolSize {
                     ty: vk::DescriptorType::STORAGE_BUFFER,
-                    descriptor_count: 1,
+                    descriptor_count: sets,
                 });
             }
             p.pool = device.create_descriptor_pool(
                 &vk::DescriptorPoolCreateInfo::default()
-                    .max_sets(1)
+                    .max_sets(sets)
                     .pool_sizes(&sizes),
                 None,
             )?;
-            p.set = device.allocate_descriptor_sets(
+            let layouts = vec![p.set_layout; sets as usize];
+            p.sets = device.allocate_descriptor_sets(
                 &vk::DescriptorSetAllocateInfo::default()
                     .descriptor_pool(p.pool)
-                    .set_layouts(&set_layouts),
-            )?[0];
+                    .set_layouts(&layouts),
+            )?;
             let entries: Vec<vk::SpecializationMapEntry> = specialization
                 .iter()
                 .enumerate()
@@ -163,7 +181,13 @@ impl ComputePipeline {
         ctx.name(p.module, name);
         ctx.name(p.pipeline, name);
         ctx.name(p.layout, name);
-        ctx.name(p.set, name);
+        for (i, set) in p.sets.iter().enumerate() {
+            if sets == 1 {
+                ctx.name(*set, name);
+            } else {
+                ctx.name(*set, &format!("{name} [{i}]"));
+            }
+        }
         ctx.name(p.set_layout, name);
         ctx.name(p.pool, name);
         Ok(p)
@@ -180,6 +204,12 @@ impl ComputePipeline {
     /// Points the descriptor set at `resources`, one per binding in order. Must not be
     /// called while a submission using this pipeline is pending.
     pub fn bind(&self, resources: &[Resource]) -> Result<()> {
+        self.bind_set(0, resources)
+    }
+
+    /// Points descriptor set `set` at `resources`, as [`ComputePipeline::bind`].
+    pub fn bind_set(&self, set: usize, resources: &[Resource]) -> Result<()> {
+        let set = self.sets[set];
         if resources.len() != self.bindings.len() {
             return Err(Error::Vulkan(format!(
                 "{}: {} resources for {} bindings",
@@ -218,7 +248,7 @@ impl ComputePipeline {
                 )));
             }
             let w = vk::WriteDescriptorSet::default()
-                .dst_set(self.set)
+                .dst_set(set)
                 .dst_binding(i as u32)
                 .descriptor_type(Self::descriptor_type(*b));
             writes.push(match r {
@@ -234,6 +264,11 @@ impl ComputePipeline {
     /// Records a dispatch of `groups` workgroups with `push` as push constants, inside a
     /// debug label carrying the pipeline's name.
     pub fn dispatch(&self, cmd: vk::CommandBuffer, groups: [u32; 3], push: &[u8]) {
+        self.dispatch_set(cmd, 0, groups, push);
+    }
+
+    /// As [`ComputePipeline::dispatch`], with descriptor set `set`.
+    pub fn dispatch_set(&self, cmd: vk::CommandBuffer, set: usize, groups: [u32; 3], push: &[u8]) {
         assert_eq!(
             push.len() as u32,
             self.push_size,
@@ -250,7 +285,7 @@ impl ComputePipeline {
                 vk::PipelineBindPoint::COMPUTE,
                 self.layout,
                 0,
-                &[self.set],
+                &[self.sets[set]],
                 &[],
             );
             if !push.is_empty() {
