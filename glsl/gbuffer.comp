@@ -4,7 +4,8 @@
 //   drape:  a hanging cloth z = h(x, y) on [-1.2, 1.2] x [-1, 1] with vertical folds, the
 //           warp (tangent) across the folds, along d p / d x. (Threads along the fold axis
 //           would not show the folds: the model depends on the tangent, not the normal.)
-// Background pixels get coverage 0 and view = -ray, so the shade pass can show the map.
+// Background pixels get coverage 0 and view = -ray, so the shade pass can show the map;
+// covered pixels carry their depth (the distance from the eye) in view.w, background 0.
 #version 460
 #include "common.glsl"
 #include "layouts.glsl"
@@ -27,7 +28,7 @@ vec3 drape_height(vec2 p) {
     return vec3(h, dh_dx, dh_dy);
 }
 
-bool hit_sphere(vec3 o, vec3 d, out vec3 n, out vec3 t) {
+bool hit_sphere(vec3 o, vec3 d, out vec3 n, out vec3 t, out float dist) {
     float b = dot(o, d);
     float c = dot(o, o) - 1.0;
     float disc = b * b - c;
@@ -38,6 +39,7 @@ bool hit_sphere(vec3 o, vec3 d, out vec3 n, out vec3 t) {
     if (s < 0.0) {
         return false;
     }
+    dist = s;
     vec3 p = o + s * d;
     n = normalize(p);
     float theta = acos(clamp(n.y, -1.0, 1.0));
@@ -54,7 +56,7 @@ bool inside_drape(vec3 p) {
     return abs(p.x) <= DRAPE_X && abs(p.y) <= DRAPE_Y;
 }
 
-bool hit_drape(vec3 o, vec3 d, out vec3 n, out vec3 t) {
+bool hit_drape(vec3 o, vec3 d, out vec3 n, out vec3 t, out float dist) {
     // The surface lies in the slab z in [-0.4, 0.3]; march through it, then bisect.
     const float z_hi = 0.3;
     const float z_lo = -0.4;
@@ -99,7 +101,8 @@ bool hit_drape(vec3 o, vec3 d, out vec3 n, out vec3 t) {
                     b = m;
                 }
             }
-            vec3 p = o + 0.5 * (a + b) * d;
+            dist = 0.5 * (a + b);
+            vec3 p = o + dist * d;
             if (inside_drape(p)) {
                 vec3 hg = drape_height(p.xy);
                 n = normalize(vec3(-hg.y, -hg.z, 1.0));
@@ -130,10 +133,11 @@ void main() {
     vec3 o = pc.params.eye_tan.xyz;
     vec3 n = vec3(0.0);
     vec3 t = vec3(0.0);
-    bool hit = pc.params.dims.z == GBUFFER_SHAPE_SPHERE ? hit_sphere(o, d, n, t)
-                                                         : hit_drape(o, d, n, t);
+    float dist = 0.0;
+    bool hit = pc.params.dims.z == GBUFFER_SHAPE_SPHERE ? hit_sphere(o, d, n, t, dist)
+                                                         : hit_drape(o, d, n, t, dist);
     GpuGBufferTexel g;
-    g.view = vec4(-d, 0.0);
+    g.view = vec4(-d, hit ? dist : 0.0);
     if (hit) {
         n = faceforward(n, d, n);
         g.normal_coverage = vec4(n, 1.0);

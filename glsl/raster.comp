@@ -5,7 +5,8 @@
 // (Moller-Trumbore, both faces), keeps the nearest hit and interpolates the vertex normals
 // and tangents barycentrically, the tangent made orthogonal to the normal (Gram-Schmidt).
 // Same conventions as gbuffer.comp: row 0 at the top, view = unit direction toward the eye,
-// the normal faces the viewer, background pixels get coverage 0 and view = -ray.
+// the normal faces the viewer, background pixels get coverage 0 and view = -ray, covered
+// pixels carry their depth (the distance from the eye) in view.w, background 0.
 #version 460
 #include "common.glsl"
 #include "layouts.glsl"
@@ -74,7 +75,7 @@ void main() {
     }
 
     GpuGBufferTexel g;
-    g.view = vec4(-d, 0.0);
+    g.view = vec4(-d, best_tri != 0xffffffffu ? best : 0.0);
     if (best_tri != 0xffffffffu) {
         GpuTriangle tri = triangles[best_tri];
         GpuTriangleShading sh = shading[best_tri];

@@ -3,8 +3,15 @@
 //! Channels, all world space: `N.X N.Y N.Z` (surface normal) and `T.X T.Y T.Z` (thread
 //! tangent), required; `V.X V.Y V.Z` (unit direction toward the viewer), optional, `(0, 0, 1)`
 //! when absent; `A` (coverage, 0 = background), optional: when absent a texel is background
-//! exactly when its tangent has zero length. Vectors need not be unit length or orthogonal (the
-//! shader orthonormalises, §1). Samples may be half, f32 or u32; row 0 is the top row.
+//! exactly when its tangent has zero length; `Z` (depth: the distance from the scene camera's
+//! eye to the surface point, in world units), optional. Vectors need not be unit length or
+//! orthogonal (the shader orthonormalises, §1). Samples may be half, f32 or u32; row 0 is the
+//! top row.
+//!
+//! Depth only matters in scenes of several objects, where G-buffers are composited by it
+//! (the nearest surface wins): a texel without one (no `Z` channel, or a `Z` that is not
+//! finite and positive) lies behind every surface that has a depth, and of two surfaces at
+//! the same depth (two G-buffers without `Z`, say) the object listed first wins.
 //!
 //! A texel with a NaN or infinite value in any vector or in `A` is not an error: it becomes
 //! background (coverage 0, normal and tangent zero, view `(0, 0, 1)`, so no non-finite value
@@ -16,6 +23,7 @@ use exr::prelude::FlatSamples;
 
 use crate::error::{Error, Result};
 use crate::exrio;
+use crate::layouts::GpuGBufferTexel;
 
 /// The view direction of texels in a file without `V.*` channels.
 pub const DEFAULT_VIEW: [f32; 3] = [0.0, 0.0, 1.0];
@@ -34,6 +42,9 @@ pub struct GBufferTexel {
     pub view: [f32; 3],
     /// Coverage in [0, 1]; 0 is background.
     pub coverage: f32,
+    /// Distance from the eye to the surface point (finite, > 0), or none (composited behind
+    /// every surface that has a depth).
+    pub depth: Option<f32>,
 }
 
 impl GBufferTexel {
@@ -43,7 +54,18 @@ impl GBufferTexel {
         tangent: [0.0; 3],
         view: DEFAULT_VIEW,
         coverage: 0.0,
+        depth: None,
     };
+
+    /// The texel as the GPU passes take it: depth in `view.w` (0 when none).
+    pub fn gpu(&self) -> GpuGBufferTexel {
+        let [n, t, v] = [self.normal, self.tangent, self.view];
+        GpuGBufferTexel {
+            normal_coverage: [n[0], n[1], n[2], self.coverage],
+            tangent: [t[0], t[1], t[2], 0.0],
+            view: [v[0], v[1], v[2], self.depth.unwrap_or(0.0)],
+        }
+    }
 }
 
 /// A G-buffer image, row-major, row 0 at the top.
@@ -65,6 +87,8 @@ const REQUIRED: [&str; 6] = ["N.X", "N.Y", "N.Z", "T.X", "T.Y", "T.Z"];
 const VIEW: [&str; 3] = ["V.X", "V.Y", "V.Z"];
 /// The optional coverage channel.
 const COVERAGE: &str = "A";
+/// The optional depth channel.
+const DEPTH: &str = "Z";
 
 /// Loads a G-buffer from an OpenEXR file (see the module docs for the channels and what
 /// happens to non-finite values). Uses the first layer that has all the required channels.
@@ -97,6 +121,7 @@ pub fn load(path: &Path) -> Result<GBuffer> {
     let required: Vec<&[f32]> = REQUIRED.iter().filter_map(|n| get(n)).collect();
     let view: Option<Vec<&[f32]>> = VIEW.iter().map(|n| get(n)).collect();
     let coverage = get(COVERAGE);
+    let depth = get(DEPTH);
 
     let n = layer.width * layer.height;
     let mut texels = Vec::with_capacity(n);
@@ -131,11 +156,13 @@ pub fn load(path: &Path) -> Result<GBuffer> {
                 }
             }
         };
+        let depth = depth.map(|z| z[k]).filter(|z| z.is_finite() && *z > 0.0);
         texels.push(GBufferTexel {
             normal,
             tangent,
             view,
             coverage,
+            depth,
         });
     }
     // Sizes were bounded by `read_layers`, so they fit in u32.
@@ -148,7 +175,13 @@ pub fn load(path: &Path) -> Result<GBuffer> {
 }
 
 impl GBuffer {
-    /// Writes the G-buffer as f32 channels `N.* T.* V.* A` (ZIP), atomically.
+    /// The texels as the GPU passes take them ([`GBufferTexel::gpu`]).
+    pub fn gpu_texels(&self) -> Vec<GpuGBufferTexel> {
+        self.texels.iter().map(GBufferTexel::gpu).collect()
+    }
+
+    /// Writes the G-buffer as f32 channels `N.* T.* V.* A` (ZIP), and `Z` when any texel
+    /// has a depth (0 where one has none), atomically.
     ///
     /// Panics if `texels.len() != width * height` (a broken invariant).
     pub fn save(&self, path: &Path) -> Result<()> {
@@ -160,7 +193,7 @@ impl GBuffer {
         let channel = |f: &dyn Fn(&GBufferTexel) -> f32| {
             FlatSamples::F32(self.texels.iter().map(f).collect())
         };
-        let channels = vec![
+        let mut channels = vec![
             ("N.X", channel(&|t| t.normal[0])),
             ("N.Y", channel(&|t| t.normal[1])),
             ("N.Z", channel(&|t| t.normal[2])),
@@ -172,6 +205,9 @@ impl GBuffer {
             ("V.Z", channel(&|t| t.view[2])),
             (COVERAGE, channel(&|t| t.coverage)),
         ];
+        if self.texels.iter().any(|t| t.depth.is_some()) {
+            channels.push((DEPTH, channel(&|t| t.depth.unwrap_or(0.0))));
+        }
         let bytes = exrio::encode(path, self.width as usize, self.height as usize, channels)?;
         crate::output::write_atomically(path, &bytes)
     }
@@ -193,6 +229,7 @@ mod tests {
                     tangent: [1.0, x * 0.5, 0.25],
                     view: [0.0, 0.6, 0.8],
                     coverage: (k % 2) as f32 * 0.5,
+                    depth: None,
                 }
             })
             .collect();
@@ -216,6 +253,44 @@ mod tests {
         g.save(&path).unwrap();
         assert_eq!(load(&path).unwrap(), g);
         assert_eq!(dir.entries(), vec!["g.exr".to_string()]);
+    }
+
+    #[test]
+    fn depth_round_trips_and_bad_depths_are_none() {
+        let dir = TempDir::new("gbuffer_depth");
+        let path = dir.join("z.exr");
+        let mut g = sample_gbuffer();
+        g.texels[0].depth = Some(2.5);
+        g.texels[3].depth = Some(1e-3);
+        g.save(&path).unwrap();
+        let loaded = load(&path).unwrap();
+        assert_eq!(loaded, g);
+        assert_eq!(loaded.gpu_texels()[0].view[3], 2.5);
+        assert_eq!(loaded.gpu_texels()[1].view[3], 0.0);
+        // Z that is not finite and positive is no depth (and the texel stays valid).
+        let zeros = |n: usize| FlatSamples::F32(vec![0.0; n]);
+        let ones = |n: usize| FlatSamples::F32(vec![1.0; n]);
+        write(
+            &path,
+            4,
+            1,
+            vec![
+                ("N.X", zeros(4)),
+                ("N.Y", zeros(4)),
+                ("N.Z", ones(4)),
+                ("T.X", ones(4)),
+                ("T.Y", zeros(4)),
+                ("T.Z", zeros(4)),
+                (
+                    "Z",
+                    FlatSamples::F32(vec![3.0, -1.0, f32::NAN, f32::INFINITY]),
+                ),
+            ],
+        );
+        let loaded = load(&path).unwrap();
+        let depths: Vec<Option<f32>> = loaded.texels.iter().map(|t| t.depth).collect();
+        assert_eq!(depths, vec![Some(3.0), None, None, None]);
+        assert_eq!(loaded.invalid, 0);
     }
 
     #[test]

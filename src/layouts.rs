@@ -20,10 +20,22 @@ pub struct GpuLobe {
 pub struct GpuGBufferTexel {
     /// Normal in xyz, coverage in w (0 = background).
     pub normal_coverage: [f32; 4],
-    /// Thread tangent in xyz.
+    /// Thread tangent in xyz; w: in the composited G-buffer of a scene of several objects,
+    /// the index of the object seen (a small integer as a float), elsewhere unused.
     pub tangent: [f32; 4],
-    /// Unit direction toward the viewer in xyz (for background: the negated camera ray).
+    /// Unit direction toward the viewer in xyz (for background: the negated camera ray);
+    /// w: depth, the distance from the eye to the surface point, or 0 (or anything not
+    /// positive) for "no depth", which composites behind every object that has one.
     pub view: [f32; 4],
+}
+
+/// Push constants of the composite pass.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct CompositeParams {
+    /// Image width, height, object index, 1 for the first object composited (it initialises
+    /// every texel) else 0.
+    pub dims: [u32; 4],
 }
 
 /// Parameters of the azimuthal table pass.
@@ -46,7 +58,9 @@ pub struct ShadeParams {
     pub fabric: [f32; 4],
     /// ln lambda_min, ln lambda_max, table width, table height.
     pub table_lambda: [f32; 4],
-    /// Image width, height, lobe count, unused.
+    /// Image width, height, lobe count, material index (in a scene of several objects, the
+    /// dispatch shades the pixels whose object has this material; material 0 also writes
+    /// the background).
     pub dims: [u32; 4],
 }
 
@@ -116,6 +130,7 @@ const _: () = assert!(std::mem::size_of::<FitTexel>() == 32);
 const _: () = assert!(std::mem::size_of::<FitLobeState>() == 96);
 const _: () = assert!(std::mem::size_of::<FitParams>() == 64);
 const _: () = assert!(std::mem::size_of::<GBufferParams>() == 80);
+const _: () = assert!(std::mem::size_of::<CompositeParams>() == 16);
 
 /// Parameters of one chunk of the reference pass.
 #[repr(C)]

@@ -316,6 +316,7 @@ fn gbuffer_exr_renders_with_coverage() {
         tangent: [1.0, 0.2, 0.0],
         view: [0.0, 0.3, 1.0],
         coverage: 1.0,
+        depth: None,
     };
     let mut texels = vec![covered; 8];
     texels[1].coverage = 0.0;

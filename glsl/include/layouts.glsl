@@ -10,6 +10,9 @@ struct GpuLobe {
 
 // One G-buffer texel, world space: normal.xyz + coverage in normal.w; tangent.xyz;
 // view.xyz (unit direction toward the viewer; for background pixels the negated ray).
+// tangent.w: in the composited G-buffer of several objects, the index of the object seen
+// (as a float), elsewhere unused. view.w: depth, the distance from the eye to the surface
+// point; not positive means no depth (composited behind every object that has one).
 struct GpuGBufferTexel {
     vec4 normal_coverage;
     vec4 tangent;
@@ -27,7 +30,7 @@ struct ShadeParams {
     vec4 albedo_kd;      // RGB albedo, k_d
     vec4 fabric;         // F0, gamma_s, gamma_v (radians), unused
     vec4 table_lambda;   // ln lambda_min, ln lambda_max, table width, table height
-    uvec4 dims;          // image width, height, lobe count, unused
+    uvec4 dims;          // image width, height, lobe count, material index
 };
 
 #endif
@@ -73,6 +76,11 @@ struct GBufferParams {
 
 const uint GBUFFER_SHAPE_SPHERE = 0u;
 const uint GBUFFER_SHAPE_DRAPE = 1u;
+
+// Push constants of the composite pass.
+struct CompositeParams {
+    uvec4 dims;           // width, height, object index, 1 for the first object (initialises)
+};
 #endif
 
 #ifndef SGCLOTH_REFERENCE_LAYOUTS
