@@ -158,6 +158,18 @@ fn shared_structs_match_their_glsl_twins() {
             ],
         ),
         (
+            "composite",
+            spirv::COMPOSITE,
+            vec![
+                layout!(GpuGBufferTexel {
+                    normal_coverage,
+                    tangent,
+                    view
+                }),
+                layout!(CompositeParams { dims }),
+            ],
+        ),
+        (
             "raster",
             spirv::RASTER,
             vec![

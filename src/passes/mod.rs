@@ -4,6 +4,7 @@
 //! constants (ids 0 and 1 are always the workgroup size).
 
 pub mod azimuthal_table;
+pub mod composite;
 pub mod gbuffer;
 pub mod raster;
 pub mod reference;

@@ -1,0 +1,112 @@
+//! Composite pass (`glsl/composite.comp`): the G-buffers of a scene's objects, all seen by
+//! one camera and of one size, depth-composited into one G-buffer that records, per texel,
+//! the object seen (its index in `tangent.w`).
+//!
+//! The nearest surface wins: depth is `view.w`, the distance from the eye (the shape and
+//! raster passes write it; G-buffer files carry it in an optional `Z` channel); a texel
+//! without a depth lies behind every surface that has one; at equal depths (two G-buffers
+//! without depth) the object listed first wins. One dispatch per object, in the order given
+//! to [`CompositePass::new`]: the first initialises every texel, so background texels keep
+//! its view (the shade pass shows the map along it).
+
+use std::sync::Arc;
+
+use ash::vk;
+use gpu_allocator::MemoryLocation;
+
+use super::{groups, spirv, workgroup_2d_constants, WORKGROUP_2D};
+use crate::error::{Error, Result};
+use crate::gpu::pipeline::{compute_barrier, Resource};
+use crate::gpu::{Binding, Buffer, ComputePipeline, Context, Timestamps};
+use crate::layouts::{CompositeParams, GpuGBufferTexel};
+
+/// The composited G-buffer and the pipeline (one descriptor set per object) that fills it.
+pub struct CompositePass {
+    pipeline: ComputePipeline,
+    /// The composited texels: each the texel of the object seen, with the object's index in
+    /// `tangent.w`.
+    pub buffer: Buffer,
+    width: u32,
+    height: u32,
+    // Object indices in dispatch order.
+    order: Vec<u32>,
+}
+
+impl CompositePass {
+    /// Prepares compositing of `objects` (object `i`'s G-buffer, `width * height` texels
+    /// each), dispatching object `first` first: its texels fill the pixels no object covers.
+    pub fn new(
+        ctx: &Arc<Context>,
+        width: u32,
+        height: u32,
+        objects: &[&Buffer],
+        first: usize,
+    ) -> Result<Self> {
+        assert!(
+            first < objects.len(),
+            "composite: first object out of range"
+        );
+        let texel_bytes = std::mem::size_of::<GpuGBufferTexel>() as u64;
+        let size = width as u64 * height as u64 * texel_bytes;
+        if let Some(b) = objects.iter().find(|b| b.size < size) {
+            return Err(Error::param(
+                "composite",
+                b.name(),
+                format!("G-buffer smaller than {width}x{height} texels"),
+            ));
+        }
+        let buffer = Buffer::new(
+            ctx,
+            "composited gbuffer",
+            size,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            MemoryLocation::GpuToCpu,
+        )?;
+        let pipeline = ComputePipeline::with_sets(
+            ctx,
+            "composite",
+            spirv::COMPOSITE,
+            &[Binding::StorageBuffer, Binding::StorageBuffer],
+            std::mem::size_of::<CompositeParams>() as u32,
+            &workgroup_2d_constants(),
+            objects.len() as u32,
+        )?;
+        for (i, b) in objects.iter().enumerate() {
+            pipeline.bind_set(i, &[Resource::Buffer(b), Resource::Buffer(&buffer)])?;
+        }
+        let order = std::iter::once(first)
+            .chain((0..objects.len()).filter(|i| *i != first))
+            .map(|i| i as u32)
+            .collect();
+        Ok(CompositePass {
+            pipeline,
+            buffer,
+            width,
+            height,
+            order,
+        })
+    }
+
+    /// Records the dispatches (a barrier after each: every one reads and writes the
+    /// composited G-buffer), timed together as "composite".
+    pub fn record(&self, ctx: &Context, cmd: vk::CommandBuffer, timestamps: &mut Timestamps) {
+        timestamps.begin(cmd, "composite");
+        for (k, object) in self.order.iter().enumerate() {
+            let params = CompositeParams {
+                dims: [self.width, self.height, *object, (k == 0) as u32],
+            };
+            self.pipeline.dispatch_set(
+                cmd,
+                *object as usize,
+                [
+                    groups(self.width, WORKGROUP_2D[0]),
+                    groups(self.height, WORKGROUP_2D[1]),
+                    1,
+                ],
+                bytemuck::bytes_of(&params),
+            );
+            compute_barrier(ctx, cmd);
+        }
+        timestamps.end(cmd);
+    }
+}
