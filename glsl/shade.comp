@@ -5,6 +5,7 @@
 #include "common.glsl"
 #include "layouts.glsl"
 #include "envmap.glsl"
+#include "gbuffer_texel.glsl"
 
 layout(local_size_x_id = 0, local_size_y_id = 1) in;
 layout(constant_id = 2) const int INTERVALS = 4;
@@ -18,6 +19,10 @@ layout(constant_id = 7) const bool FROZEN_LAMBDA_PHI = false;
 layout(constant_id = 8) const bool BACKGROUND_ENV = false;
 // Schlick Fresnel; off: F_r = F_t = 1 (the surface term then needs only N_1, the volume none).
 layout(constant_id = 9) const bool FRESNEL = true;
+// Scenes of several objects: the G-buffer is composited (tangent.w = object index) and this
+// dispatch shades only the pixels whose object has material dims.w (object_material maps
+// objects to materials); material 0 also writes the background. Off: every pixel.
+layout(constant_id = 10) const bool SELECT_MATERIAL = false;
 
 layout(push_constant) uniform Push { ShadeParams params; } pc;
 layout(set = 0, binding = 0) readonly buffer GBufferBuf { GpuGBufferTexel gbuffer[]; };
@@ -25,6 +30,7 @@ layout(set = 0, binding = 1) readonly buffer LobeBuf { GpuLobe lobes[]; };
 layout(set = 0, binding = 2) uniform sampler2DArray azimuthal_table;
 layout(set = 0, binding = 3) uniform sampler2D environment;
 layout(set = 0, binding = 4) writeonly buffer OutBuf { vec4 radiance[]; };
+layout(set = 0, binding = 5) readonly buffer ObjectMaterialBuf { uint object_material[]; };
 
 // Table texel centres: lambda_k = exp(ln_min + k (ln_max - ln_min) / (W - 1)),
 // u_i = pi i / (H - 1); texture coordinate of a sample x in [0, 1]: (x (W - 1) + 0.5) / W.
@@ -61,7 +67,11 @@ void main() {
     vec3 t = scaled_direction(g.tangent.xyz);
     vec3 view = scaled_direction(g.view.xyz);
     bool valid = coverage > 0.0 && t != vec3(0.0) && view != vec3(0.0);
+    uint material = pc.params.dims.w;
     if (!valid) {
+        if (SELECT_MATERIAL && material != 0u) {
+            return;
+        }
         // Background: coverage 0; built-in shapes show the map along the camera ray.
         vec4 bg = vec4(0.0);
         if (BACKGROUND_ENV && view != vec3(0.0)) {
@@ -69,6 +79,12 @@ void main() {
         }
         radiance[index] = bg;
         return;
+    }
+    if (SELECT_MATERIAL) {
+        uint object = texel_object(g);
+        if (object >= uint(object_material.length()) || object_material[object] != material) {
+            return;
+        }
     }
 
     // Orthonormal fibre frame (METHOD.md §1). When the normal is parallel to the tangent,

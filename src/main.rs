@@ -9,13 +9,14 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
 use sgcloth::gpu::{Context, ContextOptions};
-use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::azimuthal_table::TableConfig;
 use sgcloth::passes::gbuffer::{Camera, Shape};
 use sgcloth::passes::reference::ReferenceSource;
 use sgcloth::passes::sg_fit::FitConfig;
 use sgcloth::passes::shade::{Effects, LambdaPhiMode, ShadeConfig};
-use sgcloth::render::{self, GBufferInput, LobeSource, RenderSettings};
+use sgcloth::render::{
+    self, GBufferInput, LobeSource, ObjectSettings, RenderSettings, SceneSettings,
+};
 use sgcloth::scene::{self, ObjectSource, Scene};
 use sgcloth::sg;
 
@@ -170,8 +171,10 @@ struct RenderArgs {
     /// Image size for built-in shapes [default: 512x512].
     #[arg(long, value_name = "WxH")]
     size: Option<String>,
-    /// Scene file (TOML, see assets/scenes/example.toml): map, camera, object, fabric,
-    /// effects, quality. The other options override its values.
+    /// Scene file (TOML, see assets/scenes/example.toml): map, camera, objects (each with
+    /// its fabric and effects; several are depth-composited), quality. The other options
+    /// override its values; with several objects the fabric options and --effects apply to
+    /// every object, and --shape, --mesh and --gbuffer are refused.
     #[arg(long, value_name = "PATH")]
     scene: Option<PathBuf>,
     /// Fabric preset: linen-plain or satin-charmeuse (default linen-plain). The options
@@ -373,16 +376,61 @@ fn load_gbuffer(path: &Path) -> Result<(GBufferInput, u32, u32)> {
             g.invalid
         );
     }
-    let texels = g
-        .texels
-        .iter()
-        .map(|t| GpuGBufferTexel {
-            normal_coverage: [t.normal[0], t.normal[1], t.normal[2], t.coverage],
-            tangent: [t.tangent[0], t.tangent[1], t.tangent[2], 0.0],
-            view: [t.view[0], t.view[1], t.view[2], 0.0],
-        })
-        .collect();
-    Ok((GBufferInput::Texels(texels), g.width, g.height))
+    Ok((GBufferInput::Texels(g.gpu_texels()), g.width, g.height))
+}
+
+/// The objects of a scene of several: each source with the scene's camera, each fabric and
+/// effect set overridden by the command line's fabric options and `--effects` (they apply
+/// to every object). The image is `--size` or the camera's size; every G-buffer file must
+/// have that size.
+fn scene_objects(
+    args: &RenderArgs,
+    scene: &Scene,
+    path: &Path,
+    shade: ShadeConfig,
+) -> Result<(Vec<ObjectSettings>, u32, u32)> {
+    let n = scene.objects.len();
+    if args.gbuffer.is_some() || args.shape.is_some() || args.mesh.is_some() {
+        bail!(
+            "{}: {n} objects; --gbuffer, --shape and --mesh replace the object of a one-object \
+             scene only",
+            path.display()
+        );
+    }
+    let (width, height) = match &args.size {
+        Some(s) => parse_size(s, "--size")?,
+        None => (scene.camera.width, scene.camera.height),
+    };
+    let camera = scene.camera.camera();
+    let effects = args.effects.as_deref().map(Effects::parse).transpose()?;
+    let mut objects = Vec::with_capacity(n);
+    for (i, o) in scene.objects.iter().enumerate() {
+        let gbuffer = match &o.source {
+            ObjectSource::Shape(shape) => GBufferInput::Shape(*shape, camera),
+            ObjectSource::Mesh(p) => GBufferInput::Mesh(sgcloth::mesh::load_obj(p)?, camera),
+            ObjectSource::GBuffer(p) => {
+                let (input, w, h) = load_gbuffer(p)?;
+                if (w, h) != (width, height) {
+                    bail!(
+                        "{}: G-buffer of object[{i}] is {w}x{h}, but the image is \
+                         {width}x{height} (camera.size or --size); in a scene of several \
+                         objects every G-buffer must have the image's size",
+                        p.display()
+                    );
+                }
+                input
+            }
+        };
+        objects.push(ObjectSettings {
+            gbuffer,
+            fabric: fabric_from(args, Some(o.fabric))?,
+            shade: ShadeConfig {
+                effects: effects.unwrap_or(o.effects),
+                ..shade
+            },
+        });
+    }
+    Ok((objects, width, height))
 }
 
 /// The G-buffer: `--gbuffer`/`--shape` first, then the scene's object, then the sphere.
@@ -457,10 +505,12 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     }
     exposure_for(&args.exposure, &[])?;
     let scene = args.scene.as_deref().map(scene::load).transpose()?;
-    if let (Some(sc), Some(p)) = (&scene, &args.scene) {
-        if sc.objects.len() != 1 {
+    // A scene of several objects; one object (or none) takes the single-object path.
+    let several = scene.as_ref().filter(|s| s.objects.len() > 1);
+    if let (Some(sc), Some(p)) = (several, &args.scene) {
+        if args.method != MethodArg::Sg {
             bail!(
-                "{}: {} objects; this version renders scenes of exactly one object",
+                "{}: {} objects; --method reference and sg-reference render one object",
                 p.display(),
                 sc.objects.len()
             );
@@ -483,8 +533,16 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     if args.frames > 1 && args.method != MethodArg::Sg {
         bail!("--frames needs --method sg");
     }
+    let animated_fabrics = match several {
+        Some(sc) => sc
+            .objects
+            .iter()
+            .map(|o| fabric_from(args, Some(o.fabric)))
+            .collect::<Result<Vec<_>>>()?,
+        None => vec![fabric],
+    };
     let animation = match &args.animate {
-        Some(a) => Some(parse_animation(a, &fabric, args.frames)?),
+        Some(a) => Some(parse_animation(a, &animated_fabrics, args.frames)?),
         None => None,
     };
     let table = match (&args.table_size, quality) {
@@ -538,7 +596,18 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     if let Some(sc) = &scene {
         sc.apply_rotation_intensity(&mut env);
     }
-    let (gbuffer, width, height) = gbuffer_input(args, scene.as_ref())?;
+    let (objects, width, height) = match (several, &args.scene) {
+        (Some(sc), Some(p)) => scene_objects(args, sc, p, shade)?,
+        _ => {
+            let (gbuffer, width, height) = gbuffer_input(args, scene.as_ref())?;
+            let object = ObjectSettings {
+                gbuffer,
+                fabric,
+                shade,
+            };
+            (vec![object], width, height)
+        }
+    };
     // A static map is fitted once: the cache holds fits keyed by content and settings.
     let mut cached_error = None;
     let fit_to_store = match &lobes {
@@ -559,13 +628,11 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     };
     let ctx = Context::new(&ContextOptions::from_env(args.env.device.clone()))?;
     println!("device: {}", ctx.describe());
-    let settings = RenderSettings {
+    let settings = SceneSettings {
         width,
         height,
-        gbuffer,
-        fabric,
+        objects,
         lobes,
-        shade,
         table,
     };
     if args.frames > 1 {
@@ -579,8 +646,19 @@ fn run_render(args: &RenderArgs) -> Result<()> {
         );
     }
     let mut out = match args.method {
-        MethodArg::Sg => render::render(&ctx, &env, &settings)?,
+        MethodArg::Sg => render::render_scene(&ctx, &env, &settings)?,
         MethodArg::Reference | MethodArg::SgReference => {
+            // One object (several were refused above).
+            let object = settings.objects[0].clone();
+            let settings = RenderSettings {
+                width,
+                height,
+                gbuffer: object.gbuffer,
+                fabric: object.fabric,
+                lobes: settings.lobes.clone(),
+                shade: object.shade,
+                table,
+            };
             let source = if args.method == MethodArg::Reference {
                 ReferenceSource::Map
             } else {
@@ -654,7 +732,9 @@ struct Animation {
     to: f64,
 }
 
-fn parse_animation(arg: &str, base: &Fabric, frames: usize) -> Result<Animation> {
+/// Parses `--animate`; the parameter is animated on every fabric of `bases` (one per
+/// object), whose fabrics at both ends must be valid.
+fn parse_animation(arg: &str, bases: &[Fabric], frames: usize) -> Result<Animation> {
     let parts: Vec<&str> = arg.split(':').collect();
     let bad = || {
         anyhow::anyhow!("invalid --animate {arg:?}: expected PARAM:FROM:TO with PARAM kd, eta, gamma-s or gamma-v")
@@ -670,8 +750,10 @@ fn parse_animation(arg: &str, base: &Fabric, frames: usize) -> Result<Animation>
         to,
     };
     // Both ends must be valid fabrics.
-    animated(base, Some(&a), 0, frames).validate()?;
-    animated(base, Some(&a), frames.saturating_sub(1), frames).validate()?;
+    for base in bases {
+        animated(base, Some(&a), 0, frames).validate()?;
+        animated(base, Some(&a), frames.saturating_sub(1), frames).validate()?;
+    }
     Ok(a)
 }
 
@@ -706,19 +788,23 @@ fn run_frames(
     args: &RenderArgs,
     ctx: &std::sync::Arc<Context>,
     env: &EnvMap,
-    settings: &RenderSettings,
+    settings: &SceneSettings,
     animation: Option<&Animation>,
     fit_to_store: Option<FitConfig>,
 ) -> Result<()> {
-    let mut renderer = render::Renderer::new(ctx, env, settings)?;
+    let mut renderer = render::Renderer::new_scene(ctx, env, settings)?;
     for k in 0..args.frames {
-        let fabric = animated(&settings.fabric, animation, k, args.frames);
+        let fabrics: Vec<Fabric> = settings
+            .objects
+            .iter()
+            .map(|o| animated(&o.fabric, animation, k, args.frames))
+            .collect();
         let mode = if k == 0 {
             render::FrameMode::Full
         } else {
             render::FrameMode::ShadeOnly
         };
-        let t = renderer.frame(&fabric, mode)?;
+        let t = renderer.frame_objects(&fabrics, mode)?;
         if k == 0 {
             if let (Some(config), (lobes, Some(e))) = (fit_to_store, renderer.lobes()?) {
                 sgcloth::cache::store(env, &config, &lobes, e);

@@ -1,8 +1,10 @@
-//! The whole pipeline in one submission: azimuthal table, SG fit, G-buffer, shade.
+//! The whole pipeline in one submission: azimuthal table, SG fit, G-buffers (one per
+//! object, composited by depth when there are several), shade (one dispatch per material).
 
 use std::sync::Arc;
 
 use ash::vk;
+use gpu_allocator::MemoryLocation;
 
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
@@ -13,10 +15,11 @@ use crate::gpu::{Buffer, Context, Image, Timestamps};
 use crate::layouts::{GpuGBufferTexel, GpuLobe};
 use crate::mesh::Mesh;
 use crate::passes::azimuthal_table::{AzimuthalTable, TableConfig};
+use crate::passes::composite::CompositePass;
 use crate::passes::gbuffer::{Camera, GBufferPass, GBufferSource, Shape};
 use crate::passes::reference::{ReferencePass, ReferenceSource};
 use crate::passes::sg_fit::{FitConfig, SgFit};
-use crate::passes::shade::{Effects, ShadeConfig, ShadePass};
+use crate::passes::shade::{Effects, ShadeBindings, ShadeConfig, ShadePass};
 use crate::sg::{validate_lobe_count, Lobe};
 
 /// Where the lobes come from.
@@ -159,15 +162,77 @@ fn check_size(w: u32, h: u32) -> Result<()> {
     Ok(())
 }
 
-/// The G-buffer pass of `settings`' input.
-fn gbuffer_pass(ctx: &Arc<Context>, settings: &RenderSettings) -> Result<GBufferPass> {
-    let (w, h) = (settings.width, settings.height);
-    let source = match &settings.gbuffer {
+/// The G-buffer pass of one object's input at `width` x `height`.
+fn object_gbuffer_pass(
+    ctx: &Arc<Context>,
+    width: u32,
+    height: u32,
+    input: &GBufferInput,
+) -> Result<GBufferPass> {
+    let source = match input {
         GBufferInput::Shape(shape, camera) => GBufferSource::Shape(*shape, *camera),
         GBufferInput::Texels(t) => GBufferSource::Texels(t),
         GBufferInput::Mesh(mesh, camera) => GBufferSource::Mesh(mesh, *camera),
     };
-    GBufferPass::new(ctx, w, h, source)
+    GBufferPass::new(ctx, width, height, source)
+}
+
+/// The G-buffer pass of `settings`' input.
+fn gbuffer_pass(ctx: &Arc<Context>, settings: &RenderSettings) -> Result<GBufferPass> {
+    object_gbuffer_pass(ctx, settings.width, settings.height, &settings.gbuffer)
+}
+
+/// One object of a scene: its geometry, its fabric and how it is shaded.
+#[derive(Clone, Debug)]
+pub struct ObjectSettings {
+    /// Its G-buffer (`width` x `height`; shapes and meshes seen by the scene's one camera).
+    pub gbuffer: GBufferInput,
+    /// Its fabric.
+    pub fabric: Fabric,
+    /// Its shade settings: its effects, and the intervals and lambda_phi mode of its
+    /// pipeline.
+    pub shade: ShadeConfig,
+}
+
+/// Everything a render of a scene of one or more objects needs besides the map. The
+/// objects share the image, the lobes and one azimuthal table.
+///
+/// Each object gets its own G-buffer; with several objects they are depth-composited on the
+/// GPU ([`crate::passes::composite`]: the nearest surface wins, a texel without depth lies
+/// behind, ties go to the object listed first), then each material (objects with the same
+/// fabric and effective shade settings) is shaded by one dispatch of the pipeline
+/// specialised to its effects, writing only its objects' pixels. The table holds the
+/// powers the objects' effects need together. Pixels no object covers show the map along
+/// the camera ray when any object is a shape or a mesh, else 0.
+#[derive(Clone, Debug)]
+pub struct SceneSettings {
+    /// Image width.
+    pub width: u32,
+    /// Image height.
+    pub height: u32,
+    /// The objects, at least one.
+    pub objects: Vec<ObjectSettings>,
+    /// The lobes.
+    pub lobes: LobeSource,
+    /// Table settings.
+    pub table: TableConfig,
+}
+
+impl RenderSettings {
+    /// The same render as a scene of one object.
+    pub fn scene(&self) -> SceneSettings {
+        SceneSettings {
+            width: self.width,
+            height: self.height,
+            objects: vec![ObjectSettings {
+                gbuffer: self.gbuffer.clone(),
+                fabric: self.fabric,
+                shade: self.shade,
+            }],
+            lobes: self.lobes.clone(),
+            table: self.table,
+        }
+    }
 }
 
 /// Which passes a frame runs.
@@ -181,6 +246,14 @@ pub enum FrameMode {
     ShadeOnly,
 }
 
+/// What a shade pipeline is specialised to.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct ShadeKey {
+    intervals: u32,
+    lambda_phi: crate::passes::shade::LambdaPhiMode,
+    effects: Effects,
+}
+
 /// The passes of a render, kept alive so that later frames reuse what does not change.
 pub struct Renderer {
     ctx: Arc<Context>,
@@ -189,14 +262,20 @@ pub struct Renderer {
     lobe_count: usize,
     given_lobes: Option<Vec<Lobe>>,
     timestamps: Timestamps,
-    shade_config: ShadeConfig,
-    // One shade pipeline per effective effect set met so far (a fabric edit that zeroes a
-    // term switches to the pipeline without it), and which ran last.
-    shades: Vec<(Effects, ShadePass)>,
-    last_shade: usize,
+    // Shade settings of each object.
+    shade_configs: Vec<ShadeConfig>,
+    background_env: bool,
+    // One shade pipeline per specialisation met so far (a fabric edit that zeroes a term
+    // switches to the pipeline without it); materials share them.
+    shades: Vec<(ShadeKey, ShadePass)>,
+    materials: usize,
     fit: Option<SgFit>,
-    gbuffer: GBufferPass,
+    gbuffers: Vec<GBufferPass>,
+    composite: Option<CompositePass>,
     table: AzimuthalTable,
+    table_powers: u32,
+    object_material: Buffer,
+    output: Buffer,
     _given_buffer: Option<Buffer>,
     _fit_image: Option<Image>,
     _env_image: Image,
@@ -215,15 +294,49 @@ pub struct FrameTimes {
 impl Renderer {
     /// Creates every pass of `settings` for `env` (nothing runs yet).
     pub fn new(ctx: &Arc<Context>, env: &EnvMap, settings: &RenderSettings) -> Result<Self> {
+        Self::new_scene(ctx, env, &settings.scene())
+    }
+
+    /// Creates every pass of the scene `settings` for `env` (nothing runs yet).
+    pub fn new_scene(ctx: &Arc<Context>, env: &EnvMap, settings: &SceneSettings) -> Result<Self> {
         let (w, h) = (settings.width, settings.height);
         check_size(w, h)?;
-        settings.fabric.validate()?;
-        settings.shade.validate()?;
+        if settings.objects.is_empty() {
+            return Err(Error::param(
+                "objects",
+                0,
+                "a scene needs at least one object",
+            ));
+        }
+        for o in &settings.objects {
+            o.fabric.validate()?;
+            o.shade.validate()?;
+        }
         let env = &*upload_source(env);
         let env_image = upload_environment(ctx, env)?;
-        let table =
-            AzimuthalTable::new(ctx, settings.table, settings.shade.effects.table_powers())?;
-        let gbuffer = gbuffer_pass(ctx, settings)?;
+        // One table for every object: the union of the powers their effects need (each
+        // effect set needs powers 1..=p, so the union is the largest p).
+        let table_powers = settings
+            .objects
+            .iter()
+            .map(|o| o.shade.effects.table_powers())
+            .max()
+            .unwrap_or(0);
+        let table = AzimuthalTable::new(ctx, settings.table, table_powers)?;
+        let gbuffers = settings
+            .objects
+            .iter()
+            .map(|o| object_gbuffer_pass(ctx, w, h, &o.gbuffer))
+            .collect::<Result<Vec<_>>>()?;
+        let background_env = gbuffers.iter().any(GBufferPass::is_shape);
+        let composite = if gbuffers.len() > 1 {
+            // The first shape or mesh goes first: its background texels carry the camera ray.
+            let first = gbuffers.iter().position(GBufferPass::is_shape).unwrap_or(0);
+            let buffers: Vec<&Buffer> = gbuffers.iter().map(|g| &g.buffer).collect();
+            Some(CompositePass::new(ctx, w, h, &buffers, first)?)
+        } else {
+            None
+        };
         let mut fit_image = None;
         let mut given_buffer = None;
         let mut given_lobes = None;
@@ -251,71 +364,135 @@ impl Renderer {
             LobeSource::Fit(c) => c.lobes,
             LobeSource::Given(l) => l.len(),
         };
-        let lobe_buffer = match (&fit, &given_buffer) {
-            (Some(f), _) => &f.lobes,
-            (None, Some(b)) => b,
-            (None, None) => unreachable!("one lobe source is always set"),
-        };
-        let effects = settings.shade.effects_for(&settings.fabric);
-        let shade = ShadePass::new(
+        let n = settings.objects.len();
+        let object_material = Buffer::with_data(
             ctx,
-            settings.shade,
-            effects,
-            &gbuffer,
-            lobe_buffer,
-            &table,
-            &env_image,
+            "object materials",
+            &vec![0u32; n],
+            vk::BufferUsageFlags::STORAGE_BUFFER,
         )?;
-        Ok(Renderer {
+        let output = Buffer::new(
+            ctx,
+            "shade output",
+            w as u64 * h as u64 * 16,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            MemoryLocation::GpuToCpu,
+        )?;
+        let mut renderer = Renderer {
             ctx: ctx.clone(),
             width: w,
             height: h,
             lobe_count,
             given_lobes,
-            timestamps: Timestamps::new(ctx, 8)?,
-            shade_config: settings.shade,
-            shades: vec![(effects, shade)],
-            last_shade: 0,
+            // Table, fit, one G-buffer per object, composite, at most one shade per object.
+            timestamps: Timestamps::new(ctx, 3 + 2 * n as u32)?,
+            shade_configs: settings.objects.iter().map(|o| o.shade).collect(),
+            background_env,
+            shades: Vec::new(),
+            materials: 0,
             fit,
-            gbuffer,
+            gbuffers,
+            composite,
             table,
+            table_powers,
+            object_material,
+            output,
             _given_buffer: given_buffer,
             _fit_image: fit_image,
             _env_image: env_image,
             frames: 0,
-        })
+        };
+        // The pipelines of the first frame's materials.
+        for o in &settings.objects {
+            renderer.pipeline_for(o.shade, &o.fabric)?;
+        }
+        Ok(renderer)
     }
 
-    /// Renders one frame with `fabric`; the first frame always runs every pass.
-    pub fn frame(&mut self, fabric: &Fabric, mode: FrameMode) -> Result<FrameTimes> {
-        fabric.validate()?;
-        let full = mode == FrameMode::Full || self.frames == 0;
-        let ctx = self.ctx.clone();
-        let effects = self.shade_config.effects_for(fabric);
-        let index = match self.shades.iter().position(|(e, _)| *e == effects) {
-            Some(i) => i,
-            None => {
-                let lobe_buffer = match (&self.fit, &self._given_buffer) {
-                    (Some(f), _) => &f.lobes,
-                    (None, Some(b)) => b,
-                    (None, None) => unreachable!("one lobe source is always set"),
-                };
-                let pass = ShadePass::new(
-                    &ctx,
-                    self.shade_config,
-                    effects,
-                    &self.gbuffer,
-                    lobe_buffer,
-                    &self.table,
-                    &self._env_image,
-                )?;
-                self.shades.push((effects, pass));
-                self.shades.len() - 1
-            }
+    /// The index in `shades` of the pipeline an object with `config` and `fabric` uses,
+    /// created when first met.
+    fn pipeline_for(&mut self, config: ShadeConfig, fabric: &Fabric) -> Result<usize> {
+        let key = ShadeKey {
+            intervals: config.intervals,
+            lambda_phi: config.lambda_phi,
+            effects: config.effects_for(fabric),
         };
-        self.last_shade = index;
-        let shade = &self.shades[index].1;
-        let (table, fit, gbuffer) = (&self.table, &self.fit, &self.gbuffer);
+        if let Some(i) = self.shades.iter().position(|(k, _)| *k == key) {
+            return Ok(i);
+        }
+        let lobes = match (&self.fit, &self._given_buffer) {
+            (Some(f), _) => &f.lobes,
+            (None, Some(b)) => b,
+            (None, None) => unreachable!("one lobe source is always set"),
+        };
+        let gbuffer = match &self.composite {
+            Some(c) => &c.buffer,
+            None => &self.gbuffers[0].buffer,
+        };
+        let bindings = ShadeBindings {
+            gbuffer,
+            width: self.width,
+            height: self.height,
+            background_env: self.background_env,
+            select_material: self.composite.is_some(),
+            object_material: &self.object_material,
+            lobes,
+            table: &self.table,
+            environment: &self._env_image,
+            output: &self.output,
+        };
+        let pass = ShadePass::new(&self.ctx, config, key.effects, &bindings)?;
+        self.shades.push((key, pass));
+        Ok(self.shades.len() - 1)
+    }
+
+    /// Renders one frame with every object in `fabric`; the first frame always runs every
+    /// pass.
+    pub fn frame(&mut self, fabric: &Fabric, mode: FrameMode) -> Result<FrameTimes> {
+        let fabrics = vec![*fabric; self.gbuffers.len()];
+        self.frame_objects(&fabrics, mode)
+    }
+
+    /// Renders one frame with object `i` in `fabrics[i]`; the first frame always runs every
+    /// pass. Objects with the same fabric and effective shade settings form one material,
+    /// shaded by one dispatch.
+    pub fn frame_objects(&mut self, fabrics: &[Fabric], mode: FrameMode) -> Result<FrameTimes> {
+        if fabrics.len() != self.gbuffers.len() {
+            return Err(Error::param(
+                "fabrics",
+                fabrics.len(),
+                format!("need one per object ({})", self.gbuffers.len()),
+            ));
+        }
+        for f in fabrics {
+            f.validate()?;
+        }
+        let full = mode == FrameMode::Full || self.frames == 0;
+        // Materials in order of first appearance: (pipeline, fabric).
+        let mut materials: Vec<(usize, Fabric)> = Vec::new();
+        let mut object_material = Vec::with_capacity(fabrics.len());
+        for (k, fabric) in fabrics.iter().enumerate() {
+            let pipeline = self.pipeline_for(self.shade_configs[k], fabric)?;
+            let m = match materials
+                .iter()
+                .position(|(p, f)| *p == pipeline && f == fabric)
+            {
+                Some(m) => m,
+                None => {
+                    materials.push((pipeline, *fabric));
+                    materials.len() - 1
+                }
+            };
+            object_material.push(m as u32);
+        }
+        // No submission is pending: the previous frame waited for its fence.
+        self.object_material
+            .write(bytemuck::cast_slice(&object_material))?;
+        self.materials = materials.len();
+        let ctx = self.ctx.clone();
+        let (table, fit, gbuffers, composite) =
+            (&self.table, &self.fit, &self.gbuffers, &self.composite);
+        let shades = &self.shades;
         let timestamps = &mut self.timestamps;
         let lobe_count = self.lobe_count;
         let wall_s = ctx.submit_and_wait(|cmd| {
@@ -325,11 +502,27 @@ impl Renderer {
                 if let Some(f) = fit {
                     f.record(&ctx, cmd, timestamps);
                 }
-                gbuffer.record(cmd, timestamps);
+                for g in gbuffers {
+                    g.record(cmd, timestamps);
+                }
+                compute_barrier(&ctx, cmd);
+                if let Some(c) = composite {
+                    c.record(&ctx, cmd, timestamps);
+                }
+            }
+            for (m, (pipeline, fabric)) in materials.iter().enumerate() {
+                let label = if materials.len() == 1 {
+                    "shade".to_string()
+                } else {
+                    format!("shade[{m}]")
+                };
+                shades[*pipeline]
+                    .1
+                    .record_material(cmd, timestamps, &label, fabric, lobe_count, m as u32);
+                // Materials write disjoint pixels of one buffer, but the dispatches are
+                // ordered anyway (synchronisation validation sees one buffer written twice).
                 compute_barrier(&ctx, cmd);
             }
-            shade.record(cmd, timestamps, fabric, lobe_count);
-            compute_barrier(&ctx, cmd);
             Ok(())
         })?;
         self.frames += 1;
@@ -341,7 +534,7 @@ impl Renderer {
 
     /// The last frame's image: linear RGB and coverage.
     pub fn image(&self) -> Result<Vec<[f32; 4]>> {
-        let rgba: Vec<[f32; 4]> = self.shades[self.last_shade].1.output.read()?;
+        let rgba: Vec<[f32; 4]> = self.output.read()?;
         Ok(rgba[..(self.width * self.height) as usize].to_vec())
     }
 
@@ -356,12 +549,54 @@ impl Renderer {
             (None, None) => unreachable!("one lobe source is always set"),
         }
     }
+
+    /// The azimuthal table every shade pipeline reads (filled by full frames).
+    pub fn table(&self) -> &AzimuthalTable {
+        &self.table
+    }
+
+    /// The highest power the table is filled with (the union over the objects' effects).
+    pub fn table_powers(&self) -> u32 {
+        self.table_powers
+    }
+
+    /// The effect set of each shade pipeline created so far, in order of creation.
+    pub fn pipeline_effects(&self) -> Vec<Effects> {
+        self.shades.iter().map(|(k, _)| k.effects).collect()
+    }
+
+    /// How many materials (shade dispatches) the last frame had.
+    pub fn material_count(&self) -> usize {
+        self.materials
+    }
+
+    /// The composited G-buffer of the last full frame (object index in `tangent.w`), or
+    /// `None` for a scene of one object, which needs none.
+    pub fn composited_gbuffer(&self) -> Result<Option<Vec<GpuGBufferTexel>>> {
+        match &self.composite {
+            Some(c) => {
+                let t: Vec<GpuGBufferTexel> = c.buffer.read()?;
+                Ok(Some(t[..(self.width * self.height) as usize].to_vec()))
+            }
+            None => Ok(None),
+        }
+    }
 }
 
 /// Renders `env` with `settings` in one submission.
 pub fn render(ctx: &Arc<Context>, env: &EnvMap, settings: &RenderSettings) -> Result<RenderOutput> {
-    let mut renderer = Renderer::new(ctx, env, settings)?;
-    let times = renderer.frame(&settings.fabric, FrameMode::Full)?;
+    render_scene(ctx, env, &settings.scene())
+}
+
+/// Renders `env` with the scene `settings` in one submission.
+pub fn render_scene(
+    ctx: &Arc<Context>,
+    env: &EnvMap,
+    settings: &SceneSettings,
+) -> Result<RenderOutput> {
+    let mut renderer = Renderer::new_scene(ctx, env, settings)?;
+    let fabrics: Vec<Fabric> = settings.objects.iter().map(|o| o.fabric).collect();
+    let times = renderer.frame_objects(&fabrics, FrameMode::Full)?;
     let (lobes, fit_error) = renderer.lobes()?;
     Ok(RenderOutput {
         width: settings.width,

@@ -980,6 +980,17 @@ mod tests {
         assert_eq!(d.objects[0].fabric, Fabric::satin_charmeuse());
         assert_eq!((d.camera.width, d.camera.height), (640, 480));
         assert_eq!(d.quality.lobes, 16);
+
+        let t = load(&Path::new(SCENES).join("two-objects.toml")).unwrap();
+        assert!(t.environment.path.unwrap().exists());
+        assert_eq!(t.objects.len(), 2);
+        assert_eq!(t.objects[0].source, ObjectSource::Shape(Shape::Drape));
+        assert_eq!(t.objects[1].source, ObjectSource::Shape(Shape::Sphere));
+        assert_eq!(t.objects[1].fabric.kd, 0.6);
+        assert_eq!(
+            t.objects[1].effects,
+            Effects::parse("surface,volume,kd").unwrap()
+        );
     }
 
     #[test]

@@ -596,3 +596,134 @@ fn scenes_and_meshes_render_and_broken_scenes_name_file_key_and_line() {
     );
     let _ = std::fs::remove_dir_all(dir.parent().expect("parent"));
 }
+
+#[test]
+fn scenes_of_several_objects_render_and_refuse_what_does_not_apply() {
+    use sgcloth::gbuffer::{GBuffer, GBufferTexel};
+    let dir = temp_dir("two-objects");
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let scene = root.join("assets/scenes/two-objects.toml");
+    let scene_s = scene.to_str().expect("utf8");
+    // The bundled example: two shapes, two fabrics, two effect sets.
+    let exr = dir.join("two.exr");
+    let out = bin()
+        .args(["render", "--scene", scene_s])
+        .args(["--size", "16x12", "--lobes", "2", "--out"])
+        .arg(&exr)
+        .output()
+        .expect("run");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for pass in ["gpu composite", "gpu shade[0]", "gpu shade[1]"] {
+        assert!(stdout.contains(pass), "lacks {pass:?}:\n{stdout}");
+    }
+    let (w, h, px) = sgcloth::output::read_exr_rgba(&exr).expect("output");
+    assert_eq!((w, h), (16, 12));
+    assert!(px.iter().all(|p| p.iter().all(|v| v.is_finite())));
+    assert!(px.iter().filter(|p| p[3] > 0.0).count() > 50);
+    // Frames with an animated parameter: every object's fabric is animated; after the
+    // first frame only the shade dispatches run.
+    let frames = dir.join("anim.exr");
+    let out = bin()
+        .args(["render", "--scene", scene_s])
+        .args(["--size", "8x6", "--lobes", "2", "--frames", "2"])
+        .args(["--animate", "kd:0.2:0.7", "--out"])
+        .arg(&frames)
+        .output()
+        .expect("run");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("frame 1: shade[0]") && !stdout.contains("frame 1: azimuthal"),
+        "{stdout}"
+    );
+    assert!(dir.join("anim_0001.exr").exists());
+
+    // A G-buffer object must have the image's size.
+    let texel = GBufferTexel {
+        normal: [0.0, 0.0, 1.0],
+        tangent: [1.0, 0.2, 0.0],
+        view: [0.0, 0.3, 1.0],
+        coverage: 1.0,
+        depth: None,
+    };
+    let gb = GBuffer {
+        width: 4,
+        height: 2,
+        texels: vec![texel; 8],
+        invalid: 0,
+    };
+    let bad = dir.join("bad");
+    std::fs::create_dir_all(&bad).expect("mkdir");
+    gb.save(&bad.join("input-patch.exr")).expect("save");
+    let with_size = |size: &str| {
+        format!(
+            "[camera]\nsize = {size}\n[[object]]\nshape = \"sphere\"\n\
+             [[object]]\ngbuffer = \"input-patch.exr\"\nfabric = \"satin-charmeuse\"\n"
+        )
+    };
+    let sized = bad.join("input-sized.toml");
+    std::fs::write(&sized, with_size("[4, 2]")).expect("write");
+    let ok = dir.join("patch.exr");
+    let out = bin()
+        .args(["render", "--scene", sized.to_str().expect("utf8")])
+        .args(["--lobes", "2", "--out"])
+        .arg(&ok)
+        .output()
+        .expect("run");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (w, h, px) = sgcloth::output::read_exr_rgba(&ok).expect("output");
+    assert_eq!((w, h), (4, 2));
+    // The sphere is nearer wherever it covers; elsewhere the patch (no depth) shows.
+    assert!(px.iter().all(|p| p[3] == 1.0), "{px:?}");
+    let mismatched = bad.join("input-mismatched.toml");
+    std::fs::write(&mismatched, with_size("[16, 12]")).expect("write");
+    let x = bad.join("x.exr");
+    let x_s = x.to_str().expect("utf8");
+    fails(
+        &[
+            "render",
+            "--scene",
+            mismatched.to_str().expect("utf8"),
+            "--out",
+            x_s,
+        ],
+        &["input-patch.exr", "4x2", "16x12"],
+        &bad,
+    );
+    // Geometry options replace the object of one-object scenes only; the reference
+    // methods render one object.
+    fails(
+        &[
+            "render", "--scene", scene_s, "--shape", "sphere", "--out", x_s,
+        ],
+        &["two-objects.toml", "2 objects", "--shape"],
+        &bad,
+    );
+    fails(
+        &[
+            "render",
+            "--scene",
+            scene_s,
+            "--method",
+            "reference",
+            "--out",
+            x_s,
+        ],
+        &["two-objects.toml", "2 objects", "reference"],
+        &bad,
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,12 +1,12 @@
-//! Shade pass (`glsl/shade.comp`): SG-integrated cloth radiance per G-buffer texel.
+//! Shade pass (`glsl/shade.comp`): SG-integrated cloth radiance per G-buffer texel, one
+//! pipeline per effect set; in a scene of several objects, one dispatch per material, each
+//! shading the pixels of its objects into one shared output.
 
 use std::sync::Arc;
 
 use ash::vk;
-use gpu_allocator::MemoryLocation;
 
 use super::azimuthal_table::AzimuthalTable;
-use super::gbuffer::GBufferPass;
 use super::{groups, spirv, WORKGROUP_2D};
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
@@ -164,38 +164,62 @@ impl ShadeConfig {
     }
 }
 
-/// The shade pipeline and its output buffer of RGBA radiance (A = coverage).
+/// What a shade pipeline reads and writes.
+pub struct ShadeBindings<'a> {
+    /// The G-buffer, `width * height` texels: one object's, or a scene's composited one
+    /// ([`super::composite::CompositePass`]) when `select_material`.
+    pub gbuffer: &'a Buffer,
+    /// Image width.
+    pub width: u32,
+    /// Image height.
+    pub height: u32,
+    /// Background pixels show the map along the camera ray (built-in shapes and meshes),
+    /// else 0.
+    pub background_env: bool,
+    /// Shade only the pixels whose object (`tangent.w` of the composited G-buffer) has the
+    /// material of the dispatch, by `object_material`; off: every pixel.
+    pub select_material: bool,
+    /// The material of each object (one `u32` per object; bound, unread, when
+    /// `select_material` is off).
+    pub object_material: &'a Buffer,
+    /// The lobes, a buffer of `GpuLobe`.
+    pub lobes: &'a Buffer,
+    /// The azimuthal table.
+    pub table: &'a AzimuthalTable,
+    /// The environment texture (for the background).
+    pub environment: &'a Image,
+    /// The output, one RGBA (radiance, coverage) per pixel, shared by every material.
+    pub output: &'a Buffer,
+}
+
+/// One shade pipeline, specialised to one effect set; it writes into an output buffer it
+/// does not own, so that several pipelines (one per material) can fill one image.
 pub struct ShadePass {
     pipeline: ComputePipeline,
-    /// Output, host-visible, one RGBA per pixel.
-    pub output: Buffer,
     width: u32,
     height: u32,
     table: crate::passes::azimuthal_table::TableConfig,
 }
 
 impl ShadePass {
-    /// Prepares shading of `gbuffer` with `lobes` (a buffer of `GpuLobe`), the table and the
-    /// environment texture (for the background of built-in shapes), evaluating `effects`
-    /// (already reduced to what the fabric needs).
+    /// Prepares shading with `bindings`, evaluating `effects` (already reduced to what the
+    /// fabric needs).
     pub fn new(
         ctx: &Arc<Context>,
         config: ShadeConfig,
         effects: Effects,
-        gbuffer: &GBufferPass,
-        lobes: &Buffer,
-        table: &AzimuthalTable,
-        environment: &Image,
+        bindings: &ShadeBindings,
     ) -> Result<Self> {
         config.validate()?;
-        let (width, height) = (gbuffer.width, gbuffer.height);
-        let output = Buffer::new(
-            ctx,
-            "shade output",
-            width as u64 * height as u64 * 16,
-            vk::BufferUsageFlags::STORAGE_BUFFER,
-            MemoryLocation::GpuToCpu,
-        )?;
+        let (width, height) = (bindings.width, bindings.height);
+        let pixels = width as u64 * height as u64;
+        if bindings.output.size < pixels * 16 {
+            return Err(Error::param(
+                "shade output",
+                bindings.output.name(),
+                format!("smaller than {width}x{height} RGBA32F pixels"),
+            ));
+        }
         let pipeline = ComputePipeline::new(
             ctx,
             "shade",
@@ -205,6 +229,7 @@ impl ShadePass {
                 Binding::StorageBuffer,
                 Binding::SampledImage,
                 Binding::SampledImage,
+                Binding::StorageBuffer,
                 Binding::StorageBuffer,
             ],
             std::mem::size_of::<ShadeParams>() as u32,
@@ -217,27 +242,29 @@ impl ShadePass {
                 (5, effects.volume as u32),
                 (6, effects.isotropic as u32),
                 (7, (config.lambda_phi == LambdaPhiMode::Frozen) as u32),
-                (8, gbuffer.is_shape() as u32),
+                (8, bindings.background_env as u32),
                 (9, effects.fresnel as u32),
+                (10, bindings.select_material as u32),
             ],
         )?;
         pipeline.bind(&[
-            Resource::Buffer(&gbuffer.buffer),
-            Resource::Buffer(lobes),
-            Resource::Sampled(&table.image),
-            Resource::Sampled(environment),
-            Resource::Buffer(&output),
+            Resource::Buffer(bindings.gbuffer),
+            Resource::Buffer(bindings.lobes),
+            Resource::Sampled(&bindings.table.image),
+            Resource::Sampled(bindings.environment),
+            Resource::Buffer(bindings.output),
+            Resource::Buffer(bindings.object_material),
         ])?;
         Ok(ShadePass {
             pipeline,
-            output,
             width,
             height,
-            table: table.config,
+            table: bindings.table.config,
         })
     }
 
-    /// Records the shading of `lobe_count` lobes with `fabric`.
+    /// Records the shading of `lobe_count` lobes with `fabric`, of every pixel (or, with
+    /// material selection, of material 0 and the background), timed as "shade".
     pub fn record(
         &self,
         cmd: vk::CommandBuffer,
@@ -245,14 +272,33 @@ impl ShadePass {
         fabric: &Fabric,
         lobe_count: usize,
     ) {
+        self.record_material(cmd, timestamps, "shade", fabric, lobe_count, 0);
+    }
+
+    /// Records the shading of the pixels of `material` (all pixels without material
+    /// selection), timed as `label`.
+    pub fn record_material(
+        &self,
+        cmd: vk::CommandBuffer,
+        timestamps: &mut Timestamps,
+        label: &str,
+        fabric: &Fabric,
+        lobe_count: usize,
+        material: u32,
+    ) {
         let (albedo_kd, fabric_params) = fabric.gpu_params();
         let params = ShadeParams {
             albedo_kd,
             fabric: fabric_params,
             table_lambda: self.table.shader_range(),
-            dims: [self.width, self.height, lobe_count.min(MAX_LOBES) as u32, 0],
+            dims: [
+                self.width,
+                self.height,
+                lobe_count.min(MAX_LOBES) as u32,
+                material,
+            ],
         };
-        timestamps.begin(cmd, "shade");
+        timestamps.begin(cmd, label);
         self.pipeline.dispatch(
             cmd,
             [
