@@ -195,3 +195,144 @@ fn fresnel_off_matches_the_twin_without_fresnel() {
         }
     }
 }
+
+/// Specialisation really compiles a disabled effect out. Lavapipe cannot show the compiled
+/// code, so this is checked by what the code reads: table texels only the disabled effect
+/// reads are poisoned. The pipeline without the effect must not notice, and the pipeline
+/// with it must.
+///
+/// The poison is a large value of the sign that makes the term it feeds large and positive,
+/// not NaN: the shader clamps each node's integrand and each term with `max(x, 0)`, which
+/// on lavapipe (LLVM's maxnum) turns NaN into 0, the very value of a disabled term, so NaN
+/// could not tell a term evaluated on poison from a term compiled out.
+///
+/// Table layout (`AzimuthalTable`): N_p in layer (p - 1) / 4, channel (p - 1) % 4. With
+/// Fresnel the surface term reads N_1..N_6 (layers 0 and 1) and the volume terms N_1..N_10,
+/// so layer 2 (N_9, N_10) is the volume's alone: its coefficients there are
+/// (1 - F0)^2 (10 (-a)^9, (-a)^10), a = cos(theta_d) > 0, so N_9 = -P, N_10 = +P adds
+/// (1 - F0)^2 P (10 a^9 + a^10) > 0. Without Fresnel the surface reads N_1 alone (layer 0,
+/// channel 0, coefficient 1) and the volume terms read no table at all.
+#[test]
+fn disabled_effects_read_nothing_of_the_table() {
+    use ash::vk;
+    use sgcloth::passes::azimuthal_table::AzimuthalTable;
+    use sgcloth::render::{FrameMode, Renderer};
+
+    /// The poison: table values are at most 1.
+    const P: f32 = 1e6;
+
+    /// Sets every texel of table layer `layer` to `value`.
+    fn poison(table: &AzimuthalTable, layer: usize, value: [f32; 4]) {
+        let mut texels = table
+            .image
+            .download(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)
+            .expect("download");
+        let n = (table.config.lambda_samples * table.config.u_samples) as usize;
+        for t in &mut texels[layer * n..(layer + 1) * n] {
+            *t = value;
+        }
+        table.image.upload(&texels).expect("upload");
+    }
+
+    /// A frame on the clean table, then a shade-only frame on the table with `layer`
+    /// poisoned; both images and the effects of the pipelines used.
+    fn clean_and_poisoned(
+        ctx: &std::sync::Arc<sgcloth::gpu::Context>,
+        env: &sgcloth::envmap::EnvMap,
+        settings: &RenderSettings,
+        layer: usize,
+        value: [f32; 4],
+    ) -> (Vec<[f32; 4]>, Vec<[f32; 4]>, Vec<Effects>) {
+        let mut r = Renderer::new(ctx, env, settings).expect("renderer");
+        r.frame(&settings.fabric, FrameMode::Full).expect("clean");
+        let clean = r.image().expect("image");
+        poison(r.table(), layer, value);
+        r.frame(&settings.fabric, FrameMode::ShadeOnly)
+            .expect("poisoned");
+        (clean, r.image().expect("image"), r.pipeline_effects())
+    }
+
+    // Covered pixels whose radiance the poison made at least 10 times larger.
+    let blown_up = |poisoned: &[[f32; 4]], clean: &[[f32; 4]]| {
+        poisoned
+            .iter()
+            .zip(clean)
+            .filter(|(p, q)| q[3] > 0.0 && p[1] > 10.0 * q[1])
+            .count()
+    };
+    let path =
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/envmaps/sunrise.exr");
+    let env = envmap::load(&path, NonFinitePolicy::Error).expect("map");
+    let linen = Fabric::linen_plain();
+    let dark = Fabric {
+        albedo: [0.0; 3],
+        ..linen
+    };
+    let no_fresnel = |surface| Effects {
+        surface,
+        volume: true,
+        isotropic: true,
+        fresnel: false,
+    };
+    let volume_poison = [-P, P, 0.0, 0.0];
+    let surface_poison = [P; 4];
+    common::with_gpu(|ctx| {
+        let settings = |fabric, effects| settings(fabric, effects, false);
+        // Volume compiled out. The surface-only pipeline shades linen (whose volume is not
+        // zero: had the volume been evaluated, the image would show it) on the poisoned
+        // table, and must give what the full pipeline gives on the clean table for the same
+        // fabric without volume (albedo 0).
+        let surface = Effects::parse("surface,fresnel").expect("effects");
+        let (_, reduced, used) =
+            clean_and_poisoned(ctx, &env, &settings(linen, surface), 2, volume_poison);
+        assert_eq!(used, vec![surface]);
+        let (reference, _, _) =
+            clean_and_poisoned(ctx, &env, &settings(dark, Effects::ALL), 2, volume_poison);
+        let d = max_rel_diff(&reduced, &reference);
+        println!("surface-only on the poisoned table vs full, albedo 0, clean: {d:.2e}");
+        assert!(
+            d < 1e-5,
+            "the surface-only pipeline read the volume's table layer: {d}"
+        );
+        // The poison is read where the volume is compiled in.
+        let (full_clean, full_poisoned, used) =
+            clean_and_poisoned(ctx, &env, &settings(linen, Effects::ALL), 2, volume_poison);
+        assert_eq!(used, vec![Effects::ALL]);
+        let covered = full_clean.iter().filter(|p| p[3] > 0.0).count();
+        assert!(covered > 300, "{covered}");
+        let n = blown_up(&full_poisoned, &full_clean);
+        println!("full pipeline on the poisoned table: {n} of {covered} covered pixels x10");
+        assert_eq!(
+            n, covered,
+            "the full pipeline reads layer 2 at every covered pixel"
+        );
+
+        // Surface compiled out, Fresnel off: the volume reads no table, so a table poisoned
+        // where the surface reads changes nothing without the surface, and every covered
+        // pixel with it.
+        let (clean, poisoned, used) = clean_and_poisoned(
+            ctx,
+            &env,
+            &settings(linen, no_fresnel(false)),
+            0,
+            surface_poison,
+        );
+        assert_eq!(used, vec![no_fresnel(false)]);
+        assert_eq!(
+            clean, poisoned,
+            "the pipeline without the surface read layer 0"
+        );
+        let (clean, poisoned, _) = clean_and_poisoned(
+            ctx,
+            &env,
+            &settings(linen, no_fresnel(true)),
+            0,
+            surface_poison,
+        );
+        assert_eq!(
+            blown_up(&poisoned, &clean),
+            covered,
+            "the surface reads layer 0"
+        );
+    });
+}
