@@ -509,8 +509,14 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     let several = scene.as_ref().filter(|s| s.objects.len() > 1);
     if let (Some(sc), Some(p)) = (several, &args.scene) {
         if args.method != MethodArg::Sg {
+            let method = args
+                .method
+                .to_possible_value()
+                .map(|v| v.get_name().to_string())
+                .unwrap_or_default();
             bail!(
-                "{}: {} objects; --method reference and sg-reference render one object",
+                "{}: {} objects; --method {method} renders one object (--method sg renders \
+                 several)",
                 p.display(),
                 sc.objects.len()
             );
@@ -648,17 +654,9 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     let mut out = match args.method {
         MethodArg::Sg => render::render_scene(&ctx, &env, &settings)?,
         MethodArg::Reference | MethodArg::SgReference => {
-            // One object (several were refused above).
-            let object = settings.objects[0].clone();
-            let settings = RenderSettings {
-                width,
-                height,
-                gbuffer: object.gbuffer,
-                fabric: object.fabric,
-                lobes: settings.lobes.clone(),
-                shade: object.shade,
-                table,
-            };
+            let settings = settings
+                .single_object()
+                .expect("scenes of several objects were refused for this method");
             let source = if args.method == MethodArg::Reference {
                 ReferenceSource::Map
             } else {

@@ -235,6 +235,25 @@ impl RenderSettings {
     }
 }
 
+impl SceneSettings {
+    /// The scene as the settings of its one object, for the passes that render one object
+    /// (the reference methods); `None` for several objects.
+    pub fn single_object(&self) -> Option<RenderSettings> {
+        match self.objects.as_slice() {
+            [o] => Some(RenderSettings {
+                width: self.width,
+                height: self.height,
+                gbuffer: o.gbuffer.clone(),
+                fabric: o.fabric,
+                lobes: self.lobes.clone(),
+                shade: o.shade,
+                table: self.table,
+            }),
+            _ => None,
+        }
+    }
+}
+
 /// Which passes a frame runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FrameMode {
