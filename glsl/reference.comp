@@ -22,20 +22,10 @@ void main() {
         return;
     }
     uint index = px.y * width + px.x;
-    GpuGBufferTexel g = gbuffer[index];
-    vec3 t = scaled_direction(g.tangent.xyz);
-    vec3 view = scaled_direction(g.view.xyz);
-    if (!(clamp(g.normal_coverage.w, 0.0, 1.0) > 0.0) || t == vec3(0.0) || view == vec3(0.0)) {
+    vec3 t, n, b, view;
+    if (!texel_frame(gbuffer[index], t, n, b, view)) {
         return;
     }
-    vec3 n = scaled_direction(g.normal_coverage.xyz);
-    n = n - dot(n, t) * t;
-    if (length(n) < 1e-6) {
-        vec3 helper = abs(t.x) < 0.9 ? vec3(1.0, 0.0, 0.0) : vec3(0.0, 1.0, 0.0);
-        n = helper - dot(helper, t) * t;
-    }
-    n = normalize(n);
-    vec3 b = cross(t, n);
     FibreDir o = fibre_dir(t, n, b, view);
 
     float f0 = pc.params.fabric.x;

@@ -18,7 +18,6 @@
 layout(local_size_x_id = 0) in;
 layout(constant_id = 1) const uint KERNEL = 0u;
 layout(constant_id = 2) const uint MAX_LOBES = 64u;
-layout(constant_id = 3) const uint NNLS_SWEEPS = 400u;
 
 const uint DOWNSAMPLE = 0u;
 const uint GREEDY = 1u;
@@ -341,7 +340,8 @@ void nnls() {
     for (uint i = 0u; i < count; ++i) {
         x[i] = lobes[i].amplitude[c];
     }
-    for (uint sweep = 0u; sweep < NNLS_SWEEPS; ++sweep) {
+    // dims.w sweeps per dispatch (the host splits them: see MAX_LOOP_ITERATIONS).
+    for (uint sweep = 0u; sweep < pc.params.dims.w; ++sweep) {
         for (uint i = 0u; i < count; ++i) {
             float r = normal_eq[count * count + 3u * i + c];
             for (uint k = 0u; k < count; ++k) {

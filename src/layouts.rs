@@ -176,3 +176,33 @@ pub struct GpuTriangleShading {
 
 const _: () = assert!(std::mem::size_of::<GpuTriangle>() == 48);
 const _: () = assert!(std::mem::size_of::<GpuTriangleShading>() == 96);
+
+/// One slot of the Monte Carlo pass's alias table (Walker/Vose), and the texel it stands for.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct MonteCarloTexel {
+    /// Texel centre direction (xyz); probability of keeping this texel when its slot is
+    /// drawn (w), else the alias is taken.
+    pub direction_keep: [f32; 4],
+    /// Estimator weight `L omega / p` (rgb), unused w.
+    pub weight: [f32; 4],
+    /// Alias texel (x), unused yzw.
+    pub alias: [u32; 4],
+}
+
+/// Parameters of one chunk of the Monte Carlo pass.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct MonteCarloParams {
+    /// RGB albedo, k_d.
+    pub albedo_kd: [f32; 4],
+    /// F0, gamma_s, gamma_v (radians), unused.
+    pub fabric: [f32; 4],
+    /// Image width, height, alias-table slots, seed.
+    pub dims: [u32; 4],
+    /// First sample of the chunk, samples in the chunk, total samples N, unused.
+    pub samples: [u32; 4],
+}
+
+const _: () = assert!(std::mem::size_of::<MonteCarloTexel>() == 48);
+const _: () = assert!(std::mem::size_of::<MonteCarloParams>() == 64);

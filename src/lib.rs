@@ -5,6 +5,7 @@
 //! in [`reference`], and the Vulkan passes in [`passes`] over the context in [`gpu`], tied
 //! together by [`render`].
 
+pub mod accuracy;
 pub mod cache;
 pub mod envmap;
 pub mod error;
@@ -16,6 +17,7 @@ pub mod layouts;
 pub mod mesh;
 pub mod output;
 pub mod passes;
+pub mod plot;
 pub mod reference;
 pub mod render;
 pub mod scene;

@@ -60,6 +60,48 @@ enum BenchCommand {
     /// GPU time of the shade pass for each effect combination on the default scene, of the
     /// table for the powers each needs, and the time each cache saves.
     Effects(BenchEffectsArgs),
+    /// Error against the brute-force reference and GPU time for every knob of the SG method
+    /// (lobes, intervals, table size, lambda_phi mode, fit options), beside Monte Carlo with
+    /// importance sampling; writes CSV, JSON and PNG plots (the Pareto front).
+    Accuracy(BenchAccuracyArgs),
+}
+
+#[derive(Args)]
+struct BenchAccuracyArgs {
+    /// Environment maps to sweep (default: every bundled map, assets/envmaps/*.exr).
+    #[arg(long = "env", value_name = "PATH")]
+    envs: Vec<PathBuf>,
+    /// Fabric presets to sweep (default: every preset).
+    #[arg(long = "fabric", value_name = "NAME")]
+    fabrics: Vec<String>,
+    /// Image size of the sphere G-buffer [default: 64x64; 32x32 with --quick].
+    #[arg(long, value_name = "WxH")]
+    size: Option<String>,
+    /// Box-average the map to at most this width for the reference, SG-reference and Monte
+    /// Carlo [default: the full map; 256 with --quick].
+    #[arg(long, value_name = "W")]
+    reference_width: Option<u32>,
+    /// Timed frames per point (at least 10).
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    frames: usize,
+    /// Untimed frames before them.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    warmup: usize,
+    /// A small subset: the first map and preset, a few values per knob (under two minutes).
+    #[arg(long)]
+    quick: bool,
+    /// Seed of the Monte Carlo streams.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    seed: u32,
+    /// Output directory: accuracy.csv, accuracy.json, pareto.png, knob-*.png.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Vulkan device to use (a case-insensitive substring of its name).
+    #[arg(long, value_name = "NAME")]
+    device: Option<String>,
+    /// Replace NaN/Inf texels by the mean of their finite neighbours instead of failing.
+    #[arg(long)]
+    fix_nonfinite: bool,
 }
 
 #[derive(Args)]
@@ -117,6 +159,9 @@ enum MethodArg {
     /// The fitted SG sum integrated by the same brute force: its difference from
     /// `reference` is the fit's error, its difference from `sg` the closed form's.
     SgReference,
+    /// Baseline: equation (1) by Monte Carlo, --samples texels per pixel drawn by
+    /// importance sampling of the map (converges to `reference`).
+    MonteCarlo,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -227,10 +272,16 @@ struct RenderArgs {
     /// Integration method.
     #[arg(long, value_enum, default_value = "sg")]
     method: MethodArg,
-    /// For --method reference|sg-reference: box-average the map to at most this width first
-    /// (default: the map as loaded, up to 4096 wide).
+    /// For --method reference|sg-reference|monte-carlo: box-average the map to at most this
+    /// width first (default: the map as loaded, up to 4096 wide).
     #[arg(long, value_name = "W")]
     reference_width: Option<u32>,
+    /// For --method monte-carlo: samples per pixel (1..=1048576).
+    #[arg(long, value_name = "N", default_value_t = 256)]
+    samples: u32,
+    /// For --method monte-carlo: seed of the random streams.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    seed: u32,
     /// How the azimuthal sharpness lambda_phi is evaluated.
     /// [default: node]
     #[arg(long, value_enum)]
@@ -439,8 +490,12 @@ fn fit_config(lobes: usize, opts: &FitOptions) -> Result<FitConfig> {
             opts.fit_steps
         );
     }
-    if !(2..=4096).contains(&opts.fit_grid) {
-        bail!("invalid --fit-grid {}: must lie in 2..=4096", opts.fit_grid);
+    let max = sgcloth::passes::sg_fit::MAX_GRID_WIDTH;
+    if !(2..=max).contains(&opts.fit_grid) {
+        bail!(
+            "invalid --fit-grid {}: must lie in 2..={max}",
+            opts.fit_grid
+        );
     }
     Ok(FitConfig {
         lobes,
@@ -606,6 +661,17 @@ fn run_render(args: &RenderArgs) -> Result<()> {
             })?;
             bar.finish_and_clear();
             out
+        }
+        MethodArg::MonteCarlo => {
+            let reduced;
+            let env = match args.reference_width {
+                Some(w) => {
+                    reduced = env.downsample(w);
+                    &reduced
+                }
+                None => &env,
+            };
+            render::render_monte_carlo(&ctx, env, &settings, args.samples, args.seed)?
         }
     };
     if let (Some(config), Some(e)) = (fit_to_store, out.fit_error) {
@@ -969,6 +1035,120 @@ fn run_bench_effects(args: &BenchEffectsArgs) -> Result<()> {
     check_validation()
 }
 
+/// The bundled maps, sorted by name.
+fn bundled_maps() -> Result<Vec<PathBuf>> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/envmaps");
+    let mut maps: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .with_context(|| format!("reading {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "exr"))
+        .collect();
+    maps.sort();
+    // The default map first.
+    if let Some(i) = maps.iter().position(|p| p == Path::new(BUNDLED_ENV)) {
+        let m = maps.remove(i);
+        maps.insert(0, m);
+    }
+    Ok(maps)
+}
+
+fn run_bench_accuracy(args: &BenchAccuracyArgs) -> Result<()> {
+    use sgcloth::accuracy::{self, Knobs, SweepOptions};
+    if args.frames < 10 {
+        bail!(
+            "invalid --frames {}: the sweep times at least 10 frames per point",
+            args.frames
+        );
+    }
+    let mut paths = if args.envs.is_empty() {
+        bundled_maps()?
+    } else {
+        args.envs.clone()
+    };
+    let mut fabrics = if args.fabrics.is_empty() {
+        vec!["linen-plain".to_string(), "satin-charmeuse".to_string()]
+    } else {
+        args.fabrics.clone()
+    };
+    if args.quick {
+        paths.truncate(1);
+        fabrics.truncate(1);
+    }
+    let size = args
+        .size
+        .clone()
+        .unwrap_or_else(|| if args.quick { "32x32" } else { "64x64" }.to_string());
+    let (width, height) = parse_size(&size, "--size")?;
+    if let Some(w) = args.reference_width {
+        if w < 2 {
+            bail!("invalid --reference-width {w}: must be at least 2");
+        }
+    }
+    let presets = fabrics
+        .iter()
+        .map(|f| Ok((f.clone(), Fabric::preset(f)?)))
+        .collect::<Result<Vec<_>>>()?;
+    let maps = paths
+        .iter()
+        .map(|p| {
+            let name = p
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| p.display().to_string());
+            let env = load_env(&EnvArgs {
+                env: Some(p.clone()),
+                fix_nonfinite: args.fix_nonfinite,
+                device: None,
+            })?;
+            Ok((name, env))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let ctx = Context::new(&ContextOptions::from_env(args.device.clone()))?;
+    println!("device: {}", ctx.describe());
+    let options = SweepOptions {
+        width,
+        height,
+        frames: args.frames,
+        warmup: args.warmup,
+        reference_width: args
+            .reference_width
+            .or(if args.quick { Some(256) } else { None }),
+        knobs: if args.quick {
+            Knobs::quick()
+        } else {
+            Knobs::full()
+        },
+        seed: args.seed,
+    };
+    let bar = indicatif::ProgressBar::new(1);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "accuracy {bar:30} {pos}/{len} {elapsed} (eta {eta}) {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let sweep = accuracy::run(&ctx, &maps, &presets, &options, |done, total, what| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+        bar.set_message(what.to_string());
+    })?;
+    bar.finish_and_clear();
+    check_validation()?;
+    let csv = args.out.join("accuracy.csv");
+    let json = args.out.join("accuracy.json");
+    accuracy::write_csv(&sweep, &csv)?;
+    accuracy::write_json(&sweep, &json)?;
+    let plots = sgcloth::plot::all(&sweep, &args.out)?;
+    print!("{}", accuracy::summary(&sweep));
+    println!("wrote {}, {}", csv.display(), json.display());
+    for p in plots {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
@@ -976,6 +1156,7 @@ fn main() -> ExitCode {
         Command::Fit(a) => run_fit(a),
         Command::Bench(BenchCommand::Frame(a)) => run_bench_frame(a),
         Command::Bench(BenchCommand::Effects(a)) => run_bench_effects(a),
+        Command::Bench(BenchCommand::Accuracy(a)) => run_bench_accuracy(a),
     };
     match result {
         Ok(()) => {

@@ -14,6 +14,7 @@ use crate::layouts::{GpuGBufferTexel, GpuLobe};
 use crate::mesh::Mesh;
 use crate::passes::azimuthal_table::{AzimuthalTable, TableConfig};
 use crate::passes::gbuffer::{Camera, GBufferPass, GBufferSource, Shape};
+use crate::passes::monte_carlo::MonteCarloPass;
 use crate::passes::reference::{ReferencePass, ReferenceSource};
 use crate::passes::sg_fit::{FitConfig, SgFit};
 use crate::passes::shade::{Effects, ShadeConfig, ShadePass};
@@ -160,7 +161,7 @@ fn check_size(w: u32, h: u32) -> Result<()> {
 }
 
 /// The G-buffer pass of `settings`' input.
-fn gbuffer_pass(ctx: &Arc<Context>, settings: &RenderSettings) -> Result<GBufferPass> {
+pub fn gbuffer_pass(ctx: &Arc<Context>, settings: &RenderSettings) -> Result<GBufferPass> {
     let (w, h) = (settings.width, settings.height);
     let source = match &settings.gbuffer {
         GBufferInput::Shape(shape, camera) => GBufferSource::Shape(*shape, *camera),
@@ -445,26 +446,74 @@ pub fn render_reference(
         ms,
     ));
     let mut rgba = reference.result()?;
-    if gbuffer.is_shape() {
-        // Background: the map along the camera ray (nearest texel), coverage 0.
-        let texels: Vec<GpuGBufferTexel> = gbuffer.buffer.read()?;
-        for (p, g) in rgba.iter_mut().zip(&texels) {
-            if g.normal_coverage[3] <= 0.0 {
-                let d = [-g.view[0] as f64, -g.view[1] as f64, -g.view[2] as f64];
-                let (u, v) = EnvMap::uv_of(d);
-                let i = ((u * env.width as f64) as u32).min(env.width - 1);
-                let j = ((v * env.height as f64) as u32).min(env.height - 1);
-                let c = env.texel(i, j);
-                *p = [c[0], c[1], c[2], 0.0];
-            }
-        }
-    }
+    fill_background(&mut rgba, &gbuffer, env)?;
     Ok(RenderOutput {
         width: w,
         height: h,
         rgba,
         lobes,
         fit_error,
+        pass_ms,
+        wall_s,
+    })
+}
+
+/// Background pixels of built-in shapes: the map along the camera ray (nearest texel),
+/// coverage 0 (what the shade pass shows there).
+fn fill_background(rgba: &mut [[f32; 4]], gbuffer: &GBufferPass, env: &EnvMap) -> Result<()> {
+    if !gbuffer.is_shape() {
+        return Ok(());
+    }
+    let texels: Vec<GpuGBufferTexel> = gbuffer.buffer.read()?;
+    for (p, g) in rgba.iter_mut().zip(&texels) {
+        if g.normal_coverage[3] <= 0.0 {
+            let d = [-g.view[0] as f64, -g.view[1] as f64, -g.view[2] as f64];
+            let (u, v) = EnvMap::uv_of(d);
+            let i = ((u * env.width as f64) as u32).min(env.width - 1);
+            let j = ((v * env.height as f64) as u32).min(env.height - 1);
+            let c = env.texel(i, j);
+            *p = [c[0], c[1], c[2], 0.0];
+        }
+    }
+    Ok(())
+}
+
+/// Renders with the Monte Carlo baseline: equation (1) estimated with `samples` texels per
+/// pixel drawn by importance sampling of the map (random stream `seed`). `settings.lobes`,
+/// `settings.shade` and `settings.table` are not used.
+pub fn render_monte_carlo(
+    ctx: &Arc<Context>,
+    env: &EnvMap,
+    settings: &RenderSettings,
+    samples: u32,
+    seed: u32,
+) -> Result<RenderOutput> {
+    let (w, h) = (settings.width, settings.height);
+    check_size(w, h)?;
+    settings.fabric.validate()?;
+    let env = &*upload_source(env);
+    let gbuffer = gbuffer_pass(ctx, settings)?;
+    let mut timestamps = Timestamps::new(ctx, 1)?;
+    let wall_gbuffer = ctx.submit_and_wait(|cmd| {
+        timestamps.reset(cmd);
+        gbuffer.record(cmd, &mut timestamps);
+        compute_barrier(ctx, cmd);
+        Ok(())
+    })?;
+    let mut pass_ms = timestamps.read()?;
+    let mut pass = MonteCarloPass::new(ctx, &gbuffer, env)?;
+    let start = std::time::Instant::now();
+    let ms = pass.run(&settings.fabric, samples, seed)?;
+    let wall_s = wall_gbuffer + start.elapsed().as_secs_f64();
+    pass_ms.push(("monte carlo".to_string(), ms));
+    let mut rgba = pass.result()?;
+    fill_background(&mut rgba, &gbuffer, env)?;
+    Ok(RenderOutput {
+        width: w,
+        height: h,
+        rgba,
+        lobes: Vec::new(),
+        fit_error: None,
         pass_ms,
         wall_s,
     })

@@ -184,6 +184,41 @@ fn shared_structs_match_their_glsl_twins() {
                 }),
             ],
         ),
+        (
+            "reference",
+            spirv::REFERENCE,
+            vec![
+                layout!(FitTexel {
+                    radiance_weight,
+                    direction
+                }),
+                layout!(ReferenceParams {
+                    albedo_kd,
+                    fabric,
+                    dims,
+                    map
+                }),
+                layout!(ReferenceAccum { sum, compensation }),
+            ],
+        ),
+        (
+            "monte_carlo",
+            spirv::MONTE_CARLO,
+            vec![
+                layout!(MonteCarloTexel {
+                    direction_keep,
+                    weight,
+                    alias
+                }),
+                layout!(MonteCarloParams {
+                    albedo_kd,
+                    fabric,
+                    dims,
+                    samples
+                }),
+                layout!(ReferenceAccum { sum, compensation }),
+            ],
+        ),
     ];
     for (shader, spv, structs) in cases {
         for (name, fields, size) in structs {

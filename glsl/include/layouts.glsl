@@ -111,3 +111,23 @@ struct GpuTriangleShading {
     vec4 t2;
 };
 #endif
+
+#ifndef SGCLOTH_MONTE_CARLO_LAYOUTS
+#define SGCLOTH_MONTE_CARLO_LAYOUTS
+// One slot of the Monte Carlo pass's alias table, and the texel it stands for: centre
+// direction (xyz) and the probability of keeping this texel when its slot is drawn (w);
+// estimator weight L omega / p (rgb); the alias texel taken otherwise (x).
+struct MonteCarloTexel {
+    vec4 direction_keep;
+    vec4 weight;
+    uvec4 alias;
+};
+
+// Parameters of one chunk of the Monte Carlo pass.
+struct MonteCarloParams {
+    vec4 albedo_kd;   // RGB albedo, k_d
+    vec4 fabric;      // F0, gamma_s, gamma_v (radians), unused
+    uvec4 dims;       // image width, height, alias-table slots, seed
+    uvec4 samples;    // first sample of the chunk, samples in the chunk, total N, unused
+};
+#endif

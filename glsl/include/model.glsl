@@ -5,6 +5,7 @@
 #define SGCLOTH_MODEL_GLSL
 
 #include "common.glsl"
+#include "layouts.glsl"
 
 // A direction in the fibre frame: theta, its cosine (the length of the projection on the
 // normal plane, exact for unit w), the pole distance psi, and the unit projection.
@@ -52,6 +53,29 @@ vec3 scattering_terms(FibreDir i, FibreDir o, float f0, float gamma_s, float gam
     return w * vec3(fr * c * unit_gaussian(gamma_s, theta_h),
                     ft * ft * (1.0 - kd) * unit_gaussian(gamma_v, theta_h) * inv_sum,
                     ft * ft * kd * inv_sum);
+}
+
+// The orthonormal fibre frame (t, n, b) and view of a G-buffer texel; false for background
+// and degenerate texels (zero, NaN or Inf tangent or view). When the normal is parallel to
+// the tangent, missing or not finite, any perpendicular serves: f_s depends on phi only
+// through phi_d.
+bool texel_frame(GpuGBufferTexel g, out vec3 t, out vec3 n, out vec3 b, out vec3 view) {
+    t = scaled_direction(g.tangent.xyz);
+    view = scaled_direction(g.view.xyz);
+    n = vec3(0.0);
+    b = vec3(0.0);
+    if (!(clamp(g.normal_coverage.w, 0.0, 1.0) > 0.0) || t == vec3(0.0) || view == vec3(0.0)) {
+        return false;
+    }
+    n = scaled_direction(g.normal_coverage.xyz);
+    n = n - dot(n, t) * t;
+    if (length(n) < 1e-6) {
+        vec3 helper = abs(t.x) < 0.9 ? vec3(1.0, 0.0, 0.0) : vec3(0.0, 1.0, 0.0);
+        n = helper - dot(helper, t) * t;
+    }
+    n = normalize(n);
+    b = cross(t, n);
+    return true;
 }
 
 #endif

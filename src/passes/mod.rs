@@ -5,6 +5,7 @@
 
 pub mod azimuthal_table;
 pub mod gbuffer;
+pub mod monte_carlo;
 pub mod raster;
 pub mod reference;
 pub mod sg_fit;
@@ -20,6 +21,14 @@ pub mod spirv {
 pub const WORKGROUP_2D: [u32; 2] = [8, 8];
 /// Workgroup of the 1D and reduction kernels (a power of two, <= 1024 for `shared` arrays).
 pub const WORKGROUP_1D: u32 = 256;
+
+/// Most loop iterations one shader invocation may run, all loops together. Lavapipe's LLVM
+/// backend counts the back-edges of every loop of an invocation in one counter that is never
+/// reset, and ends every loop once it reaches 65535 (`LP_MAX_TGSI_LOOP_ITERATIONS`): a
+/// longer loop silently stops early. Passes size their work per dispatch to stay within
+/// half of that (the reference pass's texel chunks, Monte Carlo's sample chunks, the fit's
+/// NNLS sweeps and grid).
+pub const MAX_LOOP_ITERATIONS: u32 = 32768;
 
 /// Workgroups needed to cover `n` items with groups of `size`.
 pub fn groups(n: u32, size: u32) -> u32 {

@@ -10,8 +10,8 @@ use std::sync::Arc;
 use ash::vk;
 use glam::Vec3;
 
-use super::{groups, spirv, workgroup_2d_constants, WORKGROUP_2D};
-use crate::error::Result;
+use super::{groups, spirv, workgroup_2d_constants, MAX_LOOP_ITERATIONS, WORKGROUP_2D};
+use crate::error::{Error, Result};
 use crate::gpu::pipeline::Resource;
 use crate::gpu::{Binding, Buffer, ComputePipeline, Context, Timestamps};
 use crate::layouts::{GBufferParams, GpuTriangle, GpuTriangleShading};
@@ -134,6 +134,19 @@ impl RasterPass {
         let tiles_x = groups(params.dims[0], WORKGROUP_2D[0]);
         let tiles_y = groups(params.dims[1], WORKGROUP_2D[1]);
         let (start, list) = bin(mesh, &params, tiles_x, tiles_y);
+        // Each invocation loops over its tile's triangles (see MAX_LOOP_ITERATIONS).
+        let densest = start.windows(2).map(|w| w[1] - w[0]).max().unwrap_or(0);
+        if densest > MAX_LOOP_ITERATIONS {
+            return Err(Error::param(
+                "mesh",
+                format!("{} triangles", mesh.indices.len() / 3),
+                format!(
+                    "{densest} triangles overlap one {}x{} pixel tile; at most \
+                     {MAX_LOOP_ITERATIONS} can (decimate the mesh or render it larger)",
+                    WORKGROUP_2D[0], WORKGROUP_2D[1]
+                ),
+            ));
+        }
         let mut params = params;
         params.dims[2] = triangles.len() as u32;
         params.dims[3] = tiles_x;

@@ -2,8 +2,8 @@
 //! force over every texel of the map, on the GPU, or over the fitted SG sum evaluated at the
 //! same texels (`sg-reference`), which separates the fit's error from the closed form's.
 //!
-//! The texels are split into chunks of about [`TERMS_PER_CHUNK`] pixel-texel terms, one
-//! submission each, so that a 1024x512 map over a 512x512 image (1.4e11 terms) never runs
+//! The texels are split into chunks of about [`TERMS_PER_CHUNK`] pixel-texel terms and at
+//! most [`MAX_LOOP_ITERATIONS`] texels, one submission each, so that a 1024x512 map over a 512x512 image (1.4e11 terms) never runs
 //! into a device timeout; each chunk adds to a compensated (Kahan) per-pixel sum.
 
 use std::sync::Arc;
@@ -12,7 +12,7 @@ use ash::vk;
 use gpu_allocator::MemoryLocation;
 
 use super::gbuffer::GBufferPass;
-use super::{groups, spirv, workgroup_2d_constants, WORKGROUP_2D};
+use super::{groups, spirv, workgroup_2d_constants, MAX_LOOP_ITERATIONS, WORKGROUP_2D};
 use crate::envmap::EnvMap;
 use crate::error::Result;
 use crate::fabric::Fabric;
@@ -138,7 +138,8 @@ impl ReferencePass {
     pub fn run(&self, fabric: &Fabric, mut progress: impl FnMut(u64, u64)) -> Result<f64> {
         let total = self.map_width as u64 * self.map_height as u64;
         let pixels = (self.width as u64 * self.height as u64).max(1);
-        let chunk = (TERMS_PER_CHUNK / pixels).clamp(1, total);
+        // Each invocation loops over the chunk's texels: at most MAX_LOOP_ITERATIONS.
+        let chunk = (TERMS_PER_CHUNK / pixels).clamp(1, total.min(MAX_LOOP_ITERATIONS as u64));
         let mut timestamps = Timestamps::new(&self.ctx, 1)?;
         let mut gpu_ms = 0.0;
         let mut first = 0u64;

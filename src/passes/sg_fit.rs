@@ -21,7 +21,7 @@ use std::sync::Arc;
 use ash::vk;
 use gpu_allocator::MemoryLocation;
 
-use super::{groups, spirv, WORKGROUP_1D};
+use super::{groups, spirv, MAX_LOOP_ITERATIONS, WORKGROUP_1D};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
 use crate::gpu::pipeline::{compute_barrier, Resource};
@@ -29,8 +29,18 @@ use crate::gpu::{Binding, Buffer, ComputePipeline, Context, Image, Timestamps};
 use crate::layouts::{FitLobeState, FitParams, FitTexel, GpuLobe};
 use crate::sg::{validate_lobe_count, Lobe, MAX_LOBES};
 
-/// Projected Gauss–Seidel sweeps of the amplitude solve.
+/// Projected Gauss–Seidel sweeps of the amplitude solve, split over as many dispatches as
+/// [`MAX_LOOP_ITERATIONS`] requires (a sweep over J lobes runs J (J + 1) loop iterations).
 pub const NNLS_SWEEPS: u32 = 400;
+
+/// Widest fit grid: the Gram kernel loops over every grid texel in one invocation, which
+/// must stay within [`MAX_LOOP_ITERATIONS`] (256 x 128 = 32768 texels).
+pub const MAX_GRID_WIDTH: u32 = 256;
+
+/// NNLS sweeps per dispatch for `lobes` lobes.
+pub fn nnls_sweeps_per_dispatch(lobes: u32) -> u32 {
+    (MAX_LOOP_ITERATIONS / (lobes * (lobes + 1) + 1)).clamp(1, NNLS_SWEEPS)
+}
 
 /// Settings of the fit.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -126,6 +136,13 @@ impl SgFit {
         config: FitConfig,
     ) -> Result<Self> {
         validate_lobe_count(config.lobes)?;
+        if !(2..=MAX_GRID_WIDTH).contains(&config.grid_width) {
+            return Err(Error::param(
+                "fit grid",
+                config.grid_width,
+                format!("must lie in 2..={MAX_GRID_WIDTH}"),
+            ));
+        }
         // Halve while both grid sides stay integral, down to at most `grid_width` columns.
         let (mut grid_w, mut grid_h) = (env.width, env.height);
         while grid_w > config.grid_width.max(2) && grid_w % 2 == 0 && grid_h % 2 == 0 {
@@ -197,12 +214,7 @@ impl SgFit {
                 spirv::SG_FIT,
                 &bindings,
                 std::mem::size_of::<FitParams>() as u32,
-                &[
-                    (0, WORKGROUP_1D),
-                    (1, k as u32),
-                    (2, MAX_LOBES as u32),
-                    (3, NNLS_SWEEPS),
-                ],
+                &[(0, WORKGROUP_1D), (1, k as u32), (2, MAX_LOBES as u32)],
             )?;
             p.bind(&[
                 Resource::Sampled(env_image),
@@ -286,8 +298,16 @@ impl SgFit {
         }
         self.pipelines[4].dispatch(cmd, [groups(j * (j + 1), WORKGROUP_1D), 1, 1], &push(0));
         compute_barrier(ctx, cmd);
-        self.pipelines[5].dispatch(cmd, [1, 1, 1], &push(0));
-        compute_barrier(ctx, cmd);
+        let per_dispatch = nnls_sweeps_per_dispatch(j);
+        let mut done = 0;
+        while done < NNLS_SWEEPS {
+            let sweeps = per_dispatch.min(NNLS_SWEEPS - done);
+            let mut p = self.params(0);
+            p.dims[3] = sweeps;
+            self.pipelines[5].dispatch(cmd, [1, 1, 1], bytemuck::bytes_of(&p));
+            compute_barrier(ctx, cmd);
+            done += sweeps;
+        }
         self.pipelines[6].dispatch(cmd, [1, 1, 1], &push(0));
         compute_barrier(ctx, cmd);
         timestamps.end(cmd);

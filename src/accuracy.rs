@@ -1,0 +1,917 @@
+//! What accuracy costs: a sweep of every knob of the SG method against the brute-force
+//! reference, beside the Monte Carlo baseline (`sgcloth bench accuracy`).
+//!
+//! For each environment map and fabric preset, one G-buffer (the built-in sphere) is
+//! rendered by
+//! - the reference pass over the map's texels (equation (1) exactly): the ground truth;
+//! - the SG method at each setting, one knob varied at a time around the paper's setting
+//!   (10 lobes, 4 intervals, 128 x 64 table, lambda_phi per node, default fit), plus a few
+//!   combined settings; its lobes are also integrated by the reference pass
+//!   (`sg-reference`), which splits the error into the fit's (SG-reference vs reference) and
+//!   the closed form's (SG vs SG-reference);
+//! - Monte Carlo with importance sampling of the map at N samples per pixel.
+//!
+//! Every timed point is the median of at least ten frames after warm-up (GPU timestamps per
+//! pass, host wall time beside them).
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use serde::Serialize;
+
+use crate::envmap::EnvMap;
+use crate::error::{Error, Result};
+use crate::fabric::Fabric;
+use crate::gpu::Context;
+use crate::passes::azimuthal_table::TableConfig;
+use crate::passes::gbuffer::{Camera, Shape};
+use crate::passes::monte_carlo::MonteCarloPass;
+use crate::passes::reference::ReferenceSource;
+use crate::passes::sg_fit::FitConfig;
+use crate::passes::shade::{LambdaPhiMode, ShadeConfig};
+use crate::render::{
+    gbuffer_pass, render_reference, FrameMode, GBufferInput, LobeSource, RenderSettings, Renderer,
+};
+use crate::sg::Lobe;
+
+/// Error of an image against a reference, over the pixels the reference covers.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct ErrorStats {
+    /// `sqrt(sum |a - b|^2 / sum |b|^2)` over covered pixels and RGB channels.
+    pub relative_rmse: f64,
+    /// Mean over covered pixels of `|a - b| / max(|b|, 0.01 mean |b|)` (RGB vector norms;
+    /// the floor keeps near-black pixels from dominating).
+    pub mean_relative: f64,
+    /// The same per-pixel relative error at its 99th percentile: the worst 1% of pixels
+    /// exceed it.
+    pub worst_1pct: f64,
+}
+
+/// Compares `test` with `reference` (RGBA, A > 0 where covered).
+pub fn compare(test: &[[f32; 4]], reference: &[[f32; 4]]) -> ErrorStats {
+    let norm = |p: &[f32; 4]| -> f64 {
+        ((p[0] as f64).powi(2) + (p[1] as f64).powi(2) + (p[2] as f64).powi(2)).sqrt()
+    };
+    let covered: Vec<usize> = (0..reference.len().min(test.len()))
+        .filter(|&i| reference[i][3] > 0.0)
+        .collect();
+    if covered.is_empty() {
+        return ErrorStats::default();
+    }
+    let (mut num, mut den) = (0.0, 0.0);
+    let mut diffs = Vec::with_capacity(covered.len());
+    let mut mean_ref = 0.0;
+    for &i in &covered {
+        let (a, b) = (&test[i], &reference[i]);
+        let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2], 0.0];
+        num += norm(&d).powi(2);
+        den += norm(b).powi(2);
+        diffs.push((norm(&d), norm(b)));
+        mean_ref += norm(b);
+    }
+    mean_ref /= covered.len() as f64;
+    let floor = (0.01 * mean_ref).max(f64::MIN_POSITIVE);
+    let mut rel: Vec<f64> = diffs.iter().map(|(d, b)| d / b.max(floor)).collect();
+    let mean_relative = rel.iter().sum::<f64>() / rel.len() as f64;
+    rel.sort_by(f64::total_cmp);
+    let at = ((0.99 * (rel.len() - 1) as f64).round() as usize).min(rel.len() - 1);
+    ErrorStats {
+        relative_rmse: if den > 0.0 {
+            (num / den).sqrt()
+        } else if num > 0.0 {
+            f64::INFINITY
+        } else {
+            0.0
+        },
+        mean_relative,
+        worst_1pct: rel[at],
+    }
+}
+
+/// One setting of the SG method's knobs.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Setting {
+    /// Lobe count J.
+    pub lobes: usize,
+    /// Quadrature intervals.
+    pub intervals: u32,
+    /// Table width (lambda samples).
+    pub table_width: u32,
+    /// Table height (u samples).
+    pub table_height: u32,
+    /// lambda_phi per quadrature node (false: frozen per lobe).
+    pub lambda_phi_per_node: bool,
+    /// Fit-grid width.
+    pub fit_grid: u32,
+    /// Adam steps of the fit.
+    pub fit_steps: u32,
+}
+
+impl Setting {
+    /// The paper's setting: 10 lobes, 4 intervals, a 128 x 64 table, the default fit.
+    pub fn paper() -> Self {
+        let fit = FitConfig::default();
+        Setting {
+            lobes: 10,
+            intervals: 4,
+            table_width: 128,
+            table_height: 64,
+            lambda_phi_per_node: true,
+            fit_grid: fit.grid_width,
+            fit_steps: fit.steps,
+        }
+    }
+
+    fn fit_config(&self) -> FitConfig {
+        FitConfig {
+            lobes: self.lobes,
+            grid_width: self.fit_grid,
+            steps: self.fit_steps,
+            ..FitConfig::default()
+        }
+    }
+
+    fn key(&self) -> String {
+        format!("{self:?}")
+    }
+
+    fn fit_key(&self) -> (usize, u32, u32) {
+        (self.lobes, self.fit_grid, self.fit_steps)
+    }
+}
+
+/// Which values each knob takes (one knob varied at a time around [`Setting::paper`]).
+#[derive(Clone, Debug)]
+pub struct Knobs {
+    /// Lobe counts J.
+    pub lobes: Vec<usize>,
+    /// Quadrature intervals.
+    pub intervals: Vec<u32>,
+    /// Table sizes.
+    pub tables: Vec<(u32, u32)>,
+    /// lambda_phi modes (true: per node).
+    pub lambda_phi: Vec<bool>,
+    /// Fit-grid widths.
+    pub fit_grid: Vec<u32>,
+    /// Fit Adam steps.
+    pub fit_steps: Vec<u32>,
+    /// Settings with several knobs changed at once.
+    pub combined: Vec<Setting>,
+    /// Monte Carlo samples per pixel.
+    pub samples: Vec<u32>,
+}
+
+impl Knobs {
+    /// The full sweep.
+    pub fn full() -> Self {
+        let p = Setting::paper();
+        let with = |lobes, intervals, (table_width, table_height)| Setting {
+            lobes,
+            intervals,
+            table_width,
+            table_height,
+            ..p
+        };
+        Knobs {
+            lobes: vec![1, 2, 4, 8, 10, 16, 32, 64],
+            intervals: vec![1, 2, 4, 8, 16],
+            tables: vec![(32, 16), (64, 32), (128, 64), (256, 128)],
+            lambda_phi: vec![true, false],
+            fit_grid: vec![64, 128, 256],
+            fit_steps: vec![0, 50, 150, 400],
+            combined: vec![
+                with(4, 2, (64, 32)),
+                with(8, 2, (64, 32)),
+                with(16, 8, (128, 64)),
+                with(32, 8, (256, 128)),
+                with(64, 16, (256, 128)),
+            ],
+            samples: (0..=12).map(|k| 1u32 << k).collect(),
+        }
+    }
+
+    /// A small subset (`--quick`).
+    pub fn quick() -> Self {
+        Knobs {
+            lobes: vec![1, 4, 10],
+            intervals: vec![1, 4],
+            tables: vec![(64, 32), (128, 64)],
+            lambda_phi: vec![true, false],
+            fit_grid: vec![128],
+            fit_steps: vec![0, 150],
+            combined: Vec::new(),
+            samples: vec![1, 16, 256],
+        }
+    }
+
+    /// Every (knob, value, setting) of the sweep, the paper's setting in every knob's series.
+    pub fn points(&self) -> Vec<(String, String, Setting)> {
+        let p = Setting::paper();
+        let mut out = vec![("paper".to_string(), "paper".to_string(), p)];
+        for &v in &self.lobes {
+            out.push(("lobes".into(), v.to_string(), Setting { lobes: v, ..p }));
+        }
+        for &v in &self.intervals {
+            let s = Setting { intervals: v, ..p };
+            out.push(("intervals".into(), v.to_string(), s));
+        }
+        for &(w, h) in &self.tables {
+            let s = Setting {
+                table_width: w,
+                table_height: h,
+                ..p
+            };
+            out.push(("table".into(), format!("{w}x{h}"), s));
+        }
+        for &v in &self.lambda_phi {
+            let s = Setting {
+                lambda_phi_per_node: v,
+                ..p
+            };
+            let name = if v { "node" } else { "frozen" };
+            out.push(("lambda_phi".into(), name.into(), s));
+        }
+        for &v in &self.fit_grid {
+            out.push((
+                "fit_grid".into(),
+                v.to_string(),
+                Setting { fit_grid: v, ..p },
+            ));
+        }
+        for &v in &self.fit_steps {
+            let s = Setting { fit_steps: v, ..p };
+            out.push(("fit_steps".into(), v.to_string(), s));
+        }
+        for s in &self.combined {
+            let value = format!(
+                "J{} K{} {}x{}",
+                s.lobes, s.intervals, s.table_width, s.table_height
+            );
+            out.push(("combined".into(), value, *s));
+        }
+        out
+    }
+}
+
+/// How the sweep runs.
+#[derive(Clone, Debug)]
+pub struct SweepOptions {
+    /// Image size (the built-in sphere fills about 60% of it).
+    pub width: u32,
+    /// Image size.
+    pub height: u32,
+    /// Timed frames per point (at least 10).
+    pub frames: usize,
+    /// Untimed frames before them.
+    pub warmup: usize,
+    /// Box-average the map to this width for the reference, SG-reference and Monte Carlo
+    /// (None: every texel of the map, equation (1) exactly).
+    pub reference_width: Option<u32>,
+    /// The knobs' values.
+    pub knobs: Knobs,
+    /// Seed of the Monte Carlo streams.
+    pub seed: u32,
+}
+
+/// Medians of the timed frames of one point.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Timing {
+    /// GPU milliseconds of each pass (median over the frames).
+    pub pass_ms: Vec<(String, f64)>,
+    /// GPU milliseconds of the whole frame (median of the per-frame sums).
+    pub frame_ms: f64,
+    /// Host milliseconds from submit to fence (median).
+    pub wall_ms: f64,
+    /// Frames timed.
+    pub frames: usize,
+}
+
+/// One point of the sweep.
+#[derive(Clone, Debug, Serialize)]
+pub struct Point {
+    /// Environment map name.
+    pub map: String,
+    /// Fabric preset.
+    pub preset: String,
+    /// `sg` or `monte-carlo`.
+    pub method: String,
+    /// The knob this point varies (`paper`, `lobes`, ..., `samples` for Monte Carlo).
+    pub knob: String,
+    /// Its value.
+    pub value: String,
+    /// The SG setting (None for Monte Carlo).
+    pub setting: Option<Setting>,
+    /// Monte Carlo samples per pixel.
+    pub samples: Option<u32>,
+    /// Times.
+    pub timing: Timing,
+    /// Error against the reference.
+    pub error: ErrorStats,
+    /// Error of the fit: SG-reference against the reference (SG only).
+    pub fit_error: Option<ErrorStats>,
+    /// Error of the closed-form integration: SG against SG-reference (SG only).
+    pub integration_error: Option<ErrorStats>,
+}
+
+/// The ground truth of one (map, preset) case.
+#[derive(Clone, Debug, Serialize)]
+pub struct CaseReference {
+    /// Environment map name.
+    pub map: String,
+    /// Fabric preset.
+    pub preset: String,
+    /// Map size integrated.
+    pub map_size: (u32, u32),
+    /// Covered pixels.
+    pub covered_pixels: usize,
+    /// GPU milliseconds of the reference pass.
+    pub reference_ms: f64,
+    /// GPU nanoseconds per covered pixel and texel.
+    pub ns_per_pixel_texel: f64,
+}
+
+/// Everything the sweep measured.
+#[derive(Clone, Debug, Serialize)]
+pub struct Sweep {
+    /// Device and driver.
+    pub device: String,
+    /// Image size.
+    pub size: (u32, u32),
+    /// Timed frames per point.
+    pub frames: usize,
+    /// The cases' references.
+    pub references: Vec<CaseReference>,
+    /// The points.
+    pub points: Vec<Point>,
+}
+
+/// An SG setting's timing, image and lobes.
+type Measured = (Timing, Vec<[f32; 4]>, Vec<Lobe>);
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Medians of per-frame pass times.
+fn timing(frames: &[(Vec<(String, f64)>, f64)]) -> Timing {
+    let mut names: Vec<String> = Vec::new();
+    for (p, _) in frames {
+        for (n, _) in p {
+            if !names.contains(n) {
+                names.push(n.clone());
+            }
+        }
+    }
+    let pass_ms = names
+        .iter()
+        .map(|n| {
+            let mut v: Vec<f64> = frames
+                .iter()
+                .filter_map(|(p, _)| p.iter().find(|x| &x.0 == n).map(|x| x.1))
+                .collect();
+            (n.clone(), median(&mut v))
+        })
+        .collect();
+    let mut sums: Vec<f64> = frames
+        .iter()
+        .map(|(p, _)| p.iter().map(|x| x.1).sum())
+        .collect();
+    let mut wall: Vec<f64> = frames.iter().map(|(_, w)| *w).collect();
+    Timing {
+        pass_ms,
+        frame_ms: median(&mut sums),
+        wall_ms: median(&mut wall),
+        frames: frames.len(),
+    }
+}
+
+/// Runs the sweep over `maps` x `presets`; `progress(done, total, what)` after each step.
+pub fn run(
+    ctx: &Arc<Context>,
+    maps: &[(String, EnvMap)],
+    presets: &[(String, Fabric)],
+    options: &SweepOptions,
+    mut progress: impl FnMut(usize, usize, &str),
+) -> Result<Sweep> {
+    if options.frames < 10 {
+        return Err(Error::param(
+            "frames",
+            options.frames,
+            "the sweep times at least 10 frames per point",
+        ));
+    }
+    let (w, h) = (options.width, options.height);
+    let points = options.knobs.points();
+    let fits: Vec<(usize, u32, u32)> = {
+        let mut f: Vec<_> = points.iter().map(|p| p.2.fit_key()).collect();
+        f.sort();
+        f.dedup();
+        f
+    };
+    // Steps: per case, the reference, each distinct setting, each distinct fit's
+    // SG-reference, each sample count.
+    let mut distinct: Vec<String> = points.iter().map(|p| p.2.key()).collect();
+    distinct.sort();
+    distinct.dedup();
+    let per_case = 1 + distinct.len() + fits.len() + options.knobs.samples.len();
+    let total = per_case * maps.len() * presets.len();
+    let mut done = 0usize;
+    let camera = Camera::default_for(Shape::Sphere);
+    let mut out_points = Vec::new();
+    let mut references = Vec::new();
+    for (map_name, env) in maps {
+        let integrated = match options.reference_width {
+            Some(rw) if rw < env.width => env.downsample(rw),
+            _ => env.clone(),
+        };
+        for (preset_name, fabric) in presets {
+            let base = RenderSettings {
+                width: w,
+                height: h,
+                gbuffer: GBufferInput::Shape(Shape::Sphere, camera),
+                fabric: *fabric,
+                lobes: LobeSource::Fit(FitConfig::default()),
+                shade: ShadeConfig::default(),
+                table: TableConfig::default(),
+            };
+            let case = format!("{map_name} / {preset_name}");
+            progress(done, total, &format!("{case}: reference"));
+            let reference =
+                render_reference(ctx, &integrated, &base, ReferenceSource::Map, |_, _| {})?;
+            done += 1;
+            let ref_ms = reference
+                .pass_ms
+                .iter()
+                .find(|p| p.0 == "reference")
+                .map(|p| p.1)
+                .unwrap_or(0.0);
+            let covered = reference.rgba.iter().filter(|p| p[3] > 0.0).count();
+            let texels = integrated.width as f64 * integrated.height as f64;
+            references.push(CaseReference {
+                map: map_name.clone(),
+                preset: preset_name.clone(),
+                map_size: (integrated.width, integrated.height),
+                covered_pixels: covered,
+                reference_ms: ref_ms,
+                ns_per_pixel_texel: ref_ms * 1e6 / (covered.max(1) as f64 * texels),
+            });
+            // SG points, each distinct setting timed once.
+            let mut measured: HashMap<String, Measured> = HashMap::new();
+            let mut sg_refs: HashMap<(usize, u32, u32), Vec<[f32; 4]>> = HashMap::new();
+            for (knob, value, setting) in &points {
+                let key = setting.key();
+                if !measured.contains_key(&key) {
+                    progress(done, total, &format!("{case}: sg {knob} = {value}"));
+                    let settings = RenderSettings {
+                        lobes: LobeSource::Fit(setting.fit_config()),
+                        shade: ShadeConfig {
+                            intervals: setting.intervals,
+                            lambda_phi: if setting.lambda_phi_per_node {
+                                LambdaPhiMode::PerNode
+                            } else {
+                                LambdaPhiMode::Frozen
+                            },
+                            ..ShadeConfig::default()
+                        },
+                        table: TableConfig {
+                            lambda_samples: setting.table_width,
+                            u_samples: setting.table_height,
+                            ..TableConfig::default()
+                        },
+                        ..base.clone()
+                    };
+                    let mut renderer = Renderer::new(ctx, env, &settings)?;
+                    for _ in 0..=options.warmup {
+                        renderer.frame(fabric, FrameMode::Full)?;
+                    }
+                    let mut frames = Vec::with_capacity(options.frames);
+                    for _ in 0..options.frames {
+                        let t = renderer.frame(fabric, FrameMode::Full)?;
+                        frames.push((t.pass_ms, t.wall_s * 1e3));
+                    }
+                    let (lobes, _) = renderer.lobes()?;
+                    measured.insert(key.clone(), (timing(&frames), renderer.image()?, lobes));
+                    done += 1;
+                }
+                let fit_key = setting.fit_key();
+                if let std::collections::hash_map::Entry::Vacant(slot) = sg_refs.entry(fit_key) {
+                    progress(
+                        done,
+                        total,
+                        &format!("{case}: sg-reference J = {}", setting.lobes),
+                    );
+                    let lobes = measured[&key].2.clone();
+                    let settings = RenderSettings {
+                        lobes: LobeSource::Given(lobes),
+                        ..base.clone()
+                    };
+                    let r = render_reference(
+                        ctx,
+                        &integrated,
+                        &settings,
+                        ReferenceSource::Lobes,
+                        |_, _| {},
+                    )?;
+                    slot.insert(r.rgba);
+                    done += 1;
+                }
+                let (timing, image, _) = &measured[&key];
+                let sg_ref = &sg_refs[&fit_key];
+                out_points.push(Point {
+                    map: map_name.clone(),
+                    preset: preset_name.clone(),
+                    method: "sg".into(),
+                    knob: knob.clone(),
+                    value: value.clone(),
+                    setting: Some(*setting),
+                    samples: None,
+                    timing: timing.clone(),
+                    error: compare(image, &reference.rgba),
+                    fit_error: Some(compare(sg_ref, &reference.rgba)),
+                    integration_error: Some(compare(image, sg_ref)),
+                });
+            }
+            // Monte Carlo on the same G-buffer: a fresh random stream per frame; the error is
+            // the mean over the timed frames (each frame is one estimate).
+            let gbuffer = gbuffer_pass(ctx, &base)?;
+            {
+                let mut ts = crate::gpu::Timestamps::new(ctx, 1)?;
+                ctx.submit_and_wait(|cmd| {
+                    ts.reset(cmd);
+                    gbuffer.record(cmd, &mut ts);
+                    crate::gpu::pipeline::compute_barrier(ctx, cmd);
+                    Ok(())
+                })?;
+            }
+            let mut mc = MonteCarloPass::new(ctx, &gbuffer, &integrated)?;
+            for &n in &options.knobs.samples {
+                progress(done, total, &format!("{case}: monte carlo N = {n}"));
+                let mut stream = options.seed.wrapping_mul(7919);
+                for _ in 0..options.warmup {
+                    mc.run(fabric, n, stream)?;
+                    stream = stream.wrapping_add(1);
+                }
+                let mut frames = Vec::with_capacity(options.frames);
+                let mut errors = Vec::with_capacity(options.frames);
+                for _ in 0..options.frames {
+                    let start = std::time::Instant::now();
+                    let ms = mc.run(fabric, n, stream)?;
+                    let wall = start.elapsed().as_secs_f64() * 1e3;
+                    stream = stream.wrapping_add(1);
+                    frames.push((vec![("monte carlo".to_string(), ms)], wall));
+                    errors.push(compare(&mc.result()?, &reference.rgba));
+                }
+                let k = errors.len() as f64;
+                let error = ErrorStats {
+                    relative_rmse: errors.iter().map(|e| e.relative_rmse).sum::<f64>() / k,
+                    mean_relative: errors.iter().map(|e| e.mean_relative).sum::<f64>() / k,
+                    worst_1pct: errors.iter().map(|e| e.worst_1pct).sum::<f64>() / k,
+                };
+                out_points.push(Point {
+                    map: map_name.clone(),
+                    preset: preset_name.clone(),
+                    method: "monte-carlo".into(),
+                    knob: "samples".into(),
+                    value: n.to_string(),
+                    setting: None,
+                    samples: Some(n),
+                    timing: timing(&frames),
+                    error,
+                    fit_error: None,
+                    integration_error: None,
+                });
+                done += 1;
+            }
+        }
+    }
+    progress(total, total, "done");
+    Ok(Sweep {
+        device: ctx.describe(),
+        size: (w, h),
+        frames: options.frames,
+        references,
+        points: out_points,
+    })
+}
+
+/// Indices of the points on the Pareto front of (frame time, relative RMSE): no other point
+/// is both faster and more accurate. Sorted by time.
+pub fn pareto_front(points: &[&Point]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..points.len()).collect();
+    order.sort_by(|&a, &b| {
+        points[a]
+            .timing
+            .frame_ms
+            .total_cmp(&points[b].timing.frame_ms)
+            .then(
+                points[a]
+                    .error
+                    .relative_rmse
+                    .total_cmp(&points[b].error.relative_rmse),
+            )
+    });
+    let mut front = Vec::new();
+    let mut best = f64::INFINITY;
+    for i in order {
+        if points[i].error.relative_rmse < best {
+            best = points[i].error.relative_rmse;
+            front.push(i);
+        }
+    }
+    front
+}
+
+/// Monte Carlo's time (ms) to reach `target` relative RMSE, interpolated in log-log between
+/// the measured sample counts, or extrapolated along 1/sqrt(N) beyond the last (flagged).
+pub fn monte_carlo_time_to(points: &[&Point], target: f64) -> Option<(f64, bool)> {
+    let mut mc: Vec<(f64, f64)> = points
+        .iter()
+        .filter(|p| p.method == "monte-carlo" && p.error.relative_rmse > 0.0)
+        .map(|p| (p.timing.frame_ms.max(1e-6), p.error.relative_rmse))
+        .collect();
+    mc.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if mc.is_empty() || target.is_nan() || target <= 0.0 {
+        return None;
+    }
+    for pair in mc.windows(2) {
+        let ((t0, e0), (t1, e1)) = (pair[0], pair[1]);
+        if e0 >= target && e1 <= target && e0 > e1 {
+            let f = (e0.ln() - target.ln()) / (e0.ln() - e1.ln());
+            return Some(((t0.ln() + f * (t1.ln() - t0.ln())).exp(), false));
+        }
+    }
+    if mc[0].1 <= target {
+        return Some((mc[0].0, false));
+    }
+    // Beyond the last point: time grows as N, error falls as 1/sqrt(N), so time ~ 1/e^2.
+    let (t, e) = mc[mc.len() - 1];
+    Some((t * (e / target).powi(2), true))
+}
+
+/// Writes the points as CSV (one row per point; pass times as columns).
+pub fn write_csv(sweep: &Sweep, path: &std::path::Path) -> Result<()> {
+    let mut passes: Vec<String> = Vec::new();
+    for p in &sweep.points {
+        for (n, _) in &p.timing.pass_ms {
+            if !passes.contains(n) {
+                passes.push(n.clone());
+            }
+        }
+    }
+    let mut s = String::from(
+        "map,preset,method,knob,value,lobes,intervals,table,lambda_phi,fit_grid,fit_steps,samples,",
+    );
+    for n in &passes {
+        s.push_str(&format!("{}_ms,", n.replace(' ', "_")));
+    }
+    s.push_str(
+        "frame_ms,wall_ms,frames,rmse,mean_rel,worst_1pct,fit_rmse,fit_mean_rel,fit_worst_1pct,\
+         integration_rmse,integration_mean_rel,integration_worst_1pct\n",
+    );
+    let opt = |e: &Option<ErrorStats>| match e {
+        Some(e) => format!(
+            "{:.6e},{:.6e},{:.6e}",
+            e.relative_rmse, e.mean_relative, e.worst_1pct
+        ),
+        None => ",,".to_string(),
+    };
+    for p in &sweep.points {
+        let setting = match &p.setting {
+            Some(x) => format!(
+                "{},{},{}x{},{},{},{}",
+                x.lobes,
+                x.intervals,
+                x.table_width,
+                x.table_height,
+                if x.lambda_phi_per_node {
+                    "node"
+                } else {
+                    "frozen"
+                },
+                x.fit_grid,
+                x.fit_steps
+            ),
+            None => ",,,,,".to_string(),
+        };
+        s.push_str(&format!(
+            "{},{},{},{},\"{}\",{},{},",
+            p.map,
+            p.preset,
+            p.method,
+            p.knob,
+            p.value,
+            setting,
+            p.samples.map(|n| n.to_string()).unwrap_or_default()
+        ));
+        for n in &passes {
+            match p.timing.pass_ms.iter().find(|x| &x.0 == n) {
+                Some((_, ms)) => s.push_str(&format!("{ms:.4},")),
+                None => s.push(','),
+            }
+        }
+        s.push_str(&format!(
+            "{:.4},{:.4},{},{},{},{}\n",
+            p.timing.frame_ms,
+            p.timing.wall_ms,
+            p.timing.frames,
+            opt(&Some(p.error)),
+            opt(&p.fit_error),
+            opt(&p.integration_error)
+        ));
+    }
+    crate::output::write_atomically(path, s.as_bytes())
+}
+
+/// Writes the whole sweep as JSON.
+pub fn write_json(sweep: &Sweep, path: &std::path::Path) -> Result<()> {
+    let text = serde_json::to_string_pretty(sweep)
+        .map_err(|e| Error::file(path, format!("cannot serialise the sweep: {e}")))?;
+    crate::output::write_atomically(path, text.as_bytes())
+}
+
+/// A text summary: per case, the reference's cost, the paper's setting, the Pareto front,
+/// and what Monte Carlo needs to match the paper's setting.
+pub fn summary(sweep: &Sweep) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let _ = writeln!(s, "device: {}", sweep.device);
+    let _ = writeln!(
+        s,
+        "sphere {}x{}, medians of {} frames; errors are relative RMSE against the reference",
+        sweep.size.0, sweep.size.1, sweep.frames
+    );
+    for r in &sweep.references {
+        let pts: Vec<&Point> = sweep
+            .points
+            .iter()
+            .filter(|p| p.map == r.map && p.preset == r.preset)
+            .collect();
+        let sg: Vec<&Point> = pts.iter().copied().filter(|p| p.method == "sg").collect();
+        let _ = writeln!(
+            s,
+            "\n{} / {}: reference over {}x{} texels, {} covered pixels: {:.1} ms ({:.2} ns per pixel-texel)",
+            r.map, r.preset, r.map_size.0, r.map_size.1, r.covered_pixels, r.reference_ms,
+            r.ns_per_pixel_texel
+        );
+        let _ = writeln!(
+            s,
+            "  {:<12} {:<14} {:>10} {:>10} {:>9} {:>9} {:>9} {:>9}",
+            "knob", "value", "frame ms", "shade ms", "error", "fit", "integr.", "worst 1%"
+        );
+        let row = |s: &mut String, p: &Point| {
+            let shade = p
+                .timing
+                .pass_ms
+                .iter()
+                .find(|x| x.0 == "shade" || x.0 == "monte carlo")
+                .map(|x| x.1)
+                .unwrap_or(0.0);
+            let pct = |e: Option<ErrorStats>| match e {
+                Some(e) => format!("{:.2}%", 100.0 * e.relative_rmse),
+                None => "-".to_string(),
+            };
+            let _ = writeln!(
+                s,
+                "  {:<12} {:<14} {:>10.2} {:>10.2} {:>9} {:>9} {:>9} {:>8.2}%",
+                p.knob,
+                p.value,
+                p.timing.frame_ms,
+                shade,
+                pct(Some(p.error)),
+                pct(p.fit_error),
+                pct(p.integration_error),
+                100.0 * p.error.worst_1pct
+            );
+        };
+        let Some(paper) = sg.iter().find(|p| p.knob == "paper") else {
+            continue;
+        };
+        row(&mut s, paper);
+        let _ = writeln!(s, "  Pareto front (SG):");
+        for i in pareto_front(&sg) {
+            row(&mut s, sg[i]);
+        }
+        let ratio = r.reference_ms / paper.timing.frame_ms.max(1e-9);
+        let _ = writeln!(
+            s,
+            "  reference / SG frame at the paper's setting: {ratio:.0}x"
+        );
+        match monte_carlo_time_to(&pts, paper.error.relative_rmse) {
+            Some((t, extrapolated)) => {
+                let _ = writeln!(
+                    s,
+                    "  Monte Carlo reaches the paper setting's {:.2}% in {:.1} ms{}: {:.1}x the SG frame",
+                    100.0 * paper.error.relative_rmse,
+                    t,
+                    if extrapolated {
+                        " (extrapolated along 1/sqrt(N))"
+                    } else {
+                        ""
+                    },
+                    t / paper.timing.frame_ms.max(1e-9)
+                );
+            }
+            None => {
+                let _ = writeln!(s, "  Monte Carlo: no points");
+            }
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn px(v: f32) -> [f32; 4] {
+        [v, v, v, 1.0]
+    }
+
+    #[test]
+    fn identical_images_have_zero_error() {
+        let a = vec![px(1.0), px(2.0), [0.0, 0.0, 0.0, 0.0]];
+        assert_eq!(compare(&a, &a), ErrorStats::default());
+    }
+
+    #[test]
+    fn uniform_scale_gives_its_relative_error() {
+        let r: Vec<[f32; 4]> = (1..=200).map(|k| px(k as f32)).collect();
+        let t: Vec<[f32; 4]> = r
+            .iter()
+            .map(|p| [p[0] * 1.1, p[1] * 1.1, p[2] * 1.1, 1.0])
+            .collect();
+        let e = compare(&t, &r);
+        // The images are f32: 1.1 x k rounds at ~6e-8 relative per value.
+        assert!((e.relative_rmse - 0.1).abs() < 1e-5, "{e:?}");
+        assert!((e.mean_relative - 0.1).abs() < 1e-5, "{e:?}");
+        assert!((e.worst_1pct - 0.1).abs() < 1e-5, "{e:?}");
+    }
+
+    #[test]
+    fn background_is_ignored_and_worst_percentile_sees_outliers() {
+        let mut r: Vec<[f32; 4]> = (0..100).map(|_| px(1.0)).collect();
+        let mut t = r.clone();
+        for p in t.iter_mut().take(2) {
+            *p = px(3.0); // 2% of pixels off by 200%
+        }
+        r.push([5.0, 5.0, 5.0, 0.0]);
+        t.push([0.0, 0.0, 0.0, 0.0]);
+        let e = compare(&t, &r);
+        assert!((e.worst_1pct - 2.0).abs() < 1e-9, "{e:?}");
+        assert!((e.mean_relative - 0.04).abs() < 1e-9, "{e:?}");
+    }
+
+    fn point(ms: f64, err: f64, method: &str) -> Point {
+        Point {
+            map: "m".into(),
+            preset: "p".into(),
+            method: method.into(),
+            knob: "k".into(),
+            value: "v".into(),
+            setting: None,
+            samples: None,
+            timing: Timing {
+                frame_ms: ms,
+                ..Timing::default()
+            },
+            error: ErrorStats {
+                relative_rmse: err,
+                ..ErrorStats::default()
+            },
+            fit_error: None,
+            integration_error: None,
+        }
+    }
+
+    #[test]
+    fn pareto_front_keeps_only_undominated_points() {
+        let pts = [
+            point(1.0, 0.5, "sg"),
+            point(2.0, 0.6, "sg"),
+            point(3.0, 0.1, "sg"),
+            point(4.0, 0.2, "sg"),
+        ];
+        let refs: Vec<&Point> = pts.iter().collect();
+        assert_eq!(pareto_front(&refs), vec![0, 2]);
+    }
+
+    #[test]
+    fn monte_carlo_time_interpolates_and_extrapolates() {
+        let pts = [
+            point(1.0, 0.4, "monte-carlo"),
+            point(4.0, 0.2, "monte-carlo"),
+            point(16.0, 0.1, "monte-carlo"),
+        ];
+        let refs: Vec<&Point> = pts.iter().collect();
+        let (t, extrapolated) = monte_carlo_time_to(&refs, 0.2).unwrap();
+        assert!((t - 4.0).abs() < 1e-9 && !extrapolated);
+        let (t, _) = monte_carlo_time_to(&refs, 0.2 / 2f64.sqrt()).unwrap();
+        assert!((t - 8.0).abs() < 1e-6, "{t}");
+        let (t, extrapolated) = monte_carlo_time_to(&refs, 0.05).unwrap();
+        assert!((t - 64.0).abs() < 1e-6 && extrapolated, "{t}");
+    }
+}

@@ -1,0 +1,273 @@
+//! Monte Carlo pass (`glsl/monte_carlo.comp`): the baseline a user would pick instead of
+//! the SG method. Equation (1) of METHOD.md is estimated with N samples per pixel drawn from
+//! the environment map in proportion to `max(r, g, b) * omega` (importance sampling of the
+//! map), through an alias table built on the host in f64.
+//!
+//! Every sample is a texel centre, so the estimator is unbiased for exactly the sum the
+//! reference pass computes: its difference from the reference is pure sampling noise, with
+//! a standard deviation falling as `1/sqrt(N)`. Samples are split into chunks of about
+//! [`TERMS_PER_CHUNK`](super::reference::TERMS_PER_CHUNK) pixel-sample terms and at most
+//! [`MAX_LOOP_ITERATIONS`] samples per submission.
+
+use std::sync::Arc;
+
+use ash::vk;
+use gpu_allocator::MemoryLocation;
+
+use super::gbuffer::GBufferPass;
+use super::reference::TERMS_PER_CHUNK;
+use super::{groups, spirv, workgroup_2d_constants, MAX_LOOP_ITERATIONS, WORKGROUP_2D};
+use crate::envmap::EnvMap;
+use crate::error::{Error, Result};
+use crate::fabric::Fabric;
+use crate::gpu::pipeline::{compute_barrier, Resource};
+use crate::gpu::{Binding, Buffer, ComputePipeline, Context, Timestamps};
+use crate::layouts::{MonteCarloParams, MonteCarloTexel, ReferenceAccum};
+
+/// Largest sample count per pixel accepted.
+pub const MAX_SAMPLES: u32 = 1 << 20;
+
+/// The alias table of `env`: texel `k` is drawn with probability `p_k = w_k / W`, where
+/// `w_k = max(L_k) omega_k` and `W = sum w_k`; its estimator weight is `L_k omega_k / p_k`.
+/// Returns the slots and `W` (0 for a black map, whose slots all weigh 0).
+pub fn alias_table(env: &EnvMap) -> (Vec<MonteCarloTexel>, f64) {
+    let (w, h) = (env.width, env.height);
+    let n = (w * h) as usize;
+    let mut weights = Vec::with_capacity(n);
+    let mut slots = Vec::with_capacity(n);
+    for j in 0..h {
+        let omega = EnvMap::solid_angle(w, h, j);
+        for i in 0..w {
+            let l = env.texel(i, j).map(|x| x.max(0.0) as f64);
+            let d = EnvMap::direction(w, h, i, j);
+            weights.push(l[0].max(l[1]).max(l[2]) * omega);
+            slots.push((l, d));
+        }
+    }
+    let total: f64 = weights.iter().sum();
+    let mut out: Vec<MonteCarloTexel> = slots
+        .iter()
+        .zip(&weights)
+        .enumerate()
+        .map(|(k, ((l, d), &wk))| {
+            let m = l[0].max(l[1]).max(l[2]);
+            // L omega / p = L omega W / (max(L) omega) = (L / max(L)) W.
+            let weight = if wk > 0.0 {
+                [l[0] / m * total, l[1] / m * total, l[2] / m * total]
+            } else {
+                [0.0; 3]
+            };
+            MonteCarloTexel {
+                direction_keep: [d[0] as f32, d[1] as f32, d[2] as f32, 1.0],
+                weight: [weight[0] as f32, weight[1] as f32, weight[2] as f32, 0.0],
+                alias: [k as u32, 0, 0, 0],
+            }
+        })
+        .collect();
+    if total <= 0.0 {
+        return (out, 0.0);
+    }
+    // Vose's method: slots whose scaled probability is below 1 borrow the rest from one
+    // above 1.
+    let mut q: Vec<f64> = weights.iter().map(|wk| wk * n as f64 / total).collect();
+    let (mut small, mut large): (Vec<usize>, Vec<usize>) = (0..n).partition(|&k| q[k] < 1.0);
+    while let (Some(&s), Some(&l)) = (small.last(), large.last()) {
+        small.pop();
+        out[s].direction_keep[3] = q[s] as f32;
+        out[s].alias[0] = l as u32;
+        q[l] -= 1.0 - q[s];
+        if q[l] < 1.0 {
+            large.pop();
+            small.push(l);
+        }
+    }
+    // What is left is 1 up to rounding.
+    for k in small.into_iter().chain(large) {
+        out[k].direction_keep[3] = 1.0;
+        out[k].alias[0] = k as u32;
+    }
+    (out, total)
+}
+
+/// The Monte Carlo pipeline, the alias table and the accumulator.
+pub struct MonteCarloPass {
+    ctx: Arc<Context>,
+    pipeline: ComputePipeline,
+    accum: Buffer,
+    _texels: Buffer,
+    width: u32,
+    height: u32,
+    slots: u32,
+}
+
+impl MonteCarloPass {
+    /// Prepares the estimation of equation (1) over `env` for `gbuffer`.
+    pub fn new(ctx: &Arc<Context>, gbuffer: &GBufferPass, env: &EnvMap) -> Result<Self> {
+        let (table, _) = alias_table(env);
+        let texels = Buffer::with_data(
+            ctx,
+            "monte carlo alias table",
+            &table,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+        )?;
+        let n = gbuffer.width as u64 * gbuffer.height as u64;
+        let accum = Buffer::new(
+            ctx,
+            "monte carlo accumulator",
+            n * std::mem::size_of::<ReferenceAccum>() as u64,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            MemoryLocation::GpuToCpu,
+        )?;
+        let pipeline = ComputePipeline::new(
+            ctx,
+            "monte carlo",
+            spirv::MONTE_CARLO,
+            &[
+                Binding::StorageBuffer,
+                Binding::StorageBuffer,
+                Binding::StorageBuffer,
+            ],
+            std::mem::size_of::<MonteCarloParams>() as u32,
+            &workgroup_2d_constants(),
+        )?;
+        pipeline.bind(&[
+            Resource::Buffer(&gbuffer.buffer),
+            Resource::Buffer(&texels),
+            Resource::Buffer(&accum),
+        ])?;
+        Ok(MonteCarloPass {
+            ctx: ctx.clone(),
+            pipeline,
+            accum,
+            _texels: texels,
+            width: gbuffer.width,
+            height: gbuffer.height,
+            slots: table.len() as u32,
+        })
+    }
+
+    /// Estimates with `samples` per pixel (random stream `seed`), replacing any earlier
+    /// estimate; returns the GPU milliseconds summed over the chunks.
+    pub fn run(&mut self, fabric: &Fabric, samples: u32, seed: u32) -> Result<f64> {
+        if !(1..=MAX_SAMPLES).contains(&samples) {
+            return Err(Error::param(
+                "samples",
+                samples,
+                format!("must lie in 1..={MAX_SAMPLES}"),
+            ));
+        }
+        fabric.validate()?;
+        let n = (self.width * self.height) as usize;
+        self.accum
+            .write(bytemuck::cast_slice(&vec![ReferenceAccum::default(); n]))?;
+        let pixels = (self.width as u64 * self.height as u64).max(1);
+        // Each invocation loops over the chunk's samples: at most MAX_LOOP_ITERATIONS.
+        let chunk =
+            (TERMS_PER_CHUNK / pixels).clamp(1, samples.min(MAX_LOOP_ITERATIONS) as u64) as u32;
+        let (albedo_kd, fabric_params) = fabric.gpu_params();
+        let mut timestamps = Timestamps::new(&self.ctx, 1)?;
+        let mut gpu_ms = 0.0;
+        let mut first = 0u32;
+        while first < samples {
+            let count = chunk.min(samples - first);
+            let params = MonteCarloParams {
+                albedo_kd,
+                fabric: fabric_params,
+                dims: [self.width, self.height, self.slots, seed],
+                samples: [first, count, samples, 0],
+            };
+            self.ctx.submit_and_wait(|cmd| {
+                timestamps.reset(cmd);
+                timestamps.begin(cmd, "monte carlo");
+                self.pipeline.dispatch(
+                    cmd,
+                    [
+                        groups(self.width, WORKGROUP_2D[0]),
+                        groups(self.height, WORKGROUP_2D[1]),
+                        1,
+                    ],
+                    bytemuck::bytes_of(&params),
+                );
+                timestamps.end(cmd);
+                compute_barrier(&self.ctx, cmd);
+                Ok(())
+            })?;
+            gpu_ms += timestamps.read()?.first().map(|t| t.1).unwrap_or(0.0);
+            first += count;
+        }
+        Ok(gpu_ms)
+    }
+
+    /// The estimated radiance, RGBA with A = 1 where covered.
+    pub fn result(&self) -> Result<Vec<[f32; 4]>> {
+        let accum: Vec<ReferenceAccum> = self.accum.read()?;
+        Ok(accum
+            .iter()
+            .take((self.width * self.height) as usize)
+            .map(|a| a.sum)
+            .collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn map(texels: Vec<[f32; 3]>, w: u32, h: u32) -> EnvMap {
+        let mut env = EnvMap::constant(w, h, [0.0; 3]);
+        env.texels = texels;
+        env
+    }
+
+    /// The probability the table gives each texel: (keep_k + sum of (1 - keep_s) over the
+    /// slots aliasing k) / n.
+    fn probabilities(table: &[MonteCarloTexel]) -> Vec<f64> {
+        let n = table.len() as f64;
+        let mut p = vec![0.0; table.len()];
+        for (s, t) in table.iter().enumerate() {
+            let keep = t.direction_keep[3] as f64;
+            p[s] += keep / n;
+            p[t.alias[0] as usize] += (1.0 - keep) / n;
+        }
+        p
+    }
+
+    #[test]
+    fn alias_probabilities_follow_max_rgb_times_solid_angle() {
+        let (w, h) = (16, 8);
+        let texels: Vec<[f32; 3]> = (0..w * h)
+            .map(|k| {
+                let x = ((k * 7919) % 97) as f32;
+                if k % 5 == 0 {
+                    [0.0; 3]
+                } else {
+                    [x, 0.5 * x, (k % 3) as f32]
+                }
+            })
+            .collect();
+        let env = map(texels, w, h);
+        let (table, total) = alias_table(&env);
+        let p = probabilities(&table);
+        for j in 0..h {
+            let omega = EnvMap::solid_angle(w, h, j);
+            for i in 0..w {
+                let k = (j * w + i) as usize;
+                let l = env.texel(i, j);
+                let want = l[0].max(l[1]).max(l[2]) as f64 * omega / total;
+                assert!((p[k] - want).abs() < 1e-6, "texel {k}: {} vs {want}", p[k]);
+                // The estimator weight times p is L omega, the texel's term.
+                for (w, l) in table[k].weight.iter().zip(l) {
+                    let term = *w as f64 * want;
+                    let exact = l as f64 * omega;
+                    assert!((term - exact).abs() <= 1e-5 * exact.max(1e-30) + 1e-12);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn black_map_has_zero_total() {
+        let (_, total) = alias_table(&map(vec![[0.0; 3]; 8], 4, 2));
+        assert_eq!(total, 0.0);
+    }
+}

@@ -1,0 +1,291 @@
+//! PNG plots of an accuracy sweep ([`crate::accuracy`]): error against time with the Pareto
+//! front and the Monte Carlo baseline, and error against each knob.
+
+use std::path::{Path, PathBuf};
+
+use plotters::prelude::*;
+
+use crate::accuracy::{pareto_front, Point, Sweep};
+use crate::error::{Error, Result};
+
+const FONT: &str = "sans-serif";
+const SIZE: (u32, u32) = (1200, 900);
+
+fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // The bundled DejaVu Sans is a valid font; a failure would only lose the labels.
+        let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
+    });
+}
+
+fn plot_error(path: &Path, e: impl std::fmt::Display) -> Error {
+    Error::file(path, format!("cannot draw the plot: {e}"))
+}
+
+/// Encodes RGB8 pixels of [`SIZE`] as PNG and writes them atomically.
+fn save_png(path: &Path, pixels: Vec<u8>) -> Result<()> {
+    let image = image::RgbImage::from_raw(SIZE.0, SIZE.1, pixels)
+        .ok_or_else(|| plot_error(path, "pixel buffer of the wrong size"))?;
+    let mut png = Vec::new();
+    image
+        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .map_err(|e| plot_error(path, e))?;
+    crate::output::write_atomically(path, &png)
+}
+
+/// The (map, preset) cases of a sweep, in order.
+fn cases(sweep: &Sweep) -> Vec<(String, String)> {
+    let mut out: Vec<(String, String)> = Vec::new();
+    for p in &sweep.points {
+        let c = (p.map.clone(), p.preset.clone());
+        if !out.contains(&c) {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// A grid of panels, one per case.
+fn panels<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    n: usize,
+) -> Vec<DrawingArea<DB, plotters::coord::Shift>> {
+    let cols = if n > 1 { 2 } else { 1 };
+    let rows = n.div_ceil(cols).max(1);
+    root.split_evenly((rows, cols))
+}
+
+/// Bounds of positive values in log space, padded.
+fn log_range(v: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
+    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    for x in v.filter(|x| *x > 0.0 && x.is_finite()) {
+        lo = lo.min(x);
+        hi = hi.max(x);
+    }
+    if !lo.is_finite() {
+        return 1e-3..1.0;
+    }
+    if hi <= lo {
+        hi = lo * 10.0;
+    }
+    lo / 1.5..hi * 1.5
+}
+
+/// Error (relative RMSE against the reference) against GPU frame time: every SG setting,
+/// the SG Pareto front, and Monte Carlo at each sample count; one panel per case.
+pub fn pareto(sweep: &Sweep, path: &Path) -> Result<()> {
+    register_font();
+    let mut pixels = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
+        let cases = cases(sweep);
+        for (area, (map, preset)) in panels(&root, cases.len()).iter().zip(&cases) {
+            let pts: Vec<&Point> = sweep
+                .points
+                .iter()
+                .filter(|p| &p.map == map && &p.preset == preset)
+                .collect();
+            let sg: Vec<&Point> = pts.iter().copied().filter(|p| p.method == "sg").collect();
+            let mc: Vec<&Point> = pts
+                .iter()
+                .copied()
+                .filter(|p| p.method == "monte-carlo")
+                .collect();
+            let xr = log_range(pts.iter().map(|p| p.timing.frame_ms));
+            let yr = log_range(pts.iter().map(|p| p.error.relative_rmse));
+            let mut chart = ChartBuilder::on(area)
+                .caption(format!("{map} / {preset}"), (FONT, 22))
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(60)
+                .build_cartesian_2d(xr.log_scale(), yr.log_scale())
+                .map_err(|e| plot_error(path, e))?;
+            chart
+                .configure_mesh()
+                .x_desc("GPU frame time (ms)")
+                .y_desc("relative RMSE vs reference")
+                .label_style((FONT, 14))
+                .draw()
+                .map_err(|e| plot_error(path, e))?;
+            chart
+                .draw_series(sg.iter().map(|p| {
+                    Circle::new(
+                        (p.timing.frame_ms, p.error.relative_rmse),
+                        4,
+                        BLUE.mix(0.6).filled(),
+                    )
+                }))
+                .map_err(|e| plot_error(path, e))?
+                .label("SG settings")
+                .legend(|(x, y)| Circle::new((x, y), 4, BLUE.filled()));
+            let front: Vec<(f64, f64)> = pareto_front(&sg)
+                .into_iter()
+                .map(|i| (sg[i].timing.frame_ms, sg[i].error.relative_rmse))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(front, BLUE.stroke_width(2)))
+                .map_err(|e| plot_error(path, e))?
+                .label("SG Pareto front")
+                .legend(|(x, y)| PathElement::new(vec![(x - 10, y), (x + 10, y)], BLUE));
+            if let Some(paper) = sg.iter().find(|p| p.knob == "paper") {
+                chart
+                    .draw_series(std::iter::once(Cross::new(
+                        (paper.timing.frame_ms, paper.error.relative_rmse),
+                        8,
+                        BLACK.stroke_width(2),
+                    )))
+                    .map_err(|e| plot_error(path, e))?
+                    .label("paper's setting (J 10, K 4, 128x64)")
+                    .legend(|(x, y)| Cross::new((x, y), 6, BLACK));
+            }
+            let mut mc_line: Vec<(f64, f64)> = mc
+                .iter()
+                .map(|p| (p.timing.frame_ms, p.error.relative_rmse))
+                .collect();
+            mc_line.sort_by(|a, b| a.0.total_cmp(&b.0));
+            chart
+                .draw_series(LineSeries::new(mc_line.clone(), RED.stroke_width(2)))
+                .map_err(|e| plot_error(path, e))?
+                .label("Monte Carlo, N = 1..")
+                .legend(|(x, y)| PathElement::new(vec![(x - 10, y), (x + 10, y)], RED));
+            chart
+                .draw_series(
+                    mc_line
+                        .iter()
+                        .map(|&(x, y)| TriangleMarker::new((x, y), 5, RED.filled())),
+                )
+                .map_err(|e| plot_error(path, e))?;
+            chart
+                .configure_series_labels()
+                .label_font((FONT, 14))
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .position(SeriesLabelPosition::UpperRight)
+                .draw()
+                .map_err(|e| plot_error(path, e))?;
+        }
+        root.present().map_err(|e| plot_error(path, e))?;
+    }
+    save_png(path, pixels)
+}
+
+/// Error against one knob's values (total, fit and integration error), one panel per case.
+pub fn knob(sweep: &Sweep, knob: &str, path: &Path) -> Result<()> {
+    register_font();
+    let mut pixels = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
+        let cases = cases(sweep);
+        for (area, (map, preset)) in panels(&root, cases.len()).iter().zip(&cases) {
+            let pts: Vec<&Point> = sweep
+                .points
+                .iter()
+                .filter(|p| &p.map == map && &p.preset == preset && p.knob == knob)
+                .collect();
+            if pts.is_empty() {
+                continue;
+            }
+            let labels: Vec<String> = pts.iter().map(|p| p.value.clone()).collect();
+            let series: [(&str, RGBColor, Vec<Option<f64>>); 3] = [
+                (
+                    "total (SG vs reference)",
+                    BLACK,
+                    pts.iter().map(|p| Some(p.error.relative_rmse)).collect(),
+                ),
+                (
+                    "fit (SG-reference vs reference)",
+                    BLUE,
+                    pts.iter()
+                        .map(|p| p.fit_error.map(|e| e.relative_rmse))
+                        .collect(),
+                ),
+                (
+                    "integration (SG vs SG-reference)",
+                    RED,
+                    pts.iter()
+                        .map(|p| p.integration_error.map(|e| e.relative_rmse))
+                        .collect(),
+                ),
+            ];
+            let yr = log_range(series.iter().flat_map(|s| s.2.iter().flatten().copied()));
+            let n = pts.len();
+            let mut chart = ChartBuilder::on(area)
+                .caption(format!("{map} / {preset}: {knob}"), (FONT, 22))
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(60)
+                .build_cartesian_2d(-0.5f64..(n as f64 - 0.5), yr.log_scale())
+                .map_err(|e| plot_error(path, e))?;
+            let formatter = |x: &f64| {
+                let i = x.round();
+                if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < labels.len() {
+                    labels[i as usize].clone()
+                } else {
+                    String::new()
+                }
+            };
+            chart
+                .configure_mesh()
+                .x_desc(knob)
+                .y_desc("relative RMSE")
+                .x_labels(n.max(2) * 4)
+                .x_label_formatter(&formatter)
+                .label_style((FONT, 14))
+                .draw()
+                .map_err(|e| plot_error(path, e))?;
+            for (name, color, values) in &series {
+                let line: Vec<(f64, f64)> = values
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, v)| v.filter(|v| *v > 0.0).map(|v| (i as f64, v)))
+                    .collect();
+                if line.is_empty() {
+                    continue;
+                }
+                let c = *color;
+                chart
+                    .draw_series(LineSeries::new(line.clone(), c.stroke_width(2)))
+                    .map_err(|e| plot_error(path, e))?
+                    .label(*name)
+                    .legend(move |(x, y)| PathElement::new(vec![(x - 10, y), (x + 10, y)], c));
+                chart
+                    .draw_series(line.iter().map(|&p| Circle::new(p, 4, c.filled())))
+                    .map_err(|e| plot_error(path, e))?;
+            }
+            chart
+                .configure_series_labels()
+                .label_font((FONT, 14))
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .position(SeriesLabelPosition::UpperRight)
+                .draw()
+                .map_err(|e| plot_error(path, e))?;
+        }
+        root.present().map_err(|e| plot_error(path, e))?;
+    }
+    save_png(path, pixels)
+}
+
+/// Writes `pareto.png` and one `knob-<name>.png` per knob of the sweep into `dir`;
+/// returns the files written.
+pub fn all(sweep: &Sweep, dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut written = Vec::new();
+    let p = dir.join("pareto.png");
+    pareto(sweep, &p)?;
+    written.push(p);
+    let mut knobs: Vec<String> = Vec::new();
+    for p in &sweep.points {
+        if p.knob != "paper" && !knobs.contains(&p.knob) {
+            knobs.push(p.knob.clone());
+        }
+    }
+    for k in knobs {
+        let p = dir.join(format!("knob-{k}.png"));
+        knob(sweep, &k, &p)?;
+        written.push(p);
+    }
+    Ok(written)
+}

@@ -1,0 +1,145 @@
+//! Convergence of the SG method's two errors, each against the GPU reference pass on the
+//! built-in sphere: the fit's error (SG-reference vs reference) falls as the lobe count grows
+//! on a smooth map, and the closed form's error (SG vs SG-reference with the same lobes)
+//! falls as the quadrature intervals grow.
+
+mod common;
+
+use std::path::PathBuf;
+
+use sgcloth::accuracy::compare;
+use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
+use sgcloth::fabric::Fabric;
+use sgcloth::passes::azimuthal_table::TableConfig;
+use sgcloth::passes::gbuffer::{Camera, Shape};
+use sgcloth::passes::reference::ReferenceSource;
+use sgcloth::passes::sg_fit::FitConfig;
+use sgcloth::passes::shade::ShadeConfig;
+use sgcloth::render::{render, render_reference, GBufferInput, LobeSource, RenderSettings};
+
+fn sphere(size: u32, fabric: Fabric, lobes: LobeSource, intervals: u32) -> RenderSettings {
+    RenderSettings {
+        width: size,
+        height: size,
+        gbuffer: GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
+        fabric,
+        lobes,
+        shade: ShadeConfig {
+            intervals,
+            ..ShadeConfig::default()
+        },
+        table: TableConfig::default(),
+    }
+}
+
+/// A smooth map that is not a sum of SGs: a sky gradient, a broad cosine-power "sun"
+/// (max(0, w.s)^12), a warm horizon band and a blue tint varying with azimuth.
+fn smooth_map(width: u32, height: u32) -> EnvMap {
+    let mut env = EnvMap::constant(width, height, [0.0; 3]);
+    let s = [0.48, 0.6, -0.64];
+    for j in 0..height {
+        for i in 0..width {
+            let d = EnvMap::direction(width, height, i, j);
+            let sun = (d[0] * s[0] + d[1] * s[1] + d[2] * s[2]).max(0.0).powi(12);
+            let sky = 0.4 + 0.6 * d[1].max(0.0);
+            let band = (-(d[1] / 0.25).powi(2)).exp();
+            let tint = 0.5 + 0.5 * d[0];
+            env.texels[(j * width + i) as usize] = [
+                (sky * 0.6 + 3.0 * sun + 0.8 * band) as f32,
+                (sky * 0.7 + 2.6 * sun + 0.5 * band) as f32,
+                (sky * (0.8 + 0.4 * tint) + 2.0 * sun + 0.2 * band) as f32,
+            ];
+        }
+    }
+    env
+}
+
+#[test]
+fn fit_error_falls_as_lobe_count_grows_on_a_smooth_map() {
+    let env = smooth_map(256, 128);
+    let fabric = Fabric::linen_plain();
+    let errors: Vec<(usize, f64)> = common::with_gpu(|ctx| {
+        let base = sphere(24, fabric, LobeSource::Fit(FitConfig::default()), 4);
+        let reference =
+            render_reference(ctx, &env, &base, ReferenceSource::Map, |_, _| {}).expect("reference");
+        [1usize, 2, 4, 8, 16]
+            .iter()
+            .map(|&j| {
+                let settings = RenderSettings {
+                    lobes: LobeSource::Fit(FitConfig {
+                        lobes: j,
+                        ..FitConfig::default()
+                    }),
+                    ..base.clone()
+                };
+                let sg_ref =
+                    render_reference(ctx, &env, &settings, ReferenceSource::Lobes, |_, _| {})
+                        .expect("sg-reference");
+                (j, compare(&sg_ref.rgba, &reference.rgba).relative_rmse)
+            })
+            .collect()
+    });
+    println!("fit error (SG-reference vs reference) by lobe count: {errors:?}");
+    for w in errors.windows(2) {
+        assert!(
+            w[1].1 <= w[0].1 * 1.05,
+            "more lobes must not fit worse: {:?} -> {:?}",
+            w[0],
+            w[1]
+        );
+    }
+    let (first, last) = (errors[0].1, errors[errors.len() - 1].1);
+    assert!(
+        last < 0.25 * first,
+        "16 lobes should cut the error of 1 by 4x or more: {first} -> {last}"
+    );
+}
+
+#[test]
+fn integration_error_falls_as_intervals_grow() {
+    // Lobes fitted to the bundled map (a sun included); the SG-reference integrates them over
+    // a 1024 x 512 grid of directions (0.35 degree texels), finer than the narrowest lobe.
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/envmaps/sunrise.exr");
+    let env = envmap::load(&path, NonFinitePolicy::Error).expect("bundled map");
+    let grid = EnvMap::constant(1024, 512, [0.0; 3]);
+    for (name, fabric) in [
+        ("linen", Fabric::linen_plain()),
+        ("satin", Fabric::satin_charmeuse()),
+    ] {
+        let errors: Vec<(u32, f64)> = common::with_gpu(|ctx| {
+            let (fit, _) = sgcloth::render::fit(ctx, &env, FitConfig::default()).expect("fit");
+            let lobes = LobeSource::Given(fit.lobes);
+            let base = sphere(20, fabric, lobes, 4);
+            let sg_ref = render_reference(ctx, &grid, &base, ReferenceSource::Lobes, |_, _| {})
+                .expect("sg-reference");
+            [1u32, 2, 4, 8, 16]
+                .iter()
+                .map(|&k| {
+                    let settings = RenderSettings {
+                        shade: ShadeConfig {
+                            intervals: k,
+                            ..ShadeConfig::default()
+                        },
+                        ..base.clone()
+                    };
+                    let out = render(ctx, &grid, &settings).expect("sg render");
+                    (k, compare(&out.rgba, &sg_ref.rgba).relative_rmse)
+                })
+                .collect()
+        });
+        println!("{name}: integration error (SG vs SG-reference) by intervals: {errors:?}");
+        for w in errors.windows(2) {
+            assert!(
+                w[1].1 <= w[0].1 * 1.05,
+                "more intervals must not integrate worse: {:?} -> {:?}",
+                w[0],
+                w[1]
+            );
+        }
+        let (first, last) = (errors[0].1, errors[errors.len() - 1].1);
+        assert!(
+            last < 0.5 * first,
+            "16 intervals should halve the error of 1 or better: {first} -> {last}"
+        );
+    }
+}

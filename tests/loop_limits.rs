@@ -1,0 +1,238 @@
+//! Work sized to lavapipe's loop limit (`passes::MAX_LOOP_ITERATIONS`): lavapipe ends every
+//! loop of an invocation once 65535 loop iterations have run in it, all loops together, so a
+//! pass that loops longer silently drops work. Each case here runs a pass at the largest
+//! size it accepts and checks that no work was dropped.
+
+mod common;
+
+use std::path::PathBuf;
+
+use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
+use sgcloth::fabric::Fabric;
+use sgcloth::gpu::Timestamps;
+use sgcloth::layouts::GpuGBufferTexel;
+use sgcloth::passes::azimuthal_table::TableConfig;
+use sgcloth::passes::reference::ReferenceSource;
+use sgcloth::passes::sg_fit::{FitConfig, SgFit, MAX_GRID_WIDTH};
+use sgcloth::passes::shade::{ShadeConfig, MAX_INTERVALS};
+use sgcloth::reference::integrate::{brute_force_env_terms, EnvDirections};
+use sgcloth::reference::model::FibreFrame;
+use sgcloth::render::{
+    fit_source, render, render_monte_carlo, render_reference, upload_environment, GBufferInput,
+    LobeSource, RenderSettings,
+};
+use sgcloth::sg::{Lobe, MAX_LOBES};
+
+fn sunrise() -> EnvMap {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/envmaps/sunrise.exr");
+    envmap::load(&path, NonFinitePolicy::Error).expect("bundled map")
+}
+
+/// Two shaded points, f32-exact: one facing the camera, one grazing.
+fn points() -> Vec<([f64; 3], [f64; 3], [f64; 3])> {
+    let r = |v: [f64; 3]| common::unit(v).map(|x| x as f32 as f64);
+    vec![
+        (r([0.0, 1.0, 0.2]), r([0.0, 0.2, 1.0]), r([0.1, 0.1, 1.0])),
+        (r([1.0, 0.3, 0.0]), r([0.0, 0.0, 1.0]), r([0.9, 0.0, 0.3])),
+    ]
+}
+
+fn texels(points: &[([f64; 3], [f64; 3], [f64; 3])]) -> Vec<GpuGBufferTexel> {
+    let f = |v: [f64; 3], w: f32| [v[0] as f32, v[1] as f32, v[2] as f32, w];
+    points
+        .iter()
+        .map(|(t, n, v)| GpuGBufferTexel {
+            normal_coverage: f(*n, 1.0),
+            tangent: f(*t, 0.0),
+            view: f(*v, 0.0),
+        })
+        .collect()
+}
+
+fn settings(
+    points: &[([f64; 3], [f64; 3], [f64; 3])],
+    fabric: Fabric,
+    lobes: LobeSource,
+) -> RenderSettings {
+    RenderSettings {
+        width: points.len() as u32,
+        height: 1,
+        gbuffer: GBufferInput::Texels(texels(points)),
+        fabric,
+        lobes,
+        shade: ShadeConfig::default(),
+        table: TableConfig::default(),
+    }
+}
+
+#[test]
+fn reference_and_monte_carlo_integrate_every_texel_of_a_full_size_map() {
+    // Two pixels over 1024 x 512 texels: one chunk would be 524288 texels per invocation.
+    let env = sunrise();
+    let pts = points();
+    let fabric = Fabric::linen_plain();
+    let s = settings(&pts, fabric, LobeSource::Given(Vec::new()));
+    let dirs = EnvDirections::new(env.width, env.height);
+    let want: Vec<[f64; 3]> = pts
+        .iter()
+        .map(|(t, n, v)| {
+            let frame = FibreFrame::new(*t, *n).expect("frame");
+            brute_force_env_terms(&dirs, &env, &fabric, &frame, *v).total()
+        })
+        .collect();
+    let (reference, mc) = common::with_gpu(|ctx| {
+        let r = render_reference(ctx, &env, &s, ReferenceSource::Map, |_, _| {}).expect("ref");
+        // 2^18 samples per pixel: eight chunks of MAX_LOOP_ITERATIONS.
+        let m = render_monte_carlo(ctx, &env, &s, 1 << 18, 3).expect("monte carlo");
+        (r.rgba, m.rgba)
+    });
+    for (i, w) in want.iter().enumerate() {
+        for c in 0..3 {
+            let e = (reference[i][c] as f64 - w[c]).abs() / w[c];
+            assert!(
+                e < 1e-4,
+                "pixel {i} channel {c}: reference {} vs f64 {}",
+                reference[i][c],
+                w[c]
+            );
+            // Monte Carlo: 262144 samples; its noise is well under 5% here.
+            let e = (mc[i][c] as f64 - w[c]).abs() / w[c];
+            assert!(
+                e < 0.05,
+                "pixel {i} channel {c}: monte carlo {} vs {}",
+                mc[i][c],
+                w[c]
+            );
+        }
+    }
+}
+
+#[test]
+fn shading_evaluates_every_lobe_at_the_most_lobes_and_intervals() {
+    // MAX_LOBES copies of one lobe, each 1/MAX_LOBES of its amplitude, shade like the lobe
+    // itself; sharp enough that lambda_phi passes the table (the Gauss-Hermite branch).
+    let pts = points();
+    let one = Lobe {
+        axis: common::unit([0.3, 0.2, 1.0]),
+        sharpness: 5e4,
+        amplitude: [64.0, 32.0, 16.0],
+    };
+    let broad = Lobe {
+        axis: common::unit([-0.5, 0.8, 0.3]),
+        sharpness: 2.0,
+        amplitude: [2.0, 2.0, 2.0],
+    };
+    let split = |l: &Lobe, k: usize| -> Vec<Lobe> {
+        vec![
+            Lobe {
+                amplitude: l.amplitude.map(|a| a / k as f64),
+                ..*l
+            };
+            k
+        ]
+    };
+    let env = EnvMap::constant(2, 1, [0.0; 3]);
+    for fabric in [Fabric::linen_plain(), Fabric::satin_charmeuse()] {
+        for lobe in [one, broad] {
+            let (whole, parts) = common::with_gpu(|ctx| {
+                let mut s = settings(&pts, fabric, LobeSource::Given(vec![lobe]));
+                s.shade.intervals = MAX_INTERVALS;
+                let whole = render(ctx, &env, &s).expect("one lobe").rgba;
+                s.lobes = LobeSource::Given(split(&lobe, MAX_LOBES));
+                let parts = render(ctx, &env, &s).expect("many lobes").rgba;
+                (whole, parts)
+            });
+            for (a, b) in whole.iter().zip(&parts) {
+                for c in 0..3 {
+                    let e = (a[c] - b[c]).abs() / a[c].abs().max(1e-20);
+                    assert!(
+                        e < 1e-4,
+                        "lambda {}: one lobe {a:?} vs {MAX_LOBES} parts {b:?}",
+                        lobe.sharpness
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// `scale * exp(-lambda scale |w - xi|^2 / 2)`, scale = 1 / (1 + lambda s2): an SG as seen
+/// by a fit-grid texel of footprint s2 (twin of sg_on_texel in glsl/sg_fit.comp).
+fn sg_on_texel(w: [f64; 3], l: &Lobe, s2: f64) -> f64 {
+    let scale = 1.0 / (1.0 + l.sharpness * s2);
+    let d2: f64 = (0..3).map(|k| (w[k] - l.axis[k]).powi(2)).sum();
+    scale * (-0.5 * l.sharpness * scale * d2).exp()
+}
+
+#[test]
+fn fit_amplitudes_solve_the_nonnegative_least_squares_at_the_most_lobes() {
+    // With J lobes the amplitude solve runs 400 J (J + 1) loop iterations; at J = 64 that is
+    // 1.7 million, split over dispatches. Its result must satisfy the KKT conditions of
+    // min |sum_j mu_j G_j - L|^2 over mu >= 0 on the fit grid: zero gradient where mu > 0,
+    // non-negative gradient where mu = 0.
+    let env = sunrise();
+    for lobes in [16usize, MAX_LOBES] {
+        let config = FitConfig {
+            lobes,
+            grid_width: MAX_GRID_WIDTH / 2,
+            ..FitConfig::default()
+        };
+        let fitted = common::with_gpu(|ctx| {
+            let small = fit_source(&env, &config).unwrap_or_else(|| env.clone());
+            let image = upload_environment(ctx, &small).expect("upload");
+            let fit = SgFit::new(ctx, &small, &image, config).expect("fit");
+            let mut ts = Timestamps::new(ctx, 1).expect("timestamps");
+            ctx.submit_and_wait(|cmd| {
+                ts.reset(cmd);
+                fit.record(ctx, cmd, &mut ts);
+                Ok(())
+            })
+            .expect("submit");
+            fit.result().expect("result").lobes
+        });
+        // The grid on the host: the same energy-preserving box average.
+        let grid = env.downsample(config.grid_width);
+        let (w, h) = (grid.width, grid.height);
+        let j = fitted.len();
+        let mut gram = vec![0.0f64; j * j];
+        let mut b = vec![[0.0f64; 3]; j];
+        for y in 0..h {
+            let omega = EnvMap::solid_angle(w, h, y);
+            let s2 = omega / std::f64::consts::TAU;
+            for x in 0..w {
+                let d = EnvMap::direction(w, h, x, y);
+                let g: Vec<f64> = fitted.iter().map(|l| sg_on_texel(d, l, s2)).collect();
+                let l = grid.texel(x, y);
+                for i in 0..j {
+                    for k in 0..j {
+                        gram[i * j + k] += omega * g[i] * g[k];
+                    }
+                    for c in 0..3 {
+                        b[i][c] += omega * l[c] as f64 * g[i];
+                    }
+                }
+            }
+        }
+        let mut worst = 0.0f64;
+        for c in 0..3 {
+            let scale = b.iter().map(|v| v[c].abs()).fold(0.0, f64::max);
+            for i in 0..j {
+                let grad: f64 = (0..j)
+                    .map(|k| gram[i * j + k] * fitted[k].amplitude[c])
+                    .sum::<f64>()
+                    - b[i][c];
+                let violation = if fitted[i].amplitude[c] > 0.0 {
+                    grad.abs()
+                } else {
+                    (-grad).max(0.0)
+                };
+                worst = worst.max(violation / scale);
+            }
+        }
+        println!("J = {lobes}: worst KKT violation of the amplitudes {worst:.2e} (of max |b|)");
+        assert!(
+            worst < 2e-3,
+            "J = {lobes}: amplitudes are not the NNLS solution ({worst:.2e})"
+        );
+    }
+}
