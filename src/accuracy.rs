@@ -286,6 +286,20 @@ pub struct Timing {
     pub frames: usize,
 }
 
+impl Timing {
+    /// GPU milliseconds of a frame that reuses the fit and the table (what every frame after
+    /// the first costs while the map and table size stay): the frame less those passes.
+    pub fn cached_frame_ms(&self) -> f64 {
+        let reusable: f64 = self
+            .pass_ms
+            .iter()
+            .filter(|(n, _)| n == "sg fit" || n == "azimuthal table")
+            .map(|(_, ms)| ms)
+            .sum();
+        (self.frame_ms - reusable).max(0.0)
+    }
+}
+
 /// One point of the sweep.
 #[derive(Clone, Debug, Serialize)]
 pub struct Point {
@@ -802,9 +816,11 @@ pub fn summary(sweep: &Sweep) -> String {
         );
         match monte_carlo_time_to(&pts, paper.error.relative_rmse) {
             Some((t, extrapolated)) => {
+                let cached = paper.timing.cached_frame_ms();
                 let _ = writeln!(
                     s,
-                    "  Monte Carlo reaches the paper setting's {:.2}% in {:.1} ms{}: {:.1}x the SG frame",
+                    "  Monte Carlo reaches the paper setting's {:.2}% in {:.1} ms{}: {:.2}x the SG \
+                     frame ({:.1} ms), {:.2}x the SG frame with fit and table cached ({:.1} ms)",
                     100.0 * paper.error.relative_rmse,
                     t,
                     if extrapolated {
@@ -812,7 +828,10 @@ pub fn summary(sweep: &Sweep) -> String {
                     } else {
                         ""
                     },
-                    t / paper.timing.frame_ms.max(1e-9)
+                    t / paper.timing.frame_ms.max(1e-9),
+                    paper.timing.frame_ms,
+                    t / cached.max(1e-9),
+                    cached
                 );
             }
             None => {

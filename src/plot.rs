@@ -23,6 +23,31 @@ fn plot_error(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::file(path, format!("cannot draw the plot: {e}"))
 }
 
+/// A relative error as a percentage with as many digits as its size needs.
+fn percent(v: &f64) -> String {
+    let p = 100.0 * v;
+    if p >= 10.0 {
+        format!("{p:.0}%")
+    } else if p >= 1.0 {
+        format!("{p:.1}%")
+    } else if p >= 0.1 {
+        format!("{p:.2}%")
+    } else {
+        format!("{p:.1e}%")
+    }
+}
+
+/// Milliseconds with as many digits as their size needs.
+fn millis(v: &f64) -> String {
+    if *v >= 10.0 {
+        format!("{v:.0}")
+    } else if *v >= 1.0 {
+        format!("{v:.1}")
+    } else {
+        format!("{v:.2}")
+    }
+}
+
 /// Encodes RGB8 pixels of [`SIZE`] as PNG and writes them atomically.
 fn save_png(path: &Path, pixels: Vec<u8>) -> Result<()> {
     let image = image::RgbImage::from_raw(SIZE.0, SIZE.1, pixels)
@@ -93,7 +118,10 @@ pub fn pareto(sweep: &Sweep, path: &Path) -> Result<()> {
                 .copied()
                 .filter(|p| p.method == "monte-carlo")
                 .collect();
-            let xr = log_range(pts.iter().map(|p| p.timing.frame_ms));
+            let xr = log_range(
+                pts.iter()
+                    .flat_map(|p| [p.timing.frame_ms, p.timing.cached_frame_ms()]),
+            );
             let yr = log_range(pts.iter().map(|p| p.error.relative_rmse));
             let mut chart = ChartBuilder::on(area)
                 .caption(format!("{map} / {preset}"), (FONT, 22))
@@ -106,6 +134,8 @@ pub fn pareto(sweep: &Sweep, path: &Path) -> Result<()> {
                 .configure_mesh()
                 .x_desc("GPU frame time (ms)")
                 .y_desc("relative RMSE vs reference")
+                .x_label_formatter(&millis)
+                .y_label_formatter(&percent)
                 .label_style((FONT, 14))
                 .draw()
                 .map_err(|e| plot_error(path, e))?;
@@ -120,6 +150,17 @@ pub fn pareto(sweep: &Sweep, path: &Path) -> Result<()> {
                 .map_err(|e| plot_error(path, e))?
                 .label("SG settings")
                 .legend(|(x, y)| Circle::new((x, y), 4, BLUE.filled()));
+            chart
+                .draw_series(sg.iter().map(|p| {
+                    Circle::new(
+                        (p.timing.cached_frame_ms(), p.error.relative_rmse),
+                        4,
+                        GREEN.mix(0.8).stroke_width(1),
+                    )
+                }))
+                .map_err(|e| plot_error(path, e))?
+                .label("SG settings, fit and table cached")
+                .legend(|(x, y)| Circle::new((x, y), 4, GREEN.stroke_width(1)));
             let front: Vec<(f64, f64)> = pareto_front(&sg)
                 .into_iter()
                 .map(|i| (sg[i].timing.frame_ms, sg[i].error.relative_rmse))
@@ -231,6 +272,7 @@ pub fn knob(sweep: &Sweep, knob: &str, path: &Path) -> Result<()> {
                 .configure_mesh()
                 .x_desc(knob)
                 .y_desc("relative RMSE")
+                .y_label_formatter(&percent)
                 .x_labels(n.max(2) * 4)
                 .x_label_formatter(&formatter)
                 .label_style((FONT, 14))
