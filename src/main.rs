@@ -944,6 +944,13 @@ fn run_bench_frame(args: &BenchFrameArgs) -> Result<()> {
     // GPU sum must stay close to (below) the host's submit-to-fence time.
     let ratio = b / wb;
     println!("gpu/host median ratio {ratio:.3}");
+    let mem = ctx.memory_usage();
+    let mib = |b: u64| b as f64 / (1024.0 * 1024.0);
+    println!(
+        "device memory: peak {:.1} MiB reserved, {:.1} MiB in live buffers and images",
+        mib(mem.peak_reserved),
+        mib(mem.allocated)
+    );
     if !(0.5..=1.05).contains(&ratio) {
         eprintln!(
             "warning: GPU timestamps ({b:.3} ms) and host wall time ({wb:.3} ms) disagree; \

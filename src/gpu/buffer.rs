@@ -74,6 +74,7 @@ impl Buffer {
             return Err(e.into());
         }
         ctx.name(buffer, name);
+        ctx.note_memory();
         Ok(Buffer {
             ctx: ctx.clone(),
             buffer,

@@ -43,6 +43,17 @@ pub fn validation_messages() -> Vec<String> {
     VALIDATION_LOG.lock().map(|m| m.clone()).unwrap_or_default()
 }
 
+/// Device memory held through the allocator, in bytes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MemoryUsage {
+    /// In live buffers and images now.
+    pub allocated: u64,
+    /// In device-memory blocks now (what the device has given out).
+    pub reserved: u64,
+    /// Most ever reserved since the context was created.
+    pub peak_reserved: u64,
+}
+
 /// The Vulkan context every pass runs on. Shared by `Arc`; resources keep it alive.
 pub struct Context {
     _entry: ash::Entry,
@@ -63,6 +74,7 @@ pub struct Context {
     /// Driver name and info, for reports.
     pub driver: String,
     allocator: ManuallyDrop<Mutex<Allocator>>,
+    memory_peak: std::sync::atomic::AtomicU64,
     debug_instance: Option<ash::ext::debug_utils::Instance>,
     debug_device: Option<ash::ext::debug_utils::Device>,
     messenger: vk::DebugUtilsMessengerEXT,
@@ -294,6 +306,7 @@ impl Context {
             properties,
             driver,
             allocator: ManuallyDrop::new(Mutex::new(allocator)),
+            memory_peak: std::sync::atomic::AtomicU64::new(0),
             debug_instance,
             debug_device,
             messenger,
@@ -413,6 +426,27 @@ impl Context {
         if let Some(dd) = &self.debug_device {
             // SAFETY: matched with begin_label.
             unsafe { dd.cmd_end_debug_utils_label(cmd) };
+        }
+    }
+
+    /// Takes the allocator's current reservation into the peak; buffers and images call it
+    /// after each allocation.
+    pub fn note_memory(&self) {
+        let reserved = self.allocator().generate_report().total_reserved_bytes;
+        self.memory_peak
+            .fetch_max(reserved, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// Device memory of this context, in bytes.
+    pub fn memory_usage(&self) -> MemoryUsage {
+        let report = self.allocator().generate_report();
+        MemoryUsage {
+            allocated: report.total_allocated_bytes,
+            reserved: report.total_reserved_bytes,
+            peak_reserved: self
+                .memory_peak
+                .load(std::sync::atomic::Ordering::Relaxed)
+                .max(report.total_reserved_bytes),
         }
     }
 

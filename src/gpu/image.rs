@@ -97,6 +97,7 @@ impl Image {
                 });
             }
         };
+        ctx.note_memory();
         let mut img = Image {
             ctx: ctx.clone(),
             image,
