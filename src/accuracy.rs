@@ -747,6 +747,23 @@ pub fn write_json(sweep: &Sweep, path: &std::path::Path) -> Result<()> {
     crate::output::write_atomically(path, text.as_bytes())
 }
 
+/// Least-squares line through `points`: (slope, intercept, r^2).
+pub fn line_fit(points: &[(f64, f64)]) -> (f64, f64, f64) {
+    let n = points.len() as f64;
+    let mx = points.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = points.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxy: f64 = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let sxx: f64 = points.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let syy: f64 = points.iter().map(|p| (p.1 - my).powi(2)).sum();
+    let slope = if sxx > 0.0 { sxy / sxx } else { 0.0 };
+    let r2 = if sxx > 0.0 && syy > 0.0 {
+        sxy * sxy / (sxx * syy)
+    } else {
+        1.0
+    };
+    (slope, my - slope * mx, r2)
+}
+
 /// A text summary: per case, the reference's cost, the paper's setting, the Pareto front,
 /// and what Monte Carlo needs to match the paper's setting.
 pub fn summary(sweep: &Sweep) -> String {
@@ -808,6 +825,25 @@ pub fn summary(sweep: &Sweep) -> String {
         let _ = writeln!(s, "  Pareto front (SG):");
         for i in pareto_front(&sg) {
             row(&mut s, sg[i]);
+        }
+        // Shade time against J: a line, whose slope per covered pixel is the cost of one
+        // pixel-lobe.
+        let by_j: Vec<(f64, f64)> = sg
+            .iter()
+            .filter(|p| p.knob == "lobes")
+            .filter_map(|p| {
+                let shade = p.timing.pass_ms.iter().find(|x| x.0 == "shade")?.1;
+                Some((p.setting?.lobes as f64, shade))
+            })
+            .collect();
+        if by_j.len() >= 3 {
+            let (slope, intercept, r2) = line_fit(&by_j);
+            let _ = writeln!(
+                s,
+                "  shade time vs J: {intercept:.2} ms + {slope:.3} ms per lobe (r^2 {r2:.4}): \
+                 {:.0} ns per covered pixel-lobe",
+                slope * 1e6 / r.covered_pixels.max(1) as f64
+            );
         }
         let ratio = r.reference_ms / paper.timing.frame_ms.max(1e-9);
         let _ = writeln!(
@@ -904,6 +940,14 @@ mod tests {
             fit_error: None,
             integration_error: None,
         }
+    }
+
+    #[test]
+    fn line_fit_recovers_a_line() {
+        let pts: Vec<(f64, f64)> = (1..6).map(|x| (x as f64, 3.0 + 2.0 * x as f64)).collect();
+        let (slope, intercept, r2) = line_fit(&pts);
+        assert!((slope - 2.0).abs() < 1e-12 && (intercept - 3.0).abs() < 1e-12);
+        assert!((r2 - 1.0).abs() < 1e-12);
     }
 
     #[test]

@@ -1223,10 +1223,18 @@ fn run_bench_accuracy(args: &BenchAccuracyArgs) -> Result<()> {
         )
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
+    // Without a terminal the bar is hidden: progress goes to stderr line by line instead.
+    let started = std::time::Instant::now();
     let sweep = accuracy::run(&ctx, &maps, &presets, &options, |done, total, what| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
         bar.set_message(what.to_string());
+        if bar.is_hidden() {
+            eprintln!(
+                "accuracy [{done}/{total}] {:.0} s: {what}",
+                started.elapsed().as_secs_f64()
+            );
+        }
     })?;
     bar.finish_and_clear();
     check_validation()?;
