@@ -33,14 +33,38 @@ impl ContextOptions {
     }
 }
 
-/// Every message the validation layer reported in this process (warnings and errors). Kept
-/// process-wide so that reports made while a device is destroyed (leaked objects) are seen
-/// after the context is gone.
+/// Every message the validation layer reported in this process (warnings and errors), from
+/// every context. Kept process-wide so that reports made while a device is destroyed (leaked
+/// objects) are seen after the context is gone.
 static VALIDATION_LOG: Mutex<Vec<String>> = Mutex::new(Vec::new());
 
-/// All validation messages reported so far in this process.
+/// All validation messages reported so far in this process, by every context.
 pub fn validation_messages() -> Vec<String> {
     VALIDATION_LOG.lock().map(|m| m.clone()).unwrap_or_default()
+}
+
+/// The validation messages of one context: shared with its debug messengers, so it outlives
+/// the context and holds what the layer reports while the device and instance are destroyed
+/// (leaked objects). Contexts running side by side in one process (tests on several threads)
+/// each see only their own messages here.
+#[derive(Clone, Debug, Default)]
+pub struct ValidationLog(Arc<Mutex<Vec<String>>>);
+
+impl ValidationLog {
+    /// The messages so far.
+    pub fn messages(&self) -> Vec<String> {
+        match self.0.lock() {
+            Ok(m) => m.clone(),
+            Err(poisoned) => poisoned.into_inner().clone(),
+        }
+    }
+
+    fn push(&self, line: String) {
+        match self.0.lock() {
+            Ok(mut m) => m.push(line),
+            Err(poisoned) => poisoned.into_inner().push(line),
+        }
+    }
 }
 
 /// Device memory held through the allocator, in bytes.
@@ -79,13 +103,16 @@ pub struct Context {
     debug_device: Option<ash::ext::debug_utils::Device>,
     messenger: vk::DebugUtilsMessengerEXT,
     validation: bool,
+    /// Boxed so that its address, given to the messengers as user data, stays fixed; dropped
+    /// after the instance (fields drop after `Drop::drop`).
+    validation_log: Box<ValidationLog>,
 }
 
 unsafe extern "system" fn debug_callback(
     severity: vk::DebugUtilsMessageSeverityFlagsEXT,
     _types: vk::DebugUtilsMessageTypeFlagsEXT,
     data: *const vk::DebugUtilsMessengerCallbackDataEXT<'_>,
-    _user: *mut c_void,
+    user: *mut c_void,
 ) -> vk::Bool32 {
     if data.is_null() {
         return vk::FALSE;
@@ -96,6 +123,10 @@ unsafe extern "system" fn debug_callback(
         .unwrap_or_default();
     let line = format!("[{severity:?}] {msg}");
     eprintln!("validation: {line}");
+    if !user.is_null() {
+        // SAFETY: the user data is the context's boxed log, which outlives its instance.
+        unsafe { &*(user as *const ValidationLog) }.push(line.clone());
+    }
     if let Ok(mut m) = VALIDATION_LOG.lock() {
         m.push(line);
     }
@@ -154,10 +185,13 @@ impl Context {
         let message_types = vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
             | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
             | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE;
+        let validation_log = Box::new(ValidationLog::default());
+        let log_ptr = &*validation_log as *const ValidationLog as *mut c_void;
         let mut messenger_info = vk::DebugUtilsMessengerCreateInfoEXT::default()
             .message_severity(severity)
             .message_type(message_types)
-            .pfn_user_callback(Some(debug_callback));
+            .pfn_user_callback(Some(debug_callback))
+            .user_data(log_ptr);
         let mut create_info = vk::InstanceCreateInfo::default()
             .application_info(&app_info)
             .enabled_layer_names(&layers)
@@ -177,7 +211,8 @@ impl Context {
             let info = vk::DebugUtilsMessengerCreateInfoEXT::default()
                 .message_severity(severity)
                 .message_type(message_types)
-                .pfn_user_callback(Some(debug_callback));
+                .pfn_user_callback(Some(debug_callback))
+                .user_data(log_ptr);
             // SAFETY: valid instance and create info.
             match unsafe { di.create_debug_utils_messenger(&info, None) } {
                 Ok(m) => (Some(di), m),
@@ -311,6 +346,7 @@ impl Context {
             debug_device,
             messenger,
             validation: options.validation,
+            validation_log,
         };
         ctx.name(ctx.queue, "compute queue");
         ctx.name(ctx.command_pool, "command pool");
@@ -456,6 +492,12 @@ impl Context {
             Ok(g) => g,
             Err(poisoned) => poisoned.into_inner(),
         }
+    }
+
+    /// This context's validation messages; the handle stays valid after the context is
+    /// dropped, and then also holds what the layer reported during teardown.
+    pub fn validation_log(&self) -> ValidationLog {
+        (*self.validation_log).clone()
     }
 
     /// Whether the validation layer is on.

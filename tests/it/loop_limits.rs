@@ -3,7 +3,7 @@
 //! pass that loops longer silently drops work. Each case here runs a pass at the largest
 //! size it accepts and checks that no work was dropped.
 
-mod common;
+use crate::common;
 
 use std::path::PathBuf;
 

@@ -1,6 +1,6 @@
 //! The Vulkan context: device selection by name and its description.
 
-mod common;
+use crate::common;
 
 use sgcloth::gpu::{Context, ContextOptions};
 

@@ -2,7 +2,7 @@
 //! same texels, so they must agree to 1e-4 relative; and the SG-reference variant against the
 //! f64 brute force over a map filled with the same SG sum.
 
-mod common;
+use crate::common;
 
 use common::{random_unit, unit};
 

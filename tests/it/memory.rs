@@ -1,7 +1,7 @@
 //! Device memory of a 1024 x 1024 frame on the bundled defaults stays under 256 MiB (the
 //! allocator's peak reservation, uploads included).
 
-mod common;
+use crate::common;
 
 use std::path::PathBuf;
 

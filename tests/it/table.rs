@@ -1,7 +1,7 @@
 //! The azimuthal table filled on the GPU against the f64 quadrature of N_p, at several
 //! table sizes, including the range edges (lambda_min, lambda_max, u = 0, u = pi).
 
-mod common;
+use crate::common;
 
 use sgcloth::gpu::Timestamps;
 use sgcloth::passes::azimuthal_table::{AzimuthalTable, TableConfig, TABLE_MAX_POWER};

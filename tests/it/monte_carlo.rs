@@ -2,7 +2,7 @@
 //! against the reference falls as 1/sqrt(N); a black map gives exactly 0; bad sample
 //! counts are rejected by name.
 
-mod common;
+use crate::common;
 
 use std::path::PathBuf;
 

@@ -1,7 +1,7 @@
 //! The SG fit pass: a sun gets its own sharp lobe carrying its energy, the fit is
 //! deterministic, more lobes fit better, and every lobe count 1..=64 works.
 
-mod common;
+use crate::common;
 
 use std::f64::consts::PI;
 

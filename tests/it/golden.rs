@@ -10,7 +10,7 @@
 //! A missing reference is an error. `SGCLOTH_UPDATE_GOLDEN=1` regenerates it. On failure the
 //! actual image and a difference image are written to `target/golden-failures/`.
 
-mod common;
+use crate::common;
 
 use std::path::PathBuf;
 

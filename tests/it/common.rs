@@ -24,7 +24,7 @@ pub fn gpu() -> Arc<Context> {
 /// the layer when the device is destroyed), then fails on any validation message.
 pub fn with_gpu<T>(body: impl FnOnce(&Arc<Context>) -> T) -> T {
     let ctx = gpu();
-    let before = sgcloth::gpu::context::validation_messages().len();
+    let log = ctx.validation_log();
     let out = body(&ctx);
     assert_eq!(
         Arc::strong_count(&ctx),
@@ -32,11 +32,11 @@ pub fn with_gpu<T>(body: impl FnOnce(&Arc<Context>) -> T) -> T {
         "a GPU resource outlived the test body"
     );
     drop(ctx);
-    let messages = sgcloth::gpu::context::validation_messages();
+    let messages = log.messages();
     assert!(
-        messages.len() == before,
+        messages.is_empty(),
         "validation messages:\n{}",
-        messages[before..].join("\n")
+        messages.join("\n")
     );
     out
 }
@@ -61,4 +61,28 @@ pub fn random_unit(rng: &mut impl rand::Rng) -> [f64; 3] {
             return unit(v);
         }
     }
+}
+
+/// Writes a small lat-long sky to `path` (EXR, `width` x `width / 2`): a gradient, a warm
+/// horizon band and a broad bright glow (a lobe of sharpness 30, which a coarse grid still
+/// resolves), for tests of what the commands write rather than of how well a map is fitted.
+/// The fit's cost grows with the map up to its 128-wide grid, so a 64-wide map fits in about a
+/// third of the bundled map's time.
+pub fn write_small_sky(path: &std::path::Path, width: usize) {
+    use exr::prelude::*;
+    let height = width / 2;
+    let glow_axis = unit([0.5, 0.6, -0.6]);
+    write_rgb_file(path, width, height, |i, j| {
+        let d = sgcloth::envmap::EnvMap::direction(width as u32, height as u32, i as u32, j as u32);
+        let sky = 0.3 + 0.7 * d[1].max(0.0);
+        let band = (-(d[1] / 0.2).powi(2)).exp();
+        let cos: f64 = (0..3).map(|k| d[k] * glow_axis[k]).sum();
+        let glow = 40.0 * (30.0 * (cos - 1.0)).exp();
+        (
+            (0.6 * sky + 0.8 * band + glow) as f32,
+            (0.8 * sky + 0.5 * band + 0.9 * glow) as f32,
+            (sky + 0.2 * band + 0.8 * glow) as f32,
+        )
+    })
+    .expect("write the test sky");
 }

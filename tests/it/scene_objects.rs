@@ -3,7 +3,7 @@
 //! the object listed first), and materials with different effect sets get their own
 //! pipelines over one table.
 
-mod common;
+use crate::common;
 
 use std::path::PathBuf;
 use std::sync::Arc;

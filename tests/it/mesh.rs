@@ -1,7 +1,7 @@
 //! Meshes: MikkTSpace tangents of UV-mapped shapes against their analytic values, the GPU
 //! raster pass against analytic ray casts, OBJ errors, and the bundled draped cloth.
 
-mod common;
+use crate::common;
 
 use std::path::PathBuf;
 use std::sync::Arc;

@@ -2,7 +2,7 @@
 //! f64 brute-force integral of equation (1) over every texel of the map; a golden image of a
 //! small render; fit properties.
 
-mod common;
+use crate::common;
 
 use std::path::PathBuf;
 

@@ -8,7 +8,7 @@
 
 #![allow(clippy::needless_range_loop)]
 
-mod common;
+use crate::common;
 
 use common::{random_unit, unit};
 

@@ -2,7 +2,7 @@
 //! integral (same lobes), for both presets, over random tangent/view pairs, a fifth of them
 //! within 10 degrees of the thread axis.
 
-mod common;
+use crate::common;
 
 use common::{random_unit, unit};
 

@@ -3,7 +3,7 @@
 //! on a smooth map, and the closed form's error (SG vs SG-reference with the same lobes)
 //! falls as the quadrature intervals grow.
 
-mod common;
+use crate::common;
 
 use std::path::PathBuf;
 

@@ -4,7 +4,7 @@
 //! fabric where that effect contributes nothing (to fp32 rounding), effects the fabric
 //! zeroes are switched off automatically, and Fresnel off matches the f64 twin without it.
 
-mod common;
+use crate::common;
 
 use sgcloth::envmap::{self, NonFinitePolicy};
 use sgcloth::fabric::Fabric;

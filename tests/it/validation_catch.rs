@@ -1,14 +1,14 @@
-//! Validation messages are caught, so every GPU test can fail on them. In its own test
-//! binary: the message it provokes must not reach the other tests of a binary.
+//! Validation messages are caught, so every GPU test can fail on them. Each context keeps its
+//! own log, so the message this test provokes reaches no other test running beside it.
 
-mod common;
+use crate::common;
 
 use ash::vk;
 
 #[test]
 fn a_validation_error_is_caught() {
     let ctx = common::gpu();
-    let before = sgcloth::gpu::context::validation_messages().len();
+    let log = ctx.validation_log();
     // A zero-sized buffer violates VUID-VkBufferCreateInfo-size-00912.
     let info = vk::BufferCreateInfo::default()
         .size(0)
@@ -19,10 +19,9 @@ fn a_validation_error_is_caught() {
             ctx.device.destroy_buffer(b, None);
         }
     }
-    let after = sgcloth::gpu::context::validation_messages();
+    let messages = log.messages();
     assert!(
-        after[before..].iter().any(|m| m.contains("00912")),
-        "the layer's message was not collected: {:?}",
-        &after[before..]
+        messages.iter().any(|m| m.contains("00912")),
+        "the layer's message was not collected: {messages:?}"
     );
 }

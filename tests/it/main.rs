@@ -1,0 +1,25 @@
+//! The integration tests: one module per capability, in one test crate so that the library
+//! and its dependencies are linked once. GPU tests run on a validated context each
+//! (`common::with_gpu`), whose own validation log they check, so they may run in parallel.
+
+mod common;
+
+mod bench_accuracy;
+mod cli;
+mod convergence;
+mod effects;
+mod fit;
+mod golden;
+mod gpu_context;
+mod layouts;
+mod loop_limits;
+mod memory;
+mod mesh;
+mod monte_carlo;
+mod reference_pass;
+mod render;
+mod scene_objects;
+mod shade;
+mod stability;
+mod table;
+mod validation_catch;
