@@ -122,7 +122,7 @@ impl Mesh {
             uvs,
             indices,
         };
-        mesh.tangents = tangents(&mesh).ok_or_else(|| bad("MikkTSpace failed".into()))?;
+        mesh.tangents = tangents(&mesh);
         Ok(mesh)
     }
 
@@ -178,7 +178,7 @@ struct MikkGeometry<'a> {
     signs: Vec<f32>,
 }
 
-impl mikktspace::Geometry for MikkGeometry<'_> {
+impl bevy_mikktspace::Geometry for MikkGeometry<'_> {
     fn num_faces(&self) -> usize {
         self.mesh.indices.len() / 3
     }
@@ -199,7 +199,15 @@ impl mikktspace::Geometry for MikkGeometry<'_> {
         self.mesh.uvs[self.mesh.indices[face * 3 + vert] as usize]
     }
 
-    fn set_tangent_encoded(&mut self, tangent: [f32; 4], face: usize, vert: usize) {
+    fn set_tangent(
+        &mut self,
+        tangent_space: Option<bevy_mikktspace::TangentSpace>,
+        face: usize,
+        vert: usize,
+    ) {
+        // A corner MikkTSpace leaves without a value (a degenerate face without neighbours)
+        // gets the reference implementation's default frame, as the C library writes.
+        let tangent = tangent_space.unwrap_or_default().tangent_encoded();
         let i = self.mesh.indices[face * 3 + vert] as usize;
         let t = Vec3::new(tangent[0], tangent[1], tangent[2]);
         if t.is_finite() {
@@ -211,27 +219,24 @@ impl mikktspace::Geometry for MikkGeometry<'_> {
 
 /// MikkTSpace tangents per vertex. MikkTSpace answers per face corner; corners of one vertex
 /// that get different tangents (a vertex shared across a tangent-space split) are averaged.
-fn tangents(mesh: &Mesh) -> Option<Vec<[f32; 4]>> {
+fn tangents(mesh: &Mesh) -> Vec<[f32; 4]> {
     let mut g = MikkGeometry {
         mesh,
         sums: vec![Vec3::ZERO; mesh.positions.len()],
         signs: vec![1.0; mesh.positions.len()],
     };
-    if !mikktspace::generate_tangents(&mut g) {
-        return None;
-    }
+    // Infallible: the error type has no variants.
+    let _ = bevy_mikktspace::generate_tangents::<_, bevy_mikktspace::StdOps>(&mut g);
     let mut t: Vec<Vec3> = g
         .sums
         .iter()
         .map(|t| t.try_normalize().unwrap_or(Vec3::ZERO))
         .collect();
     weld_seams(mesh, &mut t);
-    Some(
-        t.iter()
-            .zip(&g.signs)
-            .map(|(t, s)| [t.x, t.y, t.z, *s])
-            .collect(),
-    )
+    t.iter()
+        .zip(&g.signs)
+        .map(|(t, s)| [t.x, t.y, t.z, *s])
+        .collect()
 }
 
 /// Across a UV seam where the texture wraps (vertices at one position with one normal but
