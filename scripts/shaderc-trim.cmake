@@ -1,0 +1,16 @@
+# Included after every project() of shaderc's CMake build (CMAKE_PROJECT_INCLUDE, set by
+# shaderc-toolchain.cmake). Once the whole tree is configured, takes out of the default build
+# the SPIRV-Tools libraries that shaderc_combined does not link: the shared library (which
+# SPIRV-Tools always builds, compiling every source a second time) and the reducer, linter and
+# differ. None of them is installed (SKIP_SPIRV_TOOLS_INSTALL), so `install` does not need them.
+include_guard(GLOBAL)
+
+function(sgcloth_trim_shaderc)
+  foreach(target SPIRV-Tools-shared SPIRV-Tools-reduce SPIRV-Tools-lint SPIRV-Tools-diff)
+    if(TARGET ${target})
+      set_target_properties(${target} PROPERTIES EXCLUDE_FROM_ALL TRUE)
+    endif()
+  endforeach()
+endfunction()
+
+cmake_language(DEFER DIRECTORY "${CMAKE_SOURCE_DIR}" CALL sgcloth_trim_shaderc)
