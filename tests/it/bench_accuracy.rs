@@ -2,6 +2,8 @@
 //! exist and be well-formed (their timings are not checked: machines are noisy). Bad
 //! arguments fail before any output is written.
 
+use crate::common;
+
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -21,9 +23,15 @@ fn temp_dir(name: &str) -> PathBuf {
 #[test]
 fn quick_sweep_writes_well_formed_csv_json_and_plots() {
     let dir = temp_dir("quick");
+    // A 64 x 32 map: what is checked is the sweep's outputs, not the bundled map's fit, and
+    // the fit of the bundled map in every frame of every point made this the slowest test.
+    let map = dir.join("sky.exr");
+    common::write_small_sky(&map, 64);
     let start = std::time::Instant::now();
     let out = bin()
-        .args(["bench", "accuracy", "--quick", "--out"])
+        .args(["bench", "accuracy", "--quick", "--env"])
+        .arg(&map)
+        .arg("--out")
         .arg(&dir)
         .output()
         .expect("run sgcloth");

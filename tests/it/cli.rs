@@ -1,6 +1,8 @@
 //! The command line: bad input gives a clear error naming the file or value, a non-zero
 //! exit, and no output file; good input renders and fits.
 
+use crate::common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -379,10 +381,15 @@ fn gbuffer_exr_renders_with_coverage() {
 
 #[test]
 fn bench_frame_reports_pass_statistics() {
+    // A small map: the output's shape is checked, not the bundled map's fit.
+    let dir = temp_dir("bench-frame");
+    let map = dir.join("sky.exr");
+    common::write_small_sky(&map, 64);
     let out = bin()
         .args([
-            "bench", "frame", "--size", "16x16", "--frames", "3", "--warmup", "1",
+            "bench", "frame", "--size", "16x16", "--frames", "3", "--warmup", "1", "--env",
         ])
+        .arg(&map)
         .output()
         .expect("run");
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -404,6 +411,7 @@ fn bench_frame_reports_pass_statistics() {
             "bench frame output lacks {needle:?}:\n{stdout}"
         );
     }
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -520,8 +528,15 @@ fn animated_frames_rerun_only_the_shade_pass() {
 
 #[test]
 fn bench_effects_lists_every_combination() {
+    // A small map: the output's shape is checked, not the bundled map's fit.
+    let dir = temp_dir("bench-effects");
+    let map = dir.join("sky.exr");
+    common::write_small_sky(&map, 64);
     let out = bin()
-        .args(["bench", "effects", "--size", "8x8", "--frames", "1"])
+        .args([
+            "bench", "effects", "--size", "8x8", "--frames", "1", "--env",
+        ])
+        .arg(&map)
         .output()
         .expect("run");
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -542,6 +557,7 @@ fn bench_effects_lists_every_combination() {
             "bench effects lacks {needle:?}:\n{stdout}"
         );
     }
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

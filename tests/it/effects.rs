@@ -12,15 +12,23 @@ use sgcloth::passes::azimuthal_table::TableConfig;
 use sgcloth::passes::gbuffer::{Camera, Shape};
 use sgcloth::passes::sg_fit::FitConfig;
 use sgcloth::passes::shade::{Effects, ShadeConfig};
-use sgcloth::render::{render, GBufferInput, LobeSource, RenderSettings};
+use sgcloth::render::{fit, render, GBufferInput, LobeSource, RenderSettings};
+use sgcloth::sg::Lobe;
 
-fn settings(fabric: Fabric, effects: Effects, auto_effects: bool) -> RenderSettings {
+/// The sphere at 32 x 32 under `lobes` (fitted once per test: the fit is deterministic, and
+/// what these tests compare is the shading).
+fn settings(
+    fabric: Fabric,
+    effects: Effects,
+    auto_effects: bool,
+    lobes: &[Lobe],
+) -> RenderSettings {
     RenderSettings {
         width: 32,
         height: 32,
         gbuffer: GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
         fabric,
-        lobes: LobeSource::Fit(FitConfig::default()),
+        lobes: LobeSource::Given(lobes.to_vec()),
         shade: ShadeConfig {
             effects,
             auto_effects,
@@ -71,11 +79,13 @@ fn disabled_effects_match_fabrics_without_them() {
         ),
     ];
     common::with_gpu(|ctx| {
+        let lobes = fit(ctx, &env, FitConfig::default()).expect("fit").0.lobes;
         for (name, fabric, effects) in cases {
             // The full pipeline, every effect evaluated (automatic switch-off disabled), against
             // the pipeline specialised without the effect.
-            let full = render(ctx, &env, &settings(fabric, all, false)).expect("full");
-            let reduced = render(ctx, &env, &settings(fabric, effects, false)).expect("reduced");
+            let full = render(ctx, &env, &settings(fabric, all, false, &lobes)).expect("full");
+            let reduced =
+                render(ctx, &env, &settings(fabric, effects, false, &lobes)).expect("reduced");
             let d = max_rel_diff(&reduced.rgba, &full.rgba);
             println!("{name}: max relative difference {d:.2e}");
             assert!(d < 1e-5, "{name}: {d}");
@@ -277,7 +287,8 @@ fn disabled_effects_read_nothing_of_the_table() {
     let volume_poison = [-P, P, 0.0, 0.0];
     let surface_poison = [P; 4];
     common::with_gpu(|ctx| {
-        let settings = |fabric, effects| settings(fabric, effects, false);
+        let lobes = fit(ctx, &env, FitConfig::default()).expect("fit").0.lobes;
+        let settings = |fabric, effects| settings(fabric, effects, false, &lobes);
         // Volume compiled out. The surface-only pipeline shades linen (whose volume is not
         // zero: had the volume been evaluated, the image would show it) on the poisoned
         // table, and must give what the full pipeline gives on the clean table for the same
