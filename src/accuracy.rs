@@ -47,44 +47,14 @@ pub struct ErrorStats {
     pub worst_1pct: f64,
 }
 
-/// Compares `test` with `reference` (RGBA, A > 0 where covered).
+/// Compares `test` with `reference` (RGBA, A > 0 where covered): the metrics of
+/// [`crate::compare::stats`] with its default floor (1% of the mean reference norm).
 pub fn compare(test: &[[f32; 4]], reference: &[[f32; 4]]) -> ErrorStats {
-    let norm = |p: &[f32; 4]| -> f64 {
-        ((p[0] as f64).powi(2) + (p[1] as f64).powi(2) + (p[2] as f64).powi(2)).sqrt()
-    };
-    let covered: Vec<usize> = (0..reference.len().min(test.len()))
-        .filter(|&i| reference[i][3] > 0.0)
-        .collect();
-    if covered.is_empty() {
-        return ErrorStats::default();
-    }
-    let (mut num, mut den) = (0.0, 0.0);
-    let mut diffs = Vec::with_capacity(covered.len());
-    let mut mean_ref = 0.0;
-    for &i in &covered {
-        let (a, b) = (&test[i], &reference[i]);
-        let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2], 0.0];
-        num += norm(&d).powi(2);
-        den += norm(b).powi(2);
-        diffs.push((norm(&d), norm(b)));
-        mean_ref += norm(b);
-    }
-    mean_ref /= covered.len() as f64;
-    let floor = (0.01 * mean_ref).max(f64::MIN_POSITIVE);
-    let mut rel: Vec<f64> = diffs.iter().map(|(d, b)| d / b.max(floor)).collect();
-    let mean_relative = rel.iter().sum::<f64>() / rel.len() as f64;
-    rel.sort_by(f64::total_cmp);
-    let at = ((0.99 * (rel.len() - 1) as f64).round() as usize).min(rel.len() - 1);
+    let s = crate::compare::stats(test, reference, crate::compare::Options::default().floor);
     ErrorStats {
-        relative_rmse: if den > 0.0 {
-            (num / den).sqrt()
-        } else if num > 0.0 {
-            f64::INFINITY
-        } else {
-            0.0
-        },
-        mean_relative,
-        worst_1pct: rel[at],
+        relative_rmse: s.rel_rmse,
+        mean_relative: s.mean_rel,
+        worst_1pct: s.p99,
     }
 }
 

@@ -7,6 +7,7 @@
 
 pub mod accuracy;
 pub mod cache;
+pub mod compare;
 pub mod envmap;
 pub mod error;
 mod exrio;

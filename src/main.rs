@@ -1,4 +1,4 @@
-//! The `sgcloth` command line: `render` and `fit`.
+//! The `sgcloth` command line: `render`, `fit`, `bench` and `compare`.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -51,6 +51,47 @@ enum Command {
     /// Benchmarks (GPU timestamp queries; device and driver printed).
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Compare an image with an expected one, for image tests: prints each metric; exits 0
+    /// when every metric is within its --max, 1 when one exceeds it (or a pixel is NaN or
+    /// infinite, or coverage differs), 2 on bad input.
+    Compare(CompareArgs),
+}
+
+#[derive(Args)]
+struct CompareArgs {
+    /// The image under test: .exr (linear; A is coverage) or .png (display space).
+    actual: PathBuf,
+    /// The expected image: same size and kind. Its coverage (A > 0) decides which pixels
+    /// count.
+    expected: PathBuf,
+    /// A metric to report (repeatable; default: all): rel-rmse, mean-rel, p99, max-rel,
+    /// max-abs, flip. Definitions: README, "sgcloth in your CI".
+    #[arg(long = "metric", value_name = "NAME")]
+    metrics: Vec<String>,
+    /// The limit of the metric at the same position: the first --max goes with the first
+    /// --metric, and so on (repeatable; a metric without one is only reported).
+    #[arg(long = "max", value_name = "VALUE", allow_hyphen_values = true)]
+    maxes: Vec<f64>,
+    /// Floor of the per-pixel relative error's denominator, as a fraction of the mean
+    /// expected pixel (as in bench accuracy).
+    #[arg(long, value_name = "F", default_value_t = 0.01)]
+    floor: f64,
+    /// Exposure of the tone mapping of EXRs for FLIP and the diff images, or `auto` (from
+    /// the expected image, as `render` picks it; one exposure for both).
+    #[arg(
+        long,
+        value_name = "F|auto",
+        default_value = "auto",
+        allow_hyphen_values = true
+    )]
+    exposure: String,
+    /// Write a heat map of the per-pixel relative error (PNG with a colour bar) here, and
+    /// the two images in display space beside it (DIFF-actual.png, DIFF-expected.png).
+    #[arg(long, value_name = "DIFF.png")]
+    diff: Option<PathBuf>,
+    /// Print the report as JSON instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Subcommand)]
@@ -913,17 +954,7 @@ fn exposure_for(arg: &str, rgba: &[[f32; 4]]) -> Result<f32> {
             _ => bail!("invalid --exposure {arg:?}: expected a positive number or auto"),
         };
     }
-    let mut lum: Vec<f32> = rgba
-        .iter()
-        .filter(|p| p[3] > 0.0)
-        .map(|p| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2])
-        .filter(|l| l.is_finite() && *l > 0.0)
-        .collect();
-    if lum.is_empty() {
-        return Ok(1.0);
-    }
-    lum.sort_by(f32::total_cmp);
-    Ok(0.5 / lum[lum.len() / 2])
+    Ok(sgcloth::output::auto_exposure(rgba))
 }
 
 fn run_fit(args: &FitArgs) -> Result<()> {
@@ -1251,9 +1282,117 @@ fn run_bench_accuracy(args: &BenchAccuracyArgs) -> Result<()> {
     Ok(())
 }
 
+/// `sgcloth compare`: exit 0 within the limits, 1 over one, 2 on bad input (an `Err`).
+fn run_compare(args: &CompareArgs) -> Result<ExitCode> {
+    use sgcloth::compare::{self, Image, Limit, Metric, Options};
+    let mut metrics = args
+        .metrics
+        .iter()
+        .map(|m| Metric::parse(m))
+        .collect::<sgcloth::Result<Vec<_>>>()?;
+    if args.maxes.len() > metrics.len() {
+        bail!(
+            "{} --max values for {} --metric names: each --max goes with the --metric at its \
+             position",
+            args.maxes.len(),
+            metrics.len()
+        );
+    }
+    let mut limits = Vec::new();
+    for (&metric, &max) in metrics.iter().zip(&args.maxes) {
+        if !(max.is_finite() && max >= 0.0) {
+            bail!(
+                "invalid --max {max} for {}: must be finite and >= 0",
+                metric.name()
+            );
+        }
+        limits.push(Limit { metric, max });
+    }
+    if metrics.is_empty() {
+        metrics = Metric::ALL.to_vec();
+    }
+    let exposure = match args.exposure.as_str() {
+        "auto" => None,
+        e => Some(exposure_for(e, &[])?),
+    };
+    let options = Options {
+        floor: args.floor,
+        exposure,
+        flip: metrics.contains(&Metric::Flip),
+    };
+    let actual = Image::load(&args.actual)?;
+    let expected = Image::load(&args.expected)?;
+    let report = compare::compare(&actual, &expected, &options)?;
+    let failures = report.failures(&limits);
+    if let Some(diff) = &args.diff {
+        compare::write_diff(diff, &actual, &expected, &report, args.floor)?;
+    }
+    if args.json {
+        let values: serde_json::Map<String, serde_json::Value> = metrics
+            .iter()
+            .map(|m| (m.name().to_string(), report.value(*m).into()))
+            .collect();
+        let json = serde_json::json!({
+            "actual": args.actual,
+            "expected": args.expected,
+            "metrics": values,
+            "report": report,
+            "limits": limits,
+            "failures": failures,
+            "pass": failures.is_empty(),
+        });
+        println!("{}", serde_json::to_string_pretty(&json)?);
+    } else {
+        println!(
+            "{} against {}: {}x{}, {:?}, {} covered pixels",
+            args.actual.display(),
+            args.expected.display(),
+            report.width,
+            report.height,
+            report.space,
+            report.stats.covered
+        );
+        for m in &metrics {
+            let limit = limits.iter().find(|l| l.metric == *m);
+            let value = report.value(*m).unwrap_or(f64::NAN);
+            let verdict = match limit {
+                Some(l) if value <= l.max => format!("(max {:.4e}) ok", l.max),
+                Some(l) => format!("(max {:.4e}) FAIL", l.max),
+                None => String::new(),
+            };
+            println!("  {:<9} {value:>12.4e}  {verdict}", m.name());
+        }
+        println!(
+            "  non-finite pixels: {} actual, {} expected; coverage mismatches: {}",
+            report.nonfinite_actual, report.nonfinite_expected, report.coverage_mismatches
+        );
+        if let Some(diff) = &args.diff {
+            let (a, e) = compare::diff_companions(diff);
+            println!("wrote {}, {}, {}", diff.display(), a.display(), e.display());
+        }
+    }
+    for f in &failures {
+        eprintln!("fail: {f}");
+    }
+    Ok(if failures.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
+        Command::Compare(args) => {
+            return match run_compare(args) {
+                Ok(code) => code,
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    ExitCode::from(2)
+                }
+            }
+        }
         Command::Render(a) => run_render(a),
         Command::Fit(a) => run_fit(a),
         Command::Bench(BenchCommand::Frame(a)) => run_bench_frame(a),

@@ -166,11 +166,79 @@ pub fn write_png_tonemapped(
     write_atomically(path, &bytes)
 }
 
+/// Writes several files all or nothing: every file is encoded by the caller and staged in a
+/// temporary file beside its path first, then all are renamed into place. On error no partial
+/// or temporary file is left, and files renamed before the failure are removed again, so no
+/// file appears without the others. The error names the path that failed.
+pub fn write_files_atomically(files: &[(&Path, &[u8])]) -> Result<()> {
+    let mut staged: Vec<PathBuf> = Vec::with_capacity(files.len());
+    for (path, bytes) in files {
+        match stage(path, bytes) {
+            Ok(tmp) => staged.push(tmp),
+            Err(e) => {
+                for tmp in &staged {
+                    let _ = std::fs::remove_file(tmp);
+                }
+                return Err(e);
+            }
+        }
+    }
+    for (k, ((path, _), tmp)) in files.iter().zip(&staged).enumerate() {
+        if let Err(e) = std::fs::rename(tmp, path) {
+            for tmp in &staged[k..] {
+                let _ = std::fs::remove_file(tmp);
+            }
+            for (done, _) in &files[..k] {
+                let _ = std::fs::remove_file(done);
+            }
+            return Err(Error::io(*path, e));
+        }
+    }
+    Ok(())
+}
+
+/// The bytes of an 8-bit RGB PNG of `pixels` (`width * height * 3` bytes, row 0 at the top).
+pub fn encode_png_rgb8(path: &Path, width: u32, height: u32, pixels: &[u8]) -> Result<Vec<u8>> {
+    if pixels.len() != width as usize * height as usize * 3 || pixels.is_empty() {
+        return Err(Error::param(
+            "pixels",
+            pixels.len(),
+            format!("expected {width}x{height}x3 bytes"),
+        ));
+    }
+    let mut bytes = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut bytes)
+        .write_image(pixels, width, height, image::ExtendedColorType::Rgb8)
+        .map_err(|e| Error::file(path, format!("could not encode PNG: {e}")))?;
+    Ok(bytes)
+}
+
+/// The exposure that `--exposure auto` picks: the median luminance of the covered pixels with
+/// finite, positive luminance maps to 0.5 (before the tone curve); 1 when there are none.
+pub fn auto_exposure(rgba: &[[f32; 4]]) -> f32 {
+    let mut lum: Vec<f32> = rgba
+        .iter()
+        .filter(|p| p[3] > 0.0)
+        .map(|p| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2])
+        .filter(|l| l.is_finite() && *l > 0.0)
+        .collect();
+    if lum.is_empty() {
+        return 1.0;
+    }
+    lum.sort_by(f32::total_cmp);
+    let exposure = 0.5 / lum[lum.len() / 2];
+    if exposure.is_finite() {
+        exposure
+    } else {
+        1.0
+    }
+}
+
 /// Writes a render: the EXR at `exr_path` (which must end in `.exr`) and the tone-mapped PNG
 /// beside it (same stem, `.png`); returns the PNG's path.
 ///
-/// Both files are encoded and written to temporary files first, then renamed into place, so
-/// on error neither a partial file nor a temporary one is left behind, and an EXR is not left
+/// Both files are encoded first and written all or nothing ([`write_files_atomically`]): on
+/// error neither a partial file nor a temporary one is left behind, and an EXR is not left
 /// without its PNG. The error names the path that failed.
 pub fn write_render(
     exr_path: &Path,
@@ -192,25 +260,7 @@ pub fn write_render(
     let png_path = exr_path.with_extension("png");
     let exr_bytes = encode_exr_rgba(exr_path, width, height, rgba)?;
     let png_bytes = encode_png(&png_path, width, height, rgba, exposure)?;
-
-    let exr_tmp = stage(exr_path, &exr_bytes)?;
-    let png_tmp = match stage(&png_path, &png_bytes) {
-        Ok(tmp) => tmp,
-        Err(e) => {
-            let _ = std::fs::remove_file(&exr_tmp);
-            return Err(e);
-        }
-    };
-    if let Err(e) = std::fs::rename(&exr_tmp, exr_path) {
-        let _ = std::fs::remove_file(&exr_tmp);
-        let _ = std::fs::remove_file(&png_tmp);
-        return Err(Error::io(exr_path, e));
-    }
-    if let Err(e) = std::fs::rename(&png_tmp, &png_path) {
-        let _ = std::fs::remove_file(&png_tmp);
-        let _ = std::fs::remove_file(exr_path);
-        return Err(Error::io(&png_path, e));
-    }
+    write_files_atomically(&[(exr_path, &exr_bytes), (&png_path, &png_bytes)])?;
     Ok(png_path)
 }
 

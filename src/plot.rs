@@ -8,10 +8,12 @@ use plotters::prelude::*;
 use crate::accuracy::{pareto_front, Point, Sweep};
 use crate::error::{Error, Result};
 
-const FONT: &str = "sans-serif";
+/// The family the bundled DejaVu Sans is registered under.
+pub(crate) const FONT: &str = "sans-serif";
 const SIZE: (u32, u32) = (1200, 900);
 
-fn register_font() {
+/// Registers the bundled DejaVu Sans as [`FONT`] (once per process).
+pub(crate) fn register_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         // The bundled DejaVu Sans is a valid font; a failure would only lose the labels.

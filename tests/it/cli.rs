@@ -743,3 +743,121 @@ fn scenes_of_several_objects_render_and_refuse_what_does_not_apply() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `sgcloth compare` on hand-made images: 0 within the limits, 1 over one (named, with by how
+/// much), 2 on bad input (sizes named, missing file named, no output left behind); the diff
+/// PNGs only when asked; PNG inputs; JSON.
+#[test]
+fn compare_judges_images_with_exit_codes_0_1_2() {
+    use sgcloth::output::{write_exr_rgba, write_png_tonemapped};
+    let dir = temp_dir("compare");
+    let path = |name: &str| dir.join(name);
+    let s = |p: &Path| p.to_str().expect("utf8").to_string();
+    let gradient: Vec<[f32; 4]> = (0..16 * 8)
+        .map(|i| {
+            let v = 0.1 + (i % 16) as f32 / 15.0;
+            [v, 0.5 * v, 0.25, if i % 16 == 0 { 0.0 } else { 1.0 }]
+        })
+        .collect();
+    // 1% brighter everywhere: rel-rmse and p99 are 0.01.
+    let brighter: Vec<[f32; 4]> = gradient
+        .iter()
+        .map(|p| [1.01 * p[0], 1.01 * p[1], 1.01 * p[2], p[3]])
+        .collect();
+    write_exr_rgba(&path("a.exr"), 16, 8, &gradient).expect("a");
+    write_exr_rgba(&path("b.exr"), 16, 8, &brighter).expect("b");
+    write_exr_rgba(&path("small.exr"), 8, 8, &gradient[..64]).expect("small");
+    let run = |args: &[String]| {
+        let o = bin().arg("compare").args(args).output().expect("run");
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stdout).into_owned(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+        )
+    };
+    let (a, b) = (s(&path("a.exr")), s(&path("b.exr")));
+
+    // Identical: every metric 0, exit 0.
+    let (code, out, err) = run(&[a.clone(), a.clone()]);
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    for m in ["rel-rmse", "mean-rel", "p99", "max-rel", "max-abs", "flip"] {
+        assert!(out.contains(m), "{m} missing:\n{out}");
+    }
+    assert!(out.contains("coverage mismatches: 0"), "{out}");
+    // Within the limit.
+    let within = [b.clone(), a.clone(), "--metric".into(), "rel-rmse".into()];
+    let (code, out, err) = run(&[&within[..], &["--max".into(), "0.02".into()]].concat());
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    // Over it: exit 1, the metric named with its value and the ratio.
+    let (code, out, err) = run(&[&within[..], &["--max".into(), "0.005".into()]].concat());
+    assert_eq!(code, Some(1), "{out}\n{err}");
+    assert!(err.contains("rel-rmse") && err.contains("2.00x"), "{err}");
+    assert!(out.contains("FAIL"), "{out}");
+    // JSON: parses, carries the verdict and the failure.
+    let (code, out, _) = run(&[
+        &within[..],
+        &["--max".into(), "0.005".into(), "--json".into()],
+    ]
+    .concat());
+    assert_eq!(code, Some(1));
+    let json: serde_json::Value = serde_json::from_str(&out).expect("compare --json parses");
+    assert_eq!(json["pass"], false);
+    assert_eq!(json["failures"][0]["what"], "rel-rmse");
+    assert!((json["metrics"]["rel-rmse"].as_f64().expect("value") - 0.01).abs() < 1e-4);
+
+    // Bad input: exit 2 with a clear message, nothing written.
+    let (code, _, err) = run(&[a.clone(), s(&path("small.exr"))]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("16x8") && err.contains("8x8"), "{err}");
+    let missing = s(&path("missing.exr"));
+    let (code, _, err) = run(&[a.clone(), missing.clone()]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains(&missing), "{err}");
+    let (code, _, err) = run(&[a.clone(), b.clone(), "--metric".into(), "psnr".into()]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("psnr"), "{err}");
+    let (code, _, err) = run(&[a.clone(), b.clone(), "--max".into(), "0.1".into()]);
+    assert_eq!(code, Some(2), "a --max without its --metric");
+    assert!(err.contains("--max"), "{err}");
+    let (code, _, _) = run(&[
+        a.clone(),
+        b.clone(),
+        "--diff".into(),
+        s(&path("no-such-dir/d.png")),
+    ]);
+    assert_eq!(code, Some(2));
+    assert!(!path("no-such-dir").exists());
+
+    // No PNG unless asked; with --diff, the heat map and both images.
+    let pngs = |d: &Path| {
+        std::fs::read_dir(d)
+            .expect("dir")
+            .filter_map(|e| e.ok())
+            .filter(|e| e.path().extension().is_some_and(|x| x == "png"))
+            .count()
+    };
+    assert_eq!(pngs(&dir), 0, "compare wrote a PNG it was not asked for");
+    let (code, out, err) = run(&[b.clone(), a.clone(), "--diff".into(), s(&path("d.png"))]);
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    for name in ["d.png", "d-actual.png", "d-expected.png"] {
+        let img = image::open(path(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(img.width() >= 16 && img.height() >= 8, "{name}");
+    }
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .expect("dir")
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains("partial"))
+        .collect();
+    assert!(left.is_empty(), "temporary files left: {left:?}");
+
+    // PNG inputs, in display space; a PNG against an EXR is refused.
+    write_png_tonemapped(&path("a.png"), 16, 8, &gradient, 1.0).expect("a.png");
+    write_png_tonemapped(&path("b.png"), 16, 8, &brighter, 1.0).expect("b.png");
+    let (code, out, err) = run(&[s(&path("b.png")), s(&path("a.png"))]);
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    assert!(out.contains("Display"), "{out}");
+    let (code, _, err) = run(&[s(&path("a.png")), a.clone()]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("PNG") && err.contains("EXR"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,28 +1,28 @@
 //! Golden image of a small render: the bundled sunrise map, 10 fitted lobes, linen on the
 //! sphere, 48x48.
 //!
-//! Metric: relative RMSE of luminance over all pixels, and the worst pixel's relative
-//! luminance error (floor 1e-3 of the mean). Thresholds 1e-3 and 1e-2, set on
+//! Metrics (`sgcloth::compare`, as `sgcloth compare` computes them): relative RMSE and the
+//! worst pixel's relative error (`max-rel`, floor 1e-3 of the mean) over the covered pixels,
+//! RGB vector norms; coverage equal at every pixel and uncovered pixels equal too; no
+//! non-finite pixel. Thresholds 1e-3 and 1e-2, set on
 //! llvmpipe (LLVM 15.0.6, 256 bits), Mesa 22.3.6, Vulkan 1.3.230 (lavapipe): the same device
 //! reproduces the image bit for bit (the fit and the shading are deterministic); other
 //! devices differ by fp32 transcendental and texture-filtering precision.
 //!
 //! A missing reference is an error. `SGCLOTH_UPDATE_GOLDEN=1` regenerates it. On failure the
-//! actual image and a difference image are written to `target/golden-failures/`.
+//! actual EXR, a heat map of the per-pixel error and both images as PNGs are written to
+//! `target/golden-failures/`.
 
 use crate::common;
 
 use std::path::PathBuf;
 
+use sgcloth::compare::{compare, write_diff, Image, Limit, Metric, Options, Space};
 use sgcloth::envmap::{self, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
-use sgcloth::output::{read_exr_rgba, write_exr_rgba};
+use sgcloth::output::write_exr_rgba;
 use sgcloth::passes::gbuffer::{Camera, Shape};
 use sgcloth::render::{render, GBufferInput, LobeSource, RenderSettings};
-
-fn lum(p: [f32; 4]) -> f64 {
-    0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64
-}
 
 #[test]
 fn sphere_linen_matches_golden() {
@@ -55,32 +55,57 @@ fn sphere_linen_matches_golden() {
         println!("regenerated {}", golden.display());
         return;
     }
-    let (gw, gh, reference) = read_exr_rgba(&golden).unwrap_or_else(|e| {
+    let expected = Image::load(&golden).unwrap_or_else(|e| {
         panic!("missing or unreadable golden image ({e}); run with SGCLOTH_UPDATE_GOLDEN=1")
     });
-    assert_eq!((gw, gh), (w, h), "golden size");
-    let mean = reference.iter().map(|p| lum(*p)).sum::<f64>() / reference.len() as f64;
-    let (mut sq, mut sq_ref, mut worst) = (0.0, 0.0, 0.0f64);
-    let mut diff = Vec::with_capacity(reference.len());
-    for (a, b) in out.rgba.iter().zip(&reference) {
-        let (la, lb) = (lum(*a), lum(*b));
-        sq += (la - lb).powi(2);
-        sq_ref += lb * lb;
-        worst = worst.max((la - lb).abs() / lb.abs().max(1e-3 * mean));
-        let d = (la - lb).abs() as f32;
-        diff.push([d, d, d, 1.0]);
-        assert_eq!(a[3], b[3], "coverage differs");
+    let actual = Image {
+        width: w,
+        height: h,
+        rgba: out.rgba,
+        space: Space::Linear,
+    };
+    let options = Options {
+        floor: 1e-3,
+        flip: false,
+        ..Options::default()
+    };
+    let report = compare(&actual, &expected, &options).expect("comparable images");
+    for (k, (a, b)) in actual.rgba.iter().zip(&expected.rgba).enumerate() {
+        assert_eq!(a[3], b[3], "coverage differs at pixel {k}");
+        if b[3] == 0.0 {
+            assert_eq!(a, b, "uncovered pixel {k} differs");
+        }
     }
-    let rel_rmse = (sq / sq_ref).sqrt();
-    println!("golden: relative RMSE {rel_rmse:.2e}, worst pixel {worst:.2e}");
-    if rel_rmse > 1e-3 || worst > 1e-2 {
+    let limits = [
+        Limit {
+            metric: Metric::RelRmse,
+            max: 1e-3,
+        },
+        Limit {
+            metric: Metric::MaxRel,
+            max: 1e-2,
+        },
+    ];
+    println!(
+        "golden: relative RMSE {:.2e}, worst pixel {:.2e}",
+        report.stats.rel_rmse, report.stats.max_rel
+    );
+    let failures = report.failures(&limits);
+    if !failures.is_empty() {
         let dir = root.join("target/golden-failures");
         let _ = std::fs::create_dir_all(&dir);
-        let _ = write_exr_rgba(&dir.join("sphere_linen_48-actual.exr"), w, h, &out.rgba);
-        let _ = write_exr_rgba(&dir.join("sphere_linen_48-difference.exr"), w, h, &diff);
+        let _ = write_exr_rgba(&dir.join("sphere_linen_48-actual.exr"), w, h, &actual.rgba);
+        let _ = write_diff(
+            &dir.join("sphere_linen_48-difference.png"),
+            &actual,
+            &expected,
+            &report,
+            options.floor,
+        );
+        let list: Vec<String> = failures.iter().map(|f| f.to_string()).collect();
         panic!(
-            "golden mismatch: relative RMSE {rel_rmse:.3e} (limit 1e-3), worst pixel {worst:.3e} \
-             (limit 1e-2); images in {}",
+            "golden mismatch: {}; images in {}",
+            list.join("; "),
             dir.display()
         );
     }
