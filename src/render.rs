@@ -688,7 +688,7 @@ pub fn render_reference(
         Ok(())
     })?;
     let mut pass_ms = timestamps.read()?;
-    let reference = ReferencePass::new(ctx, &gbuffer, env, &lobes, source)?;
+    let mut reference = ReferencePass::new(ctx, &gbuffer, env, &lobes, source)?;
     let start = std::time::Instant::now();
     let ms = reference.run(&settings.fabric, progress)?;
     let wall_s = wall_gbuffer + start.elapsed().as_secs_f64();

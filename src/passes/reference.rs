@@ -93,17 +93,13 @@ impl ReferencePass {
             vk::BufferUsageFlags::STORAGE_BUFFER,
         )?;
         let n = gbuffer.width as u64 * gbuffer.height as u64;
-        let mut accum = Buffer::new(
+        let accum = Buffer::new(
             ctx,
             "reference accumulator",
             n * std::mem::size_of::<ReferenceAccum>() as u64,
             vk::BufferUsageFlags::STORAGE_BUFFER,
             MemoryLocation::GpuToCpu,
         )?;
-        accum.write(bytemuck::cast_slice(&vec![
-            ReferenceAccum::default();
-            n as usize
-        ]))?;
         let pipeline = ComputePipeline::new(
             ctx,
             "reference",
@@ -135,9 +131,15 @@ impl ReferencePass {
 
     /// Runs every chunk (one submission each), calling `progress(done, total)` after each;
     /// returns the GPU milliseconds summed over the chunks.
-    pub fn run(&self, fabric: &Fabric, mut progress: impl FnMut(u64, u64)) -> Result<f64> {
+    pub fn run(&mut self, fabric: &Fabric, mut progress: impl FnMut(u64, u64)) -> Result<f64> {
         let total = self.map_width as u64 * self.map_height as u64;
         let pixels = (self.width as u64 * self.height as u64).max(1);
+        // Each run integrates anew (as the Monte Carlo pass does): a second run of one pass
+        // gives the same image, not twice it.
+        self.accum.write(bytemuck::cast_slice(&vec![
+            ReferenceAccum::default();
+            pixels as usize
+        ]))?;
         // Each invocation loops over the chunk's texels: at most MAX_LOOP_ITERATIONS.
         let chunk = (TERMS_PER_CHUNK / pixels).clamp(1, total.min(MAX_LOOP_ITERATIONS as u64));
         let mut timestamps = Timestamps::new(&self.ctx, 1)?;

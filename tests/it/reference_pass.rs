@@ -155,3 +155,51 @@ fn sg_reference_matches_brute_force_of_the_sg_map() {
     // fp32 SG evaluation per texel on top of the same sum: measured ~1e-6 on lavapipe.
     assert!(worst < 1e-4, "sg-reference differs by {worst:e}");
 }
+
+/// A second run of one reference pass integrates anew: the same image, not twice it (the pass
+/// once added each run to the previous one).
+#[test]
+fn a_second_run_of_one_pass_gives_the_same_image() {
+    use sgcloth::gpu::pipeline::compute_barrier;
+    use sgcloth::gpu::Timestamps;
+    use sgcloth::passes::reference::ReferencePass;
+    use sgcloth::render::gbuffer_pass;
+
+    let mut env = EnvMap::constant(16, 8, [0.2, 0.3, 0.4]);
+    env.texels[37] = [50.0, 40.0, 30.0];
+    let pts = points(8);
+    let fabric = Fabric::linen_plain();
+    let settings = RenderSettings {
+        width: pts.len() as u32,
+        height: 1,
+        gbuffer: GBufferInput::Texels(texels(&pts)),
+        fabric,
+        lobes: LobeSource::Given(Vec::new()),
+        shade: Default::default(),
+        table: Default::default(),
+    };
+    let (first, second) = common::with_gpu(|ctx| {
+        let gbuffer = gbuffer_pass(ctx, &settings).expect("gbuffer");
+        let mut timestamps = Timestamps::new(ctx, 1).expect("timestamps");
+        ctx.submit_and_wait(|cmd| {
+            timestamps.reset(cmd);
+            gbuffer.record(cmd, &mut timestamps);
+            compute_barrier(ctx, cmd);
+            Ok(())
+        })
+        .expect("gbuffer pass");
+        let mut pass =
+            ReferencePass::new(ctx, &gbuffer, &env, &[], ReferenceSource::Map).expect("pass");
+        pass.run(&fabric, |_, _| {}).expect("first run");
+        let first = pass.result().expect("first result");
+        pass.run(&fabric, |_, _| {}).expect("second run");
+        (first, pass.result().expect("second result"))
+    });
+    assert!(first.iter().any(|p| p[0] > 0.0), "{first:?}");
+    assert_eq!(first, second, "the second run differs from the first");
+    let worst = compare("map, run twice", &env, &second, &pts, &fabric);
+    assert!(
+        worst < 1e-4,
+        "second run differs from the brute force by {worst:e}"
+    );
+}
