@@ -5,6 +5,12 @@
 # differ. None of them is installed (SKIP_SPIRV_TOOLS_INSTALL), so `install` does not need them.
 include_guard(GLOBAL)
 
+# cmake_language(DEFER) needs CMake 3.19 (Debian 12 has 3.25); an older CMake builds them all.
+if(CMAKE_VERSION VERSION_LESS 3.19)
+  message(STATUS "sgcloth: CMake ${CMAKE_VERSION} < 3.19, building every SPIRV-Tools library")
+  return()
+endif()
+
 function(sgcloth_trim_shaderc)
   foreach(target SPIRV-Tools-shared SPIRV-Tools-reduce SPIRV-Tools-lint SPIRV-Tools-diff)
     if(TARGET ${target})

@@ -48,9 +48,17 @@ pub struct ErrorStats {
 }
 
 /// Compares `test` with `reference` (RGBA, A > 0 where covered): the metrics of
-/// [`crate::compare::stats`] with its default floor (1% of the mean reference norm).
+/// [`crate::compare::stats`] with its default floor (1% of the mean reference norm). A NaN or
+/// infinite covered pixel makes every metric NaN, so that a broken render cannot look good.
 pub fn compare(test: &[[f32; 4]], reference: &[[f32; 4]]) -> ErrorStats {
     let s = crate::compare::stats(test, reference, crate::compare::Options::default().floor);
+    if s.covered_nonfinite > 0 {
+        return ErrorStats {
+            relative_rmse: f64::NAN,
+            mean_relative: f64::NAN,
+            worst_1pct: f64::NAN,
+        };
+    }
     ErrorStats {
         relative_rmse: s.rel_rmse,
         mean_relative: s.mean_rel,

@@ -205,6 +205,8 @@ impl Default for Options {
 pub struct Stats {
     /// Covered pixels with finite values in both images (what the metrics are over).
     pub covered: usize,
+    /// Covered pixels with a NaN or infinite component in either image (left out).
+    pub covered_nonfinite: usize,
     /// Relative RMSE.
     pub rel_rmse: f64,
     /// Mean per-pixel relative error.
@@ -228,6 +230,11 @@ fn finite(p: &[f32; 4]) -> bool {
 /// Per-pixel errors of `actual` against `expected` (equal lengths are the caller's check);
 /// `floor` as in [`Options::floor`]. No covered pixel gives all zeros.
 pub fn stats(actual: &[[f32; 4]], expected: &[[f32; 4]], floor: f64) -> Stats {
+    let covered_nonfinite = actual
+        .iter()
+        .zip(expected)
+        .filter(|(a, b)| b[3] > 0.0 && !(finite(a) && finite(b)))
+        .count();
     let pairs: Vec<([f64; 3], [f64; 3])> = actual
         .iter()
         .zip(expected)
@@ -240,7 +247,10 @@ pub fn stats(actual: &[[f32; 4]], expected: &[[f32; 4]], floor: f64) -> Stats {
         })
         .collect();
     if pairs.is_empty() {
-        return Stats::default();
+        return Stats {
+            covered_nonfinite,
+            ..Stats::default()
+        };
     }
     let (mut num, mut den, mut mean_ref, mut max_abs) = (0.0, 0.0, 0.0, 0.0f64);
     let mut diffs = Vec::with_capacity(pairs.len());
@@ -261,6 +271,7 @@ pub fn stats(actual: &[[f32; 4]], expected: &[[f32; 4]], floor: f64) -> Stats {
     let at = ((0.99 * (rel.len() - 1) as f64).round() as usize).min(rel.len() - 1);
     Stats {
         covered: pairs.len(),
+        covered_nonfinite,
         rel_rmse: if den > 0.0 {
             (num / den).sqrt()
         } else if num > 0.0 {
@@ -532,8 +543,9 @@ pub fn diff_companions(diff: &Path) -> (std::path::PathBuf, std::path::PathBuf) 
 }
 
 /// Writes, all or nothing, the heat map of the per-pixel relative error at `diff` (a PNG with
-/// a labelled colour bar; pixels not covered by the expected image are dark grey, non-finite
-/// ones green) and the two images in display space beside it ([`diff_companions`]).
+/// a labelled colour bar; pixels covered by neither image are dark grey, pixels covered by
+/// only one cyan, non-finite ones green) and the two images in display space beside it
+/// ([`diff_companions`]).
 pub fn write_diff(
     diff: &Path,
     actual: &Image,
@@ -555,8 +567,8 @@ pub fn write_diff(
     let (w, h) = (actual.width as usize, actual.height as usize);
     let errors = relative_error_map(&actual.rgba, &expected.rgba, floor);
     let lut = nv_flip::magma_lut().to_vec();
-    // Small images are enlarged by whole pixels, so that the map is at least 256 high.
-    let scale = (256 / h.max(1)).max(1);
+    // Small images are enlarged by whole pixels, up to 256 high and 1024 wide.
+    let scale = (256 / h.max(1)).min(1024 / w.max(1)).max(1);
     let (map_w, map_h) = (w * scale, h * scale);
     let bar_w = 150;
     let (canvas_w, canvas_h) = (map_w + bar_w, map_h.max(256));
@@ -568,9 +580,11 @@ pub fn write_diff(
     for y in 0..map_h {
         for x in 0..map_w {
             let k = (y / scale) * w + x / scale;
+            let (a, e) = (&actual.rgba[k], &expected.rgba[k]);
             let c = match errors[k] {
-                Some(e) => heat_colour(&lut, e),
-                None if !finite(&actual.rgba[k]) || !finite(&expected.rgba[k]) => [0, 255, 0],
+                _ if !finite(a) || !finite(e) => [0, 255, 0],
+                _ if (a[3] > 0.0) != (e[3] > 0.0) => [0, 200, 255],
+                Some(err) => heat_colour(&lut, err),
                 None => [48, 48, 48],
             };
             put(x, y, c);
@@ -707,6 +721,16 @@ mod tests {
         assert_eq!(r.stats.covered, 14);
         assert_eq!(r.stats.rel_rmse, 0.0);
         assert!(r.flip.is_some_and(f64::is_finite));
+    }
+
+    #[test]
+    fn the_sweep_reports_a_nan_pixel_as_nan() {
+        let b = vec![[1.0f32, 1.0, 1.0, 1.0]; 4];
+        let mut a = b.clone();
+        a[2][1] = f32::NAN;
+        assert_eq!(stats(&a, &b, 0.01).covered_nonfinite, 1);
+        let e = crate::accuracy::compare(&a, &b);
+        assert!(e.relative_rmse.is_nan() && e.mean_relative.is_nan() && e.worst_1pct.is_nan());
     }
 
     #[test]

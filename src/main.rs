@@ -77,7 +77,8 @@ struct CompareArgs {
     #[arg(long, value_name = "F", default_value_t = 0.01)]
     floor: f64,
     /// Exposure of the tone mapping of EXRs for FLIP and the diff images, or `auto` (from
-    /// the expected image, as `render` picks it; one exposure for both).
+    /// the expected image, as `render` picks it; one exposure for both). PNGs are used as
+    /// stored.
     #[arg(
         long,
         value_name = "F|auto",
@@ -1290,6 +1291,11 @@ fn run_compare(args: &CompareArgs) -> Result<ExitCode> {
         .iter()
         .map(|m| Metric::parse(m))
         .collect::<sgcloth::Result<Vec<_>>>()?;
+    for (k, m) in metrics.iter().enumerate() {
+        if metrics[..k].contains(m) {
+            bail!("--metric {} is given twice", m.name());
+        }
+    }
     if args.maxes.len() > metrics.len() {
         bail!(
             "{} --max values for {} --metric names: each --max goes with the --metric at its \
@@ -1320,6 +1326,25 @@ fn run_compare(args: &CompareArgs) -> Result<ExitCode> {
         exposure,
         flip: metrics.contains(&Metric::Flip),
     };
+    if let Some(diff) = &args.diff {
+        let (a, e) = compare::diff_companions(diff);
+        for out in [diff, &a, &e] {
+            for input in [&args.actual, &args.expected] {
+                let same = out == input
+                    || matches!(
+                        (std::fs::canonicalize(input), out.parent().map(std::fs::canonicalize)),
+                        (Ok(i), Some(Ok(dir))) if out.file_name().is_some_and(|n| dir.join(n) == i)
+                    );
+                if same {
+                    bail!(
+                        "--diff {} would overwrite the input {}",
+                        diff.display(),
+                        input.display()
+                    );
+                }
+            }
+        }
+    }
     let actual = Image::load(&args.actual)?;
     let expected = Image::load(&args.expected)?;
     let report = compare::compare(&actual, &expected, &options)?;
@@ -1333,8 +1358,8 @@ fn run_compare(args: &CompareArgs) -> Result<ExitCode> {
             .map(|m| (m.name().to_string(), report.value(*m).into()))
             .collect();
         let json = serde_json::json!({
-            "actual": args.actual,
-            "expected": args.expected,
+            "actual": args.actual.display().to_string(),
+            "expected": args.expected.display().to_string(),
             "metrics": values,
             "report": report,
             "limits": limits,

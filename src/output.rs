@@ -25,13 +25,16 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
     Ok(())
 }
 
-/// A temporary path in the same directory as `path` (same filesystem, so rename is atomic).
+/// A temporary path in the same directory as `path` (same filesystem, so rename is atomic),
+/// unique per call within the process (threads writing one target do not share it).
 pub fn temp_beside(path: &Path) -> std::path::PathBuf {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    path.with_file_name(format!(".{name}.{}.partial", std::process::id()))
+    path.with_file_name(format!(".{name}.{}-{n}.partial", std::process::id()))
 }
 
 /// Writes and syncs `bytes` to [`temp_beside`]`(path)` and returns that temporary path; on
@@ -169,7 +172,9 @@ pub fn write_png_tonemapped(
 /// Writes several files all or nothing: every file is encoded by the caller and staged in a
 /// temporary file beside its path first, then all are renamed into place. On error no partial
 /// or temporary file is left, and files renamed before the failure are removed again, so no
-/// file appears without the others. The error names the path that failed.
+/// file appears without the others (a file they replaced is then gone too: a failed rename
+/// within one directory is rare, and keeping backups would double every write). The error
+/// names the path that failed.
 pub fn write_files_atomically(files: &[(&Path, &[u8])]) -> Result<()> {
     let mut staged: Vec<PathBuf> = Vec::with_capacity(files.len());
     for (path, bytes) in files {

@@ -43,10 +43,11 @@ pub fn validation_messages() -> Vec<String> {
     VALIDATION_LOG.lock().map(|m| m.clone()).unwrap_or_default()
 }
 
-/// The validation messages of one context: shared with its debug messengers, so it outlives
-/// the context and holds what the layer reports while the device and instance are destroyed
-/// (leaked objects). Contexts running side by side in one process (tests on several threads)
-/// each see only their own messages here.
+/// The validation messages of one context: shared with its debug messengers (their user data
+/// is the address of the shared `Mutex`, which never moves), so it outlives the context and
+/// holds what the layer reports while the device and instance are destroyed (leaked objects).
+/// Contexts running side by side in one process (tests on several threads) each see only their
+/// own messages here.
 #[derive(Clone, Debug, Default)]
 pub struct ValidationLog(Arc<Mutex<Vec<String>>>);
 
@@ -59,11 +60,25 @@ impl ValidationLog {
         }
     }
 
-    fn push(&self, line: String) {
-        match self.0.lock() {
-            Ok(mut m) => m.push(line),
-            Err(poisoned) => poisoned.into_inner().push(line),
-        }
+    /// The address the messengers get as user data.
+    fn user_data(&self) -> *mut c_void {
+        Arc::as_ptr(&self.0) as *mut c_void
+    }
+}
+
+/// Appends to the log at `user` (see [`ValidationLog::user_data`]).
+///
+/// # Safety
+/// `user` is null or the user data of a live [`ValidationLog`].
+unsafe fn push_to_log(user: *mut c_void, line: String) {
+    if user.is_null() {
+        return;
+    }
+    // SAFETY: per the contract, `user` points to the `Mutex` inside a live log's `Arc`.
+    let log = unsafe { &*(user as *const Mutex<Vec<String>>) };
+    match log.lock() {
+        Ok(mut m) => m.push(line),
+        Err(poisoned) => poisoned.into_inner().push(line),
     }
 }
 
@@ -103,9 +118,9 @@ pub struct Context {
     debug_device: Option<ash::ext::debug_utils::Device>,
     messenger: vk::DebugUtilsMessengerEXT,
     validation: bool,
-    /// Boxed so that its address, given to the messengers as user data, stays fixed; dropped
-    /// after the instance (fields drop after `Drop::drop`).
-    validation_log: Box<ValidationLog>,
+    /// Its `Mutex` is the messengers' user data; dropped after the instance (fields drop
+    /// after `Drop::drop`).
+    validation_log: ValidationLog,
 }
 
 unsafe extern "system" fn debug_callback(
@@ -123,10 +138,9 @@ unsafe extern "system" fn debug_callback(
         .unwrap_or_default();
     let line = format!("[{severity:?}] {msg}");
     eprintln!("validation: {line}");
-    if !user.is_null() {
-        // SAFETY: the user data is the context's boxed log, which outlives its instance.
-        unsafe { &*(user as *const ValidationLog) }.push(line.clone());
-    }
+    // SAFETY: the user data is the log of the context whose instance reports, and the
+    // context keeps the log alive until after its instance is destroyed.
+    unsafe { push_to_log(user, line.clone()) };
     if let Ok(mut m) = VALIDATION_LOG.lock() {
         m.push(line);
     }
@@ -185,8 +199,8 @@ impl Context {
         let message_types = vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
             | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
             | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE;
-        let validation_log = Box::new(ValidationLog::default());
-        let log_ptr = &*validation_log as *const ValidationLog as *mut c_void;
+        let validation_log = ValidationLog::default();
+        let log_ptr = validation_log.user_data();
         let mut messenger_info = vk::DebugUtilsMessengerCreateInfoEXT::default()
             .message_severity(severity)
             .message_type(message_types)
@@ -497,7 +511,7 @@ impl Context {
     /// This context's validation messages; the handle stays valid after the context is
     /// dropped, and then also holds what the layer reported during teardown.
     pub fn validation_log(&self) -> ValidationLog {
-        (*self.validation_log).clone()
+        self.validation_log.clone()
     }
 
     /// Whether the validation layer is on.

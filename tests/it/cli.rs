@@ -828,6 +828,71 @@ fn compare_judges_images_with_exit_codes_0_1_2() {
     assert_eq!(code, Some(2));
     assert!(!path("no-such-dir").exists());
 
+    let (code, _, err) = run(&[
+        a.clone(),
+        b.clone(),
+        "--metric".into(),
+        "p99".into(),
+        "--metric".into(),
+        "p99".into(),
+    ]);
+    assert_eq!(code, Some(2), "a metric given twice");
+    assert!(err.contains("p99"), "{err}");
+    let (code, _, err) = run(&[
+        a.clone(),
+        b.clone(),
+        "--diff".into(),
+        a.replace(".exr", ".png"),
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let (code, _, err) = run(&[
+        s(&path("a.png")),
+        s(&path("a.png")),
+        "--diff".into(),
+        s(&path("a.png")),
+    ]);
+    assert_eq!(code, Some(2), "--diff onto an input");
+    assert!(err.contains("overwrite"), "{err}");
+    for name in ["a.png", "a-actual.png", "a-expected.png"] {
+        let _ = std::fs::remove_file(path(name));
+    }
+    // An EXR without R, G, B.
+    {
+        use exr::prelude::*;
+        let list: SmallVec<[AnyChannel<FlatSamples>; 4]> =
+            std::iter::once(AnyChannel::new("Y", FlatSamples::F32(vec![0.5; 16 * 8]))).collect();
+        let layer = Layer::new(
+            (16, 8),
+            LayerAttributes::default(),
+            Encoding::SMALL_LOSSLESS,
+            AnyChannels::sort(list),
+        );
+        Image::from_layer(layer)
+            .write()
+            .to_file(path("luminance.exr"))
+            .expect("write a Y-only EXR");
+    }
+    let (code, _, err) = run(&[a.clone(), s(&path("luminance.exr"))]);
+    assert_eq!(code, Some(2));
+    assert!(
+        err.contains("luminance.exr") && err.contains("R, G, B"),
+        "{err}"
+    );
+    // A NaN pixel and a coverage mismatch fail (exit 1) without any --max.
+    let mut nan = gradient.clone();
+    nan[20][1] = f32::NAN;
+    write_exr_rgba(&path("nan.exr"), 16, 8, &nan).expect("nan");
+    let (code, _, err) = run(&[s(&path("nan.exr")), a.clone()]);
+    assert_eq!(code, Some(1));
+    assert!(err.contains("NaN or infinite"), "{err}");
+    let mut holes = gradient.clone();
+    holes[5][3] = 0.0;
+    write_exr_rgba(&path("holes.exr"), 16, 8, &holes).expect("holes");
+    let (code, out, err) = run(&[s(&path("holes.exr")), a.clone()]);
+    assert_eq!(code, Some(1), "{out}\n{err}");
+    assert!(err.contains("covered in one image"), "{err}");
+    assert!(out.contains("coverage mismatches: 1"), "{out}");
+
     // No PNG unless asked; with --diff, the heat map and both images.
     let pngs = |d: &Path| {
         std::fs::read_dir(d)

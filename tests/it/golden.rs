@@ -70,10 +70,17 @@ fn sphere_linen_matches_golden() {
         ..Options::default()
     };
     let report = compare(&actual, &expected, &options).expect("comparable images");
+    // Stricter than the metrics, which see covered pixels only: coverage equal everywhere,
+    // and uncovered pixels equal too.
+    let mut extra = Vec::new();
     for (k, (a, b)) in actual.rgba.iter().zip(&expected.rgba).enumerate() {
-        assert_eq!(a[3], b[3], "coverage differs at pixel {k}");
-        if b[3] == 0.0 {
-            assert_eq!(a, b, "uncovered pixel {k} differs");
+        if a[3] != b[3] {
+            extra.push(format!(
+                "coverage {} instead of {} at pixel {k}",
+                a[3], b[3]
+            ));
+        } else if b[3] == 0.0 && a != b {
+            extra.push(format!("uncovered pixel {k} is {a:?} instead of {b:?}"));
         }
     }
     let limits = [
@@ -90,7 +97,12 @@ fn sphere_linen_matches_golden() {
         "golden: relative RMSE {:.2e}, worst pixel {:.2e}",
         report.stats.rel_rmse, report.stats.max_rel
     );
-    let failures = report.failures(&limits);
+    let mut failures: Vec<String> = report
+        .failures(&limits)
+        .iter()
+        .map(|f| f.to_string())
+        .collect();
+    failures.extend(extra);
     if !failures.is_empty() {
         let dir = root.join("target/golden-failures");
         let _ = std::fs::create_dir_all(&dir);
@@ -102,10 +114,9 @@ fn sphere_linen_matches_golden() {
             &report,
             options.floor,
         );
-        let list: Vec<String> = failures.iter().map(|f| f.to_string()).collect();
         panic!(
             "golden mismatch: {}; images in {}",
-            list.join("; "),
+            failures.join("; "),
             dir.display()
         );
     }
