@@ -1,4 +1,4 @@
-// Monte Carlo pass: equation (1) of METHOD.md estimated with N samples per pixel drawn from
+// Monte Carlo pass: equation (1) of docs/method.md estimated with N samples per pixel drawn from
 // the map in proportion to max(rgb) times solid angle (an alias table: one slot uniformly,
 // then the slot's texel or its alias). Each sample is a texel centre, so the estimate
 // converges to the reference pass's sum, with error ~ 1/sqrt(N). Samples arrive in chunks

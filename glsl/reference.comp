@@ -1,4 +1,4 @@
-// Reference pass: equation (1) of METHOD.md by brute force over every texel of a lat-long
+// Reference pass: equation (1) of docs/method.md by brute force over every texel of a lat-long
 // map, solid-angle weighted, in chunks of texels added to a compensated per-pixel sum (so
 // that a 1024x512 map over a 512x512 image runs as many short submissions). Each texel
 // arrives as its radiance times its solid angle and its centre direction (FitTexel);

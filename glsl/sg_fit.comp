@@ -1,4 +1,4 @@
-// SG fit pass (METHOD.md §5): fits J spherical Gaussians to a lat-long map.
+// SG fit pass (docs/method.md §5): fits J spherical Gaussians to a lat-long map.
 // One module, several kernels selected by the specialization constant KERNEL:
 //   0 DOWNSAMPLE  source map -> fit grid, solid-angle weighted box average (energy preserved)
 //   1 GREEDY      one workgroup: J times, place a lobe on the brightest residual texel, its

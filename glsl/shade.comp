@@ -1,4 +1,4 @@
-// Shade pass: SG-integrated cloth radiance for every G-buffer texel (METHOD.md §3).
+// Shade pass: SG-integrated cloth radiance for every G-buffer texel (docs/method.md §3).
 // L_o = sum_j mu_j (S_j + A (V_j + I_j)), each term integrated in closed form in phi (the
 // azimuthal table) and by piecewise-linear Gaussian quadrature in theta_i.
 #version 460
@@ -87,7 +87,7 @@ void main() {
         }
     }
 
-    // Orthonormal fibre frame (METHOD.md §1). When the normal is parallel to the tangent,
+    // Orthonormal fibre frame (docs/method.md §1). When the normal is parallel to the tangent,
     // missing or not finite, any perpendicular serves: f_s depends on phi only through phi_d.
     FibreFrame f;
     f.t = t;

@@ -1,5 +1,5 @@
 //! On-disk cache of fitted lobes, keyed by the map's content and the fit settings, so a
-//! static environment is fitted once (METHOD.md §5's fit is the slow, map-only part).
+//! static environment is fitted once (docs/method.md §5's fit is the slow, map-only part).
 //!
 //! The key is a 64-bit FNV-1a hash of the map's size and texels (after sanitising), the fit
 //! settings, and [`CACHE_VERSION`]; the file is `<dir>/lobes-<key>.json` in the lobe JSON

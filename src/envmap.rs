@@ -1,4 +1,4 @@
-//! Lat-long environment maps (METHOD.md §7): conventions, loading and sanitising.
+//! Lat-long environment maps (docs/method.md §7): conventions, loading and sanitising.
 //!
 //! Texel `(i, j)`, column `i`, row `j` from the top: `u = (i + 0.5) / W`, `v = (j + 0.5) / H`,
 //! `phi = 2 pi u`, `theta = pi v` (polar angle from +Y),

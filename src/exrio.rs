@@ -1,5 +1,5 @@
 //! OpenEXR reading and writing shared by environment maps, G-buffers and rendered images
-//! (METHOD.md §7), over the `exr` crate.
+//! (docs/method.md §7), over the `exr` crate.
 //!
 //! Every layer is decoded to `f32` per channel (half and u32 samples are converted), row-major,
 //! row 0 the top row of the data window (EXR's y axis points down).

@@ -1,4 +1,4 @@
-//! Fabric parameters of the Sadeghi microcylinder model (METHOD.md §2).
+//! Fabric parameters of the Sadeghi microcylinder model (docs/method.md §2).
 
 use crate::error::{Error, Result};
 

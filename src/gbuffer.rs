@@ -1,4 +1,4 @@
-//! G-buffers given as OpenEXR files (METHOD.md §7).
+//! G-buffers given as OpenEXR files (docs/method.md §7).
 //!
 //! Channels, all world space: `N.X N.Y N.Z` (surface normal) and `T.X T.Y T.Z` (thread
 //! tangent), required; `V.X V.Y V.Z` (unit direction toward the viewer), optional, `(0, 0, 1)`

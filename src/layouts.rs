@@ -1,5 +1,5 @@
 //! Structs shared with GLSL. Each is `#[repr(C)]` + `Pod` with `vec4`-sized fields; its twin
-//! of the same name is in `glsl/include/layouts.glsl`, and `tests/layouts.rs` checks the
+//! of the same name is in `glsl/include/layouts.glsl`, and `tests/it/layouts.rs` checks the
 //! member offsets against the compiled SPIR-V.
 
 use bytemuck::{Pod, Zeroable};

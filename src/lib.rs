@@ -1,6 +1,6 @@
 //! sgcloth: woven cloth under environment lighting with spherical Gaussians, on Vulkan compute.
 //!
-//! The method is specified in `METHOD.md`; the modules follow its sections: [`envmap`],
+//! The method is specified in `docs/method.md`; the modules follow its sections: [`envmap`],
 //! [`gbuffer`] and [`output`] (§7), [`sg`] (§3, §5), [`fabric`] (§2), the f64 CPU references
 //! in [`reference`], and the Vulkan passes in [`passes`] over the context in [`gpu`], tied
 //! together by [`render`].

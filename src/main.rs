@@ -286,7 +286,7 @@ struct RenderArgs {
     /// Number of SG lobes to fit (1..=64) [default: 10].
     #[arg(long, value_name = "N", conflicts_with = "lobes_file")]
     lobes: Option<usize>,
-    /// Use lobes from a JSON file (METHOD.md §7) instead of fitting.
+    /// Use lobes from a JSON file (docs/method.md §7) instead of fitting.
     #[arg(long, value_name = "PATH")]
     lobes_file: Option<PathBuf>,
     /// Do not read or write the on-disk cache of fitted lobes (keyed by the map's content and

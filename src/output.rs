@@ -1,4 +1,4 @@
-//! Writing results: files appear only when complete (METHOD.md §7, rendered images).
+//! Writing results: files appear only when complete (docs/method.md §7, rendered images).
 //!
 //! A render is an EXR with `R G B` linear radiance and `A` coverage (f32, ZIP), and a PNG
 //! beside it for viewing: `exposure * RGB`, tone mapped with Narkowicz's fit of the ACES

@@ -1,4 +1,4 @@
-//! Spherical Gaussian lobes (METHOD.md §3) and their JSON file format (§7).
+//! Spherical Gaussian lobes (docs/method.md §3) and their JSON file format (§7).
 
 use std::path::Path;
 
@@ -96,7 +96,7 @@ pub fn validate_lobes(lobes: &[Lobe], origin: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Reads lobes from the JSON of METHOD.md §7; renormalises axes within 1e-3 of unit length.
+/// Reads lobes from the JSON of docs/method.md §7; renormalises axes within 1e-3 of unit length.
 pub fn load_lobes(path: &Path) -> Result<Vec<Lobe>> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let file: LobeFile = serde_json::from_str(&text)

@@ -1,4 +1,4 @@
-// The SG-integrated Sadeghi cloth model (METHOD.md §2–3). Needs, before inclusion, the
+// The SG-integrated Sadeghi cloth model (docs/method.md §2–3). Needs, before inclusion, the
 // functions `vec4 table_fetch(float lambda_phi, float u, int layer)` (layers N_1..N_4,
 // N_5..N_8, N_9 N_10) and `bool beyond_table(float lambda_phi)`, and the boolean constant
 // FRESNEL (Schlick Fresnel on, or F_r = F_t = 1). The f64 twin is src/reference/sg_closed.rs.
@@ -25,7 +25,7 @@ float bessel_i0_scaled(float x) {
     return p * inversesqrt(x);
 }
 
-// Fibre frame of METHOD.md §1 for one shaded point.
+// Fibre frame of docs/method.md §1 for one shaded point.
 struct FibreFrame {
     vec3 t;
     vec3 n;
@@ -81,7 +81,7 @@ float fresnel_factor(int term, float a, float f0, float c) {
 }
 
 // The normalised azimuthal integral sum_p c_p N_p from the table: the Fresnel factor is a
-// polynomial in c with coefficients polynomial in a = cos(theta_d) (METHOD.md §3).
+// polynomial in c with coefficients polynomial in a = cos(theta_d) (docs/method.md §3).
 float azimuthal_from_table(int term, float a, float f0, float lambda_phi, float u) {
     if (!FRESNEL) {
         // F_r = 1: the surface needs N_1 only; F_t = 1: the volume's factor is N_0 = 1.

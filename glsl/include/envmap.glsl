@@ -1,4 +1,4 @@
-// Lat-long convention of METHOD.md §7: phi = 2 pi u, theta = pi v (polar angle from +Y),
+// Lat-long convention of docs/method.md §7: phi = 2 pi u, theta = pi v (polar angle from +Y),
 // d = (sin theta cos phi, cos theta, sin theta sin phi).
 #ifndef SGCLOTH_ENVMAP_GLSL
 #define SGCLOTH_ENVMAP_GLSL

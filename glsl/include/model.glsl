@@ -1,4 +1,4 @@
-// The microcylinder scattering function itself (METHOD.md §2; Sadeghi et al. 2013), fp32,
+// The microcylinder scattering function itself (docs/method.md §2; Sadeghi et al. 2013), fp32,
 // for the brute-force reference pass. Twin: src/reference/model.rs and the brute force of
 // src/reference/integrate.rs.
 #ifndef SGCLOTH_MODEL_GLSL

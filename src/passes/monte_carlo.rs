@@ -1,5 +1,5 @@
 //! Monte Carlo pass (`glsl/monte_carlo.comp`): the baseline a user would pick instead of
-//! the SG method. Equation (1) of METHOD.md is estimated with N samples per pixel drawn from
+//! the SG method. Equation (1) of docs/method.md is estimated with N samples per pixel drawn from
 //! the environment map in proportion to `max(r, g, b) * omega` (importance sampling of the
 //! map), through an alias table built on the host in f64.
 //!

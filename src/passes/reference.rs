@@ -1,4 +1,4 @@
-//! Reference pass (`glsl/reference.comp`): the exact equation (1) of METHOD.md by brute
+//! Reference pass (`glsl/reference.comp`): the exact equation (1) of docs/method.md by brute
 //! force over every texel of the map, on the GPU, or over the fitted SG sum evaluated at the
 //! same texels (`sg-reference`), which separates the fit's error from the closed form's.
 //!

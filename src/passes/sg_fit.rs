@@ -1,5 +1,5 @@
 //! SG fit pass (`glsl/sg_fit.comp`): fits J spherical Gaussians to the environment map on
-//! the GPU (METHOD.md §5), deterministically.
+//! the GPU (docs/method.md §5), deterministically.
 //!
 //! 1. The map is box-averaged into a fit grid of at most `grid_width` x `grid_width / 2`
 //!    texels, solid-angle weighted so every texel's energy is kept (a one-texel sun keeps

@@ -1,4 +1,4 @@
-//! The azimuthal integrals of METHOD.md §3 and the scaled Bessel function that normalises
+//! The azimuthal integrals of docs/method.md §3 and the scaled Bessel function that normalises
 //! them: the f64 twin of the 128 x 64 azimuthal table.
 //!
 //! Xu, Ma, Ren, Wang, Hu: "Interactive Hair Rendering and Appearance Editing under Environment

@@ -1,4 +1,4 @@
-//! Ground-truth integrals of equation (1) of METHOD.md,
+//! Ground-truth integrals of equation (1) of docs/method.md,
 //! `L_o(w_o) = Integral L_env(w_i) f_s(w_i, w_o) cos(theta_i) dw_i` over the whole sphere,
 //! with `cos(theta_i) = sqrt(1 - (w_i . t)^2)` the fibre cosine:
 //!
@@ -60,7 +60,7 @@ impl Accuracy {
     }
 }
 
-/// Per-texel directions and solid angles of a lat-long map size (METHOD.md §7), computed once
+/// Per-texel directions and solid angles of a lat-long map size (docs/method.md §7), computed once
 /// and reused by [`brute_force_env_terms`].
 #[derive(Clone, Debug)]
 pub struct EnvDirections {
@@ -249,7 +249,7 @@ const MAX_PANEL_PHI: f64 = PI / 8.0;
 //
 //     G(w) f_s(theta, theta_o, phi - phi_o) cos^2(theta).
 //
-// The SG factorises exactly (METHOD.md §3, from
+// The SG factorises exactly (docs/method.md §3, from
 // w . xi = cos(theta - theta_xi) - cos(theta) cos(theta_xi) (1 - cos(phi - phi_xi))):
 //
 //     G = mu exp(-2 lambda sin^2((theta - theta_xi) / 2))

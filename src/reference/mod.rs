@@ -1,7 +1,7 @@
 //! f64 CPU references of the model and of the SG integrals: the ground truth the GPU passes
 //! are tested against.
 //!
-//! - [`model`]: the microcylinder scattering function (METHOD.md §1–2);
+//! - [`model`]: the microcylinder scattering function (docs/method.md §1–2);
 //! - [`azimuthal`]: the azimuthal integrals `T_p`, `N_p` and `e^{-x} I0(x)` (§3);
 //! - [`integrate`]: equation (1) by brute force over a map, against SG lobes, and under
 //!   constant light;

@@ -1,4 +1,4 @@
-//! The microcylinder scattering function of METHOD.md §1–2, in f64.
+//! The microcylinder scattering function of docs/method.md §1–2, in f64.
 //!
 //! Sadeghi, Bisker, De Deken, Jensen: "A Practical Microcylinder Appearance Model for Cloth
 //! Rendering", ACM TOG 32(2), 2013 (§4 of that paper: "Scattering from a single thread").
@@ -14,7 +14,7 @@ use std::f64::consts::PI;
 use crate::fabric::Fabric;
 
 /// An orthonormal frame around a thread: unit tangent `t`, unit normal `n` orthogonal to
-/// `t`, and `b = t x n` (METHOD.md §1).
+/// `t`, and `b = t x n` (docs/method.md §1).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FibreFrame {
     /// Unit thread tangent.
@@ -444,7 +444,7 @@ mod tests {
         for (name, fab) in fabrics() {
             let (ti, to, pd) = (0.3f64, -0.1f64, 0.7f64);
             let t = f_s_terms(&fab, ti, to, pd);
-            // Written out from METHOD.md §2, independently of the helpers.
+            // Written out from docs/method.md §2, independently of the helpers.
             let c = (pd / 2.0).cos();
             let td = (ti - to) / 2.0;
             let th = (ti + to) / 2.0;

@@ -1,5 +1,5 @@
 //! f64 twin of the shade pass (`glsl/include/cloth.glsl`): the SG-integrated cloth model of
-//! METHOD.md §3, computed exactly the way the GPU computes it, with the azimuthal integrals
+//! docs/method.md §3, computed exactly the way the GPU computes it, with the azimuthal integrals
 //! taken from a pluggable source (exact `N_p`, or a table interpolated like the texture).
 //! Comparing it with [`super::integrate::sg_lit`] measures the method's own error; comparing
 //! it with the GPU measures fp32 and texture-filtering error.
@@ -143,7 +143,7 @@ fn fresnel_factor(term: Term, a: f64, f0: f64, c: f64) -> f64 {
     }
 }
 
-/// `sum_p c_p(a) N_p`: the Fresnel factor expanded in powers of `c` (METHOD.md §3).
+/// `sum_p c_p(a) N_p`: the Fresnel factor expanded in powers of `c` (docs/method.md §3).
 fn azimuthal_from_table(term: Term, a: f64, f0: f64, n: &[f64; 10]) -> f64 {
     let na = -a;
     let pw: [f64; 11] = std::array::from_fn(|k| na.powi(k as i32));

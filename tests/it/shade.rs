@@ -185,7 +185,7 @@ fn gpu_shading_matches_twin_and_sg_lit_integral() {
             worst_twin.0,
             describe(worst_twin.1)
         );
-        // The method's own error at 4 intervals (METHOD.md §3), measured on lavapipe with
+        // The method's own error at 4 intervals (docs/method.md §3), measured on lavapipe with
         // graded breakpoints and 8 intervals within 30 deg of the axis: linen RMSE 3.2%,
         // worst 5.1%; satin RMSE 1.2%, worst 2.6%. Uniform breakpoints gave 11.7% and 32%.
         assert!(rmse < 0.06, "SG method RMSE {:.3}", rmse);
