@@ -108,7 +108,7 @@ impl Image {
             Space::Display => self
                 .rgba
                 .iter()
-                .flat_map(|p| [p[0], p[1], p[2]].map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8))
+                .flat_map(|p| [p[0], p[1], p[2]].map(output::to_u8))
                 .collect(),
         }
     }
@@ -227,50 +227,41 @@ fn finite(p: &[f32; 4]) -> bool {
     p.iter().all(|c| c.is_finite())
 }
 
+/// Whether a pixel counts in the metrics: covered by the expected image, finite in both.
+fn is_counted(a: &[f32; 4], b: &[f32; 4]) -> bool {
+    b[3] > 0.0 && finite(a) && finite(b)
+}
+
 /// Per-pixel errors of `actual` against `expected` (equal lengths are the caller's check);
 /// `floor` as in [`Options::floor`]. No covered pixel gives all zeros.
 pub fn stats(actual: &[[f32; 4]], expected: &[[f32; 4]], floor: f64) -> Stats {
     let covered_nonfinite = actual
         .iter()
         .zip(expected)
-        .filter(|(a, b)| b[3] > 0.0 && !(finite(a) && finite(b)))
+        .filter(|(a, b)| b[3] > 0.0 && !is_counted(a, b))
         .count();
-    let pairs: Vec<([f64; 3], [f64; 3])> = actual
-        .iter()
-        .zip(expected)
-        .filter(|(a, b)| b[3] > 0.0 && finite(a) && finite(b))
-        .map(|(a, b)| {
-            (
-                [0, 1, 2].map(|c| a[c] as f64),
-                [0, 1, 2].map(|c| b[c] as f64),
-            )
-        })
+    let mut rel: Vec<f64> = relative_error_map(actual, expected, floor)
+        .into_iter()
+        .flatten()
         .collect();
-    if pairs.is_empty() {
+    if rel.is_empty() {
         return Stats {
             covered_nonfinite,
             ..Stats::default()
         };
     }
-    let (mut num, mut den, mut mean_ref, mut max_abs) = (0.0, 0.0, 0.0, 0.0f64);
-    let mut diffs = Vec::with_capacity(pairs.len());
-    for (a, b) in &pairs {
+    let (mut num, mut den, mut max_abs) = (0.0, 0.0, 0.0f64);
+    for (a, b) in counted(actual, expected) {
         let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
-        let (dn, bn) = (norm3(d), norm3(*b));
-        num += dn * dn;
-        den += bn * bn;
-        mean_ref += bn;
+        num += norm3(d).powi(2);
+        den += norm3(b).powi(2);
         max_abs = d.iter().fold(max_abs, |m, x| m.max(x.abs()));
-        diffs.push((dn, bn));
     }
-    mean_ref /= pairs.len() as f64;
-    let floor = (floor * mean_ref).max(f64::MIN_POSITIVE);
-    let mut rel: Vec<f64> = diffs.iter().map(|(d, b)| d / b.max(floor)).collect();
     let mean_rel = rel.iter().sum::<f64>() / rel.len() as f64;
     rel.sort_by(f64::total_cmp);
     let at = ((0.99 * (rel.len() - 1) as f64).round() as usize).min(rel.len() - 1);
     Stats {
-        covered: pairs.len(),
+        covered: rel.len(),
         covered_nonfinite,
         rel_rmse: if den > 0.0 {
             (num / den).sqrt()
@@ -286,29 +277,41 @@ pub fn stats(actual: &[[f32; 4]], expected: &[[f32; 4]], floor: f64) -> Stats {
     }
 }
 
-/// The per-pixel relative error (as in [`Stats::mean_rel`]) of every pixel, `None` where the
-/// pixel is not covered or not finite: what the diff image shows.
+/// The RGB of the pixels every metric counts (covered by `expected`, finite in both), in f64.
+fn counted<'a>(
+    actual: &'a [[f32; 4]],
+    expected: &'a [[f32; 4]],
+) -> impl Iterator<Item = ([f64; 3], [f64; 3])> + 'a {
+    actual
+        .iter()
+        .zip(expected)
+        .filter(|(a, b)| is_counted(a, b))
+        .map(|(a, b)| {
+            (
+                [0, 1, 2].map(|c| a[c] as f64),
+                [0, 1, 2].map(|c| b[c] as f64),
+            )
+        })
+}
+
+/// The per-pixel relative error of every pixel, `|a - b| / max(|b|, floor · mean |b|)` over
+/// the counted pixels, `None` where a pixel is not counted (not covered or not finite): the
+/// one definition behind `mean-rel`, `p99`, `max-rel` and the diff image.
 pub fn relative_error_map(
     actual: &[[f32; 4]],
     expected: &[[f32; 4]],
     floor: f64,
 ) -> Vec<Option<f64>> {
-    let norm = |p: &[f32; 4]| norm3([0, 1, 2].map(|c| p[c] as f64));
-    let covered: Vec<f64> = expected
-        .iter()
-        .zip(actual)
-        .filter(|(b, a)| b[3] > 0.0 && finite(a) && finite(b))
-        .map(|(b, _)| norm(b))
-        .collect();
-    let mean_ref = covered.iter().sum::<f64>() / covered.len().max(1) as f64;
-    let floor = (floor * mean_ref).max(f64::MIN_POSITIVE);
+    let (sum, n) =
+        counted(actual, expected).fold((0.0, 0usize), |(s, n), (_, b)| (s + norm3(b), n + 1));
+    let floor = (floor * sum / n.max(1) as f64).max(f64::MIN_POSITIVE);
     actual
         .iter()
         .zip(expected)
         .map(|(a, b)| {
-            (b[3] > 0.0 && finite(a) && finite(b)).then(|| {
+            is_counted(a, b).then(|| {
                 let d = [0, 1, 2].map(|c| a[c] as f64 - b[c] as f64);
-                norm3(d) / norm(b).max(floor)
+                norm3(d) / norm3([0, 1, 2].map(|c| b[c] as f64)).max(floor)
             })
         })
         .collect()
@@ -360,12 +363,41 @@ pub struct Limit {
     pub max: f64,
 }
 
+/// What a failure is about.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(into = "String")]
+pub enum Check {
+    /// Pixels with a NaN or infinite component (either image).
+    NonFinite,
+    /// Pixels covered in one image and not the other.
+    Coverage,
+    /// A metric over its limit.
+    Metric(Metric),
+}
+
+impl Check {
+    /// Its name in reports: a metric's name, `nonfinite` or `coverage`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Check::NonFinite => "nonfinite",
+            Check::Coverage => "coverage",
+            Check::Metric(m) => m.name(),
+        }
+    }
+}
+
+impl From<Check> for String {
+    fn from(c: Check) -> String {
+        c.name().to_string()
+    }
+}
+
 /// Why a comparison failed.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Failure {
-    /// What failed: a metric's name, `nonfinite` or `coverage`.
-    pub what: String,
-    /// The measured value.
+    /// What failed.
+    pub what: Check,
+    /// The measured value (a pixel count for `nonfinite` and `coverage`).
     pub value: f64,
     /// The limit it exceeded.
     pub max: f64,
@@ -373,22 +405,22 @@ pub struct Failure {
 
 impl std::fmt::Display for Failure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self.what.as_str() {
-            "nonfinite" => write!(f, "{} pixels are NaN or infinite", self.value),
-            "coverage" => write!(
+        match self.what {
+            Check::NonFinite => write!(f, "{} pixels are NaN or infinite", self.value),
+            Check::Coverage => write!(
                 f,
                 "{} pixels are covered in one image and not in the other",
                 self.value
             ),
-            _ if self.max > 0.0 => write!(
+            Check::Metric(m) if self.max > 0.0 => write!(
                 f,
                 "{} = {:.4e} exceeds its limit {:.4e} by {:.2}x",
-                self.what,
+                m.name(),
                 self.value,
                 self.max,
                 self.value / self.max
             ),
-            _ => write!(f, "{} = {:.4e} exceeds its limit 0", self.what, self.value),
+            Check::Metric(m) => write!(f, "{} = {:.4e} exceeds its limit 0", m.name(), self.value),
         }
     }
 }
@@ -401,32 +433,27 @@ impl Report {
         let nonfinite = self.nonfinite_actual + self.nonfinite_expected;
         if nonfinite > 0 {
             out.push(Failure {
-                what: "nonfinite".into(),
+                what: Check::NonFinite,
                 value: nonfinite as f64,
                 max: 0.0,
             });
         }
         if self.coverage_mismatches > 0 {
             out.push(Failure {
-                what: "coverage".into(),
+                what: Check::Coverage,
                 value: self.coverage_mismatches as f64,
                 max: 0.0,
             });
         }
         for limit in limits {
-            // NaN compares false: a metric that is NaN fails too.
-            match self.value(limit.metric) {
-                Some(v) if v <= limit.max => {}
-                Some(v) => out.push(Failure {
-                    what: limit.metric.name().into(),
-                    value: v,
+            // NaN compares false: a metric that is NaN (or not computed) fails too.
+            let value = self.value(limit.metric).unwrap_or(f64::NAN);
+            if value.is_nan() || value > limit.max {
+                out.push(Failure {
+                    what: Check::Metric(limit.metric),
+                    value,
                     max: limit.max,
-                }),
-                None => out.push(Failure {
-                    what: limit.metric.name().into(),
-                    value: f64::NAN,
-                    max: limit.max,
-                }),
+                });
             }
         }
         out
@@ -554,16 +581,7 @@ pub fn write_diff(
     floor: f64,
 ) -> Result<()> {
     check_comparable(actual, expected)?;
-    let is_png = diff
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
-    if !is_png {
-        return Err(Error::param(
-            "diff path",
-            diff.display(),
-            "must end in .png",
-        ));
-    }
+    output::check_extension(diff, "png", "diff path", "must end in .png")?;
     let (w, h) = (actual.width as usize, actual.height as usize);
     let errors = relative_error_map(&actual.rgba, &expected.rgba, floor);
     let lut = nv_flip::magma_lut().to_vec();

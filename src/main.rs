@@ -1283,6 +1283,22 @@ fn run_bench_accuracy(args: &BenchAccuracyArgs) -> Result<()> {
     Ok(())
 }
 
+/// Whether the output path `out` names the existing file `input` (through any spelling).
+fn same_file(out: &Path, input: &Path) -> bool {
+    let dir = match out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(d) => d,
+        None => Path::new("."),
+    };
+    match (
+        std::fs::canonicalize(input),
+        std::fs::canonicalize(dir),
+        out.file_name(),
+    ) {
+        (Ok(input), Ok(dir), Some(name)) => dir.join(name) == input,
+        _ => out == input,
+    }
+}
+
 /// `sgcloth compare`: exit 0 within the limits, 1 over one, 2 on bad input (an `Err`).
 fn run_compare(args: &CompareArgs) -> Result<ExitCode> {
     use sgcloth::compare::{self, Image, Limit, Metric, Options};
@@ -1330,12 +1346,7 @@ fn run_compare(args: &CompareArgs) -> Result<ExitCode> {
         let (a, e) = compare::diff_companions(diff);
         for out in [diff, &a, &e] {
             for input in [&args.actual, &args.expected] {
-                let same = out == input
-                    || matches!(
-                        (std::fs::canonicalize(input), out.parent().map(std::fs::canonicalize)),
-                        (Ok(i), Some(Ok(dir))) if out.file_name().is_some_and(|n| dir.join(n) == i)
-                    );
-                if same {
+                if same_file(out, input) {
                     bail!(
                         "--diff {} would overwrite the input {}",
                         diff.display(),

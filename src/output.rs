@@ -120,7 +120,7 @@ pub fn srgb_oetf(x: f32) -> f32 {
 }
 
 /// A value in [0, 1] (NaN as 0) to 8 bits, rounded.
-fn to_u8(x: f32) -> u8 {
+pub(crate) fn to_u8(x: f32) -> u8 {
     let x = if x.is_nan() { 0.0 } else { x.clamp(0.0, 1.0) };
     (x * 255.0).round() as u8
 }
@@ -167,6 +167,17 @@ pub fn write_png_tonemapped(
 ) -> Result<()> {
     let bytes = encode_png(path, width, height, rgba, exposure)?;
     write_atomically(path, &bytes)
+}
+
+/// Fails with `name`, the path and `message` unless `path` ends in `.ext` (any case).
+pub(crate) fn check_extension(path: &Path, ext: &str, name: &str, message: &str) -> Result<()> {
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case(ext))
+    {
+        return Ok(());
+    }
+    Err(Error::param(name, path.display(), message))
 }
 
 /// Writes several files all or nothing: every file is encoded by the caller and staged in a
@@ -252,16 +263,12 @@ pub fn write_render(
     rgba: &[[f32; 4]],
     exposure: f32,
 ) -> Result<PathBuf> {
-    let is_exr = exr_path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
-    if !is_exr {
-        return Err(Error::param(
-            "output path",
-            exr_path.display(),
-            "must end in .exr (the PNG is written beside it)",
-        ));
-    }
+    check_extension(
+        exr_path,
+        "exr",
+        "output path",
+        "must end in .exr (the PNG is written beside it)",
+    )?;
     let png_path = exr_path.with_extension("png");
     let exr_bytes = encode_exr_rgba(exr_path, width, height, rgba)?;
     let png_bytes = encode_png(&png_path, width, height, rgba, exposure)?;

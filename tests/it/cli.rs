@@ -2,6 +2,7 @@
 //! exit, and no output file; good input renders and fits.
 
 use crate::common;
+use common::write_map;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -45,15 +46,6 @@ fn fails(args: &[&str], needles: &[&str], dir: &Path) {
         .filter(|n| !n.to_string_lossy().starts_with("input"))
         .collect();
     assert!(left.is_empty(), "{args:?} left files behind: {left:?}");
-}
-
-fn write_map(path: &Path, w: usize, h: usize, f: impl Fn(usize, usize) -> [f32; 3] + Sync) {
-    use exr::prelude::*;
-    write_rgb_file(path, w, h, |x, y| {
-        let c = f(x, y);
-        (c[0], c[1], c[2])
-    })
-    .expect("write test map");
 }
 
 #[test]

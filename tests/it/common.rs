@@ -63,26 +63,39 @@ pub fn random_unit(rng: &mut impl rand::Rng) -> [f64; 3] {
     }
 }
 
+/// Writes a `w` x `h` RGB EXR with texel `(x, y)` = `f(x, y)`.
+pub fn write_map(
+    path: &std::path::Path,
+    w: usize,
+    h: usize,
+    f: impl Fn(usize, usize) -> [f32; 3] + Sync,
+) {
+    use exr::prelude::*;
+    write_rgb_file(path, w, h, |x, y| {
+        let c = f(x, y);
+        (c[0], c[1], c[2])
+    })
+    .expect("write test map");
+}
+
 /// Writes a small lat-long sky to `path` (EXR, `width` x `width / 2`): a gradient, a warm
 /// horizon band and a broad bright glow (a lobe of sharpness 30, which a coarse grid still
 /// resolves), for tests of what the commands write rather than of how well a map is fitted.
 /// The fit's cost grows with the map up to its 128-wide grid, so a 64-wide map fits in about a
 /// third of the bundled map's time.
 pub fn write_small_sky(path: &std::path::Path, width: usize) {
-    use exr::prelude::*;
     let height = width / 2;
     let glow_axis = unit([0.5, 0.6, -0.6]);
-    write_rgb_file(path, width, height, |i, j| {
+    write_map(path, width, height, |i, j| {
         let d = sgcloth::envmap::EnvMap::direction(width as u32, height as u32, i as u32, j as u32);
         let sky = 0.3 + 0.7 * d[1].max(0.0);
         let band = (-(d[1] / 0.2).powi(2)).exp();
         let cos: f64 = (0..3).map(|k| d[k] * glow_axis[k]).sum();
         let glow = 40.0 * (30.0 * (cos - 1.0)).exp();
-        (
+        [
             (0.6 * sky + 0.8 * band + glow) as f32,
             (0.8 * sky + 0.5 * band + 0.9 * glow) as f32,
             (sky + 0.2 * band + 0.8 * glow) as f32,
-        )
-    })
-    .expect("write the test sky");
+        ]
+    });
 }
