@@ -804,6 +804,36 @@ pub fn summary(sweep: &Sweep) -> String {
         for i in pareto_front(&sg) {
             row(&mut s, sg[i]);
         }
+        // The fit's own error per J (SG reference against the reference: what the lobes
+        // cost, whatever the closed form adds), with the fit pass's GPU time.
+        let mut fits: Vec<(usize, f64, Option<f64>)> = sg
+            .iter()
+            .filter(|p| p.knob == "lobes")
+            .filter_map(|p| {
+                let fit_ms = p
+                    .timing
+                    .pass_ms
+                    .iter()
+                    .find(|x| x.0 == "sg fit")
+                    .map(|x| x.1);
+                Some((p.setting?.lobes, p.fit_error?.relative_rmse, fit_ms))
+            })
+            .collect();
+        fits.sort_by_key(|f| f.0);
+        if !fits.is_empty() {
+            let list: Vec<String> = fits
+                .iter()
+                .map(|(j, e, ms)| match ms {
+                    Some(ms) => format!("J={j} {:.2}% ({ms:.0} ms)", 100.0 * e),
+                    None => format!("J={j} {:.2}%", 100.0 * e),
+                })
+                .collect();
+            let _ = writeln!(
+                s,
+                "  fit error by J (SG reference vs reference; fit GPU time): {}",
+                list.join(", ")
+            );
+        }
         // Shade time against J: a line, whose slope per covered pixel is the cost of one
         // pixel-lobe.
         let by_j: Vec<(f64, f64)> = sg

@@ -16,7 +16,7 @@ use crate::passes::sg_fit::FitConfig;
 use crate::sg::{validate_lobes, Lobe};
 
 /// Bumped whenever the fit's algorithm changes, so older entries stop matching.
-pub const CACHE_VERSION: u64 = 1;
+pub const CACHE_VERSION: u64 = 2;
 
 #[derive(Serialize, Deserialize)]
 struct Entry {

@@ -80,7 +80,7 @@ pub struct FitTexel {
 pub struct FitLobeState {
     /// Axis vector, ln lambda.
     pub p0: [f32; 4],
-    /// ln mu (rgb).
+    /// ln mu' (rgb): the peak of the lobe seen through the prefilter.
     pub p1: [f32; 4],
     /// First moments.
     pub m0: [f32; 4],
@@ -96,14 +96,27 @@ pub struct FitLobeState {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct FitParams {
-    /// Fit width, fit height, lobe count, step index.
+    /// Fit width, fit height, lobe count, and the step index (optimiser), lobe index
+    /// (matching pursuit) or sweep count (amplitude solve).
     pub dims: [u32; 4],
-    /// Source width, source height, block size, total steps.
+    /// Source width, source height, block size, sharpness level count.
     pub source: [u32; 4],
     /// Learning rate of ln parameters, of the axis, beta1, beta2.
     pub adam: [f32; 4],
-    /// ln lambda_min, ln lambda_max, loss epsilon, mean radiance.
+    /// ln lambda_min, ln lambda_max, prefilter sharpness kappa, stopping gain (fraction of
+    /// the prefiltered map's squared norm).
     pub limits: [f32; 4],
+}
+
+/// One sharpness level of the fit's matching pursuit: its candidates are the texel centres of
+/// one lat-long grid (the fit grid or a coarser one).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct FitLevel {
+    /// Candidate grid width, height, unused, first candidate.
+    pub grid: [u32; 4],
+    /// Blurred sharpness lambda', unused x3.
+    pub sharpness: [f32; 4],
 }
 
 /// Parameters of the G-buffer pass for built-in shapes.
@@ -129,6 +142,7 @@ const _: () = assert!(std::mem::size_of::<ShadeParams>() == 64);
 const _: () = assert!(std::mem::size_of::<FitTexel>() == 32);
 const _: () = assert!(std::mem::size_of::<FitLobeState>() == 96);
 const _: () = assert!(std::mem::size_of::<FitParams>() == 64);
+const _: () = assert!(std::mem::size_of::<FitLevel>() == 32);
 const _: () = assert!(std::mem::size_of::<GBufferParams>() == 80);
 const _: () = assert!(std::mem::size_of::<CompositeParams>() == 16);
 

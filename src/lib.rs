@@ -6,12 +6,14 @@
 //! together by [`render`].
 
 pub mod accuracy;
+pub mod bench;
 pub mod cache;
 pub mod compare;
 pub mod envmap;
 pub mod error;
 mod exrio;
 pub mod fabric;
+pub mod fit_check;
 pub mod gbuffer;
 pub mod gpu;
 pub mod layouts;

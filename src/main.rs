@@ -107,6 +107,23 @@ enum BenchCommand {
     /// (lobes, intervals, table size, lambda_phi mode, fit options), beside Monte Carlo with
     /// importance sampling; writes CSV, JSON and PNG plots (the Pareto front).
     Accuracy(BenchAccuracyArgs),
+    /// GPU time of the SG fit at each lobe count (min/median/p95 after warm-up).
+    Fit(BenchFitArgs),
+}
+
+#[derive(Args)]
+struct BenchFitArgs {
+    #[command(flatten)]
+    env: EnvArgs,
+    /// Lobe counts, comma-separated.
+    #[arg(long, value_name = "N,N,...", value_delimiter = ',', default_values_t = [1usize, 4, 10, 32, 64])]
+    lobes: Vec<usize>,
+    /// Timed runs per lobe count.
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    frames: usize,
+    /// Untimed runs first (lavapipe compiles each pipeline at its first dispatch).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    warmup: usize,
 }
 
 #[derive(Args)]
@@ -363,6 +380,11 @@ struct FitArgs {
     /// Output JSON path.
     #[arg(long, value_name = "PATH.json")]
     out: PathBuf,
+    /// Side of the test sphere rendered with the lobes in each preset and compared with the
+    /// brute-force reference over the map (0: no check; the reference takes about 10 s per
+    /// preset for a 1024x512 map at the default 32).
+    #[arg(long, default_value_t = sgcloth::fit_check::DEFAULT_SIZE, value_name = "N")]
+    check_size: u32,
 }
 
 fn parse_size(s: &str, what: &str) -> Result<(u32, u32)> {
@@ -965,12 +987,36 @@ fn run_fit(args: &FitArgs) -> Result<()> {
     let ctx = Context::new(&ContextOptions::from_env(args.env.device.clone()))?;
     println!("device: {}", ctx.describe());
     let (result, ms) = render::fit(&ctx, &env, config)?;
+    let used = result
+        .lobes
+        .iter()
+        .filter(|l| l.amplitude.iter().any(|&a| a > 0.0))
+        .count();
     println!(
-        "fit: {} lobes, relative error {:.2}% (solid-angle weighted L2 on the fit grid)",
+        "fit: {} lobes ({used} used), relative error {:.2}% (solid-angle weighted L2 against \
+         the map prefiltered by a vMF of sharpness {})",
         result.lobes.len(),
-        100.0 * result.relative_error
+        100.0 * result.relative_error,
+        config.prefilter
     );
     println!("gpu sg fit {ms:.3} ms");
+    if args.check_size > 0 {
+        let checks = sgcloth::fit_check::check_presets(&ctx, &env, &result.lobes, args.check_size)?;
+        for c in checks {
+            println!(
+                "check: {n}x{n} sphere ({} pixels), {}: SG render vs reference over {}x{} \
+                 texels: relative RMSE {:.2}%, worst 1% {:.2}% (reference {:.1} s)",
+                c.covered_pixels,
+                c.preset,
+                env.width,
+                env.height,
+                100.0 * c.error.relative_rmse,
+                100.0 * c.error.worst_1pct,
+                c.reference_ms / 1e3,
+                n = args.check_size,
+            );
+        }
+    }
     check_validation()?;
     sg::save_lobes(&args.out, &result.lobes)
         .with_context(|| format!("saving lobes to {}", args.out.display()))?;
@@ -980,9 +1026,41 @@ fn run_fit(args: &FitArgs) -> Result<()> {
 
 /// min, median and 95th percentile of `v` (nearest rank).
 fn stats(v: &mut [f64]) -> (f64, f64, f64) {
-    v.sort_by(f64::total_cmp);
-    let at = |q: f64| v[((q * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)];
-    (v[0], at(0.5), at(0.95))
+    sgcloth::bench::percentiles(v)
+}
+
+fn run_bench_fit(args: &BenchFitArgs) -> Result<()> {
+    if args.lobes.is_empty() {
+        bail!("invalid --lobes: give at least one lobe count");
+    }
+    let env = load_env(&args.env)?;
+    let ctx = Context::new(&ContextOptions::from_env(args.env.device.clone()))?;
+    println!("device: {}", ctx.describe());
+    let base = FitConfig::default();
+    println!(
+        "map {}x{}, fit grid at most {}x{}, {} Adam steps, prefilter kappa {}; {} timed runs \
+         after {} warm-up",
+        env.width,
+        env.height,
+        base.grid_width,
+        base.grid_width / 2,
+        base.steps,
+        base.prefilter,
+        args.frames,
+        args.warmup
+    );
+    for t in sgcloth::bench::fit_timings(&ctx, &env, &base, &args.lobes, args.frames, args.warmup)?
+    {
+        println!(
+            "J = {:>2}: sg fit min {:.1} ms, median {:.1} ms, p95 {:.1} ms; relative error {:.2}%",
+            t.lobes,
+            t.ms.0,
+            t.ms.1,
+            t.ms.2,
+            100.0 * t.relative_error
+        );
+    }
+    check_validation()
 }
 
 /// What every benchmark starts with: the size, the map, the context (device printed).
@@ -1434,6 +1512,7 @@ fn main() -> ExitCode {
         Command::Bench(BenchCommand::Frame(a)) => run_bench_frame(a),
         Command::Bench(BenchCommand::Effects(a)) => run_bench_effects(a),
         Command::Bench(BenchCommand::Accuracy(a)) => run_bench_accuracy(a),
+        Command::Bench(BenchCommand::Fit(a)) => run_bench_fit(a),
     };
     match result {
         Ok(()) => {

@@ -43,7 +43,8 @@ struct FitTexel {
     vec4 direction;
 };
 
-// Optimiser state of one lobe: parameters (axis vector xyz, ln lambda; ln mu rgb) and the
+// Optimiser state of one lobe: parameters (axis vector xyz, ln lambda; ln mu' rgb, the peak of
+// the lobe seen through the prefilter) and the
 // Adam moments of each.
 struct FitLobeState {
     vec4 p0;
@@ -56,10 +57,17 @@ struct FitLobeState {
 
 // Push constants of the fit kernels.
 struct FitParams {
-    uvec4 dims;     // fit width, fit height, lobe count, step index
-    uvec4 source;   // source width, source height, block size, total steps
+    uvec4 dims;     // fit width, fit height, lobe count, step / lobe index / sweeps
+    uvec4 source;   // source width, source height, block size, sharpness level count
     vec4 adam;      // learning rate of ln parameters, of the axis, beta1, beta2
-    vec4 limits;    // ln lambda_min, ln lambda_max, loss epsilon (absolute), mean radiance
+    vec4 limits;    // ln lambda_min, ln lambda_max, prefilter kappa, stopping gain (of |B|^2)
+};
+
+// One sharpness level of the fit's matching pursuit: its candidates are the texel centres of
+// one lat-long grid (the fit grid or a coarser one).
+struct FitLevel {
+    uvec4 grid;       // candidate grid width, height, unused, first candidate
+    vec4 sharpness;   // blurred sharpness lambda', unused x3
 };
 #endif
 

@@ -1,20 +1,27 @@
 //! SG fit pass (`glsl/sg_fit.comp`): fits J spherical Gaussians to the environment map on
-//! the GPU (docs/method.md §5), deterministically.
+//! the GPU (docs/method.md §5), deterministically. The map is fitted as seen through a
+//! normalised von Mises-Fisher prefilter of sharpness kappa (about 6 degrees at the default
+//! 100), with every lobe seen through the same prefilter, so that what the fit matches is
+//! what a cloth lobe of a few degrees or more integrates:
 //!
 //! 1. The map is box-averaged into a fit grid of at most `grid_width` x `grid_width / 2`
-//!    texels, solid-angle weighted so every texel's energy is kept (a one-texel sun keeps
-//!    its power, spread over one fit texel).
-//! 2. Greedy placement: J times, a lobe goes on the brightest residual texel, with the
-//!    sharpness whose half-maximum cap has the solid angle of the residual's half-maximum
-//!    region, and is subtracted. A sun therefore gets its own sharp lobe first.
-//! 3. Adam on all parameters (axis, ln lambda, ln mu) of a log-space loss
-//!    `sum_t w_t sum_c (ln(L^_tc + e) - ln(L_tc + e))^2`, so the sky is not drowned by the
-//!    sun, with a cosine-decayed learning rate.
-//!    Every comparison with the grid sees a lobe through the texel's footprint (the SG
-//!    convolved with a Gaussian of the texel's area), so energy is matched at any sharpness.
-//! 4. The amplitudes are re-solved by non-negative linear least squares (solid-angle
-//!    weighted) with axes and sharpness fixed, which restores the energy of every lobe.
-//! 5. The relative L2 error of the fit over the grid is measured.
+//!    texels, each keeping its energy and the luminance-weighted centroid of its light (a
+//!    one-texel sun keeps its power and its direction).
+//! 2. The prefiltered map B is the grid's energies convolved with the vMF (a sum over the
+//!    rows the kernel reaches).
+//! 3. Matching pursuit: over sharpness levels from 0.9 kappa down to lambda_min (each with
+//!    its candidate axes at the texel centres of the coarsest lat-long grid that resolves
+//!    it; correlations always summed over the fit grid), the lobe
+//!    whose correlation with the residual gains most is added, and all amplitudes are
+//!    re-solved by NNLS (closed-form Gram matrix). It stops adding lobes once the best gain
+//!    is below [`STOP_GAIN`] of |B|^2: later lobes stay unused (amplitude 0).
+//! 4. Adam on every used lobe's axis, ln lambda and ln mu, minimising the solid-angle
+//!    weighted L2 distance of the blurred lobes to B, with a cosine-decayed learning rate.
+//! 5. The amplitudes are re-solved by NNLS on the fit grid with axes and sharpness fixed.
+//! 6. The relative L2 error of the blurred lobes against B is measured.
+//!
+//! The stored lobes are the unblurred ones: a lobe of sharpness lambda is seen through the
+//! prefilter as the lobe of sharpness lambda kappa / (lambda + kappa) with the same integral.
 
 use std::sync::Arc;
 
@@ -26,16 +33,30 @@ use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
 use crate::gpu::pipeline::{compute_barrier, Resource};
 use crate::gpu::{Binding, Buffer, ComputePipeline, Context, Image, Timestamps};
-use crate::layouts::{FitLobeState, FitParams, FitTexel, GpuLobe};
+use crate::layouts::{FitLevel, FitLobeState, FitParams, FitTexel, GpuLobe};
 use crate::sg::{validate_lobe_count, Lobe, MAX_LOBES};
 
-/// Projected Gauss–Seidel sweeps of the amplitude solve, split over as many dispatches as
-/// [`MAX_LOOP_ITERATIONS`] requires (a sweep over J lobes runs J (J + 1) loop iterations).
+/// Projected Gauss–Seidel sweeps of the final amplitude solve, split over as many
+/// dispatches as [`MAX_LOOP_ITERATIONS`] requires (a sweep over J lobes runs J (J + 1) loop
+/// iterations).
 pub const NNLS_SWEEPS: u32 = 400;
 
 /// Widest fit grid: the Gram kernel loops over every grid texel in one invocation, which
 /// must stay within [`MAX_LOOP_ITERATIONS`] (256 x 128 = 32768 texels).
 pub const MAX_GRID_WIDTH: u32 = 256;
+
+/// The matching pursuit stops adding lobes when the best one would lower the squared error
+/// by less than this fraction of the prefiltered map's squared norm.
+pub const STOP_GAIN: f32 = 1e-7;
+
+/// Ratio of successive sharpness levels of the matching pursuit.
+pub const LEVEL_RATIO: f32 = 2.0;
+
+/// Narrowest candidate grid (8 x 4 texels of 22.5 degrees).
+pub const MIN_CANDIDATE_WIDTH: u32 = 8;
+
+/// Accepted prefilter sharpness.
+pub const PREFILTER_RANGE: std::ops::RangeInclusive<f32> = 1.0..=1000.0;
 
 /// NNLS sweeps per dispatch for `lobes` lobes.
 pub fn nnls_sweeps_per_dispatch(lobes: u32) -> u32 {
@@ -59,21 +80,22 @@ pub struct FitConfig {
     pub lambda_min: f32,
     /// Sharpness bounds.
     pub lambda_max: f32,
-    /// Loss epsilon relative to the map's mean radiance.
-    pub epsilon: f32,
+    /// Sharpness kappa of the vMF prefilter the map and the lobes are compared through
+    /// (lowered to what the fit grid resolves: at most `(grid height / pi)^2`).
+    pub prefilter: f32,
 }
 
 impl Default for FitConfig {
     fn default() -> Self {
         FitConfig {
             lobes: 10,
-            grid_width: 128,
+            grid_width: 64,
             steps: 150,
-            learning_rate: 0.05,
+            learning_rate: 0.1,
             axis_learning_rate: 0.02,
-            lambda_min: 0.05,
+            lambda_min: 1e-3,
             lambda_max: 2e4,
-            epsilon: 0.02,
+            prefilter: 50.0,
         }
     }
 }
@@ -94,29 +116,201 @@ pub fn halves_to_grid(width: u32, height: u32, grid_width: u32) -> bool {
 pub struct FitResult {
     /// The lobes, world space.
     pub lobes: Vec<Lobe>,
-    /// Relative L2 error of the fitted map on the fit grid, solid-angle weighted.
+    /// Relative L2 error of the blurred lobes against the prefiltered map on the fit grid,
+    /// solid-angle weighted.
     pub relative_error: f64,
 }
 
-const KERNELS: [&str; 7] = [
-    "sg_fit downsample",
-    "sg_fit greedy",
-    "sg_fit loss gradient",
-    "sg_fit adam",
-    "sg_fit gram",
-    "sg_fit nnls",
-    "sg_fit error",
-];
+impl FitConfig {
+    /// Checks every setting's range, naming the first one outside it.
+    pub fn validate(&self) -> Result<()> {
+        validate_lobe_count(self.lobes)?;
+        if !(2..=MAX_GRID_WIDTH).contains(&self.grid_width) {
+            return Err(Error::param(
+                "fit grid",
+                self.grid_width,
+                format!("must lie in 2..={MAX_GRID_WIDTH}"),
+            ));
+        }
+        if self.steps > MAX_STEPS {
+            return Err(Error::param(
+                "fit steps",
+                self.steps,
+                format!("must lie in 0..={MAX_STEPS}"),
+            ));
+        }
+        for (name, v) in [
+            ("fit learning rate", self.learning_rate),
+            ("fit axis learning rate", self.axis_learning_rate),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v <= 1.0) {
+                return Err(Error::param(name, v, "must lie in (0, 1]"));
+            }
+        }
+        if !(self.lambda_min > 0.0
+            && self.lambda_max > self.lambda_min
+            && self.lambda_max.is_finite())
+        {
+            return Err(Error::param(
+                "fit sharpness range",
+                format!("[{}, {}]", self.lambda_min, self.lambda_max),
+                "need 0 < lambda_min < lambda_max < inf",
+            ));
+        }
+        if !PREFILTER_RANGE.contains(&self.prefilter) {
+            return Err(Error::param(
+                "fit prefilter",
+                self.prefilter,
+                format!(
+                    "must lie in {}..={}",
+                    PREFILTER_RANGE.start(),
+                    PREFILTER_RANGE.end()
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Most optimiser steps accepted.
+pub const MAX_STEPS: u32 = 10_000;
+
+/// The fit's kernels: the `KERNEL` specialization constant of `glsl/sg_fit.comp`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u32)]
+pub enum Kernel {
+    /// Source map to fit grid: energy and centroid per texel.
+    Downsample = 0,
+    /// The prefiltered map B on the fit grid.
+    Blur = 1,
+    /// Correlation of B with every candidate lobe.
+    Project = 2,
+    /// Gain of every candidate against the current residual.
+    Score = 3,
+    /// Takes the best candidate and re-solves the amplitudes.
+    Select = 4,
+    /// Per-texel derivative of the loss.
+    LossGrad = 5,
+    /// One optimiser step per lobe.
+    Adam = 6,
+    /// Normal equations of the amplitudes.
+    Gram = 7,
+    /// Amplitude solve.
+    Nnls = 8,
+    /// Relative error of the fit.
+    Error = 9,
+}
+
+impl Kernel {
+    /// Every kernel, in specialization-constant order.
+    pub const ALL: [Kernel; 10] = [
+        Kernel::Downsample,
+        Kernel::Blur,
+        Kernel::Project,
+        Kernel::Score,
+        Kernel::Select,
+        Kernel::LossGrad,
+        Kernel::Adam,
+        Kernel::Gram,
+        Kernel::Nnls,
+        Kernel::Error,
+    ];
+
+    /// The pipeline's debug name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kernel::Downsample => "sg_fit downsample",
+            Kernel::Blur => "sg_fit blur",
+            Kernel::Project => "sg_fit project",
+            Kernel::Score => "sg_fit score",
+            Kernel::Select => "sg_fit select",
+            Kernel::LossGrad => "sg_fit loss gradient",
+            Kernel::Adam => "sg_fit adam",
+            Kernel::Gram => "sg_fit gram",
+            Kernel::Nnls => "sg_fit nnls",
+            Kernel::Error => "sg_fit error",
+        }
+    }
+}
+
+/// The candidate grids and sharpness levels of a fit's matching pursuit, computed once on
+/// the host.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FitPlan {
+    /// Fit grid size.
+    pub grid: (u32, u32),
+    /// Prefilter sharpness used (the configured one, lowered to what the grid resolves).
+    pub kappa: f32,
+    /// Candidate grids (width, height): the fit grid, then halvings of it.
+    pub grids: Vec<(u32, u32)>,
+    /// Sharpness levels.
+    pub levels: Vec<FitLevel>,
+}
+
+impl FitPlan {
+    /// The plan of a fit grid of `w` x `h` texels.
+    pub fn new(w: u32, h: u32, config: &FitConfig) -> Self {
+        let mut grids = vec![(w, h)];
+        let (mut gw, mut gh) = (w, h);
+        while gw % 2 == 0 && gh % 2 == 0 && gw >= 2 * MIN_CANDIDATE_WIDTH {
+            gw /= 2;
+            gh /= 2;
+            grids.push((gw, gh));
+        }
+        // The grid must resolve the prefilter: spacing pi / h at most its 1 / sqrt(kappa).
+        let kappa = config
+            .prefilter
+            .min((h as f32 / std::f32::consts::PI).powi(2))
+            .max(1.0);
+        let blurred = |lambda: f32| lambda * kappa / (lambda + kappa);
+        let mut sharpness = Vec::new();
+        let mut s = 0.9 * kappa;
+        let floor = blurred(config.lambda_min);
+        while s > floor.max(0.2) {
+            sharpness.push(s);
+            s /= LEVEL_RATIO;
+        }
+        sharpness.push(floor.min(sharpness.last().copied().unwrap_or(floor)));
+        let mut levels = Vec::new();
+        let mut first = 0u32;
+        for s in sharpness {
+            // The coarsest grid whose spacing is at most 0.7 of the lobe's width 1 / sqrt(s).
+            let spacing = 0.7 / s.sqrt();
+            let g = grids
+                .iter()
+                .rposition(|&(_, gh)| std::f32::consts::PI / gh as f32 <= spacing)
+                .unwrap_or(0);
+            let (gw, gh) = grids[g];
+            levels.push(FitLevel {
+                grid: [gw, gh, 0, first],
+                sharpness: [s, 0.0, 0.0, 0.0],
+            });
+            first += gw * gh;
+        }
+        FitPlan {
+            grid: (w, h),
+            kappa,
+            grids,
+            levels,
+        }
+    }
+
+    /// Candidate lobes of the matching pursuit.
+    pub fn candidates(&self) -> u32 {
+        self.levels
+            .last()
+            .map(|l| l.grid[3] + l.grid[0] * l.grid[1])
+            .unwrap_or(0)
+    }
+}
 
 /// Buffers and pipelines of the fit.
 pub struct SgFit {
     config: FitConfig,
-    grid_w: u32,
-    grid_h: u32,
+    plan: FitPlan,
     block: u32,
     source_w: u32,
     source_h: u32,
-    mean: f32,
     pipelines: Vec<ComputePipeline>,
     /// The fitted lobes (host-visible).
     pub lobes: Buffer,
@@ -125,6 +319,8 @@ pub struct SgFit {
     _scratch: Buffer,
     _state: Buffer,
     _normal: Buffer,
+    _candidates: Buffer,
+    _levels: Buffer,
 }
 
 impl SgFit {
@@ -135,14 +331,7 @@ impl SgFit {
         env_image: &Image,
         config: FitConfig,
     ) -> Result<Self> {
-        validate_lobe_count(config.lobes)?;
-        if !(2..=MAX_GRID_WIDTH).contains(&config.grid_width) {
-            return Err(Error::param(
-                "fit grid",
-                config.grid_width,
-                format!("must lie in 2..={MAX_GRID_WIDTH}"),
-            ));
-        }
+        config.validate()?;
         // Halve while both grid sides stay integral, down to at most `grid_width` columns.
         let (mut grid_w, mut grid_h) = (env.width, env.height);
         while grid_w > config.grid_width.max(2) && grid_w % 2 == 0 && grid_h % 2 == 0 {
@@ -157,46 +346,41 @@ impl SgFit {
                  (render::fit_source does)",
             ));
         }
+        let plan = FitPlan::new(grid_w, grid_h, &config);
         let block = env.width / grid_w;
         let n = (grid_w * grid_h) as u64;
         let j = config.lobes as u64;
         let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
-        let grid = Buffer::new(
-            ctx,
+        let buffer =
+            |name: &str, size: u64, location| Buffer::new(ctx, name, size, storage, location);
+        let grid = buffer(
             "sg_fit grid",
             n * std::mem::size_of::<FitTexel>() as u64,
-            storage,
             MemoryLocation::GpuOnly,
         )?;
-        let scratch = Buffer::new(
-            ctx,
-            "sg_fit scratch",
-            n * 16,
-            storage,
-            MemoryLocation::GpuOnly,
-        )?;
-        let lobes = Buffer::new(
-            ctx,
+        let scratch = buffer("sg_fit scratch", 2 * n * 16, MemoryLocation::GpuOnly)?;
+        let lobes = buffer(
             "sg_fit lobes",
             j * std::mem::size_of::<GpuLobe>() as u64,
-            storage,
             MemoryLocation::GpuToCpu,
         )?;
-        let state = Buffer::new(
-            ctx,
+        let state = buffer(
             "sg_fit state",
             j * std::mem::size_of::<FitLobeState>() as u64,
-            storage,
             MemoryLocation::GpuOnly,
         )?;
-        let normal = Buffer::new(
-            ctx,
+        let normal = buffer(
             "sg_fit normal equations",
             (j * j + 3 * j) * 4,
-            storage,
             MemoryLocation::GpuOnly,
         )?;
-        let stats = Buffer::new(ctx, "sg_fit stats", 16, storage, MemoryLocation::GpuToCpu)?;
+        let stats = buffer("sg_fit stats", 32, MemoryLocation::GpuToCpu)?;
+        let candidates = buffer(
+            "sg_fit candidates",
+            plan.candidates() as u64 * 16,
+            MemoryLocation::GpuOnly,
+        )?;
+        let levels = Buffer::with_data(ctx, "sg_fit levels", &plan.levels, storage)?;
         let bindings = [
             Binding::SampledImage,
             Binding::StorageBuffer,
@@ -205,16 +389,23 @@ impl SgFit {
             Binding::StorageBuffer,
             Binding::StorageBuffer,
             Binding::StorageBuffer,
+            Binding::StorageBuffer,
+            Binding::StorageBuffer,
         ];
         let mut pipelines = Vec::new();
-        for (k, name) in KERNELS.iter().enumerate() {
+        for kernel in Kernel::ALL {
             let p = ComputePipeline::new(
                 ctx,
-                name,
+                kernel.name(),
                 spirv::SG_FIT,
                 &bindings,
                 std::mem::size_of::<FitParams>() as u32,
-                &[(0, WORKGROUP_1D), (1, k as u32), (2, MAX_LOBES as u32)],
+                &[
+                    (0, WORKGROUP_1D),
+                    (1, kernel as u32),
+                    (2, MAX_LOBES as u32),
+                    (3, MAX_LOOP_ITERATIONS),
+                ],
             )?;
             p.bind(&[
                 Resource::Sampled(env_image),
@@ -224,23 +415,17 @@ impl SgFit {
                 Resource::Buffer(&state),
                 Resource::Buffer(&normal),
                 Resource::Buffer(&stats),
+                Resource::Buffer(&candidates),
+                Resource::Buffer(&levels),
             ])?;
             pipelines.push(p);
         }
-        let mean = (env
-            .texels
-            .iter()
-            .map(|t| (t[0] + t[1] + t[2]) as f64)
-            .sum::<f64>()
-            / (3.0 * env.texels.len().max(1) as f64)) as f32;
         Ok(SgFit {
             config,
-            grid_w,
-            grid_h,
+            plan,
             block,
             source_w: env.width,
             source_h: env.height,
-            mean,
             pipelines,
             lobes,
             stats,
@@ -248,68 +433,82 @@ impl SgFit {
             _scratch: scratch,
             _state: state,
             _normal: normal,
+            _candidates: candidates,
+            _levels: levels,
         })
     }
 
-    fn params(&self, step: u32) -> FitParams {
+    /// Push constants with `index` in `dims.w` (step, lobe or sweep count).
+    fn params(&self, index: u32) -> FitParams {
         let c = &self.config;
-        let progress = step as f32 / c.steps.max(1) as f32;
-        // Cosine decay to 5% of the initial rate.
-        let decay = 0.05 + 0.95 * 0.5 * (1.0 + (std::f32::consts::PI * progress).cos());
+        let (w, h) = self.plan.grid;
         FitParams {
-            dims: [self.grid_w, self.grid_h, c.lobes as u32, step],
-            source: [self.source_w, self.source_h, self.block, c.steps],
-            adam: [
-                c.learning_rate * decay,
-                c.axis_learning_rate * decay,
-                0.9,
-                0.999,
+            dims: [w, h, c.lobes as u32, index],
+            source: [
+                self.source_w,
+                self.source_h,
+                self.block,
+                self.plan.levels.len() as u32,
             ],
+            adam: [c.learning_rate, c.axis_learning_rate, 0.9, 0.999],
             limits: [
                 c.lambda_min.ln(),
                 c.lambda_max.ln(),
-                (c.epsilon * self.mean).max(1e-12),
-                self.mean,
+                self.plan.kappa,
+                STOP_GAIN,
             ],
         }
+    }
+
+    fn dispatch(
+        &self,
+        ctx: &Context,
+        cmd: vk::CommandBuffer,
+        kernel: Kernel,
+        groups: u32,
+        p: FitParams,
+    ) {
+        self.pipelines[kernel as usize].dispatch(cmd, [groups, 1, 1], bytemuck::bytes_of(&p));
+        compute_barrier(ctx, cmd);
     }
 
     /// Records the whole fit into `cmd` with timestamps around it.
     pub fn record(&self, ctx: &Context, cmd: vk::CommandBuffer, timestamps: &mut Timestamps) {
-        let n = self.grid_w * self.grid_h;
+        let (w, h) = self.plan.grid;
+        let n = w * h;
         let j = self.config.lobes as u32;
         let p0 = self.params(0);
-        let push = |s: u32| bytemuck::bytes_of(&self.params(s)).to_vec();
+        let wg = WORKGROUP_1D;
+        let candidates = self.plan.candidates();
         timestamps.begin(cmd, "sg fit");
-        self.pipelines[0].dispatch(
-            cmd,
-            [groups(n, WORKGROUP_1D), 1, 1],
-            bytemuck::bytes_of(&p0),
-        );
-        compute_barrier(ctx, cmd);
-        self.pipelines[1].dispatch(cmd, [1, 1, 1], bytemuck::bytes_of(&p0));
-        compute_barrier(ctx, cmd);
-        for s in 0..self.config.steps {
-            let p = push(s);
-            self.pipelines[2].dispatch(cmd, [groups(n, WORKGROUP_1D), 1, 1], &p);
-            compute_barrier(ctx, cmd);
-            self.pipelines[3].dispatch(cmd, [j, 1, 1], &p);
-            compute_barrier(ctx, cmd);
+        self.dispatch(ctx, cmd, Kernel::Downsample, groups(n, wg), p0);
+        self.dispatch(ctx, cmd, Kernel::Blur, groups(n, wg), p0);
+        self.dispatch(ctx, cmd, Kernel::Project, groups(candidates, wg), p0);
+        for lobe in 0..j {
+            let p = self.params(lobe);
+            self.dispatch(ctx, cmd, Kernel::Score, groups(candidates, wg), p);
+            self.dispatch(ctx, cmd, Kernel::Select, 1, p);
         }
-        self.pipelines[4].dispatch(cmd, [groups(j * (j + 1), WORKGROUP_1D), 1, 1], &push(0));
-        compute_barrier(ctx, cmd);
+        let steps = self.config.steps;
+        for s in 0..steps {
+            let mut p = self.params(s);
+            // Cosine decay to 5% of the initial rates.
+            let progress = s as f32 / steps.max(1) as f32;
+            let decay = 0.05 + 0.95 * 0.5 * (1.0 + (std::f32::consts::PI * progress).cos());
+            p.adam[0] *= decay;
+            p.adam[1] *= decay;
+            self.dispatch(ctx, cmd, Kernel::LossGrad, groups(n, wg), p);
+            self.dispatch(ctx, cmd, Kernel::Adam, j, p);
+        }
+        self.dispatch(ctx, cmd, Kernel::Gram, groups(j * (j + 1), wg), p0);
         let per_dispatch = nnls_sweeps_per_dispatch(j);
         let mut done = 0;
         while done < NNLS_SWEEPS {
             let sweeps = per_dispatch.min(NNLS_SWEEPS - done);
-            let mut p = self.params(0);
-            p.dims[3] = sweeps;
-            self.pipelines[5].dispatch(cmd, [1, 1, 1], bytemuck::bytes_of(&p));
-            compute_barrier(ctx, cmd);
+            self.dispatch(ctx, cmd, Kernel::Nnls, 1, self.params(sweeps));
             done += sweeps;
         }
-        self.pipelines[6].dispatch(cmd, [1, 1, 1], &push(0));
-        compute_barrier(ctx, cmd);
+        self.dispatch(ctx, cmd, Kernel::Error, 1, p0);
         timestamps.end(cmd);
     }
 
@@ -342,6 +541,11 @@ impl SgFit {
 
     /// The fit grid's size.
     pub fn grid_size(&self) -> (u32, u32) {
-        (self.grid_w, self.grid_h)
+        self.plan.grid
+    }
+
+    /// The grids and sharpness levels of this fit.
+    pub fn plan(&self) -> &FitPlan {
+        &self.plan
     }
 }

@@ -5,11 +5,13 @@
 //! - [`azimuthal`]: the azimuthal integrals `T_p`, `N_p` and `e^{-x} I0(x)` (§3);
 //! - [`integrate`]: equation (1) by brute force over a map, against SG lobes, and under
 //!   constant light;
+//! - [`prefilter`]: the SG fit's prefiltered map and blurred lobes (§5);
 //! - [`quadrature`]: the composite Gauss–Legendre rules they share;
 //! - [`sg_closed`]: the f64 twin of the shade pass (the SG method itself).
 
 pub mod azimuthal;
 pub mod integrate;
 pub mod model;
+pub mod prefilter;
 pub mod quadrature;
 pub mod sg_closed;

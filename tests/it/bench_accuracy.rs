@@ -44,6 +44,13 @@ fn quick_sweep_writes_well_formed_csv_json_and_plots() {
     );
     assert!(stdout.contains("device: "), "{stdout}");
     assert!(stdout.contains("Pareto front"), "{stdout}");
+    let by_j = stdout
+        .lines()
+        .find(|l| l.contains("fit error by J"))
+        .unwrap_or_else(|| panic!("no fit error by J: {stdout}"));
+    for j in ["J=1 ", "J=4 ", "J=10 "] {
+        assert!(by_j.contains(j), "{j} missing from {by_j}");
+    }
 
     // CSV: a header and one row per point, same column count, numbers where numbers belong.
     let csv = std::fs::read_to_string(dir.join("accuracy.csv")).expect("accuracy.csv");

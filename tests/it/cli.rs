@@ -231,6 +231,13 @@ fn render_and_fit_write_their_outputs() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(stdout.contains("relative error"), "{stdout}");
+    for preset in sgcloth::fabric::PRESET_NAMES {
+        assert!(
+            stdout.contains(&format!("{preset}: SG render vs reference"))
+                && stdout.contains("relative RMSE"),
+            "fit checks the rendered sphere in {preset}: {stdout}"
+        );
+    }
     let lobes = sgcloth::sg::load_lobes(&json).expect("lobes written");
     assert_eq!(lobes.len(), 4);
 
@@ -916,5 +923,41 @@ fn compare_judges_images_with_exit_codes_0_1_2() {
     let (code, _, err) = run(&[s(&path("a.png")), a.clone()]);
     assert_eq!(code, Some(2));
     assert!(err.contains("PNG") && err.contains("EXR"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bench_fit_times_each_lobe_count() {
+    let dir = temp_dir("bench-fit");
+    let env = dir.join("input-sky.exr");
+    write_map(&env, 64, 32, |x, y| {
+        if (x, y) == (20, 8) {
+            [5e3; 3]
+        } else {
+            [0.5 + y as f32 / 32.0; 3]
+        }
+    });
+    let env_s = env.to_str().expect("utf8");
+    let out = bin()
+        .args([
+            "bench", "fit", "--env", env_s, "--lobes", "1,4", "--frames", "2",
+        ])
+        .output()
+        .expect("run");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for j in ["J =  1: sg fit min", "J =  4: sg fit min"] {
+        assert!(stdout.contains(j), "{j}: {stdout}");
+    }
+    let bad = bin()
+        .args(["bench", "fit", "--env", env_s, "--frames", "0"])
+        .output()
+        .expect("run");
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("timed run"));
     let _ = std::fs::remove_dir_all(&dir);
 }

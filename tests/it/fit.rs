@@ -39,36 +39,51 @@ fn a_sun_gets_its_own_lobe() {
         "fit {ms:.1} ms, relative error {:.4}",
         result.relative_error
     );
+    let angle_to_sun = |l: &sgcloth::sg::Lobe| {
+        let cos: f64 = (0..3).map(|k| l.axis[k] * sun_dir[k]).sum();
+        cos.clamp(-1.0, 1.0).acos().to_degrees()
+    };
     let sun = result
         .lobes
         .iter()
         .max_by(|a, b| a.sharpness.total_cmp(&b.sharpness))
         .expect("lobes");
-    let cos: f64 = (0..3).map(|k| sun.axis[k] * sun_dir[k]).sum();
-    let angle = cos.clamp(-1.0, 1.0).acos().to_degrees();
-    let energy = sg_energy(sun.sharpness, sun.amplitude[0]);
+    // Seen through the 8 degree prefilter, lobes sharper than about 10 kappa look alike, so
+    // the sun's energy may be shared by the sharp lobes on it: their sum must be the sun's.
+    let on_sun: Vec<&sgcloth::sg::Lobe> = result
+        .lobes
+        .iter()
+        .filter(|l| angle_to_sun(l) < 3.0 && l.sharpness > 50.0)
+        .collect();
+    let energy: f64 = on_sun
+        .iter()
+        .map(|l| sg_energy(l.sharpness, l.amplitude[0]))
+        .sum::<f64>()
+        / sun_energy;
     println!(
-        "sun lobe: {angle:.2} deg off, sharpness {:.0}, energy {:.4} of the sun's",
+        "sharpest lobe: {:.2} deg off the sun, sharpness {:.0}; {} lobes on the sun (sharpness \
+         {:?}) carry {energy:.4} of its energy",
+        angle_to_sun(sun),
         sun.sharpness,
-        energy / sun_energy
+        on_sun.len(),
+        on_sun
+            .iter()
+            .map(|l| l.sharpness.round())
+            .collect::<Vec<_>>()
     );
-    // The fit grid is 128x64 (2.8 deg texels): the lobe sits within a texel of the sun, and
-    // the texel-footprint model keeps its energy (measured on lavapipe: 0.79 deg, energy
-    // ratio 1.11, sharpness at the 2e4 bound). The grid L2 error (0.23 measured) is the sun
-    // texel's, whose box shape no SG reproduces.
-    assert!(angle < 2.0, "sun lobe {angle} deg away");
+    assert!(
+        angle_to_sun(sun) < 0.5,
+        "sharpest lobe {} deg away",
+        angle_to_sun(sun)
+    );
     assert!(
         sun.sharpness > 300.0,
         "sun lobe too broad: {}",
         sun.sharpness
     );
+    assert!((energy - 1.0).abs() < 0.02, "sun energy ratio {energy}");
     assert!(
-        (energy / sun_energy - 1.0).abs() < 0.15,
-        "sun energy ratio {}",
-        energy / sun_energy
-    );
-    assert!(
-        result.relative_error < 0.3,
+        result.relative_error < 0.05,
         "fit error {}",
         result.relative_error
     );
@@ -165,4 +180,186 @@ fn tiny_and_constant_maps_fit() {
             r.lobes
         );
     });
+}
+
+fn bundled(name: &str) -> EnvMap {
+    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("assets/envmaps")
+        .join(format!("{name}.exr"));
+    sgcloth::envmap::load(&path, sgcloth::envmap::NonFinitePolicy::Error).expect("bundled map")
+}
+
+/// The fit judged by the cloth: a 32 x 32 sphere shaded with J = 4, 10 and 32 fitted lobes
+/// against the brute-force reference over every texel of each bundled map, in both presets.
+/// The maps are box-averaged to 512 x 256 (0.7 degree texels, far below the narrowest cloth
+/// lobe) and fitted at that size, so that the four references take 11 s instead of 44 s;
+/// `sgcloth fit` checks full-size maps (docs/method.md §5 gives both figures).
+#[test]
+fn rendered_error_is_small_and_falls_with_lobes() {
+    use sgcloth::fabric::Fabric;
+    use sgcloth::fit_check::SphereReference;
+    let mut failures = Vec::new();
+    for map in ["sunrise", "studio"] {
+        let env = bundled(map).downsample(512);
+        common::with_gpu(|ctx| {
+            let fits: Vec<(usize, Vec<sgcloth::sg::Lobe>, f64)> = [4usize, 10, 32]
+                .iter()
+                .map(|&lobes| {
+                    let (r, ms) = fit(
+                        ctx,
+                        &env,
+                        FitConfig {
+                            lobes,
+                            ..FitConfig::default()
+                        },
+                    )
+                    .expect("fit");
+                    println!(
+                        "{map}: J = {lobes}: fit {ms:.0} ms, map error {:.4}",
+                        r.relative_error
+                    );
+                    (lobes, r.lobes, r.relative_error)
+                })
+                .collect();
+            for (preset, fabric) in [
+                ("linen", Fabric::linen_plain()),
+                ("satin", Fabric::satin_charmeuse()),
+            ] {
+                let reference = SphereReference::new(ctx, &env, &fabric, 32).expect("reference");
+                let errors: Vec<f64> = fits
+                    .iter()
+                    .map(|(_, lobes, _)| {
+                        reference
+                            .error(ctx, &env, lobes)
+                            .expect("render")
+                            .relative_rmse
+                    })
+                    .collect();
+                println!(
+                    "{map} / {preset}: reference {:.0} ms over {} pixels; rendered relative RMSE J=4 {:.2}%, J=10 {:.2}%, J=32 {:.2}%",
+                    reference.reference_ms,
+                    reference.covered_pixels(),
+                    100.0 * errors[0],
+                    100.0 * errors[1],
+                    100.0 * errors[2]
+                );
+                let limit10 = if preset == "linen" { 0.02 } else { 0.03 };
+                if errors[1] > limit10 {
+                    failures.push(format!("{map}/{preset}: J=10 {:.2}%", 100.0 * errors[1]));
+                }
+                if errors[2] > 0.015 {
+                    failures.push(format!("{map}/{preset}: J=32 {:.2}%", 100.0 * errors[2]));
+                }
+                if errors[1] > errors[0] + 0.002 || errors[2] > errors[1] + 0.002 {
+                    failures.push(format!("{map}/{preset}: not monotone {errors:?}"));
+                }
+            }
+        });
+    }
+    assert!(failures.is_empty(), "{failures:?}");
+}
+
+/// A lone sun, one texel of 1e5 on black, fitted by one lobe: the lobe keeps the sun's
+/// energy (within 1%) and direction, is sharp, and the sphere it lights renders within 2% of
+/// the reference over the map, in both presets.
+#[test]
+fn a_lone_sun_keeps_its_energy_and_renders_right() {
+    use sgcloth::fabric::Fabric;
+    use sgcloth::fit_check::SphereReference;
+    let (w, h) = (512, 256);
+    let (si, sj) = (100, 70);
+    let mut env = EnvMap::constant(w, h, [0.0; 3]);
+    env.texels[(sj * w + si) as usize] = [1e5; 3];
+    let sun_dir = EnvMap::direction(w, h, si, sj);
+    let sun_energy = 1e5 * EnvMap::solid_angle(w, h, sj);
+    common::with_gpu(|ctx| {
+        let config = FitConfig {
+            lobes: 1,
+            ..FitConfig::default()
+        };
+        let (result, _) = fit(ctx, &env, config).expect("fit");
+        let sun = result.lobes[0];
+        let cos: f64 = (0..3).map(|k| sun.axis[k] * sun_dir[k]).sum();
+        let angle = cos.clamp(-1.0, 1.0).acos().to_degrees();
+        let energy = sg_energy(sun.sharpness, sun.amplitude[0]) / sun_energy;
+        println!(
+            "lone sun: lobe {angle:.3} deg off, sharpness {:.0}, energy {energy:.5} of the sun's, \
+             fit error {:.5}",
+            sun.sharpness, result.relative_error
+        );
+        assert!((energy - 1.0).abs() < 0.01, "energy ratio {energy}");
+        assert!(angle < 0.1, "lobe {angle} deg from the sun");
+        assert!(
+            sun.sharpness > 1000.0,
+            "sun lobe too broad: {}",
+            sun.sharpness
+        );
+        for (name, fabric) in [
+            ("linen", Fabric::linen_plain()),
+            ("satin", Fabric::satin_charmeuse()),
+        ] {
+            let reference = SphereReference::new(ctx, &env, &fabric, 32).expect("reference");
+            let e = reference
+                .error(ctx, &env, &result.lobes)
+                .expect("render")
+                .relative_rmse;
+            println!(
+                "lone sun / {name}: rendered relative RMSE {:.3}%",
+                100.0 * e
+            );
+            assert!(e < 0.02, "{name}: {e}");
+        }
+    });
+}
+
+/// A constant map is one broad lobe's job: with J = 16, one lobe of the lowest sharpness
+/// carries the map's energy (to 0.5%); the others only correct the prefilter's error in the
+/// two rows at each pole (docs/method.md §5), with a few per mille of the energy together.
+#[test]
+fn a_constant_map_takes_one_lobe() {
+    let env = EnvMap::constant(128, 64, [0.5, 1.0, 2.0]);
+    let config = FitConfig {
+        lobes: 16,
+        ..FitConfig::default()
+    };
+    let (r, _) = common::with_gpu(|ctx| fit(ctx, &env, config).expect("fit"));
+    let used: Vec<&sgcloth::sg::Lobe> = r
+        .lobes
+        .iter()
+        .filter(|l| l.amplitude.iter().any(|&a| a > 0.0))
+        .collect();
+    let broad = *used
+        .iter()
+        .min_by(|a, b| a.sharpness.total_cmp(&b.sharpness))
+        .expect("a lobe is used");
+    let energy = |l: &sgcloth::sg::Lobe, c: usize| sg_energy(l.sharpness, l.amplitude[c]);
+    let shares: Vec<f64> = (0..3)
+        .map(|c| {
+            let total: f64 = r.lobes.iter().map(|l| energy(l, c)).sum();
+            energy(broad, c) / total
+        })
+        .collect();
+    println!(
+        "constant map: {} of 16 lobes used; the broadest, of sharpness {:.2e}, carries \
+         {shares:.4?} of the fitted energy; fit error {:.5}",
+        used.len(),
+        broad.sharpness,
+        r.relative_error
+    );
+    assert!(
+        broad.sharpness <= 1.01 * config.lambda_min as f64,
+        "{}",
+        broad.sharpness
+    );
+    for (c, want) in [0.5, 1.0, 2.0].iter().enumerate() {
+        assert!(
+            shares[c] > 0.99,
+            "channel {c}: the broad lobe carries {}",
+            shares[c]
+        );
+        let total: f64 = r.lobes.iter().map(|l| energy(l, c)).sum();
+        let e = total / (4.0 * PI * want);
+        assert!((e - 1.0).abs() < 5e-3, "channel {c}: energy ratio {e}");
+    }
+    assert!(r.relative_error < 5e-3, "error {}", r.relative_error);
 }

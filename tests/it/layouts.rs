@@ -137,6 +137,7 @@ fn shared_structs_match_their_glsl_twins() {
                     adam,
                     limits
                 }),
+                layout!(FitLevel { grid, sharpness }),
             ],
         ),
         (

@@ -17,6 +17,7 @@ use sgcloth::passes::sg_fit::{FitConfig, SgFit, MAX_GRID_WIDTH};
 use sgcloth::passes::shade::{ShadeConfig, MAX_INTERVALS};
 use sgcloth::reference::integrate::{brute_force_env_terms, EnvDirections};
 use sgcloth::reference::model::FibreFrame;
+use sgcloth::reference::prefilter::{blurred_lobe, PrefilteredGrid};
 use sgcloth::render::{
     fit_source, render, render_monte_carlo, render_reference, upload_environment, GBufferInput,
     LobeSource, RenderSettings,
@@ -156,20 +157,12 @@ fn shading_evaluates_every_lobe_at_the_most_lobes_and_intervals() {
     }
 }
 
-/// `scale * exp(-lambda scale |w - xi|^2 / 2)`, scale = 1 / (1 + lambda s2): an SG as seen
-/// by a fit-grid texel of footprint s2 (twin of sg_on_texel in glsl/sg_fit.comp).
-fn sg_on_texel(w: [f64; 3], l: &Lobe, s2: f64) -> f64 {
-    let scale = 1.0 / (1.0 + l.sharpness * s2);
-    let d2: f64 = (0..3).map(|k| (w[k] - l.axis[k]).powi(2)).sum();
-    scale * (-0.5 * l.sharpness * scale * d2).exp()
-}
-
 #[test]
 fn fit_amplitudes_solve_the_nonnegative_least_squares_at_the_most_lobes() {
     // With J lobes the amplitude solve runs 400 J (J + 1) loop iterations; at J = 64 that is
     // 1.7 million, split over dispatches. Its result must satisfy the KKT conditions of
-    // min |sum_j mu_j G_j - L|^2 over mu >= 0 on the fit grid: zero gradient where mu > 0,
-    // non-negative gradient where mu = 0.
+    // min |sum_j mu_j G_j - B|^2 over mu >= 0 on the prefiltered fit grid (G_j the lobes seen
+    // through the prefilter): zero gradient where mu > 0, non-negative gradient where mu = 0.
     let env = sunrise();
     for lobes in [16usize, MAX_LOBES] {
         let config = FitConfig {
@@ -177,7 +170,7 @@ fn fit_amplitudes_solve_the_nonnegative_least_squares_at_the_most_lobes() {
             grid_width: MAX_GRID_WIDTH / 2,
             ..FitConfig::default()
         };
-        let fitted = common::with_gpu(|ctx| {
+        let (fitted, gpu_error, kappa) = common::with_gpu(|ctx| {
             let small = fit_source(&env, &config).unwrap_or_else(|| env.clone());
             let image = upload_environment(ctx, &small).expect("upload");
             let fit = SgFit::new(ctx, &small, &image, config).expect("fit");
@@ -188,31 +181,43 @@ fn fit_amplitudes_solve_the_nonnegative_least_squares_at_the_most_lobes() {
                 Ok(())
             })
             .expect("submit");
-            fit.result().expect("result").lobes
+            let r = fit.result().expect("result");
+            (r.lobes, r.relative_error, fit.plan().kappa as f64)
         });
-        // The grid on the host: the same energy-preserving box average.
-        let grid = env.downsample(config.grid_width);
-        let (w, h) = (grid.width, grid.height);
+        // The prefiltered grid on the host, in f64 (the GPU's is never read back).
+        let grid = PrefilteredGrid::new(&env, config.grid_width, kappa);
         let j = fitted.len();
         let mut gram = vec![0.0f64; j * j];
         let mut b = vec![[0.0f64; 3]; j];
-        for y in 0..h {
-            let omega = EnvMap::solid_angle(w, h, y);
-            let s2 = omega / std::f64::consts::TAU;
-            for x in 0..w {
-                let d = EnvMap::direction(w, h, x, y);
-                let g: Vec<f64> = fitted.iter().map(|l| sg_on_texel(d, l, s2)).collect();
-                let l = grid.texel(x, y);
-                for i in 0..j {
-                    for k in 0..j {
-                        gram[i * j + k] += omega * g[i] * g[k];
-                    }
-                    for c in 0..3 {
-                        b[i][c] += omega * l[c] as f64 * g[i];
-                    }
+        for t in &grid.texels {
+            // Each lobe's blurred shape per unit amplitude.
+            let g: Vec<f64> = fitted
+                .iter()
+                .map(|l| {
+                    let unit = Lobe {
+                        amplitude: [1.0; 3],
+                        ..*l
+                    };
+                    blurred_lobe(&unit, kappa, t.direction)[0]
+                })
+                .collect();
+            for i in 0..j {
+                for k in 0..j {
+                    gram[i * j + k] += t.solid_angle * g[i] * g[k];
+                }
+                for (bc, r) in b[i].iter_mut().zip(&t.radiance) {
+                    *bc += t.solid_angle * r * g[i];
                 }
             }
         }
+        let host_error = grid.relative_error(&fitted);
+        println!(
+            "J = {lobes}: fit error {gpu_error:.5} on the GPU, {host_error:.5} by the f64 twin"
+        );
+        assert!(
+            (gpu_error - host_error).abs() < 1e-3 * host_error.max(0.01),
+            "J = {lobes}: GPU fit error {gpu_error} vs f64 twin {host_error}"
+        );
         let mut worst = 0.0f64;
         for c in 0..3 {
             let scale = b.iter().map(|v| v[c].abs()).fold(0.0, f64::max);

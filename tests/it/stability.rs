@@ -614,9 +614,10 @@ fn sphere_points() -> Vec<Point> {
 
 /// Hostile maps through the whole pipeline (GPU fit of 10 lobes, table, shade): finite,
 /// non-negative radiance, and the relative RMSE against the f64 brute force over the map.
-/// Measured on lavapipe (linen, a sphere of 28 points): one hot texel 13.2% (the fit of a
-/// one-texel sun), constant 3.7%, 2x1 3.7% (fitted as its enlargement), NaN/Inf/negative
-/// replaced 4.0%; the black map gives exactly 0.
+/// Measured on lavapipe (linen, a sphere of 28 points): one hot texel 0.88% (13.2% before
+/// the prefiltered fit), constant 4.2%, 2x1 4.2% (fitted as its enlargement), NaN/Inf/negative
+/// replaced 3.5% (the last three are the shade pass's own error under broad light: their fit
+/// errors are 0.04–0.75%); the black map gives exactly 0.
 #[test]
 fn hostile_environment_maps() {
     use sgcloth::envmap::{load, NonFinitePolicy};
@@ -628,7 +629,7 @@ fn hostile_environment_maps() {
     // A sun: one texel of 1e5 on black.
     let mut sun = EnvMap::constant(64, 32, [0.0; 3]);
     sun.texels[10 * 64 + 20] = [1e5; 3];
-    maps.push(("one hot texel on black", sun, Some(0.2)));
+    maps.push(("one hot texel on black", sun, Some(0.02)));
     maps.push((
         "constant (furnace)",
         EnvMap::constant(64, 32, [1.0; 3]),
