@@ -155,7 +155,7 @@ impl Knobs {
             intervals: vec![1, 2, 4, 8, 16],
             tables: vec![(32, 16), (64, 32), (128, 64), (256, 128)],
             lambda_phi: vec![true, false],
-            fit_grid: vec![64, 128, 256],
+            fit_grid: vec![32, 64, 128],
             fit_steps: vec![0, 50, 150, 400],
             combined: vec![
                 with(4, 2, (64, 32)),

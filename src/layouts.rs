@@ -68,7 +68,7 @@ pub struct ShadeParams {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct FitTexel {
-    /// Mean radiance (rgb) and solid angle (w).
+    /// Radiance (rgb: the texel mean; in the fit, the prefiltered map) and solid angle (w).
     pub radiance_weight: [f32; 4],
     /// Centre direction.
     pub direction: [f32; 4],

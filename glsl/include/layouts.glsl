@@ -37,7 +37,8 @@ struct ShadeParams {
 
 #ifndef SGCLOTH_FIT_LAYOUTS
 #define SGCLOTH_FIT_LAYOUTS
-// One texel of the fit grid: mean radiance (rgb) and solid angle (w); centre direction.
+// One texel of a map grid: radiance (rgb: the texel mean; in the fit, the prefiltered map)
+// and solid angle (w); centre direction.
 struct FitTexel {
     vec4 radiance_weight;
     vec4 direction;

@@ -105,10 +105,10 @@ fn render_matches_brute_force_over_the_map() {
             100.0 * worst
         );
         // Fit error (10 lobes) plus the integration error, measured on lavapipe: linen RMSE
-        // 3.5% (worst pixel 6.3%), satin 11.7% (37%): satin's 2.5 deg highlight sees the sun
-        // lobe's shape, which the 128x64 fit grid does not resolve.
-        assert!(rel_rmse < 0.15, "relative RMSE {rel_rmse:.3}");
-        assert!(worst < 0.5, "worst pixel {worst:.3}");
+        // 1.41% (worst pixel 5.2%), satin 1.45% (25.8%: satin's 2.5 deg highlight sees the
+        // sun lobe's shape). Before the prefiltered fit: 3.5% (6.3%) and 11.7% (37%).
+        assert!(rel_rmse < 0.03, "relative RMSE {rel_rmse:.3}");
+        assert!(worst < 0.4, "worst pixel {worst:.3}");
     }
 }
 
