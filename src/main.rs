@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use anyhow::{bail, Context as _, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
+use sgcloth::bench;
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
 use sgcloth::gpu::{Context, ContextOptions};
@@ -14,9 +15,7 @@ use sgcloth::passes::gbuffer::{Camera, Shape};
 use sgcloth::passes::reference::ReferenceSource;
 use sgcloth::passes::sg_fit::FitConfig;
 use sgcloth::passes::shade::{Effects, LambdaPhiMode, ShadeConfig};
-use sgcloth::render::{
-    self, GBufferInput, LobeSource, ObjectSettings, RenderSettings, SceneSettings,
-};
+use sgcloth::render::{self, GBufferInput, LobeSource, ObjectSettings, SceneSettings};
 use sgcloth::scene::{self, ObjectSource, Scene};
 use sgcloth::sg;
 
@@ -1024,11 +1023,6 @@ fn run_fit(args: &FitArgs) -> Result<()> {
     Ok(())
 }
 
-/// min, median and 95th percentile of `v` (nearest rank).
-fn stats(v: &mut [f64]) -> (f64, f64, f64) {
-    sgcloth::bench::percentiles(v)
-}
-
 fn run_bench_fit(args: &BenchFitArgs) -> Result<()> {
     if args.lobes.is_empty() {
         bail!("invalid --lobes: give at least one lobe count");
@@ -1049,8 +1043,7 @@ fn run_bench_fit(args: &BenchFitArgs) -> Result<()> {
         args.frames,
         args.warmup
     );
-    for t in sgcloth::bench::fit_timings(&ctx, &env, &base, &args.lobes, args.frames, args.warmup)?
-    {
+    for t in bench::fit_timings(&ctx, &env, &base, &args.lobes, args.frames, args.warmup)? {
         println!(
             "J = {:>2}: sg fit min {:.1} ms, median {:.1} ms, p95 {:.1} ms; relative error {:.2}%",
             t.lobes,
@@ -1081,44 +1074,11 @@ fn bench_setup(
 
 fn run_bench_frame(args: &BenchFrameArgs) -> Result<()> {
     let (width, height, env, ctx) = bench_setup(&args.env, &args.size, args.frames)?;
-    let fabric = Fabric::linen_plain();
-    let settings = RenderSettings {
-        width,
-        height,
-        gbuffer: GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
-        fabric,
-        lobes: LobeSource::Fit(FitConfig::default()),
-        shade: ShadeConfig::default(),
-        table: TableConfig::default(),
-    };
-    let mut renderer = render::Renderer::new(&ctx, &env, &settings)?;
     let mode = match args.mode {
         FrameModeArg::Full => render::FrameMode::Full,
         FrameModeArg::Shade => render::FrameMode::ShadeOnly,
     };
-    // The first frame runs everything (and compiles); then warm-up, then timed frames.
-    renderer.frame(&fabric, render::FrameMode::Full)?;
-    for _ in 0..args.warmup {
-        renderer.frame(&fabric, mode)?;
-    }
-    let mut per_pass: Vec<(String, Vec<f64>)> = Vec::new();
-    let (mut frame_gpu, mut wall) = (Vec::new(), Vec::new());
-    for k in 0..args.frames {
-        // A fabric edit per frame (k_d varies) so the shade pass never sees a constant input.
-        let f = Fabric {
-            kd: 0.3 + 0.01 * (k % 10) as f64,
-            ..fabric
-        };
-        let t = renderer.frame(&f, mode)?;
-        for (name, ms) in &t.pass_ms {
-            match per_pass.iter_mut().find(|p| &p.0 == name) {
-                Some(p) => p.1.push(*ms),
-                None => per_pass.push((name.clone(), vec![*ms])),
-            }
-        }
-        frame_gpu.push(t.pass_ms.iter().map(|p| p.1).sum::<f64>());
-        wall.push(t.wall_s * 1e3);
-    }
+    let b = bench::frame_timings(&ctx, &env, width, height, mode, args.frames, args.warmup)?;
     println!(
         "{} frames of {width}x{height} after {} warm-up, mode {}; milliseconds min / median / p95",
         args.frames,
@@ -1129,17 +1089,16 @@ fn run_bench_frame(args: &BenchFrameArgs) -> Result<()> {
             "shade"
         }
     );
-    for (name, v) in per_pass.iter_mut() {
-        let (a, b, c) = stats(v);
-        println!("gpu {name:<16} {a:10.3} {b:10.3} {c:10.3}");
+    for (name, (a, m, c)) in &b.passes {
+        println!("gpu {name:<16} {a:10.3} {m:10.3} {c:10.3}");
     }
-    let (a, b, c) = stats(&mut frame_gpu);
-    println!("gpu frame (sum)      {a:10.3} {b:10.3} {c:10.3}");
-    let (wa, wb, wc) = stats(&mut wall);
-    println!("host wall            {wa:10.3} {wb:10.3} {wc:10.3}");
+    let (a, gpu, c) = b.frame_gpu;
+    println!("gpu frame (sum)      {a:10.3} {gpu:10.3} {c:10.3}");
+    let (wa, wall, wc) = b.wall;
+    println!("host wall            {wa:10.3} {wall:10.3} {wc:10.3}");
     // Cross-check: on lavapipe, timestamps collapse after any draw call on the device; the
     // GPU sum must stay close to (below) the host's submit-to-fence time.
-    let ratio = b / wb;
+    let ratio = gpu / wall;
     println!("gpu/host median ratio {ratio:.3}");
     let mem = ctx.memory_usage();
     let mib = |b: u64| b as f64 / (1024.0 * 1024.0);
@@ -1150,30 +1109,15 @@ fn run_bench_frame(args: &BenchFrameArgs) -> Result<()> {
     );
     if !(0.5..=1.05).contains(&ratio) {
         eprintln!(
-            "warning: GPU timestamps ({b:.3} ms) and host wall time ({wb:.3} ms) disagree; \
+            "warning: GPU timestamps ({gpu:.3} ms) and host wall time ({wall:.3} ms) disagree; \
              trust the host time"
         );
     }
     check_validation()
 }
 
-fn median(v: &mut [f64]) -> f64 {
-    stats(v).1
-}
-
 fn run_bench_effects(args: &BenchEffectsArgs) -> Result<()> {
     let (width, height, env, ctx) = bench_setup(&args.env, &args.size, args.frames)?;
-    let fabric = Fabric::linen_plain();
-    let combos = [
-        "surface,volume,kd,fresnel",
-        "surface,volume,kd",
-        "surface,volume,fresnel",
-        "surface,fresnel",
-        "surface",
-        "volume,kd,fresnel",
-        "volume,fresnel",
-        "kd,fresnel",
-    ];
     println!(
         "default scene (bundled map, linen-plain, sphere {width}x{height}, 10 lobes); median of {} frames, ms",
         args.frames
@@ -1182,59 +1126,26 @@ fn run_bench_effects(args: &BenchEffectsArgs) -> Result<()> {
         "{:<28} {:>10} {:>10} {:>8}",
         "effects", "shade", "table", "powers"
     );
-    let mut full_frame = Vec::new();
-    let mut fit_ms = Vec::new();
-    let mut table_all = 0.0;
-    let mut shade_all = 0.0;
-    for (i, combo) in combos.iter().enumerate() {
-        let effects = Effects::parse(combo)?;
-        let settings = RenderSettings {
-            width,
-            height,
-            gbuffer: GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
-            fabric,
-            lobes: LobeSource::Fit(FitConfig::default()),
-            shade: ShadeConfig {
-                effects,
-                auto_effects: false,
-                ..ShadeConfig::default()
-            },
-            table: TableConfig::default(),
-        };
-        let mut r = render::Renderer::new(&ctx, &env, &settings)?;
-        r.frame(&fabric, render::FrameMode::Full)?; // compiles every pipeline
-        let (mut shade, mut table) = (Vec::new(), Vec::new());
-        for _ in 0..args.frames {
-            let t = r.frame(&fabric, render::FrameMode::Full)?;
-            for (name, ms) in &t.pass_ms {
-                match name.as_str() {
-                    "shade" => shade.push(*ms),
-                    "azimuthal table" => table.push(*ms),
-                    "sg fit" if i == 0 => fit_ms.push(*ms),
-                    _ => {}
-                }
-            }
-            if i == 0 {
-                full_frame.push(t.pass_ms.iter().map(|p| p.1).sum::<f64>());
-            }
-        }
-        let (s, t) = (median(&mut shade), median(&mut table));
-        if i == 0 {
-            table_all = t;
-            shade_all = s;
-        }
+    let b = bench::effects_timings(&ctx, &env, width, height, args.frames)?;
+    for r in &b.rows {
         println!(
-            "{combo:<28} {s:>10.3} {t:>10.3} {:>8}",
-            effects.table_powers()
+            "{:<28} {:>10.3} {:>10.3} {:>8}",
+            r.effects, r.shade_ms, r.table_ms, r.table_powers
         );
     }
-    let full = median(&mut full_frame);
-    let fit = median(&mut fit_ms);
+    let all = &b.rows[0];
     println!("caches (all effects):");
-    println!("  lobe cache hit saves the fit pass:       {fit:10.3} ms");
-    println!("  table reused across frames saves:        {table_all:10.3} ms per frame");
     println!(
-        "  fabric edit: full frame {full:.3} ms, only the shade pass re-runs ({shade_all:.3} ms)"
+        "  lobe cache hit saves the fit pass:       {:10.3} ms",
+        b.fit_ms
+    );
+    println!(
+        "  table reused across frames saves:        {:10.3} ms per frame",
+        all.table_ms
+    );
+    println!(
+        "  fabric edit: full frame {:.3} ms, only the shade pass re-runs ({:.3} ms)",
+        b.full_frame_ms, all.shade_ms
     );
     check_validation()
 }

@@ -4,6 +4,7 @@
 
 mod common;
 
+mod bench;
 mod bench_accuracy;
 mod cli;
 mod convergence;
