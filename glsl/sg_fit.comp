@@ -21,6 +21,7 @@
 // its amplitude stays 0 through the optimiser and the amplitude solve.
 #version 460
 #include "common.glsl"
+#include "envmap.glsl"
 #include "layouts.glsl"
 
 layout(local_size_x_id = 0) in;
@@ -133,10 +134,9 @@ int window_rows(float s, uint rows) {
     return int(ceil(half_angle * float(rows) / PI)) + 1;
 }
 
+// Centre direction of texel (i, j) of a w x h lat-long grid.
 vec3 grid_direction(uint i, uint j, uint w, uint h) {
-    float phi = TWO_PI * (float(i) + 0.5) / float(w);
-    float theta = PI * (float(j) + 0.5) / float(h);
-    return vec3(sin(theta) * cos(phi), cos(theta), sin(theta) * sin(phi));
+    return latlong_direction(vec2((float(i) + 0.5) / float(w), (float(j) + 0.5) / float(h)));
 }
 
 float row_solid_angle(uint j, uint w, uint h) {

@@ -7,15 +7,12 @@ use std::sync::Arc;
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
-use crate::gpu::{Context, Timestamps};
+use crate::gpu::Context;
 use crate::passes::azimuthal_table::TableConfig;
 use crate::passes::gbuffer::{Camera, Shape};
-use crate::passes::sg_fit::{FitConfig, SgFit};
+use crate::passes::sg_fit::FitConfig;
 use crate::passes::shade::{Effects, ShadeConfig};
-use crate::render::{
-    fit_source, upload_environment, upload_source, FrameMode, GBufferInput, LobeSource,
-    RenderSettings, Renderer,
-};
+use crate::render::{FrameMode, GBufferInput, LobeSource, RenderSettings, Renderer, StandaloneFit};
 
 /// Minimum, median and 95th percentile, milliseconds.
 pub type Spread = (f64, f64, f64);
@@ -229,31 +226,24 @@ pub fn fit_timings(
     if runs == 0 {
         return Err(Error::param("runs", runs, "need at least one timed run"));
     }
-    let env = &*upload_source(env);
     let mut out = Vec::new();
     for &j in lobes {
         let config = FitConfig { lobes: j, ..*base };
         config.validate()?;
-        let small = fit_source(env, &config);
-        let source = small.as_ref().unwrap_or(env);
-        let image = upload_environment(ctx, source)?;
-        let fit = SgFit::new(ctx, source, &image, config)?;
-        let mut timestamps = Timestamps::new(ctx, 1)?;
+        let mut fit = StandaloneFit::new(ctx, env, config)?;
         let mut times = Vec::new();
+        let mut relative_error = f64::NAN;
         for run in 0..warmup + runs {
-            ctx.submit_and_wait(|cmd| {
-                timestamps.reset(cmd);
-                fit.record(ctx, cmd, &mut timestamps);
-                Ok(())
-            })?;
+            let (result, ms) = fit.run(ctx)?;
             if run >= warmup {
-                times.push(timestamps.read()?.first().map(|t| t.1).unwrap_or(0.0));
+                times.push(ms);
             }
+            relative_error = result.relative_error;
         }
         out.push(FitTiming {
             lobes: j,
             ms: percentiles(&mut times),
-            relative_error: fit.result()?.relative_error,
+            relative_error,
         });
     }
     Ok(out)

@@ -986,11 +986,7 @@ fn run_fit(args: &FitArgs) -> Result<()> {
     let ctx = Context::new(&ContextOptions::from_env(args.env.device.clone()))?;
     println!("device: {}", ctx.describe());
     let (result, ms) = render::fit(&ctx, &env, config)?;
-    let used = result
-        .lobes
-        .iter()
-        .filter(|l| l.amplitude.iter().any(|&a| a > 0.0))
-        .count();
+    let used = result.lobes.iter().filter(|l| l.is_used()).count();
     println!(
         "fit: {} lobes ({used} used), relative error {:.2}% (solid-angle weighted L2 against \
          the map prefiltered by a vMF of sharpness {})",

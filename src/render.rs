@@ -629,25 +629,49 @@ pub fn render_scene(
     })
 }
 
+/// A fit pass on its own, with the image of the map it reads (the uploaded map, box-averaged
+/// or enlarged as [`fit_source`] says), for fits outside a frame.
+pub struct StandaloneFit {
+    /// The pass (dropped before the image it reads).
+    pub pass: SgFit,
+    timestamps: Timestamps,
+    _image: Image,
+}
+
+impl StandaloneFit {
+    /// Uploads what the fit of `env` with `config` reads and prepares the pass.
+    pub fn new(ctx: &Arc<Context>, env: &EnvMap, config: FitConfig) -> Result<Self> {
+        let env = &*upload_source(env);
+        let small = fit_source(env, &config);
+        let source = small.as_ref().unwrap_or(env);
+        let image = upload_environment(ctx, source)?;
+        Ok(StandaloneFit {
+            pass: SgFit::new(ctx, source, &image, config)?,
+            timestamps: Timestamps::new(ctx, 1)?,
+            _image: image,
+        })
+    }
+
+    /// Runs the fit in one submission; returns the result and the pass's GPU time (ms).
+    pub fn run(&mut self, ctx: &Arc<Context>) -> Result<(crate::passes::sg_fit::FitResult, f64)> {
+        let (pass, timestamps) = (&self.pass, &mut self.timestamps);
+        ctx.submit_and_wait(|cmd| {
+            timestamps.reset(cmd);
+            pass.record(ctx, cmd, timestamps);
+            Ok(())
+        })?;
+        let ms = timestamps.read()?.first().map(|t| t.1).unwrap_or(0.0);
+        Ok((pass.result()?, ms))
+    }
+}
+
 /// Fits lobes to `env` alone; returns the result and the fit pass's GPU time (ms).
 pub fn fit(
     ctx: &Arc<Context>,
     env: &EnvMap,
     config: FitConfig,
 ) -> Result<(crate::passes::sg_fit::FitResult, f64)> {
-    let env = &*upload_source(env);
-    let small = fit_source(env, &config);
-    let source = small.as_ref().unwrap_or(env);
-    let env_image = upload_environment(ctx, source)?;
-    let fit = SgFit::new(ctx, source, &env_image, config)?;
-    let mut timestamps = Timestamps::new(ctx, 1)?;
-    ctx.submit_and_wait(|cmd| {
-        timestamps.reset(cmd);
-        fit.record(ctx, cmd, &mut timestamps);
-        Ok(())
-    })?;
-    let ms = timestamps.read()?.first().map(|t| t.1).unwrap_or(0.0);
-    Ok((fit.result()?, ms))
+    StandaloneFit::new(ctx, env, config)?.run(ctx)
 }
 
 /// Renders with the brute-force reference pass instead of the SG closed form: over the map's

@@ -40,6 +40,22 @@ impl Lobe {
         let g = (-self.sharpness * 0.5 * d2).exp();
         self.amplitude.map(|m| m * g)
     }
+
+    /// Integral of the lobe over the sphere, per channel: `2 pi mu m(lambda)`.
+    pub fn energy(&self) -> [f64; 3] {
+        let m = sg_mass(self.sharpness);
+        self.amplitude.map(|a| 2.0 * std::f64::consts::PI * a * m)
+    }
+
+    /// Whether the lobe carries light (the fit leaves the lobes it does not need at 0).
+    pub fn is_used(&self) -> bool {
+        self.amplitude.iter().any(|&a| a > 0.0)
+    }
+}
+
+/// `(1 - e^{-2x}) / x`: the integral of `exp(x (w.xi - 1))` over the sphere over 2 pi.
+pub fn sg_mass(x: f64) -> f64 {
+    -(-2.0 * x).exp_m1() / x
 }
 
 /// Checks a lobe count against `1..=MAX_LOBES`.

@@ -6,7 +6,7 @@
 //! below e^-18 of its peak).
 
 use crate::envmap::{EnvMap, LUMINANCE_709};
-use crate::sg::Lobe;
+use crate::sg::{sg_mass, Lobe};
 
 /// One texel of the prefiltered grid.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -30,11 +30,6 @@ pub struct PrefilteredGrid {
     pub kappa: f64,
     /// Row-major texels, row 0 at the top.
     pub texels: Vec<GridTexel>,
-}
-
-/// `(1 - e^{-2x}) / x`: the integral of `exp(x (w.xi - 1))` over the sphere over 2 pi.
-pub fn sg_mass(x: f64) -> f64 {
-    -(-2.0 * x).exp_m1() / x
 }
 
 /// Sharpness of a lobe of sharpness `lambda` seen through the prefilter.

@@ -23,10 +23,6 @@ fn sky_with_sun(w: u32, h: u32, sun_i: u32, sun_j: u32) -> EnvMap {
     env
 }
 
-fn sg_energy(lambda: f64, mu: f64) -> f64 {
-    mu * 2.0 * PI / lambda * (1.0 - (-2.0 * lambda).exp())
-}
-
 #[test]
 fn a_sun_gets_its_own_lobe() {
     let (w, h) = (256, 128);
@@ -55,11 +51,7 @@ fn a_sun_gets_its_own_lobe() {
         .iter()
         .filter(|l| angle_to_sun(l) < 3.0 && l.sharpness > 50.0)
         .collect();
-    let energy: f64 = on_sun
-        .iter()
-        .map(|l| sg_energy(l.sharpness, l.amplitude[0]))
-        .sum::<f64>()
-        / sun_energy;
+    let energy: f64 = on_sun.iter().map(|l| l.energy()[0]).sum::<f64>() / sun_energy;
     println!(
         "sharpest lobe: {:.2} deg off the sun, sharpness {:.0}; {} lobes on the sun (sharpness \
          {:?}) carry {energy:.4} of its energy",
@@ -281,7 +273,7 @@ fn a_lone_sun_keeps_its_energy_and_renders_right() {
         let sun = result.lobes[0];
         let cos: f64 = (0..3).map(|k| sun.axis[k] * sun_dir[k]).sum();
         let angle = cos.clamp(-1.0, 1.0).acos().to_degrees();
-        let energy = sg_energy(sun.sharpness, sun.amplitude[0]) / sun_energy;
+        let energy = sun.energy()[0] / sun_energy;
         println!(
             "lone sun: lobe {angle:.3} deg off, sharpness {:.0}, energy {energy:.5} of the sun's, \
              fit error {:.5}",
@@ -323,16 +315,12 @@ fn a_constant_map_takes_one_lobe() {
         ..FitConfig::default()
     };
     let (r, _) = common::with_gpu(|ctx| fit(ctx, &env, config).expect("fit"));
-    let used: Vec<&sgcloth::sg::Lobe> = r
-        .lobes
-        .iter()
-        .filter(|l| l.amplitude.iter().any(|&a| a > 0.0))
-        .collect();
+    let used: Vec<&sgcloth::sg::Lobe> = r.lobes.iter().filter(|l| l.is_used()).collect();
     let broad = *used
         .iter()
         .min_by(|a, b| a.sharpness.total_cmp(&b.sharpness))
         .expect("a lobe is used");
-    let energy = |l: &sgcloth::sg::Lobe, c: usize| sg_energy(l.sharpness, l.amplitude[c]);
+    let energy = |l: &sgcloth::sg::Lobe, c: usize| l.energy()[c];
     let shares: Vec<f64> = (0..3)
         .map(|c| {
             let total: f64 = r.lobes.iter().map(|l| energy(l, c)).sum();

@@ -9,18 +9,17 @@ use std::path::PathBuf;
 
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
-use sgcloth::gpu::Timestamps;
 use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::azimuthal_table::TableConfig;
 use sgcloth::passes::reference::ReferenceSource;
-use sgcloth::passes::sg_fit::{FitConfig, SgFit, MAX_GRID_WIDTH};
+use sgcloth::passes::sg_fit::{FitConfig, MAX_GRID_WIDTH};
 use sgcloth::passes::shade::{ShadeConfig, MAX_INTERVALS};
 use sgcloth::reference::integrate::{brute_force_env_terms, EnvDirections};
 use sgcloth::reference::model::FibreFrame;
 use sgcloth::reference::prefilter::{blurred_lobe, PrefilteredGrid};
 use sgcloth::render::{
-    fit_source, render, render_monte_carlo, render_reference, upload_environment, GBufferInput,
-    LobeSource, RenderSettings,
+    render, render_monte_carlo, render_reference, GBufferInput, LobeSource, RenderSettings,
+    StandaloneFit,
 };
 use sgcloth::sg::{Lobe, MAX_LOBES};
 
@@ -171,18 +170,9 @@ fn fit_amplitudes_solve_the_nonnegative_least_squares_at_the_most_lobes() {
             ..FitConfig::default()
         };
         let (fitted, gpu_error, kappa) = common::with_gpu(|ctx| {
-            let small = fit_source(&env, &config).unwrap_or_else(|| env.clone());
-            let image = upload_environment(ctx, &small).expect("upload");
-            let fit = SgFit::new(ctx, &small, &image, config).expect("fit");
-            let mut ts = Timestamps::new(ctx, 1).expect("timestamps");
-            ctx.submit_and_wait(|cmd| {
-                ts.reset(cmd);
-                fit.record(ctx, cmd, &mut ts);
-                Ok(())
-            })
-            .expect("submit");
-            let r = fit.result().expect("result");
-            (r.lobes, r.relative_error, fit.plan().kappa as f64)
+            let mut fit = StandaloneFit::new(ctx, &env, config).expect("fit");
+            let (r, _) = fit.run(ctx).expect("run");
+            (r.lobes, r.relative_error, fit.pass.plan().kappa as f64)
         });
         // The prefiltered grid on the host, in f64 (the GPU's is never read back).
         let grid = PrefilteredGrid::new(&env, config.grid_width, kappa);
