@@ -23,6 +23,11 @@ layout(constant_id = 9) const bool FRESNEL = true;
 // dispatch shades only the pixels whose object has material dims.w (object_material maps
 // objects to materials); material 0 also writes the background. Off: every pixel.
 layout(constant_id = 10) const bool SELECT_MATERIAL = false;
+// Whether some lobe's sharpness may exceed the table's last column (the host knows: the fit
+// bounds it, given lobes are read). Off, lambda_phi <= lambda never leaves the table and the
+// Gauss–Hermite path beyond it is compiled out: lavapipe evaluates both sides of every
+// branch, so that path cost a fifth of the pass even where no lane took it.
+layout(constant_id = 11) const bool SHARP_LOBES = true;
 
 layout(push_constant) uniform Push { ShadeParams params; } pc;
 layout(set = 0, binding = 0) readonly buffer GBufferBuf { GpuGBufferTexel gbuffer[]; };

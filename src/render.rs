@@ -20,7 +20,7 @@ use crate::passes::gbuffer::{Camera, GBufferPass, GBufferSource, Shape};
 use crate::passes::monte_carlo::MonteCarloPass;
 use crate::passes::reference::{ReferencePass, ReferenceSource};
 use crate::passes::sg_fit::{FitConfig, SgFit};
-use crate::passes::shade::{Effects, ShadeBindings, ShadeConfig, ShadePass};
+use crate::passes::shade::{lobes_beyond_table, Effects, ShadeBindings, ShadeConfig, ShadePass};
 use crate::sg::{validate_lobe_count, Lobe};
 
 /// Where the lobes come from.
@@ -274,6 +274,24 @@ struct ShadeKey {
     effects: Effects,
 }
 
+/// The largest sharpness the lobes of `source` can have: the fit's bound, or the given
+/// lobes' largest (infinite when one is not finite, so that the safe path is compiled).
+fn max_lobe_sharpness(source: &LobeSource) -> f64 {
+    match source {
+        LobeSource::Fit(c) => c.lambda_max as f64,
+        LobeSource::Given(lobes) => lobes
+            .iter()
+            .map(|l| {
+                if l.sharpness.is_finite() {
+                    l.sharpness
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .fold(0.0, f64::max),
+    }
+}
+
 /// The passes of a render, kept alive so that later frames reuse what does not change.
 pub struct Renderer {
     ctx: Arc<Context>,
@@ -294,6 +312,8 @@ pub struct Renderer {
     composite: Option<CompositePass>,
     table: AzimuthalTable,
     table_powers: u32,
+    // Some lobe may be sharper than the table's last column.
+    sharp_lobes: bool,
     object_material: Buffer,
     output: Buffer,
     _given_buffer: Option<Buffer>,
@@ -413,6 +433,7 @@ impl Renderer {
             fit,
             gbuffers,
             composite,
+            sharp_lobes: lobes_beyond_table(max_lobe_sharpness(&settings.lobes), &settings.table),
             table,
             table_powers,
             object_material,
@@ -457,6 +478,7 @@ impl Renderer {
             select_material: self.composite.is_some(),
             object_material: &self.object_material,
             lobes,
+            sharp_lobes: self.sharp_lobes,
             table: &self.table,
             environment: &self._env_image,
             output: &self.output,

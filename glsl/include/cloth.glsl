@@ -1,7 +1,8 @@
 // The SG-integrated Sadeghi cloth model (docs/method.md §2–3). Needs, before inclusion, the
 // functions `vec4 table_fetch(float lambda_phi, float u, int layer)` (layers N_1..N_4,
-// N_5..N_8, N_9 N_10) and `bool beyond_table(float lambda_phi)`, and the boolean constant
-// FRESNEL (Schlick Fresnel on, or F_r = F_t = 1). The f64 twin is src/reference/sg_closed.rs.
+// N_5..N_8, N_9 N_10) and `bool beyond_table(float lambda_phi)`, and the boolean constants
+// FRESNEL (Schlick Fresnel on, or F_r = F_t = 1) and SHARP_LOBES (lobes may be sharper than
+// the table's last column). The f64 twin is src/reference/sg_closed.rs.
 #ifndef SGCLOTH_CLOTH_GLSL
 #define SGCLOTH_CLOTH_GLSL
 
@@ -159,7 +160,7 @@ float smooth_part(int term, float theta_i, float theta_o, float psi_o, LobeInFra
     if (term != TERM_SURFACE) {
         geometric /= max(cos_i + cos_theta_o, 1e-7);
     }
-    float azimuthal = beyond_table(lambda_phi)
+    float azimuthal = (SHARP_LOBES && beyond_table(lambda_phi))
         ? azimuthal_sharp(term, a, f0, lambda_phi, l.u)
         : azimuthal_from_table(term, a, f0, lambda_phi, l.u);
     return max(geometric * ratio * z * azimuthal, 0.0);
@@ -171,23 +172,16 @@ const float MIN_GRADE_SCALE = 1e-3;
 // Breakpoint k of K on [lo, hi] (twin: reference::sg_closed::partition): equal pieces,
 // except where the range reaches the pole opposite the view, where cos^2(theta_i) /
 // cos^2(theta_d) rises from 0 to 4 within e = pi/2 - |theta_o| of the pole. There the
-// breakpoints are graded geometrically from the pole, d(t) = e ((1 + L/e)^t - 1).
-float breakpoint(int k, int count, float lo, float hi, int grade, float e) {
-    if (k == 0) {
-        return lo;
-    }
-    if (k == count) {
-        return hi;
-    }
+// breakpoints are graded geometrically from the pole, d(t) = e ((1 + L/e)^t - 1), with
+// log_growth = ln(1 + L/e) formed once per term. Branch-free: lavapipe evaluates both sides
+// of every branch, so one exp serves both grading directions.
+float breakpoint(int k, int count, float lo, float hi, int grade, float e, float log_growth) {
     float t = float(k) / float(count);
     float len = hi - lo;
-    if (grade < 0) {
-        return lo + e * (pow(1.0 + len / e, t) - 1.0);
-    }
-    if (grade > 0) {
-        return hi - e * (pow(1.0 + len / e, 1.0 - t) - 1.0);
-    }
-    return lo + t * len;
+    float tg = grade < 0 ? t : 1.0 - t;
+    float d = e * (exp(tg * log_growth) - 1.0);
+    float x = grade < 0 ? lo + d : (grade > 0 ? hi - d : lo + t * len);
+    return k == 0 ? lo : (k == count ? hi : x);
 }
 
 // Integral over theta_i of h(theta_i) exp(-(theta_i - m)^2 / (2 s^2)) on [m - 4s, m + 4s]
@@ -205,24 +199,25 @@ float longitudinal_integral(int term, float m, float s, int intervals, float the
     int grade = (lo <= -HALF_PI + 1e-6 && theta_o > 0.0) ? -1
               : ((hi >= HALF_PI - 1e-6 && theta_o < 0.0) ? 1 : 0);
     float e = max(psi_o, MIN_GRADE_SCALE);
+    float log_growth = log(1.0 + (hi - lo) / e);
     float inv_s = 1.0 / (SQRT2 * s);
     float x0 = lo;
     float h0 = smooth_part(term, x0, theta_o, psi_o, l, f0, frozen);
-    float a0 = (x0 - m) * inv_s;
+    GaussianTail t0 = gaussian_tail((x0 - m) * inv_s);
     float sum = 0.0;
     for (int k = 1; k <= intervals; ++k) {
-        float x1 = breakpoint(k, intervals, lo, hi, grade, e);
+        float x1 = breakpoint(k, intervals, lo, hi, grade, e, log_growth);
         float h1 = smooth_part(term, x1, theta_o, psi_o, l, f0, frozen);
-        float a1 = (x1 - m) * inv_s;
-        float e_k = s * SQRT_HALF_PI * erf_diff(a0, a1);
+        GaussianTail t1 = gaussian_tail((x1 - m) * inv_s);
+        float e_k = s * SQRT_HALF_PI * erf_diff_tails(t0, t1);
         // exp(-a0^2) - exp(-a1^2) = -exp(-a0^2) expm1(a0^2 - a1^2), no cancellation.
-        float mm = -s * s * exp(-a0 * a0) * expm1_safe((a0 - a1) * (a0 + a1));
+        float mm = -s * s * t0.gauss * expm1_safe((t0.a - t1.a) * (t0.a + t1.a));
         float u0 = x0 - m;
         float slope = (h1 - h0) / max(x1 - x0, 1e-30);
         sum += h0 * e_k + slope * (mm - u0 * e_k);
         x0 = x1;
         h0 = h1;
-        a0 = a1;
+        t0 = t1;
     }
     return max(sum, 0.0);
 }

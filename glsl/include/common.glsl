@@ -17,23 +17,34 @@ float expm1_safe(float x) {
     return exp(x) - 1.0;
 }
 
-// erfc(x) for x >= 0, Abramowitz & Stegun 7.1.26 (absolute error < 1.5e-7).
-float erfc_pos(float x) {
+// One breakpoint a of a Gaussian integral: a, exp(-a^2) and erfc(|a|) (Abramowitz & Stegun
+// 7.1.26, absolute error < 1.5e-7), formed once and shared by the two intervals that meet
+// at it.
+struct GaussianTail {
+    float a;
+    float gauss;
+    float erfc_abs;
+};
+
+GaussianTail gaussian_tail(float a) {
+    float x = abs(a);
     float t = 1.0 / (1.0 + 0.3275911 * x);
     float poly = t * (0.254829592 + t * (-0.284496736 + t * (1.421413741
                + t * (-1.453152027 + t * 1.061405429))));
-    return poly * exp(-x * x);
+    GaussianTail g;
+    g.a = a;
+    g.gauss = exp(-x * x);
+    g.erfc_abs = poly * g.gauss;
+    return g;
 }
 
-// erf(b) - erf(a) for a <= b, from the tails when both lie on one side (no cancellation).
-float erf_diff(float a, float b) {
-    if (a >= 0.0) {
-        return erfc_pos(a) - erfc_pos(b);
-    }
-    if (b <= 0.0) {
-        return erfc_pos(-b) - erfc_pos(-a);
-    }
-    return (1.0 - erfc_pos(-a)) + (1.0 - erfc_pos(b));
+// erf(b) - erf(a) for a <= b from the tails when both lie on one side (no cancellation).
+// Branch-free: lavapipe evaluates both sides of every branch.
+float erf_diff_tails(GaussianTail a, GaussianTail b) {
+    float both_positive = a.erfc_abs - b.erfc_abs;
+    float both_negative = b.erfc_abs - a.erfc_abs;
+    float straddle = (1.0 - a.erfc_abs) + (1.0 - b.erfc_abs);
+    return a.a >= 0.0 ? both_positive : (b.a <= 0.0 ? both_negative : straddle);
 }
 
 // Wraps an angle into [-pi, pi].

@@ -94,7 +94,7 @@ impl Default for FitConfig {
             learning_rate: 0.1,
             axis_learning_rate: 0.02,
             lambda_min: 1e-3,
-            lambda_max: 2e4,
+            lambda_max: 1e4,
             prefilter: 50.0,
         }
     }

@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use ash::vk;
 
-use super::azimuthal_table::AzimuthalTable;
+use super::azimuthal_table::{AzimuthalTable, TableConfig};
 use super::{groups, spirv, WORKGROUP_2D};
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
@@ -164,6 +164,13 @@ impl ShadeConfig {
     }
 }
 
+/// Whether lobes of sharpness up to `max_sharpness` can reach beyond the last column of
+/// `table`: `lambda_phi = lambda cos(theta_i) cos(theta_xi) <= lambda`, so lobes no sharper
+/// than the table's `lambda_max` never need the shader's path beyond it (docs/method.md §3).
+pub fn lobes_beyond_table(max_sharpness: f64, table: &TableConfig) -> bool {
+    max_sharpness.is_nan() || max_sharpness > table.lambda_max as f64
+}
+
 /// What a shade pipeline reads and writes.
 pub struct ShadeBindings<'a> {
     /// The G-buffer, `width * height` texels: one object's, or a scene's composited one
@@ -184,6 +191,9 @@ pub struct ShadeBindings<'a> {
     pub object_material: &'a Buffer,
     /// The lobes, a buffer of `GpuLobe`.
     pub lobes: &'a Buffer,
+    /// Some lobe may be sharper than the table's last column ([`lobes_beyond_table`]); off,
+    /// the shader's path beyond the table is compiled out.
+    pub sharp_lobes: bool,
     /// The azimuthal table.
     pub table: &'a AzimuthalTable,
     /// The environment texture (for the background).
@@ -198,7 +208,7 @@ pub struct ShadePass {
     pipeline: ComputePipeline,
     width: u32,
     height: u32,
-    table: crate::passes::azimuthal_table::TableConfig,
+    table: TableConfig,
 }
 
 impl ShadePass {
@@ -245,6 +255,7 @@ impl ShadePass {
                 (8, bindings.background_env as u32),
                 (9, effects.fresnel as u32),
                 (10, bindings.select_material as u32),
+                (11, bindings.sharp_lobes as u32),
             ],
         )?;
         pipeline.bind(&[
@@ -309,5 +320,25 @@ impl ShadePass {
             bytemuck::bytes_of(&params),
         );
         timestamps.end(cmd);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::passes::sg_fit::FitConfig;
+
+    #[test]
+    fn fitted_lobes_stay_within_the_default_table() {
+        // The default frame compiles out the path beyond the table.
+        let table = TableConfig::default();
+        assert!(!lobes_beyond_table(
+            FitConfig::default().lambda_max as f64,
+            &table
+        ));
+        assert!(!lobes_beyond_table(table.lambda_max as f64, &table));
+        assert!(lobes_beyond_table(table.lambda_max as f64 * 1.001, &table));
+        assert!(lobes_beyond_table(f64::INFINITY, &table));
+        assert!(lobes_beyond_table(f64::NAN, &table));
     }
 }
