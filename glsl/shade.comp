@@ -120,6 +120,11 @@ void main() {
     vec3 sum = vec3(0.0);
     for (uint j = 0u; j < count; ++j) {
         GpuLobe lobe = lobes[j];
+        // Unused lobes come last (the fit's pursuit, render::gpu_lobes): every lane reads
+        // the same lobe, so all leave the loop together and the rest cost nothing.
+        if (lobe.amplitude.w == 0.0) {
+            break;
+        }
         vec3 ang = fibre_angles(f, lobe.axis_sharpness.xyz);
         LobeInFrame l;
         l.lambda = lobe.axis_sharpness.w;

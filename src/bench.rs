@@ -40,6 +40,20 @@ pub struct FrameBench {
     pub frame_gpu: Spread,
     /// Host time from submit to fence per frame.
     pub wall: Spread,
+    /// Pixels the object covers (coverage > 0).
+    pub covered_pixels: usize,
+    /// Lobes shaded per pixel.
+    pub lobes: usize,
+}
+
+impl FrameBench {
+    /// Median shade time per covered pixel and lobe, nanoseconds (None without a shade pass
+    /// or coverage).
+    pub fn shade_ns_per_pixel_lobe(&self) -> Option<f64> {
+        let (_, ms, _) = self.passes.iter().find(|p| p.0 == "shade")?.1;
+        let terms = self.covered_pixels * self.lobes;
+        (terms > 0).then(|| ms * 1e6 / terms as f64)
+    }
 }
 
 fn need_frames(frames: usize) -> Result<()> {
@@ -90,6 +104,8 @@ pub fn frame_timings(
         frame_gpu.push(t.pass_ms.iter().map(|p| p.1).sum::<f64>());
         wall.push(t.wall_s * 1e3);
     }
+    let covered_pixels = renderer.image()?.iter().filter(|p| p[3] > 0.0).count();
+    let (lobes, _) = renderer.lobes()?;
     Ok(FrameBench {
         passes: per_pass
             .into_iter()
@@ -97,6 +113,8 @@ pub fn frame_timings(
             .collect(),
         frame_gpu: percentiles(&mut frame_gpu),
         wall: percentiles(&mut wall),
+        covered_pixels,
+        lobes: lobes.len(),
     })
 }
 

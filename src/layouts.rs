@@ -4,13 +4,14 @@
 
 use bytemuck::{Pod, Zeroable};
 
-/// One spherical Gaussian: `axis_sharpness = (xi, lambda)`, `amplitude = (mu, 0)`.
+/// One spherical Gaussian: `axis_sharpness = (xi, lambda)`, `amplitude = (mu, used)`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct GpuLobe {
     /// Unit axis in xyz, sharpness in w.
     pub axis_sharpness: [f32; 4],
-    /// RGB amplitude, w unused.
+    /// RGB amplitude; w is 1 for a used lobe, 0 for an unused one (unused lobes come last,
+    /// and the shade pass stops at the first).
     pub amplitude: [f32; 4],
 }
 

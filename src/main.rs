@@ -1096,6 +1096,12 @@ fn run_bench_frame(args: &BenchFrameArgs) -> Result<()> {
     // GPU sum must stay close to (below) the host's submit-to-fence time.
     let ratio = gpu / wall;
     println!("gpu/host median ratio {ratio:.3}");
+    if let Some(ns) = b.shade_ns_per_pixel_lobe() {
+        println!(
+            "shade {ns:.1} ns per pixel-lobe ({} covered pixels x {} lobes, median)",
+            b.covered_pixels, b.lobes
+        );
+    }
     let mem = ctx.memory_usage();
     let mib = |b: u64| b as f64 / (1024.0 * 1024.0);
     println!(

@@ -2,7 +2,8 @@
 #ifndef SGCLOTH_LAYOUTS_GLSL
 #define SGCLOTH_LAYOUTS_GLSL
 
-// One spherical Gaussian: axis.xyz, sharpness in axis.w; RGB amplitude.
+// One spherical Gaussian: axis.xyz, sharpness in axis.w; RGB amplitude, amplitude.w 1 for a
+// used lobe and 0 for an unused one (unused lobes come last).
 struct GpuLobe {
     vec4 axis_sharpness;
     vec4 amplitude;
