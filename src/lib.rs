@@ -25,6 +25,7 @@ pub mod reference;
 pub mod render;
 pub mod scene;
 pub mod sg;
+pub mod subset;
 #[cfg(test)]
 mod testutil;
 
