@@ -1,5 +1,5 @@
 //! A fixed random subset of an image's covered pixels. The accuracy sweep takes its errors
-//! there (docs/method.md §8): the reference still integrates every texel of the full map,
+//! there (docs/method.md §2.1): the reference still integrates every texel of the full map,
 //! but only for these pixels, so sweeps at the sizes users render (256², 512²) stay
 //! affordable; the SG and Monte Carlo frames are rendered whole and compared on the same
 //! pixels.
