@@ -120,6 +120,28 @@ impl EnvMap {
         (2.0 * PI / width as f64) * (PI / height as f64) * theta.sin()
     }
 
+    /// The true solid angle of a texel in row `j`, `(2 pi / W)(cos theta_0 - cos theta_1)`
+    /// over its rows' edges `theta_0 = pi j / H`, `theta_1 = pi (j + 1) / H`, computed as
+    /// `(2 pi / W) 2 sin(theta) sin(pi / 2H)` (no cancellation). The midpoint
+    /// [`EnvMap::solid_angle`] over this is the constant `(pi / 2H) / sin(pi / 2H)`.
+    pub fn exact_solid_angle(width: u32, height: u32, j: u32) -> f64 {
+        let theta = PI * (j as f64 + 0.5) / height as f64;
+        (2.0 * PI / width as f64) * 2.0 * theta.sin() * (0.5 * PI / height as f64).sin()
+    }
+
+    /// The texel `(i, j)` whose lat-long cell holds the direction `d` (need not be unit):
+    /// columns wrap (`phi = 2 pi` is column 0), rows clamp.
+    pub fn texel_of(width: u32, height: u32, d: [f64; 3]) -> (u32, u32) {
+        let theta = d[0].hypot(d[2]).atan2(d[1]);
+        let mut phi = d[2].atan2(d[0]);
+        if phi < 0.0 {
+            phi += 2.0 * PI;
+        }
+        let i = ((phi / (2.0 * PI) * width as f64) as u32) % width;
+        let j = ((theta / PI * height as f64) as u32).min(height - 1);
+        (i, j)
+    }
+
     /// Continuous texel coordinates `(u, v)` in [0, 1) x [0, 1] of a unit direction.
     pub fn uv_of(d: [f64; 3]) -> (f64, f64) {
         let theta = d[1].clamp(-1.0, 1.0).acos();
@@ -557,6 +579,33 @@ mod tests {
             height,
             vec![("R", channel(0)), ("G", channel(1)), ("B", channel(2))],
         );
+    }
+
+    #[test]
+    fn exact_solid_angles_sum_to_the_sphere_and_texel_of_inverts_direction() {
+        let (w, h) = (12, 6);
+        let total: f64 = (0..h)
+            .map(|j| w as f64 * EnvMap::exact_solid_angle(w, h, j))
+            .sum();
+        assert!((total - 4.0 * PI).abs() < 1e-12, "{total}");
+        for j in 0..h {
+            let a = (2.0 * PI / w as f64)
+                * ((PI * j as f64 / h as f64).cos() - (PI * (j + 1) as f64 / h as f64).cos());
+            let b = EnvMap::exact_solid_angle(w, h, j);
+            assert!((a - b).abs() < 1e-14, "row {j}: {a} vs {b}");
+            let ratio = EnvMap::solid_angle(w, h, j) / b;
+            let want = (0.5 * PI / h as f64) / (0.5 * PI / h as f64).sin();
+            assert!((ratio - want).abs() < 1e-13, "row {j}: {ratio} vs {want}");
+            for i in 0..w {
+                let d = EnvMap::direction(w, h, i, j);
+                assert_eq!(EnvMap::texel_of(w, h, d), (i, j));
+                assert_eq!(EnvMap::texel_of(w, h, d.map(|x| 3.0 * x)), (i, j));
+            }
+        }
+        // The seam and the poles.
+        assert_eq!(EnvMap::texel_of(w, h, [1.0, 0.0, -1e-300]).0, 0);
+        assert_eq!(EnvMap::texel_of(w, h, [0.0, 1.0, 0.0]), (0, 0));
+        assert_eq!(EnvMap::texel_of(w, h, [0.0, -1.0, 0.0]).1, h - 1);
     }
 
     fn random_texels(n: usize, seed: u64) -> Vec<[f32; 3]> {
