@@ -14,4 +14,5 @@ pub mod integrate;
 pub mod model;
 pub mod prefilter;
 pub mod quadrature;
+pub mod sampling;
 pub mod sg_closed;
