@@ -1,21 +1,42 @@
-// Monte Carlo pass: equation (1) of docs/method.md estimated with N samples per pixel drawn from
-// the map in proportion to max(rgb) times solid angle (an alias table: one slot uniformly,
-// then the slot's texel or its alias). Each sample is a texel centre, so the estimate
-// converges to the reference pass's sum, with error ~ 1/sqrt(N). Samples arrive in chunks
-// (one submission each) and are added, divided by N, to a compensated per-pixel sum.
+// Monte Carlo pass: equation (1) of docs/method.md estimated with N directions per pixel, by
+// importance sampling of the map, of the cloth model, or both combined by multiple importance
+// sampling (docs/method.md §2.1). Twin: src/reference/sampling.rs.
+//
+// Map samples are texel centres drawn in proportion to max(rgb) times solid angle (an alias
+// table: one slot uniformly, then the slot's texel or its alias), weighted L omega / p_k.
+// BSDF samples are continuous directions drawn from a mixture over the model's three parts;
+// the integrand they see is piecewise constant over the map's texels: f_s cos(theta_i) at the
+// centre of the texel the direction falls in, times L omega_mid / omega_exact. Its integral
+// over a texel is the reference pass's term f_s cos L omega_mid, so both strategies estimate
+// exactly the reference pass's sum. The MIS weights are the power heuristic of the two
+// strategies' densities at the texel (the BSDF's at the texel centre), functions of the texel
+// only, so that w_map + w_bsdf = 1 texel by texel. Samples arrive in chunks (one submission
+// each) and are added, divided by their strategy's sample count, to a compensated per-pixel
+// sum.
 #version 460
 #include "common.glsl"
 #include "layouts.glsl"
 #include "model.glsl"
 
 layout(local_size_x_id = 0, local_size_y_id = 1) in;
+// Least share of each mixture component (reference::sampling::MIXTURE_FLOOR).
+layout(constant_id = 2) const float MIXTURE_FLOOR = 0.05;
+// Smallest cos(theta) a density per solid angle divides by (reference::sampling::MIN_COS_THETA).
+layout(constant_id = 3) const float MIN_COS_THETA = 1e-20;
+// Entries of the mixture table (reference::sampling::MIXTURE_ENTRIES).
+layout(constant_id = 4) const uint MIXTURE_ENTRIES = 33u;
 
 layout(push_constant) uniform Push { MonteCarloParams params; } pc;
 layout(set = 0, binding = 0) readonly buffer GBufferBuf { GpuGBufferTexel gbuffer[]; };
 layout(set = 0, binding = 1) readonly buffer AliasBuf { MonteCarloTexel texels[]; };
 layout(set = 0, binding = 2) buffer AccumBuf { ReferenceAccum accum[]; };
+layout(set = 0, binding = 3) readonly buffer RadianceBuf { MonteCarloRadiance radiance[]; };
+// Directional integrals (surface, volume, isotropic) of the model's parts at
+// |theta_o| = (pi / 2) k / (MIXTURE_ENTRIES - 1) (reference::sampling::MixtureTable).
+layout(set = 0, binding = 4) readonly buffer MixtureBuf { vec4 mixture_table[]; };
 
-// Jarzynski and Olano's pcg3d: three decorrelated 32-bit words per (pixel, sample, seed).
+// Jarzynski and Olano's pcg3d: three decorrelated 32-bit words per (pixel, sample, seed). It
+// is a bijection of uvec3, so pcg3d(pcg3d(v)) gives three more words, distinct per input.
 uvec3 pcg3d(uvec3 v) {
     v = v * 1664525u + 1013904223u;
     v.x += v.y * v.z;
@@ -26,6 +47,97 @@ uvec3 pcg3d(uvec3 v) {
     v.y += v.z * v.x;
     v.z += v.x * v.y;
     return v;
+}
+
+// The top 24 bits of a word as a uniform number in [0, 1), exact in fp32.
+float unit24(uint r) {
+    return float(r >> 8u) * (1.0 / 16777216.0);
+}
+
+// Shares (surface, volume, isotropic) of the mixture for a view at theta_o: the tabulated
+// directional integrals interpolated in |theta_o|, each at least MIXTURE_FLOOR of their sum,
+// normalised (MixtureTable::shares).
+vec3 mixture_shares(float theta_o) {
+    float x = min(abs(theta_o) / HALF_PI, 1.0) * float(MIXTURE_ENTRIES - 1u);
+    uint k = min(uint(x), MIXTURE_ENTRIES - 2u);
+    float f = x - float(k);
+    vec3 a = mixture_table[k].xyz;
+    vec3 raw = a + f * (mixture_table[k + 1u].xyz - a);
+    vec3 w = max(raw, MIXTURE_FLOOR * (raw.x + raw.y + raw.z));
+    float total = w.x + w.y + w.z;
+    return total > 0.0 ? w / total : vec3(1.0 / 3.0);
+}
+
+// The mixture's density per solid angle at i for the view o (sampling::density):
+// (s_s N(theta_i; -theta_o, 2 gamma_s) c / 4 + s_v N(theta_i; -theta_o, 2 gamma_v) / 2 pi)
+// / cos(theta_i) + s_i / 4 pi, with c = cos(phi_d / 2) = |p_i + p_o| / 2.
+float bsdf_density(FibreDir i, FibreDir o, vec3 shares, float gamma_s, float gamma_v) {
+    float c = 0.5 * length(i.perp + o.perp);
+    float d = i.theta + o.theta;
+    float ps = unit_gaussian(2.0 * gamma_s, d) * 0.25 * c;
+    float pv = unit_gaussian(2.0 * gamma_v, d) * (0.5 / PI);
+    return (shares.x * ps + shares.y * pv) / max(i.cos_theta, MIN_COS_THETA)
+           + shares.z * (0.25 / PI);
+}
+
+// Draws a direction from the mixture for the view o with four uniform numbers
+// (sampling::sample): u.x picks the component, u.y and u.z give a standard normal
+// (Box-Muller) or sin(theta), u.w the azimuth. False for a failed sample (|theta_i| >= pi / 2),
+// which contributes zero: the density is the untruncated Gaussian's.
+bool sample_bsdf(FibreDir o, vec3 shares, float gamma_s, float gamma_v, vec4 u,
+                 out FibreDir i) {
+    float z = sqrt(-2.0 * log(1.0 - u.y)) * cos(TWO_PI * u.z);
+    float theta;
+    vec2 perp;
+    if (u.x < shares.x) {
+        // Surface: theta_i ~ N(-theta_o, 2 gamma_s), phi_d = 2 asin(2 xi - 1) with density
+        // cos(phi_d / 2) / 4; p_i is p_o turned by phi_d.
+        theta = -o.theta + 2.0 * gamma_s * z;
+        float phi_d = 2.0 * asin(2.0 * u.w - 1.0);
+        float cd = cos(phi_d);
+        float sd = sin(phi_d);
+        perp = vec2(cd * o.perp.x - sd * o.perp.y, sd * o.perp.x + cd * o.perp.y);
+    } else {
+        // Volume: theta_i ~ N(-theta_o, 2 gamma_v); isotropic: sin(theta_i) uniform. Both
+        // with a uniform azimuth.
+        theta = u.x < shares.x + shares.y ? -o.theta + 2.0 * gamma_v * z
+                                          : asin(2.0 * u.y - 1.0);
+        float phi = TWO_PI * u.w;
+        perp = vec2(cos(phi), sin(phi));
+    }
+    i.theta = theta;
+    i.psi = HALF_PI - abs(theta);
+    i.cos_theta = sin(i.psi);
+    i.perp = perp;
+    return i.psi > 0.0;
+}
+
+// The map texel whose lat-long cell holds d (docs/method.md §7; EnvMap::texel_of): columns
+// wrap, rows clamp. theta = atan2(|d.xz|, d.y) keeps full precision at the map's poles.
+uint map_texel(vec3 d, uint width, uint height) {
+    float theta = atan(length(d.xz), d.y);
+    float phi = (d.x == 0.0 && d.z == 0.0) ? 0.0 : atan(d.z, d.x);
+    if (phi < 0.0) {
+        phi += TWO_PI;
+    }
+    uint i = uint(phi * (float(width) / TWO_PI)) % width;
+    uint j = min(uint(theta * (float(height) / PI)), height - 1u);
+    return j * width + i;
+}
+
+// Power-heuristic weights (map, bsdf) from a = n_map p_map and b = n_bsdf p_bsdf at one texel
+// (sampling::mis_weights for counts both positive): both scaled by their maximum, so no square
+// overflows; where neither density is positive the BSDF strategy takes the texel.
+vec2 mis_weights(float a, float b) {
+    float m = max(a, b);
+    if (!(m > 0.0)) {
+        return vec2(0.0, 1.0);
+    }
+    a /= m;
+    b /= m;
+    a *= a;
+    b *= b;
+    return vec2(a, b) / (a + b);
 }
 
 void main() {
@@ -50,22 +162,59 @@ void main() {
     uint seed = pc.params.dims.w;
     uint first = pc.params.samples.x;
     uint last = first + pc.params.samples.y;
-    float inv_n = 1.0 / float(pc.params.samples.z);
+    uint total = pc.params.samples.z;
+    uint sampling = pc.params.samples.w;
+    uint map_width = pc.params.map.x;
+    uint map_height = pc.params.map.y;
+    // Samples per strategy: MIS alternates, the map first (sampling::alternating_counts).
+    uint n_map = sampling == SAMPLING_MAP ? total
+                                          : (sampling == SAMPLING_BSDF ? 0u : (total + 1u) / 2u);
+    uint n_bsdf = total - n_map;
+    float inv_map = n_map > 0u ? 1.0 / float(n_map) : 0.0;
+    float inv_bsdf = n_bsdf > 0u ? 1.0 / float(n_bsdf) : 0.0;
+    bool weighted = sampling == SAMPLING_MIS && n_bsdf > 0u;
+    vec3 shares = mixture_shares(o.theta);
+
     precise vec3 sum = vec3(0.0);
     precise vec3 comp = vec3(0.0);
     for (uint s = first; s < last; ++s) {
         uvec3 r = pcg3d(uvec3(index, s, seed));
-        // Slot floor(r.x * slots / 2^32): uniform over the slots without float rounding.
-        uint slot, low;
-        umulExtended(r.x, slots, slot, low);
-        MonteCarloTexel k = texels[slot];
-        float keep = float(r.y >> 8u) * (1.0 / 16777216.0);
-        if (keep >= k.direction_keep.w) {
-            k = texels[k.alias.x];
+        bool from_map = sampling == SAMPLING_MAP || (sampling == SAMPLING_MIS && (s & 1u) == 0u);
+        // The texel the sample lands in, and what multiplies f_s cos(theta_i) at its centre
+        // (before the MIS weight): L omega / (p_k n_map) for the map, L omega_mid /
+        // (omega_exact p_B n_bsdf) for the BSDF, p_B at the sampled direction.
+        uint texel;
+        vec3 factor;
+        if (from_map) {
+            // Slot floor(r.x * slots / 2^32): uniform over the slots without float rounding.
+            uint slot, low;
+            umulExtended(r.x, slots, slot, low);
+            texel = unit24(r.y) < texels[slot].direction_keep.w ? slot : texels[slot].alias.x;
+            factor = texels[texel].weight.rgb * inv_map;
+        } else {
+            uvec3 r2 = pcg3d(r);
+            vec4 u = vec4(unit24(r.z), unit24(r2.x), unit24(r2.y), unit24(r2.z));
+            FibreDir i;
+            if (!sample_bsdf(o, shares, gamma_s, gamma_v, u, i)) {
+                continue;
+            }
+            vec3 w = sin(i.theta) * t + i.cos_theta * (i.perp.x * n + i.perp.y * b);
+            texel = map_texel(w, map_width, map_height);
+            factor = radiance[texel].radiance_density.rgb
+                     * (inv_bsdf / bsdf_density(i, o, shares, gamma_s, gamma_v));
         }
-        vec3 w = k.direction_keep.xyz;
-        vec3 terms = scattering_terms(fibre_dir(t, n, b, w), o, f0, gamma_s, gamma_v, kd);
-        vec3 value = inv_n * k.weight.rgb * (terms.x + albedo * (terms.y + terms.z));
+        if (factor == vec3(0.0)) {
+            continue; // a black texel
+        }
+        FibreDir c = fibre_dir(t, n, b, texels[texel].direction_keep.xyz);
+        float weight = 1.0;
+        if (weighted) {
+            vec2 w = mis_weights(float(n_map) * radiance[texel].radiance_density.w,
+                                 float(n_bsdf) * bsdf_density(c, o, shares, gamma_s, gamma_v));
+            weight = from_map ? w.x : w.y;
+        }
+        vec3 terms = scattering_terms(c, o, f0, gamma_s, gamma_v, kd);
+        vec3 value = weight * factor * (terms.x + albedo * (terms.y + terms.z));
         precise vec3 y = value - comp;
         precise vec3 s2 = sum + y;
         comp = (s2 - sum) - y;

@@ -25,12 +25,13 @@ use crate::fabric::Fabric;
 use crate::gpu::Context;
 use crate::passes::azimuthal_table::TableConfig;
 use crate::passes::gbuffer::{Camera, Shape};
-use crate::passes::monte_carlo::MonteCarloPass;
+use crate::passes::monte_carlo::{MonteCarloPass, Sampling};
 use crate::passes::reference::ReferenceSource;
 use crate::passes::sg_fit::FitConfig;
 use crate::passes::shade::{LambdaPhiMode, ShadeConfig};
 use crate::render::{
-    gbuffer_pass, render_reference, FrameMode, GBufferInput, LobeSource, RenderSettings, Renderer,
+    gbuffer_pass, render_reference, run_gbuffer, FrameMode, GBufferInput, LobeSource,
+    RenderSettings, Renderer,
 };
 use crate::sg::Lobe;
 
@@ -530,28 +531,20 @@ pub fn run(
             // Monte Carlo on the same G-buffer: a fresh random stream per frame; the error is
             // the mean over the timed frames (each frame is one estimate).
             let gbuffer = gbuffer_pass(ctx, &base)?;
-            {
-                let mut ts = crate::gpu::Timestamps::new(ctx, 1)?;
-                ctx.submit_and_wait(|cmd| {
-                    ts.reset(cmd);
-                    gbuffer.record(cmd, &mut ts);
-                    crate::gpu::pipeline::compute_barrier(ctx, cmd);
-                    Ok(())
-                })?;
-            }
+            run_gbuffer(ctx, &gbuffer)?;
             let mut mc = MonteCarloPass::new(ctx, &gbuffer, &integrated)?;
             for &n in &options.knobs.samples {
                 progress(done, total, &format!("{case}: monte carlo N = {n}"));
                 let mut stream = options.seed.wrapping_mul(7919);
                 for _ in 0..options.warmup {
-                    mc.run(fabric, n, stream)?;
+                    mc.run(fabric, Sampling::Map, n, stream)?;
                     stream = stream.wrapping_add(1);
                 }
                 let mut frames = Vec::with_capacity(options.frames);
                 let mut errors = Vec::with_capacity(options.frames);
                 for _ in 0..options.frames {
                     let start = std::time::Instant::now();
-                    let ms = mc.run(fabric, n, stream)?;
+                    let ms = mc.run(fabric, Sampling::Map, n, stream)?;
                     let wall = start.elapsed().as_secs_f64() * 1e3;
                     stream = stream.wrapping_add(1);
                     frames.push((vec![("monte carlo".to_string(), ms)], wall));

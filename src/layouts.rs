@@ -229,9 +229,22 @@ pub struct MonteCarloParams {
     pub fabric: [f32; 4],
     /// Image width, height, alias-table slots, seed.
     pub dims: [u32; 4],
-    /// First sample of the chunk, samples in the chunk, total samples N, unused.
+    /// First sample of the chunk, samples in the chunk, total samples N, strategy
+    /// (`Sampling::id`).
     pub samples: [u32; 4],
+    /// Map width, map height, unused, unused.
+    pub map: [u32; 4],
+}
+
+/// One texel of the map as the Monte Carlo pass's BSDF strategy sees it.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct MonteCarloRadiance {
+    /// Radiance of the piecewise-constant integrand, `L omega_mid / omega_exact` (rgb); the
+    /// map strategy's density per solid angle, `p_k / omega_exact` (w).
+    pub radiance_density: [f32; 4],
 }
 
 const _: () = assert!(std::mem::size_of::<MonteCarloTexel>() == 48);
-const _: () = assert!(std::mem::size_of::<MonteCarloParams>() == 64);
+const _: () = assert!(std::mem::size_of::<MonteCarloParams>() == 80);
+const _: () = assert!(std::mem::size_of::<MonteCarloRadiance>() == 16);

@@ -12,6 +12,7 @@ use sgcloth::fabric::Fabric;
 use sgcloth::gpu::{Context, ContextOptions};
 use sgcloth::passes::azimuthal_table::TableConfig;
 use sgcloth::passes::gbuffer::{Camera, Shape};
+use sgcloth::passes::monte_carlo::Sampling;
 use sgcloth::passes::reference::ReferenceSource;
 use sgcloth::passes::sg_fit::FitConfig;
 use sgcloth::passes::shade::{Effects, LambdaPhiMode, ShadeConfig};
@@ -218,9 +219,29 @@ enum MethodArg {
     /// The fitted SG sum integrated by the same brute force: its difference from
     /// `reference` is the fit's error, its difference from `sg` the closed form's.
     SgReference,
-    /// Baseline: equation (1) by Monte Carlo, --samples texels per pixel drawn by
-    /// importance sampling of the map (converges to `reference`).
+    /// Baseline: equation (1) by Monte Carlo, --samples directions per pixel drawn by
+    /// --sampling (converges to `reference`).
     MonteCarlo,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum SamplingArg {
+    /// Importance sampling of the map (texels in proportion to max(rgb) x solid angle).
+    Map,
+    /// Importance sampling of the cloth model (a mixture over its three parts).
+    Bsdf,
+    /// Both, alternating, combined by multiple importance sampling (power heuristic).
+    Mis,
+}
+
+impl From<SamplingArg> for Sampling {
+    fn from(s: SamplingArg) -> Self {
+        match s {
+            SamplingArg::Map => Sampling::Map,
+            SamplingArg::Bsdf => Sampling::Bsdf,
+            SamplingArg::Mis => Sampling::Mis,
+        }
+    }
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -337,9 +358,13 @@ struct RenderArgs {
     /// width first (default: the map as loaded, up to 4096 wide).
     #[arg(long, value_name = "W")]
     reference_width: Option<u32>,
-    /// For --method monte-carlo: samples per pixel (1..=1048576).
+    /// For --method monte-carlo: directions per pixel (1..=1048576), all strategies together.
     #[arg(long, value_name = "N", default_value_t = 256)]
     samples: u32,
+    /// For --method monte-carlo: what the directions sample (mis: even samples from the map,
+    /// odd ones from the model).
+    #[arg(long, value_enum, default_value = "mis")]
+    sampling: SamplingArg,
     /// For --method monte-carlo: seed of the random streams.
     #[arg(long, value_name = "N", default_value_t = 1)]
     seed: u32,
@@ -813,7 +838,14 @@ fn run_render(args: &RenderArgs) -> Result<()> {
                 }
                 None => &env,
             };
-            render::render_monte_carlo(&ctx, env, &settings, args.samples, args.seed)?
+            render::render_monte_carlo(
+                &ctx,
+                env,
+                &settings,
+                args.sampling.into(),
+                args.samples,
+                args.seed,
+            )?
         }
     };
     if let (Some(config), Some(e)) = (fit_to_store, out.fit_error) {

@@ -17,7 +17,7 @@ use crate::mesh::Mesh;
 use crate::passes::azimuthal_table::{AzimuthalTable, TableConfig};
 use crate::passes::composite::CompositePass;
 use crate::passes::gbuffer::{Camera, GBufferPass, GBufferSource, Shape};
-use crate::passes::monte_carlo::MonteCarloPass;
+use crate::passes::monte_carlo::{MonteCarloPass, Sampling};
 use crate::passes::reference::{ReferencePass, ReferenceSource};
 use crate::passes::sg_fit::{FitConfig, SgFit};
 use crate::passes::shade::{Effects, ShadeBindings, ShadeConfig, ShadePass};
@@ -704,14 +704,7 @@ pub fn render_reference(
             r.lobes
         }
     };
-    let mut timestamps = Timestamps::new(ctx, 1)?;
-    let wall_gbuffer = ctx.submit_and_wait(|cmd| {
-        timestamps.reset(cmd);
-        gbuffer.record(cmd, &mut timestamps);
-        compute_barrier(ctx, cmd);
-        Ok(())
-    })?;
-    let mut pass_ms = timestamps.read()?;
+    let (mut pass_ms, wall_gbuffer) = run_gbuffer(ctx, &gbuffer)?;
     let mut reference = ReferencePass::new(ctx, &gbuffer, env, &lobes, source)?;
     let start = std::time::Instant::now();
     let ms = reference.run(&settings.fabric, progress)?;
@@ -736,6 +729,19 @@ pub fn render_reference(
     })
 }
 
+/// Fills `gbuffer` (one submission); returns its GPU times per pass and the host seconds
+/// from submit to fence. The ground-truth passes read the G-buffer this leaves.
+pub fn run_gbuffer(ctx: &Arc<Context>, gbuffer: &GBufferPass) -> Result<(Vec<(String, f64)>, f64)> {
+    let mut timestamps = Timestamps::new(ctx, 1)?;
+    let wall = ctx.submit_and_wait(|cmd| {
+        timestamps.reset(cmd);
+        gbuffer.record(cmd, &mut timestamps);
+        compute_barrier(ctx, cmd);
+        Ok(())
+    })?;
+    Ok((timestamps.read()?, wall))
+}
+
 /// Background pixels of built-in shapes: the map along the camera ray (nearest texel),
 /// coverage 0 (what the shade pass shows there).
 fn fill_background(rgba: &mut [[f32; 4]], gbuffer: &GBufferPass, env: &EnvMap) -> Result<()> {
@@ -756,13 +762,15 @@ fn fill_background(rgba: &mut [[f32; 4]], gbuffer: &GBufferPass, env: &EnvMap) -
     Ok(())
 }
 
-/// Renders with the Monte Carlo baseline: equation (1) estimated with `samples` texels per
-/// pixel drawn by importance sampling of the map (random stream `seed`). `settings.lobes`,
-/// `settings.shade` and `settings.table` are not used.
+/// Renders with the Monte Carlo baseline: equation (1) estimated with `samples` directions
+/// per pixel drawn by `sampling` (importance sampling of the map, of the cloth model, or both
+/// by MIS; random stream `seed`). `settings.lobes`, `settings.shade` and `settings.table` are
+/// not used.
 pub fn render_monte_carlo(
     ctx: &Arc<Context>,
     env: &EnvMap,
     settings: &RenderSettings,
+    sampling: Sampling,
     samples: u32,
     seed: u32,
 ) -> Result<RenderOutput> {
@@ -771,17 +779,10 @@ pub fn render_monte_carlo(
     settings.fabric.validate()?;
     let env = &*upload_source(env);
     let gbuffer = gbuffer_pass(ctx, settings)?;
-    let mut timestamps = Timestamps::new(ctx, 1)?;
-    let wall_gbuffer = ctx.submit_and_wait(|cmd| {
-        timestamps.reset(cmd);
-        gbuffer.record(cmd, &mut timestamps);
-        compute_barrier(ctx, cmd);
-        Ok(())
-    })?;
-    let mut pass_ms = timestamps.read()?;
+    let (mut pass_ms, wall_gbuffer) = run_gbuffer(ctx, &gbuffer)?;
     let mut pass = MonteCarloPass::new(ctx, &gbuffer, env)?;
     let start = std::time::Instant::now();
-    let ms = pass.run(&settings.fabric, samples, seed)?;
+    let ms = pass.run(&settings.fabric, sampling, samples, seed)?;
     let wall_s = wall_gbuffer + start.elapsed().as_secs_f64();
     pass_ms.push(("monte carlo".to_string(), ms));
     let mut rgba = pass.result()?;

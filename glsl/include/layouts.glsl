@@ -140,11 +140,24 @@ struct MonteCarloTexel {
     uvec4 alias;
 };
 
+// One texel of the map as the BSDF strategy sees it: the radiance of the piecewise-constant
+// integrand, L omega_mid / omega_exact (rgb), and the map strategy's density per solid angle
+// there, p_k / omega_exact (w).
+struct MonteCarloRadiance {
+    vec4 radiance_density;
+};
+
 // Parameters of one chunk of the Monte Carlo pass.
 struct MonteCarloParams {
     vec4 albedo_kd;   // RGB albedo, k_d
     vec4 fabric;      // F0, gamma_s, gamma_v (radians), unused
     uvec4 dims;       // image width, height, alias-table slots, seed
-    uvec4 samples;    // first sample of the chunk, samples in the chunk, total N, unused
+    uvec4 samples;    // first sample of the chunk, samples in the chunk, total N, SAMPLING_*
+    uvec4 map;        // map width, map height, unused, unused
 };
+
+// Sampling strategies (src/passes/monte_carlo.rs, Sampling::id).
+const uint SAMPLING_MAP = 0u;
+const uint SAMPLING_BSDF = 1u;
+const uint SAMPLING_MIS = 2u;
 #endif

@@ -1,11 +1,21 @@
 //! Monte Carlo pass (`glsl/monte_carlo.comp`): the baseline a user would pick instead of
-//! the SG method. Equation (1) of docs/method.md is estimated with N samples per pixel drawn from
-//! the environment map in proportion to `max(r, g, b) * omega` (importance sampling of the
-//! map), through an alias table built on the host in f64.
+//! the SG method, and what a production path tracer does for one bounce of environment light.
+//! Equation (1) of docs/method.md is estimated with N directions per pixel drawn by a
+//! [`Sampling`] strategy (docs/method.md §2.1):
 //!
-//! Every sample is a texel centre, so the estimator is unbiased for exactly the sum the
-//! reference pass computes: its difference from the reference is pure sampling noise, with
-//! a standard deviation falling as `1/sqrt(N)`. Samples are split into chunks of about
+//! - [`Sampling::Map`]: importance sampling of the environment map in proportion to
+//!   `max(r, g, b) * omega`, through an alias table built on the host in f64; every sample
+//!   is a texel centre;
+//! - [`Sampling::Bsdf`]: importance sampling of the cloth model by a mixture over its three
+//!   parts (f64 twin: [`crate::reference::sampling`]); a continuous direction sees the map as
+//!   a piecewise-constant integrand, the term `f_s cos L omega_mid` of its texel spread
+//!   evenly over the texel's true solid angle;
+//! - [`Sampling::Mis`] (the default): both, alternating, combined by the power heuristic with
+//!   weights that depend on the texel only.
+//!
+//! Each is unbiased for exactly the sum the reference pass computes: its difference from the
+//! reference is pure sampling noise, with a standard deviation falling as `1/sqrt(N)`.
+//! Samples are split into chunks of about
 //! [`TERMS_PER_CHUNK`](super::reference::TERMS_PER_CHUNK) pixel-sample terms and at most
 //! [`MAX_LOOP_ITERATIONS`] samples per submission.
 
@@ -22,10 +32,74 @@ use crate::error::{Error, Result};
 use crate::fabric::Fabric;
 use crate::gpu::pipeline::{compute_barrier, Resource};
 use crate::gpu::{Binding, Buffer, ComputePipeline, Context, Timestamps};
-use crate::layouts::{MonteCarloParams, MonteCarloTexel, ReferenceAccum};
+use crate::layouts::{MonteCarloParams, MonteCarloRadiance, MonteCarloTexel, ReferenceAccum};
+use crate::reference::sampling::{
+    alternating_counts, MixtureTable, MIN_COS_THETA, MIXTURE_ENTRIES, MIXTURE_FLOOR,
+};
 
 /// Largest sample count per pixel accepted.
 pub const MAX_SAMPLES: u32 = 1 << 20;
+
+/// Which directions the Monte Carlo pass draws (docs/method.md §2.1). Serialised by
+/// [`Sampling::name`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Sampling {
+    /// Texels of the map, in proportion to `max(rgb)` times solid angle.
+    Map,
+    /// Directions from a mixture that follows the cloth model's three parts.
+    Bsdf,
+    /// Both, sample `k` from the map when `k` is even and from the model when odd, combined
+    /// by multiple importance sampling (power heuristic).
+    #[default]
+    Mis,
+}
+
+impl Sampling {
+    /// Every strategy, in the order reports list them.
+    pub const ALL: [Sampling; 3] = [Sampling::Map, Sampling::Bsdf, Sampling::Mis];
+
+    /// The name at the interfaces: `map`, `bsdf`, `mis`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Sampling::Map => "map",
+            Sampling::Bsdf => "bsdf",
+            Sampling::Mis => "mis",
+        }
+    }
+
+    /// The strategy called `name` (see [`Sampling::name`]).
+    pub fn from_name(name: &str) -> Result<Self> {
+        Sampling::ALL
+            .into_iter()
+            .find(|s| s.name() == name)
+            .ok_or_else(|| Error::param("sampling", name, "must be map, bsdf or mis"))
+    }
+
+    /// The samples `(n_map, n_bsdf)` each strategy gets of `samples` directions.
+    pub fn counts(self, samples: u32) -> (u32, u32) {
+        match self {
+            Sampling::Map => (samples, 0),
+            Sampling::Bsdf => (0, samples),
+            Sampling::Mis => alternating_counts(samples),
+        }
+    }
+
+    /// The shader's code (`SAMPLING_*` in `glsl/include/layouts.glsl`).
+    fn id(self) -> u32 {
+        match self {
+            Sampling::Map => 0,
+            Sampling::Bsdf => 1,
+            Sampling::Mis => 2,
+        }
+    }
+}
+
+impl std::fmt::Display for Sampling {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
 
 /// The alias table of `env`: texel `k` is drawn with probability `p_k = w_k / W`, where
 /// `w_k = max(L_k) omega_k` and `W = sum w_k`; its estimator weight is `L_k omega_k / p_k`.
@@ -89,25 +163,70 @@ pub fn alias_table(env: &EnvMap) -> (Vec<MonteCarloTexel>, f64) {
     (out, total)
 }
 
+/// What the BSDF strategy needs of each texel of `env`, whose alias table has total weight
+/// `total` (0 for a black map): the radiance of the piecewise-constant integrand
+/// `L omega_mid / omega_exact` and the map strategy's density per solid angle
+/// `p_k / omega_exact` (0 everywhere for a black map). docs/method.md §2.1.
+pub fn texel_radiance(env: &EnvMap, total: f64) -> Vec<MonteCarloRadiance> {
+    let (w, h) = (env.width, env.height);
+    let mut out = Vec::with_capacity((w * h) as usize);
+    for j in 0..h {
+        let omega = EnvMap::solid_angle(w, h, j);
+        let exact = EnvMap::exact_solid_angle(w, h, j);
+        for i in 0..w {
+            let l = env.texel(i, j).map(|x| x.max(0.0) as f64);
+            let m = l[0].max(l[1]).max(l[2]);
+            let density = if total > 0.0 {
+                m * omega / total / exact
+            } else {
+                0.0
+            };
+            let r = l.map(|x| (x * omega / exact) as f32);
+            out.push(MonteCarloRadiance {
+                radiance_density: [r[0], r[1], r[2], density as f32],
+            });
+        }
+    }
+    out
+}
+
 /// The Monte Carlo pipeline, the alias table and the accumulator.
 pub struct MonteCarloPass {
     ctx: Arc<Context>,
     pipeline: ComputePipeline,
     accum: Buffer,
     _texels: Buffer,
+    _radiance: Buffer,
+    /// The mixture table of `mixture_fabric` (the BSDF strategy's shares).
+    mixture: Buffer,
+    mixture_fabric: Option<Fabric>,
     width: u32,
     height: u32,
     slots: u32,
+    map_width: u32,
+    map_height: u32,
 }
 
 impl MonteCarloPass {
     /// Prepares the estimation of equation (1) over `env` for `gbuffer`.
     pub fn new(ctx: &Arc<Context>, gbuffer: &GBufferPass, env: &EnvMap) -> Result<Self> {
-        let (table, _) = alias_table(env);
+        let (table, total) = alias_table(env);
         let texels = Buffer::with_data(
             ctx,
             "monte carlo alias table",
             &table,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+        )?;
+        let radiance = Buffer::with_data(
+            ctx,
+            "monte carlo texel radiance",
+            &texel_radiance(env, total),
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+        )?;
+        let mixture = Buffer::with_data(
+            ctx,
+            "monte carlo mixture table",
+            &[[0f32; 4]; MIXTURE_ENTRIES],
             vk::BufferUsageFlags::STORAGE_BUFFER,
         )?;
         let n = gbuffer.width as u64 * gbuffer.height as u64;
@@ -126,29 +245,67 @@ impl MonteCarloPass {
                 Binding::StorageBuffer,
                 Binding::StorageBuffer,
                 Binding::StorageBuffer,
+                Binding::StorageBuffer,
+                Binding::StorageBuffer,
             ],
             std::mem::size_of::<MonteCarloParams>() as u32,
-            &workgroup_2d_constants(),
+            &[
+                workgroup_2d_constants()[0],
+                workgroup_2d_constants()[1],
+                (2, (MIXTURE_FLOOR as f32).to_bits()),
+                (3, (MIN_COS_THETA as f32).to_bits()),
+                (4, MIXTURE_ENTRIES as u32),
+            ],
         )?;
         pipeline.bind(&[
             Resource::Buffer(&gbuffer.buffer),
             Resource::Buffer(&texels),
             Resource::Buffer(&accum),
+            Resource::Buffer(&radiance),
+            Resource::Buffer(&mixture),
         ])?;
         Ok(MonteCarloPass {
             ctx: ctx.clone(),
             pipeline,
             accum,
             _texels: texels,
+            _radiance: radiance,
+            mixture,
+            mixture_fabric: None,
             width: gbuffer.width,
             height: gbuffer.height,
             slots: table.len() as u32,
+            map_width: env.width,
+            map_height: env.height,
         })
     }
 
-    /// Estimates with `samples` per pixel (random stream `seed`), replacing any earlier
-    /// estimate; returns the GPU milliseconds summed over the chunks.
-    pub fn run(&mut self, fabric: &Fabric, samples: u32, seed: u32) -> Result<f64> {
+    /// Uploads the mixture table of `fabric` unless it is already there (about 20 ms of f64
+    /// quadrature per fabric).
+    fn mixture_if_needed(&mut self, fabric: &Fabric) -> Result<()> {
+        if self.mixture_fabric.as_ref() == Some(fabric) {
+            return Ok(());
+        }
+        let entries: Vec<[f32; 4]> = MixtureTable::new(fabric)
+            .entries
+            .iter()
+            .map(|e| [e[0] as f32, e[1] as f32, e[2] as f32, 0.0])
+            .collect();
+        self.mixture.write(bytemuck::cast_slice(&entries))?;
+        self.mixture_fabric = Some(*fabric);
+        Ok(())
+    }
+
+    /// Estimates with `samples` directions per pixel drawn by `sampling` (random stream
+    /// `seed`), replacing any earlier estimate; returns the GPU milliseconds summed over the
+    /// chunks.
+    pub fn run(
+        &mut self,
+        fabric: &Fabric,
+        sampling: Sampling,
+        samples: u32,
+        seed: u32,
+    ) -> Result<f64> {
         if !(1..=MAX_SAMPLES).contains(&samples) {
             return Err(Error::param(
                 "samples",
@@ -157,6 +314,9 @@ impl MonteCarloPass {
             ));
         }
         fabric.validate()?;
+        if sampling != Sampling::Map {
+            self.mixture_if_needed(fabric)?;
+        }
         let n = (self.width * self.height) as usize;
         self.accum
             .write(bytemuck::cast_slice(&vec![ReferenceAccum::default(); n]))?;
@@ -174,7 +334,8 @@ impl MonteCarloPass {
                 albedo_kd,
                 fabric: fabric_params,
                 dims: [self.width, self.height, self.slots, seed],
-                samples: [first, count, samples, 0],
+                samples: [first, count, samples, sampling.id()],
+                map: [self.map_width, self.map_height, 0, 0],
             };
             self.ctx.submit_and_wait(|cmd| {
                 timestamps.reset(cmd);
@@ -267,7 +428,67 @@ mod tests {
 
     #[test]
     fn black_map_has_zero_total() {
-        let (_, total) = alias_table(&map(vec![[0.0; 3]; 8], 4, 2));
+        let env = map(vec![[0.0; 3]; 8], 4, 2);
+        let (_, total) = alias_table(&env);
         assert_eq!(total, 0.0);
+        let radiance = texel_radiance(&env, total);
+        assert!(radiance.iter().all(|r| r.radiance_density == [0.0; 4]));
+    }
+
+    #[test]
+    fn texel_radiance_spreads_each_term_over_the_true_solid_angle() {
+        let (w, h) = (8, 4);
+        let texels: Vec<[f32; 3]> = (0..w * h)
+            .map(|k| match k % 4 {
+                0 => [0.0; 3],
+                1 => [2.0, 1.0, 0.5],
+                _ => [k as f32, 0.0, 1.0],
+            })
+            .collect();
+        let env = map(texels, w, h);
+        let (table, total) = alias_table(&env);
+        let radiance = texel_radiance(&env, total);
+        let p = probabilities(&table);
+        let mut mass = 0.0;
+        for j in 0..h {
+            let exact = EnvMap::exact_solid_angle(w, h, j);
+            for i in 0..w {
+                let k = (j * w + i) as usize;
+                let r = radiance[k].radiance_density;
+                // Over the texel's true solid angle: the reference's term L omega_mid, and the
+                // map's probability.
+                for (c, l) in env.texel(i, j).iter().enumerate() {
+                    let want = *l as f64 * EnvMap::solid_angle(w, h, j);
+                    let got = r[c] as f64 * exact;
+                    assert!(
+                        (got - want).abs() <= 1e-6 * want,
+                        "texel {k}: {got} vs {want}"
+                    );
+                }
+                let got = r[3] as f64 * exact;
+                assert!(
+                    (got - p[k]).abs() <= 1e-6 * p[k].max(1e-30),
+                    "{got} vs {}",
+                    p[k]
+                );
+                mass += got;
+            }
+        }
+        assert!((mass - 1.0).abs() < 1e-6, "{mass}");
+    }
+
+    #[test]
+    fn sampling_names_round_trip_and_counts_add_up() {
+        for s in Sampling::ALL {
+            assert_eq!(Sampling::from_name(s.name()).unwrap(), s);
+            for n in [1, 2, 7, 1 << 20] {
+                let (a, b) = s.counts(n);
+                assert_eq!(a + b, n, "{s} {n}");
+            }
+        }
+        assert_eq!(Sampling::default(), Sampling::Mis);
+        assert_eq!(Sampling::Mis.counts(1), (1, 0));
+        let e = Sampling::from_name("light").unwrap_err().to_string();
+        assert!(e.contains("sampling") && e.contains("light"), "{e}");
     }
 }

@@ -275,6 +275,46 @@ fn render_and_fit_write_their_outputs() {
 }
 
 #[test]
+fn monte_carlo_sampling_flag_parses_and_a_bad_value_fails() {
+    let dir = temp_dir("sampling");
+    let env = dir.join("input-sky.exr");
+    write_map(&env, 16, 8, |_, y| [0.5 + y as f32 / 8.0; 3]);
+    let env_s = env.to_str().expect("utf8");
+    let out_s = dir.join("out.exr");
+    let out_s = out_s.to_str().expect("utf8");
+    let base = [
+        "render",
+        "--env",
+        env_s,
+        "--size",
+        "8x8",
+        "--method",
+        "monte-carlo",
+        "--samples",
+        "4",
+        "--out",
+        out_s,
+        "--sampling",
+    ];
+    // Clap refuses the value before any GPU work, naming the option and the value.
+    fails(
+        &[&base[..], &["light"]].concat(),
+        &["--sampling", "light"],
+        &dir,
+    );
+    let out = bin().args(base).arg("bsdf").output().expect("run sgcloth");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("gpu monte carlo"), "{stdout}");
+    assert!(dir.join("out.exr").exists() && dir.join("out.png").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn help_explains_every_option() {
     for sub in [&["--help"][..], &["render", "--help"], &["fit", "--help"]] {
         let out = bin().args(sub).output().expect("run");
@@ -298,6 +338,9 @@ fn help_explains_every_option() {
         "--lobes",
         "--lobes-file",
         "--intervals",
+        "--method",
+        "--samples",
+        "--sampling",
         "--out",
         "--device",
     ] {

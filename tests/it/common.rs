@@ -99,3 +99,25 @@ pub fn write_small_sky(path: &std::path::Path, width: usize) {
         ]
     });
 }
+
+/// A smooth map that is not a sum of SGs: a sky gradient, a broad cosine-power "sun"
+/// (max(0, w.s)^12), a warm horizon band and a blue tint varying with azimuth.
+pub fn smooth_map(width: u32, height: u32) -> sgcloth::envmap::EnvMap {
+    let mut env = sgcloth::envmap::EnvMap::constant(width, height, [0.0; 3]);
+    let s = [0.48, 0.6, -0.64];
+    for j in 0..height {
+        for i in 0..width {
+            let d = sgcloth::envmap::EnvMap::direction(width, height, i, j);
+            let sun = (d[0] * s[0] + d[1] * s[1] + d[2] * s[2]).max(0.0).powi(12);
+            let sky = 0.4 + 0.6 * d[1].max(0.0);
+            let band = (-(d[1] / 0.25).powi(2)).exp();
+            let tint = 0.5 + 0.5 * d[0];
+            env.texels[(j * width + i) as usize] = [
+                (sky * 0.6 + 3.0 * sun + 0.8 * band) as f32,
+                (sky * 0.7 + 2.6 * sun + 0.5 * band) as f32,
+                (sky * (0.8 + 0.4 * tint) + 2.0 * sun + 0.2 * band) as f32,
+            ];
+        }
+    }
+    env
+}

@@ -227,8 +227,10 @@ fn shared_structs_match_their_glsl_twins() {
                     albedo_kd,
                     fabric,
                     dims,
-                    samples
+                    samples,
+                    map
                 }),
+                layout!(MonteCarloRadiance { radiance_density }),
                 layout!(ReferenceAccum { sum, compensation }),
             ],
         ),

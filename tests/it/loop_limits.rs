@@ -11,6 +11,7 @@ use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
 use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::azimuthal_table::TableConfig;
+use sgcloth::passes::monte_carlo::Sampling;
 use sgcloth::passes::reference::ReferenceSource;
 use sgcloth::passes::sg_fit::{FitConfig, MAX_GRID_WIDTH};
 use sgcloth::passes::shade::{ShadeConfig, MAX_INTERVALS};
@@ -82,8 +83,8 @@ fn reference_and_monte_carlo_integrate_every_texel_of_a_full_size_map() {
         .collect();
     let (reference, mc) = common::with_gpu(|ctx| {
         let r = render_reference(ctx, &env, &s, ReferenceSource::Map, |_, _| {}).expect("ref");
-        // 2^18 samples per pixel: eight chunks of MAX_LOOP_ITERATIONS.
-        let m = render_monte_carlo(ctx, &env, &s, 1 << 18, 3).expect("monte carlo");
+        // 2^18 samples per pixel: eight chunks of MAX_LOOP_ITERATIONS (MIS, the default).
+        let m = render_monte_carlo(ctx, &env, &s, Sampling::Mis, 1 << 18, 3).expect("monte carlo");
         (r.rgba, m.rgba)
     });
     for (i, w) in want.iter().enumerate() {

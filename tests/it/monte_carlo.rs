@@ -1,21 +1,25 @@
-//! The Monte Carlo baseline: it estimates exactly the reference pass's sum, so its error
-//! against the reference falls as 1/sqrt(N); a black map gives exactly 0; bad sample
-//! counts are rejected by name.
+//! The Monte Carlo baseline with each strategy (map, BSDF and MIS sampling): it estimates
+//! exactly the reference pass's sum, so the mean over independent streams converges to the
+//! reference and the error falls as 1/sqrt(N); a black map gives exactly 0; bad sample counts
+//! are rejected by name.
 
 use crate::common;
+use common::{random_unit, unit};
 
 use std::path::PathBuf;
 
-use sgcloth::accuracy::compare;
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
+use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::azimuthal_table::TableConfig;
 use sgcloth::passes::gbuffer::{Camera, Shape};
+use sgcloth::passes::monte_carlo::{MonteCarloPass, Sampling};
 use sgcloth::passes::reference::ReferenceSource;
 use sgcloth::passes::sg_fit::FitConfig;
 use sgcloth::passes::shade::ShadeConfig;
 use sgcloth::render::{
-    render_monte_carlo, render_reference, GBufferInput, LobeSource, RenderSettings,
+    gbuffer_pass, render_monte_carlo, render_reference, run_gbuffer, GBufferInput, LobeSource,
+    RenderSettings,
 };
 
 fn sunrise(width: u32) -> EnvMap {
@@ -37,87 +41,281 @@ fn sphere(size: u32, fabric: Fabric) -> RenderSettings {
     }
 }
 
-/// Least-squares slope of ln(error) against ln(N).
-fn log_slope(points: &[(f64, f64)]) -> f64 {
-    let n = points.len() as f64;
-    let (sx, sy) = points
-        .iter()
-        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x.ln(), b + y.ln()));
-    let (mx, my) = (sx / n, sy / n);
-    let (num, den) = points.iter().fold((0.0, 0.0), |(a, b), (x, y)| {
-        (a + (x.ln() - mx) * (y.ln() - my), b + (x.ln() - mx).powi(2))
-    });
-    num / den
+/// A 12 x 12 G-buffer of shaded points: random threads, normals and views; among them
+/// threads along the map's seam (see below) and, one point in six (`true` in the mask
+/// returned), hard views: 0.01 degrees from either end of the thread, at right angles to it,
+/// and 1 degree from its normal plane.
+fn points(fabric: Fabric) -> (RenderSettings, Vec<bool>) {
+    use rand::SeedableRng;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(17);
+    let (w, h) = (12u32, 12u32);
+    let texels: Vec<GpuGBufferTexel> = (0..w * h)
+        .map(|k| {
+            // One point in twelve has its thread along +-Z and its view in the XY plane: its
+            // lobes (theta_i near 0) lie along the XY great circle, half of which runs on the
+            // map's seam (u = 0), where a direction's column wraps.
+            let seam = k % 12 == 6;
+            let t = match (seam, k % 24 < 12) {
+                (true, true) => [0.0, 0.0, 1.0],
+                (true, false) => [0.0, 0.0, -1.0],
+                _ => random_unit(&mut rng),
+            };
+            let n = random_unit(&mut rng);
+            // A unit vector at right angles to t.
+            let q = unit(cross(t, n));
+            let at = |deg: f64| {
+                let (s, c) = deg.to_radians().sin_cos();
+                std::array::from_fn(|i| s * t[i] + c * q[i])
+            };
+            let v = match k % 24 {
+                0 => at(90.0 - 0.01),
+                1 => at(-90.0 + 0.01),
+                2 => at(0.0),
+                3 => at(89.0),
+                _ if seam => {
+                    let a: f64 = rand::Rng::gen_range(&mut rng, 0.0..std::f64::consts::TAU);
+                    [a.cos(), a.sin(), 0.0]
+                }
+                _ => random_unit(&mut rng),
+            };
+            let f = |v: [f64; 3], w: f32| [v[0] as f32, v[1] as f32, v[2] as f32, w];
+            GpuGBufferTexel {
+                normal_coverage: f(n, 1.0),
+                tangent: f(t, 0.0),
+                view: f(v, 0.0),
+            }
+        })
+        .collect();
+    let hard = (0..w * h).map(|k| k % 24 < 4).collect();
+    let settings = RenderSettings {
+        width: w,
+        height: h,
+        gbuffer: GBufferInput::Texels(texels),
+        ..sphere(w, fabric)
+    };
+    (settings, hard)
 }
 
-#[test]
-fn monte_carlo_error_falls_as_one_over_sqrt_n() {
-    let env = sunrise(128);
-    for (name, fabric) in [
-        ("linen", Fabric::linen_plain()),
-        ("satin", Fabric::satin_charmeuse()),
-    ] {
-        let settings = sphere(24, fabric);
-        let points: Vec<(f64, f64)> = common::with_gpu(|ctx| {
-            let reference = render_reference(ctx, &env, &settings, ReferenceSource::Map, |_, _| {})
-                .expect("reference");
-            [16u32, 64, 256, 1024]
-                .iter()
-                .map(|&n| {
-                    // Mean relative RMSE over independent streams.
-                    let seeds = 6;
-                    let e: f64 = (0..seeds)
-                        .map(|s| {
-                            let mc = render_monte_carlo(ctx, &env, &settings, n, 100 + s)
-                                .expect("monte carlo");
-                            assert_eq!(
-                                mc.rgba.iter().map(|p| p[3] > 0.0).collect::<Vec<_>>(),
-                                reference
-                                    .rgba
-                                    .iter()
-                                    .map(|p| p[3] > 0.0)
-                                    .collect::<Vec<_>>(),
-                                "coverage"
-                            );
-                            compare(&mc.rgba, &reference.rgba).relative_rmse
-                        })
-                        .sum::<f64>()
-                        / seeds as f64;
-                    (n as f64, e)
-                })
-                .collect()
-        });
-        let slope = log_slope(&points);
-        println!("{name}: Monte Carlo relative RMSE by N {points:?}, log-log slope {slope:.3}");
-        assert!(
-            (-0.65..=-0.35).contains(&slope),
-            "{name}: error should fall as N^-1/2, slope {slope}"
-        );
-        for w in points.windows(2) {
-            let ratio = w[0].1 / w[1].1;
-            assert!(
-                (1.4..=2.9).contains(&ratio),
-                "{name}: 4x the samples should halve the error: {:?} -> {:?}",
-                w[0],
-                w[1]
-            );
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// `env` times bands of 4 rows, 1 and 0.2, times 1 in the quarter of the columns from `u = 0`
+/// to `u = 1/4` and 0.2 elsewhere (edges at the seam and at `u = 1/4`).
+fn checker(mut env: EnvMap) -> EnvMap {
+    for j in 0..env.height {
+        for i in 0..env.width {
+            let k = (j * env.width + i) as usize;
+            let band = if (j / 4) % 2 == 0 { 1.0 } else { 0.2 };
+            let f = band * if i < env.width / 4 { 1.0 } else { 0.2 };
+            env.texels[k] = env.texels[k].map(|x| x * f);
         }
+    }
+    env
+}
+
+/// `seeds` independent estimates of `pass` at `samples` directions per pixel.
+fn estimates(
+    pass: &mut MonteCarloPass,
+    fabric: &Fabric,
+    sampling: Sampling,
+    samples: u32,
+    seeds: std::ops::Range<u32>,
+) -> Vec<Vec<[f32; 4]>> {
+    seeds
+        .map(|seed| {
+            pass.run(fabric, sampling, samples, seed)
+                .expect("monte carlo");
+            pass.result().expect("read back")
+        })
+        .collect()
+}
+
+/// Mean and standard error of the mean of `x`.
+fn mean_se(x: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    let var = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0);
+    (m, (var / n).sqrt())
+}
+
+/// What one (map, preset, strategy) case measured.
+struct Convergence {
+    /// Largest |mean - reference| / standard error over covered pixels and channels, the
+    /// mean over `SEEDS` estimates at `HIGH` samples: over the pixels not marked hard, and
+    /// over the hard ones.
+    worst_z: (f64, f64),
+    /// The same for the sum over covered pixels, per channel.
+    total_z: f64,
+    /// RMS over seeds of the relative RMSE at `LOW` and at `HIGH` samples, over the pixels
+    /// not marked hard.
+    rms: (f64, f64),
+}
+
+const SEEDS: u32 = 64;
+const LOW: u32 = 16;
+const HIGH: u32 = 16 * LOW;
+
+fn convergence(
+    pass: &mut MonteCarloPass,
+    fabric: &Fabric,
+    sampling: Sampling,
+    reference: &[[f32; 4]],
+    hard: &[bool],
+) -> Convergence {
+    let covered: Vec<usize> = (0..reference.len())
+        .filter(|&p| reference[p][3] > 0.0)
+        .collect();
+    // sqrt(mean over images of sum |a - b|^2 / sum |b|^2), over covered pixels not hard.
+    let rms = |images: &[Vec<[f32; 4]>]| {
+        let (mut err, mut norm) = (0.0, 0.0);
+        for im in images {
+            for &p in covered.iter().filter(|&&p| !hard[p]) {
+                for c in 0..3 {
+                    let (a, b) = (im[p][c] as f64, reference[p][c] as f64);
+                    err += (a - b).powi(2);
+                    norm += b * b;
+                }
+            }
+        }
+        (err / norm).sqrt()
+    };
+    let low = estimates(pass, fabric, sampling, LOW, 0..SEEDS);
+    let high = estimates(pass, fabric, sampling, HIGH, SEEDS..2 * SEEDS);
+    let mut worst_z = (0.0f64, 0.0f64);
+    let mut total_z = 0.0f64;
+    for c in 0..3 {
+        let mut totals = vec![0.0; high.len()];
+        let mut want_total = 0.0;
+        for &p in &covered {
+            let x: Vec<f64> = high.iter().map(|im| im[p][c] as f64).collect();
+            for (t, v) in totals.iter_mut().zip(&x) {
+                *t += v;
+            }
+            let want = reference[p][c] as f64;
+            want_total += want;
+            let (m, se) = mean_se(&x);
+            // fp32 rounding of the estimate and of the reference: 1e-5 relative.
+            let z = ((m - want).abs() - 1e-5 * want).max(0.0) / se.max(1e-30);
+            if hard[p] {
+                worst_z.1 = worst_z.1.max(z);
+            } else {
+                worst_z.0 = worst_z.0.max(z);
+            }
+        }
+        let (m, se) = mean_se(&totals);
+        let z = ((m - want_total).abs() - 1e-5 * want_total).max(0.0) / se.max(1e-30);
+        total_z = total_z.max(z);
+    }
+    Convergence {
+        worst_z,
+        total_z,
+        rms: (rms(&low), rms(&high)),
     }
 }
 
 #[test]
+fn every_strategy_converges_to_the_reference_as_one_over_sqrt_n() {
+    // Each strategy and preset at 144 points (see `points`) over two 64 x 32 maps: a smooth one
+    // with sharp edges along rows, along columns and at the seam (see `checker`), and the bundled
+    // sunrise, whose sun lies in one 5.6-degree texel. 64 streams at N = 16 and 64 more at
+    // N = 256 per case.
+    //
+    // Unbiased: the mean of the 64 estimates at N = 256 lies within 6 standard errors (from
+    // their spread) of the reference at every covered pixel and channel, and their sum over
+    // the covered pixels within 4.5, each after 1e-5 relative for fp32 rounding. Measured on
+    // lavapipe (llvmpipe, 2 cores) over ten sets of streams: at most 4.7 and 2.9. Where an
+    // estimator's large values are too rare for 64 estimates to show its standard error, the
+    // pixels are not checked, only the sum: BSDF sampling of the sunrise (it finds the sun,
+    // one texel, in a few of a pixel's 16384 samples; up to 56 standard errors) and map
+    // sampling at the hard views (it seldom draws the texels under the model's peak at the
+    // thread axis; up to 13).
+    //
+    // 1/sqrt(N): the RMS over streams of the relative RMSE over the pixels not marked hard
+    // falls by 16^(1/2) = 4 from N = 16 to N = 256, within [3.2, 4.8] (measured 3.81-4.24;
+    // BSDF sampling of the sunrise not checked, its error is over 90% at both counts).
+    let maps = [
+        ("checker", checker(common::smooth_map(64, 32))),
+        ("sunrise", sunrise(64)),
+    ];
+    common::with_gpu(|ctx| {
+        for (map_name, env) in &maps {
+            for (name, fabric) in [
+                ("linen", Fabric::linen_plain()),
+                ("satin", Fabric::satin_charmeuse()),
+            ] {
+                let (settings, hard) = points(fabric);
+                let reference =
+                    render_reference(ctx, env, &settings, ReferenceSource::Map, |_, _| {})
+                        .expect("reference");
+                let gbuffer = gbuffer_pass(ctx, &settings).expect("g-buffer");
+                run_gbuffer(ctx, &gbuffer).expect("g-buffer");
+                let mut pass = MonteCarloPass::new(ctx, &gbuffer, env).expect("pass");
+                for sampling in Sampling::ALL {
+                    let c = convergence(&mut pass, &fabric, sampling, &reference.rgba, &hard);
+                    let ratio = c.rms.0 / c.rms.1;
+                    println!(
+                        "{map_name} / {name} / {sampling}: worst pixel {:.2} (hard views \
+                         {:.2}) and sum {:.2} standard errors off; RMS relative error {:.4} at \
+                         N = {LOW}, {:.4} at N = {HIGH} (ratio {ratio:.3})",
+                        c.worst_z.0, c.worst_z.1, c.total_z, c.rms.0, c.rms.1
+                    );
+                    let case = format!("{map_name} / {name} / {sampling}");
+                    assert!(
+                        c.total_z <= 4.5,
+                        "{case}: the sum over pixels is {} standard errors off",
+                        c.total_z
+                    );
+                    let sun = *map_name == "sunrise";
+                    if sun && sampling == Sampling::Bsdf {
+                        continue;
+                    }
+                    assert!(
+                        c.worst_z.0 <= 6.0,
+                        "{case}: a pixel is {} standard errors off",
+                        c.worst_z.0
+                    );
+                    assert!(
+                        c.worst_z.1 <= 6.0 || sampling == Sampling::Map,
+                        "{case}: a hard view is {} standard errors off",
+                        c.worst_z.1
+                    );
+                    assert!(
+                        (3.2..=4.8).contains(&ratio),
+                        "{case}: 16x the samples should quarter the error: {:?}",
+                        c.rms
+                    );
+                }
+            }
+        }
+    });
+}
+
+#[test]
 fn monte_carlo_of_a_black_map_is_zero_and_bad_sample_counts_fail() {
+    // A black map: no map strategy (W = 0); BSDF samples find only black texels.
     let env = EnvMap::constant(64, 32, [0.0; 3]);
     let settings = sphere(16, Fabric::linen_plain());
     common::with_gpu(|ctx| {
-        let out = render_monte_carlo(ctx, &env, &settings, 64, 1).expect("black map");
-        assert!(out
-            .rgba
-            .iter()
-            .filter(|p| p[3] > 0.0)
-            .all(|p| p[0] == 0.0 && p[1] == 0.0 && p[2] == 0.0));
+        for sampling in Sampling::ALL {
+            for n in [1, 64] {
+                let out =
+                    render_monte_carlo(ctx, &env, &settings, sampling, n, 1).expect("black map");
+                assert!(
+                    out.rgba
+                        .iter()
+                        .filter(|p| p[3] > 0.0)
+                        .all(|p| p[0] == 0.0 && p[1] == 0.0 && p[2] == 0.0),
+                    "{sampling}, N = {n}"
+                );
+            }
+        }
         for bad in [0u32, (1 << 20) + 1] {
-            let e = render_monte_carlo(ctx, &env, &settings, bad, 1)
+            let e = render_monte_carlo(ctx, &env, &settings, Sampling::Mis, bad, 1)
                 .expect_err("bad sample count must fail")
                 .to_string();
             assert!(e.contains("samples") && e.contains(&bad.to_string()), "{e}");

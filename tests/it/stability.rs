@@ -767,3 +767,94 @@ fn largest_map_is_downsampled_and_renders() {
         .all(|p| p.iter().all(|x| x.is_finite() && *x >= 0.0)));
     assert!(out.rgba.iter().any(|p| p[3] == 1.0), "sphere covers pixels");
 }
+
+/// The Monte Carlo pass with every strategy on the hard cases: views within 0.005 degrees of
+/// either end of the thread and exactly along it, grazing and degenerate G-buffer texels,
+/// fabric extremes (widths 0.01 and 90 degrees, eta 1.001 and 3, k_d 0 and 1, albedo 0), and
+/// hostile maps (one hot texel on black, constant, 2 x 1, black), at N = 1, 2 and 257 (MIS
+/// with one map sample only, one of each, and an odd count): every output finite and
+/// non-negative, background exactly 0, a black map exactly 0.
+#[test]
+fn monte_carlo_hard_cases_stay_finite() {
+    use sgcloth::passes::monte_carlo::{MonteCarloPass, Sampling};
+    use sgcloth::passes::sg_fit::FitConfig;
+    use sgcloth::render::{gbuffer_pass, run_gbuffer};
+    let t = unit([0.3, 0.9, -0.2]);
+    let n = unit([0.9, -0.3, 0.1]);
+    let side = unit([0.2, 0.1, 0.97]);
+    let mut texels: Vec<GpuGBufferTexel> = Vec::new();
+    for sign in [1.0, -1.0] {
+        for deg in [0.0, 0.005, 0.5, 89.5, 90.0] {
+            let v = tilt(t.map(|x| sign * x), deg, side);
+            texels.push(texel(&Point { t, n, v }));
+        }
+    }
+    let nan = f32::NAN;
+    let g = |n: [f32; 3], t: [f32; 3], v: [f32; 3], a: f32| GpuGBufferTexel {
+        normal_coverage: [n[0], n[1], n[2], a],
+        tangent: [t[0], t[1], t[2], 0.0],
+        view: [v[0], v[1], v[2], 0.0],
+    };
+    let (t32, v32) = ([0.3f32, 0.8, 0.2], [0.1f32, 0.2, 0.97]);
+    let background = texels.len();
+    texels.extend([
+        g([0.0; 3], t32, v32, 0.0),                                // coverage 0
+        g([0.0; 3], [nan, 1.0, 0.0], v32, 1.0),                    // NaN tangent
+        g([0.0; 3], t32, [0.0; 3], 1.0),                           // zero view
+        g([0.0; 3], t32, v32, 1.0),                                // zero normal
+        g(t32, t32, v32, 1.0),                                     // normal along the tangent
+        g([0.0, 1.0, 0.0], [0.0, 1.0, 0.0], [0.0, 1.0, 0.0], 1.0), // thread and view on +Y
+    ]);
+    let fabrics = [
+        Fabric::linen_plain(),
+        Fabric::satin_charmeuse(),
+        Fabric::from_degrees(1.001, [0.5; 3], 0.0, 0.01, 0.01).expect("valid"),
+        Fabric::from_degrees(3.0, [1.0; 3], 1.0, 90.0, 90.0).expect("valid"),
+        Fabric::from_degrees(1.46, [0.0; 3], 0.3, 0.01, 90.0).expect("valid"),
+    ];
+    let mut sun = EnvMap::constant(64, 32, [0.0; 3]);
+    sun.texels[10 * 64 + 20] = [1e5; 3];
+    let maps = [
+        ("one hot texel on black", sun),
+        ("constant", EnvMap::constant(64, 32, [1.0; 3])),
+        ("2x1", EnvMap::constant(2, 1, [0.5, 1.0, 2.0])),
+        ("black", EnvMap::constant(64, 32, [0.0; 3])),
+    ];
+    let settings = RenderSettings {
+        width: texels.len() as u32,
+        height: 1,
+        gbuffer: GBufferInput::Texels(texels.clone()),
+        fabric: Fabric::linen_plain(),
+        lobes: LobeSource::Fit(FitConfig::default()),
+        shade: ShadeConfig::default(),
+        table: TableConfig::default(),
+    };
+    common::with_gpu(|ctx| {
+        let gbuffer = gbuffer_pass(ctx, &settings).expect("g-buffer");
+        run_gbuffer(ctx, &gbuffer).expect("g-buffer");
+        for (map, env) in &maps {
+            let mut pass = MonteCarloPass::new(ctx, &gbuffer, env).expect("pass");
+            for (f, fabric) in fabrics.iter().enumerate() {
+                for sampling in Sampling::ALL {
+                    for samples in [1, 2, 257] {
+                        pass.run(fabric, sampling, samples, 9).expect("run");
+                        let out = pass.result().expect("read back");
+                        let case = format!("{map}, fabric {f}, {sampling}, N = {samples}");
+                        for (i, p) in out.iter().enumerate() {
+                            assert!(
+                                p.iter().all(|x| x.is_finite() && *x >= 0.0),
+                                "{case}: texel {i} {p:?}"
+                            );
+                        }
+                        for (i, p) in out.iter().enumerate().skip(background).take(3) {
+                            assert_eq!(*p, [0.0; 4], "{case}: texel {i} is background");
+                        }
+                        if *map == "black" {
+                            assert!(out.iter().all(|p| p[..3] == [0.0; 3]), "{case}: lit");
+                        }
+                    }
+                }
+            }
+        }
+    });
+}
