@@ -9,7 +9,8 @@
 //!   combined settings; its lobes are also integrated by the reference pass
 //!   (`sg-reference`), which splits the error into the fit's (SG-reference vs reference) and
 //!   the closed form's (SG vs SG-reference);
-//! - Monte Carlo with importance sampling of the map at N samples per pixel.
+//! - Monte Carlo at N directions per pixel with each [`Sampling`] strategy: importance
+//!   sampling of the map, of the cloth model, and both by MIS.
 //!
 //! Every timed point is the median of at least ten frames after warm-up (GPU timestamps per
 //! pass, host wall time beside them).
@@ -138,6 +139,8 @@ pub struct Knobs {
     pub combined: Vec<Setting>,
     /// Monte Carlo samples per pixel.
     pub samples: Vec<u32>,
+    /// Monte Carlo strategies, each at every sample count.
+    pub sampling: Vec<Sampling>,
 }
 
 impl Knobs {
@@ -166,6 +169,7 @@ impl Knobs {
                 with(64, 16, (256, 128)),
             ],
             samples: (0..=12).map(|k| 1u32 << k).collect(),
+            sampling: Sampling::ALL.to_vec(),
         }
     }
 
@@ -180,6 +184,7 @@ impl Knobs {
             fit_steps: vec![0, 150],
             combined: Vec::new(),
             samples: vec![1, 16, 256],
+            sampling: Sampling::ALL.to_vec(),
         }
     }
 
@@ -296,6 +301,8 @@ pub struct Point {
     pub setting: Option<Setting>,
     /// Monte Carlo samples per pixel.
     pub samples: Option<u32>,
+    /// The Monte Carlo strategy (None for SG).
+    pub sampling: Option<Sampling>,
     /// Times.
     pub timing: Timing,
     /// Error against the reference.
@@ -406,11 +413,14 @@ pub fn run(
         f
     };
     // Steps: per case, the reference, each distinct setting, each distinct fit's
-    // SG-reference, each sample count.
+    // SG-reference, each (strategy, sample count).
     let mut distinct: Vec<String> = points.iter().map(|p| p.2.key()).collect();
     distinct.sort();
     distinct.dedup();
-    let per_case = 1 + distinct.len() + fits.len() + options.knobs.samples.len();
+    let per_case = 1
+        + distinct.len()
+        + fits.len()
+        + options.knobs.samples.len() * options.knobs.sampling.len();
     let total = per_case * maps.len() * presets.len();
     let mut done = 0usize;
     let camera = Camera::default_for(Shape::Sphere);
@@ -522,6 +532,7 @@ pub fn run(
                     value: value.clone(),
                     setting: Some(*setting),
                     samples: None,
+                    sampling: None,
                     timing: timing.clone(),
                     error: compare(image, &reference.rgba),
                     fit_error: Some(compare(sg_ref, &reference.rgba)),
@@ -533,43 +544,50 @@ pub fn run(
             let gbuffer = gbuffer_pass(ctx, &base)?;
             run_gbuffer(ctx, &gbuffer)?;
             let mut mc = MonteCarloPass::new(ctx, &gbuffer, &integrated)?;
-            for &n in &options.knobs.samples {
-                progress(done, total, &format!("{case}: monte carlo N = {n}"));
-                let mut stream = options.seed.wrapping_mul(7919);
-                for _ in 0..options.warmup {
-                    mc.run(fabric, Sampling::Map, n, stream)?;
-                    stream = stream.wrapping_add(1);
+            for &sampling in &options.knobs.sampling {
+                for &n in &options.knobs.samples {
+                    progress(
+                        done,
+                        total,
+                        &format!("{case}: monte carlo {sampling} N = {n}"),
+                    );
+                    let mut stream = options.seed.wrapping_mul(7919);
+                    for _ in 0..options.warmup {
+                        mc.run(fabric, sampling, n, stream)?;
+                        stream = stream.wrapping_add(1);
+                    }
+                    let mut frames = Vec::with_capacity(options.frames);
+                    let mut errors = Vec::with_capacity(options.frames);
+                    for _ in 0..options.frames {
+                        let start = std::time::Instant::now();
+                        let ms = mc.run(fabric, sampling, n, stream)?;
+                        let wall = start.elapsed().as_secs_f64() * 1e3;
+                        stream = stream.wrapping_add(1);
+                        frames.push((vec![("monte carlo".to_string(), ms)], wall));
+                        errors.push(compare(&mc.result()?, &reference.rgba));
+                    }
+                    let k = errors.len() as f64;
+                    let error = ErrorStats {
+                        relative_rmse: errors.iter().map(|e| e.relative_rmse).sum::<f64>() / k,
+                        mean_relative: errors.iter().map(|e| e.mean_relative).sum::<f64>() / k,
+                        worst_1pct: errors.iter().map(|e| e.worst_1pct).sum::<f64>() / k,
+                    };
+                    out_points.push(Point {
+                        map: map_name.clone(),
+                        preset: preset_name.clone(),
+                        method: "monte-carlo".into(),
+                        knob: "samples".into(),
+                        value: n.to_string(),
+                        setting: None,
+                        samples: Some(n),
+                        sampling: Some(sampling),
+                        timing: timing(&frames),
+                        error,
+                        fit_error: None,
+                        integration_error: None,
+                    });
+                    done += 1;
                 }
-                let mut frames = Vec::with_capacity(options.frames);
-                let mut errors = Vec::with_capacity(options.frames);
-                for _ in 0..options.frames {
-                    let start = std::time::Instant::now();
-                    let ms = mc.run(fabric, Sampling::Map, n, stream)?;
-                    let wall = start.elapsed().as_secs_f64() * 1e3;
-                    stream = stream.wrapping_add(1);
-                    frames.push((vec![("monte carlo".to_string(), ms)], wall));
-                    errors.push(compare(&mc.result()?, &reference.rgba));
-                }
-                let k = errors.len() as f64;
-                let error = ErrorStats {
-                    relative_rmse: errors.iter().map(|e| e.relative_rmse).sum::<f64>() / k,
-                    mean_relative: errors.iter().map(|e| e.mean_relative).sum::<f64>() / k,
-                    worst_1pct: errors.iter().map(|e| e.worst_1pct).sum::<f64>() / k,
-                };
-                out_points.push(Point {
-                    map: map_name.clone(),
-                    preset: preset_name.clone(),
-                    method: "monte-carlo".into(),
-                    knob: "samples".into(),
-                    value: n.to_string(),
-                    setting: None,
-                    samples: Some(n),
-                    timing: timing(&frames),
-                    error,
-                    fit_error: None,
-                    integration_error: None,
-                });
-                done += 1;
             }
         }
     }
@@ -610,12 +628,19 @@ pub fn pareto_front(points: &[&Point]) -> Vec<usize> {
     front
 }
 
-/// Monte Carlo's time (ms) to reach `target` relative RMSE, interpolated in log-log between
-/// the measured sample counts, or extrapolated along 1/sqrt(N) beyond the last (flagged).
-pub fn monte_carlo_time_to(points: &[&Point], target: f64) -> Option<(f64, bool)> {
+/// The time (ms) Monte Carlo with `sampling` takes to reach `target` relative RMSE,
+/// interpolated in log-log between the measured sample counts, or extrapolated along
+/// 1/sqrt(N) beyond the last (flagged).
+pub fn monte_carlo_time_to(
+    points: &[&Point],
+    sampling: Sampling,
+    target: f64,
+) -> Option<(f64, bool)> {
     let mut mc: Vec<(f64, f64)> = points
         .iter()
-        .filter(|p| p.method == "monte-carlo" && p.error.relative_rmse > 0.0)
+        .filter(|p| {
+            p.method == "monte-carlo" && p.sampling == Some(sampling) && p.error.relative_rmse > 0.0
+        })
         .map(|p| (p.timing.frame_ms.max(1e-6), p.error.relative_rmse))
         .collect();
     mc.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -648,7 +673,8 @@ pub fn write_csv(sweep: &Sweep, path: &std::path::Path) -> Result<()> {
         }
     }
     let mut s = String::from(
-        "map,preset,method,knob,value,lobes,intervals,table,lambda_phi,fit_grid,fit_steps,samples,",
+        "map,preset,method,knob,value,lobes,intervals,table,lambda_phi,fit_grid,fit_steps,samples,\
+         sampling,",
     );
     for n in &passes {
         s.push_str(&format!("{}_ms,", n.replace(' ', "_")));
@@ -683,14 +709,15 @@ pub fn write_csv(sweep: &Sweep, path: &std::path::Path) -> Result<()> {
             None => ",,,,,".to_string(),
         };
         s.push_str(&format!(
-            "{},{},{},{},\"{}\",{},{},",
+            "{},{},{},{},\"{}\",{},{},{},",
             p.map,
             p.preset,
             p.method,
             p.knob,
             p.value,
             setting,
-            p.samples.map(|n| n.to_string()).unwrap_or_default()
+            p.samples.map(|n| n.to_string()).unwrap_or_default(),
+            p.sampling.map(Sampling::name).unwrap_or_default()
         ));
         for n in &passes {
             match p.timing.pass_ms.iter().find(|x| &x.0 == n) {
@@ -851,13 +878,39 @@ pub fn summary(sweep: &Sweep) -> String {
             s,
             "  reference / SG frame at the paper's setting: {ratio:.0}x"
         );
-        match monte_carlo_time_to(&pts, paper.error.relative_rmse) {
-            Some((t, extrapolated)) => {
-                let cached = paper.timing.cached_frame_ms();
+        let strategies: Vec<Sampling> = Sampling::ALL
+            .into_iter()
+            .filter(|&m| pts.iter().any(|p| p.sampling == Some(m)))
+            .collect();
+        if strategies.is_empty() {
+            let _ = writeln!(s, "  Monte Carlo: no points");
+        }
+        let cached = paper.timing.cached_frame_ms();
+        for sampling in strategies {
+            // The error at each sample count, then the time to the paper setting's error.
+            let mut by_n: Vec<(u32, f64)> = pts
+                .iter()
+                .filter(|p| p.sampling == Some(sampling))
+                .filter_map(|p| Some((p.samples?, p.error.relative_rmse)))
+                .collect();
+            by_n.sort_by_key(|x| x.0);
+            let list: Vec<String> = by_n
+                .iter()
+                .map(|(n, e)| format!("N={n} {:.2}%", 100.0 * e))
+                .collect();
+            let _ = writeln!(
+                s,
+                "  Monte Carlo ({sampling}) error by N: {}",
+                list.join(", ")
+            );
+            if let Some((t, extrapolated)) =
+                monte_carlo_time_to(&pts, sampling, paper.error.relative_rmse)
+            {
                 let _ = writeln!(
                     s,
-                    "  Monte Carlo reaches the paper setting's {:.2}% in {:.1} ms{}: {:.2}x the SG \
-                     frame ({:.1} ms), {:.2}x the SG frame with fit and table cached ({:.1} ms)",
+                    "  Monte Carlo ({sampling}) reaches the paper setting's {:.2}% in {:.1} ms{}: \
+                     {:.2}x the SG frame ({:.1} ms), {:.2}x the SG frame with fit and table \
+                     cached ({:.1} ms)",
                     100.0 * paper.error.relative_rmse,
                     t,
                     if extrapolated {
@@ -870,9 +923,6 @@ pub fn summary(sweep: &Sweep) -> String {
                     t / cached.max(1e-9),
                     cached
                 );
-            }
-            None => {
-                let _ = writeln!(s, "  Monte Carlo: no points");
             }
         }
     }
@@ -930,6 +980,7 @@ mod tests {
             value: "v".into(),
             setting: None,
             samples: None,
+            sampling: Some(Sampling::Mis),
             timing: Timing {
                 frame_ms: ms,
                 ..Timing::default()
@@ -970,12 +1021,19 @@ mod tests {
             point(4.0, 0.2, "monte-carlo"),
             point(16.0, 0.1, "monte-carlo"),
         ];
-        let refs: Vec<&Point> = pts.iter().collect();
-        let (t, extrapolated) = monte_carlo_time_to(&refs, 0.2).unwrap();
+        let mut other = point(1.0, 0.01, "monte-carlo");
+        other.sampling = Some(Sampling::Map);
+        let mut refs: Vec<&Point> = pts.iter().collect();
+        refs.push(&other);
+        let (t, extrapolated) = monte_carlo_time_to(&refs, Sampling::Mis, 0.2).unwrap();
         assert!((t - 4.0).abs() < 1e-9 && !extrapolated);
-        let (t, _) = monte_carlo_time_to(&refs, 0.2 / 2f64.sqrt()).unwrap();
+        let (t, _) = monte_carlo_time_to(&refs, Sampling::Mis, 0.2 / 2f64.sqrt()).unwrap();
         assert!((t - 8.0).abs() < 1e-6, "{t}");
-        let (t, extrapolated) = monte_carlo_time_to(&refs, 0.05).unwrap();
+        let (t, extrapolated) = monte_carlo_time_to(&refs, Sampling::Mis, 0.05).unwrap();
         assert!((t - 64.0).abs() < 1e-6 && extrapolated, "{t}");
+        // Each strategy alone: the map's one point already beats the target.
+        let (t, extrapolated) = monte_carlo_time_to(&refs, Sampling::Map, 0.05).unwrap();
+        assert!((t - 1.0).abs() < 1e-9 && !extrapolated, "{t}");
+        assert_eq!(monte_carlo_time_to(&refs, Sampling::Bsdf, 0.05), None);
     }
 }

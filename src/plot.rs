@@ -7,10 +7,13 @@ use plotters::prelude::*;
 
 use crate::accuracy::{pareto_front, Point, Sweep};
 use crate::error::{Error, Result};
+use crate::passes::monte_carlo::Sampling;
 
 /// The family the bundled DejaVu Sans is registered under.
 pub(crate) const FONT: &str = "sans-serif";
 const SIZE: (u32, u32) = (1200, 900);
+/// The colours of the Monte Carlo strategies, in the order of [`Sampling::ALL`].
+const STRATEGY_COLORS: [RGBColor; 3] = [RED, MAGENTA, RGBColor(230, 120, 0)];
 
 /// Registers the bundled DejaVu Sans as [`FONT`] (once per process).
 pub(crate) fn register_font() {
@@ -100,7 +103,8 @@ fn log_range(v: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
 }
 
 /// Error (relative RMSE against the reference) against GPU frame time: every SG setting,
-/// the SG Pareto front, and Monte Carlo at each sample count; one panel per case.
+/// the SG Pareto front, and each Monte Carlo strategy at each sample count; one panel per
+/// case.
 pub fn pareto(sweep: &Sweep, path: &Path) -> Result<()> {
     register_font();
     let mut pixels = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
@@ -183,23 +187,29 @@ pub fn pareto(sweep: &Sweep, path: &Path) -> Result<()> {
                     .label("paper's setting (J 10, K 4, 128x64)")
                     .legend(|(x, y)| Cross::new((x, y), 6, BLACK));
             }
-            let mut mc_line: Vec<(f64, f64)> = mc
-                .iter()
-                .map(|p| (p.timing.frame_ms, p.error.relative_rmse))
-                .collect();
-            mc_line.sort_by(|a, b| a.0.total_cmp(&b.0));
-            chart
-                .draw_series(LineSeries::new(mc_line.clone(), RED.stroke_width(2)))
-                .map_err(|e| plot_error(path, e))?
-                .label("Monte Carlo, N = 1..")
-                .legend(|(x, y)| PathElement::new(vec![(x - 10, y), (x + 10, y)], RED));
-            chart
-                .draw_series(
-                    mc_line
-                        .iter()
-                        .map(|&(x, y)| TriangleMarker::new((x, y), 5, RED.filled())),
-                )
-                .map_err(|e| plot_error(path, e))?;
+            for (sampling, color) in Sampling::ALL.into_iter().zip(STRATEGY_COLORS) {
+                let mut mc_line: Vec<(f64, f64)> = mc
+                    .iter()
+                    .filter(|p| p.sampling == Some(sampling))
+                    .map(|p| (p.timing.frame_ms, p.error.relative_rmse))
+                    .collect();
+                if mc_line.is_empty() {
+                    continue;
+                }
+                mc_line.sort_by(|a, b| a.0.total_cmp(&b.0));
+                chart
+                    .draw_series(LineSeries::new(mc_line.clone(), color.stroke_width(2)))
+                    .map_err(|e| plot_error(path, e))?
+                    .label(format!("Monte Carlo ({sampling}), N = 1.."))
+                    .legend(move |(x, y)| PathElement::new(vec![(x - 10, y), (x + 10, y)], color));
+                chart
+                    .draw_series(
+                        mc_line
+                            .iter()
+                            .map(|&(x, y)| TriangleMarker::new((x, y), 5, color.filled())),
+                    )
+                    .map_err(|e| plot_error(path, e))?;
+            }
             chart
                 .configure_series_labels()
                 .label_font((FONT, 14))
@@ -214,7 +224,8 @@ pub fn pareto(sweep: &Sweep, path: &Path) -> Result<()> {
     save_png(path, pixels)
 }
 
-/// Error against one knob's values (total, fit and integration error), one panel per case.
+/// Error against one knob's values (SG: total, fit and integration error; Monte Carlo: the
+/// error of each strategy), one panel per case.
 pub fn knob(sweep: &Sweep, knob: &str, path: &Path) -> Result<()> {
     register_font();
     let mut pixels = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
@@ -231,30 +242,51 @@ pub fn knob(sweep: &Sweep, knob: &str, path: &Path) -> Result<()> {
             if pts.is_empty() {
                 continue;
             }
-            let labels: Vec<String> = pts.iter().map(|p| p.value.clone()).collect();
-            let series: [(&str, RGBColor, Vec<Option<f64>>); 3] = [
+            let mut labels: Vec<String> = Vec::new();
+            for p in &pts {
+                if !labels.contains(&p.value) {
+                    labels.push(p.value.clone());
+                }
+            }
+            let at = |p: &Point| labels.iter().position(|v| v == &p.value).unwrap_or(0);
+            // Monte Carlo points: one series per strategy over the sample counts.
+            let strategies: Vec<(String, RGBColor, Vec<Option<f64>>)> = Sampling::ALL
+                .into_iter()
+                .zip(STRATEGY_COLORS)
+                .filter_map(|(sampling, color)| {
+                    let mut values = vec![None; labels.len()];
+                    for p in pts.iter().filter(|p| p.sampling == Some(sampling)) {
+                        values[at(p)] = Some(p.error.relative_rmse);
+                    }
+                    values.iter().any(Option::is_some).then(|| {
+                        (
+                            format!("Monte Carlo ({sampling}) vs reference"),
+                            color,
+                            values,
+                        )
+                    })
+                })
+                .collect();
+            let mut series: Vec<(String, RGBColor, Vec<Option<f64>>)> = vec![
                 (
-                    "total (SG vs reference)",
+                    "total (SG vs reference)".into(),
                     BLACK,
-                    pts.iter().map(|p| Some(p.error.relative_rmse)).collect(),
+                    sg_series(&pts, &labels, |p| Some(p.error)),
                 ),
                 (
-                    "fit (SG-reference vs reference)",
+                    "fit (SG-reference vs reference)".into(),
                     BLUE,
-                    pts.iter()
-                        .map(|p| p.fit_error.map(|e| e.relative_rmse))
-                        .collect(),
+                    sg_series(&pts, &labels, |p| p.fit_error),
                 ),
                 (
-                    "integration (SG vs SG-reference)",
+                    "integration (SG vs SG-reference)".into(),
                     RED,
-                    pts.iter()
-                        .map(|p| p.integration_error.map(|e| e.relative_rmse))
-                        .collect(),
+                    sg_series(&pts, &labels, |p| p.integration_error),
                 ),
             ];
+            series.extend(strategies);
             let yr = log_range(series.iter().flat_map(|s| s.2.iter().flatten().copied()));
-            let n = pts.len();
+            let n = labels.len();
             let mut chart = ChartBuilder::on(area)
                 .caption(format!("{map} / {preset}: {knob}"), (FONT, 22))
                 .margin(12)
@@ -293,7 +325,7 @@ pub fn knob(sweep: &Sweep, knob: &str, path: &Path) -> Result<()> {
                 chart
                     .draw_series(LineSeries::new(line.clone(), c.stroke_width(2)))
                     .map_err(|e| plot_error(path, e))?
-                    .label(*name)
+                    .label(name.as_str())
                     .legend(move |(x, y)| PathElement::new(vec![(x - 10, y), (x + 10, y)], c));
                 chart
                     .draw_series(line.iter().map(|&p| Circle::new(p, 4, c.filled())))
@@ -311,6 +343,21 @@ pub fn knob(sweep: &Sweep, knob: &str, path: &Path) -> Result<()> {
         root.present().map_err(|e| plot_error(path, e))?;
     }
     save_png(path, pixels)
+}
+
+/// One error of the SG points per value label (None where a value has no SG point).
+fn sg_series(
+    pts: &[&Point],
+    labels: &[String],
+    error: impl Fn(&Point) -> Option<crate::accuracy::ErrorStats>,
+) -> Vec<Option<f64>> {
+    let mut values = vec![None; labels.len()];
+    for p in pts.iter().filter(|p| p.sampling.is_none()) {
+        if let Some(i) = labels.iter().position(|v| v == &p.value) {
+            values[i] = error(p).map(|e| e.relative_rmse);
+        }
+    }
+    values
 }
 
 /// Writes `pareto.png` and one `knob-<name>.png` per knob of the sweep into `dir`;

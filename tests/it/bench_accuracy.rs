@@ -62,17 +62,19 @@ fn quick_sweep_writes_well_formed_csv_json_and_plots() {
             .position(|h| *h == name)
             .unwrap_or_else(|| panic!("column {name} missing from {header:?}"))
     };
-    let (method, knob, frame, rmse, fit, integ) = (
+    let (method, knob, frame, rmse, fit, integ, sampling) = (
         col("method"),
         col("knob"),
         col("frame_ms"),
         col("rmse"),
         col("fit_rmse"),
         col("integration_rmse"),
+        col("sampling"),
     );
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert!(rows.len() >= 10, "{} rows", rows.len());
     let mut knobs = std::collections::BTreeSet::new();
+    let mut strategies = std::collections::BTreeMap::new();
     let (mut sg, mut mc) = (0, 0);
     for r in &rows {
         assert_eq!(r.len(), header.len(), "row {r:?}");
@@ -86,16 +88,28 @@ fn quick_sweep_writes_well_formed_csv_json_and_plots() {
             "sg" => {
                 sg += 1;
                 assert!(num(fit) >= 0.0 && num(integ) >= 0.0, "{r:?}");
+                assert!(r[sampling].is_empty(), "{r:?}");
             }
             "monte-carlo" => {
                 mc += 1;
                 assert!(r[fit].is_empty() && r[integ].is_empty(), "{r:?}");
+                *strategies.entry(r[sampling].to_string()).or_insert(0) += 1;
             }
             other => panic!("unknown method {other}"),
         }
         knobs.insert(r[knob].to_string());
     }
     assert!(sg > 0 && mc > 0, "sg {sg}, monte carlo {mc}");
+    // Every strategy at every sample count of the quick sweep (1, 16, 256), and a line of the
+    // summary each: its error by N and its time to the paper setting's error.
+    for name in ["map", "bsdf", "mis"] {
+        assert_eq!(strategies.get(name), Some(&3), "{strategies:?}");
+        for what in ["error by N", "reaches the paper setting"] {
+            let line = format!("Monte Carlo ({name}) {what}");
+            assert!(stdout.contains(&line), "{line} missing: {stdout}");
+        }
+    }
+    assert_eq!(strategies.len(), 3, "{strategies:?}");
     for k in [
         "paper",
         "lobes",
