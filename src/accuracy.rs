@@ -35,6 +35,7 @@ use crate::render::{
     RenderSettings, Renderer,
 };
 use crate::sg::Lobe;
+use crate::subset;
 
 /// Error of an image against a reference, over the pixels the reference covers.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
@@ -173,6 +174,35 @@ impl Knobs {
         }
     }
 
+    /// The race against Monte Carlo (`--race`) at the sizes users render: the paper's
+    /// setting, the knobs that trade time for error most (lobes, intervals) and two
+    /// combinations, Monte Carlo up to 1024 samples (extrapolated beyond along 1/sqrt(N)).
+    pub fn race() -> Self {
+        let p = Setting::paper();
+        Knobs {
+            lobes: vec![4, 10, 16, 32],
+            intervals: vec![2, 4, 8],
+            tables: Vec::new(),
+            lambda_phi: Vec::new(),
+            fit_grid: Vec::new(),
+            fit_steps: Vec::new(),
+            combined: vec![
+                Setting {
+                    lobes: 16,
+                    intervals: 8,
+                    ..p
+                },
+                Setting {
+                    lobes: 32,
+                    intervals: 8,
+                    ..p
+                },
+            ],
+            samples: (0..=5).map(|k| 1u32 << (2 * k)).collect(),
+            sampling: Sampling::ALL.to_vec(),
+        }
+    }
+
     /// A small subset (`--quick`).
     pub fn quick() -> Self {
         Knobs {
@@ -255,7 +285,20 @@ pub struct SweepOptions {
     pub knobs: Knobs,
     /// Seed of the Monte Carlo streams.
     pub seed: u32,
+    /// Take every error on this many covered pixels, a fixed random subset
+    /// ([`crate::subset`]); None: every covered pixel. The reference integrates the map
+    /// only there; SG and Monte Carlo frames are rendered and timed whole.
+    pub error_pixels: Option<usize>,
+    /// Monte Carlo estimates per (strategy, sample count); the error is their mean, the time
+    /// their median.
+    pub monte_carlo_frames: usize,
+    /// Also integrate each distinct fit's lobes by the reference pass (the SG reference),
+    /// which splits the error into the fit's and the closed form's.
+    pub split_errors: bool,
 }
+
+/// Seed of the error pixels: the same subset for every method, setting and run.
+pub const ERROR_PIXEL_SEED: u64 = 0x5347_636c_6f74_6821;
 
 /// Medians of the timed frames of one point.
 #[derive(Clone, Debug, Default, Serialize)]
@@ -272,15 +315,15 @@ pub struct Timing {
 
 impl Timing {
     /// GPU milliseconds of a frame that reuses the fit and the table (what every frame after
-    /// the first costs while the map and table size stay): the frame less those passes.
+    /// the first costs while the map and table size stay): the sum of the other passes'
+    /// medians (not the frame's median less theirs: the fit's spread alone exceeds a small
+    /// image's shade pass).
     pub fn cached_frame_ms(&self) -> f64 {
-        let reusable: f64 = self
-            .pass_ms
+        self.pass_ms
             .iter()
-            .filter(|(n, _)| n == "sg fit" || n == "azimuthal table")
+            .filter(|(n, _)| n != "sg fit" && n != "azimuthal table")
             .map(|(_, ms)| ms)
-            .sum();
-        (self.frame_ms - reusable).max(0.0)
+            .sum()
     }
 }
 
@@ -322,11 +365,13 @@ pub struct CaseReference {
     pub preset: String,
     /// Map size integrated.
     pub map_size: (u32, u32),
-    /// Covered pixels.
+    /// Covered pixels of the image.
     pub covered_pixels: usize,
+    /// Pixels the errors are taken on (and the reference integrates).
+    pub error_pixels: usize,
     /// GPU milliseconds of the reference pass.
     pub reference_ms: f64,
-    /// GPU nanoseconds per covered pixel and texel.
+    /// GPU nanoseconds per error pixel and texel.
     pub ns_per_pixel_texel: f64,
 }
 
@@ -419,7 +464,7 @@ pub fn run(
     distinct.dedup();
     let per_case = 1
         + distinct.len()
-        + fits.len()
+        + if options.split_errors { fits.len() } else { 0 }
         + options.knobs.samples.len() * options.knobs.sampling.len();
     let total = per_case * maps.len() * presets.len();
     let mut done = 0usize;
@@ -443,8 +488,24 @@ pub fn run(
             };
             let case = format!("{map_name} / {preset_name}");
             progress(done, total, &format!("{case}: reference"));
-            let reference =
-                render_reference(ctx, &integrated, &base, ReferenceSource::Map, |_, _| {})?;
+            // The error pixels and the reference there.
+            let texels = subset::gbuffer_texels(ctx, &base)?;
+            let covered = texels.iter().filter(|t| subset::is_covered(t)).count();
+            let pixels = subset::covered_subset(
+                &texels,
+                options.error_pixels.unwrap_or(usize::MAX),
+                ERROR_PIXEL_SEED,
+            );
+            let on_subset = subset::subset_settings(&base, &texels, &pixels);
+            let errors_of = |image: &[[f32; 4]]| subset::pick(image, &pixels);
+            let mut reference = render_reference(
+                ctx,
+                &integrated,
+                &on_subset,
+                ReferenceSource::Map,
+                |_, _| {},
+            )?;
+            reference.rgba.truncate(pixels.len());
             done += 1;
             let ref_ms = reference
                 .pass_ms
@@ -452,15 +513,15 @@ pub fn run(
                 .find(|p| p.0 == "reference")
                 .map(|p| p.1)
                 .unwrap_or(0.0);
-            let covered = reference.rgba.iter().filter(|p| p[3] > 0.0).count();
-            let texels = integrated.width as f64 * integrated.height as f64;
+            let map_texels = integrated.width as f64 * integrated.height as f64;
             references.push(CaseReference {
                 map: map_name.clone(),
                 preset: preset_name.clone(),
                 map_size: (integrated.width, integrated.height),
                 covered_pixels: covered,
+                error_pixels: pixels.len(),
                 reference_ms: ref_ms,
-                ns_per_pixel_texel: ref_ms * 1e6 / (covered.max(1) as f64 * texels),
+                ns_per_pixel_texel: ref_ms * 1e6 / (pixels.len().max(1) as f64 * map_texels),
             });
             // SG points, each distinct setting timed once.
             let mut measured: HashMap<String, Measured> = HashMap::new();
@@ -497,11 +558,16 @@ pub fn run(
                         frames.push((t.pass_ms, t.wall_s * 1e3));
                     }
                     let (lobes, _) = renderer.lobes()?;
-                    measured.insert(key.clone(), (timing(&frames), renderer.image()?, lobes));
+                    let image = errors_of(&renderer.image()?);
+                    measured.insert(key.clone(), (timing(&frames), image, lobes));
                     done += 1;
                 }
                 let fit_key = setting.fit_key();
-                if let std::collections::hash_map::Entry::Vacant(slot) = sg_refs.entry(fit_key) {
+                if !options.split_errors {
+                    // No SG reference.
+                } else if let std::collections::hash_map::Entry::Vacant(slot) =
+                    sg_refs.entry(fit_key)
+                {
                     progress(
                         done,
                         total,
@@ -510,20 +576,21 @@ pub fn run(
                     let lobes = measured[&key].2.clone();
                     let settings = RenderSettings {
                         lobes: LobeSource::Given(lobes),
-                        ..base.clone()
+                        ..on_subset.clone()
                     };
-                    let r = render_reference(
+                    let mut r = render_reference(
                         ctx,
                         &integrated,
                         &settings,
                         ReferenceSource::Lobes,
                         |_, _| {},
                     )?;
+                    r.rgba.truncate(pixels.len());
                     slot.insert(r.rgba);
                     done += 1;
                 }
                 let (timing, image, _) = &measured[&key];
-                let sg_ref = &sg_refs[&fit_key];
+                let sg_ref = sg_refs.get(&fit_key);
                 out_points.push(Point {
                     map: map_name.clone(),
                     preset: preset_name.clone(),
@@ -535,8 +602,8 @@ pub fn run(
                     sampling: None,
                     timing: timing.clone(),
                     error: compare(image, &reference.rgba),
-                    fit_error: Some(compare(sg_ref, &reference.rgba)),
-                    integration_error: Some(compare(image, sg_ref)),
+                    fit_error: sg_ref.map(|r| compare(r, &reference.rgba)),
+                    integration_error: sg_ref.map(|r| compare(image, r)),
                 });
             }
             // Monte Carlo on the same G-buffer: a fresh random stream per frame; the error is
@@ -556,15 +623,16 @@ pub fn run(
                         mc.run(fabric, sampling, n, stream)?;
                         stream = stream.wrapping_add(1);
                     }
-                    let mut frames = Vec::with_capacity(options.frames);
-                    let mut errors = Vec::with_capacity(options.frames);
-                    for _ in 0..options.frames {
+                    let mc_frames = options.monte_carlo_frames.max(1);
+                    let mut frames = Vec::with_capacity(mc_frames);
+                    let mut errors = Vec::with_capacity(mc_frames);
+                    for _ in 0..mc_frames {
                         let start = std::time::Instant::now();
                         let ms = mc.run(fabric, sampling, n, stream)?;
                         let wall = start.elapsed().as_secs_f64() * 1e3;
                         stream = stream.wrapping_add(1);
                         frames.push((vec![("monte carlo".to_string(), ms)], wall));
-                        errors.push(compare(&mc.result()?, &reference.rgba));
+                        errors.push(compare(&errors_of(&mc.result()?), &reference.rgba));
                     }
                     let k = errors.len() as f64;
                     let error = ErrorStats {
@@ -660,6 +728,135 @@ pub fn monte_carlo_time_to(
     // Beyond the last point: time grows as N, error falls as 1/sqrt(N), so time ~ 1/e^2.
     let (t, e) = mc[mc.len() - 1];
     Some((t * (e / target).powi(2), true))
+}
+
+/// The error Monte Carlo with `sampling` reaches in `time_ms` (the equal-time comparison),
+/// interpolated in log-log between the measured points, or extrapolated along 1/sqrt(N)
+/// (error ~ time^-1/2) outside them (flagged).
+pub fn monte_carlo_error_at(
+    points: &[&Point],
+    sampling: Sampling,
+    time_ms: f64,
+) -> Option<(f64, bool)> {
+    let mut mc: Vec<(f64, f64)> = points
+        .iter()
+        .filter(|p| {
+            p.method == "monte-carlo" && p.sampling == Some(sampling) && p.error.relative_rmse > 0.0
+        })
+        .map(|p| (p.timing.frame_ms.max(1e-6), p.error.relative_rmse))
+        .collect();
+    mc.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if mc.is_empty() || time_ms.is_nan() || time_ms <= 0.0 {
+        return None;
+    }
+    for pair in mc.windows(2) {
+        let ((t0, e0), (t1, e1)) = (pair[0], pair[1]);
+        if t0 <= time_ms && time_ms <= t1 && t1 > t0 {
+            let f = (time_ms.ln() - t0.ln()) / (t1.ln() - t0.ln());
+            return Some(((e0.ln() + f * (e1.ln() - e0.ln())).exp(), false));
+        }
+    }
+    let (t, e) = if time_ms < mc[0].0 {
+        mc[0]
+    } else {
+        mc[mc.len() - 1]
+    };
+    Some((e * (t / time_ms).sqrt(), true))
+}
+
+/// A Monte Carlo estimate beside an SG point: a time or an error, and whether it was
+/// extrapolated along 1/sqrt(N).
+pub type Estimate = Option<(f64, bool)>;
+
+/// One SG point of the race against Monte Carlo.
+#[derive(Clone, Debug)]
+pub struct RaceRow {
+    /// `paper` (the default setting) or `best` (the Pareto point Monte Carlo (MIS) is
+    /// furthest behind).
+    pub label: &'static str,
+    /// Knob and value of the point.
+    pub setting: String,
+    /// SG frame with fit and table cached, GPU ms.
+    pub cached_ms: f64,
+    /// SG frame with every pass, GPU ms.
+    pub frame_ms: f64,
+    /// Its relative RMSE.
+    pub error: f64,
+    /// Per strategy: Monte Carlo's time to the same error (ms, extrapolated) and its error in
+    /// the cached SG frame's time (extrapolated).
+    pub monte_carlo: Vec<(Sampling, Estimate, Estimate)>,
+}
+
+impl RaceRow {
+    /// Monte Carlo's time to the SG error over the cached SG frame's, for `sampling`.
+    pub fn ratio(&self, sampling: Sampling) -> Option<f64> {
+        self.monte_carlo
+            .iter()
+            .find(|m| m.0 == sampling)
+            .and_then(|m| m.1)
+            .map(|(t, _)| t / self.cached_ms.max(1e-9))
+    }
+}
+
+/// The race of one case's points (one map and preset): the default setting and the SG
+/// Pareto point (by cached frame time) with the largest MIS ratio.
+pub fn race(points: &[&Point]) -> Vec<RaceRow> {
+    let sg: Vec<&Point> = points
+        .iter()
+        .copied()
+        .filter(|p| p.method == "sg")
+        .collect();
+    let strategies: Vec<Sampling> = Sampling::ALL
+        .into_iter()
+        .filter(|&m| points.iter().any(|p| p.sampling == Some(m)))
+        .collect();
+    let row = |label, p: &Point| {
+        let cached_ms = p.timing.cached_frame_ms();
+        RaceRow {
+            label,
+            setting: format!("{} = {}", p.knob, p.value),
+            cached_ms,
+            frame_ms: p.timing.frame_ms,
+            error: p.error.relative_rmse,
+            monte_carlo: strategies
+                .iter()
+                .map(|&m| {
+                    (
+                        m,
+                        monte_carlo_time_to(points, m, p.error.relative_rmse),
+                        monte_carlo_error_at(points, m, cached_ms),
+                    )
+                })
+                .collect(),
+        }
+    };
+    let mut out = Vec::new();
+    if let Some(paper) = sg.iter().find(|p| p.knob == "paper") {
+        out.push(row("paper", paper));
+    }
+    // The Pareto front over cached frame time.
+    let mut order: Vec<&Point> = sg.clone();
+    order.sort_by(|a, b| {
+        a.timing
+            .cached_frame_ms()
+            .total_cmp(&b.timing.cached_frame_ms())
+            .then(a.error.relative_rmse.total_cmp(&b.error.relative_rmse))
+    });
+    let mut best_error = f64::INFINITY;
+    let mut best: Option<RaceRow> = None;
+    for p in order {
+        if p.error.relative_rmse >= best_error {
+            continue;
+        }
+        best_error = p.error.relative_rmse;
+        let r = row("best", p);
+        let key = |r: &RaceRow| r.ratio(Sampling::Mis).unwrap_or(0.0);
+        if best.as_ref().is_none_or(|b| key(&r) > key(b)) {
+            best = Some(r);
+        }
+    }
+    out.extend(best);
+    out
 }
 
 /// Writes the points as CSV (one row per point; pass times as columns).
@@ -780,12 +977,52 @@ pub fn summary(sweep: &Sweep) -> String {
             .filter(|p| p.map == r.map && p.preset == r.preset)
             .collect();
         let sg: Vec<&Point> = pts.iter().copied().filter(|p| p.method == "sg").collect();
-        let _ = writeln!(
+        let _ =
+            writeln!(
             s,
-            "\n{} / {}: reference over {}x{} texels, {} covered pixels: {:.1} ms ({:.2} ns per pixel-texel)",
-            r.map, r.preset, r.map_size.0, r.map_size.1, r.covered_pixels, r.reference_ms,
-            r.ns_per_pixel_texel
+            "\n{} / {}: reference over {}x{} texels at {} of the {} covered pixels (the errors' \
+             pixels): {:.1} ms ({:.2} ns per pixel-texel)",
+            r.map, r.preset, r.map_size.0, r.map_size.1, r.error_pixels, r.covered_pixels,
+            r.reference_ms, r.ns_per_pixel_texel
         );
+        let rows = race(&pts);
+        if rows.iter().any(|r| !r.monte_carlo.is_empty()) {
+            let _ = writeln!(
+                s,
+                "  race: SG frame (fit and table cached / every pass) against the Monte Carlo \
+                 time to the same error (x the cached frame), and Monte Carlo's error in the \
+                 cached frame's time (* extrapolated along 1/sqrt(N))"
+            );
+            for row in &rows {
+                let mut line = format!(
+                    "  {:<5} {:<16} {:>9.1} / {:>9.1} ms {:>6.2}%",
+                    row.label,
+                    row.setting,
+                    row.cached_ms,
+                    row.frame_ms,
+                    100.0 * row.error
+                );
+                for (m, to, at) in &row.monte_carlo {
+                    let star = |x: bool| if x { "*" } else { "" };
+                    let to = match to {
+                        Some((t, x)) => {
+                            format!(
+                                "{t:.0} ms{} ({:.1}x)",
+                                star(*x),
+                                t / row.cached_ms.max(1e-9)
+                            )
+                        }
+                        None => "-".into(),
+                    };
+                    let at = match at {
+                        Some((e, x)) => format!("{:.2}%{}", 100.0 * e, star(*x)),
+                        None => "-".into(),
+                    };
+                    line.push_str(&format!(" | {m}: {to}, {at}"));
+                }
+                let _ = writeln!(s, "{line}");
+            }
+        }
         let _ = writeln!(
             s,
             "  {:<12} {:<14} {:>10} {:>10} {:>9} {:>9} {:>9} {:>9}",
@@ -1012,6 +1249,65 @@ mod tests {
         ];
         let refs: Vec<&Point> = pts.iter().collect();
         assert_eq!(pareto_front(&refs), vec![0, 2]);
+    }
+
+    #[test]
+    fn monte_carlo_error_at_a_time_interpolates_and_extrapolates() {
+        let pts = [
+            point(1.0, 0.4, "monte-carlo"),
+            point(4.0, 0.2, "monte-carlo"),
+            point(16.0, 0.1, "monte-carlo"),
+        ];
+        let refs: Vec<&Point> = pts.iter().collect();
+        let (e, x) = monte_carlo_error_at(&refs, Sampling::Mis, 4.0).unwrap();
+        assert!((e - 0.2).abs() < 1e-12 && !x, "{e}");
+        let (e, x) = monte_carlo_error_at(&refs, Sampling::Mis, 8.0).unwrap();
+        assert!((e - 0.2 / 2f64.sqrt()).abs() < 1e-9 && !x, "{e}");
+        // Beyond the points, along time^-1/2, flagged.
+        let (e, x) = monte_carlo_error_at(&refs, Sampling::Mis, 64.0).unwrap();
+        assert!((e - 0.05).abs() < 1e-12 && x, "{e}");
+        let (e, x) = monte_carlo_error_at(&refs, Sampling::Mis, 0.25).unwrap();
+        assert!((e - 0.8).abs() < 1e-12 && x, "{e}");
+        assert_eq!(monte_carlo_error_at(&refs, Sampling::Map, 4.0), None);
+        assert_eq!(monte_carlo_error_at(&refs, Sampling::Mis, 0.0), None);
+    }
+
+    #[test]
+    fn race_takes_the_paper_setting_and_the_pareto_point_furthest_ahead() {
+        let sg = |knob: &str, ms: f64, err: f64| {
+            let mut p = point(ms + 100.0, err, "sg");
+            // A fit that costs far more than the rest: the cached frame is the shade pass.
+            p.timing.pass_ms = vec![("sg fit".into(), 100.0), ("shade".into(), ms)];
+            p.knob = knob.into();
+            p.sampling = None;
+            p
+        };
+        // Monte Carlo (MIS): error 0.4 at 1 ms falling as 1/sqrt(t).
+        let mc: Vec<Point> = [1.0, 4.0, 16.0, 64.0]
+            .iter()
+            .map(|&t| point(t, 0.4 / f64::sqrt(t), "monte-carlo"))
+            .collect();
+        let pts = [
+            sg("paper", 2.0, 0.1),  // MC needs 16 ms: 8x
+            sg("lobes", 1.0, 0.2),  // 4 ms: 4x
+            sg("lobes", 4.0, 0.05), // 64 ms: 16x, on the front
+            sg("lobes", 8.0, 0.08), // dominated
+        ];
+        let mut refs: Vec<&Point> = pts.iter().collect();
+        refs.extend(mc.iter());
+        let rows = race(&refs);
+        assert_eq!(rows.len(), 2);
+        assert_eq!(rows[0].label, "paper");
+        assert!((rows[0].ratio(Sampling::Mis).unwrap() - 8.0).abs() < 1e-9);
+        assert_eq!(rows[1].label, "best");
+        assert!((rows[1].cached_ms - 4.0).abs() < 1e-12);
+        assert!((rows[1].ratio(Sampling::Mis).unwrap() - 16.0).abs() < 1e-9);
+        // Equal time: Monte Carlo's error in the paper frame's 2 ms.
+        let (_, _, at) = rows[0].monte_carlo[0];
+        let (e, extrapolated) = at.unwrap();
+        assert!((e - 0.4 / 2f64.sqrt()).abs() < 1e-9 && !extrapolated, "{e}");
+        // Strategies without points are left out.
+        assert_eq!(rows[0].monte_carlo.len(), 1);
     }
 
     #[test]

@@ -134,9 +134,21 @@ struct BenchAccuracyArgs {
     /// Fabric presets to sweep (default: every preset).
     #[arg(long = "fabric", value_name = "NAME")]
     fabrics: Vec<String>,
-    /// Image size of the sphere G-buffer [default: 64x64; 32x32 with --quick].
-    #[arg(long, value_name = "WxH")]
-    size: Option<String>,
+    /// Image sizes of the sphere, comma-separated; each gets its own sweep (in DIR/WxH when
+    /// there are several) [default: 256x256,512x512; 32x32 with --quick].
+    #[arg(long, value_name = "WxH,...", value_delimiter = ',')]
+    size: Vec<String>,
+    /// Covered pixels the errors are taken on, a fixed random subset (0: every covered
+    /// pixel); the reference integrates the whole map at those pixels only.
+    #[arg(long, value_name = "N", default_value_t = 2048)]
+    error_pixels: usize,
+    /// Monte Carlo estimates per strategy and sample count (errors averaged, time median).
+    #[arg(long, value_name = "N", default_value_t = 3)]
+    mc_frames: usize,
+    /// The race's knob set: the paper's setting, a few lobe counts, interval counts and
+    /// combinations, Monte Carlo up to 1024 samples, no SG reference (faster).
+    #[arg(long, conflicts_with = "quick")]
+    race: bool,
     /// Box-average the map to at most this width for the reference, SG-reference and Monte
     /// Carlo [default: the full map; 256 with --quick].
     #[arg(long, value_name = "W")]
@@ -1223,11 +1235,20 @@ fn run_bench_accuracy(args: &BenchAccuracyArgs) -> Result<()> {
         paths.truncate(1);
         fabrics.truncate(1);
     }
-    let size = args
-        .size
-        .clone()
-        .unwrap_or_else(|| if args.quick { "32x32" } else { "64x64" }.to_string());
-    let (width, height) = parse_size(&size, "--size")?;
+    let sizes = if !args.size.is_empty() {
+        args.size.clone()
+    } else if args.quick {
+        vec!["32x32".to_string()]
+    } else {
+        vec!["256x256".to_string(), "512x512".to_string()]
+    };
+    let sizes = sizes
+        .iter()
+        .map(|s| parse_size(s, "--size"))
+        .collect::<Result<Vec<_>>>()?;
+    if args.mc_frames == 0 {
+        bail!("invalid --mc-frames 0: need at least one estimate");
+    }
     if let Some(w) = args.reference_width {
         if w < 2 {
             bail!("invalid --reference-width {w}: must be at least 2");
@@ -1256,52 +1277,74 @@ fn run_bench_accuracy(args: &BenchAccuracyArgs) -> Result<()> {
         .with_context(|| format!("creating {}", args.out.display()))?;
     let ctx = Context::new(&ContextOptions::from_env(args.device.clone()))?;
     println!("device: {}", ctx.describe());
-    let options = SweepOptions {
-        width,
-        height,
-        frames: args.frames,
-        warmup: args.warmup,
-        reference_width: args
-            .reference_width
-            .or(if args.quick { Some(256) } else { None }),
-        knobs: if args.quick {
-            Knobs::quick()
+    for &(width, height) in &sizes {
+        let options = SweepOptions {
+            width,
+            height,
+            frames: args.frames,
+            warmup: args.warmup,
+            reference_width: args
+                .reference_width
+                .or(if args.quick { Some(256) } else { None }),
+            knobs: if args.quick {
+                Knobs::quick()
+            } else if args.race {
+                Knobs::race()
+            } else {
+                Knobs::full()
+            },
+            seed: args.seed,
+            error_pixels: (args.error_pixels > 0).then_some(args.error_pixels),
+            monte_carlo_frames: args.mc_frames,
+            split_errors: !args.race,
+        };
+        let out = if sizes.len() > 1 {
+            args.out.join(format!("{width}x{height}"))
         } else {
-            Knobs::full()
-        },
-        seed: args.seed,
-    };
-    let bar = indicatif::ProgressBar::new(1);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "accuracy {bar:30} {pos}/{len} {elapsed} (eta {eta}) {msg}",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-    // Without a terminal the bar is hidden: progress goes to stderr line by line instead.
-    let started = std::time::Instant::now();
-    let sweep = accuracy::run(&ctx, &maps, &presets, &options, |done, total, what| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
-        bar.set_message(what.to_string());
-        if bar.is_hidden() {
-            eprintln!(
-                "accuracy [{done}/{total}] {:.0} s: {what}",
-                started.elapsed().as_secs_f64()
-            );
+            args.out.clone()
+        };
+        std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+        let bar = indicatif::ProgressBar::new(1);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "accuracy {bar:30} {pos}/{len} {elapsed} (eta {eta}) {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        // Without a terminal the bar is hidden: progress goes to stderr line by line instead.
+        let started = std::time::Instant::now();
+        let sweep = accuracy::run(&ctx, &maps, &presets, &options, |done, total, what| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+            bar.set_message(what.to_string());
+            if bar.is_hidden() {
+                eprintln!(
+                    "accuracy {width}x{height} [{done}/{total}] {:.0} s: {what}",
+                    started.elapsed().as_secs_f64()
+                );
+            }
+        })?;
+        bar.finish_and_clear();
+        check_validation()?;
+        let csv = out.join("accuracy.csv");
+        let json = out.join("accuracy.json");
+        accuracy::write_csv(&sweep, &csv)?;
+        accuracy::write_json(&sweep, &json)?;
+        let plots = sgcloth::plot::all(&sweep, &out)?;
+        let summary = accuracy::summary(&sweep);
+        let summary_path = out.join("summary.txt");
+        std::fs::write(&summary_path, &summary)
+            .with_context(|| format!("writing {}", summary_path.display()))?;
+        print!("{summary}");
+        println!(
+            "wrote {}, {}, {}",
+            csv.display(),
+            json.display(),
+            summary_path.display()
+        );
+        for p in plots {
+            println!("wrote {}", p.display());
         }
-    })?;
-    bar.finish_and_clear();
-    check_validation()?;
-    let csv = args.out.join("accuracy.csv");
-    let json = args.out.join("accuracy.json");
-    accuracy::write_csv(&sweep, &csv)?;
-    accuracy::write_json(&sweep, &json)?;
-    let plots = sgcloth::plot::all(&sweep, &args.out)?;
-    print!("{}", accuracy::summary(&sweep));
-    println!("wrote {}, {}", csv.display(), json.display());
-    for p in plots {
-        println!("wrote {}", p.display());
     }
     Ok(())
 }

@@ -73,21 +73,26 @@ pub fn gbuffer_texels(
         .collect())
 }
 
-/// `settings` reduced to the pixels `indices` of `texels`: a `len x 1` image of those
-/// G-buffer texels, for the reference passes.
+/// Widest row of [`subset_settings`]' image.
+pub const SUBSET_ROW: usize = 4096;
+
+/// `settings` reduced to the pixels `indices` of `texels`: an image of those G-buffer texels
+/// in rows of at most [`SUBSET_ROW`], the last padded with background texels, for the
+/// reference passes. Its first `indices.len()` pixels are the subset's, in order.
 pub fn subset_settings(
     settings: &RenderSettings,
     texels: &[GpuGBufferTexel],
     indices: &[usize],
 ) -> RenderSettings {
+    let n = indices.len().max(1);
+    let width = n.min(SUBSET_ROW);
+    let height = n.div_ceil(width);
+    let mut picked = pick(texels, indices);
+    picked.resize(width * height, GpuGBufferTexel::default());
     RenderSettings {
-        width: indices.len().max(1) as u32,
-        height: 1,
-        gbuffer: GBufferInput::Texels(if indices.is_empty() {
-            vec![GpuGBufferTexel::default()]
-        } else {
-            pick(texels, indices)
-        }),
+        width: width as u32,
+        height: height as u32,
+        gbuffer: GBufferInput::Texels(picked),
         ..settings.clone()
     }
 }

@@ -29,7 +29,14 @@ fn quick_sweep_writes_well_formed_csv_json_and_plots() {
     common::write_small_sky(&map, 64);
     let start = std::time::Instant::now();
     let out = bin()
-        .args(["bench", "accuracy", "--quick", "--env"])
+        .args([
+            "bench",
+            "accuracy",
+            "--quick",
+            "--error-pixels",
+            "200",
+            "--env",
+        ])
         .arg(&map)
         .arg("--out")
         .arg(&dir)
@@ -130,7 +137,27 @@ fn quick_sweep_writes_well_formed_csv_json_and_plots() {
     assert_eq!(json["points"].as_array().map(Vec::len), Some(rows.len()));
     let reference = &json["references"][0];
     assert!(reference["reference_ms"].as_f64().is_some_and(|x| x > 0.0));
-    assert!(reference["covered_pixels"].as_u64().is_some_and(|x| x > 0));
+    assert!(reference["covered_pixels"]
+        .as_u64()
+        .is_some_and(|x| x > 200));
+    // The errors are taken on the fixed subset of 200 covered pixels.
+    assert_eq!(reference["error_pixels"].as_u64(), Some(200));
+
+    // The race: the paper's setting and the best Pareto point against every strategy, in the
+    // printed summary and in summary.txt.
+    let summary = std::fs::read_to_string(dir.join("summary.txt")).expect("summary.txt");
+    assert!(
+        stdout.contains(&summary),
+        "summary.txt differs from the printed summary"
+    );
+    let race: Vec<&str> = summary.lines().filter(|l| l.contains(" | map: ")).collect();
+    assert_eq!(race.len(), 2, "{summary}");
+    for (line, label) in race.iter().zip(["paper ", "best "]) {
+        assert!(line.trim_start().starts_with(label), "{label} row: {line}");
+        for name in ["| bsdf: ", "| mis: ", "x), "] {
+            assert!(line.contains(name), "{name} missing from {line}");
+        }
+    }
 
     // Plots: decodable PNGs, the Pareto plot and one per knob.
     for name in [
@@ -163,6 +190,7 @@ fn bad_arguments_fail_before_writing() {
             "/nonexistent/map.exr",
         ),
         (vec!["--reference-width", "1"], "reference-width"),
+        (vec!["--mc-frames", "0"], "mc-frames"),
     ] {
         let o = bin()
             .args(["bench", "accuracy", "--quick", "--out"])
