@@ -301,14 +301,17 @@ fn monte_carlo_of_a_black_map_is_zero_and_bad_sample_counts_fail() {
     let env = EnvMap::constant(64, 32, [0.0; 3]);
     let settings = sphere(16, Fabric::linen_plain());
     common::with_gpu(|ctx| {
+        // One pass for every strategy (a pipeline per call would triple the test's time).
+        let gbuffer = gbuffer_pass(ctx, &settings).expect("g-buffer");
+        run_gbuffer(ctx, &gbuffer).expect("g-buffer");
+        let mut pass = MonteCarloPass::new(ctx, &gbuffer, &env).expect("pass");
         for sampling in Sampling::ALL {
             for n in [1, 64] {
-                let out =
-                    render_monte_carlo(ctx, &env, &settings, sampling, n, 1).expect("black map");
+                pass.run(&settings.fabric, sampling, n, 1)
+                    .expect("black map");
+                let out = pass.result().expect("read back");
                 assert!(
-                    out.rgba
-                        .iter()
-                        .filter(|p| p[3] > 0.0)
+                    out.iter()
                         .all(|p| p[0] == 0.0 && p[1] == 0.0 && p[2] == 0.0),
                     "{sampling}, N = {n}"
                 );
