@@ -696,14 +696,9 @@ pub fn pareto_front(points: &[&Point]) -> Vec<usize> {
     front
 }
 
-/// The time (ms) Monte Carlo with `sampling` takes to reach `target` relative RMSE,
-/// interpolated in log-log between the measured sample counts, or extrapolated along
-/// 1/sqrt(N) beyond the last (flagged).
-pub fn monte_carlo_time_to(
-    points: &[&Point],
-    sampling: Sampling,
-    target: f64,
-) -> Option<(f64, bool)> {
+/// Monte Carlo's (time ms, relative RMSE) with `sampling`, by time (points of zero error
+/// left out: their logarithm is undefined).
+fn monte_carlo_curve(points: &[&Point], sampling: Sampling) -> Vec<(f64, f64)> {
     let mut mc: Vec<(f64, f64)> = points
         .iter()
         .filter(|p| {
@@ -712,6 +707,18 @@ pub fn monte_carlo_time_to(
         .map(|p| (p.timing.frame_ms.max(1e-6), p.error.relative_rmse))
         .collect();
     mc.sort_by(|a, b| a.0.total_cmp(&b.0));
+    mc
+}
+
+/// The time (ms) Monte Carlo with `sampling` takes to reach `target` relative RMSE,
+/// interpolated in log-log between the measured sample counts, or extrapolated along
+/// 1/sqrt(N) beyond the last (flagged).
+pub fn monte_carlo_time_to(
+    points: &[&Point],
+    sampling: Sampling,
+    target: f64,
+) -> Option<(f64, bool)> {
+    let mc = monte_carlo_curve(points, sampling);
     if mc.is_empty() || target.is_nan() || target <= 0.0 {
         return None;
     }
@@ -738,14 +745,7 @@ pub fn monte_carlo_error_at(
     sampling: Sampling,
     time_ms: f64,
 ) -> Option<(f64, bool)> {
-    let mut mc: Vec<(f64, f64)> = points
-        .iter()
-        .filter(|p| {
-            p.method == "monte-carlo" && p.sampling == Some(sampling) && p.error.relative_rmse > 0.0
-        })
-        .map(|p| (p.timing.frame_ms.max(1e-6), p.error.relative_rmse))
-        .collect();
-    mc.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mc = monte_carlo_curve(points, sampling);
     if mc.is_empty() || time_ms.is_nan() || time_ms <= 0.0 {
         return None;
     }
