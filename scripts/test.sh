@@ -6,6 +6,9 @@ cd "$(dirname "$0")/.."
 # Lavapipe only, no shader cache between runs (hermetic timings and results).
 export VK_DRIVER_FILES=${VK_DRIVER_FILES:-/usr/share/vulkan/icd.d/lvp_icd.x86_64.json}
 export MESA_SHADER_CACHE_DISABLE=true
+# lavapipe compiles each pipeline with LLVM on the thread that creates it; Rust test threads
+# default to 2 MiB of stack, the main thread of an application gets 8. Give tests 16.
+export RUST_MIN_STACK=${RUST_MIN_STACK:-16777216}
 cargo fmt --all -- --check
 cargo clippy --all-targets -- -D warnings
 cargo test -- --test-threads=2
