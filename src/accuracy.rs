@@ -489,7 +489,11 @@ pub fn run(
             let case = format!("{map_name} / {preset_name}");
             progress(done, total, &format!("{case}: reference"));
             // The error pixels and the reference there.
-            let texels = subset::gbuffer_texels(ctx, &base)?;
+            // One G-buffer per case: its texels pick the error pixels, and Monte Carlo reads it.
+            let gbuffer = gbuffer_pass(ctx, &base)?;
+            run_gbuffer(ctx, &gbuffer)?;
+            let mut texels: Vec<crate::layouts::GpuGBufferTexel> = gbuffer.buffer.read()?;
+            texels.truncate((w * h) as usize);
             let covered = texels.iter().filter(|t| subset::is_covered(t)).count();
             let pixels = subset::covered_subset(
                 &texels,
@@ -608,8 +612,6 @@ pub fn run(
             }
             // Monte Carlo on the same G-buffer: a fresh random stream per frame; the error is
             // the mean over the timed frames (each frame is one estimate).
-            let gbuffer = gbuffer_pass(ctx, &base)?;
-            run_gbuffer(ctx, &gbuffer)?;
             let mut mc = MonteCarloPass::new(ctx, &gbuffer, &integrated)?;
             for &sampling in &options.knobs.sampling {
                 for &n in &options.knobs.samples {

@@ -394,6 +394,7 @@ impl Renderer {
         let mut fit_image = None;
         let mut given_buffer = None;
         let mut given_lobes = None;
+        let mut given_count = 0;
         let fit = match &settings.lobes {
             LobeSource::Fit(config) => Some(match fit_source(env, config) {
                 None => SgFit::new(ctx, env, &env_image, *config)?,
@@ -404,10 +405,12 @@ impl Renderer {
             }),
             LobeSource::Given(lobes) => {
                 validate_lobe_count(lobes.len())?;
+                let shaded = gpu_lobes(lobes);
+                given_count = shaded.len();
                 given_buffer = Some(Buffer::with_data(
                     ctx,
                     "given lobes",
-                    &gpu_lobes(lobes),
+                    &shaded,
                     vk::BufferUsageFlags::STORAGE_BUFFER,
                 )?);
                 given_lobes = Some(lobes.clone());
@@ -416,7 +419,7 @@ impl Renderer {
         };
         let lobe_count = match &settings.lobes {
             LobeSource::Fit(c) => c.lobes,
-            LobeSource::Given(l) => gpu_lobes(l).len(),
+            LobeSource::Given(_) => given_count,
         };
         let n = settings.objects.len();
         let object_material = Buffer::with_data(

@@ -4,12 +4,8 @@
 //! affordable; the SG and Monte Carlo frames are rendered whole and compared on the same
 //! pixels.
 
-use std::sync::Arc;
-
-use crate::error::Result;
-use crate::gpu::Context;
 use crate::layouts::GpuGBufferTexel;
-use crate::render::{gbuffer_pass, GBufferInput, RenderSettings};
+use crate::render::{GBufferInput, RenderSettings};
 
 /// Pixels the sweep takes its errors on, by default.
 pub const DEFAULT_ERROR_PIXELS: usize = 2048;
@@ -51,26 +47,6 @@ fn splitmix64(state: &mut u64) -> u64 {
 /// The pixels `indices` of `image`.
 pub fn pick<T: Copy>(image: &[T], indices: &[usize]) -> Vec<T> {
     indices.iter().map(|&i| image[i]).collect()
-}
-
-/// The G-buffer texels of `settings`' object, generated on the GPU and read back.
-pub fn gbuffer_texels(
-    ctx: &Arc<Context>,
-    settings: &RenderSettings,
-) -> Result<Vec<GpuGBufferTexel>> {
-    let gbuffer = gbuffer_pass(ctx, settings)?;
-    let mut timestamps = crate::gpu::Timestamps::new(ctx, 1)?;
-    ctx.submit_and_wait(|cmd| {
-        timestamps.reset(cmd);
-        gbuffer.record(cmd, &mut timestamps);
-        crate::gpu::pipeline::compute_barrier(ctx, cmd);
-        Ok(())
-    })?;
-    let texels: Vec<GpuGBufferTexel> = gbuffer.buffer.read()?;
-    Ok(texels
-        .into_iter()
-        .take((settings.width * settings.height) as usize)
-        .collect())
 }
 
 /// Widest row of [`subset_settings`]' image.
