@@ -132,20 +132,15 @@ void main() {
         l.cos_theta_xi = sin(ang.z);
         l.u = abs(wrap_angle(ang.y - ang_o.y));
         float surface = 0.0;
-        float volume = 0.0;
-        float isotropic = 0.0;
         if (ENABLE_SURFACE) {
-            surface = term_integral(TERM_SURFACE, gamma_s, theta_o, psi_o, l, f0,
-                                    INTERVALS, frozen);
+            surface = surface_integral(gamma_s, theta_o, psi_o, l, f0, INTERVALS, frozen);
         }
-        if (ENABLE_VOLUME) {
-            volume = (1.0 - kd) * term_integral(TERM_VOLUME, gamma_v, theta_o, psi_o, l,
-                                                f0, INTERVALS, frozen);
+        vec2 vi = vec2(0.0);
+        if (ENABLE_VOLUME || ENABLE_ISOTROPIC) {
+            vi = volume_isotropic_integrals(gamma_v, theta_o, psi_o, l, f0, INTERVALS, frozen);
         }
-        if (ENABLE_ISOTROPIC) {
-            isotropic = kd * term_integral(TERM_ISOTROPIC, 1.0, theta_o, psi_o, l, f0,
-                                           INTERVALS, frozen);
-        }
+        float volume = ENABLE_VOLUME ? (1.0 - kd) * vi.x : 0.0;
+        float isotropic = ENABLE_ISOTROPIC ? kd * vi.y : 0.0;
         sum += lobe.amplitude.rgb * (surface + albedo * (volume + isotropic));
     }
     radiance[index] = vec4(max(sum, vec3(0.0)), coverage);

@@ -53,10 +53,11 @@ vec3 fibre_angles(FibreFrame f, vec3 w) {
 // well inside the first graded piece (>= 1.5e-3 wide).
 const float MIN_POLE_DISTANCE = 1e-4;
 
-// The three terms of f_s, each SG-integrated separately.
-const int TERM_SURFACE = 0;   // F_r cos(phi_d/2) g(gamma_s, theta_h)
-const int TERM_VOLUME = 1;    // F_t^2 (1 - k_d) g(gamma_v, theta_h) A / (cos theta_i + cos theta_o)
-const int TERM_ISOTROPIC = 2; // F_t^2 k_d A / (cos theta_i + cos theta_o)
+// The smooth parts of f_s: the surface's, and the one the volume and isotropic parts share
+// (they differ only in their Gaussian in theta_i, docs/method.md §3.5).
+const int TERM_SURFACE = 0;   // F_r cos(phi_d/2), against g(gamma_s, theta_h)
+const int TERM_VOLUME = 1;    // F_t^2 A / (cos theta_i + cos theta_o), against
+                              // (1 - k_d) g(gamma_v, theta_h) and k_d
 
 // Per-lobe quantities shared by the three terms.
 struct LobeInFrame {
@@ -184,73 +185,136 @@ float breakpoint(int k, int count, float lo, float hi, int grade, float e, float
     return k == 0 ? lo : (k == count ? hi : x);
 }
 
-// Integral over theta_i of h(theta_i) exp(-(theta_i - m)^2 / (2 s^2)) on [m - 4s, m + 4s]
-// clipped to [-pi/2, pi/2], h linear between the breakpoints (Xu et al. 2011):
-//   Integral_{x0}^{x1} (h0 + k (x - x0)) G = h0 E + k (M - u0 E),
+// The Gaussian in theta_i a term integrates its smooth part against (twin: TermGaussian):
+// the product of the lobe's longitudinal Gaussian exp(-lambda (theta_i - theta_xi)^2 / 2)
+// with the model's Gaussian in theta_i, centred at -theta_o with standard deviation 2 gamma
+// (theta_h = (theta_i + theta_o) / 2), is a Gaussian of precision P = lambda + beta,
+// beta = 1 / (4 gamma^2), mean m = (lambda theta_xi - beta theta_o) / P, scaled by
+// exp(-kappa (theta_xi + theta_o)^2 / 2), kappa = lambda beta / P (stable as
+// lambda -> infinity). The isotropic part has beta = 0. Its range is [m - 4 s, m + 4 s]
+// clipped to [-pi/2, pi/2].
+struct TermGaussian {
+    float m;
+    float s;
+    float scale;
+    float lo;
+    float hi;
+};
+
+TermGaussian term_gaussian(bool isotropic, float gamma, float theta_o, LobeInFrame l) {
+    float beta = isotropic ? 0.0 : 1.0 / (4.0 * gamma * gamma);
+    float precision_ = l.lambda + beta;
+    TermGaussian g;
+    g.m = (l.lambda * l.theta_xi - beta * theta_o) / precision_;
+    g.s = inversesqrt(precision_);
+    float kappa = isotropic ? 0.0 : l.lambda * beta / precision_;
+    float dt = l.theta_xi + theta_o;
+    g.scale = exp(-0.5 * kappa * dt * dt) * (isotropic ? 1.0 : INV_SQRT_TWO_PI / gamma);
+    g.lo = max(g.m - 4.0 * g.s, -HALF_PI);
+    g.hi = min(g.m + 4.0 * g.s, HALF_PI);
+    return g;
+}
+
+// One Gaussian's running piecewise-linear integral (Xu et al. 2011): on [x0, x1] with h
+// linear, Integral (h0 + k (x - x0)) G = h0 E + k (M - u0 E),
 //   E = s sqrt(pi/2) [erf(u1 / (sqrt2 s)) - erf(u0 / (sqrt2 s))],
 //   M = s^2 [exp(-u0^2 / 2s^2) - exp(-u1^2 / 2s^2)],  u_k = x_k - m, k = (h1 - h0) / (x1 - x0).
-float longitudinal_integral(int term, float m, float s, int intervals, float theta_o,
-                            float psi_o, LobeInFrame l, float f0, bool frozen) {
-    float lo = max(m - 4.0 * s, -HALF_PI);
-    float hi = min(m + 4.0 * s, HALF_PI);
+struct GaussianSum {
+    float inv_s;
+    GaussianTail t0;
+    float sum;
+};
+
+GaussianSum gaussian_sum_start(TermGaussian g, float x0) {
+    GaussianSum a;
+    a.inv_s = 1.0 / (SQRT2 * g.s);
+    a.t0 = gaussian_tail((x0 - g.m) * a.inv_s);
+    a.sum = 0.0;
+    return a;
+}
+
+void gaussian_sum_add(inout GaussianSum a, TermGaussian g, float x0, float x1, float h0,
+                      float slope) {
+    GaussianTail t1 = gaussian_tail((x1 - g.m) * a.inv_s);
+    float e_k = g.s * SQRT_HALF_PI * erf_diff_tails(a.t0, t1);
+    // exp(-a0^2) - exp(-a1^2) = sign(a1^2 - a0^2) max(exp(-a0^2), exp(-a1^2))
+    // (-expm1(-|a0^2 - a1^2|)): no cancellation when a0 ~ a1, and no 0 * inf when an
+    // interval of the shared partition lies far out in this Gaussian's tail.
+    float d = (a.t0.a - t1.a) * (a.t0.a + t1.a);
+    float mm = g.s * g.s * (d > 0.0 ? -1.0 : 1.0) * max(a.t0.gauss, t1.gauss)
+             * -expm1_safe(-abs(d));
+    a.sum += h0 * e_k + slope * (mm - (x0 - g.m) * e_k);
+    a.t0 = t1;
+}
+
+// Integrals over theta_i of the smooth part h of `term` times the Gaussian `ga` and, when
+// `pair`, times `gb` too, h linear between the breakpoints of one partition of the hull of
+// the ranges (twin: piecewise_linear). The volume and isotropic parts share h exactly, so
+// one set of nodes serves both (docs/method.md §3.5).
+vec2 longitudinal_integrals(int term, TermGaussian ga, TermGaussian gb, bool pair,
+                            int intervals, float theta_o, float psi_o, LobeInFrame l,
+                            float f0, bool frozen) {
+    float lo = pair ? min(ga.lo, gb.lo) : ga.lo;
+    float hi = pair ? max(ga.hi, gb.hi) : ga.hi;
     if (!(hi > lo)) {
-        return 0.0;
+        return vec2(0.0);
     }
     int grade = (lo <= -HALF_PI + 1e-6 && theta_o > 0.0) ? -1
               : ((hi >= HALF_PI - 1e-6 && theta_o < 0.0) ? 1 : 0);
     float e = max(psi_o, MIN_GRADE_SCALE);
     float log_growth = log(1.0 + (hi - lo) / e);
-    float inv_s = 1.0 / (SQRT2 * s);
     float x0 = lo;
     float h0 = smooth_part(term, x0, theta_o, psi_o, l, f0, frozen);
-    GaussianTail t0 = gaussian_tail((x0 - m) * inv_s);
-    float sum = 0.0;
+    GaussianSum sa = gaussian_sum_start(ga, x0);
+    GaussianSum sb = sa;
+    if (pair) {
+        sb = gaussian_sum_start(gb, x0);
+    }
     for (int k = 1; k <= intervals; ++k) {
         float x1 = breakpoint(k, intervals, lo, hi, grade, e, log_growth);
         float h1 = smooth_part(term, x1, theta_o, psi_o, l, f0, frozen);
-        GaussianTail t1 = gaussian_tail((x1 - m) * inv_s);
-        float e_k = s * SQRT_HALF_PI * erf_diff_tails(t0, t1);
-        // exp(-a0^2) - exp(-a1^2) = -exp(-a0^2) expm1(a0^2 - a1^2), no cancellation.
-        float mm = -s * s * t0.gauss * expm1_safe((t0.a - t1.a) * (t0.a + t1.a));
-        float u0 = x0 - m;
         float slope = (h1 - h0) / max(x1 - x0, 1e-30);
-        sum += h0 * e_k + slope * (mm - u0 * e_k);
+        gaussian_sum_add(sa, ga, x0, x1, h0, slope);
+        if (pair) {
+            gaussian_sum_add(sb, gb, x0, x1, h0, slope);
+        }
         x0 = x1;
         h0 = h1;
-        t0 = t1;
     }
-    return max(sum, 0.0);
+    return vec2(ga.scale * max(sa.sum, 0.0), pair ? gb.scale * max(sb.sum, 0.0) : 0.0);
 }
 
-// One term of one lobe (without the amplitude): the product of the lobe's longitudinal
-// Gaussian exp(-lambda (theta_i - theta_xi)^2 / 2) with the model's Gaussian in theta_i,
-// centred at -theta_o with standard deviation 2 gamma (theta_h = (theta_i + theta_o) / 2),
-// is a Gaussian of precision P = lambda + beta, beta = 1 / (4 gamma^2), mean
-// m = (lambda theta_xi - beta theta_o) / P, scaled by exp(-kappa (theta_xi + theta_o)^2 / 2),
-// kappa = lambda beta / P (stable as lambda -> infinity). The isotropic term has beta = 0.
 // Views within 30 degrees of the thread axis get twice the intervals (twin:
 // effective_intervals): there the integrand is large and varies fast.
 int effective_intervals(int intervals, float theta_o) {
     return abs(theta_o) > HALF_PI - PI / 6.0 ? 2 * intervals : intervals;
 }
 
-float term_integral(int term, float gamma, float theta_o, float psi_o, LobeInFrame l,
-                    float f0, int intervals, bool frozen) {
-    float beta = (term == TERM_ISOTROPIC) ? 0.0 : 1.0 / (4.0 * gamma * gamma);
-    float precision_ = l.lambda + beta;
-    float m = (l.lambda * l.theta_xi - beta * theta_o) / precision_;
-    float s = inversesqrt(precision_);
-    float kappa = (term == TERM_ISOTROPIC) ? 0.0 : l.lambda * beta / precision_;
-    float dt = l.theta_xi + theta_o;
-    float scale = exp(-0.5 * kappa * dt * dt);
-    if (term != TERM_ISOTROPIC) {
-        scale *= INV_SQRT_TWO_PI / gamma;
-    }
-    if (scale == 0.0) {
-        return 0.0;
-    }
-    return scale * longitudinal_integral(term, m, s, effective_intervals(intervals, theta_o),
-                                         theta_o, psi_o, l, f0, frozen);
+// The volume and isotropic parts' shared partition spans the hull of two ranges, so it gets
+// two intervals more than a part's own (twin: SHARED_EXTRA_INTERVALS).
+const int SHARED_EXTRA_INTERVALS = 2;
+
+// The surface part of one lobe (without the amplitude).
+float surface_integral(float gamma_s, float theta_o, float psi_o, LobeInFrame l, float f0,
+                       int intervals, bool frozen) {
+    TermGaussian g = term_gaussian(false, gamma_s, theta_o, l);
+    return longitudinal_integrals(TERM_SURFACE, g, g, false,
+                                  effective_intervals(intervals, theta_o), theta_o, psi_o,
+                                  l, f0, frozen).x;
+}
+
+// The volume part (x, Gaussian in theta_h of width gamma_v) and the isotropic part (y) of
+// one lobe, without amplitude, k_d and albedo, on their shared partition. Both are always
+// formed (a part disabled by the effects is dropped by the caller), so that one part's value
+// does not depend on whether the other is shown.
+vec2 volume_isotropic_integrals(float gamma_v, float theta_o, float psi_o, LobeInFrame l,
+                                float f0, int intervals, bool frozen) {
+    TermGaussian gv = term_gaussian(false, gamma_v, theta_o, l);
+    TermGaussian gi = term_gaussian(true, 1.0, theta_o, l);
+    return longitudinal_integrals(TERM_VOLUME, gv, gi, true,
+                                  effective_intervals(intervals, theta_o)
+                                      + SHARED_EXTRA_INTERVALS,
+                                  theta_o, psi_o, l, f0, frozen);
 }
 
 #endif

@@ -110,9 +110,10 @@ pub enum LambdaPhi {
 
 #[derive(Clone, Copy)]
 enum Term {
+    /// `F_r cos(phi_d / 2)`: the surface part.
     Surface,
+    /// `F_t^2 / (cos theta_i + cos theta_o)`: the volume and isotropic parts.
     Volume,
-    Isotropic,
 }
 
 struct LobeInFrame {
@@ -139,7 +140,7 @@ fn fresnel_factor(term: Term, a: f64, f0: f64, c: f64) -> f64 {
     let q5 = (1.0 - a * c).powi(5);
     match term {
         Term::Surface => (f0 + (1.0 - f0) * q5) * c,
-        Term::Volume | Term::Isotropic => ((1.0 - f0) * (1.0 - q5)).powi(2),
+        Term::Volume => ((1.0 - f0) * (1.0 - q5)).powi(2),
     }
 }
 
@@ -159,7 +160,7 @@ fn azimuthal_from_table(term: Term, a: f64, f0: f64, n: &[f64; 10]) -> f64 {
             }
             s
         }
-        Term::Volume | Term::Isotropic => {
+        Term::Volume => {
             // F_t^2 = (1 - F0)^2 (1 - 2 q^5 + q^10), q = 1 - a c; the c^0 terms cancel.
             let g = (1.0 - f0) * (1.0 - f0);
             let mut s = 0.0;
@@ -238,7 +239,7 @@ fn smooth_part(
     let azimuthal = match (l.fresnel, term) {
         // Without Fresnel (F_r = F_t = 1) the volume's factor is N_0 = 1 and the surface's N_1;
         // beyond the table the surface's is the Schlick factor with F0 = 1, which is c.
-        (false, Term::Volume | Term::Isotropic) => 1.0,
+        (false, Term::Volume) => 1.0,
         (false, Term::Surface) if az.beyond(lambda_phi) => {
             azimuthal_sharp(term, cos_d, 1.0, lambda_phi, l.u)
         }
@@ -259,19 +260,17 @@ fn erf_diff(a: f64, b: f64) -> f64 {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn term_integral(
-    term: Term,
-    gamma: f64,
-    theta_o: f64,
-    psi_o: f64,
-    l: &LobeInFrame,
-    f0: f64,
-    intervals: u32,
-    mode: LambdaPhi,
-    az: &dyn Azimuthal,
-) -> f64 {
-    let iso = matches!(term, Term::Isotropic);
+/// The Gaussian in `theta_i` a term integrates `h` against: mean, standard deviation,
+/// constant factor, and its `[m - 4 s, m + 4 s]` range clipped to `[-pi/2, pi/2]`.
+struct TermGaussian {
+    m: f64,
+    s: f64,
+    scale: f64,
+    lo: f64,
+    hi: f64,
+}
+
+fn term_gaussian(iso: bool, gamma: f64, theta_o: f64, l: &LobeInFrame) -> TermGaussian {
     let beta = if iso {
         0.0
     } else {
@@ -290,28 +289,76 @@ fn term_integral(
     if !iso {
         scale /= (2.0 * PI).sqrt() * gamma;
     }
-    let lo = (m - 4.0 * s).max(-PI / 2.0);
-    let hi = (m + 4.0 * s).min(PI / 2.0);
-    if scale == 0.0 || hi <= lo {
-        return 0.0;
+    TermGaussian {
+        m,
+        s,
+        scale,
+        lo: (m - 4.0 * s).max(-PI / 2.0),
+        hi: (m + 4.0 * s).min(PI / 2.0),
     }
-    let nodes = partition(lo, hi, effective_intervals(intervals, theta_o), theta_o);
+}
+
+/// `scale * Integral h G` with `h` linear between `nodes` (values `h`).
+fn piecewise_linear(g: &TermGaussian, nodes: &[f64], h: &[f64]) -> f64 {
+    let (m, s) = (g.m, g.s);
     let inv = 1.0 / (2f64.sqrt() * s);
-    let h = |x: f64| smooth_part(term, x, theta_o, psi_o, l, f0, mode, az);
     let mut sum = 0.0;
-    let (mut x0, mut h0) = (lo, h(lo));
-    for &x1 in &nodes[1..] {
-        let h1 = h(x1);
+    for k in 1..nodes.len() {
+        let (x0, x1) = (nodes[k - 1], nodes[k]);
         let (a0, a1) = ((x0 - m) * inv, (x1 - m) * inv);
         let e = s * (PI / 2.0).sqrt() * erf_diff(a0, a1);
-        let mm = -s * s * (-a0 * a0).exp() * ((a0 - a1) * (a0 + a1)).exp_m1();
-        let slope = (h1 - h0) / (x1 - x0).max(1e-30);
-        sum += h0 * e + slope * (mm - (x0 - m) * e);
-        x0 = x1;
-        h0 = h1;
+        // exp(-a0^2) - exp(-a1^2) with the larger exponential factored out: no cancellation
+        // when a0 ~ a1, no 0 * inf far out in the tail (twin of gaussian_sum_add).
+        let d = (a0 - a1) * (a0 + a1);
+        let mm = s * s * -d.signum() * (-a0 * a0).max(-a1 * a1).exp() * -(-d.abs()).exp_m1();
+        let slope = (h[k] - h[k - 1]) / (x1 - x0).max(1e-30);
+        sum += h[k - 1] * e + slope * (mm - (x0 - m) * e);
     }
-    scale * sum.max(0.0)
+    g.scale * sum.max(0.0)
 }
+
+/// The three parts of one lobe (without amplitude, `k_d` and albedo): the surface on its own
+/// partition, the volume and isotropic parts, whose smooth parts are identical, on one
+/// partition of the hull of their ranges with [`SHARED_EXTRA_INTERVALS`] more intervals
+/// (docs/method.md §3.5).
+#[allow(clippy::too_many_arguments)]
+fn lobe_parts(
+    fabric: &Fabric,
+    theta_o: f64,
+    psi_o: f64,
+    l: &LobeInFrame,
+    f0: f64,
+    intervals: u32,
+    mode: LambdaPhi,
+    az: &dyn Azimuthal,
+) -> [f64; 3] {
+    let k = effective_intervals(intervals, theta_o);
+    let gs = term_gaussian(false, fabric.gamma_s, theta_o, l);
+    let gv = term_gaussian(false, fabric.gamma_v, theta_o, l);
+    let gi = term_gaussian(true, 1.0, theta_o, l);
+    let h = |term, x: f64| smooth_part(term, x, theta_o, psi_o, l, f0, mode, az);
+    let mut surface = 0.0;
+    if gs.scale != 0.0 && gs.hi > gs.lo {
+        let nodes = partition(gs.lo, gs.hi, k, theta_o);
+        let hs: Vec<f64> = nodes.iter().map(|&x| h(Term::Surface, x)).collect();
+        surface = piecewise_linear(&gs, &nodes, &hs);
+    }
+    let mut volume = 0.0;
+    let mut isotropic = 0.0;
+    let (lo, hi) = (gv.lo.min(gi.lo), gv.hi.max(gi.hi));
+    if hi > lo {
+        let nodes = partition(lo, hi, k + SHARED_EXTRA_INTERVALS, theta_o);
+        let hv: Vec<f64> = nodes.iter().map(|&x| h(Term::Volume, x)).collect();
+        volume = piecewise_linear(&gv, &nodes, &hv);
+        isotropic = piecewise_linear(&gi, &nodes, &hv);
+    }
+    [surface, volume, isotropic]
+}
+
+/// Intervals the volume and isotropic parts' shared partition gets beyond a part's own
+/// count (twin of `SHARED_EXTRA_INTERVALS` in cloth.glsl): it spans the hull of two ranges,
+/// the volume's narrow one (satin's `gamma_v` is 5 deg) inside the lobe's broad one.
+pub const SHARED_EXTRA_INTERVALS: u32 = 2;
 
 /// Smallest grading scale of [`partition`], radians.
 pub const MIN_GRADE_SCALE: f64 = 1e-3;
@@ -403,11 +450,9 @@ pub fn shade_with_fresnel(
             u: super::model::wrap_angle(phi_xi - phi_o).abs(),
             fresnel,
         };
-        let t =
-            |term, gamma| term_integral(term, gamma, theta_o, psi_o, &l, f0, intervals, mode, az);
-        let s = t(Term::Surface, fabric.gamma_s);
-        let v = (1.0 - fabric.kd) * t(Term::Volume, fabric.gamma_v);
-        let i = fabric.kd * t(Term::Isotropic, 1.0);
+        let [s, v, i] = lobe_parts(fabric, theta_o, psi_o, &l, f0, intervals, mode, az);
+        let v = (1.0 - fabric.kd) * v;
+        let i = fabric.kd * i;
         for c in 0..3 {
             out.surface[c] += lobe.amplitude[c] * s;
             out.volume_gaussian[c] += lobe.amplitude[c] * fabric.albedo[c] * v;
