@@ -141,9 +141,11 @@ float smooth_part(int term, float theta_i, float theta_o, float psi_o, LobeInFra
     float cos_i = sin(psi_i);
     float cos_theta_o = sin(psi_o);
     // Opposite hemispheres: |theta_d| = pi/2 - (psi_i + psi_o) / 2, so cos(theta_d) is a sine
-    // of small angles there instead of a cosine near pi/2.
-    float cos_d = theta_i * theta_o < 0.0 ? sin(0.5 * (psi_i + psi_o))
-                                          : cos(0.5 * (theta_i - theta_o));
+    // of small angles there instead of a cosine near pi/2; the same hemisphere's
+    // cos((theta_i - theta_o) / 2) is the sine of the complement (one sine either way:
+    // lavapipe would evaluate both sides of a choice between a sine and a cosine).
+    float cos_d = sin(theta_i * theta_o < 0.0 ? 0.5 * (psi_i + psi_o)
+                                              : HALF_PI - 0.5 * abs(theta_i - theta_o));
     cos_d = max(cos_d, 1e-7);
     float d = theta_i - l.theta_xi;
     // lambda (cos d - 1 + d^2/2) >= 0, series where the two terms cancel.
@@ -293,6 +295,11 @@ int effective_intervals(int intervals, float theta_o) {
 // The volume and isotropic parts' shared partition spans the hull of two ranges, so it gets
 // two intervals more than a part's own (twin: SHARED_EXTRA_INTERVALS).
 const int SHARED_EXTRA_INTERVALS = 2;
+// Lobes at least this many times sharper than beta_v = 1 / (4 gamma_v^2) need no extra
+// intervals: their volume Gaussian is nearly their own, the hull barely wider than either
+// range (twin: SHARP_VOLUME_RATIO). Every lane reads the same lobe, so all lanes run the
+// same number of nodes and the saving is real on lavapipe.
+const float SHARP_VOLUME_RATIO = 30.0;
 
 // The surface part of one lobe (without the amplitude).
 float surface_integral(float gamma_s, float theta_o, float psi_o, LobeInFrame l, float f0,
@@ -311,10 +318,11 @@ vec2 volume_isotropic_integrals(float gamma_v, float theta_o, float psi_o, LobeI
                                 float f0, int intervals, bool frozen) {
     TermGaussian gv = term_gaussian(false, gamma_v, theta_o, l);
     TermGaussian gi = term_gaussian(true, 1.0, theta_o, l);
+    bool sharp = l.lambda >= SHARP_VOLUME_RATIO / (4.0 * gamma_v * gamma_v);
+    int extra = sharp ? 0 : SHARED_EXTRA_INTERVALS;
     return longitudinal_integrals(TERM_VOLUME, gv, gi, true,
-                                  effective_intervals(intervals, theta_o)
-                                      + SHARED_EXTRA_INTERVALS,
-                                  theta_o, psi_o, l, f0, frozen);
+                                  effective_intervals(intervals, theta_o) + extra, theta_o,
+                                  psi_o, l, f0, frozen);
 }
 
 #endif

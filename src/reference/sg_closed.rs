@@ -347,7 +347,12 @@ fn lobe_parts(
     let mut isotropic = 0.0;
     let (lo, hi) = (gv.lo.min(gi.lo), gv.hi.max(gi.hi));
     if hi > lo {
-        let nodes = partition(lo, hi, k + SHARED_EXTRA_INTERVALS, theta_o);
+        let nodes = partition(
+            lo,
+            hi,
+            k + shared_extra_intervals(l.lambda, fabric.gamma_v),
+            theta_o,
+        );
         let hv: Vec<f64> = nodes.iter().map(|&x| h(Term::Volume, x)).collect();
         volume = piecewise_linear(&gv, &nodes, &hv);
         isotropic = piecewise_linear(&gi, &nodes, &hv);
@@ -359,6 +364,22 @@ fn lobe_parts(
 /// count (twin of `SHARED_EXTRA_INTERVALS` in cloth.glsl): it spans the hull of two ranges,
 /// the volume's narrow one (satin's `gamma_v` is 5 deg) inside the lobe's broad one.
 pub const SHARED_EXTRA_INTERVALS: u32 = 2;
+
+/// Lobes at least this many times sharper than the volume's `beta_v = 1 / (4 gamma_v^2)`
+/// need no extra intervals (twin of `SHARP_VOLUME_RATIO`): their volume Gaussian is nearly
+/// the lobe's own, so the hull is barely wider than either range. Measured on six maps and
+/// both presets (10 fitted lobes, 200 random frames): within 0.05 percentage point of
+/// [`SHARED_EXTRA_INTERVALS`] everywhere at 30, up to 0.2 at 10.
+pub const SHARP_VOLUME_RATIO: f64 = 30.0;
+
+/// The extra intervals of the shared partition for a lobe of sharpness `lambda`.
+pub fn shared_extra_intervals(lambda: f64, gamma_v: f64) -> u32 {
+    if lambda >= SHARP_VOLUME_RATIO / (4.0 * gamma_v * gamma_v) {
+        0
+    } else {
+        SHARED_EXTRA_INTERVALS
+    }
+}
 
 /// Smallest grading scale of [`partition`], radians.
 pub const MIN_GRADE_SCALE: f64 = 1e-3;
