@@ -20,19 +20,16 @@ use std::sync::Arc;
 
 use serde::Serialize;
 
+use crate::config::{Camera, FitConfig, LambdaPhiMode, ShadeConfig, Shape, TableConfig};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
 use crate::gpu::Context;
-use crate::passes::azimuthal_table::TableConfig;
-use crate::passes::gbuffer::{Camera, Shape};
+use crate::passes::gbuffer::GBufferInput;
 use crate::passes::monte_carlo::{MonteCarloPass, Sampling};
 use crate::passes::reference::ReferenceSource;
-use crate::passes::sg_fit::FitConfig;
-use crate::passes::shade::{LambdaPhiMode, ShadeConfig};
 use crate::render::{
-    gbuffer_pass, render_reference, run_gbuffer, FrameMode, GBufferInput, LobeSource,
-    RenderSettings, Renderer,
+    gbuffer_pass, render_reference, run_gbuffer, FrameMode, LobeSource, RenderSettings, Renderer,
 };
 use crate::sg::Lobe;
 use crate::subset;

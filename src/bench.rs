@@ -4,15 +4,13 @@
 
 use std::sync::Arc;
 
+use crate::config::{Camera, Effects, FitConfig, ShadeConfig, Shape, TableConfig};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
 use crate::gpu::Context;
-use crate::passes::azimuthal_table::TableConfig;
-use crate::passes::gbuffer::{Camera, Shape};
-use crate::passes::sg_fit::FitConfig;
-use crate::passes::shade::{Effects, ShadeConfig};
-use crate::render::{FrameMode, GBufferInput, LobeSource, RenderSettings, Renderer, StandaloneFit};
+use crate::passes::gbuffer::GBufferInput;
+use crate::render::{FrameMode, LobeSource, RenderSettings, Renderer, StandaloneFit};
 
 /// Minimum, median and 95th percentile, milliseconds.
 pub type Spread = (f64, f64, f64);

@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::config::FitConfig;
 use crate::envmap::EnvMap;
-use crate::passes::sg_fit::FitConfig;
 use crate::sg::{validate_lobes, Lobe};
 
 /// Bumped whenever the fit's algorithm changes, so older entries stop matching.

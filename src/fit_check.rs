@@ -6,15 +6,14 @@
 use std::sync::Arc;
 
 use crate::accuracy::{compare, ErrorStats};
+use crate::config::{Camera, ShadeConfig, Shape, TableConfig};
 use crate::envmap::EnvMap;
 use crate::error::Result;
 use crate::fabric::Fabric;
 use crate::gpu::Context;
-use crate::passes::azimuthal_table::TableConfig;
-use crate::passes::gbuffer::{Camera, Shape};
+use crate::passes::gbuffer::GBufferInput;
 use crate::passes::reference::ReferenceSource;
-use crate::passes::shade::ShadeConfig;
-use crate::render::{render, render_reference, GBufferInput, LobeSource, RenderSettings};
+use crate::render::{render, render_reference, LobeSource, RenderSettings};
 use crate::sg::Lobe;
 
 /// Default side of the test sphere's image: about 800 covered pixels, whose reference over

@@ -9,6 +9,7 @@ pub mod accuracy;
 pub mod bench;
 pub mod cache;
 pub mod compare;
+pub mod config;
 pub mod envmap;
 pub mod error;
 mod exrio;

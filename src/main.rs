@@ -7,21 +7,18 @@ use anyhow::{bail, Context as _, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use sgcloth::bench;
+use sgcloth::config::{
+    Camera, Effects, FitConfig, LambdaPhiMode, ShadeConfig, Shape, TableConfig, MAX_STEPS,
+};
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
 use sgcloth::gpu::{Context, ContextOptions};
-use sgcloth::passes::azimuthal_table::TableConfig;
-use sgcloth::passes::gbuffer::{Camera, Shape};
+use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::passes::monte_carlo::Sampling;
 use sgcloth::passes::reference::ReferenceSource;
-use sgcloth::passes::sg_fit::FitConfig;
-use sgcloth::passes::shade::{Effects, LambdaPhiMode, ShadeConfig};
-use sgcloth::render::{self, GBufferInput, LobeSource, ObjectSettings, SceneSettings};
+use sgcloth::render::{self, LobeSource, ObjectSettings, SceneSettings};
 use sgcloth::scene::{self, ObjectSource, Scene};
 use sgcloth::sg;
-
-/// Most Adam steps of a fit (each records two dispatches into one command buffer).
-const MAX_FIT_STEPS: u32 = 10_000;
 
 /// The environment map used when `--env` is not given.
 const BUNDLED_ENV: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/envmaps/sunrise.exr");
@@ -630,27 +627,21 @@ fn gbuffer_input(args: &RenderArgs, scene: Option<&Scene>) -> Result<(GBufferInp
     Ok((GBufferInput::Shape(shape, camera), size.0, size.1))
 }
 
+/// The fit settings of `--lobes`, `--fit-steps` and `--fit-grid`, checked by
+/// [`FitConfig::validate`]; the command line also refuses 0 steps (a fit without its
+/// optimiser is for the accuracy sweep only).
 fn fit_config(lobes: usize, opts: &FitOptions) -> Result<FitConfig> {
-    sg::validate_lobe_count(lobes)?;
-    if !(1..=MAX_FIT_STEPS).contains(&opts.fit_steps) {
-        bail!(
-            "invalid --fit-steps {}: must lie in 1..={MAX_FIT_STEPS}",
-            opts.fit_steps
-        );
+    if opts.fit_steps == 0 {
+        bail!("invalid --fit-steps 0: must lie in 1..={MAX_STEPS}");
     }
-    let max = sgcloth::passes::sg_fit::MAX_GRID_WIDTH;
-    if !(2..=max).contains(&opts.fit_grid) {
-        bail!(
-            "invalid --fit-grid {}: must lie in 2..={max}",
-            opts.fit_grid
-        );
-    }
-    Ok(FitConfig {
+    let config = FitConfig {
         lobes,
         steps: opts.fit_steps,
         grid_width: opts.fit_grid,
         ..FitConfig::default()
-    })
+    };
+    config.validate()?;
+    Ok(config)
 }
 
 fn run_render(args: &RenderArgs) -> Result<()> {

@@ -6,6 +6,7 @@ use std::sync::Arc;
 use ash::vk;
 use gpu_allocator::MemoryLocation;
 
+use crate::config::{validate_image_size, Effects, FitConfig, ShadeConfig, TableConfig};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
@@ -13,14 +14,13 @@ use crate::gpu::image::Addressing;
 use crate::gpu::pipeline::compute_barrier;
 use crate::gpu::{Buffer, Context, Image, Timestamps};
 use crate::layouts::{GpuGBufferTexel, GpuLobe};
-use crate::mesh::Mesh;
-use crate::passes::azimuthal_table::{AzimuthalTable, TableConfig};
+use crate::passes::azimuthal_table::AzimuthalTable;
 use crate::passes::composite::CompositePass;
-use crate::passes::gbuffer::{Camera, GBufferPass, GBufferSource, Shape};
+use crate::passes::gbuffer::{GBufferInput, GBufferPass};
 use crate::passes::monte_carlo::{MonteCarloPass, Sampling};
 use crate::passes::reference::{ReferencePass, ReferenceSource};
-use crate::passes::sg_fit::{FitConfig, SgFit};
-use crate::passes::shade::{lobes_beyond_table, Effects, ShadeBindings, ShadeConfig, ShadePass};
+use crate::passes::sg_fit::SgFit;
+use crate::passes::shade::{lobes_beyond_table, ShadeBindings, ShadePass};
 use crate::sg::{validate_lobe_count, Lobe};
 
 /// Where the lobes come from.
@@ -30,17 +30,6 @@ pub enum LobeSource {
     Fit(FitConfig),
     /// Given (e.g. loaded from a lobe file).
     Given(Vec<Lobe>),
-}
-
-/// Where the G-buffer comes from.
-#[derive(Clone, Debug)]
-pub enum GBufferInput {
-    /// A built-in shape seen by a camera.
-    Shape(Shape, Camera),
-    /// Texels given by the user (row-major, row 0 at the top).
-    Texels(Vec<GpuGBufferTexel>),
-    /// A mesh (world space) seen by a camera, rasterised on the GPU.
-    Mesh(Mesh, Camera),
 }
 
 /// Everything a render needs besides the map.
@@ -80,9 +69,6 @@ pub struct RenderOutput {
     /// Host wall time from submit to completion, seconds.
     pub wall_s: f64,
 }
-
-/// Largest image side accepted (the device's storage-buffer range may allow less).
-pub const MAX_IMAGE_SIDE: u32 = 8192;
 
 /// Widest map uploaded for the background: wider maps (up to 16384 x 8192) are box-averaged
 /// on the host first, which keeps their energy (128 MiB of RGBA32F at 4096 x 2048).
@@ -165,18 +151,6 @@ fn gpu_lobe(l: &Lobe, used: f32) -> GpuLobe {
     }
 }
 
-/// Checks an image size against [`MAX_IMAGE_SIDE`].
-fn check_size(w: u32, h: u32) -> Result<()> {
-    if w == 0 || h == 0 || w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE {
-        return Err(Error::param(
-            "size",
-            format!("{w}x{h}"),
-            format!("each side must lie in 1..={MAX_IMAGE_SIDE}"),
-        ));
-    }
-    Ok(())
-}
-
 /// The G-buffer pass of one object's input at `width` x `height`.
 fn object_gbuffer_pass(
     ctx: &Arc<Context>,
@@ -184,12 +158,7 @@ fn object_gbuffer_pass(
     height: u32,
     input: &GBufferInput,
 ) -> Result<GBufferPass> {
-    let source = match input {
-        GBufferInput::Shape(shape, camera) => GBufferSource::Shape(*shape, *camera),
-        GBufferInput::Texels(t) => GBufferSource::Texels(t),
-        GBufferInput::Mesh(mesh, camera) => GBufferSource::Mesh(mesh, *camera),
-    };
-    GBufferPass::new(ctx, width, height, source)
+    GBufferPass::new(ctx, width, height, input)
 }
 
 /// The G-buffer pass of `settings`' input.
@@ -284,7 +253,7 @@ pub enum FrameMode {
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct ShadeKey {
     intervals: u32,
-    lambda_phi: crate::passes::shade::LambdaPhiMode,
+    lambda_phi: crate::config::LambdaPhiMode,
     effects: Effects,
 }
 
@@ -354,7 +323,7 @@ impl Renderer {
     /// Creates every pass of the scene `settings` for `env` (nothing runs yet).
     pub fn new_scene(ctx: &Arc<Context>, env: &EnvMap, settings: &SceneSettings) -> Result<Self> {
         let (w, h) = (settings.width, settings.height);
-        check_size(w, h)?;
+        validate_image_size(w, h)?;
         if settings.objects.is_empty() {
             return Err(Error::param(
                 "objects",
@@ -362,9 +331,10 @@ impl Renderer {
                 "a scene needs at least one object",
             ));
         }
+        // The shade settings are checked by `ShadePass::new`, the table's by
+        // `AzimuthalTable::new`, the fit's by `SgFit::new`.
         for o in &settings.objects {
             o.fabric.validate()?;
-            o.shade.validate()?;
         }
         let env = &*upload_source(env);
         let env_image = upload_environment(ctx, env)?;
@@ -725,7 +695,7 @@ pub fn render_reference(
     progress: impl FnMut(u64, u64),
 ) -> Result<RenderOutput> {
     let (w, h) = (settings.width, settings.height);
-    check_size(w, h)?;
+    validate_image_size(w, h)?;
     settings.fabric.validate()?;
     let env = &*upload_source(env);
     let gbuffer = gbuffer_pass(ctx, settings)?;
@@ -814,7 +784,7 @@ pub fn render_monte_carlo(
     seed: u32,
 ) -> Result<RenderOutput> {
     let (w, h) = (settings.width, settings.height);
-    check_size(w, h)?;
+    validate_image_size(w, h)?;
     settings.fabric.validate()?;
     let env = &*upload_source(env);
     let gbuffer = gbuffer_pass(ctx, settings)?;

@@ -14,15 +14,16 @@ use serde::de::{self, Deserializer, MapAccess, Visitor};
 use serde::Deserialize;
 use toml::Spanned;
 
+use crate::config::{
+    validate_image_size, Camera, Effects, FitConfig, LambdaPhiMode, ShadeConfig, Shape,
+    TableConfig, EFFECT_NAMES,
+};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
-use crate::passes::azimuthal_table::TableConfig;
-use crate::passes::gbuffer::{Camera, Shape};
-use crate::passes::sg_fit::FitConfig;
-use crate::passes::shade::{Effects, LambdaPhiMode, ShadeConfig, EFFECT_NAMES, MAX_INTERVALS};
-use crate::render::MAX_IMAGE_SIDE;
-use crate::sg::MAX_LOBES;
+
+mod keys;
+use keys::{key_at, line_of, start_of};
 
 /// A loaded scene, every default filled in and every path resolved.
 #[derive(Clone, Debug, PartialEq)]
@@ -58,9 +59,9 @@ pub struct CameraSpec {
     pub target: Vec3,
     /// Vertical field of view, degrees, in (0, 180).
     pub fov_deg: f32,
-    /// Image width, 1..=[`MAX_IMAGE_SIDE`].
+    /// Image width, 1..=[`crate::config::MAX_IMAGE_SIDE`].
     pub width: u32,
-    /// Image height, 1..=[`MAX_IMAGE_SIDE`].
+    /// Image height, 1..=[`crate::config::MAX_IMAGE_SIDE`].
     pub height: u32,
 }
 
@@ -89,9 +90,9 @@ pub struct ObjectSpec {
 /// `[quality]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct QualitySpec {
-    /// Lobe count, 1..=[`MAX_LOBES`].
+    /// Lobe count, 1..=[`crate::sg::MAX_LOBES`].
     pub lobes: usize,
-    /// Quadrature intervals, 1..=[`MAX_INTERVALS`].
+    /// Quadrature intervals, 1..=[`crate::config::MAX_INTERVALS`].
     pub intervals: u32,
     /// Table size (`table_size = [lambda samples, u samples]`); range as the default.
     pub table: TableConfig,
@@ -340,11 +341,28 @@ impl Ctx<'_> {
         )
     }
 
+    /// A value the configuration type's `validate` refused, as `shown: what is wrong` (the
+    /// value as written, and the parameter's name where the message needs it), at `key`.
+    fn range_err(&self, span: Range<usize>, key: &str, shown: &str, e: Error) -> Error {
+        let message = match &e {
+            Error::BadParameter { message, .. } if shown.is_empty() => message.clone(),
+            // A key of several values: which one is out of range.
+            Error::BadParameter { name, message, .. } if shown.starts_with('[') => {
+                format!("{shown}: {name} {message}")
+            }
+            Error::BadParameter { message, .. } => format!("{shown}: {message}"),
+            other => other.to_string(),
+        };
+        self.err(span, key, message)
+    }
+
     fn toml_error(&self, e: &toml::de::Error) -> Error {
         let message = e.message().trim();
         match e.span() {
             Some(span) => {
-                let key = key_at(self.text, span.start);
+                // The tokens the parser expected, back-quoted in its message.
+                let expected: Vec<&str> = message.split('`').skip(1).step_by(2).collect();
+                let key = key_at(self.text, span.start, &expected);
                 let key = if key.is_empty() { "(top level)" } else { &key };
                 self.err(span, key, message)
             }
@@ -438,40 +456,30 @@ impl Ctx<'_> {
         if let Some(t) = &c.target {
             out.target = self.vec3(t, "camera.target")?;
         }
-        if out.position == out.target {
-            let span = c.target.as_ref().or(c.position.as_ref()).map(|s| s.span());
-            return Err(self.err(
-                span.unwrap_or(0..0),
-                if c.target.is_some() {
-                    "camera.target"
-                } else {
-                    "camera.position"
-                },
-                "camera position and target must differ",
-            ));
+        if let Some(f) = &c.fov {
+            out.fov_deg = *f.get_ref() as f32;
         }
-        if let Some(f) = c.fov {
-            let v = *f.get_ref();
-            if !(v > 0.0 && v < 180.0) {
-                return Err(self.err(
-                    f.span(),
-                    "camera.fov",
-                    format!("{v}: vertical field of view must lie in (0, 180) degrees"),
-                ));
-            }
-            out.fov_deg = v as f32;
+        if let Err(e) = out.camera().validate() {
+            // The fov's own range, else the eye and target: blame the key given last.
+            let (key, span, shown) = match (&e, &c.fov, &c.target, &c.position) {
+                (Error::BadParameter { name, .. }, Some(f), _, _) if name == "fov" => {
+                    ("camera.fov", Some(f.span()), f.get_ref().to_string())
+                }
+                (_, _, Some(t), _) => ("camera.target", Some(t.span()), String::new()),
+                (_, _, None, p) => (
+                    "camera.position",
+                    p.as_ref().map(|p| p.span()),
+                    String::new(),
+                ),
+            };
+            return Err(self.range_err(span.unwrap_or(0..0), key, &shown, e));
         }
         if let Some(s) = c.size {
             let [w, h] = *s.get_ref();
-            let side = 1..=MAX_IMAGE_SIDE as i64;
-            if !(side.contains(&w) && side.contains(&h)) {
-                return Err(self.err(
-                    s.span(),
-                    "camera.size",
-                    format!("[{w}, {h}]: width and height must lie in 1..={MAX_IMAGE_SIDE}"),
-                ));
-            }
-            (out.width, out.height) = (w as u32, h as u32);
+            let side = |v: i64| u32::try_from(v).unwrap_or(0);
+            validate_image_size(side(w), side(h))
+                .map_err(|e| self.range_err(s.span(), "camera.size", &format!("[{w}, {h}]"), e))?;
+            (out.width, out.height) = (side(w), side(h));
         }
         Ok(out)
     }
@@ -493,7 +501,7 @@ impl Ctx<'_> {
                     .as_ref()
                     .map(|f| f.span())
                     .or(o.effects.as_ref().map(|e| e.span()))
-                    .or_else(|| nth_array_table(self.text, "object", i))
+                    .or_else(|| start_of(self.text, &key))
                     .unwrap_or(0..0);
                 return Err(self.err(
                     span,
@@ -665,40 +673,25 @@ impl Ctx<'_> {
         let mut out = QualitySpec::default();
         if let Some(l) = q.lobes {
             let v = *l.get_ref();
-            if !(1..=MAX_LOBES as i64).contains(&v) {
-                return Err(self.err(
-                    l.span(),
-                    "quality.lobes",
-                    format!("{v}: lobe count must lie in 1..={MAX_LOBES}"),
-                ));
-            }
-            out.lobes = v as usize;
+            out.lobes = usize::try_from(v).unwrap_or(0);
+            out.fit_config()
+                .validate()
+                .map_err(|e| self.range_err(l.span(), "quality.lobes", &v.to_string(), e))?;
         }
         if let Some(n) = q.intervals {
             let v = *n.get_ref();
-            if !(1..=MAX_INTERVALS as i64).contains(&v) {
-                return Err(self.err(
-                    n.span(),
-                    "quality.intervals",
-                    format!("{v}: interval count must lie in 1..={MAX_INTERVALS}"),
-                ));
-            }
-            out.intervals = v as u32;
+            out.intervals = u32::try_from(v).unwrap_or(0);
+            out.shade_config(Effects::ALL)
+                .validate()
+                .map_err(|e| self.range_err(n.span(), "quality.intervals", &v.to_string(), e))?;
         }
         if let Some(t) = q.table_size {
             let [a, b] = *t.get_ref();
-            if !((2..=4096).contains(&a) && (2..=4096).contains(&b)) {
-                return Err(self.err(
-                    t.span(),
-                    "quality.table_size",
-                    format!("[{a}, {b}]: lambda and u samples must lie in 2..=4096"),
-                ));
-            }
-            out.table.lambda_samples = a as u32;
-            out.table.u_samples = b as u32;
-            out.table
-                .validate()
-                .map_err(|e| self.err(t.span(), "quality.table_size", e))?;
+            out.table.lambda_samples = u32::try_from(a).unwrap_or(0);
+            out.table.u_samples = u32::try_from(b).unwrap_or(0);
+            out.table.validate().map_err(|e| {
+                self.range_err(t.span(), "quality.table_size", &format!("[{a}, {b}]"), e)
+            })?;
         }
         if let Some(m) = q.lambda_phi {
             out.lambda_phi = match m.get_ref().as_str() {
@@ -715,211 +708,6 @@ impl Ctx<'_> {
         }
         Ok(out)
     }
-}
-
-/// 1-based line of byte `offset` in `text`.
-fn line_of(text: &str, offset: usize) -> usize {
-    let offset = offset.min(text.len());
-    text.as_bytes()[..offset]
-        .iter()
-        .filter(|b| **b == b'\n')
-        .count()
-        + 1
-}
-
-/// The span of the header of the `n`-th (from 0) `[[name]]` in `text`.
-fn nth_array_table(text: &str, name: &str, n: usize) -> Option<Range<usize>> {
-    let mut offset = 0;
-    let mut count = 0;
-    for line in text.split_inclusive('\n') {
-        let t = line.trim();
-        if let Some(inner) = t.strip_prefix("[[").and_then(|t| t.split("]]").next()) {
-            if inner.trim() == name {
-                if count == n {
-                    return Some(offset..offset + line.len());
-                }
-                count += 1;
-            }
-        }
-        offset += line.len();
-    }
-    None
-}
-
-/// The dotted key path (`object[1].fabric.eta`) of the key or value at byte `offset`, read
-/// by a small TOML lexer: table headers, keys, inline tables, arrays, strings, comments.
-fn key_at(text: &str, offset: usize) -> String {
-    enum Frame {
-        Inline(Option<String>),
-        Array(usize),
-    }
-    let b = text.as_bytes();
-    let offset = offset.min(b.len());
-    let mut header = String::new();
-    let mut counts: Vec<(String, usize)> = Vec::new();
-    let mut top_key: Option<String> = None;
-    let mut stack: Vec<Frame> = Vec::new();
-    let mut expect_key = true;
-    let mut pos = 0;
-    let is_key_char = |c: u8| c.is_ascii_alphanumeric() || matches!(c, b'_' | b'-');
-    // Reads a (dotted, possibly quoted) key at `pos`; returns it and the position after it.
-    let read_key = |mut p: usize| -> (String, usize) {
-        let mut parts = Vec::new();
-        loop {
-            while p < b.len() && (b[p] == b' ' || b[p] == b'\t') {
-                p += 1;
-            }
-            if p >= b.len() {
-                break;
-            }
-            if b[p] == b'"' || b[p] == b'\'' {
-                let q = b[p];
-                let start = p + 1;
-                p += 1;
-                while p < b.len() && b[p] != q && b[p] != b'\n' {
-                    p += if b[p] == b'\\' && q == b'"' { 2 } else { 1 };
-                }
-                parts.push(text[start..p.min(b.len())].to_string());
-                p += 1;
-            } else {
-                let start = p;
-                while p < b.len() && is_key_char(b[p]) {
-                    p += 1;
-                }
-                if p == start {
-                    break;
-                }
-                parts.push(text[start..p].to_string());
-            }
-            while p < b.len() && (b[p] == b' ' || b[p] == b'\t') {
-                p += 1;
-            }
-            if p < b.len() && b[p] == b'.' {
-                p += 1;
-            } else {
-                break;
-            }
-        }
-        (parts.join("."), p.min(b.len()))
-    };
-    while pos < b.len() {
-        let c = b[pos];
-        if pos >= offset && !(expect_key && (is_key_char(c) || c == b'"' || c == b'\'')) {
-            break;
-        }
-        match c {
-            b' ' | b'\t' | b'\r' => pos += 1,
-            b'\n' => {
-                if stack.is_empty() {
-                    expect_key = true;
-                }
-                pos += 1;
-            }
-            b'#' => {
-                while pos < b.len() && b[pos] != b'\n' {
-                    pos += 1;
-                }
-            }
-            b'[' if expect_key && stack.is_empty() => {
-                let double = b.get(pos + 1) == Some(&b'[');
-                let (name, p) = read_key(pos + if double { 2 } else { 1 });
-                header = if double {
-                    let n = match counts.iter_mut().find(|(k, _)| *k == name) {
-                        Some((_, n)) => {
-                            *n += 1;
-                            *n
-                        }
-                        None => {
-                            counts.push((name.clone(), 0));
-                            0
-                        }
-                    };
-                    format!("{name}[{n}]")
-                } else {
-                    name
-                };
-                top_key = None;
-                pos = p;
-                while pos < b.len() && b[pos] != b'\n' && b[pos] != b'#' {
-                    pos += 1;
-                }
-            }
-            _ if expect_key && (is_key_char(c) || c == b'"' || c == b'\'') => {
-                let (key, p) = read_key(pos);
-                match stack.last_mut() {
-                    Some(Frame::Inline(k)) => *k = Some(key),
-                    _ => top_key = Some(key),
-                }
-                expect_key = false;
-                pos = p;
-                if pos < b.len() && b[pos] == b'=' {
-                    pos += 1;
-                }
-            }
-            b'"' | b'\'' => {
-                let triple = b[pos..].starts_with(if c == b'"' { b"\"\"\"" } else { b"'''" });
-                if triple {
-                    let close: &[u8] = if c == b'"' { b"\"\"\"" } else { b"'''" };
-                    pos += 3;
-                    while pos < b.len() && !b[pos..].starts_with(close) {
-                        pos += if b[pos] == b'\\' && c == b'"' { 2 } else { 1 };
-                    }
-                    pos += 3;
-                } else {
-                    pos += 1;
-                    while pos < b.len() && b[pos] != c && b[pos] != b'\n' {
-                        pos += if b[pos] == b'\\' && c == b'"' { 2 } else { 1 };
-                    }
-                    pos += 1;
-                }
-            }
-            b'[' => {
-                stack.push(Frame::Array(0));
-                pos += 1;
-            }
-            b'{' => {
-                stack.push(Frame::Inline(None));
-                expect_key = true;
-                pos += 1;
-            }
-            b']' | b'}' => {
-                stack.pop();
-                expect_key = false;
-                pos += 1;
-            }
-            b',' => {
-                match stack.last_mut() {
-                    Some(Frame::Array(i)) => *i += 1,
-                    Some(Frame::Inline(k)) => {
-                        *k = None;
-                        expect_key = true;
-                    }
-                    None => {}
-                }
-                pos += 1;
-            }
-            _ => pos += 1,
-        }
-    }
-    let mut parts: Vec<String> = Vec::new();
-    if !header.is_empty() {
-        parts.push(header);
-    }
-    if let Some(k) = top_key {
-        parts.push(k);
-    }
-    for f in stack {
-        match f {
-            Frame::Inline(Some(k)) => parts.push(k),
-            Frame::Inline(None) => {}
-            Frame::Array(i) => {
-                if let Some(last) = parts.last_mut() {
-                    last.push_str(&format!("[{i}]"));
-                }
-            }
-        }
-    }
-    parts.join(".")
 }
 
 #[cfg(test)]
@@ -1264,15 +1052,6 @@ mod tests {
             Error::file_at("a.toml", 2, "camera.fov", "too wide").to_string(),
             "a.toml:2: camera.fov: too wide"
         );
-    }
-
-    #[test]
-    fn key_paths() {
-        let t = "a = 1\n[t]\n\"q k\" = { x = [1, { y = 2 }] }\n[[o]]\n[[o]]\nz.w = 3\n";
-        assert_eq!(key_at(t, t.find("a =").unwrap()), "a");
-        assert_eq!(key_at(t, t.find("2 }").unwrap()), "t.q k.x[1].y");
-        assert_eq!(key_at(t, t.find("[1,").unwrap()), "t.q k.x");
-        assert_eq!(key_at(t, t.find("3\n").unwrap()), "o[1].z.w");
     }
 
     #[test]

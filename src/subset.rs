@@ -5,7 +5,8 @@
 //! pixels.
 
 use crate::layouts::GpuGBufferTexel;
-use crate::render::{GBufferInput, RenderSettings};
+use crate::passes::gbuffer::GBufferInput;
+use crate::render::RenderSettings;
 
 /// Pixels the sweep takes its errors on, by default.
 pub const DEFAULT_ERROR_PIXELS: usize = 2048;

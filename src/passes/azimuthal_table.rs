@@ -12,7 +12,8 @@ use std::sync::Arc;
 use ash::vk;
 
 use super::{groups, spirv, workgroup_2d_constants, WORKGROUP_2D};
-use crate::error::{Error, Result};
+use crate::config::TableConfig;
+use crate::error::Result;
 use crate::gpu::image::Addressing;
 use crate::gpu::pipeline::Resource;
 use crate::gpu::{Binding, ComputePipeline, Context, Image, Timestamps};
@@ -24,77 +25,6 @@ pub const TABLE_LAYERS: u32 = 3;
 pub const TABLE_MAX_POWER: u32 = 10;
 /// Simpson panels per piece of each texel's integral (f32 accuracy ~1e-6 at 256).
 pub const TABLE_PANELS: u32 = 256;
-
-/// Size and range of the table.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct TableConfig {
-    /// Samples of lambda_phi (texture width).
-    pub lambda_samples: u32,
-    /// Samples of u in [0, pi] (texture height).
-    pub u_samples: u32,
-    /// Smallest tabulated lambda_phi (below it N_p is within ~lambda of its lambda = 0 limit).
-    pub lambda_min: f32,
-    /// Largest tabulated lambda_phi (above it N_p is within ~1/lambda of |cos(u/2)|^p).
-    pub lambda_max: f32,
-}
-
-impl Default for TableConfig {
-    /// The paper's 128 x 64 table over lambda in [1e-4, 1e4].
-    fn default() -> Self {
-        TableConfig {
-            lambda_samples: 128,
-            u_samples: 64,
-            lambda_min: 1e-4,
-            lambda_max: 1e4,
-        }
-    }
-}
-
-impl TableConfig {
-    /// Checks the sizes and range.
-    pub fn validate(&self) -> Result<()> {
-        for (name, v) in [
-            ("table lambda samples", self.lambda_samples),
-            ("table u samples", self.u_samples),
-        ] {
-            if !(2..=4096).contains(&v) {
-                return Err(Error::param(name, v, "must lie in 2..=4096"));
-            }
-        }
-        if !(self.lambda_min > 0.0
-            && self.lambda_max > self.lambda_min
-            && self.lambda_max.is_finite())
-        {
-            return Err(Error::param(
-                "table lambda range",
-                format!("[{}, {}]", self.lambda_min, self.lambda_max),
-                "need 0 < lambda_min < lambda_max < inf",
-            ));
-        }
-        Ok(())
-    }
-
-    /// `[ln lambda_min, ln lambda_max, width, height]` as the shaders take it.
-    pub fn shader_range(&self) -> [f32; 4] {
-        [
-            self.lambda_min.ln(),
-            self.lambda_max.ln(),
-            self.lambda_samples as f32,
-            self.u_samples as f32,
-        ]
-    }
-
-    /// lambda of sample `k`.
-    pub fn lambda_at(&self, k: u32) -> f64 {
-        let (a, b) = ((self.lambda_min as f64).ln(), (self.lambda_max as f64).ln());
-        (a + k as f64 * (b - a) / (self.lambda_samples - 1) as f64).exp()
-    }
-
-    /// u of sample `i`.
-    pub fn u_at(&self, i: u32) -> f64 {
-        std::f64::consts::PI * i as f64 / (self.u_samples - 1) as f64
-    }
-}
 
 /// The table texture and the pipeline that fills it.
 pub struct AzimuthalTable {

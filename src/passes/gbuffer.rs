@@ -16,93 +16,57 @@ use crate::gpu::{Binding, Buffer, ComputePipeline, Context, Timestamps};
 use crate::layouts::{GBufferParams, GpuGBufferTexel};
 use crate::mesh::Mesh;
 
-/// A built-in shape.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Shape {
-    /// Unit sphere at the origin, tangent along the meridians.
-    Sphere,
-    /// A hanging cloth with vertical folds, tangent along the warp (across the folds).
-    Drape,
-}
+use crate::config::{Camera, Shape};
 
-impl Shape {
-    fn id(self) -> u32 {
-        match self {
-            Shape::Sphere => 0,
-            Shape::Drape => 1,
-        }
+/// The shape's id in `glsl/gbuffer.comp` (`dims.z`).
+fn shape_id(shape: Shape) -> u32 {
+    match shape {
+        Shape::Sphere => 0,
+        Shape::Drape => 1,
     }
 }
 
-/// A pinhole camera.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Camera {
-    /// Eye position.
-    pub eye: Vec3,
-    /// Point looked at.
-    pub target: Vec3,
-    /// Vertical field of view, degrees.
-    pub fov_y_deg: f32,
-}
-
-impl Camera {
-    /// The default view of a shape.
-    pub fn default_for(shape: Shape) -> Self {
-        match shape {
-            Shape::Sphere => Camera {
-                eye: Vec3::new(0.0, 0.0, 3.2),
-                target: Vec3::ZERO,
-                fov_y_deg: 40.0,
-            },
-            Shape::Drape => Camera {
-                eye: Vec3::new(0.6, 0.3, 3.4),
-                target: Vec3::new(0.0, -0.05, 0.0),
-                fov_y_deg: 40.0,
-            },
-        }
-    }
-
-    /// The pass parameters of this camera for a `width` x `height` image; `dims.z` = `id`.
-    pub(crate) fn params(&self, id: u32, width: u32, height: u32) -> Result<GBufferParams> {
-        let forward = (self.target - self.eye).normalize_or_zero();
-        if forward == Vec3::ZERO || !(self.fov_y_deg > 0.0 && self.fov_y_deg < 180.0) {
-            return Err(Error::param(
-                "camera",
-                format!("{self:?}"),
-                "eye must differ from target and fov lie in (0, 180) degrees",
-            ));
-        }
-        let world_up = if forward.y.abs() > 0.999 {
-            Vec3::Z
-        } else {
-            Vec3::Y
-        };
-        let right = forward.cross(world_up).normalize();
-        let up = right.cross(forward);
-        let tan_half = (self.fov_y_deg.to_radians() * 0.5).tan();
-        Ok(GBufferParams {
-            eye_tan: [self.eye.x, self.eye.y, self.eye.z, tan_half],
-            forward_aspect: [
-                forward.x,
-                forward.y,
-                forward.z,
-                width as f32 / height as f32,
-            ],
-            right: [right.x, right.y, right.z, 0.0],
-            up: [up.x, up.y, up.z, 0.0],
-            dims: [width, height, id, 0],
-        })
-    }
+/// The pass parameters of `camera` for a `width` x `height` image; `dims.z` = `id`.
+pub(crate) fn camera_params(
+    camera: &Camera,
+    id: u32,
+    width: u32,
+    height: u32,
+) -> Result<GBufferParams> {
+    camera.validate()?;
+    let forward = (camera.target - camera.eye).normalize();
+    let world_up = if forward.y.abs() > 0.999 {
+        Vec3::Z
+    } else {
+        Vec3::Y
+    };
+    let right = forward.cross(world_up).normalize();
+    let up = right.cross(forward);
+    let tan_half = (camera.fov_y_deg.to_radians() * 0.5).tan();
+    let eye = camera.eye;
+    Ok(GBufferParams {
+        eye_tan: [eye.x, eye.y, eye.z, tan_half],
+        forward_aspect: [
+            forward.x,
+            forward.y,
+            forward.z,
+            width as f32 / height as f32,
+        ],
+        right: [right.x, right.y, right.z, 0.0],
+        up: [up.x, up.y, up.z, 0.0],
+        dims: [width, height, id, 0],
+    })
 }
 
 /// Where the G-buffer comes from.
-pub enum GBufferSource<'a> {
-    /// Generated on the GPU.
+#[derive(Clone, Debug)]
+pub enum GBufferInput {
+    /// A built-in shape seen by a camera, generated on the GPU.
     Shape(Shape, Camera),
-    /// Given texels, row-major, row 0 at the top.
-    Texels(&'a [GpuGBufferTexel]),
-    /// A mesh rasterised on the GPU (world space).
-    Mesh(&'a Mesh, Camera),
+    /// Texels given by the user (row-major, row 0 at the top).
+    Texels(Vec<GpuGBufferTexel>),
+    /// A mesh (world space) seen by a camera, rasterised on the GPU.
+    Mesh(Mesh, Camera),
 }
 
 /// How the texels are generated.
@@ -125,7 +89,7 @@ pub struct GBufferPass {
 
 impl GBufferPass {
     /// Prepares the G-buffer of a `width` x `height` image.
-    pub fn new(ctx: &Arc<Context>, width: u32, height: u32, source: GBufferSource) -> Result<Self> {
+    pub fn new(ctx: &Arc<Context>, width: u32, height: u32, source: &GBufferInput) -> Result<Self> {
         let n = width as u64 * height as u64;
         let size = n * std::mem::size_of::<GpuGBufferTexel>() as u64;
         let mut buffer = Buffer::new(
@@ -136,7 +100,7 @@ impl GBufferPass {
             MemoryLocation::CpuToGpu,
         )?;
         let generate = match source {
-            GBufferSource::Texels(texels) => {
+            GBufferInput::Texels(texels) => {
                 if texels.len() as u64 != n {
                     return Err(Error::param(
                         "gbuffer",
@@ -144,15 +108,15 @@ impl GBufferPass {
                         format!("expected {width}x{height} = {n} texels"),
                     ));
                 }
-                buffer.write(bytemuck::cast_slice(texels))?;
+                buffer.write(bytemuck::cast_slice(texels.as_slice()))?;
                 Generator::Given
             }
-            GBufferSource::Mesh(mesh, camera) => {
-                let params = camera.params(0, width, height)?;
+            GBufferInput::Mesh(mesh, camera) => {
+                let params = camera_params(camera, 0, width, height)?;
                 Generator::Mesh(Box::new(RasterPass::new(ctx, mesh, params, &buffer)?))
             }
-            GBufferSource::Shape(shape, camera) => {
-                let params = camera.params(shape.id(), width, height)?;
+            GBufferInput::Shape(shape, camera) => {
+                let params = camera_params(camera, shape_id(*shape), width, height)?;
                 let p = ComputePipeline::new(
                     ctx,
                     "gbuffer",

@@ -29,21 +29,18 @@ use ash::vk;
 use gpu_allocator::MemoryLocation;
 
 use super::{groups, spirv, MAX_LOOP_ITERATIONS, WORKGROUP_1D};
+use crate::config::FitConfig;
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
 use crate::gpu::pipeline::{compute_barrier, Resource};
 use crate::gpu::{Binding, Buffer, ComputePipeline, Context, Image, Timestamps};
 use crate::layouts::{FitLevel, FitLobeState, FitParams, FitTexel, GpuLobe};
-use crate::sg::{validate_lobe_count, Lobe, MAX_LOBES};
+use crate::sg::{Lobe, MAX_LOBES};
 
 /// Projected Gauss–Seidel sweeps of the final amplitude solve, split over as many
 /// dispatches as [`MAX_LOOP_ITERATIONS`] requires (a sweep over J lobes runs J (J + 1) loop
 /// iterations).
 pub const NNLS_SWEEPS: u32 = 400;
-
-/// Widest fit grid: the Gram kernel loops over every grid texel in one invocation, which
-/// must stay within [`MAX_LOOP_ITERATIONS`] (256 x 128 = 32768 texels).
-pub const MAX_GRID_WIDTH: u32 = 256;
 
 /// The matching pursuit stops adding lobes when the best one would lower the squared error
 /// by less than this fraction of the prefiltered map's squared norm.
@@ -55,49 +52,9 @@ pub const LEVEL_RATIO: f32 = 2.0;
 /// Narrowest candidate grid (8 x 4 texels of 22.5 degrees).
 pub const MIN_CANDIDATE_WIDTH: u32 = 8;
 
-/// Accepted prefilter sharpness.
-pub const PREFILTER_RANGE: std::ops::RangeInclusive<f32> = 1.0..=1000.0;
-
 /// NNLS sweeps per dispatch for `lobes` lobes.
 pub fn nnls_sweeps_per_dispatch(lobes: u32) -> u32 {
     (MAX_LOOP_ITERATIONS / (lobes * (lobes + 1) + 1)).clamp(1, NNLS_SWEEPS)
-}
-
-/// Settings of the fit.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct FitConfig {
-    /// Lobe count J (1..=64).
-    pub lobes: usize,
-    /// Largest fit-grid width (the height is half); smaller maps are fitted at their size.
-    pub grid_width: u32,
-    /// Adam steps.
-    pub steps: u32,
-    /// Learning rate of ln lambda and ln mu.
-    pub learning_rate: f32,
-    /// Learning rate of the axis.
-    pub axis_learning_rate: f32,
-    /// Sharpness bounds.
-    pub lambda_min: f32,
-    /// Sharpness bounds.
-    pub lambda_max: f32,
-    /// Sharpness kappa of the vMF prefilter the map and the lobes are compared through
-    /// (lowered to what the fit grid resolves: at most `(grid height / pi)^2`).
-    pub prefilter: f32,
-}
-
-impl Default for FitConfig {
-    fn default() -> Self {
-        FitConfig {
-            lobes: 10,
-            grid_width: 64,
-            steps: 150,
-            learning_rate: 0.1,
-            axis_learning_rate: 0.02,
-            lambda_min: 1e-3,
-            lambda_max: 1e4,
-            prefilter: 50.0,
-        }
-    }
 }
 
 /// Whether `env` halves exactly down to at most `grid_width` columns (else the host must
@@ -120,60 +77,6 @@ pub struct FitResult {
     /// solid-angle weighted.
     pub relative_error: f64,
 }
-
-impl FitConfig {
-    /// Checks every setting's range, naming the first one outside it.
-    pub fn validate(&self) -> Result<()> {
-        validate_lobe_count(self.lobes)?;
-        if !(2..=MAX_GRID_WIDTH).contains(&self.grid_width) {
-            return Err(Error::param(
-                "fit grid",
-                self.grid_width,
-                format!("must lie in 2..={MAX_GRID_WIDTH}"),
-            ));
-        }
-        if self.steps > MAX_STEPS {
-            return Err(Error::param(
-                "fit steps",
-                self.steps,
-                format!("must lie in 0..={MAX_STEPS}"),
-            ));
-        }
-        for (name, v) in [
-            ("fit learning rate", self.learning_rate),
-            ("fit axis learning rate", self.axis_learning_rate),
-        ] {
-            if !(v.is_finite() && v > 0.0 && v <= 1.0) {
-                return Err(Error::param(name, v, "must lie in (0, 1]"));
-            }
-        }
-        if !(self.lambda_min > 0.0
-            && self.lambda_max > self.lambda_min
-            && self.lambda_max.is_finite())
-        {
-            return Err(Error::param(
-                "fit sharpness range",
-                format!("[{}, {}]", self.lambda_min, self.lambda_max),
-                "need 0 < lambda_min < lambda_max < inf",
-            ));
-        }
-        if !PREFILTER_RANGE.contains(&self.prefilter) {
-            return Err(Error::param(
-                "fit prefilter",
-                self.prefilter,
-                format!(
-                    "must lie in {}..={}",
-                    PREFILTER_RANGE.start(),
-                    PREFILTER_RANGE.end()
-                ),
-            ));
-        }
-        Ok(())
-    }
-}
-
-/// Most optimiser steps accepted.
-pub const MAX_STEPS: u32 = 10_000;
 
 /// The fit's kernels: the `KERNEL` specialization constant of `glsl/sg_fit.comp`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -5,8 +5,8 @@
 use crate::common;
 
 use sgcloth::bench::{effects_timings, fit_timings, frame_timings};
+use sgcloth::config::FitConfig;
 use sgcloth::envmap::EnvMap;
-use sgcloth::passes::sg_fit::FitConfig;
 use sgcloth::render::FrameMode;
 
 fn sky() -> EnvMap {

@@ -8,14 +8,12 @@ use crate::common;
 use std::path::PathBuf;
 
 use sgcloth::accuracy::compare;
+use sgcloth::config::{Camera, FitConfig, ShadeConfig, Shape, TableConfig};
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
-use sgcloth::passes::azimuthal_table::TableConfig;
-use sgcloth::passes::gbuffer::{Camera, Shape};
+use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::passes::reference::ReferenceSource;
-use sgcloth::passes::sg_fit::FitConfig;
-use sgcloth::passes::shade::ShadeConfig;
-use sgcloth::render::{render, render_reference, GBufferInput, LobeSource, RenderSettings};
+use sgcloth::render::{render, render_reference, LobeSource, RenderSettings};
 
 fn sphere(size: u32, fabric: Fabric, lobes: LobeSource, intervals: u32) -> RenderSettings {
     RenderSettings {

@@ -6,13 +6,11 @@
 
 use crate::common;
 
+use sgcloth::config::{Camera, Effects, FitConfig, ShadeConfig, Shape, TableConfig};
 use sgcloth::envmap::{self, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
-use sgcloth::passes::azimuthal_table::TableConfig;
-use sgcloth::passes::gbuffer::{Camera, Shape};
-use sgcloth::passes::sg_fit::FitConfig;
-use sgcloth::passes::shade::{Effects, ShadeConfig};
-use sgcloth::render::{fit, render, GBufferInput, LobeSource, RenderSettings};
+use sgcloth::passes::gbuffer::GBufferInput;
+use sgcloth::render::{fit, render, LobeSource, RenderSettings};
 use sgcloth::sg::Lobe;
 
 /// The sphere at 32 x 32 under `lobes` (fitted once per test: the fit is deterministic, and

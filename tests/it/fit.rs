@@ -5,8 +5,8 @@ use crate::common;
 
 use std::f64::consts::PI;
 
+use sgcloth::config::FitConfig;
 use sgcloth::envmap::EnvMap;
-use sgcloth::passes::sg_fit::FitConfig;
 use sgcloth::render::fit;
 
 /// A sky gradient with a one-texel sun of radiance 1e5 at texel (sun_i, sun_j).

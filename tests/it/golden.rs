@@ -18,11 +18,12 @@ use crate::common;
 use std::path::PathBuf;
 
 use sgcloth::compare::{compare, write_diff, Image, Limit, Metric, Options, Space};
+use sgcloth::config::{Camera, Shape};
 use sgcloth::envmap::{self, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
 use sgcloth::output::write_exr_rgba;
-use sgcloth::passes::gbuffer::{Camera, Shape};
-use sgcloth::render::{render, GBufferInput, LobeSource, RenderSettings};
+use sgcloth::passes::gbuffer::GBufferInput;
+use sgcloth::render::{render, LobeSource, RenderSettings};
 
 #[test]
 fn sphere_linen_matches_golden() {

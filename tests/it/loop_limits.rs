@@ -7,20 +7,18 @@ use crate::common;
 
 use std::path::PathBuf;
 
+use sgcloth::config::{FitConfig, ShadeConfig, TableConfig, MAX_GRID_WIDTH, MAX_INTERVALS};
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
 use sgcloth::layouts::GpuGBufferTexel;
-use sgcloth::passes::azimuthal_table::TableConfig;
+use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::passes::monte_carlo::Sampling;
 use sgcloth::passes::reference::ReferenceSource;
-use sgcloth::passes::sg_fit::{FitConfig, MAX_GRID_WIDTH};
-use sgcloth::passes::shade::{ShadeConfig, MAX_INTERVALS};
 use sgcloth::reference::integrate::{brute_force_env_terms, EnvDirections};
 use sgcloth::reference::model::FibreFrame;
 use sgcloth::reference::prefilter::{blurred_lobe, PrefilteredGrid};
 use sgcloth::render::{
-    render, render_monte_carlo, render_reference, GBufferInput, LobeSource, RenderSettings,
-    StandaloneFit,
+    render, render_monte_carlo, render_reference, LobeSource, RenderSettings, StandaloneFit,
 };
 use sgcloth::sg::{Lobe, MAX_LOBES};
 

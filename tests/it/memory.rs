@@ -5,13 +5,11 @@ use crate::common;
 
 use std::path::PathBuf;
 
+use sgcloth::config::{Camera, FitConfig, ShadeConfig, Shape, TableConfig};
 use sgcloth::envmap::{self, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
-use sgcloth::passes::azimuthal_table::TableConfig;
-use sgcloth::passes::gbuffer::{Camera, Shape};
-use sgcloth::passes::sg_fit::FitConfig;
-use sgcloth::passes::shade::ShadeConfig;
-use sgcloth::render::{render, GBufferInput, LobeSource, RenderSettings};
+use sgcloth::passes::gbuffer::GBufferInput;
+use sgcloth::render::{render, LobeSource, RenderSettings};
 
 #[test]
 fn a_1024_square_frame_needs_under_256_mib() {

@@ -7,16 +7,15 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use glam::Vec3;
+use sgcloth::config::{Camera, ShadeConfig, TableConfig};
 use sgcloth::envmap::{self, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
 use sgcloth::gpu::pipeline::compute_barrier;
 use sgcloth::gpu::{Context, Timestamps};
 use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::mesh::{self, Mesh};
-use sgcloth::passes::azimuthal_table::TableConfig;
-use sgcloth::passes::gbuffer::{Camera, GBufferPass, GBufferSource};
-use sgcloth::passes::shade::ShadeConfig;
-use sgcloth::render::{render, GBufferInput, LobeSource, RenderSettings};
+use sgcloth::passes::gbuffer::{GBufferInput, GBufferPass};
+use sgcloth::render::{render, LobeSource, RenderSettings};
 use sgcloth::sg::Lobe;
 
 fn root() -> PathBuf {
@@ -84,7 +83,8 @@ fn raster(
     w: u32,
     h: u32,
 ) -> (Vec<GpuGBufferTexel>, f64) {
-    let pass = GBufferPass::new(ctx, w, h, GBufferSource::Mesh(mesh, camera)).expect("pass");
+    let pass =
+        GBufferPass::new(ctx, w, h, &GBufferInput::Mesh(mesh.clone(), camera)).expect("pass");
     assert!(pass.is_shape());
     let mut ts = Timestamps::new(ctx, 1).expect("timestamps");
     ctx.submit_and_wait(|cmd| {
@@ -317,7 +317,7 @@ fn bundled_drape_loads_and_renders_finite() {
             "{t:?}"
         );
     }
-    let camera = Camera::default_for(sgcloth::passes::gbuffer::Shape::Drape);
+    let camera = Camera::default_for(sgcloth::config::Shape::Drape);
     let (texels, ms) = common::with_gpu(|ctx| raster(ctx, &m, camera, 512, 512));
     eprintln!("raster of drape.obj at 512x512: {ms:.2} ms (GPU timestamps)");
     let covered = texels

@@ -8,18 +8,15 @@ use common::{random_unit, unit};
 
 use std::path::PathBuf;
 
+use sgcloth::config::{Camera, FitConfig, ShadeConfig, Shape, TableConfig};
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
 use sgcloth::layouts::GpuGBufferTexel;
-use sgcloth::passes::azimuthal_table::TableConfig;
-use sgcloth::passes::gbuffer::{Camera, Shape};
+use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::passes::monte_carlo::{MonteCarloPass, Sampling};
 use sgcloth::passes::reference::ReferenceSource;
-use sgcloth::passes::sg_fit::FitConfig;
-use sgcloth::passes::shade::ShadeConfig;
 use sgcloth::render::{
-    gbuffer_pass, render_monte_carlo, render_reference, run_gbuffer, GBufferInput, LobeSource,
-    RenderSettings,
+    gbuffer_pass, render_monte_carlo, render_reference, run_gbuffer, LobeSource, RenderSettings,
 };
 
 fn sunrise(width: u32) -> EnvMap {

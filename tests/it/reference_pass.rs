@@ -13,10 +13,11 @@ use rand::SeedableRng;
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
 use sgcloth::layouts::GpuGBufferTexel;
+use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::passes::reference::ReferenceSource;
 use sgcloth::reference::integrate::{brute_force_env_terms, EnvDirections};
 use sgcloth::reference::model::FibreFrame;
-use sgcloth::render::{render_reference, GBufferInput, LobeSource, RenderSettings};
+use sgcloth::render::{render_reference, LobeSource, RenderSettings};
 use sgcloth::sg::Lobe;
 
 /// Random points, f32-exact so the GPU and the f64 reference see the same vectors.

@@ -6,15 +6,14 @@ use crate::common;
 
 use std::path::PathBuf;
 
+use sgcloth::config::{FitConfig, ShadeConfig, TableConfig};
 use sgcloth::envmap::{self, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
 use sgcloth::layouts::GpuGBufferTexel;
-use sgcloth::passes::azimuthal_table::TableConfig;
-use sgcloth::passes::sg_fit::FitConfig;
-use sgcloth::passes::shade::ShadeConfig;
+use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::reference::integrate::{brute_force_env_terms, EnvDirections};
 use sgcloth::reference::model::FibreFrame;
-use sgcloth::render::{render, GBufferInput, LobeSource, RenderSettings};
+use sgcloth::render::{render, LobeSource, RenderSettings};
 
 fn asset(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -115,7 +114,7 @@ fn render_matches_brute_force_over_the_map() {
 /// A fabric edit re-runs only the shade pass and gives the image a full render gives.
 #[test]
 fn shade_only_frames_match_full_renders() {
-    use sgcloth::passes::gbuffer::{Camera, Shape};
+    use sgcloth::config::{Camera, Shape};
     use sgcloth::render::{FrameMode, Renderer};
     let env = envmap::load(&asset("sunrise.exr"), NonFinitePolicy::Error)
         .expect("map")

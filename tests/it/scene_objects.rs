@@ -9,17 +9,15 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use glam::Vec3;
+use sgcloth::config::{Camera, Effects, FitConfig, ShadeConfig, Shape, TableConfig};
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
 use sgcloth::gpu::pipeline::compute_barrier;
 use sgcloth::gpu::{Context, Timestamps};
 use sgcloth::layouts::GpuGBufferTexel;
-use sgcloth::passes::azimuthal_table::TableConfig;
-use sgcloth::passes::gbuffer::{Camera, GBufferPass, GBufferSource, Shape};
-use sgcloth::passes::sg_fit::FitConfig;
-use sgcloth::passes::shade::{Effects, ShadeConfig};
+use sgcloth::passes::gbuffer::{GBufferInput, GBufferPass};
 use sgcloth::render::{
-    fit, render_scene, FrameMode, GBufferInput, LobeSource, ObjectSettings, Renderer, SceneSettings,
+    fit, render_scene, FrameMode, LobeSource, ObjectSettings, Renderer, SceneSettings,
 };
 use sgcloth::sg::Lobe;
 
@@ -196,7 +194,7 @@ fn shape_gbuffer(
     w: u32,
     h: u32,
 ) -> Vec<GpuGBufferTexel> {
-    let pass = GBufferPass::new(ctx, w, h, GBufferSource::Shape(shape, camera)).expect("pass");
+    let pass = GBufferPass::new(ctx, w, h, &GBufferInput::Shape(shape, camera)).expect("pass");
     let mut ts = Timestamps::new(ctx, 1).expect("timestamps");
     ctx.submit_and_wait(|cmd| {
         ts.reset(cmd);

@@ -8,15 +8,15 @@ use common::{random_unit, unit};
 
 use rand::{Rng, SeedableRng};
 
+use sgcloth::config::{LambdaPhiMode, ShadeConfig, TableConfig};
 use sgcloth::envmap::EnvMap;
 use sgcloth::fabric::Fabric;
 use sgcloth::layouts::GpuGBufferTexel;
-use sgcloth::passes::azimuthal_table::TableConfig;
-use sgcloth::passes::shade::{LambdaPhiMode, ShadeConfig};
+use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::reference::integrate::{sg_lit, Accuracy};
 use sgcloth::reference::model::FibreFrame;
 use sgcloth::reference::sg_closed::{self, LambdaPhi, TableAzimuthal};
-use sgcloth::render::{render, GBufferInput, LobeSource, RenderSettings};
+use sgcloth::render::{render, LobeSource, RenderSettings};
 use sgcloth::sg::Lobe;
 
 /// A direction within `max_deg` of `axis` (either sign).

@@ -14,15 +14,15 @@ use common::{random_unit, unit};
 
 use rand::{Rng, SeedableRng};
 
+use sgcloth::config::{Effects, ShadeConfig, TableConfig};
 use sgcloth::envmap::EnvMap;
 use sgcloth::fabric::Fabric;
 use sgcloth::layouts::GpuGBufferTexel;
-use sgcloth::passes::azimuthal_table::TableConfig;
-use sgcloth::passes::shade::{Effects, ShadeConfig};
+use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::reference::integrate::{sg_lit_terms, Accuracy};
 use sgcloth::reference::model::{self, FibreFrame};
 use sgcloth::reference::sg_closed::{self, LambdaPhi, TableAzimuthal};
-use sgcloth::render::{render, GBufferInput, LobeSource, RenderSettings};
+use sgcloth::render::{render, LobeSource, RenderSettings};
 use sgcloth::sg::Lobe;
 
 const TERM_NAMES: [&str; 3] = ["surface", "volume", "isotropic"];
@@ -620,8 +620,8 @@ fn sphere_points() -> Vec<Point> {
 /// errors are 0.04–0.75%); the black map gives exactly 0.
 #[test]
 fn hostile_environment_maps() {
+    use sgcloth::config::FitConfig;
     use sgcloth::envmap::{load, NonFinitePolicy};
-    use sgcloth::passes::sg_fit::FitConfig;
     use sgcloth::reference::integrate::{brute_force_env_terms, EnvDirections};
     let dir = std::env::temp_dir().join(format!("sgcloth-stability-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
@@ -724,7 +724,7 @@ fn hostile_environment_maps() {
 /// before upload (energy kept), and renders.
 #[test]
 fn largest_map_is_downsampled_and_renders() {
-    use sgcloth::passes::sg_fit::FitConfig;
+    use sgcloth::config::FitConfig;
     let (w, h) = (16384u32, 8192u32);
     let mut env = EnvMap::constant(w, h, [0.0; 3]);
     for j in 0..h {
@@ -748,10 +748,8 @@ fn largest_map_is_downsampled_and_renders() {
                 width: 16,
                 height: 16,
                 gbuffer: GBufferInput::Shape(
-                    sgcloth::passes::gbuffer::Shape::Sphere,
-                    sgcloth::passes::gbuffer::Camera::default_for(
-                        sgcloth::passes::gbuffer::Shape::Sphere,
-                    ),
+                    sgcloth::config::Shape::Sphere,
+                    sgcloth::config::Camera::default_for(sgcloth::config::Shape::Sphere),
                 ),
                 fabric: Fabric::satin_charmeuse(),
                 lobes: LobeSource::Fit(FitConfig::default()),
@@ -776,8 +774,8 @@ fn largest_map_is_downsampled_and_renders() {
 /// non-negative, background exactly 0, a black map exactly 0.
 #[test]
 fn monte_carlo_hard_cases_stay_finite() {
+    use sgcloth::config::FitConfig;
     use sgcloth::passes::monte_carlo::{MonteCarloPass, Sampling};
-    use sgcloth::passes::sg_fit::FitConfig;
     use sgcloth::render::{gbuffer_pass, run_gbuffer};
     let t = unit([0.3, 0.9, -0.2]);
     let n = unit([0.9, -0.3, 0.1]);

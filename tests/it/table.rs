@@ -3,8 +3,9 @@
 
 use crate::common;
 
+use sgcloth::config::TableConfig;
 use sgcloth::gpu::Timestamps;
-use sgcloth::passes::azimuthal_table::{AzimuthalTable, TableConfig, TABLE_MAX_POWER};
+use sgcloth::passes::azimuthal_table::{AzimuthalTable, TABLE_MAX_POWER};
 use sgcloth::reference::azimuthal::n_p;
 
 #[test]

@@ -1,0 +1,420 @@
+//! The settings of a render, each type checking its own ranges: the fit ([`FitConfig`]),
+//! the azimuthal table ([`TableConfig`]), the shade pass ([`ShadeConfig`], [`Effects`],
+//! [`LambdaPhiMode`]), the camera ([`Camera`], [`Shape`]) and the image size.
+//!
+//! These are plain data with public fields, read by the scene parser ([`crate::scene`]), the
+//! command line and the GPU passes alike; nothing here touches Vulkan. Each type's
+//! `validate()` is the one place its ranges are written, and returns
+//! [`Error::BadParameter`] naming the field and its value. The passes call `validate()` in
+//! their constructors (`SgFit::new`, `AzimuthalTable::new`, `ShadePass::new`,
+//! `GBufferPass::new`), so a configuration built by hand is checked before any GPU work;
+//! the scene parser and the command line call it too, to report a bad value against the
+//! file key or flag that gave it.
+
+use glam::Vec3;
+
+use crate::error::{Error, Result};
+use crate::fabric::Fabric;
+
+/// Largest image side accepted (the device's storage-buffer range may allow less).
+pub const MAX_IMAGE_SIDE: u32 = 8192;
+
+/// Checks an image size: each side in 1..=[`MAX_IMAGE_SIDE`].
+pub fn validate_image_size(width: u32, height: u32) -> Result<()> {
+    if width == 0 || height == 0 || width > MAX_IMAGE_SIDE || height > MAX_IMAGE_SIDE {
+        return Err(Error::param(
+            "size",
+            format!("{width}x{height}"),
+            format!("each side must lie in 1..={MAX_IMAGE_SIDE}"),
+        ));
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------
+// The camera.
+
+/// A built-in shape.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Shape {
+    /// Unit sphere at the origin, tangent along the meridians.
+    Sphere,
+    /// A hanging cloth with vertical folds, tangent along the warp (across the folds).
+    Drape,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    /// Eye position.
+    pub eye: Vec3,
+    /// Point looked at.
+    pub target: Vec3,
+    /// Vertical field of view, degrees.
+    pub fov_y_deg: f32,
+}
+
+impl Camera {
+    /// The default view of a shape.
+    pub fn default_for(shape: Shape) -> Self {
+        match shape {
+            Shape::Sphere => Camera {
+                eye: Vec3::new(0.0, 0.0, 3.2),
+                target: Vec3::ZERO,
+                fov_y_deg: 40.0,
+            },
+            Shape::Drape => Camera {
+                eye: Vec3::new(0.6, 0.3, 3.4),
+                target: Vec3::new(0.0, -0.05, 0.0),
+                fov_y_deg: 40.0,
+            },
+        }
+    }
+
+    /// Checks that the eye differs from the target and the field of view lies in (0, 180)
+    /// degrees.
+    pub fn validate(&self) -> Result<()> {
+        let finite = self.eye.is_finite() && self.target.is_finite();
+        if !finite || (self.target - self.eye).normalize_or_zero() == Vec3::ZERO {
+            return Err(Error::param(
+                "camera",
+                format!("{self:?}"),
+                "eye and target must be finite and differ",
+            ));
+        }
+        if !(self.fov_y_deg > 0.0 && self.fov_y_deg < 180.0) {
+            return Err(Error::param(
+                "fov",
+                self.fov_y_deg,
+                "vertical field of view must lie in (0, 180) degrees",
+            ));
+        }
+        Ok(())
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// The fit.
+
+/// Widest fit grid: the Gram kernel loops over every grid texel in one invocation, which
+/// must stay within [`crate::passes::MAX_LOOP_ITERATIONS`] (256 x 128 = 32768 texels).
+pub const MAX_GRID_WIDTH: u32 = 256;
+
+/// Accepted prefilter sharpness.
+pub const PREFILTER_RANGE: std::ops::RangeInclusive<f32> = 1.0..=1000.0;
+
+/// Settings of the fit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FitConfig {
+    /// Lobe count J (1..=64).
+    pub lobes: usize,
+    /// Largest fit-grid width (the height is half); smaller maps are fitted at their size.
+    pub grid_width: u32,
+    /// Adam steps.
+    pub steps: u32,
+    /// Learning rate of ln lambda and ln mu.
+    pub learning_rate: f32,
+    /// Learning rate of the axis.
+    pub axis_learning_rate: f32,
+    /// Sharpness bounds.
+    pub lambda_min: f32,
+    /// Sharpness bounds.
+    pub lambda_max: f32,
+    /// Sharpness kappa of the vMF prefilter the map and the lobes are compared through
+    /// (lowered to what the fit grid resolves: at most `(grid height / pi)^2`).
+    pub prefilter: f32,
+}
+
+impl Default for FitConfig {
+    fn default() -> Self {
+        FitConfig {
+            lobes: 10,
+            grid_width: 64,
+            steps: 150,
+            learning_rate: 0.1,
+            axis_learning_rate: 0.02,
+            lambda_min: 1e-3,
+            lambda_max: 1e4,
+            prefilter: 50.0,
+        }
+    }
+}
+
+impl FitConfig {
+    /// Checks every setting's range, naming the first one outside it.
+    pub fn validate(&self) -> Result<()> {
+        crate::sg::validate_lobe_count(self.lobes)?;
+        if !(2..=MAX_GRID_WIDTH).contains(&self.grid_width) {
+            return Err(Error::param(
+                "fit grid",
+                self.grid_width,
+                format!("must lie in 2..={MAX_GRID_WIDTH}"),
+            ));
+        }
+        if self.steps > MAX_STEPS {
+            return Err(Error::param(
+                "fit steps",
+                self.steps,
+                format!("must lie in 0..={MAX_STEPS}"),
+            ));
+        }
+        for (name, v) in [
+            ("fit learning rate", self.learning_rate),
+            ("fit axis learning rate", self.axis_learning_rate),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v <= 1.0) {
+                return Err(Error::param(name, v, "must lie in (0, 1]"));
+            }
+        }
+        if !(self.lambda_min > 0.0
+            && self.lambda_max > self.lambda_min
+            && self.lambda_max.is_finite())
+        {
+            return Err(Error::param(
+                "fit sharpness range",
+                format!("[{}, {}]", self.lambda_min, self.lambda_max),
+                "need 0 < lambda_min < lambda_max < inf",
+            ));
+        }
+        if !PREFILTER_RANGE.contains(&self.prefilter) {
+            return Err(Error::param(
+                "fit prefilter",
+                self.prefilter,
+                format!(
+                    "must lie in {}..={}",
+                    PREFILTER_RANGE.start(),
+                    PREFILTER_RANGE.end()
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Most optimiser steps accepted.
+pub const MAX_STEPS: u32 = 10_000;
+
+// ---------------------------------------------------------------------------------------
+// The azimuthal table.
+
+/// Size and range of the table.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TableConfig {
+    /// Samples of lambda_phi (texture width).
+    pub lambda_samples: u32,
+    /// Samples of u in [0, pi] (texture height).
+    pub u_samples: u32,
+    /// Smallest tabulated lambda_phi (below it N_p is within ~lambda of its lambda = 0 limit).
+    pub lambda_min: f32,
+    /// Largest tabulated lambda_phi (above it N_p is within ~1/lambda of |cos(u/2)|^p).
+    pub lambda_max: f32,
+}
+
+impl Default for TableConfig {
+    /// The paper's 128 x 64 table over lambda in [1e-4, 1e4].
+    fn default() -> Self {
+        TableConfig {
+            lambda_samples: 128,
+            u_samples: 64,
+            lambda_min: 1e-4,
+            lambda_max: 1e4,
+        }
+    }
+}
+
+impl TableConfig {
+    /// Checks the sizes and range.
+    pub fn validate(&self) -> Result<()> {
+        for (name, v) in [
+            ("table lambda samples", self.lambda_samples),
+            ("table u samples", self.u_samples),
+        ] {
+            if !(2..=4096).contains(&v) {
+                return Err(Error::param(name, v, "must lie in 2..=4096"));
+            }
+        }
+        if !(self.lambda_min > 0.0
+            && self.lambda_max > self.lambda_min
+            && self.lambda_max.is_finite())
+        {
+            return Err(Error::param(
+                "table lambda range",
+                format!("[{}, {}]", self.lambda_min, self.lambda_max),
+                "need 0 < lambda_min < lambda_max < inf",
+            ));
+        }
+        Ok(())
+    }
+
+    /// `[ln lambda_min, ln lambda_max, width, height]` as the shaders take it.
+    pub fn shader_range(&self) -> [f32; 4] {
+        [
+            self.lambda_min.ln(),
+            self.lambda_max.ln(),
+            self.lambda_samples as f32,
+            self.u_samples as f32,
+        ]
+    }
+
+    /// lambda of sample `k`.
+    pub fn lambda_at(&self, k: u32) -> f64 {
+        let (a, b) = ((self.lambda_min as f64).ln(), (self.lambda_max as f64).ln());
+        (a + k as f64 * (b - a) / (self.lambda_samples - 1) as f64).exp()
+    }
+
+    /// u of sample `i`.
+    pub fn u_at(&self, i: u32) -> f64 {
+        std::f64::consts::PI * i as f64 / (self.u_samples - 1) as f64
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// The shade pass.
+
+/// Largest number of quadrature intervals accepted.
+pub const MAX_INTERVALS: u32 = 64;
+
+/// How `lambda_phi`, the azimuthal sharpness of a lobe, is evaluated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum LambdaPhiMode {
+    /// `lambda cos(theta_node) cos(theta_xi)` at every quadrature node (exact factorisation).
+    #[default]
+    PerNode,
+    /// `lambda cos^2(theta_xi)` once per lobe (Xu et al.).
+    Frozen,
+}
+
+/// Which effects of the model are evaluated; each reaches the shader as a specialization
+/// constant, so a disabled effect is compiled out (no ALU, no table fetches).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Effects {
+    /// Surface reflection.
+    pub surface: bool,
+    /// Volume scattering, Gaussian part `(1 - k_d) g(gamma_v)`.
+    pub volume: bool,
+    /// Volume scattering, isotropic part `k_d`.
+    pub isotropic: bool,
+    /// Schlick Fresnel (off: `F_r = F_t = 1`).
+    pub fresnel: bool,
+}
+
+/// Names of the effects on the command line, in order.
+pub const EFFECT_NAMES: [&str; 4] = ["surface", "volume", "kd", "fresnel"];
+
+impl Effects {
+    /// Every effect.
+    pub const ALL: Effects = Effects {
+        surface: true,
+        volume: true,
+        isotropic: true,
+        fresnel: true,
+    };
+
+    /// Parses a comma-separated list of [`EFFECT_NAMES`] (or `all`); unlisted effects are off.
+    pub fn parse(list: &str) -> Result<Effects> {
+        let mut e = Effects {
+            surface: false,
+            volume: false,
+            isotropic: false,
+            fresnel: false,
+        };
+        for name in list.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+            match name {
+                "all" => e = Effects::ALL,
+                "surface" => e.surface = true,
+                "volume" => e.volume = true,
+                "kd" => e.isotropic = true,
+                "fresnel" => e.fresnel = true,
+                other => {
+                    return Err(Error::param(
+                        "effects",
+                        other,
+                        format!("unknown effect; known: all, {}", EFFECT_NAMES.join(", ")),
+                    ))
+                }
+            }
+        }
+        if !(e.surface || e.volume || e.isotropic) {
+            return Err(Error::param(
+                "effects",
+                list,
+                "enable at least one of surface, volume, kd",
+            ));
+        }
+        Ok(e)
+    }
+
+    /// These effects less those the fabric's parameters make zero: the volume's Gaussian part
+    /// when the albedo is 0 or k_d = 1, its isotropic part when the albedo is 0 or k_d = 0.
+    pub fn effective(self, fabric: &Fabric) -> Effects {
+        let dark = fabric.albedo.iter().all(|a| *a == 0.0);
+        Effects {
+            volume: self.volume && !dark && fabric.kd < 1.0,
+            isotropic: self.isotropic && !dark && fabric.kd > 0.0,
+            ..self
+        }
+    }
+
+    /// Highest power p of `cos(phi_d / 2)` the table must hold for these effects.
+    pub fn table_powers(self) -> u32 {
+        match (self.fresnel, self.volume || self.isotropic, self.surface) {
+            (true, true, _) => 10,
+            (true, false, true) => 6,
+            (false, _, true) => 1,
+            _ => 0,
+        }
+    }
+}
+
+impl Default for Effects {
+    fn default() -> Self {
+        Effects::ALL
+    }
+}
+
+/// Settings of the shade pass.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShadeConfig {
+    /// Piecewise-linear quadrature intervals in theta_i (the paper uses 4; views within 30
+    /// degrees of the thread axis get twice as many).
+    pub intervals: u32,
+    /// Azimuthal sharpness mode.
+    pub lambda_phi: LambdaPhiMode,
+    /// Effects evaluated (before [`Effects::effective`]).
+    pub effects: Effects,
+    /// Switch off effects the fabric's parameters make zero ([`Effects::effective`]).
+    pub auto_effects: bool,
+}
+
+impl Default for ShadeConfig {
+    fn default() -> Self {
+        ShadeConfig {
+            intervals: 4,
+            lambda_phi: LambdaPhiMode::PerNode,
+            effects: Effects::ALL,
+            auto_effects: true,
+        }
+    }
+}
+
+impl ShadeConfig {
+    /// The effects a frame with `fabric` evaluates.
+    pub fn effects_for(&self, fabric: &Fabric) -> Effects {
+        if self.auto_effects {
+            self.effects.effective(fabric)
+        } else {
+            self.effects
+        }
+    }
+
+    /// Checks the interval count.
+    pub fn validate(&self) -> Result<()> {
+        if !(1..=MAX_INTERVALS).contains(&self.intervals) {
+            return Err(Error::param(
+                "intervals",
+                self.intervals,
+                format!("must lie in 1..={MAX_INTERVALS}"),
+            ));
+        }
+        Ok(())
+    }
+}
