@@ -1,9 +1,16 @@
-//! The benchmarks behind `sgcloth bench frame`, `bench effects` and `bench fit` (GPU
-//! timestamps, statistics over frames after warm-up); the CLI only prints what they return.
-//! The accuracy sweep beside them is [`crate::accuracy`].
+//! The benchmarks behind `sgcloth bench frame`, `bench effects`, `bench fit` and
+//! `bench accuracy` (GPU timestamps, statistics over frames after warm-up), and their
+//! reports as text: the CLI only prints what they return. The accuracy sweep itself is
+//! [`crate::accuracy`]; this module prepares it from the command line's options and writes
+//! its files.
 
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use crate::accuracy::{self, Knobs, Sweep, SweepOptions};
+use crate::cli::{
+    parse_size, BenchAccuracyArgs, BenchEffectsArgs, BenchFitArgs, BenchFrameArgs, FrameModeArg,
+};
 use crate::config::{Camera, Effects, FitConfig, ShadeConfig, Shape, TableConfig};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
@@ -11,6 +18,7 @@ use crate::fabric::Fabric;
 use crate::gpu::Context;
 use crate::passes::gbuffer::GBufferInput;
 use crate::render::{FrameMode, LobeSource, RenderSettings, Renderer, StandaloneFit};
+use crate::request::{load_env, BUNDLED_ENV};
 
 /// Minimum, median and 95th percentile, milliseconds.
 pub type Spread = (f64, f64, f64);
@@ -244,8 +252,8 @@ pub fn fit_timings(
     }
     let mut out = Vec::new();
     for &j in lobes {
+        // `SgFit::new` checks the settings.
         let config = FitConfig { lobes: j, ..*base };
-        config.validate()?;
         let mut fit = StandaloneFit::new(ctx, env, config)?;
         let mut times = Vec::new();
         let mut relative_error = f64::NAN;
@@ -263,4 +271,316 @@ pub fn fit_timings(
         });
     }
     Ok(out)
+}
+
+/// What a benchmark prints: its report (standard output) and warnings (standard error).
+#[derive(Clone, Debug, Default)]
+pub struct Report {
+    /// The report, one line each.
+    pub lines: Vec<String>,
+    /// Warnings, one line each.
+    pub warnings: Vec<String>,
+}
+
+/// The image size of `--size` and a check of `--frames`, before anything is loaded.
+pub fn size_and_frames(size: &str, frames: usize) -> Result<(u32, u32)> {
+    if frames == 0 {
+        return Err(Error::usage(
+            "invalid --frames 0: need at least one timed frame",
+        ));
+    }
+    parse_size(size, "--size")
+}
+
+/// The map and the context a benchmark runs on, made by the caller once the options are
+/// checked (the CLI loads the map and prints the device).
+pub type Setup<'a> = &'a mut dyn FnMut() -> Result<(EnvMap, Arc<Context>)>;
+
+/// `bench frame`: [`frame_timings`] of the default scene, reported per pass and per frame
+/// (min / median / p95), with the GPU/host cross-check and the device memory.
+pub fn frame(args: &BenchFrameArgs, setup: Setup) -> Result<Report> {
+    let (width, height) = size_and_frames(&args.size, args.frames)?;
+    let (env, ctx) = setup()?;
+    let (env, ctx) = (&env, &ctx);
+    let mode = match args.mode {
+        FrameModeArg::Full => FrameMode::Full,
+        FrameModeArg::Shade => FrameMode::ShadeOnly,
+    };
+    let b = frame_timings(ctx, env, width, height, mode, args.frames, args.warmup)?;
+    let mut r = Report::default();
+    let mode_name = match mode {
+        FrameMode::Full => "full",
+        FrameMode::ShadeOnly => "shade",
+    };
+    r.lines.push(format!(
+        "{} frames of {width}x{height} after {} warm-up, mode {mode_name}; milliseconds min / \
+         median / p95",
+        args.frames, args.warmup
+    ));
+    for (name, (a, m, c)) in &b.passes {
+        r.lines
+            .push(format!("gpu {name:<16} {a:10.3} {m:10.3} {c:10.3}"));
+    }
+    let (a, gpu, c) = b.frame_gpu;
+    r.lines
+        .push(format!("gpu frame (sum)      {a:10.3} {gpu:10.3} {c:10.3}"));
+    let (wa, wall, wc) = b.wall;
+    r.lines.push(format!(
+        "host wall            {wa:10.3} {wall:10.3} {wc:10.3}"
+    ));
+    // Cross-check: on lavapipe, timestamps collapse after any draw call on the device; the
+    // GPU sum must stay close to (below) the host's submit-to-fence time.
+    let ratio = gpu / wall;
+    r.lines.push(format!("gpu/host median ratio {ratio:.3}"));
+    if let Some(ns) = b.shade_ns_per_pixel_lobe() {
+        r.lines.push(format!(
+            "shade {ns:.1} ns per pixel-lobe ({} covered pixels x {} lobes, median)",
+            b.covered_pixels, b.lobes
+        ));
+    }
+    let mem = ctx.memory_usage();
+    let mib = |b: u64| b as f64 / (1024.0 * 1024.0);
+    r.lines.push(format!(
+        "device memory: peak {:.1} MiB reserved, {:.1} MiB in live buffers and images",
+        mib(mem.peak_reserved),
+        mib(mem.allocated)
+    ));
+    if !(0.5..=1.05).contains(&ratio) {
+        r.warnings.push(format!(
+            "warning: GPU timestamps ({gpu:.3} ms) and host wall time ({wall:.3} ms) disagree; \
+             trust the host time"
+        ));
+    }
+    Ok(r)
+}
+
+/// `bench effects`: [`effects_timings`] as a table, and what each cache saves.
+pub fn effects(args: &BenchEffectsArgs, setup: Setup) -> Result<Report> {
+    let (width, height) = size_and_frames(&args.size, args.frames)?;
+    let (env, ctx) = setup()?;
+    let (env, ctx) = (&env, &ctx);
+    let mut r = Report::default();
+    r.lines.push(format!(
+        "default scene (bundled map, linen-plain, sphere {width}x{height}, 10 lobes); median of \
+         {} frames, ms",
+        args.frames
+    ));
+    r.lines.push(format!(
+        "{:<28} {:>10} {:>10} {:>8}",
+        "effects", "shade", "table", "powers"
+    ));
+    let b = effects_timings(ctx, env, width, height, args.frames)?;
+    for row in &b.rows {
+        r.lines.push(format!(
+            "{:<28} {:>10.3} {:>10.3} {:>8}",
+            row.effects, row.shade_ms, row.table_ms, row.table_powers
+        ));
+    }
+    let all = &b.rows[0];
+    r.lines.push("caches (all effects):".to_string());
+    r.lines.push(format!(
+        "  lobe cache hit saves the fit pass:       {:10.3} ms",
+        b.fit_ms
+    ));
+    r.lines.push(format!(
+        "  table reused across frames saves:        {:10.3} ms per frame",
+        all.table_ms
+    ));
+    r.lines.push(format!(
+        "  fabric edit: full frame {:.3} ms, only the shade pass re-runs ({:.3} ms)",
+        b.full_frame_ms, all.shade_ms
+    ));
+    Ok(r)
+}
+
+/// `bench fit`: [`fit_timings`] at each lobe count of `--lobes`.
+pub fn fit(args: &BenchFitArgs, setup: Setup) -> Result<Report> {
+    if args.lobes.is_empty() {
+        return Err(Error::usage(
+            "invalid --lobes: give at least one lobe count",
+        ));
+    }
+    let (env, ctx) = setup()?;
+    let (env, ctx) = (&env, &ctx);
+    let base = FitConfig::default();
+    let mut r = Report::default();
+    r.lines.push(format!(
+        "map {}x{}, fit grid at most {}x{}, {} Adam steps, prefilter kappa {}; {} timed runs \
+         after {} warm-up",
+        env.width,
+        env.height,
+        base.grid_width,
+        base.grid_width / 2,
+        base.steps,
+        base.prefilter,
+        args.frames,
+        args.warmup
+    ));
+    for t in fit_timings(ctx, env, &base, &args.lobes, args.frames, args.warmup)? {
+        r.lines.push(format!(
+            "J = {:>2}: sg fit min {:.1} ms, median {:.1} ms, p95 {:.1} ms; relative error {:.2}%",
+            t.lobes,
+            t.ms.0,
+            t.ms.1,
+            t.ms.2,
+            100.0 * t.relative_error
+        ));
+    }
+    Ok(r)
+}
+
+/// The sweeps of `bench accuracy`: the maps and presets loaded, one sweep per image size with
+/// its output directory.
+#[derive(Clone, Debug)]
+pub struct AccuracyPlan {
+    /// The maps, named by their file stems.
+    pub maps: Vec<(String, EnvMap)>,
+    /// The fabric presets, by name.
+    pub presets: Vec<(String, Fabric)>,
+    /// Each sweep's options and output directory (`--out`, or `--out/WxH` with several
+    /// sizes).
+    pub sweeps: Vec<(SweepOptions, PathBuf)>,
+    /// Warnings about the maps (non-finite texels replaced), one line each.
+    pub notes: Vec<String>,
+}
+
+/// The bundled maps (`assets/envmaps/*.exr`), the default map first, the others by name.
+pub fn bundled_maps() -> Result<Vec<PathBuf>> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/envmaps");
+    let mut maps: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .map_err(|e| Error::io(&dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "exr"))
+        .collect();
+    maps.sort();
+    if let Some(i) = maps.iter().position(|p| p == Path::new(BUNDLED_ENV)) {
+        let m = maps.remove(i);
+        maps.insert(0, m);
+    }
+    Ok(maps)
+}
+
+/// Checks `bench accuracy`'s options, loads its maps and presets and creates `--out`:
+/// `--quick` takes the first map and preset, 32 x 32 and a reference map 256 wide; `--race`
+/// the race's knobs.
+pub fn accuracy_plan(args: &BenchAccuracyArgs) -> Result<AccuracyPlan> {
+    if args.frames < 10 {
+        return Err(Error::usage(format!(
+            "invalid --frames {}: the sweep times at least 10 frames per point",
+            args.frames
+        )));
+    }
+    let mut paths = if args.envs.is_empty() {
+        bundled_maps()?
+    } else {
+        args.envs.clone()
+    };
+    let mut fabrics = if args.fabrics.is_empty() {
+        vec!["linen-plain".to_string(), "satin-charmeuse".to_string()]
+    } else {
+        args.fabrics.clone()
+    };
+    if args.quick {
+        paths.truncate(1);
+        fabrics.truncate(1);
+    }
+    let sizes = if !args.size.is_empty() {
+        args.size.clone()
+    } else if args.quick {
+        vec!["32x32".to_string()]
+    } else {
+        vec!["256x256".to_string(), "512x512".to_string()]
+    };
+    let sizes = sizes
+        .iter()
+        .map(|s| parse_size(s, "--size"))
+        .collect::<Result<Vec<_>>>()?;
+    if args.mc_frames == 0 {
+        return Err(Error::usage(
+            "invalid --mc-frames 0: need at least one estimate",
+        ));
+    }
+    if let Some(w) = args.reference_width {
+        if w < 2 {
+            return Err(Error::usage(format!(
+                "invalid --reference-width {w}: must be at least 2"
+            )));
+        }
+    }
+    let presets = fabrics
+        .iter()
+        .map(|f| Ok((f.clone(), Fabric::preset(f)?)))
+        .collect::<Result<Vec<_>>>()?;
+    let mut notes = Vec::new();
+    let maps = paths
+        .iter()
+        .map(|p| {
+            let name = p
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| p.display().to_string());
+            Ok((name, load_env(Some(p), args.fix_nonfinite, &mut notes)?))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
+    let knobs = if args.quick {
+        Knobs::quick()
+    } else if args.race {
+        Knobs::race()
+    } else {
+        Knobs::full()
+    };
+    let sweeps = sizes
+        .iter()
+        .map(|&(width, height)| {
+            let options = SweepOptions {
+                width,
+                height,
+                frames: args.frames,
+                warmup: args.warmup,
+                reference_width: args.reference_width.or(args.quick.then_some(256)),
+                knobs: knobs.clone(),
+                seed: args.seed,
+                error_pixels: (args.error_pixels > 0).then_some(args.error_pixels),
+                monte_carlo_frames: args.mc_frames,
+                split_errors: !args.race,
+            };
+            let out = if sizes.len() > 1 {
+                args.out.join(format!("{width}x{height}"))
+            } else {
+                args.out.clone()
+            };
+            (options, out)
+        })
+        .collect();
+    Ok(AccuracyPlan {
+        maps,
+        presets,
+        sweeps,
+        notes,
+    })
+}
+
+/// Writes a sweep's files into `dir`: accuracy.csv, accuracy.json, summary.txt and the
+/// plots; the report is the summary and the paths written.
+pub fn write_accuracy(sweep: &Sweep, dir: &Path) -> Result<Report> {
+    let csv = dir.join("accuracy.csv");
+    let json = dir.join("accuracy.json");
+    accuracy::write_csv(sweep, &csv)?;
+    accuracy::write_json(sweep, &json)?;
+    let plots = crate::plot::all(sweep, dir)?;
+    let summary = accuracy::summary(sweep);
+    let summary_path = dir.join("summary.txt");
+    std::fs::write(&summary_path, &summary).map_err(|e| Error::io(&summary_path, e))?;
+    let mut r = Report::default();
+    r.lines.extend(summary.lines().map(str::to_string));
+    r.lines.push(format!(
+        "wrote {}, {}, {}",
+        csv.display(),
+        json.display(),
+        summary_path.display()
+    ));
+    r.lines
+        .extend(plots.iter().map(|p| format!("wrote {}", p.display())));
+    Ok(r)
 }

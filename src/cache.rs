@@ -13,6 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::FitConfig;
 use crate::envmap::EnvMap;
+use crate::render::LobeSource;
 use crate::sg::{validate_lobes, Lobe};
 
 /// Bumped whenever the fit's algorithm changes, so older entries stop matching.
@@ -65,6 +66,45 @@ fn entry_path(dir: &Path, key: u64) -> PathBuf {
     dir.join(format!("lobes-{key:016x}.json"))
 }
 
+/// What the cache did for a render's lobes ([`LobeSource::Cached`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CacheUse {
+    /// Not used: the lobes are fitted without the cache, or given.
+    Off,
+    /// Found under `key`, with the fit's relative error.
+    Hit {
+        /// The entry's key.
+        key: u64,
+        /// The cached fit's relative error.
+        relative_error: f64,
+    },
+    /// Not found: the fit is stored under `key` once it has run.
+    Miss {
+        /// The entry's key.
+        key: u64,
+    },
+}
+
+/// `source` with the cache applied: [`LobeSource::Cached`] becomes the cached lobes
+/// ([`LobeSource::Given`]) on a hit and [`LobeSource::Fit`] on a miss; other sources are
+/// returned as they are, with [`CacheUse::Off`].
+pub fn resolve(env: &EnvMap, source: &LobeSource) -> (LobeSource, CacheUse) {
+    let LobeSource::Cached(config) = source else {
+        return (source.clone(), CacheUse::Off);
+    };
+    let key = key(env, config);
+    match lookup(env, config) {
+        Some((lobes, relative_error)) => (
+            LobeSource::Given(lobes),
+            CacheUse::Hit {
+                key,
+                relative_error,
+            },
+        ),
+        None => (LobeSource::Fit(*config), CacheUse::Miss { key }),
+    }
+}
+
 /// The cached fit of `env` with `config`, if any: lobes and relative error.
 pub fn lookup(env: &EnvMap, config: &FitConfig) -> Option<(Vec<Lobe>, f64)> {
     let path = entry_path(&dir()?, key(env, config));
@@ -76,6 +116,11 @@ pub fn lookup(env: &EnvMap, config: &FitConfig) -> Option<(Vec<Lobe>, f64)> {
 
 /// Stores a fit; failures (read-only disk, no home) only cost a refit later.
 pub fn store(env: &EnvMap, config: &FitConfig, lobes: &[Lobe], relative_error: f64) {
+    store_under(key(env, config), lobes, relative_error);
+}
+
+/// Stores a fit under `key` ([`key`]); failures only cost a refit later.
+pub fn store_under(key: u64, lobes: &[Lobe], relative_error: f64) {
     let Some(dir) = dir() else { return };
     if std::fs::create_dir_all(&dir).is_err() {
         return;
@@ -85,7 +130,6 @@ pub fn store(env: &EnvMap, config: &FitConfig, lobes: &[Lobe], relative_error: f
         relative_error,
     };
     if let Ok(text) = serde_json::to_string(&entry) {
-        let _ =
-            crate::output::write_atomically(&entry_path(&dir, key(env, config)), text.as_bytes());
+        let _ = crate::output::write_atomically(&entry_path(&dir, key), text.as_bytes());
     }
 }

@@ -653,6 +653,145 @@ pub fn write_diff(
     output::write_files_atomically(&[(diff, &heat), (&actual_path, &a), (&expected_path, &e)])
 }
 
+/// What `sgcloth compare` printed: the report (standard output) and the failures (standard
+/// error, one line each); it passes when there are none.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    /// The text or JSON report.
+    pub report: String,
+    /// What exceeded its limit.
+    pub failures: Vec<Failure>,
+}
+
+/// `sgcloth compare`: checks the metric names and limits (each `--max` goes with the
+/// `--metric` at its position; no metric: all, only reported), loads both images, compares
+/// them, writes the diff images when asked for (never over an input), and reports as text or
+/// JSON.
+pub fn run(args: &crate::cli::CompareArgs) -> Result<Outcome> {
+    let mut metrics = args
+        .metrics
+        .iter()
+        .map(|m| Metric::parse(m))
+        .collect::<Result<Vec<_>>>()?;
+    for (k, m) in metrics.iter().enumerate() {
+        if metrics[..k].contains(m) {
+            return Err(Error::usage(format!(
+                "--metric {} is given twice",
+                m.name()
+            )));
+        }
+    }
+    if args.maxes.len() > metrics.len() {
+        return Err(Error::usage(format!(
+            "{} --max values for {} --metric names: each --max goes with the --metric at its \
+             position",
+            args.maxes.len(),
+            metrics.len()
+        )));
+    }
+    let mut limits = Vec::new();
+    for (&metric, &max) in metrics.iter().zip(&args.maxes) {
+        if !(max.is_finite() && max >= 0.0) {
+            return Err(Error::usage(format!(
+                "invalid --max {max} for {}: must be finite and >= 0",
+                metric.name()
+            )));
+        }
+        limits.push(Limit { metric, max });
+    }
+    if metrics.is_empty() {
+        metrics = Metric::ALL.to_vec();
+    }
+    let exposure = match output::Exposure::parse(&args.exposure)? {
+        output::Exposure::Auto => None,
+        output::Exposure::Fixed(e) => Some(e),
+    };
+    let options = Options {
+        floor: args.floor,
+        exposure,
+        flip: metrics.contains(&Metric::Flip),
+    };
+    let companions = args.diff.as_deref().map(diff_companions);
+    if let (Some(diff), Some((a, e))) = (&args.diff, &companions) {
+        for out in [diff, a, e] {
+            for input in [&args.actual, &args.expected] {
+                if output::same_file(out, input) {
+                    return Err(Error::usage(format!(
+                        "--diff {} would overwrite the input {}",
+                        diff.display(),
+                        input.display()
+                    )));
+                }
+            }
+        }
+    }
+    let actual = Image::load(&args.actual)?;
+    let expected = Image::load(&args.expected)?;
+    let report = compare(&actual, &expected, &options)?;
+    let failures = report.failures(&limits);
+    if let Some(diff) = &args.diff {
+        write_diff(diff, &actual, &expected, &report, args.floor)?;
+    }
+    let text = if args.json {
+        let values: serde_json::Map<String, serde_json::Value> = metrics
+            .iter()
+            .map(|m| (m.name().to_string(), report.value(*m).into()))
+            .collect();
+        let json = serde_json::json!({
+            "actual": args.actual.display().to_string(),
+            "expected": args.expected.display().to_string(),
+            "metrics": values,
+            "report": report,
+            "limits": limits,
+            "failures": failures,
+            "pass": failures.is_empty(),
+        });
+        serde_json::to_string_pretty(&json)
+            .map_err(|e| Error::usage(format!("cannot serialise the report: {e}")))?
+    } else {
+        use std::fmt::Write as _;
+        let mut t = String::new();
+        let _ = write!(
+            t,
+            "{} against {}: {}x{}, {:?}, {} covered pixels",
+            args.actual.display(),
+            args.expected.display(),
+            report.width,
+            report.height,
+            report.space,
+            report.stats.covered
+        );
+        for m in &metrics {
+            let value = report.value(*m).unwrap_or(f64::NAN);
+            let verdict = match limits.iter().find(|l| l.metric == *m) {
+                Some(l) if value <= l.max => format!("(max {:.4e}) ok", l.max),
+                Some(l) => format!("(max {:.4e}) FAIL", l.max),
+                None => String::new(),
+            };
+            let _ = write!(t, "\n  {:<9} {value:>12.4e}  {verdict}", m.name());
+        }
+        let _ = write!(
+            t,
+            "\n  non-finite pixels: {} actual, {} expected; coverage mismatches: {}",
+            report.nonfinite_actual, report.nonfinite_expected, report.coverage_mismatches
+        );
+        if let (Some(diff), Some((a, e))) = (&args.diff, &companions) {
+            let _ = write!(
+                t,
+                "\nwrote {}, {}, {}",
+                diff.display(),
+                a.display(),
+                e.display()
+            );
+        }
+        t
+    };
+    Ok(Outcome {
+        report: text,
+        failures,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

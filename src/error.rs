@@ -35,6 +35,10 @@ pub enum Error {
         value: String,
         message: String,
     },
+    /// A request that cannot be done as given (options that conflict, or one out of its
+    /// range); the message names the option and its value.
+    #[error("{0}")]
+    Usage(String),
     /// No usable Vulkan device, or a Vulkan call failed.
     #[error("Vulkan: {0}")]
     Vulkan(String),
@@ -57,6 +61,11 @@ impl Error {
             value: value.to_string(),
             message: message.into(),
         }
+    }
+
+    /// A usage error: `message` names the option and its value.
+    pub fn usage(message: impl Into<String>) -> Self {
+        Error::Usage(message.into())
     }
 
     /// A bad-file error.

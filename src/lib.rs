@@ -3,11 +3,15 @@
 //! The method is specified in `docs/method.md`; the modules follow its sections: [`envmap`],
 //! [`gbuffer`] and [`output`] (§7), [`sg`] (§3, §5), [`fabric`] (§2), the f64 CPU references
 //! in [`reference`], and the Vulkan passes in [`passes`] over the context in [`gpu`], tied
-//! together by [`render`].
+//! together by [`render`]. The settings and their ranges are in [`config`], read by the
+//! scene parser ([`scene`]) and the command line ([`cli`], merged into a
+//! [`request::RenderRequest`]); the benchmarks are in [`bench`] and [`accuracy`], the image
+//! comparison in [`compare`].
 
 pub mod accuracy;
 pub mod bench;
 pub mod cache;
+pub mod cli;
 pub mod compare;
 pub mod config;
 pub mod envmap;
@@ -24,6 +28,7 @@ pub mod passes;
 pub mod plot;
 pub mod reference;
 pub mod render;
+pub mod request;
 pub mod scene;
 pub mod sg;
 pub mod subset;

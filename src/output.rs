@@ -250,6 +250,38 @@ pub fn auto_exposure(rgba: &[[f32; 4]]) -> f32 {
     }
 }
 
+/// The PNG's exposure (the EXR is never scaled).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Exposure {
+    /// A fixed multiplier, finite and > 0.
+    Fixed(f32),
+    /// [`auto_exposure`] of each image.
+    Auto,
+}
+
+impl Exposure {
+    /// Parses `--exposure`: a positive number or `auto`.
+    pub fn parse(arg: &str) -> Result<Exposure> {
+        if arg == "auto" {
+            return Ok(Exposure::Auto);
+        }
+        match arg.parse::<f32>() {
+            Ok(e) if e.is_finite() && e > 0.0 => Ok(Exposure::Fixed(e)),
+            _ => Err(Error::usage(format!(
+                "invalid --exposure {arg:?}: expected a positive number or auto"
+            ))),
+        }
+    }
+
+    /// The multiplier for `rgba`.
+    pub fn for_image(self, rgba: &[[f32; 4]]) -> f32 {
+        match self {
+            Exposure::Fixed(e) => e,
+            Exposure::Auto => auto_exposure(rgba),
+        }
+    }
+}
+
 /// Writes a render: the EXR at `exr_path` (which must end in `.exr`) and the tone-mapped PNG
 /// beside it (same stem, `.png`); returns the PNG's path.
 ///
@@ -300,6 +332,22 @@ pub fn read_exr_rgba(path: &Path) -> Result<(u32, u32, Vec<[f32; 4]>)> {
         .collect();
     // exr sizes are i32-bounded, so they fit in u32.
     Ok((layer.width as u32, layer.height as u32, pixels))
+}
+
+/// Whether the output path `out` names the existing file `input` (through any spelling).
+pub fn same_file(out: &Path, input: &Path) -> bool {
+    let dir = match out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(d) => d,
+        None => Path::new("."),
+    };
+    match (
+        std::fs::canonicalize(input),
+        std::fs::canonicalize(dir),
+        out.file_name(),
+    ) {
+        (Ok(input), Ok(dir), Some(name)) => dir.join(name) == input,
+        _ => out == input,
+    }
 }
 
 #[cfg(test)]

@@ -6,6 +6,7 @@ use std::sync::Arc;
 use ash::vk;
 use gpu_allocator::MemoryLocation;
 
+use crate::cache::CacheUse;
 use crate::config::{validate_image_size, Effects, FitConfig, ShadeConfig, TableConfig};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
@@ -13,21 +14,24 @@ use crate::fabric::Fabric;
 use crate::gpu::image::Addressing;
 use crate::gpu::pipeline::compute_barrier;
 use crate::gpu::{Buffer, Context, Image, Timestamps};
-use crate::layouts::{GpuGBufferTexel, GpuLobe};
+use crate::layouts::GpuGBufferTexel;
 use crate::passes::azimuthal_table::AzimuthalTable;
 use crate::passes::composite::CompositePass;
 use crate::passes::gbuffer::{GBufferInput, GBufferPass};
 use crate::passes::monte_carlo::{MonteCarloPass, Sampling};
 use crate::passes::reference::{ReferencePass, ReferenceSource};
-use crate::passes::sg_fit::SgFit;
+use crate::passes::sg_fit::{fit_source, SgFit};
 use crate::passes::shade::{lobes_beyond_table, ShadeBindings, ShadePass};
-use crate::sg::{validate_lobe_count, Lobe};
+use crate::sg::{gpu_lobes, validate_lobe_count, Lobe};
 
 /// Where the lobes come from.
 #[derive(Clone, Debug)]
 pub enum LobeSource {
     /// Fitted on the GPU.
     Fit(FitConfig),
+    /// Fitted on the GPU unless the on-disk cache ([`crate::cache`]) holds this fit of the
+    /// map; a fit is stored there after the first frame.
+    Cached(FitConfig),
     /// Given (e.g. loaded from a lobe file).
     Given(Vec<Lobe>),
 }
@@ -68,6 +72,8 @@ pub struct RenderOutput {
     pub pass_ms: Vec<(String, f64)>,
     /// Host wall time from submit to completion, seconds.
     pub wall_s: f64,
+    /// What the lobe cache did ([`LobeSource::Cached`]).
+    pub cache: CacheUse,
 }
 
 /// Widest map uploaded for the background: wider maps (up to 16384 x 8192) are box-averaged
@@ -84,23 +90,6 @@ pub fn upload_source(env: &EnvMap) -> std::borrow::Cow<'_, EnvMap> {
     }
 }
 
-/// Narrowest map the fit reads: smaller maps are enlarged (nearest neighbour) to this width,
-/// so that their texels are fitted as the constant patches they are, not as a few samples.
-pub const MIN_FIT_WIDTH: u32 = 64;
-
-/// The map the fit reads: the uploaded map when it halves exactly to the fit grid (the GPU
-/// box-averages it); else its host box average at the grid width, or its enlargement when
-/// narrower than [`MIN_FIT_WIDTH`].
-pub fn fit_source(env: &EnvMap, config: &FitConfig) -> Option<EnvMap> {
-    if env.width < MIN_FIT_WIDTH.min(config.grid_width) {
-        Some(env.enlarge(MIN_FIT_WIDTH.min(config.grid_width)))
-    } else if crate::passes::sg_fit::halves_to_grid(env.width, env.height, config.grid_width) {
-        None
-    } else {
-        Some(env.downsample(config.grid_width))
-    }
-}
-
 /// Uploads a map as an RGBA32F texture (u repeats, v clamps).
 pub fn upload_environment(ctx: &Arc<Context>, env: &EnvMap) -> Result<Image> {
     let image = Image::new_rgba32f(
@@ -114,41 +103,6 @@ pub fn upload_environment(ctx: &Arc<Context>, env: &EnvMap) -> Result<Image> {
     let texels: Vec<[f32; 4]> = env.texels.iter().map(|t| [t[0], t[1], t[2], 1.0]).collect();
     image.upload(&texels)?;
     Ok(image)
-}
-
-/// Converts lobes to their GPU form: the lobes that carry light ([`Lobe::is_used`]) first,
-/// each marked used (`amplitude.w = 1`), then one unused lobe (`amplitude.w = 0`) where
-/// some were dropped or none is left. The shade pass stops at the first unused lobe, as it
-/// does after a fit's matching pursuit (docs/method.md §3): dark lobes cost nothing.
-pub fn gpu_lobes(lobes: &[Lobe]) -> Vec<GpuLobe> {
-    let used: Vec<&Lobe> = lobes.iter().filter(|l| l.is_used()).collect();
-    let mut out: Vec<GpuLobe> = used.iter().map(|l| gpu_lobe(l, 1.0)).collect();
-    if out.len() < lobes.len() || out.is_empty() {
-        let dark = Lobe {
-            axis: [0.0, 1.0, 0.0],
-            sharpness: 1.0,
-            amplitude: [0.0; 3],
-        };
-        out.push(gpu_lobe(&dark, 0.0));
-    }
-    out
-}
-
-fn gpu_lobe(l: &Lobe, used: f32) -> GpuLobe {
-    GpuLobe {
-        axis_sharpness: [
-            l.axis[0] as f32,
-            l.axis[1] as f32,
-            l.axis[2] as f32,
-            l.sharpness as f32,
-        ],
-        amplitude: [
-            l.amplitude[0] as f32,
-            l.amplitude[1] as f32,
-            l.amplitude[2] as f32,
-            used,
-        ],
-    }
 }
 
 /// The G-buffer pass of one object's input at `width` x `height`.
@@ -261,7 +215,7 @@ struct ShadeKey {
 /// lobes' largest (infinite when one is not finite, so that the safe path is compiled).
 fn max_lobe_sharpness(source: &LobeSource) -> f64 {
     match source {
-        LobeSource::Fit(c) => c.lambda_max as f64,
+        LobeSource::Fit(c) | LobeSource::Cached(c) => c.lambda_max as f64,
         LobeSource::Given(lobes) => lobes
             .iter()
             .map(|l| {
@@ -282,6 +236,7 @@ pub struct Renderer {
     height: u32,
     lobe_count: usize,
     given_lobes: Option<Vec<Lobe>>,
+    cache: CacheUse,
     timestamps: Timestamps,
     // Shade settings of each object.
     shade_configs: Vec<ShadeConfig>,
@@ -336,6 +291,8 @@ impl Renderer {
         for o in &settings.objects {
             o.fabric.validate()?;
         }
+        // The cache is keyed by the map as given, before any reduction for the upload.
+        let (lobe_source, cache) = crate::cache::resolve(env, &settings.lobes);
         let env = &*upload_source(env);
         let env_image = upload_environment(ctx, env)?;
         // One table for every object: the union of the powers their effects need (each
@@ -365,14 +322,16 @@ impl Renderer {
         let mut given_buffer = None;
         let mut given_lobes = None;
         let mut given_count = 0;
-        let fit = match &settings.lobes {
-            LobeSource::Fit(config) => Some(match fit_source(env, config) {
-                None => SgFit::new(ctx, env, &env_image, *config)?,
-                Some(small) => {
-                    let image = fit_image.insert(upload_environment(ctx, &small)?);
-                    SgFit::new(ctx, &small, image, *config)?
-                }
-            }),
+        let fit = match &lobe_source {
+            LobeSource::Fit(config) | LobeSource::Cached(config) => {
+                Some(match fit_source(env, config) {
+                    None => SgFit::new(ctx, env, &env_image, *config)?,
+                    Some(small) => {
+                        let image = fit_image.insert(upload_environment(ctx, &small)?);
+                        SgFit::new(ctx, &small, image, *config)?
+                    }
+                })
+            }
             LobeSource::Given(lobes) => {
                 validate_lobe_count(lobes.len())?;
                 let shaded = gpu_lobes(lobes);
@@ -387,8 +346,8 @@ impl Renderer {
                 None
             }
         };
-        let lobe_count = match &settings.lobes {
-            LobeSource::Fit(c) => c.lobes,
+        let lobe_count = match &lobe_source {
+            LobeSource::Fit(c) | LobeSource::Cached(c) => c.lobes,
             LobeSource::Given(_) => given_count,
         };
         let n = settings.objects.len();
@@ -411,6 +370,7 @@ impl Renderer {
             height: h,
             lobe_count,
             given_lobes,
+            cache,
             // Table, fit, one G-buffer per object, composite, at most one shade per object.
             timestamps: Timestamps::new(ctx, 3 + 2 * n as u32)?,
             shade_configs: settings.objects.iter().map(|o| o.shade).collect(),
@@ -420,7 +380,7 @@ impl Renderer {
             fit,
             gbuffers,
             composite,
-            sharp_lobes: lobes_beyond_table(max_lobe_sharpness(&settings.lobes), &settings.table),
+            sharp_lobes: lobes_beyond_table(max_lobe_sharpness(&lobe_source), &settings.table),
             table,
             table_powers,
             object_material,
@@ -554,6 +514,10 @@ impl Renderer {
             }
             Ok(())
         })?;
+        if let (0, CacheUse::Miss { key }, Some(f)) = (self.frames, self.cache, &self.fit) {
+            let r = f.result()?;
+            crate::cache::store_under(key, &r.lobes, r.relative_error);
+        }
         self.frames += 1;
         Ok(FrameTimes {
             pass_ms: self.timestamps.read()?,
@@ -574,9 +538,17 @@ impl Renderer {
                 let r = f.result()?;
                 Ok((r.lobes, Some(r.relative_error)))
             }
-            (None, Some(l)) => Ok((l.clone(), None)),
+            (None, Some(l)) => match self.cache {
+                CacheUse::Hit { relative_error, .. } => Ok((l.clone(), Some(relative_error))),
+                _ => Ok((l.clone(), None)),
+            },
             (None, None) => unreachable!("one lobe source is always set"),
         }
+    }
+
+    /// What the lobe cache did for this renderer's lobes.
+    pub fn cache_use(&self) -> CacheUse {
+        self.cache
     }
 
     /// The azimuthal table every shade pipeline reads (filled by full frames).
@@ -635,6 +607,7 @@ pub fn render_scene(
         fit_error,
         pass_ms: times.pass_ms,
         wall_s: times.wall_s,
+        cache: renderer.cache_use(),
     })
 }
 
@@ -697,20 +670,29 @@ pub fn render_reference(
     let (w, h) = (settings.width, settings.height);
     validate_image_size(w, h)?;
     settings.fabric.validate()?;
+    let (lobe_source, cache) = match source {
+        ReferenceSource::Map => (LobeSource::Given(Vec::new()), CacheUse::Off),
+        ReferenceSource::Lobes => crate::cache::resolve(env, &settings.lobes),
+    };
     let env = &*upload_source(env);
     let gbuffer = gbuffer_pass(ctx, settings)?;
     // Lobes: fitted (on the GPU) or given; a placeholder when integrating the map itself.
-    let mut fit_error = None;
-    let lobes: Vec<Lobe> = match (source, &settings.lobes) {
-        (ReferenceSource::Map, _) => Vec::new(),
+    let (lobes, fit_error) = match (source, lobe_source) {
+        (ReferenceSource::Map, _) => (Vec::new(), None),
         (ReferenceSource::Lobes, LobeSource::Given(l)) => {
             validate_lobe_count(l.len())?;
-            l.clone()
+            let e = match cache {
+                CacheUse::Hit { relative_error, .. } => Some(relative_error),
+                _ => None,
+            };
+            (l, e)
         }
-        (ReferenceSource::Lobes, LobeSource::Fit(config)) => {
-            let (r, _) = fit(ctx, env, *config)?;
-            fit_error = Some(r.relative_error);
-            r.lobes
+        (ReferenceSource::Lobes, LobeSource::Fit(config) | LobeSource::Cached(config)) => {
+            let (r, _) = fit(ctx, env, config)?;
+            if let CacheUse::Miss { key } = cache {
+                crate::cache::store_under(key, &r.lobes, r.relative_error);
+            }
+            (r.lobes, Some(r.relative_error))
         }
     };
     let (mut pass_ms, wall_gbuffer) = run_gbuffer(ctx, &gbuffer)?;
@@ -735,6 +717,7 @@ pub fn render_reference(
         fit_error,
         pass_ms,
         wall_s,
+        cache,
     })
 }
 
@@ -804,39 +787,6 @@ pub fn render_monte_carlo(
         fit_error: None,
         pass_ms,
         wall_s,
+        cache: CacheUse::Off,
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn lobe(amplitude: f64) -> Lobe {
-        Lobe {
-            axis: [0.0, 0.0, 1.0],
-            sharpness: 5.0,
-            amplitude: [amplitude, 0.5 * amplitude, 0.0],
-        }
-    }
-
-    #[test]
-    fn gpu_lobes_put_used_lobes_first_and_mark_the_end() {
-        let all_used = gpu_lobes(&[lobe(1.0), lobe(2.0)]);
-        assert_eq!(all_used.len(), 2);
-        assert!(all_used.iter().all(|l| l.amplitude[3] == 1.0));
-        let mixed = gpu_lobes(&[lobe(0.0), lobe(1.0), lobe(0.0), lobe(3.0)]);
-        let amplitudes: Vec<[f32; 4]> = mixed.iter().map(|l| l.amplitude).collect();
-        assert_eq!(
-            amplitudes,
-            vec![
-                [1.0, 0.5, 0.0, 1.0],
-                [3.0, 1.5, 0.0, 1.0],
-                [0.0, 0.0, 0.0, 0.0]
-            ]
-        );
-        // A dark set still uploads one (unused) lobe: buffers cannot be empty.
-        let dark = gpu_lobes(&[lobe(0.0)]);
-        assert_eq!(dark.len(), 1);
-        assert_eq!(dark[0].amplitude, [0.0; 4]);
-    }
 }

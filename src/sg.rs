@@ -5,6 +5,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::layouts::GpuLobe;
 
 /// Largest lobe count the fit and shade passes accept.
 pub const MAX_LOBES: usize = 64;
@@ -138,9 +139,73 @@ pub fn save_lobes(path: &Path, lobes: &[Lobe]) -> Result<()> {
     crate::output::write_atomically(path, text.as_bytes())
 }
 
+/// Converts lobes to their GPU form: the lobes that carry light ([`Lobe::is_used`]) first,
+/// each marked used (`amplitude.w = 1`), then one unused lobe (`amplitude.w = 0`) where
+/// some were dropped or none is left. The shade pass stops at the first unused lobe, as it
+/// does after a fit's matching pursuit (docs/method.md §3): dark lobes cost nothing.
+pub fn gpu_lobes(lobes: &[Lobe]) -> Vec<GpuLobe> {
+    let used: Vec<&Lobe> = lobes.iter().filter(|l| l.is_used()).collect();
+    let mut out: Vec<GpuLobe> = used.iter().map(|l| gpu_lobe(l, 1.0)).collect();
+    if out.len() < lobes.len() || out.is_empty() {
+        let dark = Lobe {
+            axis: [0.0, 1.0, 0.0],
+            sharpness: 1.0,
+            amplitude: [0.0; 3],
+        };
+        out.push(gpu_lobe(&dark, 0.0));
+    }
+    out
+}
+
+fn gpu_lobe(l: &Lobe, used: f32) -> GpuLobe {
+    GpuLobe {
+        axis_sharpness: [
+            l.axis[0] as f32,
+            l.axis[1] as f32,
+            l.axis[2] as f32,
+            l.sharpness as f32,
+        ],
+        amplitude: [
+            l.amplitude[0] as f32,
+            l.amplitude[1] as f32,
+            l.amplitude[2] as f32,
+            used,
+        ],
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn lobe(amplitude: f64) -> Lobe {
+        Lobe {
+            axis: [0.0, 0.0, 1.0],
+            sharpness: 5.0,
+            amplitude: [amplitude, 0.5 * amplitude, 0.0],
+        }
+    }
+
+    #[test]
+    fn gpu_lobes_put_used_lobes_first_and_mark_the_end() {
+        let all_used = gpu_lobes(&[lobe(1.0), lobe(2.0)]);
+        assert_eq!(all_used.len(), 2);
+        assert!(all_used.iter().all(|l| l.amplitude[3] == 1.0));
+        let mixed = gpu_lobes(&[lobe(0.0), lobe(1.0), lobe(0.0), lobe(3.0)]);
+        let amplitudes: Vec<[f32; 4]> = mixed.iter().map(|l| l.amplitude).collect();
+        assert_eq!(
+            amplitudes,
+            vec![
+                [1.0, 0.5, 0.0, 1.0],
+                [3.0, 1.5, 0.0, 1.0],
+                [0.0, 0.0, 0.0, 0.0]
+            ]
+        );
+        // A dark set still uploads one (unused) lobe: buffers cannot be empty.
+        let dark = gpu_lobes(&[lobe(0.0)]);
+        assert_eq!(dark.len(), 1);
+        assert_eq!(dark[0].amplitude, [0.0; 4]);
+    }
 
     #[test]
     fn json_round_trip() {

@@ -57,6 +57,23 @@ pub fn nnls_sweeps_per_dispatch(lobes: u32) -> u32 {
     (MAX_LOOP_ITERATIONS / (lobes * (lobes + 1) + 1)).clamp(1, NNLS_SWEEPS)
 }
 
+/// Narrowest map the fit reads: smaller maps are enlarged (nearest neighbour) to this width,
+/// so that their texels are fitted as the constant patches they are, not as a few samples.
+pub const MIN_FIT_WIDTH: u32 = 64;
+
+/// The map the fit reads: the uploaded map when it halves exactly to the fit grid (the GPU
+/// box-averages it); else its host box average at the grid width, or its enlargement when
+/// narrower than [`MIN_FIT_WIDTH`].
+pub fn fit_source(env: &EnvMap, config: &FitConfig) -> Option<EnvMap> {
+    if env.width < MIN_FIT_WIDTH.min(config.grid_width) {
+        Some(env.enlarge(MIN_FIT_WIDTH.min(config.grid_width)))
+    } else if halves_to_grid(env.width, env.height, config.grid_width) {
+        None
+    } else {
+        Some(env.downsample(config.grid_width))
+    }
+}
+
 /// Whether `env` halves exactly down to at most `grid_width` columns (else the host must
 /// box-average it first).
 pub fn halves_to_grid(width: u32, height: u32, grid_width: u32) -> bool {
@@ -246,7 +263,7 @@ impl SgFit {
                 "fit grid",
                 format!("{}x{}", env.width, env.height),
                 "the map does not halve down to the fit grid; box-average it first \
-                 (render::fit_source does)",
+                 (fit_source does)",
             ));
         }
         let plan = FitPlan::new(grid_w, grid_h, &config);

@@ -5,6 +5,7 @@
 use crate::common;
 
 use sgcloth::bench::{effects_timings, fit_timings, frame_timings};
+use sgcloth::cli::BenchCommand;
 use sgcloth::config::FitConfig;
 use sgcloth::envmap::EnvMap;
 use sgcloth::render::FrameMode;
@@ -56,5 +57,66 @@ fn benchmarks_return_every_pass_and_refuse_zero_frames() {
             .all(|f| positive(f.ms) && f.relative_error.is_finite()));
         assert!(fit_timings(ctx, &env, &base, &[1], 0, 0).is_err());
         assert!(fit_timings(ctx, &env, &base, &[65], 1, 0).is_err());
+    });
+}
+
+/// `sgcloth bench ARGS` as parsed options.
+fn bench_command(args: &[&str]) -> BenchCommand {
+    use clap::Parser;
+    let argv = ["sgcloth", "bench"].into_iter().chain(args.iter().copied());
+    match sgcloth::cli::Cli::try_parse_from(argv)
+        .expect("parse")
+        .command
+    {
+        sgcloth::cli::Command::Bench(b) => b,
+        _ => unreachable!("a bench command"),
+    }
+}
+
+#[test]
+fn bench_options_are_checked_before_the_map_and_the_device() {
+    let mut calls = 0;
+    let mut setup = || -> sgcloth::Result<(EnvMap, std::sync::Arc<sgcloth::gpu::Context>)> {
+        calls += 1;
+        Err(sgcloth::Error::usage("no setup"))
+    };
+    let BenchCommand::Frame(frame) = bench_command(&["frame", "--frames", "0"]) else {
+        unreachable!("bench frame")
+    };
+    let e = sgcloth::bench::frame(&frame, &mut setup).expect_err("0 frames");
+    assert!(e.to_string().contains("--frames 0"), "{e}");
+    let BenchCommand::Effects(effects) = bench_command(&["effects", "--size", "8"]) else {
+        unreachable!("bench effects")
+    };
+    let e = sgcloth::bench::effects(&effects, &mut setup).expect_err("bad size");
+    assert!(e.to_string().contains("--size"), "{e}");
+    let BenchCommand::Fit(mut fit) = bench_command(&["fit"]) else {
+        unreachable!("bench fit")
+    };
+    fit.lobes.clear();
+    let e = sgcloth::bench::fit(&fit, &mut setup).expect_err("no lobe count");
+    assert!(e.to_string().contains("--lobes"), "{e}");
+    assert_eq!(calls, 0);
+}
+
+#[test]
+fn bench_fit_reports_each_lobe_count() {
+    let BenchCommand::Fit(args) = bench_command(&["fit", "--lobes", "1,4", "--frames", "2"]) else {
+        unreachable!("bench fit")
+    };
+    common::with_gpu(|ctx| {
+        let report = sgcloth::bench::fit(&args, &mut || Ok((sky(), ctx.clone()))).expect("fit");
+        for j in ["J =  1: sg fit min", "J =  4: sg fit min"] {
+            assert!(
+                report.lines.iter().any(|l| l.starts_with(j)),
+                "{j}: {:?}",
+                report.lines
+            );
+        }
+        assert!(
+            report.lines[0].starts_with("map 64x32"),
+            "{:?}",
+            report.lines
+        );
     });
 }

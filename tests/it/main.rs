@@ -19,6 +19,7 @@ mod mesh;
 mod monte_carlo;
 mod reference_pass;
 mod render;
+mod request;
 mod scene_objects;
 mod shade;
 mod stability;

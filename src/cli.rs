@@ -1,0 +1,440 @@
+//! The command line's options (clap): `render`, `fit`, `bench` and `compare`. The binary
+//! (`src/main.rs`) parses them and reports; [`crate::request`] turns `render`'s into a
+//! [`crate::request::RenderRequest`], and the benchmarks and the comparison take theirs
+//! in [`crate::bench`] and [`crate::compare`].
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+use crate::config::FitConfig;
+use crate::error::{Error, Result};
+use crate::passes::monte_carlo::Sampling;
+
+/// `WxH` (`512x512`) as two positive integers; `what` names the option in the message.
+pub fn parse_size(s: &str, what: &str) -> Result<(u32, u32)> {
+    let parse = || -> Option<(u32, u32)> {
+        let (w, h) = s.split_once(['x', 'X'])?;
+        Some((w.trim().parse().ok()?, h.trim().parse().ok()?))
+    };
+    match parse() {
+        Some((w, h)) if w > 0 && h > 0 => Ok((w, h)),
+        _ => Err(Error::usage(format!(
+            "invalid {what} {s:?}: expected WxH with positive integers, e.g. 512x512"
+        ))),
+    }
+}
+
+/// The command line: one subcommand.
+#[derive(Parser)]
+#[command(
+    name = "sgcloth",
+    version,
+    about = "Renders woven cloth under environment lighting with spherical Gaussians on Vulkan compute",
+    long_about = "Renders woven cloth (Sadeghi microcylinder model: surface reflection, volume \
+                  scattering, Fresnel) under an environment map fitted with spherical Gaussians, \
+                  integrated per lobe almost in closed form, on Vulkan compute shaders.\n\n\
+                  Environment variables: SGCLOTH_VALIDATION=1|0 turns the Khronos validation \
+                  layer on or off (on by default in debug builds)."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Subcommand)]
+pub enum Command {
+    /// Render an image (EXR with R G B A, and a tone-mapped PNG beside it).
+    Render(Box<RenderArgs>),
+    /// Fit spherical Gaussian lobes to an environment map and save them as JSON.
+    Fit(FitArgs),
+    /// Benchmarks (GPU timestamp queries; device and driver printed).
+    #[command(subcommand)]
+    Bench(BenchCommand),
+    /// Compare an image with an expected one, for image tests: prints each metric; exits 0
+    /// when every metric is within its --max, 1 when one exceeds it (or a pixel is NaN or
+    /// infinite, or coverage differs), 2 on bad input.
+    Compare(CompareArgs),
+}
+
+/// `sgcloth compare`.
+#[derive(Args)]
+pub struct CompareArgs {
+    /// The image under test: .exr (linear; A is coverage) or .png (display space).
+    pub actual: PathBuf,
+    /// The expected image: same size and kind. Its coverage (A > 0) decides which pixels
+    /// count.
+    pub expected: PathBuf,
+    /// A metric to report (repeatable; default: all): rel-rmse, mean-rel, p99, max-rel,
+    /// max-abs, flip. Definitions: README, "sgcloth in your CI".
+    #[arg(long = "metric", value_name = "NAME")]
+    pub metrics: Vec<String>,
+    /// The limit of the metric at the same position: the first --max goes with the first
+    /// --metric, and so on (repeatable; a metric without one is only reported).
+    #[arg(long = "max", value_name = "VALUE", allow_hyphen_values = true)]
+    pub maxes: Vec<f64>,
+    /// Floor of the per-pixel relative error's denominator, as a fraction of the mean
+    /// expected pixel (as in bench accuracy).
+    #[arg(long, value_name = "F", default_value_t = 0.01)]
+    pub floor: f64,
+    /// Exposure of the tone mapping of EXRs for FLIP and the diff images, or `auto` (from
+    /// the expected image, as `render` picks it; one exposure for both). PNGs are used as
+    /// stored.
+    #[arg(
+        long,
+        value_name = "F|auto",
+        default_value = "auto",
+        allow_hyphen_values = true
+    )]
+    pub exposure: String,
+    /// Write a heat map of the per-pixel relative error (PNG with a colour bar) here, and
+    /// the two images in display space beside it (DIFF-actual.png, DIFF-expected.png).
+    #[arg(long, value_name = "DIFF.png")]
+    pub diff: Option<PathBuf>,
+    /// Print the report as JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The benchmarks of `sgcloth bench`.
+#[derive(Subcommand)]
+pub enum BenchCommand {
+    /// Render the default scene (bundled map, linen-plain, sphere, 10 lobes) repeatedly and
+    /// report min/median/p95 GPU time per pass and per frame, and host wall time.
+    Frame(BenchFrameArgs),
+    /// GPU time of the shade pass for each effect combination on the default scene, of the
+    /// table for the powers each needs, and the time each cache saves.
+    Effects(BenchEffectsArgs),
+    /// Error against the brute-force reference and GPU time for every knob of the SG method
+    /// (lobes, intervals, table size, lambda_phi mode, fit options), beside Monte Carlo with
+    /// importance sampling; writes CSV, JSON and PNG plots (the Pareto front).
+    Accuracy(BenchAccuracyArgs),
+    /// GPU time of the SG fit at each lobe count (min/median/p95 after warm-up).
+    Fit(BenchFitArgs),
+}
+
+/// `sgcloth bench fit`.
+#[derive(Args)]
+pub struct BenchFitArgs {
+    #[command(flatten)]
+    pub env: EnvArgs,
+    /// Lobe counts, comma-separated.
+    #[arg(long, value_name = "N,N,...", value_delimiter = ',', default_values_t = [1usize, 4, 10, 32, 64])]
+    pub lobes: Vec<usize>,
+    /// Timed runs per lobe count.
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    pub frames: usize,
+    /// Untimed runs first (lavapipe compiles each pipeline at its first dispatch).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub warmup: usize,
+}
+
+/// `sgcloth bench accuracy`.
+#[derive(Args)]
+pub struct BenchAccuracyArgs {
+    /// Environment maps to sweep (default: every bundled map, assets/envmaps/*.exr).
+    #[arg(long = "env", value_name = "PATH")]
+    pub envs: Vec<PathBuf>,
+    /// Fabric presets to sweep (default: every preset).
+    #[arg(long = "fabric", value_name = "NAME")]
+    pub fabrics: Vec<String>,
+    /// Image sizes of the sphere, comma-separated; each gets its own sweep (in DIR/WxH when
+    /// there are several) [default: 256x256,512x512; 32x32 with --quick].
+    #[arg(long, value_name = "WxH,...", value_delimiter = ',')]
+    pub size: Vec<String>,
+    /// Covered pixels the errors are taken on, a fixed random subset (0: every covered
+    /// pixel); the reference integrates the whole map at those pixels only.
+    #[arg(long, value_name = "N", default_value_t = 2048)]
+    pub error_pixels: usize,
+    /// Monte Carlo estimates per strategy and sample count (errors averaged, time median).
+    #[arg(long, value_name = "N", default_value_t = 3)]
+    pub mc_frames: usize,
+    /// The race's knob set: the paper's setting, a few lobe counts, interval counts and
+    /// combinations, Monte Carlo up to 1024 samples, no SG reference (faster).
+    #[arg(long, conflicts_with = "quick")]
+    pub race: bool,
+    /// Box-average the map to at most this width for the reference, SG-reference and Monte
+    /// Carlo [default: the full map; 256 with --quick].
+    #[arg(long, value_name = "W")]
+    pub reference_width: Option<u32>,
+    /// Timed frames per point (at least 10).
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    pub frames: usize,
+    /// Untimed frames before them.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub warmup: usize,
+    /// A small subset: the first map and preset, a few values per knob (under two minutes).
+    #[arg(long)]
+    pub quick: bool,
+    /// Seed of the Monte Carlo streams.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub seed: u32,
+    /// Output directory: accuracy.csv, accuracy.json, pareto.png, knob-*.png.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Vulkan device to use (a case-insensitive substring of its name).
+    #[arg(long, value_name = "NAME")]
+    pub device: Option<String>,
+    /// Replace NaN/Inf texels by the mean of their finite neighbours instead of failing.
+    #[arg(long)]
+    pub fix_nonfinite: bool,
+}
+
+/// `sgcloth bench effects`.
+#[derive(Args)]
+pub struct BenchEffectsArgs {
+    #[command(flatten)]
+    pub env: EnvArgs,
+    /// Image size.
+    #[arg(long, value_name = "WxH", default_value = "256x256")]
+    pub size: String,
+    /// Timed frames per combination.
+    #[arg(long, value_name = "N", default_value_t = 7)]
+    pub frames: usize,
+}
+
+/// `bench frame --mode`.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FrameModeArg {
+    /// Every pass each frame (table, fit, G-buffer, shade).
+    Full,
+    /// Only the shade pass after the first frame (a fabric edit).
+    Shade,
+}
+
+/// `sgcloth bench frame`.
+#[derive(Args)]
+pub struct BenchFrameArgs {
+    #[command(flatten)]
+    pub env: EnvArgs,
+    /// Image size.
+    #[arg(long, value_name = "WxH", default_value = "512x512")]
+    pub size: String,
+    /// Timed frames.
+    #[arg(long, value_name = "N", default_value_t = 20)]
+    pub frames: usize,
+    /// Untimed frames first (lavapipe compiles each pipeline at its first dispatch).
+    #[arg(long, value_name = "N", default_value_t = 2)]
+    pub warmup: usize,
+    /// Which passes each frame runs.
+    #[arg(long, value_enum, default_value = "full")]
+    pub mode: FrameModeArg,
+}
+
+/// `render --shape`.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum ShapeArg {
+    /// Unit sphere, threads along the meridians.
+    Sphere,
+    /// A hanging cloth with folds, threads along the warp.
+    Drape,
+}
+
+/// `render --method`: how equation (1) is integrated.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MethodArg {
+    /// The SG method: lobes integrated against the model almost in closed form (fast).
+    Sg,
+    /// Ground truth: equation (1) by brute force over every texel of the map, on the GPU.
+    Reference,
+    /// The fitted SG sum integrated by the same brute force: its difference from
+    /// `reference` is the fit's error, its difference from `sg` the closed form's.
+    SgReference,
+    /// Baseline: equation (1) by Monte Carlo, --samples directions per pixel drawn by
+    /// --sampling (converges to `reference`).
+    MonteCarlo,
+}
+
+/// `render --sampling`.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SamplingArg {
+    /// Importance sampling of the map (texels in proportion to max(rgb) x solid angle).
+    Map,
+    /// Importance sampling of the cloth model (a mixture over its three parts).
+    Bsdf,
+    /// Both, alternating, combined by multiple importance sampling (power heuristic).
+    Mis,
+}
+
+impl From<SamplingArg> for Sampling {
+    fn from(s: SamplingArg) -> Self {
+        match s {
+            SamplingArg::Map => Sampling::Map,
+            SamplingArg::Bsdf => Sampling::Bsdf,
+            SamplingArg::Mis => Sampling::Mis,
+        }
+    }
+}
+
+/// `render --lambda-phi`.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum LambdaPhiArg {
+    /// lambda_phi evaluated at every quadrature node (more accurate near the thread axis).
+    Node,
+    /// lambda_phi frozen per lobe as lambda cos^2(theta_xi) (Xu et al. 2011).
+    Frozen,
+}
+
+/// The environment map and device options shared by the subcommands.
+#[derive(Args)]
+pub struct EnvArgs {
+    /// Environment map, lat-long EXR or Radiance .hdr (width = 2 x height, +Y up).
+    /// Default: the bundled assets/envmaps/sunrise.exr.
+    #[arg(long, value_name = "PATH")]
+    pub env: Option<PathBuf>,
+    /// Replace NaN/Inf texels by the mean of their finite neighbours instead of failing.
+    #[arg(long)]
+    pub fix_nonfinite: bool,
+    /// Vulkan device to use: a case-insensitive substring of its name (default: the first
+    /// Vulkan 1.2+ compute device, discrete GPUs first).
+    #[arg(long, value_name = "NAME")]
+    pub device: Option<String>,
+}
+
+/// The fit options of `render` and `fit`.
+#[derive(Args)]
+pub struct FitOptions {
+    /// Adam steps of the lobe optimisation.
+    #[arg(long, default_value_t = FitConfig::default().steps, value_name = "N")]
+    pub fit_steps: u32,
+    /// Largest width of the grid the map is averaged into for fitting (height is half).
+    #[arg(long, default_value_t = FitConfig::default().grid_width, value_name = "W")]
+    pub fit_grid: u32,
+}
+
+/// `sgcloth render`.
+#[derive(Args)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pub env: EnvArgs,
+    /// G-buffer EXR (channels N.X N.Y N.Z T.X T.Y T.Z, optional V.X V.Y V.Z and A);
+    /// the image takes its size.
+    #[arg(long, value_name = "PATH", conflicts_with_all = ["shape", "size", "mesh"])]
+    pub gbuffer: Option<PathBuf>,
+    /// Built-in shape (default sphere).
+    #[arg(long, value_enum, conflicts_with = "mesh")]
+    pub shape: Option<ShapeArg>,
+    /// OBJ mesh with UVs (thread tangents from the UVs by MikkTSpace, along increasing u),
+    /// ray-cast into the G-buffer in compute; seen by the drape's default camera.
+    #[arg(long, value_name = "PATH")]
+    pub mesh: Option<PathBuf>,
+    /// Image size for built-in shapes [default: 512x512].
+    #[arg(long, value_name = "WxH")]
+    pub size: Option<String>,
+    /// Scene file (TOML, see assets/scenes/example.toml): map, camera, objects (each with
+    /// its fabric and effects; several are depth-composited), quality. The other options
+    /// override its values; with several objects the fabric options and --effects apply to
+    /// every object, and --shape, --mesh and --gbuffer are refused.
+    #[arg(long, value_name = "PATH")]
+    pub scene: Option<PathBuf>,
+    /// Fabric preset: linen-plain or satin-charmeuse (default linen-plain). The options
+    /// below override single parameters of it.
+    #[arg(long, value_name = "NAME")]
+    pub fabric: Option<String>,
+    /// Refractive index (> 1).
+    #[arg(long, value_name = "F", allow_hyphen_values = true)]
+    pub eta: Option<f64>,
+    /// Volume albedo, each in [0, 1].
+    #[arg(long, value_name = "R,G,B", allow_hyphen_values = true)]
+    pub albedo: Option<String>,
+    /// Isotropic scattering fraction k_d in [0, 1].
+    #[arg(long, value_name = "F", allow_hyphen_values = true)]
+    pub kd: Option<f64>,
+    /// Surface reflection width gamma_s, degrees (> 0).
+    #[arg(long = "gamma-s", value_name = "DEG", allow_hyphen_values = true)]
+    pub gamma_s: Option<f64>,
+    /// Volume scattering width gamma_v, degrees (> 0).
+    #[arg(long = "gamma-v", value_name = "DEG", allow_hyphen_values = true)]
+    pub gamma_v: Option<f64>,
+    /// Number of SG lobes to fit (1..=64) [default: 10].
+    #[arg(long, value_name = "N", conflicts_with = "lobes_file")]
+    pub lobes: Option<usize>,
+    /// Use lobes from a JSON file (docs/method.md §7) instead of fitting.
+    #[arg(long, value_name = "PATH")]
+    pub lobes_file: Option<PathBuf>,
+    /// Do not read or write the on-disk cache of fitted lobes (keyed by the map's content and
+    /// the fit settings; in $SGCLOTH_CACHE_DIR, $XDG_CACHE_HOME/sgcloth or ~/.cache/sgcloth).
+    #[arg(long)]
+    pub no_cache: bool,
+    /// Render this many frames (SG method); after the first, only the shade pass runs.
+    /// Outputs are numbered: out_0000.exr, out_0001.exr, ...
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub frames: usize,
+    /// Animate one fabric parameter linearly over the frames: kd|eta|gamma-s|gamma-v:FROM:TO
+    /// (widths in degrees), e.g. kd:0:1.
+    #[arg(long, value_name = "PARAM:FROM:TO", allow_hyphen_values = true)]
+    pub animate: Option<String>,
+    /// Save the lobes used to this JSON file.
+    #[arg(long, value_name = "PATH")]
+    pub save_lobes: Option<PathBuf>,
+    /// Piecewise-linear quadrature intervals in theta_i (1..=64) [default: 4]; views within
+    /// 30 degrees of the thread axis use twice as many.
+    #[arg(long, value_name = "N")]
+    pub intervals: Option<u32>,
+    /// Effects to evaluate, comma-separated: surface, volume (its (1 - k_d) Gaussian part),
+    /// kd (its isotropic part), fresnel (Schlick; off: F_r = F_t = 1), or all. Unlisted
+    /// effects are off; effects the fabric makes zero (albedo 0, k_d 0 or 1) are off anyway
+    /// [default: all].
+    #[arg(long, value_name = "LIST")]
+    pub effects: Option<String>,
+    /// Integration method.
+    #[arg(long, value_enum, default_value = "sg")]
+    pub method: MethodArg,
+    /// For --method reference|sg-reference|monte-carlo: box-average the map to at most this
+    /// width first (default: the map as loaded, up to 4096 wide).
+    #[arg(long, value_name = "W")]
+    pub reference_width: Option<u32>,
+    /// For --method monte-carlo: directions per pixel (1..=1048576), all strategies together.
+    #[arg(long, value_name = "N", default_value_t = 256)]
+    pub samples: u32,
+    /// For --method monte-carlo: what the directions sample (mis: even samples from the map,
+    /// odd ones from the model).
+    #[arg(long, value_enum, default_value = "mis")]
+    pub sampling: SamplingArg,
+    /// For --method monte-carlo: seed of the random streams.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub seed: u32,
+    /// How the azimuthal sharpness lambda_phi is evaluated.
+    /// [default: node]
+    #[arg(long, value_enum)]
+    pub lambda_phi: Option<LambdaPhiArg>,
+    /// Azimuthal table size: lambda samples x u samples.
+    /// [default: 128x64]
+    #[arg(long, value_name = "WxH")]
+    pub table_size: Option<String>,
+    /// Exposure multiplier for the PNG, or `auto` (the median luminance of the covered
+    /// pixels maps to 0.5). The EXR is never scaled.
+    #[arg(
+        long,
+        value_name = "F|auto",
+        default_value = "auto",
+        allow_hyphen_values = true
+    )]
+    pub exposure: String,
+    #[command(flatten)]
+    pub fit: FitOptions,
+    /// Output EXR path; a tone-mapped PNG is written beside it.
+    #[arg(long, value_name = "PATH.exr")]
+    pub out: PathBuf,
+}
+
+/// `sgcloth fit`.
+#[derive(Args)]
+pub struct FitArgs {
+    #[command(flatten)]
+    pub env: EnvArgs,
+    /// Number of lobes (1..=64).
+    #[arg(long, value_name = "N")]
+    pub lobes: usize,
+    #[command(flatten)]
+    pub fit: FitOptions,
+    /// Output JSON path.
+    #[arg(long, value_name = "PATH.json")]
+    pub out: PathBuf,
+    /// Side of the test sphere rendered with the lobes in each preset and compared with the
+    /// brute-force reference over the map (0: no check; the reference takes about 10 s per
+    /// preset for a 1024x512 map at the default 32).
+    #[arg(long, default_value_t = crate::fit_check::DEFAULT_SIZE, value_name = "N")]
+    pub check_size: u32,
+}

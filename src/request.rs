@@ -1,0 +1,608 @@
+//! A render as asked for: a scene file and the command line's overrides merged into one
+//! [`RenderRequest`], with the precedence and the defaults written once, here.
+//!
+//! Precedence, for every setting: the command line, then the scene file, then the default
+//! (the defaults of [`crate::config`]; the sphere at 512 x 512 in linen-plain under the
+//! bundled map with 10 fitted lobes). With a scene of several objects, the fabric options
+//! and `--effects` apply to every object and `--shape`, `--mesh` and `--gbuffer` are refused.
+//! Every path and value is checked while the request is built, before any GPU work, so a bad
+//! input fails without output.
+
+use std::borrow::Cow;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use clap::ValueEnum;
+
+use crate::cli::{parse_size, FitOptions, LambdaPhiArg, MethodArg, RenderArgs, ShapeArg};
+use crate::config::{
+    Camera, Effects, FitConfig, LambdaPhiMode, ShadeConfig, Shape, TableConfig, MAX_STEPS,
+};
+use crate::envmap::{self, EnvMap, NonFinitePolicy};
+use crate::error::{Error, Result};
+use crate::fabric::Fabric;
+use crate::gpu::Context;
+use crate::output::Exposure;
+use crate::passes::gbuffer::GBufferInput;
+use crate::passes::monte_carlo::Sampling;
+use crate::passes::reference::ReferenceSource;
+use crate::render::{self, FrameMode, FrameTimes, LobeSource, ObjectSettings, RenderOutput};
+use crate::render::{RenderSettings, Renderer, SceneSettings};
+use crate::scene::{self, ObjectSource, Scene};
+use crate::sg::{self, Lobe};
+
+/// The environment map used when neither `--env` nor the scene names one.
+pub const BUNDLED_ENV: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/envmaps/sunrise.exr");
+
+/// Most frames of one `render --frames` call.
+pub const MAX_FRAMES: usize = 100_000;
+
+/// How equation (1) is integrated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// The SG closed form ([`render::render_scene`]).
+    Sg,
+    /// The brute-force reference over the map's texels or over the SG sum
+    /// ([`render::render_reference`]).
+    Reference(ReferenceSource),
+    /// The Monte Carlo baseline ([`render::render_monte_carlo`]).
+    MonteCarlo {
+        /// What the directions sample.
+        sampling: Sampling,
+        /// Directions per pixel.
+        samples: u32,
+        /// Seed of the random streams.
+        seed: u32,
+    },
+}
+
+/// A fabric parameter animated linearly over the frames (`--animate PARAM:FROM:TO`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Animation {
+    /// `kd`, `eta`, `gamma-s` or `gamma-v`.
+    pub param: String,
+    /// Value at the first frame (widths in degrees).
+    pub from: f64,
+    /// Value at the last frame.
+    pub to: f64,
+}
+
+/// Everything a `render` needs, loaded and checked.
+#[derive(Clone, Debug)]
+pub struct RenderRequest {
+    /// The map, rotated and scaled as the scene says.
+    pub env: EnvMap,
+    /// Image size, objects, lobes and table.
+    pub settings: SceneSettings,
+    /// Integration method.
+    pub method: Method,
+    /// For the reference and Monte Carlo methods: box-average the map to at most this width.
+    pub reference_width: Option<u32>,
+    /// Frames to render (SG only); after the first, only the shade pass runs.
+    pub frames: usize,
+    /// The fabric parameter animated over the frames.
+    pub animation: Option<Animation>,
+    /// Exposure of the PNG.
+    pub exposure: Exposure,
+    /// The output EXR (the PNG goes beside it); numbered when there are several frames.
+    pub out: PathBuf,
+    /// Where the lobes used are saved.
+    pub save_lobes: Option<PathBuf>,
+    /// The Vulkan device asked for (a substring of its name).
+    pub device: Option<String>,
+    /// Warnings about the inputs (non-finite texels replaced, invalid G-buffer texels), one
+    /// line each, for the caller to print.
+    pub notes: Vec<String>,
+}
+
+/// Checks an output path before any work: its directory exists, it is not a directory, and
+/// it has the expected extension.
+pub fn check_out_path(path: &Path, extension: &str) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        if !dir.is_dir() {
+            return Err(Error::usage(format!(
+                "{}: output directory does not exist",
+                dir.display()
+            )));
+        }
+    }
+    if path.is_dir() {
+        return Err(Error::usage(format!(
+            "{}: is a directory, expected a .{extension} file",
+            path.display()
+        )));
+    }
+    let ok = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case(extension));
+    if !ok {
+        return Err(Error::usage(format!(
+            "{}: expected a .{extension} file",
+            path.display()
+        )));
+    }
+    Ok(())
+}
+
+/// Loads the map at `path` (default: [`BUNDLED_ENV`]); non-finite texels fail unless
+/// `fix_nonfinite`. A note on what was replaced goes to `notes`.
+pub fn load_env(
+    path: Option<&Path>,
+    fix_nonfinite: bool,
+    notes: &mut Vec<String>,
+) -> Result<EnvMap> {
+    let path = path.unwrap_or(Path::new(BUNDLED_ENV));
+    let policy = if fix_nonfinite {
+        NonFinitePolicy::Replace
+    } else {
+        NonFinitePolicy::Error
+    };
+    let env = envmap::load(path, policy)?;
+    if let Some(summary) = env.report.summary() {
+        notes.push(format!("{}: {summary}", path.display()));
+    }
+    Ok(env)
+}
+
+/// The fit settings of `--lobes`, `--fit-steps` and `--fit-grid`, checked by
+/// [`FitConfig::validate`]; the command line also refuses 0 steps (a fit without its
+/// optimiser is for the accuracy sweep only).
+pub fn fit_config(lobes: usize, opts: &FitOptions) -> Result<FitConfig> {
+    if opts.fit_steps == 0 {
+        return Err(Error::usage(format!(
+            "invalid --fit-steps 0: must lie in 1..={MAX_STEPS}"
+        )));
+    }
+    let config = FitConfig {
+        lobes,
+        steps: opts.fit_steps,
+        grid_width: opts.fit_grid,
+        ..FitConfig::default()
+    };
+    config.validate()?;
+    Ok(config)
+}
+
+impl RenderRequest {
+    /// Merges `args` over the scene file it names (if any) over the defaults, loading the
+    /// map, the lobe file, meshes and G-buffers.
+    pub fn from_args(args: &RenderArgs) -> Result<RenderRequest> {
+        check_out_path(&args.out, "exr")?;
+        if let Some(p) = &args.save_lobes {
+            check_out_path(p, "json")?;
+        }
+        let exposure = Exposure::parse(&args.exposure)?;
+        let scene = args.scene.as_deref().map(scene::load).transpose()?;
+        // A scene of several objects; one object (or none) takes the single-object path.
+        let several = scene.as_ref().filter(|s| s.objects.len() > 1);
+        if let (Some(sc), Some(p)) = (several, &args.scene) {
+            if args.method != MethodArg::Sg {
+                let method = args
+                    .method
+                    .to_possible_value()
+                    .map(|v| v.get_name().to_string())
+                    .unwrap_or_default();
+                return Err(Error::usage(format!(
+                    "{}: {} objects; --method {method} renders one object (--method sg \
+                     renders several)",
+                    p.display(),
+                    sc.objects.len()
+                )));
+            }
+        }
+        let object = scene.as_ref().and_then(|s| s.objects.first());
+        let quality = scene.as_ref().map(|s| &s.quality);
+        let fabric = fabric_from(args, object.map(|o| o.fabric))?;
+        let lobe_count = args
+            .lobes
+            .or(quality.map(|q| q.lobes))
+            .unwrap_or(FitConfig::default().lobes);
+        let lobes = match &args.lobes_file {
+            Some(p) => LobeSource::Given(sg::load_lobes(p)?),
+            None if args.no_cache => LobeSource::Fit(fit_config(lobe_count, &args.fit)?),
+            None => LobeSource::Cached(fit_config(lobe_count, &args.fit)?),
+        };
+        if !(1..=MAX_FRAMES).contains(&args.frames) {
+            return Err(Error::usage(format!(
+                "invalid --frames {}: must lie in 1..={MAX_FRAMES}",
+                args.frames
+            )));
+        }
+        if args.frames > 1 && args.method != MethodArg::Sg {
+            return Err(Error::usage("--frames needs --method sg"));
+        }
+        let animated_fabrics = match several {
+            Some(sc) => sc
+                .objects
+                .iter()
+                .map(|o| fabric_from(args, Some(o.fabric)))
+                .collect::<Result<Vec<_>>>()?,
+            None => vec![fabric],
+        };
+        let animation = match &args.animate {
+            Some(a) => Some(parse_animation(a, &animated_fabrics, args.frames)?),
+            None => None,
+        };
+        let table = match (&args.table_size, quality) {
+            (Some(t), _) => {
+                let (tw, th) = parse_size(t, "--table-size")?;
+                TableConfig {
+                    lambda_samples: tw,
+                    u_samples: th,
+                    ..TableConfig::default()
+                }
+            }
+            (None, Some(q)) => q.table,
+            (None, None) => TableConfig::default(),
+        };
+        table.validate()?;
+        if let Some(w) = args.reference_width {
+            if w < 2 {
+                return Err(Error::usage(format!(
+                    "invalid --reference-width {w}: must be at least 2"
+                )));
+            }
+        }
+        let shade = ShadeConfig {
+            intervals: args
+                .intervals
+                .or(quality.map(|q| q.intervals))
+                .unwrap_or(ShadeConfig::default().intervals),
+            lambda_phi: match (args.lambda_phi, quality) {
+                (Some(LambdaPhiArg::Node), _) => LambdaPhiMode::PerNode,
+                (Some(LambdaPhiArg::Frozen), _) => LambdaPhiMode::Frozen,
+                (None, Some(q)) => q.lambda_phi,
+                (None, None) => LambdaPhiMode::default(),
+            },
+            effects: match (&args.effects, object) {
+                (Some(list), _) => Effects::parse(list)?,
+                (None, Some(o)) => o.effects,
+                (None, None) => Effects::ALL,
+            },
+            auto_effects: true,
+        };
+        shade.validate()?;
+        let mut notes = Vec::new();
+        let scene_env = scene.as_ref().and_then(|s| s.environment.path.clone());
+        let env_path = args.env.env.clone().or(scene_env);
+        let mut env = load_env(env_path.as_deref(), args.env.fix_nonfinite, &mut notes)?;
+        if let Some(sc) = &scene {
+            sc.apply_rotation_intensity(&mut env);
+        }
+        let (objects, width, height) = match (several, &args.scene) {
+            (Some(sc), Some(p)) => scene_objects(args, sc, p, shade, &mut notes)?,
+            _ => {
+                let (gbuffer, width, height) = gbuffer_input(args, scene.as_ref(), &mut notes)?;
+                let object = ObjectSettings {
+                    gbuffer,
+                    fabric,
+                    shade,
+                };
+                (vec![object], width, height)
+            }
+        };
+        let method = match args.method {
+            MethodArg::Sg => Method::Sg,
+            MethodArg::Reference => Method::Reference(ReferenceSource::Map),
+            MethodArg::SgReference => Method::Reference(ReferenceSource::Lobes),
+            MethodArg::MonteCarlo => Method::MonteCarlo {
+                sampling: args.sampling.into(),
+                samples: args.samples,
+                seed: args.seed,
+            },
+        };
+        Ok(RenderRequest {
+            env,
+            settings: SceneSettings {
+                width,
+                height,
+                objects,
+                lobes,
+                table,
+            },
+            method,
+            reference_width: args.reference_width,
+            frames: args.frames,
+            animation,
+            exposure,
+            out: args.out.clone(),
+            save_lobes: args.save_lobes.clone(),
+            device: args.env.device.clone(),
+            notes,
+        })
+    }
+
+    /// Renders one frame by the request's method; `progress(done, total)` reports the
+    /// texels the reference methods have integrated.
+    pub fn render(
+        &self,
+        ctx: &Arc<Context>,
+        progress: impl FnMut(u64, u64),
+    ) -> Result<RenderOutput> {
+        match self.method {
+            Method::Sg => render::render_scene(ctx, &self.env, &self.settings),
+            Method::Reference(source) => {
+                let (settings, env) = self.one_object()?;
+                render::render_reference(ctx, &env, &settings, source, progress)
+            }
+            Method::MonteCarlo {
+                sampling,
+                samples,
+                seed,
+            } => {
+                let (settings, env) = self.one_object()?;
+                render::render_monte_carlo(ctx, &env, &settings, sampling, samples, seed)
+            }
+        }
+    }
+
+    /// What the reference methods render: the one object, and the map box-averaged to
+    /// [`RenderRequest::reference_width`].
+    fn one_object(&self) -> Result<(RenderSettings, Cow<'_, EnvMap>)> {
+        let settings = self
+            .settings
+            .single_object()
+            .ok_or_else(|| Error::usage("the reference methods render one object"))?;
+        let env = match self.reference_width {
+            Some(w) => Cow::Owned(self.env.downsample(w)),
+            None => Cow::Borrowed(&self.env),
+        };
+        Ok((settings, env))
+    }
+
+    /// Renders [`RenderRequest::frames`] frames with the fabrics animated (SG only): the
+    /// first runs every pass, the others only the shade pass. `each(k, times, rgba)` takes
+    /// frame `k`; returns the renderer, for its lobes.
+    pub fn render_frames<E: From<Error>>(
+        &self,
+        ctx: &Arc<Context>,
+        mut each: impl FnMut(usize, &FrameTimes, Vec<[f32; 4]>) -> std::result::Result<(), E>,
+    ) -> std::result::Result<Renderer, E> {
+        let mut renderer = Renderer::new_scene(ctx, &self.env, &self.settings)?;
+        for k in 0..self.frames {
+            let fabrics: Vec<Fabric> = self
+                .settings
+                .objects
+                .iter()
+                .map(|o| animated(&o.fabric, self.animation.as_ref(), k, self.frames))
+                .collect();
+            let mode = if k == 0 {
+                FrameMode::Full
+            } else {
+                FrameMode::ShadeOnly
+            };
+            let times = renderer.frame_objects(&fabrics, mode)?;
+            each(k, &times, renderer.image()?)?;
+        }
+        Ok(renderer)
+    }
+
+    /// The output path of frame `k` of several: `out.exr` -> `out_0007.exr`.
+    pub fn numbered_out(&self, k: usize) -> PathBuf {
+        let stem = self
+            .out
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        self.out.with_file_name(format!("{stem}_{k:04}.exr"))
+    }
+
+    /// Writes an image (the EXR at `path` and the PNG beside it, at the request's exposure)
+    /// and, when asked for, the lobe file; all or nothing: the lobe file is written first and
+    /// removed again if the images fail. Returns the PNG's path.
+    pub fn write(&self, path: &Path, rgba: &[[f32; 4]], lobes: Option<&[Lobe]>) -> Result<PathBuf> {
+        let (w, h) = (self.settings.width, self.settings.height);
+        let exposure = self.exposure.for_image(rgba);
+        let lobe_file = self.save_lobes.as_ref().zip(lobes);
+        if let Some((p, lobes)) = lobe_file {
+            sg::save_lobes(p, lobes)?;
+        }
+        crate::output::write_render(path, w, h, rgba, exposure).inspect_err(|_| {
+            if let Some((p, _)) = lobe_file {
+                let _ = std::fs::remove_file(p);
+            }
+        })
+    }
+}
+
+/// The fabric: `--fabric`, else `base` (the scene object's), else linen-plain, with the
+/// single-parameter options over it.
+fn fabric_from(args: &RenderArgs, base: Option<Fabric>) -> Result<Fabric> {
+    let mut f = match (&args.fabric, base) {
+        (Some(name), _) => Fabric::preset(name)?,
+        (None, Some(b)) => b,
+        (None, None) => Fabric::linen_plain(),
+    };
+    if let Some(eta) = args.eta {
+        f.eta = eta;
+    }
+    if let Some(a) = &args.albedo {
+        let parts: Vec<&str> = a.split(',').collect();
+        let values: Option<Vec<f64>> = parts.iter().map(|p| p.trim().parse().ok()).collect();
+        match values {
+            Some(v) if v.len() == 3 => f.albedo = [v[0], v[1], v[2]],
+            _ => {
+                return Err(Error::usage(format!(
+                    "invalid --albedo {a:?}: expected three numbers R,G,B"
+                )))
+            }
+        }
+    }
+    if let Some(kd) = args.kd {
+        f.kd = kd;
+    }
+    if let Some(g) = args.gamma_s {
+        f.gamma_s = g.to_radians();
+    }
+    if let Some(g) = args.gamma_v {
+        f.gamma_v = g.to_radians();
+    }
+    f.validate()?;
+    Ok(f)
+}
+
+/// A G-buffer file as given texels and its size.
+fn load_gbuffer(path: &Path, notes: &mut Vec<String>) -> Result<(GBufferInput, u32, u32)> {
+    let g = crate::gbuffer::load(path)?;
+    if g.invalid > 0 {
+        notes.push(format!(
+            "{}: {} texels with NaN/Inf vectors treated as background",
+            path.display(),
+            g.invalid
+        ));
+    }
+    Ok((GBufferInput::Texels(g.gpu_texels()), g.width, g.height))
+}
+
+/// The objects of a scene of several: each source with the scene's camera, each fabric and
+/// effect set overridden by the command line's fabric options and `--effects` (they apply
+/// to every object). The image is `--size` or the camera's size; every G-buffer file must
+/// have that size.
+fn scene_objects(
+    args: &RenderArgs,
+    scene: &Scene,
+    path: &Path,
+    shade: ShadeConfig,
+    notes: &mut Vec<String>,
+) -> Result<(Vec<ObjectSettings>, u32, u32)> {
+    let n = scene.objects.len();
+    if args.gbuffer.is_some() || args.shape.is_some() || args.mesh.is_some() {
+        return Err(Error::usage(format!(
+            "{}: {n} objects; --gbuffer, --shape and --mesh replace the object of a one-object \
+             scene only",
+            path.display()
+        )));
+    }
+    let (width, height) = match &args.size {
+        Some(s) => parse_size(s, "--size")?,
+        None => (scene.camera.width, scene.camera.height),
+    };
+    let camera = scene.camera.camera();
+    let effects = args.effects.as_deref().map(Effects::parse).transpose()?;
+    let mut objects = Vec::with_capacity(n);
+    for (i, o) in scene.objects.iter().enumerate() {
+        let gbuffer = match &o.source {
+            ObjectSource::Shape(shape) => GBufferInput::Shape(*shape, camera),
+            ObjectSource::Mesh(p) => GBufferInput::Mesh(crate::mesh::load_obj(p)?, camera),
+            ObjectSource::GBuffer(p) => {
+                let (input, w, h) = load_gbuffer(p, notes)?;
+                if (w, h) != (width, height) {
+                    return Err(Error::file(
+                        p,
+                        format!(
+                            "G-buffer of object[{i}] is {w}x{h}, but the image is \
+                             {width}x{height} (camera.size or --size); in a scene of several \
+                             objects every G-buffer must have the image's size"
+                        ),
+                    ));
+                }
+                input
+            }
+        };
+        objects.push(ObjectSettings {
+            gbuffer,
+            fabric: fabric_from(args, Some(o.fabric))?,
+            shade: ShadeConfig {
+                effects: effects.unwrap_or(o.effects),
+                ..shade
+            },
+        });
+    }
+    Ok((objects, width, height))
+}
+
+/// The G-buffer: `--gbuffer`/`--mesh`/`--shape` first, then the scene's object, then the
+/// sphere; the image is `--size`, else the scene camera's size, else 512 x 512 (a mesh
+/// without a scene is seen by the drape's default camera).
+fn gbuffer_input(
+    args: &RenderArgs,
+    scene: Option<&Scene>,
+    notes: &mut Vec<String>,
+) -> Result<(GBufferInput, u32, u32)> {
+    if let Some(path) = &args.gbuffer {
+        return load_gbuffer(path, notes);
+    }
+    let object = scene.and_then(|s| s.objects.first());
+    let mesh_camera = || {
+        scene
+            .map(|sc| sc.camera.camera())
+            .unwrap_or(Camera::default_for(Shape::Drape))
+    };
+    if let Some(path) = &args.mesh {
+        let (w, h) = match &args.size {
+            Some(s) => parse_size(s, "--size")?,
+            None => (512, 512),
+        };
+        let mesh = crate::mesh::load_obj(path)?;
+        return Ok((GBufferInput::Mesh(mesh, mesh_camera()), w, h));
+    }
+    let size = match (&args.size, scene) {
+        (Some(s), _) => parse_size(s, "--size")?,
+        (None, Some(sc)) => (sc.camera.width, sc.camera.height),
+        (None, None) => (512, 512),
+    };
+    let shape = match (args.shape, object.map(|o| &o.source)) {
+        (Some(ShapeArg::Sphere), _) => Shape::Sphere,
+        (Some(ShapeArg::Drape), _) => Shape::Drape,
+        (None, Some(ObjectSource::Shape(s))) => *s,
+        (None, Some(ObjectSource::GBuffer(p))) => return load_gbuffer(p, notes),
+        (None, Some(ObjectSource::Mesh(p))) => {
+            let mesh = crate::mesh::load_obj(p)?;
+            return Ok((GBufferInput::Mesh(mesh, mesh_camera()), size.0, size.1));
+        }
+        (None, None) => Shape::Sphere,
+    };
+    let camera = match scene {
+        Some(sc) => sc.camera.camera(),
+        None => Camera::default_for(shape),
+    };
+    Ok((GBufferInput::Shape(shape, camera), size.0, size.1))
+}
+
+/// Parses `--animate`; the parameter is animated on every fabric of `bases` (one per
+/// object), whose fabrics at both ends must be valid.
+fn parse_animation(arg: &str, bases: &[Fabric], frames: usize) -> Result<Animation> {
+    let parts: Vec<&str> = arg.split(':').collect();
+    let bad = || {
+        Error::usage(format!(
+            "invalid --animate {arg:?}: expected PARAM:FROM:TO with PARAM kd, eta, gamma-s or \
+             gamma-v"
+        ))
+    };
+    if parts.len() != 3 || !["kd", "eta", "gamma-s", "gamma-v"].contains(&parts[0]) {
+        return Err(bad());
+    }
+    let from: f64 = parts[1].trim().parse().map_err(|_| bad())?;
+    let to: f64 = parts[2].trim().parse().map_err(|_| bad())?;
+    let a = Animation {
+        param: parts[0].to_string(),
+        from,
+        to,
+    };
+    // Both ends must be valid fabrics.
+    for base in bases {
+        animated(base, Some(&a), 0, frames).validate()?;
+        animated(base, Some(&a), frames.saturating_sub(1), frames).validate()?;
+    }
+    Ok(a)
+}
+
+/// `base` at frame `k` of `frames` of the animation `a` (`base` itself without one).
+fn animated(base: &Fabric, a: Option<&Animation>, k: usize, frames: usize) -> Fabric {
+    let Some(a) = a else { return *base };
+    let t = if frames > 1 {
+        k as f64 / (frames - 1) as f64
+    } else {
+        0.0
+    };
+    let v = a.from + t * (a.to - a.from);
+    let mut f = *base;
+    match a.param.as_str() {
+        "kd" => f.kd = v,
+        "eta" => f.eta = v,
+        "gamma-s" => f.gamma_s = v.to_radians(),
+        _ => f.gamma_v = v.to_radians(),
+    }
+    f
+}

@@ -1,0 +1,173 @@
+//! The render request: the command line over the scene file over the defaults, checked
+//! before any GPU work (no Vulkan here: the request only loads and merges).
+
+use clap::Parser;
+use sgcloth::cache::{self, CacheUse};
+use sgcloth::cli::{Cli, Command, RenderArgs};
+use sgcloth::config::{Camera, FitConfig, LambdaPhiMode, ShadeConfig, Shape, TableConfig};
+use sgcloth::envmap::EnvMap;
+use sgcloth::fabric::Fabric;
+use sgcloth::output::Exposure;
+use sgcloth::passes::gbuffer::GBufferInput;
+use sgcloth::passes::reference::ReferenceSource;
+use sgcloth::render::LobeSource;
+use sgcloth::request::{Method, RenderRequest};
+
+const SCENES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/scenes");
+
+/// `sgcloth render ARGS --out <tmp>/out.exr` as parsed options.
+fn render_args(args: &[&str]) -> RenderArgs {
+    let out = std::env::temp_dir().join("sgcloth-request-out.exr");
+    let out = out.to_str().expect("utf8").to_string();
+    let argv = ["sgcloth", "render"]
+        .into_iter()
+        .chain(args.iter().copied())
+        .chain(["--out", out.as_str()]);
+    match Cli::try_parse_from(argv).expect("parse").command {
+        Command::Render(a) => *a,
+        _ => unreachable!("a render command"),
+    }
+}
+
+fn request(args: &[&str]) -> sgcloth::Result<RenderRequest> {
+    RenderRequest::from_args(&render_args(args))
+}
+
+fn scene(name: &str) -> String {
+    format!("{SCENES}/{name}")
+}
+
+#[test]
+fn defaults_without_a_scene() {
+    let r = request(&["--size", "8x8"]).expect("request");
+    let s = &r.settings;
+    assert_eq!((s.width, s.height), (8, 8));
+    assert_eq!(s.objects.len(), 1);
+    let o = &s.objects[0];
+    assert!(matches!(
+        o.gbuffer,
+        GBufferInput::Shape(Shape::Sphere, c) if c == Camera::default_for(Shape::Sphere)
+    ));
+    assert_eq!(o.fabric, Fabric::linen_plain());
+    assert_eq!(o.shade, ShadeConfig::default());
+    assert_eq!(s.table, TableConfig::default());
+    assert!(matches!(s.lobes, LobeSource::Cached(c) if c == FitConfig::default()));
+    assert_eq!(r.method, Method::Sg);
+    assert_eq!((r.frames, r.exposure), (1, Exposure::Auto));
+    // Without --size: 512 x 512.
+    let r = request(&[]).expect("request");
+    assert_eq!((r.settings.width, r.settings.height), (512, 512));
+}
+
+#[test]
+fn the_command_line_overrides_the_scene() {
+    let path = scene("drape-satin.toml");
+    let r = request(&["--scene", &path]).expect("request");
+    let s = &r.settings;
+    assert_eq!((s.width, s.height), (640, 480), "the scene's camera size");
+    assert_eq!(s.objects[0].fabric, Fabric::satin_charmeuse());
+    assert!(matches!(s.lobes, LobeSource::Cached(c) if c.lobes == 16));
+    assert!(matches!(
+        s.objects[0].gbuffer,
+        GBufferInput::Shape(Shape::Drape, _)
+    ));
+
+    let r = request(&[
+        "--scene",
+        &path,
+        "--size",
+        "12x10",
+        "--lobes",
+        "3",
+        "--kd",
+        "0.5",
+        "--lambda-phi",
+        "frozen",
+        "--shape",
+        "sphere",
+        "--no-cache",
+        "--exposure",
+        "2",
+    ])
+    .expect("request");
+    let s = &r.settings;
+    assert_eq!((s.width, s.height), (12, 10));
+    let o = &s.objects[0];
+    assert_eq!(
+        o.fabric,
+        Fabric {
+            kd: 0.5,
+            ..Fabric::satin_charmeuse()
+        },
+        "single parameters override the scene's fabric"
+    );
+    assert_eq!(o.shade.lambda_phi, LambdaPhiMode::Frozen);
+    assert!(matches!(o.gbuffer, GBufferInput::Shape(Shape::Sphere, _)));
+    assert!(
+        matches!(s.lobes, LobeSource::Fit(c) if c.lobes == 3),
+        "--no-cache fits"
+    );
+    assert_eq!(r.exposure, Exposure::Fixed(2.0));
+
+    let r = request(&["--method", "sg-reference", "--size", "4x4"]).expect("request");
+    assert_eq!(r.method, Method::Reference(ReferenceSource::Lobes));
+}
+
+#[test]
+fn scenes_of_several_objects_take_the_fabric_options_for_every_object() {
+    let path = scene("two-objects.toml");
+    let r = request(&["--scene", &path, "--kd", "0.25"]).expect("request");
+    assert_eq!(r.settings.objects.len(), 2);
+    assert!(r.settings.objects.iter().all(|o| o.fabric.kd == 0.25));
+    for refused in [
+        &["--scene", &path, "--shape", "drape"][..],
+        &["--scene", &path, "--method", "reference"][..],
+    ] {
+        let e = request(refused).expect_err("refused");
+        assert!(e.to_string().contains("2 objects"), "{e}");
+    }
+}
+
+#[test]
+fn bad_values_fail_before_any_gpu_work() {
+    for (args, needle) in [
+        (&["--lobes", "0"][..], "lobes"),
+        (&["--intervals", "65"][..], "intervals"),
+        (&["--table-size", "1x64"][..], "table lambda samples"),
+        (&["--fit-steps", "0"][..], "--fit-steps"),
+        (&["--fit-grid", "512"][..], "fit grid"),
+        (&["--frames", "0"][..], "--frames"),
+        (
+            &["--frames", "2", "--method", "reference"][..],
+            "--method sg",
+        ),
+        (&["--exposure", "-1"][..], "--exposure"),
+        (&["--animate", "kd:0:2", "--frames", "3"][..], "kd"),
+    ] {
+        let e = request(args).expect_err(needle);
+        assert!(e.to_string().contains(needle), "{args:?}: {e}");
+    }
+}
+
+#[test]
+fn the_lobe_cache_resolves_only_a_cached_source() {
+    // A map no test stores a fit of: a miss, whatever the cache directory holds (the hit is
+    // checked through the binary, tests/it/cli.rs, with a cache directory of its own).
+    let env = EnvMap::constant(16, 8, [1.0, 0.5, 0.25]);
+    let config = FitConfig {
+        lobes: 1,
+        ..FitConfig::default()
+    };
+    let (source, used) = cache::resolve(&env, &LobeSource::Cached(config));
+    assert!(matches!(source, LobeSource::Fit(c) if c == config));
+    assert_eq!(
+        used,
+        CacheUse::Miss {
+            key: cache::key(&env, &config)
+        }
+    );
+    // Other sources do not touch the cache.
+    let (source, used) = cache::resolve(&env, &LobeSource::Fit(config));
+    assert!(matches!(source, LobeSource::Fit(c) if c == config));
+    assert_eq!(used, CacheUse::Off);
+}
