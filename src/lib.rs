@@ -5,7 +5,7 @@
 //! in [`reference`], and the Vulkan passes in [`passes`] over the context in [`gpu`], tied
 //! together by [`render`]. The settings and their ranges are in [`config`], read by the
 //! scene parser ([`scene`]) and the command line ([`cli`], merged into a
-//! [`request::RenderRequest`]); the benchmarks are in [`bench`] and [`accuracy`], the image
+//! [`request::RenderRequest`]); the benchmarks are in [`mod@bench`] and [`accuracy`], the image
 //! comparison in [`compare`].
 
 pub mod accuracy;
