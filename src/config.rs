@@ -31,6 +31,18 @@ pub fn validate_image_size(width: u32, height: u32) -> Result<()> {
     Ok(())
 }
 
+/// Checks a sharpness range `[lambda_min, lambda_max]`: `0 < lambda_min < lambda_max < inf`.
+fn validate_lambda_range(name: &str, lambda_min: f32, lambda_max: f32) -> Result<()> {
+    if !(lambda_min > 0.0 && lambda_max > lambda_min && lambda_max.is_finite()) {
+        return Err(Error::param(
+            name,
+            format!("[{lambda_min}, {lambda_max}]"),
+            "need 0 < lambda_min < lambda_max < inf",
+        ));
+    }
+    Ok(())
+}
+
 // ---------------------------------------------------------------------------------------
 // The camera.
 
@@ -165,16 +177,7 @@ impl FitConfig {
                 return Err(Error::param(name, v, "must lie in (0, 1]"));
             }
         }
-        if !(self.lambda_min > 0.0
-            && self.lambda_max > self.lambda_min
-            && self.lambda_max.is_finite())
-        {
-            return Err(Error::param(
-                "fit sharpness range",
-                format!("[{}, {}]", self.lambda_min, self.lambda_max),
-                "need 0 < lambda_min < lambda_max < inf",
-            ));
-        }
+        validate_lambda_range("fit sharpness range", self.lambda_min, self.lambda_max)?;
         if !PREFILTER_RANGE.contains(&self.prefilter) {
             return Err(Error::param(
                 "fit prefilter",
@@ -232,16 +235,7 @@ impl TableConfig {
                 return Err(Error::param(name, v, "must lie in 2..=4096"));
             }
         }
-        if !(self.lambda_min > 0.0
-            && self.lambda_max > self.lambda_min
-            && self.lambda_max.is_finite())
-        {
-            return Err(Error::param(
-                "table lambda range",
-                format!("[{}, {}]", self.lambda_min, self.lambda_max),
-                "need 0 < lambda_min < lambda_max < inf",
-            ));
-        }
+        validate_lambda_range("table lambda range", self.lambda_min, self.lambda_max)?;
         Ok(())
     }
 
@@ -416,5 +410,130 @@ impl ShadeConfig {
             ));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The name and value a refused setting's error carries.
+    fn refused(r: Result<()>) -> (String, String) {
+        match r {
+            Err(Error::BadParameter { name, value, .. }) => (name, value),
+            other => panic!("want Error::BadParameter, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn defaults_are_valid() {
+        FitConfig::default().validate().unwrap();
+        TableConfig::default().validate().unwrap();
+        ShadeConfig::default().validate().unwrap();
+        for shape in [Shape::Sphere, Shape::Drape] {
+            Camera::default_for(shape).validate().unwrap();
+        }
+        validate_image_size(1, MAX_IMAGE_SIDE).unwrap();
+    }
+
+    #[test]
+    fn each_error_names_the_setting_and_its_value() {
+        let fit = FitConfig::default();
+        let cases = [
+            (FitConfig { lobes: 0, ..fit }.validate(), "lobes", "0"),
+            (
+                FitConfig {
+                    grid_width: 1,
+                    ..fit
+                }
+                .validate(),
+                "fit grid",
+                "1",
+            ),
+            (
+                FitConfig {
+                    steps: MAX_STEPS + 1,
+                    ..fit
+                }
+                .validate(),
+                "fit steps",
+                "10001",
+            ),
+            (
+                FitConfig {
+                    learning_rate: 0.0,
+                    ..fit
+                }
+                .validate(),
+                "fit learning rate",
+                "0",
+            ),
+            (
+                FitConfig {
+                    lambda_max: 1e-4,
+                    ..fit
+                }
+                .validate(),
+                "fit sharpness range",
+                "[0.001, 0.0001]",
+            ),
+            (
+                FitConfig {
+                    prefilter: 0.5,
+                    ..fit
+                }
+                .validate(),
+                "fit prefilter",
+                "0.5",
+            ),
+            (
+                TableConfig {
+                    u_samples: 1,
+                    ..TableConfig::default()
+                }
+                .validate(),
+                "table u samples",
+                "1",
+            ),
+            (
+                TableConfig {
+                    lambda_min: 0.0,
+                    ..TableConfig::default()
+                }
+                .validate(),
+                "table lambda range",
+                "[0, 10000]",
+            ),
+            (
+                ShadeConfig {
+                    intervals: MAX_INTERVALS + 1,
+                    ..ShadeConfig::default()
+                }
+                .validate(),
+                "intervals",
+                "65",
+            ),
+            (validate_image_size(0, 8), "size", "0x8"),
+            (
+                Camera {
+                    fov_y_deg: 180.0,
+                    ..Camera::default_for(Shape::Sphere)
+                }
+                .validate(),
+                "fov",
+                "180",
+            ),
+        ];
+        for (result, name, value) in cases {
+            assert_eq!(refused(result), (name.to_string(), value.to_string()));
+        }
+        let c = Camera::default_for(Shape::Sphere);
+        let same = Camera { target: c.eye, ..c };
+        assert_eq!(refused(same.validate()).0, "camera");
+        let infinite = Camera {
+            eye: Vec3::new(f32::INFINITY, 0.0, 0.0),
+            ..c
+        };
+        assert_eq!(refused(infinite.validate()).0, "camera");
     }
 }
