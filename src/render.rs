@@ -6,41 +6,34 @@ use std::sync::Arc;
 use ash::vk;
 use gpu_allocator::MemoryLocation;
 
+use crate::cache::CacheUse;
+use crate::config::{validate_image_size, Effects, FitConfig, ShadeConfig, TableConfig};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
 use crate::gpu::image::Addressing;
 use crate::gpu::pipeline::compute_barrier;
 use crate::gpu::{Buffer, Context, Image, Timestamps};
-use crate::layouts::{GpuGBufferTexel, GpuLobe};
-use crate::mesh::Mesh;
-use crate::passes::azimuthal_table::{AzimuthalTable, TableConfig};
+use crate::layouts::GpuGBufferTexel;
+use crate::passes::azimuthal_table::AzimuthalTable;
 use crate::passes::composite::CompositePass;
-use crate::passes::gbuffer::{Camera, GBufferPass, GBufferSource, Shape};
+use crate::passes::gbuffer::{GBufferInput, GBufferPass};
 use crate::passes::monte_carlo::{MonteCarloPass, Sampling};
 use crate::passes::reference::{ReferencePass, ReferenceSource};
-use crate::passes::sg_fit::{FitConfig, SgFit};
-use crate::passes::shade::{lobes_beyond_table, Effects, ShadeBindings, ShadeConfig, ShadePass};
-use crate::sg::{validate_lobe_count, Lobe};
+use crate::passes::sg_fit::{fit_source, SgFit};
+use crate::passes::shade::{lobes_beyond_table, ShadeBindings, ShadePass};
+use crate::sg::{gpu_lobes, validate_lobe_count, Lobe};
 
 /// Where the lobes come from.
 #[derive(Clone, Debug)]
 pub enum LobeSource {
     /// Fitted on the GPU.
     Fit(FitConfig),
+    /// Fitted on the GPU unless the on-disk cache ([`crate::cache`]) holds this fit of the
+    /// map; a fit is stored there after the first frame.
+    Cached(FitConfig),
     /// Given (e.g. loaded from a lobe file).
     Given(Vec<Lobe>),
-}
-
-/// Where the G-buffer comes from.
-#[derive(Clone, Debug)]
-pub enum GBufferInput {
-    /// A built-in shape seen by a camera.
-    Shape(Shape, Camera),
-    /// Texels given by the user (row-major, row 0 at the top).
-    Texels(Vec<GpuGBufferTexel>),
-    /// A mesh (world space) seen by a camera, rasterised on the GPU.
-    Mesh(Mesh, Camera),
 }
 
 /// Everything a render needs besides the map.
@@ -79,10 +72,9 @@ pub struct RenderOutput {
     pub pass_ms: Vec<(String, f64)>,
     /// Host wall time from submit to completion, seconds.
     pub wall_s: f64,
+    /// What the lobe cache did ([`LobeSource::Cached`]).
+    pub cache: CacheUse,
 }
-
-/// Largest image side accepted (the device's storage-buffer range may allow less).
-pub const MAX_IMAGE_SIDE: u32 = 8192;
 
 /// Widest map uploaded for the background: wider maps (up to 16384 x 8192) are box-averaged
 /// on the host first, which keeps their energy (128 MiB of RGBA32F at 4096 x 2048).
@@ -95,23 +87,6 @@ pub fn upload_source(env: &EnvMap) -> std::borrow::Cow<'_, EnvMap> {
         std::borrow::Cow::Owned(env.downsample(MAX_UPLOAD_WIDTH))
     } else {
         std::borrow::Cow::Borrowed(env)
-    }
-}
-
-/// Narrowest map the fit reads: smaller maps are enlarged (nearest neighbour) to this width,
-/// so that their texels are fitted as the constant patches they are, not as a few samples.
-pub const MIN_FIT_WIDTH: u32 = 64;
-
-/// The map the fit reads: the uploaded map when it halves exactly to the fit grid (the GPU
-/// box-averages it); else its host box average at the grid width, or its enlargement when
-/// narrower than [`MIN_FIT_WIDTH`].
-pub fn fit_source(env: &EnvMap, config: &FitConfig) -> Option<EnvMap> {
-    if env.width < MIN_FIT_WIDTH.min(config.grid_width) {
-        Some(env.enlarge(MIN_FIT_WIDTH.min(config.grid_width)))
-    } else if crate::passes::sg_fit::halves_to_grid(env.width, env.height, config.grid_width) {
-        None
-    } else {
-        Some(env.downsample(config.grid_width))
     }
 }
 
@@ -130,53 +105,6 @@ pub fn upload_environment(ctx: &Arc<Context>, env: &EnvMap) -> Result<Image> {
     Ok(image)
 }
 
-/// Converts lobes to their GPU form: the lobes that carry light ([`Lobe::is_used`]) first,
-/// each marked used (`amplitude.w = 1`), then one unused lobe (`amplitude.w = 0`) where
-/// some were dropped or none is left. The shade pass stops at the first unused lobe, as it
-/// does after a fit's matching pursuit (docs/method.md §3): dark lobes cost nothing.
-pub fn gpu_lobes(lobes: &[Lobe]) -> Vec<GpuLobe> {
-    let used: Vec<&Lobe> = lobes.iter().filter(|l| l.is_used()).collect();
-    let mut out: Vec<GpuLobe> = used.iter().map(|l| gpu_lobe(l, 1.0)).collect();
-    if out.len() < lobes.len() || out.is_empty() {
-        let dark = Lobe {
-            axis: [0.0, 1.0, 0.0],
-            sharpness: 1.0,
-            amplitude: [0.0; 3],
-        };
-        out.push(gpu_lobe(&dark, 0.0));
-    }
-    out
-}
-
-fn gpu_lobe(l: &Lobe, used: f32) -> GpuLobe {
-    GpuLobe {
-        axis_sharpness: [
-            l.axis[0] as f32,
-            l.axis[1] as f32,
-            l.axis[2] as f32,
-            l.sharpness as f32,
-        ],
-        amplitude: [
-            l.amplitude[0] as f32,
-            l.amplitude[1] as f32,
-            l.amplitude[2] as f32,
-            used,
-        ],
-    }
-}
-
-/// Checks an image size against [`MAX_IMAGE_SIDE`].
-fn check_size(w: u32, h: u32) -> Result<()> {
-    if w == 0 || h == 0 || w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE {
-        return Err(Error::param(
-            "size",
-            format!("{w}x{h}"),
-            format!("each side must lie in 1..={MAX_IMAGE_SIDE}"),
-        ));
-    }
-    Ok(())
-}
-
 /// The G-buffer pass of one object's input at `width` x `height`.
 fn object_gbuffer_pass(
     ctx: &Arc<Context>,
@@ -184,12 +112,7 @@ fn object_gbuffer_pass(
     height: u32,
     input: &GBufferInput,
 ) -> Result<GBufferPass> {
-    let source = match input {
-        GBufferInput::Shape(shape, camera) => GBufferSource::Shape(*shape, *camera),
-        GBufferInput::Texels(t) => GBufferSource::Texels(t),
-        GBufferInput::Mesh(mesh, camera) => GBufferSource::Mesh(mesh, *camera),
-    };
-    GBufferPass::new(ctx, width, height, source)
+    GBufferPass::new(ctx, width, height, input)
 }
 
 /// The G-buffer pass of `settings`' input.
@@ -284,7 +207,7 @@ pub enum FrameMode {
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct ShadeKey {
     intervals: u32,
-    lambda_phi: crate::passes::shade::LambdaPhiMode,
+    lambda_phi: crate::config::LambdaPhiMode,
     effects: Effects,
 }
 
@@ -292,7 +215,7 @@ struct ShadeKey {
 /// lobes' largest (infinite when one is not finite, so that the safe path is compiled).
 fn max_lobe_sharpness(source: &LobeSource) -> f64 {
     match source {
-        LobeSource::Fit(c) => c.lambda_max as f64,
+        LobeSource::Fit(c) | LobeSource::Cached(c) => c.lambda_max as f64,
         LobeSource::Given(lobes) => lobes
             .iter()
             .map(|l| {
@@ -313,6 +236,7 @@ pub struct Renderer {
     height: u32,
     lobe_count: usize,
     given_lobes: Option<Vec<Lobe>>,
+    cache: CacheUse,
     timestamps: Timestamps,
     // Shade settings of each object.
     shade_configs: Vec<ShadeConfig>,
@@ -354,7 +278,7 @@ impl Renderer {
     /// Creates every pass of the scene `settings` for `env` (nothing runs yet).
     pub fn new_scene(ctx: &Arc<Context>, env: &EnvMap, settings: &SceneSettings) -> Result<Self> {
         let (w, h) = (settings.width, settings.height);
-        check_size(w, h)?;
+        validate_image_size(w, h)?;
         if settings.objects.is_empty() {
             return Err(Error::param(
                 "objects",
@@ -362,10 +286,13 @@ impl Renderer {
                 "a scene needs at least one object",
             ));
         }
+        // The shade settings are checked by `ShadePass::new`, the table's by
+        // `AzimuthalTable::new`, the fit's by `SgFit::new`.
         for o in &settings.objects {
             o.fabric.validate()?;
-            o.shade.validate()?;
         }
+        // The cache is keyed by the map as given, before any reduction for the upload.
+        let (lobe_source, cache) = crate::cache::resolve(env, &settings.lobes);
         let env = &*upload_source(env);
         let env_image = upload_environment(ctx, env)?;
         // One table for every object: the union of the powers their effects need (each
@@ -395,14 +322,16 @@ impl Renderer {
         let mut given_buffer = None;
         let mut given_lobes = None;
         let mut given_count = 0;
-        let fit = match &settings.lobes {
-            LobeSource::Fit(config) => Some(match fit_source(env, config) {
-                None => SgFit::new(ctx, env, &env_image, *config)?,
-                Some(small) => {
-                    let image = fit_image.insert(upload_environment(ctx, &small)?);
-                    SgFit::new(ctx, &small, image, *config)?
-                }
-            }),
+        let fit = match &lobe_source {
+            LobeSource::Fit(config) | LobeSource::Cached(config) => {
+                Some(match fit_source(env, config) {
+                    None => SgFit::new(ctx, env, &env_image, *config)?,
+                    Some(small) => {
+                        let image = fit_image.insert(upload_environment(ctx, &small)?);
+                        SgFit::new(ctx, &small, image, *config)?
+                    }
+                })
+            }
             LobeSource::Given(lobes) => {
                 validate_lobe_count(lobes.len())?;
                 let shaded = gpu_lobes(lobes);
@@ -417,8 +346,8 @@ impl Renderer {
                 None
             }
         };
-        let lobe_count = match &settings.lobes {
-            LobeSource::Fit(c) => c.lobes,
+        let lobe_count = match &lobe_source {
+            LobeSource::Fit(c) | LobeSource::Cached(c) => c.lobes,
             LobeSource::Given(_) => given_count,
         };
         let n = settings.objects.len();
@@ -441,6 +370,7 @@ impl Renderer {
             height: h,
             lobe_count,
             given_lobes,
+            cache,
             // Table, fit, one G-buffer per object, composite, at most one shade per object.
             timestamps: Timestamps::new(ctx, 3 + 2 * n as u32)?,
             shade_configs: settings.objects.iter().map(|o| o.shade).collect(),
@@ -450,7 +380,7 @@ impl Renderer {
             fit,
             gbuffers,
             composite,
-            sharp_lobes: lobes_beyond_table(max_lobe_sharpness(&settings.lobes), &settings.table),
+            sharp_lobes: lobes_beyond_table(max_lobe_sharpness(&lobe_source), &settings.table),
             table,
             table_powers,
             object_material,
@@ -584,6 +514,10 @@ impl Renderer {
             }
             Ok(())
         })?;
+        if let (0, CacheUse::Miss { key }, Some(f)) = (self.frames, self.cache, &self.fit) {
+            let r = f.result()?;
+            crate::cache::store_under(key, &r.lobes, r.relative_error);
+        }
         self.frames += 1;
         Ok(FrameTimes {
             pass_ms: self.timestamps.read()?,
@@ -604,9 +538,17 @@ impl Renderer {
                 let r = f.result()?;
                 Ok((r.lobes, Some(r.relative_error)))
             }
-            (None, Some(l)) => Ok((l.clone(), None)),
+            (None, Some(l)) => match self.cache {
+                CacheUse::Hit { relative_error, .. } => Ok((l.clone(), Some(relative_error))),
+                _ => Ok((l.clone(), None)),
+            },
             (None, None) => unreachable!("one lobe source is always set"),
         }
+    }
+
+    /// What the lobe cache did for this renderer's lobes.
+    pub fn cache_use(&self) -> CacheUse {
+        self.cache
     }
 
     /// The azimuthal table every shade pipeline reads (filled by full frames).
@@ -665,6 +607,7 @@ pub fn render_scene(
         fit_error,
         pass_ms: times.pass_ms,
         wall_s: times.wall_s,
+        cache: renderer.cache_use(),
     })
 }
 
@@ -725,22 +668,31 @@ pub fn render_reference(
     progress: impl FnMut(u64, u64),
 ) -> Result<RenderOutput> {
     let (w, h) = (settings.width, settings.height);
-    check_size(w, h)?;
+    validate_image_size(w, h)?;
     settings.fabric.validate()?;
+    let (lobe_source, cache) = match source {
+        ReferenceSource::Map => (LobeSource::Given(Vec::new()), CacheUse::Off),
+        ReferenceSource::Lobes => crate::cache::resolve(env, &settings.lobes),
+    };
     let env = &*upload_source(env);
     let gbuffer = gbuffer_pass(ctx, settings)?;
     // Lobes: fitted (on the GPU) or given; a placeholder when integrating the map itself.
-    let mut fit_error = None;
-    let lobes: Vec<Lobe> = match (source, &settings.lobes) {
-        (ReferenceSource::Map, _) => Vec::new(),
+    let (lobes, fit_error) = match (source, lobe_source) {
+        (ReferenceSource::Map, _) => (Vec::new(), None),
         (ReferenceSource::Lobes, LobeSource::Given(l)) => {
             validate_lobe_count(l.len())?;
-            l.clone()
+            let e = match cache {
+                CacheUse::Hit { relative_error, .. } => Some(relative_error),
+                _ => None,
+            };
+            (l, e)
         }
-        (ReferenceSource::Lobes, LobeSource::Fit(config)) => {
-            let (r, _) = fit(ctx, env, *config)?;
-            fit_error = Some(r.relative_error);
-            r.lobes
+        (ReferenceSource::Lobes, LobeSource::Fit(config) | LobeSource::Cached(config)) => {
+            let (r, _) = fit(ctx, env, config)?;
+            if let CacheUse::Miss { key } = cache {
+                crate::cache::store_under(key, &r.lobes, r.relative_error);
+            }
+            (r.lobes, Some(r.relative_error))
         }
     };
     let (mut pass_ms, wall_gbuffer) = run_gbuffer(ctx, &gbuffer)?;
@@ -765,6 +717,7 @@ pub fn render_reference(
         fit_error,
         pass_ms,
         wall_s,
+        cache,
     })
 }
 
@@ -814,7 +767,7 @@ pub fn render_monte_carlo(
     seed: u32,
 ) -> Result<RenderOutput> {
     let (w, h) = (settings.width, settings.height);
-    check_size(w, h)?;
+    validate_image_size(w, h)?;
     settings.fabric.validate()?;
     let env = &*upload_source(env);
     let gbuffer = gbuffer_pass(ctx, settings)?;
@@ -834,39 +787,6 @@ pub fn render_monte_carlo(
         fit_error: None,
         pass_ms,
         wall_s,
+        cache: CacheUse::Off,
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn lobe(amplitude: f64) -> Lobe {
-        Lobe {
-            axis: [0.0, 0.0, 1.0],
-            sharpness: 5.0,
-            amplitude: [amplitude, 0.5 * amplitude, 0.0],
-        }
-    }
-
-    #[test]
-    fn gpu_lobes_put_used_lobes_first_and_mark_the_end() {
-        let all_used = gpu_lobes(&[lobe(1.0), lobe(2.0)]);
-        assert_eq!(all_used.len(), 2);
-        assert!(all_used.iter().all(|l| l.amplitude[3] == 1.0));
-        let mixed = gpu_lobes(&[lobe(0.0), lobe(1.0), lobe(0.0), lobe(3.0)]);
-        let amplitudes: Vec<[f32; 4]> = mixed.iter().map(|l| l.amplitude).collect();
-        assert_eq!(
-            amplitudes,
-            vec![
-                [1.0, 0.5, 0.0, 1.0],
-                [3.0, 1.5, 0.0, 1.0],
-                [0.0, 0.0, 0.0, 0.0]
-            ]
-        );
-        // A dark set still uploads one (unused) lobe: buffers cannot be empty.
-        let dark = gpu_lobes(&[lobe(0.0)]);
-        assert_eq!(dark.len(), 1);
-        assert_eq!(dark[0].amplitude, [0.0; 4]);
-    }
 }
