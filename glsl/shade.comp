@@ -120,7 +120,7 @@ void main() {
     vec3 sum = vec3(0.0);
     for (uint j = 0u; j < count; ++j) {
         GpuLobe lobe = lobes[j];
-        // Unused lobes come last (the fit's pursuit, render::gpu_lobes): every lane reads
+        // Unused lobes come last (the fit's pursuit, sg::gpu_lobes): every lane reads
         // the same lobe, so all leave the loop together and the rest cost nothing.
         if (lobe.amplitude.w == 0.0) {
             break;

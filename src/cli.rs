@@ -369,7 +369,8 @@ pub struct RenderArgs {
     #[arg(long, value_name = "PATH")]
     pub save_lobes: Option<PathBuf>,
     /// Piecewise-linear quadrature intervals in theta_i (1..=64) [default: 4]; views within
-    /// 30 degrees of the thread axis use twice as many.
+    /// 30 degrees of the thread axis use twice as many, and the volume and isotropic parts'
+    /// shared partition two more unless the lobe is much sharper than the volume lobe.
     #[arg(long, value_name = "N")]
     pub intervals: Option<u32>,
     /// Effects to evaluate, comma-separated: surface, volume (its (1 - k_d) Gaussian part),
