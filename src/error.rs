@@ -42,6 +42,10 @@ pub enum Error {
     /// No usable Vulkan device, or a Vulkan call failed.
     #[error("Vulkan: {0}")]
     Vulkan(String),
+    /// A shader's SPIR-V does not have the interface the code expects (reflection found
+    /// something it cannot map, or a specialization does not fit it): an internal error.
+    #[error("internal error: shader {shader}: {message}")]
+    Shader { shader: String, message: String },
     /// A GPU memory allocation failed; names the resource.
     #[error("GPU allocation of '{name}' failed: {source}")]
     Allocation {

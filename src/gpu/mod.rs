@@ -6,6 +6,7 @@ pub mod buffer;
 pub mod context;
 pub mod image;
 pub mod pipeline;
+pub mod reflect;
 pub mod timestamps;
 
 pub use buffer::Buffer;
