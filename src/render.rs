@@ -21,7 +21,7 @@ use crate::passes::gbuffer::{GBufferInput, GBufferPass};
 use crate::passes::monte_carlo::{MonteCarloPass, Sampling};
 use crate::passes::reference::{ReferencePass, ReferenceSource};
 use crate::passes::sg_fit::{fit_source, SgFit};
-use crate::passes::shade::{lobes_beyond_table, ShadeBindings, ShadePass};
+use crate::passes::shade::{lobes_beyond_table, ShadeBindings, ShadePass, ShadeProgram};
 use crate::sg::{gpu_lobes, validate_lobe_count, Lobe};
 
 /// Where the lobes come from.
@@ -244,6 +244,8 @@ pub struct Renderer {
     // One shade pipeline per specialisation met so far (a fabric edit that zeroes a term
     // switches to the pipeline without it); materials share them.
     shades: Vec<(ShadeKey, ShadePass)>,
+    // The program and descriptor set every shade pipeline shares, built with the first.
+    shade_program: Option<ShadeProgram>,
     materials: usize,
     fit: Option<SgFit>,
     gbuffers: Vec<GBufferPass>,
@@ -286,7 +288,7 @@ impl Renderer {
                 "a scene needs at least one object",
             ));
         }
-        // The shade settings are checked by `ShadePass::new`, the table's by
+        // The shade settings are checked by `ShadeProgram::pass`, the table's by
         // `AzimuthalTable::new`, the fit's by `SgFit::new`.
         for o in &settings.objects {
             o.fabric.validate()?;
@@ -376,6 +378,7 @@ impl Renderer {
             shade_configs: settings.objects.iter().map(|o| o.shade).collect(),
             background_env,
             shades: Vec::new(),
+            shade_program: None,
             materials: 0,
             fit,
             gbuffers,
@@ -408,6 +411,20 @@ impl Renderer {
         if let Some(i) = self.shades.iter().position(|(k, _)| *k == key) {
             return Ok(i);
         }
+        if self.shade_program.is_none() {
+            self.shade_program = Some(self.new_shade_program()?);
+        }
+        let program = self
+            .shade_program
+            .as_ref()
+            .expect("the shade program was just built");
+        let pass = program.pass(config, key.effects)?;
+        self.shades.push((key, pass));
+        Ok(self.shades.len() - 1)
+    }
+
+    /// The shade program bound to this renderer's G-buffer, lobes, table, map and output.
+    fn new_shade_program(&self) -> Result<ShadeProgram> {
         let lobes = match (&self.fit, &self._given_buffer) {
             (Some(f), _) => &f.lobes,
             (None, Some(b)) => b,
@@ -430,9 +447,7 @@ impl Renderer {
             environment: &self._env_image,
             output: &self.output,
         };
-        let pass = ShadePass::new(&self.ctx, config, key.effects, &bindings)?;
-        self.shades.push((key, pass));
-        Ok(self.shades.len() - 1)
+        ShadeProgram::new(&self.ctx, &bindings)
     }
 
     /// Renders one frame with every object in `fabric`; the first frame always runs every

@@ -1,22 +1,16 @@
-//! Compute pipelines with their descriptor set, push constants and specialization constants.
+//! Compute programs and their pipelines. A [`Program`] is one SPIR-V module with the
+//! descriptor set layout and pipeline layout built from its reflected interface
+//! ([`super::reflect`]); it yields any number of specialised [`Pipeline`]s sharing that
+//! layout, and [`DescriptorSets`] of that layout. [`ComputePipeline`] bundles one program,
+//! one pipeline and its sets for the passes that need no more.
 
 use std::sync::Arc;
 
 use ash::vk;
 
+use super::reflect::{self, DescriptorKind, Reflection, SpecType};
 use super::{Buffer, Context, Image};
 use crate::error::{Error, Result};
-
-/// The kind of one descriptor binding (binding numbers are the slice index).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Binding {
-    /// `buffer` (storage buffer).
-    StorageBuffer,
-    /// `sampler2D` / `sampler2DArray`.
-    SampledImage,
-    /// `image2D` / `image2DArray` with a declared format.
-    StorageImage,
-}
 
 /// A resource bound to one binding.
 pub enum Resource<'a> {
@@ -28,69 +22,163 @@ pub enum Resource<'a> {
     Storage(&'a Image),
 }
 
-/// One compute pipeline with one descriptor set, or several of the same layout (one per
-/// set of resources the same shader runs on, e.g. one per object).
-pub struct ComputePipeline {
-    ctx: Arc<Context>,
-    name: String,
-    bindings: Vec<Binding>,
-    module: vk::ShaderModule,
-    set_layout: vk::DescriptorSetLayout,
-    /// The pipeline layout.
-    pub layout: vk::PipelineLayout,
-    pool: vk::DescriptorPool,
-    sets: Vec<vk::DescriptorSet>,
-    /// The pipeline.
-    pub pipeline: vk::Pipeline,
-    push_size: u32,
+/// A specialization constant of one program, named by a Rust enum whose discriminants are
+/// the shader's `constant_id`s (declared with [`spec_constants!`](crate::spec_constants)).
+pub trait SpecId: Copy + std::fmt::Debug {
+    /// The `constant_id`.
+    fn id(self) -> u32;
 }
 
-impl ComputePipeline {
-    /// Builds a pipeline from SPIR-V, specialising constant `id` to each `(id, value)`
-    /// (32-bit values; floats as their bits).
-    pub fn new(
-        ctx: &Arc<Context>,
-        name: &str,
-        spirv: &[u8],
-        bindings: &[Binding],
-        push_size: u32,
-        specialization: &[(u32, u32)],
-    ) -> Result<Self> {
-        Self::with_sets(ctx, name, spirv, bindings, push_size, specialization, 1)
+/// Declares an enum of specialization constants: each variant's discriminant is its
+/// `constant_id` in the shader; `ALL` lists every variant (a test checks them against the
+/// SPIR-V's `SpecId` decorations).
+#[macro_export]
+macro_rules! spec_constants {
+    ($(#[$meta:meta])* $vis:vis enum $name:ident {
+        $($(#[$vmeta:meta])* $variant:ident = $id:literal,)*
+    }) => {
+        $(#[$meta])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+        #[repr(u32)]
+        $vis enum $name {
+            $($(#[$vmeta])* $variant = $id,)*
+        }
+        impl $name {
+            /// Every constant, in id order.
+            pub const ALL: &'static [$name] = &[$($name::$variant,)*];
+        }
+        impl $crate::gpu::pipeline::SpecId for $name {
+            fn id(self) -> u32 {
+                self as u32
+            }
+        }
+    };
+}
+
+/// A specialization constant's value.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SpecValue {
+    /// For a `bool` constant.
+    Bool(bool),
+    /// For an `int` or `uint` constant (range-checked against the constant's type).
+    Int(i64),
+    /// For a `float` constant.
+    F32(f32),
+}
+
+impl From<bool> for SpecValue {
+    fn from(v: bool) -> Self {
+        SpecValue::Bool(v)
+    }
+}
+impl From<u32> for SpecValue {
+    fn from(v: u32) -> Self {
+        SpecValue::Int(v as i64)
+    }
+}
+impl From<i32> for SpecValue {
+    fn from(v: i32) -> Self {
+        SpecValue::Int(v as i64)
+    }
+}
+impl From<f32> for SpecValue {
+    fn from(v: f32) -> Self {
+        SpecValue::F32(v)
+    }
+}
+
+/// The values of a pipeline's specialization constants, by id.
+#[derive(Clone, Debug, Default)]
+pub struct Specialization {
+    values: Vec<(u32, SpecValue)>,
+}
+
+impl Specialization {
+    /// No constant specialised.
+    pub fn new() -> Self {
+        Self::default()
     }
 
-    /// As [`ComputePipeline::new`], with `sets` (at least 1) descriptor sets of the same
-    /// layout, bound with [`ComputePipeline::bind_set`] and dispatched with
-    /// [`ComputePipeline::dispatch_set`].
-    pub fn with_sets(
-        ctx: &Arc<Context>,
-        name: &str,
-        spirv: &[u8],
-        bindings: &[Binding],
-        push_size: u32,
-        specialization: &[(u32, u32)],
-        sets: u32,
-    ) -> Result<Self> {
-        assert!(sets >= 1, "{name}: a pipeline needs a descriptor set");
-        let limit = ctx.properties.limits.max_push_constants_size;
-        if push_size > limit {
-            return Err(Error::Vulkan(format!(
-                "{name}: {push_size} bytes of push constants exceed the device's {limit}"
+    /// Sets constant `id` to `value` (a later value for the same id replaces it).
+    pub fn set(mut self, id: impl SpecId, value: impl Into<SpecValue>) -> Self {
+        let id = id.id();
+        self.values.retain(|(i, _)| *i != id);
+        self.values.push((id, value.into()));
+        self
+    }
+
+    /// The 32-bit words of the values for `reflection`'s constants, checking that each id
+    /// exists there and that each value fits its type.
+    fn words(&self, shader: &str, reflection: &Reflection) -> Result<Vec<(u32, u32)>> {
+        let err = |m: String| Error::Shader {
+            shader: shader.to_string(),
+            message: m,
+        };
+        self.values
+            .iter()
+            .map(|&(id, value)| {
+                let constant = reflection
+                    .spec_constant(id)
+                    .ok_or_else(|| err(format!("no specialization constant {id}")))?;
+                let word = match (constant.ty, value) {
+                    (SpecType::Bool, SpecValue::Bool(b)) => b as u32,
+                    (SpecType::U32, SpecValue::Int(v)) if u32::try_from(v).is_ok() => v as u32,
+                    (SpecType::I32, SpecValue::Int(v)) if i32::try_from(v).is_ok() => {
+                        v as i32 as u32
+                    }
+                    (SpecType::F32, SpecValue::F32(f)) => f.to_bits(),
+                    (ty, v) => {
+                        return Err(err(format!(
+                            "specialization constant {id} of type {ty:?} cannot take {v:?}"
+                        )))
+                    }
+                };
+                Ok((id, word))
+            })
+            .collect()
+    }
+}
+
+/// One shader module with the layouts of its reflected interface: one descriptor set
+/// (set 0) and at most one push-constant range, visible to the compute stage.
+pub struct Program {
+    ctx: Arc<Context>,
+    name: String,
+    reflection: Reflection,
+    module: vk::ShaderModule,
+    set_layout: vk::DescriptorSetLayout,
+    layout: vk::PipelineLayout,
+}
+
+impl Program {
+    /// Reflects `spirv` and builds its module and layouts; `name` names them (and errors).
+    pub fn new(ctx: &Arc<Context>, name: &str, spirv: &[u8]) -> Result<Arc<Self>> {
+        let code = reflect::words(name, spirv)?;
+        let reflection = Reflection::new(name, &code)?;
+        let err = |m: String| Error::Shader {
+            shader: name.to_string(),
+            message: m,
+        };
+        if let Some(b) = reflection.bindings.iter().find(|b| b.set != 0) {
+            return Err(err(format!(
+                "binding {} is in set {}; programs have only set 0",
+                b.binding, b.set
             )));
         }
-        let code = ash::util::read_spv(&mut std::io::Cursor::new(spirv))
-            .map_err(|e| Error::Vulkan(format!("{name}: bad SPIR-V: {e}")))?;
-        let mut p = ComputePipeline {
+        let push_size = reflection.push_constant_size;
+        let limit = ctx.properties.limits.max_push_constants_size;
+        if push_size > limit {
+            return Err(err(format!(
+                "{push_size} bytes of push constants exceed the device's {limit}"
+            )));
+        }
+        let mut p = Program {
             ctx: ctx.clone(),
             name: name.to_string(),
-            bindings: bindings.to_vec(),
+            reflection,
             module: vk::ShaderModule::null(),
             set_layout: vk::DescriptorSetLayout::null(),
             layout: vk::PipelineLayout::null(),
-            pool: vk::DescriptorPool::null(),
-            sets: Vec::new(),
-            pipeline: vk::Pipeline::null(),
-            push_size,
         };
         let device = &ctx.device;
         // SAFETY: valid SPIR-V words from build.rs; every handle created here is owned by
@@ -98,14 +186,15 @@ impl ComputePipeline {
         unsafe {
             p.module = device
                 .create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&code), None)?;
-            let layout_bindings: Vec<_> = bindings
+            let layout_bindings: Vec<_> = p
+                .reflection
+                .bindings
                 .iter()
-                .enumerate()
-                .map(|(i, b)| {
+                .map(|b| {
                     vk::DescriptorSetLayoutBinding::default()
-                        .binding(i as u32)
-                        .descriptor_type(Self::descriptor_type(*b))
-                        .descriptor_count(1)
+                        .binding(b.binding)
+                        .descriptor_type(descriptor_type(b.kind))
+                        .descriptor_count(b.count)
                         .stage_flags(vk::ShaderStageFlags::COMPUTE)
                 })
                 .collect();
@@ -124,100 +213,183 @@ impl ComputePipeline {
                 layout_info = layout_info.push_constant_ranges(&ranges);
             }
             p.layout = device.create_pipeline_layout(&layout_info, None)?;
-            let mut sizes: Vec<vk::DescriptorPoolSize> = Vec::new();
-            for b in bindings {
-                let ty = Self::descriptor_type(*b);
-                match sizes.iter_mut().find(|s| s.ty == ty) {
-                    Some(s) => s.descriptor_count += sets,
-                    None => sizes.push(vk::DescriptorPoolSize {
-                        ty,
-                        descriptor_count: sets,
-                    }),
-                }
+        }
+        ctx.name(p.module, name);
+        ctx.name(p.set_layout, name);
+        ctx.name(p.layout, name);
+        Ok(Arc::new(p))
+    }
+
+    /// The program's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The reflected interface.
+    pub fn reflection(&self) -> &Reflection {
+        &self.reflection
+    }
+
+    /// The pipeline specialised by `specialization`, named `name`.
+    pub fn pipeline(
+        self: &Arc<Self>,
+        name: &str,
+        specialization: &Specialization,
+    ) -> Result<Pipeline> {
+        let values = specialization.words(&self.name, &self.reflection)?;
+        let local_size = self.reflection.local_size_with(&values);
+        if local_size.contains(&0) {
+            return Err(Error::Shader {
+                shader: self.name.clone(),
+                message: format!("{name}: workgroup size {local_size:?}"),
+            });
+        }
+        let entries: Vec<vk::SpecializationMapEntry> = values
+            .iter()
+            .enumerate()
+            .map(|(i, (id, _))| vk::SpecializationMapEntry {
+                constant_id: *id,
+                offset: (i * 4) as u32,
+                size: 4,
+            })
+            .collect();
+        let data: Vec<u32> = values.iter().map(|(_, v)| *v).collect();
+        let spec = vk::SpecializationInfo::default()
+            .map_entries(&entries)
+            .data(bytemuck::cast_slice(&data));
+        let stage = vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::COMPUTE)
+            .module(self.module)
+            .name(c"main")
+            .specialization_info(&spec);
+        let info = [vk::ComputePipelineCreateInfo::default()
+            .stage(stage)
+            .layout(self.layout)];
+        // SAFETY: the module and layout are alive (owned by self); the pipeline is owned by
+        // the returned value and destroyed in its Drop.
+        let pipeline = unsafe {
+            self.ctx
+                .device
+                .create_compute_pipelines(vk::PipelineCache::null(), &info, None)
+                .map_err(|(_, e)| Error::Vulkan(format!("{name}: pipeline creation: {e:?}")))?[0]
+        };
+        self.ctx.name(pipeline, name);
+        Ok(Pipeline {
+            program: self.clone(),
+            name: name.to_string(),
+            pipeline,
+            local_size,
+        })
+    }
+
+    /// `count` (at least 1) descriptor sets of the program's layout, named `name` (with
+    /// their index when several).
+    pub fn descriptor_sets(self: &Arc<Self>, name: &str, count: u32) -> Result<DescriptorSets> {
+        assert!(count >= 1, "{name}: no descriptor set asked for");
+        let mut sizes: Vec<vk::DescriptorPoolSize> = Vec::new();
+        for b in &self.reflection.bindings {
+            let ty = descriptor_type(b.kind);
+            match sizes.iter_mut().find(|s| s.ty == ty) {
+                Some(s) => s.descriptor_count += b.count * count,
+                None => sizes.push(vk::DescriptorPoolSize {
+                    ty,
+                    descriptor_count: b.count * count,
+                }),
             }
-            if sizes.is_empty() {
-                sizes.push(vk::DescriptorPoolSize {
-                    ty: vk::DescriptorType::STORAGE_BUFFER,
-                    descriptor_count: sets,
-                });
-            }
-            p.pool = device.create_descriptor_pool(
+        }
+        if sizes.is_empty() {
+            sizes.push(vk::DescriptorPoolSize {
+                ty: vk::DescriptorType::STORAGE_BUFFER,
+                descriptor_count: count,
+            });
+        }
+        let mut s = DescriptorSets {
+            program: self.clone(),
+            name: name.to_string(),
+            pool: vk::DescriptorPool::null(),
+            sets: Vec::new(),
+        };
+        let device = &self.ctx.device;
+        // SAFETY: the pool is owned by `s` and destroyed in its Drop, also on the error path.
+        unsafe {
+            s.pool = device.create_descriptor_pool(
                 &vk::DescriptorPoolCreateInfo::default()
-                    .max_sets(sets)
+                    .max_sets(count)
                     .pool_sizes(&sizes),
                 None,
             )?;
-            let layouts = vec![p.set_layout; sets as usize];
-            p.sets = device.allocate_descriptor_sets(
+            let layouts = vec![self.set_layout; count as usize];
+            s.sets = device.allocate_descriptor_sets(
                 &vk::DescriptorSetAllocateInfo::default()
-                    .descriptor_pool(p.pool)
+                    .descriptor_pool(s.pool)
                     .set_layouts(&layouts),
             )?;
-            let entries: Vec<vk::SpecializationMapEntry> = specialization
-                .iter()
-                .enumerate()
-                .map(|(i, (id, _))| vk::SpecializationMapEntry {
-                    constant_id: *id,
-                    offset: (i * 4) as u32,
-                    size: 4,
-                })
-                .collect();
-            let data: Vec<u32> = specialization.iter().map(|(_, v)| *v).collect();
-            let spec = vk::SpecializationInfo::default()
-                .map_entries(&entries)
-                .data(bytemuck::cast_slice(&data));
-            let stage = vk::PipelineShaderStageCreateInfo::default()
-                .stage(vk::ShaderStageFlags::COMPUTE)
-                .module(p.module)
-                .name(c"main")
-                .specialization_info(&spec);
-            let info = [vk::ComputePipelineCreateInfo::default()
-                .stage(stage)
-                .layout(p.layout)];
-            p.pipeline = device
-                .create_compute_pipelines(vk::PipelineCache::null(), &info, None)
-                .map_err(|(_, e)| Error::Vulkan(format!("{name}: pipeline creation: {e:?}")))?[0];
         }
-        ctx.name(p.module, name);
-        ctx.name(p.pipeline, name);
-        ctx.name(p.layout, name);
-        for (i, set) in p.sets.iter().enumerate() {
-            if sets == 1 {
-                ctx.name(*set, name);
+        self.ctx.name(s.pool, name);
+        for (i, set) in s.sets.iter().enumerate() {
+            if count == 1 {
+                self.ctx.name(*set, name);
             } else {
-                ctx.name(*set, &format!("{name} [{i}]"));
+                self.ctx.name(*set, &format!("{name} [{i}]"));
             }
         }
-        ctx.name(p.set_layout, name);
-        ctx.name(p.pool, name);
-        Ok(p)
+        Ok(s)
     }
+}
 
-    fn descriptor_type(b: Binding) -> vk::DescriptorType {
-        match b {
-            Binding::StorageBuffer => vk::DescriptorType::STORAGE_BUFFER,
-            Binding::SampledImage => vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
-            Binding::StorageImage => vk::DescriptorType::STORAGE_IMAGE,
+impl Drop for Program {
+    fn drop(&mut self) {
+        // SAFETY: pipelines and sets hold the program alive, so none uses these any more;
+        // null handles are ignored.
+        unsafe {
+            let d = &self.ctx.device;
+            d.destroy_pipeline_layout(self.layout, None);
+            d.destroy_descriptor_set_layout(self.set_layout, None);
+            d.destroy_shader_module(self.module, None);
         }
     }
+}
 
-    /// Points the descriptor set at `resources`, one per binding in order. Must not be
-    /// called while a submission using this pipeline is pending.
-    pub fn bind(&self, resources: &[Resource]) -> Result<()> {
-        self.bind_set(0, resources)
+fn descriptor_type(kind: DescriptorKind) -> vk::DescriptorType {
+    match kind {
+        DescriptorKind::StorageBuffer => vk::DescriptorType::STORAGE_BUFFER,
+        DescriptorKind::UniformBuffer => vk::DescriptorType::UNIFORM_BUFFER,
+        DescriptorKind::CombinedImageSampler => vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+        DescriptorKind::SampledImage => vk::DescriptorType::SAMPLED_IMAGE,
+        DescriptorKind::StorageImage => vk::DescriptorType::STORAGE_IMAGE,
+        DescriptorKind::Sampler => vk::DescriptorType::SAMPLER,
     }
+}
 
-    /// Points descriptor set `set` at `resources`, as [`ComputePipeline::bind`].
-    pub fn bind_set(&self, set: usize, resources: &[Resource]) -> Result<()> {
-        let set = self.sets[set];
-        if resources.len() != self.bindings.len() {
-            return Err(Error::Vulkan(format!(
-                "{}: {} resources for {} bindings",
-                self.name,
+/// Descriptor sets of one program's layout, one per set of resources the program runs on
+/// (e.g. one per object).
+pub struct DescriptorSets {
+    program: Arc<Program>,
+    name: String,
+    pool: vk::DescriptorPool,
+    sets: Vec<vk::DescriptorSet>,
+}
+
+impl DescriptorSets {
+    /// Points set `set` at `resources`, one per binding in binding order. Must not be called
+    /// while a submission using the set is pending.
+    pub fn bind(&self, set: usize, resources: &[Resource]) -> Result<()> {
+        let bindings = &self.program.reflection.bindings;
+        let err = |m: String| Error::Shader {
+            shader: self.program.name.clone(),
+            message: format!("{}: {m}", self.name),
+        };
+        if resources.len() != bindings.len() {
+            return Err(err(format!(
+                "{} resources for {} bindings",
                 resources.len(),
-                self.bindings.len()
+                bindings.len()
             )));
         }
+        let dst = *self
+            .sets
+            .get(set)
+            .ok_or_else(|| err(format!("no descriptor set {set}")))?;
         let buffer_infos: Vec<[vk::DescriptorBufferInfo; 1]> = resources
             .iter()
             .map(|r| match r {
@@ -234,66 +406,201 @@ impl ComputePipeline {
             })
             .collect();
         let mut writes = Vec::new();
-        for (i, (r, b)) in resources.iter().zip(&self.bindings).enumerate() {
+        for (i, (r, b)) in resources.iter().zip(bindings).enumerate() {
             let matches = matches!(
-                (r, b),
-                (Resource::Buffer(_), Binding::StorageBuffer)
-                    | (Resource::Sampled(_), Binding::SampledImage)
-                    | (Resource::Storage(_), Binding::StorageImage)
+                (r, b.kind),
+                (Resource::Buffer(_), DescriptorKind::StorageBuffer)
+                    | (Resource::Sampled(_), DescriptorKind::CombinedImageSampler)
+                    | (Resource::Storage(_), DescriptorKind::StorageImage)
             );
-            if !matches {
-                return Err(Error::Vulkan(format!(
-                    "{}: binding {i} expects {b:?}",
-                    self.name
+            if !matches || b.count != 1 {
+                return Err(err(format!(
+                    "binding {} holds {} x {:?}",
+                    b.binding, b.count, b.kind
                 )));
             }
             let w = vk::WriteDescriptorSet::default()
-                .dst_set(set)
-                .dst_binding(i as u32)
-                .descriptor_type(Self::descriptor_type(*b));
+                .dst_set(dst)
+                .dst_binding(b.binding)
+                .descriptor_type(descriptor_type(b.kind));
             writes.push(match r {
                 Resource::Buffer(_) => w.buffer_info(&buffer_infos[i]),
                 _ => w.image_info(&image_infos[i]),
             });
         }
         // SAFETY: every info points at live resources; the set is not in use.
-        unsafe { self.ctx.device.update_descriptor_sets(&writes, &[]) };
+        unsafe { self.program.ctx.device.update_descriptor_sets(&writes, &[]) };
         Ok(())
     }
+}
 
-    /// Records a dispatch of `groups` workgroups with `push` as push constants, inside a
-    /// debug label carrying the pipeline's name.
-    pub fn dispatch(&self, cmd: vk::CommandBuffer, groups: [u32; 3], push: &[u8]) {
-        self.dispatch_set(cmd, 0, groups, push);
+impl Drop for DescriptorSets {
+    fn drop(&mut self) {
+        // SAFETY: owners wait for GPU work before dropping; freeing the pool frees its sets.
+        unsafe {
+            self.program
+                .ctx
+                .device
+                .destroy_descriptor_pool(self.pool, None)
+        };
+    }
+}
+
+/// One specialised pipeline of a [`Program`].
+pub struct Pipeline {
+    program: Arc<Program>,
+    name: String,
+    pipeline: vk::Pipeline,
+    local_size: [u32; 3],
+}
+
+impl Pipeline {
+    /// The workgroup size after specialisation.
+    pub fn local_size(&self) -> [u32; 3] {
+        self.local_size
     }
 
-    /// As [`ComputePipeline::dispatch`], with descriptor set `set`.
-    pub fn dispatch_set(&self, cmd: vk::CommandBuffer, set: usize, groups: [u32; 3], push: &[u8]) {
+    /// Workgroups that cover `threads` invocations (rounded up per dimension).
+    pub fn groups_for(&self, threads: [u32; 3]) -> [u32; 3] {
+        [0, 1, 2].map(|i| threads[i].div_ceil(self.local_size[i]))
+    }
+
+    /// Records a dispatch of `groups` workgroups on descriptor set `set` of `sets` with
+    /// `push` as push constants, inside a debug label carrying the pipeline's name.
+    pub fn dispatch(
+        &self,
+        cmd: vk::CommandBuffer,
+        sets: &DescriptorSets,
+        set: usize,
+        groups: [u32; 3],
+        push: &[u8],
+    ) {
+        let program = &self.program;
+        assert!(
+            Arc::ptr_eq(program, &sets.program),
+            "{}: descriptor sets of another program",
+            self.name
+        );
         assert_eq!(
             push.len() as u32,
-            self.push_size,
+            program.reflection.push_constant_size,
             "{}: push constant size",
             self.name
         );
-        let d = &self.ctx.device;
-        self.ctx.begin_label(cmd, &self.name);
-        // SAFETY: cmd is recording; the set was bound with `bind`.
+        let d = &program.ctx.device;
+        program.ctx.begin_label(cmd, &self.name);
+        // SAFETY: cmd is recording; the set was bound with `DescriptorSets::bind`.
         unsafe {
             d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, self.pipeline);
             d.cmd_bind_descriptor_sets(
                 cmd,
                 vk::PipelineBindPoint::COMPUTE,
-                self.layout,
+                program.layout,
                 0,
-                &[self.sets[set]],
+                &[sets.sets[set]],
                 &[],
             );
             if !push.is_empty() {
-                d.cmd_push_constants(cmd, self.layout, vk::ShaderStageFlags::COMPUTE, 0, push);
+                d.cmd_push_constants(cmd, program.layout, vk::ShaderStageFlags::COMPUTE, 0, push);
             }
             d.cmd_dispatch(cmd, groups[0], groups[1], groups[2]);
         }
-        self.ctx.end_label(cmd);
+        program.ctx.end_label(cmd);
+    }
+
+    /// As [`Pipeline::dispatch`], with enough workgroups for `threads` invocations
+    /// ([`Pipeline::groups_for`]); the shader bounds-checks the excess.
+    pub fn dispatch_threads(
+        &self,
+        cmd: vk::CommandBuffer,
+        sets: &DescriptorSets,
+        set: usize,
+        threads: [u32; 3],
+        push: &[u8],
+    ) {
+        self.dispatch(cmd, sets, set, self.groups_for(threads), push);
+    }
+}
+
+impl Drop for Pipeline {
+    fn drop(&mut self) {
+        // SAFETY: owners wait for GPU work before dropping.
+        unsafe {
+            self.program
+                .ctx
+                .device
+                .destroy_pipeline(self.pipeline, None)
+        };
+    }
+}
+
+/// One program with one pipeline and its descriptor sets: the shape of a pass that runs one
+/// kernel.
+pub struct ComputePipeline {
+    pipeline: Pipeline,
+    sets: DescriptorSets,
+}
+
+impl ComputePipeline {
+    /// Builds `spirv`'s program and its pipeline specialised by `specialization`, with one
+    /// descriptor set; all named `name`.
+    pub fn new(
+        ctx: &Arc<Context>,
+        name: &str,
+        spirv: &[u8],
+        specialization: &Specialization,
+    ) -> Result<Self> {
+        Self::with_sets(ctx, name, spirv, specialization, 1)
+    }
+
+    /// As [`ComputePipeline::new`], with `sets` (at least 1) descriptor sets, bound with
+    /// [`ComputePipeline::bind_set`] and dispatched with
+    /// [`ComputePipeline::dispatch_threads_set`].
+    pub fn with_sets(
+        ctx: &Arc<Context>,
+        name: &str,
+        spirv: &[u8],
+        specialization: &Specialization,
+        sets: u32,
+    ) -> Result<Self> {
+        let program = Program::new(ctx, name, spirv)?;
+        Ok(ComputePipeline {
+            pipeline: program.pipeline(name, specialization)?,
+            sets: program.descriptor_sets(name, sets)?,
+        })
+    }
+
+    /// The pipeline.
+    pub fn pipeline(&self) -> &Pipeline {
+        &self.pipeline
+    }
+
+    /// Points the descriptor set at `resources`, one per binding in order.
+    pub fn bind(&self, resources: &[Resource]) -> Result<()> {
+        self.sets.bind(0, resources)
+    }
+
+    /// Points descriptor set `set` at `resources`, as [`ComputePipeline::bind`].
+    pub fn bind_set(&self, set: usize, resources: &[Resource]) -> Result<()> {
+        self.sets.bind(set, resources)
+    }
+
+    /// Records a dispatch covering `threads` invocations with `push` as push constants.
+    pub fn dispatch_threads(&self, cmd: vk::CommandBuffer, threads: [u32; 3], push: &[u8]) {
+        self.pipeline
+            .dispatch_threads(cmd, &self.sets, 0, threads, push);
+    }
+
+    /// As [`ComputePipeline::dispatch_threads`], with descriptor set `set`.
+    pub fn dispatch_threads_set(
+        &self,
+        cmd: vk::CommandBuffer,
+        set: usize,
+        threads: [u32; 3],
+        push: &[u8],
+    ) {
+        self.pipeline
+            .dispatch_threads(cmd, &self.sets, set, threads, push);
     }
 }
 
@@ -321,18 +628,4 @@ pub fn compute_barrier(ctx: &Context, cmd: vk::CommandBuffer) {
             &[],
         )
     };
-}
-
-impl Drop for ComputePipeline {
-    fn drop(&mut self) {
-        // SAFETY: owners wait for GPU work before dropping; null handles are ignored.
-        unsafe {
-            let d = &self.ctx.device;
-            d.destroy_pipeline(self.pipeline, None);
-            d.destroy_descriptor_pool(self.pool, None);
-            d.destroy_pipeline_layout(self.layout, None);
-            d.destroy_descriptor_set_layout(self.set_layout, None);
-            d.destroy_shader_module(self.module, None);
-        }
-    }
 }

@@ -11,12 +11,12 @@ use std::sync::Arc;
 
 use ash::vk;
 
-use super::{groups, spirv, workgroup_2d_constants, WORKGROUP_2D};
+use super::{spirv, workgroup_2d};
 use crate::config::TableConfig;
 use crate::error::Result;
 use crate::gpu::image::Addressing;
 use crate::gpu::pipeline::Resource;
-use crate::gpu::{Binding, ComputePipeline, Context, Image, Timestamps};
+use crate::gpu::{ComputePipeline, Context, Image, Timestamps};
 use crate::layouts::TableParams;
 
 /// Table layers: N_1..N_4, N_5..N_8, N_9 N_10.
@@ -25,6 +25,14 @@ pub const TABLE_LAYERS: u32 = 3;
 pub const TABLE_MAX_POWER: u32 = 10;
 /// Simpson panels per piece of each texel's integral (f32 accuracy ~1e-6 at 256).
 pub const TABLE_PANELS: u32 = 256;
+
+crate::spec_constants! {
+    /// Specialization constants of `glsl/azimuthal_table.comp` beside [`super::Workgroup`].
+    pub enum TableSpec {
+        /// `POWERS`: powers p filled (1..=[`TABLE_MAX_POWER`]).
+        Powers = 2,
+    }
+}
 
 /// The table texture and the pipeline that fills it.
 pub struct AzimuthalTable {
@@ -52,13 +60,7 @@ impl AzimuthalTable {
             ctx,
             "azimuthal_table",
             spirv::AZIMUTHAL_TABLE,
-            &[Binding::StorageImage],
-            std::mem::size_of::<TableParams>() as u32,
-            &[
-                workgroup_2d_constants()[0],
-                workgroup_2d_constants()[1],
-                (2, powers.clamp(1, TABLE_MAX_POWER)),
-            ],
+            &workgroup_2d().set(TableSpec::Powers, powers.clamp(1, TABLE_MAX_POWER)),
         )?;
         pipeline.bind(&[Resource::Storage(&image)])?;
         Ok(AzimuthalTable {
@@ -78,13 +80,9 @@ impl AzimuthalTable {
         timestamps.begin(cmd, "azimuthal table");
         self.image
             .transition(cmd, vk::ImageLayout::UNDEFINED, vk::ImageLayout::GENERAL);
-        self.pipeline.dispatch(
+        self.pipeline.dispatch_threads(
             cmd,
-            [
-                groups(c.lambda_samples, WORKGROUP_2D[0]),
-                groups(c.u_samples, WORKGROUP_2D[1]),
-                1,
-            ],
+            [c.lambda_samples, c.u_samples, 1],
             bytemuck::bytes_of(&params),
         );
         self.image.transition(

@@ -14,10 +14,10 @@ use std::sync::Arc;
 use ash::vk;
 use gpu_allocator::MemoryLocation;
 
-use super::{groups, spirv, workgroup_2d_constants, WORKGROUP_2D};
+use super::{spirv, workgroup_2d};
 use crate::error::{Error, Result};
 use crate::gpu::pipeline::{compute_barrier, Resource};
-use crate::gpu::{Binding, Buffer, ComputePipeline, Context, Timestamps};
+use crate::gpu::{Buffer, ComputePipeline, Context, Timestamps};
 use crate::layouts::{CompositeParams, GpuGBufferTexel};
 
 /// The composited G-buffer and the pipeline (one descriptor set per object) that fills it.
@@ -66,9 +66,7 @@ impl CompositePass {
             ctx,
             "composite",
             spirv::COMPOSITE,
-            &[Binding::StorageBuffer, Binding::StorageBuffer],
-            std::mem::size_of::<CompositeParams>() as u32,
-            &workgroup_2d_constants(),
+            &workgroup_2d(),
             objects.len() as u32,
         )?;
         for (i, b) in objects.iter().enumerate() {
@@ -95,14 +93,10 @@ impl CompositePass {
             let params = CompositeParams {
                 dims: [self.width, self.height, *object, (k == 0) as u32],
             };
-            self.pipeline.dispatch_set(
+            self.pipeline.dispatch_threads_set(
                 cmd,
                 *object as usize,
-                [
-                    groups(self.width, WORKGROUP_2D[0]),
-                    groups(self.height, WORKGROUP_2D[1]),
-                    1,
-                ],
+                [self.width, self.height, 1],
                 bytemuck::bytes_of(&params),
             );
             compute_barrier(ctx, cmd);

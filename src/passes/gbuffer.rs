@@ -9,10 +9,10 @@ use glam::Vec3;
 use gpu_allocator::MemoryLocation;
 
 use super::raster::RasterPass;
-use super::{groups, spirv, workgroup_2d_constants, WORKGROUP_2D};
+use super::{spirv, workgroup_2d};
 use crate::error::{Error, Result};
 use crate::gpu::pipeline::Resource;
-use crate::gpu::{Binding, Buffer, ComputePipeline, Context, Timestamps};
+use crate::gpu::{Buffer, ComputePipeline, Context, Timestamps};
 use crate::layouts::{GBufferParams, GpuGBufferTexel};
 use crate::mesh::Mesh;
 
@@ -117,14 +117,7 @@ impl GBufferPass {
             }
             GBufferInput::Shape(shape, camera) => {
                 let params = camera_params(camera, shape_id(*shape), width, height)?;
-                let p = ComputePipeline::new(
-                    ctx,
-                    "gbuffer",
-                    spirv::GBUFFER,
-                    &[Binding::StorageBuffer],
-                    std::mem::size_of::<GBufferParams>() as u32,
-                    &workgroup_2d_constants(),
-                )?;
+                let p = ComputePipeline::new(ctx, "gbuffer", spirv::GBUFFER, &workgroup_2d())?;
                 p.bind(&[Resource::Buffer(&buffer)])?;
                 Generator::Shape(p, params)
             }
@@ -144,13 +137,9 @@ impl GBufferPass {
         }
         if let Generator::Shape(p, params) = &self.generate {
             timestamps.begin(cmd, "gbuffer");
-            p.dispatch(
+            p.dispatch_threads(
                 cmd,
-                [
-                    groups(self.width, WORKGROUP_2D[0]),
-                    groups(self.height, WORKGROUP_2D[1]),
-                    1,
-                ],
+                [self.width, self.height, 1],
                 bytemuck::bytes_of(params),
             );
             timestamps.end(cmd);

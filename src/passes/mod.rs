@@ -1,7 +1,9 @@
 //! The compute passes: one module per pass, each with a GLSL file of the same name.
 //!
 //! Constants shared with the shaders live here once and reach GLSL as specialization
-//! constants (ids 0 and 1 are always the workgroup size).
+//! constants, named by one enum per shader beside [`Workgroup`] (ids 0 and 1, the workgroup
+//! size of every 2D shader; the 1D fit sets only id 0); a test checks every enum against its
+//! shader's SPIR-V.
 
 pub mod azimuthal_table;
 pub mod composite;
@@ -11,6 +13,8 @@ pub mod raster;
 pub mod reference;
 pub mod sg_fit;
 pub mod shade;
+
+use crate::gpu::Specialization;
 
 /// SPIR-V of every shader, compiled by build.rs.
 pub mod spirv {
@@ -31,12 +35,89 @@ pub const WORKGROUP_1D: u32 = 256;
 /// NNLS sweeps and grid).
 pub const MAX_LOOP_ITERATIONS: u32 = 32768;
 
-/// Workgroups needed to cover `n` items with groups of `size`.
-pub fn groups(n: u32, size: u32) -> u32 {
-    n.div_ceil(size)
+crate::spec_constants! {
+    /// The workgroup size's specialization constants (`local_size_x_id = 0`,
+    /// `local_size_y_id = 1`), shared by every shader (the 1D fit has only x).
+    pub enum Workgroup {
+        /// Invocations along x.
+        X = 0,
+        /// Invocations along y (2D passes only).
+        Y = 1,
+    }
 }
 
-/// Specialization constants for the workgroup size.
-pub fn workgroup_2d_constants() -> [(u32, u32); 2] {
-    [(0, WORKGROUP_2D[0]), (1, WORKGROUP_2D[1])]
+/// The specialization of a 2D pass's workgroup size to [`WORKGROUP_2D`].
+pub fn workgroup_2d() -> Specialization {
+    Specialization::new()
+        .set(Workgroup::X, WORKGROUP_2D[0])
+        .set(Workgroup::Y, WORKGROUP_2D[1])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gpu::pipeline::SpecId;
+    use crate::gpu::reflect::{words, Reflection};
+
+    fn ids<T: SpecId>(all: &[T]) -> Vec<u32> {
+        all.iter().map(|c| c.id()).collect()
+    }
+
+    /// Every shader's specialization constants are exactly its workgroup ids (setting its
+    /// local size, in order) and the ids of its Rust enum, and the other way round.
+    #[test]
+    fn spec_constant_enums_match_the_spirv() {
+        use Workgroup::{X, Y};
+        // (shader, SPIR-V, the workgroup ids of its local size, its own enum's ids)
+        type Shader<'a> = (&'a str, &'a [u8], &'a [Workgroup], Vec<u32>);
+        let shaders: [Shader; 8] = [
+            (
+                "azimuthal_table",
+                spirv::AZIMUTHAL_TABLE,
+                &[X, Y],
+                ids(azimuthal_table::TableSpec::ALL),
+            ),
+            ("composite", spirv::COMPOSITE, &[X, Y], vec![]),
+            ("gbuffer", spirv::GBUFFER, &[X, Y], vec![]),
+            (
+                "monte_carlo",
+                spirv::MONTE_CARLO,
+                &[X, Y],
+                ids(monte_carlo::MonteCarloSpec::ALL),
+            ),
+            ("raster", spirv::RASTER, &[X, Y], vec![]),
+            ("reference", spirv::REFERENCE, &[X, Y], vec![]),
+            ("sg_fit", spirv::SG_FIT, &[X], ids(sg_fit::FitSpec::ALL)),
+            ("shade", spirv::SHADE, &[X, Y], ids(shade::ShadeSpec::ALL)),
+        ];
+        // Every shader in glsl/ is listed.
+        let glsl = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("glsl");
+        let mut sources: Vec<String> = std::fs::read_dir(glsl)
+            .unwrap()
+            .filter_map(|e| {
+                let name = e.unwrap().file_name().into_string().unwrap();
+                name.strip_suffix(".comp").map(str::to_string)
+            })
+            .collect();
+        sources.sort();
+        let listed: Vec<&str> = shaders.iter().map(|s| s.0).collect();
+        assert_eq!(sources, listed);
+
+        for (name, code, workgroup, own) in shaders {
+            let r = Reflection::new(name, &words(name, code).unwrap()).unwrap();
+            for (d, dim) in r.local_size.iter().enumerate() {
+                let expected = workgroup.get(d).map(|w| w.id());
+                assert_eq!(dim.spec_id, expected, "{name}: local size {d}");
+            }
+            let mut expected = ids(workgroup);
+            assert!(
+                own.iter().all(|id| !ids(workgroup).contains(id)),
+                "{name}: {own:?} reuses a workgroup id"
+            );
+            expected.extend(&own);
+            expected.sort();
+            let declared: Vec<u32> = r.spec_constants.iter().map(|c| c.id).collect();
+            assert_eq!(declared, expected, "{name}: SpecIds vs the Rust enums");
+        }
+    }
 }

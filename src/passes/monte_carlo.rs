@@ -26,12 +26,12 @@ use gpu_allocator::MemoryLocation;
 
 use super::gbuffer::GBufferPass;
 use super::reference::TERMS_PER_CHUNK;
-use super::{groups, spirv, workgroup_2d_constants, MAX_LOOP_ITERATIONS, WORKGROUP_2D};
+use super::{spirv, workgroup_2d, MAX_LOOP_ITERATIONS};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
 use crate::gpu::pipeline::{compute_barrier, Resource};
-use crate::gpu::{Binding, Buffer, ComputePipeline, Context, Timestamps};
+use crate::gpu::{Buffer, ComputePipeline, Context, Timestamps};
 use crate::layouts::{MonteCarloParams, MonteCarloRadiance, MonteCarloTexel, ReferenceAccum};
 use crate::reference::sampling::{
     alternating_counts, MixtureTable, MIN_COS_THETA, MIXTURE_ENTRIES, MIXTURE_FLOOR,
@@ -190,6 +190,18 @@ pub fn texel_radiance(env: &EnvMap, total: f64) -> Vec<MonteCarloRadiance> {
     out
 }
 
+crate::spec_constants! {
+    /// Specialization constants of `glsl/monte_carlo.comp` beside [`super::Workgroup`].
+    pub enum MonteCarloSpec {
+        /// `MIXTURE_FLOOR` ([`MIXTURE_FLOOR`]).
+        MixtureFloor = 2,
+        /// `MIN_COS_THETA` ([`MIN_COS_THETA`]).
+        MinCosTheta = 3,
+        /// `MIXTURE_ENTRIES` ([`MIXTURE_ENTRIES`]).
+        MixtureEntries = 4,
+    }
+}
+
 /// The Monte Carlo pipeline, the alias table and the accumulator.
 pub struct MonteCarloPass {
     ctx: Arc<Context>,
@@ -241,21 +253,10 @@ impl MonteCarloPass {
             ctx,
             "monte carlo",
             spirv::MONTE_CARLO,
-            &[
-                Binding::StorageBuffer,
-                Binding::StorageBuffer,
-                Binding::StorageBuffer,
-                Binding::StorageBuffer,
-                Binding::StorageBuffer,
-            ],
-            std::mem::size_of::<MonteCarloParams>() as u32,
-            &[
-                workgroup_2d_constants()[0],
-                workgroup_2d_constants()[1],
-                (2, (MIXTURE_FLOOR as f32).to_bits()),
-                (3, (MIN_COS_THETA as f32).to_bits()),
-                (4, MIXTURE_ENTRIES as u32),
-            ],
+            &workgroup_2d()
+                .set(MonteCarloSpec::MixtureFloor, MIXTURE_FLOOR as f32)
+                .set(MonteCarloSpec::MinCosTheta, MIN_COS_THETA as f32)
+                .set(MonteCarloSpec::MixtureEntries, MIXTURE_ENTRIES as u32),
         )?;
         pipeline.bind(&[
             Resource::Buffer(&gbuffer.buffer),
@@ -340,13 +341,9 @@ impl MonteCarloPass {
             self.ctx.submit_and_wait(|cmd| {
                 timestamps.reset(cmd);
                 timestamps.begin(cmd, "monte carlo");
-                self.pipeline.dispatch(
+                self.pipeline.dispatch_threads(
                     cmd,
-                    [
-                        groups(self.width, WORKGROUP_2D[0]),
-                        groups(self.height, WORKGROUP_2D[1]),
-                        1,
-                    ],
+                    [self.width, self.height, 1],
                     bytemuck::bytes_of(&params),
                 );
                 timestamps.end(cmd);

@@ -10,10 +10,10 @@ use std::sync::Arc;
 use ash::vk;
 use glam::Vec3;
 
-use super::{groups, spirv, workgroup_2d_constants, MAX_LOOP_ITERATIONS, WORKGROUP_2D};
+use super::{spirv, workgroup_2d, MAX_LOOP_ITERATIONS};
 use crate::error::{Error, Result};
 use crate::gpu::pipeline::Resource;
-use crate::gpu::{Binding, Buffer, ComputePipeline, Context, Timestamps};
+use crate::gpu::{Buffer, ComputePipeline, Context, Timestamps};
 use crate::layouts::{GBufferParams, GpuTriangle, GpuTriangleShading};
 use crate::mesh::Mesh;
 
@@ -33,9 +33,15 @@ fn v4(v: Vec3) -> [f32; 4] {
     [v.x, v.y, v.z, 0.0]
 }
 
-/// Per tile (row-major, `tiles_x` per row), the triangles whose projection may touch it, as
-/// offsets (`tiles + 1`) into one list.
-fn bin(mesh: &Mesh, params: &GBufferParams, tiles_x: u32, tiles_y: u32) -> (Vec<u32>, Vec<u32>) {
+/// Per tile of `tile` pixels (row-major, `tiles_x` per row), the triangles whose projection
+/// may touch it, as offsets (`tiles + 1`) into one list.
+fn bin(
+    mesh: &Mesh,
+    params: &GBufferParams,
+    tile: [u32; 2],
+    tiles_x: u32,
+    tiles_y: u32,
+) -> (Vec<u32>, Vec<u32>) {
     let [w, h] = [params.dims[0] as f32, params.dims[1] as f32];
     let eye = Vec3::from_slice(&params.eye_tan[..3]);
     let tan_half = params.eye_tan[3];
@@ -43,7 +49,7 @@ fn bin(mesh: &Mesh, params: &GBufferParams, tiles_x: u32, tiles_y: u32) -> (Vec<
     let forward = Vec3::from_slice(&params.forward_aspect[..3]);
     let right = Vec3::from_slice(&params.right[..3]);
     let up = Vec3::from_slice(&params.up[..3]);
-    let [tw, th] = [WORKGROUP_2D[0] as f32, WORKGROUP_2D[1] as f32];
+    let [tw, th] = [tile[0] as f32, tile[1] as f32];
     let mut lists: Vec<Vec<u32>> = vec![Vec::new(); (tiles_x * tiles_y) as usize];
     for (i, t) in mesh.indices.chunks_exact(3).enumerate() {
         let cam = [0, 1, 2].map(|k| {
@@ -131,9 +137,14 @@ impl RasterPass {
                 }
             })
             .collect();
-        let tiles_x = groups(params.dims[0], WORKGROUP_2D[0]);
-        let tiles_y = groups(params.dims[1], WORKGROUP_2D[1]);
-        let (start, list) = bin(mesh, &params, tiles_x, tiles_y);
+        // One tile per workgroup.
+        let pipeline = ComputePipeline::new(ctx, "raster", spirv::RASTER, &workgroup_2d())?;
+        let [tile_w, tile_h, _] = pipeline.pipeline().local_size();
+        let [tiles_x, tiles_y, _] =
+            pipeline
+                .pipeline()
+                .groups_for([params.dims[0], params.dims[1], 1]);
+        let (start, list) = bin(mesh, &params, [tile_w, tile_h], tiles_x, tiles_y);
         // Each invocation loops over its tile's triangles (see MAX_LOOP_ITERATIONS).
         let densest = start.windows(2).map(|w| w[1] - w[0]).max().unwrap_or(0);
         if densest > MAX_LOOP_ITERATIONS {
@@ -141,9 +152,8 @@ impl RasterPass {
                 "mesh",
                 format!("{} triangles", mesh.indices.len() / 3),
                 format!(
-                    "{densest} triangles overlap one {}x{} pixel tile; at most \
-                     {MAX_LOOP_ITERATIONS} can (decimate the mesh or render it larger)",
-                    WORKGROUP_2D[0], WORKGROUP_2D[1]
+                    "{densest} triangles overlap one {tile_w}x{tile_h} pixel tile; at most \
+                     {MAX_LOOP_ITERATIONS} can (decimate the mesh or render it larger)"
                 ),
             ));
         }
@@ -162,14 +172,6 @@ impl RasterPass {
         let shading_buffer = storage("raster shading", bytemuck::cast_slice(&shading))?;
         let start_buffer = storage("raster tile starts", bytemuck::cast_slice(&start))?;
         let list_buffer = storage("raster tile lists", bytemuck::cast_slice(&list))?;
-        let pipeline = ComputePipeline::new(
-            ctx,
-            "raster",
-            spirv::RASTER,
-            &[Binding::StorageBuffer; 5],
-            std::mem::size_of::<GBufferParams>() as u32,
-            &workgroup_2d_constants(),
-        )?;
         pipeline.bind(&[
             Resource::Buffer(gbuffer),
             Resource::Buffer(&triangle_buffer),
@@ -191,13 +193,9 @@ impl RasterPass {
     /// Records the pass, timed as "raster".
     pub fn record(&self, cmd: vk::CommandBuffer, timestamps: &mut Timestamps) {
         timestamps.begin(cmd, "raster");
-        self.pipeline.dispatch(
+        self.pipeline.dispatch_threads(
             cmd,
-            [
-                groups(self.params.dims[0], WORKGROUP_2D[0]),
-                groups(self.params.dims[1], WORKGROUP_2D[1]),
-                1,
-            ],
+            [self.params.dims[0], self.params.dims[1], 1],
             bytemuck::bytes_of(&self.params),
         );
         timestamps.end(cmd);

@@ -12,12 +12,12 @@ use ash::vk;
 use gpu_allocator::MemoryLocation;
 
 use super::gbuffer::GBufferPass;
-use super::{groups, spirv, workgroup_2d_constants, MAX_LOOP_ITERATIONS, WORKGROUP_2D};
+use super::{spirv, workgroup_2d, MAX_LOOP_ITERATIONS};
 use crate::envmap::EnvMap;
 use crate::error::Result;
 use crate::fabric::Fabric;
 use crate::gpu::pipeline::{compute_barrier, Resource};
-use crate::gpu::{Binding, Buffer, ComputePipeline, Context, Timestamps};
+use crate::gpu::{Buffer, ComputePipeline, Context, Timestamps};
 use crate::layouts::{FitTexel, ReferenceAccum, ReferenceParams};
 use crate::sg::Lobe;
 
@@ -100,18 +100,7 @@ impl ReferencePass {
             vk::BufferUsageFlags::STORAGE_BUFFER,
             MemoryLocation::GpuToCpu,
         )?;
-        let pipeline = ComputePipeline::new(
-            ctx,
-            "reference",
-            spirv::REFERENCE,
-            &[
-                Binding::StorageBuffer,
-                Binding::StorageBuffer,
-                Binding::StorageBuffer,
-            ],
-            std::mem::size_of::<ReferenceParams>() as u32,
-            &workgroup_2d_constants(),
-        )?;
+        let pipeline = ComputePipeline::new(ctx, "reference", spirv::REFERENCE, &workgroup_2d())?;
         pipeline.bind(&[
             Resource::Buffer(&gbuffer.buffer),
             Resource::Buffer(&texels),
@@ -157,13 +146,9 @@ impl ReferencePass {
             self.ctx.submit_and_wait(|cmd| {
                 timestamps.reset(cmd);
                 timestamps.begin(cmd, "reference");
-                self.pipeline.dispatch(
+                self.pipeline.dispatch_threads(
                     cmd,
-                    [
-                        groups(self.width, WORKGROUP_2D[0]),
-                        groups(self.height, WORKGROUP_2D[1]),
-                        1,
-                    ],
+                    [self.width, self.height, 1],
                     bytemuck::bytes_of(&params),
                 );
                 timestamps.end(cmd);

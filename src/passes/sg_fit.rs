@@ -28,12 +28,14 @@ use std::sync::Arc;
 use ash::vk;
 use gpu_allocator::MemoryLocation;
 
-use super::{groups, spirv, MAX_LOOP_ITERATIONS, WORKGROUP_1D};
+use super::{spirv, Workgroup, MAX_LOOP_ITERATIONS, WORKGROUP_1D};
 use crate::config::FitConfig;
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
 use crate::gpu::pipeline::{compute_barrier, Resource};
-use crate::gpu::{Binding, Buffer, ComputePipeline, Context, Image, Timestamps};
+use crate::gpu::{
+    Buffer, Context, DescriptorSets, Image, Pipeline, Program, Specialization, Timestamps,
+};
 use crate::layouts::{FitLevel, FitLobeState, FitParams, FitTexel, GpuLobe};
 use crate::sg::{Lobe, MAX_LOBES};
 
@@ -95,7 +97,20 @@ pub struct FitResult {
     pub relative_error: f64,
 }
 
-/// The fit's kernels: the `KERNEL` specialization constant of `glsl/sg_fit.comp`.
+crate::spec_constants! {
+    /// Specialization constants of `glsl/sg_fit.comp` beside [`Workgroup::X`].
+    pub enum FitSpec {
+        /// `KERNEL`: which [`Kernel`] the pipeline runs.
+        Kernel = 1,
+        /// `MAX_LOBES` ([`MAX_LOBES`]).
+        MaxLobes = 2,
+        /// `MAX_LOOP_ITERATIONS` ([`MAX_LOOP_ITERATIONS`]).
+        MaxLoopIterations = 3,
+    }
+}
+
+/// The fit's kernels: the values of the `KERNEL` specialization constant of
+/// `glsl/sg_fit.comp`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u32)]
 pub enum Kernel {
@@ -224,14 +239,17 @@ impl FitPlan {
     }
 }
 
-/// Buffers and pipelines of the fit.
+/// Buffers and pipelines of the fit: one program, one descriptor set, one pipeline per
+/// [`Kernel`].
 pub struct SgFit {
     config: FitConfig,
     plan: FitPlan,
     block: u32,
     source_w: u32,
     source_h: u32,
-    pipelines: Vec<ComputePipeline>,
+    // Indexed by `Kernel as usize`.
+    pipelines: Vec<Pipeline>,
+    sets: DescriptorSets,
     /// The fitted lobes (host-visible).
     pub lobes: Buffer,
     stats: Buffer,
@@ -301,33 +319,11 @@ impl SgFit {
             MemoryLocation::GpuOnly,
         )?;
         let levels = Buffer::with_data(ctx, "sg_fit levels", &plan.levels, storage)?;
-        let bindings = [
-            Binding::SampledImage,
-            Binding::StorageBuffer,
-            Binding::StorageBuffer,
-            Binding::StorageBuffer,
-            Binding::StorageBuffer,
-            Binding::StorageBuffer,
-            Binding::StorageBuffer,
-            Binding::StorageBuffer,
-            Binding::StorageBuffer,
-        ];
-        let mut pipelines = Vec::new();
-        for kernel in Kernel::ALL {
-            let p = ComputePipeline::new(
-                ctx,
-                kernel.name(),
-                spirv::SG_FIT,
-                &bindings,
-                std::mem::size_of::<FitParams>() as u32,
-                &[
-                    (0, WORKGROUP_1D),
-                    (1, kernel as u32),
-                    (2, MAX_LOBES as u32),
-                    (3, MAX_LOOP_ITERATIONS),
-                ],
-            )?;
-            p.bind(&[
+        let program = Program::new(ctx, "sg_fit", spirv::SG_FIT)?;
+        let sets = program.descriptor_sets("sg_fit", 1)?;
+        sets.bind(
+            0,
+            &[
                 Resource::Sampled(env_image),
                 Resource::Buffer(&grid),
                 Resource::Buffer(&scratch),
@@ -337,9 +333,19 @@ impl SgFit {
                 Resource::Buffer(&stats),
                 Resource::Buffer(&candidates),
                 Resource::Buffer(&levels),
-            ])?;
-            pipelines.push(p);
-        }
+            ],
+        )?;
+        let pipelines = Kernel::ALL
+            .iter()
+            .map(|&kernel| {
+                let specialization = Specialization::new()
+                    .set(Workgroup::X, WORKGROUP_1D)
+                    .set(FitSpec::Kernel, kernel as u32)
+                    .set(FitSpec::MaxLobes, MAX_LOBES as u32)
+                    .set(FitSpec::MaxLoopIterations, MAX_LOOP_ITERATIONS);
+                program.pipeline(kernel.name(), &specialization)
+            })
+            .collect::<Result<Vec<_>>>()?;
         Ok(SgFit {
             config,
             plan,
@@ -347,6 +353,7 @@ impl SgFit {
             source_w: env.width,
             source_h: env.height,
             pipelines,
+            sets,
             lobes,
             stats,
             _grid: grid,
@@ -380,6 +387,7 @@ impl SgFit {
         }
     }
 
+    /// Records `kernel` over `groups` workgroups, then a barrier.
     fn dispatch(
         &self,
         ctx: &Context,
@@ -388,7 +396,22 @@ impl SgFit {
         groups: u32,
         p: FitParams,
     ) {
-        self.pipelines[kernel as usize].dispatch(cmd, [groups, 1, 1], bytemuck::bytes_of(&p));
+        let pipeline = &self.pipelines[kernel as usize];
+        pipeline.dispatch(cmd, &self.sets, 0, [groups, 1, 1], bytemuck::bytes_of(&p));
+        compute_barrier(ctx, cmd);
+    }
+
+    /// Records `kernel` over `threads` invocations, then a barrier.
+    fn dispatch_threads(
+        &self,
+        ctx: &Context,
+        cmd: vk::CommandBuffer,
+        kernel: Kernel,
+        threads: u32,
+        p: FitParams,
+    ) {
+        let pipeline = &self.pipelines[kernel as usize];
+        pipeline.dispatch_threads(cmd, &self.sets, 0, [threads, 1, 1], bytemuck::bytes_of(&p));
         compute_barrier(ctx, cmd);
     }
 
@@ -398,15 +421,14 @@ impl SgFit {
         let n = w * h;
         let j = self.config.lobes as u32;
         let p0 = self.params(0);
-        let wg = WORKGROUP_1D;
         let candidates = self.plan.candidates();
         timestamps.begin(cmd, "sg fit");
-        self.dispatch(ctx, cmd, Kernel::Downsample, groups(n, wg), p0);
-        self.dispatch(ctx, cmd, Kernel::Blur, groups(n, wg), p0);
-        self.dispatch(ctx, cmd, Kernel::Project, groups(candidates, wg), p0);
+        self.dispatch_threads(ctx, cmd, Kernel::Downsample, n, p0);
+        self.dispatch_threads(ctx, cmd, Kernel::Blur, n, p0);
+        self.dispatch_threads(ctx, cmd, Kernel::Project, candidates, p0);
         for lobe in 0..j {
             let p = self.params(lobe);
-            self.dispatch(ctx, cmd, Kernel::Score, groups(candidates, wg), p);
+            self.dispatch_threads(ctx, cmd, Kernel::Score, candidates, p);
             self.dispatch(ctx, cmd, Kernel::Select, 1, p);
         }
         let steps = self.config.steps;
@@ -417,10 +439,10 @@ impl SgFit {
             let decay = 0.05 + 0.95 * 0.5 * (1.0 + (std::f32::consts::PI * progress).cos());
             p.adam[0] *= decay;
             p.adam[1] *= decay;
-            self.dispatch(ctx, cmd, Kernel::LossGrad, groups(n, wg), p);
+            self.dispatch_threads(ctx, cmd, Kernel::LossGrad, n, p);
             self.dispatch(ctx, cmd, Kernel::Adam, j, p);
         }
-        self.dispatch(ctx, cmd, Kernel::Gram, groups(j * (j + 1), wg), p0);
+        self.dispatch_threads(ctx, cmd, Kernel::Gram, j * (j + 1), p0);
         let per_dispatch = nnls_sweeps_per_dispatch(j);
         let mut done = 0;
         while done < NNLS_SWEEPS {

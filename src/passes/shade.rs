@@ -1,18 +1,20 @@
-//! Shade pass (`glsl/shade.comp`): SG-integrated cloth radiance per G-buffer texel, one
-//! pipeline per effect set; in a scene of several objects, one dispatch per material, each
-//! shading the pixels of its objects into one shared output.
+//! Shade pass (`glsl/shade.comp`): SG-integrated cloth radiance per G-buffer texel. One
+//! [`ShadeProgram`] holds the program and its descriptor set; it yields one pipeline per
+//! effect set ([`ShadePass`]), all sharing that layout and set. In a scene of several
+//! objects, one dispatch per material, each shading the pixels of its objects into one
+//! shared output.
 
 use std::sync::Arc;
 
 use ash::vk;
 
 use super::azimuthal_table::AzimuthalTable;
-use super::{groups, spirv, WORKGROUP_2D};
+use super::{spirv, workgroup_2d};
 use crate::config::{Effects, LambdaPhiMode, ShadeConfig, TableConfig};
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
 use crate::gpu::pipeline::Resource;
-use crate::gpu::{Binding, Buffer, ComputePipeline, Context, Image, Timestamps};
+use crate::gpu::{Buffer, Context, DescriptorSets, Image, Pipeline, Program, Timestamps};
 use crate::layouts::ShadeParams;
 use crate::sg::MAX_LOBES;
 
@@ -54,25 +56,47 @@ pub struct ShadeBindings<'a> {
     pub output: &'a Buffer,
 }
 
-/// One shade pipeline, specialised to one effect set; it writes into an output buffer it
-/// does not own, so that several pipelines (one per material) can fill one image.
-pub struct ShadePass {
-    pipeline: ComputePipeline,
+crate::spec_constants! {
+    /// Specialization constants of `glsl/shade.comp` beside [`super::Workgroup`].
+    pub enum ShadeSpec {
+        /// `INTERVALS`: shared intervals per lobe ([`ShadeConfig::intervals`]).
+        Intervals = 2,
+        /// `MAX_LOBES` ([`MAX_LOBES`]).
+        MaxLobes = 3,
+        /// `ENABLE_SURFACE` ([`Effects::surface`]).
+        EnableSurface = 4,
+        /// `ENABLE_VOLUME` ([`Effects::volume`]).
+        EnableVolume = 5,
+        /// `ENABLE_ISOTROPIC` ([`Effects::isotropic`]).
+        EnableIsotropic = 6,
+        /// `FROZEN_LAMBDA_PHI` ([`LambdaPhiMode::Frozen`]).
+        FrozenLambdaPhi = 7,
+        /// `BACKGROUND_ENV` ([`ShadeBindings::background_env`]).
+        BackgroundEnv = 8,
+        /// `FRESNEL` ([`Effects::fresnel`]).
+        Fresnel = 9,
+        /// `SELECT_MATERIAL` ([`ShadeBindings::select_material`]).
+        SelectMaterial = 10,
+        /// `SHARP_LOBES` ([`ShadeBindings::sharp_lobes`]).
+        SharpLobes = 11,
+    }
+}
+
+/// The shade program bound to one set of resources; [`ShadeProgram::pass`] specialises it.
+pub struct ShadeProgram {
+    program: Arc<Program>,
+    sets: Arc<DescriptorSets>,
     width: u32,
     height: u32,
     table: TableConfig,
+    background_env: bool,
+    select_material: bool,
+    sharp_lobes: bool,
 }
 
-impl ShadePass {
-    /// Prepares shading with `bindings`, evaluating `effects` (already reduced to what the
-    /// fabric needs).
-    pub fn new(
-        ctx: &Arc<Context>,
-        config: ShadeConfig,
-        effects: Effects,
-        bindings: &ShadeBindings,
-    ) -> Result<Self> {
-        config.validate()?;
+impl ShadeProgram {
+    /// Builds the program and binds its descriptor set to `bindings`.
+    pub fn new(ctx: &Arc<Context>, bindings: &ShadeBindings) -> Result<Self> {
         let (width, height) = (bindings.width, bindings.height);
         let pixels = width as u64 * height as u64;
         if bindings.output.size < pixels * 16 {
@@ -82,50 +106,70 @@ impl ShadePass {
                 format!("smaller than {width}x{height} RGBA32F pixels"),
             ));
         }
-        let pipeline = ComputePipeline::new(
-            ctx,
-            "shade",
-            spirv::SHADE,
+        let program = Program::new(ctx, "shade", spirv::SHADE)?;
+        let sets = program.descriptor_sets("shade", 1)?;
+        sets.bind(
+            0,
             &[
-                Binding::StorageBuffer,
-                Binding::StorageBuffer,
-                Binding::SampledImage,
-                Binding::SampledImage,
-                Binding::StorageBuffer,
-                Binding::StorageBuffer,
-            ],
-            std::mem::size_of::<ShadeParams>() as u32,
-            &[
-                (0, WORKGROUP_2D[0]),
-                (1, WORKGROUP_2D[1]),
-                (2, config.intervals),
-                (3, MAX_LOBES as u32),
-                (4, effects.surface as u32),
-                (5, effects.volume as u32),
-                (6, effects.isotropic as u32),
-                (7, (config.lambda_phi == LambdaPhiMode::Frozen) as u32),
-                (8, bindings.background_env as u32),
-                (9, effects.fresnel as u32),
-                (10, bindings.select_material as u32),
-                (11, bindings.sharp_lobes as u32),
+                Resource::Buffer(bindings.gbuffer),
+                Resource::Buffer(bindings.lobes),
+                Resource::Sampled(&bindings.table.image),
+                Resource::Sampled(bindings.environment),
+                Resource::Buffer(bindings.output),
+                Resource::Buffer(bindings.object_material),
             ],
         )?;
-        pipeline.bind(&[
-            Resource::Buffer(bindings.gbuffer),
-            Resource::Buffer(bindings.lobes),
-            Resource::Sampled(&bindings.table.image),
-            Resource::Sampled(bindings.environment),
-            Resource::Buffer(bindings.output),
-            Resource::Buffer(bindings.object_material),
-        ])?;
-        Ok(ShadePass {
-            pipeline,
+        Ok(ShadeProgram {
+            program,
+            sets: Arc::new(sets),
             width,
             height,
             table: bindings.table.config,
+            background_env: bindings.background_env,
+            select_material: bindings.select_material,
+            sharp_lobes: bindings.sharp_lobes,
         })
     }
 
+    /// The pipeline evaluating `effects` (already reduced to what the fabric needs) with
+    /// `config`.
+    pub fn pass(&self, config: ShadeConfig, effects: Effects) -> Result<ShadePass> {
+        config.validate()?;
+        let specialization = workgroup_2d()
+            .set(ShadeSpec::Intervals, config.intervals)
+            .set(ShadeSpec::MaxLobes, MAX_LOBES as u32)
+            .set(ShadeSpec::EnableSurface, effects.surface)
+            .set(ShadeSpec::EnableVolume, effects.volume)
+            .set(ShadeSpec::EnableIsotropic, effects.isotropic)
+            .set(
+                ShadeSpec::FrozenLambdaPhi,
+                config.lambda_phi == LambdaPhiMode::Frozen,
+            )
+            .set(ShadeSpec::BackgroundEnv, self.background_env)
+            .set(ShadeSpec::Fresnel, effects.fresnel)
+            .set(ShadeSpec::SelectMaterial, self.select_material)
+            .set(ShadeSpec::SharpLobes, self.sharp_lobes);
+        Ok(ShadePass {
+            pipeline: self.program.pipeline("shade", &specialization)?,
+            sets: self.sets.clone(),
+            width: self.width,
+            height: self.height,
+            table: self.table,
+        })
+    }
+}
+
+/// One shade pipeline, specialised to one effect set; it writes into an output buffer it
+/// does not own, so that several pipelines (one per material) can fill one image.
+pub struct ShadePass {
+    pipeline: Pipeline,
+    sets: Arc<DescriptorSets>,
+    width: u32,
+    height: u32,
+    table: TableConfig,
+}
+
+impl ShadePass {
     /// Records the shading of `lobe_count` lobes with `fabric`, of every pixel (or, with
     /// material selection, of material 0 and the background), timed as "shade".
     pub fn record(
@@ -162,13 +206,11 @@ impl ShadePass {
             ],
         };
         timestamps.begin(cmd, label);
-        self.pipeline.dispatch(
+        self.pipeline.dispatch_threads(
             cmd,
-            [
-                groups(self.width, WORKGROUP_2D[0]),
-                groups(self.height, WORKGROUP_2D[1]),
-                1,
-            ],
+            &self.sets,
+            0,
+            [self.width, self.height, 1],
             bytemuck::bytes_of(&params),
         );
         timestamps.end(cmd);
