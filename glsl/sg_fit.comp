@@ -3,19 +3,19 @@
 // lambda seen through that prefilter is taken as the SG of sharpness
 // lambda' = lambda kappa / (lambda + kappa) with the same integral ("blurred lobe"); the fit
 // compares blurred lobes with the prefiltered map B and stores the unblurred lobes.
-// One module, several kernels selected by the specialization constant KERNEL:
+// One module, several kernels selected by the specialization constant KERNEL (the Rust enum
+// `passes::sg_fit::Kernel`):
 //   0 DOWNSAMPLE  source map -> fit grid: energy and luminance-weighted light_dir per texel
 //   1 BLUR        per fit texel: B = sum over texels of energy x vMF(light_dir), rows windowed
-//   2 PYRAMID     coarser grids of B (solid-angle weighted 2^g x 2^g box averages)
-//   3 PROJECT     per candidate (sharpness level, texel of the level's grid): P = <B, e_c>
-//   4 SCORE       per candidate: gain in squared error of adding it to the current lobes
-//   5 SELECT      one workgroup: the best candidate becomes lobe j; amplitudes re-solved
+//   2 PROJECT     per candidate (sharpness level, texel of the level's grid): P = <B, e_c>
+//   3 SCORE       per candidate: gain in squared error of adding it to the current lobes
+//   4 SELECT      one workgroup: the best candidate becomes lobe j; amplitudes re-solved
 //                 by NNLS on the closed-form Gram matrix (matching pursuit)
-//   6 LOSS_GRAD   per fit texel: d loss / d model of the linear, solid-angle weighted L2
-//   7 ADAM        one workgroup per lobe: gradient w.r.t. (axis, ln lambda, ln mu), one step
-//   8 GRAM        normal equations of the amplitudes on the fit grid
-//   9 NNLS        non-negative least squares of the amplitudes (projected Gauss-Seidel)
-//  10 ERROR       relative L2 error of the blurred lobes against B, solid-angle weighted
+//   5 LOSS_GRAD   per fit texel: d loss / d model of the linear, solid-angle weighted L2
+//   6 ADAM        one workgroup per lobe: gradient w.r.t. (axis, ln lambda, ln mu), one step
+//   7 GRAM        normal equations of the amplitudes on the fit grid
+//   8 NNLS        non-negative least squares of the amplitudes (projected Gauss-Seidel)
+//   9 ERROR       relative L2 error of the blurred lobes against B, solid-angle weighted
 // Every reduction runs in a fixed order inside one workgroup, so the fit is deterministic.
 // A lobe whose amplitude.w is 0 is unused (the matching pursuit found nothing worth adding):
 // its amplitude stays 0 through the optimiser and the amplitude solve.
@@ -607,25 +607,19 @@ void fit_error() {
 }
 
 void main() {
-    if (KERNEL == DOWNSAMPLE) {
-        downsample();
-    } else if (KERNEL == BLUR) {
-        blur();
-    } else if (KERNEL == PROJECT) {
-        project();
-    } else if (KERNEL == SCORE) {
-        score();
-    } else if (KERNEL == SELECT) {
-        select_lobe();
-    } else if (KERNEL == LOSS_GRAD) {
-        loss_grad();
-    } else if (KERNEL == ADAM) {
-        adam();
-    } else if (KERNEL == GRAM) {
-        gram();
-    } else if (KERNEL == NNLS) {
-        nnls();
-    } else {
-        fit_error();
+    // One case per kernel, each calling one function: the Rust enum `Kernel` names the
+    // cases, and a test reads them back from the SPIR-V.
+    switch (KERNEL) {
+    case DOWNSAMPLE: downsample(); break;
+    case BLUR: blur(); break;
+    case PROJECT: project(); break;
+    case SCORE: score(); break;
+    case SELECT: select_lobe(); break;
+    case LOSS_GRAD: loss_grad(); break;
+    case ADAM: adam(); break;
+    case GRAM: gram(); break;
+    case NNLS: nnls(); break;
+    case ERROR: fit_error(); break;
+    default: break;
     }
 }

@@ -110,7 +110,7 @@ crate::spec_constants! {
 }
 
 /// The fit's kernels: the values of the `KERNEL` specialization constant of
-/// `glsl/sg_fit.comp`.
+/// `glsl/sg_fit.comp`, each a case of the `switch (KERNEL)` in its `main`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u32)]
 pub enum Kernel {
@@ -164,6 +164,22 @@ impl Kernel {
             Kernel::Gram => "sg_fit gram",
             Kernel::Nnls => "sg_fit nnls",
             Kernel::Error => "sg_fit error",
+        }
+    }
+
+    /// The GLSL function its case of `switch (KERNEL)` calls.
+    pub fn function(self) -> &'static str {
+        match self {
+            Kernel::Downsample => "downsample",
+            Kernel::Blur => "blur",
+            Kernel::Project => "project",
+            Kernel::Score => "score",
+            Kernel::Select => "select_lobe",
+            Kernel::LossGrad => "loss_grad",
+            Kernel::Adam => "adam",
+            Kernel::Gram => "gram",
+            Kernel::Nnls => "nnls",
+            Kernel::Error => "fit_error",
         }
     }
 }
@@ -489,5 +505,67 @@ impl SgFit {
     /// The grids and sharpness levels of this fit.
     pub fn plan(&self) -> &FitPlan {
         &self.plan
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gpu::reflect::{instructions, literal_string, op, words};
+    use std::collections::HashMap;
+
+    /// `Kernel` names exactly the cases of the `switch (KERNEL)` in `glsl/sg_fit.comp`'s
+    /// `main`, each case calling the function `Kernel::function` names; `Kernel::ALL` is
+    /// in value order (the pipelines are indexed by it).
+    #[test]
+    fn kernels_match_the_spirv_switch() {
+        for (i, k) in Kernel::ALL.iter().enumerate() {
+            assert_eq!(*k as usize, i, "{k:?}");
+        }
+        let code = words("sg_fit", spirv::SG_FIT).unwrap();
+        let inst: Vec<(u16, &[u32])> = instructions("sg_fit", &code)
+            .collect::<Result<_>>()
+            .unwrap();
+        let mut names = HashMap::new();
+        let mut kernel_id = None;
+        for (opcode, o) in &inst {
+            match *opcode {
+                op::NAME => _ = names.insert(o[0], literal_string(&o[1..])),
+                // OpDecorate %id SpecId 1
+                op::DECORATE if o[1] == 1 && o[2] == FitSpec::Kernel as u32 => {
+                    kernel_id = Some(o[0])
+                }
+                _ => {}
+            }
+        }
+        let kernel_id = kernel_id.expect("KERNEL has a SpecId");
+        let switches: Vec<&[u32]> = inst
+            .iter()
+            .filter(|(opcode, o)| *opcode == op::SWITCH && o[0] == kernel_id)
+            .map(|(_, o)| *o)
+            .collect();
+        assert_eq!(switches.len(), 1, "one switch on KERNEL");
+        // OpSwitch selector default (literal label)*: the function each case's block calls.
+        let mut cases: Vec<(u32, String)> = switches[0][2..]
+            .chunks_exact(2)
+            .map(|case| {
+                let block = inst
+                    .iter()
+                    .position(|(opcode, o)| *opcode == op::LABEL && o[0] == case[1])
+                    .expect("the case's block");
+                let call = inst[block..]
+                    .iter()
+                    .find(|(opcode, _)| *opcode == op::FUNCTION_CALL)
+                    .expect("a call in the case");
+                let name = &names[&call.1[2]];
+                (case[0], name.trim_end_matches('(').to_string())
+            })
+            .collect();
+        cases.sort();
+        let expected: Vec<(u32, String)> = Kernel::ALL
+            .iter()
+            .map(|k| (*k as u32, k.function().to_string()))
+            .collect();
+        assert_eq!(cases, expected);
     }
 }
