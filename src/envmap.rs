@@ -557,6 +557,22 @@ fn finite_neighbour_mean(texels: &[[f32; 3]], width: usize, k: usize) -> [f32; 3
     sum.map(|s| (s / count as f64) as f32)
 }
 
+/// Widest map uploaded for the background: wider maps (up to 16384 x 8192) are box-averaged
+/// on the host first, which keeps their energy (128 MiB of RGBA32F at 4096 x 2048).
+pub const MAX_UPLOAD_WIDTH: u32 = 4096;
+
+impl EnvMap {
+    /// The map as the renderer uploads it: itself, or its box average when wider than
+    /// [`MAX_UPLOAD_WIDTH`].
+    pub fn for_upload(&self) -> std::borrow::Cow<'_, EnvMap> {
+        if self.width > MAX_UPLOAD_WIDTH {
+            std::borrow::Cow::Owned(self.downsample(MAX_UPLOAD_WIDTH))
+        } else {
+            std::borrow::Cow::Borrowed(self)
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -76,20 +76,6 @@ pub struct RenderOutput {
     pub cache: CacheUse,
 }
 
-/// Widest map uploaded for the background: wider maps (up to 16384 x 8192) are box-averaged
-/// on the host first, which keeps their energy (128 MiB of RGBA32F at 4096 x 2048).
-pub const MAX_UPLOAD_WIDTH: u32 = 4096;
-
-/// The map as uploaded: `env` itself, or its box average when wider than
-/// [`MAX_UPLOAD_WIDTH`].
-pub fn upload_source(env: &EnvMap) -> std::borrow::Cow<'_, EnvMap> {
-    if env.width > MAX_UPLOAD_WIDTH {
-        std::borrow::Cow::Owned(env.downsample(MAX_UPLOAD_WIDTH))
-    } else {
-        std::borrow::Cow::Borrowed(env)
-    }
-}
-
 /// Uploads a map as an RGBA32F texture (u repeats, v clamps).
 pub fn upload_environment(ctx: &Arc<Context>, env: &EnvMap) -> Result<Image> {
     let image = Image::new_rgba32f(
@@ -295,7 +281,7 @@ impl Renderer {
         }
         // The cache is keyed by the map as given, before any reduction for the upload.
         let (lobe_source, cache) = crate::cache::resolve(env, &settings.lobes);
-        let env = &*upload_source(env);
+        let env = &*env.for_upload();
         let env_image = upload_environment(ctx, env)?;
         // One table for every object: the union of the powers their effects need (each
         // effect set needs powers 1..=p, so the union is the largest p).
@@ -638,7 +624,7 @@ pub struct StandaloneFit {
 impl StandaloneFit {
     /// Uploads what the fit of `env` with `config` reads and prepares the pass.
     pub fn new(ctx: &Arc<Context>, env: &EnvMap, config: FitConfig) -> Result<Self> {
-        let env = &*upload_source(env);
+        let env = &*env.for_upload();
         let small = fit_source(env, &config);
         let source = small.as_ref().unwrap_or(env);
         let image = upload_environment(ctx, source)?;
@@ -689,7 +675,7 @@ pub fn render_reference(
         ReferenceSource::Map => (LobeSource::Given(Vec::new()), CacheUse::Off),
         ReferenceSource::Lobes => crate::cache::resolve(env, &settings.lobes),
     };
-    let env = &*upload_source(env);
+    let env = &*env.for_upload();
     let gbuffer = gbuffer_pass(ctx, settings)?;
     // Lobes: fitted (on the GPU) or given; a placeholder when integrating the map itself.
     let (lobes, fit_error) = match (source, lobe_source) {
@@ -784,7 +770,7 @@ pub fn render_monte_carlo(
     let (w, h) = (settings.width, settings.height);
     validate_image_size(w, h)?;
     settings.fabric.validate()?;
-    let env = &*upload_source(env);
+    let env = &*env.for_upload();
     let gbuffer = gbuffer_pass(ctx, settings)?;
     let (mut pass_ms, wall_gbuffer) = run_gbuffer(ctx, &gbuffer)?;
     let mut pass = MonteCarloPass::new(ctx, &gbuffer, env)?;

@@ -734,7 +734,7 @@ fn largest_map_is_downsampled_and_renders() {
         }
     }
     env.texels[(2000 * w + 5000) as usize] = [1e6; 3];
-    let small = sgcloth::render::upload_source(&env);
+    let small = env.for_upload();
     assert_eq!((small.width, small.height), (4096, 2048));
     let rel =
         (small.luminance_integral() - env.luminance_integral()).abs() / env.luminance_integral();
