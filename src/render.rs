@@ -397,15 +397,13 @@ impl Renderer {
         if let Some(i) = self.shades.iter().position(|(k, _)| *k == key) {
             return Ok(i);
         }
-        if self.shade_program.is_none() {
-            self.shade_program = Some(self.new_shade_program()?);
-        }
-        let program = self
-            .shade_program
-            .as_ref()
-            .expect("the shade program was just built");
-        let pass = program.pass(config, key.effects)?;
-        self.shades.push((key, pass));
+        let program = match self.shade_program.take() {
+            Some(program) => program,
+            None => self.new_shade_program()?,
+        };
+        let pass = program.pass(config, key.effects);
+        self.shade_program = Some(program);
+        self.shades.push((key, pass?));
         Ok(self.shades.len() - 1)
     }
 

@@ -59,7 +59,7 @@ pub struct ShadeBindings<'a> {
 crate::spec_constants! {
     /// Specialization constants of `glsl/shade.comp` beside [`super::Workgroup`].
     pub enum ShadeSpec {
-        /// `INTERVALS`: shared intervals per lobe ([`ShadeConfig::intervals`]).
+        /// `INTERVALS`: the quadrature intervals of a part ([`ShadeConfig::intervals`]).
         Intervals = 2,
         /// `MAX_LOBES` ([`MAX_LOBES`]).
         MaxLobes = 3,
