@@ -24,13 +24,13 @@ use crate::config::{Camera, FitConfig, LambdaPhiMode, ShadeConfig, Shape, TableC
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
+use crate::frame::Pass;
 use crate::gpu::Context;
 use crate::passes::gbuffer::GBufferInput;
-use crate::passes::monte_carlo::{MonteCarloPass, Sampling};
+use crate::passes::monte_carlo::{MonteCarloChunk, Sampling};
 use crate::passes::reference::ReferenceSource;
-use crate::render::{
-    gbuffer_pass, render_reference, run_gbuffer, FrameMode, LobeSource, RenderSettings, Renderer,
-};
+use crate::render::{gbuffer_texels, render, FrameMode, LobeSource, Method, Renderer};
+use crate::render::{ObjectSettings, SceneSettings};
 use crate::sg::Lobe;
 use crate::subset;
 
@@ -477,23 +477,19 @@ pub fn run(
             _ => env.clone(),
         };
         for (preset_name, fabric) in presets {
-            let base = RenderSettings {
-                width: w,
-                height: h,
-                gbuffer: GBufferInput::Shape(Shape::Sphere, camera),
-                fabric: *fabric,
-                lobes: LobeSource::Fit(FitConfig::default()),
-                shade: ShadeConfig::default(),
-                table: TableConfig::default(),
-            };
+            let base = SceneSettings::single(
+                w,
+                h,
+                GBufferInput::Shape(Shape::Sphere, camera),
+                *fabric,
+                LobeSource::Fit(FitConfig::default()),
+                ShadeConfig::default(),
+            );
             let case = format!("{map_name} / {preset_name}");
             progress(done, total, &format!("{case}: reference"));
             // The error pixels and the reference there.
             // One G-buffer per case: its texels pick the error pixels, and Monte Carlo reads it.
-            let gbuffer = gbuffer_pass(ctx, &base)?;
-            run_gbuffer(ctx, &gbuffer)?;
-            let mut texels: Vec<crate::layouts::GpuGBufferTexel> = gbuffer.buffer.read()?;
-            texels.truncate((w * h) as usize);
+            let texels = gbuffer_texels(ctx, &base)?;
             let covered = texels.iter().filter(|t| subset::is_covered(t)).count();
             let pixels = subset::covered_subset(
                 &texels,
@@ -502,12 +498,12 @@ pub fn run(
             );
             let on_subset = subset::subset_settings(&base, &texels, &pixels);
             let errors_of = |image: &[[f32; 4]]| subset::pick(image, &pixels);
-            let mut reference = render_reference(
+            let mut reference = render(
                 ctx,
                 &integrated,
-                &on_subset,
-                ReferenceSource::Map,
-                |_, _| {},
+                &on_subset
+                    .clone()
+                    .with_method(Method::Reference(ReferenceSource::Map)),
             )?;
             reference.rgba.truncate(pixels.len());
             done += 1;
@@ -534,17 +530,21 @@ pub fn run(
                 let key = setting.key();
                 if !measured.contains_key(&key) {
                     progress(done, total, &format!("{case}: sg {knob} = {value}"));
-                    let settings = RenderSettings {
-                        lobes: LobeSource::Fit(setting.fit_config()),
-                        shade: ShadeConfig {
-                            intervals: setting.intervals,
-                            lambda_phi: if setting.lambda_phi_per_node {
-                                LambdaPhiMode::PerNode
-                            } else {
-                                LambdaPhiMode::Frozen
-                            },
-                            ..ShadeConfig::default()
+                    let shade = ShadeConfig {
+                        intervals: setting.intervals,
+                        lambda_phi: if setting.lambda_phi_per_node {
+                            LambdaPhiMode::PerNode
+                        } else {
+                            LambdaPhiMode::Frozen
                         },
+                        ..ShadeConfig::default()
+                    };
+                    let settings = SceneSettings {
+                        objects: vec![ObjectSettings {
+                            shade,
+                            ..base.objects[0].clone()
+                        }],
+                        lobes: LobeSource::Fit(setting.fit_config()),
                         table: TableConfig {
                             lambda_samples: setting.table_width,
                             u_samples: setting.table_height,
@@ -578,17 +578,11 @@ pub fn run(
                         &format!("{case}: sg-reference J = {}", setting.lobes),
                     );
                     let lobes = measured[&key].2.clone();
-                    let settings = RenderSettings {
-                        lobes: LobeSource::Given(lobes),
-                        ..on_subset.clone()
-                    };
-                    let mut r = render_reference(
-                        ctx,
-                        &integrated,
-                        &settings,
-                        ReferenceSource::Lobes,
-                        |_, _| {},
-                    )?;
+                    let settings = on_subset
+                        .clone()
+                        .with_lobes(LobeSource::Given(lobes))
+                        .with_method(Method::Reference(ReferenceSource::Lobes));
+                    let mut r = render(ctx, &integrated, &settings)?;
                     r.rgba.truncate(pixels.len());
                     slot.insert(r.rgba);
                     done += 1;
@@ -612,7 +606,16 @@ pub fn run(
             }
             // Monte Carlo on the same G-buffer: a fresh random stream per frame; the error is
             // the mean over the timed frames (each frame is one estimate).
-            let mut mc = MonteCarloPass::new(ctx, &gbuffer, &integrated)?;
+            let monte_carlo = |sampling, samples, seed| Method::MonteCarlo {
+                sampling,
+                samples,
+                seed,
+            };
+            let mut mc = Renderer::new(
+                ctx,
+                &integrated,
+                &base.clone().with_method(monte_carlo(Sampling::Mis, 1, 0)),
+            )?;
             for &sampling in &options.knobs.sampling {
                 for &n in &options.knobs.samples {
                     progress(
@@ -622,19 +625,21 @@ pub fn run(
                     );
                     let mut stream = options.seed.wrapping_mul(7919);
                     for _ in 0..options.warmup {
-                        mc.run(fabric, sampling, n, stream)?;
+                        mc.set_method(monte_carlo(sampling, n, stream))?;
+                        mc.frame(fabric, FrameMode::ShadeOnly)?;
                         stream = stream.wrapping_add(1);
                     }
                     let mc_frames = options.monte_carlo_frames.max(1);
                     let mut frames = Vec::with_capacity(mc_frames);
                     let mut errors = Vec::with_capacity(mc_frames);
                     for _ in 0..mc_frames {
-                        let start = std::time::Instant::now();
-                        let ms = mc.run(fabric, sampling, n, stream)?;
-                        let wall = start.elapsed().as_secs_f64() * 1e3;
+                        mc.set_method(monte_carlo(sampling, n, stream))?;
+                        let mut t = mc.frame(fabric, FrameMode::ShadeOnly)?;
                         stream = stream.wrapping_add(1);
-                        frames.push((vec![("monte carlo".to_string(), ms)], wall));
-                        errors.push(compare(&errors_of(&mc.result()?), &reference.rgba));
+                        // The G-buffer of the renderer's first frame is not Monte Carlo's.
+                        t.pass_ms.retain(|p| p.0 == MonteCarloChunk::NAME);
+                        frames.push((t.pass_ms, t.wall_s * 1e3));
+                        errors.push(compare(&errors_of(&mc.image()?), &reference.rgba));
                     }
                     let k = errors.len() as f64;
                     let error = ErrorStats {

@@ -11,13 +11,13 @@ use crate::accuracy::{self, Knobs, Sweep, SweepOptions};
 use crate::cli::{
     parse_size, BenchAccuracyArgs, BenchEffectsArgs, BenchFitArgs, BenchFrameArgs, FrameModeArg,
 };
-use crate::config::{Camera, Effects, FitConfig, ShadeConfig, Shape, TableConfig};
+use crate::config::{Camera, Effects, FitConfig, ShadeConfig, Shape};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
 use crate::gpu::Context;
 use crate::passes::gbuffer::GBufferInput;
-use crate::render::{FrameMode, LobeSource, RenderSettings, Renderer, StandaloneFit};
+use crate::render::{FrameMode, LobeSource, Renderer, SceneSettings, StandaloneFit};
 use crate::request::{load_env, BUNDLED_ENV};
 
 /// Minimum, median and 95th percentile, milliseconds.
@@ -25,16 +25,15 @@ pub type Spread = (f64, f64, f64);
 
 /// The default scene of the benchmarks: the sphere in linen-plain, fitted lobes, default
 /// shade and table settings, at `width` x `height`.
-pub fn default_scene(width: u32, height: u32, shade: ShadeConfig) -> RenderSettings {
-    RenderSettings {
+pub fn default_scene(width: u32, height: u32, shade: ShadeConfig) -> SceneSettings {
+    SceneSettings::single(
         width,
         height,
-        gbuffer: GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
-        fabric: Fabric::linen_plain(),
-        lobes: LobeSource::Fit(FitConfig::default()),
+        GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
+        Fabric::linen_plain(),
+        LobeSource::Fit(FitConfig::default()),
         shade,
-        table: TableConfig::default(),
-    }
+    )
 }
 
 /// What [`frame_timings`] measured.
@@ -87,7 +86,7 @@ pub fn frame_timings(
 ) -> Result<FrameBench> {
     need_frames(frames)?;
     let settings = default_scene(width, height, ShadeConfig::default());
-    let fabric = settings.fabric;
+    let fabric = settings.objects[0].fabric;
     let mut renderer = Renderer::new(ctx, env, &settings)?;
     renderer.frame(&fabric, FrameMode::Full)?;
     for _ in 0..warmup {
@@ -183,7 +182,7 @@ pub fn effects_timings(
                 ..ShadeConfig::default()
             },
         );
-        let fabric = settings.fabric;
+        let fabric = settings.objects[0].fabric;
         let mut r = Renderer::new(ctx, env, &settings)?;
         r.frame(&fabric, FrameMode::Full)?;
         let (mut shade, mut table) = (Vec::new(), Vec::new());

@@ -6,14 +6,14 @@
 use std::sync::Arc;
 
 use crate::accuracy::{compare, ErrorStats};
-use crate::config::{Camera, ShadeConfig, Shape, TableConfig};
+use crate::config::{Camera, ShadeConfig, Shape};
 use crate::envmap::EnvMap;
 use crate::error::Result;
 use crate::fabric::Fabric;
 use crate::gpu::Context;
 use crate::passes::gbuffer::GBufferInput;
 use crate::passes::reference::ReferenceSource;
-use crate::render::{render, render_reference, LobeSource, RenderSettings};
+use crate::render::{render, LobeSource, Method, SceneSettings};
 use crate::sg::Lobe;
 
 /// Default side of the test sphere's image: about 800 covered pixels, whose reference over
@@ -22,7 +22,7 @@ pub const DEFAULT_SIZE: u32 = 32;
 
 /// The reference image of the test sphere under one map, in one fabric.
 pub struct SphereReference {
-    settings: RenderSettings,
+    settings: SceneSettings,
     rgba: Vec<[f32; 4]>,
     /// GPU time of the reference pass, milliseconds.
     pub reference_ms: f64,
@@ -31,16 +31,21 @@ pub struct SphereReference {
 impl SphereReference {
     /// Renders the reference of a `size` x `size` sphere (default camera) under `env`.
     pub fn new(ctx: &Arc<Context>, env: &EnvMap, fabric: &Fabric, size: u32) -> Result<Self> {
-        let settings = RenderSettings {
-            width: size,
-            height: size,
-            gbuffer: GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
-            fabric: *fabric,
-            lobes: LobeSource::Given(Vec::new()),
-            shade: ShadeConfig::default(),
-            table: TableConfig::default(),
-        };
-        let out = render_reference(ctx, env, &settings, ReferenceSource::Map, |_, _| {})?;
+        let settings = SceneSettings::single(
+            size,
+            size,
+            GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
+            *fabric,
+            LobeSource::Given(Vec::new()),
+            ShadeConfig::default(),
+        );
+        let out = render(
+            ctx,
+            env,
+            &settings
+                .clone()
+                .with_method(Method::Reference(ReferenceSource::Map)),
+        )?;
         let reference_ms = out
             .pass_ms
             .iter()
@@ -57,10 +62,10 @@ impl SphereReference {
     /// Error of the sphere shaded by the SG method (default shade and table settings) with
     /// `lobes` against the reference.
     pub fn error(&self, ctx: &Arc<Context>, env: &EnvMap, lobes: &[Lobe]) -> Result<ErrorStats> {
-        let settings = RenderSettings {
-            lobes: LobeSource::Given(lobes.to_vec()),
-            ..self.settings.clone()
-        };
+        let settings = self
+            .settings
+            .clone()
+            .with_lobes(LobeSource::Given(lobes.to_vec()));
         let out = render(ctx, env, &settings)?;
         Ok(compare(&out.rgba, &self.rgba))
     }

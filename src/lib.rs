@@ -19,6 +19,7 @@ pub mod error;
 mod exrio;
 pub mod fabric;
 pub mod fit_check;
+pub mod frame;
 pub mod gbuffer;
 pub mod gpu;
 pub mod layouts;

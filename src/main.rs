@@ -13,8 +13,9 @@ use sgcloth::cache::CacheUse;
 use sgcloth::cli::{BenchAccuracyArgs, BenchCommand, Cli, Command, EnvArgs, FitArgs, RenderArgs};
 use sgcloth::envmap::EnvMap;
 use sgcloth::gpu::{Context, ContextOptions};
+use sgcloth::render::Method;
 use sgcloth::render::RenderOutput;
-use sgcloth::request::{self, Method, RenderRequest};
+use sgcloth::request::{self, RenderRequest};
 use sgcloth::sg;
 
 /// Prints warnings about the inputs to standard error.
@@ -87,7 +88,7 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     if request.frames > 1 {
         return run_frames(&request, &ctx);
     }
-    let bar = matches!(request.method, Method::Reference(_)).then(|| {
+    let bar = matches!(request.settings.method, Method::Reference(_)).then(|| {
         let bar = indicatif::ProgressBar::new(0);
         bar.set_style(
             indicatif::ProgressStyle::with_template(

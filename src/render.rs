@@ -1,5 +1,14 @@
-//! The whole pipeline in one submission: azimuthal table, SG fit, G-buffers (one per
-//! object, composited by depth when there are several), shade (one dispatch per material).
+//! The renderer: the passes of a scene, kept alive across frames, and the recipes of its
+//! frames ([`crate::frame`]). The integration method is a mode of the renderer
+//! ([`Method`]): every method shares the lobe and geometry steps, and differs in what
+//! integrates equation (1) of docs/method.md:
+//!
+//! - SG: table, lobes (the fit, unless given), G-buffers (one per object, composited by depth
+//!   when there are several), then one shade dispatch per material — one submission;
+//! - reference and SG reference: lobes (the SG reference's fit), G-buffer, then the
+//!   reference pass accumulated over the map's texels;
+//! - Monte Carlo: G-buffer, then the estimate accumulated over the samples;
+//! - the fit alone ([`StandaloneFit`]): the lobe step.
 
 use std::sync::Arc;
 
@@ -11,8 +20,9 @@ use crate::config::{validate_image_size, Effects, FitConfig, ShadeConfig, TableC
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
+pub use crate::frame::FrameTimes;
+use crate::frame::{submit, Recorder};
 use crate::gpu::image::Addressing;
-use crate::gpu::pipeline::compute_barrier;
 use crate::gpu::{Buffer, Context, Image, Timestamps};
 use crate::layouts::GpuGBufferTexel;
 use crate::passes::azimuthal_table::AzimuthalTable;
@@ -20,7 +30,7 @@ use crate::passes::composite::CompositePass;
 use crate::passes::gbuffer::{GBufferInput, GBufferPass};
 use crate::passes::monte_carlo::{MonteCarloPass, Sampling};
 use crate::passes::reference::{ReferencePass, ReferenceSource};
-use crate::passes::sg_fit::{fit_source, SgFit};
+use crate::passes::sg_fit::{fit_source, FitResult, SgFit};
 use crate::passes::shade::{lobes_beyond_table, ShadeBindings, ShadePass, ShadeProgram};
 use crate::sg::{gpu_lobes, validate_lobe_count, Lobe};
 
@@ -36,74 +46,33 @@ pub enum LobeSource {
     Given(Vec<Lobe>),
 }
 
-/// Everything a render needs besides the map.
-#[derive(Clone, Debug)]
-pub struct RenderSettings {
-    /// Image width.
-    pub width: u32,
-    /// Image height.
-    pub height: u32,
-    /// The G-buffer.
-    pub gbuffer: GBufferInput,
-    /// The fabric.
-    pub fabric: Fabric,
-    /// The lobes.
-    pub lobes: LobeSource,
-    /// Shade settings.
-    pub shade: ShadeConfig,
-    /// Table settings.
-    pub table: TableConfig,
+/// How equation (1) is integrated: the renderer's mode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Method {
+    /// The SG closed form.
+    #[default]
+    Sg,
+    /// The brute-force reference over the map's texels or over the SG sum at the same
+    /// texels (which separates the fit's error from the closed form's). One object only;
+    /// the shade and table settings are not used, nor the lobes for [`ReferenceSource::Map`].
+    Reference(ReferenceSource),
+    /// The Monte Carlo baseline: `samples` directions per pixel drawn by `sampling` (random
+    /// stream `seed`). One object only; the lobes, shade and table settings are not used.
+    MonteCarlo {
+        /// What the directions sample.
+        sampling: Sampling,
+        /// Directions per pixel.
+        samples: u32,
+        /// Seed of the random streams.
+        seed: u32,
+    },
 }
 
-/// What a render produced.
-#[derive(Clone, Debug)]
-pub struct RenderOutput {
-    /// Image width.
-    pub width: u32,
-    /// Image height.
-    pub height: u32,
-    /// Linear RGB radiance and coverage, row-major, row 0 at the top.
-    pub rgba: Vec<[f32; 4]>,
-    /// The lobes used.
-    pub lobes: Vec<Lobe>,
-    /// Relative error of the fit, when fitted.
-    pub fit_error: Option<f64>,
-    /// GPU time of each pass, milliseconds (timestamp queries).
-    pub pass_ms: Vec<(String, f64)>,
-    /// Host wall time from submit to completion, seconds.
-    pub wall_s: f64,
-    /// What the lobe cache did ([`LobeSource::Cached`]).
-    pub cache: CacheUse,
-}
-
-/// Uploads a map as an RGBA32F texture (u repeats, v clamps).
-pub fn upload_environment(ctx: &Arc<Context>, env: &EnvMap) -> Result<Image> {
-    let image = Image::new_rgba32f(
-        ctx,
-        "environment map",
-        env.width,
-        env.height,
-        1,
-        Addressing::RepeatU,
-    )?;
-    let texels: Vec<[f32; 4]> = env.texels.iter().map(|t| [t[0], t[1], t[2], 1.0]).collect();
-    image.upload(&texels)?;
-    Ok(image)
-}
-
-/// The G-buffer pass of one object's input at `width` x `height`.
-fn object_gbuffer_pass(
-    ctx: &Arc<Context>,
-    width: u32,
-    height: u32,
-    input: &GBufferInput,
-) -> Result<GBufferPass> {
-    GBufferPass::new(ctx, width, height, input)
-}
-
-/// The G-buffer pass of `settings`' input.
-pub fn gbuffer_pass(ctx: &Arc<Context>, settings: &RenderSettings) -> Result<GBufferPass> {
-    object_gbuffer_pass(ctx, settings.width, settings.height, &settings.gbuffer)
+impl Method {
+    /// Whether this method reads the lobes.
+    fn uses_lobes(self) -> bool {
+        matches!(self, Method::Sg | Method::Reference(ReferenceSource::Lobes))
+    }
 }
 
 /// One object of a scene: its geometry, its fabric and how it is shaded.
@@ -140,42 +109,114 @@ pub struct SceneSettings {
     pub lobes: LobeSource,
     /// Table settings.
     pub table: TableConfig,
-}
-
-impl RenderSettings {
-    /// The same render as a scene of one object.
-    pub fn scene(&self) -> SceneSettings {
-        SceneSettings {
-            width: self.width,
-            height: self.height,
-            objects: vec![ObjectSettings {
-                gbuffer: self.gbuffer.clone(),
-                fabric: self.fabric,
-                shade: self.shade,
-            }],
-            lobes: self.lobes.clone(),
-            table: self.table,
-        }
-    }
+    /// The integration method.
+    pub method: Method,
 }
 
 impl SceneSettings {
-    /// The scene as the settings of its one object, for the passes that render one object
-    /// (the reference methods); `None` for several objects.
-    pub fn single_object(&self) -> Option<RenderSettings> {
-        match self.objects.as_slice() {
-            [o] => Some(RenderSettings {
-                width: self.width,
-                height: self.height,
-                gbuffer: o.gbuffer.clone(),
-                fabric: o.fabric,
-                lobes: self.lobes.clone(),
-                shade: o.shade,
-                table: self.table,
-            }),
-            _ => None,
+    /// A scene of one object, rendered by the SG method with the default table.
+    pub fn single(
+        width: u32,
+        height: u32,
+        gbuffer: GBufferInput,
+        fabric: Fabric,
+        lobes: LobeSource,
+        shade: ShadeConfig,
+    ) -> Self {
+        SceneSettings {
+            width,
+            height,
+            objects: vec![ObjectSettings {
+                gbuffer,
+                fabric,
+                shade,
+            }],
+            lobes,
+            table: TableConfig::default(),
+            method: Method::Sg,
         }
     }
+
+    /// These settings rendered by `method`.
+    pub fn with_method(mut self, method: Method) -> Self {
+        self.method = method;
+        self
+    }
+
+    /// These settings with `lobes`.
+    pub fn with_lobes(mut self, lobes: LobeSource) -> Self {
+        self.lobes = lobes;
+        self
+    }
+
+    /// These settings with every object in `fabric`.
+    pub fn with_fabric(mut self, fabric: Fabric) -> Self {
+        for o in &mut self.objects {
+            o.fabric = fabric;
+        }
+        self
+    }
+
+    /// These settings with every object shaded with `shade`.
+    pub fn with_shade(mut self, shade: ShadeConfig) -> Self {
+        for o in &mut self.objects {
+            o.shade = shade;
+        }
+        self
+    }
+
+    /// The one object of a scene of one object (what the reference methods render).
+    pub fn single_object(&self) -> Result<&ObjectSettings> {
+        match self.objects.as_slice() {
+            [o] => Ok(o),
+            _ => Err(Error::param(
+                "objects",
+                self.objects.len(),
+                "the reference and Monte Carlo methods render exactly one object",
+            )),
+        }
+    }
+
+    /// The fabric of every object.
+    pub fn fabrics(&self) -> Vec<Fabric> {
+        self.objects.iter().map(|o| o.fabric).collect()
+    }
+}
+
+/// What a render produced.
+#[derive(Clone, Debug)]
+pub struct RenderOutput {
+    /// Image width.
+    pub width: u32,
+    /// Image height.
+    pub height: u32,
+    /// Linear RGB radiance and coverage, row-major, row 0 at the top.
+    pub rgba: Vec<[f32; 4]>,
+    /// The lobes used (none for the methods that do not read them).
+    pub lobes: Vec<Lobe>,
+    /// Relative error of the fit, when fitted.
+    pub fit_error: Option<f64>,
+    /// GPU time of each pass, milliseconds (timestamp queries).
+    pub pass_ms: Vec<(String, f64)>,
+    /// Host wall time from submit to completion, seconds.
+    pub wall_s: f64,
+    /// What the lobe cache did ([`LobeSource::Cached`]).
+    pub cache: CacheUse,
+}
+
+/// Uploads a map as an RGBA32F texture (u repeats, v clamps).
+pub fn upload_environment(ctx: &Arc<Context>, env: &EnvMap) -> Result<Image> {
+    let image = Image::new_rgba32f(
+        ctx,
+        "environment map",
+        env.width,
+        env.height,
+        1,
+        Addressing::RepeatU,
+    )?;
+    let texels: Vec<[f32; 4]> = env.texels.iter().map(|t| [t[0], t[1], t[2], 1.0]).collect();
+    image.upload(&texels)?;
+    Ok(image)
 }
 
 /// Which passes a frame runs.
@@ -184,8 +225,9 @@ pub enum FrameMode {
     /// Every pass, the table and the fit included (what a first frame needs, and what a
     /// benchmark times).
     Full,
-    /// Only what changes with the fabric: the shade pass (the paper's interactive editing).
-    /// The table, the lobes and the G-buffer of the previous frame are reused.
+    /// Only what changes with the fabric: the shade pass (the paper's interactive editing),
+    /// or the reference or Monte Carlo integration. The table, the lobes and the G-buffer of
+    /// the previous frame are reused.
     ShadeOnly,
 }
 
@@ -215,56 +257,149 @@ fn max_lobe_sharpness(source: &LobeSource) -> f64 {
     }
 }
 
+/// The lobe step: fitted on the GPU, or given.
+enum Lobes {
+    /// The fit pass, with the image of the reduced or enlarged map it reads, if any
+    /// (dropped after the pass).
+    Fit {
+        pass: Box<SgFit>,
+        _image: Option<Image>,
+    },
+    /// Given lobes and their GPU copy (for the shade pass).
+    Given(Vec<Lobe>, Buffer),
+    /// The method reads no lobes.
+    Unused,
+}
+
+impl Lobes {
+    /// The lobes of `source` for `env`; a fit of the map as it is reads `env_image`,
+    /// uploaded here when it is not yet.
+    fn new(
+        ctx: &Arc<Context>,
+        env: &EnvMap,
+        env_image: &mut Option<Image>,
+        source: LobeSource,
+    ) -> Result<Self> {
+        Ok(match source {
+            LobeSource::Fit(config) | LobeSource::Cached(config) => {
+                match fit_source(env, &config) {
+                    None => {
+                        let image = match env_image {
+                            Some(image) => &*image,
+                            None => env_image.insert(upload_environment(ctx, env)?),
+                        };
+                        Lobes::Fit {
+                            pass: Box::new(SgFit::new(ctx, env, image, config)?),
+                            _image: None,
+                        }
+                    }
+                    Some(small) => {
+                        let image = upload_environment(ctx, &small)?;
+                        Lobes::Fit {
+                            pass: Box::new(SgFit::new(ctx, &small, &image, config)?),
+                            _image: Some(image),
+                        }
+                    }
+                }
+            }
+            LobeSource::Given(lobes) => {
+                validate_lobe_count(lobes.len())?;
+                let buffer = Buffer::with_data(
+                    ctx,
+                    "given lobes",
+                    &gpu_lobes(&lobes),
+                    vk::BufferUsageFlags::STORAGE_BUFFER,
+                )?;
+                Lobes::Given(lobes, buffer)
+            }
+        })
+    }
+
+    fn fit(&self) -> Option<&SgFit> {
+        match self {
+            Lobes::Fit { pass: f, .. } => Some(f),
+            _ => None,
+        }
+    }
+}
+
+/// The SG method's passes beside the shared steps.
+struct SgShading {
+    // Shade settings of each object.
+    shade_configs: Vec<ShadeConfig>,
+    // One shade pipeline per specialisation met so far (a fabric edit that zeroes a term
+    // switches to the pipeline without it); materials share them.
+    shades: Vec<(ShadeKey, ShadePass)>,
+    // The program and descriptor set every shade pipeline shares.
+    program: ShadeProgram,
+    materials: usize,
+    table: AzimuthalTable,
+    table_powers: u32,
+    lobe_count: usize,
+    object_material: Buffer,
+    output: Buffer,
+}
+
+/// What integrates equation (1), by method.
+enum Integrator {
+    Sg(Box<SgShading>),
+    /// The reference pass, built by the first frame (the SG reference needs the fitted
+    /// lobes), and the map it integrates.
+    Reference(ReferenceSource, Option<Box<ReferencePass>>, Box<EnvMap>),
+    /// The Monte Carlo pass and the map (for the background).
+    MonteCarlo(Box<MonteCarloPass>, Box<EnvMap>),
+}
+
 /// The passes of a render, kept alive so that later frames reuse what does not change.
 pub struct Renderer {
     ctx: Arc<Context>,
     width: u32,
     height: u32,
-    lobe_count: usize,
-    given_lobes: Option<Vec<Lobe>>,
+    method: Method,
     cache: CacheUse,
     timestamps: Timestamps,
-    // Shade settings of each object.
-    shade_configs: Vec<ShadeConfig>,
-    background_env: bool,
-    // One shade pipeline per specialisation met so far (a fabric edit that zeroes a term
-    // switches to the pipeline without it); materials share them.
-    shades: Vec<(ShadeKey, ShadePass)>,
-    // The program and descriptor set every shade pipeline shares, built with the first.
-    shade_program: Option<ShadeProgram>,
-    materials: usize,
-    fit: Option<SgFit>,
+    lobes: Lobes,
     gbuffers: Vec<GBufferPass>,
     composite: Option<CompositePass>,
-    table: AzimuthalTable,
-    table_powers: u32,
-    // Some lobe may be sharper than the table's last column.
-    sharp_lobes: bool,
-    object_material: Buffer,
-    output: Buffer,
-    _given_buffer: Option<Buffer>,
-    _fit_image: Option<Image>,
-    _env_image: Image,
+    integrator: Integrator,
+    _env_image: Option<Image>,
     frames: u64,
 }
 
-/// GPU and host time of one frame.
-#[derive(Clone, Debug)]
-pub struct FrameTimes {
-    /// GPU milliseconds of each pass that ran (timestamp queries).
-    pub pass_ms: Vec<(String, f64)>,
-    /// Host seconds from submit to fence.
-    pub wall_s: f64,
+/// The geometry step: every object's G-buffer, then their composite.
+fn record_geometry(
+    rec: &mut Recorder<'_>,
+    gbuffers: &[GBufferPass],
+    composite: &Option<CompositePass>,
+) -> Result<()> {
+    for g in gbuffers {
+        g.record(rec)?;
+    }
+    if let Some(c) = composite {
+        rec.record(c)?;
+    }
+    Ok(())
+}
+
+/// The composite of several objects' G-buffers (none for one object).
+fn composite_of(
+    ctx: &Arc<Context>,
+    w: u32,
+    h: u32,
+    gbuffers: &[GBufferPass],
+) -> Result<Option<CompositePass>> {
+    if gbuffers.len() < 2 {
+        return Ok(None);
+    }
+    // The first shape or mesh goes first: its background texels carry the camera ray.
+    let first = gbuffers.iter().position(GBufferPass::is_shape).unwrap_or(0);
+    let buffers: Vec<&Buffer> = gbuffers.iter().map(|g| &g.buffer).collect();
+    Ok(Some(CompositePass::new(ctx, w, h, &buffers, first)?))
 }
 
 impl Renderer {
-    /// Creates every pass of `settings` for `env` (nothing runs yet).
-    pub fn new(ctx: &Arc<Context>, env: &EnvMap, settings: &RenderSettings) -> Result<Self> {
-        Self::new_scene(ctx, env, &settings.scene())
-    }
-
     /// Creates every pass of the scene `settings` for `env` (nothing runs yet).
-    pub fn new_scene(ctx: &Arc<Context>, env: &EnvMap, settings: &SceneSettings) -> Result<Self> {
+    pub fn new(ctx: &Arc<Context>, env: &EnvMap, settings: &SceneSettings) -> Result<Self> {
         let (w, h) = (settings.width, settings.height);
         validate_image_size(w, h)?;
         if settings.objects.is_empty() {
@@ -274,164 +409,108 @@ impl Renderer {
                 "a scene needs at least one object",
             ));
         }
+        if settings.method != Method::Sg {
+            settings.single_object()?;
+        }
         // The shade settings are checked by `ShadeProgram::pass`, the table's by
         // `AzimuthalTable::new`, the fit's by `SgFit::new`.
         for o in &settings.objects {
             o.fabric.validate()?;
         }
         // The cache is keyed by the map as given, before any reduction for the upload.
-        let (lobe_source, cache) = crate::cache::resolve(env, &settings.lobes);
+        let (lobe_source, cache) = if settings.method.uses_lobes() {
+            crate::cache::resolve(env, &settings.lobes)
+        } else {
+            (LobeSource::Given(Vec::new()), CacheUse::Off)
+        };
         let env = &*env.for_upload();
-        let env_image = upload_environment(ctx, env)?;
-        // One table for every object: the union of the powers their effects need (each
-        // effect set needs powers 1..=p, so the union is the largest p).
-        let table_powers = settings
-            .objects
-            .iter()
-            .map(|o| o.shade.effects.table_powers())
-            .max()
-            .unwrap_or(0);
-        let table = AzimuthalTable::new(ctx, settings.table, table_powers)?;
+        let mut env_image = None;
+        let lobes = if settings.method.uses_lobes() {
+            Lobes::new(ctx, env, &mut env_image, lobe_source.clone())?
+        } else {
+            Lobes::Unused
+        };
         let gbuffers = settings
             .objects
             .iter()
-            .map(|o| object_gbuffer_pass(ctx, w, h, &o.gbuffer))
+            .map(|o| GBufferPass::new(ctx, w, h, &o.gbuffer))
             .collect::<Result<Vec<_>>>()?;
-        let background_env = gbuffers.iter().any(GBufferPass::is_shape);
-        let composite = if gbuffers.len() > 1 {
-            // The first shape or mesh goes first: its background texels carry the camera ray.
-            let first = gbuffers.iter().position(GBufferPass::is_shape).unwrap_or(0);
-            let buffers: Vec<&Buffer> = gbuffers.iter().map(|g| &g.buffer).collect();
-            Some(CompositePass::new(ctx, w, h, &buffers, first)?)
-        } else {
-            None
-        };
-        let mut fit_image = None;
-        let mut given_buffer = None;
-        let mut given_lobes = None;
-        let mut given_count = 0;
-        let fit = match &lobe_source {
-            LobeSource::Fit(config) | LobeSource::Cached(config) => {
-                Some(match fit_source(env, config) {
-                    None => SgFit::new(ctx, env, &env_image, *config)?,
-                    Some(small) => {
-                        let image = fit_image.insert(upload_environment(ctx, &small)?);
-                        SgFit::new(ctx, &small, image, *config)?
-                    }
-                })
+        let composite = composite_of(ctx, w, h, &gbuffers)?;
+        let integrator = match settings.method {
+            Method::Sg => {
+                let lobe_buffer = match &lobes {
+                    Lobes::Fit { pass, .. } => &pass.lobes,
+                    Lobes::Given(_, buffer) => buffer,
+                    Lobes::Unused => unreachable!("the SG method reads lobes"),
+                };
+                let lobe_count = match &lobe_source {
+                    LobeSource::Fit(c) | LobeSource::Cached(c) => c.lobes,
+                    LobeSource::Given(l) => gpu_lobes(l).len(),
+                };
+                let environment = match &mut env_image {
+                    Some(image) => &*image,
+                    None => env_image.insert(upload_environment(ctx, env)?),
+                };
+                let inputs = SgInputs {
+                    gbuffer: composite
+                        .as_ref()
+                        .map_or(&gbuffers[0].buffer, |c| &c.buffer),
+                    background_env: gbuffers.iter().any(GBufferPass::is_shape),
+                    select_material: composite.is_some(),
+                    lobes: lobe_buffer,
+                    lobe_count,
+                    sharp_lobes: lobes_beyond_table(
+                        max_lobe_sharpness(&lobe_source),
+                        &settings.table,
+                    ),
+                    environment,
+                };
+                Integrator::Sg(Box::new(SgShading::new(ctx, settings, &inputs)?))
             }
-            LobeSource::Given(lobes) => {
-                validate_lobe_count(lobes.len())?;
-                let shaded = gpu_lobes(lobes);
-                given_count = shaded.len();
-                given_buffer = Some(Buffer::with_data(
-                    ctx,
-                    "given lobes",
-                    &shaded,
-                    vk::BufferUsageFlags::STORAGE_BUFFER,
-                )?);
-                given_lobes = Some(lobes.clone());
-                None
-            }
+            Method::Reference(source) => Integrator::Reference(source, None, Box::new(env.clone())),
+            Method::MonteCarlo { .. } => Integrator::MonteCarlo(
+                Box::new(MonteCarloPass::new(ctx, &gbuffers[0], env)?),
+                Box::new(env.clone()),
+            ),
         };
-        let lobe_count = match &lobe_source {
-            LobeSource::Fit(c) | LobeSource::Cached(c) => c.lobes,
-            LobeSource::Given(_) => given_count,
-        };
-        let n = settings.objects.len();
-        let object_material = Buffer::with_data(
-            ctx,
-            "object materials",
-            &vec![0u32; n],
-            vk::BufferUsageFlags::STORAGE_BUFFER,
-        )?;
-        let output = Buffer::new(
-            ctx,
-            "shade output",
-            w as u64 * h as u64 * 16,
-            vk::BufferUsageFlags::STORAGE_BUFFER,
-            MemoryLocation::GpuToCpu,
-        )?;
         let mut renderer = Renderer {
             ctx: ctx.clone(),
             width: w,
             height: h,
-            lobe_count,
-            given_lobes,
+            method: settings.method,
             cache,
-            // Table, fit, one G-buffer per object, composite, at most one shade per object.
-            timestamps: Timestamps::new(ctx, 3 + 2 * n as u32)?,
-            shade_configs: settings.objects.iter().map(|o| o.shade).collect(),
-            background_env,
-            shades: Vec::new(),
-            shade_program: None,
-            materials: 0,
-            fit,
+            timestamps: Timestamps::new(ctx),
+            lobes,
             gbuffers,
             composite,
-            sharp_lobes: lobes_beyond_table(max_lobe_sharpness(&lobe_source), &settings.table),
-            table,
-            table_powers,
-            object_material,
-            output,
-            _given_buffer: given_buffer,
-            _fit_image: fit_image,
+            integrator,
             _env_image: env_image,
             frames: 0,
         };
         // The pipelines of the first frame's materials.
         for o in &settings.objects {
-            renderer.pipeline_for(o.shade, &o.fabric)?;
+            renderer.shade_pipeline(o.shade, &o.fabric)?;
         }
         Ok(renderer)
     }
 
-    /// The index in `shades` of the pipeline an object with `config` and `fabric` uses,
-    /// created when first met.
-    fn pipeline_for(&mut self, config: ShadeConfig, fabric: &Fabric) -> Result<usize> {
+    /// The index in the SG shading's pipelines of the one an object with `config` and
+    /// `fabric` uses, created when first met (`None` for the other methods).
+    fn shade_pipeline(&mut self, config: ShadeConfig, fabric: &Fabric) -> Result<Option<usize>> {
+        let Integrator::Sg(sg) = &mut self.integrator else {
+            return Ok(None);
+        };
         let key = ShadeKey {
             intervals: config.intervals,
             lambda_phi: config.lambda_phi,
             effects: config.effects_for(fabric),
         };
-        if let Some(i) = self.shades.iter().position(|(k, _)| *k == key) {
-            return Ok(i);
+        if let Some(i) = sg.shades.iter().position(|(k, _)| *k == key) {
+            return Ok(Some(i));
         }
-        let program = match self.shade_program.take() {
-            Some(program) => program,
-            None => self.new_shade_program()?,
-        };
-        let pass = program.pass(config, key.effects);
-        self.shade_program = Some(program);
-        self.shades.push((key, pass?));
-        Ok(self.shades.len() - 1)
-    }
-
-    /// The shade program bound to this renderer's G-buffer, lobes, table, map and output.
-    fn new_shade_program(&self) -> Result<ShadeProgram> {
-        let lobes = match (&self.fit, &self._given_buffer) {
-            (Some(f), _) => &f.lobes,
-            (None, Some(b)) => b,
-            (None, None) => unreachable!("one lobe source is always set"),
-        };
-        let gbuffer = match &self.composite {
-            Some(c) => &c.buffer,
-            None => &self.gbuffers[0].buffer,
-        };
-        let bindings = ShadeBindings {
-            gbuffer,
-            width: self.width,
-            height: self.height,
-            background_env: self.background_env,
-            select_material: self.composite.is_some(),
-            object_material: &self.object_material,
-            lobes,
-            sharp_lobes: self.sharp_lobes,
-            table: &self.table,
-            environment: &self._env_image,
-            output: &self.output,
-        };
-        ShadeProgram::new(&self.ctx, &bindings)
+        let pass = sg.program.pass(config, key.effects)?;
+        sg.shades.push((key, pass));
+        Ok(Some(sg.shades.len() - 1))
     }
 
     /// Renders one frame with every object in `fabric`; the first frame always runs every
@@ -441,10 +520,21 @@ impl Renderer {
         self.frame_objects(&fabrics, mode)
     }
 
-    /// Renders one frame with object `i` in `fabrics[i]`; the first frame always runs every
-    /// pass. Objects with the same fabric and effective shade settings form one material,
-    /// shaded by one dispatch.
+    /// Renders one frame with object `i` in `fabrics[i]` by the renderer's method; the first
+    /// frame always runs every pass. With the SG method, objects with the same fabric and
+    /// effective shade settings form one material, shaded by one dispatch.
     pub fn frame_objects(&mut self, fabrics: &[Fabric], mode: FrameMode) -> Result<FrameTimes> {
+        self.frame_objects_reporting(fabrics, mode, |_, _| {})
+    }
+
+    /// As [`Renderer::frame_objects`], with `progress(done, total)` reporting the texels the
+    /// reference methods have integrated.
+    pub fn frame_objects_reporting(
+        &mut self,
+        fabrics: &[Fabric],
+        mode: FrameMode,
+        progress: impl FnMut(u64, u64),
+    ) -> Result<FrameTimes> {
         if fabrics.len() != self.gbuffers.len() {
             return Err(Error::param(
                 "fabrics",
@@ -456,11 +546,34 @@ impl Renderer {
             f.validate()?;
         }
         let full = mode == FrameMode::Full || self.frames == 0;
+        let times = match self.method {
+            Method::Sg => self.sg_frame(fabrics, full)?,
+            Method::Reference(_) | Method::MonteCarlo { .. } => {
+                self.integrated_frame(&fabrics[0], full, progress)?
+            }
+        };
+        if let (0, CacheUse::Miss { key }, Some(f)) = (self.frames, self.cache, self.lobes.fit()) {
+            let r = f.result()?;
+            crate::cache::store_under(key, &r.lobes, r.relative_error);
+        }
+        self.frames += 1;
+        Ok(times)
+    }
+
+    /// The SG recipe: table, lobes and geometry (full frames), then one shade per material,
+    /// in one submission.
+    fn sg_frame(&mut self, fabrics: &[Fabric], full: bool) -> Result<FrameTimes> {
         // Materials in order of first appearance: (pipeline, fabric).
         let mut materials: Vec<(usize, Fabric)> = Vec::new();
         let mut object_material = Vec::with_capacity(fabrics.len());
-        for (k, fabric) in fabrics.iter().enumerate() {
-            let pipeline = self.pipeline_for(self.shade_configs[k], fabric)?;
+        let configs = match &self.integrator {
+            Integrator::Sg(sg) => sg.shade_configs.clone(),
+            _ => Vec::new(),
+        };
+        for (fabric, config) in fabrics.iter().zip(configs) {
+            let Some(pipeline) = self.shade_pipeline(config, fabric)? else {
+                break;
+            };
             let m = match materials
                 .iter()
                 .position(|(p, f)| *p == pipeline && f == fabric)
@@ -473,76 +586,121 @@ impl Renderer {
             };
             object_material.push(m as u32);
         }
+        let Integrator::Sg(sg) = &mut self.integrator else {
+            unreachable!("sg_frame runs for the SG method")
+        };
         // No submission is pending: the previous frame waited for its fence.
-        self.object_material
+        sg.object_material
             .write(bytemuck::cast_slice(&object_material))?;
-        self.materials = materials.len();
-        let ctx = self.ctx.clone();
-        let (table, fit, gbuffers, composite) =
-            (&self.table, &self.fit, &self.gbuffers, &self.composite);
-        let shades = &self.shades;
-        let timestamps = &mut self.timestamps;
-        let lobe_count = self.lobe_count;
-        let wall_s = ctx.submit_and_wait(|cmd| {
-            timestamps.reset(cmd);
+        sg.materials = materials.len();
+        let (sg, lobes, gbuffers, composite) =
+            (&**sg, &self.lobes, &self.gbuffers, &self.composite);
+        submit(&self.ctx, &mut self.timestamps, |rec| {
             if full {
-                table.record(cmd, timestamps);
-                if let Some(f) = fit {
-                    f.record(&ctx, cmd, timestamps);
+                rec.record(&sg.table)?;
+                if let Some(fit) = lobes.fit() {
+                    rec.record(fit)?;
                 }
-                for g in gbuffers {
-                    g.record(cmd, timestamps);
-                }
-                compute_barrier(&ctx, cmd);
-                if let Some(c) = composite {
-                    c.record(&ctx, cmd, timestamps);
-                }
+                record_geometry(rec, gbuffers, composite)?;
             }
             for (m, (pipeline, fabric)) in materials.iter().enumerate() {
-                let label = if materials.len() == 1 {
-                    "shade".to_string()
-                } else {
-                    format!("shade[{m}]")
-                };
-                shades[*pipeline]
-                    .1
-                    .record_material(cmd, timestamps, &label, fabric, lobe_count, m as u32);
                 // Materials write disjoint pixels of one buffer, but the dispatches are
-                // ordered anyway (synchronisation validation sees one buffer written twice).
-                compute_barrier(&ctx, cmd);
+                // ordered anyway by the recorder's barrier (synchronisation validation sees
+                // one buffer written twice).
+                rec.record(
+                    &sg.shades[*pipeline]
+                        .1
+                        .material(fabric, sg.lobe_count, m as u32),
+                )?;
             }
             Ok(())
-        })?;
-        if let (0, CacheUse::Miss { key }, Some(f)) = (self.frames, self.cache, &self.fit) {
-            let r = f.result()?;
-            crate::cache::store_under(key, &r.lobes, r.relative_error);
-        }
-        self.frames += 1;
-        Ok(FrameTimes {
-            pass_ms: self.timestamps.read()?,
-            wall_s,
         })
     }
 
-    /// The last frame's image: linear RGB and coverage.
-    pub fn image(&self) -> Result<Vec<[f32; 4]>> {
-        let rgba: Vec<[f32; 4]> = self.output.read()?;
-        Ok(rgba[..(self.width * self.height) as usize].to_vec())
+    /// The reference and Monte Carlo recipes: lobes (the SG reference's fit) and the
+    /// G-buffer (full frames), then the integration accumulated over its chunks.
+    fn integrated_frame(
+        &mut self,
+        fabric: &Fabric,
+        full: bool,
+        progress: impl FnMut(u64, u64),
+    ) -> Result<FrameTimes> {
+        let mut times = FrameTimes::default();
+        if full {
+            let (lobes, gbuffers, composite) = (&self.lobes, &self.gbuffers, &self.composite);
+            times = submit(&self.ctx, &mut self.timestamps, |rec| {
+                if let Some(fit) = lobes.fit() {
+                    rec.record(fit)?;
+                }
+                record_geometry(rec, gbuffers, composite)
+            })?;
+        }
+        let integration = match (&mut self.integrator, self.method) {
+            (Integrator::Reference(source, pass, env), _) => {
+                let pass = match pass {
+                    Some(pass) => pass,
+                    None => {
+                        let (lobes, _) = self.lobes.read(self.cache)?;
+                        let built =
+                            ReferencePass::new(&self.ctx, &self.gbuffers[0], env, &lobes, *source)?;
+                        pass.insert(Box::new(built))
+                    }
+                };
+                pass.run(&mut self.timestamps, fabric, progress)?
+            }
+            (
+                Integrator::MonteCarlo(pass, _),
+                Method::MonteCarlo {
+                    sampling,
+                    samples,
+                    seed,
+                },
+            ) => pass.run(&mut self.timestamps, fabric, sampling, samples, seed)?,
+            _ => unreachable!("the integrator follows the method"),
+        };
+        times.extend(integration);
+        Ok(times)
     }
 
-    /// The lobes in use and, when fitted, the fit's relative error.
-    pub fn lobes(&self) -> Result<(Vec<Lobe>, Option<f64>)> {
-        match (&self.fit, &self.given_lobes) {
-            (Some(f), _) => {
-                let r = f.result()?;
-                Ok((r.lobes, Some(r.relative_error)))
-            }
-            (None, Some(l)) => match self.cache {
-                CacheUse::Hit { relative_error, .. } => Ok((l.clone(), Some(relative_error))),
-                _ => Ok((l.clone(), None)),
-            },
-            (None, None) => unreachable!("one lobe source is always set"),
+    /// Switches to `method` when this renderer has its passes: another sample count,
+    /// strategy or seed for Monte Carlo; the same method otherwise.
+    pub fn set_method(&mut self, method: Method) -> Result<()> {
+        let same_passes = match (self.method, method) {
+            (Method::MonteCarlo { .. }, Method::MonteCarlo { .. }) => true,
+            (a, b) => a == b,
+        };
+        if !same_passes {
+            return Err(Error::param(
+                "method",
+                format!("{method:?}"),
+                format!("this renderer was built for {:?}", self.method),
+            ));
         }
+        self.method = method;
+        Ok(())
+    }
+
+    /// The last frame's image: linear RGB and coverage. The reference methods show the map
+    /// along the camera ray where a shape or mesh covers no pixel, as the shade pass does.
+    pub fn image(&self) -> Result<Vec<[f32; 4]>> {
+        let n = (self.width * self.height) as usize;
+        let (mut rgba, env) = match &self.integrator {
+            Integrator::Sg(sg) => {
+                let rgba: Vec<[f32; 4]> = sg.output.read()?;
+                return Ok(rgba[..n].to_vec());
+            }
+            Integrator::Reference(_, Some(pass), env) => (pass.result()?, env),
+            Integrator::Reference(_, None, env) => (vec![[0.0; 4]; n], env),
+            Integrator::MonteCarlo(pass, env) => (pass.result()?, env),
+        };
+        fill_background(&mut rgba, &self.gbuffers[0], env)?;
+        Ok(rgba)
+    }
+
+    /// The lobes in use and, when fitted, the fit's relative error (none for the methods
+    /// that read no lobes).
+    pub fn lobes(&self) -> Result<(Vec<Lobe>, Option<f64>)> {
+        self.lobes.read(self.cache)
     }
 
     /// What the lobe cache did for this renderer's lobes.
@@ -550,53 +708,158 @@ impl Renderer {
         self.cache
     }
 
-    /// The azimuthal table every shade pipeline reads (filled by full frames).
-    pub fn table(&self) -> &AzimuthalTable {
-        &self.table
+    /// The SG shading (none for the other methods).
+    fn sg(&self) -> Option<&SgShading> {
+        match &self.integrator {
+            Integrator::Sg(sg) => Some(sg),
+            _ => None,
+        }
     }
 
-    /// The highest power the table is filled with (the union over the objects' effects).
+    /// The azimuthal table every shade pipeline reads (filled by full frames; none for the
+    /// methods other than SG).
+    pub fn table(&self) -> Option<&AzimuthalTable> {
+        self.sg().map(|sg| &sg.table)
+    }
+
+    /// The highest power the table is filled with (the union over the objects' effects; 0
+    /// without a table).
     pub fn table_powers(&self) -> u32 {
-        self.table_powers
+        self.sg().map_or(0, |sg| sg.table_powers)
     }
 
     /// The effect set of each shade pipeline created so far, in order of creation.
     pub fn pipeline_effects(&self) -> Vec<Effects> {
-        self.shades.iter().map(|(k, _)| k.effects).collect()
+        self.sg()
+            .map(|sg| sg.shades.iter().map(|(k, _)| k.effects).collect())
+            .unwrap_or_default()
     }
 
     /// How many materials (shade dispatches) the last frame had.
     pub fn material_count(&self) -> usize {
-        self.materials
+        self.sg().map_or(0, |sg| sg.materials)
     }
 
     /// The composited G-buffer of the last full frame (object index in `tangent.w`), or
     /// `None` for a scene of one object, which needs none.
     pub fn composited_gbuffer(&self) -> Result<Option<Vec<GpuGBufferTexel>>> {
         match &self.composite {
-            Some(c) => {
-                let t: Vec<GpuGBufferTexel> = c.buffer.read()?;
-                Ok(Some(t[..(self.width * self.height) as usize].to_vec()))
-            }
+            Some(_) => Ok(Some(self.gbuffer_texels()?)),
             None => Ok(None),
+        }
+    }
+
+    /// The G-buffer of the last full frame: the composite of several objects (object index
+    /// in `tangent.w`), or the one object's.
+    pub fn gbuffer_texels(&self) -> Result<Vec<GpuGBufferTexel>> {
+        let buffer = match &self.composite {
+            Some(c) => &c.buffer,
+            None => &self.gbuffers[0].buffer,
+        };
+        let t: Vec<GpuGBufferTexel> = buffer.read()?;
+        Ok(t[..(self.width * self.height) as usize].to_vec())
+    }
+}
+
+impl Lobes {
+    /// The lobes and, when fitted (or cached), the fit's relative error.
+    fn read(&self, cache: CacheUse) -> Result<(Vec<Lobe>, Option<f64>)> {
+        match self {
+            Lobes::Fit { pass: f, .. } => {
+                let r = f.result()?;
+                Ok((r.lobes, Some(r.relative_error)))
+            }
+            Lobes::Given(l, _) => match cache {
+                CacheUse::Hit { relative_error, .. } => Ok((l.clone(), Some(relative_error))),
+                _ => Ok((l.clone(), None)),
+            },
+            Lobes::Unused => Ok((Vec::new(), None)),
         }
     }
 }
 
-/// Renders `env` with `settings` in one submission.
-pub fn render(ctx: &Arc<Context>, env: &EnvMap, settings: &RenderSettings) -> Result<RenderOutput> {
-    render_scene(ctx, env, &settings.scene())
+/// What the SG shading reads besides its own table and buffers.
+struct SgInputs<'a> {
+    gbuffer: &'a Buffer,
+    background_env: bool,
+    select_material: bool,
+    lobes: &'a Buffer,
+    lobe_count: usize,
+    sharp_lobes: bool,
+    environment: &'a Image,
 }
 
-/// Renders `env` with the scene `settings` in one submission.
-pub fn render_scene(
+impl SgShading {
+    /// The table, the output and the shade program of `settings` reading `inputs`.
+    fn new(ctx: &Arc<Context>, settings: &SceneSettings, inputs: &SgInputs<'_>) -> Result<Self> {
+        // One table for every object: the union of the powers their effects need (each
+        // effect set needs powers 1..=p, so the union is the largest p).
+        let table_powers = settings
+            .objects
+            .iter()
+            .map(|o| o.shade.effects.table_powers())
+            .max()
+            .unwrap_or(0);
+        let (w, h) = (settings.width, settings.height);
+        let table = AzimuthalTable::new(ctx, settings.table, table_powers)?;
+        let object_material = Buffer::with_data(
+            ctx,
+            "object materials",
+            &vec![0u32; settings.objects.len()],
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+        )?;
+        let output = Buffer::new(
+            ctx,
+            "shade output",
+            w as u64 * h as u64 * 16,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            MemoryLocation::GpuToCpu,
+        )?;
+        let program = ShadeProgram::new(
+            ctx,
+            &ShadeBindings {
+                gbuffer: inputs.gbuffer,
+                width: w,
+                height: h,
+                background_env: inputs.background_env,
+                select_material: inputs.select_material,
+                object_material: &object_material,
+                lobes: inputs.lobes,
+                sharp_lobes: inputs.sharp_lobes,
+                table: &table,
+                environment: inputs.environment,
+                output: &output,
+            },
+        )?;
+        Ok(SgShading {
+            shade_configs: settings.objects.iter().map(|o| o.shade).collect(),
+            shades: Vec::new(),
+            program,
+            materials: 0,
+            table,
+            table_powers,
+            lobe_count: inputs.lobe_count,
+            object_material,
+            output,
+        })
+    }
+}
+
+/// Renders `env` with `settings` by their method; one submission for the SG method.
+pub fn render(ctx: &Arc<Context>, env: &EnvMap, settings: &SceneSettings) -> Result<RenderOutput> {
+    render_reporting(ctx, env, settings, |_, _| {})
+}
+
+/// As [`render`], with `progress(done, total)` reporting the texels the reference methods
+/// have integrated.
+pub fn render_reporting(
     ctx: &Arc<Context>,
     env: &EnvMap,
     settings: &SceneSettings,
+    progress: impl FnMut(u64, u64),
 ) -> Result<RenderOutput> {
-    let mut renderer = Renderer::new_scene(ctx, env, settings)?;
-    let fabrics: Vec<Fabric> = settings.objects.iter().map(|o| o.fabric).collect();
-    let times = renderer.frame_objects(&fabrics, FrameMode::Full)?;
+    let mut renderer = Renderer::new(ctx, env, settings)?;
+    let times = renderer.frame_objects_reporting(&settings.fabrics(), FrameMode::Full, progress)?;
     let (lobes, fit_error) = renderer.lobes()?;
     Ok(RenderOutput {
         width: settings.width,
@@ -610,8 +873,38 @@ pub fn render_scene(
     })
 }
 
-/// A fit pass on its own, with the image of the map it reads (the uploaded map, box-averaged
-/// or enlarged as [`fit_source`] says), for fits outside a frame.
+/// The G-buffer recipe on its own: the geometry step of `settings` (without their method),
+/// one submission; returns the G-buffer the shading would read (see
+/// [`Renderer::gbuffer_texels`]).
+pub fn gbuffer_texels(
+    ctx: &Arc<Context>,
+    settings: &SceneSettings,
+) -> Result<Vec<GpuGBufferTexel>> {
+    validate_image_size(settings.width, settings.height)?;
+    let (w, h) = (settings.width, settings.height);
+    let gbuffers = settings
+        .objects
+        .iter()
+        .map(|o| GBufferPass::new(ctx, w, h, &o.gbuffer))
+        .collect::<Result<Vec<_>>>()?;
+    let composite = composite_of(ctx, w, h, &gbuffers)?;
+    submit(ctx, &mut Timestamps::new(ctx), |rec| {
+        record_geometry(rec, &gbuffers, &composite)
+    })?;
+    let Some(first) = gbuffers.first() else {
+        return Err(Error::param(
+            "objects",
+            0,
+            "a scene needs at least one object",
+        ));
+    };
+    let buffer = composite.as_ref().map_or(&first.buffer, |c| &c.buffer);
+    let t: Vec<GpuGBufferTexel> = buffer.read()?;
+    Ok(t[..(w * h) as usize].to_vec())
+}
+
+/// The fit recipe on its own: the fit pass, with the image of the map it reads (the
+/// uploaded map, box-averaged or enlarged as [`fit_source`] says), for fits outside a frame.
 pub struct StandaloneFit {
     /// The pass (dropped before the image it reads).
     pub pass: SgFit,
@@ -628,113 +921,27 @@ impl StandaloneFit {
         let image = upload_environment(ctx, source)?;
         Ok(StandaloneFit {
             pass: SgFit::new(ctx, source, &image, config)?,
-            timestamps: Timestamps::new(ctx, 1)?,
+            timestamps: Timestamps::new(ctx),
             _image: image,
         })
     }
 
     /// Runs the fit in one submission; returns the result and the pass's GPU time (ms).
-    pub fn run(&mut self, ctx: &Arc<Context>) -> Result<(crate::passes::sg_fit::FitResult, f64)> {
-        let (pass, timestamps) = (&self.pass, &mut self.timestamps);
-        ctx.submit_and_wait(|cmd| {
-            timestamps.reset(cmd);
-            pass.record(ctx, cmd, timestamps);
-            Ok(())
-        })?;
-        let ms = timestamps.read()?.first().map(|t| t.1).unwrap_or(0.0);
+    pub fn run(&mut self, ctx: &Arc<Context>) -> Result<(FitResult, f64)> {
+        let pass = &self.pass;
+        let times = submit(ctx, &mut self.timestamps, |rec| rec.record(pass))?;
+        let ms = times.pass_ms.iter().map(|t| t.1).sum();
         Ok((pass.result()?, ms))
     }
 }
 
 /// Fits lobes to `env` alone; returns the result and the fit pass's GPU time (ms).
-pub fn fit(
-    ctx: &Arc<Context>,
-    env: &EnvMap,
-    config: FitConfig,
-) -> Result<(crate::passes::sg_fit::FitResult, f64)> {
+pub fn fit(ctx: &Arc<Context>, env: &EnvMap, config: FitConfig) -> Result<(FitResult, f64)> {
     StandaloneFit::new(ctx, env, config)?.run(ctx)
 }
 
-/// Renders with the brute-force reference pass instead of the SG closed form: over the map's
-/// texels ([`ReferenceSource::Map`], equation (1) exactly), or over the SG sum fitted to it
-/// (or given) evaluated at the same texels ([`ReferenceSource::Lobes`]). `settings.shade`
-/// and `settings.table` are not used. `progress(done, total)` reports texels integrated.
-pub fn render_reference(
-    ctx: &Arc<Context>,
-    env: &EnvMap,
-    settings: &RenderSettings,
-    source: ReferenceSource,
-    progress: impl FnMut(u64, u64),
-) -> Result<RenderOutput> {
-    let (w, h) = (settings.width, settings.height);
-    validate_image_size(w, h)?;
-    settings.fabric.validate()?;
-    let (lobe_source, cache) = match source {
-        ReferenceSource::Map => (LobeSource::Given(Vec::new()), CacheUse::Off),
-        ReferenceSource::Lobes => crate::cache::resolve(env, &settings.lobes),
-    };
-    let env = &*env.for_upload();
-    let gbuffer = gbuffer_pass(ctx, settings)?;
-    // Lobes: fitted (on the GPU) or given; a placeholder when integrating the map itself.
-    let (lobes, fit_error) = match (source, lobe_source) {
-        (ReferenceSource::Map, _) => (Vec::new(), None),
-        (ReferenceSource::Lobes, LobeSource::Given(l)) => {
-            validate_lobe_count(l.len())?;
-            let e = match cache {
-                CacheUse::Hit { relative_error, .. } => Some(relative_error),
-                _ => None,
-            };
-            (l, e)
-        }
-        (ReferenceSource::Lobes, LobeSource::Fit(config) | LobeSource::Cached(config)) => {
-            let (r, _) = fit(ctx, env, config)?;
-            if let CacheUse::Miss { key } = cache {
-                crate::cache::store_under(key, &r.lobes, r.relative_error);
-            }
-            (r.lobes, Some(r.relative_error))
-        }
-    };
-    let (mut pass_ms, wall_gbuffer) = run_gbuffer(ctx, &gbuffer)?;
-    let mut reference = ReferencePass::new(ctx, &gbuffer, env, &lobes, source)?;
-    let start = std::time::Instant::now();
-    let ms = reference.run(&settings.fabric, progress)?;
-    let wall_s = wall_gbuffer + start.elapsed().as_secs_f64();
-    pass_ms.push((
-        match source {
-            ReferenceSource::Map => "reference".to_string(),
-            ReferenceSource::Lobes => "sg-reference".to_string(),
-        },
-        ms,
-    ));
-    let mut rgba = reference.result()?;
-    fill_background(&mut rgba, &gbuffer, env)?;
-    Ok(RenderOutput {
-        width: w,
-        height: h,
-        rgba,
-        lobes,
-        fit_error,
-        pass_ms,
-        wall_s,
-        cache,
-    })
-}
-
-/// Fills `gbuffer` (one submission); returns its GPU times per pass and the host seconds
-/// from submit to fence. The ground-truth passes read the G-buffer this leaves.
-pub fn run_gbuffer(ctx: &Arc<Context>, gbuffer: &GBufferPass) -> Result<(Vec<(String, f64)>, f64)> {
-    let mut timestamps = Timestamps::new(ctx, 1)?;
-    let wall = ctx.submit_and_wait(|cmd| {
-        timestamps.reset(cmd);
-        gbuffer.record(cmd, &mut timestamps);
-        compute_barrier(ctx, cmd);
-        Ok(())
-    })?;
-    Ok((timestamps.read()?, wall))
-}
-
-/// Background pixels of built-in shapes: the map along the camera ray (nearest texel),
-/// coverage 0 (what the shade pass shows there).
+/// Background pixels of built-in shapes and meshes: the map along the camera ray (nearest
+/// texel), coverage 0 (what the shade pass shows there).
 fn fill_background(rgba: &mut [[f32; 4]], gbuffer: &GBufferPass, env: &EnvMap) -> Result<()> {
     if !gbuffer.is_shape() {
         return Ok(());
@@ -751,41 +958,4 @@ fn fill_background(rgba: &mut [[f32; 4]], gbuffer: &GBufferPass, env: &EnvMap) -
         }
     }
     Ok(())
-}
-
-/// Renders with the Monte Carlo baseline: equation (1) estimated with `samples` directions
-/// per pixel drawn by `sampling` (importance sampling of the map, of the cloth model, or both
-/// by MIS; random stream `seed`). `settings.lobes`, `settings.shade` and `settings.table` are
-/// not used.
-pub fn render_monte_carlo(
-    ctx: &Arc<Context>,
-    env: &EnvMap,
-    settings: &RenderSettings,
-    sampling: Sampling,
-    samples: u32,
-    seed: u32,
-) -> Result<RenderOutput> {
-    let (w, h) = (settings.width, settings.height);
-    validate_image_size(w, h)?;
-    settings.fabric.validate()?;
-    let env = &*env.for_upload();
-    let gbuffer = gbuffer_pass(ctx, settings)?;
-    let (mut pass_ms, wall_gbuffer) = run_gbuffer(ctx, &gbuffer)?;
-    let mut pass = MonteCarloPass::new(ctx, &gbuffer, env)?;
-    let start = std::time::Instant::now();
-    let ms = pass.run(&settings.fabric, sampling, samples, seed)?;
-    let wall_s = wall_gbuffer + start.elapsed().as_secs_f64();
-    pass_ms.push(("monte carlo".to_string(), ms));
-    let mut rgba = pass.result()?;
-    fill_background(&mut rgba, &gbuffer, env)?;
-    Ok(RenderOutput {
-        width: w,
-        height: h,
-        rgba,
-        lobes: Vec::new(),
-        fit_error: None,
-        pass_ms,
-        wall_s,
-        cache: CacheUse::Off,
-    })
 }

@@ -24,10 +24,9 @@ use crate::fabric::Fabric;
 use crate::gpu::Context;
 use crate::output::Exposure;
 use crate::passes::gbuffer::GBufferInput;
-use crate::passes::monte_carlo::Sampling;
 use crate::passes::reference::ReferenceSource;
-use crate::render::{self, FrameMode, FrameTimes, LobeSource, ObjectSettings, RenderOutput};
-use crate::render::{RenderSettings, Renderer, SceneSettings};
+use crate::render::{self, FrameMode, FrameTimes, LobeSource, Method, ObjectSettings};
+use crate::render::{RenderOutput, Renderer, SceneSettings};
 use crate::scene::{self, ObjectSource, Scene};
 use crate::sg::{self, Lobe};
 
@@ -36,25 +35,6 @@ pub const BUNDLED_ENV: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/envma
 
 /// Most frames of one `render --frames` call.
 pub const MAX_FRAMES: usize = 100_000;
-
-/// How equation (1) is integrated.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Method {
-    /// The SG closed form ([`render::render_scene`]).
-    Sg,
-    /// The brute-force reference over the map's texels or over the SG sum
-    /// ([`render::render_reference`]).
-    Reference(ReferenceSource),
-    /// The Monte Carlo baseline ([`render::render_monte_carlo`]).
-    MonteCarlo {
-        /// What the directions sample.
-        sampling: Sampling,
-        /// Directions per pixel.
-        samples: u32,
-        /// Seed of the random streams.
-        seed: u32,
-    },
-}
 
 /// A fabric parameter animated linearly over the frames (`--animate PARAM:FROM:TO`).
 #[derive(Clone, Debug, PartialEq)]
@@ -72,10 +52,8 @@ pub struct Animation {
 pub struct RenderRequest {
     /// The map, rotated and scaled as the scene says.
     pub env: EnvMap,
-    /// Image size, objects, lobes and table.
+    /// Image size, objects, lobes, table and integration method.
     pub settings: SceneSettings,
-    /// Integration method.
-    pub method: Method,
     /// For the reference and Monte Carlo methods: box-average the map to at most this width.
     pub reference_width: Option<u32>,
     /// Frames to render (SG only); after the first, only the shade pass runs.
@@ -300,8 +278,8 @@ impl RenderRequest {
                 objects,
                 lobes,
                 table,
+                method,
             },
-            method,
             reference_width: args.reference_width,
             frames: args.frames,
             animation,
@@ -314,41 +292,18 @@ impl RenderRequest {
     }
 
     /// Renders one frame by the request's method; `progress(done, total)` reports the
-    /// texels the reference methods have integrated.
+    /// texels the reference methods have integrated. The reference and Monte Carlo methods
+    /// integrate the map box-averaged to [`RenderRequest::reference_width`].
     pub fn render(
         &self,
         ctx: &Arc<Context>,
         progress: impl FnMut(u64, u64),
     ) -> Result<RenderOutput> {
-        match self.method {
-            Method::Sg => render::render_scene(ctx, &self.env, &self.settings),
-            Method::Reference(source) => {
-                let (settings, env) = self.one_object()?;
-                render::render_reference(ctx, &env, &settings, source, progress)
-            }
-            Method::MonteCarlo {
-                sampling,
-                samples,
-                seed,
-            } => {
-                let (settings, env) = self.one_object()?;
-                render::render_monte_carlo(ctx, &env, &settings, sampling, samples, seed)
-            }
-        }
-    }
-
-    /// What the reference methods render: the one object, and the map box-averaged to
-    /// [`RenderRequest::reference_width`].
-    fn one_object(&self) -> Result<(RenderSettings, Cow<'_, EnvMap>)> {
-        let settings = self
-            .settings
-            .single_object()
-            .ok_or_else(|| Error::usage("the reference methods render one object"))?;
-        let env = match self.reference_width {
-            Some(w) => Cow::Owned(self.env.downsample(w)),
-            None => Cow::Borrowed(&self.env),
+        let env = match (self.settings.method, self.reference_width) {
+            (Method::Sg, _) | (_, None) => Cow::Borrowed(&self.env),
+            (_, Some(w)) => Cow::Owned(self.env.downsample(w)),
         };
-        Ok((settings, env))
+        render::render_reporting(ctx, &env, &self.settings, progress)
     }
 
     /// Renders [`RenderRequest::frames`] frames with the fabrics animated (SG only): the
@@ -359,7 +314,7 @@ impl RenderRequest {
         ctx: &Arc<Context>,
         mut each: impl FnMut(usize, &FrameTimes, Vec<[f32; 4]>) -> std::result::Result<(), E>,
     ) -> std::result::Result<Renderer, E> {
-        let mut renderer = Renderer::new_scene(ctx, &self.env, &self.settings)?;
+        let mut renderer = Renderer::new(ctx, &self.env, &self.settings)?;
         for k in 0..self.frames {
             let fabrics: Vec<Fabric> = self
                 .settings

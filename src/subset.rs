@@ -6,7 +6,7 @@
 
 use crate::layouts::GpuGBufferTexel;
 use crate::passes::gbuffer::GBufferInput;
-use crate::render::RenderSettings;
+use crate::render::SceneSettings;
 
 /// Pixels the sweep takes its errors on, by default.
 pub const DEFAULT_ERROR_PIXELS: usize = 2048;
@@ -53,25 +53,30 @@ pub fn pick<T: Copy>(image: &[T], indices: &[usize]) -> Vec<T> {
 /// Widest row of [`subset_settings`]' image.
 pub const SUBSET_ROW: usize = 4096;
 
-/// `settings` reduced to the pixels `indices` of `texels`: an image of those G-buffer texels
-/// in rows of at most [`SUBSET_ROW`], the last padded with background texels, for the
-/// reference passes. Its first `indices.len()` pixels are the subset's, in order.
+/// `settings` (of one object) reduced to the pixels `indices` of `texels`: an image of those
+/// G-buffer texels in rows of at most [`SUBSET_ROW`], the last padded with background
+/// texels, for the reference passes. Its first `indices.len()` pixels are the subset's, in
+/// order.
 pub fn subset_settings(
-    settings: &RenderSettings,
+    settings: &SceneSettings,
     texels: &[GpuGBufferTexel],
     indices: &[usize],
-) -> RenderSettings {
+) -> SceneSettings {
     let n = indices.len().max(1);
     let width = n.min(SUBSET_ROW);
     let height = n.div_ceil(width);
     let mut picked = pick(texels, indices);
     picked.resize(width * height, GpuGBufferTexel::default());
-    RenderSettings {
+    let mut out = SceneSettings {
         width: width as u32,
         height: height as u32,
-        gbuffer: GBufferInput::Texels(picked),
         ..settings.clone()
+    };
+    out.objects.truncate(1);
+    for o in &mut out.objects {
+        o.gbuffer = GBufferInput::Texels(picked.clone());
     }
+    out
 }
 
 #[cfg(test)]

@@ -1,4 +1,4 @@
-//! GPU timestamps around passes.
+//! GPU timestamps around passes, in query pools that grow with the passes recorded.
 
 use std::sync::Arc;
 
@@ -7,107 +7,137 @@ use ash::vk;
 use super::Context;
 use crate::error::Result;
 
-/// A query pool with a begin/end pair per named pass.
+/// Passes one query pool holds (two queries each); a frame that records more gets another
+/// pool.
+pub const PASSES_PER_POOL: u32 = 16;
+
+/// Begin/end timestamp pairs, one per named pass of a submission. Pools are added while
+/// recording when the passes outgrow them, so a frame may record any number of passes.
 pub struct Timestamps {
     ctx: Arc<Context>,
-    pool: vk::QueryPool,
-    capacity: u32,
+    pools: Vec<vk::QueryPool>,
     names: Vec<String>,
 }
 
 impl Timestamps {
-    /// A pool for up to `passes` timed passes.
-    pub fn new(ctx: &Arc<Context>, passes: u32) -> Result<Self> {
-        let info = vk::QueryPoolCreateInfo::default()
-            .query_type(vk::QueryType::TIMESTAMP)
-            .query_count(passes * 2);
-        // SAFETY: valid device.
-        let pool = unsafe { ctx.device.create_query_pool(&info, None) }?;
-        ctx.name(pool, "pass timestamps");
-        Ok(Timestamps {
+    /// An empty set; the first pool is created by the first [`Timestamps::begin`].
+    pub fn new(ctx: &Arc<Context>) -> Self {
+        Timestamps {
             ctx: ctx.clone(),
-            pool,
-            capacity: passes,
+            pools: Vec::new(),
             names: Vec::new(),
-        })
+        }
     }
 
-    /// Records the pool reset; call once at the start of the command buffer.
+    /// Query pools created so far (for tests of the growth).
+    pub fn pool_count(&self) -> usize {
+        self.pools.len()
+    }
+
+    /// Records the reset of every pool; call once at the start of the command buffer.
     pub fn reset(&mut self, cmd: vk::CommandBuffer) {
         self.names.clear();
-        // SAFETY: cmd is recording; the pool is not in use by pending work.
+        for &pool in &self.pools {
+            // SAFETY: cmd is recording; the pool is not in use by pending work (every
+            // submission is waited for before the next is recorded).
+            unsafe {
+                self.ctx
+                    .device
+                    .cmd_reset_query_pool(cmd, pool, 0, PASSES_PER_POOL * 2)
+            };
+        }
+    }
+
+    /// The pool and first query of pass `k`.
+    fn slot(&self, k: usize) -> (vk::QueryPool, u32) {
+        let per = PASSES_PER_POOL as usize;
+        (self.pools[k / per], (k % per) as u32 * 2)
+    }
+
+    /// Records the start of pass `name`, adding a pool (reset in `cmd`) when the others are
+    /// full.
+    pub fn begin(&mut self, cmd: vk::CommandBuffer, name: &str) -> Result<()> {
+        let k = self.names.len();
+        if k == self.pools.len() * PASSES_PER_POOL as usize {
+            let info = vk::QueryPoolCreateInfo::default()
+                .query_type(vk::QueryType::TIMESTAMP)
+                .query_count(PASSES_PER_POOL * 2);
+            // SAFETY: valid device.
+            let pool = unsafe { self.ctx.device.create_query_pool(&info, None) }?;
+            self.ctx.name(pool, "pass timestamps");
+            self.pools.push(pool);
+            // SAFETY: cmd is recording; the new pool is unused.
+            unsafe {
+                self.ctx
+                    .device
+                    .cmd_reset_query_pool(cmd, pool, 0, PASSES_PER_POOL * 2)
+            };
+        }
+        self.names.push(name.to_string());
+        let (pool, q) = self.slot(k);
+        // SAFETY: cmd is recording; the query was reset.
         unsafe {
             self.ctx
                 .device
-                .cmd_reset_query_pool(cmd, self.pool, 0, self.capacity * 2)
+                .cmd_write_timestamp(cmd, vk::PipelineStageFlags::TOP_OF_PIPE, pool, q)
         };
-    }
-
-    /// Records the start of pass `name`.
-    pub fn begin(&mut self, cmd: vk::CommandBuffer, name: &str) {
-        assert!(
-            (self.names.len() as u32) < self.capacity,
-            "timestamp pool full"
-        );
-        let q = self.names.len() as u32 * 2;
-        self.names.push(name.to_string());
-        // SAFETY: cmd is recording; the query was reset.
-        unsafe {
-            self.ctx.device.cmd_write_timestamp(
-                cmd,
-                vk::PipelineStageFlags::TOP_OF_PIPE,
-                self.pool,
-                q,
-            )
-        };
+        Ok(())
     }
 
     /// Records the end of the pass begun last.
     pub fn end(&mut self, cmd: vk::CommandBuffer) {
-        let q = (self.names.len() as u32 - 1) * 2 + 1;
+        let (pool, q) = self.slot(self.names.len() - 1);
         // SAFETY: cmd is recording; the query was reset.
         unsafe {
             self.ctx.device.cmd_write_timestamp(
                 cmd,
                 vk::PipelineStageFlags::BOTTOM_OF_PIPE,
-                self.pool,
-                q,
+                pool,
+                q + 1,
             )
         };
     }
 
-    /// Reads the pass durations in milliseconds, after the submission completed.
+    /// The pass durations in milliseconds, after the submission completed, in the order
+    /// recorded. A name recorded more than once in the submission gets its occurrence as a
+    /// suffix (`shade[0]`, `shade[1]`, ...); a name recorded once stays as it is.
     pub fn read(&self) -> Result<Vec<(String, f64)>> {
-        let n = self.names.len();
-        if n == 0 {
-            return Ok(Vec::new());
-        }
-        let mut raw = vec![0u64; n * 2];
-        // SAFETY: the submission that wrote these queries has completed.
-        unsafe {
-            self.ctx.device.get_query_pool_results(
-                self.pool,
-                0,
-                &mut raw,
-                vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
-            )
-        }?;
         let period = self.ctx.properties.limits.timestamp_period as f64;
-        Ok(self
-            .names
-            .iter()
-            .enumerate()
-            .map(|(i, name)| {
+        let mut out = Vec::with_capacity(self.names.len());
+        for (p, names) in self.names.chunks(PASSES_PER_POOL as usize).enumerate() {
+            let mut raw = vec![0u64; names.len() * 2];
+            // SAFETY: the submission that wrote these queries has completed.
+            unsafe {
+                self.ctx.device.get_query_pool_results(
+                    self.pools[p],
+                    0,
+                    &mut raw,
+                    vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
+                )
+            }?;
+            for (i, name) in names.iter().enumerate() {
                 let ticks = raw[2 * i + 1].saturating_sub(raw[2 * i]);
-                (name.clone(), ticks as f64 * period * 1e-6)
-            })
-            .collect())
+                out.push((name.clone(), ticks as f64 * period * 1e-6));
+            }
+        }
+        let mut seen = std::collections::HashMap::new();
+        for (name, _) in &mut out {
+            let count = self.names.iter().filter(|n| *n == name).count();
+            if count > 1 {
+                let k = seen.entry(name.clone()).or_insert(0usize);
+                *name = format!("{name}[{k}]");
+                *k += 1;
+            }
+        }
+        Ok(out)
     }
 }
 
 impl Drop for Timestamps {
     fn drop(&mut self) {
-        // SAFETY: owners wait for GPU work before dropping.
-        unsafe { self.ctx.device.destroy_query_pool(self.pool, None) };
+        for &pool in &self.pools {
+            // SAFETY: owners wait for GPU work before dropping.
+            unsafe { self.ctx.device.destroy_query_pool(pool, None) };
+        }
     }
 }

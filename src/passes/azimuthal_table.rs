@@ -14,9 +14,10 @@ use ash::vk;
 use super::{spirv, workgroup_2d};
 use crate::config::TableConfig;
 use crate::error::Result;
+use crate::frame::{Commands, Pass};
 use crate::gpu::image::Addressing;
 use crate::gpu::pipeline::Resource;
-use crate::gpu::{ComputePipeline, Context, Image, Timestamps};
+use crate::gpu::{ComputePipeline, Context, Image};
 use crate::layouts::TableParams;
 
 /// Table layers: N_1..N_4, N_5..N_8, N_9 N_10.
@@ -70,29 +71,6 @@ impl AzimuthalTable {
         })
     }
 
-    /// Records the fill, leaving the texture ready for sampling.
-    pub fn record(&self, cmd: vk::CommandBuffer, timestamps: &mut Timestamps) {
-        let c = &self.config;
-        let params = TableParams {
-            lambda_range: c.shader_range(),
-            sizes: [c.lambda_samples, c.u_samples, TABLE_PANELS, 0],
-        };
-        timestamps.begin(cmd, "azimuthal table");
-        self.image
-            .transition(cmd, vk::ImageLayout::UNDEFINED, vk::ImageLayout::GENERAL);
-        self.pipeline.dispatch_threads(
-            cmd,
-            [c.lambda_samples, c.u_samples, 1],
-            bytemuck::bytes_of(&params),
-        );
-        self.image.transition(
-            cmd,
-            vk::ImageLayout::GENERAL,
-            vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-        );
-        timestamps.end(cmd);
-    }
-
     /// Reads the table back: `N_p` at `[p - 1][u_index][lambda_index]`.
     pub fn read(&self) -> Result<Vec<Vec<Vec<f32>>>> {
         let texels = self
@@ -112,5 +90,30 @@ impl AzimuthalTable {
             }
         }
         Ok(out)
+    }
+}
+
+impl Pass for AzimuthalTable {
+    const NAME: &'static str = "azimuthal table";
+
+    /// Records the fill, leaving the texture ready for sampling.
+    fn record(&self, c: &Commands<'_>) {
+        let cfg = &self.config;
+        let params = TableParams {
+            lambda_range: cfg.shader_range(),
+            sizes: [cfg.lambda_samples, cfg.u_samples, TABLE_PANELS, 0],
+        };
+        self.image
+            .transition(c.cmd, vk::ImageLayout::UNDEFINED, vk::ImageLayout::GENERAL);
+        self.pipeline.dispatch_threads(
+            c.cmd,
+            [cfg.lambda_samples, cfg.u_samples, 1],
+            bytemuck::bytes_of(&params),
+        );
+        self.image.transition(
+            c.cmd,
+            vk::ImageLayout::GENERAL,
+            vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+        );
     }
 }

@@ -16,8 +16,9 @@ use gpu_allocator::MemoryLocation;
 
 use super::{spirv, workgroup_2d};
 use crate::error::{Error, Result};
-use crate::gpu::pipeline::{compute_barrier, Resource};
-use crate::gpu::{Buffer, ComputePipeline, Context, Timestamps};
+use crate::frame::{Commands, Pass};
+use crate::gpu::pipeline::Resource;
+use crate::gpu::{Buffer, ComputePipeline, Context};
 use crate::layouts::{CompositeParams, GpuGBufferTexel};
 
 /// The composited G-buffer and the pipeline (one descriptor set per object) that fills it.
@@ -84,23 +85,25 @@ impl CompositePass {
             order,
         })
     }
+}
 
-    /// Records the dispatches (a barrier after each: every one reads and writes the
-    /// composited G-buffer), timed together as "composite".
-    pub fn record(&self, ctx: &Context, cmd: vk::CommandBuffer, timestamps: &mut Timestamps) {
-        timestamps.begin(cmd, "composite");
+impl Pass for CompositePass {
+    const NAME: &'static str = "composite";
+
+    /// Records the dispatches, a barrier after each: every one reads and writes the
+    /// composited G-buffer.
+    fn record(&self, c: &Commands<'_>) {
         for (k, object) in self.order.iter().enumerate() {
             let params = CompositeParams {
                 dims: [self.width, self.height, *object, (k == 0) as u32],
             };
             self.pipeline.dispatch_threads_set(
-                cmd,
+                c.cmd,
                 *object as usize,
                 [self.width, self.height, 1],
                 bytemuck::bytes_of(&params),
             );
-            compute_barrier(ctx, cmd);
+            c.barrier();
         }
-        timestamps.end(cmd);
     }
 }

@@ -11,8 +11,9 @@ use gpu_allocator::MemoryLocation;
 use super::raster::RasterPass;
 use super::{spirv, workgroup_2d};
 use crate::error::{Error, Result};
+use crate::frame::{Commands, Pass, Recorder};
 use crate::gpu::pipeline::Resource;
-use crate::gpu::{Buffer, ComputePipeline, Context, Timestamps};
+use crate::gpu::{Buffer, ComputePipeline, Context};
 use crate::layouts::{GBufferParams, GpuGBufferTexel};
 use crate::mesh::Mesh;
 
@@ -72,8 +73,24 @@ pub enum GBufferInput {
 /// How the texels are generated.
 enum Generator {
     Given,
-    Shape(ComputePipeline, GBufferParams),
+    Shape(ShapePass),
     Mesh(Box<RasterPass>),
+}
+
+/// The pass of `glsl/gbuffer.comp`: a built-in shape seen by a camera.
+pub struct ShapePass {
+    pipeline: ComputePipeline,
+    params: GBufferParams,
+}
+
+impl Pass for ShapePass {
+    const NAME: &'static str = "gbuffer";
+
+    fn record(&self, c: &Commands<'_>) {
+        let [w, h, _, _] = self.params.dims;
+        self.pipeline
+            .dispatch_threads(c.cmd, [w, h, 1], bytemuck::bytes_of(&self.params));
+    }
 }
 
 /// The G-buffer and, for shapes, the pipeline generating it.
@@ -117,9 +134,10 @@ impl GBufferPass {
             }
             GBufferInput::Shape(shape, camera) => {
                 let params = camera_params(camera, shape_id(*shape), width, height)?;
-                let p = ComputePipeline::new(ctx, "gbuffer", spirv::GBUFFER, &workgroup_2d())?;
-                p.bind(&[Resource::Buffer(&buffer)])?;
-                Generator::Shape(p, params)
+                let pipeline =
+                    ComputePipeline::new(ctx, "gbuffer", spirv::GBUFFER, &workgroup_2d())?;
+                pipeline.bind(&[Resource::Buffer(&buffer)])?;
+                Generator::Shape(ShapePass { pipeline, params })
             }
         };
         Ok(GBufferPass {
@@ -130,25 +148,21 @@ impl GBufferPass {
         })
     }
 
-    /// Records the generation (nothing for given texels).
-    pub fn record(&self, cmd: vk::CommandBuffer, timestamps: &mut Timestamps) {
-        if let Generator::Mesh(raster) = &self.generate {
-            raster.record(cmd, timestamps);
-        }
-        if let Generator::Shape(p, params) = &self.generate {
-            timestamps.begin(cmd, "gbuffer");
-            p.dispatch_threads(
-                cmd,
-                [self.width, self.height, 1],
-                bytemuck::bytes_of(params),
-            );
-            timestamps.end(cmd);
-        }
-    }
-
     /// Whether the G-buffer shows a built-in shape or a mesh seen by a camera (so the
     /// background shows the map).
     pub fn is_shape(&self) -> bool {
         !matches!(self.generate, Generator::Given)
+    }
+}
+
+impl GBufferPass {
+    /// Records the generation: the shape pass ([`ShapePass`], "gbuffer") or the mesh's
+    /// rasterisation ([`RasterPass`], "raster"); nothing for given texels.
+    pub fn record(&self, rec: &mut Recorder<'_>) -> Result<()> {
+        match &self.generate {
+            Generator::Mesh(raster) => rec.record(&**raster),
+            Generator::Shape(shape) => rec.record(shape),
+            Generator::Given => Ok(()),
+        }
     }
 }

@@ -15,9 +15,7 @@
 //!
 //! Each is unbiased for exactly the sum the reference pass computes: its difference from the
 //! reference is pure sampling noise, with a standard deviation falling as `1/sqrt(N)`.
-//! Samples are split into chunks of about
-//! [`TERMS_PER_CHUNK`](super::reference::TERMS_PER_CHUNK) pixel-sample terms and at most
-//! [`MAX_LOOP_ITERATIONS`] samples per submission.
+//! Samples are split into submissions by [`crate::frame::accumulate`].
 
 use std::sync::Arc;
 
@@ -25,12 +23,12 @@ use ash::vk;
 use gpu_allocator::MemoryLocation;
 
 use super::gbuffer::GBufferPass;
-use super::reference::TERMS_PER_CHUNK;
-use super::{spirv, workgroup_2d, MAX_LOOP_ITERATIONS};
+use super::{spirv, workgroup_2d};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
-use crate::gpu::pipeline::{compute_barrier, Resource};
+use crate::frame::{accumulate, Commands, FrameTimes, Pass};
+use crate::gpu::pipeline::Resource;
 use crate::gpu::{Buffer, ComputePipeline, Context, Timestamps};
 use crate::layouts::{MonteCarloParams, MonteCarloRadiance, MonteCarloTexel, ReferenceAccum};
 use crate::reference::sampling::{
@@ -246,7 +244,7 @@ impl MonteCarloPass {
             ctx,
             "monte carlo accumulator",
             n * std::mem::size_of::<ReferenceAccum>() as u64,
-            vk::BufferUsageFlags::STORAGE_BUFFER,
+            vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_DST,
             MemoryLocation::GpuToCpu,
         )?;
         let pipeline = ComputePipeline::new(
@@ -298,15 +296,16 @@ impl MonteCarloPass {
     }
 
     /// Estimates with `samples` directions per pixel drawn by `sampling` (random stream
-    /// `seed`), replacing any earlier estimate; returns the GPU milliseconds summed over the
-    /// chunks.
+    /// `seed`), replacing any earlier estimate ([`accumulate`]'s contract); returns the
+    /// pass's GPU time summed over the chunks.
     pub fn run(
         &mut self,
+        timestamps: &mut Timestamps,
         fabric: &Fabric,
         sampling: Sampling,
         samples: u32,
         seed: u32,
-    ) -> Result<f64> {
+    ) -> Result<FrameTimes> {
         if !(1..=MAX_SAMPLES).contains(&samples) {
             return Err(Error::param(
                 "samples",
@@ -318,42 +317,28 @@ impl MonteCarloPass {
         if sampling != Sampling::Map {
             self.mixture_if_needed(fabric)?;
         }
-        let n = (self.width * self.height) as usize;
-        self.accum
-            .write(bytemuck::cast_slice(&vec![ReferenceAccum::default(); n]))?;
-        let pixels = (self.width as u64 * self.height as u64).max(1);
-        // Each invocation loops over the chunk's samples: at most MAX_LOOP_ITERATIONS.
-        let chunk =
-            (TERMS_PER_CHUNK / pixels).clamp(1, samples.min(MAX_LOOP_ITERATIONS) as u64) as u32;
         let (albedo_kd, fabric_params) = fabric.gpu_params();
-        let mut timestamps = Timestamps::new(&self.ctx, 1)?;
-        let mut gpu_ms = 0.0;
-        let mut first = 0u32;
-        while first < samples {
-            let count = chunk.min(samples - first);
-            let params = MonteCarloParams {
+        let chunk = |first: u64, count: u64| MonteCarloChunk {
+            pass: self,
+            params: MonteCarloParams {
                 albedo_kd,
                 fabric: fabric_params,
                 dims: [self.width, self.height, self.slots, seed],
-                samples: [first, count, samples, sampling.id()],
+                samples: [first as u32, count as u32, samples, sampling.id()],
                 map: [self.map_width, self.map_height, 0, 0],
-            };
-            self.ctx.submit_and_wait(|cmd| {
-                timestamps.reset(cmd);
-                timestamps.begin(cmd, "monte carlo");
-                self.pipeline.dispatch_threads(
-                    cmd,
-                    [self.width, self.height, 1],
-                    bytemuck::bytes_of(&params),
-                );
-                timestamps.end(cmd);
-                compute_barrier(&self.ctx, cmd);
-                Ok(())
-            })?;
-            gpu_ms += timestamps.read()?.first().map(|t| t.1).unwrap_or(0.0);
-            first += count;
-        }
-        Ok(gpu_ms)
+            },
+        };
+        let pixels = self.width as u64 * self.height as u64;
+        let samples = samples as u64;
+        accumulate(
+            &self.ctx,
+            timestamps,
+            &self.accum,
+            pixels,
+            samples,
+            chunk,
+            |_, _| {},
+        )
     }
 
     /// The estimated radiance, RGBA with A = 1 where covered.
@@ -364,6 +349,25 @@ impl MonteCarloPass {
             .take((self.width * self.height) as usize)
             .map(|a| a.sum)
             .collect())
+    }
+}
+
+/// One chunk of samples of a [`MonteCarloPass`].
+pub struct MonteCarloChunk<'a> {
+    pass: &'a MonteCarloPass,
+    params: MonteCarloParams,
+}
+
+impl Pass for MonteCarloChunk<'_> {
+    const NAME: &'static str = "monte carlo";
+
+    fn record(&self, c: &Commands<'_>) {
+        let pass = self.pass;
+        pass.pipeline.dispatch_threads(
+            c.cmd,
+            [pass.width, pass.height, 1],
+            bytemuck::bytes_of(&self.params),
+        );
     }
 }
 

@@ -12,8 +12,9 @@ use glam::Vec3;
 
 use super::{spirv, workgroup_2d, MAX_LOOP_ITERATIONS};
 use crate::error::{Error, Result};
+use crate::frame::{Commands, Pass};
 use crate::gpu::pipeline::Resource;
-use crate::gpu::{Buffer, ComputePipeline, Context, Timestamps};
+use crate::gpu::{Buffer, ComputePipeline, Context};
 use crate::layouts::{GBufferParams, GpuTriangle, GpuTriangleShading};
 use crate::mesh::Mesh;
 
@@ -189,15 +190,16 @@ impl RasterPass {
             binned: list.len(),
         })
     }
+}
 
-    /// Records the pass, timed as "raster".
-    pub fn record(&self, cmd: vk::CommandBuffer, timestamps: &mut Timestamps) {
-        timestamps.begin(cmd, "raster");
+impl Pass for RasterPass {
+    const NAME: &'static str = "raster";
+
+    fn record(&self, c: &Commands<'_>) {
         self.pipeline.dispatch_threads(
-            cmd,
+            c.cmd,
             [self.params.dims[0], self.params.dims[1], 1],
             bytemuck::bytes_of(&self.params),
         );
-        timestamps.end(cmd);
     }
 }

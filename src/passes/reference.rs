@@ -2,9 +2,8 @@
 //! force over every texel of the map, on the GPU, or over the fitted SG sum evaluated at the
 //! same texels (`sg-reference`), which separates the fit's error from the closed form's.
 //!
-//! The texels are split into chunks of about [`TERMS_PER_CHUNK`] pixel-texel terms and at
-//! most [`MAX_LOOP_ITERATIONS`] texels, one submission each, so that a 1024x512 map over a 512x512 image (1.4e11 terms) never runs
-//! into a device timeout; each chunk adds to a compensated (Kahan) per-pixel sum.
+//! The texels are split into submissions by [`crate::frame::accumulate`]; each chunk adds to
+//! a compensated (Kahan) per-pixel sum.
 
 use std::sync::Arc;
 
@@ -12,17 +11,15 @@ use ash::vk;
 use gpu_allocator::MemoryLocation;
 
 use super::gbuffer::GBufferPass;
-use super::{spirv, workgroup_2d, MAX_LOOP_ITERATIONS};
+use super::{spirv, workgroup_2d};
 use crate::envmap::EnvMap;
 use crate::error::Result;
 use crate::fabric::Fabric;
-use crate::gpu::pipeline::{compute_barrier, Resource};
+use crate::frame::{accumulate, Commands, FrameTimes, Pass};
+use crate::gpu::pipeline::Resource;
 use crate::gpu::{Buffer, ComputePipeline, Context, Timestamps};
 use crate::layouts::{FitTexel, ReferenceAccum, ReferenceParams};
 use crate::sg::Lobe;
-
-/// Pixel-texel terms per submission (about 0.25 s on lavapipe with 2 cores).
-pub const TERMS_PER_CHUNK: u64 = 1 << 26;
 
 /// What the reference integrates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -74,6 +71,7 @@ pub struct ReferencePass {
     height: u32,
     map_width: u32,
     map_height: u32,
+    source: ReferenceSource,
 }
 
 impl ReferencePass {
@@ -97,7 +95,7 @@ impl ReferencePass {
             ctx,
             "reference accumulator",
             n * std::mem::size_of::<ReferenceAccum>() as u64,
-            vk::BufferUsageFlags::STORAGE_BUFFER,
+            vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_DST,
             MemoryLocation::GpuToCpu,
         )?;
         let pipeline = ComputePipeline::new(ctx, "reference", spirv::REFERENCE, &workgroup_2d())?;
@@ -115,51 +113,52 @@ impl ReferencePass {
             height: gbuffer.height,
             map_width: env.width,
             map_height: env.height,
+            source,
         })
     }
 
-    /// Runs every chunk (one submission each), calling `progress(done, total)` after each;
-    /// returns the GPU milliseconds summed over the chunks.
-    pub fn run(&mut self, fabric: &Fabric, mut progress: impl FnMut(u64, u64)) -> Result<f64> {
-        let total = self.map_width as u64 * self.map_height as u64;
-        let pixels = (self.width as u64 * self.height as u64).max(1);
-        // Each run integrates anew (as the Monte Carlo pass does): a second run of one pass
-        // gives the same image, not twice it.
-        self.accum.write(bytemuck::cast_slice(&vec![
-            ReferenceAccum::default();
-            pixels as usize
-        ]))?;
-        // Each invocation loops over the chunk's texels: at most MAX_LOOP_ITERATIONS.
-        let chunk = (TERMS_PER_CHUNK / pixels).clamp(1, total.min(MAX_LOOP_ITERATIONS as u64));
-        let mut timestamps = Timestamps::new(&self.ctx, 1)?;
-        let mut gpu_ms = 0.0;
-        let mut first = 0u64;
+    /// Integrates anew with `fabric` ([`accumulate`]'s contract), calling
+    /// `progress(done, total)` with the texels integrated; returns the pass's GPU time
+    /// summed over the chunks, under [`ReferenceChunk`]'s name for this source.
+    pub fn run(
+        &self,
+        timestamps: &mut Timestamps,
+        fabric: &Fabric,
+        progress: impl FnMut(u64, u64),
+    ) -> Result<FrameTimes> {
+        match self.source {
+            ReferenceSource::Map => self.run_chunks::<false>(timestamps, fabric, progress),
+            ReferenceSource::Lobes => self.run_chunks::<true>(timestamps, fabric, progress),
+        }
+    }
+
+    fn run_chunks<const LOBES: bool>(
+        &self,
+        timestamps: &mut Timestamps,
+        fabric: &Fabric,
+        progress: impl FnMut(u64, u64),
+    ) -> Result<FrameTimes> {
         let (albedo_kd, fabric_params) = fabric.gpu_params();
-        while first < total {
-            let count = chunk.min(total - first);
-            let params = ReferenceParams {
+        let texels = self.map_width as u64 * self.map_height as u64;
+        let chunk = |first: u64, count: u64| ReferenceChunk::<LOBES> {
+            pass: self,
+            params: ReferenceParams {
                 albedo_kd,
                 fabric: fabric_params,
                 dims: [self.width, self.height, 0, 0],
                 map: [self.map_width, self.map_height, first as u32, count as u32],
-            };
-            self.ctx.submit_and_wait(|cmd| {
-                timestamps.reset(cmd);
-                timestamps.begin(cmd, "reference");
-                self.pipeline.dispatch_threads(
-                    cmd,
-                    [self.width, self.height, 1],
-                    bytemuck::bytes_of(&params),
-                );
-                timestamps.end(cmd);
-                compute_barrier(&self.ctx, cmd);
-                Ok(())
-            })?;
-            gpu_ms += timestamps.read()?.first().map(|t| t.1).unwrap_or(0.0);
-            first += count;
-            progress(first, total);
-        }
-        Ok(gpu_ms)
+            },
+        };
+        let pixels = self.width as u64 * self.height as u64;
+        accumulate(
+            &self.ctx,
+            timestamps,
+            &self.accum,
+            pixels,
+            texels,
+            chunk,
+            progress,
+        )
     }
 
     /// The integrated radiance, RGBA with A = 1 where covered.
@@ -170,5 +169,25 @@ impl ReferencePass {
             .take((self.width * self.height) as usize)
             .map(|a| a.sum)
             .collect())
+    }
+}
+
+/// One chunk of texels of a [`ReferencePass`]: `sg-reference` when it integrates the SG sum
+/// (`LOBES`), else `reference`.
+pub struct ReferenceChunk<'a, const LOBES: bool> {
+    pass: &'a ReferencePass,
+    params: ReferenceParams,
+}
+
+impl<const LOBES: bool> Pass for ReferenceChunk<'_, LOBES> {
+    const NAME: &'static str = if LOBES { "sg-reference" } else { "reference" };
+
+    fn record(&self, c: &Commands<'_>) {
+        let pass = self.pass;
+        pass.pipeline.dispatch_threads(
+            c.cmd,
+            [pass.width, pass.height, 1],
+            bytemuck::bytes_of(&self.params),
+        );
     }
 }

@@ -32,10 +32,9 @@ use super::{spirv, Workgroup, MAX_LOOP_ITERATIONS, WORKGROUP_1D};
 use crate::config::FitConfig;
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
-use crate::gpu::pipeline::{compute_barrier, Resource};
-use crate::gpu::{
-    Buffer, Context, DescriptorSets, Image, Pipeline, Program, Specialization, Timestamps,
-};
+use crate::frame::{Commands, Pass};
+use crate::gpu::pipeline::Resource;
+use crate::gpu::{Buffer, Context, DescriptorSets, Image, Pipeline, Program, Specialization};
 use crate::layouts::{FitLevel, FitLobeState, FitParams, FitTexel, GpuLobe};
 use crate::sg::{Lobe, MAX_LOBES};
 
@@ -404,70 +403,23 @@ impl SgFit {
     }
 
     /// Records `kernel` over `groups` workgroups, then a barrier.
-    fn dispatch(
-        &self,
-        ctx: &Context,
-        cmd: vk::CommandBuffer,
-        kernel: Kernel,
-        groups: u32,
-        p: FitParams,
-    ) {
+    fn dispatch(&self, c: &Commands<'_>, kernel: Kernel, groups: u32, p: FitParams) {
         let pipeline = &self.pipelines[kernel as usize];
-        pipeline.dispatch(cmd, &self.sets, 0, [groups, 1, 1], bytemuck::bytes_of(&p));
-        compute_barrier(ctx, cmd);
+        pipeline.dispatch(c.cmd, &self.sets, 0, [groups, 1, 1], bytemuck::bytes_of(&p));
+        c.barrier();
     }
 
     /// Records `kernel` over `threads` invocations, then a barrier.
-    fn dispatch_threads(
-        &self,
-        ctx: &Context,
-        cmd: vk::CommandBuffer,
-        kernel: Kernel,
-        threads: u32,
-        p: FitParams,
-    ) {
+    fn dispatch_threads(&self, c: &Commands<'_>, kernel: Kernel, threads: u32, p: FitParams) {
         let pipeline = &self.pipelines[kernel as usize];
-        pipeline.dispatch_threads(cmd, &self.sets, 0, [threads, 1, 1], bytemuck::bytes_of(&p));
-        compute_barrier(ctx, cmd);
-    }
-
-    /// Records the whole fit into `cmd` with timestamps around it.
-    pub fn record(&self, ctx: &Context, cmd: vk::CommandBuffer, timestamps: &mut Timestamps) {
-        let (w, h) = self.plan.grid;
-        let n = w * h;
-        let j = self.config.lobes as u32;
-        let p0 = self.params(0);
-        let candidates = self.plan.candidates();
-        timestamps.begin(cmd, "sg fit");
-        self.dispatch_threads(ctx, cmd, Kernel::Downsample, n, p0);
-        self.dispatch_threads(ctx, cmd, Kernel::Blur, n, p0);
-        self.dispatch_threads(ctx, cmd, Kernel::Project, candidates, p0);
-        for lobe in 0..j {
-            let p = self.params(lobe);
-            self.dispatch_threads(ctx, cmd, Kernel::Score, candidates, p);
-            self.dispatch(ctx, cmd, Kernel::Select, 1, p);
-        }
-        let steps = self.config.steps;
-        for s in 0..steps {
-            let mut p = self.params(s);
-            // Cosine decay to 5% of the initial rates.
-            let progress = s as f32 / steps.max(1) as f32;
-            let decay = 0.05 + 0.95 * 0.5 * (1.0 + (std::f32::consts::PI * progress).cos());
-            p.adam[0] *= decay;
-            p.adam[1] *= decay;
-            self.dispatch_threads(ctx, cmd, Kernel::LossGrad, n, p);
-            self.dispatch(ctx, cmd, Kernel::Adam, j, p);
-        }
-        self.dispatch_threads(ctx, cmd, Kernel::Gram, j * (j + 1), p0);
-        let per_dispatch = nnls_sweeps_per_dispatch(j);
-        let mut done = 0;
-        while done < NNLS_SWEEPS {
-            let sweeps = per_dispatch.min(NNLS_SWEEPS - done);
-            self.dispatch(ctx, cmd, Kernel::Nnls, 1, self.params(sweeps));
-            done += sweeps;
-        }
-        self.dispatch(ctx, cmd, Kernel::Error, 1, p0);
-        timestamps.end(cmd);
+        pipeline.dispatch_threads(
+            c.cmd,
+            &self.sets,
+            0,
+            [threads, 1, 1],
+            bytemuck::bytes_of(&p),
+        );
+        c.barrier();
     }
 
     /// Reads the fitted lobes and error after the submission completed.
@@ -505,6 +457,47 @@ impl SgFit {
     /// The grids and sharpness levels of this fit.
     pub fn plan(&self) -> &FitPlan {
         &self.plan
+    }
+}
+
+impl Pass for SgFit {
+    const NAME: &'static str = "sg fit";
+
+    /// Records the whole fit: candidates, greedy selection, Adam, NNLS, error.
+    fn record(&self, c: &Commands<'_>) {
+        let (w, h) = self.plan.grid;
+        let n = w * h;
+        let j = self.config.lobes as u32;
+        let p0 = self.params(0);
+        let candidates = self.plan.candidates();
+        self.dispatch_threads(c, Kernel::Downsample, n, p0);
+        self.dispatch_threads(c, Kernel::Blur, n, p0);
+        self.dispatch_threads(c, Kernel::Project, candidates, p0);
+        for lobe in 0..j {
+            let p = self.params(lobe);
+            self.dispatch_threads(c, Kernel::Score, candidates, p);
+            self.dispatch(c, Kernel::Select, 1, p);
+        }
+        let steps = self.config.steps;
+        for s in 0..steps {
+            let mut p = self.params(s);
+            // Cosine decay to 5% of the initial rates.
+            let progress = s as f32 / steps.max(1) as f32;
+            let decay = 0.05 + 0.95 * 0.5 * (1.0 + (std::f32::consts::PI * progress).cos());
+            p.adam[0] *= decay;
+            p.adam[1] *= decay;
+            self.dispatch_threads(c, Kernel::LossGrad, n, p);
+            self.dispatch(c, Kernel::Adam, j, p);
+        }
+        self.dispatch_threads(c, Kernel::Gram, j * (j + 1), p0);
+        let per_dispatch = nnls_sweeps_per_dispatch(j);
+        let mut done = 0;
+        while done < NNLS_SWEEPS {
+            let sweeps = per_dispatch.min(NNLS_SWEEPS - done);
+            self.dispatch(c, Kernel::Nnls, 1, self.params(sweeps));
+            done += sweeps;
+        }
+        self.dispatch(c, Kernel::Error, 1, p0);
     }
 }
 

@@ -6,15 +6,14 @@
 
 use std::sync::Arc;
 
-use ash::vk;
-
 use super::azimuthal_table::AzimuthalTable;
 use super::{spirv, workgroup_2d};
 use crate::config::{Effects, LambdaPhiMode, ShadeConfig, TableConfig};
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
+use crate::frame::{Commands, Pass};
 use crate::gpu::pipeline::Resource;
-use crate::gpu::{Buffer, Context, DescriptorSets, Image, Pipeline, Program, Timestamps};
+use crate::gpu::{Buffer, Context, DescriptorSets, Image, Pipeline, Program};
 use crate::layouts::ShadeParams;
 use crate::sg::MAX_LOBES;
 
@@ -170,50 +169,45 @@ pub struct ShadePass {
 }
 
 impl ShadePass {
-    /// Records the shading of `lobe_count` lobes with `fabric`, of every pixel (or, with
-    /// material selection, of material 0 and the background), timed as "shade".
-    pub fn record(
-        &self,
-        cmd: vk::CommandBuffer,
-        timestamps: &mut Timestamps,
-        fabric: &Fabric,
-        lobe_count: usize,
-    ) {
-        self.record_material(cmd, timestamps, "shade", fabric, lobe_count, 0);
-    }
-
-    /// Records the shading of the pixels of `material` (all pixels without material
-    /// selection), timed as `label`.
-    pub fn record_material(
-        &self,
-        cmd: vk::CommandBuffer,
-        timestamps: &mut Timestamps,
-        label: &str,
-        fabric: &Fabric,
-        lobe_count: usize,
-        material: u32,
-    ) {
+    /// The shading of `lobe_count` lobes with `fabric` of the pixels of `material` (all
+    /// pixels without material selection), as a pass to record.
+    pub fn material(&self, fabric: &Fabric, lobe_count: usize, material: u32) -> ShadeMaterial<'_> {
         let (albedo_kd, fabric_params) = fabric.gpu_params();
-        let params = ShadeParams {
-            albedo_kd,
-            fabric: fabric_params,
-            table_lambda: self.table.shader_range(),
-            dims: [
-                self.width,
-                self.height,
-                lobe_count.min(MAX_LOBES) as u32,
-                material,
-            ],
-        };
-        timestamps.begin(cmd, label);
-        self.pipeline.dispatch_threads(
-            cmd,
-            &self.sets,
+        ShadeMaterial {
+            pass: self,
+            params: ShadeParams {
+                albedo_kd,
+                fabric: fabric_params,
+                table_lambda: self.table.shader_range(),
+                dims: [
+                    self.width,
+                    self.height,
+                    lobe_count.min(MAX_LOBES) as u32,
+                    material,
+                ],
+            },
+        }
+    }
+}
+
+/// One material's dispatch of a [`ShadePass`] ([`ShadePass::material`]).
+pub struct ShadeMaterial<'a> {
+    pass: &'a ShadePass,
+    params: ShadeParams,
+}
+
+impl Pass for ShadeMaterial<'_> {
+    const NAME: &'static str = "shade";
+
+    fn record(&self, c: &Commands<'_>) {
+        let pass = self.pass;
+        pass.pipeline.dispatch_threads(
+            c.cmd,
+            &pass.sets,
             0,
-            [self.width, self.height, 1],
-            bytemuck::bytes_of(&params),
+            [pass.width, pass.height, 1],
+            bytemuck::bytes_of(&self.params),
         );
-        timestamps.end(cmd);
     }
 }
 

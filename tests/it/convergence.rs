@@ -8,26 +8,25 @@ use crate::common;
 use std::path::PathBuf;
 
 use sgcloth::accuracy::compare;
-use sgcloth::config::{Camera, FitConfig, ShadeConfig, Shape, TableConfig};
+use sgcloth::config::{Camera, FitConfig, ShadeConfig, Shape};
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::passes::reference::ReferenceSource;
-use sgcloth::render::{render, render_reference, LobeSource, RenderSettings};
+use sgcloth::render::{render, LobeSource, Method, SceneSettings};
 
-fn sphere(size: u32, fabric: Fabric, lobes: LobeSource, intervals: u32) -> RenderSettings {
-    RenderSettings {
-        width: size,
-        height: size,
-        gbuffer: GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
+fn sphere(size: u32, fabric: Fabric, lobes: LobeSource, intervals: u32) -> SceneSettings {
+    SceneSettings::single(
+        size,
+        size,
+        GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
         fabric,
         lobes,
-        shade: ShadeConfig {
+        ShadeConfig {
             intervals,
             ..ShadeConfig::default()
         },
-        table: TableConfig::default(),
-    }
+    )
 }
 
 #[test]
@@ -36,21 +35,32 @@ fn fit_error_falls_as_lobe_count_grows_on_a_smooth_map() {
     let fabric = Fabric::linen_plain();
     let errors: Vec<(usize, f64)> = common::with_gpu(|ctx| {
         let base = sphere(24, fabric, LobeSource::Fit(FitConfig::default()), 4);
-        let reference =
-            render_reference(ctx, &env, &base, ReferenceSource::Map, |_, _| {}).expect("reference");
+        let reference = render(
+            ctx,
+            &env,
+            &base
+                .clone()
+                .with_method(Method::Reference(ReferenceSource::Map)),
+        )
+        .expect("reference");
         [1usize, 2, 4, 8, 16]
             .iter()
             .map(|&j| {
-                let settings = RenderSettings {
+                let settings = SceneSettings {
                     lobes: LobeSource::Fit(FitConfig {
                         lobes: j,
                         ..FitConfig::default()
                     }),
                     ..base.clone()
                 };
-                let sg_ref =
-                    render_reference(ctx, &env, &settings, ReferenceSource::Lobes, |_, _| {})
-                        .expect("sg-reference");
+                let sg_ref = render(
+                    ctx,
+                    &env,
+                    &settings
+                        .clone()
+                        .with_method(Method::Reference(ReferenceSource::Lobes)),
+                )
+                .expect("sg-reference");
                 (j, compare(&sg_ref.rgba, &reference.rgba).relative_rmse)
             })
             .collect()
@@ -86,18 +96,21 @@ fn integration_error_falls_as_intervals_grow() {
             let (fit, _) = sgcloth::render::fit(ctx, &env, FitConfig::default()).expect("fit");
             let lobes = LobeSource::Given(fit.lobes);
             let base = sphere(20, fabric, lobes, 4);
-            let sg_ref = render_reference(ctx, &grid, &base, ReferenceSource::Lobes, |_, _| {})
-                .expect("sg-reference");
+            let sg_ref = render(
+                ctx,
+                &grid,
+                &base
+                    .clone()
+                    .with_method(Method::Reference(ReferenceSource::Lobes)),
+            )
+            .expect("sg-reference");
             [1u32, 2, 4, 8, 16]
                 .iter()
                 .map(|&k| {
-                    let settings = RenderSettings {
-                        shade: ShadeConfig {
-                            intervals: k,
-                            ..ShadeConfig::default()
-                        },
-                        ..base.clone()
-                    };
+                    let settings = base.clone().with_shade(ShadeConfig {
+                        intervals: k,
+                        ..ShadeConfig::default()
+                    });
                     let out = render(ctx, &grid, &settings).expect("sg render");
                     (k, compare(&out.rgba, &sg_ref.rgba).relative_rmse)
                 })

@@ -6,34 +6,28 @@
 
 use crate::common;
 
-use sgcloth::config::{Camera, Effects, FitConfig, ShadeConfig, Shape, TableConfig};
+use sgcloth::config::{Camera, Effects, FitConfig, ShadeConfig, Shape};
 use sgcloth::envmap::{self, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
 use sgcloth::passes::gbuffer::GBufferInput;
-use sgcloth::render::{fit, render, LobeSource, RenderSettings};
+use sgcloth::render::{fit, render, LobeSource, SceneSettings};
 use sgcloth::sg::Lobe;
 
 /// The sphere at 32 x 32 under `lobes` (fitted once per test: the fit is deterministic, and
 /// what these tests compare is the shading).
-fn settings(
-    fabric: Fabric,
-    effects: Effects,
-    auto_effects: bool,
-    lobes: &[Lobe],
-) -> RenderSettings {
-    RenderSettings {
-        width: 32,
-        height: 32,
-        gbuffer: GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
+fn settings(fabric: Fabric, effects: Effects, auto_effects: bool, lobes: &[Lobe]) -> SceneSettings {
+    SceneSettings::single(
+        32,
+        32,
+        GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
         fabric,
-        lobes: LobeSource::Given(lobes.to_vec()),
-        shade: ShadeConfig {
+        LobeSource::Given(lobes.to_vec()),
+        ShadeConfig {
             effects,
             auto_effects,
             ..ShadeConfig::default()
         },
-        table: TableConfig::default(),
-    }
+    )
 }
 
 fn max_rel_diff(a: &[[f32; 4]], b: &[[f32; 4]]) -> f32 {
@@ -159,21 +153,20 @@ fn fresnel_off_matches_the_twin_without_fresnel() {
         render(
             ctx,
             &EnvMap::constant(2, 1, [0.0; 3]),
-            &RenderSettings {
-                width: pts.len() as u32,
-                height: 1,
-                gbuffer: GBufferInput::Texels(texels),
+            &SceneSettings::single(
+                pts.len() as u32,
+                1,
+                GBufferInput::Texels(texels),
                 fabric,
-                lobes: LobeSource::Given(lobes.clone()),
-                shade: ShadeConfig {
+                LobeSource::Given(lobes.clone()),
+                ShadeConfig {
                     effects: Effects {
                         fresnel: false,
                         ..Effects::ALL
                     },
                     ..ShadeConfig::default()
                 },
-                table: TableConfig::default(),
-            },
+            ),
         )
         .expect("render")
     });
@@ -247,17 +240,18 @@ fn disabled_effects_read_nothing_of_the_table() {
     fn clean_and_poisoned(
         ctx: &std::sync::Arc<sgcloth::gpu::Context>,
         env: &sgcloth::envmap::EnvMap,
-        settings: &RenderSettings,
+        settings: &SceneSettings,
         layer: usize,
         value: [f32; 4],
     ) -> (Vec<[f32; 4]>, Vec<[f32; 4]>, Vec<Effects>) {
         let mut r = Renderer::new(ctx, env, settings).expect("renderer");
-        r.frame(&settings.fabric, FrameMode::Full).expect("clean");
+        let fabric = settings.objects[0].fabric;
+        r.frame(&fabric, FrameMode::Full).expect("clean");
         let clean = r.image().expect("image");
-        poison(r.table(), layer, value);
-        r.frame(&settings.fabric, FrameMode::ShadeOnly)
-            .expect("poisoned");
-        (clean, r.image().expect("image"), r.pipeline_effects())
+        poison(r.table().expect("table"), layer, value);
+        r.frame(&fabric, FrameMode::ShadeOnly).expect("poisoned");
+        let effects = r.pipeline_effects();
+        (clean, r.image().expect("image"), effects)
     }
 
     // Covered pixels whose radiance the poison made at least 10 times larger.

@@ -23,7 +23,7 @@ use sgcloth::envmap::{self, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
 use sgcloth::output::write_exr_rgba;
 use sgcloth::passes::gbuffer::GBufferInput;
-use sgcloth::render::{render, LobeSource, RenderSettings};
+use sgcloth::render::{render, LobeSource, SceneSettings};
 
 #[test]
 fn sphere_linen_matches_golden() {
@@ -39,14 +39,16 @@ fn sphere_linen_matches_golden() {
         render(
             ctx,
             &env,
-            &RenderSettings {
-                width: w,
-                height: h,
-                gbuffer: GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
-                fabric: Fabric::linen_plain(),
-                lobes: LobeSource::Fit(Default::default()),
-                shade: Default::default(),
+            &SceneSettings {
                 table: Default::default(),
+                ..SceneSettings::single(
+                    w,
+                    h,
+                    GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
+                    Fabric::linen_plain(),
+                    LobeSource::Fit(Default::default()),
+                    Default::default(),
+                )
             },
         )
         .expect("render")

@@ -7,7 +7,7 @@ use crate::common;
 
 use std::path::PathBuf;
 
-use sgcloth::config::{FitConfig, ShadeConfig, TableConfig, MAX_GRID_WIDTH, MAX_INTERVALS};
+use sgcloth::config::{FitConfig, ShadeConfig, MAX_GRID_WIDTH, MAX_INTERVALS};
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
 use sgcloth::layouts::GpuGBufferTexel;
@@ -17,9 +17,7 @@ use sgcloth::passes::reference::ReferenceSource;
 use sgcloth::reference::integrate::{brute_force_env_terms, EnvDirections};
 use sgcloth::reference::model::FibreFrame;
 use sgcloth::reference::prefilter::{blurred_lobe, PrefilteredGrid};
-use sgcloth::render::{
-    render, render_monte_carlo, render_reference, LobeSource, RenderSettings, StandaloneFit,
-};
+use sgcloth::render::{render, LobeSource, Method, SceneSettings, StandaloneFit};
 use sgcloth::sg::{Lobe, MAX_LOBES};
 
 fn sunrise() -> EnvMap {
@@ -52,16 +50,15 @@ fn settings(
     points: &[([f64; 3], [f64; 3], [f64; 3])],
     fabric: Fabric,
     lobes: LobeSource,
-) -> RenderSettings {
-    RenderSettings {
-        width: points.len() as u32,
-        height: 1,
-        gbuffer: GBufferInput::Texels(texels(points)),
+) -> SceneSettings {
+    SceneSettings::single(
+        points.len() as u32,
+        1,
+        GBufferInput::Texels(texels(points)),
         fabric,
         lobes,
-        shade: ShadeConfig::default(),
-        table: TableConfig::default(),
-    }
+        ShadeConfig::default(),
+    )
 }
 
 #[test]
@@ -80,9 +77,24 @@ fn reference_and_monte_carlo_integrate_every_texel_of_a_full_size_map() {
         })
         .collect();
     let (reference, mc) = common::with_gpu(|ctx| {
-        let r = render_reference(ctx, &env, &s, ReferenceSource::Map, |_, _| {}).expect("ref");
+        let r = render(
+            ctx,
+            &env,
+            &s.clone()
+                .with_method(Method::Reference(ReferenceSource::Map)),
+        )
+        .expect("ref");
         // 2^18 samples per pixel: eight chunks of MAX_LOOP_ITERATIONS (MIS, the default).
-        let m = render_monte_carlo(ctx, &env, &s, Sampling::Mis, 1 << 18, 3).expect("monte carlo");
+        let m = render(
+            ctx,
+            &env,
+            &s.clone().with_method(Method::MonteCarlo {
+                sampling: Sampling::Mis,
+                samples: 1 << 18,
+                seed: 3,
+            }),
+        )
+        .expect("monte carlo");
         (r.rgba, m.rgba)
     });
     for (i, w) in want.iter().enumerate() {
@@ -135,7 +147,7 @@ fn shading_evaluates_every_lobe_at_the_most_lobes_and_intervals() {
         for lobe in [one, broad] {
             let (whole, parts) = common::with_gpu(|ctx| {
                 let mut s = settings(&pts, fabric, LobeSource::Given(vec![lobe]));
-                s.shade.intervals = MAX_INTERVALS;
+                s.objects[0].shade.intervals = MAX_INTERVALS;
                 let whole = render(ctx, &env, &s).expect("one lobe").rgba;
                 s.lobes = LobeSource::Given(split(&lobe, MAX_LOBES));
                 let parts = render(ctx, &env, &s).expect("many lobes").rgba;

@@ -10,6 +10,7 @@ mod cli;
 mod convergence;
 mod effects;
 mod fit;
+mod frame;
 mod golden;
 mod gpu_context;
 mod layouts;

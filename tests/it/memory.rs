@@ -5,25 +5,24 @@ use crate::common;
 
 use std::path::PathBuf;
 
-use sgcloth::config::{Camera, FitConfig, ShadeConfig, Shape, TableConfig};
+use sgcloth::config::{Camera, FitConfig, ShadeConfig, Shape};
 use sgcloth::envmap::{self, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
 use sgcloth::passes::gbuffer::GBufferInput;
-use sgcloth::render::{render, LobeSource, RenderSettings};
+use sgcloth::render::{render, LobeSource, SceneSettings};
 
 #[test]
 fn a_1024_square_frame_needs_under_256_mib() {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/envmaps/sunrise.exr");
     let env = envmap::load(&path, NonFinitePolicy::Error).expect("bundled map");
-    let settings = RenderSettings {
-        width: 1024,
-        height: 1024,
-        gbuffer: GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
-        fabric: Fabric::linen_plain(),
-        lobes: LobeSource::Fit(FitConfig::default()),
-        shade: ShadeConfig::default(),
-        table: TableConfig::default(),
-    };
+    let settings = SceneSettings::single(
+        1024,
+        1024,
+        GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
+        Fabric::linen_plain(),
+        LobeSource::Fit(FitConfig::default()),
+        ShadeConfig::default(),
+    );
     let usage = common::with_gpu(|ctx| {
         let before = ctx.memory_usage();
         let out = render(ctx, &env, &settings).expect("render");

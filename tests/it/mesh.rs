@@ -7,15 +7,16 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use glam::Vec3;
-use sgcloth::config::{Camera, ShadeConfig, TableConfig};
+use sgcloth::config::{Camera, ShadeConfig};
 use sgcloth::envmap::{self, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
-use sgcloth::gpu::pipeline::compute_barrier;
+use sgcloth::frame::{submit, Pass};
 use sgcloth::gpu::{Context, Timestamps};
 use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::mesh::{self, Mesh};
 use sgcloth::passes::gbuffer::{GBufferInput, GBufferPass};
-use sgcloth::render::{render, LobeSource, RenderSettings};
+use sgcloth::passes::raster::RasterPass;
+use sgcloth::render::{render, LobeSource, SceneSettings};
 use sgcloth::sg::Lobe;
 
 fn root() -> PathBuf {
@@ -86,17 +87,11 @@ fn raster(
     let pass =
         GBufferPass::new(ctx, w, h, &GBufferInput::Mesh(mesh.clone(), camera)).expect("pass");
     assert!(pass.is_shape());
-    let mut ts = Timestamps::new(ctx, 1).expect("timestamps");
-    ctx.submit_and_wait(|cmd| {
-        ts.reset(cmd);
-        pass.record(cmd, &mut ts);
-        compute_barrier(ctx, cmd);
-        Ok(())
-    })
-    .expect("submit");
-    let times = ts.read().expect("timestamps");
+    let times = submit(ctx, &mut Timestamps::new(ctx), |rec| pass.record(rec))
+        .expect("submit")
+        .pass_ms;
     assert_eq!(times.len(), 1);
-    assert_eq!(times[0].0, "raster");
+    assert_eq!(times[0].0, RasterPass::NAME);
     (pass.buffer.read().expect("read"), times[0].1)
 }
 
@@ -353,15 +348,14 @@ fn bundled_drape_loads_and_renders_finite() {
             amplitude: [2.0, 1.5, 1.0],
         },
     ];
-    let settings = RenderSettings {
-        width: 48,
-        height: 40,
-        gbuffer: GBufferInput::Mesh(m, camera),
-        fabric: Fabric::linen_plain(),
-        lobes: LobeSource::Given(lobes),
-        shade: ShadeConfig::default(),
-        table: TableConfig::default(),
-    };
+    let settings = SceneSettings::single(
+        48,
+        40,
+        GBufferInput::Mesh(m, camera),
+        Fabric::linen_plain(),
+        LobeSource::Given(lobes),
+        ShadeConfig::default(),
+    );
     let out = common::with_gpu(|ctx| render(ctx, &env, &settings)).expect("render");
     assert!(out.pass_ms.iter().any(|p| p.0 == "raster"));
     let covered = out.rgba.iter().filter(|p| p[3] > 0.0).count();

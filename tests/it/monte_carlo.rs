@@ -8,16 +8,14 @@ use common::{random_unit, unit};
 
 use std::path::PathBuf;
 
-use sgcloth::config::{Camera, FitConfig, ShadeConfig, Shape, TableConfig};
+use sgcloth::config::{Camera, FitConfig, ShadeConfig, Shape};
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
 use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::gbuffer::GBufferInput;
-use sgcloth::passes::monte_carlo::{MonteCarloPass, Sampling};
+use sgcloth::passes::monte_carlo::Sampling;
 use sgcloth::passes::reference::ReferenceSource;
-use sgcloth::render::{
-    gbuffer_pass, render_monte_carlo, render_reference, run_gbuffer, LobeSource, RenderSettings,
-};
+use sgcloth::render::{render, FrameMode, LobeSource, Method, Renderer, SceneSettings};
 
 fn sunrise(width: u32) -> EnvMap {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/envmaps/sunrise.exr");
@@ -26,23 +24,22 @@ fn sunrise(width: u32) -> EnvMap {
         .downsample(width)
 }
 
-fn sphere(size: u32, fabric: Fabric) -> RenderSettings {
-    RenderSettings {
-        width: size,
-        height: size,
-        gbuffer: GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
+fn sphere(size: u32, fabric: Fabric) -> SceneSettings {
+    SceneSettings::single(
+        size,
+        size,
+        GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
         fabric,
-        lobes: LobeSource::Fit(FitConfig::default()),
-        shade: ShadeConfig::default(),
-        table: TableConfig::default(),
-    }
+        LobeSource::Fit(FitConfig::default()),
+        ShadeConfig::default(),
+    )
 }
 
 /// A 12 x 12 G-buffer of shaded points: random threads, normals and views; among them
 /// threads along the map's seam (see below) and, one point in six (`true` in the mask
 /// returned), hard views: 0.01 degrees from either end of the thread, at right angles to it,
 /// and 1 degree from its normal plane.
-fn points(fabric: Fabric) -> (RenderSettings, Vec<bool>) {
+fn points(fabric: Fabric) -> (SceneSettings, Vec<bool>) {
     use rand::SeedableRng;
     let mut rng = rand::rngs::StdRng::seed_from_u64(17);
     let (w, h) = (12u32, 12u32);
@@ -84,12 +81,12 @@ fn points(fabric: Fabric) -> (RenderSettings, Vec<bool>) {
         })
         .collect();
     let hard = (0..w * h).map(|k| k % 24 < 4).collect();
-    let settings = RenderSettings {
+    let mut settings = SceneSettings {
         width: w,
         height: h,
-        gbuffer: GBufferInput::Texels(texels),
         ..sphere(w, fabric)
     };
+    settings.objects[0].gbuffer = GBufferInput::Texels(texels);
     (settings, hard)
 }
 
@@ -115,9 +112,24 @@ fn checker(mut env: EnvMap) -> EnvMap {
     env
 }
 
-/// `seeds` independent estimates of `pass` at `samples` directions per pixel.
+/// The Monte Carlo renderer of `settings` under `env` (its estimates: [`estimates`]).
+fn monte_carlo(
+    ctx: &std::sync::Arc<sgcloth::gpu::Context>,
+    env: &EnvMap,
+    settings: &SceneSettings,
+) -> Renderer {
+    let method = Method::MonteCarlo {
+        sampling: Sampling::Mis,
+        samples: 1,
+        seed: 0,
+    };
+    Renderer::new(ctx, env, &settings.clone().with_method(method)).expect("renderer")
+}
+
+/// `seeds` independent estimates of the Monte Carlo renderer `pass` at `samples`
+/// directions per pixel.
 fn estimates(
-    pass: &mut MonteCarloPass,
+    pass: &mut Renderer,
     fabric: &Fabric,
     sampling: Sampling,
     samples: u32,
@@ -125,9 +137,15 @@ fn estimates(
 ) -> Vec<Vec<[f32; 4]>> {
     seeds
         .map(|seed| {
-            pass.run(fabric, sampling, samples, seed)
+            pass.set_method(Method::MonteCarlo {
+                sampling,
+                samples,
+                seed,
+            })
+            .expect("method");
+            pass.frame(fabric, FrameMode::ShadeOnly)
                 .expect("monte carlo");
-            pass.result().expect("read back")
+            pass.image().expect("read back")
         })
         .collect()
 }
@@ -158,7 +176,7 @@ const LOW: u32 = 16;
 const HIGH: u32 = 16 * LOW;
 
 fn convergence(
-    pass: &mut MonteCarloPass,
+    pass: &mut Renderer,
     fabric: &Fabric,
     sampling: Sampling,
     reference: &[[f32; 4]],
@@ -246,12 +264,15 @@ fn every_strategy_converges_to_the_reference_as_one_over_sqrt_n() {
                 ("satin", Fabric::satin_charmeuse()),
             ] {
                 let (settings, hard) = points(fabric);
-                let reference =
-                    render_reference(ctx, env, &settings, ReferenceSource::Map, |_, _| {})
-                        .expect("reference");
-                let gbuffer = gbuffer_pass(ctx, &settings).expect("g-buffer");
-                run_gbuffer(ctx, &gbuffer).expect("g-buffer");
-                let mut pass = MonteCarloPass::new(ctx, &gbuffer, env).expect("pass");
+                let reference = render(
+                    ctx,
+                    env,
+                    &settings
+                        .clone()
+                        .with_method(Method::Reference(ReferenceSource::Map)),
+                )
+                .expect("reference");
+                let mut pass = monte_carlo(ctx, env, &settings);
                 for sampling in Sampling::ALL {
                     let c = convergence(&mut pass, &fabric, sampling, &reference.rgba, &hard);
                     let ratio = c.rms.0 / c.rms.1;
@@ -299,14 +320,11 @@ fn monte_carlo_of_a_black_map_is_zero_and_bad_sample_counts_fail() {
     let settings = sphere(16, Fabric::linen_plain());
     common::with_gpu(|ctx| {
         // One pass for every strategy (a pipeline per call would triple the test's time).
-        let gbuffer = gbuffer_pass(ctx, &settings).expect("g-buffer");
-        run_gbuffer(ctx, &gbuffer).expect("g-buffer");
-        let mut pass = MonteCarloPass::new(ctx, &gbuffer, &env).expect("pass");
+        let mut pass = monte_carlo(ctx, &env, &settings);
+        let fabric = settings.objects[0].fabric;
         for sampling in Sampling::ALL {
             for n in [1, 64] {
-                pass.run(&settings.fabric, sampling, n, 1)
-                    .expect("black map");
-                let out = pass.result().expect("read back");
+                let out = estimates(&mut pass, &fabric, sampling, n, 1..2).remove(0);
                 assert!(
                     out.iter()
                         .all(|p| p[0] == 0.0 && p[1] == 0.0 && p[2] == 0.0),
@@ -315,9 +333,17 @@ fn monte_carlo_of_a_black_map_is_zero_and_bad_sample_counts_fail() {
             }
         }
         for bad in [0u32, (1 << 20) + 1] {
-            let e = render_monte_carlo(ctx, &env, &settings, Sampling::Mis, bad, 1)
-                .expect_err("bad sample count must fail")
-                .to_string();
+            let e = render(
+                ctx,
+                &env,
+                &settings.clone().with_method(Method::MonteCarlo {
+                    sampling: Sampling::Mis,
+                    samples: bad,
+                    seed: 1,
+                }),
+            )
+            .expect_err("bad sample count must fail")
+            .to_string();
             assert!(e.contains("samples") && e.contains(&bad.to_string()), "{e}");
         }
     });

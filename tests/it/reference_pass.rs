@@ -17,7 +17,7 @@ use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::passes::reference::ReferenceSource;
 use sgcloth::reference::integrate::{brute_force_env_terms, EnvDirections};
 use sgcloth::reference::model::FibreFrame;
-use sgcloth::render::{render_reference, LobeSource, RenderSettings};
+use sgcloth::render::{render, LobeSource, Method, SceneSettings};
 use sgcloth::sg::Lobe;
 
 /// Random points, f32-exact so the GPU and the f64 reference see the same vectors.
@@ -74,20 +74,21 @@ fn reference_pass_matches_f64_brute_force() {
     let pts = points(24);
     for fabric in [Fabric::linen_plain(), Fabric::satin_charmeuse()] {
         let out = common::with_gpu(|ctx| {
-            render_reference(
+            render(
                 ctx,
                 &env,
-                &RenderSettings {
-                    width: pts.len() as u32,
-                    height: 1,
-                    gbuffer: GBufferInput::Texels(texels(&pts)),
-                    fabric,
-                    lobes: LobeSource::Given(Vec::new()),
-                    shade: Default::default(),
+                &SceneSettings {
                     table: Default::default(),
-                },
-                ReferenceSource::Map,
-                |_, _| {},
+                    ..SceneSettings::single(
+                        pts.len() as u32,
+                        1,
+                        GBufferInput::Texels(texels(&pts)),
+                        fabric,
+                        LobeSource::Given(Vec::new()),
+                        Default::default(),
+                    )
+                }
+                .with_method(Method::Reference(ReferenceSource::Map)),
             )
             .expect("reference render")
         });
@@ -135,20 +136,21 @@ fn sg_reference_matches_brute_force_of_the_sg_map() {
     let pts = points(16);
     let fabric = Fabric::linen_plain();
     let out = common::with_gpu(|ctx| {
-        render_reference(
+        render(
             ctx,
             &EnvMap::constant(w, h, [0.0; 3]),
-            &RenderSettings {
-                width: pts.len() as u32,
-                height: 1,
-                gbuffer: GBufferInput::Texels(texels(&pts)),
-                fabric,
-                lobes: LobeSource::Given(lobes.clone()),
-                shade: Default::default(),
+            &SceneSettings {
                 table: Default::default(),
-            },
-            ReferenceSource::Lobes,
-            |_, _| {},
+                ..SceneSettings::single(
+                    pts.len() as u32,
+                    1,
+                    GBufferInput::Texels(texels(&pts)),
+                    fabric,
+                    LobeSource::Given(lobes.clone()),
+                    Default::default(),
+                )
+            }
+            .with_method(Method::Reference(ReferenceSource::Lobes)),
         )
         .expect("sg-reference render")
     });
@@ -161,39 +163,39 @@ fn sg_reference_matches_brute_force_of_the_sg_map() {
 /// once added each run to the previous one).
 #[test]
 fn a_second_run_of_one_pass_gives_the_same_image() {
-    use sgcloth::gpu::pipeline::compute_barrier;
+    use sgcloth::frame::submit;
     use sgcloth::gpu::Timestamps;
+    use sgcloth::passes::gbuffer::GBufferPass;
     use sgcloth::passes::reference::ReferencePass;
-    use sgcloth::render::gbuffer_pass;
 
     let mut env = EnvMap::constant(16, 8, [0.2, 0.3, 0.4]);
     env.texels[37] = [50.0, 40.0, 30.0];
     let pts = points(8);
     let fabric = Fabric::linen_plain();
-    let settings = RenderSettings {
-        width: pts.len() as u32,
-        height: 1,
-        gbuffer: GBufferInput::Texels(texels(&pts)),
-        fabric,
-        lobes: LobeSource::Given(Vec::new()),
-        shade: Default::default(),
+    let settings = SceneSettings {
         table: Default::default(),
+        ..SceneSettings::single(
+            pts.len() as u32,
+            1,
+            GBufferInput::Texels(texels(&pts)),
+            fabric,
+            LobeSource::Given(Vec::new()),
+            Default::default(),
+        )
     };
     let (first, second) = common::with_gpu(|ctx| {
-        let gbuffer = gbuffer_pass(ctx, &settings).expect("gbuffer");
-        let mut timestamps = Timestamps::new(ctx, 1).expect("timestamps");
-        ctx.submit_and_wait(|cmd| {
-            timestamps.reset(cmd);
-            gbuffer.record(cmd, &mut timestamps);
-            compute_barrier(ctx, cmd);
-            Ok(())
-        })
-        .expect("gbuffer pass");
-        let mut pass =
+        let (w, h) = (settings.width, settings.height);
+        let input = &settings.objects[0].gbuffer;
+        let gbuffer = GBufferPass::new(ctx, w, h, input).expect("gbuffer");
+        let mut timestamps = Timestamps::new(ctx);
+        submit(ctx, &mut timestamps, |rec| gbuffer.record(rec)).expect("gbuffer pass");
+        let pass =
             ReferencePass::new(ctx, &gbuffer, &env, &[], ReferenceSource::Map).expect("pass");
-        pass.run(&fabric, |_, _| {}).expect("first run");
+        pass.run(&mut timestamps, &fabric, |_, _| {})
+            .expect("first run");
         let first = pass.result().expect("first result");
-        pass.run(&fabric, |_, _| {}).expect("second run");
+        pass.run(&mut timestamps, &fabric, |_, _| {})
+            .expect("second run");
         (first, pass.result().expect("second result"))
     });
     assert!(first.iter().any(|p| p[0] > 0.0), "{first:?}");

@@ -6,14 +6,14 @@ use crate::common;
 
 use std::path::PathBuf;
 
-use sgcloth::config::{FitConfig, ShadeConfig, TableConfig};
+use sgcloth::config::{FitConfig, ShadeConfig};
 use sgcloth::envmap::{self, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
 use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::reference::integrate::{brute_force_env_terms, EnvDirections};
 use sgcloth::reference::model::FibreFrame;
-use sgcloth::render::{render, LobeSource, RenderSettings};
+use sgcloth::render::{render, LobeSource, SceneSettings};
 
 fn asset(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -71,15 +71,14 @@ fn render_matches_brute_force_over_the_map() {
             render(
                 ctx,
                 &env,
-                &RenderSettings {
-                    width: texels.len() as u32,
-                    height: 1,
-                    gbuffer: GBufferInput::Texels(texels.clone()),
+                &SceneSettings::single(
+                    texels.len() as u32,
+                    1,
+                    GBufferInput::Texels(texels.clone()),
                     fabric,
-                    lobes: LobeSource::Fit(FitConfig::default()),
-                    shade: ShadeConfig::default(),
-                    table: TableConfig::default(),
-                },
+                    LobeSource::Fit(FitConfig::default()),
+                    ShadeConfig::default(),
+                ),
             )
             .expect("render")
         });
@@ -119,31 +118,22 @@ fn shade_only_frames_match_full_renders() {
     let env = envmap::load(&asset("sunrise.exr"), NonFinitePolicy::Error)
         .expect("map")
         .downsample(256);
-    let settings = RenderSettings {
-        width: 24,
-        height: 24,
-        gbuffer: GBufferInput::Shape(Shape::Drape, Camera::default_for(Shape::Drape)),
-        fabric: Fabric::linen_plain(),
-        lobes: LobeSource::Fit(FitConfig::default()),
-        shade: ShadeConfig::default(),
-        table: TableConfig::default(),
-    };
+    let settings = SceneSettings::single(
+        24,
+        24,
+        GBufferInput::Shape(Shape::Drape, Camera::default_for(Shape::Drape)),
+        Fabric::linen_plain(),
+        LobeSource::Fit(FitConfig::default()),
+        ShadeConfig::default(),
+    );
     let satin = Fabric::satin_charmeuse();
     let (edited, passes, full) = common::with_gpu(|ctx| {
         let mut r = Renderer::new(ctx, &env, &settings).expect("renderer");
-        r.frame(&settings.fabric, FrameMode::Full)
+        r.frame(&settings.objects[0].fabric, FrameMode::Full)
             .expect("first frame");
         let t = r.frame(&satin, FrameMode::ShadeOnly).expect("edit");
         let edited = r.image().expect("image");
-        let full = render(
-            ctx,
-            &env,
-            &RenderSettings {
-                fabric: satin,
-                ..settings.clone()
-            },
-        )
-        .expect("full render");
+        let full = render(ctx, &env, &settings.clone().with_fabric(satin)).expect("full render");
         (edited, t.pass_ms, full.rgba)
     });
     let names: Vec<&str> = passes.iter().map(|p| p.0.as_str()).collect();

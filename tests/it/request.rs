@@ -11,7 +11,8 @@ use sgcloth::output::Exposure;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::passes::reference::ReferenceSource;
 use sgcloth::render::LobeSource;
-use sgcloth::request::{Method, RenderRequest};
+use sgcloth::render::Method;
+use sgcloth::request::RenderRequest;
 
 const SCENES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/scenes");
 
@@ -52,7 +53,7 @@ fn defaults_without_a_scene() {
     assert_eq!(o.shade, ShadeConfig::default());
     assert_eq!(s.table, TableConfig::default());
     assert!(matches!(s.lobes, LobeSource::Cached(c) if c == FitConfig::default()));
-    assert_eq!(r.method, Method::Sg);
+    assert_eq!(r.settings.method, Method::Sg);
     assert_eq!((r.frames, r.exposure), (1, Exposure::Auto));
     // Without --size: 512 x 512.
     let r = request(&[]).expect("request");
@@ -110,7 +111,7 @@ fn the_command_line_overrides_the_scene() {
     assert_eq!(r.exposure, Exposure::Fixed(2.0));
 
     let r = request(&["--method", "sg-reference", "--size", "4x4"]).expect("request");
-    assert_eq!(r.method, Method::Reference(ReferenceSource::Lobes));
+    assert_eq!(r.settings.method, Method::Reference(ReferenceSource::Lobes));
 }
 
 #[test]

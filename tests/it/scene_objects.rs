@@ -12,12 +12,12 @@ use glam::Vec3;
 use sgcloth::config::{Camera, Effects, FitConfig, ShadeConfig, Shape, TableConfig};
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
-use sgcloth::gpu::pipeline::compute_barrier;
+use sgcloth::frame::submit;
 use sgcloth::gpu::{Context, Timestamps};
 use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::gbuffer::{GBufferInput, GBufferPass};
 use sgcloth::render::{
-    fit, render_scene, FrameMode, LobeSource, ObjectSettings, Renderer, SceneSettings,
+    fit, render, FrameMode, LobeSource, Method, ObjectSettings, Renderer, SceneSettings,
 };
 use sgcloth::sg::Lobe;
 
@@ -55,6 +55,7 @@ fn scene(w: u32, h: u32, objects: Vec<ObjectSettings>, lobes: &[Lobe]) -> SceneS
         objects,
         lobes: LobeSource::Given(lobes.to_vec()),
         table: TableConfig::default(),
+        method: Method::Sg,
     }
 }
 
@@ -153,13 +154,9 @@ fn objects_apart_render_what_each_renders_alone() {
             ],
             &lobes,
         );
-        let out = render_scene(ctx, &env, &settings).expect("scene");
+        let out = render(ctx, &env, &settings).expect("scene");
         let solos: Vec<Vec<[f32; 4]>> = (0..3)
-            .map(|k| {
-                render_scene(ctx, &env, &solo(&settings, k))
-                    .expect("solo")
-                    .rgba
-            })
+            .map(|k| render(ctx, &env, &solo(&settings, k)).expect("solo").rgba)
             .collect();
         (out.rgba, solos, settings)
     });
@@ -195,14 +192,7 @@ fn shape_gbuffer(
     h: u32,
 ) -> Vec<GpuGBufferTexel> {
     let pass = GBufferPass::new(ctx, w, h, &GBufferInput::Shape(shape, camera)).expect("pass");
-    let mut ts = Timestamps::new(ctx, 1).expect("timestamps");
-    ctx.submit_and_wait(|cmd| {
-        ts.reset(cmd);
-        pass.record(cmd, &mut ts);
-        compute_barrier(ctx, cmd);
-        Ok(())
-    })
-    .expect("submit");
+    submit(ctx, &mut Timestamps::new(ctx), |rec| pass.record(rec)).expect("submit");
     let t: Vec<GpuGBufferTexel> = pass.buffer.read().expect("read");
     t[..(w * h) as usize].to_vec()
 }
@@ -238,7 +228,7 @@ fn the_nearer_of_overlapping_shapes_wins() {
             ],
             &lobes,
         );
-        let mut r = Renderer::new_scene(ctx, &env, &settings).expect("renderer");
+        let mut r = Renderer::new(ctx, &env, &settings).expect("renderer");
         let fabrics: Vec<Fabric> = settings.objects.iter().map(|o| o.fabric).collect();
         let t = r.frame_objects(&fabrics, FrameMode::Full).expect("frame");
         let names: Vec<&str> = t.pass_ms.iter().map(|p| p.0.as_str()).collect();
@@ -246,19 +236,15 @@ fn the_nearer_of_overlapping_shapes_wins() {
             names,
             [
                 "azimuthal table",
-                "gbuffer",
-                "gbuffer",
+                "gbuffer[0]",
+                "gbuffer[1]",
                 "composite",
                 "shade[0]",
                 "shade[1]"
             ]
         );
         let solos: Vec<Vec<[f32; 4]>> = (0..2)
-            .map(|k| {
-                render_scene(ctx, &env, &solo(&settings, k))
-                    .expect("solo")
-                    .rgba
-            })
+            .map(|k| render(ctx, &env, &solo(&settings, k)).expect("solo").rgba)
             .collect();
         (
             r.image().expect("image"),
@@ -375,14 +361,10 @@ fn gbuffer_inputs_composite_by_depth_and_without_depth_lie_behind() {
             .map(|(t, f)| object(GBufferInput::Texels(t.clone()), f, Effects::ALL))
             .collect();
         let settings = scene(w, h, objects, &lobes);
-        let mut r = Renderer::new_scene(ctx, &env, &settings).expect("renderer");
+        let mut r = Renderer::new(ctx, &env, &settings).expect("renderer");
         r.frame_objects(&fabrics, FrameMode::Full).expect("frame");
         let solos: Vec<Vec<[f32; 4]>> = (0..4)
-            .map(|k| {
-                render_scene(ctx, &env, &solo(&settings, k))
-                    .expect("solo")
-                    .rgba
-            })
+            .map(|k| render(ctx, &env, &solo(&settings, k)).expect("solo").rgba)
             .collect();
         (
             r.image().expect("image"),
@@ -421,7 +403,7 @@ fn materials_get_their_own_pipelines_over_one_table() {
         let lobes = lobes(ctx, &env);
         let build = |objects: Vec<ObjectSettings>| {
             let s = scene(w, h, objects, &lobes);
-            let r = Renderer::new_scene(ctx, &env, &s).expect("renderer");
+            let r = Renderer::new(ctx, &env, &s).expect("renderer");
             (s, r)
         };
         // Two effect sets: two pipelines, one table holding the union of their powers.
@@ -450,7 +432,7 @@ fn materials_get_their_own_pipelines_over_one_table() {
         assert_eq!(r.material_count(), 2);
         let mut edited = s.clone();
         edited.objects[0].fabric = dark;
-        let fresh = render_scene(ctx, &env, &edited).expect("fresh");
+        let fresh = render(ctx, &env, &edited).expect("fresh");
         assert_eq!(
             r.image().expect("image"),
             fresh.rgba,

@@ -16,7 +16,7 @@ use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::reference::integrate::{sg_lit, Accuracy};
 use sgcloth::reference::model::FibreFrame;
 use sgcloth::reference::sg_closed::{self, LambdaPhi, TableAzimuthal};
-use sgcloth::render::{render, LobeSource, RenderSettings};
+use sgcloth::render::{render, LobeSource, SceneSettings};
 use sgcloth::sg::Lobe;
 
 /// A direction within `max_deg` of `axis` (either sign).
@@ -113,18 +113,20 @@ fn gpu_shading_matches_twin_and_sg_lit_integral() {
     let env = EnvMap::constant(2, 1, [0.0; 3]);
     for fabric in [Fabric::linen_plain(), Fabric::satin_charmeuse()] {
         let gpu = common::with_gpu(|ctx| {
-            let settings = RenderSettings {
-                width: cases.len() as u32,
-                height: 1,
-                gbuffer: GBufferInput::Texels(texels(&cases)),
-                fabric,
-                lobes: LobeSource::Given(lobes.clone()),
-                shade: ShadeConfig {
-                    intervals: 4,
-                    lambda_phi: LambdaPhiMode::PerNode,
-                    ..ShadeConfig::default()
-                },
+            let settings = SceneSettings {
                 table,
+                ..SceneSettings::single(
+                    cases.len() as u32,
+                    1,
+                    GBufferInput::Texels(texels(&cases)),
+                    fabric,
+                    LobeSource::Given(lobes.clone()),
+                    ShadeConfig {
+                        intervals: 4,
+                        lambda_phi: LambdaPhiMode::PerNode,
+                        ..ShadeConfig::default()
+                    },
+                )
             };
             render(ctx, &env, &settings).expect("render")
         });

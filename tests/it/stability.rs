@@ -22,7 +22,7 @@ use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::reference::integrate::{sg_lit_terms, Accuracy};
 use sgcloth::reference::model::{self, FibreFrame};
 use sgcloth::reference::sg_closed::{self, LambdaPhi, TableAzimuthal};
-use sgcloth::render::{render, LobeSource, RenderSettings};
+use sgcloth::render::{render, LobeSource, SceneSettings};
 use sgcloth::sg::Lobe;
 
 const TERM_NAMES: [&str; 3] = ["surface", "volume", "isotropic"];
@@ -84,18 +84,17 @@ fn gpu_terms(ctx: &std::sync::Arc<sgcloth::gpu::Context>, case: &Case) -> Vec<[[
         let r = render(
             ctx,
             &env,
-            &RenderSettings {
-                width: texels.len() as u32,
-                height: 1,
-                gbuffer: GBufferInput::Texels(texels.clone()),
-                fabric: case.fabric,
-                lobes: LobeSource::Given(case.lobes.clone()),
-                shade: ShadeConfig {
+            &SceneSettings::single(
+                texels.len() as u32,
+                1,
+                GBufferInput::Texels(texels.clone()),
+                case.fabric,
+                LobeSource::Given(case.lobes.clone()),
+                ShadeConfig {
                     effects,
                     ..ShadeConfig::default()
                 },
-                table: TableConfig::default(),
-            },
+            ),
         )
         .expect("render");
         for (i, p) in r.rgba.iter().enumerate() {
@@ -479,15 +478,14 @@ fn degenerate_gbuffer_texels() {
         render(
             ctx,
             &env,
-            &RenderSettings {
-                width: texels.len() as u32,
-                height: 1,
-                gbuffer: GBufferInput::Texels(texels.clone()),
-                fabric: Fabric::linen_plain(),
-                lobes: LobeSource::Given(lobes),
-                shade: ShadeConfig::default(),
-                table: TableConfig::default(),
-            },
+            &SceneSettings::single(
+                texels.len() as u32,
+                1,
+                GBufferInput::Texels(texels.clone()),
+                Fabric::linen_plain(),
+                LobeSource::Given(lobes),
+                ShadeConfig::default(),
+            ),
         )
         .expect("render")
     });
@@ -545,15 +543,14 @@ fn white_furnace_matches_directional_albedo() {
             render(
                 ctx,
                 &env,
-                &RenderSettings {
-                    width: texels.len() as u32,
-                    height: 1,
-                    gbuffer: GBufferInput::Texels(texels.clone()),
+                &SceneSettings::single(
+                    texels.len() as u32,
+                    1,
+                    GBufferInput::Texels(texels.clone()),
                     fabric,
-                    lobes: LobeSource::Given(constant.clone()),
-                    shade: ShadeConfig::default(),
-                    table: TableConfig::default(),
-                },
+                    LobeSource::Given(constant.clone()),
+                    ShadeConfig::default(),
+                ),
             )
             .expect("render")
         });
@@ -663,15 +660,14 @@ fn hostile_environment_maps() {
             render(
                 ctx,
                 env,
-                &RenderSettings {
-                    width: texels.len() as u32,
-                    height: 1,
-                    gbuffer: GBufferInput::Texels(texels.clone()),
+                &SceneSettings::single(
+                    texels.len() as u32,
+                    1,
+                    GBufferInput::Texels(texels.clone()),
                     fabric,
-                    lobes: LobeSource::Fit(FitConfig::default()),
-                    shade: ShadeConfig::default(),
-                    table: TableConfig::default(),
-                },
+                    LobeSource::Fit(FitConfig::default()),
+                    ShadeConfig::default(),
+                ),
             )
             .expect("render")
         });
@@ -744,18 +740,17 @@ fn largest_map_is_downsampled_and_renders() {
         render(
             ctx,
             &env,
-            &RenderSettings {
-                width: 16,
-                height: 16,
-                gbuffer: GBufferInput::Shape(
+            &SceneSettings::single(
+                16,
+                16,
+                GBufferInput::Shape(
                     sgcloth::config::Shape::Sphere,
                     sgcloth::config::Camera::default_for(sgcloth::config::Shape::Sphere),
                 ),
-                fabric: Fabric::satin_charmeuse(),
-                lobes: LobeSource::Fit(FitConfig::default()),
-                shade: ShadeConfig::default(),
-                table: TableConfig::default(),
-            },
+                Fabric::satin_charmeuse(),
+                LobeSource::Fit(FitConfig::default()),
+                ShadeConfig::default(),
+            ),
         )
         .expect("render")
     });
@@ -775,8 +770,8 @@ fn largest_map_is_downsampled_and_renders() {
 #[test]
 fn monte_carlo_hard_cases_stay_finite() {
     use sgcloth::config::FitConfig;
-    use sgcloth::passes::monte_carlo::{MonteCarloPass, Sampling};
-    use sgcloth::render::{gbuffer_pass, run_gbuffer};
+    use sgcloth::passes::monte_carlo::Sampling;
+    use sgcloth::render::{FrameMode, Method, Renderer};
     let t = unit([0.3, 0.9, -0.2]);
     let n = unit([0.9, -0.3, 0.1]);
     let side = unit([0.2, 0.1, 0.97]);
@@ -818,25 +813,29 @@ fn monte_carlo_hard_cases_stay_finite() {
         ("2x1", EnvMap::constant(2, 1, [0.5, 1.0, 2.0])),
         ("black", EnvMap::constant(64, 32, [0.0; 3])),
     ];
-    let settings = RenderSettings {
-        width: texels.len() as u32,
-        height: 1,
-        gbuffer: GBufferInput::Texels(texels.clone()),
-        fabric: Fabric::linen_plain(),
-        lobes: LobeSource::Fit(FitConfig::default()),
-        shade: ShadeConfig::default(),
-        table: TableConfig::default(),
-    };
+    let settings = SceneSettings::single(
+        texels.len() as u32,
+        1,
+        GBufferInput::Texels(texels.clone()),
+        Fabric::linen_plain(),
+        LobeSource::Fit(FitConfig::default()),
+        ShadeConfig::default(),
+    );
     common::with_gpu(|ctx| {
-        let gbuffer = gbuffer_pass(ctx, &settings).expect("g-buffer");
-        run_gbuffer(ctx, &gbuffer).expect("g-buffer");
         for (map, env) in &maps {
-            let mut pass = MonteCarloPass::new(ctx, &gbuffer, env).expect("pass");
+            let method = |sampling, samples| Method::MonteCarlo {
+                sampling,
+                samples,
+                seed: 9,
+            };
+            let mc = settings.clone().with_method(method(Sampling::Mis, 1));
+            let mut pass = Renderer::new(ctx, env, &mc).expect("renderer");
             for (f, fabric) in fabrics.iter().enumerate() {
                 for sampling in Sampling::ALL {
                     for samples in [1, 2, 257] {
-                        pass.run(fabric, sampling, samples, 9).expect("run");
-                        let out = pass.result().expect("read back");
+                        pass.set_method(method(sampling, samples)).expect("method");
+                        pass.frame(fabric, FrameMode::ShadeOnly).expect("run");
+                        let out = pass.image().expect("read back");
                         let case = format!("{map}, fabric {f}, {sampling}, N = {samples}");
                         for (i, p) in out.iter().enumerate() {
                             assert!(

@@ -4,6 +4,7 @@
 use crate::common;
 
 use sgcloth::config::TableConfig;
+use sgcloth::frame::submit;
 use sgcloth::gpu::Timestamps;
 use sgcloth::passes::azimuthal_table::{AzimuthalTable, TABLE_MAX_POWER};
 use sgcloth::reference::azimuthal::n_p;
@@ -18,14 +19,9 @@ fn table_texels_match_f64_quadrature() {
         };
         let values = common::with_gpu(|ctx| {
             let table = AzimuthalTable::new(ctx, config, TABLE_MAX_POWER).expect("table");
-            let mut ts = Timestamps::new(ctx, 1).expect("timestamps");
-            ctx.submit_and_wait(|cmd| {
-                ts.reset(cmd);
-                table.record(cmd, &mut ts);
-                Ok(())
-            })
-            .expect("submit");
-            let ms = ts.read().expect("timestamps")[0].1;
+            let times =
+                submit(ctx, &mut Timestamps::new(ctx), |rec| rec.record(&table)).expect("submit");
+            let ms = times.pass_ms[0].1;
             println!("table {w}x{h}: {ms:.3} ms on {}", ctx.describe());
             table.read().expect("read")
         });
