@@ -13,11 +13,15 @@
 //! reference), G-buffer, then the accumulated reference; the Monte Carlo frame is G-buffer,
 //! then the accumulated estimate; the fit alone is one step.
 
+use std::sync::Arc;
+
 use ash::vk;
+use gpu_allocator::MemoryLocation;
 
 use crate::error::Result;
 use crate::gpu::pipeline::compute_barrier;
 use crate::gpu::{Buffer, Context, Timestamps};
+use crate::layouts::ReferenceAccum;
 use crate::passes::MAX_LOOP_ITERATIONS;
 
 /// A GPU pass, as a frame records it.
@@ -128,30 +132,61 @@ pub fn chunk_items(pixels: u64, items: u64) -> u64 {
     (TERMS_PER_CHUNK / pixels.max(1)).clamp(1, items.clamp(1, MAX_LOOP_ITERATIONS as u64))
 }
 
+/// The per-pixel compensated sums a chunked pass adds to ([`accumulate`]): one
+/// [`ReferenceAccum`] per pixel, RGB and coverage with their Kahan compensation.
+pub struct Accumulator {
+    /// The sums (bound by the passes that add to them).
+    pub buffer: Buffer,
+    pixels: u64,
+}
+
+impl Accumulator {
+    /// Sums for `pixels` pixels, named `name`.
+    pub fn new(ctx: &Arc<Context>, name: &str, pixels: u64) -> Result<Self> {
+        let buffer = Buffer::new(
+            ctx,
+            name,
+            pixels.max(1) * std::mem::size_of::<ReferenceAccum>() as u64,
+            vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_DST,
+            MemoryLocation::GpuToCpu,
+        )?;
+        Ok(Accumulator { buffer, pixels })
+    }
+
+    /// The sums after the last submission: RGB and coverage (1 where a pass covered the
+    /// pixel; 0 and the background elsewhere).
+    pub fn result(&self) -> Result<Vec<[f32; 4]>> {
+        let accum: Vec<ReferenceAccum> = self.buffer.read()?;
+        Ok(accum
+            .iter()
+            .take(self.pixels as usize)
+            .map(|a| a.sum)
+            .collect())
+    }
+}
+
 /// The one contract of the passes that add up many items per pixel (the reference's texels,
-/// Monte Carlo's samples) in an accumulator of zero-initialised sums (all-zero
-/// [`crate::layouts::ReferenceAccum`]s): `accum` is cleared on the GPU first, so every run
-/// integrates anew; items `0..items` are split into consecutive chunks of [`chunk_items`]
-/// for `pixels` pixels, each recorded by the pass `chunk(first, count)` builds, one
-/// submission each; `progress(done, items)` is called after each. Returns the pass's GPU
-/// milliseconds summed over the chunks (under its name) and the host seconds.
+/// Monte Carlo's samples) into `accum`: it is cleared on the GPU first, so every run
+/// integrates anew; items `0..items` are split into consecutive chunks of [`chunk_items`],
+/// each recorded by the pass `chunk(first, count)` builds, one submission each;
+/// `progress(done, items)` is called after each. Returns the pass's GPU milliseconds summed
+/// over the chunks (under its name) and the host seconds.
 pub fn accumulate<P: Pass>(
     ctx: &Context,
     timestamps: &mut Timestamps,
-    accum: &Buffer,
-    pixels: u64,
+    accum: &Accumulator,
     items: u64,
     chunk: impl Fn(u64, u64) -> P,
     mut progress: impl FnMut(u64, u64),
 ) -> Result<FrameTimes> {
-    let size = chunk_items(pixels, items);
+    let size = chunk_items(accum.pixels, items);
     let (mut gpu_ms, mut wall_s) = (0.0, 0.0);
     let mut first = 0;
     loop {
         let count = size.min(items - first);
         let t = submit(ctx, timestamps, |rec| {
             if first == 0 {
-                rec.clear(accum);
+                rec.clear(&accum.buffer);
             }
             if count > 0 {
                 rec.record(&chunk(first, count))?;

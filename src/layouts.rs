@@ -39,6 +39,15 @@ pub struct CompositeParams {
     pub dims: [u32; 4],
 }
 
+/// Parameters of the background pass.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct BackgroundParams {
+    /// Image width, height, 1 to show the map (shapes and meshes) else 0 (given texels),
+    /// unused.
+    pub dims: [u32; 4],
+}
+
 /// Parameters of the azimuthal table pass.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
@@ -146,6 +155,7 @@ const _: () = assert!(std::mem::size_of::<FitParams>() == 64);
 const _: () = assert!(std::mem::size_of::<FitLevel>() == 32);
 const _: () = assert!(std::mem::size_of::<GBufferParams>() == 80);
 const _: () = assert!(std::mem::size_of::<CompositeParams>() == 16);
+const _: () = assert!(std::mem::size_of::<BackgroundParams>() == 16);
 
 /// Parameters of one chunk of the reference pass.
 #[repr(C)]

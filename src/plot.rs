@@ -24,6 +24,43 @@ pub(crate) fn register_font() {
     });
 }
 
+/// Draws `line` in `color`, with `label` and a stroke of the colour in the legend.
+fn legend_line<'a, DB, X, Y>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    line: &[(f64, f64)],
+    color: RGBColor,
+    label: String,
+    path: &Path,
+) -> Result<()>
+where
+    DB: DrawingBackend + 'a,
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    chart
+        .draw_series(LineSeries::new(line.iter().copied(), color.stroke_width(2)))
+        .map_err(|e| plot_error(path, e))?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new(vec![(x - 10, y), (x + 10, y)], color));
+    Ok(())
+}
+
+/// Draws the legend of `chart` in its upper right corner.
+fn draw_legend<'a, DB, CT>(chart: &mut ChartContext<'a, DB, CT>, path: &Path) -> Result<()>
+where
+    DB: DrawingBackend + 'a,
+    CT: CoordTranslate,
+{
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 14))
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(|e| plot_error(path, e))
+}
+
 fn plot_error(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::file(path, format!("cannot draw the plot: {e}"))
 }
@@ -197,11 +234,8 @@ pub fn pareto(sweep: &Sweep, path: &Path) -> Result<()> {
                     continue;
                 }
                 mc_line.sort_by(|a, b| a.0.total_cmp(&b.0));
-                chart
-                    .draw_series(LineSeries::new(mc_line.clone(), color.stroke_width(2)))
-                    .map_err(|e| plot_error(path, e))?
-                    .label(format!("Monte Carlo ({sampling}), N = 1.."))
-                    .legend(move |(x, y)| PathElement::new(vec![(x - 10, y), (x + 10, y)], color));
+                let label = format!("Monte Carlo ({sampling}), N = 1..");
+                legend_line(&mut chart, &mc_line, color, label, path)?;
                 chart
                     .draw_series(
                         mc_line
@@ -210,14 +244,7 @@ pub fn pareto(sweep: &Sweep, path: &Path) -> Result<()> {
                     )
                     .map_err(|e| plot_error(path, e))?;
             }
-            chart
-                .configure_series_labels()
-                .label_font((FONT, 14))
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .position(SeriesLabelPosition::UpperRight)
-                .draw()
-                .map_err(|e| plot_error(path, e))?;
+            draw_legend(&mut chart, path)?;
         }
         root.present().map_err(|e| plot_error(path, e))?;
     }
@@ -322,23 +349,12 @@ pub fn knob(sweep: &Sweep, knob: &str, path: &Path) -> Result<()> {
                     continue;
                 }
                 let c = *color;
-                chart
-                    .draw_series(LineSeries::new(line.clone(), c.stroke_width(2)))
-                    .map_err(|e| plot_error(path, e))?
-                    .label(name.as_str())
-                    .legend(move |(x, y)| PathElement::new(vec![(x - 10, y), (x + 10, y)], c));
+                legend_line(&mut chart, &line, c, name.clone(), path)?;
                 chart
                     .draw_series(line.iter().map(|&p| Circle::new(p, 4, c.filled())))
                     .map_err(|e| plot_error(path, e))?;
             }
-            chart
-                .configure_series_labels()
-                .label_font((FONT, 14))
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .position(SeriesLabelPosition::UpperRight)
-                .draw()
-                .map_err(|e| plot_error(path, e))?;
+            draw_legend(&mut chart, path)?;
         }
         root.present().map_err(|e| plot_error(path, e))?;
     }

@@ -21,11 +21,12 @@ use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
 pub use crate::frame::FrameTimes;
-use crate::frame::{submit, Recorder};
+use crate::frame::{submit, Accumulator, Recorder};
 use crate::gpu::image::Addressing;
 use crate::gpu::{Buffer, Context, Image, Timestamps};
 use crate::layouts::GpuGBufferTexel;
 use crate::passes::azimuthal_table::AzimuthalTable;
+use crate::passes::background::BackgroundPass;
 use crate::passes::composite::CompositePass;
 use crate::passes::gbuffer::{GBufferInput, GBufferPass};
 use crate::passes::monte_carlo::{MonteCarloPass, Sampling};
@@ -284,10 +285,7 @@ impl Lobes {
             LobeSource::Fit(config) | LobeSource::Cached(config) => {
                 match fit_source(env, &config) {
                     None => {
-                        let image = match env_image {
-                            Some(image) => &*image,
-                            None => env_image.insert(upload_environment(ctx, env)?),
-                        };
+                        let image = env_texture(ctx, env, env_image)?;
                         Lobes::Fit {
                             pass: Box::new(SgFit::new(ctx, env, image, config)?),
                             _image: None,
@@ -345,9 +343,37 @@ enum Integrator {
     Sg(Box<SgShading>),
     /// The reference pass, built by the first frame (the SG reference needs the fitted
     /// lobes), and the map it integrates.
-    Reference(ReferenceSource, Option<Box<ReferencePass>>, Box<EnvMap>),
-    /// The Monte Carlo pass and the map (for the background).
-    MonteCarlo(Box<MonteCarloPass>, Box<EnvMap>),
+    Reference(
+        ReferenceSource,
+        Option<Integration<ReferencePass>>,
+        Box<EnvMap>,
+    ),
+    /// The Monte Carlo pass.
+    MonteCarlo(Integration<MonteCarloPass>),
+}
+
+/// A pass that accumulates the image, and the background pass of its accumulator.
+struct Integration<P> {
+    pass: Box<P>,
+    background: BackgroundPass,
+}
+
+impl<P> Integration<P> {
+    /// `pass` accumulating into `accum(&pass)`, and the background of `gbuffer` from
+    /// `environment`.
+    fn new(
+        ctx: &Arc<Context>,
+        pass: P,
+        accum: impl Fn(&P) -> &Accumulator,
+        gbuffer: &GBufferPass,
+        environment: &Image,
+    ) -> Result<Self> {
+        let background = BackgroundPass::new(ctx, gbuffer, environment, accum(&pass))?;
+        Ok(Integration {
+            pass: Box::new(pass),
+            background,
+        })
+    }
 }
 
 /// The passes of a render, kept alive so that later frames reuse what does not change.
@@ -359,47 +385,33 @@ pub struct Renderer {
     cache: CacheUse,
     timestamps: Timestamps,
     lobes: Lobes,
-    gbuffers: Vec<GBufferPass>,
-    composite: Option<CompositePass>,
+    geometry: Geometry,
     integrator: Integrator,
     _env_image: Option<Image>,
     frames: u64,
 }
 
-/// The geometry step: every object's G-buffer, then their composite.
-fn record_geometry(
-    rec: &mut Recorder<'_>,
-    gbuffers: &[GBufferPass],
-    composite: &Option<CompositePass>,
-) -> Result<()> {
-    for g in gbuffers {
-        g.record(rec)?;
-    }
-    if let Some(c) = composite {
-        rec.record(c)?;
-    }
-    Ok(())
-}
-
-/// The composite of several objects' G-buffers (none for one object).
-fn composite_of(
+/// The uploaded map, uploaded into `env_image` unless it is there.
+fn env_texture<'a>(
     ctx: &Arc<Context>,
-    w: u32,
-    h: u32,
-    gbuffers: &[GBufferPass],
-) -> Result<Option<CompositePass>> {
-    if gbuffers.len() < 2 {
-        return Ok(None);
-    }
-    // The first shape or mesh goes first: its background texels carry the camera ray.
-    let first = gbuffers.iter().position(GBufferPass::is_shape).unwrap_or(0);
-    let buffers: Vec<&Buffer> = gbuffers.iter().map(|g| &g.buffer).collect();
-    Ok(Some(CompositePass::new(ctx, w, h, &buffers, first)?))
+    env: &EnvMap,
+    env_image: &'a mut Option<Image>,
+) -> Result<&'a Image> {
+    Ok(match env_image {
+        Some(image) => &*image,
+        None => env_image.insert(upload_environment(ctx, env)?),
+    })
 }
 
-impl Renderer {
-    /// Creates every pass of the scene `settings` for `env` (nothing runs yet).
-    pub fn new(ctx: &Arc<Context>, env: &EnvMap, settings: &SceneSettings) -> Result<Self> {
+/// The geometry step: every object's G-buffer and, for several objects, their composite.
+struct Geometry {
+    gbuffers: Vec<GBufferPass>,
+    composite: Option<CompositePass>,
+}
+
+impl Geometry {
+    /// The passes of `settings`' objects (at least one).
+    fn new(ctx: &Arc<Context>, settings: &SceneSettings) -> Result<Self> {
         let (w, h) = (settings.width, settings.height);
         validate_image_size(w, h)?;
         if settings.objects.is_empty() {
@@ -409,6 +421,62 @@ impl Renderer {
                 "a scene needs at least one object",
             ));
         }
+        let gbuffers = settings
+            .objects
+            .iter()
+            .map(|o| GBufferPass::new(ctx, w, h, &o.gbuffer))
+            .collect::<Result<Vec<_>>>()?;
+        let composite = if gbuffers.len() > 1 {
+            // The first shape or mesh goes first: its background texels carry the camera
+            // ray.
+            let first = gbuffers.iter().position(GBufferPass::is_shape).unwrap_or(0);
+            let buffers: Vec<&Buffer> = gbuffers.iter().map(|g| &g.buffer).collect();
+            Some(CompositePass::new(ctx, w, h, &buffers, first)?)
+        } else {
+            None
+        };
+        Ok(Geometry {
+            gbuffers,
+            composite,
+        })
+    }
+
+    /// Records every G-buffer, then the composite.
+    fn record(&self, rec: &mut Recorder<'_>) -> Result<()> {
+        for g in &self.gbuffers {
+            g.record(rec)?;
+        }
+        if let Some(c) = &self.composite {
+            rec.record(c)?;
+        }
+        Ok(())
+    }
+
+    /// The first object's G-buffer pass (the only one of the reference methods).
+    fn first(&self) -> &GBufferPass {
+        &self.gbuffers[0]
+    }
+
+    /// The G-buffer the shading reads: the composite, or the one object's.
+    fn buffer(&self) -> &Buffer {
+        self.composite
+            .as_ref()
+            .map_or(&self.first().buffer, |c| &c.buffer)
+    }
+
+    /// The texels of [`Geometry::buffer`] after the last submission.
+    fn texels(&self) -> Result<Vec<GpuGBufferTexel>> {
+        let g = self.first();
+        let t: Vec<GpuGBufferTexel> = self.buffer().read()?;
+        Ok(t[..(g.width * g.height) as usize].to_vec())
+    }
+}
+
+impl Renderer {
+    /// Creates every pass of the scene `settings` for `env` (nothing runs yet).
+    pub fn new(ctx: &Arc<Context>, env: &EnvMap, settings: &SceneSettings) -> Result<Self> {
+        let (w, h) = (settings.width, settings.height);
+        validate_image_size(w, h)?;
         if settings.method != Method::Sg {
             settings.single_object()?;
         }
@@ -430,12 +498,7 @@ impl Renderer {
         } else {
             Lobes::Unused
         };
-        let gbuffers = settings
-            .objects
-            .iter()
-            .map(|o| GBufferPass::new(ctx, w, h, &o.gbuffer))
-            .collect::<Result<Vec<_>>>()?;
-        let composite = composite_of(ctx, w, h, &gbuffers)?;
+        let geometry = Geometry::new(ctx, settings)?;
         let integrator = match settings.method {
             Method::Sg => {
                 let lobe_buffer = match &lobes {
@@ -447,16 +510,11 @@ impl Renderer {
                     LobeSource::Fit(c) | LobeSource::Cached(c) => c.lobes,
                     LobeSource::Given(l) => gpu_lobes(l).len(),
                 };
-                let environment = match &mut env_image {
-                    Some(image) => &*image,
-                    None => env_image.insert(upload_environment(ctx, env)?),
-                };
+                let environment = env_texture(ctx, env, &mut env_image)?;
                 let inputs = SgInputs {
-                    gbuffer: composite
-                        .as_ref()
-                        .map_or(&gbuffers[0].buffer, |c| &c.buffer),
-                    background_env: gbuffers.iter().any(GBufferPass::is_shape),
-                    select_material: composite.is_some(),
+                    gbuffer: geometry.buffer(),
+                    background_env: geometry.gbuffers.iter().any(GBufferPass::is_shape),
+                    select_material: geometry.composite.is_some(),
                     lobes: lobe_buffer,
                     lobe_count,
                     sharp_lobes: lobes_beyond_table(
@@ -468,10 +526,13 @@ impl Renderer {
                 Integrator::Sg(Box::new(SgShading::new(ctx, settings, &inputs)?))
             }
             Method::Reference(source) => Integrator::Reference(source, None, Box::new(env.clone())),
-            Method::MonteCarlo { .. } => Integrator::MonteCarlo(
-                Box::new(MonteCarloPass::new(ctx, &gbuffers[0], env)?),
-                Box::new(env.clone()),
-            ),
+            Method::MonteCarlo { .. } => Integrator::MonteCarlo(Integration::new(
+                ctx,
+                MonteCarloPass::new(ctx, geometry.first(), env)?,
+                MonteCarloPass::accumulator,
+                geometry.first(),
+                env_texture(ctx, env, &mut env_image)?,
+            )?),
         };
         let mut renderer = Renderer {
             ctx: ctx.clone(),
@@ -481,8 +542,7 @@ impl Renderer {
             cache,
             timestamps: Timestamps::new(ctx),
             lobes,
-            gbuffers,
-            composite,
+            geometry,
             integrator,
             _env_image: env_image,
             frames: 0,
@@ -516,7 +576,7 @@ impl Renderer {
     /// Renders one frame with every object in `fabric`; the first frame always runs every
     /// pass.
     pub fn frame(&mut self, fabric: &Fabric, mode: FrameMode) -> Result<FrameTimes> {
-        let fabrics = vec![*fabric; self.gbuffers.len()];
+        let fabrics = vec![*fabric; self.geometry.gbuffers.len()];
         self.frame_objects(&fabrics, mode)
     }
 
@@ -535,11 +595,11 @@ impl Renderer {
         mode: FrameMode,
         progress: impl FnMut(u64, u64),
     ) -> Result<FrameTimes> {
-        if fabrics.len() != self.gbuffers.len() {
+        if fabrics.len() != self.geometry.gbuffers.len() {
             return Err(Error::param(
                 "fabrics",
                 fabrics.len(),
-                format!("need one per object ({})", self.gbuffers.len()),
+                format!("need one per object ({})", self.geometry.gbuffers.len()),
             ));
         }
         for f in fabrics {
@@ -593,15 +653,14 @@ impl Renderer {
         sg.object_material
             .write(bytemuck::cast_slice(&object_material))?;
         sg.materials = materials.len();
-        let (sg, lobes, gbuffers, composite) =
-            (&**sg, &self.lobes, &self.gbuffers, &self.composite);
+        let (sg, lobes, geometry) = (&**sg, &self.lobes, &self.geometry);
         submit(&self.ctx, &mut self.timestamps, |rec| {
             if full {
                 rec.record(&sg.table)?;
                 if let Some(fit) = lobes.fit() {
                     rec.record(fit)?;
                 }
-                record_geometry(rec, gbuffers, composite)?;
+                geometry.record(rec)?;
             }
             for (m, (pipeline, fabric)) in materials.iter().enumerate() {
                 // Materials write disjoint pixels of one buffer, but the dispatches are
@@ -627,38 +686,55 @@ impl Renderer {
     ) -> Result<FrameTimes> {
         let mut times = FrameTimes::default();
         if full {
-            let (lobes, gbuffers, composite) = (&self.lobes, &self.gbuffers, &self.composite);
+            let (lobes, geometry) = (&self.lobes, &self.geometry);
             times = submit(&self.ctx, &mut self.timestamps, |rec| {
                 if let Some(fit) = lobes.fit() {
                     rec.record(fit)?;
                 }
-                record_geometry(rec, gbuffers, composite)
+                geometry.record(rec)
             })?;
         }
-        let integration = match (&mut self.integrator, self.method) {
-            (Integrator::Reference(source, pass, env), _) => {
-                let pass = match pass {
-                    Some(pass) => pass,
+        let (integration, background) = match (&mut self.integrator, self.method) {
+            (Integrator::Reference(source, integration, env), _) => {
+                let Integration { pass, background } = match integration {
+                    Some(integration) => integration,
                     None => {
                         let (lobes, _) = self.lobes.read(self.cache)?;
-                        let built =
-                            ReferencePass::new(&self.ctx, &self.gbuffers[0], env, &lobes, *source)?;
-                        pass.insert(Box::new(built))
+                        let g = self.geometry.first();
+                        let pass = ReferencePass::new(&self.ctx, g, env, &lobes, *source)?;
+                        let environment = env_texture(&self.ctx, env, &mut self._env_image)?;
+                        let accum = ReferencePass::accumulator;
+                        integration.insert(Integration::new(
+                            &self.ctx,
+                            pass,
+                            accum,
+                            g,
+                            environment,
+                        )?)
                     }
                 };
-                pass.run(&mut self.timestamps, fabric, progress)?
+                (
+                    pass.run(&mut self.timestamps, fabric, progress)?,
+                    &*background,
+                )
             }
             (
-                Integrator::MonteCarlo(pass, _),
+                Integrator::MonteCarlo(Integration { pass, background }),
                 Method::MonteCarlo {
                     sampling,
                     samples,
                     seed,
                 },
-            ) => pass.run(&mut self.timestamps, fabric, sampling, samples, seed)?,
+            ) => (
+                pass.run(&mut self.timestamps, fabric, sampling, samples, seed)?,
+                &*background,
+            ),
             _ => unreachable!("the integrator follows the method"),
         };
         times.extend(integration);
+        times.extend(submit(&self.ctx, &mut self.timestamps, |rec| {
+            rec.record(background)
+        })?);
         Ok(times)
     }
 
@@ -680,21 +756,20 @@ impl Renderer {
         Ok(())
     }
 
-    /// The last frame's image: linear RGB and coverage. The reference methods show the map
-    /// along the camera ray where a shape or mesh covers no pixel, as the shade pass does.
+    /// The last frame's image: linear RGB and coverage. Every method shows the map along
+    /// the camera ray where a shape or mesh covers no pixel (the shade pass, or the
+    /// background pass after the reference and Monte Carlo integrations).
     pub fn image(&self) -> Result<Vec<[f32; 4]>> {
         let n = (self.width * self.height) as usize;
-        let (mut rgba, env) = match &self.integrator {
+        match &self.integrator {
             Integrator::Sg(sg) => {
                 let rgba: Vec<[f32; 4]> = sg.output.read()?;
-                return Ok(rgba[..n].to_vec());
+                Ok(rgba[..n].to_vec())
             }
-            Integrator::Reference(_, Some(pass), env) => (pass.result()?, env),
-            Integrator::Reference(_, None, env) => (vec![[0.0; 4]; n], env),
-            Integrator::MonteCarlo(pass, env) => (pass.result()?, env),
-        };
-        fill_background(&mut rgba, &self.gbuffers[0], env)?;
-        Ok(rgba)
+            Integrator::Reference(_, Some(i), _) => i.pass.result(),
+            Integrator::Reference(_, None, _) => Ok(vec![[0.0; 4]; n]),
+            Integrator::MonteCarlo(i) => i.pass.result(),
+        }
     }
 
     /// The lobes in use and, when fitted, the fit's relative error (none for the methods
@@ -743,8 +818,8 @@ impl Renderer {
     /// The composited G-buffer of the last full frame (object index in `tangent.w`), or
     /// `None` for a scene of one object, which needs none.
     pub fn composited_gbuffer(&self) -> Result<Option<Vec<GpuGBufferTexel>>> {
-        match &self.composite {
-            Some(_) => Ok(Some(self.gbuffer_texels()?)),
+        match &self.geometry.composite {
+            Some(_) => Ok(Some(self.geometry.texels()?)),
             None => Ok(None),
         }
     }
@@ -752,12 +827,7 @@ impl Renderer {
     /// The G-buffer of the last full frame: the composite of several objects (object index
     /// in `tangent.w`), or the one object's.
     pub fn gbuffer_texels(&self) -> Result<Vec<GpuGBufferTexel>> {
-        let buffer = match &self.composite {
-            Some(c) => &c.buffer,
-            None => &self.gbuffers[0].buffer,
-        };
-        let t: Vec<GpuGBufferTexel> = buffer.read()?;
-        Ok(t[..(self.width * self.height) as usize].to_vec())
+        self.geometry.texels()
     }
 }
 
@@ -880,27 +950,9 @@ pub fn gbuffer_texels(
     ctx: &Arc<Context>,
     settings: &SceneSettings,
 ) -> Result<Vec<GpuGBufferTexel>> {
-    validate_image_size(settings.width, settings.height)?;
-    let (w, h) = (settings.width, settings.height);
-    let gbuffers = settings
-        .objects
-        .iter()
-        .map(|o| GBufferPass::new(ctx, w, h, &o.gbuffer))
-        .collect::<Result<Vec<_>>>()?;
-    let composite = composite_of(ctx, w, h, &gbuffers)?;
-    submit(ctx, &mut Timestamps::new(ctx), |rec| {
-        record_geometry(rec, &gbuffers, &composite)
-    })?;
-    let Some(first) = gbuffers.first() else {
-        return Err(Error::param(
-            "objects",
-            0,
-            "a scene needs at least one object",
-        ));
-    };
-    let buffer = composite.as_ref().map_or(&first.buffer, |c| &c.buffer);
-    let t: Vec<GpuGBufferTexel> = buffer.read()?;
-    Ok(t[..(w * h) as usize].to_vec())
+    let geometry = Geometry::new(ctx, settings)?;
+    submit(ctx, &mut Timestamps::new(ctx), |rec| geometry.record(rec))?;
+    geometry.texels()
 }
 
 /// The fit recipe on its own: the fit pass, with the image of the map it reads (the
@@ -938,24 +990,4 @@ impl StandaloneFit {
 /// Fits lobes to `env` alone; returns the result and the fit pass's GPU time (ms).
 pub fn fit(ctx: &Arc<Context>, env: &EnvMap, config: FitConfig) -> Result<(FitResult, f64)> {
     StandaloneFit::new(ctx, env, config)?.run(ctx)
-}
-
-/// Background pixels of built-in shapes and meshes: the map along the camera ray (nearest
-/// texel), coverage 0 (what the shade pass shows there).
-fn fill_background(rgba: &mut [[f32; 4]], gbuffer: &GBufferPass, env: &EnvMap) -> Result<()> {
-    if !gbuffer.is_shape() {
-        return Ok(());
-    }
-    let texels: Vec<GpuGBufferTexel> = gbuffer.buffer.read()?;
-    for (p, g) in rgba.iter_mut().zip(&texels) {
-        if g.normal_coverage[3] <= 0.0 {
-            let d = [-g.view[0] as f64, -g.view[1] as f64, -g.view[2] as f64];
-            let (u, v) = EnvMap::uv_of(d);
-            let i = ((u * env.width as f64) as u32).min(env.width - 1);
-            let j = ((v * env.height as f64) as u32).min(env.height - 1);
-            let c = env.texel(i, j);
-            *p = [c[0], c[1], c[2], 0.0];
-        }
-    }
-    Ok(())
 }

@@ -91,6 +91,11 @@ const uint GBUFFER_SHAPE_DRAPE = 1u;
 struct CompositeParams {
     uvec4 dims;           // width, height, object index, 1 for the first object (initialises)
 };
+
+// Parameters of the background pass.
+struct BackgroundParams {
+    uvec4 dims;           // width, height, 1 to show the map (shapes, meshes) else 0, unused
+};
 #endif
 
 #ifndef SGCLOTH_REFERENCE_LAYOUTS

@@ -251,12 +251,7 @@ impl Context {
             Err(e) => {
                 // SAFETY: tear down what was created, in reverse order.
                 unsafe {
-                    if let Some(di) = &debug_instance {
-                        if messenger != vk::DebugUtilsMessengerEXT::null() {
-                            di.destroy_debug_utils_messenger(messenger, None);
-                        }
-                    }
-                    instance.destroy_instance(None);
+                    destroy_instance(&instance, debug_instance.as_ref(), messenger);
                 }
                 return Err(e);
             }
@@ -290,12 +285,7 @@ impl Context {
             Err(e) => {
                 // SAFETY: reverse-order teardown of what exists.
                 unsafe {
-                    if let Some(di) = &debug_instance {
-                        if messenger != vk::DebugUtilsMessengerEXT::null() {
-                            di.destroy_debug_utils_messenger(messenger, None);
-                        }
-                    }
-                    instance.destroy_instance(None);
+                    destroy_instance(&instance, debug_instance.as_ref(), messenger);
                 }
                 return Err(Error::Vulkan(format!("vkCreateDevice failed: {e:?}")));
             }
@@ -330,12 +320,7 @@ impl Context {
                 // SAFETY: reverse-order teardown of what exists.
                 unsafe {
                     device.destroy_device(None);
-                    if let Some(di) = &debug_instance {
-                        if messenger != vk::DebugUtilsMessengerEXT::null() {
-                            di.destroy_debug_utils_messenger(messenger, None);
-                        }
-                    }
-                    instance.destroy_instance(None);
+                    destroy_instance(&instance, debug_instance.as_ref(), messenger);
                 }
                 return Err(e);
             }
@@ -577,6 +562,25 @@ impl Context {
     }
 }
 
+/// Destroys the debug messenger (when there is one) and the instance.
+///
+/// # Safety
+/// Nothing created from the instance is alive any more.
+unsafe fn destroy_instance(
+    instance: &ash::Instance,
+    debug_instance: Option<&ash::ext::debug_utils::Instance>,
+    messenger: vk::DebugUtilsMessengerEXT,
+) {
+    if let Some(di) = debug_instance {
+        if messenger != vk::DebugUtilsMessengerEXT::null() {
+            // SAFETY: the messenger was created from this instance (caller's contract).
+            unsafe { di.destroy_debug_utils_messenger(messenger, None) };
+        }
+    }
+    // SAFETY: the caller's contract.
+    unsafe { instance.destroy_instance(None) };
+}
+
 impl Drop for Context {
     fn drop(&mut self) {
         // SAFETY: every resource holds an Arc on the context, so none is alive here; tear
@@ -586,12 +590,7 @@ impl Drop for Context {
             ManuallyDrop::drop(&mut self.allocator);
             self.device.destroy_command_pool(self.command_pool, None);
             self.device.destroy_device(None);
-            if let Some(di) = &self.debug_instance {
-                if self.messenger != vk::DebugUtilsMessengerEXT::null() {
-                    di.destroy_debug_utils_messenger(self.messenger, None);
-                }
-            }
-            self.instance.destroy_instance(None);
+            destroy_instance(&self.instance, self.debug_instance.as_ref(), self.messenger);
         }
     }
 }

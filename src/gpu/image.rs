@@ -206,18 +206,7 @@ impl Image {
                 vk::ImageLayout::UNDEFINED,
                 vk::ImageLayout::TRANSFER_DST_OPTIMAL,
             );
-            let region = vk::BufferImageCopy::default()
-                .image_subresource(vk::ImageSubresourceLayers {
-                    aspect_mask: vk::ImageAspectFlags::COLOR,
-                    mip_level: 0,
-                    base_array_layer: 0,
-                    layer_count: self.layers,
-                })
-                .image_extent(vk::Extent3D {
-                    width: self.width,
-                    height: self.height,
-                    depth: 1,
-                });
+            let region = self.whole_region();
             // SAFETY: recording; staging holds exactly the image's texels.
             unsafe {
                 self.ctx.device.cmd_copy_buffer_to_image(
@@ -238,6 +227,22 @@ impl Image {
         Ok(())
     }
 
+    /// The copy region of every texel of every layer (mip 0), tightly packed.
+    fn whole_region(&self) -> vk::BufferImageCopy {
+        vk::BufferImageCopy::default()
+            .image_subresource(vk::ImageSubresourceLayers {
+                aspect_mask: vk::ImageAspectFlags::COLOR,
+                mip_level: 0,
+                base_array_layer: 0,
+                layer_count: self.layers,
+            })
+            .image_extent(vk::Extent3D {
+                width: self.width,
+                height: self.height,
+                depth: 1,
+            })
+    }
+
     /// Reads all texels back (layer-major), the image being in `layout`; it is left there.
     pub fn download(&self, layout: vk::ImageLayout) -> Result<Vec<[f32; 4]>> {
         let n = (self.width * self.height * self.layers) as u64;
@@ -250,18 +255,7 @@ impl Image {
         )?;
         self.ctx.submit_and_wait(|cmd| {
             self.transition(cmd, layout, vk::ImageLayout::TRANSFER_SRC_OPTIMAL);
-            let region = vk::BufferImageCopy::default()
-                .image_subresource(vk::ImageSubresourceLayers {
-                    aspect_mask: vk::ImageAspectFlags::COLOR,
-                    mip_level: 0,
-                    base_array_layer: 0,
-                    layer_count: self.layers,
-                })
-                .image_extent(vk::Extent3D {
-                    width: self.width,
-                    height: self.height,
-                    depth: 1,
-                });
+            let region = self.whole_region();
             // SAFETY: recording; staging is large enough.
             unsafe {
                 self.ctx.device.cmd_copy_image_to_buffer(

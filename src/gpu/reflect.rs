@@ -700,6 +700,11 @@ mod tests {
                 spirv::AZIMUTHAL_TABLE,
                 size_of::<TableParams>(),
             ),
+            (
+                "background",
+                spirv::BACKGROUND,
+                size_of::<BackgroundParams>(),
+            ),
             ("composite", spirv::COMPOSITE, size_of::<CompositeParams>()),
             ("gbuffer", spirv::GBUFFER, size_of::<GBufferParams>()),
             (

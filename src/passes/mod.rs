@@ -6,6 +6,7 @@
 //! shader's SPIR-V.
 
 pub mod azimuthal_table;
+pub mod background;
 pub mod composite;
 pub mod gbuffer;
 pub mod monte_carlo;
@@ -70,13 +71,14 @@ mod tests {
         use Workgroup::{X, Y};
         // (shader, SPIR-V, the workgroup ids of its local size, its own enum's ids)
         type Shader<'a> = (&'a str, &'a [u8], &'a [Workgroup], Vec<u32>);
-        let shaders: [Shader; 8] = [
+        let shaders: [Shader; 9] = [
             (
                 "azimuthal_table",
                 spirv::AZIMUTHAL_TABLE,
                 &[X, Y],
                 ids(azimuthal_table::TableSpec::ALL),
             ),
+            ("background", spirv::BACKGROUND, &[X, Y], vec![]),
             ("composite", spirv::COMPOSITE, &[X, Y], vec![]),
             ("gbuffer", spirv::GBUFFER, &[X, Y], vec![]),
             (

@@ -20,17 +20,16 @@
 use std::sync::Arc;
 
 use ash::vk;
-use gpu_allocator::MemoryLocation;
 
 use super::gbuffer::GBufferPass;
 use super::{spirv, workgroup_2d};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
-use crate::frame::{accumulate, Commands, FrameTimes, Pass};
+use crate::frame::{accumulate, Accumulator, Commands, FrameTimes, Pass};
 use crate::gpu::pipeline::Resource;
 use crate::gpu::{Buffer, ComputePipeline, Context, Timestamps};
-use crate::layouts::{MonteCarloParams, MonteCarloRadiance, MonteCarloTexel, ReferenceAccum};
+use crate::layouts::{MonteCarloParams, MonteCarloRadiance, MonteCarloTexel};
 use crate::reference::sampling::{
     alternating_counts, MixtureTable, MIN_COS_THETA, MIXTURE_ENTRIES, MIXTURE_FLOOR,
 };
@@ -204,7 +203,7 @@ crate::spec_constants! {
 pub struct MonteCarloPass {
     ctx: Arc<Context>,
     pipeline: ComputePipeline,
-    accum: Buffer,
+    accum: Accumulator,
     _texels: Buffer,
     _radiance: Buffer,
     /// The mixture table of `mixture_fabric` (the BSDF strategy's shares).
@@ -239,13 +238,10 @@ impl MonteCarloPass {
             &[[0f32; 4]; MIXTURE_ENTRIES],
             vk::BufferUsageFlags::STORAGE_BUFFER,
         )?;
-        let n = gbuffer.width as u64 * gbuffer.height as u64;
-        let accum = Buffer::new(
+        let accum = Accumulator::new(
             ctx,
             "monte carlo accumulator",
-            n * std::mem::size_of::<ReferenceAccum>() as u64,
-            vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_DST,
-            MemoryLocation::GpuToCpu,
+            gbuffer.width as u64 * gbuffer.height as u64,
         )?;
         let pipeline = ComputePipeline::new(
             ctx,
@@ -259,7 +255,7 @@ impl MonteCarloPass {
         pipeline.bind(&[
             Resource::Buffer(&gbuffer.buffer),
             Resource::Buffer(&texels),
-            Resource::Buffer(&accum),
+            Resource::Buffer(&accum.buffer),
             Resource::Buffer(&radiance),
             Resource::Buffer(&mixture),
         ])?;
@@ -328,27 +324,25 @@ impl MonteCarloPass {
                 map: [self.map_width, self.map_height, 0, 0],
             },
         };
-        let pixels = self.width as u64 * self.height as u64;
         let samples = samples as u64;
         accumulate(
             &self.ctx,
             timestamps,
             &self.accum,
-            pixels,
             samples,
             chunk,
             |_, _| {},
         )
     }
 
+    /// The per-pixel sums the pass accumulates into.
+    pub fn accumulator(&self) -> &Accumulator {
+        &self.accum
+    }
+
     /// The estimated radiance, RGBA with A = 1 where covered.
     pub fn result(&self) -> Result<Vec<[f32; 4]>> {
-        let accum: Vec<ReferenceAccum> = self.accum.read()?;
-        Ok(accum
-            .iter()
-            .take((self.width * self.height) as usize)
-            .map(|a| a.sum)
-            .collect())
+        self.accum.result()
     }
 }
 

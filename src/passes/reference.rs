@@ -8,17 +8,16 @@
 use std::sync::Arc;
 
 use ash::vk;
-use gpu_allocator::MemoryLocation;
 
 use super::gbuffer::GBufferPass;
 use super::{spirv, workgroup_2d};
 use crate::envmap::EnvMap;
 use crate::error::Result;
 use crate::fabric::Fabric;
-use crate::frame::{accumulate, Commands, FrameTimes, Pass};
+use crate::frame::{accumulate, Accumulator, Commands, FrameTimes, Pass};
 use crate::gpu::pipeline::Resource;
 use crate::gpu::{Buffer, ComputePipeline, Context, Timestamps};
-use crate::layouts::{FitTexel, ReferenceAccum, ReferenceParams};
+use crate::layouts::{FitTexel, ReferenceParams};
 use crate::sg::Lobe;
 
 /// What the reference integrates.
@@ -65,7 +64,7 @@ pub fn reference_texels(env: &EnvMap, source: ReferenceSource, lobes: &[Lobe]) -
 pub struct ReferencePass {
     ctx: Arc<Context>,
     pipeline: ComputePipeline,
-    accum: Buffer,
+    accum: Accumulator,
     _texels: Buffer,
     width: u32,
     height: u32,
@@ -90,19 +89,16 @@ impl ReferencePass {
             &texels,
             vk::BufferUsageFlags::STORAGE_BUFFER,
         )?;
-        let n = gbuffer.width as u64 * gbuffer.height as u64;
-        let accum = Buffer::new(
+        let accum = Accumulator::new(
             ctx,
             "reference accumulator",
-            n * std::mem::size_of::<ReferenceAccum>() as u64,
-            vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_DST,
-            MemoryLocation::GpuToCpu,
+            gbuffer.width as u64 * gbuffer.height as u64,
         )?;
         let pipeline = ComputePipeline::new(ctx, "reference", spirv::REFERENCE, &workgroup_2d())?;
         pipeline.bind(&[
             Resource::Buffer(&gbuffer.buffer),
             Resource::Buffer(&texels),
-            Resource::Buffer(&accum),
+            Resource::Buffer(&accum.buffer),
         ])?;
         Ok(ReferencePass {
             ctx: ctx.clone(),
@@ -149,26 +145,17 @@ impl ReferencePass {
                 map: [self.map_width, self.map_height, first as u32, count as u32],
             },
         };
-        let pixels = self.width as u64 * self.height as u64;
-        accumulate(
-            &self.ctx,
-            timestamps,
-            &self.accum,
-            pixels,
-            texels,
-            chunk,
-            progress,
-        )
+        accumulate(&self.ctx, timestamps, &self.accum, texels, chunk, progress)
+    }
+
+    /// The per-pixel sums the pass accumulates into.
+    pub fn accumulator(&self) -> &Accumulator {
+        &self.accum
     }
 
     /// The integrated radiance, RGBA with A = 1 where covered.
     pub fn result(&self) -> Result<Vec<[f32; 4]>> {
-        let accum: Vec<ReferenceAccum> = self.accum.read()?;
-        Ok(accum
-            .iter()
-            .take((self.width * self.height) as usize)
-            .map(|a| a.sum)
-            .collect())
+        self.accum.result()
     }
 }
 

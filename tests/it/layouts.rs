@@ -159,6 +159,19 @@ fn shared_structs_match_their_glsl_twins() {
             ],
         ),
         (
+            "background",
+            spirv::BACKGROUND,
+            vec![
+                layout!(GpuGBufferTexel {
+                    normal_coverage,
+                    tangent,
+                    view
+                }),
+                layout!(BackgroundParams { dims }),
+                layout!(ReferenceAccum { sum, compensation }),
+            ],
+        ),
+        (
             "composite",
             spirv::COMPOSITE,
             vec![
