@@ -17,6 +17,7 @@
 #include "common.glsl"
 #include "layouts.glsl"
 #include "model.glsl"
+#include "gbuffer_texel.glsl"
 
 layout(local_size_x_id = 0, local_size_y_id = 1) in;
 // Least share of each mixture component (reference::sampling::MIXTURE_FLOOR).
@@ -31,7 +32,7 @@ layout(set = 0, binding = 0) readonly buffer GBufferBuf { GpuGBufferTexel gbuffe
 layout(set = 0, binding = 1) readonly buffer AliasBuf { MonteCarloTexel texels[]; };
 layout(set = 0, binding = 2) buffer AccumBuf { ReferenceAccum accum[]; };
 layout(set = 0, binding = 3) readonly buffer RadianceBuf { MonteCarloRadiance radiance[]; };
-// Directional integrals (surface, volume, isotropic) of the model's parts at
+// Directional integrals of the model's parts (indexed by TERM_*) at
 // |theta_o| = (pi / 2) k / (MIXTURE_ENTRIES - 1) (reference::sampling::MixtureTable).
 layout(set = 0, binding = 4) readonly buffer MixtureBuf { vec4 mixture_table[]; };
 
@@ -54,7 +55,7 @@ float unit24(uint r) {
     return float(r >> 8u) * (1.0 / 16777216.0);
 }
 
-// Shares (surface, volume, isotropic) of the mixture for a view at theta_o: the tabulated
+// Shares of the mixture's components (indexed by TERM_*) for a view at theta_o: the tabulated
 // directional integrals interpolated in |theta_o|, each at least MIXTURE_FLOOR of their sum,
 // normalised (MixtureTable::shares).
 vec3 mixture_shares(float theta_o) {
@@ -76,8 +77,9 @@ float bsdf_density(FibreDir i, FibreDir o, vec3 shares, float gamma_s, float gam
     float d = i.theta + o.theta;
     float ps = unit_gaussian(2.0 * gamma_s, d) * 0.25 * c;
     float pv = unit_gaussian(2.0 * gamma_v, d) * (0.5 / PI);
-    return (shares.x * ps + shares.y * pv) / max(i.cos_theta, MIN_COS_THETA)
-           + shares.z * (0.25 / PI);
+    return (shares[TERM_SURFACE] * ps + shares[TERM_VOLUME_GAUSSIAN] * pv)
+               / max(i.cos_theta, MIN_COS_THETA)
+           + shares[TERM_VOLUME_ISOTROPIC] * (0.25 / PI);
 }
 
 // Draws a direction from the mixture for the view o with four uniform numbers
@@ -89,7 +91,7 @@ bool sample_bsdf(FibreDir o, vec3 shares, float gamma_s, float gamma_v, vec4 u,
     float z = sqrt(-2.0 * log(1.0 - u.y)) * cos(TWO_PI * u.z);
     float theta;
     vec2 perp;
-    if (u.x < shares.x) {
+    if (u.x < shares[TERM_SURFACE]) {
         // Surface: theta_i ~ N(-theta_o, 2 gamma_s), phi_d = 2 asin(2 xi - 1) with density
         // cos(phi_d / 2) / 4; p_i is p_o turned by phi_d.
         theta = -o.theta + 2.0 * gamma_s * z;
@@ -100,8 +102,9 @@ bool sample_bsdf(FibreDir o, vec3 shares, float gamma_s, float gamma_v, vec4 u,
     } else {
         // Volume: theta_i ~ N(-theta_o, 2 gamma_v); isotropic: sin(theta_i) uniform. Both
         // with a uniform azimuth.
-        theta = u.x < shares.x + shares.y ? -o.theta + 2.0 * gamma_v * z
-                                          : asin(2.0 * u.y - 1.0);
+        theta = u.x < shares[TERM_SURFACE] + shares[TERM_VOLUME_GAUSSIAN]
+              ? -o.theta + 2.0 * gamma_v * z
+              : asin(2.0 * u.y - 1.0);
         float phi = TWO_PI * u.w;
         perp = vec2(cos(phi), sin(phi));
     }
@@ -147,11 +150,12 @@ void main() {
         return;
     }
     uint index = px.y * width + px.x;
-    vec3 t, n, b, view;
-    if (!texel_frame(gbuffer[index], t, n, b, view)) {
+    FibreFrame f;
+    vec3 view;
+    if (!texel_frame(gbuffer[index], f, view)) {
         return;
     }
-    FibreDir o = fibre_dir(t, n, b, view);
+    FibreDir o = fibre_dir(f, view);
 
     float f0 = pc.params.fabric.x;
     float gamma_s = pc.params.fabric.y;
@@ -198,7 +202,7 @@ void main() {
             if (!sample_bsdf(o, shares, gamma_s, gamma_v, u, i)) {
                 continue;
             }
-            vec3 w = sin(i.theta) * t + i.cos_theta * (i.perp.x * n + i.perp.y * b);
+            vec3 w = sin(i.theta) * f.t + i.cos_theta * (i.perp.x * f.n + i.perp.y * f.b);
             texel = map_texel(w, map_width, map_height);
             factor = radiance[texel].radiance_density.rgb
                      * (inv_bsdf / bsdf_density(i, o, shares, gamma_s, gamma_v));
@@ -206,15 +210,15 @@ void main() {
         if (factor == vec3(0.0)) {
             continue; // a black texel
         }
-        FibreDir c = fibre_dir(t, n, b, texels[texel].direction_keep.xyz);
+        FibreDir c = fibre_dir(f, texels[texel].direction_keep.xyz);
         float weight = 1.0;
         if (weighted) {
             vec2 w = mis_weights(float(n_map) * radiance[texel].radiance_density.w,
                                  float(n_bsdf) * bsdf_density(c, o, shares, gamma_s, gamma_v));
             weight = from_map ? w.x : w.y;
         }
-        vec3 terms = scattering_terms(c, o, f0, gamma_s, gamma_v, kd);
-        vec3 value = weight * factor * (terms.x + albedo * (terms.y + terms.z));
+        float terms[TERM_COUNT] = scattering_terms(c, o, f0, gamma_s, gamma_v, kd);
+        vec3 value = weight * factor * SUM_TERMS(terms, albedo);
         precise vec3 y = value - comp;
         precise vec3 s2 = sum + y;
         comp = (s2 - sum) - y;

@@ -7,6 +7,7 @@
 #include "common.glsl"
 #include "layouts.glsl"
 #include "model.glsl"
+#include "gbuffer_texel.glsl"
 
 layout(local_size_x_id = 0, local_size_y_id = 1) in;
 
@@ -22,11 +23,12 @@ void main() {
         return;
     }
     uint index = px.y * width + px.x;
-    vec3 t, n, b, view;
-    if (!texel_frame(gbuffer[index], t, n, b, view)) {
+    FibreFrame f;
+    vec3 view;
+    if (!texel_frame(gbuffer[index], f, view)) {
         return;
     }
-    FibreDir o = fibre_dir(t, n, b, view);
+    FibreDir o = fibre_dir(f, view);
 
     float f0 = pc.params.fabric.x;
     float gamma_s = pc.params.fabric.y;
@@ -35,7 +37,7 @@ void main() {
     vec3 albedo = pc.params.albedo_kd.rgb;
     uint first = pc.params.map.z;
     uint last = first + pc.params.map.w;
-    // Kahan sums of the three terms' RGB radiance over the chunk.
+    // Kahan sums of the RGB radiance over the chunk.
     // `precise`: the compiler must not reassociate the compensation away.
     precise vec3 sum = vec3(0.0);
     precise vec3 comp = vec3(0.0);
@@ -45,8 +47,8 @@ void main() {
             continue;
         }
         vec3 w = texels[k].direction.xyz;
-        vec3 terms = scattering_terms(fibre_dir(t, n, b, w), o, f0, gamma_s, gamma_v, kd);
-        vec3 value = l * (terms.x + albedo * (terms.y + terms.z));
+        float terms[TERM_COUNT] = scattering_terms(fibre_dir(f, w), o, f0, gamma_s, gamma_v, kd);
+        vec3 value = l * SUM_TERMS(terms, albedo);
         precise vec3 y = value - comp;
         precise vec3 s = sum + y;
         comp = (s - sum) - y;

@@ -10,7 +10,8 @@
 layout(local_size_x_id = 0, local_size_y_id = 1) in;
 layout(constant_id = 2) const int INTERVALS = 4;
 layout(constant_id = 3) const uint MAX_LOBES = 64;
-// Which terms are evaluated (a disabled term costs nothing) and how lambda_phi is formed.
+// Which terms are evaluated (a disabled term costs nothing; term_enabled) and how lambda_phi
+// is formed.
 layout(constant_id = 4) const bool ENABLE_SURFACE = true;
 layout(constant_id = 5) const bool ENABLE_VOLUME = true;
 layout(constant_id = 6) const bool ENABLE_ISOTROPIC = true;
@@ -57,6 +58,13 @@ bool beyond_table(float lambda_phi) {
 
 #include "cloth.glsl"
 
+// Whether a term (TERM_*) is evaluated: constant for a constant argument, so that a disabled
+// term is compiled out.
+bool term_enabled(int term) {
+    return term == TERM_SURFACE ? ENABLE_SURFACE
+         : (term == TERM_VOLUME_GAUSSIAN ? ENABLE_VOLUME : ENABLE_ISOTROPIC);
+}
+
 void main() {
     uvec2 px = gl_GlobalInvocationID.xy;
     uint width = pc.params.dims.x;
@@ -67,11 +75,10 @@ void main() {
     uint index = px.y * width + px.x;
     GpuGBufferTexel g = gbuffer[index];
     float coverage = clamp(g.normal_coverage.w, 0.0, 1.0);
-    // Vectors need not be unit: scale by the largest component first so that length()
-    // neither overflows (1e20) nor underflows (1e-30) in fp32.
-    vec3 t = scaled_direction(g.tangent.xyz);
-    vec3 view = scaled_direction(g.view.xyz);
-    bool valid = coverage > 0.0 && t != vec3(0.0) && view != vec3(0.0);
+    // The orthonormal fibre frame (docs/method.md §1) and the view.
+    FibreFrame f;
+    vec3 view;
+    bool valid = texel_frame(g, f, view);
     uint material = pc.params.dims.w;
     if (!valid) {
         if (SELECT_MATERIAL && material != 0u) {
@@ -92,18 +99,6 @@ void main() {
         }
     }
 
-    // Orthonormal fibre frame (docs/method.md §1). When the normal is parallel to the tangent,
-    // missing or not finite, any perpendicular serves: f_s depends on phi only through phi_d.
-    FibreFrame f;
-    f.t = t;
-    vec3 n = scaled_direction(g.normal_coverage.xyz);
-    n = n - dot(n, f.t) * f.t;
-    if (length(n) < 1e-6) {
-        vec3 helper = abs(f.t.x) < 0.9 ? vec3(1.0, 0.0, 0.0) : vec3(0.0, 1.0, 0.0);
-        n = helper - dot(helper, f.t) * f.t;
-    }
-    f.n = normalize(n);
-    f.b = cross(f.t, f.n);
     vec3 wo = view;
     vec3 ang_o = fibre_angles(f, wo);
     float theta_o = ang_o.x;
@@ -131,17 +126,22 @@ void main() {
         l.theta_xi = ang.x;
         l.cos_theta_xi = sin(ang.z);
         l.u = abs(wrap_angle(ang.y - ang_o.y));
-        float surface = 0.0;
-        if (ENABLE_SURFACE) {
-            surface = surface_integral(gamma_s, theta_o, psi_o, l, f0, INTERVALS, frozen);
+        float terms[TERM_COUNT] = float[TERM_COUNT](0.0, 0.0, 0.0);
+        if (term_enabled(TERM_SURFACE)) {
+            terms[TERM_SURFACE] =
+                surface_integral(gamma_s, theta_o, psi_o, l, f0, INTERVALS, frozen);
         }
-        vec2 vi = vec2(0.0);
-        if (ENABLE_VOLUME || ENABLE_ISOTROPIC) {
-            vi = volume_isotropic_integrals(gamma_v, theta_o, psi_o, l, f0, INTERVALS, frozen);
+        if (term_enabled(TERM_VOLUME_GAUSSIAN) || term_enabled(TERM_VOLUME_ISOTROPIC)) {
+            vec2 vi =
+                volume_isotropic_integrals(gamma_v, theta_o, psi_o, l, f0, INTERVALS, frozen);
+            if (term_enabled(TERM_VOLUME_GAUSSIAN)) {
+                terms[TERM_VOLUME_GAUSSIAN] = (1.0 - kd) * vi.x;
+            }
+            if (term_enabled(TERM_VOLUME_ISOTROPIC)) {
+                terms[TERM_VOLUME_ISOTROPIC] = kd * vi.y;
+            }
         }
-        float volume = ENABLE_VOLUME ? (1.0 - kd) * vi.x : 0.0;
-        float isotropic = ENABLE_ISOTROPIC ? kd * vi.y : 0.0;
-        sum += lobe.amplitude.rgb * (surface + albedo * (volume + isotropic));
+        sum += lobe.amplitude.rgb * SUM_TERMS(terms, albedo);
     }
     radiance[index] = vec4(max(sum, vec3(0.0)), coverage);
 }

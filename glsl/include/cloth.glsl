@@ -7,6 +7,7 @@
 #define SGCLOTH_CLOTH_GLSL
 
 #include "common.glsl"
+#include "terms.glsl"
 
 // e^{-x} I0(x) for x >= 0, Abramowitz & Stegun 9.8.1 and 9.8.2 (relative error < 2e-7).
 // I0 itself overflows fp32 near x = 90 and is never formed.
@@ -25,13 +26,6 @@ float bessel_i0_scaled(float x) {
             + t * (-0.01647633 + t * 0.00392377)))))));
     return p * inversesqrt(x);
 }
-
-// Fibre frame of docs/method.md §1 for one shaded point.
-struct FibreFrame {
-    vec3 t;
-    vec3 n;
-    vec3 b;
-};
 
 // theta = asin(w . t) in [-pi/2, pi/2], phi = atan2(w . b, w . n), and the distance from
 // the nearest pole psi = pi/2 - |theta|, each by atan2 of the projections so that all stay
@@ -54,9 +48,9 @@ vec3 fibre_angles(FibreFrame f, vec3 w) {
 const float MIN_POLE_DISTANCE = 1e-4;
 
 // The smooth parts of f_s: the surface's, and the one the volume and isotropic parts share
-// (they differ only in their Gaussian in theta_i, docs/method.md §3.5).
-const int TERM_SURFACE = 0;   // F_r cos(phi_d/2), against g(gamma_s, theta_h)
-const int TERM_VOLUME = 1;    // F_t^2 A / (cos theta_i + cos theta_o), against
+// (they differ only in their Gaussian in theta_i, docs/method.md §3.5). Twin: SmoothPart.
+const int SMOOTH_SURFACE = 0; // F_r cos(phi_d/2), against g(gamma_s, theta_h)
+const int SMOOTH_VOLUME = 1;  // F_t^2 A / (cos theta_i + cos theta_o), against
                               // (1 - k_d) g(gamma_v, theta_h) and k_d
 
 // Per-lobe quantities shared by the three terms.
@@ -68,14 +62,14 @@ struct LobeInFrame {
 };
 
 // Fresnel factor of a term at c = cos(phi_d / 2): F_r c (surface) or F_t^2 (volume).
-float fresnel_factor(int term, float a, float f0, float c) {
+float fresnel_factor(int part, float a, float f0, float c) {
     if (!FRESNEL) {
-        return term == TERM_SURFACE ? c : 1.0;
+        return part == SMOOTH_SURFACE ? c : 1.0;
     }
     float q = 1.0 - a * c;
     float q2 = q * q;
     float q5 = q2 * q2 * q;
-    if (term == TERM_SURFACE) {
+    if (part == SMOOTH_SURFACE) {
         return (f0 + (1.0 - f0) * q5) * c;
     }
     float ft = (1.0 - f0) * (1.0 - q5);
@@ -84,17 +78,17 @@ float fresnel_factor(int term, float a, float f0, float c) {
 
 // The normalised azimuthal integral sum_p c_p N_p from the table: the Fresnel factor is a
 // polynomial in c with coefficients polynomial in a = cos(theta_d) (docs/method.md §3).
-float azimuthal_from_table(int term, float a, float f0, float lambda_phi, float u) {
+float azimuthal_from_table(int part, float a, float f0, float lambda_phi, float u) {
     if (!FRESNEL) {
         // F_r = 1: the surface needs N_1 only; F_t = 1: the volume's factor is N_0 = 1.
-        return term == TERM_SURFACE ? table_fetch(lambda_phi, u, 0).x : 1.0;
+        return part == SMOOTH_SURFACE ? table_fetch(lambda_phi, u, 0).x : 1.0;
     }
     float na = -a;
     // Powers (-a)^k, k = 1..10.
     float p1 = na, p2 = na * na, p3 = p2 * na, p4 = p2 * p2, p5 = p4 * na;
     vec4 n1 = table_fetch(lambda_phi, u, 0);
     vec4 n2 = table_fetch(lambda_phi, u, 1);
-    if (term == TERM_SURFACE) {
+    if (part == SMOOTH_SURFACE) {
         // F_r c = F0 c + (1 - F0) sum_k C(5,k) (-a)^k c^(k+1): c^1 has coefficient 1.
         float g = 1.0 - f0;
         vec4 c1 = vec4(1.0, g * 5.0 * p1, g * 10.0 * p2, g * 10.0 * p3);
@@ -120,13 +114,13 @@ const float GH_NODES[4] = float[4](0.539079811351375, 1.63651904243511, 2.802485
 const float GH_WEIGHTS[4] = float[4](0.373012257679077, 0.117239907661759,
                                      0.00963522012078826, 0.000112614538375367);
 
-float azimuthal_sharp(int term, float a, float f0, float lambda_phi, float u) {
+float azimuthal_sharp(int part, float a, float f0, float lambda_phi, float u) {
     float width = inversesqrt(lambda_phi);
     float sum = 0.0;
     for (int k = 0; k < 4; ++k) {
         float y = GH_NODES[k] * width;
-        sum += GH_WEIGHTS[k] * (fresnel_factor(term, a, f0, abs(cos(0.5 * (u + y))))
-                              + fresnel_factor(term, a, f0, abs(cos(0.5 * (u - y)))));
+        sum += GH_WEIGHTS[k] * (fresnel_factor(part, a, f0, abs(cos(0.5 * (u + y))))
+                              + fresnel_factor(part, a, f0, abs(cos(0.5 * (u - y)))));
     }
     return sum;
 }
@@ -135,7 +129,7 @@ float azimuthal_sharp(int term, float a, float f0, float lambda_phi, float u) {
 // are integrated exactly. Includes cos^2(theta_i) (the fibre cosine and the measure),
 // 1/cos^2(theta_d), the ratio of the exact circular Gaussian of the lobe to its 1D
 // stand-in, and the azimuthal integral Z(lambda_phi) sum_p c_p(cos theta_d) N_p.
-float smooth_part(int term, float theta_i, float theta_o, float psi_o, LobeInFrame l,
+float smooth_part(int part, float theta_i, float theta_o, float psi_o, LobeInFrame l,
                   float f0, bool frozen_lambda_phi) {
     float psi_i = max(HALF_PI - abs(theta_i), MIN_POLE_DISTANCE);
     float cos_i = sin(psi_i);
@@ -160,12 +154,12 @@ float smooth_part(int term, float theta_i, float theta_o, float psi_o, LobeInFra
     float z = TWO_PI * bessel_i0_scaled(lambda_phi);
     float a = cos_d;
     float geometric = cos_i * cos_i / (cos_d * cos_d);
-    if (term != TERM_SURFACE) {
+    if (part != SMOOTH_SURFACE) {
         geometric /= max(cos_i + cos_theta_o, 1e-7);
     }
     float azimuthal = (SHARP_LOBES && beyond_table(lambda_phi))
-        ? azimuthal_sharp(term, a, f0, lambda_phi, l.u)
-        : azimuthal_from_table(term, a, f0, lambda_phi, l.u);
+        ? azimuthal_sharp(part, a, f0, lambda_phi, l.u)
+        : azimuthal_from_table(part, a, f0, lambda_phi, l.u);
     return max(geometric * ratio * z * azimuthal, 0.0);
 }
 
@@ -249,11 +243,11 @@ void gaussian_sum_add(inout GaussianSum a, TermGaussian g, float x0, float x1, f
     a.t0 = t1;
 }
 
-// Integrals over theta_i of the smooth part h of `term` times the Gaussian `ga` and, when
+// Integrals over theta_i of the smooth part h of `part` times the Gaussian `ga` and, when
 // `pair`, times `gb` too, h linear between the breakpoints of one partition of the hull of
 // the ranges (twin: piecewise_linear). The volume and isotropic parts share h exactly, so
 // one set of nodes serves both (docs/method.md §3.5).
-vec2 longitudinal_integrals(int term, TermGaussian ga, TermGaussian gb, bool pair,
+vec2 longitudinal_integrals(int part, TermGaussian ga, TermGaussian gb, bool pair,
                             int intervals, float theta_o, float psi_o, LobeInFrame l,
                             float f0, bool frozen) {
     float lo = pair ? min(ga.lo, gb.lo) : ga.lo;
@@ -266,7 +260,7 @@ vec2 longitudinal_integrals(int term, TermGaussian ga, TermGaussian gb, bool pai
     float e = max(psi_o, MIN_GRADE_SCALE);
     float log_growth = log(1.0 + (hi - lo) / e);
     float x0 = lo;
-    float h0 = smooth_part(term, x0, theta_o, psi_o, l, f0, frozen);
+    float h0 = smooth_part(part, x0, theta_o, psi_o, l, f0, frozen);
     GaussianSum sa = gaussian_sum_start(ga, x0);
     GaussianSum sb = sa;
     if (pair) {
@@ -274,7 +268,7 @@ vec2 longitudinal_integrals(int term, TermGaussian ga, TermGaussian gb, bool pai
     }
     for (int k = 1; k <= intervals; ++k) {
         float x1 = breakpoint(k, intervals, lo, hi, grade, e, log_growth);
-        float h1 = smooth_part(term, x1, theta_o, psi_o, l, f0, frozen);
+        float h1 = smooth_part(part, x1, theta_o, psi_o, l, f0, frozen);
         float slope = (h1 - h0) / max(x1 - x0, 1e-30);
         gaussian_sum_add(sa, ga, x0, x1, h0, slope);
         if (pair) {
@@ -305,7 +299,7 @@ const float SHARP_VOLUME_RATIO = 30.0;
 float surface_integral(float gamma_s, float theta_o, float psi_o, LobeInFrame l, float f0,
                        int intervals, bool frozen) {
     TermGaussian g = term_gaussian(false, gamma_s, theta_o, l);
-    return longitudinal_integrals(TERM_SURFACE, g, g, false,
+    return longitudinal_integrals(SMOOTH_SURFACE, g, g, false,
                                   effective_intervals(intervals, theta_o), theta_o, psi_o,
                                   l, f0, frozen).x;
 }
@@ -320,7 +314,7 @@ vec2 volume_isotropic_integrals(float gamma_v, float theta_o, float psi_o, LobeI
     TermGaussian gi = term_gaussian(true, 1.0, theta_o, l);
     bool sharp = l.lambda >= SHARP_VOLUME_RATIO / (4.0 * gamma_v * gamma_v);
     int extra = sharp ? 0 : SHARED_EXTRA_INTERVALS;
-    return longitudinal_integrals(TERM_VOLUME, gv, gi, true,
+    return longitudinal_integrals(SMOOTH_VOLUME, gv, gi, true,
                                   effective_intervals(intervals, theta_o) + extra, theta_o,
                                   psi_o, l, f0, frozen);
 }

@@ -6,6 +6,7 @@
 
 #include "common.glsl"
 #include "layouts.glsl"
+#include "terms.glsl"
 
 // A direction in the fibre frame: theta, its cosine (the length of the projection on the
 // normal plane, exact for unit w), the pole distance psi, and the unit projection.
@@ -16,9 +17,9 @@ struct FibreDir {
     vec2 perp;
 };
 
-FibreDir fibre_dir(vec3 t, vec3 n, vec3 b, vec3 w) {
-    float wt = dot(w, t);
-    vec2 p = vec2(dot(w, n), dot(w, b));
+FibreDir fibre_dir(FibreFrame f, vec3 w) {
+    float wt = dot(w, f.t);
+    vec2 p = vec2(dot(w, f.n), dot(w, f.b));
     float r = length(p);
     FibreDir d;
     d.theta = atan(wt, r);
@@ -33,10 +34,11 @@ float unit_gaussian(float gamma, float a) {
     return INV_SQRT_TWO_PI / gamma * exp(-0.5 * a * a / (gamma * gamma));
 }
 
-// f_s cos(theta_i) split into (surface, volume Gaussian part, isotropic part), the volume
-// parts without the albedo. cos(phi_d / 2) = |p_i + p_o| / 2 (no azimuth formed).
-vec3 scattering_terms(FibreDir i, FibreDir o, float f0, float gamma_s, float gamma_v,
-                      float kd) {
+// f_s cos(theta_i) split into its parts (docs/method.md §2, indexed by TERM_*), the volume
+// parts without the albedo (SUM_TERMS applies it). cos(phi_d / 2) = |p_i + p_o| / 2 (no
+// azimuth formed).
+float[TERM_COUNT] scattering_terms(FibreDir i, FibreDir o, float f0, float gamma_s,
+                                   float gamma_v, float kd) {
     float c = 0.5 * length(i.perp + o.perp);
     float theta_h = 0.5 * (i.theta + o.theta);
     float cos_d = i.theta * o.theta < 0.0 ? sin(0.5 * (i.psi + o.psi))
@@ -50,32 +52,12 @@ vec3 scattering_terms(FibreDir i, FibreDir o, float f0, float gamma_s, float gam
     float inv_cos2_d = 1.0 / max(cos_d * cos_d, 1e-30);
     float inv_sum = 1.0 / max(i.cos_theta + o.cos_theta, 1e-30);
     float w = i.cos_theta * inv_cos2_d;
-    return w * vec3(fr * c * unit_gaussian(gamma_s, theta_h),
-                    ft * ft * (1.0 - kd) * unit_gaussian(gamma_v, theta_h) * inv_sum,
-                    ft * ft * kd * inv_sum);
-}
-
-// The orthonormal fibre frame (t, n, b) and view of a G-buffer texel; false for background
-// and degenerate texels (zero, NaN or Inf tangent or view). When the normal is parallel to
-// the tangent, missing or not finite, any perpendicular serves: f_s depends on phi only
-// through phi_d.
-bool texel_frame(GpuGBufferTexel g, out vec3 t, out vec3 n, out vec3 b, out vec3 view) {
-    t = scaled_direction(g.tangent.xyz);
-    view = scaled_direction(g.view.xyz);
-    n = vec3(0.0);
-    b = vec3(0.0);
-    if (!(clamp(g.normal_coverage.w, 0.0, 1.0) > 0.0) || t == vec3(0.0) || view == vec3(0.0)) {
-        return false;
-    }
-    n = scaled_direction(g.normal_coverage.xyz);
-    n = n - dot(n, t) * t;
-    if (length(n) < 1e-6) {
-        vec3 helper = abs(t.x) < 0.9 ? vec3(1.0, 0.0, 0.0) : vec3(0.0, 1.0, 0.0);
-        n = helper - dot(helper, t) * t;
-    }
-    n = normalize(n);
-    b = cross(t, n);
-    return true;
+    float terms[TERM_COUNT];
+    terms[TERM_SURFACE] = w * (fr * c * unit_gaussian(gamma_s, theta_h));
+    terms[TERM_VOLUME_GAUSSIAN] =
+        w * (ft * ft * (1.0 - kd) * unit_gaussian(gamma_v, theta_h) * inv_sum);
+    terms[TERM_VOLUME_ISOTROPIC] = w * (ft * ft * kd * inv_sum);
+    return terms;
 }
 
 #endif
