@@ -6,12 +6,14 @@
 //! - [`sg_lit`]: spherical Gaussian lighting, by fine quadrature in fibre coordinates;
 //! - [`directional_albedo`]: constant lighting of radiance 1 (the white furnace).
 //!
-//! All return RGB in f64; the `_terms` variants return the three parts of the model
-//! separately ([`Terms`]).
+//! All return RGB in f64; the `_terms` variants return the parts of the model separately
+//! ([`Terms`], indexed by [`Term`]).
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use super::model::{azimuthal_factors, wrap_angle, FibreFrame, Longitudinal, Terms};
+use super::model::{
+    azimuthal_factor, azimuthal_factors, wrap_angle, FibreFrame, Longitudinal, PerTerm, Term, Terms,
+};
 use super::quadrature::{for_each_panel, Breaks, GaussLegendre};
 use crate::envmap::EnvMap;
 use crate::fabric::Fabric;
@@ -184,11 +186,9 @@ pub fn brute_force_env_terms(
     );
     let view = View::new(frame, wo);
     let f0 = fabric.f0();
-    // Accumulated per channel: sum L w F_r c (g_s / cos^2 theta_d), and the same with F_t^2
-    // and each volume factor; the albedo is applied at the end.
-    let mut surface = [0.0f64; 3];
-    let mut vol_g = [0.0f64; 3];
-    let mut vol_i = [0.0f64; 3];
+    // Accumulated per part and channel: sum L w F_r c (g_s / cos^2 theta_d), and the same
+    // with F_t^2 and each volume factor; the albedo is applied at the end.
+    let mut sums = Terms::default();
     let width = dirs.width as usize;
     for (idx, (d, texel)) in dirs.dirs.iter().zip(&env.texels).enumerate() {
         if texel.iter().all(|&l| l == 0.0) {
@@ -204,34 +204,25 @@ pub fn brute_force_env_terms(
         let c = 0.5 * (pi_[0] + view.perp[0]).hypot(pi_[1] + view.perp[1]);
         let long =
             Longitudinal::with_cosines(fabric, theta_i, view.theta, cos_theta_i, view.cos_theta);
-        let (frc, ft2) = azimuthal_factors(f0, long.cos_theta_d, c);
+        let factors = azimuthal_factors(f0, long.cos_theta_d, c);
         let weight = cos_theta_i * dirs.solid_angle[idx / width];
-        let (s, vg, vi) = (
-            weight * frc * long.surface,
-            weight * ft2 * long.volume_gaussian,
-            weight * ft2 * long.volume_isotropic,
-        );
+        let parts =
+            PerTerm::from_fn(|term| weight * azimuthal_factor(term, factors) * long.parts[term]);
         for k in 0..3 {
             let l = texel[k] as f64;
-            surface[k] += l * s;
-            vol_g[k] += l * vg;
-            vol_i[k] += l * vi;
+            for term in Term::ALL {
+                sums[term][k] += l * parts[term];
+            }
         }
     }
-    Terms {
-        surface,
-        volume_gaussian: std::array::from_fn(|k| vol_g[k] * fabric.albedo[k]),
-        volume_isotropic: std::array::from_fn(|k| vol_i[k] * fabric.albedo[k]),
-    }
+    Terms::from_fn(|term| {
+        let tint = term.tint(fabric);
+        std::array::from_fn(|k| sums[term][k] * tint[k])
+    })
 }
 
-/// Scalar integrals of one lobe of unit amplitude, albedo not applied.
-#[derive(Clone, Copy, Debug, Default)]
-struct ScalarTerms {
-    surface: f64,
-    volume_gaussian: f64,
-    volume_isotropic: f64,
-}
+/// Scalar integrals of one lobe of unit amplitude per part, albedo not applied.
+type ScalarTerms = PerTerm<f64>;
 
 /// The Gaussian exponent below which `phi` is cut: `e^-50 ~ 2e-22` of the lobe's peak. In
 /// `phi` the rest of the integrand is a polynomial in `cos(phi_d / 2)` of degree <= 11,
@@ -321,9 +312,9 @@ fn integrate_lobe(
                 rule,
                 split,
             );
-            out.surface += weight * long.surface * i_s;
-            out.volume_gaussian += weight * long.volume_gaussian * i_v;
-            out.volume_isotropic += weight * long.volume_isotropic * i_v;
+            for term in Term::ALL {
+                out[term] += weight * long.parts[term] * azimuthal_factor(term, (i_s, i_v));
+            }
         });
     });
     out
@@ -398,11 +389,10 @@ fn phi_integrals(
 /// Assembles RGB parts from a lobe's scalar integrals: `mu` times the surface part, `mu A`
 /// times the volume parts.
 fn lobe_terms(fabric: &Fabric, s: ScalarTerms, mu: [f64; 3]) -> Terms {
-    Terms {
-        surface: mu.map(|m| m * s.surface),
-        volume_gaussian: std::array::from_fn(|k| mu[k] * fabric.albedo[k] * s.volume_gaussian),
-        volume_isotropic: std::array::from_fn(|k| mu[k] * fabric.albedo[k] * s.volume_isotropic),
-    }
+    Terms::from_fn(|term| {
+        let tint = term.tint(fabric);
+        std::array::from_fn(|k| mu[k] * tint[k] * s[term])
+    })
 }
 
 /// `Integral (sum_j G_j(w)) f_s(w, w_o) cos(theta_i) dw` over the sphere for world-space SG

@@ -87,54 +87,143 @@ impl FibreFrame {
     }
 }
 
-/// The three parts of the scattering function (or of an integral of it), RGB, each already
-/// divided by `cos^2(theta_d)` as in `f_s`; their sum is `f_s`.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Terms {
-    /// Surface reflection `f_rs / cos^2(theta_d)` (grey).
-    pub surface: [f64; 3],
+/// The parts of the scattering function `f_s` (docs/method.md §2), kept apart by every
+/// integrator and shader. The discriminant is the part's index in all per-part data: in
+/// [`PerTerm`], in the GLSL `TERM_*` defines of `glsl/include/terms.glsl` (a test checks that
+/// they agree) and in the order of the shade pass's `ENABLE_*` constants.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Term {
+    /// Surface reflection `f_rs / cos^2(theta_d)` (grey; Sadeghi et al. 2013, eq. 6).
+    Surface = 0,
     /// Volume scattering, Gaussian part: `F_t^2 (1 - k_d) g(gamma_v, theta_h) A /
-    /// (cos theta_i + cos theta_o) / cos^2(theta_d)`.
-    pub volume_gaussian: [f64; 3],
+    /// (cos theta_i + cos theta_o) / cos^2(theta_d)` (Sadeghi et al. 2013, eq. 11).
+    VolumeGaussian = 1,
     /// Volume scattering, isotropic part: `F_t^2 k_d A / (cos theta_i + cos theta_o) /
-    /// cos^2(theta_d)`.
-    pub volume_isotropic: [f64; 3],
+    /// cos^2(theta_d)` (Sadeghi et al. 2013, eq. 11).
+    VolumeIsotropic = 2,
 }
 
+impl Term {
+    /// How many parts there are.
+    pub const COUNT: usize = 3;
+
+    /// Every part, in index order.
+    pub const ALL: [Term; Term::COUNT] =
+        [Term::Surface, Term::VolumeGaussian, Term::VolumeIsotropic];
+
+    /// The part's index in per-part data.
+    pub const fn index(self) -> usize {
+        self as usize
+    }
+
+    /// The part's name in reports and test messages.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Term::Surface => "surface",
+            Term::VolumeGaussian => "volume_gaussian",
+            Term::VolumeIsotropic => "volume_isotropic",
+        }
+    }
+
+    /// Whether the part is light refracted through the thread (`F_t^2`, scaled by the albedo
+    /// `A`), rather than reflected off its surface (`F_r cos(phi_d / 2)`, grey).
+    pub const fn is_volume(self) -> bool {
+        !matches!(self, Term::Surface)
+    }
+
+    /// What multiplies the part per channel: the albedo `A` for the volume parts, 1 for the
+    /// grey surface part (a product with 1 is exact, so loops over parts may apply it to
+    /// every part).
+    pub fn tint(self, fabric: &Fabric) -> [f64; 3] {
+        if self.is_volume() {
+            fabric.albedo
+        } else {
+            [1.0; 3]
+        }
+    }
+
+    /// The part's share of the volume scattering: 1 for the surface, `1 - k_d` for the
+    /// Gaussian part, `k_d` for the isotropic part.
+    pub fn kd_weight(self, fabric: &Fabric) -> f64 {
+        match self {
+            Term::Surface => 1.0,
+            Term::VolumeGaussian => 1.0 - fabric.kd,
+            Term::VolumeIsotropic => fabric.kd,
+        }
+    }
+
+    /// Whether the part can be non-zero with `fabric`'s parameters: the volume parts not with
+    /// albedo 0, the Gaussian part not with `k_d = 1`, the isotropic part not with `k_d = 0`.
+    pub fn is_present(self, fabric: &Fabric) -> bool {
+        let dark = fabric.albedo.iter().all(|a| *a == 0.0);
+        match self {
+            Term::Surface => true,
+            Term::VolumeGaussian => !dark && fabric.kd < 1.0,
+            Term::VolumeIsotropic => !dark && fabric.kd > 0.0,
+        }
+    }
+}
+
+/// One value per part of the model, indexed by [`Term`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct PerTerm<T>(pub [T; Term::COUNT]);
+
+impl<T> PerTerm<T> {
+    /// The value `f(term)` for every part.
+    pub fn from_fn(f: impl FnMut(Term) -> T) -> Self {
+        PerTerm(Term::ALL.map(f))
+    }
+
+    /// The parts with their values, in index order.
+    pub fn iter(&self) -> impl Iterator<Item = (Term, &T)> {
+        Term::ALL.into_iter().zip(&self.0)
+    }
+}
+
+impl<T> std::ops::Index<Term> for PerTerm<T> {
+    type Output = T;
+    fn index(&self, term: Term) -> &T {
+        &self.0[term.index()]
+    }
+}
+
+impl<T> std::ops::IndexMut<Term> for PerTerm<T> {
+    fn index_mut(&mut self, term: Term) -> &mut T {
+        &mut self.0[term.index()]
+    }
+}
+
+/// The parts of the scattering function (or of an integral of it), RGB, each already divided
+/// by `cos^2(theta_d)` as in `f_s` ([`Term`] says what each is); their sum is `f_s`.
+pub type Terms = PerTerm<[f64; 3]>;
+
 impl Terms {
-    /// `surface + volume_gaussian + volume_isotropic`.
+    /// The sum of the parts, added in index order.
     pub fn total(&self) -> [f64; 3] {
         std::array::from_fn(|k| {
-            self.surface[k] + self.volume_gaussian[k] + self.volume_isotropic[k]
+            self.0[1..]
+                .iter()
+                .fold(self.0[0][k], |sum, part| sum + part[k])
         })
     }
 
-    /// The three parts in a fixed order (surface, volume Gaussian, volume isotropic), for
-    /// loops in tests and reports.
-    pub fn parts(&self) -> [(&'static str, [f64; 3]); 3] {
-        [
-            ("surface", self.surface),
-            ("volume_gaussian", self.volume_gaussian),
-            ("volume_isotropic", self.volume_isotropic),
-        ]
+    /// The parts with their names, in index order, for loops in tests and reports.
+    pub fn parts(&self) -> [(&'static str, [f64; 3]); Term::COUNT] {
+        Term::ALL.map(|term| (term.name(), self[term]))
     }
 
     /// Adds `other` part by part.
     pub fn add(&mut self, other: &Terms) {
-        for k in 0..3 {
-            self.surface[k] += other.surface[k];
-            self.volume_gaussian[k] += other.volume_gaussian[k];
-            self.volume_isotropic[k] += other.volume_isotropic[k];
+        for (part, other) in self.0.iter_mut().zip(&other.0) {
+            for k in 0..3 {
+                part[k] += other[k];
+            }
         }
     }
 
     /// Every part multiplied channel-wise by `rgb`.
     pub fn scaled(&self, rgb: [f64; 3]) -> Terms {
-        Terms {
-            surface: std::array::from_fn(|k| self.surface[k] * rgb[k]),
-            volume_gaussian: std::array::from_fn(|k| self.volume_gaussian[k] * rgb[k]),
-            volume_isotropic: std::array::from_fn(|k| self.volume_isotropic[k] * rgb[k]),
-        }
+        PerTerm(self.0.map(|part| std::array::from_fn(|k| part[k] * rgb[k])))
     }
 }
 
@@ -178,12 +267,11 @@ pub fn fresnel_t(f0: f64, x: f64) -> f64 {
 pub(crate) struct Longitudinal {
     /// `cos(theta_d)`.
     pub cos_theta_d: f64,
-    /// `g(gamma_s, theta_h) / cos^2(theta_d)`.
-    pub surface: f64,
-    /// `(1 - k_d) g(gamma_v, theta_h) / (cos theta_i + cos theta_o) / cos^2(theta_d)`.
-    pub volume_gaussian: f64,
-    /// `k_d / (cos theta_i + cos theta_o) / cos^2(theta_d)`.
-    pub volume_isotropic: f64,
+    /// Per part, what multiplies its azimuthal factor (`F_r c` for the surface, `F_t^2` for
+    /// the volume parts, [`azimuthal_factors`]) and its tint: `g(gamma_s, theta_h) /
+    /// cos^2(theta_d)`, `(1 - k_d) g(gamma_v, theta_h) / (cos theta_i + cos theta_o) /
+    /// cos^2(theta_d)` and `k_d / (cos theta_i + cos theta_o) / cos^2(theta_d)`.
+    pub parts: PerTerm<f64>,
 }
 
 impl Longitudinal {
@@ -202,12 +290,13 @@ impl Longitudinal {
         let inv_sum = 1.0 / (cos_theta_i + cos_theta_o);
         Longitudinal {
             cos_theta_d,
-            surface: gaussian(fabric.gamma_s, theta_h) * inv_cos2_d,
-            volume_gaussian: (1.0 - fabric.kd)
-                * gaussian(fabric.gamma_v, theta_h)
-                * inv_sum
-                * inv_cos2_d,
-            volume_isotropic: fabric.kd * inv_sum * inv_cos2_d,
+            parts: PerTerm::from_fn(|term| match term {
+                Term::Surface => gaussian(fabric.gamma_s, theta_h) * inv_cos2_d,
+                Term::VolumeGaussian => {
+                    (1.0 - fabric.kd) * gaussian(fabric.gamma_v, theta_h) * inv_sum * inv_cos2_d
+                }
+                Term::VolumeIsotropic => fabric.kd * inv_sum * inv_cos2_d,
+            }),
         }
     }
 }
@@ -218,6 +307,17 @@ pub(crate) fn azimuthal_factors(f0: f64, cos_theta_d: f64, c: f64) -> (f64, f64)
     let x = cos_theta_d * c;
     let ft = fresnel_t(f0, x);
     (fresnel_r(f0, x) * c, ft * ft)
+}
+
+/// Of the azimuthal factors `(F_r c, F_t^2)` of [`azimuthal_factors`] (or of their
+/// integrals), the one that multiplies `term`: `F_r c` the surface, `F_t^2` the volume parts.
+#[inline]
+pub(crate) fn azimuthal_factor(term: Term, (surface, volume): (f64, f64)) -> f64 {
+    if term.is_volume() {
+        volume
+    } else {
+        surface
+    }
 }
 
 /// Surface reflection `f_rs = F_r(eta, x) cos(phi_d / 2) g(gamma_s, theta_h)` (Sadeghi et
@@ -264,15 +364,18 @@ pub fn f_rv(fabric: &Fabric, theta_i: f64, theta_o: f64, phi_d: f64) -> [f64; 3]
     volume_common(fabric, theta_i, theta_o, phi_d).map(|v| v * g)
 }
 
-/// The three parts of `f_s`, each divided by `cos^2(theta_d)` (see [`Terms`]).
+/// The parts of `f_s`, each divided by `cos^2(theta_d)` (see [`Term`]).
 pub fn f_s_terms(fabric: &Fabric, theta_i: f64, theta_o: f64, phi_d: f64) -> Terms {
     let inv_cos2_d = 1.0 / (0.5 * (theta_i - theta_o)).cos().powi(2);
-    let s = f_rs(fabric, theta_i, theta_o, phi_d) * inv_cos2_d;
-    Terms {
-        surface: [s; 3],
-        volume_gaussian: f_rv_gaussian(fabric, theta_i, theta_o, phi_d).map(|v| v * inv_cos2_d),
-        volume_isotropic: f_rv_isotropic(fabric, theta_i, theta_o, phi_d).map(|v| v * inv_cos2_d),
-    }
+    Terms::from_fn(|term| match term {
+        Term::Surface => [f_rs(fabric, theta_i, theta_o, phi_d) * inv_cos2_d; 3],
+        Term::VolumeGaussian => {
+            f_rv_gaussian(fabric, theta_i, theta_o, phi_d).map(|v| v * inv_cos2_d)
+        }
+        Term::VolumeIsotropic => {
+            f_rv_isotropic(fabric, theta_i, theta_o, phi_d).map(|v| v * inv_cos2_d)
+        }
+    })
 }
 
 /// The scattering function `f_s = (f_rs + f_rv) / cos^2(theta_d)` (Sadeghi et al. 2013,
@@ -359,6 +462,50 @@ mod tests {
 
     fn close(a: f64, b: f64, rel: f64) -> bool {
         (a - b).abs() <= rel * a.abs().max(b.abs()) || (a - b).abs() < 1e-300
+    }
+
+    #[test]
+    fn glsl_term_indices_match_the_enum() {
+        let source = include_str!(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/glsl/include/terms.glsl"
+        ));
+        let defines: Vec<(&str, usize)> = source
+            .lines()
+            .filter_map(|line| {
+                let mut words = line.strip_prefix("#define TERM_")?.split_whitespace();
+                let name = words.next()?;
+                let value = words.next()?.parse().ok()?;
+                Some((name, value))
+            })
+            .collect();
+        let mut want: Vec<(String, usize)> = Term::ALL
+            .iter()
+            .map(|t| (t.name().to_uppercase(), t.index()))
+            .collect();
+        want.push(("COUNT".to_owned(), Term::COUNT));
+        let got: Vec<(String, usize)> = defines
+            .iter()
+            .map(|(name, value)| (name.to_string(), *value))
+            .collect();
+        assert_eq!(got, want, "TERM_* of glsl/include/terms.glsl against Term");
+    }
+
+    #[test]
+    fn terms_are_indexed_by_term() {
+        for (k, term) in Term::ALL.into_iter().enumerate() {
+            assert_eq!(term.index(), k, "{term:?}");
+        }
+        let t = Terms::from_fn(|term| [term.index() as f64 + 1.0; 3]);
+        assert_eq!(t.total(), [6.0; 3]);
+        assert_eq!(t[Term::VolumeGaussian], [2.0; 3]);
+        assert_eq!(
+            t.scaled([1.0, 2.0, 0.5])[Term::VolumeIsotropic],
+            [3.0, 6.0, 1.5]
+        );
+        let mut sum = t;
+        sum.add(&t);
+        assert_eq!(sum.parts()[2], ("volume_isotropic", [6.0; 3]));
     }
 
     #[test]
@@ -461,9 +608,9 @@ mod tests {
                     / c2;
                 let vi = ft * ft * fab.kd * fab.albedo[k] / (ti.cos() + to.cos()) / c2;
                 let pairs = [
-                    ("surface", t.surface[k], surf),
-                    ("volume_gaussian", t.volume_gaussian[k], vg),
-                    ("volume_isotropic", t.volume_isotropic[k], vi),
+                    ("surface", t[Term::Surface][k], surf),
+                    ("volume_gaussian", t[Term::VolumeGaussian][k], vg),
+                    ("volume_isotropic", t[Term::VolumeIsotropic][k], vi),
                     ("total", f_s(&fab, ti, to, pd)[k], surf + vg + vi),
                     ("f_rv", f_rv(&fab, ti, to, pd)[k], (vg + vi) * c2),
                 ];

@@ -22,7 +22,7 @@
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use super::integrate::{directional_albedo_terms, Accuracy};
-use super::model::{cos_half_phi_d, gaussian, wrap_angle, Angles, FibreFrame};
+use super::model::{cos_half_phi_d, gaussian, wrap_angle, Angles, FibreFrame, Term};
 use crate::fabric::Fabric;
 
 /// Least share of each component in the mixture, as a fraction of the three directional
@@ -50,8 +50,8 @@ pub const MIXTURE_ENTRIES: usize = 33;
 /// [`Accuracy::FAST`] (about 20 ms per fabric); the GPU gets the same numbers in fp32.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MixtureTable {
-    /// `[surface, volume, isotropic]` per entry.
-    pub entries: Vec<[f64; 3]>,
+    /// The parts' integrals per entry, indexed by [`Term`].
+    pub entries: Vec<[f64; Term::COUNT]>,
 }
 
 impl MixtureTable {
@@ -65,26 +65,29 @@ impl MixtureTable {
                 let wo = frame.direction(theta_o, 0.0);
                 let t = directional_albedo_terms(fabric, &frame, wo, Accuracy::FAST);
                 let mean = |v: [f64; 3]| (v[0] + v[1] + v[2]) / 3.0;
-                [
-                    t.surface[0],
-                    mean(t.volume_gaussian),
-                    mean(t.volume_isotropic),
-                ]
+                // The surface part is grey: any channel is its mean.
+                Term::ALL.map(|term| {
+                    if term.is_volume() {
+                        mean(t[term])
+                    } else {
+                        t[term][0]
+                    }
+                })
             })
             .collect();
         MixtureTable { entries }
     }
 
-    /// Shares `[surface, volume, isotropic]` of the mixture for a view at `theta_o`: the
+    /// Shares of the mixture's components (indexed by [`Term`]) for a view at `theta_o`: the
     /// integrals interpolated linearly in `|theta_o|`, each raised to at least
     /// [`MIXTURE_FLOOR`] of their sum, normalised to sum 1. Any positive shares keep the
     /// estimator unbiased; these only decide its variance.
-    pub fn shares(&self, theta_o: f64) -> [f64; 3] {
+    pub fn shares(&self, theta_o: f64) -> [f64; Term::COUNT] {
         let x = (theta_o.abs() / FRAC_PI_2).min(1.0) * (MIXTURE_ENTRIES - 1) as f64;
         let k = (x as usize).min(MIXTURE_ENTRIES - 2);
         let f = x - k as f64;
         let (a, b) = (self.entries[k], self.entries[k + 1]);
-        let raw: [f64; 3] = std::array::from_fn(|t| a[t] + f * (b[t] - a[t]));
+        let raw: [f64; Term::COUNT] = std::array::from_fn(|t| a[t] + f * (b[t] - a[t]));
         let floor = MIXTURE_FLOOR * (raw[0] + raw[1] + raw[2]);
         let w = raw.map(|r| r.max(floor));
         let total = w[0] + w[1] + w[2];
@@ -96,12 +99,13 @@ impl MixtureTable {
 /// four uniform numbers in `[0, 1)`: `u[0]` picks the component, `u[1]`, `u[2]` give the
 /// Gaussian (Box–Muller) or `sin(theta)`, `u[3]` the azimuth. `None` for a failed sample
 /// (`|theta_i| >= pi / 2`).
-pub fn sample(fabric: &Fabric, mix: &[f64; 3], o: Angles, u: [f64; 4]) -> Option<Angles> {
+pub fn sample(fabric: &Fabric, mix: &[f64; Term::COUNT], o: Angles, u: [f64; 4]) -> Option<Angles> {
+    let [surface, volume, _] = *mix;
     let z = || (-2.0 * (1.0 - u[1]).ln()).sqrt() * (2.0 * PI * u[2]).cos();
-    let (theta, phi) = if u[0] < mix[0] {
+    let (theta, phi) = if u[0] < surface {
         let phi_d = 2.0 * (2.0 * u[3] - 1.0).asin();
         (-o.theta + 2.0 * fabric.gamma_s * z(), o.phi + phi_d)
-    } else if u[0] < mix[0] + mix[1] {
+    } else if u[0] < surface + volume {
         (-o.theta + 2.0 * fabric.gamma_v * z(), 2.0 * PI * u[3])
     } else {
         ((2.0 * u[1] - 1.0).asin(), 2.0 * PI * u[3])
@@ -112,10 +116,10 @@ pub fn sample(fabric: &Fabric, mix: &[f64; 3], o: Angles, u: [f64; 4]) -> Option
     })
 }
 
-/// Densities in `(theta, phi)` (per `dtheta dphi`, not per solid angle) of the three
-/// components at `i` for the view `o`, untruncated: `N(theta_i; -theta_o, 2 gamma_s)
+/// Densities in `(theta, phi)` (per `dtheta dphi`, not per solid angle) of the components
+/// (indexed by [`Term`]) at `i` for the view `o`, untruncated: `N(theta_i; -theta_o, 2 gamma_s)
 /// cos(phi_d / 2) / 4`, `N(theta_i; -theta_o, 2 gamma_v) / 2 pi`, `cos(theta_i) / 4 pi`.
-pub fn component_densities(fabric: &Fabric, o: Angles, i: Angles) -> [f64; 3] {
+pub fn component_densities(fabric: &Fabric, o: Angles, i: Angles) -> [f64; Term::COUNT] {
     let c = cos_half_phi_d(i.phi - o.phi);
     let d = i.theta + o.theta;
     [
@@ -128,10 +132,11 @@ pub fn component_densities(fabric: &Fabric, o: Angles, i: Angles) -> [f64; 3] {
 /// The mixture's density per solid angle at `i` for the view `o`:
 /// `(mix_s p_s + mix_v p_v) / cos(theta_i) + mix_i / 4 pi`, finite everywhere (the cosine is
 /// floored at [`MIN_COS_THETA`]) and at least `mix_i / 4 pi`.
-pub fn density(fabric: &Fabric, mix: &[f64; 3], o: Angles, i: Angles) -> f64 {
-    let p = component_densities(fabric, o, i);
+pub fn density(fabric: &Fabric, mix: &[f64; Term::COUNT], o: Angles, i: Angles) -> f64 {
+    let [mix_s, mix_v, mix_i] = *mix;
+    let [p_s, p_v, _] = component_densities(fabric, o, i);
     let cos_theta = i.theta.cos().max(MIN_COS_THETA);
-    (mix[0] * p[0] + mix[1] * p[1]) / cos_theta + mix[2] / (4.0 * PI)
+    (mix_s * p_s + mix_v * p_v) / cos_theta + mix_i / (4.0 * PI)
 }
 
 /// The sample counts `(n_map, n_bsdf)` of `samples` directions when the two strategies

@@ -7,7 +7,7 @@
 use std::f64::consts::PI;
 
 use super::azimuthal::bessel_i0_scaled;
-use super::model::{FibreFrame, Terms};
+use super::model::{FibreFrame, PerTerm, Term, Terms};
 use crate::fabric::Fabric;
 use crate::sg::Lobe;
 
@@ -108,8 +108,10 @@ pub enum LambdaPhi {
     Frozen,
 }
 
+/// The smooth part `h` of a term's integrand (docs/method.md §3.5): its Fresnel factor and
+/// geometric factor. The two volume parts of [`Term`] share one.
 #[derive(Clone, Copy)]
-enum Term {
+enum SmoothPart {
     /// `F_r cos(phi_d / 2)`: the surface part.
     Surface,
     /// `F_t^2 / (cos theta_i + cos theta_o)`: the volume and isotropic parts.
@@ -136,23 +138,23 @@ fn fibre_angles(f: &FibreFrame, w: [f64; 3]) -> (f64, f64, f64) {
 pub const MIN_POLE_DISTANCE: f64 = 1e-4;
 
 /// `F_r c` (surface) or `F_t^2` (volume) at `c = cos(phi_d / 2)`, `a = cos(theta_d)`.
-fn fresnel_factor(term: Term, a: f64, f0: f64, c: f64) -> f64 {
+fn fresnel_factor(part: SmoothPart, a: f64, f0: f64, c: f64) -> f64 {
     let q5 = (1.0 - a * c).powi(5);
-    match term {
-        Term::Surface => (f0 + (1.0 - f0) * q5) * c,
-        Term::Volume => ((1.0 - f0) * (1.0 - q5)).powi(2),
+    match part {
+        SmoothPart::Surface => (f0 + (1.0 - f0) * q5) * c,
+        SmoothPart::Volume => ((1.0 - f0) * (1.0 - q5)).powi(2),
     }
 }
 
 /// `sum_p c_p(a) N_p`: the Fresnel factor expanded in powers of `c` (docs/method.md §3).
-fn azimuthal_from_table(term: Term, a: f64, f0: f64, n: &[f64; 10]) -> f64 {
+fn azimuthal_from_table(part: SmoothPart, a: f64, f0: f64, n: &[f64; 10]) -> f64 {
     let na = -a;
     let pw: [f64; 11] = std::array::from_fn(|k| na.powi(k as i32));
     let binom = |n: u64, k: u64| -> f64 {
         (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
     };
-    match term {
-        Term::Surface => {
+    match part {
+        SmoothPart::Surface => {
             // F_r c = F0 c + (1 - F0) sum_k C(5,k) (-a)^k c^(k+1).
             let mut s = f0 * n[0];
             for k in 0..=5u64 {
@@ -160,7 +162,7 @@ fn azimuthal_from_table(term: Term, a: f64, f0: f64, n: &[f64; 10]) -> f64 {
             }
             s
         }
-        Term::Volume => {
+        SmoothPart::Volume => {
             // F_t^2 = (1 - F0)^2 (1 - 2 q^5 + q^10), q = 1 - a c; the c^0 terms cancel.
             let g = (1.0 - f0) * (1.0 - f0);
             let mut s = 0.0;
@@ -192,21 +194,21 @@ const GH_WEIGHTS: [f64; 4] = [
 
 /// Beyond the table: `E[P(|cos((u + y) / 2)|)]`, `y ~ N(0, 1 / lambda_phi)`, by 8-point
 /// Gauss–Hermite quadrature (twin of `azimuthal_sharp` in cloth.glsl).
-fn azimuthal_sharp(term: Term, a: f64, f0: f64, lambda_phi: f64, u: f64) -> f64 {
+fn azimuthal_sharp(part: SmoothPart, a: f64, f0: f64, lambda_phi: f64, u: f64) -> f64 {
     let width = lambda_phi.powf(-0.5);
     (0..4)
         .map(|k| {
             let y = GH_NODES[k] * width;
             GH_WEIGHTS[k]
-                * (fresnel_factor(term, a, f0, (0.5 * (u + y)).cos().abs())
-                    + fresnel_factor(term, a, f0, (0.5 * (u - y)).cos().abs()))
+                * (fresnel_factor(part, a, f0, (0.5 * (u + y)).cos().abs())
+                    + fresnel_factor(part, a, f0, (0.5 * (u - y)).cos().abs()))
         })
         .sum()
 }
 
 #[allow(clippy::too_many_arguments)]
 fn smooth_part(
-    term: Term,
+    part: SmoothPart,
     theta_i: f64,
     theta_o: f64,
     psi_o: f64,
@@ -233,19 +235,19 @@ fn smooth_part(
     };
     let z = 2.0 * PI * bessel_i0_scaled(lambda_phi);
     let mut geometric = cos_i * cos_i / (cos_d * cos_d);
-    if !matches!(term, Term::Surface) {
+    if !matches!(part, SmoothPart::Surface) {
         geometric /= (cos_i + cos_theta_o).max(1e-7);
     }
-    let azimuthal = match (l.fresnel, term) {
+    let azimuthal = match (l.fresnel, part) {
         // Without Fresnel (F_r = F_t = 1) the volume's factor is N_0 = 1 and the surface's N_1;
         // beyond the table the surface's is the Schlick factor with F0 = 1, which is c.
-        (false, Term::Volume) => 1.0,
-        (false, Term::Surface) if az.beyond(lambda_phi) => {
-            azimuthal_sharp(term, cos_d, 1.0, lambda_phi, l.u)
+        (false, SmoothPart::Volume) => 1.0,
+        (false, SmoothPart::Surface) if az.beyond(lambda_phi) => {
+            azimuthal_sharp(part, cos_d, 1.0, lambda_phi, l.u)
         }
-        (false, Term::Surface) => az.n(lambda_phi, l.u)[0],
-        (true, _) if az.beyond(lambda_phi) => azimuthal_sharp(term, cos_d, f0, lambda_phi, l.u),
-        (true, _) => azimuthal_from_table(term, cos_d, f0, &az.n(lambda_phi, l.u)),
+        (false, SmoothPart::Surface) => az.n(lambda_phi, l.u)[0],
+        (true, _) if az.beyond(lambda_phi) => azimuthal_sharp(part, cos_d, f0, lambda_phi, l.u),
+        (true, _) => azimuthal_from_table(part, cos_d, f0, &az.n(lambda_phi, l.u)),
     };
     (geometric * ratio * z * azimuthal).max(0.0)
 }
@@ -331,16 +333,16 @@ fn lobe_parts(
     intervals: u32,
     mode: LambdaPhi,
     az: &dyn Azimuthal,
-) -> [f64; 3] {
+) -> PerTerm<f64> {
     let k = effective_intervals(intervals, theta_o);
     let gs = term_gaussian(false, fabric.gamma_s, theta_o, l);
     let gv = term_gaussian(false, fabric.gamma_v, theta_o, l);
     let gi = term_gaussian(true, 1.0, theta_o, l);
-    let h = |term, x: f64| smooth_part(term, x, theta_o, psi_o, l, f0, mode, az);
+    let h = |part, x: f64| smooth_part(part, x, theta_o, psi_o, l, f0, mode, az);
     let mut surface = 0.0;
     if gs.scale != 0.0 && gs.hi > gs.lo {
         let nodes = partition(gs.lo, gs.hi, k, theta_o);
-        let hs: Vec<f64> = nodes.iter().map(|&x| h(Term::Surface, x)).collect();
+        let hs: Vec<f64> = nodes.iter().map(|&x| h(SmoothPart::Surface, x)).collect();
         surface = piecewise_linear(&gs, &nodes, &hs);
     }
     let mut volume = 0.0;
@@ -353,11 +355,15 @@ fn lobe_parts(
             k + shared_extra_intervals(l.lambda, fabric.gamma_v),
             theta_o,
         );
-        let hv: Vec<f64> = nodes.iter().map(|&x| h(Term::Volume, x)).collect();
+        let hv: Vec<f64> = nodes.iter().map(|&x| h(SmoothPart::Volume, x)).collect();
         volume = piecewise_linear(&gv, &nodes, &hv);
         isotropic = piecewise_linear(&gi, &nodes, &hv);
     }
-    [surface, volume, isotropic]
+    PerTerm::from_fn(|term| match term {
+        Term::Surface => surface,
+        Term::VolumeGaussian => volume,
+        Term::VolumeIsotropic => isotropic,
+    })
 }
 
 /// Intervals the volume and isotropic parts' shared partition gets beyond a part's own
@@ -471,13 +477,13 @@ pub fn shade_with_fresnel(
             u: super::model::wrap_angle(phi_xi - phi_o).abs(),
             fresnel,
         };
-        let [s, v, i] = lobe_parts(fabric, theta_o, psi_o, &l, f0, intervals, mode, az);
-        let v = (1.0 - fabric.kd) * v;
-        let i = fabric.kd * i;
-        for c in 0..3 {
-            out.surface[c] += lobe.amplitude[c] * s;
-            out.volume_gaussian[c] += lobe.amplitude[c] * fabric.albedo[c] * v;
-            out.volume_isotropic[c] += lobe.amplitude[c] * fabric.albedo[c] * i;
+        let parts = lobe_parts(fabric, theta_o, psi_o, &l, f0, intervals, mode, az);
+        for term in Term::ALL {
+            let part = term.kd_weight(fabric) * parts[term];
+            let tint = term.tint(fabric);
+            for c in 0..3 {
+                out[term][c] += lobe.amplitude[c] * tint[c] * part;
+            }
         }
     }
     out

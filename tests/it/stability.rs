@@ -106,7 +106,7 @@ fn gpu_terms(ctx: &std::sync::Arc<sgcloth::gpu::Context>, case: &Case) -> Vec<[[
 }
 
 fn parts(t: &model::Terms) -> [[f64; 3]; 3] {
-    [t.surface, t.volume_gaussian, t.volume_isotropic]
+    t.0
 }
 
 fn lum(c: [f64; 3]) -> f64 {
