@@ -15,6 +15,7 @@ use glam::Vec3;
 
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
+use crate::reference::model::{PerTerm, Term};
 
 /// Largest image side accepted (the device's storage-buffer range may allow less).
 pub const MAX_IMAGE_SIDE: u32 = 8192;
@@ -281,76 +282,96 @@ pub enum LambdaPhiMode {
 /// constant, so a disabled effect is compiled out (no ALU, no table fetches).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Effects {
-    /// Surface reflection.
-    pub surface: bool,
-    /// Volume scattering, Gaussian part `(1 - k_d) g(gamma_v)`.
-    pub volume: bool,
-    /// Volume scattering, isotropic part `k_d`.
-    pub isotropic: bool,
+    /// Per part of the model: whether it is evaluated (on the command line `surface`,
+    /// `volume` for its `(1 - k_d) g(gamma_v)` part, `kd` for its isotropic part;
+    /// [`Effects::term_name`]).
+    pub terms: PerTerm<bool>,
     /// Schlick Fresnel (off: `F_r = F_t = 1`).
     pub fresnel: bool,
 }
 
-/// Names of the effects on the command line, in order.
-pub const EFFECT_NAMES: [&str; 4] = ["surface", "volume", "kd", "fresnel"];
+/// Names of the effects on the command line, in order: the parts' ([`Effects::term_name`]),
+/// then `fresnel`.
+pub const EFFECT_NAMES: [&str; Term::COUNT + 1] = [
+    Effects::term_name(Term::Surface),
+    Effects::term_name(Term::VolumeGaussian),
+    Effects::term_name(Term::VolumeIsotropic),
+    "fresnel",
+];
 
 impl Effects {
     /// Every effect.
     pub const ALL: Effects = Effects {
-        surface: true,
-        volume: true,
-        isotropic: true,
+        terms: PerTerm([true; Term::COUNT]),
         fresnel: true,
     };
+
+    /// The command-line name of the switch of `term`.
+    pub const fn term_name(term: Term) -> &'static str {
+        match term {
+            Term::Surface => "surface",
+            Term::VolumeGaussian => "volume",
+            Term::VolumeIsotropic => "kd",
+        }
+    }
+
+    /// Whether `term` is evaluated.
+    pub fn term(self, term: Term) -> bool {
+        self.terms[term]
+    }
 
     /// Parses a comma-separated list of [`EFFECT_NAMES`] (or `all`); unlisted effects are off.
     pub fn parse(list: &str) -> Result<Effects> {
         let mut e = Effects {
-            surface: false,
-            volume: false,
-            isotropic: false,
+            terms: PerTerm([false; Term::COUNT]),
             fresnel: false,
         };
         for name in list.split(',').map(str::trim).filter(|n| !n.is_empty()) {
             match name {
                 "all" => e = Effects::ALL,
-                "surface" => e.surface = true,
-                "volume" => e.volume = true,
-                "kd" => e.isotropic = true,
                 "fresnel" => e.fresnel = true,
-                other => {
-                    return Err(Error::param(
-                        "effects",
-                        other,
-                        format!("unknown effect; known: all, {}", EFFECT_NAMES.join(", ")),
-                    ))
-                }
+                other => match Term::ALL
+                    .into_iter()
+                    .find(|t| Effects::term_name(*t) == other)
+                {
+                    Some(term) => e.terms[term] = true,
+                    None => {
+                        return Err(Error::param(
+                            "effects",
+                            other,
+                            format!("unknown effect; known: all, {}", EFFECT_NAMES.join(", ")),
+                        ))
+                    }
+                },
             }
         }
-        if !(e.surface || e.volume || e.isotropic) {
+        if !e.terms.0.contains(&true) {
             return Err(Error::param(
                 "effects",
                 list,
-                "enable at least one of surface, volume, kd",
+                format!(
+                    "enable at least one of {}",
+                    EFFECT_NAMES[..Term::COUNT].join(", ")
+                ),
             ));
         }
         Ok(e)
     }
 
-    /// These effects less those the fabric's parameters make zero: the volume's Gaussian part
-    /// when the albedo is 0 or k_d = 1, its isotropic part when the albedo is 0 or k_d = 0.
+    /// These effects less the parts the fabric's parameters make zero ([`Term::is_present`]):
+    /// the volume's Gaussian part when the albedo is 0 or k_d = 1, its isotropic part when the
+    /// albedo is 0 or k_d = 0.
     pub fn effective(self, fabric: &Fabric) -> Effects {
-        let dark = fabric.albedo.iter().all(|a| *a == 0.0);
         Effects {
-            volume: self.volume && !dark && fabric.kd < 1.0,
-            isotropic: self.isotropic && !dark && fabric.kd > 0.0,
+            terms: PerTerm::from_fn(|term| self.term(term) && term.is_present(fabric)),
             ..self
         }
     }
 
     /// Highest power p of `cos(phi_d / 2)` the table must hold for these effects.
     pub fn table_powers(self) -> u32 {
-        match (self.fresnel, self.volume || self.isotropic, self.surface) {
+        let volume = self.terms.iter().any(|(term, on)| term.is_volume() && *on);
+        match (self.fresnel, volume, self.term(Term::Surface)) {
             (true, true, _) => 10,
             (true, false, true) => 6,
             (false, _, true) => 1,

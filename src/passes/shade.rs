@@ -16,6 +16,7 @@ use crate::fabric::Fabric;
 use crate::gpu::pipeline::Resource;
 use crate::gpu::{Buffer, Context, DescriptorSets, Image, Pipeline, Program, Timestamps};
 use crate::layouts::ShadeParams;
+use crate::reference::model::Term;
 use crate::sg::MAX_LOBES;
 
 /// Whether lobes of sharpness up to `max_sharpness` can reach beyond the last column of
@@ -63,11 +64,11 @@ crate::spec_constants! {
         Intervals = 2,
         /// `MAX_LOBES` ([`MAX_LOBES`]).
         MaxLobes = 3,
-        /// `ENABLE_SURFACE` ([`Effects::surface`]).
+        /// `ENABLE_SURFACE` ([`Effects::term`] of [`Term::Surface`]).
         EnableSurface = 4,
-        /// `ENABLE_VOLUME` ([`Effects::volume`]).
+        /// `ENABLE_VOLUME` ([`Effects::term`] of [`Term::VolumeGaussian`]).
         EnableVolume = 5,
-        /// `ENABLE_ISOTROPIC` ([`Effects::isotropic`]).
+        /// `ENABLE_ISOTROPIC` ([`Effects::term`] of [`Term::VolumeIsotropic`]).
         EnableIsotropic = 6,
         /// `FROZEN_LAMBDA_PHI` ([`LambdaPhiMode::Frozen`]).
         FrozenLambdaPhi = 7,
@@ -79,6 +80,17 @@ crate::spec_constants! {
         SelectMaterial = 10,
         /// `SHARP_LOBES` ([`ShadeBindings::sharp_lobes`]).
         SharpLobes = 11,
+    }
+}
+
+impl ShadeSpec {
+    /// The constant that switches `term` on.
+    pub const fn enable(term: Term) -> ShadeSpec {
+        match term {
+            Term::Surface => ShadeSpec::EnableSurface,
+            Term::VolumeGaussian => ShadeSpec::EnableVolume,
+            Term::VolumeIsotropic => ShadeSpec::EnableIsotropic,
+        }
     }
 }
 
@@ -135,12 +147,13 @@ impl ShadeProgram {
     /// `config`.
     pub fn pass(&self, config: ShadeConfig, effects: Effects) -> Result<ShadePass> {
         config.validate()?;
-        let specialization = workgroup_2d()
+        let mut specialization = workgroup_2d()
             .set(ShadeSpec::Intervals, config.intervals)
-            .set(ShadeSpec::MaxLobes, MAX_LOBES as u32)
-            .set(ShadeSpec::EnableSurface, effects.surface)
-            .set(ShadeSpec::EnableVolume, effects.volume)
-            .set(ShadeSpec::EnableIsotropic, effects.isotropic)
+            .set(ShadeSpec::MaxLobes, MAX_LOBES as u32);
+        for term in Term::ALL {
+            specialization = specialization.set(ShadeSpec::enable(term), effects.term(term));
+        }
+        let specialization = specialization
             .set(
                 ShadeSpec::FrozenLambdaPhi,
                 config.lambda_phi == LambdaPhiMode::Frozen,
@@ -221,6 +234,18 @@ impl ShadePass {
 mod tests {
     use super::*;
     use crate::config::FitConfig;
+
+    #[test]
+    fn term_switches_follow_the_term_order() {
+        // docs of `Term`: the ENABLE_* constants are consecutive, in index order.
+        for term in Term::ALL {
+            assert_eq!(
+                ShadeSpec::enable(term) as u32,
+                ShadeSpec::EnableSurface as u32 + term.index() as u32,
+                "{term:?}"
+            );
+        }
+    }
 
     #[test]
     fn fitted_lobes_stay_within_the_default_table() {

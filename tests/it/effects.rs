@@ -10,6 +10,7 @@ use sgcloth::config::{Camera, Effects, FitConfig, ShadeConfig, Shape, TableConfi
 use sgcloth::envmap::{self, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
 use sgcloth::passes::gbuffer::GBufferInput;
+use sgcloth::reference::model::PerTerm;
 use sgcloth::render::{fit, render, LobeSource, RenderSettings};
 use sgcloth::sg::Lobe;
 
@@ -51,9 +52,7 @@ fn disabled_effects_match_fabrics_without_them() {
     let linen = Fabric::linen_plain();
     let all = Effects::ALL;
     let only = |surface, volume, isotropic| Effects {
-        surface,
-        volume,
-        isotropic,
+        terms: PerTerm([surface, volume, isotropic]),
         fresnel: true,
     };
     let cases = [
@@ -102,9 +101,7 @@ fn effect_lists_parse_and_reject_unknown_names() {
     assert_eq!(
         e,
         Effects {
-            surface: true,
-            volume: true,
-            isotropic: false,
+            terms: PerTerm([true, true, false]),
             fresnel: false
         }
     );
@@ -277,9 +274,7 @@ fn disabled_effects_read_nothing_of_the_table() {
         ..linen
     };
     let no_fresnel = |surface| Effects {
-        surface,
-        volume: true,
-        isotropic: true,
+        terms: PerTerm([surface, true, true]),
         fresnel: false,
     };
     let volume_poison = [-P, P, 0.0, 0.0];

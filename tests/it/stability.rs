@@ -20,12 +20,10 @@ use sgcloth::fabric::Fabric;
 use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::reference::integrate::{sg_lit_terms, Accuracy};
-use sgcloth::reference::model::{self, FibreFrame};
+use sgcloth::reference::model::{self, FibreFrame, PerTerm, Term};
 use sgcloth::reference::sg_closed::{self, LambdaPhi, TableAzimuthal};
 use sgcloth::render::{render, LobeSource, RenderSettings};
 use sgcloth::sg::Lobe;
-
-const TERM_NAMES: [&str; 3] = ["surface", "volume", "isotropic"];
 
 /// GPU against the f64 twin, relative to the term plus 1e-3 of the point's total. The worst
 /// measured on lavapipe is 2.1e-3, the surface term at eta = 1.001, where the Fresnel
@@ -69,16 +67,17 @@ fn texel(p: &Point) -> GpuGBufferTexel {
     }
 }
 
-/// GPU radiance of every point, per term (surface, volume, isotropic).
-fn gpu_terms(ctx: &std::sync::Arc<sgcloth::gpu::Context>, case: &Case) -> Vec<[[f64; 3]; 3]> {
+/// GPU radiance of every point, per term (indexed by [`Term`]).
+fn gpu_terms(
+    ctx: &std::sync::Arc<sgcloth::gpu::Context>,
+    case: &Case,
+) -> Vec<[[f64; 3]; Term::COUNT]> {
     let env = EnvMap::constant(2, 1, [0.0; 3]);
     let texels: Vec<GpuGBufferTexel> = case.points.iter().map(texel).collect();
-    let mut out = vec![[[0.0; 3]; 3]; texels.len()];
-    for term in 0..3 {
+    let mut out = vec![[[0.0; 3]; Term::COUNT]; texels.len()];
+    for term in Term::ALL {
         let effects = Effects {
-            surface: term == 0,
-            volume: term == 1,
-            isotropic: term == 2,
+            terms: PerTerm::from_fn(|t| t == term),
             fresnel: true,
         };
         let r = render(
@@ -99,13 +98,13 @@ fn gpu_terms(ctx: &std::sync::Arc<sgcloth::gpu::Context>, case: &Case) -> Vec<[[
         )
         .expect("render");
         for (i, p) in r.rgba.iter().enumerate() {
-            out[i][term] = [p[0] as f64, p[1] as f64, p[2] as f64];
+            out[i][term.index()] = [p[0] as f64, p[1] as f64, p[2] as f64];
         }
     }
     out
 }
 
-fn parts(t: &model::Terms) -> [[f64; 3]; 3] {
+fn parts(t: &model::Terms) -> [[f64; 3]; Term::COUNT] {
     t.0
 }
 
@@ -157,7 +156,7 @@ fn check(cases: &[Case], twin_tol: f64, method_tol: f64) -> Worst {
                 if !term.iter().all(|x| x.is_finite() && *x >= 0.0) {
                     failures.push(format!(
                         "{at}: {} not finite/non-negative: {term:?}",
-                        TERM_NAMES[k]
+                        Term::ALL[k].name()
                     ));
                 }
             }
@@ -191,13 +190,13 @@ fn check(cases: &[Case], twin_tol: f64, method_tol: f64) -> Worst {
                 if e_twin > twin_tol {
                     failures.push(format!(
                         "{at}: {} GPU {g:.6e} vs twin {tw:.6e}",
-                        TERM_NAMES[k]
+                        Term::ALL[k].name()
                     ));
                 }
                 if e_method > method_tol {
                     failures.push(format!(
                         "{at}: {} twin {tw:.6e} vs SG-lit {ex:.6e}",
-                        TERM_NAMES[k]
+                        Term::ALL[k].name()
                     ));
                 }
             }
@@ -206,7 +205,7 @@ fn check(cases: &[Case], twin_tol: f64, method_tol: f64) -> Worst {
     for k in 0..3 {
         println!(
             "{:>9}: GPU vs twin worst {:.2e} at {}; method worst {:.2}% at {}",
-            TERM_NAMES[k],
+            Term::ALL[k].name(),
             worst.twin[k].0,
             worst.twin[k].1,
             100.0 * worst.method[k].0,
