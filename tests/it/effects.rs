@@ -10,6 +10,7 @@ use sgcloth::config::{Camera, Effects, FitConfig, ShadeConfig, Shape};
 use sgcloth::envmap::{self, NonFinitePolicy};
 use sgcloth::fabric::Fabric;
 use sgcloth::passes::gbuffer::GBufferInput;
+use sgcloth::reference::model::PerTerm;
 use sgcloth::render::{fit, render, LobeSource, SceneSettings};
 use sgcloth::sg::Lobe;
 
@@ -45,9 +46,7 @@ fn disabled_effects_match_fabrics_without_them() {
     let linen = Fabric::linen_plain();
     let all = Effects::ALL;
     let only = |surface, volume, isotropic| Effects {
-        surface,
-        volume,
-        isotropic,
+        terms: PerTerm([surface, volume, isotropic]),
         fresnel: true,
     };
     let cases = [
@@ -96,9 +95,7 @@ fn effect_lists_parse_and_reject_unknown_names() {
     assert_eq!(
         e,
         Effects {
-            surface: true,
-            volume: true,
-            isotropic: false,
+            terms: PerTerm([true, true, false]),
             fresnel: false
         }
     );
@@ -271,9 +268,7 @@ fn disabled_effects_read_nothing_of_the_table() {
         ..linen
     };
     let no_fresnel = |surface| Effects {
-        surface,
-        volume: true,
-        isotropic: true,
+        terms: PerTerm([surface, true, true]),
         fresnel: false,
     };
     let volume_poison = [-P, P, 0.0, 0.0];
