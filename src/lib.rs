@@ -2,7 +2,7 @@
 //!
 //! The method is specified in `docs/method.md`; the modules follow its sections: [`envmap`],
 //! [`gbuffer`] and [`output`] (§7), [`sg`] (§3, §5), [`fabric`] (§2), the f64 CPU references
-//! in [`reference`], and the Vulkan passes in [`passes`] over the context in [`gpu`], tied
+//! in [`reference`](mod@reference), and the Vulkan passes in [`passes`] over the context in [`gpu`], tied
 //! together by [`render`]. The settings and their ranges are in [`config`], read by the
 //! scene parser ([`scene`]) and the command line ([`cli`], merged into a
 //! [`request::RenderRequest`]); the benchmarks are in [`mod@bench`] and [`accuracy`], the image

@@ -16,221 +16,28 @@ use ash::vk;
 use gpu_allocator::MemoryLocation;
 
 use crate::cache::CacheUse;
-use crate::config::{validate_image_size, Effects, FitConfig, ShadeConfig, TableConfig};
+use crate::config::{validate_image_size, Effects, ShadeConfig};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
-pub use crate::frame::FrameTimes;
-use crate::frame::{submit, Accumulator, Recorder};
-use crate::gpu::image::Addressing;
+use crate::frame::{submit, Accumulator};
 use crate::gpu::{Buffer, Context, Image, Timestamps};
 use crate::layouts::GpuGBufferTexel;
 use crate::passes::azimuthal_table::AzimuthalTable;
 use crate::passes::background::BackgroundPass;
-use crate::passes::composite::CompositePass;
-use crate::passes::gbuffer::{GBufferInput, GBufferPass};
-use crate::passes::monte_carlo::{MonteCarloPass, Sampling};
+use crate::passes::gbuffer::GBufferPass;
+use crate::passes::monte_carlo::MonteCarloPass;
 use crate::passes::reference::{ReferencePass, ReferenceSource};
-use crate::passes::sg_fit::{fit_source, FitResult, SgFit};
 use crate::passes::shade::{lobes_beyond_table, ShadeBindings, ShadePass, ShadeProgram};
-use crate::sg::{gpu_lobes, validate_lobe_count, Lobe};
+use crate::sg::{gpu_lobes, Lobe};
+use steps::{env_texture, Geometry, Lobes};
 
-/// Where the lobes come from.
-#[derive(Clone, Debug)]
-pub enum LobeSource {
-    /// Fitted on the GPU.
-    Fit(FitConfig),
-    /// Fitted on the GPU unless the on-disk cache ([`crate::cache`]) holds this fit of the
-    /// map; a fit is stored there after the first frame.
-    Cached(FitConfig),
-    /// Given (e.g. loaded from a lobe file).
-    Given(Vec<Lobe>),
-}
+mod settings;
+mod steps;
 
-/// How equation (1) is integrated: the renderer's mode.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum Method {
-    /// The SG closed form.
-    #[default]
-    Sg,
-    /// The brute-force reference over the map's texels or over the SG sum at the same
-    /// texels (which separates the fit's error from the closed form's). One object only;
-    /// the shade and table settings are not used, nor the lobes for [`ReferenceSource::Map`].
-    Reference(ReferenceSource),
-    /// The Monte Carlo baseline: `samples` directions per pixel drawn by `sampling` (random
-    /// stream `seed`). One object only; the lobes, shade and table settings are not used.
-    MonteCarlo {
-        /// What the directions sample.
-        sampling: Sampling,
-        /// Directions per pixel.
-        samples: u32,
-        /// Seed of the random streams.
-        seed: u32,
-    },
-}
-
-impl Method {
-    /// Whether this method reads the lobes.
-    fn uses_lobes(self) -> bool {
-        matches!(self, Method::Sg | Method::Reference(ReferenceSource::Lobes))
-    }
-}
-
-/// One object of a scene: its geometry, its fabric and how it is shaded.
-#[derive(Clone, Debug)]
-pub struct ObjectSettings {
-    /// Its G-buffer (`width` x `height`; shapes and meshes seen by the scene's one camera).
-    pub gbuffer: GBufferInput,
-    /// Its fabric.
-    pub fabric: Fabric,
-    /// Its shade settings: its effects, and the intervals and lambda_phi mode of its
-    /// pipeline.
-    pub shade: ShadeConfig,
-}
-
-/// Everything a render of a scene of one or more objects needs besides the map. The
-/// objects share the image, the lobes and one azimuthal table.
-///
-/// Each object gets its own G-buffer; with several objects they are depth-composited on the
-/// GPU ([`crate::passes::composite`]: the nearest surface wins, a texel without depth lies
-/// behind, ties go to the object listed first), then each material (objects with the same
-/// fabric and effective shade settings) is shaded by one dispatch of the pipeline
-/// specialised to its effects, writing only its objects' pixels. The table holds the
-/// powers the objects' effects need together. Pixels no object covers show the map along
-/// the camera ray when any object is a shape or a mesh, else 0.
-#[derive(Clone, Debug)]
-pub struct SceneSettings {
-    /// Image width.
-    pub width: u32,
-    /// Image height.
-    pub height: u32,
-    /// The objects, at least one.
-    pub objects: Vec<ObjectSettings>,
-    /// The lobes.
-    pub lobes: LobeSource,
-    /// Table settings.
-    pub table: TableConfig,
-    /// The integration method.
-    pub method: Method,
-}
-
-impl SceneSettings {
-    /// A scene of one object, rendered by the SG method with the default table.
-    pub fn single(
-        width: u32,
-        height: u32,
-        gbuffer: GBufferInput,
-        fabric: Fabric,
-        lobes: LobeSource,
-        shade: ShadeConfig,
-    ) -> Self {
-        SceneSettings {
-            width,
-            height,
-            objects: vec![ObjectSettings {
-                gbuffer,
-                fabric,
-                shade,
-            }],
-            lobes,
-            table: TableConfig::default(),
-            method: Method::Sg,
-        }
-    }
-
-    /// These settings rendered by `method`.
-    pub fn with_method(mut self, method: Method) -> Self {
-        self.method = method;
-        self
-    }
-
-    /// These settings with `lobes`.
-    pub fn with_lobes(mut self, lobes: LobeSource) -> Self {
-        self.lobes = lobes;
-        self
-    }
-
-    /// These settings with every object in `fabric`.
-    pub fn with_fabric(mut self, fabric: Fabric) -> Self {
-        for o in &mut self.objects {
-            o.fabric = fabric;
-        }
-        self
-    }
-
-    /// These settings with every object shaded with `shade`.
-    pub fn with_shade(mut self, shade: ShadeConfig) -> Self {
-        for o in &mut self.objects {
-            o.shade = shade;
-        }
-        self
-    }
-
-    /// The one object of a scene of one object (what the reference methods render).
-    pub fn single_object(&self) -> Result<&ObjectSettings> {
-        match self.objects.as_slice() {
-            [o] => Ok(o),
-            _ => Err(Error::param(
-                "objects",
-                self.objects.len(),
-                "the reference and Monte Carlo methods render exactly one object",
-            )),
-        }
-    }
-
-    /// The fabric of every object.
-    pub fn fabrics(&self) -> Vec<Fabric> {
-        self.objects.iter().map(|o| o.fabric).collect()
-    }
-}
-
-/// What a render produced.
-#[derive(Clone, Debug)]
-pub struct RenderOutput {
-    /// Image width.
-    pub width: u32,
-    /// Image height.
-    pub height: u32,
-    /// Linear RGB radiance and coverage, row-major, row 0 at the top.
-    pub rgba: Vec<[f32; 4]>,
-    /// The lobes used (none for the methods that do not read them).
-    pub lobes: Vec<Lobe>,
-    /// Relative error of the fit, when fitted.
-    pub fit_error: Option<f64>,
-    /// GPU time of each pass, milliseconds (timestamp queries).
-    pub pass_ms: Vec<(String, f64)>,
-    /// Host wall time from submit to completion, seconds.
-    pub wall_s: f64,
-    /// What the lobe cache did ([`LobeSource::Cached`]).
-    pub cache: CacheUse,
-}
-
-/// Uploads a map as an RGBA32F texture (u repeats, v clamps).
-pub fn upload_environment(ctx: &Arc<Context>, env: &EnvMap) -> Result<Image> {
-    let image = Image::new_rgba32f(
-        ctx,
-        "environment map",
-        env.width,
-        env.height,
-        1,
-        Addressing::RepeatU,
-    )?;
-    let texels: Vec<[f32; 4]> = env.texels.iter().map(|t| [t[0], t[1], t[2], 1.0]).collect();
-    image.upload(&texels)?;
-    Ok(image)
-}
-
-/// Which passes a frame runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum FrameMode {
-    /// Every pass, the table and the fit included (what a first frame needs, and what a
-    /// benchmark times).
-    Full,
-    /// Only what changes with the fabric: the shade pass (the paper's interactive editing),
-    /// or the reference or Monte Carlo integration. The table, the lobes and the G-buffer of
-    /// the previous frame are reused.
-    ShadeOnly,
-}
+pub use crate::frame::FrameTimes;
+pub use settings::{FrameMode, LobeSource, Method, ObjectSettings, RenderOutput, SceneSettings};
+pub use steps::{fit, gbuffer_texels, upload_environment, StandaloneFit};
 
 /// What a shade pipeline is specialised to.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -255,69 +62,6 @@ fn max_lobe_sharpness(source: &LobeSource) -> f64 {
                 }
             })
             .fold(0.0, f64::max),
-    }
-}
-
-/// The lobe step: fitted on the GPU, or given.
-enum Lobes {
-    /// The fit pass, with the image of the reduced or enlarged map it reads, if any
-    /// (dropped after the pass).
-    Fit {
-        pass: Box<SgFit>,
-        _image: Option<Image>,
-    },
-    /// Given lobes and their GPU copy (for the shade pass).
-    Given(Vec<Lobe>, Buffer),
-    /// The method reads no lobes.
-    Unused,
-}
-
-impl Lobes {
-    /// The lobes of `source` for `env`; a fit of the map as it is reads `env_image`,
-    /// uploaded here when it is not yet.
-    fn new(
-        ctx: &Arc<Context>,
-        env: &EnvMap,
-        env_image: &mut Option<Image>,
-        source: LobeSource,
-    ) -> Result<Self> {
-        Ok(match source {
-            LobeSource::Fit(config) | LobeSource::Cached(config) => {
-                match fit_source(env, &config) {
-                    None => {
-                        let image = env_texture(ctx, env, env_image)?;
-                        Lobes::Fit {
-                            pass: Box::new(SgFit::new(ctx, env, image, config)?),
-                            _image: None,
-                        }
-                    }
-                    Some(small) => {
-                        let image = upload_environment(ctx, &small)?;
-                        Lobes::Fit {
-                            pass: Box::new(SgFit::new(ctx, &small, &image, config)?),
-                            _image: Some(image),
-                        }
-                    }
-                }
-            }
-            LobeSource::Given(lobes) => {
-                validate_lobe_count(lobes.len())?;
-                let buffer = Buffer::with_data(
-                    ctx,
-                    "given lobes",
-                    &gpu_lobes(&lobes),
-                    vk::BufferUsageFlags::STORAGE_BUFFER,
-                )?;
-                Lobes::Given(lobes, buffer)
-            }
-        })
-    }
-
-    fn fit(&self) -> Option<&SgFit> {
-        match self {
-            Lobes::Fit { pass: f, .. } => Some(f),
-            _ => None,
-        }
     }
 }
 
@@ -389,87 +133,6 @@ pub struct Renderer {
     integrator: Integrator,
     _env_image: Option<Image>,
     frames: u64,
-}
-
-/// The uploaded map, uploaded into `env_image` unless it is there.
-fn env_texture<'a>(
-    ctx: &Arc<Context>,
-    env: &EnvMap,
-    env_image: &'a mut Option<Image>,
-) -> Result<&'a Image> {
-    Ok(match env_image {
-        Some(image) => &*image,
-        None => env_image.insert(upload_environment(ctx, env)?),
-    })
-}
-
-/// The geometry step: every object's G-buffer and, for several objects, their composite.
-struct Geometry {
-    gbuffers: Vec<GBufferPass>,
-    composite: Option<CompositePass>,
-}
-
-impl Geometry {
-    /// The passes of `settings`' objects (at least one).
-    fn new(ctx: &Arc<Context>, settings: &SceneSettings) -> Result<Self> {
-        let (w, h) = (settings.width, settings.height);
-        validate_image_size(w, h)?;
-        if settings.objects.is_empty() {
-            return Err(Error::param(
-                "objects",
-                0,
-                "a scene needs at least one object",
-            ));
-        }
-        let gbuffers = settings
-            .objects
-            .iter()
-            .map(|o| GBufferPass::new(ctx, w, h, &o.gbuffer))
-            .collect::<Result<Vec<_>>>()?;
-        let composite = if gbuffers.len() > 1 {
-            // The first shape or mesh goes first: its background texels carry the camera
-            // ray.
-            let first = gbuffers.iter().position(GBufferPass::is_shape).unwrap_or(0);
-            let buffers: Vec<&Buffer> = gbuffers.iter().map(|g| &g.buffer).collect();
-            Some(CompositePass::new(ctx, w, h, &buffers, first)?)
-        } else {
-            None
-        };
-        Ok(Geometry {
-            gbuffers,
-            composite,
-        })
-    }
-
-    /// Records every G-buffer, then the composite.
-    fn record(&self, rec: &mut Recorder<'_>) -> Result<()> {
-        for g in &self.gbuffers {
-            g.record(rec)?;
-        }
-        if let Some(c) = &self.composite {
-            rec.record(c)?;
-        }
-        Ok(())
-    }
-
-    /// The first object's G-buffer pass (the only one of the reference methods).
-    fn first(&self) -> &GBufferPass {
-        &self.gbuffers[0]
-    }
-
-    /// The G-buffer the shading reads: the composite, or the one object's.
-    fn buffer(&self) -> &Buffer {
-        self.composite
-            .as_ref()
-            .map_or(&self.first().buffer, |c| &c.buffer)
-    }
-
-    /// The texels of [`Geometry::buffer`] after the last submission.
-    fn texels(&self) -> Result<Vec<GpuGBufferTexel>> {
-        let g = self.first();
-        let t: Vec<GpuGBufferTexel> = self.buffer().read()?;
-        Ok(t[..(g.width * g.height) as usize].to_vec())
-    }
 }
 
 impl Renderer {
@@ -831,23 +494,6 @@ impl Renderer {
     }
 }
 
-impl Lobes {
-    /// The lobes and, when fitted (or cached), the fit's relative error.
-    fn read(&self, cache: CacheUse) -> Result<(Vec<Lobe>, Option<f64>)> {
-        match self {
-            Lobes::Fit { pass: f, .. } => {
-                let r = f.result()?;
-                Ok((r.lobes, Some(r.relative_error)))
-            }
-            Lobes::Given(l, _) => match cache {
-                CacheUse::Hit { relative_error, .. } => Ok((l.clone(), Some(relative_error))),
-                _ => Ok((l.clone(), None)),
-            },
-            Lobes::Unused => Ok((Vec::new(), None)),
-        }
-    }
-}
-
 /// What the SG shading reads besides its own table and buffers.
 struct SgInputs<'a> {
     gbuffer: &'a Buffer,
@@ -941,53 +587,4 @@ pub fn render_reporting(
         wall_s: times.wall_s,
         cache: renderer.cache_use(),
     })
-}
-
-/// The G-buffer recipe on its own: the geometry step of `settings` (without their method),
-/// one submission; returns the G-buffer the shading would read (see
-/// [`Renderer::gbuffer_texels`]).
-pub fn gbuffer_texels(
-    ctx: &Arc<Context>,
-    settings: &SceneSettings,
-) -> Result<Vec<GpuGBufferTexel>> {
-    let geometry = Geometry::new(ctx, settings)?;
-    submit(ctx, &mut Timestamps::new(ctx), |rec| geometry.record(rec))?;
-    geometry.texels()
-}
-
-/// The fit recipe on its own: the fit pass, with the image of the map it reads (the
-/// uploaded map, box-averaged or enlarged as [`fit_source`] says), for fits outside a frame.
-pub struct StandaloneFit {
-    /// The pass (dropped before the image it reads).
-    pub pass: SgFit,
-    timestamps: Timestamps,
-    _image: Image,
-}
-
-impl StandaloneFit {
-    /// Uploads what the fit of `env` with `config` reads and prepares the pass.
-    pub fn new(ctx: &Arc<Context>, env: &EnvMap, config: FitConfig) -> Result<Self> {
-        let env = &*env.for_upload();
-        let small = fit_source(env, &config);
-        let source = small.as_ref().unwrap_or(env);
-        let image = upload_environment(ctx, source)?;
-        Ok(StandaloneFit {
-            pass: SgFit::new(ctx, source, &image, config)?,
-            timestamps: Timestamps::new(ctx),
-            _image: image,
-        })
-    }
-
-    /// Runs the fit in one submission; returns the result and the pass's GPU time (ms).
-    pub fn run(&mut self, ctx: &Arc<Context>) -> Result<(FitResult, f64)> {
-        let pass = &self.pass;
-        let times = submit(ctx, &mut self.timestamps, |rec| rec.record(pass))?;
-        let ms = times.pass_ms.iter().map(|t| t.1).sum();
-        Ok((pass.result()?, ms))
-    }
-}
-
-/// Fits lobes to `env` alone; returns the result and the fit pass's GPU time (ms).
-pub fn fit(ctx: &Arc<Context>, env: &EnvMap, config: FitConfig) -> Result<(FitResult, f64)> {
-    StandaloneFit::new(ctx, env, config)?.run(ctx)
 }

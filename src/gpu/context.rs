@@ -16,7 +16,7 @@ pub struct ContextOptions {
     /// Vulkan 1.2+ device with a compute queue, preferring discrete GPUs.
     pub device: Option<String>,
     /// Enable the Khronos validation layer (with synchronisation validation) and collect its
-    /// messages; see [`Context::validation_messages`].
+    /// messages; see [`validation_messages`].
     pub validation: bool,
 }
 
