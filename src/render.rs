@@ -6,9 +6,12 @@
 //! - SG: table, lobes (the fit, unless given), G-buffers (one per object, composited by depth
 //!   when there are several), then one shade dispatch per material — one submission;
 //! - reference and SG reference: lobes (the SG reference's fit), G-buffer, then the
-//!   reference pass accumulated over the map's texels;
-//! - Monte Carlo: G-buffer, then the estimate accumulated over the samples;
-//! - the fit alone ([`StandaloneFit`]): the lobe step.
+//!   reference pass accumulated over the map's texels ([`crate::frame::accumulate`]), then
+//!   the background;
+//! - Monte Carlo: G-buffer, then the estimate accumulated over the samples, then the
+//!   background;
+//! - the steps alone ([`steps`]): the fit ([`StandaloneFit`]) and the G-buffer
+//!   ([`gbuffer_texels`]).
 
 use std::sync::Arc;
 
@@ -33,7 +36,7 @@ use crate::sg::{gpu_lobes, Lobe};
 use steps::{env_texture, Geometry, Lobes};
 
 mod settings;
-mod steps;
+pub mod steps;
 
 pub use crate::frame::FrameTimes;
 pub use settings::{FrameMode, LobeSource, Method, ObjectSettings, RenderOutput, SceneSettings};
