@@ -12,7 +12,8 @@
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use super::model::{
-    azimuthal_factor, azimuthal_factors, wrap_angle, FibreFrame, Longitudinal, PerTerm, Term, Terms,
+    azimuthal_factor, azimuthal_factors, wrap_angle, FibreFrame, Fresnel, Longitudinal, PerTerm,
+    Term, Terms,
 };
 use super::quadrature::{for_each_panel, Breaks, GaussLegendre};
 use crate::envmap::EnvMap;
@@ -185,7 +186,7 @@ pub fn brute_force_env_terms(
         env.texels.len()
     );
     let view = View::new(frame, wo);
-    let f0 = fabric.f0();
+    let fresnel = Fresnel::of(fabric);
     // Accumulated per part and channel: sum L w F_r c (g_s / cos^2 theta_d), and the same
     // with F_t^2 and each volume factor; the albedo is applied at the end.
     let mut sums = Terms::default();
@@ -204,7 +205,7 @@ pub fn brute_force_env_terms(
         let c = 0.5 * (pi_[0] + view.perp[0]).hypot(pi_[1] + view.perp[1]);
         let long =
             Longitudinal::with_cosines(fabric, theta_i, view.theta, cos_theta_i, view.cos_theta);
-        let factors = azimuthal_factors(f0, long.cos_theta_d, c);
+        let factors = azimuthal_factors(&fresnel, long.cos_theta_d, c);
         let weight = cos_theta_i * dirs.solid_angle[idx / width];
         let parts =
             PerTerm::from_fn(|term| weight * azimuthal_factor(term, factors) * long.parts[term]);
@@ -285,7 +286,7 @@ fn integrate_lobe(
     rule: &GaussLegendre,
     split: usize,
 ) -> ScalarTerms {
-    let f0 = fabric.f0();
+    let fresnel = Fresnel::of(fabric);
     let cos_theta_xi = theta_xi.cos().max(0.0);
     let theta_breaks = theta_breaks(fabric, view, theta_xi, lambda);
     let y_kink = wrap_angle(view.phi + PI - phi_xi);
@@ -304,7 +305,7 @@ fn integrate_lobe(
                 Longitudinal::with_cosines(fabric, theta, view.theta, cos_theta, view.cos_theta);
             let lambda_phi = lambda * cos_theta * cos_theta_xi;
             let (i_s, i_v) = phi_integrals(
-                f0,
+                &fresnel,
                 long.cos_theta_d,
                 lambda_phi,
                 y_kink,
@@ -348,7 +349,7 @@ fn theta_breaks(fabric: &Fabric, view: &View, theta_xi: f64, lambda: f64) -> Vec
 
 /// `(I_s, I_v)` of the derivation above at one `theta` node.
 fn phi_integrals(
-    f0: f64,
+    fresnel: &Fresnel,
     cos_theta_d: f64,
     lambda_phi: f64,
     y_kink: f64,
@@ -378,7 +379,7 @@ fn phi_integrals(
             let half = (0.5 * y).sin();
             let g = w * (-2.0 * lambda_phi * half * half).exp();
             let c = (0.5 * (y - y_kink)).sin().abs();
-            let (frc, ft2) = azimuthal_factors(f0, cos_theta_d, c);
+            let (frc, ft2) = azimuthal_factors(fresnel, cos_theta_d, c);
             i_s += g * frc;
             i_v += g * ft2;
         });

@@ -11,7 +11,7 @@
 
 use std::f64::consts::PI;
 
-use crate::fabric::Fabric;
+use crate::fabric::{Fabric, FresnelMode};
 
 /// An orthonormal frame around a thread: unit tangent `t`, unit normal `n` orthogonal to
 /// `t`, and `b = t x n` (docs/method.md §1).
@@ -261,6 +261,80 @@ pub fn fresnel_t(f0: f64, x: f64) -> f64 {
     (1.0 - f0) * x * (5.0 + x * (-10.0 + x * (10.0 + x * (-5.0 + x))))
 }
 
+/// `s = eta cos(theta_t) = sqrt(eta^2 - 1 + x^2)` by Snell's law from air into `eta` at
+/// incidence cosine `x` (no total internal reflection from the optically thinner side), and
+/// `eta^2 - 1` formed as `(eta - 1)(eta + 1)`.
+fn refracted(eta: f64, x: f64) -> (f64, f64) {
+    let e2m1 = (eta - 1.0) * (eta + 1.0);
+    (e2m1, (e2m1 + x * x).sqrt())
+}
+
+/// The exact unpolarised dielectric reflectance `F_r = (R_s + R_p) / 2` of a smooth interface
+/// from air into index `eta > 1` at incidence cosine `x` in `[0, 1]` (Sadeghi et al. 2013
+/// and every public implementation). With `s = eta cos(theta_t)`:
+/// `R_s = ((x - s) / (x + s))^2`, `R_p = ((eta^2 x - s) / (eta^2 x + s))^2`, the numerators
+/// rewritten as `-(eta^2 - 1) / (x + s)` and `(eta^2 - 1)((eta^2 + 1) x^2 - 1) / (eta^2 x + s)`
+/// so that `F_r` keeps full relative precision as `eta -> 1`. `F_r(0) = 1`, `F_r(1) = F0`.
+pub fn fresnel_r_exact(eta: f64, x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    let (e2m1, s) = refracted(eta, x);
+    let e2 = eta * eta;
+    let ds = x + s;
+    let dp = e2 * x + s;
+    let rs = e2m1 / (ds * ds);
+    let rp = e2m1 * ((e2 + 1.0) * x * x - 1.0) / (dp * dp);
+    0.5 * (rs * rs + rp * rp)
+}
+
+/// The exact transmittance `F_t = 1 - F_r = (T_s + T_p) / 2` of [`fresnel_r_exact`], with
+/// `T_s = 4 x s / (x + s)^2` and `T_p = 4 eta^2 x s / (eta^2 x + s)^2` written out, so that it
+/// keeps full relative precision near grazing incidence (`x -> 0`, where `F_t -> 0`).
+pub fn fresnel_t_exact(eta: f64, x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    let (_, s) = refracted(eta, x);
+    let e2 = eta * eta;
+    let ds = x + s;
+    let dp = e2 * x + s;
+    2.0 * x * s * (1.0 / (ds * ds) + e2 / (dp * dp))
+}
+
+/// A fabric's Fresnel term, ready to evaluate at incidence cosines `x`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fresnel {
+    mode: FresnelMode,
+    eta: f64,
+    f0: f64,
+}
+
+impl Fresnel {
+    /// The Fresnel term of `fabric` ([`Fabric::fresnel`]).
+    pub fn of(fabric: &Fabric) -> Self {
+        Fresnel {
+            mode: fabric.fresnel,
+            eta: fabric.eta,
+            f0: fabric.f0(),
+        }
+    }
+
+    /// Reflectance `F_r(x)`.
+    #[inline]
+    pub fn r(&self, x: f64) -> f64 {
+        match self.mode {
+            FresnelMode::Schlick => fresnel_r(self.f0, x),
+            FresnelMode::Exact => fresnel_r_exact(self.eta, x),
+        }
+    }
+
+    /// Transmittance `F_t(x) = 1 - F_r(x)`, precise near grazing incidence.
+    #[inline]
+    pub fn t(&self, x: f64) -> f64 {
+        match self.mode {
+            FresnelMode::Schlick => fresnel_t(self.f0, x),
+            FresnelMode::Exact => fresnel_t_exact(self.eta, x),
+        }
+    }
+}
+
 /// The parts of the model that depend only on `(theta_i, theta_o)`, so that integrators can
 /// evaluate them once per longitudinal node and sweep the azimuth cheaply.
 #[derive(Clone, Copy, Debug)]
@@ -303,10 +377,10 @@ impl Longitudinal {
 
 /// The azimuthal factors at `c = cos(phi_d / 2)`: `(F_r c, F_t^2)` with `x = cos(theta_d) c`.
 #[inline]
-pub(crate) fn azimuthal_factors(f0: f64, cos_theta_d: f64, c: f64) -> (f64, f64) {
+pub(crate) fn azimuthal_factors(fresnel: &Fresnel, cos_theta_d: f64, c: f64) -> (f64, f64) {
     let x = cos_theta_d * c;
-    let ft = fresnel_t(f0, x);
-    (fresnel_r(f0, x) * c, ft * ft)
+    let ft = fresnel.t(x);
+    (fresnel.r(x) * c, ft * ft)
 }
 
 /// Of the azimuthal factors `(F_r c, F_t^2)` of [`azimuthal_factors`] (or of their
@@ -328,14 +402,14 @@ pub fn f_rs(fabric: &Fabric, theta_i: f64, theta_o: f64, phi_d: f64) -> f64 {
     let c = cos_half_phi_d(phi_d);
     let theta_h = 0.5 * (theta_i + theta_o);
     let x = (0.5 * (theta_i - theta_o)).cos() * c;
-    fresnel_r(fabric.f0(), x) * c * gaussian(fabric.gamma_s, theta_h)
+    Fresnel::of(fabric).r(x) * c * gaussian(fabric.gamma_s, theta_h)
 }
 
 /// Common factor of the volume parts: `F_t^2 A / (cos theta_i + cos theta_o)`.
 fn volume_common(fabric: &Fabric, theta_i: f64, theta_o: f64, phi_d: f64) -> [f64; 3] {
     let c = cos_half_phi_d(phi_d);
     let x = (0.5 * (theta_i - theta_o)).cos() * c;
-    let ft = fresnel_t(fabric.f0(), x);
+    let ft = Fresnel::of(fabric).t(x);
     let s = ft * ft / (theta_i.cos() + theta_o.cos());
     fabric.albedo.map(|a| a * s)
 }

@@ -11,6 +11,7 @@ mod convergence;
 mod effects;
 mod fit;
 mod frame;
+mod fresnel;
 mod golden;
 mod gpu_context;
 mod layouts;
