@@ -160,6 +160,7 @@ void main() {
     float f0 = pc.params.fabric.x;
     float gamma_s = pc.params.fabric.y;
     float gamma_v = pc.params.fabric.z;
+    float eta_exact = pc.params.fabric.w; // 0: Schlick
     float kd = pc.params.albedo_kd.w;
     vec3 albedo = pc.params.albedo_kd.rgb;
     uint slots = pc.params.dims.z;
@@ -217,7 +218,7 @@ void main() {
                                  float(n_bsdf) * bsdf_density(c, o, shares, gamma_s, gamma_v));
             weight = from_map ? w.x : w.y;
         }
-        float terms[TERM_COUNT] = scattering_terms(c, o, f0, gamma_s, gamma_v, kd);
+        float terms[TERM_COUNT] = scattering_terms(c, o, f0, eta_exact, gamma_s, gamma_v, kd);
         vec3 value = weight * factor * SUM_TERMS(terms, albedo);
         precise vec3 y = value - comp;
         precise vec3 s2 = sum + y;

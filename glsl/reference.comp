@@ -33,6 +33,7 @@ void main() {
     float f0 = pc.params.fabric.x;
     float gamma_s = pc.params.fabric.y;
     float gamma_v = pc.params.fabric.z;
+    float eta_exact = pc.params.fabric.w; // 0: Schlick
     float kd = pc.params.albedo_kd.w;
     vec3 albedo = pc.params.albedo_kd.rgb;
     uint first = pc.params.map.z;
@@ -47,7 +48,8 @@ void main() {
             continue;
         }
         vec3 w = texels[k].direction.xyz;
-        float terms[TERM_COUNT] = scattering_terms(fibre_dir(f, w), o, f0, gamma_s, gamma_v, kd);
+        float terms[TERM_COUNT] = scattering_terms(fibre_dir(f, w), o, f0, eta_exact, gamma_s,
+                                                   gamma_v, kd);
         vec3 value = l * SUM_TERMS(terms, albedo);
         precise vec3 y = value - comp;
         precise vec3 s = sum + y;

@@ -29,6 +29,10 @@ layout(constant_id = 10) const bool SELECT_MATERIAL = false;
 // Gauss–Hermite path beyond it is compiled out: lavapipe evaluates both sides of every
 // branch, so that path cost a fifth of the pass even where no lane took it.
 layout(constant_id = 11) const bool SHARP_LOBES = true;
+// F_r is the degree-5 polynomial of the push constants (the fit to the exact Fresnel,
+// Fabric::fresnel_polynomial); off: Schlick's with F0, by the formula the golden images were
+// made with.
+layout(constant_id = 12) const bool FRESNEL_POLYNOMIAL = false;
 
 layout(push_constant) uniform Push { ShadeParams params; } pc;
 layout(set = 0, binding = 0) readonly buffer GBufferBuf { GpuGBufferTexel gbuffer[]; };
@@ -54,6 +58,12 @@ vec4 table_fetch(float lambda_phi, float u, int layer) {
 // Whether lambda_phi lies above the last tabulated sharpness.
 bool beyond_table(float lambda_phi) {
     return log(max(lambda_phi, 1e-30)) > pc.params.table_lambda.y;
+}
+
+// b_0 = 1, b_1 .. b_5 of F_r(x) = sum_k b_k x^k.
+float[6] fresnel_coefficients() {
+    vec4 low = pc.params.fresnel_low;
+    return float[6](1.0, low.x, low.y, low.z, low.w, pc.params.fresnel_high.x);
 }
 
 #include "cloth.glsl"

@@ -64,7 +64,9 @@ pub struct TableParams {
 pub struct ShadeParams {
     /// RGB albedo, k_d.
     pub albedo_kd: [f32; 4],
-    /// F0, gamma_s, gamma_v (radians), unused.
+    /// F0, gamma_s, gamma_v (radians), eta with exact Fresnel else 0 ([`Fabric::gpu_params`]).
+    ///
+    /// [`Fabric::gpu_params`]: crate::fabric::Fabric::gpu_params
     pub fabric: [f32; 4],
     /// ln lambda_min, ln lambda_max, table width, table height.
     pub table_lambda: [f32; 4],
@@ -72,6 +74,13 @@ pub struct ShadeParams {
     /// dispatch shades the pixels whose object has this material; material 0 also writes
     /// the background).
     pub dims: [u32; 4],
+    /// `b_1 .. b_4` of `F_r(x) = 1 + sum_k b_k x^k`, read with `FRESNEL_POLYNOMIAL`
+    /// ([`Fabric::fresnel_polynomial`]).
+    ///
+    /// [`Fabric::fresnel_polynomial`]: crate::fabric::Fabric::fresnel_polynomial
+    pub fresnel_low: [f32; 4],
+    /// `b_5`, unused x3.
+    pub fresnel_high: [f32; 4],
 }
 
 /// One texel of the fit grid.
@@ -148,7 +157,7 @@ pub struct GBufferParams {
 const _: () = assert!(std::mem::size_of::<GpuLobe>() == 32);
 const _: () = assert!(std::mem::size_of::<GpuGBufferTexel>() == 48);
 const _: () = assert!(std::mem::size_of::<TableParams>() == 32);
-const _: () = assert!(std::mem::size_of::<ShadeParams>() == 64);
+const _: () = assert!(std::mem::size_of::<ShadeParams>() == 96);
 const _: () = assert!(std::mem::size_of::<FitTexel>() == 32);
 const _: () = assert!(std::mem::size_of::<FitLobeState>() == 96);
 const _: () = assert!(std::mem::size_of::<FitParams>() == 64);
@@ -163,7 +172,7 @@ const _: () = assert!(std::mem::size_of::<BackgroundParams>() == 16);
 pub struct ReferenceParams {
     /// RGB albedo, k_d.
     pub albedo_kd: [f32; 4],
-    /// F0, gamma_s, gamma_v (radians), unused.
+    /// F0, gamma_s, gamma_v (radians), eta with exact Fresnel else 0.
     pub fabric: [f32; 4],
     /// Image width, height, unused, unused.
     pub dims: [u32; 4],
@@ -236,7 +245,7 @@ pub struct MonteCarloTexel {
 pub struct MonteCarloParams {
     /// RGB albedo, k_d.
     pub albedo_kd: [f32; 4],
-    /// F0, gamma_s, gamma_v (radians), unused.
+    /// F0, gamma_s, gamma_v (radians), eta with exact Fresnel else 0.
     pub fabric: [f32; 4],
     /// Image width, height, alias-table slots, seed.
     pub dims: [u32; 4],

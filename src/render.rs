@@ -238,6 +238,7 @@ struct ShadeKey {
     intervals: u32,
     lambda_phi: crate::config::LambdaPhiMode,
     effects: Effects,
+    fresnel: crate::fabric::FresnelMode,
 }
 
 /// The largest sharpness the lobes of `source` can have: the fit's bound, or the given
@@ -564,11 +565,12 @@ impl Renderer {
             intervals: config.intervals,
             lambda_phi: config.lambda_phi,
             effects: config.effects_for(fabric),
+            fresnel: fabric.fresnel,
         };
         if let Some(i) = sg.shades.iter().position(|(k, _)| *k == key) {
             return Ok(Some(i));
         }
-        let pass = sg.program.pass(config, key.effects)?;
+        let pass = sg.program.pass(config, key.effects, key.fresnel)?;
         sg.shades.push((key, pass));
         Ok(Some(sg.shades.len() - 1))
     }

@@ -1,8 +1,11 @@
 // The SG-integrated Sadeghi cloth model (docs/method.md §2–3). Needs, before inclusion, the
 // functions `vec4 table_fetch(float lambda_phi, float u, int layer)` (layers N_1..N_4,
-// N_5..N_8, N_9 N_10) and `bool beyond_table(float lambda_phi)`, and the boolean constants
-// FRESNEL (Schlick Fresnel on, or F_r = F_t = 1) and SHARP_LOBES (lobes may be sharper than
-// the table's last column). The f64 twin is src/reference/sg_closed.rs.
+// N_5..N_8, N_9 N_10), `bool beyond_table(float lambda_phi)` and `float[6]
+// fresnel_coefficients()` (b_0 = 1, b_1 .. b_5 of F_r(x) = sum_k b_k x^k), and the boolean
+// constants FRESNEL (Fresnel on, or F_r = F_t = 1), FRESNEL_POLYNOMIAL (F_r is the polynomial
+// of fresnel_coefficients, else Schlick's with F0: the Schlick path is kept as written so
+// that its images do not move by rounding) and SHARP_LOBES (lobes may be sharper than the
+// table's last column). The f64 twin is src/reference/sg_closed.rs (polynomial only).
 #ifndef SGCLOTH_CLOTH_GLSL
 #define SGCLOTH_CLOTH_GLSL
 
@@ -66,6 +69,13 @@ float fresnel_factor(int part, float a, float f0, float c) {
     if (!FRESNEL) {
         return part == SMOOTH_SURFACE ? c : 1.0;
     }
+    if (FRESNEL_POLYNOMIAL) {
+        // F_r = 1 + tail, F_t = -tail, tail = sum_{k>=1} b_k x^k (no cancellation in F_t).
+        float b[6] = fresnel_coefficients();
+        float x = a * c;
+        float tail = x * (b[1] + x * (b[2] + x * (b[3] + x * (b[4] + x * b[5]))));
+        return part == SMOOTH_SURFACE ? (1.0 + tail) * c : tail * tail;
+    }
     float q = 1.0 - a * c;
     float q2 = q * q;
     float q5 = q2 * q2 * q;
@@ -76,12 +86,45 @@ float fresnel_factor(int part, float a, float f0, float c) {
     return ft * ft;
 }
 
+// azimuthal_from_table for F_r(x) = sum_k b_k x^k, x = a c: F_r c = sum_k b_k a^k c^(k+1)
+// (powers 1..6; c^1 has coefficient b_0 = 1) and F_t^2 = sum_p a^p e_p c^p with
+// e_p = sum_{j+k=p} b_j b_k, j, k >= 1 (powers 2..10; c^0 and c^1 vanish as b_0 is not in F_t).
+float azimuthal_polynomial(int part, float a, float lambda_phi, float u) {
+    float b[6] = fresnel_coefficients();
+    float p1 = a, p2 = a * a, p3 = p2 * a, p4 = p2 * p2, p5 = p4 * a;
+    vec4 n1 = table_fetch(lambda_phi, u, 0);
+    vec4 n2 = table_fetch(lambda_phi, u, 1);
+    if (part == SMOOTH_SURFACE) {
+        vec4 c1 = vec4(1.0, b[1] * p1, b[2] * p2, b[3] * p3);
+        vec2 c2 = vec2(b[4] * p4, b[5] * p5);
+        return dot(c1, n1) + dot(c2, n2.xy);
+    }
+    float p6 = p5 * a, p7 = p6 * a, p8 = p4 * p4, p9 = p8 * a, p10 = p5 * p5;
+    vec4 n3 = table_fetch(lambda_phi, u, 2);
+    float e2 = b[1] * b[1];
+    float e3 = 2.0 * b[1] * b[2];
+    float e4 = 2.0 * b[1] * b[3] + b[2] * b[2];
+    float e5 = 2.0 * (b[1] * b[4] + b[2] * b[3]);
+    float e6 = 2.0 * (b[1] * b[5] + b[2] * b[4]) + b[3] * b[3];
+    float e7 = 2.0 * (b[2] * b[5] + b[3] * b[4]);
+    float e8 = 2.0 * b[3] * b[5] + b[4] * b[4];
+    float e9 = 2.0 * b[4] * b[5];
+    float e10 = b[5] * b[5];
+    vec4 c1 = vec4(0.0, e2 * p2, e3 * p3, e4 * p4);
+    vec4 c2 = vec4(e5 * p5, e6 * p6, e7 * p7, e8 * p8);
+    vec2 c3 = vec2(e9 * p9, e10 * p10);
+    return dot(c1, n1) + dot(c2, n2) + dot(c3, n3.xy);
+}
+
 // The normalised azimuthal integral sum_p c_p N_p from the table: the Fresnel factor is a
 // polynomial in c with coefficients polynomial in a = cos(theta_d) (docs/method.md §3).
 float azimuthal_from_table(int part, float a, float f0, float lambda_phi, float u) {
     if (!FRESNEL) {
         // F_r = 1: the surface needs N_1 only; F_t = 1: the volume's factor is N_0 = 1.
         return part == SMOOTH_SURFACE ? table_fetch(lambda_phi, u, 0).x : 1.0;
+    }
+    if (FRESNEL_POLYNOMIAL) {
+        return azimuthal_polynomial(part, a, lambda_phi, u);
     }
     float na = -a;
     // Powers (-a)^k, k = 1..10.

@@ -29,9 +29,11 @@ struct TableParams {
 // Per-dispatch shading parameters (push constants).
 struct ShadeParams {
     vec4 albedo_kd;      // RGB albedo, k_d
-    vec4 fabric;         // F0, gamma_s, gamma_v (radians), unused
+    vec4 fabric;         // F0, gamma_s, gamma_v (radians), eta for exact Fresnel (0: Schlick)
     vec4 table_lambda;   // ln lambda_min, ln lambda_max, table width, table height
     uvec4 dims;          // image width, height, lobe count, material index
+    vec4 fresnel_low;    // b_1 .. b_4 of F_r(x) = 1 + sum_k b_k x^k (FRESNEL_POLYNOMIAL)
+    vec4 fresnel_high;   // b_5, unused x3
 };
 
 #endif
@@ -103,7 +105,7 @@ struct BackgroundParams {
 // Parameters of one chunk of the brute-force reference pass.
 struct ReferenceParams {
     vec4 albedo_kd;   // RGB albedo, k_d
-    vec4 fabric;      // F0, gamma_s, gamma_v (radians), unused
+    vec4 fabric;      // F0, gamma_s, gamma_v (radians), eta for exact Fresnel (0: Schlick)
     uvec4 dims;       // image width, height, unused, unused
     uvec4 map;        // map width, map height, first texel of the chunk, texels in the chunk
 };
@@ -156,7 +158,7 @@ struct MonteCarloRadiance {
 // Parameters of one chunk of the Monte Carlo pass.
 struct MonteCarloParams {
     vec4 albedo_kd;   // RGB albedo, k_d
-    vec4 fabric;      // F0, gamma_s, gamma_v (radians), unused
+    vec4 fabric;      // F0, gamma_s, gamma_v (radians), eta for exact Fresnel (0: Schlick)
     uvec4 dims;       // image width, height, alias-table slots, seed
     uvec4 samples;    // first sample of the chunk, samples in the chunk, total N, SAMPLING_*
     uvec4 map;        // map width, map height, unused, unused

@@ -10,7 +10,7 @@ use super::azimuthal_table::AzimuthalTable;
 use super::{spirv, workgroup_2d};
 use crate::config::{Effects, LambdaPhiMode, ShadeConfig, TableConfig};
 use crate::error::{Error, Result};
-use crate::fabric::Fabric;
+use crate::fabric::{Fabric, FresnelMode};
 use crate::frame::{Commands, Pass};
 use crate::gpu::pipeline::Resource;
 use crate::gpu::{Buffer, Context, DescriptorSets, Image, Pipeline, Program};
@@ -79,6 +79,9 @@ crate::spec_constants! {
         SelectMaterial = 10,
         /// `SHARP_LOBES` ([`ShadeBindings::sharp_lobes`]).
         SharpLobes = 11,
+        /// `FRESNEL_POLYNOMIAL` (the fabric's [`FresnelMode::Exact`], as the polynomial of
+        /// [`Fabric::fresnel_polynomial`]; off: Schlick's formula).
+        FresnelPolynomial = 12,
     }
 }
 
@@ -143,8 +146,14 @@ impl ShadeProgram {
     }
 
     /// The pipeline evaluating `effects` (already reduced to what the fabric needs) with
-    /// `config`.
-    pub fn pass(&self, config: ShadeConfig, effects: Effects) -> Result<ShadePass> {
+    /// `config`, Fresnel by `fresnel` (the polynomial of the push constants for
+    /// [`FresnelMode::Exact`], Schlick's formula otherwise).
+    pub fn pass(
+        &self,
+        config: ShadeConfig,
+        effects: Effects,
+        fresnel: FresnelMode,
+    ) -> Result<ShadePass> {
         config.validate()?;
         let mut specialization = workgroup_2d()
             .set(ShadeSpec::Intervals, config.intervals)
@@ -160,7 +169,8 @@ impl ShadeProgram {
             .set(ShadeSpec::BackgroundEnv, self.background_env)
             .set(ShadeSpec::Fresnel, effects.fresnel)
             .set(ShadeSpec::SelectMaterial, self.select_material)
-            .set(ShadeSpec::SharpLobes, self.sharp_lobes);
+            .set(ShadeSpec::SharpLobes, self.sharp_lobes)
+            .set(ShadeSpec::FresnelPolynomial, fresnel == FresnelMode::Exact);
         Ok(ShadePass {
             pipeline: self.program.pipeline("shade", &specialization)?,
             sets: self.sets.clone(),
@@ -186,6 +196,7 @@ impl ShadePass {
     /// pixels without material selection), as a pass to record.
     pub fn material(&self, fabric: &Fabric, lobe_count: usize, material: u32) -> ShadeMaterial<'_> {
         let (albedo_kd, fabric_params) = fabric.gpu_params();
+        let b = fabric.fresnel_polynomial().map(|x| x as f32);
         ShadeMaterial {
             pass: self,
             params: ShadeParams {
@@ -198,6 +209,8 @@ impl ShadePass {
                     lobe_count.min(MAX_LOBES) as u32,
                     material,
                 ],
+                fresnel_low: [b[1], b[2], b[3], b[4]],
+                fresnel_high: [b[5], 0.0, 0.0, 0.0],
             },
         }
     }

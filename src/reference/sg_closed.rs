@@ -8,7 +8,7 @@ use std::f64::consts::PI;
 
 use super::azimuthal::bessel_i0_scaled;
 use super::model::{FibreFrame, PerTerm, Term, Terms};
-use crate::fabric::Fabric;
+use crate::fabric::{Fabric, FRESNEL_DEGREE};
 use crate::sg::Lobe;
 
 /// Source of `N_p(lambda_phi, u)` for p = 1..=10.
@@ -137,44 +137,41 @@ fn fibre_angles(f: &FibreFrame, w: [f64; 3]) -> (f64, f64, f64) {
 /// Smallest pole distance a node is evaluated at (twin of `MIN_POLE_DISTANCE`).
 pub const MIN_POLE_DISTANCE: f64 = 1e-4;
 
-/// `F_r c` (surface) or `F_t^2` (volume) at `c = cos(phi_d / 2)`, `a = cos(theta_d)`.
-fn fresnel_factor(part: SmoothPart, a: f64, f0: f64, c: f64) -> f64 {
-    let q5 = (1.0 - a * c).powi(5);
+/// The coefficients `[b_0 = 1, b_1, .., b_5]` of `F_r(x) = sum_k b_k x^k`
+/// ([`Fabric::fresnel_polynomial`]).
+type FresnelPolynomial = [f64; FRESNEL_DEGREE + 1];
+
+/// `F_r = 1`, `F_t = 0`: the surface factor `F_r c = c` of the Fresnel-off path.
+const UNIT_REFLECTANCE: FresnelPolynomial = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+
+/// `F_r c` (surface) or `F_t^2` (volume) at `c = cos(phi_d / 2)`, `a = cos(theta_d)`, with
+/// `F_r(x) = sum_k b_k x^k` and `F_t = 1 - F_r = -sum_{k>=1} b_k x^k` (no cancellation).
+fn fresnel_factor(part: SmoothPart, a: f64, b: &FresnelPolynomial, c: f64) -> f64 {
+    let x = a * c;
+    let tail = b[1..].iter().rev().fold(0.0, |acc, bk| acc * x + bk) * x;
     match part {
-        SmoothPart::Surface => (f0 + (1.0 - f0) * q5) * c,
-        SmoothPart::Volume => ((1.0 - f0) * (1.0 - q5)).powi(2),
+        SmoothPart::Surface => (1.0 + tail) * c,
+        SmoothPart::Volume => tail * tail,
     }
 }
 
 /// `sum_p c_p(a) N_p`: the Fresnel factor expanded in powers of `c` (docs/method.md §3).
-fn azimuthal_from_table(part: SmoothPart, a: f64, f0: f64, n: &[f64; 10]) -> f64 {
-    let na = -a;
-    let pw: [f64; 11] = std::array::from_fn(|k| na.powi(k as i32));
-    let binom = |n: u64, k: u64| -> f64 {
-        (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
-    };
+/// With `x = a c`: `F_r c = sum_k b_k a^k c^(k+1)` (powers 1..6, `c^1` has coefficient
+/// `b_0 = 1`) and `F_t^2 = sum_p a^p (sum_{j+k=p} b_j b_k) c^p`, `j, k >= 1` (powers 2..10:
+/// `b_0` does not enter `F_t`, so the `c^0` and `c^1` terms vanish).
+fn azimuthal_from_table(part: SmoothPart, a: f64, b: &FresnelPolynomial, n: &[f64; 10]) -> f64 {
+    let pw: [f64; 11] = std::array::from_fn(|k| a.powi(k as i32));
     match part {
-        SmoothPart::Surface => {
-            // F_r c = F0 c + (1 - F0) sum_k C(5,k) (-a)^k c^(k+1).
-            let mut s = f0 * n[0];
-            for k in 0..=5u64 {
-                s += (1.0 - f0) * binom(5, k) * pw[k as usize] * n[k as usize];
-            }
-            s
-        }
-        SmoothPart::Volume => {
-            // F_t^2 = (1 - F0)^2 (1 - 2 q^5 + q^10), q = 1 - a c; the c^0 terms cancel.
-            let g = (1.0 - f0) * (1.0 - f0);
-            let mut s = 0.0;
-            for p in 1..=10u64 {
-                let mut c = binom(10, p);
-                if p <= 5 {
-                    c -= 2.0 * binom(5, p);
-                }
-                s += g * c * pw[p as usize] * n[p as usize - 1];
-            }
-            s
-        }
+        SmoothPart::Surface => (0..=FRESNEL_DEGREE).map(|k| b[k] * pw[k] * n[k]).sum(),
+        SmoothPart::Volume => (2..=2 * FRESNEL_DEGREE)
+            .map(|p| {
+                let e: f64 = (p.saturating_sub(FRESNEL_DEGREE).max(1)
+                    ..=(p - 1).min(FRESNEL_DEGREE))
+                    .map(|j| b[j] * b[p - j])
+                    .sum();
+                e * pw[p] * n[p - 1]
+            })
+            .sum(),
     }
 }
 
@@ -194,14 +191,20 @@ const GH_WEIGHTS: [f64; 4] = [
 
 /// Beyond the table: `E[P(|cos((u + y) / 2)|)]`, `y ~ N(0, 1 / lambda_phi)`, by 8-point
 /// Gauss–Hermite quadrature (twin of `azimuthal_sharp` in cloth.glsl).
-fn azimuthal_sharp(part: SmoothPart, a: f64, f0: f64, lambda_phi: f64, u: f64) -> f64 {
+fn azimuthal_sharp(
+    part: SmoothPart,
+    a: f64,
+    b: &FresnelPolynomial,
+    lambda_phi: f64,
+    u: f64,
+) -> f64 {
     let width = lambda_phi.powf(-0.5);
     (0..4)
         .map(|k| {
             let y = GH_NODES[k] * width;
             GH_WEIGHTS[k]
-                * (fresnel_factor(part, a, f0, (0.5 * (u + y)).cos().abs())
-                    + fresnel_factor(part, a, f0, (0.5 * (u - y)).cos().abs()))
+                * (fresnel_factor(part, a, b, (0.5 * (u + y)).cos().abs())
+                    + fresnel_factor(part, a, b, (0.5 * (u - y)).cos().abs()))
         })
         .sum()
 }
@@ -213,7 +216,7 @@ fn smooth_part(
     theta_o: f64,
     psi_o: f64,
     l: &LobeInFrame,
-    f0: f64,
+    b: &FresnelPolynomial,
     mode: LambdaPhi,
     az: &dyn Azimuthal,
 ) -> f64 {
@@ -240,14 +243,14 @@ fn smooth_part(
     }
     let azimuthal = match (l.fresnel, part) {
         // Without Fresnel (F_r = F_t = 1) the volume's factor is N_0 = 1 and the surface's N_1;
-        // beyond the table the surface's is the Schlick factor with F0 = 1, which is c.
+        // beyond the table the surface's is the factor of F_r = 1, which is c.
         (false, SmoothPart::Volume) => 1.0,
         (false, SmoothPart::Surface) if az.beyond(lambda_phi) => {
-            azimuthal_sharp(part, cos_d, 1.0, lambda_phi, l.u)
+            azimuthal_sharp(part, cos_d, &UNIT_REFLECTANCE, lambda_phi, l.u)
         }
         (false, SmoothPart::Surface) => az.n(lambda_phi, l.u)[0],
-        (true, _) if az.beyond(lambda_phi) => azimuthal_sharp(part, cos_d, f0, lambda_phi, l.u),
-        (true, _) => azimuthal_from_table(part, cos_d, f0, &az.n(lambda_phi, l.u)),
+        (true, _) if az.beyond(lambda_phi) => azimuthal_sharp(part, cos_d, b, lambda_phi, l.u),
+        (true, _) => azimuthal_from_table(part, cos_d, b, &az.n(lambda_phi, l.u)),
     };
     (geometric * ratio * z * azimuthal).max(0.0)
 }
@@ -329,7 +332,7 @@ fn lobe_parts(
     theta_o: f64,
     psi_o: f64,
     l: &LobeInFrame,
-    f0: f64,
+    b: &FresnelPolynomial,
     intervals: u32,
     mode: LambdaPhi,
     az: &dyn Azimuthal,
@@ -338,7 +341,7 @@ fn lobe_parts(
     let gs = term_gaussian(false, fabric.gamma_s, theta_o, l);
     let gv = term_gaussian(false, fabric.gamma_v, theta_o, l);
     let gi = term_gaussian(true, 1.0, theta_o, l);
-    let h = |part, x: f64| smooth_part(part, x, theta_o, psi_o, l, f0, mode, az);
+    let h = |part, x: f64| smooth_part(part, x, theta_o, psi_o, l, b, mode, az);
     let mut surface = 0.0;
     if gs.scale != 0.0 && gs.hi > gs.lo {
         let nodes = partition(gs.lo, gs.hi, k, theta_o);
@@ -440,7 +443,8 @@ pub fn effective_intervals(intervals: u32, theta_o: f64) -> u32 {
 }
 
 /// SG-integrated radiance toward `wo` of `lobes` on `fabric` at a point with fibre frame
-/// `frame`: the f64 twin of the shade pass, Schlick Fresnel on.
+/// `frame`: the f64 twin of the shade pass, the fabric's Fresnel on (as the polynomial of
+/// [`Fabric::fresnel_polynomial`]).
 pub fn shade(
     lobes: &[Lobe],
     fabric: &Fabric,
@@ -466,7 +470,7 @@ pub fn shade_with_fresnel(
     fresnel: bool,
 ) -> Terms {
     let (theta_o, phi_o, psi_o) = fibre_angles(frame, wo);
-    let f0 = fabric.f0();
+    let b = fabric.fresnel_polynomial();
     let mut out = Terms::default();
     for lobe in lobes {
         let (theta_xi, phi_xi, psi_xi) = fibre_angles(frame, lobe.axis);
@@ -477,7 +481,7 @@ pub fn shade_with_fresnel(
             u: super::model::wrap_angle(phi_xi - phi_o).abs(),
             fresnel,
         };
-        let parts = lobe_parts(fabric, theta_o, psi_o, &l, f0, intervals, mode, az);
+        let parts = lobe_parts(fabric, theta_o, psi_o, &l, &b, intervals, mode, az);
         for term in Term::ALL {
             let part = term.kd_weight(fabric) * parts[term];
             let tint = term.tint(fabric);

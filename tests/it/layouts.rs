@@ -99,7 +99,9 @@ fn shared_structs_match_their_glsl_twins() {
                     albedo_kd,
                     fabric,
                     table_lambda,
-                    dims
+                    dims,
+                    fresnel_low,
+                    fresnel_high
                 }),
             ],
         ),
