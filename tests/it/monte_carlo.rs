@@ -10,7 +10,7 @@ use std::path::PathBuf;
 
 use sgcloth::config::{Camera, FitConfig, ShadeConfig, Shape};
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
-use sgcloth::fabric::Fabric;
+use sgcloth::fabric::{Fabric, FresnelMode};
 use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::passes::monte_carlo::Sampling;
@@ -310,6 +310,46 @@ fn every_strategy_converges_to_the_reference_as_one_over_sqrt_n() {
                 }
             }
         }
+    });
+}
+
+#[test]
+fn monte_carlo_with_exact_fresnel_is_unbiased() {
+    // One case of the test above with exact Fresnel (linen, the checker map, MIS): the mean of
+    // the estimates at N = 256 within the same bounds of the reference with exact Fresnel.
+    let env = checker(common::smooth_map(64, 32));
+    let fabric = Fabric {
+        fresnel: FresnelMode::Exact,
+        ..Fabric::linen_plain()
+    };
+    common::with_gpu(|ctx| {
+        let (settings, hard) = points(fabric);
+        let reference = render(
+            ctx,
+            &env,
+            &settings
+                .clone()
+                .with_method(Method::Reference(ReferenceSource::Map)),
+        )
+        .expect("reference");
+        let mut pass = monte_carlo(ctx, &env, &settings);
+        let c = convergence(&mut pass, &fabric, Sampling::Mis, &reference.rgba, &hard);
+        println!(
+            "checker / linen exact / mis: worst pixel {:.2} (hard views {:.2}) and sum {:.2} \
+             standard errors off",
+            c.worst_z.0, c.worst_z.1, c.total_z
+        );
+        assert!(c.total_z <= 4.5, "sum {} standard errors off", c.total_z);
+        assert!(
+            c.worst_z.0 <= 6.0,
+            "a pixel is {} standard errors off",
+            c.worst_z.0
+        );
+        assert!(
+            c.worst_z.1 <= 6.0,
+            "a hard view is {} standard errors off",
+            c.worst_z.1
+        );
     });
 }
 

@@ -11,7 +11,7 @@ use std::path::PathBuf;
 use rand::SeedableRng;
 
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
-use sgcloth::fabric::Fabric;
+use sgcloth::fabric::{Fabric, FresnelMode};
 use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::passes::reference::ReferenceSource;
@@ -67,12 +67,25 @@ fn compare(
 
 #[test]
 fn reference_pass_matches_f64_brute_force() {
+    reference_matches_brute_force(&[Fabric::linen_plain(), Fabric::satin_charmeuse()]);
+}
+
+/// With exact Fresnel (fresnel_terms of model.glsl against fresnel_r_exact/fresnel_t_exact).
+#[test]
+fn reference_pass_with_exact_fresnel_matches_f64_brute_force() {
+    reference_matches_brute_force(&[Fabric {
+        fresnel: FresnelMode::Exact,
+        ..Fabric::satin_charmeuse()
+    }]);
+}
+
+fn reference_matches_brute_force(fabrics: &[Fabric]) {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/envmaps/sunrise.exr");
     let env = envmap::load(&path, NonFinitePolicy::Error)
         .expect("bundled map")
         .downsample(256);
     let pts = points(24);
-    for fabric in [Fabric::linen_plain(), Fabric::satin_charmeuse()] {
+    for &fabric in fabrics {
         let out = common::with_gpu(|ctx| {
             render(
                 ctx,

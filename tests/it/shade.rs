@@ -10,7 +10,7 @@ use rand::{Rng, SeedableRng};
 
 use sgcloth::config::{LambdaPhiMode, ShadeConfig, TableConfig};
 use sgcloth::envmap::EnvMap;
-use sgcloth::fabric::Fabric;
+use sgcloth::fabric::{Fabric, FresnelMode};
 use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::reference::integrate::{sg_lit, Accuracy};
@@ -100,6 +100,21 @@ fn lum(c: [f64; 3]) -> f64 {
 
 #[test]
 fn gpu_shading_matches_twin_and_sg_lit_integral() {
+    check_against_twin_and_sg_lit(&[Fabric::linen_plain(), Fabric::satin_charmeuse()]);
+}
+
+/// The shade pass with exact Fresnel (the fitted polynomial) against the twin, which uses the
+/// same polynomial, and against the SG-lit quadrature, which uses the exact term itself: the
+/// same bounds as with Schlick, the fit's error being small beside the method's.
+#[test]
+fn gpu_shading_with_exact_fresnel_matches_twin_and_sg_lit_integral() {
+    check_against_twin_and_sg_lit(&[Fabric {
+        fresnel: FresnelMode::Exact,
+        ..Fabric::linen_plain()
+    }]);
+}
+
+fn check_against_twin_and_sg_lit(fabrics: &[Fabric]) {
     let seed = 7;
     let cases = cases(seed, 150);
     let lobes = lobes(seed + 1);
@@ -111,7 +126,7 @@ fn gpu_shading_matches_twin_and_sg_lit_integral() {
         table.u_samples as usize,
     );
     let env = EnvMap::constant(2, 1, [0.0; 3]);
-    for fabric in [Fabric::linen_plain(), Fabric::satin_charmeuse()] {
+    for &fabric in fabrics {
         let gpu = common::with_gpu(|ctx| {
             let settings = SceneSettings {
                 table,
