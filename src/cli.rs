@@ -347,6 +347,10 @@ pub struct RenderArgs {
     /// Volume scattering width gamma_v, degrees (> 0).
     #[arg(long = "gamma-v", value_name = "DEG", allow_hyphen_values = true)]
     pub gamma_v: Option<f64>,
+    /// Fresnel term: schlick (the paper's, default) or exact (the dielectric Fresnel of
+    /// Sadeghi et al.; the SG method integrates a degree-5 polynomial fitted to it).
+    #[arg(long, value_name = "schlick|exact")]
+    pub fresnel: Option<String>,
     /// Number of SG lobes to fit (1..=64) [default: 10].
     #[arg(long, value_name = "N", conflicts_with = "lobes_file")]
     pub lobes: Option<usize>,

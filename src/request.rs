@@ -20,7 +20,7 @@ use crate::config::{
 };
 use crate::envmap::{self, EnvMap, NonFinitePolicy};
 use crate::error::{Error, Result};
-use crate::fabric::Fabric;
+use crate::fabric::{Fabric, FresnelMode};
 use crate::gpu::Context;
 use crate::output::Exposure;
 use crate::passes::gbuffer::GBufferInput;
@@ -392,6 +392,14 @@ fn fabric_from(args: &RenderArgs, base: Option<Fabric>) -> Result<Fabric> {
     }
     if let Some(g) = args.gamma_v {
         f.gamma_v = g.to_radians();
+    }
+    if let Some(mode) = &args.fresnel {
+        f.fresnel = FresnelMode::parse(mode).map_err(|_| {
+            Error::usage(format!(
+                "invalid --fresnel {mode:?}: expected one of {}",
+                crate::fabric::FRESNEL_NAMES.join(", ")
+            ))
+        })?;
     }
     f.validate()?;
     Ok(f)

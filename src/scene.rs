@@ -20,7 +20,7 @@ use crate::config::{
 };
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
-use crate::fabric::Fabric;
+use crate::fabric::{Fabric, FresnelMode};
 
 mod keys;
 use keys::{key_at, line_of, start_of};
@@ -297,6 +297,7 @@ struct InlineFabric {
     kd: Option<Spanned<f64>>,
     gamma_s: Option<Spanned<f64>>,
     gamma_v: Option<Spanned<f64>>,
+    fresnel: Option<Spanned<String>>,
 }
 
 impl<'de> Deserialize<'de> for RawFabric {
@@ -615,6 +616,19 @@ impl Ctx<'_> {
         }
         if let Some(v) = &inline.gamma_v {
             fabric.gamma_v = v.get_ref().to_radians();
+        }
+        if let Some(v) = &inline.fresnel {
+            fabric.fresnel = FresnelMode::parse(v.get_ref()).map_err(|_| {
+                self.err(
+                    v.span(),
+                    &format!("{key}.fresnel"),
+                    format!(
+                        "unknown Fresnel mode \"{}\"; known: {}",
+                        v.get_ref(),
+                        crate::fabric::FRESNEL_NAMES.join(", ")
+                    ),
+                )
+            })?;
         }
         fabric.validate().map_err(|e| {
             let Error::BadParameter {
@@ -1019,6 +1033,31 @@ mod tests {
             "object[0].fabric",
         );
         assert!(s.contains("albedo"), "{s}");
+    }
+
+    #[test]
+    fn fabric_fresnel_mode() {
+        let s = parse(
+            &format!("{OBJ}fabric = {{ preset = \"satin-charmeuse\", fresnel = \"exact\" }}\n"),
+            p(),
+        )
+        .unwrap();
+        assert_eq!(
+            s.objects[0].fabric,
+            Fabric {
+                fresnel: FresnelMode::Exact,
+                ..Fabric::satin_charmeuse()
+            }
+        );
+        let e = fails(
+            &format!("{OBJ}fabric = {{ preset = \"linen-plain\", fresnel = \"fast\" }}\n"),
+            3,
+            "object[0].fabric.fresnel",
+        );
+        assert!(
+            e.contains("\"fast\"") && e.contains("schlick, exact"),
+            "{e}"
+        );
     }
 
     #[test]

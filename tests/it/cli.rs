@@ -125,6 +125,7 @@ fn bad_inputs_fail_cleanly() {
         ("--albedo", "0.5,1.2,0.5", "albedo"),
         ("--albedo", "0.5,0.5", "albedo"),
         ("--fabric", "velvet", "velvet"),
+        ("--fresnel", "bogus", "--fresnel \"bogus\""),
     ] {
         fails(
             &[

@@ -172,3 +172,36 @@ fn the_lobe_cache_resolves_only_a_cached_source() {
     assert!(matches!(source, LobeSource::Fit(c) if c == config));
     assert_eq!(used, CacheUse::Off);
 }
+
+#[test]
+fn fresnel_mode_from_the_command_line_and_the_scene() {
+    use sgcloth::fabric::FresnelMode;
+    let r = request(&["--size", "4x4", "--fresnel", "exact"]).expect("request");
+    assert_eq!(r.settings.objects[0].fabric.fresnel, FresnelMode::Exact);
+    let r = request(&["--size", "4x4"]).expect("request");
+    assert_eq!(r.settings.objects[0].fabric.fresnel, FresnelMode::Schlick);
+    let e = request(&["--size", "4x4", "--fresnel", "bogus"]).expect_err("bogus mode");
+    let s = e.to_string();
+    assert!(s.contains("--fresnel") && s.contains("bogus"), "{s}");
+    // A scene with an exact-Fresnel fabric loads; --fresnel overrides it.
+    let dir = std::env::temp_dir().join(format!("sgcloth-request-fresnel-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("mkdir");
+    let path = dir.join("exact.toml");
+    std::fs::write(
+        &path,
+        "[[object]]\nshape = \"sphere\"\nfabric = { preset = \"satin-charmeuse\", fresnel = \"exact\" }\n",
+    )
+    .expect("write scene");
+    let p = path.to_str().expect("utf8");
+    let r = request(&["--scene", p, "--size", "4x4"]).expect("scene");
+    assert_eq!(
+        r.settings.objects[0].fabric,
+        Fabric {
+            fresnel: FresnelMode::Exact,
+            ..Fabric::satin_charmeuse()
+        }
+    );
+    let r = request(&["--scene", p, "--size", "4x4", "--fresnel", "schlick"]).expect("scene");
+    assert_eq!(r.settings.objects[0].fabric, Fabric::satin_charmeuse());
+    let _ = std::fs::remove_dir_all(&dir);
+}
