@@ -2,6 +2,8 @@
 //! the s/p formulas written out here, the SG path's fitted polynomial against it, and the
 //! passes with it against their twins.
 
+use crate::common;
+
 use sgcloth::fabric::{fit_fresnel_polynomial, Fabric, FresnelMode};
 use sgcloth::reference::model::{fresnel_r_exact, fresnel_t_exact};
 
@@ -122,4 +124,111 @@ fn fitted_polynomial_is_close_to_the_exact_fresnel() {
             "Schlick at {x}: {poly} vs {schlick}"
         );
     }
+}
+
+/// `sqrt(sum |a - b|^2 / sum |b|^2)` over the pixels `b` covers, RGB.
+fn relative_rmse(a: &[[f32; 4]], b: &[[f32; 4]]) -> f64 {
+    let (mut err, mut norm) = (0.0, 0.0);
+    for (x, y) in a.iter().zip(b).filter(|(_, y)| y[3] > 0.0) {
+        for c in 0..3 {
+            err += (x[c] as f64 - y[c] as f64).powi(2);
+            norm += (y[c] as f64).powi(2);
+        }
+    }
+    (err / norm).sqrt()
+}
+
+#[test]
+fn exact_fresnel_changes_sphere_renders_and_not_the_sg_error() {
+    use sgcloth::config::{Camera, FitConfig, ShadeConfig, Shape};
+    use sgcloth::envmap::{self, NonFinitePolicy};
+    use sgcloth::passes::gbuffer::GBufferInput;
+    use sgcloth::passes::reference::ReferenceSource;
+    use sgcloth::render::{render, LobeSource, Method, SceneSettings};
+
+    let path =
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/envmaps/sunrise.exr");
+    let env = envmap::load(&path, NonFinitePolicy::Error)
+        .expect("bundled map")
+        .downsample(128);
+    let size = 32;
+    common::with_gpu(|ctx| {
+        let sphere = |fabric: Fabric, lobes: LobeSource| {
+            SceneSettings::single(
+                size,
+                size,
+                GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
+                fabric,
+                lobes,
+                ShadeConfig::default(),
+            )
+        };
+        let lobes = render(
+            ctx,
+            &env,
+            &sphere(Fabric::linen_plain(), LobeSource::Fit(FitConfig::default())),
+        )
+        .expect("fit")
+        .lobes;
+        for (name, base) in [
+            ("linen", Fabric::linen_plain()),
+            ("satin", Fabric::satin_charmeuse()),
+        ] {
+            // Per mode: SG, the reference over the map, the reference over the lobes.
+            let images: Vec<[Vec<[f32; 4]>; 3]> = [FresnelMode::Schlick, FresnelMode::Exact]
+                .map(|fresnel| {
+                    let s = sphere(Fabric { fresnel, ..base }, LobeSource::Given(lobes.clone()));
+                    let run = |m: Option<Method>| {
+                        let s = match m {
+                            Some(m) => s.clone().with_method(m),
+                            None => s.clone(),
+                        };
+                        render(ctx, &env, &s).expect("render").rgba
+                    };
+                    [
+                        run(None),
+                        run(Some(Method::Reference(ReferenceSource::Map))),
+                        run(Some(Method::Reference(ReferenceSource::Lobes))),
+                    ]
+                })
+                .into_iter()
+                .collect();
+            let [schlick, exact] = [&images[0], &images[1]];
+            let change_ref = relative_rmse(&exact[1], &schlick[1]);
+            let change_sg = relative_rmse(&exact[0], &schlick[0]);
+            let sg_error = [
+                relative_rmse(&schlick[0], &schlick[1]),
+                relative_rmse(&exact[0], &exact[1]),
+            ];
+            let closed_error = [
+                relative_rmse(&schlick[0], &schlick[2]),
+                relative_rmse(&exact[0], &exact[2]),
+            ];
+            println!(
+                "{name}: exact vs Schlick: reference {:.2}%, SG {:.2}%; SG vs reference: Schlick {:.2}%, exact {:.2}%; SG vs SG-reference (closed form, and the polynomial with exact): Schlick {:.2}%, exact {:.2}%",
+                100.0 * change_ref,
+                100.0 * change_sg,
+                100.0 * sg_error[0],
+                100.0 * sg_error[1],
+                100.0 * closed_error[0],
+                100.0 * closed_error[1],
+            );
+            // Measured on lavapipe (32 x 32, the sunrise at 128 x 64, 10 lobes): exact changes
+            // linen by 1.6% and satin by 2.2%, the SG images by as much; the SG error against
+            // the reference moves by less than 0.05 percentage point, the closed form's (SG vs
+            // SG-reference, where the polynomial's error would show) by less than 0.03.
+            assert!(
+                (0.005..0.1).contains(&change_ref),
+                "{name}: exact Fresnel changes the reference by {change_ref}"
+            );
+            assert!(
+                (change_sg - change_ref).abs() < 0.25 * change_ref,
+                "{name}: the SG image changes by {change_sg}, the reference by {change_ref}"
+            );
+            assert!(
+                sg_error[1] < sg_error[0] + 0.005 && closed_error[1] < closed_error[0] + 0.005,
+                "{name}: SG error with exact Fresnel {sg_error:?} (Schlick first), closed form's {closed_error:?}"
+            );
+        }
+    });
 }
