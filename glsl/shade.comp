@@ -30,7 +30,7 @@ layout(constant_id = 10) const bool SELECT_MATERIAL = false;
 // branch, so that path cost a fifth of the pass even where no lane took it.
 layout(constant_id = 11) const bool SHARP_LOBES = true;
 // F_r is the degree-5 polynomial of the push constants (the fit to the exact Fresnel,
-// Fabric::fresnel_polynomial); off: Schlick's with F0, by the formula the golden images were
+// Scattering::fresnel_polynomial); off: Schlick's with F0, by the formula the golden images were
 // made with.
 layout(constant_id = 12) const bool FRESNEL_POLYNOMIAL = false;
 

@@ -23,7 +23,7 @@ use serde::Serialize;
 use crate::config::{Camera, FitConfig, LambdaPhiMode, ShadeConfig, Shape, TableConfig};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
-use crate::fabric::Fabric;
+use crate::fabric::Scattering;
 use crate::frame::Pass;
 use crate::gpu::Context;
 use crate::passes::gbuffer::GBufferInput;
@@ -438,7 +438,7 @@ fn timing(frames: &[(Vec<(String, f64)>, f64)]) -> Timing {
 pub fn run(
     ctx: &Arc<Context>,
     maps: &[(String, EnvMap)],
-    presets: &[(String, Fabric)],
+    presets: &[(String, Scattering)],
     options: &SweepOptions,
     mut progress: impl FnMut(usize, usize, &str),
 ) -> Result<Sweep> {

@@ -14,7 +14,7 @@ use crate::cli::{
 use crate::config::{Camera, Effects, FitConfig, ShadeConfig, Shape};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
-use crate::fabric::Fabric;
+use crate::fabric::Scattering;
 use crate::gpu::Context;
 use crate::passes::gbuffer::GBufferInput;
 use crate::render::{FrameMode, LobeSource, Renderer, SceneSettings, StandaloneFit};
@@ -30,7 +30,7 @@ pub fn default_scene(width: u32, height: u32, shade: ShadeConfig) -> SceneSettin
         width,
         height,
         GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
-        Fabric::linen_plain(),
+        Scattering::linen_plain(),
         LobeSource::Fit(FitConfig::default()),
         shade,
     )
@@ -95,7 +95,7 @@ pub fn frame_timings(
     let mut per_pass: Vec<(String, Vec<f64>)> = Vec::new();
     let (mut frame_gpu, mut wall) = (Vec::new(), Vec::new());
     for k in 0..frames {
-        let f = Fabric {
+        let f = Scattering {
             kd: 0.3 + 0.01 * (k % 10) as f64,
             ..fabric
         };
@@ -435,7 +435,7 @@ pub struct AccuracyPlan {
     /// The maps, named by their file stems.
     pub maps: Vec<(String, EnvMap)>,
     /// The fabric presets, by name.
-    pub presets: Vec<(String, Fabric)>,
+    pub presets: Vec<(String, Scattering)>,
     /// Each sweep's options and output directory (`--out`, or `--out/WxH` with several
     /// sizes).
     pub sweeps: Vec<(SweepOptions, PathBuf)>,
@@ -508,7 +508,7 @@ pub fn accuracy_plan(args: &BenchAccuracyArgs) -> Result<AccuracyPlan> {
     }
     let presets = fabrics
         .iter()
-        .map(|f| Ok((f.clone(), Fabric::preset(f)?)))
+        .map(|f| Ok((f.clone(), Scattering::preset(f)?)))
         .collect::<Result<Vec<_>>>()?;
     let mut notes = Vec::new();
     let maps = paths

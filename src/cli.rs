@@ -136,7 +136,7 @@ pub struct BenchAccuracyArgs {
     /// Environment maps to sweep (default: every bundled map, assets/envmaps/*.exr).
     #[arg(long = "env", value_name = "PATH")]
     pub envs: Vec<PathBuf>,
-    /// Fabric presets to sweep (default: every preset).
+    /// Fabric presets to sweep (default: linen-plain and satin-charmeuse).
     #[arg(long = "fabric", value_name = "NAME")]
     pub fabrics: Vec<String>,
     /// Image sizes of the sphere, comma-separated; each gets its own sweep (in DIR/WxH when
@@ -328,9 +328,12 @@ pub struct RenderArgs {
     /// every object, and --shape, --mesh and --gbuffer are refused.
     #[arg(long, value_name = "PATH")]
     pub scene: Option<PathBuf>,
-    /// Fabric preset: linen-plain or satin-charmeuse (default linen-plain). The options
-    /// below override single parameters of it.
-    #[arg(long, value_name = "NAME")]
+    /// Fabric: a preset (linen-plain, the default; satin-charmeuse; sadeghi-linen-plain,
+    /// sadeghi-silk-crepe, sadeghi-satin-charmeuse, sadeghi-satin-back, sadeghi-silk-shot,
+    /// sadeghi-velvet) or a fabric file, PATH.toml (assets/fabrics/README.md). The options
+    /// below override single parameters of it (--albedo, --kd, --gamma-s, --gamma-v: of a
+    /// one-thread fabric only).
+    #[arg(long, value_name = "NAME|PATH.toml")]
     pub fabric: Option<String>,
     /// Refractive index (> 1).
     #[arg(long, value_name = "F", allow_hyphen_values = true)]

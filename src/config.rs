@@ -14,7 +14,7 @@
 use glam::Vec3;
 
 use crate::error::{Error, Result};
-use crate::fabric::Fabric;
+use crate::fabric::Scattering;
 use crate::reference::model::{PerTerm, Term};
 
 /// Largest image side accepted (the device's storage-buffer range may allow less).
@@ -361,7 +361,7 @@ impl Effects {
     /// These effects less the parts the fabric's parameters make zero ([`Term::is_present`]):
     /// the volume's Gaussian part when the albedo is 0 or k_d = 1, its isotropic part when the
     /// albedo is 0 or k_d = 0.
-    pub fn effective(self, fabric: &Fabric) -> Effects {
+    pub fn effective(self, fabric: &Scattering) -> Effects {
         Effects {
             terms: PerTerm::from_fn(|term| self.term(term) && term.is_present(fabric)),
             ..self
@@ -413,7 +413,7 @@ impl Default for ShadeConfig {
 
 impl ShadeConfig {
     /// The effects a frame with `fabric` evaluates.
-    pub fn effects_for(&self, fabric: &Fabric) -> Effects {
+    pub fn effects_for(&self, fabric: &Scattering) -> Effects {
         if self.auto_effects {
             self.effects.effective(fabric)
         } else {

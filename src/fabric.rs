@@ -1,8 +1,17 @@
-//! Fabric parameters of the Sadeghi microcylinder model (docs/method.md §2).
+//! Fabrics of the Sadeghi microcylinder model (docs/method.md §2 and §6): one thread's
+//! scattering function ([`Scattering`]), a thread with its coverage and tangent-offset curve
+//! ([`Thread`], [`OffsetCurve`]) and a fabric of one or two threads ([`Fabric`]). Fabric files
+//! (TOML) and the presets in `assets/fabrics/` are read by [`file`].
 
 use crate::error::{Error, Result};
 use crate::reference::model::{fresnel_r_exact, fresnel_t_exact};
 use crate::reference::quadrature::GaussLegendre;
+
+pub mod file;
+pub use file::PRESET_NAMES;
+
+/// The sgcloth paper's fabrics (its Table 1: one straight thread, Schlick, no masking).
+pub const PAPER_PRESETS: [&str; 2] = ["linen-plain", "satin-charmeuse"];
 
 /// Which Fresnel reflectance `F_r(eta, x)` the model uses (docs/method.md §2).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -12,7 +21,7 @@ pub enum FresnelMode {
     Schlick,
     /// The unpolarised dielectric Fresnel of a smooth interface from air into `eta` (Sadeghi
     /// et al. 2013); the SG path uses a degree-5 polynomial fitted to it
-    /// ([`Fabric::fresnel_polynomial`]).
+    /// ([`Scattering::fresnel_polynomial`]).
     Exact,
 }
 
@@ -42,7 +51,7 @@ impl FresnelMode {
     }
 }
 
-/// Degree of the polynomial in `x` the SG path uses for `F_r` ([`Fabric::fresnel_polynomial`]):
+/// Degree of the polynomial in `x` the SG path uses for `F_r` ([`Scattering::fresnel_polynomial`]):
 /// `F_t^2` is then of degree 10, the table's highest power.
 pub const FRESNEL_DEGREE: usize = 5;
 
@@ -51,7 +60,7 @@ pub const FRESNEL_DEGREE: usize = 5;
 /// Sadeghi, Bisker, De Deken, Jensen: "A Practical Microcylinder Appearance Model for Cloth
 /// Rendering", ACM TOG 32(2), 2013, with the values of the sgcloth paper's Table 1.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Fabric {
+pub struct Scattering {
     /// Refractive index `eta` (> 1).
     pub eta: f64,
     /// RGB volume albedo `A`, each in [0, 1].
@@ -69,13 +78,50 @@ pub struct Fabric {
 /// Smallest Gaussian width accepted, degrees (1 / (4 gamma^2) stays far inside fp32).
 pub const MIN_WIDTH_DEG: f64 = 0.01;
 
-/// Names of the built-in presets, for help texts.
-pub const PRESET_NAMES: [&str; 2] = ["linen-plain", "satin-charmeuse"];
+/// Checks a refractive index: finite and > 1 (named `eta`).
+fn validate_eta(eta: f64) -> Result<()> {
+    if !(eta.is_finite() && eta > 1.0) {
+        return Err(Error::param(
+            "eta",
+            eta,
+            "refractive index must be finite and > 1",
+        ));
+    }
+    Ok(())
+}
 
-impl Fabric {
+/// Checks one thread's scattering parameters; errors name `albedo.R` (`.G`, `.B`), `kd`,
+/// `gamma-s` or `gamma-v`.
+fn validate_widths(albedo: [f64; 3], kd: f64, gamma_s: f64, gamma_v: f64) -> Result<()> {
+    for (c, a) in ["R", "G", "B"].iter().zip(albedo) {
+        if !(0.0..=1.0).contains(&a) {
+            return Err(Error::param(
+                &format!("albedo.{c}"),
+                a,
+                "albedo must lie in [0, 1]",
+            ));
+        }
+    }
+    if !(0.0..=1.0).contains(&kd) {
+        return Err(Error::param("kd", kd, "k_d must lie in [0, 1]"));
+    }
+    for (name, g) in [("gamma-s", gamma_s), ("gamma-v", gamma_v)] {
+        let deg = g.to_degrees();
+        if !(MIN_WIDTH_DEG..=90.0).contains(&deg) {
+            return Err(Error::param(
+                name,
+                format!("{deg} deg"),
+                format!("Gaussian width must lie in [{MIN_WIDTH_DEG}, 90] degrees"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+impl Scattering {
     /// Linen Plain (Table 1).
     pub fn linen_plain() -> Self {
-        Fabric {
+        Scattering {
             eta: 1.46,
             albedo: [0.2, 0.8, 1.0],
             kd: 0.3,
@@ -87,7 +133,7 @@ impl Fabric {
 
     /// Polyester Satin Charmeuse (Table 1).
     pub fn satin_charmeuse() -> Self {
-        Fabric {
+        Scattering {
             eta: 1.539,
             albedo: [1.0, 0.37, 0.3],
             kd: 0.1,
@@ -97,17 +143,16 @@ impl Fabric {
         }
     }
 
-    /// A preset by name.
+    /// A one-thread preset's scattering function ([`PAPER_PRESETS`]); the error names a
+    /// preset that needs the full model.
     pub fn preset(name: &str) -> Result<Self> {
-        match name {
-            "linen-plain" => Ok(Self::linen_plain()),
-            "satin-charmeuse" => Ok(Self::satin_charmeuse()),
-            _ => Err(Error::param(
+        Fabric::preset(name)?.as_single().ok_or_else(|| {
+            Error::param(
                 "fabric",
                 name,
-                format!("unknown preset; known: {}", PRESET_NAMES.join(", ")),
-            )),
-        }
+                "has more than one straight thread, masking or reweighting (the full model)",
+            )
+        })
     }
 
     /// A custom fabric, widths in degrees, validated.
@@ -118,7 +163,7 @@ impl Fabric {
         gamma_s_deg: f64,
         gamma_v_deg: f64,
     ) -> Result<Self> {
-        let f = Fabric {
+        let f = Scattering {
             eta,
             albedo,
             kd,
@@ -132,36 +177,8 @@ impl Fabric {
 
     /// Checks every parameter's range; the error names the parameter and value.
     pub fn validate(&self) -> Result<()> {
-        if !(self.eta.is_finite() && self.eta > 1.0) {
-            return Err(Error::param(
-                "eta",
-                self.eta,
-                "refractive index must be finite and > 1",
-            ));
-        }
-        for (c, a) in ["R", "G", "B"].iter().zip(self.albedo) {
-            if !(0.0..=1.0).contains(&a) {
-                return Err(Error::param(
-                    &format!("albedo.{c}"),
-                    a,
-                    "albedo must lie in [0, 1]",
-                ));
-            }
-        }
-        if !(0.0..=1.0).contains(&self.kd) {
-            return Err(Error::param("kd", self.kd, "k_d must lie in [0, 1]"));
-        }
-        for (name, g) in [("gamma-s", self.gamma_s), ("gamma-v", self.gamma_v)] {
-            let deg = g.to_degrees();
-            if !(MIN_WIDTH_DEG..=90.0).contains(&deg) {
-                return Err(Error::param(
-                    name,
-                    format!("{deg} deg"),
-                    format!("Gaussian width must lie in [{MIN_WIDTH_DEG}, 90] degrees"),
-                ));
-            }
-        }
-        Ok(())
+        validate_eta(self.eta)?;
+        validate_widths(self.albedo, self.kd, self.gamma_s, self.gamma_v)
     }
 
     /// The shaders' packing: `albedo_kd = (A, k_d)` and `fabric = (F0, gamma_s, gamma_v,
@@ -249,10 +266,12 @@ pub fn fit_fresnel_polynomial(eta: f64) -> [f64; FRESNEL_DEGREE + 1] {
             .max_by(|&a, &b| m[a][col].abs().total_cmp(&m[b][col].abs()))
             .unwrap_or(col);
         m.swap(col, pivot);
-        for r in col + 1..N {
-            let f = m[r][col] / m[col][col];
-            for c in col..=N {
-                m[r][c] -= f * m[col][c];
+        let (upper, lower) = m.split_at_mut(col + 1);
+        let pivot_row = &upper[col];
+        for row in lower.iter_mut() {
+            let f = row[col] / pivot_row[col];
+            for (x, p) in row.iter_mut().zip(pivot_row).skip(col) {
+                *x -= f * p;
             }
         }
     }
@@ -265,15 +284,370 @@ pub fn fit_fresnel_polynomial(eta: f64) -> [f64; FRESNEL_DEGREE + 1] {
     out
 }
 
+/// Most threads a fabric has: Sadeghi's weaves have a warp and a weft.
+pub const MAX_THREADS: usize = 2;
+
+/// Most tangent samples per thread ([`Fabric::tangent_samples`]); 32 leave 0.2% error on
+/// satin charmeuse's curve (docs/method.md §6), 128 leave room to measure convergence.
+pub const MAX_TANGENT_SAMPLES: u32 = 128;
+
+/// Tangent samples per curved thread when a fabric file does not say: the count that takes
+/// satin charmeuse's curve to 0.2% (docs/method.md §6).
+pub const DEFAULT_TANGENT_SAMPLES: u32 = 32;
+
+/// A thread's tangent-offset curve (docs/method.md §6): offsets `alpha_0 .. alpha_m` (tilt of
+/// the tangent toward the normal, radians, in `[-pi/2, pi/2]`) at the ends of `m` segments
+/// of the given lengths along the thread (>= 0, not all 0; a segment of length 0 is a jump).
+#[derive(Clone, Debug, PartialEq)]
+pub struct OffsetCurve {
+    offsets: Vec<f64>,
+    lengths: Vec<f64>,
+}
+
+impl OffsetCurve {
+    /// A straight thread: one tangent, offset 0.
+    pub fn straight() -> Self {
+        OffsetCurve {
+            offsets: vec![0.0, 0.0],
+            lengths: vec![1.0],
+        }
+    }
+
+    /// The curve through `offsets_deg` (degrees) with segment `lengths`, validated: one more
+    /// offset than lengths, offsets finite in `[-90, 90]`, lengths finite and >= 0 with a
+    /// positive sum. Errors name `offsets` or `lengths` and the value.
+    pub fn from_degrees(offsets_deg: &[f64], lengths: &[f64]) -> Result<Self> {
+        let curve = OffsetCurve {
+            offsets: offsets_deg.iter().map(|a| a.to_radians()).collect(),
+            lengths: lengths.to_vec(),
+        };
+        curve.validate()?;
+        Ok(curve)
+    }
+
+    /// Offsets at the segment ends, radians.
+    pub fn offsets(&self) -> &[f64] {
+        &self.offsets
+    }
+
+    /// Segment lengths.
+    pub fn lengths(&self) -> &[f64] {
+        &self.lengths
+    }
+
+    /// Checks the curve's shape and ranges (as [`OffsetCurve::from_degrees`]).
+    pub fn validate(&self) -> Result<()> {
+        if self.offsets.len() < 2 || self.offsets.len() != self.lengths.len() + 1 {
+            return Err(Error::param(
+                "offsets",
+                format!(
+                    "{} offsets, {} lengths",
+                    self.offsets.len(),
+                    self.lengths.len()
+                ),
+                "a curve of m segments needs m + 1 offsets and m lengths, m >= 1",
+            ));
+        }
+        for a in &self.offsets {
+            let deg = a.to_degrees();
+            if !(deg.is_finite() && (-90.0..=90.0).contains(&deg)) {
+                return Err(Error::param(
+                    "offsets",
+                    format!("{deg} deg"),
+                    "tangent offsets must lie in [-90, 90] degrees",
+                ));
+            }
+        }
+        for l in &self.lengths {
+            if !(l.is_finite() && *l >= 0.0) {
+                return Err(Error::param(
+                    "lengths",
+                    l,
+                    "segment lengths must be finite and >= 0",
+                ));
+            }
+        }
+        let total: f64 = self.lengths.iter().sum();
+        if !(total > 0.0 && total.is_finite()) {
+            return Err(Error::param(
+                "lengths",
+                total,
+                "segment lengths must have a positive finite sum",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Whether every offset is the same, so that one sample represents the curve exactly.
+    pub fn is_constant(&self) -> bool {
+        self.offsets.iter().all(|a| *a == self.offsets[0])
+    }
+
+    /// The curve sampled at `count` points equally spaced by arc length, the midpoints of
+    /// `count` equal pieces (docs/method.md §6), offsets in radians; one sample when the
+    /// curve is constant. `count` >= 1.
+    pub fn samples(&self, count: u32) -> Vec<f64> {
+        if self.is_constant() {
+            return vec![self.offsets[0]];
+        }
+        let count = count.max(1);
+        let total: f64 = self.lengths.iter().sum();
+        (0..count)
+            .map(|k| self.at((k as f64 + 0.5) / count as f64 * total))
+            .collect()
+    }
+
+    /// The offset at arc length `s` in `[0, total]`: linear within a segment; a segment of
+    /// length 0 is never inside, so a jump takes the value after it.
+    fn at(&self, s: f64) -> f64 {
+        let mut start = 0.0;
+        for (k, &len) in self.lengths.iter().enumerate() {
+            let end = start + len;
+            if len > 0.0 && s <= end {
+                let t = ((s - start) / len).clamp(0.0, 1.0);
+                return self.offsets[k] + t * (self.offsets[k + 1] - self.offsets[k]);
+            }
+            start = end;
+        }
+        self.offsets[self.offsets.len() - 1]
+    }
+}
+
+/// One thread of a fabric (docs/method.md §6): its scattering parameters (the fabric's
+/// `eta` and Fresnel mode apply to all threads), the fraction of the surface it covers, and
+/// its tangent-offset curve.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Thread {
+    /// RGB volume albedo `A`, each in [0, 1].
+    pub albedo: [f64; 3],
+    /// Isotropic scattering fraction `k_d` in [0, 1].
+    pub kd: f64,
+    /// Surface reflection width `gamma_s`, radians.
+    pub gamma_s: f64,
+    /// Volume scattering width `gamma_v`, radians.
+    pub gamma_v: f64,
+    /// Coverage `a` in [0, 1]: the fraction of the surface this thread covers.
+    pub coverage: f64,
+    /// The tangent-offset curve.
+    pub curve: OffsetCurve,
+}
+
+impl Thread {
+    /// Checks the thread's ranges; errors name `albedo.R` (`.G`, `.B`), `kd`, `gamma-s`,
+    /// `gamma-v`, `coverage`, `offsets` or `lengths`, and the value.
+    pub fn validate(&self) -> Result<()> {
+        validate_widths(self.albedo, self.kd, self.gamma_s, self.gamma_v)?;
+        if !(0.0..=1.0).contains(&self.coverage) {
+            return Err(Error::param(
+                "coverage",
+                self.coverage,
+                "coverage must lie in [0, 1]",
+            ));
+        }
+        self.curve.validate()
+    }
+}
+
+/// A fabric: one or two threads, the refractive index and Fresnel mode they share, and the
+/// switches of Sadeghi's full model (docs/method.md §6).
+///
+/// Thread 1 runs along the G-buffer's tangent `T`, thread 2 (the weft) along `n x T`.
+/// A fabric of one straight thread of coverage 1 without masking or reweighting is the
+/// paper's model ([`Fabric::as_single`]), rendered exactly as [`Scattering`] is.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Fabric {
+    /// Refractive index `eta` (> 1).
+    pub eta: f64,
+    /// The Fresnel term.
+    pub fresnel: FresnelMode,
+    /// The threads, 1..=[`MAX_THREADS`]; coverages sum to at most 1.
+    pub threads: Vec<Thread>,
+    /// Shadowing-masking `M` (and light from the upper hemisphere only).
+    pub masking: bool,
+    /// Reweighting by `P` and the normalisation `1 / Q`.
+    pub reweighting: bool,
+    /// Tangent samples per curved thread, 1..=[`MAX_TANGENT_SAMPLES`] (a constant curve
+    /// takes one).
+    pub tangent_samples: u32,
+}
+
+impl From<Scattering> for Fabric {
+    /// The paper's model: one straight thread of coverage 1, no masking, no reweighting.
+    fn from(s: Scattering) -> Self {
+        Fabric {
+            eta: s.eta,
+            fresnel: s.fresnel,
+            threads: vec![Thread {
+                albedo: s.albedo,
+                kd: s.kd,
+                gamma_s: s.gamma_s,
+                gamma_v: s.gamma_v,
+                coverage: 1.0,
+                curve: OffsetCurve::straight(),
+            }],
+            masking: false,
+            reweighting: false,
+            tangent_samples: DEFAULT_TANGENT_SAMPLES,
+        }
+    }
+}
+
+impl Fabric {
+    /// Thread `k`'s scattering function (with the fabric's `eta` and Fresnel mode).
+    pub fn scattering(&self, k: usize) -> Scattering {
+        let t = &self.threads[k];
+        Scattering {
+            eta: self.eta,
+            albedo: t.albedo,
+            kd: t.kd,
+            gamma_s: t.gamma_s,
+            gamma_v: t.gamma_v,
+            fresnel: self.fresnel,
+        }
+    }
+
+    /// The single scattering function when the fabric is the paper's model (one thread,
+    /// coverage 1, a constant zero offset, no masking, no reweighting), which every pass
+    /// renders; `None` when it needs the full model.
+    pub fn as_single(&self) -> Option<Scattering> {
+        let [t] = self.threads.as_slice() else {
+            return None;
+        };
+        let straight = t.curve.is_constant() && t.curve.offsets()[0] == 0.0;
+        (t.coverage == 1.0 && straight && !self.masking && !self.reweighting)
+            .then(|| self.scattering(0))
+    }
+
+    /// Thread `k`'s tangent offsets (radians), each of weight `1 / len`.
+    pub fn tangent_offsets(&self, k: usize) -> Vec<f64> {
+        self.threads[k].curve.samples(self.tangent_samples)
+    }
+
+    /// A preset by name ([`PRESET_NAMES`]): a fabric file of `assets/fabrics/`, built in.
+    pub fn preset(name: &str) -> Result<Self> {
+        file::preset(name)
+    }
+
+    /// Checks every parameter's range; the error names the thread, the parameter and the
+    /// value (`thread[1].kd`, threads counted from 0).
+    pub fn validate(&self) -> Result<()> {
+        if self.threads.is_empty() || self.threads.len() > MAX_THREADS {
+            return Err(Error::param(
+                "thread",
+                format!("{} threads", self.threads.len()),
+                format!("a fabric has 1..={MAX_THREADS} threads"),
+            ));
+        }
+        if !(1..=MAX_TANGENT_SAMPLES).contains(&self.tangent_samples) {
+            return Err(Error::param(
+                "tangent_samples",
+                self.tangent_samples,
+                format!("must lie in 1..={MAX_TANGENT_SAMPLES}"),
+            ));
+        }
+        let in_thread = |k: usize, e: Error| match e {
+            Error::BadParameter {
+                name,
+                value,
+                message,
+            } => Error::BadParameter {
+                name: format!("thread[{k}].{name}"),
+                value,
+                message,
+            },
+            other => other,
+        };
+        validate_eta(self.eta)?;
+        for (k, t) in self.threads.iter().enumerate() {
+            t.validate().map_err(|e| in_thread(k, e))?;
+        }
+        let total: f64 = self.threads.iter().map(|t| t.coverage).sum();
+        if total > 1.0 + COVERAGE_SLACK {
+            return Err(Error::param(
+                "coverage",
+                total,
+                "the threads' coverages must sum to at most 1",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// How far the coverages may sum past 1 (Sadeghi's table gives 0.33 + 0.33 and 0.86 + 0.14,
+/// decimals that a user may round up).
+const COVERAGE_SLACK: f64 = 1e-6;
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn presets_are_valid() {
-        for name in PRESET_NAMES {
-            Fabric::preset(name).unwrap().validate().unwrap();
+    fn curves_are_sampled_by_arc_length() {
+        let straight = OffsetCurve::straight();
+        assert_eq!(straight.samples(32), vec![0.0]);
+        let constant = OffsetCurve::from_degrees(&[10.0, 10.0, 10.0], &[1.0, 2.0]).unwrap();
+        assert_eq!(constant.samples(8).len(), 1);
+        // -25 .. 25 over one segment, 4 samples at 1/8, 3/8, 5/8, 7/8 of the way.
+        let ramp = OffsetCurve::from_degrees(&[-25.0, 25.0], &[1.0]).unwrap();
+        let got: Vec<f64> = ramp.samples(4).iter().map(|a| a.to_degrees()).collect();
+        for (g, want) in got.iter().zip([-18.75, -6.25, 6.25, 18.75]) {
+            assert!((g - want).abs() < 1e-12, "{got:?}");
         }
+        // A jump (segment of length 0) between two flat halves: half the samples each side.
+        let jump =
+            OffsetCurve::from_degrees(&[-90.0, -55.0, 55.0, 90.0], &[0.5, 0.0, 0.5]).unwrap();
+        let got: Vec<f64> = jump.samples(4).iter().map(|a| a.to_degrees()).collect();
+        for (g, want) in got.iter().zip([-81.25, -63.75, 63.75, 81.25]) {
+            assert!((g - want).abs() < 1e-12, "{got:?}");
+        }
+    }
+
+    #[test]
+    fn bad_curves_and_coverages_are_rejected_by_name() {
+        for (offsets, lengths, name) in [
+            (&[0.0][..], &[][..], "offsets"),
+            (&[0.0, 1.0], &[1.0, 1.0], "offsets"),
+            (&[0.0, 91.0], &[1.0], "offsets"),
+            (&[0.0, f64::NAN], &[1.0], "offsets"),
+            (&[0.0, 1.0], &[-1.0], "lengths"),
+            (&[0.0, 1.0], &[0.0], "lengths"),
+            (&[0.0, 1.0], &[f64::INFINITY], "lengths"),
+        ] {
+            let e = OffsetCurve::from_degrees(offsets, lengths).unwrap_err();
+            assert!(e.to_string().contains(name), "{e} should name {name}");
+        }
+        let mut f = Fabric::from(Scattering::linen_plain());
+        f.threads[0].coverage = 1.5;
+        assert!(f
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("thread[0].coverage"));
+        let mut two = Fabric::from(Scattering::linen_plain());
+        two.threads[0].coverage = 0.6;
+        two.threads.push(two.threads[0].clone());
+        assert!(two.validate().unwrap_err().to_string().contains("coverage"));
+        two.threads[1].kd = 2.0;
+        assert!(two
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("thread[1].kd"));
+        two.threads.push(two.threads[0].clone());
+        assert!(two.validate().unwrap_err().to_string().contains("thread"));
+    }
+
+    #[test]
+    fn a_paper_fabric_is_single() {
+        let f = Fabric::from(Scattering::satin_charmeuse());
+        f.validate().unwrap();
+        assert_eq!(f.as_single(), Some(Scattering::satin_charmeuse()));
+        let mut masked = f.clone();
+        masked.masking = true;
+        assert_eq!(masked.as_single(), None);
+        let mut tilted = f.clone();
+        tilted.threads[0].curve = OffsetCurve::from_degrees(&[5.0, 5.0], &[1.0]).unwrap();
+        assert_eq!(tilted.as_single(), None);
     }
 
     #[test]
@@ -288,7 +662,7 @@ mod tests {
             (f64::NAN, [0.5; 3], 0.3, 10.0, 20.0, "eta"),
         ];
         for (eta, a, kd, gs, gv, name) in cases {
-            let e = Fabric::from_degrees(eta, a, kd, gs, gv).unwrap_err();
+            let e = Scattering::from_degrees(eta, a, kd, gs, gv).unwrap_err();
             assert!(e.to_string().contains(name), "{e} should name {name}");
         }
     }

@@ -9,7 +9,7 @@ use crate::accuracy::{compare, ErrorStats};
 use crate::config::{Camera, ShadeConfig, Shape};
 use crate::envmap::EnvMap;
 use crate::error::Result;
-use crate::fabric::Fabric;
+use crate::fabric::Scattering;
 use crate::gpu::Context;
 use crate::passes::gbuffer::GBufferInput;
 use crate::passes::reference::ReferenceSource;
@@ -30,7 +30,7 @@ pub struct SphereReference {
 
 impl SphereReference {
     /// Renders the reference of a `size` x `size` sphere (default camera) under `env`.
-    pub fn new(ctx: &Arc<Context>, env: &EnvMap, fabric: &Fabric, size: u32) -> Result<Self> {
+    pub fn new(ctx: &Arc<Context>, env: &EnvMap, fabric: &Scattering, size: u32) -> Result<Self> {
         let settings = SceneSettings::single(
             size,
             size,
@@ -90,17 +90,17 @@ pub struct PresetCheck {
 }
 
 /// The test sphere (`size` x `size`) with `lobes` against the reference over `env`, in
-/// every built-in preset.
+/// each of the paper's presets ([`crate::fabric::PAPER_PRESETS`]).
 pub fn check_presets(
     ctx: &Arc<Context>,
     env: &EnvMap,
     lobes: &[Lobe],
     size: u32,
 ) -> Result<Vec<PresetCheck>> {
-    crate::fabric::PRESET_NAMES
+    crate::fabric::PAPER_PRESETS
         .iter()
         .map(|&preset| {
-            let reference = SphereReference::new(ctx, env, &Fabric::preset(preset)?, size)?;
+            let reference = SphereReference::new(ctx, env, &Scattering::preset(preset)?, size)?;
             Ok(PresetCheck {
                 preset,
                 error: reference.error(ctx, env, lobes)?,

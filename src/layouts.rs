@@ -64,9 +64,9 @@ pub struct TableParams {
 pub struct ShadeParams {
     /// RGB albedo, k_d.
     pub albedo_kd: [f32; 4],
-    /// F0, gamma_s, gamma_v (radians), eta with exact Fresnel else 0 ([`Fabric::gpu_params`]).
+    /// F0, gamma_s, gamma_v (radians), eta with exact Fresnel else 0 ([`Scattering::gpu_params`]).
     ///
-    /// [`Fabric::gpu_params`]: crate::fabric::Fabric::gpu_params
+    /// [`Scattering::gpu_params`]: crate::fabric::Scattering::gpu_params
     pub fabric: [f32; 4],
     /// ln lambda_min, ln lambda_max, table width, table height.
     pub table_lambda: [f32; 4],
@@ -75,9 +75,9 @@ pub struct ShadeParams {
     /// the background).
     pub dims: [u32; 4],
     /// `b_1 .. b_4` of `F_r(x) = 1 + sum_k b_k x^k`, read with `FRESNEL_POLYNOMIAL`
-    /// ([`Fabric::fresnel_polynomial`]).
+    /// ([`Scattering::fresnel_polynomial`]).
     ///
-    /// [`Fabric::fresnel_polynomial`]: crate::fabric::Fabric::fresnel_polynomial
+    /// [`Scattering::fresnel_polynomial`]: crate::fabric::Scattering::fresnel_polynomial
     pub fresnel_low: [f32; 4],
     /// `b_5`, unused x3.
     pub fresnel_high: [f32; 4],

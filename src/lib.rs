@@ -35,5 +35,6 @@ pub mod sg;
 pub mod subset;
 #[cfg(test)]
 mod testutil;
+mod toml_source;
 
 pub use error::{Error, Result};

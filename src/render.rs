@@ -22,7 +22,7 @@ use crate::cache::CacheUse;
 use crate::config::{validate_image_size, Effects, ShadeConfig};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
-use crate::fabric::Fabric;
+use crate::fabric::Scattering;
 use crate::frame::{submit, Accumulator};
 use crate::gpu::{Buffer, Context, Image, Timestamps};
 use crate::layouts::GpuGBufferTexel;
@@ -223,7 +223,11 @@ impl Renderer {
 
     /// The index in the SG shading's pipelines of the one an object with `config` and
     /// `fabric` uses, created when first met (`None` for the other methods).
-    fn shade_pipeline(&mut self, config: ShadeConfig, fabric: &Fabric) -> Result<Option<usize>> {
+    fn shade_pipeline(
+        &mut self,
+        config: ShadeConfig,
+        fabric: &Scattering,
+    ) -> Result<Option<usize>> {
         let Integrator::Sg(sg) = &mut self.integrator else {
             return Ok(None);
         };
@@ -243,7 +247,7 @@ impl Renderer {
 
     /// Renders one frame with every object in `fabric`; the first frame always runs every
     /// pass.
-    pub fn frame(&mut self, fabric: &Fabric, mode: FrameMode) -> Result<FrameTimes> {
+    pub fn frame(&mut self, fabric: &Scattering, mode: FrameMode) -> Result<FrameTimes> {
         let fabrics = vec![*fabric; self.geometry.gbuffers.len()];
         self.frame_objects(&fabrics, mode)
     }
@@ -251,7 +255,7 @@ impl Renderer {
     /// Renders one frame with object `i` in `fabrics[i]` by the renderer's method; the first
     /// frame always runs every pass. With the SG method, objects with the same fabric and
     /// effective shade settings form one material, shaded by one dispatch.
-    pub fn frame_objects(&mut self, fabrics: &[Fabric], mode: FrameMode) -> Result<FrameTimes> {
+    pub fn frame_objects(&mut self, fabrics: &[Scattering], mode: FrameMode) -> Result<FrameTimes> {
         self.frame_objects_reporting(fabrics, mode, |_, _| {})
     }
 
@@ -259,7 +263,7 @@ impl Renderer {
     /// reference methods have integrated.
     pub fn frame_objects_reporting(
         &mut self,
-        fabrics: &[Fabric],
+        fabrics: &[Scattering],
         mode: FrameMode,
         progress: impl FnMut(u64, u64),
     ) -> Result<FrameTimes> {
@@ -290,9 +294,9 @@ impl Renderer {
 
     /// The SG recipe: table, lobes and geometry (full frames), then one shade per material,
     /// in one submission.
-    fn sg_frame(&mut self, fabrics: &[Fabric], full: bool) -> Result<FrameTimes> {
+    fn sg_frame(&mut self, fabrics: &[Scattering], full: bool) -> Result<FrameTimes> {
         // Materials in order of first appearance: (pipeline, fabric).
-        let mut materials: Vec<(usize, Fabric)> = Vec::new();
+        let mut materials: Vec<(usize, Scattering)> = Vec::new();
         let mut object_material = Vec::with_capacity(fabrics.len());
         let configs = match &self.integrator {
             Integrator::Sg(sg) => sg.shade_configs.clone(),
@@ -348,7 +352,7 @@ impl Renderer {
     /// G-buffer (full frames), then the integration accumulated over its chunks.
     fn integrated_frame(
         &mut self,
-        fabric: &Fabric,
+        fabric: &Scattering,
         full: bool,
         progress: impl FnMut(u64, u64),
     ) -> Result<FrameTimes> {

@@ -20,7 +20,7 @@ use crate::config::{
 };
 use crate::envmap::{self, EnvMap, NonFinitePolicy};
 use crate::error::{Error, Result};
-use crate::fabric::{Fabric, FresnelMode};
+use crate::fabric::{self, Fabric, FresnelMode, Scattering};
 use crate::gpu::Context;
 use crate::output::Exposure;
 use crate::passes::gbuffer::GBufferInput;
@@ -171,7 +171,7 @@ impl RenderRequest {
         }
         let object = scene.as_ref().and_then(|s| s.objects.first());
         let quality = scene.as_ref().map(|s| &s.quality);
-        let fabric = fabric_from(args, object.map(|o| o.fabric))?;
+        let fabric = fabric_from(args, object.map(|o| &o.fabric))?;
         let lobe_count = args
             .lobes
             .or(quality.map(|q| q.lobes))
@@ -194,7 +194,7 @@ impl RenderRequest {
             Some(sc) => sc
                 .objects
                 .iter()
-                .map(|o| fabric_from(args, Some(o.fabric)))
+                .map(|o| fabric_from(args, Some(&o.fabric)))
                 .collect::<Result<Vec<_>>>()?,
             None => vec![fabric],
         };
@@ -316,7 +316,7 @@ impl RenderRequest {
     ) -> std::result::Result<Renderer, E> {
         let mut renderer = Renderer::new(ctx, &self.env, &self.settings)?;
         for k in 0..self.frames {
-            let fabrics: Vec<Fabric> = self
+            let fabrics: Vec<Scattering> = self
                 .settings
                 .objects
                 .iter()
@@ -361,22 +361,51 @@ impl RenderRequest {
     }
 }
 
-/// The fabric: `--fabric`, else `base` (the scene object's), else linen-plain, with the
-/// single-parameter options over it.
-fn fabric_from(args: &RenderArgs, base: Option<Fabric>) -> Result<Fabric> {
-    let mut f = match (&args.fabric, base) {
-        (Some(name), _) => Fabric::preset(name)?,
-        (None, Some(b)) => b,
-        (None, None) => Fabric::linen_plain(),
+/// The fabric: `--fabric` (a preset name, or a fabric file's path ending in `.toml`), else
+/// `base` (the scene object's), else linen-plain, with the single-parameter options over it
+/// (`--eta`, `--fresnel` on the fabric; `--albedo`, `--kd`, `--gamma-s`, `--gamma-v` on its
+/// thread, so only on a one-thread fabric); then the scattering function the passes render.
+fn fabric_from(args: &RenderArgs, base: Option<&Fabric>) -> Result<Scattering> {
+    let (mut f, name) = match (&args.fabric, base) {
+        (Some(name), _) if name.ends_with(".toml") => {
+            (fabric::file::load(Path::new(name))?, name.clone())
+        }
+        (Some(name), _) => (Fabric::preset(name)?, name.clone()),
+        (None, Some(b)) => (b.clone(), "the scene's fabric".to_string()),
+        (None, None) => (Fabric::preset("linen-plain")?, "linen-plain".to_string()),
     };
     if let Some(eta) = args.eta {
         f.eta = eta;
     }
+    if let Some(mode) = &args.fresnel {
+        f.fresnel = FresnelMode::parse(mode).map_err(|_| {
+            Error::usage(format!(
+                "invalid --fresnel {mode:?}: expected one of {}",
+                fabric::FRESNEL_NAMES.join(", ")
+            ))
+        })?;
+    }
+    let thread_options = [
+        ("--albedo", args.albedo.is_some()),
+        ("--kd", args.kd.is_some()),
+        ("--gamma-s", args.gamma_s.is_some()),
+        ("--gamma-v", args.gamma_v.is_some()),
+    ];
+    if let Some((option, _)) = thread_options.iter().find(|(_, given)| *given) {
+        if f.threads.len() > 1 {
+            return Err(Error::usage(format!(
+                "{option} sets the thread of a one-thread fabric; {name} has {} threads \
+                 (set them in a fabric file, --fabric PATH.toml)",
+                f.threads.len()
+            )));
+        }
+    }
+    let t = &mut f.threads[0];
     if let Some(a) = &args.albedo {
         let parts: Vec<&str> = a.split(',').collect();
         let values: Option<Vec<f64>> = parts.iter().map(|p| p.trim().parse().ok()).collect();
         match values {
-            Some(v) if v.len() == 3 => f.albedo = [v[0], v[1], v[2]],
+            Some(v) if v.len() == 3 => t.albedo = [v[0], v[1], v[2]],
             _ => {
                 return Err(Error::usage(format!(
                     "invalid --albedo {a:?}: expected three numbers R,G,B"
@@ -385,24 +414,41 @@ fn fabric_from(args: &RenderArgs, base: Option<Fabric>) -> Result<Fabric> {
         }
     }
     if let Some(kd) = args.kd {
-        f.kd = kd;
+        t.kd = kd;
     }
     if let Some(g) = args.gamma_s {
-        f.gamma_s = g.to_radians();
+        t.gamma_s = g.to_radians();
     }
     if let Some(g) = args.gamma_v {
-        f.gamma_v = g.to_radians();
+        t.gamma_v = g.to_radians();
     }
-    if let Some(mode) = &args.fresnel {
-        f.fresnel = FresnelMode::parse(mode).map_err(|_| {
-            Error::usage(format!(
-                "invalid --fresnel {mode:?}: expected one of {}",
-                crate::fabric::FRESNEL_NAMES.join(", ")
-            ))
-        })?;
-    }
-    f.validate()?;
-    Ok(f)
+    f.validate().map_err(|e| match e {
+        // The single-thread options keep their names (`kd`, `albedo.G`).
+        Error::BadParameter {
+            name,
+            value,
+            message,
+        } if f.threads.len() == 1 => Error::BadParameter {
+            name: name.trim_start_matches("thread[0].").to_string(),
+            value,
+            message,
+        },
+        other => other,
+    })?;
+    f.as_single().ok_or_else(|| {
+        Error::usage(format!(
+            "{name}: {} thread(s), {}{}{}: the GPU passes render one straight thread of \
+             coverage 1 without masking or reweighting so far",
+            f.threads.len(),
+            if f.threads.iter().all(|t| t.curve.is_constant()) {
+                "constant tangents"
+            } else {
+                "tangent curves"
+            },
+            if f.masking { ", masking" } else { "" },
+            if f.reweighting { ", reweighting" } else { "" },
+        ))
+    })
 }
 
 /// A G-buffer file as given texels and its size.
@@ -465,7 +511,7 @@ fn scene_objects(
         };
         objects.push(ObjectSettings {
             gbuffer,
-            fabric: fabric_from(args, Some(o.fabric))?,
+            fabric: fabric_from(args, Some(&o.fabric))?,
             shade: ShadeConfig {
                 effects: effects.unwrap_or(o.effects),
                 ..shade
@@ -525,7 +571,7 @@ fn gbuffer_input(
 
 /// Parses `--animate`; the parameter is animated on every fabric of `bases` (one per
 /// object), whose fabrics at both ends must be valid.
-fn parse_animation(arg: &str, bases: &[Fabric], frames: usize) -> Result<Animation> {
+fn parse_animation(arg: &str, bases: &[Scattering], frames: usize) -> Result<Animation> {
     let parts: Vec<&str> = arg.split(':').collect();
     let bad = || {
         Error::usage(format!(
@@ -552,7 +598,7 @@ fn parse_animation(arg: &str, bases: &[Fabric], frames: usize) -> Result<Animati
 }
 
 /// `base` at frame `k` of `frames` of the animation `a` (`base` itself without one).
-fn animated(base: &Fabric, a: Option<&Animation>, k: usize, frames: usize) -> Fabric {
+fn animated(base: &Scattering, a: Option<&Animation>, k: usize, frames: usize) -> Scattering {
     let Some(a) = a else { return *base };
     let t = if frames > 1 {
         k as f64 / (frames - 1) as f64

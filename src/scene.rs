@@ -6,11 +6,9 @@
 //! [`Error::BadFileAt`] errors whose message reads `file.toml:LINE: key: what is wrong`, with
 //! the key as a path (`object[1].fabric.eta`, objects counted from 0).
 
-use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 use glam::Vec3;
-use serde::de::{self, Deserializer, MapAccess, Visitor};
 use serde::Deserialize;
 use toml::Spanned;
 
@@ -20,10 +18,11 @@ use crate::config::{
 };
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
-use crate::fabric::{Fabric, FresnelMode};
+use crate::fabric::file::FabricValue;
+use crate::fabric::{self, Fabric, Scattering};
 
-mod keys;
-use keys::{key_at, line_of, start_of};
+use crate::toml_source::keys::start_of;
+use crate::toml_source::Source as Ctx;
 
 /// A loaded scene, every default filled in and every path resolved.
 #[derive(Clone, Debug, PartialEq)]
@@ -268,7 +267,7 @@ struct RawObject {
     shape: Option<Spanned<String>>,
     mesh: Option<Spanned<String>>,
     gbuffer: Option<Spanned<String>>,
-    fabric: Option<Spanned<RawFabric>>,
+    fabric: Option<Spanned<FabricValue>>,
     effects: Option<Spanned<Vec<Spanned<String>>>>,
 }
 
@@ -281,105 +280,10 @@ struct RawQuality {
     lambda_phi: Option<Spanned<String>>,
 }
 
-/// `fabric = "preset"` or `fabric = { ... }`.
-enum RawFabric {
-    Preset(String),
-    Inline(InlineFabric),
-}
-
-/// Inline fabric: every parameter, or a `preset` and the parameters that differ from it.
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct InlineFabric {
-    preset: Option<Spanned<String>>,
-    eta: Option<Spanned<f64>>,
-    albedo: Option<Spanned<[f64; 3]>>,
-    kd: Option<Spanned<f64>>,
-    gamma_s: Option<Spanned<f64>>,
-    gamma_v: Option<Spanned<f64>>,
-    fresnel: Option<Spanned<String>>,
-}
-
-impl<'de> Deserialize<'de> for RawFabric {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
-        struct V;
-        impl<'de> Visitor<'de> for V {
-            type Value = RawFabric;
-            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str("a preset name or a table of fabric parameters")
-            }
-            fn visit_str<E: de::Error>(self, v: &str) -> std::result::Result<RawFabric, E> {
-                Ok(RawFabric::Preset(v.to_string()))
-            }
-            fn visit_map<A: MapAccess<'de>>(
-                self,
-                map: A,
-            ) -> std::result::Result<RawFabric, A::Error> {
-                InlineFabric::deserialize(de::value::MapAccessDeserializer::new(map))
-                    .map(RawFabric::Inline)
-            }
-        }
-        d.deserialize_any(V)
-    }
-}
-
 // ---------------------------------------------------------------------------------------
 // Validation.
 
-struct Ctx<'a> {
-    text: &'a str,
-    path: &'a Path,
-}
-
 impl Ctx<'_> {
-    /// `path:LINE: key: message`, the line of byte `span.start`.
-    fn err(&self, span: Range<usize>, key: &str, message: impl std::fmt::Display) -> Error {
-        Error::file_at(
-            self.path,
-            line_of(self.text, span.start),
-            key,
-            message.to_string(),
-        )
-    }
-
-    /// A value the configuration type's `validate` refused, as `shown: what is wrong` (the
-    /// value as written, and the parameter's name where the message needs it), at `key`.
-    fn range_err(&self, span: Range<usize>, key: &str, shown: &str, e: Error) -> Error {
-        let message = match &e {
-            Error::BadParameter { message, .. } if shown.is_empty() => message.clone(),
-            // A key of several values: which one is out of range.
-            Error::BadParameter { name, message, .. } if shown.starts_with('[') => {
-                format!("{shown}: {name} {message}")
-            }
-            Error::BadParameter { message, .. } => format!("{shown}: {message}"),
-            other => other.to_string(),
-        };
-        self.err(span, key, message)
-    }
-
-    fn toml_error(&self, e: &toml::de::Error) -> Error {
-        let message = e.message().trim();
-        match e.span() {
-            Some(span) => {
-                // The tokens the parser expected, back-quoted in its message.
-                let expected: Vec<&str> = message.split('`').skip(1).step_by(2).collect();
-                let key = key_at(self.text, span.start, &expected);
-                let key = if key.is_empty() { "(top level)" } else { &key };
-                self.err(span, key, message)
-            }
-            None => Error::file_at(self.path, 1, "", message),
-        }
-    }
-
-    fn resolve(&self, p: &str) -> PathBuf {
-        let p = Path::new(p);
-        if p.is_absolute() {
-            p.to_path_buf()
-        } else {
-            self.path.parent().unwrap_or(Path::new("")).join(p)
-        }
-    }
-
     fn build(&self, raw: RawScene) -> Result<Scene> {
         let environment = match raw.environment {
             Some(e) => self.environment(e)?,
@@ -540,8 +444,8 @@ impl Ctx<'_> {
             }
         };
         let fabric = match o.fabric {
-            None => Fabric::linen_plain(),
-            Some(f) => self.fabric(&format!("{key}.fabric"), f)?,
+            None => Fabric::from(Scattering::linen_plain()),
+            Some(f) => fabric::file::from_value(self, &format!("{key}.fabric"), f)?,
         };
         let effects = match o.effects {
             None => Effects::ALL,
@@ -552,116 +456,6 @@ impl Ctx<'_> {
             fabric,
             effects,
         })
-    }
-
-    fn preset(&self, key: &str, name: &Spanned<String>) -> Result<Fabric> {
-        Fabric::preset(name.get_ref()).map_err(|_| {
-            self.err(
-                name.span(),
-                key,
-                format!(
-                    "unknown preset \"{}\"; known: {}",
-                    name.get_ref(),
-                    crate::fabric::PRESET_NAMES.join(", ")
-                ),
-            )
-        })
-    }
-
-    fn fabric(&self, key: &str, f: Spanned<RawFabric>) -> Result<Fabric> {
-        let span = f.span();
-        let inline = match f.into_inner() {
-            RawFabric::Preset(name) => {
-                return self.preset(key, &Spanned::new(span, name));
-            }
-            RawFabric::Inline(inline) => inline,
-        };
-        let mut fabric = match &inline.preset {
-            Some(p) => self.preset(&format!("{key}.preset"), p)?,
-            None => {
-                let missing: Vec<&str> = [
-                    ("eta", inline.eta.is_none()),
-                    ("albedo", inline.albedo.is_none()),
-                    ("kd", inline.kd.is_none()),
-                    ("gamma_s", inline.gamma_s.is_none()),
-                    ("gamma_v", inline.gamma_v.is_none()),
-                ]
-                .into_iter()
-                .filter_map(|(n, m)| m.then_some(n))
-                .collect();
-                if !missing.is_empty() {
-                    return Err(self.err(
-                        span,
-                        key,
-                        format!(
-                            "missing {} (give every parameter, or a preset to start from)",
-                            missing.join(", ")
-                        ),
-                    ));
-                }
-                Fabric::linen_plain()
-            }
-        };
-        if let Some(v) = &inline.eta {
-            fabric.eta = *v.get_ref();
-        }
-        if let Some(v) = &inline.albedo {
-            fabric.albedo = *v.get_ref();
-        }
-        if let Some(v) = &inline.kd {
-            fabric.kd = *v.get_ref();
-        }
-        if let Some(v) = &inline.gamma_s {
-            fabric.gamma_s = v.get_ref().to_radians();
-        }
-        if let Some(v) = &inline.gamma_v {
-            fabric.gamma_v = v.get_ref().to_radians();
-        }
-        if let Some(v) = &inline.fresnel {
-            fabric.fresnel = FresnelMode::parse(v.get_ref()).map_err(|_| {
-                self.err(
-                    v.span(),
-                    &format!("{key}.fresnel"),
-                    format!(
-                        "unknown Fresnel mode \"{}\"; known: {}",
-                        v.get_ref(),
-                        crate::fabric::FRESNEL_NAMES.join(", ")
-                    ),
-                )
-            })?;
-        }
-        fabric.validate().map_err(|e| {
-            let Error::BadParameter {
-                name,
-                value,
-                message,
-            } = &e
-            else {
-                return self.err(span.clone(), key, e);
-            };
-            let (sub, s) = match name.as_str() {
-                "eta" => ("eta".to_string(), inline.eta.as_ref().map(Spanned::span)),
-                "kd" => ("kd".to_string(), inline.kd.as_ref().map(Spanned::span)),
-                "gamma-s" => ("gamma_s".into(), inline.gamma_s.as_ref().map(Spanned::span)),
-                "gamma-v" => ("gamma_v".into(), inline.gamma_v.as_ref().map(Spanned::span)),
-                channel => {
-                    let c = ["albedo.R", "albedo.G", "albedo.B"]
-                        .iter()
-                        .position(|n| *n == channel)
-                        .unwrap_or(0);
-                    (
-                        format!("albedo[{c}]"),
-                        inline.albedo.as_ref().map(Spanned::span),
-                    )
-                }
-            };
-            self.err(
-                s.unwrap_or(span.clone()),
-                &format!("{key}.{sub}"),
-                format!("{value}: {message}"),
-            )
-        })?;
-        Ok(fabric)
     }
 
     fn effects(&self, key: &str, e: Spanned<Vec<Spanned<String>>>) -> Result<Effects> {
@@ -766,7 +560,7 @@ mod tests {
         assert!(env.exists());
         assert_eq!(s.objects.len(), 1);
         assert_eq!(s.objects[0].source, ObjectSource::Shape(Shape::Sphere));
-        assert_eq!(s.objects[0].fabric, Fabric::linen_plain());
+        assert_eq!(s.objects[0].fabric, Fabric::from(Scattering::linen_plain()));
         assert_eq!(s.objects[0].effects, Effects::ALL);
         // The example spells out the defaults.
         assert_eq!(s.camera, CameraSpec::default());
@@ -779,7 +573,10 @@ mod tests {
         let d = load(&Path::new(SCENES).join("drape-satin.toml")).unwrap();
         assert!(d.environment.path.unwrap().exists());
         assert_eq!(d.objects[0].source, ObjectSource::Shape(Shape::Drape));
-        assert_eq!(d.objects[0].fabric, Fabric::satin_charmeuse());
+        assert_eq!(
+            d.objects[0].fabric,
+            Fabric::from(Scattering::satin_charmeuse())
+        );
         assert_eq!((d.camera.width, d.camera.height), (640, 480));
         assert_eq!(d.quality.lobes, 16);
 
@@ -788,7 +585,7 @@ mod tests {
         assert_eq!(t.objects.len(), 2);
         assert_eq!(t.objects[0].source, ObjectSource::Shape(Shape::Drape));
         assert_eq!(t.objects[1].source, ObjectSource::Shape(Shape::Sphere));
-        assert_eq!(t.objects[1].fabric.kd, 0.6);
+        assert_eq!(t.objects[1].fabric.threads[0].kd, 0.6);
         assert_eq!(
             t.objects[1].effects,
             Effects::parse("surface,volume,kd").unwrap()
@@ -807,7 +604,7 @@ mod tests {
         assert_eq!(s.quality.intervals, ShadeConfig::default().intervals);
         assert_eq!(s.quality.table, TableConfig::default());
         assert_eq!(s.quality.lambda_phi, LambdaPhiMode::PerNode);
-        assert_eq!(s.objects[0].fabric, Fabric::linen_plain());
+        assert_eq!(s.objects[0].fabric, Fabric::from(Scattering::linen_plain()));
         assert_eq!(s.objects[0].effects, Effects::ALL);
         // Partial sections keep the other defaults.
         let s = parse(
@@ -830,7 +627,7 @@ mod tests {
         let s = parse(text, p()).unwrap();
         assert_eq!(
             s.objects[0].fabric,
-            Fabric::from_degrees(1.5, [0.1, 0.2, 0.3], 0.4, 10.0, 20.0).unwrap()
+            Fabric::from(Scattering::from_degrees(1.5, [0.1, 0.2, 0.3], 0.4, 10.0, 20.0).unwrap())
         );
         assert_eq!(
             s.objects[0].effects,
@@ -838,10 +635,10 @@ mod tests {
         );
         assert_eq!(
             s.objects[1].fabric,
-            Fabric {
+            Fabric::from(Scattering {
                 kd: 0.5,
-                ..Fabric::satin_charmeuse()
-            }
+                ..Scattering::satin_charmeuse()
+            })
         );
         let q = s.quality.shade_config(s.objects[0].effects);
         assert_eq!(q.effects, s.objects[0].effects);
@@ -1044,10 +841,10 @@ mod tests {
         .unwrap();
         assert_eq!(
             s.objects[0].fabric,
-            Fabric {
-                fresnel: FresnelMode::Exact,
-                ..Fabric::satin_charmeuse()
-            }
+            Fabric::from(Scattering {
+                fresnel: crate::fabric::FresnelMode::Exact,
+                ..Scattering::satin_charmeuse()
+            })
         );
         let e = fails(
             &format!("{OBJ}fabric = {{ preset = \"linen-plain\", fresnel = \"fast\" }}\n"),

@@ -25,7 +25,7 @@ use super::gbuffer::GBufferPass;
 use super::{spirv, workgroup_2d};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
-use crate::fabric::Fabric;
+use crate::fabric::Scattering;
 use crate::frame::{accumulate, Accumulator, Commands, FrameTimes, Pass};
 use crate::gpu::pipeline::Resource;
 use crate::gpu::{Buffer, ComputePipeline, Context, Timestamps};
@@ -208,7 +208,7 @@ pub struct MonteCarloPass {
     _radiance: Buffer,
     /// The mixture table of `mixture_fabric` (the BSDF strategy's shares).
     mixture: Buffer,
-    mixture_fabric: Option<Fabric>,
+    mixture_fabric: Option<Scattering>,
     width: u32,
     height: u32,
     slots: u32,
@@ -277,7 +277,7 @@ impl MonteCarloPass {
 
     /// Uploads the mixture table of `fabric` unless it is already there (about 20 ms of f64
     /// quadrature per fabric).
-    fn mixture_if_needed(&mut self, fabric: &Fabric) -> Result<()> {
+    fn mixture_if_needed(&mut self, fabric: &Scattering) -> Result<()> {
         if self.mixture_fabric.as_ref() == Some(fabric) {
             return Ok(());
         }
@@ -297,7 +297,7 @@ impl MonteCarloPass {
     pub fn run(
         &mut self,
         timestamps: &mut Timestamps,
-        fabric: &Fabric,
+        fabric: &Scattering,
         sampling: Sampling,
         samples: u32,
         seed: u32,

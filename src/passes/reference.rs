@@ -13,7 +13,7 @@ use super::gbuffer::GBufferPass;
 use super::{spirv, workgroup_2d};
 use crate::envmap::EnvMap;
 use crate::error::Result;
-use crate::fabric::Fabric;
+use crate::fabric::Scattering;
 use crate::frame::{accumulate, Accumulator, Commands, FrameTimes, Pass};
 use crate::gpu::pipeline::Resource;
 use crate::gpu::{Buffer, ComputePipeline, Context, Timestamps};
@@ -119,7 +119,7 @@ impl ReferencePass {
     pub fn run(
         &self,
         timestamps: &mut Timestamps,
-        fabric: &Fabric,
+        fabric: &Scattering,
         progress: impl FnMut(u64, u64),
     ) -> Result<FrameTimes> {
         match self.source {
@@ -131,7 +131,7 @@ impl ReferencePass {
     fn run_chunks<const LOBES: bool>(
         &self,
         timestamps: &mut Timestamps,
-        fabric: &Fabric,
+        fabric: &Scattering,
         progress: impl FnMut(u64, u64),
     ) -> Result<FrameTimes> {
         let (albedo_kd, fabric_params) = fabric.gpu_params();

@@ -10,7 +10,7 @@ use super::azimuthal_table::AzimuthalTable;
 use super::{spirv, workgroup_2d};
 use crate::config::{Effects, LambdaPhiMode, ShadeConfig, TableConfig};
 use crate::error::{Error, Result};
-use crate::fabric::{Fabric, FresnelMode};
+use crate::fabric::{FresnelMode, Scattering};
 use crate::frame::{Commands, Pass};
 use crate::gpu::pipeline::Resource;
 use crate::gpu::{Buffer, Context, DescriptorSets, Image, Pipeline, Program};
@@ -80,7 +80,7 @@ crate::spec_constants! {
         /// `SHARP_LOBES` ([`ShadeBindings::sharp_lobes`]).
         SharpLobes = 11,
         /// `FRESNEL_POLYNOMIAL` (the fabric's [`FresnelMode::Exact`], as the polynomial of
-        /// [`Fabric::fresnel_polynomial`]; off: Schlick's formula).
+        /// [`Scattering::fresnel_polynomial`]; off: Schlick's formula).
         FresnelPolynomial = 12,
     }
 }
@@ -194,7 +194,12 @@ pub struct ShadePass {
 impl ShadePass {
     /// The shading of `lobe_count` lobes with `fabric` of the pixels of `material` (all
     /// pixels without material selection), as a pass to record.
-    pub fn material(&self, fabric: &Fabric, lobe_count: usize, material: u32) -> ShadeMaterial<'_> {
+    pub fn material(
+        &self,
+        fabric: &Scattering,
+        lobe_count: usize,
+        material: u32,
+    ) -> ShadeMaterial<'_> {
         let (albedo_kd, fabric_params) = fabric.gpu_params();
         let b = fabric.fresnel_polynomial().map(|x| x as f32);
         ShadeMaterial {

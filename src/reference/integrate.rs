@@ -17,7 +17,7 @@ use super::model::{
 };
 use super::quadrature::{for_each_panel, Breaks, GaussLegendre};
 use crate::envmap::EnvMap;
-use crate::fabric::Fabric;
+use crate::fabric::Scattering;
 use crate::sg::Lobe;
 
 /// Node counts of the fine quadrature of [`sg_lit`] and [`directional_albedo`].
@@ -104,6 +104,15 @@ impl EnvDirections {
     pub fn height(&self) -> u32 {
         self.height
     }
+
+    /// Every texel's unit direction and solid angle, row-major.
+    pub fn texels(&self) -> impl Iterator<Item = ([f64; 3], f64)> + '_ {
+        let width = self.width as usize;
+        self.dirs
+            .iter()
+            .enumerate()
+            .map(move |(k, d)| (*d, self.solid_angle[k / width]))
+    }
 }
 
 /// The outgoing direction in the fibre frame.
@@ -157,7 +166,7 @@ impl View {
 /// [`brute_force_env_terms`] with an [`EnvDirections`] to reuse them.
 pub fn brute_force_env(
     env: &EnvMap,
-    fabric: &Fabric,
+    fabric: &Scattering,
     frame: &FibreFrame,
     wo: [f64; 3],
 ) -> [f64; 3] {
@@ -172,7 +181,7 @@ pub fn brute_force_env(
 pub fn brute_force_env_terms(
     dirs: &EnvDirections,
     env: &EnvMap,
-    fabric: &Fabric,
+    fabric: &Scattering,
     frame: &FibreFrame,
     wo: [f64; 3],
 ) -> Terms {
@@ -278,7 +287,7 @@ const MAX_PANEL_PHI: f64 = PI / 8.0;
 /// Integrates one lobe (unit amplitude; fibre-frame axis angles, sharpness `lambda >= 0`)
 /// against `f_s cos(theta_i)`.
 fn integrate_lobe(
-    fabric: &Fabric,
+    fabric: &Scattering,
     view: &View,
     theta_xi: f64,
     phi_xi: f64,
@@ -322,7 +331,7 @@ fn integrate_lobe(
 }
 
 /// Breakpoints of the `theta` rule of [`integrate_lobe`] (see the derivation above).
-fn theta_breaks(fabric: &Fabric, view: &View, theta_xi: f64, lambda: f64) -> Vec<f64> {
+fn theta_breaks(fabric: &Scattering, view: &View, theta_xi: f64, lambda: f64) -> Vec<f64> {
     let mut breaks = Breaks::new(-FRAC_PI_2, FRAC_PI_2);
     let spec = -view.theta;
     for gamma in [fabric.gamma_s, fabric.gamma_v] {
@@ -389,7 +398,7 @@ fn phi_integrals(
 
 /// Assembles RGB parts from a lobe's scalar integrals: `mu` times the surface part, `mu A`
 /// times the volume parts.
-fn lobe_terms(fabric: &Fabric, s: ScalarTerms, mu: [f64; 3]) -> Terms {
+fn lobe_terms(fabric: &Scattering, s: ScalarTerms, mu: [f64; 3]) -> Terms {
     Terms::from_fn(|term| {
         let tint = term.tint(fabric);
         std::array::from_fn(|k| mu[k] * tint[k] * s[term])
@@ -407,7 +416,7 @@ fn lobe_terms(fabric: &Fabric, s: ScalarTerms, mu: [f64; 3]) -> Terms {
 /// (negative is treated as 0). `wo` need not be unit; a non-finite `wo` gives NaN.
 pub fn sg_lit(
     lobes: &[Lobe],
-    fabric: &Fabric,
+    fabric: &Scattering,
     frame: &FibreFrame,
     wo: [f64; 3],
     accuracy: Accuracy,
@@ -418,7 +427,7 @@ pub fn sg_lit(
 /// The parts of [`sg_lit`].
 pub fn sg_lit_terms(
     lobes: &[Lobe],
-    fabric: &Fabric,
+    fabric: &Scattering,
     frame: &FibreFrame,
     wo: [f64; 3],
     accuracy: Accuracy,
@@ -447,13 +456,13 @@ pub fn sg_lit_terms(
 /// a constant environment of radiance 1 returns (the white furnace), RGB. The quadrature of
 /// [`sg_lit`] with a lobe of sharpness 0; converged to ~1e-15 relative, and brute-force sums
 /// over constant maps approach it as O(h^2) in the texel size (see the tests).
-pub fn directional_albedo(fabric: &Fabric, frame: &FibreFrame, wo: [f64; 3]) -> [f64; 3] {
+pub fn directional_albedo(fabric: &Scattering, frame: &FibreFrame, wo: [f64; 3]) -> [f64; 3] {
     directional_albedo_terms(fabric, frame, wo, Accuracy::default()).total()
 }
 
 /// The parts of [`directional_albedo`], at a given accuracy.
 pub fn directional_albedo_terms(
-    fabric: &Fabric,
+    fabric: &Scattering,
     frame: &FibreFrame,
     wo: [f64; 3],
     accuracy: Accuracy,
@@ -474,10 +483,10 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
-    fn presets() -> [(&'static str, Fabric); 2] {
+    fn presets() -> [(&'static str, Scattering); 2] {
         [
-            ("linen-plain", Fabric::linen_plain()),
-            ("satin-charmeuse", Fabric::satin_charmeuse()),
+            ("linen-plain", Scattering::linen_plain()),
+            ("satin-charmeuse", Scattering::satin_charmeuse()),
         ]
     }
 
@@ -595,7 +604,7 @@ mod tests {
         let (i, j) = (17, 9);
         let mut env = EnvMap::constant(w, h, [0.0; 3]);
         env.texels[(j * w + i) as usize] = [1e4, 2e4, 3e4];
-        let fab = Fabric::linen_plain();
+        let fab = Scattering::linen_plain();
         let (frame, _) = frame_and_view(0.0, 0.0);
         let d = EnvMap::direction(w, h, i, j);
         // View in the specular cone of the hot texel.
@@ -866,7 +875,7 @@ mod tests {
 
     #[test]
     fn degenerate_inputs_do_not_panic() {
-        let fab = Fabric::satin_charmeuse();
+        let fab = Scattering::satin_charmeuse();
         let (frame, _) = frame_and_view(0.0, 0.0);
         let lobes = [lobe([0.0, 1.0, 0.0], 10.0, [1.0; 3])];
         // View exactly along the thread: still finite (the integrand stays bounded).
@@ -897,7 +906,12 @@ mod tests {
     /// from the model's direct path ([`f_s_terms_dirs`]): independent of the fibre-frame
     /// factorisation, and efficient only for sharp lobes (the range of `a` is cut where
     /// `lambda (1 - cos a) > 60`).
-    fn sharp_lobe_in_own_frame(l: &Lobe, fab: &Fabric, frame: &FibreFrame, wo: [f64; 3]) -> Terms {
+    fn sharp_lobe_in_own_frame(
+        l: &Lobe,
+        fab: &Scattering,
+        frame: &FibreFrame,
+        wo: [f64; 3],
+    ) -> Terms {
         let xi = l.axis;
         let helper = if xi[0].abs() < 0.9 {
             [1.0, 0.0, 0.0]

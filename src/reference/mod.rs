@@ -2,6 +2,7 @@
 //! are tested against.
 //!
 //! - [`model`]: the microcylinder scattering function (docs/method.md §1–2);
+//! - [`full`]: the full Sadeghi model, threads, tangent curves, masking, reweighting (§6);
 //! - [`azimuthal`]: the azimuthal integrals `T_p`, `N_p` and `e^{-x} I0(x)` (§3);
 //! - [`integrate`]: equation (1) by brute force over a map, against SG lobes, and under
 //!   constant light;
@@ -10,6 +11,7 @@
 //! - [`sg_closed`]: the f64 twin of the shade pass (the SG method itself).
 
 pub mod azimuthal;
+pub mod full;
 pub mod integrate;
 pub mod model;
 pub mod prefilter;

@@ -11,7 +11,7 @@
 
 use std::f64::consts::PI;
 
-use crate::fabric::{Fabric, FresnelMode};
+use crate::fabric::{FresnelMode, Scattering};
 
 /// An orthonormal frame around a thread: unit tangent `t`, unit normal `n` orthogonal to
 /// `t`, and `b = t x n` (docs/method.md §1).
@@ -134,7 +134,7 @@ impl Term {
     /// What multiplies the part per channel: the albedo `A` for the volume parts, 1 for the
     /// grey surface part (a product with 1 is exact, so loops over parts may apply it to
     /// every part).
-    pub fn tint(self, fabric: &Fabric) -> [f64; 3] {
+    pub fn tint(self, fabric: &Scattering) -> [f64; 3] {
         if self.is_volume() {
             fabric.albedo
         } else {
@@ -144,7 +144,7 @@ impl Term {
 
     /// The part's share of the volume scattering: 1 for the surface, `1 - k_d` for the
     /// Gaussian part, `k_d` for the isotropic part.
-    pub fn kd_weight(self, fabric: &Fabric) -> f64 {
+    pub fn kd_weight(self, fabric: &Scattering) -> f64 {
         match self {
             Term::Surface => 1.0,
             Term::VolumeGaussian => 1.0 - fabric.kd,
@@ -154,7 +154,7 @@ impl Term {
 
     /// Whether the part can be non-zero with `fabric`'s parameters: the volume parts not with
     /// albedo 0, the Gaussian part not with `k_d = 1`, the isotropic part not with `k_d = 0`.
-    pub fn is_present(self, fabric: &Fabric) -> bool {
+    pub fn is_present(self, fabric: &Scattering) -> bool {
         let dark = fabric.albedo.iter().all(|a| *a == 0.0);
         match self {
             Term::Surface => true,
@@ -307,8 +307,8 @@ pub struct Fresnel {
 }
 
 impl Fresnel {
-    /// The Fresnel term of `fabric` ([`Fabric::fresnel`]).
-    pub fn of(fabric: &Fabric) -> Self {
+    /// The Fresnel term of `fabric` ([`Scattering::fresnel`]).
+    pub fn of(fabric: &Scattering) -> Self {
         Fresnel {
             mode: fabric.fresnel,
             eta: fabric.eta,
@@ -351,7 +351,7 @@ pub(crate) struct Longitudinal {
 impl Longitudinal {
     /// Factors for incident `theta_i` and outgoing `theta_o`, given their cosines.
     pub fn with_cosines(
-        fabric: &Fabric,
+        fabric: &Scattering,
         theta_i: f64,
         theta_o: f64,
         cos_theta_i: f64,
@@ -398,7 +398,7 @@ pub(crate) fn azimuthal_factor(term: Term, (surface, volume): (f64, f64)) -> f64
 /// al. 2013, eq. 6: specular reflection off the cylinder's surface, with the `cos(phi_d/2)`
 /// factor of the cylinder's azimuthal distribution of normals). Not yet divided by
 /// `cos^2(theta_d)`.
-pub fn f_rs(fabric: &Fabric, theta_i: f64, theta_o: f64, phi_d: f64) -> f64 {
+pub fn f_rs(fabric: &Scattering, theta_i: f64, theta_o: f64, phi_d: f64) -> f64 {
     let c = cos_half_phi_d(phi_d);
     let theta_h = 0.5 * (theta_i + theta_o);
     let x = (0.5 * (theta_i - theta_o)).cos() * c;
@@ -406,7 +406,7 @@ pub fn f_rs(fabric: &Fabric, theta_i: f64, theta_o: f64, phi_d: f64) -> f64 {
 }
 
 /// Common factor of the volume parts: `F_t^2 A / (cos theta_i + cos theta_o)`.
-fn volume_common(fabric: &Fabric, theta_i: f64, theta_o: f64, phi_d: f64) -> [f64; 3] {
+fn volume_common(fabric: &Scattering, theta_i: f64, theta_o: f64, phi_d: f64) -> [f64; 3] {
     let c = cos_half_phi_d(phi_d);
     let x = (0.5 * (theta_i - theta_o)).cos() * c;
     let ft = Fresnel::of(fabric).t(x);
@@ -418,7 +418,7 @@ fn volume_common(fabric: &Fabric, theta_i: f64, theta_o: f64, phi_d: f64) -> [f6
 /// `F_t^2 (1 - k_d) g(gamma_v, theta_h) A / (cos theta_i + cos theta_o)` (Sadeghi et al.
 /// 2013, eq. 11: light refracted into the thread, forward-scattered in a lobe of width
 /// `gamma_v`, refracted out). Not yet divided by `cos^2(theta_d)`.
-pub fn f_rv_gaussian(fabric: &Fabric, theta_i: f64, theta_o: f64, phi_d: f64) -> [f64; 3] {
+pub fn f_rv_gaussian(fabric: &Scattering, theta_i: f64, theta_o: f64, phi_d: f64) -> [f64; 3] {
     let g = (1.0 - fabric.kd) * gaussian(fabric.gamma_v, 0.5 * (theta_i + theta_o));
     volume_common(fabric, theta_i, theta_o, phi_d).map(|v| v * g)
 }
@@ -426,20 +426,20 @@ pub fn f_rv_gaussian(fabric: &Fabric, theta_i: f64, theta_o: f64, phi_d: f64) ->
 /// Isotropic part of volume scattering, `F_t^2 k_d A / (cos theta_i + cos theta_o)` (Sadeghi
 /// et al. 2013, eq. 11: the fraction `k_d` scattered isotropically inside the thread). Not
 /// yet divided by `cos^2(theta_d)`.
-pub fn f_rv_isotropic(fabric: &Fabric, theta_i: f64, theta_o: f64, phi_d: f64) -> [f64; 3] {
+pub fn f_rv_isotropic(fabric: &Scattering, theta_i: f64, theta_o: f64, phi_d: f64) -> [f64; 3] {
     volume_common(fabric, theta_i, theta_o, phi_d).map(|v| v * fabric.kd)
 }
 
 /// Volume scattering `f_rv = F_t^2 ((1 - k_d) g(gamma_v, theta_h) + k_d) A /
 /// (cos theta_i + cos theta_o)` (Sadeghi et al. 2013, eq. 11). Not yet divided by
 /// `cos^2(theta_d)`.
-pub fn f_rv(fabric: &Fabric, theta_i: f64, theta_o: f64, phi_d: f64) -> [f64; 3] {
+pub fn f_rv(fabric: &Scattering, theta_i: f64, theta_o: f64, phi_d: f64) -> [f64; 3] {
     let g = (1.0 - fabric.kd) * gaussian(fabric.gamma_v, 0.5 * (theta_i + theta_o)) + fabric.kd;
     volume_common(fabric, theta_i, theta_o, phi_d).map(|v| v * g)
 }
 
 /// The parts of `f_s`, each divided by `cos^2(theta_d)` (see [`Term`]).
-pub fn f_s_terms(fabric: &Fabric, theta_i: f64, theta_o: f64, phi_d: f64) -> Terms {
+pub fn f_s_terms(fabric: &Scattering, theta_i: f64, theta_o: f64, phi_d: f64) -> Terms {
     let inv_cos2_d = 1.0 / (0.5 * (theta_i - theta_o)).cos().powi(2);
     Terms::from_fn(|term| match term {
         Term::Surface => [f_rs(fabric, theta_i, theta_o, phi_d) * inv_cos2_d; 3],
@@ -459,13 +459,18 @@ pub fn f_s_terms(fabric: &Fabric, theta_i: f64, theta_o: f64, phi_d: f64) -> Ter
 /// `cos theta_i + cos theta_o = 0` (both on the thread axis) or `cos theta_d = 0` (the two
 /// ends of the axis), where it is infinite. The integrand of equation (1), `f_s cos^2 theta_i`
 /// in `(theta, phi)`, stays bounded as long as `theta_o` is not on the axis.
-pub fn f_s(fabric: &Fabric, theta_i: f64, theta_o: f64, phi_d: f64) -> [f64; 3] {
+pub fn f_s(fabric: &Scattering, theta_i: f64, theta_o: f64, phi_d: f64) -> [f64; 3] {
     f_s_terms(fabric, theta_i, theta_o, phi_d).total()
 }
 
 /// The parts of `f_s` between world-space directions `wi` (toward the light) and `wo` (toward
 /// the viewer) in the fibre frame `frame`.
-pub fn f_s_terms_dirs(fabric: &Fabric, frame: &FibreFrame, wi: [f64; 3], wo: [f64; 3]) -> Terms {
+pub fn f_s_terms_dirs(
+    fabric: &Scattering,
+    frame: &FibreFrame,
+    wi: [f64; 3],
+    wo: [f64; 3],
+) -> Terms {
     let i = frame.angles(wi);
     let o = frame.angles(wo);
     f_s_terms(fabric, i.theta, o.theta, i.phi - o.phi)
@@ -473,7 +478,7 @@ pub fn f_s_terms_dirs(fabric: &Fabric, frame: &FibreFrame, wi: [f64; 3], wo: [f6
 
 /// `f_s` between world-space directions `wi` (toward the light) and `wo` (toward the viewer)
 /// in the fibre frame `frame`; neither need be unit.
-pub fn f_s_dirs(fabric: &Fabric, frame: &FibreFrame, wi: [f64; 3], wo: [f64; 3]) -> [f64; 3] {
+pub fn f_s_dirs(fabric: &Scattering, frame: &FibreFrame, wi: [f64; 3], wo: [f64; 3]) -> [f64; 3] {
     f_s_terms_dirs(fabric, frame, wi, wo).total()
 }
 
@@ -517,10 +522,10 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
-    fn fabrics() -> [(&'static str, Fabric); 2] {
+    fn fabrics() -> [(&'static str, Scattering); 2] {
         [
-            ("linen-plain", Fabric::linen_plain()),
-            ("satin-charmeuse", Fabric::satin_charmeuse()),
+            ("linen-plain", Scattering::linen_plain()),
+            ("satin-charmeuse", Scattering::satin_charmeuse()),
         ]
     }
 
@@ -643,7 +648,7 @@ mod tests {
 
     #[test]
     fn phi_d_is_wrapped() {
-        let fab = Fabric::linen_plain();
+        let fab = Scattering::linen_plain();
         for phi_d in [0.3, 2.9, -3.1] {
             let a = f_s(&fab, 0.2, -0.4, phi_d);
             for k in [-2.0, -1.0, 1.0, 3.0] {
@@ -747,7 +752,7 @@ mod tests {
 
     #[test]
     fn fresnel_limits() {
-        let f0 = Fabric::linen_plain().f0();
+        let f0 = Scattering::linen_plain().f0();
         assert!((f0 - (0.46f64 / 2.46).powi(2)).abs() < 1e-15);
         assert!((fresnel_r(f0, 1.0) - f0).abs() < 1e-15);
         assert!((fresnel_r(f0, 0.0) - 1.0).abs() < 1e-15 && fresnel_t(f0, 0.0) == 0.0);

@@ -23,7 +23,7 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use super::integrate::{directional_albedo_terms, Accuracy};
 use super::model::{cos_half_phi_d, gaussian, wrap_angle, Angles, FibreFrame, Term};
-use crate::fabric::Fabric;
+use crate::fabric::Scattering;
 
 /// Least share of each component in the mixture, as a fraction of the three directional
 /// integrals' sum: keeps the density positive wherever the model is (the Gaussians underflow
@@ -56,7 +56,7 @@ pub struct MixtureTable {
 
 impl MixtureTable {
     /// The table of `fabric`.
-    pub fn new(fabric: &Fabric) -> Self {
+    pub fn new(fabric: &Scattering) -> Self {
         let frame = FibreFrame::new([0.0, 0.0, 1.0], [1.0, 0.0, 0.0])
             .expect("the z axis and the x axis are orthogonal");
         let entries = (0..MIXTURE_ENTRIES)
@@ -99,7 +99,12 @@ impl MixtureTable {
 /// four uniform numbers in `[0, 1)`: `u[0]` picks the component, `u[1]`, `u[2]` give the
 /// Gaussian (Box–Muller) or `sin(theta)`, `u[3]` the azimuth. `None` for a failed sample
 /// (`|theta_i| >= pi / 2`).
-pub fn sample(fabric: &Fabric, mix: &[f64; Term::COUNT], o: Angles, u: [f64; 4]) -> Option<Angles> {
+pub fn sample(
+    fabric: &Scattering,
+    mix: &[f64; Term::COUNT],
+    o: Angles,
+    u: [f64; 4],
+) -> Option<Angles> {
     let [surface, volume, _] = *mix;
     let z = || (-2.0 * (1.0 - u[1]).ln()).sqrt() * (2.0 * PI * u[2]).cos();
     let (theta, phi) = if u[0] < surface {
@@ -119,7 +124,7 @@ pub fn sample(fabric: &Fabric, mix: &[f64; Term::COUNT], o: Angles, u: [f64; 4])
 /// Densities in `(theta, phi)` (per `dtheta dphi`, not per solid angle) of the components
 /// (indexed by [`Term`]) at `i` for the view `o`, untruncated: `N(theta_i; -theta_o, 2 gamma_s)
 /// cos(phi_d / 2) / 4`, `N(theta_i; -theta_o, 2 gamma_v) / 2 pi`, `cos(theta_i) / 4 pi`.
-pub fn component_densities(fabric: &Fabric, o: Angles, i: Angles) -> [f64; Term::COUNT] {
+pub fn component_densities(fabric: &Scattering, o: Angles, i: Angles) -> [f64; Term::COUNT] {
     let c = cos_half_phi_d(i.phi - o.phi);
     let d = i.theta + o.theta;
     [
@@ -132,7 +137,7 @@ pub fn component_densities(fabric: &Fabric, o: Angles, i: Angles) -> [f64; Term:
 /// The mixture's density per solid angle at `i` for the view `o`:
 /// `(mix_s p_s + mix_v p_v) / cos(theta_i) + mix_i / 4 pi`, finite everywhere (the cosine is
 /// floored at [`MIN_COS_THETA`]) and at least `mix_i / 4 pi`.
-pub fn density(fabric: &Fabric, mix: &[f64; Term::COUNT], o: Angles, i: Angles) -> f64 {
+pub fn density(fabric: &Scattering, mix: &[f64; Term::COUNT], o: Angles, i: Angles) -> f64 {
     let [mix_s, mix_v, mix_i] = *mix;
     let [p_s, p_v, _] = component_densities(fabric, o, i);
     let cos_theta = i.theta.cos().max(MIN_COS_THETA);
@@ -178,10 +183,10 @@ mod tests {
     use crate::reference::quadrature::GaussLegendre;
     use rand::{Rng, SeedableRng};
 
-    fn presets() -> [(&'static str, Fabric); 2] {
+    fn presets() -> [(&'static str, Scattering); 2] {
         [
-            ("linen-plain", Fabric::linen_plain()),
-            ("satin-charmeuse", Fabric::satin_charmeuse()),
+            ("linen-plain", Scattering::linen_plain()),
+            ("satin-charmeuse", Scattering::satin_charmeuse()),
         ]
     }
 

@@ -8,7 +8,7 @@ use std::f64::consts::PI;
 
 use super::azimuthal::bessel_i0_scaled;
 use super::model::{FibreFrame, PerTerm, Term, Terms};
-use crate::fabric::{Fabric, FRESNEL_DEGREE};
+use crate::fabric::{Scattering, FRESNEL_DEGREE};
 use crate::sg::Lobe;
 
 /// Source of `N_p(lambda_phi, u)` for p = 1..=10.
@@ -138,7 +138,7 @@ fn fibre_angles(f: &FibreFrame, w: [f64; 3]) -> (f64, f64, f64) {
 pub const MIN_POLE_DISTANCE: f64 = 1e-4;
 
 /// The coefficients `[b_0 = 1, b_1, .., b_5]` of `F_r(x) = sum_k b_k x^k`
-/// ([`Fabric::fresnel_polynomial`]).
+/// ([`Scattering::fresnel_polynomial`]).
 type FresnelPolynomial = [f64; FRESNEL_DEGREE + 1];
 
 /// `F_r = 1`, `F_t = 0`: the surface factor `F_r c = c` of the Fresnel-off path.
@@ -328,7 +328,7 @@ fn piecewise_linear(g: &TermGaussian, nodes: &[f64], h: &[f64]) -> f64 {
 /// (docs/method.md §3.5).
 #[allow(clippy::too_many_arguments)]
 fn lobe_parts(
-    fabric: &Fabric,
+    fabric: &Scattering,
     theta_o: f64,
     psi_o: f64,
     l: &LobeInFrame,
@@ -444,10 +444,10 @@ pub fn effective_intervals(intervals: u32, theta_o: f64) -> u32 {
 
 /// SG-integrated radiance toward `wo` of `lobes` on `fabric` at a point with fibre frame
 /// `frame`: the f64 twin of the shade pass, the fabric's Fresnel on (as the polynomial of
-/// [`Fabric::fresnel_polynomial`]).
+/// [`Scattering::fresnel_polynomial`]).
 pub fn shade(
     lobes: &[Lobe],
-    fabric: &Fabric,
+    fabric: &Scattering,
     frame: &FibreFrame,
     wo: [f64; 3],
     intervals: u32,
@@ -461,7 +461,7 @@ pub fn shade(
 #[allow(clippy::too_many_arguments)]
 pub fn shade_with_fresnel(
     lobes: &[Lobe],
-    fabric: &Fabric,
+    fabric: &Scattering,
     frame: &FibreFrame,
     wo: [f64; 3],
     intervals: u32,

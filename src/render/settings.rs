@@ -4,7 +4,7 @@
 use crate::cache::CacheUse;
 use crate::config::{FitConfig, ShadeConfig, TableConfig};
 use crate::error::{Error, Result};
-use crate::fabric::Fabric;
+use crate::fabric::Scattering;
 use crate::passes::gbuffer::GBufferInput;
 use crate::passes::monte_carlo::Sampling;
 use crate::passes::reference::ReferenceSource;
@@ -57,7 +57,7 @@ pub struct ObjectSettings {
     /// Its G-buffer (`width` x `height`; shapes and meshes seen by the scene's one camera).
     pub gbuffer: GBufferInput,
     /// Its fabric.
-    pub fabric: Fabric,
+    pub fabric: Scattering,
     /// Its shade settings: its effects, and the intervals and lambda_phi mode of its
     /// pipeline.
     pub shade: ShadeConfig,
@@ -95,7 +95,7 @@ impl SceneSettings {
         width: u32,
         height: u32,
         gbuffer: GBufferInput,
-        fabric: Fabric,
+        fabric: Scattering,
         lobes: LobeSource,
         shade: ShadeConfig,
     ) -> Self {
@@ -126,7 +126,7 @@ impl SceneSettings {
     }
 
     /// These settings with every object in `fabric`.
-    pub fn with_fabric(mut self, fabric: Fabric) -> Self {
+    pub fn with_fabric(mut self, fabric: Scattering) -> Self {
         for o in &mut self.objects {
             o.fabric = fabric;
         }
@@ -154,7 +154,7 @@ impl SceneSettings {
     }
 
     /// The fabric of every object.
-    pub fn fabrics(&self) -> Vec<Fabric> {
+    pub fn fabrics(&self) -> Vec<Scattering> {
         self.objects.iter().map(|o| o.fabric).collect()
     }
 }

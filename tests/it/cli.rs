@@ -232,7 +232,7 @@ fn render_and_fit_write_their_outputs() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(stdout.contains("relative error"), "{stdout}");
-    for preset in sgcloth::fabric::PRESET_NAMES {
+    for preset in sgcloth::fabric::PAPER_PRESETS {
         assert!(
             stdout.contains(&format!("{preset}: SG render vs reference"))
                 && stdout.contains("relative RMSE"),

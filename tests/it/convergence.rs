@@ -10,12 +10,12 @@ use std::path::PathBuf;
 use sgcloth::accuracy::compare;
 use sgcloth::config::{Camera, FitConfig, ShadeConfig, Shape};
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
-use sgcloth::fabric::Fabric;
+use sgcloth::fabric::Scattering;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::passes::reference::ReferenceSource;
 use sgcloth::render::{render, LobeSource, Method, SceneSettings};
 
-fn sphere(size: u32, fabric: Fabric, lobes: LobeSource, intervals: u32) -> SceneSettings {
+fn sphere(size: u32, fabric: Scattering, lobes: LobeSource, intervals: u32) -> SceneSettings {
     SceneSettings::single(
         size,
         size,
@@ -32,7 +32,7 @@ fn sphere(size: u32, fabric: Fabric, lobes: LobeSource, intervals: u32) -> Scene
 #[test]
 fn fit_error_falls_as_lobe_count_grows_on_a_smooth_map() {
     let env = common::smooth_map(256, 128);
-    let fabric = Fabric::linen_plain();
+    let fabric = Scattering::linen_plain();
     let errors: Vec<(usize, f64)> = common::with_gpu(|ctx| {
         let base = sphere(24, fabric, LobeSource::Fit(FitConfig::default()), 4);
         let reference = render(
@@ -89,8 +89,8 @@ fn integration_error_falls_as_intervals_grow() {
     let env = envmap::load(&path, NonFinitePolicy::Error).expect("bundled map");
     let grid = EnvMap::constant(1024, 512, [0.0; 3]);
     for (name, fabric) in [
-        ("linen", Fabric::linen_plain()),
-        ("satin", Fabric::satin_charmeuse()),
+        ("linen", Scattering::linen_plain()),
+        ("satin", Scattering::satin_charmeuse()),
     ] {
         let errors: Vec<(u32, f64)> = common::with_gpu(|ctx| {
             let (fit, _) = sgcloth::render::fit(ctx, &env, FitConfig::default()).expect("fit");

@@ -8,7 +8,7 @@ use crate::common;
 
 use sgcloth::config::{Camera, Effects, FitConfig, ShadeConfig, Shape};
 use sgcloth::envmap::{self, NonFinitePolicy};
-use sgcloth::fabric::Fabric;
+use sgcloth::fabric::Scattering;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::reference::model::PerTerm;
 use sgcloth::render::{fit, render, LobeSource, SceneSettings};
@@ -16,7 +16,12 @@ use sgcloth::sg::Lobe;
 
 /// The sphere at 32 x 32 under `lobes` (fitted once per test: the fit is deterministic, and
 /// what these tests compare is the shading).
-fn settings(fabric: Fabric, effects: Effects, auto_effects: bool, lobes: &[Lobe]) -> SceneSettings {
+fn settings(
+    fabric: Scattering,
+    effects: Effects,
+    auto_effects: bool,
+    lobes: &[Lobe],
+) -> SceneSettings {
     SceneSettings::single(
         32,
         32,
@@ -43,7 +48,7 @@ fn disabled_effects_match_fabrics_without_them() {
     let path =
         std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/envmaps/sunrise.exr");
     let env = envmap::load(&path, NonFinitePolicy::Error).expect("map");
-    let linen = Fabric::linen_plain();
+    let linen = Scattering::linen_plain();
     let all = Effects::ALL;
     let only = |surface, volume, isotropic| Effects {
         terms: PerTerm([surface, volume, isotropic]),
@@ -52,7 +57,7 @@ fn disabled_effects_match_fabrics_without_them() {
     let cases = [
         (
             "albedo 0: surface only",
-            Fabric {
+            Scattering {
                 albedo: [0.0; 3],
                 ..linen
             },
@@ -60,12 +65,12 @@ fn disabled_effects_match_fabrics_without_them() {
         ),
         (
             "k_d 0: no isotropic part",
-            Fabric { kd: 0.0, ..linen },
+            Scattering { kd: 0.0, ..linen },
             only(true, true, false),
         ),
         (
             "k_d 1: no Gaussian volume part",
-            Fabric { kd: 1.0, ..linen },
+            Scattering { kd: 1.0, ..linen },
             only(true, false, true),
         ),
     ];
@@ -145,7 +150,7 @@ fn fresnel_off_matches_the_twin_without_fresnel() {
             view: [v[0], v[1], v[2], 0.0],
         })
         .collect();
-    let fabric = Fabric::satin_charmeuse();
+    let fabric = Scattering::satin_charmeuse();
     let out = common::with_gpu(|ctx| {
         render(
             ctx,
@@ -262,8 +267,8 @@ fn disabled_effects_read_nothing_of_the_table() {
     let path =
         std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/envmaps/sunrise.exr");
     let env = envmap::load(&path, NonFinitePolicy::Error).expect("map");
-    let linen = Fabric::linen_plain();
-    let dark = Fabric {
+    let linen = Scattering::linen_plain();
+    let dark = Scattering {
         albedo: [0.0; 3],
         ..linen
     };

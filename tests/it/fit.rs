@@ -188,7 +188,7 @@ fn bundled(name: &str) -> EnvMap {
 /// `sgcloth fit` checks full-size maps (docs/method.md §5 gives both figures).
 #[test]
 fn rendered_error_is_small_and_falls_with_lobes() {
-    use sgcloth::fabric::Fabric;
+    use sgcloth::fabric::Scattering;
     use sgcloth::fit_check::SphereReference;
     let mut failures = Vec::new();
     for map in ["sunrise", "studio"] {
@@ -214,8 +214,8 @@ fn rendered_error_is_small_and_falls_with_lobes() {
                 })
                 .collect();
             for (preset, fabric) in [
-                ("linen", Fabric::linen_plain()),
-                ("satin", Fabric::satin_charmeuse()),
+                ("linen", Scattering::linen_plain()),
+                ("satin", Scattering::satin_charmeuse()),
             ] {
                 let reference = SphereReference::new(ctx, &env, &fabric, 32).expect("reference");
                 let errors: Vec<f64> = fits
@@ -256,7 +256,7 @@ fn rendered_error_is_small_and_falls_with_lobes() {
 /// the reference over the map, in both presets.
 #[test]
 fn a_lone_sun_keeps_its_energy_and_renders_right() {
-    use sgcloth::fabric::Fabric;
+    use sgcloth::fabric::Scattering;
     use sgcloth::fit_check::SphereReference;
     let (w, h) = (512, 256);
     let (si, sj) = (100, 70);
@@ -287,8 +287,8 @@ fn a_lone_sun_keeps_its_energy_and_renders_right() {
             sun.sharpness
         );
         for (name, fabric) in [
-            ("linen", Fabric::linen_plain()),
-            ("satin", Fabric::satin_charmeuse()),
+            ("linen", Scattering::linen_plain()),
+            ("satin", Scattering::satin_charmeuse()),
         ] {
             let reference = SphereReference::new(ctx, &env, &fabric, 32).expect("reference");
             let e = reference

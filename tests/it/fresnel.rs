@@ -4,7 +4,7 @@
 
 use crate::common;
 
-use sgcloth::fabric::{fit_fresnel_polynomial, Fabric, FresnelMode};
+use sgcloth::fabric::{fit_fresnel_polynomial, FresnelMode, Scattering};
 use sgcloth::reference::model::{fresnel_r_exact, fresnel_t_exact};
 
 /// The unpolarised reflectance from air into `eta` at incidence cosine `x`, from the angles:
@@ -77,15 +77,15 @@ fn fitted_polynomial_is_close_to_the_exact_fresnel() {
     for (eta, (bound, rel_bound)) in ETAS.into_iter().zip(FIT_BOUNDS) {
         let b = fit_fresnel_polynomial(eta);
         assert_eq!(b[0], 1.0, "eta {eta}: b_0");
-        let fabric = Fabric {
+        let fabric = Scattering {
             eta,
             fresnel: FresnelMode::Exact,
-            ..Fabric::linen_plain()
+            ..Scattering::linen_plain()
         };
         assert_eq!(
             fabric.fresnel_polynomial(),
             b,
-            "eta {eta}: Fabric's polynomial"
+            "eta {eta}: Scattering's polynomial"
         );
         let (mut worst, mut at, mut worst_t, mut worst_r) = (0.0f64, 0.0, 0.0f64, 0.0f64);
         for k in 0..=10_000 {
@@ -114,7 +114,7 @@ fn fitted_polynomial_is_close_to_the_exact_fresnel() {
         );
     }
     // Schlick's polynomial is its own expansion.
-    let linen = Fabric::linen_plain();
+    let linen = Scattering::linen_plain();
     let b = linen.fresnel_polynomial();
     for x in [0.0, 0.3, 0.7, 1.0] {
         let poly = b.iter().rev().fold(0.0, |acc, bk| acc * x + bk);
@@ -153,7 +153,7 @@ fn exact_fresnel_changes_sphere_renders_and_not_the_sg_error() {
         .downsample(128);
     let size = 32;
     common::with_gpu(|ctx| {
-        let sphere = |fabric: Fabric, lobes: LobeSource| {
+        let sphere = |fabric: Scattering, lobes: LobeSource| {
             SceneSettings::single(
                 size,
                 size,
@@ -166,18 +166,24 @@ fn exact_fresnel_changes_sphere_renders_and_not_the_sg_error() {
         let lobes = render(
             ctx,
             &env,
-            &sphere(Fabric::linen_plain(), LobeSource::Fit(FitConfig::default())),
+            &sphere(
+                Scattering::linen_plain(),
+                LobeSource::Fit(FitConfig::default()),
+            ),
         )
         .expect("fit")
         .lobes;
         for (name, base) in [
-            ("linen", Fabric::linen_plain()),
-            ("satin", Fabric::satin_charmeuse()),
+            ("linen", Scattering::linen_plain()),
+            ("satin", Scattering::satin_charmeuse()),
         ] {
             // Per mode: SG, the reference over the map, the reference over the lobes.
             let images: Vec<[Vec<[f32; 4]>; 3]> = [FresnelMode::Schlick, FresnelMode::Exact]
                 .map(|fresnel| {
-                    let s = sphere(Fabric { fresnel, ..base }, LobeSource::Given(lobes.clone()));
+                    let s = sphere(
+                        Scattering { fresnel, ..base },
+                        LobeSource::Given(lobes.clone()),
+                    );
                     let run = |m: Option<Method>| {
                         let s = match m {
                             Some(m) => s.clone().with_method(m),

@@ -20,7 +20,7 @@ use std::path::PathBuf;
 use sgcloth::compare::{compare, write_diff, Image, Limit, Metric, Options, Space};
 use sgcloth::config::{Camera, Shape};
 use sgcloth::envmap::{self, NonFinitePolicy};
-use sgcloth::fabric::Fabric;
+use sgcloth::fabric::Scattering;
 use sgcloth::output::write_exr_rgba;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::render::{render, LobeSource, SceneSettings};
@@ -45,7 +45,7 @@ fn sphere_linen_matches_golden() {
                     w,
                     h,
                     GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
-                    Fabric::linen_plain(),
+                    Scattering::linen_plain(),
                     LobeSource::Fit(Default::default()),
                     Default::default(),
                 )

@@ -9,7 +9,7 @@ use std::path::PathBuf;
 
 use sgcloth::config::{FitConfig, ShadeConfig, MAX_GRID_WIDTH, MAX_INTERVALS};
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
-use sgcloth::fabric::Fabric;
+use sgcloth::fabric::Scattering;
 use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::passes::monte_carlo::Sampling;
@@ -48,7 +48,7 @@ fn texels(points: &[([f64; 3], [f64; 3], [f64; 3])]) -> Vec<GpuGBufferTexel> {
 
 fn settings(
     points: &[([f64; 3], [f64; 3], [f64; 3])],
-    fabric: Fabric,
+    fabric: Scattering,
     lobes: LobeSource,
 ) -> SceneSettings {
     SceneSettings::single(
@@ -66,7 +66,7 @@ fn reference_and_monte_carlo_integrate_every_texel_of_a_full_size_map() {
     // Two pixels over 1024 x 512 texels: one chunk would be 524288 texels per invocation.
     let env = sunrise();
     let pts = points();
-    let fabric = Fabric::linen_plain();
+    let fabric = Scattering::linen_plain();
     let s = settings(&pts, fabric, LobeSource::Given(Vec::new()));
     let dirs = EnvDirections::new(env.width, env.height);
     let want: Vec<[f64; 3]> = pts
@@ -143,7 +143,7 @@ fn shading_evaluates_every_lobe_at_the_most_lobes_and_intervals() {
         ]
     };
     let env = EnvMap::constant(2, 1, [0.0; 3]);
-    for fabric in [Fabric::linen_plain(), Fabric::satin_charmeuse()] {
+    for fabric in [Scattering::linen_plain(), Scattering::satin_charmeuse()] {
         for lobe in [one, broad] {
             let (whole, parts) = common::with_gpu(|ctx| {
                 let mut s = settings(&pts, fabric, LobeSource::Given(vec![lobe]));

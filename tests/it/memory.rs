@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use sgcloth::config::{Camera, FitConfig, ShadeConfig, Shape};
 use sgcloth::envmap::{self, NonFinitePolicy};
-use sgcloth::fabric::Fabric;
+use sgcloth::fabric::Scattering;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::render::{render, LobeSource, SceneSettings};
 
@@ -19,7 +19,7 @@ fn a_1024_square_frame_needs_under_256_mib() {
         1024,
         1024,
         GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
-        Fabric::linen_plain(),
+        Scattering::linen_plain(),
         LobeSource::Fit(FitConfig::default()),
         ShadeConfig::default(),
     );

@@ -9,7 +9,7 @@ use std::sync::Arc;
 use glam::Vec3;
 use sgcloth::config::{Camera, ShadeConfig};
 use sgcloth::envmap::{self, NonFinitePolicy};
-use sgcloth::fabric::Fabric;
+use sgcloth::fabric::Scattering;
 use sgcloth::frame::{submit, Pass};
 use sgcloth::gpu::{Context, Timestamps};
 use sgcloth::layouts::GpuGBufferTexel;
@@ -352,7 +352,7 @@ fn bundled_drape_loads_and_renders_finite() {
         48,
         40,
         GBufferInput::Mesh(m, camera),
-        Fabric::linen_plain(),
+        Scattering::linen_plain(),
         LobeSource::Given(lobes),
         ShadeConfig::default(),
     );

@@ -10,7 +10,7 @@ use std::path::PathBuf;
 
 use sgcloth::config::{Camera, FitConfig, ShadeConfig, Shape};
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
-use sgcloth::fabric::{Fabric, FresnelMode};
+use sgcloth::fabric::{FresnelMode, Scattering};
 use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::passes::monte_carlo::Sampling;
@@ -24,7 +24,7 @@ fn sunrise(width: u32) -> EnvMap {
         .downsample(width)
 }
 
-fn sphere(size: u32, fabric: Fabric) -> SceneSettings {
+fn sphere(size: u32, fabric: Scattering) -> SceneSettings {
     SceneSettings::single(
         size,
         size,
@@ -39,7 +39,7 @@ fn sphere(size: u32, fabric: Fabric) -> SceneSettings {
 /// threads along the map's seam (see below) and, one point in six (`true` in the mask
 /// returned), hard views: 0.01 degrees from either end of the thread, at right angles to it,
 /// and 1 degree from its normal plane.
-fn points(fabric: Fabric) -> (SceneSettings, Vec<bool>) {
+fn points(fabric: Scattering) -> (SceneSettings, Vec<bool>) {
     use rand::SeedableRng;
     let mut rng = rand::rngs::StdRng::seed_from_u64(17);
     let (w, h) = (12u32, 12u32);
@@ -130,7 +130,7 @@ fn monte_carlo(
 /// directions per pixel.
 fn estimates(
     pass: &mut Renderer,
-    fabric: &Fabric,
+    fabric: &Scattering,
     sampling: Sampling,
     samples: u32,
     seeds: std::ops::Range<u32>,
@@ -177,7 +177,7 @@ const HIGH: u32 = 16 * LOW;
 
 fn convergence(
     pass: &mut Renderer,
-    fabric: &Fabric,
+    fabric: &Scattering,
     sampling: Sampling,
     reference: &[[f32; 4]],
     hard: &[bool],
@@ -260,8 +260,8 @@ fn every_strategy_converges_to_the_reference_as_one_over_sqrt_n() {
     common::with_gpu(|ctx| {
         for (map_name, env) in &maps {
             for (name, fabric) in [
-                ("linen", Fabric::linen_plain()),
-                ("satin", Fabric::satin_charmeuse()),
+                ("linen", Scattering::linen_plain()),
+                ("satin", Scattering::satin_charmeuse()),
             ] {
                 let (settings, hard) = points(fabric);
                 let reference = render(
@@ -318,9 +318,9 @@ fn monte_carlo_with_exact_fresnel_is_unbiased() {
     // One case of the test above with exact Fresnel (linen, the checker map, MIS): the mean of
     // the estimates at N = 256 within the same bounds of the reference with exact Fresnel.
     let env = checker(common::smooth_map(64, 32));
-    let fabric = Fabric {
+    let fabric = Scattering {
         fresnel: FresnelMode::Exact,
-        ..Fabric::linen_plain()
+        ..Scattering::linen_plain()
     };
     common::with_gpu(|ctx| {
         let (settings, hard) = points(fabric);
@@ -357,7 +357,7 @@ fn monte_carlo_with_exact_fresnel_is_unbiased() {
 fn monte_carlo_of_a_black_map_is_zero_and_bad_sample_counts_fail() {
     // A black map: no map strategy (W = 0); BSDF samples find only black texels.
     let env = EnvMap::constant(64, 32, [0.0; 3]);
-    let settings = sphere(16, Fabric::linen_plain());
+    let settings = sphere(16, Scattering::linen_plain());
     common::with_gpu(|ctx| {
         // One pass for every strategy (a pipeline per call would triple the test's time).
         let mut pass = monte_carlo(ctx, &env, &settings);

@@ -11,7 +11,7 @@ use std::path::PathBuf;
 use rand::SeedableRng;
 
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
-use sgcloth::fabric::{Fabric, FresnelMode};
+use sgcloth::fabric::{FresnelMode, Scattering};
 use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::passes::reference::ReferenceSource;
@@ -48,7 +48,7 @@ fn compare(
     env: &EnvMap,
     gpu: &[[f32; 4]],
     pts: &[([f64; 3], [f64; 3], [f64; 3])],
-    fabric: &Fabric,
+    fabric: &Scattering,
 ) -> f64 {
     let dirs = EnvDirections::new(env.width, env.height);
     let mut worst = 0.0f64;
@@ -67,19 +67,19 @@ fn compare(
 
 #[test]
 fn reference_pass_matches_f64_brute_force() {
-    reference_matches_brute_force(&[Fabric::linen_plain(), Fabric::satin_charmeuse()]);
+    reference_matches_brute_force(&[Scattering::linen_plain(), Scattering::satin_charmeuse()]);
 }
 
 /// With exact Fresnel (fresnel_terms of model.glsl against fresnel_r_exact/fresnel_t_exact).
 #[test]
 fn reference_pass_with_exact_fresnel_matches_f64_brute_force() {
-    reference_matches_brute_force(&[Fabric {
+    reference_matches_brute_force(&[Scattering {
         fresnel: FresnelMode::Exact,
-        ..Fabric::satin_charmeuse()
+        ..Scattering::satin_charmeuse()
     }]);
 }
 
-fn reference_matches_brute_force(fabrics: &[Fabric]) {
+fn reference_matches_brute_force(fabrics: &[Scattering]) {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/envmaps/sunrise.exr");
     let env = envmap::load(&path, NonFinitePolicy::Error)
         .expect("bundled map")
@@ -147,7 +147,7 @@ fn sg_reference_matches_brute_force_of_the_sg_map() {
         }
     }
     let pts = points(16);
-    let fabric = Fabric::linen_plain();
+    let fabric = Scattering::linen_plain();
     let out = common::with_gpu(|ctx| {
         render(
             ctx,
@@ -184,7 +184,7 @@ fn a_second_run_of_one_pass_gives_the_same_image() {
     let mut env = EnvMap::constant(16, 8, [0.2, 0.3, 0.4]);
     env.texels[37] = [50.0, 40.0, 30.0];
     let pts = points(8);
-    let fabric = Fabric::linen_plain();
+    let fabric = Scattering::linen_plain();
     let settings = SceneSettings {
         table: Default::default(),
         ..SceneSettings::single(

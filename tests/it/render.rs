@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 use sgcloth::config::{FitConfig, ShadeConfig};
 use sgcloth::envmap::{self, NonFinitePolicy};
-use sgcloth::fabric::Fabric;
+use sgcloth::fabric::Scattering;
 use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::reference::integrate::{brute_force_env_terms, EnvDirections};
@@ -66,7 +66,7 @@ fn render_matches_brute_force_over_the_map() {
         })
         .collect();
     let dirs = EnvDirections::new(env.width, env.height);
-    for fabric in [Fabric::linen_plain(), Fabric::satin_charmeuse()] {
+    for fabric in [Scattering::linen_plain(), Scattering::satin_charmeuse()] {
         let out = common::with_gpu(|ctx| {
             render(
                 ctx,
@@ -122,11 +122,11 @@ fn shade_only_frames_match_full_renders() {
         24,
         24,
         GBufferInput::Shape(Shape::Drape, Camera::default_for(Shape::Drape)),
-        Fabric::linen_plain(),
+        Scattering::linen_plain(),
         LobeSource::Fit(FitConfig::default()),
         ShadeConfig::default(),
     );
-    let satin = Fabric::satin_charmeuse();
+    let satin = Scattering::satin_charmeuse();
     let (edited, passes, full) = common::with_gpu(|ctx| {
         let mut r = Renderer::new(ctx, &env, &settings).expect("renderer");
         r.frame(&settings.objects[0].fabric, FrameMode::Full)

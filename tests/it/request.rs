@@ -6,7 +6,7 @@ use sgcloth::cache::{self, CacheUse};
 use sgcloth::cli::{Cli, Command, RenderArgs};
 use sgcloth::config::{Camera, FitConfig, LambdaPhiMode, ShadeConfig, Shape, TableConfig};
 use sgcloth::envmap::EnvMap;
-use sgcloth::fabric::Fabric;
+use sgcloth::fabric::Scattering;
 use sgcloth::output::Exposure;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::passes::reference::ReferenceSource;
@@ -49,7 +49,7 @@ fn defaults_without_a_scene() {
         o.gbuffer,
         GBufferInput::Shape(Shape::Sphere, c) if c == Camera::default_for(Shape::Sphere)
     ));
-    assert_eq!(o.fabric, Fabric::linen_plain());
+    assert_eq!(o.fabric, Scattering::linen_plain());
     assert_eq!(o.shade, ShadeConfig::default());
     assert_eq!(s.table, TableConfig::default());
     assert!(matches!(s.lobes, LobeSource::Cached(c) if c == FitConfig::default()));
@@ -66,7 +66,7 @@ fn the_command_line_overrides_the_scene() {
     let r = request(&["--scene", &path]).expect("request");
     let s = &r.settings;
     assert_eq!((s.width, s.height), (640, 480), "the scene's camera size");
-    assert_eq!(s.objects[0].fabric, Fabric::satin_charmeuse());
+    assert_eq!(s.objects[0].fabric, Scattering::satin_charmeuse());
     assert!(matches!(s.lobes, LobeSource::Cached(c) if c.lobes == 16));
     assert!(matches!(
         s.objects[0].gbuffer,
@@ -96,9 +96,9 @@ fn the_command_line_overrides_the_scene() {
     let o = &s.objects[0];
     assert_eq!(
         o.fabric,
-        Fabric {
+        Scattering {
             kd: 0.5,
-            ..Fabric::satin_charmeuse()
+            ..Scattering::satin_charmeuse()
         },
         "single parameters override the scene's fabric"
     );
@@ -196,12 +196,75 @@ fn fresnel_mode_from_the_command_line_and_the_scene() {
     let r = request(&["--scene", p, "--size", "4x4"]).expect("scene");
     assert_eq!(
         r.settings.objects[0].fabric,
-        Fabric {
+        Scattering {
             fresnel: FresnelMode::Exact,
-            ..Fabric::satin_charmeuse()
+            ..Scattering::satin_charmeuse()
         }
     );
     let r = request(&["--scene", p, "--size", "4x4", "--fresnel", "schlick"]).expect("scene");
-    assert_eq!(r.settings.objects[0].fabric, Fabric::satin_charmeuse());
+    assert_eq!(r.settings.objects[0].fabric, Scattering::satin_charmeuse());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn fabric_files_and_presets_from_the_command_line_and_the_scene() {
+    let dir = std::env::temp_dir().join(format!("sgcloth-request-fabric-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("mkdir");
+    // A one-thread fabric file: --fabric PATH.toml, and the single-thread options over it.
+    let file = dir.join("wool.toml");
+    std::fs::write(
+        &file,
+        "eta = 1.5\n[[thread]]\nalbedo = [0.5, 0.4, 0.3]\nkd = 0.2\ngamma_s = 8\ngamma_v = 16\n",
+    )
+    .expect("write fabric");
+    let f = file.to_str().expect("utf8");
+    let wool = Scattering::from_degrees(1.5, [0.5, 0.4, 0.3], 0.2, 8.0, 16.0).expect("valid");
+    let r = request(&["--size", "4x4", "--fabric", f]).expect("fabric file");
+    assert_eq!(r.settings.objects[0].fabric, wool);
+    let r = request(&["--size", "4x4", "--fabric", f, "--kd", "0.6"]).expect("override");
+    assert_eq!(r.settings.objects[0].fabric, Scattering { kd: 0.6, ..wool });
+    // A scene naming the file relative to itself, and inline thread tables.
+    let scene_path = dir.join("scene.toml");
+    std::fs::write(
+        &scene_path,
+        "[[object]]\nshape = \"sphere\"\nfabric = \"wool.toml\"\n\
+         [[object]]\nshape = \"drape\"\n[object.fabric]\neta = 1.5\n\
+         [[object.fabric.thread]]\nalbedo = [0.5, 0.4, 0.3]\nkd = 0.2\ngamma_s = 8\ngamma_v = 16\n",
+    )
+    .expect("write scene");
+    let s = sgcloth::scene::load(&scene_path).expect("scene");
+    assert_eq!(s.objects[0].fabric, s.objects[1].fabric);
+    assert_eq!(s.objects[0].fabric.as_single(), Some(wool));
+    // A bad fabric file: its own file, line and key.
+    let bad = dir.join("bad.toml");
+    std::fs::write(
+        &bad,
+        "eta = 1.5\n[[thread]]\nalbedo = [0.5, 0.4, 0.3]\nkd = 7\n",
+    )
+    .expect("write fabric");
+    let e = request(&["--size", "4x4", "--fabric", bad.to_str().expect("utf8")])
+        .expect_err("bad file")
+        .to_string();
+    assert!(
+        e.contains("bad.toml:2: thread[0]: missing gamma_s, gamma_v"),
+        "{e}"
+    );
+    let e = request(&["--size", "4x4", "--fabric", "/nonexistent/f.toml"])
+        .expect_err("missing file")
+        .to_string();
+    assert!(e.contains("/nonexistent/f.toml"), "{e}");
+    // Sadeghi's two-thread presets load, but the single-thread options do not apply to them,
+    // and the passes do not render the full model yet: a clear refusal, not a wrong image.
+    let e = request(&["--size", "4x4", "--fabric", "sadeghi-velvet", "--kd", "0.2"])
+        .expect_err("two threads")
+        .to_string();
+    assert!(e.contains("--kd") && e.contains("2 threads"), "{e}");
+    let e = request(&["--size", "4x4", "--fabric", "sadeghi-satin-charmeuse"])
+        .expect_err("full model")
+        .to_string();
+    assert!(
+        e.contains("sadeghi-satin-charmeuse") && e.contains("tangent curves"),
+        "{e}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

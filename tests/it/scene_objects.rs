@@ -11,7 +11,7 @@ use std::sync::Arc;
 use glam::Vec3;
 use sgcloth::config::{Camera, Effects, FitConfig, ShadeConfig, Shape, TableConfig};
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
-use sgcloth::fabric::Fabric;
+use sgcloth::fabric::Scattering;
 use sgcloth::frame::submit;
 use sgcloth::gpu::{Context, Timestamps};
 use sgcloth::layouts::GpuGBufferTexel;
@@ -37,7 +37,7 @@ fn lobes(ctx: &Arc<Context>, env: &EnvMap) -> Vec<Lobe> {
     fit(ctx, env, config).expect("fit").0.lobes
 }
 
-fn object(gbuffer: GBufferInput, fabric: Fabric, effects: Effects) -> ObjectSettings {
+fn object(gbuffer: GBufferInput, fabric: Scattering, effects: Effects) -> ObjectSettings {
     ObjectSettings {
         gbuffer,
         fabric,
@@ -135,19 +135,19 @@ fn objects_apart_render_what_each_renders_alone() {
             vec![
                 object(
                     GBufferInput::Shape(Shape::Sphere, camera),
-                    Fabric::linen_plain(),
+                    Scattering::linen_plain(),
                     Effects::ALL,
                 ),
                 object(
                     GBufferInput::Mesh(moved, camera),
-                    Fabric::satin_charmeuse(),
+                    Scattering::satin_charmeuse(),
                     surface_fresnel(),
                 ),
                 object(
                     GBufferInput::Texels(patch),
-                    Fabric {
+                    Scattering {
                         kd: 0.8,
-                        ..Fabric::satin_charmeuse()
+                        ..Scattering::satin_charmeuse()
                     },
                     Effects::parse("volume,kd,fresnel").expect("effects"),
                 ),
@@ -217,19 +217,19 @@ fn the_nearer_of_overlapping_shapes_wins() {
             vec![
                 object(
                     GBufferInput::Shape(Shape::Drape, camera),
-                    Fabric::satin_charmeuse(),
+                    Scattering::satin_charmeuse(),
                     Effects::ALL,
                 ),
                 object(
                     GBufferInput::Shape(Shape::Sphere, camera),
-                    Fabric::linen_plain(),
+                    Scattering::linen_plain(),
                     Effects::ALL,
                 ),
             ],
             &lobes,
         );
         let mut r = Renderer::new(ctx, &env, &settings).expect("renderer");
-        let fabrics: Vec<Fabric> = settings.objects.iter().map(|o| o.fabric).collect();
+        let fabrics: Vec<Scattering> = settings.objects.iter().map(|o| o.fabric).collect();
         let t = r.frame_objects(&fabrics, FrameMode::Full).expect("frame");
         let names: Vec<&str> = t.pass_ms.iter().map(|p| p.0.as_str()).collect();
         assert_eq!(
@@ -331,15 +331,15 @@ fn gbuffer_inputs_composite_by_depth_and_without_depth_lie_behind() {
         _ => 2,
     };
     let fabrics = [
-        Fabric::linen_plain(),
-        Fabric::satin_charmeuse(),
-        Fabric {
+        Scattering::linen_plain(),
+        Scattering::satin_charmeuse(),
+        Scattering {
             kd: 0.9,
-            ..Fabric::linen_plain()
+            ..Scattering::linen_plain()
         },
-        Fabric {
+        Scattering {
             eta: 1.2,
-            ..Fabric::satin_charmeuse()
+            ..Scattering::satin_charmeuse()
         },
     ];
     let lobes = vec![
@@ -397,8 +397,8 @@ fn materials_get_their_own_pipelines_over_one_table() {
     let camera = Camera::default_for(Shape::Drape);
     let sphere = GBufferInput::Shape(Shape::Sphere, camera);
     let drape = GBufferInput::Shape(Shape::Drape, camera);
-    let linen = Fabric::linen_plain();
-    let satin = Fabric::satin_charmeuse();
+    let linen = Scattering::linen_plain();
+    let satin = Scattering::satin_charmeuse();
     common::with_gpu(|ctx| {
         let lobes = lobes(ctx, &env);
         let build = |objects: Vec<ObjectSettings>| {
@@ -417,7 +417,7 @@ fn materials_get_their_own_pipelines_over_one_table() {
             .expect("frame");
         assert_eq!(r.material_count(), 2);
         // A fabric edit re-runs only the shade dispatches and matches a fresh render.
-        let dark = Fabric {
+        let dark = Scattering {
             albedo: [0.0; 3],
             ..linen
         };

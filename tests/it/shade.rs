@@ -10,7 +10,7 @@ use rand::{Rng, SeedableRng};
 
 use sgcloth::config::{LambdaPhiMode, ShadeConfig, TableConfig};
 use sgcloth::envmap::EnvMap;
-use sgcloth::fabric::{Fabric, FresnelMode};
+use sgcloth::fabric::{FresnelMode, Scattering};
 use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::reference::integrate::{sg_lit, Accuracy};
@@ -100,7 +100,7 @@ fn lum(c: [f64; 3]) -> f64 {
 
 #[test]
 fn gpu_shading_matches_twin_and_sg_lit_integral() {
-    check_against_twin_and_sg_lit(&[Fabric::linen_plain(), Fabric::satin_charmeuse()]);
+    check_against_twin_and_sg_lit(&[Scattering::linen_plain(), Scattering::satin_charmeuse()]);
 }
 
 /// The shade pass with exact Fresnel (the fitted polynomial) against the twin, which uses the
@@ -108,13 +108,13 @@ fn gpu_shading_matches_twin_and_sg_lit_integral() {
 /// same bounds as with Schlick, the fit's error being small beside the method's.
 #[test]
 fn gpu_shading_with_exact_fresnel_matches_twin_and_sg_lit_integral() {
-    check_against_twin_and_sg_lit(&[Fabric {
+    check_against_twin_and_sg_lit(&[Scattering {
         fresnel: FresnelMode::Exact,
-        ..Fabric::linen_plain()
+        ..Scattering::linen_plain()
     }]);
 }
 
-fn check_against_twin_and_sg_lit(fabrics: &[Fabric]) {
+fn check_against_twin_and_sg_lit(fabrics: &[Scattering]) {
     let seed = 7;
     let cases = cases(seed, 150);
     let lobes = lobes(seed + 1);

@@ -16,7 +16,7 @@ use rand::{Rng, SeedableRng};
 
 use sgcloth::config::{Effects, ShadeConfig, TableConfig};
 use sgcloth::envmap::EnvMap;
-use sgcloth::fabric::Fabric;
+use sgcloth::fabric::Scattering;
 use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::reference::integrate::{sg_lit_terms, Accuracy};
@@ -55,7 +55,7 @@ struct Case {
     name: String,
     points: Vec<Point>,
     lobes: Vec<Lobe>,
-    fabric: Fabric,
+    fabric: Scattering,
 }
 
 fn texel(p: &Point) -> GpuGBufferTexel {
@@ -220,10 +220,10 @@ fn check(cases: &[Case], twin_tol: f64, method_tol: f64) -> Worst {
     worst
 }
 
-fn presets() -> [(&'static str, Fabric); 2] {
+fn presets() -> [(&'static str, Scattering); 2] {
     [
-        ("linen", Fabric::linen_plain()),
-        ("satin", Fabric::satin_charmeuse()),
+        ("linen", Scattering::linen_plain()),
+        ("satin", Scattering::satin_charmeuse()),
     ]
 }
 
@@ -325,35 +325,35 @@ fn fabric_extremes() {
     let extremes = [
         (
             "gamma 0.5",
-            Fabric::from_degrees(1.5, [0.5; 3], 0.3, 0.5, 0.5),
+            Scattering::from_degrees(1.5, [0.5; 3], 0.3, 0.5, 0.5),
         ),
         (
             "gamma 60",
-            Fabric::from_degrees(1.5, [0.5; 3], 0.3, 60.0, 60.0),
+            Scattering::from_degrees(1.5, [0.5; 3], 0.3, 60.0, 60.0),
         ),
         (
             "eta 1.001",
-            Fabric::from_degrees(1.001, [0.5; 3], 0.3, 12.0, 24.0),
+            Scattering::from_degrees(1.001, [0.5; 3], 0.3, 12.0, 24.0),
         ),
         (
             "eta 3",
-            Fabric::from_degrees(3.0, [0.5; 3], 0.3, 12.0, 24.0),
+            Scattering::from_degrees(3.0, [0.5; 3], 0.3, 12.0, 24.0),
         ),
         (
             "kd 0",
-            Fabric::from_degrees(1.46, [0.5; 3], 0.0, 12.0, 24.0),
+            Scattering::from_degrees(1.46, [0.5; 3], 0.0, 12.0, 24.0),
         ),
         (
             "kd 1",
-            Fabric::from_degrees(1.46, [0.5; 3], 1.0, 12.0, 24.0),
+            Scattering::from_degrees(1.46, [0.5; 3], 1.0, 12.0, 24.0),
         ),
         (
             "albedo 0",
-            Fabric::from_degrees(1.46, [0.0; 3], 0.3, 12.0, 24.0),
+            Scattering::from_degrees(1.46, [0.0; 3], 0.3, 12.0, 24.0),
         ),
         (
             "albedo 1",
-            Fabric::from_degrees(1.46, [1.0; 3], 0.3, 2.5, 5.0),
+            Scattering::from_degrees(1.46, [1.0; 3], 0.3, 2.5, 5.0),
         ),
     ];
     let mut cases = Vec::new();
@@ -409,7 +409,7 @@ fn random_fabrics_views_and_lobes() {
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed() + 3);
     let mut cases = Vec::new();
     for k in 0..6 {
-        let fabric = Fabric::from_degrees(
+        let fabric = Scattering::from_degrees(
             rng.gen_range(1.01..2.5),
             [
                 rng.gen_range(0.0..1.0),
@@ -481,7 +481,7 @@ fn degenerate_gbuffer_texels() {
                 texels.len() as u32,
                 1,
                 GBufferInput::Texels(texels.clone()),
-                Fabric::linen_plain(),
+                Scattering::linen_plain(),
                 LobeSource::Given(lobes),
                 ShadeConfig::default(),
             ),
@@ -653,7 +653,7 @@ fn hostile_environment_maps() {
     maps.push(("NaN/Inf/negative, replaced", bad, Some(0.07)));
     let points = sphere_points();
     let texels: Vec<GpuGBufferTexel> = points.iter().map(texel).collect();
-    let fabric = Fabric::linen_plain();
+    let fabric = Scattering::linen_plain();
     for (name, env, tolerance) in &maps {
         let out = common::with_gpu(|ctx| {
             render(
@@ -746,7 +746,7 @@ fn largest_map_is_downsampled_and_renders() {
                     sgcloth::config::Shape::Sphere,
                     sgcloth::config::Camera::default_for(sgcloth::config::Shape::Sphere),
                 ),
-                Fabric::satin_charmeuse(),
+                Scattering::satin_charmeuse(),
                 LobeSource::Fit(FitConfig::default()),
                 ShadeConfig::default(),
             ),
@@ -798,11 +798,11 @@ fn monte_carlo_hard_cases_stay_finite() {
         g([0.0, 1.0, 0.0], [0.0, 1.0, 0.0], [0.0, 1.0, 0.0], 1.0), // thread and view on +Y
     ]);
     let fabrics = [
-        Fabric::linen_plain(),
-        Fabric::satin_charmeuse(),
-        Fabric::from_degrees(1.001, [0.5; 3], 0.0, 0.01, 0.01).expect("valid"),
-        Fabric::from_degrees(3.0, [1.0; 3], 1.0, 90.0, 90.0).expect("valid"),
-        Fabric::from_degrees(1.46, [0.0; 3], 0.3, 0.01, 90.0).expect("valid"),
+        Scattering::linen_plain(),
+        Scattering::satin_charmeuse(),
+        Scattering::from_degrees(1.001, [0.5; 3], 0.0, 0.01, 0.01).expect("valid"),
+        Scattering::from_degrees(3.0, [1.0; 3], 1.0, 90.0, 90.0).expect("valid"),
+        Scattering::from_degrees(1.46, [0.0; 3], 0.3, 0.01, 90.0).expect("valid"),
     ];
     let mut sun = EnvMap::constant(64, 32, [0.0; 3]);
     sun.texels[10 * 64 + 20] = [1e5; 3];
@@ -816,7 +816,7 @@ fn monte_carlo_hard_cases_stay_finite() {
         texels.len() as u32,
         1,
         GBufferInput::Texels(texels.clone()),
-        Fabric::linen_plain(),
+        Scattering::linen_plain(),
         LobeSource::Fit(FitConfig::default()),
         ShadeConfig::default(),
     );

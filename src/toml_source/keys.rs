@@ -1,11 +1,11 @@
-//! Key paths of a TOML text for the scene parser's messages: which key
+//! Key paths of a TOML text for the messages of the scene and fabric parsers: which key
 //! (`object[1].fabric.eta`) and line a byte offset of an error lies at, read from the spans
 //! `toml_edit` keeps for every key and value of the parsed document.
 
 use std::ops::Range;
 
 /// 1-based line of byte `offset` in `text`.
-pub(super) fn line_of(text: &str, offset: usize) -> usize {
+pub(crate) fn line_of(text: &str, offset: usize) -> usize {
     let offset = offset.min(text.len());
     text.as_bytes()[..offset]
         .iter()
@@ -101,7 +101,7 @@ fn last_key_before(starts: &[(usize, String)], offset: usize) -> String {
 /// error at `offset`), the path is read from the text before `offset`, completed by one of
 /// `expected` (the tokens the parser expected there, e.g. `}`) where that makes it valid,
 /// or failing that from the text before the error's line.
-pub(super) fn key_at(text: &str, offset: usize, expected: &[&str]) -> String {
+pub(crate) fn key_at(text: &str, offset: usize, expected: &[&str]) -> String {
     let offset = offset.min(text.len());
     if let Some(starts) = key_starts(text) {
         return last_key_before(&starts, offset);
@@ -121,7 +121,7 @@ pub(super) fn key_at(text: &str, offset: usize, expected: &[&str]) -> String {
 }
 
 /// Where the table or inline table `path` (`object[1]`) starts in `text`.
-pub(super) fn start_of(text: &str, path: &str) -> Option<Range<usize>> {
+pub(crate) fn start_of(text: &str, path: &str) -> Option<Range<usize>> {
     key_starts(text)?
         .into_iter()
         .find(|(_, p)| p == path)

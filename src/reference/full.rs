@@ -1,0 +1,387 @@
+//! The full Sadeghi model in f64 (docs/method.md §6): one or two threads, each a set of
+//! tilted tangents sampled from its offset curve, shadowing-masking `M`, reweighting `P` and
+//! the normalisation `1 / Q`. The ground truth of the full-model passes; with one straight
+//! thread of coverage 1 and neither switch it is [`super::model::f_s_terms`] exactly.
+//!
+//! Per shaded point (normal `n`, G-buffer tangent `T`):
+//!
+//! ```text
+//! n := n / |n|,  t1 := normalize(T - (T . n) n),  t2 := n x t1
+//! per thread k, offset alpha of its curve's samples (weight a_k / N_k):
+//!   t' = u cos(alpha) + n sin(alpha),  n' = n cos(alpha) - u sin(alpha),  b' = t' x n'
+//!   sin(theta) = w . t',  phi = atan2(w . b', w . n'),  psi = atan2(w . t', w . n')
+//! L_o = Integral L(w_i) [sum_s w_s f_s(t'_s) M_s P_s cos(theta_i,s)] / Q(w_i) dw_i
+//! Q   = sum_s w_s P_s(w_i, w_o) + (1 - sum_k a_k) max(w_o . n, 0)
+//! ```
+//!
+//! `M_s` is 1 without masking, `P_s` and `Q` are 1 without reweighting. With masking, light
+//! comes from the upper hemisphere only and a view below the surface renders 0.
+
+use super::integrate::EnvDirections;
+use super::model::{dot, f_s_terms, normalize, wrap_angle, FibreFrame, Terms};
+use crate::envmap::EnvMap;
+use crate::fabric::{Fabric, Scattering};
+
+/// Width of the blend between the product and the minimum of the two masking factors,
+/// `u(x) = exp(-x^2 / (2 (20 deg)^2))` (Sadeghi et al. 2013, §4.3).
+pub const MASKING_BLEND_DEG: f64 = 20.0;
+
+/// One tilted tangent of one thread at a shaded point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TangentSample {
+    /// The thread (0: along `T`, 1: along `n x T`).
+    pub thread: usize,
+    /// The tilt `alpha`, radians.
+    pub alpha: f64,
+    /// `a_k / N_k`: the thread's coverage over its sample count.
+    pub weight: f64,
+    /// `(t', n', b')`.
+    pub frame: FibreFrame,
+}
+
+/// A fabric's tangent samples at one shaded point, with what the switches need.
+#[derive(Clone, Debug)]
+pub struct FullFrames {
+    /// Every thread's samples, thread 0's first.
+    pub samples: Vec<TangentSample>,
+    /// The unit surface normal.
+    pub normal: [f64; 3],
+    /// Each thread's scattering function.
+    scattering: Vec<Scattering>,
+    /// `1 - sum_k a_k`: the gaps between threads (in `Q`).
+    gap: f64,
+    masking: bool,
+    reweighting: bool,
+}
+
+/// The frame of a tilted tangent: `t' = u cos(alpha) + n sin(alpha)`, the tilted normal
+/// `n' = n cos(alpha) - u sin(alpha)` (so that `(t', n')` stays orthonormal, finite at
+/// ±90°), `b' = t' x n'` (which is `u x n` for every `alpha`).
+pub fn tilted_frame(u: [f64; 3], n: [f64; 3], alpha: f64) -> FibreFrame {
+    let (s, c) = alpha.sin_cos();
+    let t: [f64; 3] = std::array::from_fn(|k| u[k] * c + n[k] * s);
+    let tn: [f64; 3] = std::array::from_fn(|k| n[k] * c - u[k] * s);
+    let b = [
+        t[1] * tn[2] - t[2] * tn[1],
+        t[2] * tn[0] - t[0] * tn[2],
+        t[0] * tn[1] - t[1] * tn[0],
+    ];
+    FibreFrame { t, n: tn, b }
+}
+
+impl FullFrames {
+    /// The samples of `fabric` at a point with G-buffer tangent `tangent` and normal
+    /// `normal` (neither need be unit nor orthogonal; `T` is orthonormalised against `n`).
+    /// `None` where the point has no frame (a zero, non-finite or parallel pair).
+    pub fn new(fabric: &Fabric, tangent: [f64; 3], normal: [f64; 3]) -> Option<Self> {
+        // FibreFrame::new orthonormalises its second vector against the first: with n first,
+        // its `n` is the thread direction t1 and its `b = n x t1` the weft t2.
+        let base = FibreFrame::new(normal, tangent)?;
+        let (n, t1, t2) = (base.t, base.n, base.b);
+        let mut samples = Vec::new();
+        for (k, thread) in fabric.threads.iter().enumerate() {
+            let u = if k == 0 { t1 } else { t2 };
+            let offsets = fabric.tangent_offsets(k);
+            let weight = thread.coverage / offsets.len() as f64;
+            for alpha in offsets {
+                samples.push(TangentSample {
+                    thread: k,
+                    alpha,
+                    weight,
+                    frame: tilted_frame(u, n, alpha),
+                });
+            }
+        }
+        let covered: f64 = fabric.threads.iter().map(|t| t.coverage).sum();
+        Some(FullFrames {
+            samples,
+            normal: n,
+            scattering: (0..fabric.threads.len())
+                .map(|k| fabric.scattering(k))
+                .collect(),
+            gap: (1.0 - covered).max(0.0),
+            masking: fabric.masking,
+            reweighting: fabric.reweighting,
+        })
+    }
+
+    /// The integrand of the full model without the light, per part:
+    /// `[sum_s w_s f_s(t'_s) M_s P_s cos(theta_i,s)] / Q` for unit directions `wi` (toward
+    /// the light) and `wo` (toward the viewer), so that `L_o = Integral L(w_i) (this) dw_i`.
+    /// Zero for light from below with masking, for a view below with masking, and where
+    /// `Q = 0`.
+    pub fn integrand(&self, wi: [f64; 3], wo: [f64; 3]) -> Terms {
+        let mut out = Terms::default();
+        if self.masking && (dot(wi, self.normal) <= 0.0 || dot(wo, self.normal) <= 0.0) {
+            return out;
+        }
+        let mut q = self.gap * dot(wo, self.normal).max(0.0);
+        for s in &self.samples {
+            let f = &s.frame;
+            let (it, in_, ib) = (dot(wi, f.t), dot(wi, f.n), dot(wi, f.b));
+            let (ot, on, ob) = (dot(wo, f.t), dot(wo, f.n), dot(wo, f.b));
+            let p = if self.reweighting {
+                pair_factor(
+                    (ot).atan2(on) - (it).atan2(in_),
+                    it.atan2(in_),
+                    ot.atan2(on),
+                )
+            } else {
+                1.0
+            };
+            q += s.weight * p;
+            let m = if self.masking {
+                pair_factor(ib.atan2(in_) - ob.atan2(on), ib.atan2(in_), ob.atan2(on))
+            } else {
+                1.0
+            };
+            let scale = s.weight * m * p;
+            if scale == 0.0 {
+                continue;
+            }
+            let cos_theta_i = in_.hypot(ib);
+            let theta_i = it.atan2(cos_theta_i);
+            let theta_o = ot.atan2(on.hypot(ob));
+            let phi_d = ib.atan2(in_) - ob.atan2(on);
+            let terms = f_s_terms(&self.scattering[s.thread], theta_i, theta_o, phi_d);
+            let k = scale * cos_theta_i;
+            for (sum, part) in out.0.iter_mut().zip(terms.0) {
+                for c in 0..3 {
+                    sum[c] += k * part[c];
+                }
+            }
+        }
+        if self.reweighting {
+            if q <= 0.0 {
+                return Terms::default();
+            }
+            for part in out.0.iter_mut() {
+                for c in part.iter_mut() {
+                    *c /= q;
+                }
+            }
+        }
+        out
+    }
+
+    /// `Q(w_i, w_o)` (1 without reweighting).
+    pub fn q(&self, wi: [f64; 3], wo: [f64; 3]) -> f64 {
+        if !self.reweighting {
+            return 1.0;
+        }
+        let mut q = self.gap * dot(wo, self.normal).max(0.0);
+        for s in &self.samples {
+            let f = &s.frame;
+            let (it, in_) = (dot(wi, f.t), dot(wi, f.n));
+            let (ot, on) = (dot(wo, f.t), dot(wo, f.n));
+            q += s.weight * pair_factor(ot.atan2(on) - it.atan2(in_), it.atan2(in_), ot.atan2(on));
+        }
+        q
+    }
+}
+
+/// The single-direction factor `max(cos x, 0)` of `M` (with `phi`) and `P` (with `psi`).
+pub fn single_factor(angle: f64) -> f64 {
+    angle.cos().max(0.0)
+}
+
+/// The pair factor of `M` and `P` (Sadeghi et al. 2013, eq. 17–18):
+/// `(1 - u(d)) F(a_i) F(a_o) + u(d) min(F(a_i), F(a_o))`, `F = max(cos, 0)`,
+/// `u(d) = exp(-d^2 / (2 (20 deg)^2))` with `d = a_i - a_o` wrapped into `[-pi, pi]`: the
+/// product for independent directions, the minimum for nearly equal ones. The sign of `d`
+/// does not matter.
+pub fn pair_factor(d: f64, a_i: f64, a_o: f64) -> f64 {
+    let (fi, fo) = (single_factor(a_i), single_factor(a_o));
+    let width = MASKING_BLEND_DEG.to_radians();
+    let d = wrap_angle(d);
+    let u = (-0.5 * d * d / (width * width)).exp();
+    (1.0 - u) * fi * fo + u * fi.min(fo)
+}
+
+/// `L_o` of the full model at one point, per part: the sum over every texel of `env` of
+/// `L(d) integrand(d, w_o) Omega` (the reference pass's sum, [`super::integrate`]'s midpoint
+/// rule on the lat-long grid), texels of zero radiance skipped.
+///
+/// # Panics
+/// If `dirs` was built for another map size than `env`'s (a caller bug).
+pub fn brute_force_env_full(
+    dirs: &EnvDirections,
+    env: &EnvMap,
+    frames: &FullFrames,
+    wo: [f64; 3],
+) -> Terms {
+    assert!(
+        dirs.width() == env.width && dirs.height() == env.height,
+        "EnvDirections for {}x{} used with a {}x{} map",
+        dirs.width(),
+        dirs.height(),
+        env.width,
+        env.height
+    );
+    let Some(wo) = normalize(wo) else {
+        return Terms::default();
+    };
+    let mut sums = Terms::default();
+    for (d, texel, omega) in dirs.texels().zip(&env.texels).map(|((d, o), t)| (d, t, o)) {
+        if texel.iter().all(|&l| l == 0.0) {
+            continue;
+        }
+        let f = frames.integrand(d, wo);
+        for (sum, part) in sums.0.iter_mut().zip(f.0) {
+            for c in 0..3 {
+                sum[c] += texel[c] as f64 * part[c] * omega;
+            }
+        }
+    }
+    sums
+}
+
+#[cfg(test)]
+mod tests {
+    use std::f64::consts::PI;
+
+    use super::*;
+    use crate::fabric::{OffsetCurve, Scattering};
+    use crate::reference::model::f_s_terms_dirs;
+
+    fn unit(v: [f64; 3]) -> [f64; 3] {
+        normalize(v).unwrap()
+    }
+
+    /// Directions spread over the sphere, deterministic.
+    fn directions(n: usize) -> Vec<[f64; 3]> {
+        let golden = PI * (3.0 - 5f64.sqrt());
+        (0..n)
+            .map(|k| {
+                let y = 1.0 - 2.0 * (k as f64 + 0.5) / n as f64;
+                let r = (1.0 - y * y).sqrt();
+                let a = golden * k as f64;
+                [r * a.cos(), y, r * a.sin()]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_paper_fabric_is_the_paper_model() {
+        for s in [Scattering::linen_plain(), Scattering::satin_charmeuse()] {
+            let fabric = Fabric::from(s);
+            let (t, n) = ([1.0, 0.0, 0.0], [0.0, 0.0, 1.0]);
+            let frames = FullFrames::new(&fabric, t, n).unwrap();
+            assert_eq!(frames.samples.len(), 1);
+            let paper = FibreFrame::new(t, n).unwrap();
+            assert_eq!(frames.samples[0].frame, paper);
+            for wi in directions(200) {
+                for wo in directions(7) {
+                    let got = frames.integrand(wi, wo);
+                    let cos_i = paper.angles(wi).theta.cos();
+                    let want = f_s_terms_dirs(&s, &paper, wi, wo);
+                    for (g, w) in got.0.iter().flatten().zip(want.0.iter().flatten()) {
+                        let w = w * cos_i;
+                        assert!((g - w).abs() <= 1e-12 * w.abs().max(1e-300), "{g} vs {w}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn tilted_frames_are_orthonormal_and_follow_the_conventions() {
+        let (u, n) = ([1.0, 0.0, 0.0], [0.0, 0.0, 1.0]);
+        for deg in [-90.0, -55.0, -25.0, 0.0, 18.0, 90.0] {
+            let f = tilted_frame(u, n, f64::to_radians(deg));
+            for (a, b, want) in [
+                (f.t, f.t, 1.0),
+                (f.n, f.n, 1.0),
+                (f.b, f.b, 1.0),
+                (f.t, f.n, 0.0),
+                (f.t, f.b, 0.0),
+                (f.n, f.b, 0.0),
+            ] {
+                assert!((dot(a, b) - want).abs() < 1e-15, "{deg}: {f:?}");
+            }
+            // Positive offsets tilt the tangent toward the normal.
+            assert!((dot(f.t, n) - f64::to_radians(deg).sin()).abs() < 1e-15);
+            // b' = u x n for every tilt.
+            assert!((dot(f.b, [0.0, -1.0, 0.0]) - 1.0).abs() < 1e-15);
+        }
+        // Thread 2 runs along n x T; T is orthonormalised against n, not n against T.
+        let mut fabric = Fabric::preset("sadeghi-linen-plain").unwrap();
+        fabric.tangent_samples = 1;
+        fabric.threads[0].curve = OffsetCurve::straight();
+        fabric.threads[1].curve = OffsetCurve::straight();
+        let frames = FullFrames::new(&fabric, [1.0, 0.0, 0.3], [0.0, 0.0, 2.0]).unwrap();
+        assert_eq!(frames.normal, [0.0, 0.0, 1.0]);
+        assert_eq!(frames.samples[0].frame.t, [1.0, 0.0, 0.0]);
+        assert!((dot(frames.samples[1].frame.t, [0.0, 1.0, 0.0]) - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn pair_factor_is_product_apart_and_minimum_together() {
+        let (a, b) = (0.3, -1.2);
+        let far = pair_factor(PI, a, b + PI);
+        assert!((far - single_factor(a) * single_factor(b + PI)).abs() < 1e-12);
+        let together = pair_factor(0.0, a, b);
+        assert_eq!(together, single_factor(a).min(single_factor(b)));
+        // Symmetric in the sign of d, and in (0, 1].
+        assert_eq!(pair_factor(0.4, a, b), pair_factor(-0.4, a, b));
+        assert_eq!(pair_factor(0.0, 2.0, 0.0), 0.0);
+    }
+
+    #[test]
+    fn masking_keeps_the_upper_hemisphere_and_q_normalises() {
+        let fabric = Fabric::preset("sadeghi-satin-charmeuse").unwrap();
+        let (t, n) = ([1.0, 0.0, 0.0], [0.0, 0.0, 1.0]);
+        let frames = FullFrames::new(&fabric, t, n).unwrap();
+        assert_eq!(frames.samples.len(), 33); // 32 warp samples + the straight weft
+        let wo = unit([0.2, 0.3, 0.9]);
+        for wi in directions(400) {
+            let f = frames.integrand(wi, wo);
+            let total: f64 = f.0.iter().flatten().sum();
+            assert!(total.is_finite() && total >= 0.0, "{wi:?}: {total}");
+            if dot(wi, n) <= 0.0 {
+                assert_eq!(total, 0.0, "light from below");
+            }
+            let q = frames.q(wi, wo);
+            assert!((0.0..=1.0 + 1e-12).contains(&q), "{q}");
+        }
+        // A view below the surface renders 0.
+        let below = unit([0.2, 0.3, -0.1]);
+        assert!(directions(50).into_iter().all(|wi| frames
+            .integrand(wi, below)
+            .0
+            .iter()
+            .flatten()
+            .all(|v| *v == 0.0)));
+        // With coverage 1, one straight thread and reweighting alone, P / Q = 1 wherever
+        // P > 0: the integrand is the paper model's there.
+        let mut alone = Fabric::from(Scattering::linen_plain());
+        alone.reweighting = true;
+        let rw = FullFrames::new(&alone, t, n).unwrap();
+        let plain = FullFrames::new(&Fabric::from(Scattering::linen_plain()), t, n).unwrap();
+        for wi in directions(100) {
+            let (a, b) = (rw.integrand(wi, wo), plain.integrand(wi, wo));
+            if rw.q(wi, wo) > 1e-6 {
+                for (x, y) in a.0.iter().flatten().zip(b.0.iter().flatten()) {
+                    assert!((x - y).abs() <= 1e-9 * y.abs().max(1e-300), "{x} vs {y}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn coverage_zero_and_velvet_extremes_stay_finite() {
+        let mut fabric = Fabric::preset("sadeghi-silk-shot").unwrap();
+        fabric.threads[1].coverage = 0.0;
+        let velvet = Fabric::preset("sadeghi-velvet").unwrap();
+        let (t, n) = ([0.0, 1.0, 0.0], [0.0, 0.0, 1.0]);
+        for f in [fabric, velvet] {
+            let frames = FullFrames::new(&f, t, n).unwrap();
+            for wo in directions(9) {
+                for wi in directions(300) {
+                    let v = frames.integrand(wi, wo);
+                    assert!(v.0.iter().flatten().all(|x| x.is_finite() && *x >= 0.0));
+                }
+            }
+        }
+    }
+}
