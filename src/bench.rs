@@ -86,7 +86,7 @@ pub fn frame_timings(
 ) -> Result<FrameBench> {
     need_frames(frames)?;
     let settings = default_scene(width, height, ShadeConfig::default());
-    let fabric = settings.objects[0].fabric;
+    let fabric = settings.objects[0].fabric.require_single()?;
     let mut renderer = Renderer::new(ctx, env, &settings)?;
     renderer.frame(&fabric, FrameMode::Full)?;
     for _ in 0..warmup {
@@ -182,7 +182,7 @@ pub fn effects_timings(
                 ..ShadeConfig::default()
             },
         );
-        let fabric = settings.objects[0].fabric;
+        let fabric = settings.objects[0].fabric.clone();
         let mut r = Renderer::new(ctx, env, &settings)?;
         r.frame(&fabric, FrameMode::Full)?;
         let (mut shade, mut table) = (Vec::new(), Vec::new());

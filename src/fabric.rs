@@ -518,6 +518,33 @@ impl Fabric {
             .then(|| self.scattering(0))
     }
 
+    /// [`Fabric::as_single`], or an error saying what of the full model the fabric uses:
+    /// the GPU passes render the paper's model so far.
+    pub fn require_single(&self) -> Result<Scattering> {
+        self.as_single().ok_or_else(|| {
+            let mut uses = vec![format!("{} thread(s)", self.threads.len())];
+            if self.threads.iter().any(|t| !t.curve.is_constant()) {
+                uses.push("tangent curves".into());
+            } else if self.threads.iter().any(|t| t.curve.offsets()[0] != 0.0) {
+                uses.push("tilted tangents".into());
+            }
+            if self.threads.iter().any(|t| t.coverage != 1.0) {
+                uses.push("coverage below 1".into());
+            }
+            if self.masking {
+                uses.push("masking".into());
+            }
+            if self.reweighting {
+                uses.push("reweighting".into());
+            }
+            Error::usage(format!(
+                "the fabric uses the full Sadeghi model ({}): the GPU passes render one \
+                 straight thread of coverage 1 without masking or reweighting so far",
+                uses.join(", ")
+            ))
+        })
+    }
+
     /// Thread `k`'s tangent offsets (radians), each of weight `1 / len`.
     pub fn tangent_offsets(&self, k: usize) -> Vec<f64> {
         self.threads[k].curve.samples(self.tangent_samples)

@@ -193,6 +193,97 @@ pub struct ReferenceAccum {
 const _: () = assert!(std::mem::size_of::<ReferenceParams>() == 64);
 const _: () = assert!(std::mem::size_of::<ReferenceAccum>() == 32);
 
+/// One thread of a [`GpuFabric`].
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GpuThread {
+    /// RGB albedo, k_d.
+    pub albedo_kd: [f32; 4],
+    /// gamma_s, gamma_v (radians), coverage, unused.
+    pub widths: [f32; 4],
+}
+
+/// A fabric of the full model (docs/method.md §6) as the passes read it, one per material in
+/// a storage buffer; its tangent samples lie in a second buffer ([`GpuFabric::pack`]).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GpuFabric {
+    /// F0, eta with exact Fresnel else 0, the gaps' share `1 - sum a_k` (in `Q`), unused.
+    pub fresnel: [f32; 4],
+    /// Thread count, first tangent sample, sample count, flags ([`FABRIC_MASKING`],
+    /// [`FABRIC_REWEIGHTING`]).
+    pub counts: [u32; 4],
+    /// b_1 .. b_4 of `F_r(x) = 1 + sum_k b_k x^k` (the SG path's Fresnel polynomial).
+    pub fresnel_low: [f32; 4],
+    /// b_5, unused x3.
+    pub fresnel_high: [f32; 4],
+    /// The threads (the second unused with one).
+    pub threads: [GpuThread; crate::fabric::MAX_THREADS],
+}
+
+/// [`GpuFabric::counts`] flag: shadowing-masking on.
+pub const FABRIC_MASKING: u32 = 1;
+/// [`GpuFabric::counts`] flag: reweighting on.
+pub const FABRIC_REWEIGHTING: u32 = 2;
+
+/// One tangent sample of a [`GpuFabric`]: `(cos alpha, sin alpha, a_k / N_k, thread k)`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GpuTangentSample {
+    /// cos alpha, sin alpha, weight a_k / N_k, thread index (0 or 1, as a float).
+    pub tilt_weight: [f32; 4],
+}
+
+impl GpuFabric {
+    /// The materials' fabrics and their tangent samples, concatenated in material order
+    /// (material `m`'s are `counts.y .. counts.y + counts.z`).
+    pub fn pack(fabrics: &[crate::fabric::Fabric]) -> (Vec<GpuFabric>, Vec<GpuTangentSample>) {
+        let mut samples = Vec::new();
+        let packed = fabrics
+            .iter()
+            .map(|f| {
+                let first = samples.len() as u32;
+                for k in 0..f.threads.len() {
+                    let offsets = f.tangent_offsets(k);
+                    let weight = f.threads[k].coverage / offsets.len() as f64;
+                    samples.extend(offsets.iter().map(|a| GpuTangentSample {
+                        tilt_weight: [a.cos() as f32, a.sin() as f32, weight as f32, k as f32],
+                    }));
+                }
+                let b = f.scattering(0).fresnel_polynomial().map(|x| x as f32);
+                let (_, params) = f.scattering(0).gpu_params();
+                let covered: f64 = f.threads.iter().map(|t| t.coverage).sum();
+                let mut threads = [GpuThread::default(); crate::fabric::MAX_THREADS];
+                for (k, t) in f.threads.iter().enumerate() {
+                    let (albedo_kd, _) = f.scattering(k).gpu_params();
+                    threads[k] = GpuThread {
+                        albedo_kd,
+                        widths: [t.gamma_s as f32, t.gamma_v as f32, t.coverage as f32, 0.0],
+                    };
+                }
+                GpuFabric {
+                    fresnel: [params[0], params[3], (1.0 - covered).max(0.0) as f32, 0.0],
+                    counts: [
+                        f.threads.len() as u32,
+                        first,
+                        samples.len() as u32 - first,
+                        (u32::from(f.masking) * FABRIC_MASKING)
+                            | (u32::from(f.reweighting) * FABRIC_REWEIGHTING),
+                    ],
+                    fresnel_low: [b[1], b[2], b[3], b[4]],
+                    fresnel_high: [b[5], 0.0, 0.0, 0.0],
+                    threads,
+                }
+            })
+            .collect();
+        (packed, samples)
+    }
+}
+
+const _: () = assert!(std::mem::size_of::<GpuThread>() == 32);
+const _: () = assert!(std::mem::size_of::<GpuFabric>() == 128);
+const _: () = assert!(std::mem::size_of::<GpuTangentSample>() == 16);
+
 /// One triangle of the raster pass: first vertex and the two edges from it.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]

@@ -22,7 +22,7 @@ use crate::cache::CacheUse;
 use crate::config::{validate_image_size, Effects, ShadeConfig};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
-use crate::fabric::Scattering;
+use crate::fabric::{Fabric, Scattering};
 use crate::frame::{submit, Accumulator};
 use crate::gpu::{Buffer, Context, Image, Timestamps};
 use crate::layouts::GpuGBufferTexel;
@@ -216,7 +216,7 @@ impl Renderer {
         };
         // The pipelines of the first frame's materials.
         for o in &settings.objects {
-            renderer.shade_pipeline(o.shade, &o.fabric)?;
+            renderer.shade_pipeline(o.shade, &o.fabric.require_single()?)?;
         }
         Ok(renderer)
     }
@@ -247,23 +247,31 @@ impl Renderer {
 
     /// Renders one frame with every object in `fabric`; the first frame always runs every
     /// pass.
-    pub fn frame(&mut self, fabric: &Scattering, mode: FrameMode) -> Result<FrameTimes> {
-        let fabrics = vec![*fabric; self.geometry.gbuffers.len()];
+    pub fn frame<F: Clone + Into<Fabric>>(
+        &mut self,
+        fabric: &F,
+        mode: FrameMode,
+    ) -> Result<FrameTimes> {
+        let fabrics = vec![fabric.clone(); self.geometry.gbuffers.len()];
         self.frame_objects(&fabrics, mode)
     }
 
     /// Renders one frame with object `i` in `fabrics[i]` by the renderer's method; the first
     /// frame always runs every pass. With the SG method, objects with the same fabric and
     /// effective shade settings form one material, shaded by one dispatch.
-    pub fn frame_objects(&mut self, fabrics: &[Scattering], mode: FrameMode) -> Result<FrameTimes> {
+    pub fn frame_objects<F: Clone + Into<Fabric>>(
+        &mut self,
+        fabrics: &[F],
+        mode: FrameMode,
+    ) -> Result<FrameTimes> {
         self.frame_objects_reporting(fabrics, mode, |_, _| {})
     }
 
     /// As [`Renderer::frame_objects`], with `progress(done, total)` reporting the texels the
     /// reference methods have integrated.
-    pub fn frame_objects_reporting(
+    pub fn frame_objects_reporting<F: Clone + Into<Fabric>>(
         &mut self,
-        fabrics: &[Scattering],
+        fabrics: &[F],
         mode: FrameMode,
         progress: impl FnMut(u64, u64),
     ) -> Result<FrameTimes> {
@@ -274,9 +282,15 @@ impl Renderer {
                 format!("need one per object ({})", self.geometry.gbuffers.len()),
             ));
         }
-        for f in fabrics {
-            f.validate()?;
-        }
+        let fabrics = fabrics
+            .iter()
+            .map(|f| {
+                let f: Fabric = f.clone().into();
+                f.validate()?;
+                f.require_single()
+            })
+            .collect::<Result<Vec<Scattering>>>()?;
+        let fabrics = fabrics.as_slice();
         let full = mode == FrameMode::Full || self.frames == 0;
         let times = match self.method {
             Method::Sg => self.sg_frame(fabrics, full)?,

@@ -20,7 +20,7 @@ use crate::config::{
 };
 use crate::envmap::{self, EnvMap, NonFinitePolicy};
 use crate::error::{Error, Result};
-use crate::fabric::{self, Fabric, FresnelMode, Scattering};
+use crate::fabric::{self, Fabric, FresnelMode};
 use crate::gpu::Context;
 use crate::output::Exposure;
 use crate::passes::gbuffer::GBufferInput;
@@ -196,7 +196,7 @@ impl RenderRequest {
                 .iter()
                 .map(|o| fabric_from(args, Some(&o.fabric)))
                 .collect::<Result<Vec<_>>>()?,
-            None => vec![fabric],
+            None => vec![fabric.clone()],
         };
         let animation = match &args.animate {
             Some(a) => Some(parse_animation(a, &animated_fabrics, args.frames)?),
@@ -316,7 +316,7 @@ impl RenderRequest {
     ) -> std::result::Result<Renderer, E> {
         let mut renderer = Renderer::new(ctx, &self.env, &self.settings)?;
         for k in 0..self.frames {
-            let fabrics: Vec<Scattering> = self
+            let fabrics: Vec<Fabric> = self
                 .settings
                 .objects
                 .iter()
@@ -364,8 +364,8 @@ impl RenderRequest {
 /// The fabric: `--fabric` (a preset name, or a fabric file's path ending in `.toml`), else
 /// `base` (the scene object's), else linen-plain, with the single-parameter options over it
 /// (`--eta`, `--fresnel` on the fabric; `--albedo`, `--kd`, `--gamma-s`, `--gamma-v` on its
-/// thread, so only on a one-thread fabric); then the scattering function the passes render.
-fn fabric_from(args: &RenderArgs, base: Option<&Fabric>) -> Result<Scattering> {
+/// thread, so only on a one-thread fabric).
+fn fabric_from(args: &RenderArgs, base: Option<&Fabric>) -> Result<Fabric> {
     let (mut f, name) = match (&args.fabric, base) {
         (Some(name), _) if name.ends_with(".toml") => {
             (fabric::file::load(Path::new(name))?, name.clone())
@@ -435,20 +435,7 @@ fn fabric_from(args: &RenderArgs, base: Option<&Fabric>) -> Result<Scattering> {
         },
         other => other,
     })?;
-    f.as_single().ok_or_else(|| {
-        Error::usage(format!(
-            "{name}: {} thread(s), {}{}{}: the GPU passes render one straight thread of \
-             coverage 1 without masking or reweighting so far",
-            f.threads.len(),
-            if f.threads.iter().all(|t| t.curve.is_constant()) {
-                "constant tangents"
-            } else {
-                "tangent curves"
-            },
-            if f.masking { ", masking" } else { "" },
-            if f.reweighting { ", reweighting" } else { "" },
-        ))
-    })
+    Ok(f)
 }
 
 /// A G-buffer file as given texels and its size.
@@ -571,7 +558,7 @@ fn gbuffer_input(
 
 /// Parses `--animate`; the parameter is animated on every fabric of `bases` (one per
 /// object), whose fabrics at both ends must be valid.
-fn parse_animation(arg: &str, bases: &[Scattering], frames: usize) -> Result<Animation> {
+fn parse_animation(arg: &str, bases: &[Fabric], frames: usize) -> Result<Animation> {
     let parts: Vec<&str> = arg.split(':').collect();
     let bad = || {
         Error::usage(format!(
@@ -597,21 +584,29 @@ fn parse_animation(arg: &str, bases: &[Scattering], frames: usize) -> Result<Ani
     Ok(a)
 }
 
-/// `base` at frame `k` of `frames` of the animation `a` (`base` itself without one).
-fn animated(base: &Scattering, a: Option<&Animation>, k: usize, frames: usize) -> Scattering {
-    let Some(a) = a else { return *base };
+/// `base` at frame `k` of `frames` of the animation `a` (`base` itself without one); `kd`
+/// and the widths are animated on every thread.
+fn animated(base: &Fabric, a: Option<&Animation>, k: usize, frames: usize) -> Fabric {
+    let Some(a) = a else {
+        return base.clone();
+    };
     let t = if frames > 1 {
         k as f64 / (frames - 1) as f64
     } else {
         0.0
     };
     let v = a.from + t * (a.to - a.from);
-    let mut f = *base;
-    match a.param.as_str() {
-        "kd" => f.kd = v,
-        "eta" => f.eta = v,
-        "gamma-s" => f.gamma_s = v.to_radians(),
-        _ => f.gamma_v = v.to_radians(),
+    let mut f = base.clone();
+    if a.param == "eta" {
+        f.eta = v;
+    }
+    for t in &mut f.threads {
+        match a.param.as_str() {
+            "kd" => t.kd = v,
+            "gamma-s" => t.gamma_s = v.to_radians(),
+            "gamma-v" => t.gamma_v = v.to_radians(),
+            _ => {}
+        }
     }
     f
 }

@@ -117,6 +117,28 @@ struct ReferenceAccum {
 };
 #endif
 
+#ifndef SGCLOTH_FABRIC_LAYOUTS
+#define SGCLOTH_FABRIC_LAYOUTS
+// A fabric of the full model (docs/method.md §6), one per material (GpuFabric::pack).
+const uint FABRIC_MASKING = 1u;     // GpuFabric.counts.w flags
+const uint FABRIC_REWEIGHTING = 2u;
+struct GpuThread {
+    vec4 albedo_kd;      // RGB albedo, k_d
+    vec4 widths;         // gamma_s, gamma_v (radians), coverage, unused
+};
+struct GpuFabric {
+    vec4 fresnel;        // F0, eta for exact Fresnel (0: Schlick), gaps 1 - sum a_k, unused
+    uvec4 counts;        // thread count, first tangent sample, sample count, flags
+    vec4 fresnel_low;    // b_1 .. b_4 of F_r(x) = 1 + sum_k b_k x^k
+    vec4 fresnel_high;   // b_5, unused x3
+    GpuThread threads[2];
+};
+// One tangent sample: cos alpha, sin alpha, weight a_k / N_k, thread index.
+struct GpuTangentSample {
+    vec4 tilt_weight;  // cos alpha, sin alpha, weight, thread
+};
+#endif
+
 #ifndef SGCLOTH_RASTER_LAYOUTS
 #define SGCLOTH_RASTER_LAYOUTS
 // One triangle of the raster pass: first vertex and the edges to the other two (w unused).

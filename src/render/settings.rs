@@ -4,7 +4,7 @@
 use crate::cache::CacheUse;
 use crate::config::{FitConfig, ShadeConfig, TableConfig};
 use crate::error::{Error, Result};
-use crate::fabric::Scattering;
+use crate::fabric::Fabric;
 use crate::passes::gbuffer::GBufferInput;
 use crate::passes::monte_carlo::Sampling;
 use crate::passes::reference::ReferenceSource;
@@ -57,7 +57,7 @@ pub struct ObjectSettings {
     /// Its G-buffer (`width` x `height`; shapes and meshes seen by the scene's one camera).
     pub gbuffer: GBufferInput,
     /// Its fabric.
-    pub fabric: Scattering,
+    pub fabric: Fabric,
     /// Its shade settings: its effects, and the intervals and lambda_phi mode of its
     /// pipeline.
     pub shade: ShadeConfig,
@@ -90,12 +90,13 @@ pub struct SceneSettings {
 }
 
 impl SceneSettings {
-    /// A scene of one object, rendered by the SG method with the default table.
+    /// A scene of one object, rendered by the SG method with the default table; `fabric` a
+    /// [`Fabric`] or the [`crate::fabric::Scattering`] of a one-thread one.
     pub fn single(
         width: u32,
         height: u32,
         gbuffer: GBufferInput,
-        fabric: Scattering,
+        fabric: impl Into<Fabric>,
         lobes: LobeSource,
         shade: ShadeConfig,
     ) -> Self {
@@ -104,7 +105,7 @@ impl SceneSettings {
             height,
             objects: vec![ObjectSettings {
                 gbuffer,
-                fabric,
+                fabric: fabric.into(),
                 shade,
             }],
             lobes,
@@ -126,9 +127,10 @@ impl SceneSettings {
     }
 
     /// These settings with every object in `fabric`.
-    pub fn with_fabric(mut self, fabric: Scattering) -> Self {
+    pub fn with_fabric(mut self, fabric: impl Into<Fabric>) -> Self {
+        let fabric = fabric.into();
         for o in &mut self.objects {
-            o.fabric = fabric;
+            o.fabric = fabric.clone();
         }
         self
     }
@@ -154,8 +156,8 @@ impl SceneSettings {
     }
 
     /// The fabric of every object.
-    pub fn fabrics(&self) -> Vec<Scattering> {
-        self.objects.iter().map(|o| o.fabric).collect()
+    pub fn fabrics(&self) -> Vec<Fabric> {
+        self.objects.iter().map(|o| o.fabric.clone()).collect()
     }
 }
 

@@ -247,7 +247,7 @@ fn disabled_effects_read_nothing_of_the_table() {
         value: [f32; 4],
     ) -> (Vec<[f32; 4]>, Vec<[f32; 4]>, Vec<Effects>) {
         let mut r = Renderer::new(ctx, env, settings).expect("renderer");
-        let fabric = settings.objects[0].fabric;
+        let fabric = settings.objects[0].fabric.clone();
         r.frame(&fabric, FrameMode::Full).expect("clean");
         let clean = r.image().expect("image");
         poison(r.table().expect("table"), layer, value);

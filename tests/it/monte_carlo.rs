@@ -361,7 +361,10 @@ fn monte_carlo_of_a_black_map_is_zero_and_bad_sample_counts_fail() {
     common::with_gpu(|ctx| {
         // One pass for every strategy (a pipeline per call would triple the test's time).
         let mut pass = monte_carlo(ctx, &env, &settings);
-        let fabric = settings.objects[0].fabric;
+        let fabric = settings.objects[0]
+            .fabric
+            .require_single()
+            .expect("paper fabric");
         for sampling in Sampling::ALL {
             for n in [1, 64] {
                 let out = estimates(&mut pass, &fabric, sampling, n, 1..2).remove(0);

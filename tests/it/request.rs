@@ -49,7 +49,7 @@ fn defaults_without_a_scene() {
         o.gbuffer,
         GBufferInput::Shape(Shape::Sphere, c) if c == Camera::default_for(Shape::Sphere)
     ));
-    assert_eq!(o.fabric, Scattering::linen_plain());
+    assert_eq!(o.fabric.as_single(), Some(Scattering::linen_plain()));
     assert_eq!(o.shade, ShadeConfig::default());
     assert_eq!(s.table, TableConfig::default());
     assert!(matches!(s.lobes, LobeSource::Cached(c) if c == FitConfig::default()));
@@ -66,7 +66,10 @@ fn the_command_line_overrides_the_scene() {
     let r = request(&["--scene", &path]).expect("request");
     let s = &r.settings;
     assert_eq!((s.width, s.height), (640, 480), "the scene's camera size");
-    assert_eq!(s.objects[0].fabric, Scattering::satin_charmeuse());
+    assert_eq!(
+        s.objects[0].fabric.as_single(),
+        Some(Scattering::satin_charmeuse())
+    );
     assert!(matches!(s.lobes, LobeSource::Cached(c) if c.lobes == 16));
     assert!(matches!(
         s.objects[0].gbuffer,
@@ -95,7 +98,7 @@ fn the_command_line_overrides_the_scene() {
     assert_eq!((s.width, s.height), (12, 10));
     let o = &s.objects[0];
     assert_eq!(
-        o.fabric,
+        o.fabric.as_single().expect("one thread"),
         Scattering {
             kd: 0.5,
             ..Scattering::satin_charmeuse()
@@ -119,7 +122,11 @@ fn scenes_of_several_objects_take_the_fabric_options_for_every_object() {
     let path = scene("two-objects.toml");
     let r = request(&["--scene", &path, "--kd", "0.25"]).expect("request");
     assert_eq!(r.settings.objects.len(), 2);
-    assert!(r.settings.objects.iter().all(|o| o.fabric.kd == 0.25));
+    assert!(r
+        .settings
+        .objects
+        .iter()
+        .all(|o| o.fabric.threads[0].kd == 0.25));
     for refused in [
         &["--scene", &path, "--shape", "drape"][..],
         &["--scene", &path, "--method", "reference"][..],
@@ -195,14 +202,20 @@ fn fresnel_mode_from_the_command_line_and_the_scene() {
     let p = path.to_str().expect("utf8");
     let r = request(&["--scene", p, "--size", "4x4"]).expect("scene");
     assert_eq!(
-        r.settings.objects[0].fabric,
+        r.settings.objects[0]
+            .fabric
+            .as_single()
+            .expect("one thread"),
         Scattering {
             fresnel: FresnelMode::Exact,
             ..Scattering::satin_charmeuse()
         }
     );
     let r = request(&["--scene", p, "--size", "4x4", "--fresnel", "schlick"]).expect("scene");
-    assert_eq!(r.settings.objects[0].fabric, Scattering::satin_charmeuse());
+    assert_eq!(
+        r.settings.objects[0].fabric.as_single(),
+        Some(Scattering::satin_charmeuse())
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -220,9 +233,12 @@ fn fabric_files_and_presets_from_the_command_line_and_the_scene() {
     let f = file.to_str().expect("utf8");
     let wool = Scattering::from_degrees(1.5, [0.5, 0.4, 0.3], 0.2, 8.0, 16.0).expect("valid");
     let r = request(&["--size", "4x4", "--fabric", f]).expect("fabric file");
-    assert_eq!(r.settings.objects[0].fabric, wool);
+    assert_eq!(r.settings.objects[0].fabric.as_single(), Some(wool));
     let r = request(&["--size", "4x4", "--fabric", f, "--kd", "0.6"]).expect("override");
-    assert_eq!(r.settings.objects[0].fabric, Scattering { kd: 0.6, ..wool });
+    assert_eq!(
+        r.settings.objects[0].fabric.as_single(),
+        Some(Scattering { kd: 0.6, ..wool })
+    );
     // A scene naming the file relative to itself, and inline thread tables.
     let scene_path = dir.join("scene.toml");
     std::fs::write(
@@ -253,18 +269,19 @@ fn fabric_files_and_presets_from_the_command_line_and_the_scene() {
         .expect_err("missing file")
         .to_string();
     assert!(e.contains("/nonexistent/f.toml"), "{e}");
-    // Sadeghi's two-thread presets load, but the single-thread options do not apply to them,
-    // and the passes do not render the full model yet: a clear refusal, not a wrong image.
+    // Sadeghi's two-thread presets load; the single-thread options do not apply to them.
+    let r = request(&["--size", "4x4", "--fabric", "sadeghi-velvet"]).expect("preset");
+    assert_eq!(r.settings.objects[0].fabric.threads.len(), 2);
     let e = request(&["--size", "4x4", "--fabric", "sadeghi-velvet", "--kd", "0.2"])
         .expect_err("two threads")
         .to_string();
     assert!(e.contains("--kd") && e.contains("2 threads"), "{e}");
-    let e = request(&["--size", "4x4", "--fabric", "sadeghi-satin-charmeuse"])
+    // The GPU passes do not render the full model yet: a clear refusal, not a wrong image.
+    let e = r.settings.objects[0]
+        .fabric
+        .require_single()
         .expect_err("full model")
         .to_string();
-    assert!(
-        e.contains("sadeghi-satin-charmeuse") && e.contains("tangent curves"),
-        "{e}"
-    );
+    assert!(e.contains("tangent curves") && e.contains("masking"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }

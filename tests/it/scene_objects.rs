@@ -11,7 +11,7 @@ use std::sync::Arc;
 use glam::Vec3;
 use sgcloth::config::{Camera, Effects, FitConfig, ShadeConfig, Shape, TableConfig};
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
-use sgcloth::fabric::Scattering;
+use sgcloth::fabric::{Fabric, Scattering};
 use sgcloth::frame::submit;
 use sgcloth::gpu::{Context, Timestamps};
 use sgcloth::layouts::GpuGBufferTexel;
@@ -40,7 +40,7 @@ fn lobes(ctx: &Arc<Context>, env: &EnvMap) -> Vec<Lobe> {
 fn object(gbuffer: GBufferInput, fabric: Scattering, effects: Effects) -> ObjectSettings {
     ObjectSettings {
         gbuffer,
-        fabric,
+        fabric: fabric.into(),
         shade: ShadeConfig {
             effects,
             ..ShadeConfig::default()
@@ -229,7 +229,7 @@ fn the_nearer_of_overlapping_shapes_wins() {
             &lobes,
         );
         let mut r = Renderer::new(ctx, &env, &settings).expect("renderer");
-        let fabrics: Vec<Scattering> = settings.objects.iter().map(|o| o.fabric).collect();
+        let fabrics: Vec<Fabric> = settings.objects.iter().map(|o| o.fabric.clone()).collect();
         let t = r.frame_objects(&fabrics, FrameMode::Full).expect("frame");
         let names: Vec<&str> = t.pass_ms.iter().map(|p| p.0.as_str()).collect();
         assert_eq!(
@@ -431,7 +431,7 @@ fn materials_get_their_own_pipelines_over_one_table() {
         assert_eq!(r.pipeline_effects(), vec![Effects::ALL, surface_fresnel()]);
         assert_eq!(r.material_count(), 2);
         let mut edited = s.clone();
-        edited.objects[0].fabric = dark;
+        edited.objects[0].fabric = dark.into();
         let fresh = render(ctx, &env, &edited).expect("fresh");
         assert_eq!(
             r.image().expect("image"),
