@@ -249,10 +249,12 @@ pub fn fit_fresnel_polynomial(eta: f64) -> [f64; FRESNEL_DEGREE + 1] {
             .max_by(|&a, &b| m[a][col].abs().total_cmp(&m[b][col].abs()))
             .unwrap_or(col);
         m.swap(col, pivot);
-        for r in col + 1..N {
-            let f = m[r][col] / m[col][col];
-            for c in col..=N {
-                m[r][c] -= f * m[col][c];
+        let (upper, lower) = m.split_at_mut(col + 1);
+        let pivot_row = &upper[col];
+        for row in lower.iter_mut() {
+            let f = row[col] / pivot_row[col];
+            for (x, p) in row.iter_mut().zip(pivot_row).skip(col) {
+                *x -= f * p;
             }
         }
     }

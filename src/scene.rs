@@ -284,7 +284,7 @@ struct RawQuality {
 /// `fabric = "preset"` or `fabric = { ... }`.
 enum RawFabric {
     Preset(String),
-    Inline(InlineFabric),
+    Inline(Box<InlineFabric>),
 }
 
 /// Inline fabric: every parameter, or a `preset` and the parameters that differ from it.
@@ -316,7 +316,7 @@ impl<'de> Deserialize<'de> for RawFabric {
                 map: A,
             ) -> std::result::Result<RawFabric, A::Error> {
                 InlineFabric::deserialize(de::value::MapAccessDeserializer::new(map))
-                    .map(RawFabric::Inline)
+                    .map(|f| RawFabric::Inline(Box::new(f)))
             }
         }
         d.deserialize_any(V)
@@ -574,7 +574,7 @@ impl Ctx<'_> {
             RawFabric::Preset(name) => {
                 return self.preset(key, &Spanned::new(span, name));
             }
-            RawFabric::Inline(inline) => inline,
+            RawFabric::Inline(inline) => *inline,
         };
         let mut fabric = match &inline.preset {
             Some(p) => self.preset(&format!("{key}.preset"), p)?,
