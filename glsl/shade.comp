@@ -33,6 +33,19 @@ layout(constant_id = 11) const bool SHARP_LOBES = true;
 // Scattering::fresnel_polynomial); off: Schlick's with F0, by the formula the golden images were
 // made with.
 layout(constant_id = 12) const bool FRESNEL_POLYNOMIAL = false;
+// The full Sadeghi model (docs/method.md §6.3): the material's threads and tangent samples
+// from the fabric buffers, each sample's closed form in its tilted frame. Off: the paper's
+// one-thread model from the push constants, as the golden images were made.
+layout(constant_id = 13) const bool FULL_MODEL = false;
+// Some material of the dispatch has masking or reweighting: the visibility rule runs (its
+// flags, per material, say which factors).
+layout(constant_id = 14) const bool VISIBILITY = false;
+// The pair factor's blend width, radians (reference::full::MASKING_BLEND_DEG).
+layout(constant_id = 15) const float MASKING_BLEND = 0.34906585;
+// The visibility rule's outer points: at sqrt(3 / lambda) from the axis, at most this angle
+// (reference::sg_full::MAX_RING_ANGLE); the axis weighs VISIBILITY_AXIS_WEIGHT.
+layout(constant_id = 16) const float MAX_RING_ANGLE = 1.0471976;
+layout(constant_id = 17) const float VISIBILITY_AXIS_WEIGHT = 0.33333334;
 
 layout(push_constant) uniform Push { ShadeParams params; } pc;
 layout(set = 0, binding = 0) readonly buffer GBufferBuf { GpuGBufferTexel gbuffer[]; };
@@ -41,6 +54,8 @@ layout(set = 0, binding = 2) uniform sampler2DArray azimuthal_table;
 layout(set = 0, binding = 3) uniform sampler2D environment;
 layout(set = 0, binding = 4) writeonly buffer OutBuf { vec4 radiance[]; };
 layout(set = 0, binding = 5) readonly buffer ObjectMaterialBuf { uint object_material[]; };
+layout(set = 0, binding = 6) readonly buffer FabricBuf { GpuFabric fabrics[]; };
+layout(set = 0, binding = 7) readonly buffer SampleBuf { GpuTangentSample tangent_samples[]; };
 
 // Table texel centres: lambda_k = exp(ln_min + k (ln_max - ln_min) / (W - 1)),
 // u_i = pi i / (H - 1); texture coordinate of a sample x in [0, 1]: (x (W - 1) + 0.5) / W.
@@ -67,12 +82,148 @@ float[6] fresnel_coefficients() {
 }
 
 #include "cloth.glsl"
+#include "tangent_samples.glsl"
 
 // Whether a term (TERM_*) is evaluated: constant for a constant argument, so that a disabled
 // term is compiled out.
 bool term_enabled(int term) {
     return term == TERM_SURFACE ? ENABLE_SURFACE
          : (term == TERM_VOLUME_GAUSSIAN ? ENABLE_VOLUME : ENABLE_ISOTROPIC);
+}
+
+// One thread's parameters as the closed form reads them.
+struct ThreadParams {
+    float f0;
+    float gamma_s;
+    float gamma_v;
+    vec3 albedo;
+    float kd;
+};
+
+// mu_j (S_j + A (V_j + I_j)) of one lobe in the frame f, the view's fibre angles ang_o
+// (docs/method.md §3).
+vec3 lobe_radiance(FibreFrame f, vec3 ang_o, GpuLobe lobe, ThreadParams p) {
+    float theta_o = ang_o.x;
+    float psi_o = ang_o.z;
+    bool frozen = FROZEN_LAMBDA_PHI;
+    vec3 ang = fibre_angles(f, lobe.axis_sharpness.xyz);
+    LobeInFrame l;
+    l.lambda = lobe.axis_sharpness.w;
+    l.theta_xi = ang.x;
+    l.cos_theta_xi = sin(ang.z);
+    l.u = abs(wrap_angle(ang.y - ang_o.y));
+    float terms[TERM_COUNT] = float[TERM_COUNT](0.0, 0.0, 0.0);
+    if (term_enabled(TERM_SURFACE)) {
+        terms[TERM_SURFACE] =
+            surface_integral(p.gamma_s, theta_o, psi_o, l, p.f0, INTERVALS, frozen);
+    }
+    if (term_enabled(TERM_VOLUME_GAUSSIAN) || term_enabled(TERM_VOLUME_ISOTROPIC)) {
+        vec2 vi = volume_isotropic_integrals(p.gamma_v, theta_o, psi_o, l, p.f0, INTERVALS,
+                                             frozen);
+        if (term_enabled(TERM_VOLUME_GAUSSIAN)) {
+            terms[TERM_VOLUME_GAUSSIAN] = (1.0 - p.kd) * vi.x;
+        }
+        if (term_enabled(TERM_VOLUME_ISOTROPIC)) {
+            terms[TERM_VOLUME_ISOTROPIC] = p.kd * vi.y;
+        }
+    }
+    return lobe.amplitude.rgb * SUM_TERMS(terms, p.albedo);
+}
+
+// The frame of tangent sample s of a texel's surface frame (n, t1, t2).
+FibreFrame sample_frame(GpuTangentSample s, vec3 n, vec3 t1, vec3 t2) {
+    vec3 u = s.tilt_weight.w < 0.5 ? t1 : t2;
+    return tilted_frame(u, n, s.tilt_weight.x, s.tilt_weight.y);
+}
+
+// The full model (docs/method.md §6.3; twin: reference::sg_full::shade_full):
+// sum_j sum_s w_s W_sj L_sj, L_sj the closed form of lobe j in sample s's tilted frame,
+// W_sj the visibility M P / Q averaged over the lobe by the five-point rule.
+vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint count) {
+    vec3 n, t1, t2;
+    surface_frame(g, n, t1, t2);
+    bool masking = (fab.counts.w & FABRIC_MASKING) != 0u;
+    bool reweighting = (fab.counts.w & FABRIC_REWEIGHTING) != 0u;
+    bool visible = VISIBILITY && (masking || reweighting);
+    if (visible && masking && dot(wo, n) <= 0.0) {
+        return vec3(0.0);
+    }
+    uint first = fab.counts.y;
+    uint samples = fab.counts.z;
+    float gaps = fab.fresnel.z * max(dot(wo, n), 0.0);
+    vec3 sum = vec3(0.0);
+    for (uint j = 0u; j < count; ++j) {
+        GpuLobe lobe = lobes[j];
+        if (lobe.amplitude.w == 0.0) {
+            break;
+        }
+        // The visibility rule's points x_k (weights c_k), whether each is lit, and Q there.
+        vec3 x[5];
+        float c[5];
+        float q[5];
+        if (visible) {
+            vec3 axis = lobe.axis_sharpness.xyz;
+            float r = min(sqrt(3.0 / max(lobe.axis_sharpness.w, 1e-30)), MAX_RING_ANGLE);
+            vec3 e1 = n - dot(n, axis) * axis;
+            if (length(e1) < 1e-6) {
+                vec3 helper = abs(axis.x) < 0.9 ? vec3(1.0, 0.0, 0.0) : vec3(0.0, 1.0, 0.0);
+                e1 = helper - dot(helper, axis) * axis;
+            }
+            e1 = normalize(e1);
+            vec3 e2 = cross(axis, e1);
+            float ring = 0.25 * (1.0 - VISIBILITY_AXIS_WEIGHT);
+            x[0] = axis;
+            c[0] = VISIBILITY_AXIS_WEIGHT;
+            x[1] = cos(r) * axis + sin(r) * e1;
+            x[2] = cos(r) * axis - sin(r) * e1;
+            x[3] = cos(r) * axis + sin(r) * e2;
+            x[4] = cos(r) * axis - sin(r) * e2;
+            for (int k = 1; k < 5; ++k) {
+                c[k] = ring;
+            }
+            for (int k = 0; k < 5; ++k) {
+                bool lit = !masking || dot(x[k], n) > 0.0;
+                float qk = reweighting ? gaps : 1.0;
+                if (reweighting) {
+                    for (uint s = first; s < first + samples; ++s) {
+                        GpuTangentSample ts = tangent_samples[s];
+                        FibreFrame fs = sample_frame(ts, n, t1, t2);
+                        qk += ts.tilt_weight.z
+                            * sample_factors(fs, x[k], wo, false, true, MASKING_BLEND).y;
+                    }
+                }
+                q[k] = lit && qk > 0.0 ? qk : 0.0;
+            }
+        }
+        for (uint s = first; s < first + samples; ++s) {
+            GpuTangentSample ts = tangent_samples[s];
+            FibreFrame fs = sample_frame(ts, n, t1, t2);
+            float w = ts.tilt_weight.z;
+            if (visible) {
+                float v = 0.0;
+                for (int k = 0; k < 5; ++k) {
+                    if (q[k] > 0.0) {
+                        vec2 mp = sample_factors(fs, x[k], wo, masking, reweighting,
+                                                 MASKING_BLEND);
+                        v += c[k] * mp.x * mp.y / q[k];
+                    }
+                }
+                w *= v;
+            }
+            if (w == 0.0) {
+                continue;
+            }
+            GpuThread th = fab.threads[uint(ts.tilt_weight.w + 0.5)];
+            ThreadParams p;
+            p.f0 = fab.fresnel.x;
+            p.gamma_s = th.widths.x;
+            p.gamma_v = th.widths.y;
+            p.albedo = th.albedo_kd.rgb;
+            p.kd = th.albedo_kd.w;
+            sum += w * lobe_radiance(fs, fibre_angles(fs, wo), lobe, p);
+        }
+    }
+    return sum;
 }
 
 void main() {
@@ -110,48 +261,27 @@ void main() {
     }
 
     vec3 wo = view;
-    vec3 ang_o = fibre_angles(f, wo);
-    float theta_o = ang_o.x;
-    float psi_o = ang_o.z;
-
-    float f0 = pc.params.fabric.x;
-    float gamma_s = pc.params.fabric.y;
-    float gamma_v = pc.params.fabric.z;
-    vec3 albedo = pc.params.albedo_kd.rgb;
-    float kd = pc.params.albedo_kd.w;
-    bool frozen = FROZEN_LAMBDA_PHI;
-    uint count = min(pc.params.dims.z, MAX_LOBES);
-
     vec3 sum = vec3(0.0);
-    for (uint j = 0u; j < count; ++j) {
-        GpuLobe lobe = lobes[j];
-        // Unused lobes come last (the fit's pursuit, sg::gpu_lobes): every lane reads
-        // the same lobe, so all leave the loop together and the rest cost nothing.
-        if (lobe.amplitude.w == 0.0) {
-            break;
-        }
-        vec3 ang = fibre_angles(f, lobe.axis_sharpness.xyz);
-        LobeInFrame l;
-        l.lambda = lobe.axis_sharpness.w;
-        l.theta_xi = ang.x;
-        l.cos_theta_xi = sin(ang.z);
-        l.u = abs(wrap_angle(ang.y - ang_o.y));
-        float terms[TERM_COUNT] = float[TERM_COUNT](0.0, 0.0, 0.0);
-        if (term_enabled(TERM_SURFACE)) {
-            terms[TERM_SURFACE] =
-                surface_integral(gamma_s, theta_o, psi_o, l, f0, INTERVALS, frozen);
-        }
-        if (term_enabled(TERM_VOLUME_GAUSSIAN) || term_enabled(TERM_VOLUME_ISOTROPIC)) {
-            vec2 vi =
-                volume_isotropic_integrals(gamma_v, theta_o, psi_o, l, f0, INTERVALS, frozen);
-            if (term_enabled(TERM_VOLUME_GAUSSIAN)) {
-                terms[TERM_VOLUME_GAUSSIAN] = (1.0 - kd) * vi.x;
+    uint count = min(pc.params.dims.z, MAX_LOBES);
+    if (FULL_MODEL) {
+        sum = full_model_radiance(g, wo, fabrics[material], count);
+    } else {
+        vec3 ang_o = fibre_angles(f, wo);
+        ThreadParams p;
+        p.f0 = pc.params.fabric.x;
+        p.gamma_s = pc.params.fabric.y;
+        p.gamma_v = pc.params.fabric.z;
+        p.albedo = pc.params.albedo_kd.rgb;
+        p.kd = pc.params.albedo_kd.w;
+        for (uint j = 0u; j < count; ++j) {
+            GpuLobe lobe = lobes[j];
+            // Unused lobes come last (the fit's pursuit, sg::gpu_lobes): every lane reads
+            // the same lobe, so all leave the loop together and the rest cost nothing.
+            if (lobe.amplitude.w == 0.0) {
+                break;
             }
-            if (term_enabled(TERM_VOLUME_ISOTROPIC)) {
-                terms[TERM_VOLUME_ISOTROPIC] = kd * vi.y;
-            }
+            sum += lobe_radiance(f, ang_o, lobe, p);
         }
-        sum += lobe.amplitude.rgb * SUM_TERMS(terms, albedo);
     }
     radiance[index] = vec4(max(sum, vec3(0.0)), coverage);
 }

@@ -14,7 +14,7 @@
 use glam::Vec3;
 
 use crate::error::{Error, Result};
-use crate::fabric::Scattering;
+use crate::fabric::{Fabric, Scattering};
 use crate::reference::model::{PerTerm, Term};
 
 /// Largest image side accepted (the device's storage-buffer range may allow less).
@@ -418,6 +418,18 @@ impl ShadeConfig {
             self.effects.effective(fabric)
         } else {
             self.effects
+        }
+    }
+
+    /// [`ShadeConfig::effects_for`] a fabric of one or more threads: a part is evaluated
+    /// when some thread needs it.
+    pub fn effects_for_fabric(&self, fabric: &Fabric) -> Effects {
+        let per_thread: Vec<Effects> = (0..fabric.threads.len())
+            .map(|k| self.effects_for(&fabric.scattering(k)))
+            .collect();
+        Effects {
+            terms: PerTerm::from_fn(|term| per_thread.iter().any(|e| e.term(term))),
+            ..self.effects
         }
     }
 

@@ -22,16 +22,18 @@ use crate::cache::CacheUse;
 use crate::config::{validate_image_size, Effects, ShadeConfig};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
-use crate::fabric::{Fabric, Scattering};
+use crate::fabric::{Fabric, Scattering, MAX_TANGENT_SAMPLES, MAX_THREADS};
 use crate::frame::{submit, Accumulator};
 use crate::gpu::{Buffer, Context, Image, Timestamps};
-use crate::layouts::GpuGBufferTexel;
+use crate::layouts::{GpuFabric, GpuGBufferTexel, GpuTangentSample};
 use crate::passes::azimuthal_table::AzimuthalTable;
 use crate::passes::background::BackgroundPass;
 use crate::passes::gbuffer::GBufferPass;
 use crate::passes::monte_carlo::MonteCarloPass;
 use crate::passes::reference::{ReferencePass, ReferenceSource};
-use crate::passes::shade::{lobes_beyond_table, ShadeBindings, ShadePass, ShadeProgram};
+use crate::passes::shade::{
+    lobes_beyond_table, ShadeBindings, ShadeModel, ShadePass, ShadeProgram,
+};
 use crate::sg::{gpu_lobes, Lobe};
 use steps::{env_texture, Geometry, Lobes};
 
@@ -49,6 +51,7 @@ struct ShadeKey {
     lambda_phi: crate::config::LambdaPhiMode,
     effects: Effects,
     fresnel: crate::fabric::FresnelMode,
+    model: ShadeModel,
 }
 
 /// The largest sharpness the lobes of `source` can have: the fit's bound, or the given
@@ -83,6 +86,10 @@ struct SgShading {
     table_powers: u32,
     lobe_count: usize,
     object_material: Buffer,
+    // The materials' fabrics (GpuFabric) and tangent samples (GpuTangentSample), written
+    // by each frame.
+    fabrics: Buffer,
+    tangent_samples: Buffer,
     output: Buffer,
 }
 
@@ -216,31 +223,30 @@ impl Renderer {
         };
         // The pipelines of the first frame's materials.
         for o in &settings.objects {
-            renderer.shade_pipeline(o.shade, &o.fabric.require_single()?)?;
+            renderer.shade_pipeline(o.shade, &o.fabric)?;
         }
         Ok(renderer)
     }
 
     /// The index in the SG shading's pipelines of the one an object with `config` and
     /// `fabric` uses, created when first met (`None` for the other methods).
-    fn shade_pipeline(
-        &mut self,
-        config: ShadeConfig,
-        fabric: &Scattering,
-    ) -> Result<Option<usize>> {
+    fn shade_pipeline(&mut self, config: ShadeConfig, fabric: &Fabric) -> Result<Option<usize>> {
         let Integrator::Sg(sg) = &mut self.integrator else {
             return Ok(None);
         };
         let key = ShadeKey {
             intervals: config.intervals,
             lambda_phi: config.lambda_phi,
-            effects: config.effects_for(fabric),
+            effects: config.effects_for_fabric(fabric),
             fresnel: fabric.fresnel,
+            model: ShadeModel::of(fabric),
         };
         if let Some(i) = sg.shades.iter().position(|(k, _)| *k == key) {
             return Ok(Some(i));
         }
-        let pass = sg.program.pass(config, key.effects, key.fresnel)?;
+        let pass = sg
+            .program
+            .pass(config, key.effects, key.fresnel, key.model)?;
         sg.shades.push((key, pass));
         Ok(Some(sg.shades.len() - 1))
     }
@@ -287,15 +293,15 @@ impl Renderer {
             .map(|f| {
                 let f: Fabric = f.clone().into();
                 f.validate()?;
-                f.require_single()
+                Ok(f)
             })
-            .collect::<Result<Vec<Scattering>>>()?;
+            .collect::<Result<Vec<Fabric>>>()?;
         let fabrics = fabrics.as_slice();
         let full = mode == FrameMode::Full || self.frames == 0;
         let times = match self.method {
             Method::Sg => self.sg_frame(fabrics, full)?,
             Method::Reference(_) | Method::MonteCarlo { .. } => {
-                self.integrated_frame(&fabrics[0], full, progress)?
+                self.integrated_frame(&fabrics[0].require_single()?, full, progress)?
             }
         };
         if let (0, CacheUse::Miss { key }, Some(f)) = (self.frames, self.cache, self.lobes.fit()) {
@@ -308,9 +314,9 @@ impl Renderer {
 
     /// The SG recipe: table, lobes and geometry (full frames), then one shade per material,
     /// in one submission.
-    fn sg_frame(&mut self, fabrics: &[Scattering], full: bool) -> Result<FrameTimes> {
+    fn sg_frame(&mut self, fabrics: &[Fabric], full: bool) -> Result<FrameTimes> {
         // Materials in order of first appearance: (pipeline, fabric).
-        let mut materials: Vec<(usize, Scattering)> = Vec::new();
+        let mut materials: Vec<(usize, Fabric)> = Vec::new();
         let mut object_material = Vec::with_capacity(fabrics.len());
         let configs = match &self.integrator {
             Integrator::Sg(sg) => sg.shade_configs.clone(),
@@ -326,7 +332,7 @@ impl Renderer {
             {
                 Some(m) => m,
                 None => {
-                    materials.push((pipeline, *fabric));
+                    materials.push((pipeline, fabric.clone()));
                     materials.len() - 1
                 }
             };
@@ -338,6 +344,10 @@ impl Renderer {
         // No submission is pending: the previous frame waited for its fence.
         sg.object_material
             .write(bytemuck::cast_slice(&object_material))?;
+        let material_fabrics: Vec<Fabric> = materials.iter().map(|(_, f)| f.clone()).collect();
+        let (gpu_fabrics, samples) = GpuFabric::pack(&material_fabrics);
+        sg.fabrics.write(bytemuck::cast_slice(&gpu_fabrics))?;
+        sg.tangent_samples.write(bytemuck::cast_slice(&samples))?;
         sg.materials = materials.len();
         let (sg, lobes, geometry) = (&**sg, &self.lobes, &self.geometry);
         submit(&self.ctx, &mut self.timestamps, |rec| {
@@ -352,11 +362,11 @@ impl Renderer {
                 // Materials write disjoint pixels of one buffer, but the dispatches are
                 // ordered anyway by the recorder's barrier (synchronisation validation sees
                 // one buffer written twice).
-                rec.record(
-                    &sg.shades[*pipeline]
-                        .1
-                        .material(fabric, sg.lobe_count, m as u32),
-                )?;
+                rec.record(&sg.shades[*pipeline].1.material(
+                    &fabric.scattering(0),
+                    sg.lobe_count,
+                    m as u32,
+                ))?;
             }
             Ok(())
         })
@@ -547,6 +557,24 @@ impl SgShading {
             &vec![0u32; settings.objects.len()],
             vk::BufferUsageFlags::STORAGE_BUFFER,
         )?;
+        // Every object its own material at most, each of MAX_THREADS threads with at most
+        // MAX_TANGENT_SAMPLES samples.
+        let objects = settings.objects.len();
+        let fabrics = Buffer::with_data(
+            ctx,
+            "fabrics",
+            &vec![GpuFabric::default(); objects],
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+        )?;
+        let tangent_samples = Buffer::with_data(
+            ctx,
+            "tangent samples",
+            &vec![
+                GpuTangentSample::default();
+                objects * MAX_THREADS * MAX_TANGENT_SAMPLES as usize
+            ],
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+        )?;
         let output = Buffer::new(
             ctx,
             "shade output",
@@ -563,6 +591,8 @@ impl SgShading {
                 background_env: inputs.background_env,
                 select_material: inputs.select_material,
                 object_material: &object_material,
+                fabrics: &fabrics,
+                tangent_samples: &tangent_samples,
                 lobes: inputs.lobes,
                 sharp_lobes: inputs.sharp_lobes,
                 table: &table,
@@ -579,6 +609,8 @@ impl SgShading {
             table_powers,
             lobe_count: inputs.lobe_count,
             object_material,
+            fabrics,
+            tangent_samples,
             output,
         })
     }

@@ -10,7 +10,7 @@ use super::azimuthal_table::AzimuthalTable;
 use super::{spirv, workgroup_2d};
 use crate::config::{Effects, LambdaPhiMode, ShadeConfig, TableConfig};
 use crate::error::{Error, Result};
-use crate::fabric::{FresnelMode, Scattering};
+use crate::fabric::{Fabric, FresnelMode, Scattering};
 use crate::frame::{Commands, Pass};
 use crate::gpu::pipeline::Resource;
 use crate::gpu::{Buffer, Context, DescriptorSets, Image, Pipeline, Program};
@@ -43,6 +43,10 @@ pub struct ShadeBindings<'a> {
     /// The material of each object (one `u32` per object; bound, unread, when
     /// `select_material` is off).
     pub object_material: &'a Buffer,
+    /// Each material's fabric, a buffer of `GpuFabric` (read by the full model's pipelines).
+    pub fabrics: &'a Buffer,
+    /// The materials' tangent samples, a buffer of `GpuTangentSample`.
+    pub tangent_samples: &'a Buffer,
     /// The lobes, a buffer of `GpuLobe`.
     pub lobes: &'a Buffer,
     /// Some lobe may be sharper than the table's last column ([`lobes_beyond_table`]); off,
@@ -82,6 +86,37 @@ crate::spec_constants! {
         /// `FRESNEL_POLYNOMIAL` (the fabric's [`FresnelMode::Exact`], as the polynomial of
         /// [`Scattering::fresnel_polynomial`]; off: Schlick's formula).
         FresnelPolynomial = 12,
+        /// `FULL_MODEL` ([`ShadeModel::full`]).
+        FullModel = 13,
+        /// `VISIBILITY` ([`ShadeModel::visibility`]).
+        Visibility = 14,
+        /// `MASKING_BLEND`: [`crate::reference::full::MASKING_BLEND_DEG`] in radians.
+        MaskingBlend = 15,
+        /// `MAX_RING_ANGLE`: [`crate::reference::sg_full::MAX_RING_ANGLE`].
+        MaxRingAngle = 16,
+        /// `VISIBILITY_AXIS_WEIGHT`: [`crate::reference::sg_full::AXIS_WEIGHT`].
+        VisibilityAxisWeight = 17,
+    }
+}
+
+/// Which model a shade pipeline evaluates.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ShadeModel {
+    /// The full Sadeghi model from the fabric buffers (docs/method.md §6.3); off: the
+    /// paper's one-thread model from the push constants.
+    pub full: bool,
+    /// The visibility rule of masking and reweighting (some material has either).
+    pub visibility: bool,
+}
+
+impl ShadeModel {
+    /// What `fabric` needs: the paper's model when it is one ([`Fabric::as_single`]).
+    pub fn of(fabric: &Fabric) -> Self {
+        let full = fabric.as_single().is_none();
+        ShadeModel {
+            full,
+            visibility: full && (fabric.masking || fabric.reweighting),
+        }
     }
 }
 
@@ -131,6 +166,8 @@ impl ShadeProgram {
                 Resource::Sampled(bindings.environment),
                 Resource::Buffer(bindings.output),
                 Resource::Buffer(bindings.object_material),
+                Resource::Buffer(bindings.fabrics),
+                Resource::Buffer(bindings.tangent_samples),
             ],
         )?;
         Ok(ShadeProgram {
@@ -153,6 +190,7 @@ impl ShadeProgram {
         config: ShadeConfig,
         effects: Effects,
         fresnel: FresnelMode,
+        model: ShadeModel,
     ) -> Result<ShadePass> {
         config.validate()?;
         let mut specialization = workgroup_2d()
@@ -170,7 +208,21 @@ impl ShadeProgram {
             .set(ShadeSpec::Fresnel, effects.fresnel)
             .set(ShadeSpec::SelectMaterial, self.select_material)
             .set(ShadeSpec::SharpLobes, self.sharp_lobes)
-            .set(ShadeSpec::FresnelPolynomial, fresnel == FresnelMode::Exact);
+            .set(ShadeSpec::FresnelPolynomial, fresnel == FresnelMode::Exact)
+            .set(ShadeSpec::FullModel, model.full)
+            .set(ShadeSpec::Visibility, model.visibility)
+            .set(
+                ShadeSpec::MaskingBlend,
+                crate::reference::full::MASKING_BLEND_DEG.to_radians() as f32,
+            )
+            .set(
+                ShadeSpec::MaxRingAngle,
+                crate::reference::sg_full::MAX_RING_ANGLE as f32,
+            )
+            .set(
+                ShadeSpec::VisibilityAxisWeight,
+                crate::reference::sg_full::AXIS_WEIGHT as f32,
+            );
         Ok(ShadePass {
             pipeline: self.program.pipeline("shade", &specialization)?,
             sets: self.sets.clone(),

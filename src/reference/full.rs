@@ -112,33 +112,20 @@ impl FullFrames {
     /// `Q = 0`.
     pub fn integrand(&self, wi: [f64; 3], wo: [f64; 3]) -> Terms {
         let mut out = Terms::default();
-        if self.masking && (dot(wi, self.normal) <= 0.0 || dot(wo, self.normal) <= 0.0) {
+        if !self.lit(wi, wo) {
             return out;
         }
         let mut q = self.gap * dot(wo, self.normal).max(0.0);
         for s in &self.samples {
-            let f = &s.frame;
-            let (it, in_, ib) = (dot(wi, f.t), dot(wi, f.n), dot(wi, f.b));
-            let (ot, on, ob) = (dot(wo, f.t), dot(wo, f.n), dot(wo, f.b));
-            let p = if self.reweighting {
-                pair_factor(
-                    (ot).atan2(on) - (it).atan2(in_),
-                    it.atan2(in_),
-                    ot.atan2(on),
-                )
-            } else {
-                1.0
-            };
+            let (m, p) = self.factors(s, wi, wo);
             q += s.weight * p;
-            let m = if self.masking {
-                pair_factor(ib.atan2(in_) - ob.atan2(on), ib.atan2(in_), ob.atan2(on))
-            } else {
-                1.0
-            };
             let scale = s.weight * m * p;
             if scale == 0.0 {
                 continue;
             }
+            let f = &s.frame;
+            let (it, in_, ib) = (dot(wi, f.t), dot(wi, f.n), dot(wi, f.b));
+            let (ot, on, ob) = (dot(wo, f.t), dot(wo, f.n), dot(wo, f.b));
             let cos_theta_i = in_.hypot(ib);
             let theta_i = it.atan2(cos_theta_i);
             let theta_o = ot.atan2(on.hypot(ob));
@@ -164,19 +151,53 @@ impl FullFrames {
         out
     }
 
+    /// Whether light from `wi` reaches a view along `wo` at all: always without masking;
+    /// with it, both above the surface.
+    pub fn lit(&self, wi: [f64; 3], wo: [f64; 3]) -> bool {
+        !self.masking || (dot(wi, self.normal) > 0.0 && dot(wo, self.normal) > 0.0)
+    }
+
+    /// Whether the fabric has masking or reweighting (a visibility factor to approximate).
+    pub fn has_visibility(&self) -> bool {
+        self.masking || self.reweighting
+    }
+
+    /// Thread `k`'s scattering function.
+    pub fn scattering(&self, k: usize) -> &Scattering {
+        &self.scattering[k]
+    }
+
+    /// `(M, P)` of tangent sample `s` for the pair `(wi, wo)`: each 1 when its switch is off.
+    pub fn factors(&self, s: &TangentSample, wi: [f64; 3], wo: [f64; 3]) -> (f64, f64) {
+        let f = &s.frame;
+        let (it, in_, ib) = (dot(wi, f.t), dot(wi, f.n), dot(wi, f.b));
+        let (ot, on, ob) = (dot(wo, f.t), dot(wo, f.n), dot(wo, f.b));
+        let m = if self.masking {
+            let (pi, po) = (ib.atan2(in_), ob.atan2(on));
+            pair_factor(pi - po, pi, po)
+        } else {
+            1.0
+        };
+        let p = if self.reweighting {
+            let (si, so) = (it.atan2(in_), ot.atan2(on));
+            pair_factor(si - so, si, so)
+        } else {
+            1.0
+        };
+        (m, p)
+    }
+
     /// `Q(w_i, w_o)` (1 without reweighting).
     pub fn q(&self, wi: [f64; 3], wo: [f64; 3]) -> f64 {
         if !self.reweighting {
             return 1.0;
         }
-        let mut q = self.gap * dot(wo, self.normal).max(0.0);
-        for s in &self.samples {
-            let f = &s.frame;
-            let (it, in_) = (dot(wi, f.t), dot(wi, f.n));
-            let (ot, on) = (dot(wo, f.t), dot(wo, f.n));
-            q += s.weight * pair_factor(ot.atan2(on) - it.atan2(in_), it.atan2(in_), ot.atan2(on));
-        }
-        q
+        let gaps = self.gap * dot(wo, self.normal).max(0.0);
+        gaps + self
+            .samples
+            .iter()
+            .map(|s| s.weight * self.factors(s, wi, wo).1)
+            .sum::<f64>()
     }
 }
 

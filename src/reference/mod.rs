@@ -8,7 +8,8 @@
 //!   constant light;
 //! - [`prefilter`]: the SG fit's prefiltered map and blurred lobes (§5);
 //! - [`quadrature`]: the composite Gauss–Legendre rules they share;
-//! - [`sg_closed`]: the f64 twin of the shade pass (the SG method itself).
+//! - [`sg_closed`]: the f64 twin of the shade pass (the SG method itself);
+//! - [`sg_full`]: its full-model path (tangent samples, the visibility rule, §6).
 
 pub mod azimuthal;
 pub mod full;
@@ -18,3 +19,4 @@ pub mod prefilter;
 pub mod quadrature;
 pub mod sampling;
 pub mod sg_closed;
+pub mod sg_full;

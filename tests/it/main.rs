@@ -23,6 +23,7 @@ mod reference_pass;
 mod render;
 mod request;
 mod scene_objects;
+mod sg_full;
 mod shade;
 mod stability;
 mod table;
