@@ -354,6 +354,10 @@ pub struct RenderArgs {
     /// Sadeghi et al.; the SG method integrates a degree-5 polynomial fitted to it).
     #[arg(long, value_name = "schlick|exact")]
     pub fresnel: Option<String>,
+    /// Tangent samples per curved thread of a full-model fabric (1..=128; default: the
+    /// fabric file's tangent_samples, else 32); a constant curve takes one.
+    #[arg(long, value_name = "N")]
+    pub tangent_samples: Option<u32>,
     /// Number of SG lobes to fit (1..=64) [default: 10].
     #[arg(long, value_name = "N", conflicts_with = "lobes_file")]
     pub lobes: Option<usize>,

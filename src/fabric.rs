@@ -518,8 +518,8 @@ impl Fabric {
             .then(|| self.scattering(0))
     }
 
-    /// [`Fabric::as_single`], or an error saying what of the full model the fabric uses:
-    /// the GPU passes render the paper's model so far.
+    /// [`Fabric::as_single`], or an error saying what of the full model the fabric uses
+    /// (for the passes that render the paper's model only).
     pub fn require_single(&self) -> Result<Scattering> {
         self.as_single().ok_or_else(|| {
             let mut uses = vec![format!("{} thread(s)", self.threads.len())];
@@ -538,8 +538,9 @@ impl Fabric {
                 uses.push("reweighting".into());
             }
             Error::usage(format!(
-                "the fabric uses the full Sadeghi model ({}): the GPU passes render one \
-                 straight thread of coverage 1 without masking or reweighting so far",
+                "the fabric uses the full Sadeghi model ({}): only the SG method renders it \
+                 so far; the reference and Monte Carlo passes take one straight thread of \
+                 coverage 1 without masking or reweighting",
                 uses.join(", ")
             ))
         })

@@ -377,6 +377,15 @@ fn fabric_from(args: &RenderArgs, base: Option<&Fabric>) -> Result<Fabric> {
     if let Some(eta) = args.eta {
         f.eta = eta;
     }
+    if let Some(n) = args.tangent_samples {
+        if !(1..=fabric::MAX_TANGENT_SAMPLES).contains(&n) {
+            return Err(Error::usage(format!(
+                "invalid --tangent-samples {n}: must lie in 1..={}",
+                fabric::MAX_TANGENT_SAMPLES
+            )));
+        }
+        f.tangent_samples = n;
+    }
     if let Some(mode) = &args.fresnel {
         f.fresnel = FresnelMode::parse(mode).map_err(|_| {
             Error::usage(format!(

@@ -272,11 +272,27 @@ fn fabric_files_and_presets_from_the_command_line_and_the_scene() {
     // Sadeghi's two-thread presets load; the single-thread options do not apply to them.
     let r = request(&["--size", "4x4", "--fabric", "sadeghi-velvet"]).expect("preset");
     assert_eq!(r.settings.objects[0].fabric.threads.len(), 2);
+    assert_eq!(r.settings.objects[0].fabric.tangent_samples, 32);
+    let r8 = request(&[
+        "--size",
+        "4x4",
+        "--fabric",
+        "sadeghi-velvet",
+        "--tangent-samples",
+        "8",
+    ])
+    .expect("knob");
+    assert_eq!(r8.settings.objects[0].fabric.tangent_samples, 8);
+    let e = request(&["--size", "4x4", "--tangent-samples", "0"])
+        .expect_err("range")
+        .to_string();
+    assert!(e.contains("--tangent-samples 0"), "{e}");
     let e = request(&["--size", "4x4", "--fabric", "sadeghi-velvet", "--kd", "0.2"])
         .expect_err("two threads")
         .to_string();
     assert!(e.contains("--kd") && e.contains("2 threads"), "{e}");
-    // The GPU passes do not render the full model yet: a clear refusal, not a wrong image.
+    // The reference and Monte Carlo passes do not render the full model yet: a clear
+    // refusal, not a wrong image.
     let e = r.settings.objects[0]
         .fabric
         .require_single()
