@@ -2,7 +2,8 @@
 //!
 //! Sadeghi, Bisker, De Deken, Jensen: "A Practical Microcylinder Appearance Model for Cloth
 //! Rendering", ACM TOG 32(2), 2013 (§4 of that paper: "Scattering from a single thread").
-//! Only one thread, no tangent curves, no shadowing-masking (the sgcloth paper's setting).
+//! One thread's scattering function (the sgcloth paper's setting); threads, tangent curves
+//! and shadowing-masking build on it in [`super::full`].
 //!
 //! Angles are measured in the fibre frame of [`FibreFrame`]: `theta` from the normal plane of
 //! the thread (`sin theta = w . t`), `phi` around the thread, 0 at `n`. The model depends on
