@@ -675,9 +675,12 @@ mod tests {
                 CombinedImageSampler,
                 CombinedImageSampler,
                 StorageBuffer,
+                StorageBuffer,
+                StorageBuffer,
                 StorageBuffer
             ]
         );
+        assert_eq!(shade.spec_constant(15).map(|c| c.ty), Some(SpecType::F32));
         assert_eq!(shade.spec_constant(4).map(|c| c.ty), Some(SpecType::Bool));
         assert_eq!(shade.spec_constant(4).map(|c| c.default), Some(1));
         assert_eq!(shade.spec_constant(7).map(|c| c.default), Some(0));

@@ -74,8 +74,18 @@ fn check(spv: &[u8], shader: &str, name: &str, expected: &[(&str, usize)]) {
 }
 
 macro_rules! layout {
+    // The last member is one vec4.
     ($ty:ident { $($field:ident),* }) => {
-        (stringify!($ty), vec![$((stringify!($field), offset_of!($ty, $field))),*], std::mem::size_of::<$ty>())
+        layout!($ty { $($field),* } last 16)
+    };
+    // The last member is `$last` bytes (an array or a nested struct).
+    ($ty:ident { $($field:ident),* } last $last:expr) => {
+        (
+            stringify!($ty),
+            vec![$((stringify!($field), offset_of!($ty, $field))),*],
+            std::mem::size_of::<$ty>(),
+            $last,
+        )
     };
 }
 
@@ -103,6 +113,15 @@ fn shared_structs_match_their_glsl_twins() {
                     fresnel_low,
                     fresnel_high
                 }),
+                layout!(GpuThread { albedo_kd, widths }),
+                layout!(GpuFabric {
+                    fresnel,
+                    counts,
+                    fresnel_low,
+                    fresnel_high,
+                    threads
+                } last std::mem::size_of::<[GpuThread; 2]>()),
+                layout!(GpuTangentSample { tilt_weight }),
             ],
         ),
         (
@@ -251,14 +270,14 @@ fn shared_structs_match_their_glsl_twins() {
         ),
     ];
     for (shader, spv, structs) in cases {
-        for (name, fields, size) in structs {
+        for (name, fields, size, last_size) in structs {
             check(spv, shader, name, &fields);
-            // vec4-sized members: the std430 size is the last offset + 16.
+            // vec4-sized members: the std430 size is the last offset + the last member's size.
             let last = fields.last().map(|f| f.1).unwrap_or(0);
             assert_eq!(
                 size,
-                last + 16,
-                "{name}: size {size} vs last member at {last}"
+                last + last_size,
+                "{name}: size {size} vs last member at {last} of {last_size} bytes"
             );
         }
     }
