@@ -42,10 +42,10 @@ layout(constant_id = 13) const bool FULL_MODEL = false;
 layout(constant_id = 14) const bool VISIBILITY = false;
 // The pair factor's blend width, radians (reference::full::MASKING_BLEND_DEG).
 layout(constant_id = 15) const float MASKING_BLEND = 0.34906585;
-// The visibility rule's outer points: at sqrt(3 / lambda) from the axis, at most this angle
-// (reference::sg_full::MAX_RING_ANGLE); the axis weighs VISIBILITY_AXIS_WEIGHT.
-layout(constant_id = 16) const float MAX_RING_ANGLE = 1.0471976;
-layout(constant_id = 17) const float VISIBILITY_AXIS_WEIGHT = 0.33333334;
+// The visibility rule's points per lobe, on a cap of CAP_WIDTHS lobe widths
+// (reference::sg_full::VISIBILITY_POINTS, CAP_WIDTHS).
+layout(constant_id = 16) const uint VISIBILITY_POINTS = 64;
+layout(constant_id = 17) const float CAP_WIDTHS = 3.0;
 
 layout(push_constant) uniform Push { ShadeParams params; } pc;
 layout(set = 0, binding = 0) readonly buffer GBufferBuf { GpuGBufferTexel gbuffer[]; };
@@ -100,9 +100,9 @@ struct ThreadParams {
     float kd;
 };
 
-// mu_j (S_j + A (V_j + I_j)) of one lobe in the frame f, the view's fibre angles ang_o
-// (docs/method.md §3).
-vec3 lobe_radiance(FibreFrame f, vec3 ang_o, GpuLobe lobe, ThreadParams p) {
+// The parts S_j, V_j, I_j of one lobe of unit amplitude in the frame f, the view's fibre
+// angles ang_o (docs/method.md §3), the volume parts without the albedo.
+float[TERM_COUNT] lobe_terms(FibreFrame f, vec3 ang_o, GpuLobe lobe, ThreadParams p) {
     float theta_o = ang_o.x;
     float psi_o = ang_o.z;
     bool frozen = FROZEN_LAMBDA_PHI;
@@ -127,7 +127,52 @@ vec3 lobe_radiance(FibreFrame f, vec3 ang_o, GpuLobe lobe, ThreadParams p) {
             terms[TERM_VOLUME_ISOTROPIC] = p.kd * vi.y;
         }
     }
+    return terms;
+}
+
+// mu_j (S_j + A (V_j + I_j)) of one lobe (lobe_terms).
+vec3 lobe_radiance(FibreFrame f, vec3 ang_o, GpuLobe lobe, ThreadParams p) {
+    float terms[TERM_COUNT] = lobe_terms(f, ang_o, lobe, p);
     return lobe.amplitude.rgb * SUM_TERMS(terms, p.albedo);
+}
+
+// theta of a direction in a fibre frame, asin(w . t) as atan(w . t, |w_perp|): full
+// precision near the thread axis, where asin loses half the digits.
+float longitude(FibreFrame f, vec3 w) {
+    float wt = dot(w, f.t);
+    return atan(wt, length(w - wt * f.t));
+}
+
+// A self-normalised weighted mean accumulated in log weights (twin: sg_full's LogMean).
+struct LogMean {
+    float top;
+    float num;
+    float den;
+};
+
+void log_mean_add(inout LogMean m, float ln_w, float value) {
+    if (ln_w > m.top) {
+        float k = exp(m.top - ln_w);
+        m.num *= k;
+        m.den *= k;
+        m.top = ln_w;
+    }
+    float w = exp(ln_w - m.top);
+    m.num += w * value;
+    m.den += w;
+}
+
+float log_mean(LogMean m) {
+    return m.den > 0.0 ? m.num / m.den : 0.0;
+}
+
+// Point k of the visibility rule's cap around axis (twin: sg_full::cap_points): uniform in
+// solid angle, z = 1 - (1 - cos R)(k + 1/2) / N along the axis, golden-angle azimuths.
+vec3 cap_point(vec3 axis, vec3 e1, vec3 e2, float one_minus_cos_r, uint k) {
+    float z = 1.0 - one_minus_cos_r * (float(k) + 0.5) / float(VISIBILITY_POINTS);
+    float rho = sqrt(max(1.0 - z * z, 0.0));
+    float a = GOLDEN_ANGLE * float(k);
+    return z * axis + rho * (cos(a) * e1 + sin(a) * e2);
 }
 
 // The frame of tangent sample s of a texel's surface frame (n, t1, t2).
@@ -137,8 +182,9 @@ FibreFrame sample_frame(GpuTangentSample s, vec3 n, vec3 t1, vec3 t2) {
 }
 
 // The full model (docs/method.md §6.3; twin: reference::sg_full::shade_full):
-// sum_j sum_s w_s W_sj L_sj, L_sj the closed form of lobe j in sample s's tilted frame,
-// W_sj the visibility M P / Q averaged over the lobe by the five-point rule.
+// sum_j sum_s w_s sum_p W_sjp L_sjp, L_sjp part p of lobe j's closed form in sample s's
+// tilted frame, W_sjp the visibility M P / Q averaged over the lobe with the part's
+// longitudinal Gaussian as weight, at VISIBILITY_POINTS points of a cap around the axis.
 vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint count) {
     vec3 n, t1, t2;
     surface_frame(g, n, t1, t2);
@@ -157,39 +203,26 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint count) 
         if (lobe.amplitude.w == 0.0) {
             break;
         }
-        // The visibility rule's points x_k (weights c_k), whether each is lit, and Q there.
-        vec3 x[5];
-        float c[5];
-        float q[5];
+        vec3 axis = lobe.axis_sharpness.xyz;
+        float lambda = max(lobe.axis_sharpness.w, 0.0);
+        // The cap's frame and Q at its points (0: unlit or Q = 0), shared by the samples.
+        vec3 helper = abs(axis.x) < 0.9 ? vec3(1.0, 0.0, 0.0) : vec3(0.0, 1.0, 0.0);
+        vec3 e1 = normalize(helper - dot(helper, axis) * axis);
+        vec3 e2 = cross(axis, e1);
+        float one_minus_cos_r = 1.0 - cos(min(CAP_WIDTHS / sqrt(max(lambda, 1e-30)), 0.5 * PI));
+        float q[VISIBILITY_POINTS];
         if (visible) {
-            vec3 axis = lobe.axis_sharpness.xyz;
-            float r = min(sqrt(3.0 / max(lobe.axis_sharpness.w, 1e-30)), MAX_RING_ANGLE);
-            vec3 e1 = n - dot(n, axis) * axis;
-            if (length(e1) < 1e-6) {
-                vec3 helper = abs(axis.x) < 0.9 ? vec3(1.0, 0.0, 0.0) : vec3(0.0, 1.0, 0.0);
-                e1 = helper - dot(helper, axis) * axis;
-            }
-            e1 = normalize(e1);
-            vec3 e2 = cross(axis, e1);
-            float ring = 0.25 * (1.0 - VISIBILITY_AXIS_WEIGHT);
-            x[0] = axis;
-            c[0] = VISIBILITY_AXIS_WEIGHT;
-            x[1] = cos(r) * axis + sin(r) * e1;
-            x[2] = cos(r) * axis - sin(r) * e1;
-            x[3] = cos(r) * axis + sin(r) * e2;
-            x[4] = cos(r) * axis - sin(r) * e2;
-            for (int k = 1; k < 5; ++k) {
-                c[k] = ring;
-            }
-            for (int k = 0; k < 5; ++k) {
-                bool lit = !masking || dot(x[k], n) > 0.0;
-                float qk = reweighting ? gaps : 1.0;
+            for (uint k = 0u; k < VISIBILITY_POINTS; ++k) {
+                vec3 x = cap_point(axis, e1, e2, one_minus_cos_r, k);
+                bool lit = !masking || dot(x, n) > 0.0;
+                float qk = 1.0;
                 if (reweighting) {
+                    qk = gaps;
                     for (uint s = first; s < first + samples; ++s) {
                         GpuTangentSample ts = tangent_samples[s];
                         FibreFrame fs = sample_frame(ts, n, t1, t2);
                         qk += ts.tilt_weight.z
-                            * sample_factors(fs, x[k], wo, false, true, MASKING_BLEND).y;
+                            * sample_factors(fs, x, wo, false, true, MASKING_BLEND).y;
                     }
                 }
                 q[k] = lit && qk > 0.0 ? qk : 0.0;
@@ -198,21 +231,6 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint count) 
         for (uint s = first; s < first + samples; ++s) {
             GpuTangentSample ts = tangent_samples[s];
             FibreFrame fs = sample_frame(ts, n, t1, t2);
-            float w = ts.tilt_weight.z;
-            if (visible) {
-                float v = 0.0;
-                for (int k = 0; k < 5; ++k) {
-                    if (q[k] > 0.0) {
-                        vec2 mp = sample_factors(fs, x[k], wo, masking, reweighting,
-                                                 MASKING_BLEND);
-                        v += c[k] * mp.x * mp.y / q[k];
-                    }
-                }
-                w *= v;
-            }
-            if (w == 0.0) {
-                continue;
-            }
             GpuThread th = fab.threads[uint(ts.tilt_weight.w + 0.5)];
             ThreadParams p;
             p.f0 = fab.fresnel.x;
@@ -220,7 +238,40 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint count) 
             p.gamma_v = th.widths.y;
             p.albedo = th.albedo_kd.rgb;
             p.kd = th.albedo_kd.w;
-            sum += w * lobe_radiance(fs, fibre_angles(fs, wo), lobe, p);
+            float vis[TERM_COUNT] = float[TERM_COUNT](1.0, 1.0, 1.0);
+            if (visible) {
+                float theta_o = longitude(fs, wo);
+                LogMean m[TERM_COUNT];
+                for (int t = 0; t < TERM_COUNT; ++t) {
+                    m[t] = LogMean(-3.0e38, 0.0, 0.0);
+                }
+                for (uint k = 0u; k < VISIBILITY_POINTS; ++k) {
+                    vec3 x = cap_point(axis, e1, e2, one_minus_cos_r, k);
+                    float w = 0.0;
+                    if (q[k] > 0.0) {
+                        vec2 mp = sample_factors(fs, x, wo, masking, reweighting, MASKING_BLEND);
+                        w = mp.x * mp.y / q[k];
+                    }
+                    float theta_h = 0.5 * (longitude(fs, x) + theta_o);
+                    float ln_g = lambda * (dot(x, axis) - 1.0);
+                    float hs = theta_h / p.gamma_s;
+                    float hv = theta_h / p.gamma_v;
+                    log_mean_add(m[TERM_SURFACE], ln_g - 0.5 * hs * hs, w);
+                    log_mean_add(m[TERM_VOLUME_GAUSSIAN], ln_g - 0.5 * hv * hv, w);
+                    log_mean_add(m[TERM_VOLUME_ISOTROPIC], ln_g, w);
+                }
+                for (int t = 0; t < TERM_COUNT; ++t) {
+                    vis[t] = log_mean(m[t]);
+                }
+            }
+            if (vis[0] == 0.0 && vis[1] == 0.0 && vis[2] == 0.0) {
+                continue;
+            }
+            float terms[TERM_COUNT] = lobe_terms(fs, fibre_angles(fs, wo), lobe, p);
+            for (int t = 0; t < TERM_COUNT; ++t) {
+                terms[t] *= vis[t];
+            }
+            sum += ts.tilt_weight.z * lobe.amplitude.rgb * SUM_TERMS(terms, p.albedo);
         }
     }
     return sum;

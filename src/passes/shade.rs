@@ -92,10 +92,10 @@ crate::spec_constants! {
         Visibility = 14,
         /// `MASKING_BLEND`: [`crate::reference::full::MASKING_BLEND_DEG`] in radians.
         MaskingBlend = 15,
-        /// `MAX_RING_ANGLE`: [`crate::reference::sg_full::MAX_RING_ANGLE`].
-        MaxRingAngle = 16,
-        /// `VISIBILITY_AXIS_WEIGHT`: [`crate::reference::sg_full::AXIS_WEIGHT`].
-        VisibilityAxisWeight = 17,
+        /// `VISIBILITY_POINTS`: [`crate::reference::sg_full::VISIBILITY_POINTS`].
+        VisibilityPoints = 16,
+        /// `CAP_WIDTHS`: [`crate::reference::sg_full::CAP_WIDTHS`].
+        CapWidths = 17,
     }
 }
 
@@ -216,12 +216,12 @@ impl ShadeProgram {
                 crate::reference::full::MASKING_BLEND_DEG.to_radians() as f32,
             )
             .set(
-                ShadeSpec::MaxRingAngle,
-                crate::reference::sg_full::MAX_RING_ANGLE as f32,
+                ShadeSpec::VisibilityPoints,
+                crate::reference::sg_full::VISIBILITY_POINTS as u32,
             )
             .set(
-                ShadeSpec::VisibilityAxisWeight,
-                crate::reference::sg_full::AXIS_WEIGHT as f32,
+                ShadeSpec::CapWidths,
+                crate::reference::sg_full::CAP_WIDTHS as f32,
             );
         Ok(ShadePass {
             pipeline: self.program.pipeline("shade", &specialization)?,

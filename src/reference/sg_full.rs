@@ -6,90 +6,152 @@
 //! the tangent samples, `L_o = sum_s w_s Integral L f_s(t'_s) cos(theta_i) dw`, and each
 //! sample's integral is the closed form of [`super::sg_closed`] in the sample's tilted frame:
 //! no approximation beyond the paper's. With them, `W` multiplies the integrand; it is not in
-//! closed form, so per lobe `j` and sample `s` it is replaced by its average over the lobe,
+//! closed form, so per lobe `j`, sample `s` and part `p` it is replaced by its average over
+//! the lobe weighted by the part's own longitudinal Gaussian,
 //!
 //! ```text
-//! W_sj = sum_k c_k W_s(x_jk),   W_s(x) = [x . n > 0] M_s(x, w_o) P_s(x, w_o) / Q(x, w_o)
+//! W_sjp = sum_k G_j(x_k) g_p(theta_h,s(x_k)) W_s(x_k) / sum_k G_j(x_k) g_p(theta_h,s(x_k))
+//! W_s(x) = [x . n > 0] M_s(x, w_o) P_s(x, w_o) / Q(x, w_o)
 //! ```
 //!
-//! at the lobe's axis (`c_0 = 1/3`) and four points at the angle `sqrt(3 / lambda)` from it
-//! (capped at [`MAX_RING_ANGLE`]; `c_k = 1/6`), toward and across the surface normal: the
-//! rule that integrates the lobe's second and fourth angular moments exactly in the
-//! small-angle limit. `Q` is shared by the samples at each point.
+//! over [`VISIBILITY_POINTS`] points `x_k` spread uniformly in solid angle (a golden-angle
+//! spiral) over the cap of angular radius `min(3 / sqrt(lambda), pi / 2)` around the lobe's
+//! axis; `g_p` is `exp(-theta_h^2 / (2 gamma^2))` with the part's width (surface `gamma_s`,
+//! volume `gamma_v`; the isotropic part has none), `theta_h` in the sample's tilted frame.
+//! The points and `Q` at them are shared by the samples; the weights are formed relative to
+//! their largest, so that a narrow Gaussian does not underflow. Measured against the exact
+//! masked integral: docs/method.md §6.3.
 
 use super::full::FullFrames;
-use super::model::{dot, normalize, Terms};
+use super::model::{dot, normalize, PerTerm, Term, Terms};
 use super::sg_closed::{shade, Azimuthal, LambdaPhi};
 use crate::sg::Lobe;
 
-/// Largest angle of the four outer points from the lobe's axis, radians (60 degrees): wider
-/// lobes are represented by a ring that still lies on the lobe's side of the sphere.
-pub const MAX_RING_ANGLE: f64 = std::f64::consts::FRAC_PI_3;
+/// Points of the visibility rule per lobe.
+pub const VISIBILITY_POINTS: usize = 64;
 
-/// Weight of the axis point; each of the four outer points has `(1 - AXIS_WEIGHT) / 4`.
-pub const AXIS_WEIGHT: f64 = 1.0 / 3.0;
+/// Radius of the rule's cap in lobe widths `1 / sqrt(lambda)` (at most `pi / 2`).
+pub const CAP_WIDTHS: f64 = 3.0;
 
-/// The five points and weights of the visibility rule for a lobe of unit `axis` and
-/// `sharpness`, the outer points toward (and away from) `normal` and across it.
-pub fn visibility_points(axis: [f64; 3], sharpness: f64, normal: [f64; 3]) -> [([f64; 3], f64); 5] {
-    let r = (3.0 / sharpness.max(1e-30)).sqrt().min(MAX_RING_ANGLE);
-    // e1: the normal's part orthogonal to the axis; any orthogonal vector when parallel.
-    let along = dot(normal, axis);
-    let e1 = normalize(std::array::from_fn(|k| normal[k] - along * axis[k])).unwrap_or_else(|| {
-        let helper = if axis[0].abs() < 0.9 {
-            [1.0, 0.0, 0.0]
-        } else {
-            [0.0, 1.0, 0.0]
-        };
-        let h = dot(helper, axis);
-        normalize(std::array::from_fn(|k| helper[k] - h * axis[k])).unwrap_or([0.0, 0.0, 1.0])
-    });
+/// The rule's points for a lobe of unit `axis` and `sharpness`: `(x_k, ln G(x_k))`, the
+/// golden-angle spiral uniform in solid angle over the cap (`x_k` at `z_k = 1 - (1 - cos R)
+/// (k + 1/2) / N` along the axis, azimuth `k` times the golden angle from `e1`, a fixed
+/// perpendicular of the axis).
+pub fn cap_points(axis: [f64; 3], sharpness: f64) -> Vec<([f64; 3], f64)> {
+    let lambda = sharpness.max(0.0);
+    let r = (CAP_WIDTHS / lambda.max(1e-30).sqrt()).min(std::f64::consts::FRAC_PI_2);
+    let helper = if axis[0].abs() < 0.9 {
+        [1.0, 0.0, 0.0]
+    } else {
+        [0.0, 1.0, 0.0]
+    };
+    let h = dot(helper, axis);
+    let e1 = normalize(std::array::from_fn(|k| helper[k] - h * axis[k])).unwrap_or([0.0, 0.0, 1.0]);
     let e2 = [
         axis[1] * e1[2] - axis[2] * e1[1],
         axis[2] * e1[0] - axis[0] * e1[2],
         axis[0] * e1[1] - axis[1] * e1[0],
     ];
-    let (s, c) = r.sin_cos();
-    let ring = (1.0 - AXIS_WEIGHT) / 4.0;
-    let at = |e: [f64; 3], sign: f64| -> ([f64; 3], f64) {
-        (std::array::from_fn(|k| c * axis[k] + sign * s * e[k]), ring)
-    };
-    [
-        (axis, AXIS_WEIGHT),
-        at(e1, 1.0),
-        at(e1, -1.0),
-        at(e2, 1.0),
-        at(e2, -1.0),
-    ]
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    let n = VISIBILITY_POINTS;
+    (0..n)
+        .map(|k| {
+            let z = 1.0 - (1.0 - r.cos()) * (k as f64 + 0.5) / n as f64;
+            let rho = (1.0 - z * z).max(0.0).sqrt();
+            let (s, c) = (golden * k as f64).sin_cos();
+            let x = std::array::from_fn(|i| z * axis[i] + rho * (c * e1[i] + s * e2[i]));
+            (x, lambda * (z - 1.0))
+        })
+        .collect()
 }
 
-/// The visibility `W_sj` of every tangent sample for one lobe (see the module's derivation);
-/// all 1 when the fabric has neither masking nor reweighting.
-pub fn lobe_visibility(frames: &FullFrames, lobe: &Lobe, wo: [f64; 3]) -> Vec<f64> {
-    let mut vis = vec![0.0; frames.samples.len()];
+/// A self-normalised weighted mean accumulated in log weights (no underflow).
+#[derive(Clone, Copy, Debug)]
+struct LogMean {
+    max: f64,
+    num: f64,
+    den: f64,
+}
+
+impl LogMean {
+    const EMPTY: LogMean = LogMean {
+        max: f64::NEG_INFINITY,
+        num: 0.0,
+        den: 0.0,
+    };
+
+    fn add(&mut self, ln_w: f64, value: f64) {
+        if ln_w > self.max {
+            let k = (self.max - ln_w).exp();
+            self.num *= k;
+            self.den *= k;
+            self.max = ln_w;
+        }
+        let w = (ln_w - self.max).exp();
+        self.num += w * value;
+        self.den += w;
+    }
+
+    fn mean(&self) -> f64 {
+        if self.den > 0.0 {
+            self.num / self.den
+        } else {
+            0.0
+        }
+    }
+}
+
+/// The visibility `W_sjp` of every tangent sample and part for one lobe (see the module's
+/// derivation); all 1 when the fabric has neither masking nor reweighting.
+pub fn lobe_visibility(frames: &FullFrames, lobe: &Lobe, wo: [f64; 3]) -> Vec<PerTerm<f64>> {
     if !frames.has_visibility() {
-        vis.fill(1.0);
-        return vis;
+        return vec![PerTerm::from_fn(|_| 1.0); frames.samples.len()];
     }
-    for (x, c) in visibility_points(lobe.axis, lobe.sharpness, frames.normal) {
-        if !frames.lit(x, wo) {
-            continue;
-        }
-        let q = frames.q(x, wo);
-        if q <= 0.0 {
-            continue;
-        }
-        for (v, s) in vis.iter_mut().zip(&frames.samples) {
-            let (m, p) = frames.factors(s, x, wo);
-            *v += c * m * p / q;
-        }
-    }
-    vis
+    let points: Vec<([f64; 3], f64, f64)> = cap_points(lobe.axis, lobe.sharpness)
+        .into_iter()
+        .map(|(x, ln_g)| {
+            let q = if frames.lit(x, wo) {
+                frames.q(x, wo)
+            } else {
+                0.0
+            };
+            (x, ln_g, q)
+        })
+        .collect();
+    frames
+        .samples
+        .iter()
+        .map(|s| {
+            let scattering = frames.scattering(s.thread);
+            let theta_o = dot(wo, s.frame.t).clamp(-1.0, 1.0).asin();
+            let mut means = [LogMean::EMPTY; Term::COUNT];
+            for &(x, ln_g, q) in &points {
+                let w = if q > 0.0 {
+                    let (m, p) = frames.factors(s, x, wo);
+                    m * p / q
+                } else {
+                    0.0
+                };
+                let theta_h = 0.5 * (dot(x, s.frame.t).clamp(-1.0, 1.0).asin() + theta_o);
+                for term in Term::ALL {
+                    let ln_part = match term {
+                        Term::Surface => -0.5 * (theta_h / scattering.gamma_s).powi(2),
+                        Term::VolumeGaussian => -0.5 * (theta_h / scattering.gamma_v).powi(2),
+                        Term::VolumeIsotropic => 0.0,
+                    };
+                    means[term.index()].add(ln_g + ln_part, w);
+                }
+            }
+            PerTerm::from_fn(|term| means[term.index()].mean())
+        })
+        .collect()
 }
 
 /// SG-integrated radiance toward `wo` of `lobes` on a full-model fabric at a point with
-/// tangent samples `frames`: `sum_s w_s sum_j W_sj L_sj`, `L_sj` the closed form of lobe `j`
-/// in sample `s`'s tilted frame ([`shade`]). Zero for a view below the surface with masking.
+/// tangent samples `frames`: `sum_s w_s sum_j sum_p W_sjp L_sjp`, `L_sjp` part `p` of the
+/// closed form of lobe `j`
+/// in sample `s`'s tilted frame ([`shade`]). Zero for a view below the surface with
+/// masking.
 pub fn shade_full(
     lobes: &[Lobe],
     frames: &FullFrames,
@@ -108,8 +170,7 @@ pub fn shade_full(
     for lobe in lobes {
         let vis = lobe_visibility(frames, lobe, wo);
         for (s, v) in frames.samples.iter().zip(vis) {
-            let k = s.weight * v;
-            if k == 0.0 {
+            if v.iter().all(|(_, w)| *w == 0.0) {
                 continue;
             }
             let scattering = frames.scattering(s.thread);
@@ -122,9 +183,10 @@ pub fn shade_full(
                 mode,
                 az,
             );
-            for (sum, part) in out.0.iter_mut().zip(terms.0) {
+            for term in Term::ALL {
+                let k = s.weight * v[term];
                 for c in 0..3 {
-                    sum[c] += k * part[c];
+                    out[term][c] += k * terms[term][c];
                 }
             }
         }
@@ -170,21 +232,35 @@ mod tests {
     }
 
     #[test]
-    fn visibility_points_are_unit_and_weighted_to_one() {
+    fn cap_points_are_unit_and_inside_the_cap() {
         for (axis, lambda) in [
             ([0.0, 0.0, 1.0], 100.0),
             ([0.6, 0.0, 0.8], 0.1),
             ([1.0, 0.0, 0.0], 5.0),
         ] {
-            let pts = visibility_points(axis, lambda, [0.0, 0.0, 1.0]);
-            let total: f64 = pts.iter().map(|p| p.1).sum();
-            assert!((total - 1.0).abs() < 1e-15);
-            for (x, _) in pts {
+            let pts = cap_points(axis, lambda);
+            assert_eq!(pts.len(), VISIBILITY_POINTS);
+            let r = (CAP_WIDTHS / f64::sqrt(lambda)).min(std::f64::consts::FRAC_PI_2);
+            for (x, ln_g) in pts {
                 assert!((dot(x, x) - 1.0).abs() < 1e-12);
+                assert!(dot(x, axis) >= r.cos() - 1e-12);
+                assert!((ln_g - lambda * (dot(x, axis) - 1.0)).abs() < 1e-9);
             }
-            let r = (3.0 / lambda).sqrt().min(MAX_RING_ANGLE);
-            assert!((dot(pts[1].0, axis) - r.cos()).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn log_mean_matches_the_plain_mean_and_survives_underflow() {
+        let mut m = LogMean::EMPTY;
+        for (w, v) in [(1.0f64, 2.0), (3.0, 4.0)] {
+            m.add(w.ln(), v);
+        }
+        assert!((m.mean() - 3.5).abs() < 1e-15);
+        let mut tiny = LogMean::EMPTY;
+        tiny.add(-2000.0, 1.0);
+        tiny.add(-2001.0, 0.0);
+        assert!((tiny.mean() - 1.0 / (1.0 + (-1f64).exp())).abs() < 1e-12);
+        assert_eq!(LogMean::EMPTY.mean(), 0.0);
     }
 
     #[test]
@@ -194,13 +270,14 @@ mod tests {
         let wo = normalize([0.2, 0.1, 0.9]).unwrap();
         for lobe in lobes() {
             let vis = lobe_visibility(&frames, &lobe, wo);
-            // sum_s w_s W_s = sum_k c_k [sum_s w_s M_s P_s / Q] <= 1 (M <= 1, Q >= sum w P).
-            let total: f64 = vis
-                .iter()
-                .zip(&frames.samples)
-                .map(|(v, s)| v * s.weight)
-                .sum();
-            assert!((0.0..=1.0 + 1e-12).contains(&total), "{total}");
+            // Per part, sum_s w_s W_s is a weighted mean of sum_s w_s M_s P_s / Q <= 1 when
+            // the weights do not depend on s; with the parts' Gaussians they do, so bound
+            // each: M <= 1 and w_s P_s <= Q give W_s <= 1 / w_s.
+            for (v, s) in vis.iter().zip(&frames.samples) {
+                for (_, w) in v.iter() {
+                    assert!((0.0..=1.0 / s.weight + 1e-9).contains(w), "{w}");
+                }
+            }
         }
         let below = Lobe {
             axis: [0.0, 0.0, -1.0],
@@ -209,6 +286,6 @@ mod tests {
         };
         assert!(lobe_visibility(&frames, &below, wo)
             .iter()
-            .all(|v| *v == 0.0));
+            .all(|v| v.iter().all(|(_, w)| *w == 0.0)));
     }
 }

@@ -17,7 +17,7 @@ use sgcloth::reference::sg_full::shade_full;
 use sgcloth::render::{render, LobeSource, SceneSettings};
 use sgcloth::sg::Lobe;
 
-const SADEGHI: [&str; 6] = [
+pub const SADEGHI: [&str; 6] = [
     "sadeghi-linen-plain",
     "sadeghi-silk-crepe",
     "sadeghi-satin-charmeuse",
@@ -40,13 +40,13 @@ fn texels(cases: &[Case]) -> Vec<GpuGBufferTexel> {
         .collect()
 }
 
-fn lum(c: [f64; 3]) -> f64 {
+pub fn lum(c: [f64; 3]) -> f64 {
     0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
 }
 
 /// Broad lobes and a sharp one, none sharper than a 512 x 256 map resolves (so that the
 /// brute force over such a map is the exact integral to well under the method's error).
-fn lobes() -> Vec<Lobe> {
+pub fn lobes() -> Vec<Lobe> {
     let mut l = crate::shade::lobes(11);
     l.retain(|l| l.sharpness < 300.0);
     l.push(Lobe {
@@ -58,7 +58,7 @@ fn lobes() -> Vec<Lobe> {
 }
 
 /// The lobes as a lat-long map.
-fn lobe_map(lobes: &[Lobe], width: u32) -> EnvMap {
+pub fn lobe_map(lobes: &[Lobe], width: u32) -> EnvMap {
     let height = width / 2;
     let mut texels = Vec::with_capacity((width * height) as usize);
     for j in 0..height {
@@ -161,11 +161,12 @@ fn full_model_shading_matches_twin() {
         );
         assert!(n > cases.len() / 4, "{name}: only {n} lit cases");
         // The visibility rule's error (measured on this machine, 60 cases, 4 tangent
-        // samples): 12-20% RMSE for five fabrics, 161% for velvet, whose pile threads stand
-        // along the normal, so that M's azimuth turns fast across every lobe near the zenith
-        // (docs/method.md §6.3). Without masking and reweighting the same comparison gives
-        // 0.4-1.0%: the closed form in the tilted frames is exact to the paper's error.
-        let bound = if *name == "sadeghi-velvet" { 2.5 } else { 0.3 };
+        // samples): 5.4-7.4% RMSE for five fabrics, 12.0% for velvet, whose pile threads
+        // stand along the normal, so that M's azimuth turns fast across every lobe near the
+        // zenith (docs/method.md §6.3); the five-point lobe average it replaced gave 12-20%
+        // and 161%. Without masking and reweighting the same comparison gives 0.4-1.0%: the
+        // closed form in the tilted frames is exact to the paper's error.
+        let bound = if *name == "sadeghi-velvet" { 0.18 } else { 0.1 };
         assert!(
             rmse < bound,
             "{name}: SG vs exact masked integral RMSE {rmse:.3}"
