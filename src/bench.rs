@@ -14,7 +14,7 @@ use crate::cli::{
 use crate::config::{Camera, Effects, FitConfig, ShadeConfig, Shape};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
-use crate::fabric::Scattering;
+use crate::fabric::{Fabric, OffsetCurve, Scattering};
 use crate::gpu::Context;
 use crate::passes::gbuffer::GBufferInput;
 use crate::render::{FrameMode, LobeSource, Renderer, SceneSettings, StandaloneFit};
@@ -214,6 +214,70 @@ pub fn effects_timings(
     })
 }
 
+/// The full model's effects timed by [`full_model_timings`]: the fabric, and each variant
+/// with one part of the full model taken away.
+pub const FULL_MODEL_VARIANTS: [&str; 6] = [
+    "full model",
+    "no masking",
+    "no reweighting",
+    "no masking, no reweighting",
+    "straight threads",
+    "warp only",
+];
+
+/// One variant of [`FULL_MODEL_VARIANTS`] of `fabric`.
+pub fn full_model_variant(fabric: &Fabric, variant: &str) -> Fabric {
+    let mut f = fabric.clone();
+    match variant {
+        "no masking" => f.masking = false,
+        "no reweighting" => f.reweighting = false,
+        "no masking, no reweighting" => {
+            f.masking = false;
+            f.reweighting = false;
+        }
+        "straight threads" => {
+            for t in &mut f.threads {
+                t.curve = OffsetCurve::straight();
+            }
+        }
+        "warp only" => {
+            f.threads.truncate(1);
+            f.threads[0].coverage = 1.0;
+        }
+        _ => {}
+    }
+    f
+}
+
+/// The shade pass's median GPU time over `frames` frames (after one untimed) of the default
+/// scene in `fabric`, then in each of [`FULL_MODEL_VARIANTS`], milliseconds.
+pub fn full_model_timings(
+    ctx: &Arc<Context>,
+    env: &EnvMap,
+    width: u32,
+    height: u32,
+    frames: usize,
+    fabric: &Fabric,
+) -> Result<Vec<(&'static str, f64)>> {
+    need_frames(frames)?;
+    FULL_MODEL_VARIANTS
+        .iter()
+        .map(|&variant| {
+            let f = full_model_variant(fabric, variant);
+            let settings =
+                default_scene(width, height, ShadeConfig::default()).with_fabric(f.clone());
+            let mut r = Renderer::new(ctx, env, &settings)?;
+            r.frame(&f, FrameMode::Full)?;
+            let mut shade = Vec::new();
+            for _ in 0..frames {
+                let t = r.frame(&f, FrameMode::ShadeOnly)?;
+                shade.extend(t.pass_ms.iter().filter(|p| p.0 == "shade").map(|p| p.1));
+            }
+            Ok((variant, percentiles(&mut shade).1))
+        })
+        .collect()
+}
+
 /// min, median and 95th percentile of `v` (nearest rank); all NaN when `v` is empty.
 pub fn percentiles(v: &mut [f64]) -> Spread {
     if v.is_empty() {
@@ -389,6 +453,31 @@ pub fn effects(args: &BenchEffectsArgs, setup: Setup) -> Result<Report> {
         "  fabric edit: full frame {:.3} ms, only the shade pass re-runs ({:.3} ms)",
         b.full_frame_ms, all.shade_ms
     ));
+    let (fw, fh) = parse_size(&args.full_model_size, "--full-model-size")?;
+    let mut fabric = Fabric::preset(&args.full_model_fabric)?;
+    fabric.tangent_samples = args.tangent_samples;
+    fabric.validate()?;
+    let paper = Scattering::satin_charmeuse();
+    let settings = default_scene(fw, fh, ShadeConfig::default()).with_fabric(paper);
+    let mut renderer = Renderer::new(ctx, env, &settings)?;
+    renderer.frame(&paper, FrameMode::Full)?;
+    let mut paper_ms = Vec::new();
+    for _ in 0..args.frames {
+        let t = renderer.frame(&paper, FrameMode::ShadeOnly)?;
+        paper_ms.extend(t.pass_ms.iter().filter(|p| p.0 == "shade").map(|p| p.1));
+    }
+    r.lines.push(format!(
+        "full model: {} ({} tangent samples per curved thread), sphere {fw}x{fh}, shade ms:",
+        args.full_model_fabric, fabric.tangent_samples
+    ));
+    r.lines.push(format!(
+        "  {:<28} {:>10.3}",
+        "paper model (satin-charmeuse)",
+        percentiles(&mut paper_ms).1
+    ));
+    for (variant, ms) in full_model_timings(ctx, env, fw, fh, args.frames, &fabric)? {
+        r.lines.push(format!("  {variant:<28} {ms:>10.3}"));
+    }
     Ok(r)
 }
 

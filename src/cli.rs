@@ -192,6 +192,15 @@ pub struct BenchEffectsArgs {
     /// Timed frames per combination.
     #[arg(long, value_name = "N", default_value_t = 7)]
     pub frames: usize,
+    /// Full-model fabric whose parts are timed (masking, reweighting, curves, second thread).
+    #[arg(long, value_name = "NAME", default_value = "sadeghi-satin-charmeuse")]
+    pub full_model_fabric: String,
+    /// Image size of the full-model timings (the full model costs S times the paper's).
+    #[arg(long, value_name = "WxH", default_value = "64x64")]
+    pub full_model_size: String,
+    /// Tangent samples per curved thread in the full-model timings.
+    #[arg(long, value_name = "N", default_value_t = 8)]
+    pub tangent_samples: u32,
 }
 
 /// `bench frame --mode`.

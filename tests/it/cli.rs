@@ -577,7 +577,17 @@ fn bench_effects_lists_every_combination() {
     common::write_small_sky(&map, 64);
     let out = bin()
         .args([
-            "bench", "effects", "--size", "8x8", "--frames", "1", "--env",
+            "bench",
+            "effects",
+            "--size",
+            "8x8",
+            "--frames",
+            "1",
+            "--full-model-size",
+            "8x8",
+            "--tangent-samples",
+            "2",
+            "--env",
         ])
         .arg(&map)
         .output()
@@ -594,6 +604,9 @@ fn bench_effects_lists_every_combination() {
         "lobe cache hit",
         "table reused",
         "fabric edit",
+        "paper model (satin-charmeuse)",
+        "no masking, no reweighting",
+        "warp only",
     ] {
         assert!(
             stdout.contains(needle),
