@@ -197,6 +197,8 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint count) 
     uint first = fab.counts.y;
     uint samples = fab.counts.z;
     float gaps = fab.fresnel.z * max(dot(wo, n), 0.0);
+    // The view's projections on each thread's untilted frame (tilted_factors).
+    vec3 po[2] = vec3[2](thread_projection(wo, t1, n), thread_projection(wo, t2, n));
     vec3 sum = vec3(0.0);
     for (uint j = 0u; j < count; ++j) {
         GpuLobe lobe = lobes[j];
@@ -217,12 +219,15 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint count) 
                 bool lit = !masking || dot(x, n) > 0.0;
                 float qk = 1.0;
                 if (reweighting) {
+                    vec3 px[2] = vec3[2](thread_projection(x, t1, n), thread_projection(x, t2, n));
+                    float up[2] = float[2](psi_blend(px[0], po[0], MASKING_BLEND),
+                                           psi_blend(px[1], po[1], MASKING_BLEND));
                     qk = gaps;
                     for (uint s = first; s < first + samples; ++s) {
-                        GpuTangentSample ts = tangent_samples[s];
-                        FibreFrame fs = sample_frame(ts, n, t1, t2);
-                        qk += ts.tilt_weight.z
-                            * sample_factors(fs, x, wo, false, true, MASKING_BLEND).y;
+                        vec4 tw = tangent_samples[s].tilt_weight;
+                        uint th = uint(tw.w + 0.5);
+                        qk += tw.z * tilted_factors(px[th], po[th], tw.x, tw.y, up[th], false,
+                                                    true, MASKING_BLEND).y;
                     }
                 }
                 q[k] = lit && qk > 0.0 ? qk : 0.0;
@@ -245,11 +250,17 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint count) 
                 for (int t = 0; t < TERM_COUNT; ++t) {
                     m[t] = LogMean(-3.0e38, 0.0, 0.0);
                 }
+                uint thread = uint(ts.tilt_weight.w + 0.5);
+                vec3 u = thread == 0u ? t1 : t2;
                 for (uint k = 0u; k < VISIBILITY_POINTS; ++k) {
                     vec3 x = cap_point(axis, e1, e2, one_minus_cos_r, k);
                     float w = 0.0;
                     if (q[k] > 0.0) {
-                        vec2 mp = sample_factors(fs, x, wo, masking, reweighting, MASKING_BLEND);
+                        vec3 px = thread_projection(x, u, n);
+                        float up = reweighting ? psi_blend(px, po[thread], MASKING_BLEND) : 0.0;
+                        vec2 mp = tilted_factors(px, po[thread], ts.tilt_weight.x,
+                                                 ts.tilt_weight.y, up, masking, reweighting,
+                                                 MASKING_BLEND);
                         w = mp.x * mp.y / q[k];
                     }
                     float theta_h = 0.5 * (longitude(fs, x) + theta_o);

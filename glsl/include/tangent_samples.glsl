@@ -1,7 +1,7 @@
 // The full model's tangent samples and visibility (docs/method.md §6): the surface frame of a
 // G-buffer texel (n unit, T orthonormalised against n, the weft along n x T), the tilted frame
-// of one tangent sample, and the shadowing-masking / reweighting pair factor. Twins:
-// FullFrames, tilted_frame and pair_factor of src/reference/full.rs. No bindings here.
+// of one tangent sample, and the shadowing-masking / reweighting pair factors by tilt.
+// Twins: FullFrames, tilted_frame and pair_factor of src/reference/full.rs. No bindings here.
 #ifndef SGCLOTH_TANGENT_SAMPLES_GLSL
 #define SGCLOTH_TANGENT_SAMPLES_GLSL
 
@@ -34,25 +34,42 @@ FibreFrame tilted_frame(vec3 u, vec3 n, float cos_alpha, float sin_alpha) {
     return f;
 }
 
-// (1 - u(d)) F(a_i) F(a_o) + u(d) min(F(a_i), F(a_o)), F = max(cos, 0), d = a_i - a_o wrapped,
-// u(d) = exp(-d^2 / (2 blend^2)) (blend: MASKING_BLEND_DEG in radians).
-float pair_factor(float a_i, float a_o, float blend) {
-    float fi = max(cos(a_i), 0.0);
-    float fo = max(cos(a_o), 0.0);
-    float d = wrap_angle(a_i - a_o);
-    float u = exp(-0.5 * d * d / (blend * blend));
-    return (1.0 - u) * fi * fo + u * min(fi, fo);
+// A direction's projections on a thread's frame of tilt 0: (w . u, w . n, w . b), b = u x n.
+// Tilting by alpha rotates (u, n) and keeps b (b' = t' x n' = u x n), so for every sample of
+// the thread w . n' = (w . n) cos alpha - (w . u) sin alpha, and psi = psi_0 + alpha: psi's
+// difference between two directions, and |(w . t', w . n')|, do not depend on alpha.
+vec3 thread_projection(vec3 w, vec3 u, vec3 n) {
+    return vec3(dot(w, u), dot(w, n), dot(w, cross(u, n)));
 }
 
-// (M, P) of one tangent sample's frame f for the pair (wi, wo), each 1 when off.
-vec2 sample_factors(FibreFrame f, vec3 wi, vec3 wo, bool masking, bool reweighting,
-                    float blend) {
-    float in_ = dot(wi, f.n);
-    float on = dot(wo, f.n);
-    float m = masking ? pair_factor(atan(dot(wi, f.b), in_), atan(dot(wo, f.b), on), blend)
-                      : 1.0;
-    float p = reweighting ? pair_factor(atan(dot(wi, f.t), in_), atan(dot(wo, f.t), on), blend)
-                          : 1.0;
+// u(d) of the reweighting pair factor for two directions' thread projections: the same for
+// every tilt.
+float psi_blend(vec3 pi, vec3 po, float blend) {
+    float d = wrap_angle(atan(pi.x, pi.y) - atan(po.x, po.y));
+    return exp(-0.5 * d * d / (blend * blend));
+}
+
+// (M, P) of the sample of tilt (cos_alpha, sin_alpha) from the thread projections pi, po of
+// wi, wo (thread_projection) and P's blend u_psi (psi_blend), each 1 when off: M with one
+// atan, P with none (twin: FullFrames::factors, by the angles in the tilted frame).
+vec2 tilted_factors(vec3 pi, vec3 po, float cos_alpha, float sin_alpha, float u_psi,
+                    bool masking, bool reweighting, float blend) {
+    float ni = pi.y * cos_alpha - pi.x * sin_alpha;
+    float no = po.y * cos_alpha - po.x * sin_alpha;
+    float m = 1.0;
+    if (masking) {
+        float fi = max(ni, 0.0) / max(length(vec2(ni, pi.z)), 1e-30);
+        float fo = max(no, 0.0) / max(length(vec2(no, po.z)), 1e-30);
+        float d = atan(pi.z * no - ni * po.z, ni * no + pi.z * po.z);
+        float u = exp(-0.5 * d * d / (blend * blend));
+        m = (1.0 - u) * fi * fo + u * min(fi, fo);
+    }
+    float p = 1.0;
+    if (reweighting) {
+        float fi = max(ni, 0.0) / max(length(pi.xy), 1e-30);
+        float fo = max(no, 0.0) / max(length(po.xy), 1e-30);
+        p = (1.0 - u_psi) * fi * fo + u_psi * min(fi, fo);
+    }
     return vec2(m, p);
 }
 
