@@ -519,7 +519,8 @@ impl Fabric {
     }
 
     /// [`Fabric::as_single`], or an error saying what of the full model the fabric uses:
-    /// the GPU passes render the paper's model so far.
+    /// the SG and Monte Carlo methods render the paper's model so far (the reference method
+    /// renders any fabric).
     pub fn require_single(&self) -> Result<Scattering> {
         self.as_single().ok_or_else(|| {
             let mut uses = vec![format!("{} thread(s)", self.threads.len())];
@@ -538,8 +539,9 @@ impl Fabric {
                 uses.push("reweighting".into());
             }
             Error::usage(format!(
-                "the fabric uses the full Sadeghi model ({}): the GPU passes render one \
-                 straight thread of coverage 1 without masking or reweighting so far",
+                "the fabric uses the full Sadeghi model ({}): the SG and Monte Carlo methods \
+                 render one straight thread of coverage 1 without masking or reweighting so \
+                 far (the reference method renders the full model)",
                 uses.join(", ")
             ))
         })

@@ -129,7 +129,17 @@ pub const TERMS_PER_CHUNK: u64 = 1 << 26;
 /// [`TERMS_PER_CHUNK`] pixel-item terms, at least one item, and at most
 /// [`MAX_LOOP_ITERATIONS`] (each invocation loops over its chunk's items).
 pub fn chunk_items(pixels: u64, items: u64) -> u64 {
-    (TERMS_PER_CHUNK / pixels.max(1)).clamp(1, items.clamp(1, MAX_LOOP_ITERATIONS as u64))
+    chunk_items_costing(pixels, items, 1)
+}
+
+/// [`chunk_items`] for items that cost `cost` (>= 1; 0 counts as 1) loop iterations and
+/// pixel-item terms each (the full model's texels loop over the fabric's tangent samples):
+/// about [`TERMS_PER_CHUNK`] terms and at most [`MAX_LOOP_ITERATIONS`] iterations per
+/// invocation, at least one item.
+pub fn chunk_items_costing(pixels: u64, items: u64, cost: u64) -> u64 {
+    let cost = cost.max(1);
+    let loop_bound = (MAX_LOOP_ITERATIONS as u64 / cost).max(1);
+    (TERMS_PER_CHUNK / pixels.max(1).saturating_mul(cost)).clamp(1, items.clamp(1, loop_bound))
 }
 
 /// The per-pixel compensated sums a chunked pass adds to ([`accumulate`]): one
@@ -177,9 +187,23 @@ pub fn accumulate<P: Pass>(
     accum: &Accumulator,
     items: u64,
     chunk: impl Fn(u64, u64) -> P,
+    progress: impl FnMut(u64, u64),
+) -> Result<FrameTimes> {
+    accumulate_costing(ctx, timestamps, accum, items, 1, chunk, progress)
+}
+
+/// [`accumulate`] over items that cost `cost` loop iterations each in the shader
+/// ([`chunk_items_costing`]).
+pub fn accumulate_costing<P: Pass>(
+    ctx: &Context,
+    timestamps: &mut Timestamps,
+    accum: &Accumulator,
+    items: u64,
+    cost: u64,
+    chunk: impl Fn(u64, u64) -> P,
     mut progress: impl FnMut(u64, u64),
 ) -> Result<FrameTimes> {
-    let size = chunk_items(accum.pixels, items);
+    let size = chunk_items_costing(accum.pixels, items, cost);
     let (mut gpu_ms, mut wall_s) = (0.0, 0.0);
     let mut first = 0;
     loop {
@@ -225,5 +249,15 @@ mod tests {
         // Degenerate sizes still make progress.
         assert_eq!(chunk_items(0, 0), 1);
         assert_eq!(chunk_items(u64::MAX, 5), 1);
+        // Items of several loop iterations each: the loop bound divides by the cost.
+        assert_eq!(
+            chunk_items_costing(64, 1 << 20, 257),
+            MAX_LOOP_ITERATIONS as u64 / 257
+        );
+        assert_eq!(
+            chunk_items_costing(64, 1 << 20, 0),
+            chunk_items(64, 1 << 20)
+        );
+        assert_eq!(chunk_items_costing(64, 1 << 20, u64::MAX), 1);
     }
 }

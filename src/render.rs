@@ -214,9 +214,12 @@ impl Renderer {
             _env_image: env_image,
             frames: 0,
         };
-        // The pipelines of the first frame's materials.
-        for o in &settings.objects {
-            renderer.shade_pipeline(o.shade, &o.fabric.require_single()?)?;
+        // The pipelines of the first frame's materials (the SG method's: the others take
+        // any fabric).
+        if matches!(renderer.integrator, Integrator::Sg(_)) {
+            for o in &settings.objects {
+                renderer.shade_pipeline(o.shade, &o.fabric.require_single()?)?;
+            }
         }
         Ok(renderer)
     }
@@ -287,13 +290,19 @@ impl Renderer {
             .map(|f| {
                 let f: Fabric = f.clone().into();
                 f.validate()?;
-                f.require_single()
+                Ok(f)
             })
-            .collect::<Result<Vec<Scattering>>>()?;
-        let fabrics = fabrics.as_slice();
+            .collect::<Result<Vec<Fabric>>>()?;
         let full = mode == FrameMode::Full || self.frames == 0;
         let times = match self.method {
-            Method::Sg => self.sg_frame(fabrics, full)?,
+            // The SG method renders the paper's model only.
+            Method::Sg => {
+                let single = fabrics
+                    .iter()
+                    .map(Fabric::require_single)
+                    .collect::<Result<Vec<Scattering>>>()?;
+                self.sg_frame(&single, full)?
+            }
             Method::Reference(_) | Method::MonteCarlo { .. } => {
                 self.integrated_frame(&fabrics[0], full, progress)?
             }
@@ -366,7 +375,7 @@ impl Renderer {
     /// G-buffer (full frames), then the integration accumulated over its chunks.
     fn integrated_frame(
         &mut self,
-        fabric: &Scattering,
+        fabric: &Fabric,
         full: bool,
         progress: impl FnMut(u64, u64),
     ) -> Result<FrameTimes> {
@@ -412,7 +421,13 @@ impl Renderer {
                     seed,
                 },
             ) => (
-                pass.run(&mut self.timestamps, fabric, sampling, samples, seed)?,
+                pass.run(
+                    &mut self.timestamps,
+                    &fabric.require_single()?,
+                    sampling,
+                    samples,
+                    seed,
+                )?,
                 &*background,
             ),
             _ => unreachable!("the integrator follows the method"),

@@ -88,7 +88,12 @@ mod tests {
                 ids(monte_carlo::MonteCarloSpec::ALL),
             ),
             ("raster", spirv::RASTER, &[X, Y], vec![]),
-            ("reference", spirv::REFERENCE, &[X, Y], vec![]),
+            (
+                "reference",
+                spirv::REFERENCE,
+                &[X, Y],
+                ids(reference::ReferenceSpec::ALL),
+            ),
             ("sg_fit", spirv::SG_FIT, &[X], ids(sg_fit::FitSpec::ALL)),
             ("shade", spirv::SHADE, &[X, Y], ids(shade::ShadeSpec::ALL)),
         ];

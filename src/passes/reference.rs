@@ -4,6 +4,12 @@
 //!
 //! The texels are split into submissions by [`crate::frame::accumulate`]; each chunk adds to
 //! a compensated (Kahan) per-pixel sum.
+//!
+//! A fabric that is the paper's model ([`Fabric::as_single`]) runs the single-thread path;
+//! any other runs the full Sadeghi model (docs/method.md §6.1): a second pipeline of the same
+//! shader, specialised by [`ReferenceSpec::FullModel`], reading the fabric and its tangent
+//! samples ([`GpuFabric::pack`]) from two small buffers, with chunks sized for the loop over
+//! the samples that every texel runs.
 
 use std::sync::Arc;
 
@@ -12,13 +18,30 @@ use ash::vk;
 use super::gbuffer::GBufferPass;
 use super::{spirv, workgroup_2d};
 use crate::envmap::EnvMap;
-use crate::error::Result;
-use crate::fabric::Scattering;
-use crate::frame::{accumulate, Accumulator, Commands, FrameTimes, Pass};
+use crate::error::{Error, Result};
+use crate::fabric::{Fabric, Scattering, MAX_TANGENT_SAMPLES, MAX_THREADS};
+use crate::frame::{accumulate, accumulate_costing, Accumulator, Commands, FrameTimes, Pass};
 use crate::gpu::pipeline::Resource;
-use crate::gpu::{Buffer, ComputePipeline, Context, Timestamps};
-use crate::layouts::{FitTexel, ReferenceParams};
+use crate::gpu::{Buffer, Context, DescriptorSets, Pipeline, Program, Timestamps};
+use crate::layouts::{FitTexel, GpuFabric, GpuTangentSample, ReferenceParams};
+use crate::reference::full::MASKING_BLEND_DEG;
 use crate::sg::Lobe;
+
+crate::spec_constants! {
+    /// Specialization constants of `glsl/reference.comp` beside [`super::Workgroup`].
+    pub enum ReferenceSpec {
+        /// `FULL_MODEL`: integrate the full Sadeghi model of the bound fabric (docs/method.md
+        /// §6.1) instead of the paper's single thread.
+        FullModel = 2,
+        /// `MASKING_BLEND`: the width of the masking blend `u(d)`, radians
+        /// ([`MASKING_BLEND_DEG`]).
+        MaskingBlend = 3,
+    }
+}
+
+/// Most tangent samples a fabric has ([`MAX_THREADS`] curves of [`MAX_TANGENT_SAMPLES`]):
+/// the capacity of the pass's sample buffer.
+const MAX_FABRIC_SAMPLES: usize = MAX_THREADS * MAX_TANGENT_SAMPLES as usize;
 
 /// What the reference integrates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -60,12 +83,18 @@ pub fn reference_texels(env: &EnvMap, source: ReferenceSource, lobes: &[Lobe]) -
     out
 }
 
-/// The reference pipeline, the map's texels and the accumulator.
+/// The reference pipelines (the paper's model, and the full model once a fabric needs it),
+/// the map's texels, the full model's fabric and samples, and the accumulator.
 pub struct ReferencePass {
     ctx: Arc<Context>,
-    pipeline: ComputePipeline,
+    single: Pipeline,
+    full: Option<Pipeline>,
+    sets: DescriptorSets,
+    program: Arc<Program>,
     accum: Accumulator,
     _texels: Buffer,
+    fabric: Buffer,
+    samples: Buffer,
     width: u32,
     height: u32,
     map_width: u32,
@@ -94,17 +123,41 @@ impl ReferencePass {
             "reference accumulator",
             gbuffer.width as u64 * gbuffer.height as u64,
         )?;
-        let pipeline = ComputePipeline::new(ctx, "reference", spirv::REFERENCE, &workgroup_2d())?;
-        pipeline.bind(&[
-            Resource::Buffer(&gbuffer.buffer),
-            Resource::Buffer(&texels),
-            Resource::Buffer(&accum.buffer),
-        ])?;
+        let fabric = Buffer::with_data(
+            ctx,
+            "reference fabric",
+            &[GpuFabric::default()],
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+        )?;
+        let samples = Buffer::with_data(
+            ctx,
+            "reference tangent samples",
+            &[GpuTangentSample::default(); MAX_FABRIC_SAMPLES],
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+        )?;
+        let program = Program::new(ctx, "reference", spirv::REFERENCE)?;
+        let sets = program.descriptor_sets("reference", 1)?;
+        sets.bind(
+            0,
+            &[
+                Resource::Buffer(&gbuffer.buffer),
+                Resource::Buffer(&texels),
+                Resource::Buffer(&accum.buffer),
+                Resource::Buffer(&fabric),
+                Resource::Buffer(&samples),
+            ],
+        )?;
+        let single = program.pipeline("reference", &specialization(false))?;
         Ok(ReferencePass {
             ctx: ctx.clone(),
-            pipeline,
+            single,
+            full: None,
+            sets,
+            program,
             accum,
             _texels: texels,
+            fabric,
+            samples,
             width: gbuffer.width,
             height: gbuffer.height,
             map_width: env.width,
@@ -115,16 +168,26 @@ impl ReferencePass {
 
     /// Integrates anew with `fabric` ([`accumulate`]'s contract), calling
     /// `progress(done, total)` with the texels integrated; returns the pass's GPU time
-    /// summed over the chunks, under [`ReferenceChunk`]'s name for this source.
+    /// summed over the chunks, under [`ReferenceChunk`]'s name for this source. The paper's
+    /// model when `fabric` is one ([`Fabric::as_single`]), else the full model (its pipeline
+    /// built on first use). The error names an invalid parameter of `fabric`.
     pub fn run(
-        &self,
+        &mut self,
         timestamps: &mut Timestamps,
-        fabric: &Scattering,
+        fabric: &Fabric,
         progress: impl FnMut(u64, u64),
     ) -> Result<FrameTimes> {
+        fabric.validate()?;
+        if let Some(single) = fabric.as_single() {
+            return match self.source {
+                ReferenceSource::Map => self.run_chunks::<false>(timestamps, &single, progress),
+                ReferenceSource::Lobes => self.run_chunks::<true>(timestamps, &single, progress),
+            };
+        }
+        let samples = self.upload_full(fabric)?;
         match self.source {
-            ReferenceSource::Map => self.run_chunks::<false>(timestamps, fabric, progress),
-            ReferenceSource::Lobes => self.run_chunks::<true>(timestamps, fabric, progress),
+            ReferenceSource::Map => self.run_full::<false>(timestamps, samples, progress),
+            ReferenceSource::Lobes => self.run_full::<true>(timestamps, samples, progress),
         }
     }
 
@@ -138,6 +201,7 @@ impl ReferencePass {
         let texels = self.map_width as u64 * self.map_height as u64;
         let chunk = |first: u64, count: u64| ReferenceChunk::<LOBES> {
             pass: self,
+            pipeline: &self.single,
             params: ReferenceParams {
                 albedo_kd,
                 fabric: fabric_params,
@@ -146,6 +210,61 @@ impl ReferencePass {
             },
         };
         accumulate(&self.ctx, timestamps, &self.accum, texels, chunk, progress)
+    }
+
+    /// Writes `fabric` and its tangent samples into the full model's buffers and builds its
+    /// pipeline if needed; returns the sample count.
+    fn upload_full(&mut self, fabric: &Fabric) -> Result<u64> {
+        let (packed, samples) = GpuFabric::pack(std::slice::from_ref(fabric));
+        if samples.len() > MAX_FABRIC_SAMPLES {
+            return Err(Error::param(
+                "tangent_samples",
+                samples.len(),
+                format!("a fabric has at most {MAX_FABRIC_SAMPLES} tangent samples"),
+            ));
+        }
+        self.fabric.write(bytemuck::cast_slice(&packed))?;
+        self.samples.write(bytemuck::cast_slice(&samples))?;
+        if self.full.is_none() {
+            self.full = Some(
+                self.program
+                    .pipeline("reference full model", &specialization(true))?,
+            );
+        }
+        Ok(samples.len() as u64)
+    }
+
+    /// The full model's chunks: each texel loops over `samples` tangent samples, so a chunk
+    /// holds `1 + samples` times fewer texels ([`accumulate_costing`]).
+    fn run_full<const LOBES: bool>(
+        &self,
+        timestamps: &mut Timestamps,
+        samples: u64,
+        progress: impl FnMut(u64, u64),
+    ) -> Result<FrameTimes> {
+        let Some(pipeline) = self.full.as_ref() else {
+            unreachable!("upload_full builds the full model's pipeline")
+        };
+        let texels = self.map_width as u64 * self.map_height as u64;
+        let chunk = |first: u64, count: u64| ReferenceChunk::<LOBES> {
+            pass: self,
+            pipeline,
+            params: ReferenceParams {
+                albedo_kd: [0.0; 4],
+                fabric: [0.0; 4],
+                dims: [self.width, self.height, 0, 0],
+                map: [self.map_width, self.map_height, first as u32, count as u32],
+            },
+        };
+        accumulate_costing(
+            &self.ctx,
+            timestamps,
+            &self.accum,
+            texels,
+            1 + samples,
+            chunk,
+            progress,
+        )
     }
 
     /// The per-pixel sums the pass accumulates into.
@@ -163,6 +282,7 @@ impl ReferencePass {
 /// (`LOBES`), else `reference`.
 pub struct ReferenceChunk<'a, const LOBES: bool> {
     pass: &'a ReferencePass,
+    pipeline: &'a Pipeline,
     params: ReferenceParams,
 }
 
@@ -171,10 +291,23 @@ impl<const LOBES: bool> Pass for ReferenceChunk<'_, LOBES> {
 
     fn record(&self, c: &Commands<'_>) {
         let pass = self.pass;
-        pass.pipeline.dispatch_threads(
+        self.pipeline.dispatch_threads(
             c.cmd,
+            &pass.sets,
+            0,
             [pass.width, pass.height, 1],
             bytemuck::bytes_of(&self.params),
         );
     }
+}
+
+/// The reference shader's specialization: the 2D workgroup, the full model or not, and the
+/// masking blend's width.
+fn specialization(full_model: bool) -> crate::gpu::Specialization {
+    workgroup_2d()
+        .set(ReferenceSpec::FullModel, full_model)
+        .set(
+            ReferenceSpec::MaskingBlend,
+            MASKING_BLEND_DEG.to_radians() as f32,
+        )
 }

@@ -1005,3 +1005,59 @@ fn bench_fit_times_each_lobe_count() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("timed run"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The reference method renders the full Sadeghi model (velvet: two threads, tangent curves,
+/// masking, reweighting); the SG method refuses it, naming what it uses.
+#[test]
+fn reference_renders_the_full_model_and_sg_refuses_it() {
+    let dir = temp_dir("full-model");
+    let env = dir.join("input-sky.exr");
+    write_map(&env, 16, 8, |x, y| {
+        if (x, y) == (3, 2) {
+            [50.0, 40.0, 30.0]
+        } else {
+            [0.5 + y as f32 / 8.0; 3]
+        }
+    });
+    let env_s = env.to_str().expect("utf8");
+    let out = dir.join("out.exr");
+    let out_s = out.to_str().expect("utf8");
+    let args = |method: &'static str| {
+        [
+            "render",
+            "--env",
+            env_s,
+            "--size",
+            "8x8",
+            "--fabric",
+            "sadeghi-velvet",
+            "--method",
+            method,
+            "--out",
+            out_s,
+        ]
+    };
+    fails(&args("sg"), &["full Sadeghi model", "masking"], &dir);
+    let run = bin().args(args("reference")).output().expect("run sgcloth");
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(out.exists() && dir.join("out.png").exists());
+    let image = exr::prelude::read_first_rgba_layer_from_file(
+        &out,
+        |size, _| vec![[0f32; 4]; size.width() * size.height()],
+        |px: &mut Vec<[f32; 4]>, pos, (r, g, b, a): (f32, f32, f32, f32)| {
+            px[pos.y() * 8 + pos.x()] = [r, g, b, a];
+        },
+    )
+    .expect("read the render");
+    let pixels = &image.layer_data.channel_data.pixels;
+    assert!(pixels.iter().flatten().all(|x| x.is_finite() && *x >= 0.0));
+    assert!(
+        pixels.iter().any(|p| p[3] == 1.0 && p[0] > 0.0),
+        "no lit covered pixel: {pixels:?}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

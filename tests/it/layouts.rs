@@ -227,6 +227,15 @@ fn shared_structs_match_their_glsl_twins() {
                     map
                 }),
                 layout!(ReferenceAccum { sum, compensation }),
+                layout!(GpuThread { albedo_kd, widths }),
+                layout!(GpuFabric {
+                    fresnel,
+                    counts,
+                    fresnel_low,
+                    fresnel_high,
+                    threads
+                }),
+                layout!(GpuTangentSample { tilt_weight }),
             ],
         ),
         (
@@ -253,11 +262,17 @@ fn shared_structs_match_their_glsl_twins() {
     for (shader, spv, structs) in cases {
         for (name, fields, size) in structs {
             check(spv, shader, name, &fields);
-            // vec4-sized members: the std430 size is the last offset + 16.
+            // vec4-sized members: the std430 size is the last offset + 16, or + the size of
+            // the array of threads that ends GpuFabric.
             let last = fields.last().map(|f| f.1).unwrap_or(0);
+            let last_size = if name == "GpuFabric" {
+                std::mem::size_of::<[GpuThread; sgcloth::fabric::MAX_THREADS]>()
+            } else {
+                16
+            };
             assert_eq!(
                 size,
-                last + 16,
+                last + last_size,
                 "{name}: size {size} vs last member at {last}"
             );
         }

@@ -12,6 +12,7 @@ mod effects;
 mod fit;
 mod frame;
 mod fresnel;
+mod full_model;
 mod golden;
 mod gpu_context;
 mod layouts;

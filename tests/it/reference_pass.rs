@@ -202,8 +202,9 @@ fn a_second_run_of_one_pass_gives_the_same_image() {
         let gbuffer = GBufferPass::new(ctx, w, h, input).expect("gbuffer");
         let mut timestamps = Timestamps::new(ctx);
         submit(ctx, &mut timestamps, |rec| gbuffer.record(rec)).expect("gbuffer pass");
-        let pass =
+        let mut pass =
             ReferencePass::new(ctx, &gbuffer, &env, &[], ReferenceSource::Map).expect("pass");
+        let fabric = sgcloth::fabric::Fabric::from(fabric);
         pass.run(&mut timestamps, &fabric, |_, _| {})
             .expect("first run");
         let first = pass.result().expect("first result");

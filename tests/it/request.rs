@@ -276,7 +276,7 @@ fn fabric_files_and_presets_from_the_command_line_and_the_scene() {
         .expect_err("two threads")
         .to_string();
     assert!(e.contains("--kd") && e.contains("2 threads"), "{e}");
-    // The GPU passes do not render the full model yet: a clear refusal, not a wrong image.
+    // The SG method does not render the full model: a clear refusal, not a wrong image.
     let e = r.settings.objects[0]
         .fabric
         .require_single()

@@ -1,0 +1,333 @@
+//! The full Sadeghi model (docs/method.md §6.1) in the GPU reference pass against its f64
+//! ground truth, `reference::full::brute_force_env_full`: the same sum over the same texels,
+//! so every pixel and channel must agree to 1e-4 relative, the relative difference
+//! `|gpu - f64| / max(|f64|, 1e-6 * m)` with `m` the largest f64 value of the case (values
+//! below a millionth of the case's brightest are compared in absolute terms: where masking
+//! or Q make a pixel 0, both are 0). Every case also checks that the GPU output is finite
+//! and non-negative with coverage 1. Tolerances set on llvmpipe (LLVM 15.0.6, 256 bits),
+//! Mesa 22.3.6 (lavapipe); measured values are printed.
+//!
+//! Few tangent samples (8 per curve) and a 32x16 map with a sun keep the cases fast; one
+//! case runs 128 samples per curve, where the pass's chunks must shrink for lavapipe's loop
+//! limit.
+
+use crate::common;
+
+use common::{random_unit, unit};
+
+use rand::SeedableRng;
+
+use sgcloth::envmap::EnvMap;
+use sgcloth::fabric::{Fabric, OffsetCurve, PRESET_NAMES};
+use sgcloth::layouts::GpuGBufferTexel;
+use sgcloth::passes::gbuffer::GBufferInput;
+use sgcloth::passes::reference::ReferenceSource;
+use sgcloth::reference::full::{brute_force_env_full, FullFrames};
+use sgcloth::reference::integrate::EnvDirections;
+use sgcloth::render::{FrameMode, LobeSource, Method, Renderer, SceneSettings};
+
+/// Tolerance of every comparison (fp32 against f64, Kahan-compensated sums).
+const TOLERANCE: f64 = 1e-4;
+
+/// A shaded point: G-buffer tangent, normal and view, f32-exact so that the GPU and the f64
+/// reference see the same vectors.
+type Point = ([f64; 3], [f64; 3], [f64; 3]);
+
+fn f32_exact(v: [f64; 3]) -> [f64; 3] {
+    v.map(|x| x as f32 as f64)
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// Random points; the view is turned into the upper hemisphere of the normal for all but
+/// every fourth point (masking renders a view below the surface 0).
+fn points(n: usize, seed: u64) -> Vec<Point> {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    (0..n)
+        .map(|k| {
+            let t = random_unit(&mut rng);
+            let normal = random_unit(&mut rng);
+            let mut v = random_unit(&mut rng);
+            if k % 4 != 0 && dot(v, normal) < 0.0 {
+                v = v.map(|x| -x);
+            }
+            (f32_exact(t), f32_exact(normal), f32_exact(v))
+        })
+        .collect()
+}
+
+fn texels(points: &[Point]) -> Vec<GpuGBufferTexel> {
+    points
+        .iter()
+        .map(|(t, n, v)| GpuGBufferTexel {
+            normal_coverage: [n[0] as f32, n[1] as f32, n[2] as f32, 1.0],
+            tangent: [t[0] as f32, t[1] as f32, t[2] as f32, 0.0],
+            view: [v[0] as f32, v[1] as f32, v[2] as f32, 0.0],
+        })
+        .collect()
+}
+
+/// A `w` x `w/2` map: a sky brighter toward +Y, dimmer below the horizon, and a sun of 2x2
+/// texels, 200 times the sky (a concentrated light, as the bundled maps have).
+fn sun_map(w: u32) -> EnvMap {
+    let h = w / 2;
+    let mut env = EnvMap::constant(w, h, [0.0; 3]);
+    for j in 0..h {
+        for i in 0..w {
+            let d = EnvMap::direction(w, h, i, j);
+            let sky = 0.2 + 0.8 * d[1].max(0.0);
+            env.texels[(j * w + i) as usize] = [sky as f32, (0.9 * sky) as f32, 0.7];
+        }
+    }
+    let (si, sj) = (w / 5, h / 4);
+    for (i, j) in [(si, sj), (si + 1, sj), (si, sj + 1), (si + 1, sj + 1)] {
+        env.texels[(j * w + i) as usize] = [200.0, 180.0, 150.0];
+    }
+    env
+}
+
+/// The reference pass's image of `points` in each of `fabrics`, in order, from one renderer
+/// (the full model's pipeline is built once).
+fn gpu_images(env: &EnvMap, pts: &[Point], fabrics: &[Fabric]) -> Vec<Vec<[f32; 4]>> {
+    let settings = SceneSettings {
+        table: Default::default(),
+        ..SceneSettings::single(
+            pts.len() as u32,
+            1,
+            GBufferInput::Texels(texels(pts)),
+            fabrics[0].clone(),
+            LobeSource::Given(Vec::new()),
+            Default::default(),
+        )
+    }
+    .with_method(Method::Reference(ReferenceSource::Map));
+    common::with_gpu(|ctx| {
+        let mut renderer = Renderer::new(ctx, env, &settings).expect("renderer");
+        fabrics
+            .iter()
+            .map(|f| {
+                renderer
+                    .frame(f, FrameMode::Full)
+                    .expect("full-model frame");
+                renderer.image().expect("image")
+            })
+            .collect()
+    })
+}
+
+/// The worst relative difference of `gpu` from the f64 brute force over `pts` (as the module
+/// doc states), after checking that every GPU pixel is finite, non-negative and covered.
+/// Points where the f64 model has no frame (a degenerate normal) are only checked so.
+fn worst_difference(
+    name: &str,
+    env: &EnvMap,
+    fabric: &Fabric,
+    gpu: &[[f32; 4]],
+    pts: &[Point],
+) -> f64 {
+    let dirs = EnvDirections::new(env.width, env.height);
+    let wants: Vec<Option<[f64; 3]>> = pts
+        .iter()
+        .map(|(t, n, v)| {
+            FullFrames::new(fabric, *t, *n)
+                .map(|frames| brute_force_env_full(&dirs, env, &frames, *v).total())
+        })
+        .collect();
+    let brightest = wants
+        .iter()
+        .flatten()
+        .flatten()
+        .fold(0.0f64, |m, x| m.max(x.abs()));
+    let floor = (1e-6 * brightest).max(1e-300);
+    let mut worst = 0.0f64;
+    for (i, want) in wants.iter().enumerate() {
+        let got = gpu[i];
+        assert!(
+            got[..3].iter().all(|x| x.is_finite() && *x >= 0.0),
+            "{name}: pixel {i} = {got:?} at {:?}",
+            pts[i]
+        );
+        assert_eq!(got[3], 1.0, "{name}: coverage of pixel {i}");
+        let Some(want) = want else { continue };
+        for c in 0..3 {
+            let e = (got[c] as f64 - want[c]).abs() / want[c].abs().max(floor);
+            if e > worst {
+                worst = e;
+            }
+            assert!(
+                e <= TOLERANCE,
+                "{name}: pixel {i} channel {c}: GPU {} vs f64 {} (relative {e:.2e}) at {:?}",
+                got[c],
+                want[c],
+                pts[i]
+            );
+        }
+    }
+    println!("{name}: full model, GPU reference vs f64 brute force, worst relative {worst:.2e}");
+    worst
+}
+
+/// Runs every case of `cases` (name, fabric) at `pts` on one renderer and checks each.
+fn check_cases(env: &EnvMap, pts: &[Point], cases: &[(String, Fabric)]) {
+    let fabrics: Vec<Fabric> = cases.iter().map(|c| c.1.clone()).collect();
+    let images = gpu_images(env, pts, &fabrics);
+    for ((name, fabric), image) in cases.iter().zip(&images) {
+        worst_difference(name, env, fabric, image, pts);
+    }
+}
+
+fn sadeghi(name: &str, tangent_samples: u32) -> Fabric {
+    let mut f = Fabric::preset(name).expect("preset");
+    f.tangent_samples = tangent_samples;
+    f
+}
+
+#[test]
+fn full_model_reference_matches_f64_for_every_sadeghi_preset() {
+    let env = sun_map(32);
+    let pts = points(24, 5);
+    let cases: Vec<(String, Fabric)> = PRESET_NAMES
+        .iter()
+        .filter(|n| n.starts_with("sadeghi-"))
+        .map(|n| (n.to_string(), sadeghi(n, 8)))
+        .collect();
+    assert_eq!(cases.len(), 6);
+    for (name, f) in &cases {
+        assert!(f.as_single().is_none(), "{name} runs the full model");
+    }
+    check_cases(&env, &pts, &cases);
+}
+
+/// The edges of the model's domain, each against the f64 brute force: grazing views with
+/// masking, threads of coverage 0 and 1, offsets of ±90 degrees, a jump in a curve, and Q
+/// at and near 0; and degenerate frames (finite and non-negative only).
+#[test]
+fn full_model_reference_is_stable_at_the_edges_of_its_domain() {
+    let env = sun_map(32);
+    // Axis-aligned frames (exact in fp32) with grazing views n . v = 1e-4 .. 1e-2, the
+    // view's tangential part along t1, t2 and between them, and random points beside them.
+    let (t, n) = ([1.0, 0.0, 0.0], [0.0, 0.0, 1.0]);
+    let mut pts: Vec<Point> = Vec::new();
+    for grazing in [1e-4, 1e-3, 1e-2] {
+        for dir in [[1.0, 0.0], [0.0, 1.0], [-0.6, 0.8], [0.8, -0.6]] {
+            let s = (1.0f64 - grazing * grazing).sqrt();
+            pts.push((t, n, f32_exact([s * dir[0], s * dir[1], grazing])));
+        }
+    }
+    // A tangent in the surface plane at 30 degrees, views just above it.
+    let t30 = f32_exact([0.75f64.sqrt(), 0.5, 0.0]);
+    for v in [[0.3, -0.95, 1e-3], [-0.99, 0.1, 1e-2]] {
+        pts.push((t30, n, f32_exact(unit(v))));
+    }
+    // Views along the thread and the normal.
+    pts.push((t, n, [1.0, 0.0, 0.0]));
+    pts.push((t, n, [0.0, 0.0, 1.0]));
+    pts.extend(points(8, 17));
+
+    let linen = sadeghi("sadeghi-linen-plain", 8);
+    let with = |f: &Fabric, edit: &dyn Fn(&mut Fabric)| {
+        let mut f = f.clone();
+        edit(&mut f);
+        f
+    };
+    let curve = |offsets: &[f64], lengths: &[f64]| {
+        OffsetCurve::from_degrees(offsets, lengths).expect("curve")
+    };
+    let cases: Vec<(String, Fabric)> = vec![
+        ("velvet, grazing".into(), sadeghi("sadeghi-velvet", 8)),
+        (
+            "satin charmeuse, grazing".into(),
+            sadeghi("sadeghi-satin-charmeuse", 8),
+        ),
+        (
+            "coverage 0 and 1".into(),
+            with(&linen, &|f| {
+                f.threads[0].coverage = 0.0;
+                f.threads[1].coverage = 1.0;
+            }),
+        ),
+        (
+            "coverage 1 and 0".into(),
+            with(&linen, &|f| {
+                f.threads[0].coverage = 1.0;
+                f.threads[1].coverage = 0.0;
+            }),
+        ),
+        (
+            "coverage 0 and 0 (gaps only: black)".into(),
+            with(&linen, &|f| {
+                f.threads[0].coverage = 0.0;
+                f.threads[1].coverage = 0.0;
+            }),
+        ),
+        (
+            "offsets -90 .. 90 and constant 90".into(),
+            with(&linen, &|f| {
+                f.threads[0].curve = curve(&[-90.0, 90.0], &[1.0]);
+                f.threads[1].curve = curve(&[90.0, 90.0], &[1.0]);
+            }),
+        ),
+        (
+            "a jump (segment of length 0)".into(),
+            with(&linen, &|f| {
+                f.threads[0].curve = curve(&[-30.0, -30.0, 40.0, 40.0], &[1.0, 0.0, 1.0]);
+                f.threads[1].curve = curve(&[0.0, 60.0, -60.0], &[1.0, 0.0]);
+            }),
+        ),
+        (
+            // Both threads stand at -90 degrees (t' = -n, n' = u) and cover everything: Q is
+            // sum w P(psi), and P_o = 0 for a view with w_o . u <= 0, so Q = 0 there, and
+            // near 0 for views just past it.
+            "Q at and near 0".into(),
+            with(&linen, &|f| {
+                f.threads[0].coverage = 0.5;
+                f.threads[1].coverage = 0.5;
+                f.threads[0].curve = curve(&[-90.0, -90.0], &[1.0]);
+                f.threads[1].curve = curve(&[-90.0, -90.0], &[1.0]);
+            }),
+        ),
+        (
+            "masking without reweighting".into(),
+            with(&linen, &|f| f.reweighting = false),
+        ),
+        (
+            "reweighting without masking".into(),
+            with(&linen, &|f| f.masking = false),
+        ),
+    ];
+    // Views for Q near 0: w_o . t1 and w_o . t2 at -0.3 (Q = 0), 1e-3 and 1e-2 (Q small).
+    for a in [-0.3, 1e-3, 1e-2] {
+        pts.push((t, n, f32_exact(unit([a, a, 0.5]))));
+    }
+    check_cases(&env, &pts, &cases);
+
+    // Degenerate frames: the tangent along the normal, a zero normal. The f64 model has no
+    // frame there; the GPU takes one and stays finite.
+    let degenerate: Vec<Point> = vec![
+        ([0.0, 0.0, 1.0], [0.0, 0.0, 1.0], unit([0.3, 0.2, 0.9])),
+        ([1.0, 0.0, 0.0], [0.0, 0.0, 0.0], unit([0.3, 0.2, 0.9])),
+        ([0.0, 0.0, 1.0], [0.0, 0.0, -1.0], unit([0.3, 0.2, -0.9])),
+    ];
+    let fabric = sadeghi("sadeghi-velvet", 8);
+    let image = gpu_images(&env, &degenerate, std::slice::from_ref(&fabric));
+    worst_difference("degenerate frames", &env, &fabric, &image[0], &degenerate);
+}
+
+/// 128 tangent samples per curve: every texel loops 257 times, so the pass's chunks hold 127
+/// texels; a chunk of the paper model's size (all 2048 texels here) would run past
+/// lavapipe's loop limit and silently drop most of the map.
+#[test]
+fn full_model_chunks_respect_the_loop_limit() {
+    let env = sun_map(64);
+    let pts = points(4, 23);
+    let velvet = sadeghi("sadeghi-velvet", 128);
+    let samples: usize = (0..2).map(|k| velvet.tangent_offsets(k).len()).sum();
+    assert_eq!(samples, 256);
+    check_cases(
+        &env,
+        &pts,
+        &[("velvet, 128 samples per curve".into(), velvet)],
+    );
+}
