@@ -13,11 +13,17 @@
 // only, so that w_map + w_bsdf = 1 texel by texel. Samples arrive in chunks (one submission
 // each) and are added, divided by their strategy's sample count, to a compensated per-pixel
 // sum.
+//
+// With FULL_MODEL the integrand is the full Sadeghi model of the fabric in FabricBuf and its
+// tangent samples (docs/method.md §6.2, full_model.glsl), estimated by map sampling (the only
+// strategy the host accepts for it): the same texel draws and weights, the full model's
+// integrand at the texel centre.
 #version 460
 #include "common.glsl"
 #include "layouts.glsl"
 #include "model.glsl"
 #include "gbuffer_texel.glsl"
+#include "full_model.glsl"
 
 layout(local_size_x_id = 0, local_size_y_id = 1) in;
 // Least share of each mixture component (reference::sampling::MIXTURE_FLOOR).
@@ -26,6 +32,10 @@ layout(constant_id = 2) const float MIXTURE_FLOOR = 0.05;
 layout(constant_id = 3) const float MIN_COS_THETA = 1e-20;
 // Entries of the mixture table (reference::sampling::MIXTURE_ENTRIES).
 layout(constant_id = 4) const uint MIXTURE_ENTRIES = 33u;
+// The full model (passes::monte_carlo::MonteCarloSpec::FullModel); false: the paper's model.
+layout(constant_id = 5) const bool FULL_MODEL = false;
+// Width of the masking blend u(d), radians (reference::full::MASKING_BLEND_DEG).
+layout(constant_id = 6) const float MASKING_BLEND = 0.34906585;
 
 layout(push_constant) uniform Push { MonteCarloParams params; } pc;
 layout(set = 0, binding = 0) readonly buffer GBufferBuf { GpuGBufferTexel gbuffer[]; };
@@ -35,6 +45,10 @@ layout(set = 0, binding = 3) readonly buffer RadianceBuf { MonteCarloRadiance ra
 // Directional integrals of the model's parts (indexed by TERM_*) at
 // |theta_o| = (pi / 2) k / (MIXTURE_ENTRIES - 1) (reference::sampling::MixtureTable).
 layout(set = 0, binding = 4) readonly buffer MixtureBuf { vec4 mixture_table[]; };
+// The full model's fabric (fabrics[0]) and its tangent samples; a placeholder without
+// FULL_MODEL.
+layout(set = 0, binding = 5) readonly buffer FabricBuf { GpuFabric fabrics[]; };
+layout(set = 0, binding = 6) readonly buffer TangentBuf { GpuTangentSample tangent_samples[]; };
 
 // Jarzynski and Olano's pcg3d: three decorrelated 32-bit words per (pixel, sample, seed). It
 // is a bijection of uvec3, so pcg3d(pcg3d(v)) gives three more words, distinct per input.
@@ -143,6 +157,54 @@ vec2 mis_weights(float a, float b) {
     return vec2(a, b) / (a + b);
 }
 
+// The chunk's samples of the full model at pixel `index` by map sampling, added to its
+// compensated sum: texel k drawn with p_k from the alias table (as in main), weighted
+// L omega / (p_k N) times the full model's integrand at its centre. Each sample loops over the
+// fabric's tangent samples (the pass sizes its chunks for it).
+void estimate_full_model(uint index) {
+    SurfaceFrame sf;
+    vec3 view;
+    if (!full_texel_frame(gbuffer[index], sf, view)) {
+        return;
+    }
+    GpuFabric fabric = fabrics[0];
+    uint first_sample = fabric.counts.y;
+    uint last_sample = first_sample + fabric.counts.z;
+    uint slots = pc.params.dims.z;
+    uint seed = pc.params.dims.w;
+    uint first = pc.params.samples.x;
+    uint last = first + pc.params.samples.y;
+    float inv_map = 1.0 / float(pc.params.samples.z);
+    precise vec3 sum = vec3(0.0);
+    precise vec3 comp = vec3(0.0);
+    for (uint s = first; s < last; ++s) {
+        uvec3 r = pcg3d(uvec3(index, s, seed));
+        uint slot, low;
+        umulExtended(r.x, slots, slot, low);
+        uint texel = unit24(r.y) < texels[slot].direction_keep.w ? slot : texels[slot].alias.x;
+        vec3 factor = texels[texel].weight.rgb * inv_map;
+        vec3 w = texels[texel].direction_keep.xyz;
+        if (factor == vec3(0.0) || !full_visible(sf, fabric, w, view)) {
+            continue;
+        }
+        FullSum f = full_sum_begin(sf, fabric, view);
+        for (uint j = first_sample; j < last_sample; ++j) {
+            full_sum_add(f, sf, fabric, tangent_samples[j], w, view, MASKING_BLEND);
+        }
+        vec3 value = factor * full_sum_value(f, fabric);
+        precise vec3 y = value - comp;
+        precise vec3 t = sum + y;
+        comp = (t - sum) - y;
+        sum = t;
+    }
+    ReferenceAccum a = accum[index];
+    precise vec3 y = sum - a.compensation.rgb;
+    precise vec3 t = a.sum.rgb + y;
+    a.compensation.rgb = (t - a.sum.rgb) - y;
+    a.sum = vec4(t, 1.0);
+    accum[index] = a;
+}
+
 void main() {
     uvec2 px = gl_GlobalInvocationID.xy;
     uint width = pc.params.dims.x;
@@ -150,6 +212,10 @@ void main() {
         return;
     }
     uint index = px.y * width + px.x;
+    if (FULL_MODEL) {
+        estimate_full_model(index);
+        return;
+    }
     FibreFrame f;
     vec3 view;
     if (!texel_frame(gbuffer[index], f, view)) {

@@ -519,8 +519,8 @@ impl Fabric {
     }
 
     /// [`Fabric::as_single`], or an error saying what of the full model the fabric uses:
-    /// the SG and Monte Carlo methods render the paper's model so far (the reference method
-    /// renders any fabric).
+    /// the SG method renders the paper's model only (the reference method and Monte Carlo map
+    /// sampling render any fabric).
     pub fn require_single(&self) -> Result<Scattering> {
         self.as_single().ok_or_else(|| {
             let mut uses = vec![format!("{} thread(s)", self.threads.len())];
@@ -539,9 +539,9 @@ impl Fabric {
                 uses.push("reweighting".into());
             }
             Error::usage(format!(
-                "the fabric uses the full Sadeghi model ({}): the SG and Monte Carlo methods \
-                 render one straight thread of coverage 1 without masking or reweighting so \
-                 far (the reference method renders the full model)",
+                "the fabric uses the full Sadeghi model ({}): the SG method renders one \
+                 straight thread of coverage 1 without masking or reweighting so far (the \
+                 reference method and Monte Carlo map sampling render the full model)",
                 uses.join(", ")
             ))
         })

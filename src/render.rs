@@ -421,13 +421,7 @@ impl Renderer {
                     seed,
                 },
             ) => (
-                pass.run(
-                    &mut self.timestamps,
-                    &fabric.require_single()?,
-                    sampling,
-                    samples,
-                    seed,
-                )?,
+                pass.run(&mut self.timestamps, fabric, sampling, samples, seed)?,
                 &*background,
             ),
             _ => unreachable!("the integrator follows the method"),

@@ -16,20 +16,27 @@
 //! Each is unbiased for exactly the sum the reference pass computes: its difference from the
 //! reference is pure sampling noise, with a standard deviation falling as `1/sqrt(N)`.
 //! Samples are split into submissions by [`crate::frame::accumulate`].
+//!
+//! A fabric that is not the paper's model ([`Fabric::as_single`]) is estimated with the full
+//! Sadeghi model (docs/method.md §6.2) by [`Sampling::Map`] only: a second pipeline of the
+//! same shader ([`MonteCarloSpec::FullModel`]) reads the fabric and its tangent samples
+//! ([`FullModelBuffers`]) and evaluates the full integrand at the drawn texels.
 
 use std::sync::Arc;
 
 use ash::vk;
 
 use super::gbuffer::GBufferPass;
+use super::reference::FullModelBuffers;
 use super::{spirv, workgroup_2d};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
-use crate::fabric::Scattering;
-use crate::frame::{accumulate, Accumulator, Commands, FrameTimes, Pass};
+use crate::fabric::{Fabric, Scattering};
+use crate::frame::{accumulate_costing, Accumulator, Commands, FrameTimes, Pass};
 use crate::gpu::pipeline::Resource;
-use crate::gpu::{Buffer, ComputePipeline, Context, Timestamps};
+use crate::gpu::{Buffer, Context, DescriptorSets, Pipeline, Program, Timestamps};
 use crate::layouts::{MonteCarloParams, MonteCarloRadiance, MonteCarloTexel};
+use crate::reference::full::MASKING_BLEND_DEG;
 use crate::reference::sampling::{
     alternating_counts, MixtureTable, MIN_COS_THETA, MIXTURE_ENTRIES, MIXTURE_FLOOR,
 };
@@ -196,13 +203,38 @@ crate::spec_constants! {
         MinCosTheta = 3,
         /// `MIXTURE_ENTRIES` ([`MIXTURE_ENTRIES`]).
         MixtureEntries = 4,
+        /// `FULL_MODEL`: estimate the full Sadeghi model of the bound fabric (docs/method.md
+        /// §6.2) instead of the paper's single thread.
+        FullModel = 5,
+        /// `MASKING_BLEND`: the width of the masking blend `u(d)`, radians
+        /// ([`MASKING_BLEND_DEG`]).
+        MaskingBlend = 6,
     }
 }
 
-/// The Monte Carlo pipeline, the alias table and the accumulator.
+/// The Monte Carlo shader's specialization: the 2D workgroup, the sampling constants, the
+/// full model or not, and the masking blend's width.
+fn specialization(full_model: bool) -> crate::gpu::Specialization {
+    workgroup_2d()
+        .set(MonteCarloSpec::MixtureFloor, MIXTURE_FLOOR as f32)
+        .set(MonteCarloSpec::MinCosTheta, MIN_COS_THETA as f32)
+        .set(MonteCarloSpec::MixtureEntries, MIXTURE_ENTRIES as u32)
+        .set(MonteCarloSpec::FullModel, full_model)
+        .set(
+            MonteCarloSpec::MaskingBlend,
+            MASKING_BLEND_DEG.to_radians() as f32,
+        )
+}
+
+/// The Monte Carlo pipelines (the paper's model, and the full model once a fabric needs it),
+/// the alias table, the full model's fabric and samples, and the accumulator.
 pub struct MonteCarloPass {
     ctx: Arc<Context>,
-    pipeline: ComputePipeline,
+    single: Pipeline,
+    full: Option<Pipeline>,
+    sets: DescriptorSets,
+    program: Arc<Program>,
+    full_inputs: FullModelBuffers,
     accum: Accumulator,
     _texels: Buffer,
     _radiance: Buffer,
@@ -243,25 +275,29 @@ impl MonteCarloPass {
             "monte carlo accumulator",
             gbuffer.width as u64 * gbuffer.height as u64,
         )?;
-        let pipeline = ComputePipeline::new(
-            ctx,
-            "monte carlo",
-            spirv::MONTE_CARLO,
-            &workgroup_2d()
-                .set(MonteCarloSpec::MixtureFloor, MIXTURE_FLOOR as f32)
-                .set(MonteCarloSpec::MinCosTheta, MIN_COS_THETA as f32)
-                .set(MonteCarloSpec::MixtureEntries, MIXTURE_ENTRIES as u32),
+        let full_inputs = FullModelBuffers::new(ctx, "monte carlo")?;
+        let program = Program::new(ctx, "monte carlo", spirv::MONTE_CARLO)?;
+        let sets = program.descriptor_sets("monte carlo", 1)?;
+        sets.bind(
+            0,
+            &[
+                Resource::Buffer(&gbuffer.buffer),
+                Resource::Buffer(&texels),
+                Resource::Buffer(&accum.buffer),
+                Resource::Buffer(&radiance),
+                Resource::Buffer(&mixture),
+                Resource::Buffer(&full_inputs.fabric),
+                Resource::Buffer(&full_inputs.samples),
+            ],
         )?;
-        pipeline.bind(&[
-            Resource::Buffer(&gbuffer.buffer),
-            Resource::Buffer(&texels),
-            Resource::Buffer(&accum.buffer),
-            Resource::Buffer(&radiance),
-            Resource::Buffer(&mixture),
-        ])?;
+        let single = program.pipeline("monte carlo", &specialization(false))?;
         Ok(MonteCarloPass {
             ctx: ctx.clone(),
-            pipeline,
+            single,
+            full: None,
+            sets,
+            program,
+            full_inputs,
             accum,
             _texels: texels,
             _radiance: radiance,
@@ -292,12 +328,15 @@ impl MonteCarloPass {
     }
 
     /// Estimates with `samples` directions per pixel drawn by `sampling` (random stream
-    /// `seed`), replacing any earlier estimate ([`accumulate`]'s contract); returns the
-    /// pass's GPU time summed over the chunks.
+    /// `seed`), replacing any earlier estimate ([`crate::frame::accumulate`]'s contract);
+    /// returns the pass's GPU time summed over the chunks. The paper's model when `fabric`
+    /// is one ([`Fabric::as_single`]), else the full model (its pipeline built on first
+    /// use), which takes [`Sampling::Map`] only. Errors name the sample count, the sampling
+    /// strategy or an invalid parameter of `fabric`.
     pub fn run(
         &mut self,
         timestamps: &mut Timestamps,
-        fabric: &Scattering,
+        fabric: &Fabric,
         sampling: Sampling,
         samples: u32,
         seed: u32,
@@ -310,26 +349,69 @@ impl MonteCarloPass {
             ));
         }
         fabric.validate()?;
-        if sampling != Sampling::Map {
-            self.mixture_if_needed(fabric)?;
-        }
-        let (albedo_kd, fabric_params) = fabric.gpu_params();
-        let chunk = |first: u64, count: u64| MonteCarloChunk {
-            pass: self,
-            params: MonteCarloParams {
-                albedo_kd,
-                fabric: fabric_params,
-                dims: [self.width, self.height, self.slots, seed],
-                samples: [first as u32, count as u32, samples, sampling.id()],
-                map: [self.map_width, self.map_height, 0, 0],
-            },
+        let params = |[albedo_kd, fabric]: [[f32; 4]; 2]| MonteCarloParams {
+            albedo_kd,
+            fabric,
+            dims: [self.width, self.height, self.slots, seed],
+            samples: [0, 0, samples, sampling.id()],
+            map: [self.map_width, self.map_height, 0, 0],
         };
-        let samples = samples as u64;
-        accumulate(
+        let Some(single) = fabric.as_single() else {
+            if sampling != Sampling::Map {
+                return Err(Error::param(
+                    "sampling",
+                    sampling.name(),
+                    "the full Sadeghi model (this fabric) is estimated by map sampling only \
+                     so far: use --sampling map",
+                ));
+            }
+            // The single-thread parameters are unused by the full model's pipeline.
+            let params = params([[0.0; 4]; 2]);
+            let tangent_samples = self.full_inputs.upload(fabric)?;
+            if self.full.is_none() {
+                self.full = Some(
+                    self.program
+                        .pipeline("monte carlo full model", &specialization(true))?,
+                );
+            }
+            let Some(full) = self.full.as_ref() else {
+                unreachable!("the full model's pipeline was just built")
+            };
+            return self.run_chunks(timestamps, full, params, 1 + tangent_samples);
+        };
+        let params = params(single.gpu_params().into());
+        if sampling != Sampling::Map {
+            self.mixture_if_needed(&single)?;
+        }
+        self.run_chunks(timestamps, &self.single, params, 1)
+    }
+
+    /// The chunks of one estimate by `pipeline`: `params` with each chunk's first sample and
+    /// count filled in; `cost` the loop iterations per sample (`1 + tangent samples` for the
+    /// full model).
+    fn run_chunks(
+        &self,
+        timestamps: &mut Timestamps,
+        pipeline: &Pipeline,
+        params: MonteCarloParams,
+        cost: u64,
+    ) -> Result<FrameTimes> {
+        let chunk = |first: u64, count: u64| {
+            let mut params = params;
+            params.samples[0] = first as u32;
+            params.samples[1] = count as u32;
+            MonteCarloChunk {
+                pass: self,
+                pipeline,
+                params,
+            }
+        };
+        accumulate_costing(
             &self.ctx,
             timestamps,
             &self.accum,
-            samples,
+            params.samples[2] as u64,
+            cost,
             chunk,
             |_, _| {},
         )
@@ -349,6 +431,7 @@ impl MonteCarloPass {
 /// One chunk of samples of a [`MonteCarloPass`].
 pub struct MonteCarloChunk<'a> {
     pass: &'a MonteCarloPass,
+    pipeline: &'a Pipeline,
     params: MonteCarloParams,
 }
 
@@ -357,8 +440,10 @@ impl Pass for MonteCarloChunk<'_> {
 
     fn record(&self, c: &Commands<'_>) {
         let pass = self.pass;
-        pass.pipeline.dispatch_threads(
+        self.pipeline.dispatch_threads(
             c.cmd,
+            &pass.sets,
+            0,
             [pass.width, pass.height, 1],
             bytemuck::bytes_of(&self.params),
         );

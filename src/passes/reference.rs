@@ -40,8 +40,54 @@ crate::spec_constants! {
 }
 
 /// Most tangent samples a fabric has ([`MAX_THREADS`] curves of [`MAX_TANGENT_SAMPLES`]):
-/// the capacity of the pass's sample buffer.
-const MAX_FABRIC_SAMPLES: usize = MAX_THREADS * MAX_TANGENT_SAMPLES as usize;
+/// the capacity of [`FullModelBuffers`]' sample buffer.
+pub const MAX_FABRIC_SAMPLES: usize = MAX_THREADS * MAX_TANGENT_SAMPLES as usize;
+
+/// The full model's inputs of a pass (the reference and Monte Carlo passes): one
+/// [`GpuFabric`] and its tangent samples, in host-visible storage buffers sized for any
+/// valid fabric, bound always (the single-thread path ignores them).
+pub struct FullModelBuffers {
+    /// The fabric (`fabrics[0]` in the shaders).
+    pub fabric: Buffer,
+    /// Its tangent samples, [`MAX_FABRIC_SAMPLES`] slots.
+    pub samples: Buffer,
+}
+
+impl FullModelBuffers {
+    /// Zeroed buffers named after `pass`.
+    pub fn new(ctx: &Arc<Context>, pass: &str) -> Result<Self> {
+        Ok(FullModelBuffers {
+            fabric: Buffer::with_data(
+                ctx,
+                &format!("{pass} fabric"),
+                &[GpuFabric::default()],
+                vk::BufferUsageFlags::STORAGE_BUFFER,
+            )?,
+            samples: Buffer::with_data(
+                ctx,
+                &format!("{pass} tangent samples"),
+                &[GpuTangentSample::default(); MAX_FABRIC_SAMPLES],
+                vk::BufferUsageFlags::STORAGE_BUFFER,
+            )?,
+        })
+    }
+
+    /// Writes `fabric` and its tangent samples ([`GpuFabric::pack`]); returns the sample
+    /// count. No submission may be reading the buffers.
+    pub fn upload(&mut self, fabric: &Fabric) -> Result<u64> {
+        let (packed, samples) = GpuFabric::pack(std::slice::from_ref(fabric));
+        if samples.len() > MAX_FABRIC_SAMPLES {
+            return Err(Error::param(
+                "tangent_samples",
+                samples.len(),
+                format!("a fabric has at most {MAX_FABRIC_SAMPLES} tangent samples"),
+            ));
+        }
+        self.fabric.write(bytemuck::cast_slice(&packed))?;
+        self.samples.write(bytemuck::cast_slice(&samples))?;
+        Ok(samples.len() as u64)
+    }
+}
 
 /// What the reference integrates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -93,8 +139,7 @@ pub struct ReferencePass {
     program: Arc<Program>,
     accum: Accumulator,
     _texels: Buffer,
-    fabric: Buffer,
-    samples: Buffer,
+    full_inputs: FullModelBuffers,
     width: u32,
     height: u32,
     map_width: u32,
@@ -123,18 +168,7 @@ impl ReferencePass {
             "reference accumulator",
             gbuffer.width as u64 * gbuffer.height as u64,
         )?;
-        let fabric = Buffer::with_data(
-            ctx,
-            "reference fabric",
-            &[GpuFabric::default()],
-            vk::BufferUsageFlags::STORAGE_BUFFER,
-        )?;
-        let samples = Buffer::with_data(
-            ctx,
-            "reference tangent samples",
-            &[GpuTangentSample::default(); MAX_FABRIC_SAMPLES],
-            vk::BufferUsageFlags::STORAGE_BUFFER,
-        )?;
+        let full_inputs = FullModelBuffers::new(ctx, "reference")?;
         let program = Program::new(ctx, "reference", spirv::REFERENCE)?;
         let sets = program.descriptor_sets("reference", 1)?;
         sets.bind(
@@ -143,8 +177,8 @@ impl ReferencePass {
                 Resource::Buffer(&gbuffer.buffer),
                 Resource::Buffer(&texels),
                 Resource::Buffer(&accum.buffer),
-                Resource::Buffer(&fabric),
-                Resource::Buffer(&samples),
+                Resource::Buffer(&full_inputs.fabric),
+                Resource::Buffer(&full_inputs.samples),
             ],
         )?;
         let single = program.pipeline("reference", &specialization(false))?;
@@ -156,8 +190,7 @@ impl ReferencePass {
             program,
             accum,
             _texels: texels,
-            fabric,
-            samples,
+            full_inputs,
             width: gbuffer.width,
             height: gbuffer.height,
             map_width: env.width,
@@ -215,23 +248,14 @@ impl ReferencePass {
     /// Writes `fabric` and its tangent samples into the full model's buffers and builds its
     /// pipeline if needed; returns the sample count.
     fn upload_full(&mut self, fabric: &Fabric) -> Result<u64> {
-        let (packed, samples) = GpuFabric::pack(std::slice::from_ref(fabric));
-        if samples.len() > MAX_FABRIC_SAMPLES {
-            return Err(Error::param(
-                "tangent_samples",
-                samples.len(),
-                format!("a fabric has at most {MAX_FABRIC_SAMPLES} tangent samples"),
-            ));
-        }
-        self.fabric.write(bytemuck::cast_slice(&packed))?;
-        self.samples.write(bytemuck::cast_slice(&samples))?;
+        let samples = self.full_inputs.upload(fabric)?;
         if self.full.is_none() {
             self.full = Some(
                 self.program
                     .pipeline("reference full model", &specialization(true))?,
             );
         }
-        Ok(samples.len() as u64)
+        Ok(samples)
     }
 
     /// The full model's chunks: each texel loops over `samples` tangent samples, so a chunk

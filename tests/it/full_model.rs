@@ -331,3 +331,121 @@ fn full_model_chunks_respect_the_loop_limit() {
         &[("velvet, 128 samples per curve".into(), velvet)],
     );
 }
+
+/// Mean and standard error of the mean of `x`.
+fn mean_se(x: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    let var = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0);
+    (m, (var / n).sqrt())
+}
+
+/// Map sampling of the full model is unbiased for the reference's sum: the mean of 64
+/// independent estimates at N = 256 lies within 6 standard errors (from their spread) of the
+/// f64 brute force at every point and channel, and their sum over the points within 4.5,
+/// each after 1e-5 relative for fp32 rounding (the bounds of tests/it/monte_carlo.rs).
+/// Where the reference is 0 (views below the surface with masking) every estimate is 0. The
+/// BSDF and MIS strategies refuse the full model by name.
+#[test]
+fn full_model_monte_carlo_map_sampling_is_unbiased() {
+    use sgcloth::passes::monte_carlo::Sampling;
+    const SEEDS: u32 = 64;
+    const SAMPLES: u32 = 256;
+    let env = sun_map(32);
+    let pts = points(16, 29);
+    let fabrics = [
+        sadeghi("sadeghi-velvet", 8),
+        sadeghi("sadeghi-satin-charmeuse", 8),
+    ];
+    let method = |sampling, seed| Method::MonteCarlo {
+        sampling,
+        samples: SAMPLES,
+        seed,
+    };
+    let settings = SceneSettings {
+        table: Default::default(),
+        ..SceneSettings::single(
+            pts.len() as u32,
+            1,
+            GBufferInput::Texels(texels(&pts)),
+            fabrics[0].clone(),
+            LobeSource::Given(Vec::new()),
+            Default::default(),
+        )
+    }
+    .with_method(method(Sampling::Map, 0));
+    let (estimates, refusals) = common::with_gpu(|ctx| {
+        let mut renderer = Renderer::new(ctx, &env, &settings).expect("renderer");
+        let estimates: Vec<Vec<Vec<[f32; 4]>>> = fabrics
+            .iter()
+            .map(|f| {
+                (0..SEEDS)
+                    .map(|seed| {
+                        renderer
+                            .set_method(method(Sampling::Map, seed))
+                            .expect("method");
+                        renderer.frame(f, FrameMode::ShadeOnly).expect("estimate");
+                        renderer.image().expect("image")
+                    })
+                    .collect()
+            })
+            .collect();
+        let refusals: Vec<String> = [Sampling::Bsdf, Sampling::Mis]
+            .into_iter()
+            .map(|s| {
+                renderer.set_method(method(s, 0)).expect("method");
+                renderer
+                    .frame(&fabrics[0], FrameMode::ShadeOnly)
+                    .expect_err("only map sampling takes the full model")
+                    .to_string()
+            })
+            .collect();
+        (estimates, refusals)
+    });
+    for (e, name) in refusals.iter().zip(["bsdf", "mis"]) {
+        assert!(e.contains("sampling") && e.contains(name), "{e}");
+    }
+    let dirs = EnvDirections::new(env.width, env.height);
+    for (fabric, images) in fabrics.iter().zip(&estimates) {
+        let wants: Vec<[f64; 3]> = pts
+            .iter()
+            .map(|(t, n, v)| {
+                let frames = FullFrames::new(fabric, *t, *n).expect("frame");
+                brute_force_env_full(&dirs, &env, &frames, *v).total()
+            })
+            .collect();
+        let (mut worst, mut worst_total) = (0.0f64, 0.0f64);
+        for c in 0..3 {
+            let mut totals = vec![0.0; images.len()];
+            let mut want_total = 0.0;
+            for (p, want) in wants.iter().enumerate() {
+                let x: Vec<f64> = images.iter().map(|im| im[p][c] as f64).collect();
+                assert!(x.iter().all(|v| v.is_finite() && *v >= 0.0), "{x:?}");
+                for (t, v) in totals.iter_mut().zip(&x) {
+                    *t += v;
+                }
+                want_total += want[c];
+                if want[c] == 0.0 {
+                    assert!(x.iter().all(|v| *v == 0.0), "point {p}: {x:?} vs 0");
+                    continue;
+                }
+                let (m, se) = mean_se(&x);
+                let z = ((m - want[c]).abs() - 1e-5 * want[c]).max(0.0) / se.max(1e-30);
+                assert!(
+                    z <= 6.0,
+                    "point {p} channel {c}: mean {m} +- {se} vs {} ({z:.1} standard errors)",
+                    want[c]
+                );
+                worst = worst.max(z);
+            }
+            let (m, se) = mean_se(&totals);
+            let z = ((m - want_total).abs() - 1e-5 * want_total).max(0.0) / se.max(1e-30);
+            assert!(z <= 4.5, "sum, channel {c}: {m} +- {se} vs {want_total}");
+            worst_total = worst_total.max(z);
+        }
+        println!(
+            "map sampling of the full model: worst {worst:.2} standard errors per point, \
+             {worst_total:.2} on the sum"
+        );
+    }
+}
