@@ -15,9 +15,10 @@
 // sum.
 //
 // With FULL_MODEL the integrand is the full Sadeghi model of the fabric in FabricBuf and its
-// tangent samples (docs/method.md §6.2, full_model.glsl), estimated by map sampling (the only
-// strategy the host accepts for it): the same texel draws and weights, the full model's
-// integrand at the texel centre.
+// tangent samples (docs/method.md §6.2, full_model.glsl) at the texel centre, by the same
+// strategies: map samples as above; BSDF samples pick a tangent sample in proportion to its
+// weight, then draw from its thread's mixture in its tilted frame, with the density of the
+// mixture over all tangent samples.
 #version 460
 #include "common.glsl"
 #include "layouts.glsl"
@@ -43,7 +44,8 @@ layout(set = 0, binding = 1) readonly buffer AliasBuf { MonteCarloTexel texels[]
 layout(set = 0, binding = 2) buffer AccumBuf { ReferenceAccum accum[]; };
 layout(set = 0, binding = 3) readonly buffer RadianceBuf { MonteCarloRadiance radiance[]; };
 // Directional integrals of the model's parts (indexed by TERM_*) at
-// |theta_o| = (pi / 2) k / (MIXTURE_ENTRIES - 1) (reference::sampling::MixtureTable).
+// |theta_o| = (pi / 2) k / (MIXTURE_ENTRIES - 1) (reference::sampling::MixtureTable); the
+// full model's thread k has its table at entries k MIXTURE_ENTRIES onwards.
 layout(set = 0, binding = 4) readonly buffer MixtureBuf { vec4 mixture_table[]; };
 // The full model's fabric (fabrics[0]) and its tangent samples; a placeholder without
 // FULL_MODEL.
@@ -157,10 +159,51 @@ vec2 mis_weights(float a, float b) {
     return vec2(a, b) / (a + b);
 }
 
-// The chunk's samples of the full model at pixel `index` by map sampling, added to its
-// compensated sum: texel k drawn with p_k from the alias table (as in main), weighted
-// L omega / (p_k N) times the full model's integrand at its centre. Each sample loops over the
-// fabric's tangent samples (the pass sizes its chunks for it).
+// Shares of the mixture's components for thread k of the full model at theta_o: as
+// mixture_shares, from the thread's table (entries k MIXTURE_ENTRIES onwards).
+vec3 thread_mixture_shares(uint k, float theta_o) {
+    uint base = k * MIXTURE_ENTRIES;
+    float x = min(abs(theta_o) / HALF_PI, 1.0) * float(MIXTURE_ENTRIES - 1u);
+    uint j = min(uint(x), MIXTURE_ENTRIES - 2u);
+    float f = x - float(j);
+    vec3 a = mixture_table[base + j].xyz;
+    vec3 raw = a + f * (mixture_table[base + j + 1u].xyz - a);
+    vec3 w = max(raw, MIXTURE_FLOOR * (raw.x + raw.y + raw.z));
+    float total = w.x + w.y + w.z;
+    return total > 0.0 ? w / total : vec3(1.0 / 3.0);
+}
+
+// The full model's BSDF density per solid angle at w for the view: the mixture over the
+// tangent samples s (probability w_s / W, inv_weight = 1 / W) of bsdf_density in each
+// sample's tilted frame with its thread's shares and widths.
+float full_bsdf_density(SurfaceFrame sf, GpuFabric fabric, vec3 w, vec3 view,
+                        float inv_weight) {
+    uint first = fabric.counts.y;
+    uint last = first + fabric.counts.z;
+    float p = 0.0;
+    for (uint j = first; j < last; ++j) {
+        GpuTangentSample ts = tangent_samples[j];
+        if (ts.tilt_weight.z == 0.0) {
+            continue;
+        }
+        FibreFrame f = tangent_frame(sf, ts);
+        uint k = tangent_thread(ts);
+        FibreDir o = fibre_dir(f, view);
+        GpuThread thread = fabric.threads[k];
+        p += ts.tilt_weight.z * bsdf_density(fibre_dir(f, w), o, thread_mixture_shares(k, o.theta),
+                                             thread.widths.x, thread.widths.y);
+    }
+    return p * inv_weight;
+}
+
+// The chunk's samples of the full model at pixel `index`, added to its compensated sum, by
+// the strategy of main: a map sample as there; a BSDF sample picks tangent sample j with
+// probability w_j / W (a scan of the running weights against u W; rounding past the end takes
+// the last sample of positive weight), draws a direction from its thread's mixture in its
+// tilted frame (sample_bsdf), and divides by full_bsdf_density at the drawn direction. The
+// integrand is the full model's at the centre of the texel the direction lands in; the MIS
+// weights are main's, with full_bsdf_density at the texel centre. Each sample loops over the
+// tangent samples up to four times (the pass sizes its chunks for it).
 void estimate_full_model(uint index) {
     SurfaceFrame sf;
     vec3 view;
@@ -174,24 +217,89 @@ void estimate_full_model(uint index) {
     uint seed = pc.params.dims.w;
     uint first = pc.params.samples.x;
     uint last = first + pc.params.samples.y;
-    float inv_map = 1.0 / float(pc.params.samples.z);
+    uint total = pc.params.samples.z;
+    uint sampling = pc.params.samples.w;
+    uint map_width = pc.params.map.x;
+    uint map_height = pc.params.map.y;
+    uint n_map = sampling == SAMPLING_MAP ? total
+                                          : (sampling == SAMPLING_BSDF ? 0u : (total + 1u) / 2u);
+    uint n_bsdf = total - n_map;
+    float inv_map = n_map > 0u ? 1.0 / float(n_map) : 0.0;
+    float inv_bsdf = n_bsdf > 0u ? 1.0 / float(n_bsdf) : 0.0;
+    bool weighted = sampling == SAMPLING_MIS && n_bsdf > 0u;
+    // W, the tangent samples' total weight, and the last sample of positive weight.
+    float total_weight = 0.0;
+    uint last_positive = first_sample;
+    if (n_bsdf > 0u) {
+        for (uint j = first_sample; j < last_sample; ++j) {
+            float w = tangent_samples[j].tilt_weight.z;
+            total_weight += w;
+            last_positive = w > 0.0 ? j : last_positive;
+        }
+    }
+    float inv_weight = total_weight > 0.0 ? 1.0 / total_weight : 0.0;
+
     precise vec3 sum = vec3(0.0);
     precise vec3 comp = vec3(0.0);
     for (uint s = first; s < last; ++s) {
         uvec3 r = pcg3d(uvec3(index, s, seed));
-        uint slot, low;
-        umulExtended(r.x, slots, slot, low);
-        uint texel = unit24(r.y) < texels[slot].direction_keep.w ? slot : texels[slot].alias.x;
-        vec3 factor = texels[texel].weight.rgb * inv_map;
-        vec3 w = texels[texel].direction_keep.xyz;
-        if (factor == vec3(0.0) || !full_visible(sf, fabric, w, view)) {
+        bool from_map = sampling == SAMPLING_MAP || (sampling == SAMPLING_MIS && (s & 1u) == 0u);
+        uint texel;
+        vec3 factor;
+        if (from_map) {
+            uint slot, low;
+            umulExtended(r.x, slots, slot, low);
+            texel = unit24(r.y) < texels[slot].direction_keep.w ? slot : texels[slot].alias.x;
+            factor = texels[texel].weight.rgb * inv_map;
+        } else {
+            if (!(total_weight > 0.0)) {
+                continue; // every thread of coverage 0: the integrand is 0
+            }
+            uvec3 r2 = pcg3d(r);
+            uvec3 r3 = pcg3d(r2);
+            float target = unit24(r3.x) * total_weight;
+            uint chosen = last_positive;
+            float running = 0.0;
+            for (uint j = first_sample; j < last_sample; ++j) {
+                float w = tangent_samples[j].tilt_weight.z;
+                running += w;
+                if (w > 0.0 && running > target) {
+                    chosen = j;
+                    break;
+                }
+            }
+            GpuTangentSample ts = tangent_samples[chosen];
+            FibreFrame f = tangent_frame(sf, ts);
+            uint k = tangent_thread(ts);
+            GpuThread thread = fabric.threads[k];
+            FibreDir o = fibre_dir(f, view);
+            vec4 u = vec4(unit24(r.z), unit24(r2.x), unit24(r2.y), unit24(r2.z));
+            FibreDir i;
+            if (!sample_bsdf(o, thread_mixture_shares(k, o.theta), thread.widths.x,
+                             thread.widths.y, u, i)) {
+                continue;
+            }
+            vec3 w = sin(i.theta) * f.t + i.cos_theta * (i.perp.x * f.n + i.perp.y * f.b);
+            texel = map_texel(w, map_width, map_height);
+            factor = radiance[texel].radiance_density.rgb
+                     * (inv_bsdf / full_bsdf_density(sf, fabric, w, view, inv_weight));
+        }
+        vec3 c = texels[texel].direction_keep.xyz;
+        if (factor == vec3(0.0) || !full_visible(sf, fabric, c, view)) {
             continue;
         }
-        FullSum f = full_sum_begin(sf, fabric, view);
-        for (uint j = first_sample; j < last_sample; ++j) {
-            full_sum_add(f, sf, fabric, tangent_samples[j], w, view, MASKING_BLEND);
+        float weight = 1.0;
+        if (weighted) {
+            vec2 mis = mis_weights(float(n_map) * radiance[texel].radiance_density.w,
+                                   float(n_bsdf)
+                                       * full_bsdf_density(sf, fabric, c, view, inv_weight));
+            weight = from_map ? mis.x : mis.y;
         }
-        vec3 value = factor * full_sum_value(f, fabric);
+        FullSum fs = full_sum_begin(sf, fabric, view);
+        for (uint j = first_sample; j < last_sample; ++j) {
+            full_sum_add(fs, sf, fabric, tangent_samples[j], c, view, MASKING_BLEND);
+        }
+        vec3 value = weight * factor * full_sum_value(fs, fabric);
         precise vec3 y = value - comp;
         precise vec3 t = sum + y;
         comp = (t - sum) - y;

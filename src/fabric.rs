@@ -519,8 +519,8 @@ impl Fabric {
     }
 
     /// [`Fabric::as_single`], or an error saying what of the full model the fabric uses:
-    /// the SG method renders the paper's model only (the reference method and Monte Carlo map
-    /// sampling render any fabric).
+    /// the SG method renders the paper's model only (the reference and Monte Carlo methods
+    /// render any fabric).
     pub fn require_single(&self) -> Result<Scattering> {
         self.as_single().ok_or_else(|| {
             let mut uses = vec![format!("{} thread(s)", self.threads.len())];
@@ -541,7 +541,7 @@ impl Fabric {
             Error::usage(format!(
                 "the fabric uses the full Sadeghi model ({}): the SG method renders one \
                  straight thread of coverage 1 without masking or reweighting so far (the \
-                 reference method and Monte Carlo map sampling render the full model)",
+                 reference and Monte Carlo methods render the full model)",
                 uses.join(", ")
             ))
         })

@@ -103,20 +103,32 @@ float full_pair_factor(vec2 a_i, vec2 a_o, float blend) {
     return (1.0 - u) * fi * fo + u * min(fi, fo);
 }
 
+// The thread (0 or 1) of a tangent sample.
+uint tangent_thread(GpuTangentSample ts) {
+    return ts.tilt_weight.w > 0.5 ? 1u : 0u;
+}
+
+// The tilted frame (t', n', b') of tangent sample ts at the point s: u = t1 or t2 by its
+// thread, t' = u cos(alpha) + n sin(alpha), n' = n cos(alpha) - u sin(alpha), b' = t' x n'.
+FibreFrame tangent_frame(SurfaceFrame s, GpuTangentSample ts) {
+    float cos_a = ts.tilt_weight.x;
+    float sin_a = ts.tilt_weight.y;
+    vec3 u = tangent_thread(ts) == 0u ? s.t1 : s.t2;
+    FibreFrame f;
+    f.t = u * cos_a + s.n * sin_a;
+    f.n = s.n * cos_a - u * sin_a;
+    f.b = cross(f.t, f.n);
+    return f;
+}
+
 // Adds one tangent sample ts of the point s to the sums for light wi and view wo: Q gains
 // w_s P_s, the scattering sum w_s f_s M_s P_s cos(theta_i) in the tilted frame (t', n', b')
 // with the sample's thread's parameters. blend: the width of u(d), radians.
 void full_sum_add(inout FullSum sum, SurfaceFrame s, GpuFabric fabric, GpuTangentSample ts,
                   vec3 wi, vec3 wo, float blend) {
-    float cos_a = ts.tilt_weight.x;
-    float sin_a = ts.tilt_weight.y;
     float weight = ts.tilt_weight.z;
-    uint k = ts.tilt_weight.w > 0.5 ? 1u : 0u;
-    vec3 u = k == 0u ? s.t1 : s.t2;
-    FibreFrame f;
-    f.t = u * cos_a + s.n * sin_a;
-    f.n = s.n * cos_a - u * sin_a;
-    f.b = cross(f.t, f.n);
+    uint k = tangent_thread(ts);
+    FibreFrame f = tangent_frame(s, ts);
     // (w . t', w . n', w . b') of both directions.
     vec3 i = vec3(dot(wi, f.t), dot(wi, f.n), dot(wi, f.b));
     vec3 o = vec3(dot(wo, f.t), dot(wo, f.n), dot(wo, f.b));

@@ -18,9 +18,11 @@
 //! Samples are split into submissions by [`crate::frame::accumulate`].
 //!
 //! A fabric that is not the paper's model ([`Fabric::as_single`]) is estimated with the full
-//! Sadeghi model (docs/method.md §6.2) by [`Sampling::Map`] only: a second pipeline of the
-//! same shader ([`MonteCarloSpec::FullModel`]) reads the fabric and its tangent samples
-//! ([`FullModelBuffers`]) and evaluates the full integrand at the drawn texels.
+//! Sadeghi model (docs/method.md §6.2) by every strategy: a second pipeline of the same
+//! shader ([`MonteCarloSpec::FullModel`]) reads the fabric and its tangent samples
+//! ([`FullModelBuffers`]) and evaluates the full integrand at the texels the samples land in;
+//! its BSDF samples pick a tangent sample in proportion to its weight and draw from that
+//! thread's mixture in the tilted frame.
 
 use std::sync::Arc;
 
@@ -31,7 +33,7 @@ use super::reference::FullModelBuffers;
 use super::{spirv, workgroup_2d};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
-use crate::fabric::{Fabric, Scattering};
+use crate::fabric::{Fabric, Scattering, MAX_THREADS};
 use crate::frame::{accumulate_costing, Accumulator, Commands, FrameTimes, Pass};
 use crate::gpu::pipeline::Resource;
 use crate::gpu::{Buffer, Context, DescriptorSets, Pipeline, Program, Timestamps};
@@ -238,9 +240,9 @@ pub struct MonteCarloPass {
     accum: Accumulator,
     _texels: Buffer,
     _radiance: Buffer,
-    /// The mixture table of `mixture_fabric` (the BSDF strategy's shares).
+    /// The mixture tables of `mixture_threads`, one per thread (the BSDF strategy's shares).
     mixture: Buffer,
-    mixture_fabric: Option<Scattering>,
+    mixture_threads: Vec<Scattering>,
     width: u32,
     height: u32,
     slots: u32,
@@ -267,7 +269,7 @@ impl MonteCarloPass {
         let mixture = Buffer::with_data(
             ctx,
             "monte carlo mixture table",
-            &[[0f32; 4]; MIXTURE_ENTRIES],
+            &[[0f32; 4]; MIXTURE_ENTRIES * MAX_THREADS],
             vk::BufferUsageFlags::STORAGE_BUFFER,
         )?;
         let accum = Accumulator::new(
@@ -302,7 +304,7 @@ impl MonteCarloPass {
             _texels: texels,
             _radiance: radiance,
             mixture,
-            mixture_fabric: None,
+            mixture_threads: Vec::new(),
             width: gbuffer.width,
             height: gbuffer.height,
             slots: table.len() as u32,
@@ -311,19 +313,19 @@ impl MonteCarloPass {
         })
     }
 
-    /// Uploads the mixture table of `fabric` unless it is already there (about 20 ms of f64
-    /// quadrature per fabric).
-    fn mixture_if_needed(&mut self, fabric: &Scattering) -> Result<()> {
-        if self.mixture_fabric.as_ref() == Some(fabric) {
+    /// Uploads the mixture tables of `threads` (thread `k`'s at entry `k MIXTURE_ENTRIES`)
+    /// unless they are already there (about 20 ms of f64 quadrature per thread).
+    fn mixture_if_needed(&mut self, threads: &[Scattering]) -> Result<()> {
+        if self.mixture_threads == threads {
             return Ok(());
         }
-        let entries: Vec<[f32; 4]> = MixtureTable::new(fabric)
-            .entries
+        let entries: Vec<[f32; 4]> = threads
             .iter()
+            .flat_map(|t| MixtureTable::new(t).entries)
             .map(|e| [e[0] as f32, e[1] as f32, e[2] as f32, 0.0])
             .collect();
         self.mixture.write(bytemuck::cast_slice(&entries))?;
-        self.mixture_fabric = Some(*fabric);
+        self.mixture_threads = threads.to_vec();
         Ok(())
     }
 
@@ -331,8 +333,7 @@ impl MonteCarloPass {
     /// `seed`), replacing any earlier estimate ([`crate::frame::accumulate`]'s contract);
     /// returns the pass's GPU time summed over the chunks. The paper's model when `fabric`
     /// is one ([`Fabric::as_single`]), else the full model (its pipeline built on first
-    /// use), which takes [`Sampling::Map`] only. Errors name the sample count, the sampling
-    /// strategy or an invalid parameter of `fabric`.
+    /// use). Errors name the sample count or an invalid parameter of `fabric`.
     pub fn run(
         &mut self,
         timestamps: &mut Timestamps,
@@ -357,16 +358,14 @@ impl MonteCarloPass {
             map: [self.map_width, self.map_height, 0, 0],
         };
         let Some(single) = fabric.as_single() else {
-            if sampling != Sampling::Map {
-                return Err(Error::param(
-                    "sampling",
-                    sampling.name(),
-                    "the full Sadeghi model (this fabric) is estimated by map sampling only \
-                     so far: use --sampling map",
-                ));
-            }
             // The single-thread parameters are unused by the full model's pipeline.
             let params = params([[0.0; 4]; 2]);
+            if sampling != Sampling::Map {
+                let threads: Vec<Scattering> = (0..fabric.threads.len())
+                    .map(|k| fabric.scattering(k))
+                    .collect();
+                self.mixture_if_needed(&threads)?;
+            }
             let tangent_samples = self.full_inputs.upload(fabric)?;
             if self.full.is_none() {
                 self.full = Some(
@@ -377,11 +376,16 @@ impl MonteCarloPass {
             let Some(full) = self.full.as_ref() else {
                 unreachable!("the full model's pipeline was just built")
             };
-            return self.run_chunks(timestamps, full, params, 1 + tangent_samples);
+            // Per sample, one loop over the tangent samples for the integrand; a BSDF or MIS
+            // sample adds the scan that picks one and two of the density. (The one loop per
+            // invocation that sums the weights, at most MAX_FABRIC_SAMPLES iterations, fits
+            // in the half of lavapipe's limit that MAX_LOOP_ITERATIONS leaves.)
+            let loops = if sampling == Sampling::Map { 1 } else { 4 };
+            return self.run_chunks(timestamps, full, params, 1 + loops * tangent_samples);
         };
         let params = params(single.gpu_params().into());
         if sampling != Sampling::Map {
-            self.mixture_if_needed(&single)?;
+            self.mixture_if_needed(&[single])?;
         }
         self.run_chunks(timestamps, &self.single, params, 1)
     }

@@ -9,7 +9,8 @@
 //!
 //! Few tangent samples (8 per curve) and a 32x16 map with a sun keep the cases fast; one
 //! case runs 128 samples per curve, where the pass's chunks must shrink for lavapipe's loop
-//! limit.
+//! limit. The Monte Carlo pass's full model (docs/method.md §6.2) is checked for bias with
+//! each strategy against the same ground truth.
 
 use crate::common;
 
@@ -340,22 +341,25 @@ fn mean_se(x: &[f64]) -> (f64, f64) {
     (m, (var / n).sqrt())
 }
 
-/// Map sampling of the full model is unbiased for the reference's sum: the mean of 64
+/// Every Monte Carlo strategy is unbiased for the full model's reference sum: the mean of 64
 /// independent estimates at N = 256 lies within 6 standard errors (from their spread) of the
 /// f64 brute force at every point and channel, and their sum over the points within 4.5,
-/// each after 1e-5 relative for fp32 rounding (the bounds of tests/it/monte_carlo.rs).
-/// Where the reference is 0 (views below the surface with masking) every estimate is 0. The
-/// BSDF and MIS strategies refuse the full model by name.
+/// each after 1e-5 relative for fp32 rounding (the bounds of tests/it/monte_carlo.rs). Where
+/// the reference is 0 (views below the surface with masking) every estimate is 0.
 #[test]
-fn full_model_monte_carlo_map_sampling_is_unbiased() {
+fn full_model_monte_carlo_is_unbiased_with_every_strategy() {
     use sgcloth::passes::monte_carlo::Sampling;
     const SEEDS: u32 = 64;
     const SAMPLES: u32 = 256;
     let env = sun_map(32);
     let pts = points(16, 29);
     let fabrics = [
-        sadeghi("sadeghi-velvet", 8),
-        sadeghi("sadeghi-satin-charmeuse", 8),
+        ("velvet", sadeghi("sadeghi-velvet", 8)),
+        ("satin charmeuse", sadeghi("sadeghi-satin-charmeuse", 8)),
+        (
+            "linen, thread 1 of coverage 0",
+            with_coverage(sadeghi("sadeghi-linen-plain", 8), [0.0, 0.7]),
+        ),
     ];
     let method = |sampling, seed| Method::MonteCarlo {
         sampling,
@@ -368,45 +372,35 @@ fn full_model_monte_carlo_map_sampling_is_unbiased() {
             pts.len() as u32,
             1,
             GBufferInput::Texels(texels(&pts)),
-            fabrics[0].clone(),
+            fabrics[0].1.clone(),
             LobeSource::Given(Vec::new()),
             Default::default(),
         )
     }
     .with_method(method(Sampling::Map, 0));
-    let (estimates, refusals) = common::with_gpu(|ctx| {
+    // estimates[fabric][strategy][seed]
+    let estimates: Vec<Vec<Vec<Vec<[f32; 4]>>>> = common::with_gpu(|ctx| {
         let mut renderer = Renderer::new(ctx, &env, &settings).expect("renderer");
-        let estimates: Vec<Vec<Vec<[f32; 4]>>> = fabrics
+        fabrics
             .iter()
-            .map(|f| {
-                (0..SEEDS)
-                    .map(|seed| {
-                        renderer
-                            .set_method(method(Sampling::Map, seed))
-                            .expect("method");
-                        renderer.frame(f, FrameMode::ShadeOnly).expect("estimate");
-                        renderer.image().expect("image")
+            .map(|(_, f)| {
+                Sampling::ALL
+                    .iter()
+                    .map(|&sampling| {
+                        (0..SEEDS)
+                            .map(|seed| {
+                                renderer.set_method(method(sampling, seed)).expect("method");
+                                renderer.frame(f, FrameMode::ShadeOnly).expect("estimate");
+                                renderer.image().expect("image")
+                            })
+                            .collect()
                     })
                     .collect()
             })
-            .collect();
-        let refusals: Vec<String> = [Sampling::Bsdf, Sampling::Mis]
-            .into_iter()
-            .map(|s| {
-                renderer.set_method(method(s, 0)).expect("method");
-                renderer
-                    .frame(&fabrics[0], FrameMode::ShadeOnly)
-                    .expect_err("only map sampling takes the full model")
-                    .to_string()
-            })
-            .collect();
-        (estimates, refusals)
+            .collect()
     });
-    for (e, name) in refusals.iter().zip(["bsdf", "mis"]) {
-        assert!(e.contains("sampling") && e.contains(name), "{e}");
-    }
     let dirs = EnvDirections::new(env.width, env.height);
-    for (fabric, images) in fabrics.iter().zip(&estimates) {
+    for ((name, fabric), per_strategy) in fabrics.iter().zip(&estimates) {
         let wants: Vec<[f64; 3]> = pts
             .iter()
             .map(|(t, n, v)| {
@@ -414,38 +408,51 @@ fn full_model_monte_carlo_map_sampling_is_unbiased() {
                 brute_force_env_full(&dirs, &env, &frames, *v).total()
             })
             .collect();
-        let (mut worst, mut worst_total) = (0.0f64, 0.0f64);
-        for c in 0..3 {
-            let mut totals = vec![0.0; images.len()];
-            let mut want_total = 0.0;
-            for (p, want) in wants.iter().enumerate() {
-                let x: Vec<f64> = images.iter().map(|im| im[p][c] as f64).collect();
-                assert!(x.iter().all(|v| v.is_finite() && *v >= 0.0), "{x:?}");
-                for (t, v) in totals.iter_mut().zip(&x) {
-                    *t += v;
+        for (sampling, images) in Sampling::ALL.iter().zip(per_strategy) {
+            let (mut worst, mut worst_total) = (0.0f64, 0.0f64);
+            for c in 0..3 {
+                let mut totals = vec![0.0; images.len()];
+                let mut want_total = 0.0;
+                for (p, want) in wants.iter().enumerate() {
+                    let x: Vec<f64> = images.iter().map(|im| im[p][c] as f64).collect();
+                    assert!(x.iter().all(|v| v.is_finite() && *v >= 0.0), "{x:?}");
+                    for (t, v) in totals.iter_mut().zip(&x) {
+                        *t += v;
+                    }
+                    want_total += want[c];
+                    if want[c] == 0.0 {
+                        assert!(x.iter().all(|v| *v == 0.0), "point {p}: {x:?} vs 0");
+                        continue;
+                    }
+                    let (m, se) = mean_se(&x);
+                    let z = ((m - want[c]).abs() - 1e-5 * want[c]).max(0.0) / se.max(1e-30);
+                    assert!(
+                        z <= 6.0,
+                        "{name}, {sampling}: point {p} channel {c}: mean {m} +- {se} vs {} \
+                         ({z:.1} standard errors)",
+                        want[c]
+                    );
+                    worst = worst.max(z);
                 }
-                want_total += want[c];
-                if want[c] == 0.0 {
-                    assert!(x.iter().all(|v| *v == 0.0), "point {p}: {x:?} vs 0");
-                    continue;
-                }
-                let (m, se) = mean_se(&x);
-                let z = ((m - want[c]).abs() - 1e-5 * want[c]).max(0.0) / se.max(1e-30);
+                let (m, se) = mean_se(&totals);
+                let z = ((m - want_total).abs() - 1e-5 * want_total).max(0.0) / se.max(1e-30);
                 assert!(
-                    z <= 6.0,
-                    "point {p} channel {c}: mean {m} +- {se} vs {} ({z:.1} standard errors)",
-                    want[c]
+                    z <= 4.5,
+                    "{name}, {sampling}: sum, channel {c}: {m} +- {se} vs {want_total}"
                 );
-                worst = worst.max(z);
+                worst_total = worst_total.max(z);
             }
-            let (m, se) = mean_se(&totals);
-            let z = ((m - want_total).abs() - 1e-5 * want_total).max(0.0) / se.max(1e-30);
-            assert!(z <= 4.5, "sum, channel {c}: {m} +- {se} vs {want_total}");
-            worst_total = worst_total.max(z);
+            println!(
+                "{name}, {sampling} sampling of the full model: worst {worst:.2} standard \
+                 errors per point, {worst_total:.2} on the sum"
+            );
         }
-        println!(
-            "map sampling of the full model: worst {worst:.2} standard errors per point, \
-             {worst_total:.2} on the sum"
-        );
     }
+}
+
+fn with_coverage(mut f: Fabric, coverage: [f64; 2]) -> Fabric {
+    for (t, a) in f.threads.iter_mut().zip(coverage) {
+        t.coverage = a;
+    }
+    f
 }
