@@ -456,3 +456,68 @@ fn with_coverage(mut f: Fabric, coverage: [f64; 2]) -> Fabric {
     }
     f
 }
+
+/// 128 tangent samples per curve under MIS: every sample loops up to 1 + 4 x 256 times, so
+/// the pass's chunks hold 31 samples; a chunk of N = 256 samples (or one sized for a single
+/// loop over the tangent samples) would run past lavapipe's loop limit and silently drop
+/// most samples. The mean of 16 estimates lies within 6 standard errors of the f64 brute
+/// force at each point and channel (as in the test above).
+#[test]
+fn full_model_monte_carlo_chunks_respect_the_loop_limit() {
+    use sgcloth::passes::monte_carlo::Sampling;
+    const SEEDS: u32 = 16;
+    let env = sun_map(32);
+    let pts = points(4, 31);
+    let velvet = sadeghi("sadeghi-velvet", 128);
+    let method = |seed| Method::MonteCarlo {
+        sampling: Sampling::Mis,
+        samples: 256,
+        seed,
+    };
+    let settings = SceneSettings {
+        table: Default::default(),
+        ..SceneSettings::single(
+            pts.len() as u32,
+            1,
+            GBufferInput::Texels(texels(&pts)),
+            velvet.clone(),
+            LobeSource::Given(Vec::new()),
+            Default::default(),
+        )
+    }
+    .with_method(method(0));
+    let images: Vec<Vec<[f32; 4]>> = common::with_gpu(|ctx| {
+        let mut renderer = Renderer::new(ctx, &env, &settings).expect("renderer");
+        (0..SEEDS)
+            .map(|seed| {
+                renderer.set_method(method(seed)).expect("method");
+                renderer
+                    .frame(&velvet, FrameMode::ShadeOnly)
+                    .expect("estimate");
+                renderer.image().expect("image")
+            })
+            .collect()
+    });
+    let dirs = EnvDirections::new(env.width, env.height);
+    let mut worst = 0.0f64;
+    for (p, (t, n, v)) in pts.iter().enumerate() {
+        let frames = FullFrames::new(&velvet, *t, *n).expect("frame");
+        let want = brute_force_env_full(&dirs, &env, &frames, *v).total();
+        for c in 0..3 {
+            let x: Vec<f64> = images.iter().map(|im| im[p][c] as f64).collect();
+            if want[c] == 0.0 {
+                assert!(x.iter().all(|v| *v == 0.0), "point {p}: {x:?} vs 0");
+                continue;
+            }
+            let (m, se) = mean_se(&x);
+            let z = ((m - want[c]).abs() - 1e-5 * want[c]).max(0.0) / se.max(1e-30);
+            assert!(
+                z <= 6.0,
+                "point {p} channel {c}: mean {m} +- {se} vs {} ({z:.1} standard errors)",
+                want[c]
+            );
+            worst = worst.max(z);
+        }
+    }
+    println!("velvet, 128 samples per curve, MIS: worst {worst:.2} standard errors");
+}
