@@ -521,3 +521,69 @@ fn full_model_monte_carlo_chunks_respect_the_loop_limit() {
     }
     println!("velvet, 128 samples per curve, MIS: worst {worst:.2} standard errors");
 }
+
+/// Every Monte Carlo strategy stays finite and non-negative on the full model at degenerate
+/// frames (the tangent along the normal, a zero normal), views below and along the surface,
+/// a view along the thread, and with every thread of coverage 0 (black: W = 0).
+#[test]
+fn full_model_monte_carlo_stays_finite_at_hard_points() {
+    use sgcloth::passes::monte_carlo::Sampling;
+    let env = sun_map(32);
+    let (t, n) = ([1.0, 0.0, 0.0], [0.0, 0.0, 1.0]);
+    let pts: Vec<Point> = vec![
+        ([0.0, 0.0, 1.0], [0.0, 0.0, 1.0], unit([0.3, 0.2, 0.9])),
+        ([1.0, 0.0, 0.0], [0.0, 0.0, 0.0], unit([0.3, 0.2, 0.9])),
+        (t, n, [1.0, 0.0, 0.0]),
+        (t, n, [0.0, 1.0, 0.0]),
+        (t, n, f32_exact(unit([0.3, 0.2, -0.9]))),
+        (t, n, f32_exact([0.0, (1.0f64 - 1e-8).sqrt(), 1e-4])),
+        (t, n, [0.0, 0.0, 1.0]),
+    ];
+    let mut black = sadeghi("sadeghi-silk-shot", 8);
+    black.threads.iter_mut().for_each(|t| t.coverage = 0.0);
+    let fabrics = [
+        sadeghi("sadeghi-velvet", 8),
+        sadeghi("sadeghi-satin-back", 8),
+        black,
+    ];
+    let method = |sampling| Method::MonteCarlo {
+        sampling,
+        samples: 64,
+        seed: 3,
+    };
+    let settings = SceneSettings {
+        table: Default::default(),
+        ..SceneSettings::single(
+            pts.len() as u32,
+            1,
+            GBufferInput::Texels(texels(&pts)),
+            fabrics[0].clone(),
+            LobeSource::Given(Vec::new()),
+            Default::default(),
+        )
+    }
+    .with_method(method(Sampling::Mis));
+    let images: Vec<(usize, Sampling, Vec<[f32; 4]>)> = common::with_gpu(|ctx| {
+        let mut renderer = Renderer::new(ctx, &env, &settings).expect("renderer");
+        let mut out = Vec::new();
+        for (k, f) in fabrics.iter().enumerate() {
+            for sampling in Sampling::ALL {
+                renderer.set_method(method(sampling)).expect("method");
+                renderer.frame(f, FrameMode::ShadeOnly).expect("estimate");
+                out.push((k, sampling, renderer.image().expect("image")));
+            }
+        }
+        out
+    });
+    for (k, sampling, image) in images {
+        for (p, px) in image.iter().enumerate() {
+            assert!(
+                px[..3].iter().all(|x| x.is_finite() && *x >= 0.0) && px[3] == 1.0,
+                "fabric {k}, {sampling}: point {p} = {px:?}"
+            );
+            if k == 2 {
+                assert_eq!(px[..3], [0.0; 3], "{sampling}: coverage 0 renders black");
+            }
+        }
+    }
+}
