@@ -203,7 +203,8 @@ float full_bsdf_density(SurfaceFrame sf, GpuFabric fabric, vec3 w, vec3 view,
 // tilted frame (sample_bsdf), and divides by full_bsdf_density at the drawn direction. The
 // integrand is the full model's at the centre of the texel the direction lands in; the MIS
 // weights are main's, with full_bsdf_density at the texel centre. Each sample loops over the
-// tangent samples up to four times (the pass sizes its chunks for it).
+// tangent samples up to four times (the pass sizes its chunks for it). Twin of the BSDF
+// strategy: FullMixture in src/reference/sampling.rs.
 void estimate_full_model(uint index) {
     SurfaceFrame sf;
     vec3 view;

@@ -18,12 +18,16 @@
 //! the density is the untruncated Gaussian's, so no rejection loop is needed and the
 //! estimator stays exactly unbiased; the densities here integrate over the sphere to the
 //! probability that a draw is valid, not to 1.
+//!
+//! The full model's BSDF strategy ([`FullMixture`], docs/method.md §6.2) picks a tangent
+//! sample in proportion to its weight and draws from its thread's mixture in its tilted frame.
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
+use super::full::FullFrames;
 use super::integrate::{directional_albedo_terms, Accuracy};
 use super::model::{cos_half_phi_d, gaussian, wrap_angle, Angles, FibreFrame, Term};
-use crate::fabric::Scattering;
+use crate::fabric::{Fabric, Scattering};
 
 /// Least share of each component in the mixture, as a fraction of the three directional
 /// integrals' sum: keeps the density positive wherever the model is (the Gaussians underflow
@@ -142,6 +146,75 @@ pub fn density(fabric: &Scattering, mix: &[f64; Term::COUNT], o: Angles, i: Angl
     let [p_s, p_v, _] = component_densities(fabric, o, i);
     let cos_theta = i.theta.cos().max(MIN_COS_THETA);
     (mix_s * p_s + mix_v * p_v) / cos_theta + mix_i / (4.0 * PI)
+}
+
+/// The full model's BSDF strategy at one shaded point (docs/method.md §6.2; twin of
+/// `estimate_full_model` in `glsl/monte_carlo.comp`): tangent sample `s` with probability
+/// `w_s / W`, `W = sum_s w_s`, then [`sample`] with its thread's scattering function and
+/// [`MixtureTable`] shares in its tilted frame; the density per solid angle is the mixture
+/// `sum_s (w_s / W) density_s`.
+#[derive(Clone, Debug)]
+pub struct FullMixture {
+    /// `(tilted frame, w_s / W, thread)` of each tangent sample of positive weight.
+    samples: Vec<(FibreFrame, f64, usize)>,
+    /// Each thread's scattering function and mixture table.
+    threads: Vec<(Scattering, MixtureTable)>,
+}
+
+impl FullMixture {
+    /// The strategy of `fabric` at the point of `frames`; `None` when every tangent sample
+    /// weighs 0 (`W = 0`: the integrand is 0, and the BSDF strategy contributes 0).
+    pub fn new(fabric: &Fabric, frames: &FullFrames) -> Option<Self> {
+        let total: f64 = frames.samples.iter().map(|s| s.weight).sum();
+        if total.is_nan() || total <= 0.0 {
+            return None;
+        }
+        let samples = frames
+            .samples
+            .iter()
+            .filter(|s| s.weight > 0.0)
+            .map(|s| (s.frame, s.weight / total, s.thread))
+            .collect();
+        let threads = (0..fabric.threads.len())
+            .map(|k| {
+                let s = fabric.scattering(k);
+                (s, MixtureTable::new(&s))
+            })
+            .collect();
+        Some(FullMixture { samples, threads })
+    }
+
+    /// The density per solid angle at the unit direction `w` for the unit view `wo`.
+    pub fn density(&self, w: [f64; 3], wo: [f64; 3]) -> f64 {
+        self.samples
+            .iter()
+            .map(|(frame, p, k)| {
+                let (s, table) = &self.threads[*k];
+                let o = frame.angles(wo);
+                p * density(s, &table.shares(o.theta), o, frame.angles(w))
+            })
+            .sum()
+    }
+
+    /// Draws a unit direction for the unit view `wo` with five uniform numbers in `[0, 1)`:
+    /// `u[0]` picks the tangent sample (the first whose running probability exceeds it),
+    /// `u[1..]` are [`sample`]'s. `None` for a failed sample.
+    pub fn sample(&self, wo: [f64; 3], u: [f64; 5]) -> Option<[f64; 3]> {
+        let mut running = 0.0;
+        let mut chosen = self.samples.len() - 1;
+        for (j, (_, p, _)) in self.samples.iter().enumerate() {
+            running += p;
+            if running > u[0] {
+                chosen = j;
+                break;
+            }
+        }
+        let (frame, _, k) = &self.samples[chosen];
+        let (s, table) = &self.threads[*k];
+        let o = frame.angles(wo);
+        let i = sample(s, &table.shares(o.theta), o, [u[1], u[2], u[3], u[4]])?;
+        Some(frame.direction(i.theta, i.phi))
+    }
 }
 
 /// The sample counts `(n_map, n_bsdf)` of `samples` directions when the two strategies
@@ -540,6 +613,125 @@ mod tests {
                             err <= 5.0 * se + 1e-12 * reference[c],
                             "{name}, {strategy}, view ({theta_o}, {phi_o}), channel {c}: \
                              {mean} vs {} (standard error {se})",
+                            reference[c]
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn full_model_estimators_are_unbiased_for_the_texel_sum() {
+        // The full model's estimators of docs/method.md §6.2 in f64: map samples at texel
+        // centres, BSDF samples from FullMixture through the piecewise-constant integrand,
+        // and their MIS combination. Each mean over 60000 samples lies within 5 standard
+        // errors of brute_force_env_full.
+        use crate::reference::full::brute_force_env_full;
+        use crate::reference::integrate::EnvDirections;
+        let env = small_map();
+        let (w, h) = (env.width, env.height);
+        let n_texels = (w * h) as usize;
+        let dirs = EnvDirections::new(w, h);
+        let omega = |k: usize| EnvMap::solid_angle(w, h, k as u32 / w);
+        let omega_exact = |k: usize| EnvMap::exact_solid_angle(w, h, k as u32 / w);
+        let weights: Vec<f64> = (0..n_texels)
+            .map(|k| env.texels[k].iter().fold(0.0f32, |m, &x| m.max(x)) as f64 * omega(k))
+            .collect();
+        let total: f64 = weights.iter().sum();
+        let cdf: Vec<f64> = weights
+            .iter()
+            .scan(0.0, |acc, x| {
+                *acc += x / total;
+                Some(*acc)
+            })
+            .collect();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(9);
+        for name in [
+            "sadeghi-velvet",
+            "sadeghi-satin-charmeuse",
+            "sadeghi-silk-shot",
+        ] {
+            let mut fabric = Fabric::preset(name).unwrap();
+            fabric.tangent_samples = 4;
+            let (t, n) = ([0.4, 0.8, 0.3], [0.1, -0.3, 1.0]);
+            let frames = FullFrames::new(&fabric, t, n).unwrap();
+            let mixture = FullMixture::new(&fabric, &frames).unwrap();
+            for wo in [[0.3, 0.2, 0.93], [-0.8, 0.5, 0.2]] {
+                let wo = crate::reference::model::normalize(wo).unwrap();
+                let reference = brute_force_env_full(&dirs, &env, &frames, wo).total();
+                // Per texel: the integrand at its centre and the two densities there.
+                let texel: Vec<([f64; 3], f64, f64)> = (0..n_texels)
+                    .map(|k| {
+                        let d = EnvMap::direction(w, h, k as u32 % w, k as u32 / w);
+                        (
+                            frames.integrand(d, wo).total(),
+                            weights[k] / total / omega_exact(k),
+                            mixture.density(d, wo),
+                        )
+                    })
+                    .collect();
+                let samples = 60_000u32;
+                for strategy in ["map", "bsdf", "mis"] {
+                    let (n_map, n_bsdf) = match strategy {
+                        "map" => (samples, 0),
+                        "bsdf" => (0, samples),
+                        _ => alternating_counts(samples),
+                    };
+                    let mut moments = [[[0.0f64; 3]; 2]; 2];
+                    let mut add = |g: usize, v: [f64; 3]| {
+                        for c in 0..3 {
+                            moments[g][0][c] += v[c];
+                            moments[g][1][c] += v[c] * v[c];
+                        }
+                    };
+                    for _ in 0..n_map {
+                        let u: f64 = rng.gen();
+                        let k = cdf.partition_point(|&c| c <= u).min(n_texels - 1);
+                        let (f, p_map, p_bsdf) = texel[k];
+                        let (wa, _) = mis_weights(n_map, p_map, n_bsdf, p_bsdf);
+                        let l = env.texels[k].map(|x| x as f64);
+                        let p_k = weights[k] / total;
+                        add(
+                            0,
+                            std::array::from_fn(|c| f[c] * l[c] * omega(k) / p_k * wa),
+                        );
+                    }
+                    for _ in 0..n_bsdf {
+                        let u = [rng.gen(), rng.gen(), rng.gen(), rng.gen(), rng.gen()];
+                        let Some(d) = mixture.sample(wo, u) else {
+                            add(1, [0.0; 3]);
+                            continue;
+                        };
+                        let (ti, tj) = EnvMap::texel_of(w, h, d);
+                        let k = (tj * w + ti) as usize;
+                        let (f, p_map, p_bsdf) = texel[k];
+                        let (_, wb) = mis_weights(n_map, p_map, n_bsdf, p_bsdf);
+                        let l = env.texels[k].map(|x| x as f64);
+                        let p = mixture.density(d, wo);
+                        add(
+                            1,
+                            std::array::from_fn(|c| {
+                                f[c] * l[c] * omega(k) / omega_exact(k) * wb / p
+                            }),
+                        );
+                    }
+                    for c in 0..3 {
+                        let (mut mean, mut var) = (0.0, 0.0);
+                        for (g, n) in [(0, n_map), (1, n_bsdf)] {
+                            if n > 1 {
+                                let n = n as f64;
+                                let m = moments[g][0][c] / n;
+                                mean += m;
+                                var += (moments[g][1][c] / n - m * m) * n / (n - 1.0) / n;
+                            }
+                        }
+                        let se = var.max(0.0).sqrt();
+                        let err = (mean - reference[c]).abs();
+                        assert!(
+                            err <= 5.0 * se + 1e-12 * reference[c],
+                            "{name}, {strategy}, view {wo:?}, channel {c}: {mean} vs {} \
+                             (standard error {se})",
                             reference[c]
                         );
                     }
