@@ -82,7 +82,7 @@ float[6] fresnel_coefficients() {
 }
 
 #include "cloth.glsl"
-#include "tangent_samples.glsl"
+#include "full_model.glsl"
 
 // Whether a term (TERM_*) is evaluated: constant for a constant argument, so that a disabled
 // term is compiled out.
@@ -175,19 +175,17 @@ vec3 cap_point(vec3 axis, vec3 e1, vec3 e2, float one_minus_cos_r, uint k) {
     return z * axis + rho * (cos(a) * e1 + sin(a) * e2);
 }
 
-// The frame of tangent sample s of a texel's surface frame (n, t1, t2).
-FibreFrame sample_frame(GpuTangentSample s, vec3 n, vec3 t1, vec3 t2) {
-    vec3 u = s.tilt_weight.w < 0.5 ? t1 : t2;
-    return tilted_frame(u, n, s.tilt_weight.x, s.tilt_weight.y);
-}
-
 // The full model (docs/method.md §6.3; twin: reference::sg_full::shade_full):
 // sum_j sum_s w_s sum_p W_sjp L_sjp, L_sjp part p of lobe j's closed form in sample s's
 // tilted frame, W_sjp the visibility M P / Q averaged over the lobe with the part's
 // longitudinal Gaussian as weight, at VISIBILITY_POINTS points of a cap around the axis.
 vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint count) {
-    vec3 n, t1, t2;
-    surface_frame(g, n, t1, t2);
+    SurfaceFrame sf;
+    vec3 view;
+    full_texel_frame(g, sf, view);
+    vec3 n = sf.n;
+    vec3 t1 = sf.t1;
+    vec3 t2 = sf.t2;
     bool masking = (fab.counts.w & FABRIC_MASKING) != 0u;
     bool reweighting = (fab.counts.w & FABRIC_REWEIGHTING) != 0u;
     bool visible = VISIBILITY && (masking || reweighting);
@@ -225,7 +223,7 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint count) 
                     qk = gaps;
                     for (uint s = first; s < first + samples; ++s) {
                         vec4 tw = tangent_samples[s].tilt_weight;
-                        uint th = uint(tw.w + 0.5);
+                        uint th = tw.w > 0.5 ? 1u : 0u;
                         qk += tw.z * tilted_factors(px[th], po[th], tw.x, tw.y, up[th], false,
                                                     true, MASKING_BLEND).y;
                     }
@@ -235,8 +233,8 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint count) 
         }
         for (uint s = first; s < first + samples; ++s) {
             GpuTangentSample ts = tangent_samples[s];
-            FibreFrame fs = sample_frame(ts, n, t1, t2);
-            GpuThread th = fab.threads[uint(ts.tilt_weight.w + 0.5)];
+            FibreFrame fs = tangent_frame(sf, ts);
+            GpuThread th = fab.threads[tangent_thread(ts)];
             ThreadParams p;
             p.f0 = fab.fresnel.x;
             p.gamma_s = th.widths.x;
@@ -250,7 +248,7 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint count) 
                 for (int t = 0; t < TERM_COUNT; ++t) {
                     m[t] = LogMean(-3.0e38, 0.0, 0.0);
                 }
-                uint thread = uint(ts.tilt_weight.w + 0.5);
+                uint thread = tangent_thread(ts);
                 vec3 u = thread == 0u ? t1 : t2;
                 for (uint k = 0u; k < VISIBILITY_POINTS; ++k) {
                     vec3 x = cap_point(axis, e1, e2, one_minus_cos_r, k);

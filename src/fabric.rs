@@ -519,7 +519,7 @@ impl Fabric {
     }
 
     /// [`Fabric::as_single`], or an error saying what of the full model the fabric uses
-    /// (for the passes that render the paper's model only).
+    /// (for code that handles the paper's one-thread model only).
     pub fn require_single(&self) -> Result<Scattering> {
         self.as_single().ok_or_else(|| {
             let mut uses = vec![format!("{} thread(s)", self.threads.len())];
@@ -538,9 +538,8 @@ impl Fabric {
                 uses.push("reweighting".into());
             }
             Error::usage(format!(
-                "the fabric uses the full Sadeghi model ({}): only the SG method renders it \
-                 so far; the reference and Monte Carlo passes take one straight thread of \
-                 coverage 1 without masking or reweighting",
+                "the fabric uses the full Sadeghi model ({}): this needs one straight \
+                 thread of coverage 1 without masking or reweighting",
                 uses.join(", ")
             ))
         })

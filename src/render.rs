@@ -22,7 +22,7 @@ use crate::cache::CacheUse;
 use crate::config::{validate_image_size, Effects, ShadeConfig};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
-use crate::fabric::{Fabric, Scattering, MAX_TANGENT_SAMPLES, MAX_THREADS};
+use crate::fabric::{Fabric, MAX_TANGENT_SAMPLES, MAX_THREADS};
 use crate::frame::{submit, Accumulator};
 use crate::gpu::{Buffer, Context, Image, Timestamps};
 use crate::layouts::{GpuFabric, GpuGBufferTexel, GpuTangentSample};
@@ -221,9 +221,11 @@ impl Renderer {
             _env_image: env_image,
             frames: 0,
         };
-        // The pipelines of the first frame's materials.
-        for o in &settings.objects {
-            renderer.shade_pipeline(o.shade, &o.fabric)?;
+        // The pipelines of the first frame's materials (the SG method's).
+        if matches!(renderer.integrator, Integrator::Sg(_)) {
+            for o in &settings.objects {
+                renderer.shade_pipeline(o.shade, &o.fabric)?;
+            }
         }
         Ok(renderer)
     }
@@ -301,7 +303,7 @@ impl Renderer {
         let times = match self.method {
             Method::Sg => self.sg_frame(fabrics, full)?,
             Method::Reference(_) | Method::MonteCarlo { .. } => {
-                self.integrated_frame(&fabrics[0].require_single()?, full, progress)?
+                self.integrated_frame(&fabrics[0], full, progress)?
             }
         };
         if let (0, CacheUse::Miss { key }, Some(f)) = (self.frames, self.cache, self.lobes.fit()) {
@@ -376,7 +378,7 @@ impl Renderer {
     /// G-buffer (full frames), then the integration accumulated over its chunks.
     fn integrated_frame(
         &mut self,
-        fabric: &Scattering,
+        fabric: &Fabric,
         full: bool,
         progress: impl FnMut(u64, u64),
     ) -> Result<FrameTimes> {

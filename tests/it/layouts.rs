@@ -246,6 +246,15 @@ fn shared_structs_match_their_glsl_twins() {
                     map
                 }),
                 layout!(ReferenceAccum { sum, compensation }),
+                layout!(GpuThread { albedo_kd, widths }),
+                layout!(GpuFabric {
+                    fresnel,
+                    counts,
+                    fresnel_low,
+                    fresnel_high,
+                    threads
+                } last std::mem::size_of::<[GpuThread; 2]>()),
+                layout!(GpuTangentSample { tilt_weight }),
             ],
         ),
         (
