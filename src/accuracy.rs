@@ -23,7 +23,7 @@ use serde::Serialize;
 use crate::config::{Camera, FitConfig, LambdaPhiMode, ShadeConfig, Shape, TableConfig};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
-use crate::fabric::Scattering;
+use crate::fabric::{Fabric, FresnelMode};
 use crate::frame::Pass;
 use crate::gpu::Context;
 use crate::passes::gbuffer::GBufferInput;
@@ -86,6 +86,13 @@ pub struct Setting {
     pub fit_grid: u32,
     /// Adam steps of the fit.
     pub fit_steps: u32,
+    /// Tangent samples per curved thread of a full-model fabric (0: the fabric's own; the
+    /// reference keeps the fabric's own, so this knob measures the SG frame's sampling of
+    /// the curves).
+    pub tangent_samples: u32,
+    /// Fresnel of the SG frame: `Some(true)` exact (its polynomial), `Some(false)` Schlick,
+    /// `None` the fabric's own (the reference keeps the fabric's own).
+    pub exact_fresnel: Option<bool>,
 }
 
 impl Setting {
@@ -100,7 +107,26 @@ impl Setting {
             lambda_phi_per_node: true,
             fit_grid: fit.grid_width,
             fit_steps: fit.steps,
+            tangent_samples: 0,
+            exact_fresnel: None,
         }
+    }
+
+    /// The fabric the SG frame renders at this setting: `base` with the tangent-sample and
+    /// Fresnel overrides.
+    pub fn fabric(&self, base: &Fabric) -> Fabric {
+        let mut f = base.clone();
+        if self.tangent_samples > 0 {
+            f.tangent_samples = self.tangent_samples;
+        }
+        if let Some(exact) = self.exact_fresnel {
+            f.fresnel = if exact {
+                FresnelMode::Exact
+            } else {
+                FresnelMode::Schlick
+            };
+        }
+        f
     }
 
     fn fit_config(&self) -> FitConfig {
@@ -138,6 +164,10 @@ pub struct Knobs {
     pub fit_steps: Vec<u32>,
     /// Settings with several knobs changed at once.
     pub combined: Vec<Setting>,
+    /// Tangent samples per curved thread (full-model fabrics; the paper's take one).
+    pub tangent_samples: Vec<u32>,
+    /// Fresnel modes (true: exact).
+    pub fresnel: Vec<bool>,
     /// Monte Carlo samples per pixel.
     pub samples: Vec<u32>,
     /// Monte Carlo strategies, each at every sample count.
@@ -169,6 +199,8 @@ impl Knobs {
                 with(32, 8, (256, 128)),
                 with(64, 16, (256, 128)),
             ],
+            tangent_samples: vec![1, 2, 4, 8, 16, 32],
+            fresnel: vec![false, true],
             samples: (0..=12).map(|k| 1u32 << k).collect(),
             sampling: Sampling::ALL.to_vec(),
         }
@@ -198,6 +230,8 @@ impl Knobs {
                     ..p
                 },
             ],
+            tangent_samples: Vec::new(),
+            fresnel: Vec::new(),
             samples: (0..=5).map(|k| 1u32 << (2 * k)).collect(),
             sampling: Sampling::ALL.to_vec(),
         }
@@ -213,6 +247,8 @@ impl Knobs {
             fit_grid: vec![128],
             fit_steps: vec![0, 150],
             combined: Vec::new(),
+            tangent_samples: vec![2],
+            fresnel: vec![true],
             samples: vec![1, 16, 256],
             sampling: Sampling::ALL.to_vec(),
         }
@@ -262,6 +298,21 @@ impl Knobs {
                 s.lobes, s.intervals, s.table_width, s.table_height
             );
             out.push(("combined".into(), value, *s));
+        }
+        for &v in &self.tangent_samples {
+            let s = Setting {
+                tangent_samples: v,
+                ..p
+            };
+            out.push(("tangent_samples".into(), v.to_string(), s));
+        }
+        for &v in &self.fresnel {
+            let s = Setting {
+                exact_fresnel: Some(v),
+                ..p
+            };
+            let name = if v { "exact" } else { "schlick" };
+            out.push(("fresnel".into(), name.into(), s));
         }
         out
     }
@@ -438,7 +489,7 @@ fn timing(frames: &[(Vec<(String, f64)>, f64)]) -> Timing {
 pub fn run(
     ctx: &Arc<Context>,
     maps: &[(String, EnvMap)],
-    presets: &[(String, Scattering)],
+    presets: &[(String, Fabric)],
     options: &SweepOptions,
     mut progress: impl FnMut(usize, usize, &str),
 ) -> Result<Sweep> {
@@ -481,7 +532,7 @@ pub fn run(
                 w,
                 h,
                 GBufferInput::Shape(Shape::Sphere, camera),
-                *fabric,
+                fabric.clone(),
                 LobeSource::Fit(FitConfig::default()),
                 ShadeConfig::default(),
             );
@@ -539,9 +590,11 @@ pub fn run(
                         },
                         ..ShadeConfig::default()
                     };
+                    let sg_fabric = setting.fabric(fabric);
                     let settings = SceneSettings {
                         objects: vec![ObjectSettings {
                             shade,
+                            fabric: sg_fabric.clone(),
                             ..base.objects[0].clone()
                         }],
                         lobes: LobeSource::Fit(setting.fit_config()),
@@ -554,11 +607,11 @@ pub fn run(
                     };
                     let mut renderer = Renderer::new(ctx, env, &settings)?;
                     for _ in 0..=options.warmup {
-                        renderer.frame(fabric, FrameMode::Full)?;
+                        renderer.frame(&sg_fabric, FrameMode::Full)?;
                     }
                     let mut frames = Vec::with_capacity(options.frames);
                     for _ in 0..options.frames {
-                        let t = renderer.frame(fabric, FrameMode::Full)?;
+                        let t = renderer.frame(&sg_fabric, FrameMode::Full)?;
                         frames.push((t.pass_ms, t.wall_s * 1e3));
                     }
                     let (lobes, _) = renderer.lobes()?;

@@ -523,8 +523,8 @@ pub fn fit(args: &BenchFitArgs, setup: Setup) -> Result<Report> {
 pub struct AccuracyPlan {
     /// The maps, named by their file stems.
     pub maps: Vec<(String, EnvMap)>,
-    /// The fabric presets, by name.
-    pub presets: Vec<(String, Scattering)>,
+    /// The fabrics, by name.
+    pub presets: Vec<(String, Fabric)>,
     /// Each sweep's options and output directory (`--out`, or `--out/WxH` with several
     /// sizes).
     pub sweeps: Vec<(SweepOptions, PathBuf)>,
@@ -597,7 +597,14 @@ pub fn accuracy_plan(args: &BenchAccuracyArgs) -> Result<AccuracyPlan> {
     }
     let presets = fabrics
         .iter()
-        .map(|f| Ok((f.clone(), Scattering::preset(f)?)))
+        .map(|f| {
+            let fabric = if f.ends_with(".toml") {
+                crate::fabric::file::load(Path::new(f))?
+            } else {
+                Fabric::preset(f)?
+            };
+            Ok((f.clone(), fabric))
+        })
         .collect::<Result<Vec<_>>>()?;
     let mut notes = Vec::new();
     let maps = paths

@@ -136,7 +136,8 @@ pub struct BenchAccuracyArgs {
     /// Environment maps to sweep (default: every bundled map, assets/envmaps/*.exr).
     #[arg(long = "env", value_name = "PATH")]
     pub envs: Vec<PathBuf>,
-    /// Fabric presets to sweep (default: linen-plain and satin-charmeuse).
+    /// Fabrics to sweep: preset names (the sadeghi-* ones too) or fabric files, PATH.toml
+    /// (default: linen-plain and satin-charmeuse).
     #[arg(long = "fabric", value_name = "NAME")]
     pub fabrics: Vec<String>,
     /// Image sizes of the sphere, comma-separated; each gets its own sweep (in DIR/WxH when

@@ -204,8 +204,8 @@ pub fn write_csv(sweep: &Sweep, path: &std::path::Path) -> Result<()> {
         }
     }
     let mut s = String::from(
-        "map,preset,method,knob,value,lobes,intervals,table,lambda_phi,fit_grid,fit_steps,samples,\
-         sampling,",
+        "map,preset,method,knob,value,lobes,intervals,table,lambda_phi,fit_grid,fit_steps,\
+         tangent_samples,fresnel,samples,sampling,",
     );
     for n in &passes {
         s.push_str(&format!("{}_ms,", n.replace(' ', "_")));
@@ -224,7 +224,7 @@ pub fn write_csv(sweep: &Sweep, path: &std::path::Path) -> Result<()> {
     for p in &sweep.points {
         let setting = match &p.setting {
             Some(x) => format!(
-                "{},{},{}x{},{},{},{}",
+                "{},{},{}x{},{},{},{},{},{}",
                 x.lobes,
                 x.intervals,
                 x.table_width,
@@ -235,9 +235,15 @@ pub fn write_csv(sweep: &Sweep, path: &std::path::Path) -> Result<()> {
                     "frozen"
                 },
                 x.fit_grid,
-                x.fit_steps
+                x.fit_steps,
+                x.tangent_samples,
+                match x.exact_fresnel {
+                    Some(true) => "exact",
+                    Some(false) => "schlick",
+                    None => "",
+                }
             ),
-            None => ",,,,,".to_string(),
+            None => ",,,,,,,".to_string(),
         };
         s.push_str(&format!(
             "{},{},{},{},\"{}\",{},{},{},",

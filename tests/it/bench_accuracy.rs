@@ -124,6 +124,8 @@ fn quick_sweep_writes_well_formed_csv_json_and_plots() {
         "table",
         "lambda_phi",
         "fit_steps",
+        "tangent_samples",
+        "fresnel",
         "samples",
     ] {
         assert!(knobs.contains(k), "knob {k} missing: {knobs:?}");
