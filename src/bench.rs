@@ -260,14 +260,16 @@ pub fn full_model_timings(
     fabric: &Fabric,
 ) -> Result<Vec<(&'static str, f64)>> {
     need_frames(frames)?;
+    // One renderer for every variant: variants of one specialisation share its pipeline.
+    let settings = default_scene(width, height, ShadeConfig::default()).with_fabric(fabric.clone());
+    let mut r = Renderer::new(ctx, env, &settings)?;
+    r.frame(fabric, FrameMode::Full)?;
     FULL_MODEL_VARIANTS
         .iter()
         .map(|&variant| {
             let f = full_model_variant(fabric, variant);
-            let settings =
-                default_scene(width, height, ShadeConfig::default()).with_fabric(f.clone());
-            let mut r = Renderer::new(ctx, env, &settings)?;
-            r.frame(&f, FrameMode::Full)?;
+            // The first frame of a variant compiles its pipeline when it is new.
+            r.frame(&f, FrameMode::ShadeOnly)?;
             let mut shade = Vec::new();
             for _ in 0..frames {
                 let t = r.frame(&f, FrameMode::ShadeOnly)?;

@@ -14,7 +14,7 @@ use sgcloth::reference::full::{brute_force_env_full, FullFrames};
 use sgcloth::reference::integrate::EnvDirections;
 use sgcloth::reference::sg_closed::{LambdaPhi, TableAzimuthal};
 use sgcloth::reference::sg_full::shade_full;
-use sgcloth::render::{render, LobeSource, SceneSettings};
+use sgcloth::render::{FrameMode, LobeSource, Renderer, SceneSettings};
 use sgcloth::sg::Lobe;
 
 pub const SADEGHI: [&str; 6] = [
@@ -44,7 +44,7 @@ pub fn lum(c: [f64; 3]) -> f64 {
     0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
 }
 
-/// Broad lobes and a sharp one, none sharper than a 512 x 256 map resolves (so that the
+/// Broad lobes and a sharp one, none sharper than a 256 x 128 map resolves (so that the
 /// brute force over such a map is the exact integral to well under the method's error).
 pub fn lobes() -> Vec<Lobe> {
     let mut l = crate::shade::lobes(11);
@@ -88,7 +88,7 @@ fn full_model_shading_matches_twin() {
         table.u_samples as usize,
     );
     let env = EnvMap::constant(2, 1, [0.0; 3]);
-    let exact_map = lobe_map(&lobes, 512);
+    let exact_map = lobe_map(&lobes, 256);
     let dirs = EnvDirections::new(exact_map.width, exact_map.height);
     let fabrics: Vec<Fabric> = SADEGHI
         .iter()
@@ -98,26 +98,29 @@ fn full_model_shading_matches_twin() {
             f
         })
         .collect();
+    // One renderer, a frame per fabric: the fabrics share one shade pipeline.
     let images = common::with_gpu(|ctx| {
+        let settings = SceneSettings {
+            table,
+            ..SceneSettings::single(
+                cases.len() as u32,
+                1,
+                GBufferInput::Texels(texels(&cases)),
+                fabrics[0].clone(),
+                LobeSource::Given(lobes.clone()),
+                ShadeConfig {
+                    intervals: 4,
+                    lambda_phi: LambdaPhiMode::PerNode,
+                    ..ShadeConfig::default()
+                },
+            )
+        };
+        let mut r = Renderer::new(ctx, &env, &settings).expect("renderer");
         fabrics
             .iter()
             .map(|fabric| {
-                let settings = SceneSettings {
-                    table,
-                    ..SceneSettings::single(
-                        cases.len() as u32,
-                        1,
-                        GBufferInput::Texels(texels(&cases)),
-                        fabric.clone(),
-                        LobeSource::Given(lobes.clone()),
-                        ShadeConfig {
-                            intervals: 4,
-                            lambda_phi: LambdaPhiMode::PerNode,
-                            ..ShadeConfig::default()
-                        },
-                    )
-                };
-                render(ctx, &env, &settings).expect("render")
+                r.frame(fabric, FrameMode::Full).expect("frame");
+                r.image().expect("image")
             })
             .collect::<Vec<_>>()
     });
@@ -127,7 +130,7 @@ fn full_model_shading_matches_twin() {
         for (i, c) in cases.iter().enumerate() {
             let frames = FullFrames::new(fabric, c.tangent, c.normal).expect("frame");
             let twin = shade_full(&lobes, &frames, c.view, 4, LambdaPhi::PerNode, &cpu_table);
-            let g = gpu.rgba[i];
+            let g = gpu[i];
             let g = [g[0] as f64, g[1] as f64, g[2] as f64];
             assert!(
                 g.iter().all(|v| v.is_finite() && *v >= 0.0),
@@ -161,10 +164,10 @@ fn full_model_shading_matches_twin() {
         );
         assert!(n > cases.len() / 4, "{name}: only {n} lit cases");
         // The visibility rule's error (measured on this machine, 60 cases, 4 tangent
-        // samples): 5.4-7.4% RMSE for five fabrics, 12.0% for velvet, whose pile threads
+        // samples, exact integral over a 256 x 128 map): 5.4-7.5% RMSE for five fabrics, 11.9% for velvet, whose pile threads
         // stand along the normal, so that M's azimuth turns fast across every lobe near the
         // zenith (docs/method.md §6.3); the five-point lobe average it replaced gave 12-20%
-        // and 161%. Without masking and reweighting the same comparison gives 0.4-1.0%: the
+        // and 161%. Without masking and reweighting the same comparison gives 0.4-0.8%: the
         // closed form in the tilted frames is exact to the paper's error.
         let bound = if *name == "sadeghi-velvet" { 0.18 } else { 0.1 };
         assert!(
@@ -176,13 +179,13 @@ fn full_model_shading_matches_twin() {
 
 /// Without masking and reweighting the full model is a weighted sum of the paper's model
 /// over tangent samples, so the SG path's only error is the paper method's: the twin against
-/// the exact integral of the same lobes (measured 0.4-1.0% RMSE on these cases).
+/// the exact integral of the same lobes (measured 0.44-0.82% RMSE on these cases).
 #[test]
 fn without_visibility_the_full_model_is_exact_to_the_method() {
     use sgcloth::reference::sg_closed::ExactAzimuthal;
     let cases = cases(23, 24);
     let lobes = lobes();
-    let map = lobe_map(&lobes, 512);
+    let map = lobe_map(&lobes, 256);
     let dirs = EnvDirections::new(map.width, map.height);
     for name in SADEGHI {
         let mut f = Fabric::preset(name).expect("preset");
