@@ -3,7 +3,7 @@
 #
 # Debian 12's libshaderc-dev is broken for linking (its library lacks the glslang symbols)
 # and must not be installed: without it the shaderc crate builds shaderc from source, which
-# needs cmake, g++, python3 and git (ninja-build speeds it up; ~7 minutes on 2 cores, once
+# needs cmake, g++, python3 and git (ninja-build speeds it up; ~2 minutes on 2 cores, once
 # per clean target directory). Lavapipe needs mesa-vulkan-drivers and libvulkan1; the tests
 # need the Khronos validation layer from vulkan-validationlayers.
 set -euo pipefail

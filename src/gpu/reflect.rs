@@ -667,20 +667,23 @@ mod tests {
         let shade = reflect("shade", spirv::SHADE);
         let kinds: Vec<DescriptorKind> = shade.bindings.iter().map(|b| b.kind).collect();
         use DescriptorKind::*;
+        let paper = [
+            StorageBuffer,
+            StorageBuffer,
+            CombinedImageSampler,
+            CombinedImageSampler,
+            StorageBuffer,
+            StorageBuffer,
+        ];
+        assert_eq!(kinds, paper);
+        let full = reflect("shade_full", spirv::SHADE_FULL);
+        let kinds: Vec<DescriptorKind> = full.bindings.iter().map(|b| b.kind).collect();
         assert_eq!(
             kinds,
-            [
-                StorageBuffer,
-                StorageBuffer,
-                CombinedImageSampler,
-                CombinedImageSampler,
-                StorageBuffer,
-                StorageBuffer,
-                StorageBuffer,
-                StorageBuffer
-            ]
+            [&paper[..], &[StorageBuffer, StorageBuffer]].concat()
         );
-        assert_eq!(shade.spec_constant(15).map(|c| c.ty), Some(SpecType::F32));
+        assert_eq!(full.spec_constant(14).map(|c| c.ty), Some(SpecType::F32));
+        assert_eq!(shade.spec_constant(14), None);
         assert_eq!(shade.spec_constant(4).map(|c| c.ty), Some(SpecType::Bool));
         assert_eq!(shade.spec_constant(4).map(|c| c.default), Some(1));
         assert_eq!(shade.spec_constant(7).map(|c| c.default), Some(0));
@@ -719,6 +722,7 @@ mod tests {
             ("reference", spirv::REFERENCE, size_of::<ReferenceParams>()),
             ("sg_fit", spirv::SG_FIT, size_of::<FitParams>()),
             ("shade", spirv::SHADE, size_of::<ShadeParams>()),
+            ("shade_full", spirv::SHADE_FULL, size_of::<ShadeParams>()),
         ] {
             assert_eq!(
                 reflect(name, spirv).push_constant_size,

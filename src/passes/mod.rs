@@ -14,6 +14,7 @@ pub mod raster;
 pub mod reference;
 pub mod sg_fit;
 pub mod shade;
+pub mod shade_full;
 
 use crate::gpu::Specialization;
 
@@ -71,7 +72,7 @@ mod tests {
         use Workgroup::{X, Y};
         // (shader, SPIR-V, the workgroup ids of its local size, its own enum's ids)
         type Shader<'a> = (&'a str, &'a [u8], &'a [Workgroup], Vec<u32>);
-        let shaders: [Shader; 9] = [
+        let shaders: [Shader; 10] = [
             (
                 "azimuthal_table",
                 spirv::AZIMUTHAL_TABLE,
@@ -96,6 +97,16 @@ mod tests {
             ),
             ("sg_fit", spirv::SG_FIT, &[X], ids(sg_fit::FitSpec::ALL)),
             ("shade", spirv::SHADE, &[X, Y], ids(shade::ShadeSpec::ALL)),
+            (
+                "shade_full",
+                spirv::SHADE_FULL,
+                &[X, Y],
+                [
+                    ids(shade::ShadeSpec::ALL),
+                    ids(shade_full::ShadeFullSpec::ALL),
+                ]
+                .concat(),
+            ),
         ];
         // Every shader in glsl/ is listed.
         let glsl = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("glsl");

@@ -1,8 +1,8 @@
-//! Shade pass (`glsl/shade.comp`): SG-integrated cloth radiance per G-buffer texel. One
-//! [`ShadeProgram`] holds the program and its descriptor set; it yields one pipeline per
-//! effect set ([`ShadePass`]), all sharing that layout and set. In a scene of several
-//! objects, one dispatch per material, each shading the pixels of its objects into one
-//! shared output.
+//! Shade pass (`glsl/shade.comp`): SG-integrated cloth radiance per G-buffer texel with the
+//! paper's one-thread model. One [`ShadeProgram`] holds this program, the full model's
+//! ([`super::shade_full`], `glsl/shade_full.comp`) and their descriptor sets; it yields one
+//! pipeline per effect set ([`ShadePass`]). In a scene of several objects, one dispatch per
+//! material, each shading the pixels of its objects into one shared output.
 
 use std::sync::Arc;
 
@@ -61,7 +61,8 @@ pub struct ShadeBindings<'a> {
 }
 
 crate::spec_constants! {
-    /// Specialization constants of `glsl/shade.comp` beside [`super::Workgroup`].
+    /// Specialization constants of `glsl/shade.comp` beside [`super::Workgroup`], which
+    /// `glsl/shade_full.comp` shares (`glsl/include/shade_lobe.glsl`).
     pub enum ShadeSpec {
         /// `INTERVALS`: the quadrature intervals of a part ([`ShadeConfig::intervals`]).
         Intervals = 2,
@@ -86,24 +87,15 @@ crate::spec_constants! {
         /// `FRESNEL_POLYNOMIAL` (the fabric's [`FresnelMode::Exact`], as the polynomial of
         /// [`Scattering::fresnel_polynomial`]; off: Schlick's formula).
         FresnelPolynomial = 12,
-        /// `FULL_MODEL` ([`ShadeModel::full`]).
-        FullModel = 13,
-        /// `VISIBILITY` ([`ShadeModel::visibility`]).
-        Visibility = 14,
-        /// `MASKING_BLEND`: [`crate::reference::full::MASKING_BLEND_DEG`] in radians.
-        MaskingBlend = 15,
-        /// `VISIBILITY_POINTS`: [`crate::reference::sg_full::VISIBILITY_POINTS`].
-        VisibilityPoints = 16,
-        /// `CAP_WIDTHS`: [`crate::reference::sg_full::CAP_WIDTHS`].
-        CapWidths = 17,
     }
 }
 
 /// Which model a shade pipeline evaluates.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct ShadeModel {
-    /// The full Sadeghi model from the fabric buffers (docs/method.md §6.3); off: the
-    /// paper's one-thread model from the push constants.
+    /// The full Sadeghi model from the fabric buffers (docs/method.md §6.3,
+    /// `glsl/shade_full.comp`); off: the paper's one-thread model from the push constants
+    /// (`glsl/shade.comp`).
     pub full: bool,
     /// The visibility rule of masking and reweighting (some material has either).
     pub visibility: bool,
@@ -133,8 +125,8 @@ impl ShadeSpec {
 
 /// The shade program bound to one set of resources; [`ShadeProgram::pass`] specialises it.
 pub struct ShadeProgram {
-    program: Arc<Program>,
-    sets: Arc<DescriptorSets>,
+    paper: (Arc<Program>, Arc<DescriptorSets>),
+    full: (Arc<Program>, Arc<DescriptorSets>),
     width: u32,
     height: u32,
     table: TableConfig,
@@ -155,24 +147,26 @@ impl ShadeProgram {
                 format!("smaller than {width}x{height} RGBA32F pixels"),
             ));
         }
-        let program = Program::new(ctx, "shade", spirv::SHADE)?;
-        let sets = program.descriptor_sets("shade", 1)?;
-        sets.bind(
-            0,
-            &[
-                Resource::Buffer(bindings.gbuffer),
-                Resource::Buffer(bindings.lobes),
-                Resource::Sampled(&bindings.table.image),
-                Resource::Sampled(bindings.environment),
-                Resource::Buffer(bindings.output),
-                Resource::Buffer(bindings.object_material),
-                Resource::Buffer(bindings.fabrics),
-                Resource::Buffer(bindings.tangent_samples),
-            ],
-        )?;
+        // Bindings 0-5 of both programs, then the full model's 6 and 7.
+        let resources = [
+            Resource::Buffer(bindings.gbuffer),
+            Resource::Buffer(bindings.lobes),
+            Resource::Sampled(&bindings.table.image),
+            Resource::Sampled(bindings.environment),
+            Resource::Buffer(bindings.output),
+            Resource::Buffer(bindings.object_material),
+            Resource::Buffer(bindings.fabrics),
+            Resource::Buffer(bindings.tangent_samples),
+        ];
+        let program = |name: &str, code: &[u8], resources: &[Resource]| -> Result<_> {
+            let program = Program::new(ctx, name, code)?;
+            let sets = program.descriptor_sets(name, 1)?;
+            sets.bind(0, resources)?;
+            Ok((program, Arc::new(sets)))
+        };
         Ok(ShadeProgram {
-            program,
-            sets: Arc::new(sets),
+            paper: program("shade", spirv::SHADE, &resources[..6])?,
+            full: program("shade_full", spirv::SHADE_FULL, &resources)?,
             width,
             height,
             table: bindings.table.config,
@@ -208,24 +202,16 @@ impl ShadeProgram {
             .set(ShadeSpec::Fresnel, effects.fresnel)
             .set(ShadeSpec::SelectMaterial, self.select_material)
             .set(ShadeSpec::SharpLobes, self.sharp_lobes)
-            .set(ShadeSpec::FresnelPolynomial, fresnel == FresnelMode::Exact)
-            .set(ShadeSpec::FullModel, model.full)
-            .set(ShadeSpec::Visibility, model.visibility)
-            .set(
-                ShadeSpec::MaskingBlend,
-                crate::reference::full::MASKING_BLEND_DEG.to_radians() as f32,
-            )
-            .set(
-                ShadeSpec::VisibilityPoints,
-                crate::reference::sg_full::VISIBILITY_POINTS as u32,
-            )
-            .set(
-                ShadeSpec::CapWidths,
-                crate::reference::sg_full::CAP_WIDTHS as f32,
-            );
+            .set(ShadeSpec::FresnelPolynomial, fresnel == FresnelMode::Exact);
+        let (name, (program, sets), specialization) = if model.full {
+            let s = super::shade_full::specialise(specialization, model);
+            ("shade_full", &self.full, s)
+        } else {
+            ("shade", &self.paper, specialization)
+        };
         Ok(ShadePass {
-            pipeline: self.program.pipeline("shade", &specialization)?,
-            sets: self.sets.clone(),
+            pipeline: program.pipeline(name, &specialization)?,
+            sets: sets.clone(),
             width: self.width,
             height: self.height,
             table: self.table,

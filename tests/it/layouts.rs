@@ -113,6 +113,29 @@ fn shared_structs_match_their_glsl_twins() {
                     fresnel_low,
                     fresnel_high
                 }),
+            ],
+        ),
+        (
+            "shade_full",
+            spirv::SHADE_FULL,
+            vec![
+                layout!(GpuLobe {
+                    axis_sharpness,
+                    amplitude
+                }),
+                layout!(GpuGBufferTexel {
+                    normal_coverage,
+                    tangent,
+                    view
+                }),
+                layout!(ShadeParams {
+                    albedo_kd,
+                    fabric,
+                    table_lambda,
+                    dims,
+                    fresnel_low,
+                    fresnel_high
+                }),
                 layout!(GpuThread { albedo_kd, widths }),
                 layout!(GpuFabric {
                     fresnel,

@@ -1,0 +1,170 @@
+// The shade passes' shared part (docs/method.md §3): specialization constants 0-12, push
+// constants and bindings 0-5, the table fetch, and one lobe's closed form in a fibre frame.
+// Included by shade.comp (the paper's model) and shade_full.comp (the full model, §6.3).
+#ifndef SGCLOTH_SHADE_LOBE_GLSL
+#define SGCLOTH_SHADE_LOBE_GLSL
+
+#include "common.glsl"
+#include "layouts.glsl"
+#include "envmap.glsl"
+#include "gbuffer_texel.glsl"
+
+layout(local_size_x_id = 0, local_size_y_id = 1) in;
+layout(constant_id = 2) const int INTERVALS = 4;
+layout(constant_id = 3) const uint MAX_LOBES = 64;
+// Which terms are evaluated (a disabled term costs nothing; term_enabled) and how lambda_phi
+// is formed.
+layout(constant_id = 4) const bool ENABLE_SURFACE = true;
+layout(constant_id = 5) const bool ENABLE_VOLUME = true;
+layout(constant_id = 6) const bool ENABLE_ISOTROPIC = true;
+layout(constant_id = 7) const bool FROZEN_LAMBDA_PHI = false;
+// Background pixels show the environment map (built-in shapes) or stay 0 (G-buffer input).
+layout(constant_id = 8) const bool BACKGROUND_ENV = false;
+// Schlick Fresnel; off: F_r = F_t = 1 (the surface term then needs only N_1, the volume none).
+layout(constant_id = 9) const bool FRESNEL = true;
+// Scenes of several objects: the G-buffer is composited (tangent.w = object index) and this
+// dispatch shades only the pixels whose object has material dims.w (object_material maps
+// objects to materials); material 0 also writes the background. Off: every pixel.
+layout(constant_id = 10) const bool SELECT_MATERIAL = false;
+// Whether some lobe's sharpness may exceed the table's last column (the host knows: the fit
+// bounds it, given lobes are read). Off, lambda_phi <= lambda never leaves the table and the
+// Gauss–Hermite path beyond it is compiled out: lavapipe evaluates both sides of every
+// branch, so that path cost a fifth of the pass even where no lane took it.
+layout(constant_id = 11) const bool SHARP_LOBES = true;
+// F_r is the degree-5 polynomial of the push constants (the fit to the exact Fresnel,
+// Scattering::fresnel_polynomial); off: Schlick's with F0, by the formula the golden images were
+// made with.
+layout(constant_id = 12) const bool FRESNEL_POLYNOMIAL = false;
+layout(push_constant) uniform Push { ShadeParams params; } pc;
+layout(set = 0, binding = 0) readonly buffer GBufferBuf { GpuGBufferTexel gbuffer[]; };
+layout(set = 0, binding = 1) readonly buffer LobeBuf { GpuLobe lobes[]; };
+layout(set = 0, binding = 2) uniform sampler2DArray azimuthal_table;
+layout(set = 0, binding = 3) uniform sampler2D environment;
+layout(set = 0, binding = 4) writeonly buffer OutBuf { vec4 radiance[]; };
+layout(set = 0, binding = 5) readonly buffer ObjectMaterialBuf { uint object_material[]; };
+// Table texel centres: lambda_k = exp(ln_min + k (ln_max - ln_min) / (W - 1)),
+// u_i = pi i / (H - 1); texture coordinate of a sample x in [0, 1]: (x (W - 1) + 0.5) / W.
+vec4 table_fetch(float lambda_phi, float u, int layer) {
+    float ln_min = pc.params.table_lambda.x;
+    float ln_max = pc.params.table_lambda.y;
+    float w = pc.params.table_lambda.z;
+    float h = pc.params.table_lambda.w;
+    float x = clamp((log(max(lambda_phi, 1e-30)) - ln_min) / (ln_max - ln_min), 0.0, 1.0);
+    float y = clamp(u / PI, 0.0, 1.0);
+    vec2 st = vec2((x * (w - 1.0) + 0.5) / w, (y * (h - 1.0) + 0.5) / h);
+    return textureLod(azimuthal_table, vec3(st, float(layer)), 0.0);
+}
+
+// Whether lambda_phi lies above the last tabulated sharpness.
+bool beyond_table(float lambda_phi) {
+    return log(max(lambda_phi, 1e-30)) > pc.params.table_lambda.y;
+}
+
+// b_0 = 1, b_1 .. b_5 of F_r(x) = sum_k b_k x^k.
+float[6] fresnel_coefficients() {
+    vec4 low = pc.params.fresnel_low;
+    return float[6](1.0, low.x, low.y, low.z, low.w, pc.params.fresnel_high.x);
+}
+
+#include "cloth.glsl"
+
+// Whether a term (TERM_*) is evaluated: constant for a constant argument, so that a disabled
+// term is compiled out.
+bool term_enabled(int term) {
+    return term == TERM_SURFACE ? ENABLE_SURFACE
+         : (term == TERM_VOLUME_GAUSSIAN ? ENABLE_VOLUME : ENABLE_ISOTROPIC);
+}
+
+// One thread's parameters as the closed form reads them.
+struct ThreadParams {
+    float f0;
+    float gamma_s;
+    float gamma_v;
+    vec3 albedo;
+    float kd;
+};
+
+// The parts S_j, V_j, I_j of one lobe of unit amplitude in the frame f, the view's fibre
+// angles ang_o (docs/method.md §3), the volume parts without the albedo.
+float[TERM_COUNT] lobe_terms(FibreFrame f, vec3 ang_o, GpuLobe lobe, ThreadParams p) {
+    float theta_o = ang_o.x;
+    float psi_o = ang_o.z;
+    bool frozen = FROZEN_LAMBDA_PHI;
+    vec3 ang = fibre_angles(f, lobe.axis_sharpness.xyz);
+    LobeInFrame l;
+    l.lambda = lobe.axis_sharpness.w;
+    l.theta_xi = ang.x;
+    l.cos_theta_xi = sin(ang.z);
+    l.u = abs(wrap_angle(ang.y - ang_o.y));
+    float terms[TERM_COUNT] = float[TERM_COUNT](0.0, 0.0, 0.0);
+    if (term_enabled(TERM_SURFACE)) {
+        terms[TERM_SURFACE] =
+            surface_integral(p.gamma_s, theta_o, psi_o, l, p.f0, INTERVALS, frozen);
+    }
+    if (term_enabled(TERM_VOLUME_GAUSSIAN) || term_enabled(TERM_VOLUME_ISOTROPIC)) {
+        vec2 vi = volume_isotropic_integrals(p.gamma_v, theta_o, psi_o, l, p.f0, INTERVALS,
+                                             frozen);
+        if (term_enabled(TERM_VOLUME_GAUSSIAN)) {
+            terms[TERM_VOLUME_GAUSSIAN] = (1.0 - p.kd) * vi.x;
+        }
+        if (term_enabled(TERM_VOLUME_ISOTROPIC)) {
+            terms[TERM_VOLUME_ISOTROPIC] = p.kd * vi.y;
+        }
+    }
+    return terms;
+}
+
+// mu_j (S_j + A (V_j + I_j)) of one lobe (lobe_terms).
+vec3 lobe_radiance(FibreFrame f, vec3 ang_o, GpuLobe lobe, ThreadParams p) {
+    float terms[TERM_COUNT] = lobe_terms(f, ang_o, lobe, p);
+    return lobe.amplitude.rgb * SUM_TERMS(terms, p.albedo);
+}
+
+// The texel of this invocation if this dispatch shades it: false for a pixel outside the
+// image, of another material, or uncovered (the background, written here where this
+// dispatch owns it: material 0, or every pixel without material selection). f and view: the
+// orthonormal fibre frame (docs/method.md §1) and the view.
+bool shade_texel(out uint index, out GpuGBufferTexel g, out FibreFrame f, out vec3 view) {
+    uvec2 px = gl_GlobalInvocationID.xy;
+    uint width = pc.params.dims.x;
+    uint height = pc.params.dims.y;
+    index = px.y * width + px.x;
+    if (px.x >= width || px.y >= height) {
+        return false;
+    }
+    g = gbuffer[index];
+    bool valid = texel_frame(g, f, view);
+    uint material = pc.params.dims.w;
+    if (!valid) {
+        if (SELECT_MATERIAL && material != 0u) {
+            return false;
+        }
+        // Background: coverage 0; built-in shapes show the map along the camera ray.
+        vec4 bg = vec4(0.0);
+        if (BACKGROUND_ENV && view != vec3(0.0)) {
+            bg = vec4(textureLod(environment, latlong_uv(-view), 0.0).rgb, 0.0);
+        }
+        radiance[index] = bg;
+        return false;
+    }
+    if (SELECT_MATERIAL) {
+        uint object = texel_object(g);
+        if (object >= uint(object_material.length()) || object_material[object] != material) {
+            return false;
+        }
+    }
+    return true;
+}
+
+// The number of lobes to shade.
+uint shade_lobe_count() {
+    return min(pc.params.dims.z, MAX_LOBES);
+}
+
+// Writes a shaded texel: the radiance (clamped at 0) and the G-buffer's coverage.
+void shade_store(uint index, GpuGBufferTexel g, vec3 sum) {
+    float coverage = clamp(g.normal_coverage.w, 0.0, 1.0);
+    radiance[index] = vec4(max(sum, vec3(0.0)), coverage);
+}
+
+#endif
