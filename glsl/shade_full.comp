@@ -62,14 +62,14 @@ vec3 cap_point(vec3 axis, vec3 e1, vec3 e2, float one_minus_cos_r, uint k) {
 // The full model (docs/method.md §6.3; twin: reference::sg_full::shade_full):
 // sum_j sum_s w_s sum_p W_sjp L_sjp, L_sjp part p of lobe j's closed form in sample s's
 // tilted frame, W_sjp the visibility M P / Q averaged over the lobe with the part's
-// longitudinal Gaussian as weight, at VISIBILITY_POINTS points of a cap around the axis.
-vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint count) {
+// longitudinal Gaussian as weight, at VISIBILITY_POINTS points of a cap around the axis;
+// lobes lobe_first .. lobe_end - 1.
+vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_first,
+                         uint lobe_end) {
     SurfaceFrame sf;
     vec3 view;
     full_texel_frame(g, sf, view);
     vec3 n = sf.n;
-    vec3 t1 = sf.t1;
-    vec3 t2 = sf.t2;
     bool masking = (fab.counts.w & FABRIC_MASKING) != 0u;
     bool reweighting = (fab.counts.w & FABRIC_REWEIGHTING) != 0u;
     bool visible = VISIBILITY && (masking || reweighting);
@@ -79,10 +79,8 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint count) 
     uint first = fab.counts.y;
     uint samples = fab.counts.z;
     float gaps = fab.fresnel.z * max(dot(wo, n), 0.0);
-    // The view's projections on each thread's untilted frame (tilted_factors).
-    vec3 po[2] = vec3[2](thread_projection(wo, t1, n), thread_projection(wo, t2, n));
     vec3 sum = vec3(0.0);
-    for (uint j = 0u; j < count; ++j) {
+    for (uint j = lobe_first; j < lobe_end; ++j) {
         GpuLobe lobe = lobes[j];
         if (lobe.amplitude.w == 0.0) {
             break;
@@ -101,15 +99,13 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint count) 
                 bool lit = !masking || dot(x, n) > 0.0;
                 float qk = 1.0;
                 if (reweighting) {
-                    vec3 px[2] = vec3[2](thread_projection(x, t1, n), thread_projection(x, t2, n));
-                    float up[2] = float[2](psi_blend(px[0], po[0], MASKING_BLEND),
-                                           psi_blend(px[1], po[1], MASKING_BLEND));
                     qk = gaps;
                     for (uint s = first; s < first + samples; ++s) {
-                        vec4 tw = tangent_samples[s].tilt_weight;
-                        uint th = tw.w > 0.5 ? 1u : 0u;
-                        qk += tw.z * tilted_factors(px[th], po[th], tw.x, tw.y, up[th], false,
-                                                    true, MASKING_BLEND).y;
+                        GpuTangentSample ts = tangent_samples[s];
+                        FibreFrame fs = tangent_frame(sf, ts);
+                        qk += ts.tilt_weight.z
+                            * full_factors(frame_projection(fs, x), frame_projection(fs, wo),
+                                           false, true, MASKING_BLEND).y;
                     }
                 }
                 q[k] = lit && qk > 0.0 ? qk : 0.0;
@@ -128,21 +124,17 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint count) 
             float vis[TERM_COUNT] = float[TERM_COUNT](1.0, 1.0, 1.0);
             if (visible) {
                 float theta_o = longitude(fs, wo);
+                vec3 o = frame_projection(fs, wo);
                 LogMean m[TERM_COUNT];
                 for (int t = 0; t < TERM_COUNT; ++t) {
                     m[t] = LogMean(-3.0e38, 0.0, 0.0);
                 }
-                uint thread = tangent_thread(ts);
-                vec3 u = thread == 0u ? t1 : t2;
                 for (uint k = 0u; k < VISIBILITY_POINTS; ++k) {
                     vec3 x = cap_point(axis, e1, e2, one_minus_cos_r, k);
                     float w = 0.0;
                     if (q[k] > 0.0) {
-                        vec3 px = thread_projection(x, u, n);
-                        float up = reweighting ? psi_blend(px, po[thread], MASKING_BLEND) : 0.0;
-                        vec2 mp = tilted_factors(px, po[thread], ts.tilt_weight.x,
-                                                 ts.tilt_weight.y, up, masking, reweighting,
-                                                 MASKING_BLEND);
+                        vec2 mp = full_factors(frame_projection(fs, x), o, masking, reweighting,
+                                               MASKING_BLEND);
                         w = mp.x * mp.y / q[k];
                     }
                     float theta_h = 0.5 * (longitude(fs, x) + theta_o);
@@ -178,6 +170,15 @@ void main() {
     if (!shade_texel(index, g, f, wo)) {
         return;
     }
-    uint material = pc.params.dims.w;
-    shade_store(index, g, full_model_radiance(g, wo, fabrics[material], shade_lobe_count()));
+    // This dispatch's lobes (lobe_range; the host sizes them to lavapipe's loop limit) add to
+    // the earlier dispatches' partial sum; the last clamps and stores.
+    uint first = pc.params.lobe_range.x;
+    uint end = min(pc.params.lobe_range.y, shade_lobe_count());
+    vec3 sum = first > 0u ? radiance[index].rgb : vec3(0.0);
+    sum += full_model_radiance(g, wo, fabrics[pc.params.dims.w], first, end);
+    if (pc.params.lobe_range.z != 0u) {
+        shade_store(index, g, sum);
+    } else {
+        radiance[index] = vec4(sum, 0.0);
+    }
 }

@@ -93,6 +93,9 @@ pub struct Setting {
     /// Fresnel of the SG frame: `Some(true)` exact (its polynomial), `Some(false)` Schlick,
     /// `None` the fabric's own (the reference keeps the fabric's own).
     pub exact_fresnel: Option<bool>,
+    /// Points per lobe of the SG frame's visibility rule for masking and reweighting
+    /// (docs/method.md §6.3; the reference evaluates both exactly).
+    pub visibility_points: u32,
 }
 
 impl Setting {
@@ -109,6 +112,7 @@ impl Setting {
             fit_steps: fit.steps,
             tangent_samples: 0,
             exact_fresnel: None,
+            visibility_points: ShadeConfig::default().visibility_points,
         }
     }
 
@@ -168,6 +172,9 @@ pub struct Knobs {
     pub tangent_samples: Vec<u32>,
     /// Fresnel modes (true: exact).
     pub fresnel: Vec<bool>,
+    /// Points per lobe of the visibility rule (full-model fabrics with masking or
+    /// reweighting).
+    pub visibility_points: Vec<u32>,
     /// Monte Carlo samples per pixel.
     pub samples: Vec<u32>,
     /// Monte Carlo strategies, each at every sample count.
@@ -201,6 +208,7 @@ impl Knobs {
             ],
             tangent_samples: vec![1, 2, 4, 8, 16, 32],
             fresnel: vec![false, true],
+            visibility_points: vec![4, 8, 16, 32, 64, 128],
             samples: (0..=12).map(|k| 1u32 << k).collect(),
             sampling: Sampling::ALL.to_vec(),
         }
@@ -232,6 +240,7 @@ impl Knobs {
             ],
             tangent_samples: Vec::new(),
             fresnel: Vec::new(),
+            visibility_points: Vec::new(),
             samples: (0..=5).map(|k| 1u32 << (2 * k)).collect(),
             sampling: Sampling::ALL.to_vec(),
         }
@@ -249,9 +258,70 @@ impl Knobs {
             combined: Vec::new(),
             tangent_samples: vec![2],
             fresnel: vec![true],
+            visibility_points: vec![16],
             samples: vec![1, 16, 256],
             sampling: Sampling::ALL.to_vec(),
         }
+    }
+
+    /// The SG knobs a sweep can vary, by the names of the CSV's `knob` column (Monte
+    /// Carlo's is `samples`).
+    pub const NAMES: [&'static str; 10] = [
+        "lobes",
+        "intervals",
+        "table",
+        "lambda_phi",
+        "fit_grid",
+        "fit_steps",
+        "combined",
+        "tangent_samples",
+        "fresnel",
+        "visibility_points",
+    ];
+
+    /// These knobs with only the SG knobs named in `names` varied (of [`Knobs::NAMES`]);
+    /// the paper's setting and Monte Carlo stay.
+    pub fn only(mut self, names: &[String]) -> Result<Self> {
+        for n in names {
+            if !Self::NAMES.contains(&n.as_str()) {
+                return Err(Error::usage(format!(
+                    "invalid --knobs {n:?}: the SG knobs are {}",
+                    Self::NAMES.join(", ")
+                )));
+            }
+        }
+        let keep = |name: &str| names.iter().any(|n| n == name);
+        if !keep("lobes") {
+            self.lobes.clear();
+        }
+        if !keep("intervals") {
+            self.intervals.clear();
+        }
+        if !keep("table") {
+            self.tables.clear();
+        }
+        if !keep("lambda_phi") {
+            self.lambda_phi.clear();
+        }
+        if !keep("fit_grid") {
+            self.fit_grid.clear();
+        }
+        if !keep("fit_steps") {
+            self.fit_steps.clear();
+        }
+        if !keep("combined") {
+            self.combined.clear();
+        }
+        if !keep("tangent_samples") {
+            self.tangent_samples.clear();
+        }
+        if !keep("fresnel") {
+            self.fresnel.clear();
+        }
+        if !keep("visibility_points") {
+            self.visibility_points.clear();
+        }
+        Ok(self)
     }
 
     /// Every (knob, value, setting) of the sweep, the paper's setting in every knob's series.
@@ -313,6 +383,13 @@ impl Knobs {
             };
             let name = if v { "exact" } else { "schlick" };
             out.push(("fresnel".into(), name.into(), s));
+        }
+        for &v in &self.visibility_points {
+            let s = Setting {
+                visibility_points: v,
+                ..p
+            };
+            out.push(("visibility_points".into(), v.to_string(), s));
         }
         out
     }
@@ -588,6 +665,7 @@ pub fn run(
                         } else {
                             LambdaPhiMode::Frozen
                         },
+                        visibility_points: setting.visibility_points,
                         ..ShadeConfig::default()
                     };
                     let sg_fabric = setting.fabric(fabric);
@@ -800,6 +878,28 @@ mod tests {
         let (slope, intercept, r2) = line_fit(&pts);
         assert!((slope - 2.0).abs() < 1e-12 && (intercept - 3.0).abs() < 1e-12);
         assert!((r2 - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn only_varies_the_named_knobs() {
+        let names = vec!["visibility_points".to_string(), "lobes".to_string()];
+        let points = Knobs::full().only(&names).expect("known knobs").points();
+        let knobs: std::collections::BTreeSet<&str> = points.iter().map(|p| p.0.as_str()).collect();
+        assert_eq!(
+            knobs.into_iter().collect::<Vec<_>>(),
+            ["lobes", "paper", "visibility_points"]
+        );
+        assert!(points
+            .iter()
+            .any(|p| p.0 == "visibility_points" && p.2.visibility_points == 8));
+        let e = Knobs::full()
+            .only(&["tangents".to_string()])
+            .expect_err("unknown knob refused")
+            .to_string();
+        assert!(
+            e.contains("tangents") && e.contains("visibility_points"),
+            "{e}"
+        );
     }
 
     #[test]

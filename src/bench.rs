@@ -627,6 +627,11 @@ pub fn accuracy_plan(args: &BenchAccuracyArgs) -> Result<AccuracyPlan> {
     } else {
         Knobs::full()
     };
+    let knobs = if args.knobs.is_empty() {
+        knobs
+    } else {
+        knobs.only(&args.knobs)?
+    };
     let sweeps = sizes
         .iter()
         .map(|&(width, height)| {

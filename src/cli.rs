@@ -155,6 +155,11 @@ pub struct BenchAccuracyArgs {
     /// combinations, Monte Carlo up to 1024 samples, no SG reference (faster).
     #[arg(long, conflicts_with = "quick")]
     pub race: bool,
+    /// Vary only these SG knobs, comma-separated: lobes, intervals, table, lambda_phi,
+    /// fit_grid, fit_steps, combined, tangent_samples, fresnel, visibility_points (the
+    /// paper's setting and Monte Carlo always run) [default: all of the knob set].
+    #[arg(long, value_name = "LIST", value_delimiter = ',')]
+    pub knobs: Vec<String>,
     /// Box-average the map to at most this width for the reference, SG-reference and Monte
     /// Carlo [default: the full map; 256 with --quick].
     #[arg(long, value_name = "W")]
@@ -394,6 +399,10 @@ pub struct RenderArgs {
     /// shared partition two more unless the lobe is much sharper than the volume lobe.
     #[arg(long, value_name = "N")]
     pub intervals: Option<u32>,
+    /// Full-model fabrics with masking or reweighting: points per lobe of the SG frame's
+    /// visibility rule (1..=256; docs/method.md §6.3) [default: 64].
+    #[arg(long, value_name = "N")]
+    pub visibility_points: Option<u32>,
     /// Effects to evaluate, comma-separated: surface, volume (its (1 - k_d) Gaussian part),
     /// kd (its isotropic part), fresnel (Schlick; off: F_r = F_t = 1), or all. Unlisted
     /// effects are off; effects the fabric makes zero (albedo 0, k_d 0 or 1) are off anyway

@@ -16,6 +16,7 @@ use glam::Vec3;
 use crate::error::{Error, Result};
 use crate::fabric::{Fabric, Scattering};
 use crate::reference::model::{PerTerm, Term};
+use crate::reference::sg_full;
 
 /// Largest image side accepted (the device's storage-buffer range may allow less).
 pub const MAX_IMAGE_SIDE: u32 = 8192;
@@ -398,6 +399,10 @@ pub struct ShadeConfig {
     pub effects: Effects,
     /// Switch off effects the fabric's parameters make zero ([`Effects::effective`]).
     pub auto_effects: bool,
+    /// Points per lobe of the full model's visibility rule (docs/method.md §6.3), in
+    /// `1..=MAX_VISIBILITY_POINTS` ([`crate::reference::sg_full`]); unused by fabrics without
+    /// masking or reweighting.
+    pub visibility_points: u32,
 }
 
 impl Default for ShadeConfig {
@@ -407,6 +412,7 @@ impl Default for ShadeConfig {
             lambda_phi: LambdaPhiMode::PerNode,
             effects: Effects::ALL,
             auto_effects: true,
+            visibility_points: sg_full::VISIBILITY_POINTS as u32,
         }
     }
 }
@@ -433,13 +439,21 @@ impl ShadeConfig {
         }
     }
 
-    /// Checks the interval count.
+    /// Checks the interval and visibility point counts.
     pub fn validate(&self) -> Result<()> {
         if !(1..=MAX_INTERVALS).contains(&self.intervals) {
             return Err(Error::param(
                 "intervals",
                 self.intervals,
                 format!("must lie in 1..={MAX_INTERVALS}"),
+            ));
+        }
+        let most = sg_full::MAX_VISIBILITY_POINTS as u32;
+        if !(1..=most).contains(&self.visibility_points) {
+            return Err(Error::param(
+                "visibility points",
+                self.visibility_points,
+                format!("must lie in 1..={most}"),
             ));
         }
         Ok(())
@@ -545,6 +559,15 @@ mod tests {
                 .validate(),
                 "intervals",
                 "65",
+            ),
+            (
+                ShadeConfig {
+                    visibility_points: 0,
+                    ..ShadeConfig::default()
+                }
+                .validate(),
+                "visibility points",
+                "0",
             ),
             (validate_image_size(0, 8), "size", "0x8"),
             (

@@ -81,6 +81,11 @@ pub struct ShadeParams {
     pub fresnel_low: [f32; 4],
     /// `b_5`, unused x3.
     pub fresnel_high: [f32; 4],
+    /// The full model's lobes of this dispatch, `[first, end)`, and whether it is the last
+    /// of the pixel's dispatches (1: clamp and store; 0: store the partial sum), unused
+    /// ([`crate::passes::shade_full::lobes_per_dispatch`]). The paper's model shades every
+    /// lobe in one dispatch.
+    pub lobe_range: [u32; 4],
 }
 
 /// One texel of the fit grid.
@@ -157,7 +162,7 @@ pub struct GBufferParams {
 const _: () = assert!(std::mem::size_of::<GpuLobe>() == 32);
 const _: () = assert!(std::mem::size_of::<GpuGBufferTexel>() == 48);
 const _: () = assert!(std::mem::size_of::<TableParams>() == 32);
-const _: () = assert!(std::mem::size_of::<ShadeParams>() == 96);
+const _: () = assert!(std::mem::size_of::<ShadeParams>() == 112);
 const _: () = assert!(std::mem::size_of::<FitTexel>() == 32);
 const _: () = assert!(std::mem::size_of::<FitLobeState>() == 96);
 const _: () = assert!(std::mem::size_of::<FitParams>() == 64);

@@ -364,11 +364,11 @@ impl Renderer {
                 // Materials write disjoint pixels of one buffer, but the dispatches are
                 // ordered anyway by the recorder's barrier (synchronisation validation sees
                 // one buffer written twice).
-                rec.record(&sg.shades[*pipeline].1.material(
-                    &fabric.scattering(0),
-                    sg.lobe_count,
-                    m as u32,
-                ))?;
+                rec.record(
+                    &sg.shades[*pipeline]
+                        .1
+                        .material(fabric, sg.lobe_count, m as u32)?,
+                )?;
             }
             Ok(())
         })

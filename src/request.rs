@@ -239,6 +239,9 @@ impl RenderRequest {
                 (None, None) => Effects::ALL,
             },
             auto_effects: true,
+            visibility_points: args
+                .visibility_points
+                .unwrap_or(ShadeConfig::default().visibility_points),
         };
         shade.validate()?;
         let mut notes = Vec::new();

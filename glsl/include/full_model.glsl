@@ -121,6 +121,21 @@ FibreFrame tangent_frame(SurfaceFrame s, GpuTangentSample ts) {
     return f;
 }
 
+// (M, P) of a tangent sample for light wi and view wo from their projections on the sample's
+// tilted frame, i = (wi . t', wi . n', wi . b') and o likewise: M the pair factor of the
+// azimuths phi = atan2(w . b', w . n'), P of the angles psi = atan2(w . t', w . n'), each 1
+// when its flag is off (twin: FullFrames::factors).
+vec2 full_factors(vec3 i, vec3 o, bool masking, bool reweighting, float blend) {
+    float m = masking ? full_pair_factor(i.yz, o.yz, blend) : 1.0;
+    float p = reweighting ? full_pair_factor(i.yx, o.yx, blend) : 1.0;
+    return vec2(m, p);
+}
+
+// (w . t', w . n', w . b') of a direction w in the fibre frame f.
+vec3 frame_projection(FibreFrame f, vec3 w) {
+    return vec3(dot(w, f.t), dot(w, f.n), dot(w, f.b));
+}
+
 // Adds one tangent sample ts of the point s to the sums for light wi and view wo: Q gains
 // w_s P_s, the scattering sum w_s f_s M_s P_s cos(theta_i) in the tilted frame (t', n', b')
 // with the sample's thread's parameters. blend: the width of u(d), radians.
@@ -129,18 +144,14 @@ void full_sum_add(inout FullSum sum, SurfaceFrame s, GpuFabric fabric, GpuTangen
     float weight = ts.tilt_weight.z;
     uint k = tangent_thread(ts);
     FibreFrame f = tangent_frame(s, ts);
-    // (w . t', w . n', w . b') of both directions.
-    vec3 i = vec3(dot(wi, f.t), dot(wi, f.n), dot(wi, f.b));
-    vec3 o = vec3(dot(wo, f.t), dot(wo, f.n), dot(wo, f.b));
     uint flags = fabric.counts.w;
-    float p = 1.0;
-    if ((flags & FABRIC_REWEIGHTING) != 0u) {
-        p = full_pair_factor(i.yx, o.yx, blend); // psi = atan2(w . t', w . n')
-        sum.q += weight * p;
+    bool reweighting = (flags & FABRIC_REWEIGHTING) != 0u;
+    vec2 mp = full_factors(frame_projection(f, wi), frame_projection(f, wo),
+                           (flags & FABRIC_MASKING) != 0u, reweighting, blend);
+    if (reweighting) {
+        sum.q += weight * mp.y;
     }
-    float m = (flags & FABRIC_MASKING) != 0u ? full_pair_factor(i.yz, o.yz, blend) // phi
-                                             : 1.0;
-    float scale = weight * m * p;
+    float scale = weight * mp.x * mp.y;
     if (scale == 0.0) {
         return;
     }
@@ -159,46 +170,6 @@ vec3 full_sum_value(FullSum sum, GpuFabric fabric) {
         return sum.value;
     }
     return sum.q > 0.0 ? sum.value / sum.q : vec3(0.0);
-}
-
-// A direction's projections on a thread's frame of tilt 0: (w . u, w . n, w . b), b = u x n.
-// Tilting by alpha rotates (u, n) and keeps b (b' = t' x n' = u x n), so for every sample of
-// the thread w . n' = (w . n) cos alpha - (w . u) sin alpha, and psi = psi_0 + alpha: psi's
-// difference between two directions, and |(w . t', w . n')|, do not depend on alpha.
-vec3 thread_projection(vec3 w, vec3 u, vec3 n) {
-    return vec3(dot(w, u), dot(w, n), dot(w, cross(u, n)));
-}
-
-// u(d) of the reweighting pair factor for two directions' thread projections: the same for
-// every tilt.
-float psi_blend(vec3 pi, vec3 po, float blend) {
-    float d = wrap_angle(atan(pi.x, pi.y) - atan(po.x, po.y));
-    return exp(-0.5 * d * d / (blend * blend));
-}
-
-// (M, P) of the sample of tilt (cos_alpha, sin_alpha) from the thread projections pi, po of
-// wi, wo (thread_projection) and P's blend u_psi (psi_blend), each 1 when off: M with one
-// atan, P with none (twin: FullFrames::factors, by the angles in the tilted frame; full_sum_add's
-// pair factors by the frame).
-vec2 tilted_factors(vec3 pi, vec3 po, float cos_alpha, float sin_alpha, float u_psi,
-                    bool masking, bool reweighting, float blend) {
-    float ni = pi.y * cos_alpha - pi.x * sin_alpha;
-    float no = po.y * cos_alpha - po.x * sin_alpha;
-    float m = 1.0;
-    if (masking) {
-        float fi = max(ni, 0.0) / max(length(vec2(ni, pi.z)), 1e-30);
-        float fo = max(no, 0.0) / max(length(vec2(no, po.z)), 1e-30);
-        float d = atan(pi.z * no - ni * po.z, ni * no + pi.z * po.z);
-        float u = exp(-0.5 * d * d / (blend * blend));
-        m = (1.0 - u) * fi * fo + u * min(fi, fo);
-    }
-    float p = 1.0;
-    if (reweighting) {
-        float fi = max(ni, 0.0) / max(length(pi.xy), 1e-30);
-        float fo = max(no, 0.0) / max(length(po.xy), 1e-30);
-        p = (1.0 - u_psi) * fi * fo + u_psi * min(fi, fo);
-    }
-    return vec2(m, p);
 }
 
 #endif

@@ -34,6 +34,7 @@ struct ShadeParams {
     uvec4 dims;          // image width, height, lobe count, material index
     vec4 fresnel_low;    // b_1 .. b_4 of F_r(x) = 1 + sum_k b_k x^k (FRESNEL_POLYNOMIAL)
     vec4 fresnel_high;   // b_5, unused x3
+    uvec4 lobe_range;    // full model: first lobe, end lobe, last dispatch (1) or not (0), unused
 };
 
 #endif

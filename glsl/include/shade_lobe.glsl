@@ -40,7 +40,9 @@ layout(set = 0, binding = 0) readonly buffer GBufferBuf { GpuGBufferTexel gbuffe
 layout(set = 0, binding = 1) readonly buffer LobeBuf { GpuLobe lobes[]; };
 layout(set = 0, binding = 2) uniform sampler2DArray azimuthal_table;
 layout(set = 0, binding = 3) uniform sampler2D environment;
-layout(set = 0, binding = 4) writeonly buffer OutBuf { vec4 radiance[]; };
+// Written by both programs; read back by shade_full.comp, whose lobes may take several
+// dispatches.
+layout(set = 0, binding = 4) buffer OutBuf { vec4 radiance[]; };
 layout(set = 0, binding = 5) readonly buffer ObjectMaterialBuf { uint object_material[]; };
 // Table texel centres: lambda_k = exp(ln_min + k (ln_max - ln_min) / (W - 1)),
 // u_i = pi i / (H - 1); texture coordinate of a sample x in [0, 1]: (x (W - 1) + 0.5) / W.

@@ -205,7 +205,7 @@ pub fn write_csv(sweep: &Sweep, path: &std::path::Path) -> Result<()> {
     }
     let mut s = String::from(
         "map,preset,method,knob,value,lobes,intervals,table,lambda_phi,fit_grid,fit_steps,\
-         tangent_samples,fresnel,samples,sampling,",
+         tangent_samples,fresnel,visibility_points,samples,sampling,",
     );
     for n in &passes {
         s.push_str(&format!("{}_ms,", n.replace(' ', "_")));
@@ -224,7 +224,7 @@ pub fn write_csv(sweep: &Sweep, path: &std::path::Path) -> Result<()> {
     for p in &sweep.points {
         let setting = match &p.setting {
             Some(x) => format!(
-                "{},{},{}x{},{},{},{},{},{}",
+                "{},{},{}x{},{},{},{},{},{},{}",
                 x.lobes,
                 x.intervals,
                 x.table_width,
@@ -241,9 +241,10 @@ pub fn write_csv(sweep: &Sweep, path: &std::path::Path) -> Result<()> {
                     Some(true) => "exact",
                     Some(false) => "schlick",
                     None => "",
-                }
+                },
+                x.visibility_points
             ),
-            None => ",,,,,,,".to_string(),
+            None => ",,,,,,,,".to_string(),
         };
         s.push_str(&format!(
             "{},{},{},{},\"{}\",{},{},{},",

@@ -10,7 +10,7 @@ use super::azimuthal_table::AzimuthalTable;
 use super::{spirv, workgroup_2d};
 use crate::config::{Effects, LambdaPhiMode, ShadeConfig, TableConfig};
 use crate::error::{Error, Result};
-use crate::fabric::{Fabric, FresnelMode, Scattering};
+use crate::fabric::{Fabric, FresnelMode};
 use crate::frame::{Commands, Pass};
 use crate::gpu::pipeline::Resource;
 use crate::gpu::{Buffer, Context, DescriptorSets, Image, Pipeline, Program};
@@ -204,13 +204,15 @@ impl ShadeProgram {
             .set(ShadeSpec::SharpLobes, self.sharp_lobes)
             .set(ShadeSpec::FresnelPolynomial, fresnel == FresnelMode::Exact);
         let (name, (program, sets), specialization) = if model.full {
-            let s = super::shade_full::specialise(specialization, model);
+            let s = super::shade_full::specialise(specialization, model, &config);
             ("shade_full", &self.full, s)
         } else {
             ("shade", &self.paper, specialization)
         };
         Ok(ShadePass {
             pipeline: program.pipeline(name, &specialization)?,
+            config,
+            model,
             sets: sets.clone(),
             width: self.width,
             height: self.height,
@@ -227,42 +229,69 @@ pub struct ShadePass {
     width: u32,
     height: u32,
     table: TableConfig,
+    config: ShadeConfig,
+    model: ShadeModel,
 }
 
 impl ShadePass {
     /// The shading of `lobe_count` lobes with `fabric` of the pixels of `material` (all
-    /// pixels without material selection), as a pass to record.
+    /// pixels without material selection), as a pass to record: one dispatch for the paper's
+    /// model, as many as lavapipe's loop limit needs for the full model
+    /// ([`super::shade_full::lobes_per_dispatch`], which refuses a fabric of which one lobe
+    /// alone is too long).
     pub fn material(
         &self,
-        fabric: &Scattering,
+        fabric: &Fabric,
         lobe_count: usize,
         material: u32,
-    ) -> ShadeMaterial<'_> {
-        let (albedo_kd, fabric_params) = fabric.gpu_params();
-        let b = fabric.fresnel_polynomial().map(|x| x as f32);
-        ShadeMaterial {
+    ) -> Result<ShadeMaterial<'_>> {
+        let lobe_count = lobe_count.min(MAX_LOBES) as u32;
+        let lobes_per_dispatch = if self.model.full {
+            super::shade_full::lobes_per_dispatch(fabric, &self.config, self.model)?
+        } else {
+            lobe_count.max(1)
+        };
+        let scattering = fabric.scattering(0);
+        let (albedo_kd, fabric_params) = scattering.gpu_params();
+        let b = scattering.fresnel_polynomial().map(|x| x as f32);
+        Ok(ShadeMaterial {
             pass: self,
+            lobes_per_dispatch,
             params: ShadeParams {
                 albedo_kd,
                 fabric: fabric_params,
                 table_lambda: self.table.shader_range(),
-                dims: [
-                    self.width,
-                    self.height,
-                    lobe_count.min(MAX_LOBES) as u32,
-                    material,
-                ],
+                dims: [self.width, self.height, lobe_count, material],
                 fresnel_low: [b[1], b[2], b[3], b[4]],
                 fresnel_high: [b[5], 0.0, 0.0, 0.0],
+                lobe_range: [0, lobe_count, 1, 0],
             },
-        }
+        })
     }
 }
 
-/// One material's dispatch of a [`ShadePass`] ([`ShadePass::material`]).
+/// One material's dispatches of a [`ShadePass`] ([`ShadePass::material`]).
 pub struct ShadeMaterial<'a> {
     pass: &'a ShadePass,
     params: ShadeParams,
+    lobes_per_dispatch: u32,
+}
+
+impl ShadeMaterial<'_> {
+    /// The lobe range `[first, end)` of each dispatch, every lobe in one of them (one empty
+    /// range for no lobes: the background is still written).
+    pub fn lobe_ranges(&self) -> Vec<(u32, u32)> {
+        let count = self.params.dims[2];
+        let step = self.lobes_per_dispatch.max(1);
+        let mut ranges: Vec<(u32, u32)> = (0..count)
+            .step_by(step as usize)
+            .map(|first| (first, (first + step).min(count)))
+            .collect();
+        if ranges.is_empty() {
+            ranges.push((0, 0));
+        }
+        ranges
+    }
 }
 
 impl Pass for ShadeMaterial<'_> {
@@ -270,13 +299,25 @@ impl Pass for ShadeMaterial<'_> {
 
     fn record(&self, c: &Commands<'_>) {
         let pass = self.pass;
-        pass.pipeline.dispatch_threads(
-            c.cmd,
-            &pass.sets,
-            0,
-            [pass.width, pass.height, 1],
-            bytemuck::bytes_of(&self.params),
-        );
+        let ranges = self.lobe_ranges();
+        for (k, &(first, end)) in ranges.iter().enumerate() {
+            if k > 0 {
+                // The next dispatch adds to this one's partial sums.
+                c.barrier();
+            }
+            let last = k + 1 == ranges.len();
+            let params = ShadeParams {
+                lobe_range: [first, end, last as u32, 0],
+                ..self.params
+            };
+            pass.pipeline.dispatch_threads(
+                c.cmd,
+                &pass.sets,
+                0,
+                [pass.width, pass.height, 1],
+                bytemuck::bytes_of(&params),
+            );
+        }
     }
 }
 

@@ -8,6 +8,10 @@
 use super::shade::ShadeModel;
 #[cfg(doc)]
 use super::shade::ShadeSpec;
+use super::MAX_LOOP_ITERATIONS;
+use crate::config::ShadeConfig;
+use crate::error::{Error, Result};
+use crate::fabric::Fabric;
 use crate::gpu::pipeline::Specialization;
 use crate::reference::{full, sg_full};
 
@@ -18,24 +22,127 @@ crate::spec_constants! {
         Visibility = 13,
         /// `MASKING_BLEND`: [`full::MASKING_BLEND_DEG`] in radians.
         MaskingBlend = 14,
-        /// `VISIBILITY_POINTS`: [`sg_full::VISIBILITY_POINTS`].
+        /// `VISIBILITY_POINTS`: [`ShadeConfig::visibility_points`].
         VisibilityPoints = 15,
         /// `CAP_WIDTHS`: [`sg_full::CAP_WIDTHS`].
         CapWidths = 16,
     }
 }
 
-/// `shared` (the [`ShadeSpec`] values) with the full model's constants for `model`.
-pub fn specialise(shared: Specialization, model: ShadeModel) -> Specialization {
+/// `shared` (the [`ShadeSpec`] values) with the full model's constants for `model` and
+/// `config`.
+pub fn specialise(
+    shared: Specialization,
+    model: ShadeModel,
+    config: &ShadeConfig,
+) -> Specialization {
     shared
         .set(ShadeFullSpec::Visibility, model.visibility)
         .set(
             ShadeFullSpec::MaskingBlend,
             full::MASKING_BLEND_DEG.to_radians() as f32,
         )
-        .set(
-            ShadeFullSpec::VisibilityPoints,
-            sg_full::VISIBILITY_POINTS as u32,
-        )
+        .set(ShadeFullSpec::VisibilityPoints, config.visibility_points)
         .set(ShadeFullSpec::CapWidths, sg_full::CAP_WIDTHS as f32)
+}
+
+/// Loop iterations of the closed form of one lobe in one tangent sample's frame at `intervals`
+/// (a bound: the surface part's `2 K` nodes near the thread axis, the shared volume
+/// partition's `2 K + 2`, the per-part loops over the three terms; glsl/include/cloth.glsl).
+fn closed_form_iterations(intervals: u32) -> u64 {
+    let k = intervals as u64;
+    2 * k + (2 * k + SHARED_EXTRA_INTERVALS) + 16
+}
+
+/// `SHARED_EXTRA_INTERVALS` of glsl/include/cloth.glsl.
+const SHARED_EXTRA_INTERVALS: u64 = 2;
+
+/// Loop iterations one invocation of `glsl/shade_full.comp` runs per lobe for `fabric`
+/// (lavapipe counts every loop's back-edges in one counter, [`MAX_LOOP_ITERATIONS`]): with
+/// `S` tangent samples, `P` visibility points and `C` the closed form's iterations, `1 + S
+/// (1 + C)` without visibility, plus `P` for the rule's points, `P S` for `Q` with
+/// reweighting and `S P` for the rule's mean in each sample.
+pub fn loop_iterations_per_lobe(fabric: &Fabric, config: &ShadeConfig, model: ShadeModel) -> u64 {
+    let samples: u64 = (0..fabric.threads.len())
+        .map(|k| fabric.tangent_offsets(k).len() as u64)
+        .sum();
+    let points = config.visibility_points as u64;
+    let visible = model.visibility && (fabric.masking || fabric.reweighting);
+    let per_sample =
+        1 + closed_form_iterations(config.intervals) + if visible { points } else { 0 };
+    let rule = if visible {
+        points
+            + if fabric.reweighting {
+                points * samples
+            } else {
+                0
+            }
+    } else {
+        0
+    };
+    1 + rule + samples * per_sample
+}
+
+/// How many lobes of `fabric` one dispatch of the full model shades within
+/// [`MAX_LOOP_ITERATIONS`] ([`loop_iterations_per_lobe`]); an error naming the tangent
+/// samples and visibility points when one lobe alone needs more.
+pub fn lobes_per_dispatch(fabric: &Fabric, config: &ShadeConfig, model: ShadeModel) -> Result<u32> {
+    let per_lobe = loop_iterations_per_lobe(fabric, config, model);
+    let lobes = MAX_LOOP_ITERATIONS as u64 / per_lobe.max(1);
+    if lobes == 0 {
+        let samples: Vec<String> = (0..fabric.threads.len())
+            .map(|k| fabric.tangent_offsets(k).len().to_string())
+            .collect();
+        return Err(Error::param(
+            "tangent samples x visibility points",
+            format!("{} x {}", samples.join(" + "), config.visibility_points),
+            format!(
+                "one lobe of the full model would loop {per_lobe} times per pixel, more than \
+                 the {MAX_LOOP_ITERATIONS} one dispatch may on lavapipe: use fewer \
+                 --tangent-samples or --visibility-points"
+            ),
+        ));
+    }
+    Ok(lobes.min(u32::MAX as u64) as u32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dispatches_fit_the_loop_budget_and_refuse_what_cannot() {
+        let config = ShadeConfig::default();
+        let mut velvet = Fabric::preset("sadeghi-velvet").expect("preset");
+        let model = ShadeModel::of(&velvet);
+        assert!(model.full && model.visibility);
+        for samples in [1, 8, 32, 64] {
+            velvet.tangent_samples = samples;
+            let per_lobe = loop_iterations_per_lobe(&velvet, &config, model);
+            let lobes = lobes_per_dispatch(&velvet, &config, model).expect("fits");
+            assert!(lobes as u64 * per_lobe <= MAX_LOOP_ITERATIONS as u64);
+            assert!((lobes as u64 + 1) * per_lobe > MAX_LOOP_ITERATIONS as u64);
+        }
+        velvet.tangent_samples = 128;
+        let many = ShadeConfig {
+            visibility_points: 256,
+            ..config
+        };
+        let e = lobes_per_dispatch(&velvet, &many, model)
+            .expect_err("too long")
+            .to_string();
+        assert!(
+            e.contains("x 256") && e.contains("--visibility-points"),
+            "{e}"
+        );
+        // Without visibility the rule costs nothing.
+        let plain = ShadeModel {
+            visibility: false,
+            ..model
+        };
+        assert!(
+            loop_iterations_per_lobe(&velvet, &many, plain)
+                < loop_iterations_per_lobe(&velvet, &many, model) / 10
+        );
+    }
 }

@@ -1,6 +1,6 @@
 //! f64 twin of the shade pass's full-model path (docs/method.md §6.3): the SG method applied
 //! to every tangent sample of every thread, with the visibility `W = M P / Q` of masking and
-//! reweighting averaged over each lobe by a five-point rule.
+//! reweighting averaged over each lobe by a rule of points on a cap around its axis.
 //!
 //! Without masking or reweighting the full model is a weighted sum of the paper's model over
 //! the tangent samples, `L_o = sum_s w_s Integral L f_s(t'_s) cos(theta_i) dw`, and each
@@ -14,7 +14,7 @@
 //! W_s(x) = [x . n > 0] M_s(x, w_o) P_s(x, w_o) / Q(x, w_o)
 //! ```
 //!
-//! over [`VISIBILITY_POINTS`] points `x_k` spread uniformly in solid angle (a golden-angle
+//! over `N` points `x_k` ([`VISIBILITY_POINTS`] by default) spread uniformly in solid angle (a golden-angle
 //! spiral) over the cap of angular radius `min(3 / sqrt(lambda), pi / 2)` around the lobe's
 //! axis; `g_p` is `exp(-theta_h^2 / (2 gamma^2))` with the part's width (surface `gamma_s`,
 //! volume `gamma_v`; the isotropic part has none), `theta_h` in the sample's tilted frame.
@@ -27,17 +27,22 @@ use super::model::{dot, normalize, PerTerm, Term, Terms};
 use super::sg_closed::{shade, Azimuthal, LambdaPhi};
 use crate::sg::Lobe;
 
-/// Points of the visibility rule per lobe.
+/// Points of the visibility rule per lobe, by default ([`crate::config::ShadeConfig`]'s
+/// `visibility_points`).
 pub const VISIBILITY_POINTS: usize = 64;
+
+/// The most points per lobe a shade pipeline takes (each invocation keeps `Q` at every
+/// point).
+pub const MAX_VISIBILITY_POINTS: usize = 256;
 
 /// Radius of the rule's cap in lobe widths `1 / sqrt(lambda)` (at most `pi / 2`).
 pub const CAP_WIDTHS: f64 = 3.0;
 
-/// The rule's points for a lobe of unit `axis` and `sharpness`: `(x_k, ln G(x_k))`, the
+/// The rule's `n` points for a lobe of unit `axis` and `sharpness`: `(x_k, ln G(x_k))`, the
 /// golden-angle spiral uniform in solid angle over the cap (`x_k` at `z_k = 1 - (1 - cos R)
 /// (k + 1/2) / N` along the axis, azimuth `k` times the golden angle from `e1`, a fixed
 /// perpendicular of the axis).
-pub fn cap_points(axis: [f64; 3], sharpness: f64) -> Vec<([f64; 3], f64)> {
+pub fn cap_points(axis: [f64; 3], sharpness: f64, n: usize) -> Vec<([f64; 3], f64)> {
     let lambda = sharpness.max(0.0);
     let r = (CAP_WIDTHS / lambda.max(1e-30).sqrt()).min(std::f64::consts::FRAC_PI_2);
     let helper = if axis[0].abs() < 0.9 {
@@ -53,7 +58,6 @@ pub fn cap_points(axis: [f64; 3], sharpness: f64) -> Vec<([f64; 3], f64)> {
         axis[0] * e1[1] - axis[1] * e1[0],
     ];
     let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
-    let n = VISIBILITY_POINTS;
     (0..n)
         .map(|k| {
             let z = 1.0 - (1.0 - r.cos()) * (k as f64 + 0.5) / n as f64;
@@ -101,13 +105,19 @@ impl LogMean {
     }
 }
 
-/// The visibility `W_sjp` of every tangent sample and part for one lobe (see the module's
-/// derivation); all 1 when the fabric has neither masking nor reweighting.
-pub fn lobe_visibility(frames: &FullFrames, lobe: &Lobe, wo: [f64; 3]) -> Vec<PerTerm<f64>> {
+/// The visibility `W_sjp` of every tangent sample and part for one lobe by the rule of
+/// `points` points (see the module's derivation); all 1 when the fabric has neither masking
+/// nor reweighting.
+pub fn lobe_visibility(
+    frames: &FullFrames,
+    lobe: &Lobe,
+    wo: [f64; 3],
+    points: usize,
+) -> Vec<PerTerm<f64>> {
     if !frames.has_visibility() {
         return vec![PerTerm::from_fn(|_| 1.0); frames.samples.len()];
     }
-    let points: Vec<([f64; 3], f64, f64)> = cap_points(lobe.axis, lobe.sharpness)
+    let points: Vec<([f64; 3], f64, f64)> = cap_points(lobe.axis, lobe.sharpness, points)
         .into_iter()
         .map(|(x, ln_g)| {
             let q = if frames.lit(x, wo) {
@@ -150,8 +160,8 @@ pub fn lobe_visibility(frames: &FullFrames, lobe: &Lobe, wo: [f64; 3]) -> Vec<Pe
 /// SG-integrated radiance toward `wo` of `lobes` on a full-model fabric at a point with
 /// tangent samples `frames`: `sum_s w_s sum_j sum_p W_sjp L_sjp`, `L_sjp` part `p` of the
 /// closed form of lobe `j`
-/// in sample `s`'s tilted frame ([`shade`]). Zero for a view below the surface with
-/// masking.
+/// in sample `s`'s tilted frame ([`shade`]), `W_sjp` by the rule of `points` points
+/// ([`lobe_visibility`]). Zero for a view below the surface with masking.
 pub fn shade_full(
     lobes: &[Lobe],
     frames: &FullFrames,
@@ -159,6 +169,7 @@ pub fn shade_full(
     intervals: u32,
     mode: LambdaPhi,
     az: &dyn Azimuthal,
+    points: usize,
 ) -> Terms {
     let mut out = Terms::default();
     let Some(wo) = normalize(wo) else {
@@ -168,7 +179,7 @@ pub fn shade_full(
         return out;
     }
     for lobe in lobes {
-        let vis = lobe_visibility(frames, lobe, wo);
+        let vis = lobe_visibility(frames, lobe, wo, points);
         for (s, v) in frames.samples.iter().zip(vis) {
             if v.iter().all(|(_, w)| *w == 0.0) {
                 continue;
@@ -224,7 +235,15 @@ mod tests {
         let frame = FibreFrame::new(t, n).unwrap();
         let wo = normalize([0.1, -0.4, 0.7]).unwrap();
         let az = ExactAzimuthal;
-        let full = shade_full(&lobes(), &frames, wo, 4, LambdaPhi::PerNode, &az);
+        let full = shade_full(
+            &lobes(),
+            &frames,
+            wo,
+            4,
+            LambdaPhi::PerNode,
+            &az,
+            VISIBILITY_POINTS,
+        );
         let paper = shade(&lobes(), &s, &frame, wo, 4, LambdaPhi::PerNode, &az);
         for (a, b) in full.0.iter().flatten().zip(paper.0.iter().flatten()) {
             assert!((a - b).abs() <= 1e-12 * b.abs(), "{a} vs {b}");
@@ -238,7 +257,7 @@ mod tests {
             ([0.6, 0.0, 0.8], 0.1),
             ([1.0, 0.0, 0.0], 5.0),
         ] {
-            let pts = cap_points(axis, lambda);
+            let pts = cap_points(axis, lambda, VISIBILITY_POINTS);
             assert_eq!(pts.len(), VISIBILITY_POINTS);
             let r = (CAP_WIDTHS / f64::sqrt(lambda)).min(std::f64::consts::FRAC_PI_2);
             for (x, ln_g) in pts {
@@ -269,7 +288,7 @@ mod tests {
         let frames = FullFrames::new(&fabric, [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]).unwrap();
         let wo = normalize([0.2, 0.1, 0.9]).unwrap();
         for lobe in lobes() {
-            let vis = lobe_visibility(&frames, &lobe, wo);
+            let vis = lobe_visibility(&frames, &lobe, wo, VISIBILITY_POINTS);
             // Per part, sum_s w_s W_s is a weighted mean of sum_s w_s M_s P_s / Q <= 1 when
             // the weights do not depend on s; with the parts' Gaussians they do, so bound
             // each: M <= 1 and w_s P_s <= Q give W_s <= 1 / w_s.
@@ -284,7 +303,7 @@ mod tests {
             sharpness: 1000.0,
             amplitude: [1.0; 3],
         };
-        assert!(lobe_visibility(&frames, &below, wo)
+        assert!(lobe_visibility(&frames, &below, wo, VISIBILITY_POINTS)
             .iter()
             .all(|v| v.iter().all(|(_, w)| *w == 0.0)));
     }

@@ -126,6 +126,7 @@ fn quick_sweep_writes_well_formed_csv_json_and_plots() {
         "fit_steps",
         "tangent_samples",
         "fresnel",
+        "visibility_points",
         "samples",
     ] {
         assert!(knobs.contains(k), "knob {k} missing: {knobs:?}");

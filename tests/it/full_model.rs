@@ -32,7 +32,7 @@ const TOLERANCE: f64 = 1e-4;
 
 /// A shaded point: G-buffer tangent, normal and view, f32-exact so that the GPU and the f64
 /// reference see the same vectors.
-type Point = ([f64; 3], [f64; 3], [f64; 3]);
+pub type Point = ([f64; 3], [f64; 3], [f64; 3]);
 
 fn f32_exact(v: [f64; 3]) -> [f64; 3] {
     v.map(|x| x as f32 as f64)
@@ -44,7 +44,7 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
 
 /// Random points; the view is turned into the upper hemisphere of the normal for all but
 /// every fourth point (masking renders a view below the surface 0).
-fn points(n: usize, seed: u64) -> Vec<Point> {
+pub fn points(n: usize, seed: u64) -> Vec<Point> {
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
     (0..n)
         .map(|k| {
@@ -59,7 +59,7 @@ fn points(n: usize, seed: u64) -> Vec<Point> {
         .collect()
 }
 
-fn texels(points: &[Point]) -> Vec<GpuGBufferTexel> {
+pub fn texels(points: &[Point]) -> Vec<GpuGBufferTexel> {
     points
         .iter()
         .map(|(t, n, v)| GpuGBufferTexel {
@@ -179,7 +179,7 @@ fn check_cases(env: &EnvMap, pts: &[Point], cases: &[(String, Fabric)]) {
     }
 }
 
-fn sadeghi(name: &str, tangent_samples: u32) -> Fabric {
+pub fn sadeghi(name: &str, tangent_samples: u32) -> Fabric {
     let mut f = Fabric::preset(name).expect("preset");
     f.tangent_samples = tangent_samples;
     f
@@ -201,14 +201,11 @@ fn full_model_reference_matches_f64_for_every_sadeghi_preset() {
     check_cases(&env, &pts, &cases);
 }
 
-/// The edges of the model's domain, each against the f64 brute force: grazing views with
-/// masking, threads of coverage 0 and 1, offsets of ±90 degrees, a jump in a curve, and Q
-/// at and near 0; and degenerate frames (finite and non-negative only).
-#[test]
-fn full_model_reference_is_stable_at_the_edges_of_its_domain() {
-    let env = sun_map(32);
-    // Axis-aligned frames (exact in fp32) with grazing views n . v = 1e-4 .. 1e-2, the
-    // view's tangential part along t1, t2 and between them, and random points beside them.
+/// The points of the stability cases: axis-aligned frames (exact in fp32) with grazing views
+/// n . v = 1e-4 .. 1e-2, the view's tangential part along t1, t2 and between them; a tangent
+/// at 30 degrees with views just above the surface; views along the thread and the normal;
+/// views where Q is 0 or small for [`edge_fabrics`]' "Q at and near 0"; random points.
+pub fn edge_points() -> Vec<Point> {
     let (t, n) = ([1.0, 0.0, 0.0], [0.0, 0.0, 1.0]);
     let mut pts: Vec<Point> = Vec::new();
     for grazing in [1e-4, 1e-3, 1e-2] {
@@ -226,8 +223,18 @@ fn full_model_reference_is_stable_at_the_edges_of_its_domain() {
     pts.push((t, n, [1.0, 0.0, 0.0]));
     pts.push((t, n, [0.0, 0.0, 1.0]));
     pts.extend(points(8, 17));
+    // Views for Q near 0: w_o . t1 and w_o . t2 at -0.3 (Q = 0), 1e-3 and 1e-2 (Q small).
+    for a in [-0.3, 1e-3, 1e-2] {
+        pts.push((t, n, f32_exact(unit([a, a, 0.5]))));
+    }
+    pts
+}
 
-    let linen = sadeghi("sadeghi-linen-plain", 8);
+/// The fabrics at the edges of the model's domain, `tangent_samples` per curve: grazing
+/// views with masking (velvet, satin), threads of coverage 0 and 1, offsets of ±90 degrees,
+/// a jump in a curve (a segment of length 0), Q at and near 0, each switch alone.
+pub fn edge_fabrics(tangent_samples: u32) -> Vec<(String, Fabric)> {
+    let linen = sadeghi("sadeghi-linen-plain", tangent_samples);
     let with = |f: &Fabric, edit: &dyn Fn(&mut Fabric)| {
         let mut f = f.clone();
         edit(&mut f);
@@ -236,11 +243,14 @@ fn full_model_reference_is_stable_at_the_edges_of_its_domain() {
     let curve = |offsets: &[f64], lengths: &[f64]| {
         OffsetCurve::from_degrees(offsets, lengths).expect("curve")
     };
-    let cases: Vec<(String, Fabric)> = vec![
-        ("velvet, grazing".into(), sadeghi("sadeghi-velvet", 8)),
+    vec![
+        (
+            "velvet, grazing".into(),
+            sadeghi("sadeghi-velvet", tangent_samples),
+        ),
         (
             "satin charmeuse, grazing".into(),
-            sadeghi("sadeghi-satin-charmeuse", 8),
+            sadeghi("sadeghi-satin-charmeuse", tangent_samples),
         ),
         (
             "coverage 0 and 1".into(),
@@ -257,7 +267,7 @@ fn full_model_reference_is_stable_at_the_edges_of_its_domain() {
             }),
         ),
         (
-            "coverage 0 and 0 (gaps only: black)".into(),
+            GAPS_ONLY.into(),
             with(&linen, &|f| {
                 f.threads[0].coverage = 0.0;
                 f.threads[1].coverage = 0.0;
@@ -297,20 +307,32 @@ fn full_model_reference_is_stable_at_the_edges_of_its_domain() {
             "reweighting without masking".into(),
             with(&linen, &|f| f.masking = false),
         ),
-    ];
-    // Views for Q near 0: w_o . t1 and w_o . t2 at -0.3 (Q = 0), 1e-3 and 1e-2 (Q small).
-    for a in [-0.3, 1e-3, 1e-2] {
-        pts.push((t, n, f32_exact(unit([a, a, 0.5]))));
-    }
-    check_cases(&env, &pts, &cases);
+    ]
+}
 
-    // Degenerate frames: the tangent along the normal, a zero normal. The f64 model has no
-    // frame there; the GPU takes one and stays finite.
-    let degenerate: Vec<Point> = vec![
+/// Degenerate frames: the tangent along the normal, a zero normal. The f64 model has no
+/// frame there; the GPU takes one and stays finite.
+pub fn degenerate_points() -> Vec<Point> {
+    vec![
         ([0.0, 0.0, 1.0], [0.0, 0.0, 1.0], unit([0.3, 0.2, 0.9])),
         ([1.0, 0.0, 0.0], [0.0, 0.0, 0.0], unit([0.3, 0.2, 0.9])),
         ([0.0, 0.0, 1.0], [0.0, 0.0, -1.0], unit([0.3, 0.2, -0.9])),
-    ];
+    ]
+}
+
+/// The name of [`edge_fabrics`]' case without threads (gaps only: black).
+pub const GAPS_ONLY: &str = "coverage 0 and 0 (gaps only: black)";
+
+/// The edges of the model's domain ([`edge_points`], [`edge_fabrics`]), each against the f64
+/// brute force; and degenerate frames (finite and non-negative only).
+#[test]
+fn full_model_reference_is_stable_at_the_edges_of_its_domain() {
+    let env = sun_map(32);
+    let pts = edge_points();
+    let cases = edge_fabrics(8);
+    check_cases(&env, &pts, &cases);
+
+    let degenerate = degenerate_points();
     let fabric = sadeghi("sadeghi-velvet", 8);
     let image = gpu_images(&env, &degenerate, std::slice::from_ref(&fabric));
     worst_difference("degenerate frames", &env, &fabric, &image[0], &degenerate);

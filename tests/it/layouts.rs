@@ -111,7 +111,8 @@ fn shared_structs_match_their_glsl_twins() {
                     table_lambda,
                     dims,
                     fresnel_low,
-                    fresnel_high
+                    fresnel_high,
+                    lobe_range
                 }),
             ],
         ),
@@ -134,7 +135,8 @@ fn shared_structs_match_their_glsl_twins() {
                     table_lambda,
                     dims,
                     fresnel_low,
-                    fresnel_high
+                    fresnel_high,
+                    lobe_range
                 }),
                 layout!(GpuThread { albedo_kd, widths }),
                 layout!(GpuFabric {

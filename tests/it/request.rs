@@ -141,6 +141,8 @@ fn bad_values_fail_before_any_gpu_work() {
     for (args, needle) in [
         (&["--lobes", "0"][..], "lobes"),
         (&["--intervals", "65"][..], "intervals"),
+        (&["--visibility-points", "0"][..], "visibility points"),
+        (&["--visibility-points", "257"][..], "visibility points"),
         (&["--table-size", "1x64"][..], "table lambda samples"),
         (&["--fit-steps", "0"][..], "--fit-steps"),
         (&["--fit-grid", "512"][..], "fit grid"),

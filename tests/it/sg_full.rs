@@ -12,8 +12,9 @@ use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::reference::full::{brute_force_env_full, FullFrames};
 use sgcloth::reference::integrate::EnvDirections;
+use sgcloth::reference::model::{Term, Terms};
 use sgcloth::reference::sg_closed::{LambdaPhi, TableAzimuthal};
-use sgcloth::reference::sg_full::shade_full;
+use sgcloth::reference::sg_full::{shade_full, VISIBILITY_POINTS};
 use sgcloth::render::{FrameMode, LobeSource, Renderer, SceneSettings};
 use sgcloth::sg::Lobe;
 
@@ -76,6 +77,48 @@ pub fn lobe_map(lobes: &[Lobe], width: u32) -> EnvMap {
     map
 }
 
+/// Per part of the model, the twin's error against the exact integral over a set of cases as
+/// a normalised RMSE, `sqrt(sum (twin - exact)^2 / sum exact^2)` of luminances (a part's
+/// own scale: a relative error per case would divide by parts that are 0 at many points).
+#[derive(Default)]
+pub struct PartError {
+    diff: [f64; Term::COUNT],
+    norm: [f64; Term::COUNT],
+}
+
+impl PartError {
+    pub fn add(&mut self, twin: &Terms, exact: &Terms) {
+        for term in Term::ALL {
+            let (t, e) = (lum(twin[term]), lum(exact[term]));
+            self.diff[term.index()] += (t - e) * (t - e);
+            self.norm[term.index()] += e * e;
+        }
+    }
+
+    /// The normalised RMSE of `term`.
+    pub fn of(&self, term: Term) -> f64 {
+        let k = term.index();
+        (self.diff[k] / self.norm[k].max(1e-300)).sqrt()
+    }
+
+    /// "surface x%, volume y%, isotropic z%".
+    pub fn describe(&self) -> String {
+        Term::ALL
+            .iter()
+            .map(|&t| format!("{} {:.2}%", part_name(t), 100.0 * self.of(t)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+fn part_name(term: Term) -> &'static str {
+    match term {
+        Term::Surface => "surface",
+        Term::VolumeGaussian => "volume",
+        Term::VolumeIsotropic => "isotropic",
+    }
+}
+
 #[test]
 fn full_model_shading_matches_twin() {
     let cases = cases(21, 60);
@@ -127,9 +170,18 @@ fn full_model_shading_matches_twin() {
     for ((name, fabric), gpu) in SADEGHI.iter().zip(&fabrics).zip(&images) {
         let mut worst_twin = (0.0f64, 0usize);
         let (mut sq, mut n) = (0.0, 0usize);
+        let mut parts = PartError::default();
         for (i, c) in cases.iter().enumerate() {
             let frames = FullFrames::new(fabric, c.tangent, c.normal).expect("frame");
-            let twin = shade_full(&lobes, &frames, c.view, 4, LambdaPhi::PerNode, &cpu_table);
+            let twin = shade_full(
+                &lobes,
+                &frames,
+                c.view,
+                4,
+                LambdaPhi::PerNode,
+                &cpu_table,
+                VISIBILITY_POINTS,
+            );
             let g = gpu[i];
             let g = [g[0] as f64, g[1] as f64, g[2] as f64];
             assert!(
@@ -141,7 +193,9 @@ fn full_model_shading_matches_twin() {
             if e > worst_twin.0 {
                 worst_twin = (e, i);
             }
-            let exact = lum(brute_force_env_full(&dirs, &exact_map, &frames, c.view).total());
+            let exact_terms = brute_force_env_full(&dirs, &exact_map, &frames, c.view);
+            parts.add(&twin, &exact_terms);
+            let exact = lum(exact_terms.total());
             if exact > 1e-3 {
                 let r = (t - exact) / exact;
                 sq += r * r;
@@ -151,10 +205,12 @@ fn full_model_shading_matches_twin() {
         let rmse = (sq / n.max(1) as f64).sqrt();
         println!(
             "{name}: GPU vs twin worst {:.2e} (case {}); twin vs exact masked integral \
-             (same lobes, 4 tangent samples): RMSE {:.1}% over {n} lit cases",
+             (same lobes, 4 tangent samples): RMSE {:.1}% over {n} lit cases; per part \
+             (normalised RMSE): {}",
             worst_twin.0,
             worst_twin.1,
-            100.0 * rmse
+            100.0 * rmse,
+            parts.describe()
         );
         assert!(
             worst_twin.0 < 1e-3,
@@ -174,12 +230,28 @@ fn full_model_shading_matches_twin() {
             rmse < bound,
             "{name}: SG vs exact masked integral RMSE {rmse:.3}"
         );
+        // Per part, normalised RMSE over the same cases (measured: surface 3.3-12.8%, the
+        // narrow surface band resolved by the rule's points least; volume 2.8-7.1%,
+        // isotropic 3.5-5.0%).
+        for (term, bound) in [
+            (Term::Surface, 0.2),
+            (Term::VolumeGaussian, 0.12),
+            (Term::VolumeIsotropic, 0.1),
+        ] {
+            assert!(
+                parts.of(term) < bound,
+                "{name}: {} part {:.4}",
+                part_name(term),
+                parts.of(term)
+            );
+        }
     }
 }
 
 /// Without masking and reweighting the full model is a weighted sum of the paper's model
 /// over tangent samples, so the SG path's only error is the paper method's: the twin against
-/// the exact integral of the same lobes (measured 0.44-0.82% RMSE on these cases).
+/// the exact integral of the same lobes (measured 0.44-0.82% RMSE on these cases), in total
+/// and per part.
 #[test]
 fn without_visibility_the_full_model_is_exact_to_the_method() {
     use sgcloth::reference::sg_closed::ExactAzimuthal;
@@ -193,6 +265,7 @@ fn without_visibility_the_full_model_is_exact_to_the_method() {
         f.masking = false;
         f.reweighting = false;
         let (mut sq, mut n) = (0.0, 0usize);
+        let mut parts = PartError::default();
         for c in &cases {
             let frames = FullFrames::new(&f, c.tangent, c.normal).expect("frame");
             let sg = shade_full(
@@ -202,9 +275,12 @@ fn without_visibility_the_full_model_is_exact_to_the_method() {
                 4,
                 LambdaPhi::PerNode,
                 &ExactAzimuthal,
+                VISIBILITY_POINTS,
             );
             let t = lum(sg.total());
-            let e = lum(brute_force_env_full(&dirs, &map, &frames, c.view).total());
+            let exact = brute_force_env_full(&dirs, &map, &frames, c.view);
+            parts.add(&sg, &exact);
+            let e = lum(exact.total());
             if e > 1e-3 {
                 sq += ((t - e) / e).powi(2);
                 n += 1;
@@ -212,10 +288,273 @@ fn without_visibility_the_full_model_is_exact_to_the_method() {
         }
         let rmse = (sq / n.max(1) as f64).sqrt();
         println!(
-            "{name} without visibility: SG vs exact RMSE {:.2}% ({n} cases)",
-            100.0 * rmse
+            "{name} without visibility: SG vs exact RMSE {:.2}% ({n} cases); per part \
+             (normalised RMSE): {}",
+            100.0 * rmse,
+            parts.describe()
         );
         assert!(n >= cases.len() / 2, "{name}: {n} lit cases");
         assert!(rmse < 0.02, "{name}: RMSE {rmse:.4}");
+        // Per part (measured: surface 0.61-0.96%, volume 0.43-0.72%, isotropic 0.33-0.46%).
+        for term in Term::ALL {
+            assert!(
+                parts.of(term) < 0.015,
+                "{name}: {} part {:.4}",
+                part_name(term),
+                parts.of(term)
+            );
+        }
     }
+}
+
+/// The SG path at the edges of the model's domain (the reference pass's stability cases,
+/// `full_model::edge_points` and `edge_fabrics`: grazing views with masking, coverage 0 and 1
+/// per thread, ±90 degree offsets, a segment of length 0, Q at and near 0, each switch
+/// alone): the GPU finite, non-negative and within 1e-3 of the twin per pixel and channel
+/// (values under 1e-5 of the case's brightest compared in absolute terms), the fabric
+/// without threads black; degenerate frames finite and non-negative.
+#[test]
+fn full_model_shading_is_stable_at_the_edges_of_its_domain() {
+    use crate::full_model::{degenerate_points, edge_fabrics, edge_points, GAPS_ONLY};
+    let pts = edge_points();
+    let degenerate = degenerate_points();
+    let all: Vec<_> = pts.iter().chain(&degenerate).copied().collect();
+    let lobes = lobes();
+    let table = TableConfig::default();
+    let cpu_table = TableAzimuthal::exact(
+        table.lambda_min as f64,
+        table.lambda_max as f64,
+        table.lambda_samples as usize,
+        table.u_samples as usize,
+    );
+    let cases = edge_fabrics(4);
+    let env = EnvMap::constant(2, 1, [0.0; 3]);
+    let images = common::with_gpu(|ctx| {
+        let settings = SceneSettings {
+            table,
+            ..SceneSettings::single(
+                all.len() as u32,
+                1,
+                GBufferInput::Texels(crate::full_model::texels(&all)),
+                cases[0].1.clone(),
+                LobeSource::Given(lobes.clone()),
+                ShadeConfig::default(),
+            )
+        };
+        let mut r = Renderer::new(ctx, &env, &settings).expect("renderer");
+        cases
+            .iter()
+            .map(|(_, fabric)| {
+                r.frame(fabric, FrameMode::Full).expect("frame");
+                r.image().expect("image")
+            })
+            .collect::<Vec<_>>()
+    });
+    for ((name, fabric), gpu) in cases.iter().zip(&images) {
+        for (i, g) in gpu.iter().enumerate() {
+            assert!(
+                g[..3].iter().all(|v| v.is_finite() && *v >= 0.0),
+                "{name}: pixel {i} = {g:?} at {:?}",
+                all[i]
+            );
+        }
+        let twins: Vec<Option<[f64; 3]>> = pts
+            .iter()
+            .map(|(t, n, v)| {
+                FullFrames::new(fabric, *t, *n).map(|frames| {
+                    shade_full(
+                        &lobes,
+                        &frames,
+                        *v,
+                        4,
+                        LambdaPhi::PerNode,
+                        &cpu_table,
+                        VISIBILITY_POINTS,
+                    )
+                    .total()
+                })
+            })
+            .collect();
+        let brightest = twins
+            .iter()
+            .flatten()
+            .flatten()
+            .fold(0.0f64, |m, x| m.max(*x));
+        let floor = (1e-5 * brightest).max(1e-30);
+        let mut worst = (0.0f64, 0usize);
+        for (i, twin) in twins.iter().enumerate() {
+            let Some(twin) = twin else { continue };
+            for c in 0..3 {
+                let e = (gpu[i][c] as f64 - twin[c]).abs() / twin[c].max(floor);
+                if e > worst.0 {
+                    worst = (e, i);
+                }
+            }
+        }
+        println!(
+            "{name}: SG path, GPU vs twin worst {:.2e} (point {}), brightest {brightest:.3e}",
+            worst.0, worst.1
+        );
+        assert!(
+            worst.0 <= 1e-3,
+            "{name}: GPU vs twin {:.3e} at {:?}: GPU {:?}, twin {:?}",
+            worst.0,
+            pts[worst.1],
+            gpu[worst.1],
+            twins[worst.1]
+        );
+        if name == GAPS_ONLY {
+            assert!(gpu.iter().all(|g| g[..3] == [0.0; 3]), "{name}: not black");
+            assert_eq!(brightest, 0.0, "{name}: the twin is not black");
+        }
+    }
+}
+
+/// The visibility rule's point count ([`ShadeConfig::visibility_points`]) reaches the shader:
+/// at 8 and 128 points the GPU matches the twin with as many (1e-3 of luminance), and the two
+/// differ from each other by more than that.
+#[test]
+fn visibility_point_count_reaches_the_shader() {
+    let cases = cases(29, 24);
+    let lobes = lobes();
+    let table = TableConfig::default();
+    let cpu_table = TableAzimuthal::exact(
+        table.lambda_min as f64,
+        table.lambda_max as f64,
+        table.lambda_samples as usize,
+        table.u_samples as usize,
+    );
+    let env = EnvMap::constant(2, 1, [0.0; 3]);
+    let mut fabric = Fabric::preset("sadeghi-satin-charmeuse").expect("preset");
+    fabric.tangent_samples = 2;
+    let counts = [8u32, 128];
+    let images = common::with_gpu(|ctx| {
+        counts
+            .iter()
+            .map(|&points| {
+                let settings = SceneSettings {
+                    table,
+                    ..SceneSettings::single(
+                        cases.len() as u32,
+                        1,
+                        GBufferInput::Texels(texels(&cases)),
+                        fabric.clone(),
+                        LobeSource::Given(lobes.clone()),
+                        ShadeConfig {
+                            visibility_points: points,
+                            ..ShadeConfig::default()
+                        },
+                    )
+                };
+                let mut r = Renderer::new(ctx, &env, &settings).expect("renderer");
+                r.frame(&fabric, FrameMode::Full).expect("frame");
+                r.image().expect("image")
+            })
+            .collect::<Vec<_>>()
+    });
+    let mut apart = 0.0f64;
+    for (i, c) in cases.iter().enumerate() {
+        let frames = FullFrames::new(&fabric, c.tangent, c.normal).expect("frame");
+        let lums: Vec<f64> = counts
+            .iter()
+            .zip(&images)
+            .map(|(&points, image)| {
+                let twin = lum(shade_full(
+                    &lobes,
+                    &frames,
+                    c.view,
+                    4,
+                    LambdaPhi::PerNode,
+                    &cpu_table,
+                    points as usize,
+                )
+                .total());
+                let g = image[i];
+                let gpu = lum([g[0] as f64, g[1] as f64, g[2] as f64]);
+                let e = common::rel(gpu, twin, 1e-6 + 1e-4 * twin);
+                assert!(
+                    e < 1e-3,
+                    "{points} points, case {i}: GPU {gpu} vs twin {twin} ({e:.2e})"
+                );
+                twin
+            })
+            .collect();
+        apart = apart.max(common::rel(lums[0], lums[1], 1e-6 + 1e-4 * lums[1]));
+    }
+    println!("8 against 128 visibility points: largest relative difference {apart:.3}");
+    assert!(apart > 1e-2, "8 and 128 points agree to {apart:.2e}");
+}
+
+/// Velvet with 32 tangent samples per curve and 12 lobes loops about 120 000 times per pixel,
+/// past lavapipe's limit of 65535 per invocation: the shade pass splits the lobes over
+/// dispatches (`shade_full::lobes_per_dispatch`), and every lobe still counts (GPU against
+/// the twin, 1e-3 of luminance).
+#[test]
+fn full_model_dispatches_respect_the_loop_limit() {
+    use sgcloth::passes::shade::ShadeModel;
+    use sgcloth::passes::shade_full::{lobes_per_dispatch, loop_iterations_per_lobe};
+    let cases = cases(31, 8);
+    let mut lobes: Vec<Lobe> = [11, 13, 17, 19]
+        .iter()
+        .flat_map(|&seed| crate::shade::lobes(seed))
+        .filter(|l| l.sharpness < 300.0)
+        .collect();
+    lobes.truncate(12);
+    assert_eq!(lobes.len(), 12);
+    let mut fabric = Fabric::preset("sadeghi-velvet").expect("preset");
+    fabric.tangent_samples = 32;
+    let config = ShadeConfig::default();
+    let model = ShadeModel::of(&fabric);
+    let per_lobe = loop_iterations_per_lobe(&fabric, &config, model);
+    assert!(per_lobe * lobes.len() as u64 > 65535, "{per_lobe} per lobe");
+    let per_dispatch = lobes_per_dispatch(&fabric, &config, model).expect("fits");
+    assert!((per_dispatch as usize) < lobes.len());
+    let table = TableConfig::default();
+    let cpu_table = TableAzimuthal::exact(
+        table.lambda_min as f64,
+        table.lambda_max as f64,
+        table.lambda_samples as usize,
+        table.u_samples as usize,
+    );
+    let env = EnvMap::constant(2, 1, [0.0; 3]);
+    let image = common::with_gpu(|ctx| {
+        let settings = SceneSettings {
+            table,
+            ..SceneSettings::single(
+                cases.len() as u32,
+                1,
+                GBufferInput::Texels(texels(&cases)),
+                fabric.clone(),
+                LobeSource::Given(lobes.clone()),
+                config,
+            )
+        };
+        let mut r = Renderer::new(ctx, &env, &settings).expect("renderer");
+        r.frame(&fabric, FrameMode::Full).expect("frame");
+        r.image().expect("image")
+    });
+    let mut lit = 0;
+    for (i, c) in cases.iter().enumerate() {
+        let frames = FullFrames::new(&fabric, c.tangent, c.normal).expect("frame");
+        let twin = lum(shade_full(
+            &lobes,
+            &frames,
+            c.view,
+            4,
+            LambdaPhi::PerNode,
+            &cpu_table,
+            VISIBILITY_POINTS,
+        )
+        .total());
+        lit += usize::from(twin > 0.0);
+        let g = image[i];
+        let gpu = lum([g[0] as f64, g[1] as f64, g[2] as f64]);
+        let e = common::rel(gpu, twin, 1e-6 + 1e-4 * twin);
+        println!(
+            "case {i}: GPU {gpu:.6e}, twin {twin:.6e} ({e:.2e}); {per_lobe} iterations per \
+             lobe, {per_dispatch} lobes per dispatch"
+        );
+        assert!(e < 1e-3, "case {i}: GPU {gpu} vs twin {twin} ({e:.2e})");
+    }
+    assert!(lit >= 3, "only {lit} lit cases");
 }
