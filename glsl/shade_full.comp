@@ -34,29 +34,63 @@ struct LogMean {
     float den;
 };
 
+// Adds value with weight exp(ln_w): relative to the larger of ln_w and the running top,
+// with one exp (a new top rescales the sums by it; otherwise it is the weight) and selects
+// instead of a branch, whose both sides lavapipe would run.
 void log_mean_add(inout LogMean m, float ln_w, float value) {
-    if (ln_w > m.top) {
-        float k = exp(m.top - ln_w);
-        m.num *= k;
-        m.den *= k;
-        m.top = ln_w;
-    }
-    float w = exp(ln_w - m.top);
-    m.num += w * value;
-    m.den += w;
+    float e = exp(-abs(ln_w - m.top));
+    bool up = ln_w > m.top;
+    float k = up ? e : 1.0;
+    float w = up ? 1.0 : e;
+    m.num = m.num * k + w * value;
+    m.den = m.den * k + w;
+    m.top = max(m.top, ln_w);
 }
 
 float log_mean(LogMean m) {
     return m.den > 0.0 ? m.num / m.den : 0.0;
 }
 
-// Point k of the visibility rule's cap around axis (twin: sg_full::cap_points): uniform in
-// solid angle, z = 1 - (1 - cos R)(k + 1/2) / N along the axis, golden-angle azimuths.
-vec3 cap_point(vec3 axis, vec3 e1, vec3 e2, float one_minus_cos_r, uint k) {
-    float z = 1.0 - one_minus_cos_r * (float(k) + 0.5) / float(VISIBILITY_POINTS);
+// A direction's projections on a thread's frame of tilt 0, (w . u, w . n, w . b) with
+// b = u x n (tangent_frame's b' for every tilt).
+vec3 thread_projection(vec3 w, vec3 u, vec3 n) {
+    return vec3(dot(w, u), dot(w, n), dot(w, cross(u, n)));
+}
+
+// The projections (w . t', w . n', w . b') on the frame of tilt (cos_a, sin_a) from those on
+// the untilted frame p (thread_projection): t' = u cos a + n sin a, n' = n cos a - u sin a,
+// b' = b; what frame_projection(tangent_frame(...), w) gives, without forming the frame.
+vec3 tilt_projection(vec3 p, float cos_a, float sin_a) {
+    return vec3(p.x * cos_a + p.y * sin_a, p.y * cos_a - p.x * sin_a, p.z);
+}
+
+// The visibility rule's points on the cap around a lobe's axis, in order (twin:
+// sg_full::cap_points): uniform in solid angle, z_k = 1 - (1 - cos R)(k + 1/2) / N along the
+// axis, azimuth k golden angles from e1. The azimuth's cosine and sine advance by one
+// rotation per point, without trigonometry.
+struct CapWalk {
+    vec3 axis;
+    vec3 e1;
+    vec3 e2;
+    float one_minus_cos_r;
+    vec2 azimuth; // (cos, sin) of the next point's azimuth
+};
+
+// (cos, sin) of the golden angle pi (3 - sqrt 5).
+const vec2 GOLDEN_TURN = vec2(-0.7373688780783197, 0.6754902942615238);
+
+CapWalk cap_walk(vec3 axis, vec3 e1, vec3 e2, float one_minus_cos_r) {
+    return CapWalk(axis, e1, e2, one_minus_cos_r, vec2(1.0, 0.0));
+}
+
+// Point k of the walk; the walk must visit k = 0, 1, ... in order.
+vec3 cap_next(inout CapWalk w, uint k) {
+    float z = 1.0 - w.one_minus_cos_r * (float(k) + 0.5) / float(VISIBILITY_POINTS);
     float rho = sqrt(max(1.0 - z * z, 0.0));
-    float a = GOLDEN_ANGLE * float(k);
-    return z * axis + rho * (cos(a) * e1 + sin(a) * e2);
+    vec3 x = z * w.axis + rho * (w.azimuth.x * w.e1 + w.azimuth.y * w.e2);
+    w.azimuth = vec2(w.azimuth.x * GOLDEN_TURN.x - w.azimuth.y * GOLDEN_TURN.y,
+                     w.azimuth.y * GOLDEN_TURN.x + w.azimuth.x * GOLDEN_TURN.y);
+    return x;
 }
 
 // The full model (docs/method.md §6.3; twin: reference::sg_full::shade_full):
@@ -79,6 +113,8 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
     uint first = fab.counts.y;
     uint samples = fab.counts.z;
     float gaps = fab.fresnel.z * max(dot(wo, n), 0.0);
+    // The view's projections on each thread's untilted frame, for Q (thread_projection).
+    vec3 po[2] = vec3[2](thread_projection(wo, sf.t1, n), thread_projection(wo, sf.t2, n));
     vec3 sum = vec3(0.0);
     for (uint j = lobe_first; j < lobe_end; ++j) {
         GpuLobe lobe = lobes[j];
@@ -94,18 +130,21 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
         float one_minus_cos_r = 1.0 - cos(min(CAP_WIDTHS / sqrt(max(lambda, 1e-30)), 0.5 * PI));
         float q[VISIBILITY_POINTS];
         if (visible) {
+            CapWalk walk = cap_walk(axis, e1, e2, one_minus_cos_r);
             for (uint k = 0u; k < VISIBILITY_POINTS; ++k) {
-                vec3 x = cap_point(axis, e1, e2, one_minus_cos_r, k);
+                vec3 x = cap_next(walk, k);
                 bool lit = !masking || dot(x, n) > 0.0;
                 float qk = 1.0;
                 if (reweighting) {
+                    vec3 px[2] = vec3[2](thread_projection(x, sf.t1, n),
+                                         thread_projection(x, sf.t2, n));
                     qk = gaps;
                     for (uint s = first; s < first + samples; ++s) {
-                        GpuTangentSample ts = tangent_samples[s];
-                        FibreFrame fs = tangent_frame(sf, ts);
-                        qk += ts.tilt_weight.z
-                            * full_factors(frame_projection(fs, x), frame_projection(fs, wo),
-                                           false, true, MASKING_BLEND).y;
+                        vec4 tw = tangent_samples[s].tilt_weight;
+                        uint th = tw.w > 0.5 ? 1u : 0u;
+                        qk += tw.z * full_factors(tilt_projection(px[th], tw.x, tw.y),
+                                                  tilt_projection(po[th], tw.x, tw.y), false,
+                                                  true, MASKING_BLEND).y;
                     }
                 }
                 q[k] = lit && qk > 0.0 ? qk : 0.0;
@@ -129,8 +168,9 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
                 for (int t = 0; t < TERM_COUNT; ++t) {
                     m[t] = LogMean(-3.0e38, 0.0, 0.0);
                 }
+                CapWalk walk = cap_walk(axis, e1, e2, one_minus_cos_r);
                 for (uint k = 0u; k < VISIBILITY_POINTS; ++k) {
-                    vec3 x = cap_point(axis, e1, e2, one_minus_cos_r, k);
+                    vec3 x = cap_next(walk, k);
                     float w = 0.0;
                     if (q[k] > 0.0) {
                         vec2 mp = full_factors(frame_projection(fs, x), o, masking, reweighting,

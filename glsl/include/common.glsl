@@ -5,7 +5,6 @@
 const float PI = 3.14159265358979;
 const float TWO_PI = 6.28318530717959;
 const float HALF_PI = 1.57079632679490;
-const float GOLDEN_ANGLE = 2.39996322972865;  // pi (3 - sqrt 5)
 const float SQRT_HALF_PI = 1.25331413731550;   // sqrt(pi / 2)
 const float INV_SQRT_TWO_PI = 0.398942280401433;
 const float SQRT2 = 1.41421356237310;
