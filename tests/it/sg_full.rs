@@ -77,6 +77,49 @@ pub fn lobe_map(lobes: &[Lobe], width: u32) -> EnvMap {
     map
 }
 
+/// The CPU twin of the default azimuthal table.
+fn cpu_table() -> TableAzimuthal {
+    let table = TableConfig::default();
+    TableAzimuthal::exact(
+        table.lambda_min as f64,
+        table.lambda_max as f64,
+        table.lambda_samples as usize,
+        table.u_samples as usize,
+    )
+}
+
+/// The SG frame of `texels` (a row) lit by `lobes` with `config`, once per fabric of
+/// `fabrics`, in order: one renderer, so fabrics of one specialisation share its pipeline.
+fn sg_images(
+    texels: Vec<GpuGBufferTexel>,
+    lobes: &[Lobe],
+    fabrics: &[Fabric],
+    config: ShadeConfig,
+) -> Vec<Vec<[f32; 4]>> {
+    let env = EnvMap::constant(2, 1, [0.0; 3]);
+    common::with_gpu(|ctx| {
+        let settings = SceneSettings {
+            table: TableConfig::default(),
+            ..SceneSettings::single(
+                texels.len() as u32,
+                1,
+                GBufferInput::Texels(texels),
+                fabrics[0].clone(),
+                LobeSource::Given(lobes.to_vec()),
+                config,
+            )
+        };
+        let mut r = Renderer::new(ctx, &env, &settings).expect("renderer");
+        fabrics
+            .iter()
+            .map(|fabric| {
+                r.frame(fabric, FrameMode::Full).expect("frame");
+                r.image().expect("image")
+            })
+            .collect()
+    })
+}
+
 /// Per part of the model, the twin's error against the exact integral over a set of cases as
 /// a normalised RMSE, `sqrt(sum (twin - exact)^2 / sum exact^2)` of luminances (a part's
 /// own scale: a relative error per case would divide by parts that are 0 at many points).
@@ -123,14 +166,7 @@ fn part_name(term: Term) -> &'static str {
 fn full_model_shading_matches_twin() {
     let cases = cases(21, 60);
     let lobes = lobes();
-    let table = TableConfig::default();
-    let cpu_table = TableAzimuthal::exact(
-        table.lambda_min as f64,
-        table.lambda_max as f64,
-        table.lambda_samples as usize,
-        table.u_samples as usize,
-    );
-    let env = EnvMap::constant(2, 1, [0.0; 3]);
+    let cpu_table = cpu_table();
     let exact_map = lobe_map(&lobes, 256);
     let dirs = EnvDirections::new(exact_map.width, exact_map.height);
     let fabrics: Vec<Fabric> = SADEGHI
@@ -141,32 +177,12 @@ fn full_model_shading_matches_twin() {
             f
         })
         .collect();
-    // One renderer, a frame per fabric: the fabrics share one shade pipeline.
-    let images = common::with_gpu(|ctx| {
-        let settings = SceneSettings {
-            table,
-            ..SceneSettings::single(
-                cases.len() as u32,
-                1,
-                GBufferInput::Texels(texels(&cases)),
-                fabrics[0].clone(),
-                LobeSource::Given(lobes.clone()),
-                ShadeConfig {
-                    intervals: 4,
-                    lambda_phi: LambdaPhiMode::PerNode,
-                    ..ShadeConfig::default()
-                },
-            )
-        };
-        let mut r = Renderer::new(ctx, &env, &settings).expect("renderer");
-        fabrics
-            .iter()
-            .map(|fabric| {
-                r.frame(fabric, FrameMode::Full).expect("frame");
-                r.image().expect("image")
-            })
-            .collect::<Vec<_>>()
-    });
+    let config = ShadeConfig {
+        intervals: 4,
+        lambda_phi: LambdaPhiMode::PerNode,
+        ..ShadeConfig::default()
+    };
+    let images = sg_images(texels(&cases), &lobes, &fabrics, config);
     for ((name, fabric), gpu) in SADEGHI.iter().zip(&fabrics).zip(&images) {
         let mut worst_twin = (0.0f64, 0usize);
         let (mut sq, mut n) = (0.0, 0usize);
@@ -320,36 +336,15 @@ fn full_model_shading_is_stable_at_the_edges_of_its_domain() {
     let degenerate = degenerate_points();
     let all: Vec<_> = pts.iter().chain(&degenerate).copied().collect();
     let lobes = lobes();
-    let table = TableConfig::default();
-    let cpu_table = TableAzimuthal::exact(
-        table.lambda_min as f64,
-        table.lambda_max as f64,
-        table.lambda_samples as usize,
-        table.u_samples as usize,
-    );
+    let cpu_table = cpu_table();
     let cases = edge_fabrics(4);
-    let env = EnvMap::constant(2, 1, [0.0; 3]);
-    let images = common::with_gpu(|ctx| {
-        let settings = SceneSettings {
-            table,
-            ..SceneSettings::single(
-                all.len() as u32,
-                1,
-                GBufferInput::Texels(crate::full_model::texels(&all)),
-                cases[0].1.clone(),
-                LobeSource::Given(lobes.clone()),
-                ShadeConfig::default(),
-            )
-        };
-        let mut r = Renderer::new(ctx, &env, &settings).expect("renderer");
-        cases
-            .iter()
-            .map(|(_, fabric)| {
-                r.frame(fabric, FrameMode::Full).expect("frame");
-                r.image().expect("image")
-            })
-            .collect::<Vec<_>>()
-    });
+    let fabrics: Vec<Fabric> = cases.iter().map(|c| c.1.clone()).collect();
+    let images = sg_images(
+        crate::full_model::texels(&all),
+        &lobes,
+        &fabrics,
+        ShadeConfig::default(),
+    );
     for ((name, fabric), gpu) in cases.iter().zip(&images) {
         for (i, g) in gpu.iter().enumerate() {
             assert!(
@@ -417,41 +412,26 @@ fn full_model_shading_is_stable_at_the_edges_of_its_domain() {
 fn visibility_point_count_reaches_the_shader() {
     let cases = cases(29, 24);
     let lobes = lobes();
-    let table = TableConfig::default();
-    let cpu_table = TableAzimuthal::exact(
-        table.lambda_min as f64,
-        table.lambda_max as f64,
-        table.lambda_samples as usize,
-        table.u_samples as usize,
-    );
-    let env = EnvMap::constant(2, 1, [0.0; 3]);
+    let cpu_table = cpu_table();
     let mut fabric = Fabric::preset("sadeghi-satin-charmeuse").expect("preset");
     fabric.tangent_samples = 2;
     let counts = [8u32, 128];
-    let images = common::with_gpu(|ctx| {
-        counts
-            .iter()
-            .map(|&points| {
-                let settings = SceneSettings {
-                    table,
-                    ..SceneSettings::single(
-                        cases.len() as u32,
-                        1,
-                        GBufferInput::Texels(texels(&cases)),
-                        fabric.clone(),
-                        LobeSource::Given(lobes.clone()),
-                        ShadeConfig {
-                            visibility_points: points,
-                            ..ShadeConfig::default()
-                        },
-                    )
-                };
-                let mut r = Renderer::new(ctx, &env, &settings).expect("renderer");
-                r.frame(&fabric, FrameMode::Full).expect("frame");
-                r.image().expect("image")
-            })
-            .collect::<Vec<_>>()
-    });
+    let images: Vec<Vec<[f32; 4]>> = counts
+        .iter()
+        .map(|&points| {
+            let config = ShadeConfig {
+                visibility_points: points,
+                ..ShadeConfig::default()
+            };
+            sg_images(
+                texels(&cases),
+                &lobes,
+                std::slice::from_ref(&fabric),
+                config,
+            )
+            .remove(0)
+        })
+        .collect();
     let mut apart = 0.0f64;
     for (i, c) in cases.iter().enumerate() {
         let frames = FullFrames::new(&fabric, c.tangent, c.normal).expect("frame");
@@ -509,30 +489,14 @@ fn full_model_dispatches_respect_the_loop_limit() {
     assert!(per_lobe * lobes.len() as u64 > 65535, "{per_lobe} per lobe");
     let per_dispatch = lobes_per_dispatch(&fabric, &config, model).expect("fits");
     assert!((per_dispatch as usize) < lobes.len());
-    let table = TableConfig::default();
-    let cpu_table = TableAzimuthal::exact(
-        table.lambda_min as f64,
-        table.lambda_max as f64,
-        table.lambda_samples as usize,
-        table.u_samples as usize,
-    );
-    let env = EnvMap::constant(2, 1, [0.0; 3]);
-    let image = common::with_gpu(|ctx| {
-        let settings = SceneSettings {
-            table,
-            ..SceneSettings::single(
-                cases.len() as u32,
-                1,
-                GBufferInput::Texels(texels(&cases)),
-                fabric.clone(),
-                LobeSource::Given(lobes.clone()),
-                config,
-            )
-        };
-        let mut r = Renderer::new(ctx, &env, &settings).expect("renderer");
-        r.frame(&fabric, FrameMode::Full).expect("frame");
-        r.image().expect("image")
-    });
+    let cpu_table = cpu_table();
+    let image = sg_images(
+        texels(&cases),
+        &lobes,
+        std::slice::from_ref(&fabric),
+        config,
+    )
+    .remove(0);
     let mut lit = 0;
     for (i, c) in cases.iter().enumerate() {
         let frames = FullFrames::new(&fabric, c.tangent, c.normal).expect("frame");
