@@ -291,36 +291,21 @@ impl Knobs {
             }
         }
         let keep = |name: &str| names.iter().any(|n| n == name);
-        if !keep("lobes") {
-            self.lobes.clear();
+        fn clear_unless<T>(keep: bool, values: &mut Vec<T>) {
+            if !keep {
+                values.clear();
+            }
         }
-        if !keep("intervals") {
-            self.intervals.clear();
-        }
-        if !keep("table") {
-            self.tables.clear();
-        }
-        if !keep("lambda_phi") {
-            self.lambda_phi.clear();
-        }
-        if !keep("fit_grid") {
-            self.fit_grid.clear();
-        }
-        if !keep("fit_steps") {
-            self.fit_steps.clear();
-        }
-        if !keep("combined") {
-            self.combined.clear();
-        }
-        if !keep("tangent_samples") {
-            self.tangent_samples.clear();
-        }
-        if !keep("fresnel") {
-            self.fresnel.clear();
-        }
-        if !keep("visibility_points") {
-            self.visibility_points.clear();
-        }
+        clear_unless(keep("lobes"), &mut self.lobes);
+        clear_unless(keep("intervals"), &mut self.intervals);
+        clear_unless(keep("table"), &mut self.tables);
+        clear_unless(keep("lambda_phi"), &mut self.lambda_phi);
+        clear_unless(keep("fit_grid"), &mut self.fit_grid);
+        clear_unless(keep("fit_steps"), &mut self.fit_steps);
+        clear_unless(keep("combined"), &mut self.combined);
+        clear_unless(keep("tangent_samples"), &mut self.tangent_samples);
+        clear_unless(keep("fresnel"), &mut self.fresnel);
+        clear_unless(keep("visibility_points"), &mut self.visibility_points);
         Ok(self)
     }
 

@@ -91,63 +91,47 @@ macro_rules! layout {
 
 #[test]
 fn shared_structs_match_their_glsl_twins() {
+    // The paper's and the full model's shade programs share these (shade_lobe.glsl).
+    let shade = vec![
+        layout!(GpuLobe {
+            axis_sharpness,
+            amplitude
+        }),
+        layout!(GpuGBufferTexel {
+            normal_coverage,
+            tangent,
+            view
+        }),
+        layout!(ShadeParams {
+            albedo_kd,
+            fabric,
+            table_lambda,
+            dims,
+            fresnel_low,
+            fresnel_high,
+            lobe_range
+        }),
+    ];
     let cases = [
-        (
-            "shade",
-            spirv::SHADE,
-            vec![
-                layout!(GpuLobe {
-                    axis_sharpness,
-                    amplitude
-                }),
-                layout!(GpuGBufferTexel {
-                    normal_coverage,
-                    tangent,
-                    view
-                }),
-                layout!(ShadeParams {
-                    albedo_kd,
-                    fabric,
-                    table_lambda,
-                    dims,
-                    fresnel_low,
-                    fresnel_high,
-                    lobe_range
-                }),
-            ],
-        ),
+        ("shade", spirv::SHADE, shade.clone()),
         (
             "shade_full",
             spirv::SHADE_FULL,
-            vec![
-                layout!(GpuLobe {
-                    axis_sharpness,
-                    amplitude
-                }),
-                layout!(GpuGBufferTexel {
-                    normal_coverage,
-                    tangent,
-                    view
-                }),
-                layout!(ShadeParams {
-                    albedo_kd,
-                    fabric,
-                    table_lambda,
-                    dims,
-                    fresnel_low,
-                    fresnel_high,
-                    lobe_range
-                }),
-                layout!(GpuThread { albedo_kd, widths }),
-                layout!(GpuFabric {
-                    fresnel,
-                    counts,
-                    fresnel_low,
-                    fresnel_high,
-                    threads
-                } last std::mem::size_of::<[GpuThread; 2]>()),
-                layout!(GpuTangentSample { tilt_weight }),
-            ],
+            [
+                shade.clone(),
+                vec![
+                    layout!(GpuThread { albedo_kd, widths }),
+                    layout!(GpuFabric {
+                        fresnel,
+                        counts,
+                        fresnel_low,
+                        fresnel_high,
+                        threads
+                    } last std::mem::size_of::<[GpuThread; 2]>()),
+                    layout!(GpuTangentSample { tilt_weight }),
+                ],
+            ]
+            .concat(),
         ),
         (
             "azimuthal_table",
