@@ -10,6 +10,11 @@ use crate::layouts::GpuLobe;
 /// Largest lobe count the fit and shade passes accept.
 pub const MAX_LOBES: usize = 64;
 
+/// Size of a lobe buffer the shade passes read, whatever the lobe count: they read the
+/// lobes as a uniform block of `MAX_LOBES` lobes (docs/method.md §3.8), so a buffer bound
+/// there holds that many, the unused ones zero.
+pub const LOBE_BUFFER_BYTES: u64 = (MAX_LOBES * std::mem::size_of::<GpuLobe>()) as u64;
+
 /// Largest lobe sharpness accepted (a lobe of 1e8 is 0.006 degrees wide; beyond, fp32
 /// products of sharpness and angles lose meaning).
 pub const MAX_SHARPNESS: f64 = 1e8;
@@ -157,6 +162,14 @@ pub fn gpu_lobes(lobes: &[Lobe]) -> Vec<GpuLobe> {
     out
 }
 
+/// [`gpu_lobes`] padded with zero lobes to `MAX_LOBES`: the contents of a lobe buffer the
+/// shade passes read ([`LOBE_BUFFER_BYTES`]).
+pub fn gpu_lobe_block(lobes: &[Lobe]) -> Vec<GpuLobe> {
+    let mut block = gpu_lobes(lobes);
+    block.resize(block.len().max(MAX_LOBES), GpuLobe::default());
+    block
+}
+
 fn gpu_lobe(l: &Lobe, used: f32) -> GpuLobe {
     GpuLobe {
         axis_sharpness: [
@@ -205,6 +218,20 @@ mod tests {
         let dark = gpu_lobes(&[lobe(0.0)]);
         assert_eq!(dark.len(), 1);
         assert_eq!(dark[0].amplitude, [0.0; 4]);
+    }
+
+    #[test]
+    fn the_lobe_block_fills_the_shade_passes_uniform_block() {
+        let lobes = [lobe(1.0), lobe(0.0), lobe(2.0)];
+        let block = gpu_lobe_block(&lobes);
+        assert_eq!(
+            (block.len() * std::mem::size_of::<GpuLobe>()) as u64,
+            LOBE_BUFFER_BYTES
+        );
+        assert_eq!(block[..3], gpu_lobes(&lobes)[..]);
+        assert!(block[3..].iter().all(|l| *l == GpuLobe::default()));
+        let full = vec![lobe(1.0); MAX_LOBES];
+        assert_eq!(gpu_lobe_block(&full).len(), MAX_LOBES);
     }
 
     #[test]

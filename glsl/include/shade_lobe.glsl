@@ -37,7 +37,11 @@ layout(constant_id = 11) const bool SHARP_LOBES = true;
 layout(constant_id = 12) const bool FRESNEL_POLYNOMIAL = false;
 layout(push_constant) uniform Push { ShadeParams params; } pc;
 layout(set = 0, binding = 0) readonly buffer GBufferBuf { GpuGBufferTexel gbuffer[]; };
-layout(set = 0, binding = 1) readonly buffer LobeBuf { GpuLobe lobes[]; };
+// A uniform block, not a storage buffer: lavapipe cannot tell that lobes[j] is the same
+// address in every lane, and loads a storage buffer lane by lane with a bounds check each
+// (11% of the paper's pass, docs/method.md §3.8); the host binds MAX_LOBES lobes
+// (sg::LOBE_BUFFER_BYTES).
+layout(set = 0, binding = 1, std140) uniform LobeBuf { GpuLobe lobes[MAX_LOBES]; };
 layout(set = 0, binding = 2) uniform sampler2DArray azimuthal_table;
 layout(set = 0, binding = 3) uniform sampler2D environment;
 // Written by both programs; read back by shade_full.comp, whose lobes may take several

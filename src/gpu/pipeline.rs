@@ -410,6 +410,7 @@ impl DescriptorSets {
             let matches = matches!(
                 (r, b.kind),
                 (Resource::Buffer(_), DescriptorKind::StorageBuffer)
+                    | (Resource::Buffer(_), DescriptorKind::UniformBuffer)
                     | (Resource::Sampled(_), DescriptorKind::CombinedImageSampler)
                     | (Resource::Storage(_), DescriptorKind::StorageImage)
             );

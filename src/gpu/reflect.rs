@@ -669,7 +669,7 @@ mod tests {
         use DescriptorKind::*;
         let paper = [
             StorageBuffer,
-            StorageBuffer,
+            UniformBuffer,
             CombinedImageSampler,
             CombinedImageSampler,
             StorageBuffer,

@@ -36,7 +36,7 @@ use crate::frame::{Commands, Pass};
 use crate::gpu::pipeline::Resource;
 use crate::gpu::{Buffer, Context, DescriptorSets, Image, Pipeline, Program, Specialization};
 use crate::layouts::{FitLevel, FitLobeState, FitParams, FitTexel, GpuLobe};
-use crate::sg::{Lobe, MAX_LOBES};
+use crate::sg::{Lobe, LOBE_BUFFER_BYTES, MAX_LOBES};
 
 /// Projected Gauss–Seidel sweeps of the final amplitude solve, split over as many
 /// dispatches as [`MAX_LOOP_ITERATIONS`] requires (a sweep over J lobes runs J (J + 1) loop
@@ -312,9 +312,12 @@ impl SgFit {
             MemoryLocation::GpuOnly,
         )?;
         let scratch = buffer("sg_fit scratch", 2 * n * 16, MemoryLocation::GpuOnly)?;
-        let lobes = buffer(
+        // Read by the shade passes as a uniform block of MAX_LOBES lobes.
+        let lobes = Buffer::new(
+            ctx,
             "sg_fit lobes",
-            j * std::mem::size_of::<GpuLobe>() as u64,
+            LOBE_BUFFER_BYTES,
+            storage | vk::BufferUsageFlags::UNIFORM_BUFFER,
             MemoryLocation::GpuToCpu,
         )?;
         let state = buffer(

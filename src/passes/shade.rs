@@ -16,7 +16,7 @@ use crate::gpu::pipeline::Resource;
 use crate::gpu::{Buffer, Context, DescriptorSets, Image, Pipeline, Program};
 use crate::layouts::ShadeParams;
 use crate::reference::model::Term;
-use crate::sg::MAX_LOBES;
+use crate::sg::{LOBE_BUFFER_BYTES, MAX_LOBES};
 
 /// Whether lobes of sharpness up to `max_sharpness` can reach beyond the last column of
 /// `table`: `lambda_phi = lambda cos(theta_i) cos(theta_xi) <= lambda`, so lobes no sharper
@@ -47,7 +47,8 @@ pub struct ShadeBindings<'a> {
     pub fabrics: &'a Buffer,
     /// The materials' tangent samples, a buffer of `GpuTangentSample`.
     pub tangent_samples: &'a Buffer,
-    /// The lobes, a buffer of `GpuLobe`.
+    /// The lobes, a buffer of [`LOBE_BUFFER_BYTES`] with uniform-buffer usage
+    /// ([`crate::sg::gpu_lobe_block`]).
     pub lobes: &'a Buffer,
     /// Some lobe may be sharper than the table's last column ([`lobes_beyond_table`]); off,
     /// the shader's path beyond the table is compiled out.
@@ -145,6 +146,16 @@ impl ShadeProgram {
                 "shade output",
                 bindings.output.name(),
                 format!("smaller than {width}x{height} RGBA32F pixels"),
+            ));
+        }
+        if bindings.lobes.size < LOBE_BUFFER_BYTES {
+            return Err(Error::param(
+                "shade lobes",
+                bindings.lobes.name(),
+                format!(
+                    "{} bytes; the shade passes read a block of {LOBE_BUFFER_BYTES}",
+                    bindings.lobes.size
+                ),
             ));
         }
         // Bindings 0-5 of both programs, then the full model's 6 and 7.

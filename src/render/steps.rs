@@ -18,7 +18,7 @@ use crate::layouts::GpuGBufferTexel;
 use crate::passes::composite::CompositePass;
 use crate::passes::gbuffer::GBufferPass;
 use crate::passes::sg_fit::{fit_source, FitResult, SgFit};
-use crate::sg::{gpu_lobes, validate_lobe_count, Lobe};
+use crate::sg::{gpu_lobe_block, validate_lobe_count, Lobe};
 
 /// Uploads a map as an RGBA32F texture (u repeats, v clamps).
 pub fn upload_environment(ctx: &Arc<Context>, env: &EnvMap) -> Result<Image> {
@@ -94,8 +94,8 @@ impl Lobes {
                 let buffer = Buffer::with_data(
                     ctx,
                     "given lobes",
-                    &gpu_lobes(&lobes),
-                    vk::BufferUsageFlags::STORAGE_BUFFER,
+                    &gpu_lobe_block(&lobes),
+                    vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::UNIFORM_BUFFER,
                 )?;
                 Lobes::Given(lobes, buffer)
             }
