@@ -5,7 +5,8 @@
 //! rendered by
 //! - the reference pass over the map's texels (equation (1) exactly): the ground truth;
 //! - the SG method at each setting, one knob varied at a time around the paper's setting
-//!   (10 lobes, 4 intervals, 128 x 64 table, lambda_phi per node, default fit), plus a few
+//!   (10 lobes, 4 intervals, 128 x 64 table, lambda_phi per node with the table read per
+//!   part, default fit), plus a few
 //!   combined settings; its lobes are also integrated by the reference pass
 //!   (`sg-reference`), which splits the error into the fit's (SG-reference vs reference) and
 //!   the closed form's (SG vs SG-reference);
@@ -80,8 +81,8 @@ pub struct Setting {
     pub table_width: u32,
     /// Table height (u samples).
     pub table_height: u32,
-    /// lambda_phi per quadrature node (false: frozen per lobe).
-    pub lambda_phi_per_node: bool,
+    /// How lambda_phi is formed and the table read.
+    pub lambda_phi: LambdaPhiMode,
     /// Fit-grid width.
     pub fit_grid: u32,
     /// Adam steps of the fit.
@@ -107,7 +108,7 @@ impl Setting {
             intervals: 4,
             table_width: 128,
             table_height: 64,
-            lambda_phi_per_node: true,
+            lambda_phi: LambdaPhiMode::default(),
             fit_grid: fit.grid_width,
             fit_steps: fit.steps,
             tangent_samples: 0,
@@ -160,8 +161,8 @@ pub struct Knobs {
     pub intervals: Vec<u32>,
     /// Table sizes.
     pub tables: Vec<(u32, u32)>,
-    /// lambda_phi modes (true: per node).
-    pub lambda_phi: Vec<bool>,
+    /// lambda_phi modes.
+    pub lambda_phi: Vec<LambdaPhiMode>,
     /// Fit-grid widths.
     pub fit_grid: Vec<u32>,
     /// Fit Adam steps.
@@ -196,7 +197,7 @@ impl Knobs {
             lobes: vec![1, 2, 4, 8, 10, 16, 32, 64],
             intervals: vec![1, 2, 4, 8, 16],
             tables: vec![(32, 16), (64, 32), (128, 64), (256, 128)],
-            lambda_phi: vec![true, false],
+            lambda_phi: LambdaPhiMode::ALL.to_vec(),
             fit_grid: vec![32, 64, 128],
             fit_steps: vec![0, 50, 150, 400],
             combined: vec![
@@ -252,7 +253,7 @@ impl Knobs {
             lobes: vec![1, 4, 10],
             intervals: vec![1, 4],
             tables: vec![(64, 32), (128, 64)],
-            lambda_phi: vec![true, false],
+            lambda_phi: LambdaPhiMode::ALL.to_vec(),
             fit_grid: vec![128],
             fit_steps: vec![0, 150],
             combined: Vec::new(),
@@ -329,12 +330,8 @@ impl Knobs {
             out.push(("table".into(), format!("{w}x{h}"), s));
         }
         for &v in &self.lambda_phi {
-            let s = Setting {
-                lambda_phi_per_node: v,
-                ..p
-            };
-            let name = if v { "node" } else { "frozen" };
-            out.push(("lambda_phi".into(), name.into(), s));
+            let s = Setting { lambda_phi: v, ..p };
+            out.push(("lambda_phi".into(), v.name().into(), s));
         }
         for &v in &self.fit_grid {
             out.push((
@@ -645,11 +642,7 @@ pub fn run(
                     progress(done, total, &format!("{case}: sg {knob} = {value}"));
                     let shade = ShadeConfig {
                         intervals: setting.intervals,
-                        lambda_phi: if setting.lambda_phi_per_node {
-                            LambdaPhiMode::PerNode
-                        } else {
-                            LambdaPhiMode::Frozen
-                        },
+                        lambda_phi: setting.lambda_phi,
                         visibility_points: setting.visibility_points,
                         ..ShadeConfig::default()
                     };

@@ -285,7 +285,10 @@ impl From<SamplingArg> for Sampling {
 /// `render --lambda-phi`.
 #[derive(Clone, Copy, ValueEnum)]
 pub enum LambdaPhiArg {
-    /// lambda_phi evaluated at every quadrature node (more accurate near the thread axis).
+    /// lambda_phi at every quadrature node, the azimuthal table read at three points per
+    /// part and interpolated (the default; docs/method.md §3.4).
+    Interpolated,
+    /// lambda_phi at every quadrature node, every node reading the table (the paper's).
     Node,
     /// lambda_phi frozen per lobe as lambda cos^2(theta_xi) (Xu et al. 2011).
     Frozen,

@@ -270,13 +270,43 @@ impl TableConfig {
 pub const MAX_INTERVALS: u32 = 64;
 
 /// How `lambda_phi`, the azimuthal sharpness of a lobe, is evaluated.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
 pub enum LambdaPhiMode {
-    /// `lambda cos(theta_node) cos(theta_xi)` at every quadrature node (exact factorisation).
+    /// `lambda cos(theta_node) cos(theta_xi)` at every quadrature node (exact
+    /// factorisation), the azimuthal table read at three points per part and interpolated
+    /// quadratically between them (docs/method.md §3.4).
     #[default]
+    Interpolated,
+    /// `lambda cos(theta_node) cos(theta_xi)` at every quadrature node, each node reading
+    /// the table (the paper's).
+    #[serde(rename = "node")]
     PerNode,
     /// `lambda cos^2(theta_xi)` once per lobe (Xu et al.).
     Frozen,
+}
+
+impl LambdaPhiMode {
+    /// Every mode, the default first.
+    pub const ALL: [LambdaPhiMode; 3] = [
+        LambdaPhiMode::Interpolated,
+        LambdaPhiMode::PerNode,
+        LambdaPhiMode::Frozen,
+    ];
+
+    /// The mode's name on the command line and in scene files.
+    pub const fn name(self) -> &'static str {
+        match self {
+            LambdaPhiMode::Interpolated => "interpolated",
+            LambdaPhiMode::PerNode => "node",
+            LambdaPhiMode::Frozen => "frozen",
+        }
+    }
+
+    /// The mode named `name` ([`LambdaPhiMode::name`]).
+    pub fn parse(name: &str) -> Option<LambdaPhiMode> {
+        LambdaPhiMode::ALL.into_iter().find(|m| m.name() == name)
+    }
 }
 
 /// Which effects of the model are evaluated; each reaches the shader as a specialization
@@ -409,7 +439,7 @@ impl Default for ShadeConfig {
     fn default() -> Self {
         ShadeConfig {
             intervals: 4,
-            lambda_phi: LambdaPhiMode::PerNode,
+            lambda_phi: LambdaPhiMode::Interpolated,
             effects: Effects::ALL,
             auto_effects: true,
             visibility_points: sg_full::VISIBILITY_POINTS as u32,
@@ -470,6 +500,17 @@ mod tests {
             Err(Error::BadParameter { name, value, .. }) => (name, value),
             other => panic!("want Error::BadParameter, got {other:?}"),
         }
+    }
+
+    #[test]
+    fn lambda_phi_modes_round_trip_by_name() {
+        assert_eq!(LambdaPhiMode::ALL[0], LambdaPhiMode::default());
+        for mode in LambdaPhiMode::ALL {
+            assert_eq!(LambdaPhiMode::parse(mode.name()), Some(mode));
+            let json = serde_json::to_string(&mode).unwrap();
+            assert_eq!(json, format!("\"{}\"", mode.name()));
+        }
+        assert_eq!(LambdaPhiMode::parse("per-node"), None);
     }
 
     #[test]

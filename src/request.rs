@@ -228,6 +228,7 @@ impl RenderRequest {
                 .or(quality.map(|q| q.intervals))
                 .unwrap_or(ShadeConfig::default().intervals),
             lambda_phi: match (args.lambda_phi, quality) {
+                (Some(LambdaPhiArg::Interpolated), _) => LambdaPhiMode::Interpolated,
                 (Some(LambdaPhiArg::Node), _) => LambdaPhiMode::PerNode,
                 (Some(LambdaPhiArg::Frozen), _) => LambdaPhiMode::Frozen,
                 (None, Some(q)) => q.lambda_phi,

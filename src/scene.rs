@@ -95,7 +95,7 @@ pub struct QualitySpec {
     pub intervals: u32,
     /// Table size (`table_size = [lambda samples, u samples]`); range as the default.
     pub table: TableConfig,
-    /// Azimuthal sharpness mode (`lambda_phi = "node"` or `"frozen"`).
+    /// Azimuthal sharpness mode (`lambda_phi = "interpolated"`, `"node"` or `"frozen"`).
     pub lambda_phi: LambdaPhiMode,
 }
 
@@ -502,15 +502,19 @@ impl Ctx<'_> {
             })?;
         }
         if let Some(m) = q.lambda_phi {
-            out.lambda_phi = match m.get_ref().as_str() {
-                "node" => LambdaPhiMode::PerNode,
-                "frozen" => LambdaPhiMode::Frozen,
-                other => {
+            out.lambda_phi = match LambdaPhiMode::parse(m.get_ref()) {
+                Some(mode) => mode,
+                None => {
+                    let known: Vec<&str> = LambdaPhiMode::ALL.iter().map(|m| m.name()).collect();
                     return Err(self.err(
                         m.span(),
                         "quality.lambda_phi",
-                        format!("unknown mode \"{other}\"; known: node, frozen"),
-                    ))
+                        format!(
+                            "unknown mode \"{}\"; known: {}",
+                            m.get_ref(),
+                            known.join(", ")
+                        ),
+                    ));
                 }
             };
         }
@@ -603,7 +607,7 @@ mod tests {
         assert_eq!(s.quality.lobes, FitConfig::default().lobes);
         assert_eq!(s.quality.intervals, ShadeConfig::default().intervals);
         assert_eq!(s.quality.table, TableConfig::default());
-        assert_eq!(s.quality.lambda_phi, LambdaPhiMode::PerNode);
+        assert_eq!(s.quality.lambda_phi, LambdaPhiMode::Interpolated);
         assert_eq!(s.objects[0].fabric, Fabric::from(Scattering::linen_plain()));
         assert_eq!(s.objects[0].effects, Effects::ALL);
         // Partial sections keep the other defaults.
@@ -616,6 +620,8 @@ mod tests {
         assert_eq!(s.camera.position, c.eye);
         assert_eq!(s.quality.lambda_phi, LambdaPhiMode::Frozen);
         assert_eq!(s.quality.lobes, 10);
+        let s = parse(&format!("{OBJ}[quality]\nlambda_phi = \"node\"\n"), p()).unwrap();
+        assert_eq!(s.quality.lambda_phi, LambdaPhiMode::PerNode);
     }
 
     #[test]

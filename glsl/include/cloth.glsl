@@ -4,8 +4,10 @@
 // fresnel_coefficients()` (b_0 = 1, b_1 .. b_5 of F_r(x) = sum_k b_k x^k), and the boolean
 // constants FRESNEL (Fresnel on, or F_r = F_t = 1), FRESNEL_POLYNOMIAL (F_r is the polynomial
 // of fresnel_coefficients, else Schlick's with F0: the Schlick path is kept as written so
-// that its images do not move by rounding) and SHARP_LOBES (lobes may be sharper than the
-// table's last column). The f64 twin is src/reference/sg_closed.rs (polynomial only).
+// that its images do not move by rounding), SHARP_LOBES (lobes may be sharper than the
+// table's last column) and TABLE_AT_NODES (every node reads the table, else a part reads it
+// at three points; TableReads). The f64 twin is src/reference/sg_closed.rs (polynomial
+// only).
 #ifndef SGCLOTH_CLOTH_GLSL
 #define SGCLOTH_CLOTH_GLSL
 
@@ -86,21 +88,92 @@ float fresnel_factor(int part, float a, float f0, float c) {
     return ft * ft;
 }
 
+// The table values one part's nodes use (docs/method.md §3.4, "Reads per part"): the
+// table's layers read at three points spanning the part's range of lambda_phi, and
+// interpolated quadratically at each node. Only the powers change with lambda_phi along a
+// part (u is the lobe's), so this replaces 2 (surface) or 3 (volume) filtered reads per node
+// by 6 or 9 per part: on lavapipe each read is a call that spills every live register. The
+// points are equally spaced in the part's axis variable: ln(1 + lambda_phi) for the surface,
+// whose nodes crowd towards a pole where lambda_phi runs over decades, lambda_phi itself for
+// the volume and isotropic parts (measured: either part on the other's axis doubles the
+// closed form's error on the studio map).
+struct TableReads {
+    vec4 a0, a1, a2; // layers 0-2 at the first point
+    vec4 b0, b1, b2; // at the middle one
+    vec4 c0, c1, c2; // at the last one
+    float v0;        // axis value of the first point
+    float inv_span;  // 1 / (last - first), 0 when they coincide
+};
+
+float table_axis(int part, float lambda_phi) {
+    return part == SMOOTH_SURFACE ? log(1.0 + lambda_phi) : lambda_phi;
+}
+
+// The reads of `part` for nodes in [lo, hi] (radians, within [-pi/2, pi/2]); lambda_phi
+// there is scale cos(theta_i), scale = lambda cos(theta_xi), or scale cos(theta_xi) frozen.
+TableReads table_reads(int part, float lo, float hi, float scale, float frozen_cos, bool frozen,
+                       float u) {
+    TableReads r;
+    float c_hi = frozen ? frozen_cos : cos(clamp(0.0, lo, hi));
+    float c_lo = frozen ? frozen_cos : max(min(cos(lo), cos(hi)), 0.0);
+    float v0 = table_axis(part, scale * c_lo);
+    float v1 = table_axis(part, scale * c_hi);
+    float vm = 0.5 * (v0 + v1);
+    float l0 = scale * c_lo;
+    float l1 = scale * c_hi;
+    float lm = part == SMOOTH_SURFACE ? exp(vm) - 1.0 : vm;
+    r.v0 = v0;
+    r.inv_span = v1 > v0 ? 1.0 / (v1 - v0) : 0.0;
+    int layers = !FRESNEL ? (part == SMOOTH_SURFACE ? 1 : 0) : (part == SMOOTH_SURFACE ? 2 : 3);
+    r.a0 = r.a1 = r.a2 = r.b0 = r.b1 = r.b2 = r.c0 = r.c1 = r.c2 = vec4(0.0);
+    if (layers >= 1) {
+        r.a0 = table_fetch(l0, u, 0);
+        r.b0 = table_fetch(lm, u, 0);
+        r.c0 = table_fetch(l1, u, 0);
+    }
+    if (layers >= 2) {
+        r.a1 = table_fetch(l0, u, 1);
+        r.b1 = table_fetch(lm, u, 1);
+        r.c1 = table_fetch(l1, u, 1);
+    }
+    if (layers >= 3) {
+        r.a2 = table_fetch(l0, u, 2);
+        r.b2 = table_fetch(lm, u, 2);
+        r.c2 = table_fetch(l1, u, 2);
+    }
+    return r;
+}
+
+// Layer `layer` at lambda_phi: the table itself with TABLE_AT_NODES, else the quadratic
+// through the three reads (t clamped to the span: a node's pole distance is at least
+// MIN_POLE_DISTANCE, so its cos(theta_i) may sit just inside the span's ends).
+vec4 table_value(TableReads r, int part, float lambda_phi, float u, int layer) {
+    if (TABLE_AT_NODES) {
+        return table_fetch(lambda_phi, u, layer);
+    }
+    float t = clamp((table_axis(part, lambda_phi) - r.v0) * r.inv_span, 0.0, 1.0);
+    float w0 = 2.0 * (t - 0.5) * (t - 1.0);
+    float w1 = 4.0 * t * (1.0 - t);
+    float w2 = t * (2.0 * t - 1.0);
+    return layer == 0 ? w0 * r.a0 + w1 * r.b0 + w2 * r.c0
+         : (layer == 1 ? w0 * r.a1 + w1 * r.b1 + w2 * r.c1 : w0 * r.a2 + w1 * r.b2 + w2 * r.c2);
+}
+
 // azimuthal_from_table for F_r(x) = sum_k b_k x^k, x = a c: F_r c = sum_k b_k a^k c^(k+1)
 // (powers 1..6; c^1 has coefficient b_0 = 1) and F_t^2 = sum_p a^p e_p c^p with
 // e_p = sum_{j+k=p} b_j b_k, j, k >= 1 (powers 2..10; c^0 and c^1 vanish as b_0 is not in F_t).
-float azimuthal_polynomial(int part, float a, float lambda_phi, float u) {
+float azimuthal_polynomial(int part, float a, float lambda_phi, float u, TableReads r) {
     float b[6] = fresnel_coefficients();
     float p1 = a, p2 = a * a, p3 = p2 * a, p4 = p2 * p2, p5 = p4 * a;
-    vec4 n1 = table_fetch(lambda_phi, u, 0);
-    vec4 n2 = table_fetch(lambda_phi, u, 1);
+    vec4 n1 = table_value(r, part, lambda_phi, u, 0);
+    vec4 n2 = table_value(r, part, lambda_phi, u, 1);
     if (part == SMOOTH_SURFACE) {
         vec4 c1 = vec4(1.0, b[1] * p1, b[2] * p2, b[3] * p3);
         vec2 c2 = vec2(b[4] * p4, b[5] * p5);
         return dot(c1, n1) + dot(c2, n2.xy);
     }
     float p6 = p5 * a, p7 = p6 * a, p8 = p4 * p4, p9 = p8 * a, p10 = p5 * p5;
-    vec4 n3 = table_fetch(lambda_phi, u, 2);
+    vec4 n3 = table_value(r, part, lambda_phi, u, 2);
     float e2 = b[1] * b[1];
     float e3 = 2.0 * b[1] * b[2];
     float e4 = 2.0 * b[1] * b[3] + b[2] * b[2];
@@ -118,19 +191,20 @@ float azimuthal_polynomial(int part, float a, float lambda_phi, float u) {
 
 // The normalised azimuthal integral sum_p c_p N_p from the table: the Fresnel factor is a
 // polynomial in c with coefficients polynomial in a = cos(theta_d) (docs/method.md §3).
-float azimuthal_from_table(int part, float a, float f0, float lambda_phi, float u) {
+float azimuthal_from_table(int part, float a, float f0, float lambda_phi, float u,
+                           TableReads r) {
     if (!FRESNEL) {
         // F_r = 1: the surface needs N_1 only; F_t = 1: the volume's factor is N_0 = 1.
-        return part == SMOOTH_SURFACE ? table_fetch(lambda_phi, u, 0).x : 1.0;
+        return part == SMOOTH_SURFACE ? table_value(r, part, lambda_phi, u, 0).x : 1.0;
     }
     if (FRESNEL_POLYNOMIAL) {
-        return azimuthal_polynomial(part, a, lambda_phi, u);
+        return azimuthal_polynomial(part, a, lambda_phi, u, r);
     }
     float na = -a;
     // Powers (-a)^k, k = 1..10.
     float p1 = na, p2 = na * na, p3 = p2 * na, p4 = p2 * p2, p5 = p4 * na;
-    vec4 n1 = table_fetch(lambda_phi, u, 0);
-    vec4 n2 = table_fetch(lambda_phi, u, 1);
+    vec4 n1 = table_value(r, part, lambda_phi, u, 0);
+    vec4 n2 = table_value(r, part, lambda_phi, u, 1);
     if (part == SMOOTH_SURFACE) {
         // F_r c = F0 c + (1 - F0) sum_k C(5,k) (-a)^k c^(k+1): c^1 has coefficient 1.
         float g = 1.0 - f0;
@@ -141,7 +215,7 @@ float azimuthal_from_table(int part, float a, float f0, float lambda_phi, float 
     // F_t^2 = (1 - F0)^2 (1 - 2 q^5 + q^10), q = 1 - a c: c^0 cancels.
     float g = (1.0 - f0) * (1.0 - f0);
     float p6 = p5 * na, p7 = p6 * na, p8 = p4 * p4, p9 = p8 * na, p10 = p5 * p5;
-    vec4 n3 = table_fetch(lambda_phi, u, 2);
+    vec4 n3 = table_value(r, part, lambda_phi, u, 2);
     vec4 c1 = g * vec4(0.0, 25.0 * p2, 100.0 * p3, 200.0 * p4);
     vec4 c2 = g * vec4(250.0 * p5, 210.0 * p6, 120.0 * p7, 45.0 * p8);
     vec2 c3 = g * vec2(10.0 * p9, p10);
@@ -173,7 +247,7 @@ float azimuthal_sharp(int part, float a, float f0, float lambda_phi, float u) {
 // 1/cos^2(theta_d), the ratio of the exact circular Gaussian of the lobe to its 1D
 // stand-in, and the azimuthal integral Z(lambda_phi) sum_p c_p(cos theta_d) N_p.
 float smooth_part(int part, float theta_i, float theta_o, float psi_o, LobeInFrame l,
-                  float f0, bool frozen_lambda_phi) {
+                  float f0, bool frozen_lambda_phi, TableReads r) {
     float psi_i = max(HALF_PI - abs(theta_i), MIN_POLE_DISTANCE);
     float cos_i = sin(psi_i);
     float cos_theta_o = sin(psi_o);
@@ -202,7 +276,7 @@ float smooth_part(int part, float theta_i, float theta_o, float psi_o, LobeInFra
     }
     float azimuthal = (SHARP_LOBES && beyond_table(lambda_phi))
         ? azimuthal_sharp(part, a, f0, lambda_phi, l.u)
-        : azimuthal_from_table(part, a, f0, lambda_phi, l.u);
+        : azimuthal_from_table(part, a, f0, lambda_phi, l.u, r);
     return max(geometric * ratio * z * azimuthal, 0.0);
 }
 
@@ -302,8 +376,12 @@ vec2 longitudinal_integrals(int part, TermGaussian ga, TermGaussian gb, bool pai
               : ((hi >= HALF_PI - 1e-6 && theta_o < 0.0) ? 1 : 0);
     float e = max(psi_o, MIN_GRADE_SCALE);
     float log_growth = log(1.0 + (hi - lo) / e);
+    TableReads r;
+    if (!TABLE_AT_NODES) {
+        r = table_reads(part, lo, hi, l.lambda * l.cos_theta_xi, l.cos_theta_xi, frozen, l.u);
+    }
     float x0 = lo;
-    float h0 = smooth_part(part, x0, theta_o, psi_o, l, f0, frozen);
+    float h0 = smooth_part(part, x0, theta_o, psi_o, l, f0, frozen, r);
     GaussianSum sa = gaussian_sum_start(ga, x0);
     GaussianSum sb = sa;
     if (pair) {
@@ -311,7 +389,7 @@ vec2 longitudinal_integrals(int part, TermGaussian ga, TermGaussian gb, bool pai
     }
     for (int k = 1; k <= intervals; ++k) {
         float x1 = breakpoint(k, intervals, lo, hi, grade, e, log_growth);
-        float h1 = smooth_part(part, x1, theta_o, psi_o, l, f0, frozen);
+        float h1 = smooth_part(part, x1, theta_o, psi_o, l, f0, frozen, r);
         float slope = (h1 - h0) / max(x1 - x0, 1e-30);
         gaussian_sum_add(sa, ga, x0, x1, h0, slope);
         if (pair) {

@@ -35,6 +35,9 @@ layout(constant_id = 11) const bool SHARP_LOBES = true;
 // Scattering::fresnel_polynomial); off: Schlick's with F0, by the formula the golden images were
 // made with.
 layout(constant_id = 12) const bool FRESNEL_POLYNOMIAL = false;
+// Every quadrature node reads the azimuthal table (the paper's); off: each part reads it at
+// three points and interpolates (cloth.glsl TableReads, docs/method.md §3.4).
+layout(constant_id = 17) const bool TABLE_AT_NODES = false;
 layout(push_constant) uniform Push { ShadeParams params; } pc;
 layout(set = 0, binding = 0) readonly buffer GBufferBuf { GpuGBufferTexel gbuffer[]; };
 // A uniform block, not a storage buffer: lavapipe cannot tell that lobes[j] is the same

@@ -229,11 +229,7 @@ pub fn write_csv(sweep: &Sweep, path: &std::path::Path) -> Result<()> {
                 x.intervals,
                 x.table_width,
                 x.table_height,
-                if x.lambda_phi_per_node {
-                    "node"
-                } else {
-                    "frozen"
-                },
+                x.lambda_phi.name(),
                 x.fit_grid,
                 x.fit_steps,
                 x.tangent_samples,

@@ -88,6 +88,10 @@ crate::spec_constants! {
         /// `FRESNEL_POLYNOMIAL` (the fabric's [`FresnelMode::Exact`], as the polynomial of
         /// [`Scattering::fresnel_polynomial`]; off: Schlick's formula).
         FresnelPolynomial = 12,
+        /// `TABLE_AT_NODES`: every node reads the table ([`LambdaPhiMode::PerNode`],
+        /// [`LambdaPhiMode::Frozen`]); off, each part reads it at three points
+        /// ([`LambdaPhiMode::Interpolated`]).
+        TableAtNodes = 17,
     }
 }
 
@@ -213,7 +217,11 @@ impl ShadeProgram {
             .set(ShadeSpec::Fresnel, effects.fresnel)
             .set(ShadeSpec::SelectMaterial, self.select_material)
             .set(ShadeSpec::SharpLobes, self.sharp_lobes)
-            .set(ShadeSpec::FresnelPolynomial, fresnel == FresnelMode::Exact);
+            .set(ShadeSpec::FresnelPolynomial, fresnel == FresnelMode::Exact)
+            .set(
+                ShadeSpec::TableAtNodes,
+                config.lambda_phi != LambdaPhiMode::Interpolated,
+            );
         let (name, (program, sets), specialization) = if model.full {
             let s = super::shade_full::specialise(specialization, model, &config);
             ("shade_full", &self.full, s)

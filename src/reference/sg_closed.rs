@@ -99,13 +99,93 @@ impl Azimuthal for TableAzimuthal {
     }
 }
 
-/// How lambda_phi is evaluated (see `passes::shade::LambdaPhiMode`).
+/// How lambda_phi is evaluated and the table read (see `config::LambdaPhiMode`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LambdaPhi {
-    /// At each quadrature node.
+    /// At each quadrature node, the azimuthal source read at three points per part and
+    /// interpolated ([`PartReads`]).
+    Interpolated,
+    /// At each quadrature node, each node reading the azimuthal source.
     PerNode,
     /// Once per lobe, `lambda cos^2(theta_xi)`.
     Frozen,
+}
+
+impl From<crate::config::LambdaPhiMode> for LambdaPhi {
+    fn from(mode: crate::config::LambdaPhiMode) -> Self {
+        use crate::config::LambdaPhiMode as Mode;
+        match mode {
+            Mode::Interpolated => LambdaPhi::Interpolated,
+            Mode::PerNode => LambdaPhi::PerNode,
+            Mode::Frozen => LambdaPhi::Frozen,
+        }
+    }
+}
+
+/// The azimuthal values of one part's nodes read at three points spanning the part's range
+/// of lambda_phi and interpolated quadratically (twin of `TableReads` in cloth.glsl;
+/// docs/method.md §3.4): equally spaced in `ln(1 + lambda_phi)` for the surface, in
+/// `lambda_phi` for the volume and isotropic parts.
+pub struct PartReads<'a> {
+    source: &'a dyn Azimuthal,
+    log_axis: bool,
+    v0: f64,
+    inv_span: f64,
+    n: [[f64; 10]; 3],
+}
+
+impl<'a> PartReads<'a> {
+    /// The reads of a part whose nodes lie in `[lo, hi]` (within `[-pi/2, pi/2]`, `lo <= hi`),
+    /// where `lambda_phi = lambda cos(theta_xi) cos(theta_i)`; `log_axis` for the surface.
+    pub fn new(
+        source: &'a dyn Azimuthal,
+        log_axis: bool,
+        lo: f64,
+        hi: f64,
+        lambda: f64,
+        cos_theta_xi: f64,
+        u: f64,
+    ) -> Self {
+        let scale = lambda * cos_theta_xi;
+        let c_hi = 0f64.clamp(lo, hi).cos();
+        let c_lo = lo.cos().min(hi.cos()).max(0.0);
+        let axis = |lp: f64| if log_axis { lp.ln_1p() } else { lp };
+        let (v0, v1) = (axis(scale * c_lo), axis(scale * c_hi));
+        let vm = 0.5 * (v0 + v1);
+        let mid = if log_axis { vm.exp_m1() } else { vm };
+        PartReads {
+            source,
+            log_axis,
+            v0,
+            inv_span: if v1 > v0 { 1.0 / (v1 - v0) } else { 0.0 },
+            n: [
+                source.n(scale * c_lo, u),
+                source.n(mid, u),
+                source.n(scale * c_hi, u),
+            ],
+        }
+    }
+}
+
+impl Azimuthal for PartReads<'_> {
+    fn n(&self, lambda_phi: f64, _u: f64) -> [f64; 10] {
+        let v = if self.log_axis {
+            lambda_phi.ln_1p()
+        } else {
+            lambda_phi
+        };
+        let t = ((v - self.v0) * self.inv_span).clamp(0.0, 1.0);
+        let w = [
+            2.0 * (t - 0.5) * (t - 1.0),
+            4.0 * t * (1.0 - t),
+            t * (2.0 * t - 1.0),
+        ];
+        std::array::from_fn(|p| (0..3).map(|k| w[k] * self.n[k][p]).sum())
+    }
+
+    fn beyond(&self, lambda_phi: f64) -> bool {
+        self.source.beyond(lambda_phi)
+    }
 }
 
 /// The smooth part `h` of a term's integrand (docs/method.md §3.5): its Fresnel factor and
@@ -234,7 +314,7 @@ fn smooth_part(
     let ratio = (l.lambda * (d.cos() - 1.0 + 0.5 * d * d)).exp();
     let lambda_phi = match mode {
         LambdaPhi::Frozen => l.lambda * l.cos_theta_xi * l.cos_theta_xi,
-        LambdaPhi::PerNode => l.lambda * cos_i * l.cos_theta_xi,
+        LambdaPhi::PerNode | LambdaPhi::Interpolated => l.lambda * cos_i * l.cos_theta_xi,
     };
     let z = 2.0 * PI * bessel_i0_scaled(lambda_phi);
     let mut geometric = cos_i * cos_i / (cos_d * cos_d);
@@ -341,11 +421,21 @@ fn lobe_parts(
     let gs = term_gaussian(false, fabric.gamma_s, theta_o, l);
     let gv = term_gaussian(false, fabric.gamma_v, theta_o, l);
     let gi = term_gaussian(true, 1.0, theta_o, l);
-    let h = |part, x: f64| smooth_part(part, x, theta_o, psi_o, l, b, mode, az);
+    let h = |part, x: f64, az: &dyn Azimuthal| smooth_part(part, x, theta_o, psi_o, l, b, mode, az);
+    // The source a part's nodes read: the part's reads when interpolated.
+    let reads = |log_axis: bool, lo: f64, hi: f64| {
+        PartReads::new(az, log_axis, lo, hi, l.lambda, l.cos_theta_xi, l.u)
+    };
+    let interpolated = mode == LambdaPhi::Interpolated;
     let mut surface = 0.0;
     if gs.scale != 0.0 && gs.hi > gs.lo {
         let nodes = partition(gs.lo, gs.hi, k, theta_o);
-        let hs: Vec<f64> = nodes.iter().map(|&x| h(SmoothPart::Surface, x)).collect();
+        let r = reads(true, gs.lo, gs.hi);
+        let src: &dyn Azimuthal = if interpolated { &r } else { az };
+        let hs: Vec<f64> = nodes
+            .iter()
+            .map(|&x| h(SmoothPart::Surface, x, src))
+            .collect();
         surface = piecewise_linear(&gs, &nodes, &hs);
     }
     let mut volume = 0.0;
@@ -358,7 +448,12 @@ fn lobe_parts(
             k + shared_extra_intervals(l.lambda, fabric.gamma_v),
             theta_o,
         );
-        let hv: Vec<f64> = nodes.iter().map(|&x| h(SmoothPart::Volume, x)).collect();
+        let r = reads(false, lo, hi);
+        let src: &dyn Azimuthal = if interpolated { &r } else { az };
+        let hv: Vec<f64> = nodes
+            .iter()
+            .map(|&x| h(SmoothPart::Volume, x, src))
+            .collect();
         volume = piecewise_linear(&gv, &nodes, &hv);
         isotropic = piecewise_linear(&gi, &nodes, &hv);
     }
@@ -491,4 +586,66 @@ pub fn shade_with_fresnel(
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A source whose every power is `a + b v + c v^2` in the axis variable `v` of a part.
+    struct Quadratic {
+        log_axis: bool,
+    }
+
+    impl Azimuthal for Quadratic {
+        fn n(&self, lambda_phi: f64, _u: f64) -> [f64; 10] {
+            let v = if self.log_axis {
+                lambda_phi.ln_1p()
+            } else {
+                lambda_phi
+            };
+            std::array::from_fn(|p| 0.3 + 0.1 * p as f64 * v - 0.02 * v * v)
+        }
+    }
+
+    #[test]
+    fn part_reads_are_exact_for_quadratics_in_their_axis_and_clamp_outside() {
+        for log_axis in [true, false] {
+            let src = Quadratic { log_axis };
+            // Ranges on one side of the axis's normal plane, across it, and at a pole.
+            for (lo, hi) in [(-1.2, -0.3), (-0.4, 0.9), (0.5, PI / 2.0)] {
+                let (lambda, cos_xi) = (40.0, 0.8);
+                let reads = PartReads::new(&src, log_axis, lo, hi, lambda, cos_xi, 1.0);
+                for k in 0..=20 {
+                    let theta = lo + (hi - lo) * k as f64 / 20.0;
+                    let lambda_phi = lambda * cos_xi * f64::cos(theta);
+                    let (got, want) = (reads.n(lambda_phi, 1.0), src.n(lambda_phi, 1.0));
+                    for p in 0..10 {
+                        assert!(
+                            (got[p] - want[p]).abs() < 1e-12,
+                            "log_axis {log_axis}, [{lo}, {hi}], theta {theta}, power {p}: \
+                             {} vs {}",
+                            got[p],
+                            want[p]
+                        );
+                    }
+                }
+                // Beyond the span the value is the nearest end's.
+                let c_hi = 0f64.clamp(lo, hi).cos();
+                let top = src.n(lambda * cos_xi * c_hi, 1.0);
+                let beyond = reads.n(10.0 * lambda * cos_xi * c_hi, 1.0);
+                assert!((0..10).all(|p| (beyond[p] - top[p]).abs() < 1e-12));
+            }
+        }
+    }
+
+    #[test]
+    fn part_reads_of_a_point_return_its_value() {
+        let src = Quadratic { log_axis: true };
+        // An empty range: one point, whatever lambda_phi is asked for.
+        let reads = PartReads::new(&src, true, 0.7, 0.7, 5.0, 0.5, 0.3);
+        let lambda_phi = 2.5 * 0.7f64.cos();
+        assert_eq!(reads.n(lambda_phi, 0.3), src.n(lambda_phi, 0.3));
+        assert_eq!(reads.n(0.0, 0.3), src.n(lambda_phi, 0.3));
+    }
 }

@@ -123,7 +123,7 @@ fn fresnel_off_matches_the_twin_without_fresnel() {
     use sgcloth::envmap::EnvMap;
     use sgcloth::layouts::GpuGBufferTexel;
     use sgcloth::reference::model::FibreFrame;
-    use sgcloth::reference::sg_closed::{shade_with_fresnel, LambdaPhi, TableAzimuthal};
+    use sgcloth::reference::sg_closed::{shade_with_fresnel, TableAzimuthal};
     use sgcloth::sg::Lobe;
     let lobes = vec![
         Lobe {
@@ -182,7 +182,7 @@ fn fresnel_off_matches_the_twin_without_fresnel() {
             &frame,
             f(*v),
             4,
-            LambdaPhi::PerNode,
+            ShadeConfig::default().lambda_phi.into(),
             &table,
             false,
         )

@@ -5,7 +5,7 @@
 use crate::common;
 use crate::shade::{cases, Case};
 
-use sgcloth::config::{LambdaPhiMode, ShadeConfig, TableConfig};
+use sgcloth::config::{ShadeConfig, TableConfig};
 use sgcloth::envmap::EnvMap;
 use sgcloth::fabric::Fabric;
 use sgcloth::layouts::GpuGBufferTexel;
@@ -13,7 +13,7 @@ use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::reference::full::{brute_force_env_full, FullFrames};
 use sgcloth::reference::integrate::EnvDirections;
 use sgcloth::reference::model::{Term, Terms};
-use sgcloth::reference::sg_closed::{LambdaPhi, TableAzimuthal};
+use sgcloth::reference::sg_closed::TableAzimuthal;
 use sgcloth::reference::sg_full::{shade_full, VISIBILITY_POINTS};
 use sgcloth::render::{FrameMode, LobeSource, Renderer, SceneSettings};
 use sgcloth::sg::Lobe;
@@ -179,7 +179,6 @@ fn full_model_shading_matches_twin() {
         .collect();
     let config = ShadeConfig {
         intervals: 4,
-        lambda_phi: LambdaPhiMode::PerNode,
         ..ShadeConfig::default()
     };
     let images = sg_images(texels(&cases), &lobes, &fabrics, config);
@@ -194,7 +193,7 @@ fn full_model_shading_matches_twin() {
                 &frames,
                 c.view,
                 4,
-                LambdaPhi::PerNode,
+                ShadeConfig::default().lambda_phi.into(),
                 &cpu_table,
                 VISIBILITY_POINTS,
             );
@@ -289,7 +288,7 @@ fn without_visibility_the_full_model_is_exact_to_the_method() {
                 &frames,
                 c.view,
                 4,
-                LambdaPhi::PerNode,
+                ShadeConfig::default().lambda_phi.into(),
                 &ExactAzimuthal,
                 VISIBILITY_POINTS,
             );
@@ -362,7 +361,7 @@ fn full_model_shading_is_stable_at_the_edges_of_its_domain() {
                         &frames,
                         *v,
                         4,
-                        LambdaPhi::PerNode,
+                        ShadeConfig::default().lambda_phi.into(),
                         &cpu_table,
                         VISIBILITY_POINTS,
                     )
@@ -444,7 +443,7 @@ fn visibility_point_count_reaches_the_shader() {
                     &frames,
                     c.view,
                     4,
-                    LambdaPhi::PerNode,
+                    ShadeConfig::default().lambda_phi.into(),
                     &cpu_table,
                     points as usize,
                 )
@@ -505,7 +504,7 @@ fn full_model_dispatches_respect_the_loop_limit() {
             &frames,
             c.view,
             4,
-            LambdaPhi::PerNode,
+            ShadeConfig::default().lambda_phi.into(),
             &cpu_table,
             VISIBILITY_POINTS,
         )

@@ -126,7 +126,16 @@ fn check_against_twin_and_sg_lit(fabrics: &[Scattering]) {
         table.u_samples as usize,
     );
     let env = EnvMap::constant(2, 1, [0.0; 3]);
-    for &fabric in fabrics {
+    // The default (the table read at three points per part) and the paper's reads at every
+    // node: each against its twin, both against the same exact integral.
+    let modes = [
+        (LambdaPhiMode::Interpolated, LambdaPhi::Interpolated),
+        (LambdaPhiMode::PerNode, LambdaPhi::PerNode),
+    ];
+    for (&fabric, (gpu_mode, twin_mode)) in fabrics
+        .iter()
+        .flat_map(|f| modes.iter().map(move |&m| (f, m)))
+    {
         let gpu = common::with_gpu(|ctx| {
             let settings = SceneSettings {
                 table,
@@ -138,7 +147,7 @@ fn check_against_twin_and_sg_lit(fabrics: &[Scattering]) {
                     LobeSource::Given(lobes.clone()),
                     ShadeConfig {
                         intervals: 4,
-                        lambda_phi: LambdaPhiMode::PerNode,
+                        lambda_phi: gpu_mode,
                         ..ShadeConfig::default()
                     },
                 )
@@ -150,16 +159,8 @@ fn check_against_twin_and_sg_lit(fabrics: &[Scattering]) {
         let mut sq_method = 0.0;
         for (i, c) in cases.iter().enumerate() {
             let frame = FibreFrame::new(c.tangent, c.normal).expect("frame");
-            let twin = sg_closed::shade(
-                &lobes,
-                &fabric,
-                &frame,
-                c.view,
-                4,
-                LambdaPhi::PerNode,
-                &cpu_table,
-            )
-            .total();
+            let twin =
+                sg_closed::shade(&lobes, &fabric, &frame, c.view, 4, twin_mode, &cpu_table).total();
             let exact = sg_lit(&lobes, &fabric, &frame, c.view, Accuracy::default());
             let g = gpu.rgba[i];
             let g = [g[0] as f64, g[1] as f64, g[2] as f64];
@@ -188,7 +189,7 @@ fn check_against_twin_and_sg_lit(fabrics: &[Scattering]) {
             )
         };
         println!(
-            "{fabric:?}\n  GPU vs f64 twin: worst {:.2e} ({})\n  twin vs SG-lit quadrature: RMSE {:.2}%, worst {:.2}% ({})",
+            "{fabric:?}, {gpu_mode:?}\n  GPU vs f64 twin: worst {:.2e} ({})\n  twin vs SG-lit quadrature: RMSE {:.2}%, worst {:.2}% ({})",
             worst_twin.0,
             describe(worst_twin.1),
             100.0 * rmse,

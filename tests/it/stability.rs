@@ -21,7 +21,7 @@ use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::reference::integrate::{sg_lit_terms, Accuracy};
 use sgcloth::reference::model::{self, FibreFrame, PerTerm, Term};
-use sgcloth::reference::sg_closed::{self, LambdaPhi, TableAzimuthal};
+use sgcloth::reference::sg_closed::{self, TableAzimuthal};
 use sgcloth::render::{render, LobeSource, SceneSettings};
 use sgcloth::sg::Lobe;
 
@@ -168,7 +168,7 @@ fn check(cases: &[Case], twin_tol: f64, method_tol: f64) -> Worst {
                 &frame,
                 p.v,
                 ShadeConfig::default().intervals,
-                LambdaPhi::PerNode,
+                ShadeConfig::default().lambda_phi.into(),
                 &cpu_table,
             ));
             let exact = parts(&sg_lit_terms(
