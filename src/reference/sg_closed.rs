@@ -149,8 +149,10 @@ impl<'a> PartReads<'a> {
         let scale = lambda * cos_theta_xi;
         let c_hi = 0f64.clamp(lo, hi).cos();
         let c_lo = lo.cos().min(hi.cos()).max(0.0);
-        let axis = |lp: f64| if log_axis { lp.ln_1p() } else { lp };
-        let (v0, v1) = (axis(scale * c_lo), axis(scale * c_hi));
+        let (v0, v1) = (
+            part_axis(log_axis, scale * c_lo),
+            part_axis(log_axis, scale * c_hi),
+        );
         let vm = 0.5 * (v0 + v1);
         let mid = if log_axis { vm.exp_m1() } else { vm };
         PartReads {
@@ -167,13 +169,18 @@ impl<'a> PartReads<'a> {
     }
 }
 
+/// A part's interpolation variable at `lambda_phi` (twin of `table_axis`).
+fn part_axis(log_axis: bool, lambda_phi: f64) -> f64 {
+    if log_axis {
+        lambda_phi.ln_1p()
+    } else {
+        lambda_phi
+    }
+}
+
 impl Azimuthal for PartReads<'_> {
     fn n(&self, lambda_phi: f64, _u: f64) -> [f64; 10] {
-        let v = if self.log_axis {
-            lambda_phi.ln_1p()
-        } else {
-            lambda_phi
-        };
+        let v = part_axis(self.log_axis, lambda_phi);
         let t = ((v - self.v0) * self.inv_span).clamp(0.0, 1.0);
         let w = [
             2.0 * (t - 0.5) * (t - 1.0),

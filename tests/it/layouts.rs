@@ -112,26 +112,24 @@ fn shared_structs_match_their_glsl_twins() {
             lobe_range
         }),
     ];
+    // The full model's fabric buffers, read by shade_full and the reference pass.
+    let fabric_buffers = vec![
+        layout!(GpuThread { albedo_kd, widths }),
+        layout!(GpuFabric {
+            fresnel,
+            counts,
+            fresnel_low,
+            fresnel_high,
+            threads
+        } last std::mem::size_of::<[GpuThread; 2]>()),
+        layout!(GpuTangentSample { tilt_weight }),
+    ];
     let cases = [
         ("shade", spirv::SHADE, shade.clone()),
         (
             "shade_full",
             spirv::SHADE_FULL,
-            [
-                shade.clone(),
-                vec![
-                    layout!(GpuThread { albedo_kd, widths }),
-                    layout!(GpuFabric {
-                        fresnel,
-                        counts,
-                        fresnel_low,
-                        fresnel_high,
-                        threads
-                    } last std::mem::size_of::<[GpuThread; 2]>()),
-                    layout!(GpuTangentSample { tilt_weight }),
-                ],
-            ]
-            .concat(),
+            [shade.clone(), fabric_buffers.clone()].concat(),
         ),
         (
             "azimuthal_table",
@@ -255,16 +253,10 @@ fn shared_structs_match_their_glsl_twins() {
                     map
                 }),
                 layout!(ReferenceAccum { sum, compensation }),
-                layout!(GpuThread { albedo_kd, widths }),
-                layout!(GpuFabric {
-                    fresnel,
-                    counts,
-                    fresnel_low,
-                    fresnel_high,
-                    threads
-                } last std::mem::size_of::<[GpuThread; 2]>()),
-                layout!(GpuTangentSample { tilt_weight }),
-            ],
+            ]
+            .into_iter()
+            .chain(fabric_buffers.clone())
+            .collect(),
         ),
         (
             "monte_carlo",

@@ -13,7 +13,7 @@ use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::reference::full::{brute_force_env_full, FullFrames};
 use sgcloth::reference::integrate::EnvDirections;
 use sgcloth::reference::model::{Term, Terms};
-use sgcloth::reference::sg_closed::TableAzimuthal;
+use sgcloth::reference::sg_closed::{Azimuthal, TableAzimuthal};
 use sgcloth::reference::sg_full::{shade_full, VISIBILITY_POINTS};
 use sgcloth::render::{FrameMode, LobeSource, Renderer, SceneSettings};
 use sgcloth::sg::Lobe;
@@ -78,6 +78,18 @@ pub fn lobe_map(lobes: &[Lobe], width: u32) -> EnvMap {
 }
 
 /// The CPU twin of the default azimuthal table.
+/// The f64 twin at the GPU tests' setting: 4 intervals, the default lambda_phi mode.
+fn twin(
+    lobes: &[Lobe],
+    frames: &FullFrames,
+    view: [f64; 3],
+    az: &dyn Azimuthal,
+    points: usize,
+) -> Terms {
+    let mode = ShadeConfig::default().lambda_phi.into();
+    shade_full(lobes, frames, view, 4, mode, az, points)
+}
+
 fn cpu_table() -> TableAzimuthal {
     let table = TableConfig::default();
     TableAzimuthal::exact(
@@ -188,15 +200,7 @@ fn full_model_shading_matches_twin() {
         let mut parts = PartError::default();
         for (i, c) in cases.iter().enumerate() {
             let frames = FullFrames::new(fabric, c.tangent, c.normal).expect("frame");
-            let twin = shade_full(
-                &lobes,
-                &frames,
-                c.view,
-                4,
-                ShadeConfig::default().lambda_phi.into(),
-                &cpu_table,
-                VISIBILITY_POINTS,
-            );
+            let twin = twin(&lobes, &frames, c.view, &cpu_table, VISIBILITY_POINTS);
             let g = gpu[i];
             let g = [g[0] as f64, g[1] as f64, g[2] as f64];
             assert!(
@@ -283,15 +287,7 @@ fn without_visibility_the_full_model_is_exact_to_the_method() {
         let mut parts = PartError::default();
         for c in &cases {
             let frames = FullFrames::new(&f, c.tangent, c.normal).expect("frame");
-            let sg = shade_full(
-                &lobes,
-                &frames,
-                c.view,
-                4,
-                ShadeConfig::default().lambda_phi.into(),
-                &ExactAzimuthal,
-                VISIBILITY_POINTS,
-            );
+            let sg = twin(&lobes, &frames, c.view, &ExactAzimuthal, VISIBILITY_POINTS);
             let t = lum(sg.total());
             let exact = brute_force_env_full(&dirs, &map, &frames, c.view);
             parts.add(&sg, &exact);
@@ -355,18 +351,8 @@ fn full_model_shading_is_stable_at_the_edges_of_its_domain() {
         let twins: Vec<Option<[f64; 3]>> = pts
             .iter()
             .map(|(t, n, v)| {
-                FullFrames::new(fabric, *t, *n).map(|frames| {
-                    shade_full(
-                        &lobes,
-                        &frames,
-                        *v,
-                        4,
-                        ShadeConfig::default().lambda_phi.into(),
-                        &cpu_table,
-                        VISIBILITY_POINTS,
-                    )
-                    .total()
-                })
+                FullFrames::new(fabric, *t, *n)
+                    .map(|frames| twin(&lobes, &frames, *v, &cpu_table, VISIBILITY_POINTS).total())
             })
             .collect();
         let brightest = twins
@@ -438,16 +424,7 @@ fn visibility_point_count_reaches_the_shader() {
             .iter()
             .zip(&images)
             .map(|(&points, image)| {
-                let twin = lum(shade_full(
-                    &lobes,
-                    &frames,
-                    c.view,
-                    4,
-                    ShadeConfig::default().lambda_phi.into(),
-                    &cpu_table,
-                    points as usize,
-                )
-                .total());
+                let twin = lum(twin(&lobes, &frames, c.view, &cpu_table, points as usize).total());
                 let g = image[i];
                 let gpu = lum([g[0] as f64, g[1] as f64, g[2] as f64]);
                 let e = common::rel(gpu, twin, 1e-6 + 1e-4 * twin);
@@ -499,16 +476,7 @@ fn full_model_dispatches_respect_the_loop_limit() {
     let mut lit = 0;
     for (i, c) in cases.iter().enumerate() {
         let frames = FullFrames::new(&fabric, c.tangent, c.normal).expect("frame");
-        let twin = lum(shade_full(
-            &lobes,
-            &frames,
-            c.view,
-            4,
-            ShadeConfig::default().lambda_phi.into(),
-            &cpu_table,
-            VISIBILITY_POINTS,
-        )
-        .total());
+        let twin = lum(twin(&lobes, &frames, c.view, &cpu_table, VISIBILITY_POINTS).total());
         lit += usize::from(twin > 0.0);
         let g = image[i];
         let gpu = lum([g[0] as f64, g[1] as f64, g[2] as f64]);
