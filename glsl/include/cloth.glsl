@@ -66,6 +66,51 @@ struct LobeInFrame {
     float u;             // |phi_xi - phi_o| wrapped, in [0, pi]
 };
 
+// sin and cos of h in [0, pi/4] by their Taylor polynomials (relative error < 2e-7 there):
+// lavapipe's sin and cos reduce the argument first, which costs more than the polynomial.
+float sin_quarter(float h) {
+    float h2 = h * h;
+    return h * (1.0 + h2 * (-1.0 / 6.0 + h2 * (1.0 / 120.0 + h2 * (-1.0 / 5040.0
+                + h2 * (1.0 / 362880.0)))));
+}
+
+float cos_quarter(float h) {
+    float h2 = h * h;
+    return 1.0 + h2 * (-0.5 + h2 * (1.0 / 24.0 + h2 * (-1.0 / 720.0 + h2 * (1.0 / 40320.0))));
+}
+
+// The view's fibre angles as the nodes use them: theta_o, its pole distance psi_o, cos(theta_o)
+// and the sine and cosine of psi_o / 2 (smooth_part forms cos(theta_d) from half angles).
+struct ViewInFrame {
+    float theta;
+    float psi;
+    float cos_theta;
+    float sin_half;
+    float cos_half;
+};
+
+// ang_o: fibre_angles of the view.
+ViewInFrame view_in_frame(vec3 ang_o) {
+    ViewInFrame v;
+    v.theta = ang_o.x;
+    v.psi = ang_o.z;
+    v.sin_half = sin_quarter(0.5 * ang_o.z);
+    v.cos_half = cos_quarter(0.5 * ang_o.z);
+    v.cos_theta = 2.0 * v.sin_half * v.cos_half;
+    return v;
+}
+
+// lambda (cos d - 1 + d^2 / 2) / lambda for |d| <= pi: d^4 times the Taylor series of
+// (cos d - 1 + d^2 / 2) / d^4 in d^2 to d^12 (relative error < 3e-7 on [0, pi]), so that the
+// two terms that cancel are never formed and no cosine is taken.
+float cos_excess(float d) {
+    float y = d * d;
+    float p = 1.0 / 24.0 + y * (-1.0 / 720.0 + y * (1.0 / 40320.0 + y * (-1.0 / 3628800.0
+            + y * (1.0 / 479001600.0 + y * (-1.0 / 87178291200.0
+            + y * (1.0 / 20922789888000.0))))));
+    return y * y * p;
+}
+
 // Fresnel factor of a term at c = cos(phi_d / 2): F_r c (surface) or F_t^2 (volume).
 float fresnel_factor(int part, float a, float f0, float c) {
     if (!FRESNEL) {
@@ -246,25 +291,23 @@ float azimuthal_sharp(int part, float a, float f0, float lambda_phi, float u) {
 // are integrated exactly. Includes cos^2(theta_i) (the fibre cosine and the measure),
 // 1/cos^2(theta_d), the ratio of the exact circular Gaussian of the lobe to its 1D
 // stand-in, and the azimuthal integral Z(lambda_phi) sum_p c_p(cos theta_d) N_p.
-float smooth_part(int part, float theta_i, float theta_o, float psi_o, LobeInFrame l,
-                  float f0, bool frozen_lambda_phi, TableReads r) {
+float smooth_part(int part, float theta_i, ViewInFrame v, LobeInFrame l, float f0,
+                  bool frozen_lambda_phi, TableReads r) {
     float psi_i = max(HALF_PI - abs(theta_i), MIN_POLE_DISTANCE);
-    float cos_i = sin(psi_i);
-    float cos_theta_o = sin(psi_o);
-    // Opposite hemispheres: |theta_d| = pi/2 - (psi_i + psi_o) / 2, so cos(theta_d) is a sine
-    // of small angles there instead of a cosine near pi/2; the same hemisphere's
-    // cos((theta_i - theta_o) / 2) is the sine of the complement (one sine either way:
-    // lavapipe would evaluate both sides of a choice between a sine and a cosine).
-    float cos_d = sin(theta_i * theta_o < 0.0 ? 0.5 * (psi_i + psi_o)
-                                              : HALF_PI - 0.5 * abs(theta_i - theta_o));
+    // Everything from the half angles psi_i / 2, psi_o / 2 in [0, pi/4]: cos(theta_i) =
+    // sin(psi_i) = 2 sin cos, and cos(theta_d) = cos((theta_i - theta_o) / 2) is
+    // cos((psi_o - psi_i) / 2) in the same hemisphere and sin((psi_i + psi_o) / 2) in
+    // opposite ones (there |theta_d| nears pi/2): either is a sum of two positive products,
+    // without cancellation.
+    float sh = sin_quarter(0.5 * psi_i);
+    float ch = cos_quarter(0.5 * psi_i);
+    float cos_i = 2.0 * sh * ch;
+    float cos_theta_o = v.cos_theta;
+    float cos_d = theta_i * v.theta < 0.0 ? sh * v.cos_half + ch * v.sin_half
+                                          : ch * v.cos_half + sh * v.sin_half;
     cos_d = max(cos_d, 1e-7);
-    float d = theta_i - l.theta_xi;
-    // lambda (cos d - 1 + d^2/2) >= 0, series where the two terms cancel.
-    float d2 = d * d;
-    float excess = abs(d) < 0.3
-        ? d2 * d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0 - d2 * (1.0 / 40320.0)))
-        : (cos(d) - 1.0 + 0.5 * d2);
-    float ratio = exp(l.lambda * excess);
+    // lambda (cos d - 1 + d^2/2) >= 0.
+    float ratio = exp(l.lambda * cos_excess(theta_i - l.theta_xi));
 
     float lambda_phi = frozen_lambda_phi ? l.lambda * l.cos_theta_xi * l.cos_theta_xi
                                          : l.lambda * cos_i * l.cos_theta_xi;
@@ -283,19 +326,43 @@ float smooth_part(int part, float theta_i, float theta_o, float psi_o, LobeInFra
 // Smallest grading scale of the breakpoints, radians (twin: MIN_GRADE_SCALE).
 const float MIN_GRADE_SCALE = 1e-3;
 
-// Breakpoint k of K on [lo, hi] (twin: reference::sg_closed::partition): equal pieces,
-// except where the range reaches the pole opposite the view, where cos^2(theta_i) /
+// The breakpoints of K pieces on [lo, hi] (twin: reference::sg_closed::partition): equal
+// pieces, except where the range reaches the pole opposite the view, where cos^2(theta_i) /
 // cos^2(theta_d) rises from 0 to 4 within e = pi/2 - |theta_o| of the pole. There the
-// breakpoints are graded geometrically from the pole, d(t) = e ((1 + L/e)^t - 1), with
-// log_growth = ln(1 + L/e) formed once per term. Branch-free: lavapipe evaluates both sides
-// of every branch, so one exp serves both grading directions.
-float breakpoint(int k, int count, float lo, float hi, int grade, float e, float log_growth) {
-    float t = float(k) / float(count);
-    float len = hi - lo;
-    float tg = grade < 0 ? t : 1.0 - t;
-    float d = e * (exp(tg * log_growth) - 1.0);
-    float x = grade < 0 ? lo + d : (grade > 0 ? hi - d : lo + t * len);
-    return k == 0 ? lo : (k == count ? hi : x);
+// breakpoints are graded geometrically from the pole, at distance d(t) = e (G^t - 1),
+// G = 1 + L/e, t = k/K from the graded end. Breakpoints is the running state: G^t is a running
+// product, one exp per part instead of one per breakpoint. Branch-free: lavapipe evaluates
+// both sides of every branch.
+struct Breakpoints {
+    float lo;
+    float hi;
+    int grade;    // -1: graded from lo, 1: from hi, 0: equal pieces
+    float e;
+    float power;  // G^t of breakpoint k: t = k/K from lo, 1 - k/K from hi
+    float factor; // G^(1/K) from lo, G^(-1/K) from hi
+    float step;   // L / K
+};
+
+Breakpoints breakpoints_start(float lo, float hi, int grade, float e, int count) {
+    Breakpoints b;
+    b.lo = lo;
+    b.hi = hi;
+    b.grade = grade;
+    b.e = e;
+    float growth = 1.0 + (hi - lo) / e;
+    float log_factor = log(growth) / float(count);
+    b.power = grade < 0 ? 1.0 : growth;
+    b.factor = exp(grade < 0 ? log_factor : -log_factor);
+    b.step = (hi - lo) / float(count);
+    return b;
+}
+
+// Breakpoint k of count (k >= 1), called for k = 1, 2, ... in order.
+float breakpoint_next(inout Breakpoints b, int k, int count) {
+    b.power *= b.factor;
+    float d = b.e * (b.power - 1.0);
+    float x = b.grade < 0 ? b.lo + d : (b.grade > 0 ? b.hi - d : b.lo + float(k) * b.step);
+    return k == count ? b.hi : x;
 }
 
 // The Gaussian in theta_i a term integrates its smooth part against (twin: TermGaussian):
@@ -350,12 +417,10 @@ void gaussian_sum_add(inout GaussianSum a, TermGaussian g, float x0, float x1, f
                       float slope) {
     GaussianTail t1 = gaussian_tail((x1 - g.m) * a.inv_s);
     float e_k = g.s * SQRT_HALF_PI * erf_diff_tails(a.t0, t1);
-    // exp(-a0^2) - exp(-a1^2) = sign(a1^2 - a0^2) max(exp(-a0^2), exp(-a1^2))
-    // (-expm1(-|a0^2 - a1^2|)): no cancellation when a0 ~ a1, and no 0 * inf when an
-    // interval of the shared partition lies far out in this Gaussian's tail.
-    float d = (a.t0.a - t1.a) * (a.t0.a + t1.a);
-    float mm = g.s * g.s * (d > 0.0 ? -1.0 : 1.0) * max(a.t0.gauss, t1.gauss)
-             * -expm1_safe(-abs(d));
+    // exp(-a0^2) - exp(-a1^2) from the tails' own exponentials: both lie in [0, 1], so an
+    // interval far out in this Gaussian's tail gives 0 and never 0 * inf, and the rounding
+    // where a0 ~ a1 (~1e-7 of the larger) is that of erf_diff_tails in E.
+    float mm = g.s * g.s * (a.t0.gauss - t1.gauss);
     a.sum += h0 * e_k + slope * (mm - (x0 - g.m) * e_k);
     a.t0 = t1;
 }
@@ -365,31 +430,30 @@ void gaussian_sum_add(inout GaussianSum a, TermGaussian g, float x0, float x1, f
 // the ranges (twin: piecewise_linear). The volume and isotropic parts share h exactly, so
 // one set of nodes serves both (docs/method.md §3.5).
 vec2 longitudinal_integrals(int part, TermGaussian ga, TermGaussian gb, bool pair,
-                            int intervals, float theta_o, float psi_o, LobeInFrame l,
-                            float f0, bool frozen) {
+                            int intervals, ViewInFrame v, LobeInFrame l, float f0,
+                            bool frozen) {
     float lo = pair ? min(ga.lo, gb.lo) : ga.lo;
     float hi = pair ? max(ga.hi, gb.hi) : ga.hi;
     if (!(hi > lo)) {
         return vec2(0.0);
     }
-    int grade = (lo <= -HALF_PI + 1e-6 && theta_o > 0.0) ? -1
-              : ((hi >= HALF_PI - 1e-6 && theta_o < 0.0) ? 1 : 0);
-    float e = max(psi_o, MIN_GRADE_SCALE);
-    float log_growth = log(1.0 + (hi - lo) / e);
+    int grade = (lo <= -HALF_PI + 1e-6 && v.theta > 0.0) ? -1
+              : ((hi >= HALF_PI - 1e-6 && v.theta < 0.0) ? 1 : 0);
+    Breakpoints bp = breakpoints_start(lo, hi, grade, max(v.psi, MIN_GRADE_SCALE), intervals);
     TableReads r;
     if (!TABLE_AT_NODES) {
         r = table_reads(part, lo, hi, l.lambda * l.cos_theta_xi, l.cos_theta_xi, frozen, l.u);
     }
     float x0 = lo;
-    float h0 = smooth_part(part, x0, theta_o, psi_o, l, f0, frozen, r);
+    float h0 = smooth_part(part, x0, v, l, f0, frozen, r);
     GaussianSum sa = gaussian_sum_start(ga, x0);
     GaussianSum sb = sa;
     if (pair) {
         sb = gaussian_sum_start(gb, x0);
     }
     for (int k = 1; k <= intervals; ++k) {
-        float x1 = breakpoint(k, intervals, lo, hi, grade, e, log_growth);
-        float h1 = smooth_part(part, x1, theta_o, psi_o, l, f0, frozen, r);
+        float x1 = breakpoint_next(bp, k, intervals);
+        float h1 = smooth_part(part, x1, v, l, f0, frozen, r);
         float slope = (h1 - h0) / max(x1 - x0, 1e-30);
         gaussian_sum_add(sa, ga, x0, x1, h0, slope);
         if (pair) {
@@ -417,27 +481,26 @@ const int SHARED_EXTRA_INTERVALS = 2;
 const float SHARP_VOLUME_RATIO = 30.0;
 
 // The surface part of one lobe (without the amplitude).
-float surface_integral(float gamma_s, float theta_o, float psi_o, LobeInFrame l, float f0,
-                       int intervals, bool frozen) {
-    TermGaussian g = term_gaussian(false, gamma_s, theta_o, l);
+float surface_integral(float gamma_s, ViewInFrame v, LobeInFrame l, float f0, int intervals,
+                       bool frozen) {
+    TermGaussian g = term_gaussian(false, gamma_s, v.theta, l);
     return longitudinal_integrals(SMOOTH_SURFACE, g, g, false,
-                                  effective_intervals(intervals, theta_o), theta_o, psi_o,
-                                  l, f0, frozen).x;
+                                  effective_intervals(intervals, v.theta), v, l, f0, frozen).x;
 }
 
 // The volume part (x, Gaussian in theta_h of width gamma_v) and the isotropic part (y) of
 // one lobe, without amplitude, k_d and albedo, on their shared partition. Both are always
 // formed (a part disabled by the effects is dropped by the caller), so that one part's value
 // does not depend on whether the other is shown.
-vec2 volume_isotropic_integrals(float gamma_v, float theta_o, float psi_o, LobeInFrame l,
-                                float f0, int intervals, bool frozen) {
-    TermGaussian gv = term_gaussian(false, gamma_v, theta_o, l);
-    TermGaussian gi = term_gaussian(true, 1.0, theta_o, l);
+vec2 volume_isotropic_integrals(float gamma_v, ViewInFrame v, LobeInFrame l, float f0,
+                                int intervals, bool frozen) {
+    TermGaussian gv = term_gaussian(false, gamma_v, v.theta, l);
+    TermGaussian gi = term_gaussian(true, 1.0, v.theta, l);
     bool sharp = l.lambda >= SHARP_VOLUME_RATIO / (4.0 * gamma_v * gamma_v);
     int extra = sharp ? 0 : SHARED_EXTRA_INTERVALS;
     return longitudinal_integrals(SMOOTH_VOLUME, gv, gi, true,
-                                  effective_intervals(intervals, theta_o) + extra, theta_o,
-                                  psi_o, l, f0, frozen);
+                                  effective_intervals(intervals, v.theta) + extra, v, l, f0,
+                                  frozen);
 }
 
 #endif

@@ -96,8 +96,7 @@ struct ThreadParams {
 // The parts S_j, V_j, I_j of one lobe of unit amplitude in the frame f, the view's fibre
 // angles ang_o (docs/method.md §3), the volume parts without the albedo.
 float[TERM_COUNT] lobe_terms(FibreFrame f, vec3 ang_o, GpuLobe lobe, ThreadParams p) {
-    float theta_o = ang_o.x;
-    float psi_o = ang_o.z;
+    ViewInFrame v = view_in_frame(ang_o);
     bool frozen = FROZEN_LAMBDA_PHI;
     vec3 ang = fibre_angles(f, lobe.axis_sharpness.xyz);
     LobeInFrame l;
@@ -108,11 +107,10 @@ float[TERM_COUNT] lobe_terms(FibreFrame f, vec3 ang_o, GpuLobe lobe, ThreadParam
     float terms[TERM_COUNT] = float[TERM_COUNT](0.0, 0.0, 0.0);
     if (term_enabled(TERM_SURFACE)) {
         terms[TERM_SURFACE] =
-            surface_integral(p.gamma_s, theta_o, psi_o, l, p.f0, INTERVALS, frozen);
+            surface_integral(p.gamma_s, v, l, p.f0, INTERVALS, frozen);
     }
     if (term_enabled(TERM_VOLUME_GAUSSIAN) || term_enabled(TERM_VOLUME_ISOTROPIC)) {
-        vec2 vi = volume_isotropic_integrals(p.gamma_v, theta_o, psi_o, l, p.f0, INTERVALS,
-                                             frozen);
+        vec2 vi = volume_isotropic_integrals(p.gamma_v, v, l, p.f0, INTERVALS, frozen);
         if (term_enabled(TERM_VOLUME_GAUSSIAN)) {
             terms[TERM_VOLUME_GAUSSIAN] = (1.0 - p.kd) * vi.x;
         }
