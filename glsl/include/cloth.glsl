@@ -25,11 +25,12 @@ float bessel_i0_scaled(float x) {
                  + t * (0.2659732 + t * (0.0360768 + t * 0.0045813)))));
         return i0 * exp(-x);
     }
-    float t = 3.75 / x;
+    float r = inversesqrt(x);
+    float t = 3.75 * r * r; // 3.75 / x without a division
     float p = 0.39894228 + t * (0.01328592 + t * (0.00225319 + t * (-0.00157565
             + t * (0.00916281 + t * (-0.02057706 + t * (0.02635537
             + t * (-0.01647633 + t * 0.00392377)))))));
-    return p * inversesqrt(x);
+    return p * r;
 }
 
 // theta = asin(w . t) in [-pi/2, pi/2], phi = atan2(w . b, w . n), and the distance from

@@ -98,12 +98,17 @@ struct ThreadParams {
 float[TERM_COUNT] lobe_terms(FibreFrame f, vec3 ang_o, GpuLobe lobe, ThreadParams p) {
     ViewInFrame v = view_in_frame(ang_o);
     bool frozen = FROZEN_LAMBDA_PHI;
-    vec3 ang = fibre_angles(f, lobe.axis_sharpness.xyz);
+    // The axis is a unit vector: cos(theta_xi) is the length of its projection on the normal
+    // plane, with no angle taken.
+    vec3 axis = lobe.axis_sharpness.xyz;
+    float x = dot(axis, f.n);
+    float y = dot(axis, f.b);
     LobeInFrame l;
     l.lambda = lobe.axis_sharpness.w;
-    l.theta_xi = ang.x;
-    l.cos_theta_xi = sin(ang.z);
-    l.u = abs(wrap_angle(ang.y - ang_o.y));
+    l.cos_theta_xi = length(vec2(x, y));
+    l.theta_xi = atan(clamp(dot(axis, f.t), -1.0, 1.0), l.cos_theta_xi);
+    float phi_xi = (x == 0.0 && y == 0.0) ? 0.0 : atan(y, x);
+    l.u = abs(wrap_angle(phi_xi - ang_o.y));
     float terms[TERM_COUNT] = float[TERM_COUNT](0.0, 0.0, 0.0);
     if (term_enabled(TERM_SURFACE)) {
         terms[TERM_SURFACE] =
