@@ -1,5 +1,7 @@
 // Azimuthal table pass: N_p(lambda, u) = T_p(lambda, u) / (2 pi e^{-lambda} I0(lambda)) for
-// p = 1..10 into a 3-layer RGBA32F array (layer 0: p = 1..4, 1: 5..8, 2: 9, 10, 0, 0).
+// p = 1..10 into a 4-layer RGBA32F array (layer 0: p = 1..4, 1: 5..8, 2: 9, 10, 0, 0), and
+// in layer 3 the volume basis's moments M_k = E[v_k(c)] (docs/method.md §3.4, "Volume
+// basis"), the same mean of the four functions of volume_basis.glsl.
 //
 //   T_p(lambda, u) = Integral_{-pi..pi} |cos(x/2)|^p exp(lambda (cos(x - u) - 1)) dx.
 //
@@ -16,11 +18,61 @@
 layout(local_size_x_id = 0, local_size_y_id = 1) in;
 // Highest power p the enabled effects need (1..10); higher powers are left 0.
 layout(constant_id = 2) const int POWERS = 10;
+// Chebyshev coefficients of the volume basis's functions in s = 2 c - 1: v_k(c) =
+// sum_j a(k, j) T_j(s), a(k, j) the constant 32 + 11 k + j (k = 0..3, j = 0..10; host:
+// passes::volume_basis_chebyshev). Filled when POWERS is 10 (the volume with Fresnel).
+#define BASIS_A(id) layout(constant_id = id) const float BASIS_A##id = 0.0;
+BASIS_A(32) BASIS_A(33) BASIS_A(34) BASIS_A(35) BASIS_A(36) BASIS_A(37)
+BASIS_A(38) BASIS_A(39) BASIS_A(40) BASIS_A(41) BASIS_A(42)
+BASIS_A(43) BASIS_A(44) BASIS_A(45) BASIS_A(46) BASIS_A(47) BASIS_A(48)
+BASIS_A(49) BASIS_A(50) BASIS_A(51) BASIS_A(52) BASIS_A(53)
+BASIS_A(54) BASIS_A(55) BASIS_A(56) BASIS_A(57) BASIS_A(58) BASIS_A(59)
+BASIS_A(60) BASIS_A(61) BASIS_A(62) BASIS_A(63) BASIS_A(64)
+BASIS_A(65) BASIS_A(66) BASIS_A(67) BASIS_A(68) BASIS_A(69) BASIS_A(70)
+BASIS_A(71) BASIS_A(72) BASIS_A(73) BASIS_A(74) BASIS_A(75)
+#define BASIS_COEFFICIENTS(a, b, c, d) vec4(BASIS_A##a, BASIS_A##b, BASIS_A##c, BASIS_A##d)
 layout(push_constant) uniform Push { TableParams params; } pc;
 layout(set = 0, binding = 0, rgba32f) writeonly uniform image2DArray table;
 
+// (v_0(c), .., v_3(c)) by Clenshaw's recurrence, stable in fp32 (the functions' monomial
+// coefficients reach 1e4 and would cancel).
+vec4 volume_basis_at(float c) {
+    float s2 = 2.0 * (2.0 * c - 1.0);
+    vec4 b1 = BASIS_COEFFICIENTS(42, 53, 64, 75);
+    vec4 b2 = vec4(0.0);
+    vec4 b0;
+    b0 = BASIS_COEFFICIENTS(41, 52, 63, 74) + s2 * b1 - b2;
+    b2 = b1;
+    b1 = b0;
+    b0 = BASIS_COEFFICIENTS(40, 51, 62, 73) + s2 * b1 - b2;
+    b2 = b1;
+    b1 = b0;
+    b0 = BASIS_COEFFICIENTS(39, 50, 61, 72) + s2 * b1 - b2;
+    b2 = b1;
+    b1 = b0;
+    b0 = BASIS_COEFFICIENTS(38, 49, 60, 71) + s2 * b1 - b2;
+    b2 = b1;
+    b1 = b0;
+    b0 = BASIS_COEFFICIENTS(37, 48, 59, 70) + s2 * b1 - b2;
+    b2 = b1;
+    b1 = b0;
+    b0 = BASIS_COEFFICIENTS(36, 47, 58, 69) + s2 * b1 - b2;
+    b2 = b1;
+    b1 = b0;
+    b0 = BASIS_COEFFICIENTS(35, 46, 57, 68) + s2 * b1 - b2;
+    b2 = b1;
+    b1 = b0;
+    b0 = BASIS_COEFFICIENTS(34, 45, 56, 67) + s2 * b1 - b2;
+    b2 = b1;
+    b1 = b0;
+    b0 = BASIS_COEFFICIENTS(33, 44, 55, 66) + s2 * b1 - b2;
+    b2 = b1;
+    b1 = b0;
+    return BASIS_COEFFICIENTS(32, 43, 54, 65) + 0.5 * s2 * b1 - b2;
+}
+
 void accumulate(float lambda, float u, float y0, float y1, uint nodes,
-                inout float num[10], inout float den) {
+                inout float num[10], inout vec4 basis, inout float den) {
     if (!(y1 > y0)) {
         return;
     }
@@ -36,6 +88,9 @@ void accumulate(float lambda, float u, float y0, float y1, uint nodes,
         for (int p = 0; p < POWERS; ++p) {
             cp *= c;
             num[p] += weight * cp;
+        }
+        if (POWERS >= 10) {
+            basis += weight * volume_basis_at(c);
         }
         den += weight;
     }
@@ -59,15 +114,17 @@ void main() {
         num[p] = 0.0;
     }
     float den = 0.0;
+    vec4 basis = vec4(0.0);
     uint nodes = pc.params.sizes.z;
     if (kink < r) {
-        accumulate(lambda, u, -r, kink, nodes, num, den);
-        accumulate(lambda, u, kink, r, nodes, num, den);
+        accumulate(lambda, u, -r, kink, nodes, num, basis, den);
+        accumulate(lambda, u, kink, r, nodes, num, basis, den);
     } else {
-        accumulate(lambda, u, -r, r, nodes, num, den);
+        accumulate(lambda, u, -r, r, nodes, num, basis, den);
     }
     float inv = 1.0 / den;
     imageStore(table, ivec3(id, 0), vec4(num[0], num[1], num[2], num[3]) * inv);
     imageStore(table, ivec3(id, 1), vec4(num[4], num[5], num[6], num[7]) * inv);
     imageStore(table, ivec3(id, 2), vec4(num[8] * inv, num[9] * inv, 0.0, 0.0));
+    imageStore(table, ivec3(id, 3), basis * inv);
 }

@@ -5,8 +5,10 @@
 // constants FRESNEL (Fresnel on, or F_r = F_t = 1), FRESNEL_POLYNOMIAL (F_r is the polynomial
 // of fresnel_coefficients, else Schlick's with F0: the Schlick path is kept as written so
 // that its images do not move by rounding), SHARP_LOBES (lobes may be sharper than the
-// table's last column) and TABLE_AT_NODES (every node reads the table, else a part reads it
-// at three points; TableReads). The f64 twin is src/reference/sg_closed.rs (polynomial
+// table's last column), TABLE_AT_NODES (every node reads the table, else a part reads it
+// at three points; TableReads) and VOLUME_BASIS (the volume's reads recover its powers from
+// the basis layer, with `void volume_basis_powers(vec4, out vec4, out vec4, out vec4)` and
+// `int VOLUME_BASIS_LAYER`). The f64 twin is src/reference/sg_closed.rs (polynomial
 // only).
 #ifndef SGCLOTH_CLOTH_GLSL
 #define SGCLOTH_CLOTH_GLSL
@@ -172,6 +174,13 @@ TableReads table_reads(int part, float lo, float hi, float scale, float frozen_c
     r.inv_span = v1 > v0 ? 1.0 / (v1 - v0) : 0.0;
     int layers = !FRESNEL ? (part == SMOOTH_SURFACE ? 1 : 0) : (part == SMOOTH_SURFACE ? 2 : 3);
     r.a0 = r.a1 = r.a2 = r.b0 = r.b1 = r.b2 = r.c0 = r.c1 = r.c2 = vec4(0.0);
+    if (VOLUME_BASIS && part != SMOOTH_SURFACE) {
+        // One layer per point: the powers from the basis's moments.
+        volume_basis_powers(table_fetch(l0, u, VOLUME_BASIS_LAYER), r.a0, r.a1, r.a2);
+        volume_basis_powers(table_fetch(lm, u, VOLUME_BASIS_LAYER), r.b0, r.b1, r.b2);
+        volume_basis_powers(table_fetch(l1, u, VOLUME_BASIS_LAYER), r.c0, r.c1, r.c2);
+        return r;
+    }
     if (layers >= 1) {
         r.a0 = table_fetch(l0, u, 0);
         r.b0 = table_fetch(lm, u, 0);

@@ -20,8 +20,11 @@ use crate::gpu::pipeline::Resource;
 use crate::gpu::{ComputePipeline, Context, Image};
 use crate::layouts::TableParams;
 
-/// Table layers: N_1..N_4, N_5..N_8, N_9 N_10.
-pub const TABLE_LAYERS: u32 = 3;
+/// Table layers: N_1..N_4, N_5..N_8, N_9 N_10, and the volume basis's moments M_1..M_4
+/// (docs/method.md §3.4, [`crate::reference::volume_basis`]).
+pub const TABLE_LAYERS: u32 = 4;
+/// The layer of the volume basis's moments (`VOLUME_BASIS_LAYER` in the shaders).
+pub const VOLUME_BASIS_LAYER: u32 = 3;
 /// Highest power p in the table (the F_t^2 expansion needs c^10).
 pub const TABLE_MAX_POWER: u32 = 10;
 /// Simpson panels per piece of each texel's integral (f32 accuracy ~1e-6 at 256).
@@ -61,7 +64,8 @@ impl AzimuthalTable {
             ctx,
             "azimuthal_table",
             spirv::AZIMUTHAL_TABLE,
-            &workgroup_2d().set(TableSpec::Powers, powers.clamp(1, TABLE_MAX_POWER)),
+            &super::volume_basis_chebyshev(workgroup_2d())
+                .set(TableSpec::Powers, powers.clamp(1, TABLE_MAX_POWER)),
         )?;
         pipeline.bind(&[Resource::Storage(&image)])?;
         Ok(AzimuthalTable {
@@ -69,6 +73,26 @@ impl AzimuthalTable {
             config,
             pipeline,
         })
+    }
+
+    /// Reads the volume basis's moments back: `M_k` at `[k][u_index][lambda_index]` (0 unless
+    /// all ten powers are filled).
+    pub fn read_volume_basis(&self) -> Result<Vec<Vec<Vec<f32>>>> {
+        let texels = self
+            .image
+            .download(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)?;
+        let (w, h) = (
+            self.config.lambda_samples as usize,
+            self.config.u_samples as usize,
+        );
+        let layer = VOLUME_BASIS_LAYER as usize * w * h;
+        Ok((0..4)
+            .map(|k| {
+                (0..h)
+                    .map(|i| (0..w).map(|j| texels[layer + i * w + j][k]).collect())
+                    .collect()
+            })
+            .collect())
     }
 
     /// Reads the table back: `N_p` at `[p - 1][u_index][lambda_index]`.

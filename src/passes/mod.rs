@@ -17,6 +17,7 @@ pub mod shade;
 pub mod shade_full;
 
 use crate::gpu::Specialization;
+use crate::reference::volume_basis;
 
 /// SPIR-V of every shader, compiled by build.rs.
 pub mod spirv {
@@ -48,6 +49,76 @@ crate::spec_constants! {
     }
 }
 
+/// A range of specialization constants holding one table of numbers: `count` ids from
+/// `first`.
+macro_rules! spec_range {
+    ($(#[$meta:meta])* $name:ident, $first:expr, $count:expr) => {
+        $(#[$meta])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+        pub struct $name(u32);
+
+        impl $name {
+            /// Every constant, in id order.
+            pub const ALL: [$name; $count] = {
+                let mut all = [$name(0); $count];
+                let mut i = 0;
+                while i < $count {
+                    all[i] = $name($first + i as u32);
+                    i += 1;
+                }
+                all
+            };
+        }
+
+        impl crate::gpu::pipeline::SpecId for $name {
+            fn id(self) -> u32 {
+                self.0
+            }
+        }
+    };
+}
+
+spec_range!(
+    /// The volume basis's projection (`glsl/include/volume_basis.glsl`, in both shade
+    /// passes): constant `32 + 4 (p - 1) + k` is `P(p, k)` of
+    /// [`VolumeBasis::projection`](crate::reference::volume_basis::VolumeBasis::projection).
+    VolumeBasisSpec,
+    32,
+    volume_basis::DEGREE * volume_basis::RANK
+);
+
+spec_range!(
+    /// The volume basis's Chebyshev coefficients (`glsl/azimuthal_table.comp`): constant
+    /// `32 + 11 k + j` is coefficient `j` of function `k`
+    /// ([`VolumeBasis::chebyshev`](crate::reference::volume_basis::VolumeBasis::chebyshev)).
+    TableBasisSpec,
+    32,
+    (volume_basis::DEGREE + 1) * volume_basis::RANK
+);
+
+/// `specialization` with the volume basis's projection set ([`VolumeBasisSpec`]).
+pub fn volume_basis_projection(mut specialization: Specialization) -> Specialization {
+    let basis = volume_basis::volume_basis();
+    for (i, id) in VolumeBasisSpec::ALL.into_iter().enumerate() {
+        let (p, k) = (i / volume_basis::RANK, i % volume_basis::RANK);
+        specialization = specialization.set(id, basis.projection[p][k] as f32);
+    }
+    specialization
+}
+
+/// `specialization` with the volume basis's Chebyshev coefficients set ([`TableBasisSpec`]).
+pub fn volume_basis_chebyshev(mut specialization: Specialization) -> Specialization {
+    let basis = volume_basis::volume_basis();
+    for (i, id) in TableBasisSpec::ALL.into_iter().enumerate() {
+        let (k, j) = (
+            i / (volume_basis::DEGREE + 1),
+            i % (volume_basis::DEGREE + 1),
+        );
+        specialization = specialization.set(id, basis.chebyshev[k][j] as f32);
+    }
+    specialization
+}
+
 /// The specialization of a 2D pass's workgroup size to [`WORKGROUP_2D`].
 pub fn workgroup_2d() -> Specialization {
     Specialization::new()
@@ -77,7 +148,11 @@ mod tests {
                 "azimuthal_table",
                 spirv::AZIMUTHAL_TABLE,
                 &[X, Y],
-                ids(azimuthal_table::TableSpec::ALL),
+                [
+                    ids(azimuthal_table::TableSpec::ALL),
+                    ids(&TableBasisSpec::ALL),
+                ]
+                .concat(),
             ),
             ("background", spirv::BACKGROUND, &[X, Y], vec![]),
             ("composite", spirv::COMPOSITE, &[X, Y], vec![]),
@@ -96,7 +171,12 @@ mod tests {
                 ids(reference::ReferenceSpec::ALL),
             ),
             ("sg_fit", spirv::SG_FIT, &[X], ids(sg_fit::FitSpec::ALL)),
-            ("shade", spirv::SHADE, &[X, Y], ids(shade::ShadeSpec::ALL)),
+            (
+                "shade",
+                spirv::SHADE,
+                &[X, Y],
+                [ids(shade::ShadeSpec::ALL), ids(&VolumeBasisSpec::ALL)].concat(),
+            ),
             (
                 "shade_full",
                 spirv::SHADE_FULL,
@@ -104,6 +184,7 @@ mod tests {
                 [
                     ids(shade::ShadeSpec::ALL),
                     ids(shade_full::ShadeFullSpec::ALL),
+                    ids(&VolumeBasisSpec::ALL),
                 ]
                 .concat(),
             ),

@@ -208,7 +208,7 @@ impl ShadeProgram {
         for term in Term::ALL {
             specialization = specialization.set(ShadeSpec::enable(term), effects.term(term));
         }
-        let specialization = specialization
+        let specialization = super::volume_basis_projection(specialization)
             .set(
                 ShadeSpec::FrozenLambdaPhi,
                 config.lambda_phi == LambdaPhiMode::Frozen,

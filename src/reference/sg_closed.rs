@@ -8,7 +8,8 @@ use std::f64::consts::PI;
 
 use super::azimuthal::bessel_i0_scaled;
 use super::model::{FibreFrame, PerTerm, Term, Terms};
-use crate::fabric::{Scattering, FRESNEL_DEGREE};
+use super::volume_basis::volume_basis;
+use crate::fabric::{FresnelMode, Scattering, FRESNEL_DEGREE};
 use crate::sg::Lobe;
 
 /// Source of `N_p(lambda_phi, u)` for p = 1..=10.
@@ -166,6 +167,19 @@ impl<'a> PartReads<'a> {
                 source.n(scale * c_hi, u),
             ],
         }
+    }
+}
+
+impl PartReads<'_> {
+    /// The reads as the volume part takes them from the table's basis layer (twin of
+    /// `VOLUME_BASIS` in shade_lobe.glsl; docs/method.md §3.4): each point's powers replaced
+    /// by those recovered from its basis moments.
+    pub fn through_volume_basis(mut self) -> Self {
+        let basis = volume_basis();
+        for n in self.n.iter_mut() {
+            *n = basis.powers(&basis.moments(n));
+        }
+        self
     }
 }
 
@@ -456,6 +470,12 @@ fn lobe_parts(
             theta_o,
         );
         let r = reads(false, lo, hi);
+        // Schlick's F_t^2 through the volume basis, as the shade pass reads it.
+        let r = if l.fresnel && fabric.fresnel == FresnelMode::Schlick {
+            r.through_volume_basis()
+        } else {
+            r
+        };
         let src: &dyn Azimuthal = if interpolated { &r } else { az };
         let hv: Vec<f64> = nodes
             .iter()

@@ -209,16 +209,18 @@ fn fresnel_off_matches_the_twin_without_fresnel() {
 /// on lavapipe (LLVM's maxnum) turns NaN into 0, the very value of a disabled term, so NaN
 /// could not tell a term evaluated on poison from a term compiled out.
 ///
-/// Table layout (`AzimuthalTable`): N_p in layer (p - 1) / 4, channel (p - 1) % 4. With
-/// Fresnel the surface term reads N_1..N_6 (layers 0 and 1) and the volume terms N_1..N_10,
-/// so layer 2 (N_9, N_10) is the volume's alone: its coefficients there are
-/// (1 - F0)^2 (10 (-a)^9, (-a)^10), a = cos(theta_d) > 0, so N_9 = -P, N_10 = +P adds
-/// (1 - F0)^2 P (10 a^9 + a^10) > 0. Without Fresnel the surface reads N_1 alone (layer 0,
-/// channel 0, coefficient 1) and the volume terms read no table at all.
+/// Table layout (`AzimuthalTable`): N_p in layer (p - 1) / 4, channel (p - 1) % 4, and the
+/// volume basis's moments M_1..M_4 in layer `VOLUME_BASIS_LAYER`. With (Schlick) Fresnel
+/// the surface term reads N_1..N_6 (layers 0 and 1) and the volume terms the basis layer
+/// alone: M = (P, 0, 0, 0) gives them the powers P times the projections of `c^p` onto the
+/// leading basis function, which contract with F_t^2's coefficients to (1 - F0)^2 P f_0(a),
+/// f_0(a) > 0 the weight of that positive function in `T(a c)` (docs/method.md §3.4).
+/// Without Fresnel the surface reads N_1 alone (layer 0, channel 0, coefficient 1) and the
+/// volume terms read no table at all.
 #[test]
 fn disabled_effects_read_nothing_of_the_table() {
     use ash::vk;
-    use sgcloth::passes::azimuthal_table::AzimuthalTable;
+    use sgcloth::passes::azimuthal_table::{AzimuthalTable, VOLUME_BASIS_LAYER};
     use sgcloth::render::{FrameMode, Renderer};
 
     /// The poison: table values are at most 1.
@@ -276,7 +278,8 @@ fn disabled_effects_read_nothing_of_the_table() {
         terms: PerTerm([surface, true, true]),
         fresnel: false,
     };
-    let volume_poison = [-P, P, 0.0, 0.0];
+    let volume_poison = [P, 0.0, 0.0, 0.0];
+    let volume_layer = VOLUME_BASIS_LAYER as usize;
     let surface_poison = [P; 4];
     common::with_gpu(|ctx| {
         let lobes = fit(ctx, &env, FitConfig::default()).expect("fit").0.lobes;
@@ -286,11 +289,21 @@ fn disabled_effects_read_nothing_of_the_table() {
         // table, and must give what the full pipeline gives on the clean table for the same
         // fabric without volume (albedo 0).
         let surface = Effects::parse("surface,fresnel").expect("effects");
-        let (_, reduced, used) =
-            clean_and_poisoned(ctx, &env, &settings(linen, surface), 2, volume_poison);
+        let (_, reduced, used) = clean_and_poisoned(
+            ctx,
+            &env,
+            &settings(linen, surface),
+            volume_layer,
+            volume_poison,
+        );
         assert_eq!(used, vec![surface]);
-        let (reference, _, _) =
-            clean_and_poisoned(ctx, &env, &settings(dark, Effects::ALL), 2, volume_poison);
+        let (reference, _, _) = clean_and_poisoned(
+            ctx,
+            &env,
+            &settings(dark, Effects::ALL),
+            volume_layer,
+            volume_poison,
+        );
         let d = max_rel_diff(&reduced, &reference);
         println!("surface-only on the poisoned table vs full, albedo 0, clean: {d:.2e}");
         assert!(
@@ -298,8 +311,13 @@ fn disabled_effects_read_nothing_of_the_table() {
             "the surface-only pipeline read the volume's table layer: {d}"
         );
         // The poison is read where the volume is compiled in.
-        let (full_clean, full_poisoned, used) =
-            clean_and_poisoned(ctx, &env, &settings(linen, Effects::ALL), 2, volume_poison);
+        let (full_clean, full_poisoned, used) = clean_and_poisoned(
+            ctx,
+            &env,
+            &settings(linen, Effects::ALL),
+            volume_layer,
+            volume_poison,
+        );
         assert_eq!(used, vec![Effects::ALL]);
         let covered = full_clean.iter().filter(|p| p[3] > 0.0).count();
         assert!(covered > 300, "{covered}");
@@ -307,7 +325,7 @@ fn disabled_effects_read_nothing_of_the_table() {
         println!("full pipeline on the poisoned table: {n} of {covered} covered pixels x10");
         assert_eq!(
             n, covered,
-            "the full pipeline reads layer 2 at every covered pixel"
+            "the full pipeline reads the basis layer at every covered pixel"
         );
 
         // Surface compiled out, Fresnel off: the volume reads no table, so a table poisoned
