@@ -103,7 +103,7 @@ ViewInFrame view_in_frame(vec3 ang_o) {
     return v;
 }
 
-// lambda (cos d - 1 + d^2 / 2) / lambda for |d| <= pi: d^4 times the Taylor series of
+// cos d - 1 + d^2 / 2 (>= 0) for |d| <= pi: d^4 times the Taylor series of
 // (cos d - 1 + d^2 / 2) / d^4 in d^2 to d^12 (relative error < 3e-7 on [0, pi]), so that the
 // two terms that cancel are never formed and no cosine is taken.
 float cos_excess(float d) {
@@ -340,9 +340,9 @@ const float MIN_GRADE_SCALE = 1e-3;
 // pieces, except where the range reaches the pole opposite the view, where cos^2(theta_i) /
 // cos^2(theta_d) rises from 0 to 4 within e = pi/2 - |theta_o| of the pole. There the
 // breakpoints are graded geometrically from the pole, at distance d(t) = e (G^t - 1),
-// G = 1 + L/e, t = k/K from the graded end. Breakpoints is the running state: G^t is a running
-// product, one exp per part instead of one per breakpoint. Branch-free: lavapipe evaluates
-// both sides of every branch.
+// G = 1 + L/e, t = k/K from the graded end. Breakpoints carries G^t from one breakpoint to
+// the next as a running product: one exp per part instead of one per breakpoint.
+// Branch-free: lavapipe evaluates both sides of every branch.
 struct Breakpoints {
     float lo;
     float hi;
