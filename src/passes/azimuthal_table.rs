@@ -78,25 +78,21 @@ impl AzimuthalTable {
     /// Reads the volume basis's moments back: `M_k` at `[k][u_index][lambda_index]` (0 unless
     /// all ten powers are filled).
     pub fn read_volume_basis(&self) -> Result<Vec<Vec<Vec<f32>>>> {
-        let texels = self
-            .image
-            .download(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)?;
-        let (w, h) = (
-            self.config.lambda_samples as usize,
-            self.config.u_samples as usize,
-        );
-        let layer = VOLUME_BASIS_LAYER as usize * w * h;
-        Ok((0..4)
-            .map(|k| {
-                (0..h)
-                    .map(|i| (0..w).map(|j| texels[layer + i * w + j][k]).collect())
-                    .collect()
-            })
-            .collect())
+        self.read_channels(4, |k| (VOLUME_BASIS_LAYER as usize, k))
     }
 
     /// Reads the table back: `N_p` at `[p - 1][u_index][lambda_index]`.
     pub fn read(&self) -> Result<Vec<Vec<Vec<f32>>>> {
+        self.read_channels(TABLE_MAX_POWER as usize, |p| (p / 4, p % 4))
+    }
+
+    /// `count` channels of the texture at `[n][u_index][lambda_index]`, channel `n` found at
+    /// `(layer, component) = at(n)`.
+    fn read_channels(
+        &self,
+        count: usize,
+        at: impl Fn(usize) -> (usize, usize),
+    ) -> Result<Vec<Vec<Vec<f32>>>> {
         let texels = self
             .image
             .download(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)?;
@@ -104,16 +100,18 @@ impl AzimuthalTable {
             self.config.lambda_samples as usize,
             self.config.u_samples as usize,
         );
-        let mut out = vec![vec![vec![0.0f32; w]; h]; TABLE_MAX_POWER as usize];
-        for (p, rows) in out.iter_mut().enumerate() {
-            let (layer, channel) = (p / 4, p % 4);
-            for (i, row) in rows.iter_mut().enumerate() {
-                for (k, v) in row.iter_mut().enumerate() {
-                    *v = texels[layer * w * h + i * w + k][channel];
-                }
-            }
-        }
-        Ok(out)
+        Ok((0..count)
+            .map(|n| {
+                let (layer, channel) = at(n);
+                (0..h)
+                    .map(|i| {
+                        (0..w)
+                            .map(|k| texels[layer * w * h + i * w + k][channel])
+                            .collect()
+                    })
+                    .collect()
+            })
+            .collect())
     }
 }
 

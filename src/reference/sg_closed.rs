@@ -168,9 +168,7 @@ impl<'a> PartReads<'a> {
             ],
         }
     }
-}
 
-impl PartReads<'_> {
     /// The reads as the volume part takes them from the table's basis layer (twin of
     /// `VOLUME_BASIS` in shade_lobe.glsl; docs/method.md §3.4): each point's powers replaced
     /// by those recovered from its basis moments.
