@@ -79,12 +79,13 @@ macro_rules! spec_range {
 }
 
 spec_range!(
-    /// The volume basis's projection (`glsl/include/volume_basis.glsl`, in both shade
-    /// passes): constant `32 + 4 (p - 1) + k` is `P(p, k)` of
-    /// [`VolumeBasis::projection`](crate::reference::volume_basis::VolumeBasis::projection).
+    /// The volume basis's weights (`glsl/include/volume_basis.glsl`, in both shade passes):
+    /// constant `32 + 4 (p - 2) + k` is the coefficient of `a^p` in `q_k(a)`, p = 2..10
+    /// ([`VolumeBasis::weight`](crate::reference::volume_basis::VolumeBasis::weight); rows 0
+    /// and 1 are zero).
     VolumeBasisSpec,
     32,
-    volume_basis::DEGREE * volume_basis::RANK
+    (volume_basis::DEGREE - 1) * volume_basis::RANK
 );
 
 spec_range!(
@@ -96,12 +97,12 @@ spec_range!(
     (volume_basis::DEGREE + 1) * volume_basis::RANK
 );
 
-/// `specialization` with the volume basis's projection set ([`VolumeBasisSpec`]).
-pub fn volume_basis_projection(mut specialization: Specialization) -> Specialization {
+/// `specialization` with the volume basis's weights set ([`VolumeBasisSpec`]).
+pub fn volume_basis_weights(mut specialization: Specialization) -> Specialization {
     let basis = volume_basis::volume_basis();
     for (i, id) in VolumeBasisSpec::ALL.into_iter().enumerate() {
-        let (p, k) = (i / volume_basis::RANK, i % volume_basis::RANK);
-        specialization = specialization.set(id, basis.projection[p][k] as f32);
+        let (p, k) = (2 + i / volume_basis::RANK, i % volume_basis::RANK);
+        specialization = specialization.set(id, basis.weight[p][k] as f32);
     }
     specialization
 }

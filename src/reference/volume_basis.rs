@@ -12,6 +12,11 @@
 //! is linear, so contracting the recovered powers with `T`'s coefficients gives the
 //! projection of `T(a .)` onto the `v_k`, whatever `a` is.
 //!
+//! Contracted with `T`'s coefficients, the projections give `T(a c) ~ sum_k q_k(a) v_k(c)`
+//! with `q_k(a) = sum_p t_p <c^p, v_k> a^p` ([`VolumeBasis::weight`]), so the shade pass
+//! interpolates a part's four moments along its nodes and takes `sum_k q_k(a) M_k` at each:
+//! the powers themselves are never formed.
+//!
 //! The `v_k` are the leading right singular functions of `T(a c)` sampled on Chebyshev nodes
 //! in both variables, found once in f64 (Jacobi on the 64 x 64 Gram matrix). They reach the
 //! table pass as Chebyshev coefficients in `s = 2 c - 1` (evaluated by Clenshaw's recurrence:
@@ -39,6 +44,10 @@ pub struct VolumeBasis {
     /// `N_p ~ sum_k projection[p - 1][k] M_k` for p = 1..10 (the discrete projection of `c^p`
     /// onto the `v_k`).
     pub projection: [[f64; RANK]; DEGREE],
+    /// `q_k(a) = sum_p weight[p][k] a^p`, `weight[p][k] = t_p projection[p - 1][k]` with
+    /// `t_p` the coefficients of `T` ([`schlick_transmission_coefficients`]); row 0 and row
+    /// 1 are zero (`T` has no constant or linear term).
+    pub weight: [[f64; RANK]; DEGREE + 1],
 }
 
 /// `T(x) = (1 - (1 - x)^5)^2` as `x^2 (1 + q + q^2 + q^3 + q^4)^2`, `q = 1 - x`: positive
@@ -92,6 +101,15 @@ impl VolumeBasis {
         std::array::from_fn(|k| {
             let m = &self.monomial[k];
             m[0] + (1..=DEGREE).map(|p| m[p] * n[p - 1]).sum::<f64>()
+        })
+    }
+
+    /// `T(a c) ~ sum_k q_k(a) v_k(c)`: the weights `q_k(a)` of the moments.
+    pub fn weights(&self, a: f64) -> [f64; RANK] {
+        std::array::from_fn(|k| {
+            (0..=DEGREE)
+                .rev()
+                .fold(0.0, |acc, p| acc * a + self.weight[p][k])
         })
     }
 
@@ -163,10 +181,21 @@ fn compute() -> VolumeBasis {
             dot / NODES as f64
         })
     });
+    let t = schlick_transmission_coefficients();
+    let weight = std::array::from_fn(|p| {
+        std::array::from_fn(|k| {
+            if p == 0 {
+                0.0
+            } else {
+                t[p] * projection[p - 1][k]
+            }
+        })
+    });
     VolumeBasis {
         chebyshev,
         monomial,
         projection,
+        weight,
     }
 }
 
@@ -293,6 +322,32 @@ mod tests {
         // three would be 1.8e-3.
         assert!(worst < 2e-4, "worst {worst:e}");
         assert!(worst > 1e-6, "suspiciously exact: {worst:e}");
+    }
+
+    #[test]
+    fn weights_contract_the_recovered_powers() {
+        // sum_k q_k(a) M_k is the contraction of the recovered powers with T's coefficients
+        // (the shade pass's form and the twin's), for moments of any distribution of c.
+        let b = volume_basis();
+        assert!(b.weight[0].iter().chain(&b.weight[1]).all(|&w| w == 0.0));
+        let e = schlick_transmission_coefficients();
+        for (c, w) in [(0.3, 0.6), (0.8, 0.25), (1.0, 0.15)] {
+            let n: [f64; DEGREE] = std::array::from_fn(|p| w * f64::powi(c, p as i32 + 1));
+            let m = b.moments(&n);
+            let recovered = b.powers(&m);
+            for i in 0..=20 {
+                let a = i as f64 / 20.0;
+                let powers: f64 = (1..=DEGREE)
+                    .map(|p| e[p] * a.powi(p as i32) * recovered[p - 1])
+                    .sum();
+                let q = b.weights(a);
+                let weighted: f64 = (0..RANK).map(|k| q[k] * m[k]).sum();
+                assert!(
+                    (weighted - powers).abs() < 1e-12,
+                    "a {a}: {weighted} vs {powers}"
+                );
+            }
+        }
     }
 
     #[test]
