@@ -6,9 +6,10 @@
 // of fresnel_coefficients, else Schlick's with F0: the Schlick path is kept as written so
 // that its images do not move by rounding), SHARP_LOBES (lobes may be sharper than the
 // table's last column), TABLE_AT_NODES (every node reads the table, else a part reads it
-// at three points; TableReads) and VOLUME_BASIS (the volume reads the basis layer's
-// moments and weighs them, with `vec4 volume_basis_weights(float)` and
-// `int VOLUME_BASIS_LAYER`). The f64 twin is src/reference/sg_closed.rs (polynomial
+// at three points; TableReads) and SCHLICK_BASES (each part reads its basis layer's
+// moments and weighs them, with `vec4 volume_basis_weights(float)`,
+// `vec4 surface_basis_weights(float, float)`, `int VOLUME_BASIS_LAYER` and
+// `int SURFACE_BASIS_LAYER`). The f64 twin is src/reference/sg_closed.rs (polynomial
 // only).
 #ifndef SGCLOTH_CLOTH_GLSL
 #define SGCLOTH_CLOTH_GLSL
@@ -146,7 +147,7 @@ float fresnel_factor(int part, float a, float f0, float c) {
 // the volume and isotropic parts (measured: either part on the other's axis doubles the
 // closed form's error on the studio map).
 struct TableReads {
-    vec4 a0, a1, a2; // layers 0-2 at the first point (VOLUME_BASIS: the moments in a0)
+    vec4 a0, a1, a2; // layers 0-2 at the first point (SCHLICK_BASES: the moments in a0)
     vec4 b0, b1, b2; // at the middle one
     vec4 c0, c1, c2; // at the last one
     float v0;        // axis value of the first point
@@ -174,11 +175,12 @@ TableReads table_reads(int part, float lo, float hi, float scale, float frozen_c
     r.inv_span = v1 > v0 ? 1.0 / (v1 - v0) : 0.0;
     int layers = !FRESNEL ? (part == SMOOTH_SURFACE ? 1 : 0) : (part == SMOOTH_SURFACE ? 2 : 3);
     r.a0 = r.a1 = r.a2 = r.b0 = r.b1 = r.b2 = r.c0 = r.c1 = r.c2 = vec4(0.0);
-    if (VOLUME_BASIS && part != SMOOTH_SURFACE) {
-        // One layer per point, the basis's moments, in the place of layer 0.
-        r.a0 = table_fetch(l0, u, VOLUME_BASIS_LAYER);
-        r.b0 = table_fetch(lm, u, VOLUME_BASIS_LAYER);
-        r.c0 = table_fetch(l1, u, VOLUME_BASIS_LAYER);
+    if (SCHLICK_BASES) {
+        // One layer per point, the part's basis's moments, in the place of layer 0.
+        int layer = part == SMOOTH_SURFACE ? SURFACE_BASIS_LAYER : VOLUME_BASIS_LAYER;
+        r.a0 = table_fetch(l0, u, layer);
+        r.b0 = table_fetch(lm, u, layer);
+        r.c0 = table_fetch(l1, u, layer);
         return r;
     }
     if (layers >= 1) {
@@ -255,11 +257,15 @@ float azimuthal_from_table(int part, float a, float f0, float lambda_phi, float 
     if (FRESNEL_POLYNOMIAL) {
         return azimuthal_polynomial(part, a, lambda_phi, u, r);
     }
-    if (VOLUME_BASIS && part != SMOOTH_SURFACE) {
+    if (SCHLICK_BASES) {
+        // F_r c ~ sum_k (F0 rho_k + (1 - F0) r_k(a)) w_k(c) and
         // F_t^2 = (1 - F0)^2 T(a c) ~ (1 - F0)^2 sum_k q_k(a) v_k(c), the moments
         // interpolated like the powers (the twin's contraction of the recovered powers is the
         // same sum: the projection is linear).
         vec4 moments = table_value(r, part, lambda_phi, u, 0);
+        if (part == SMOOTH_SURFACE) {
+            return dot(surface_basis_weights(a, f0), moments);
+        }
         return (1.0 - f0) * (1.0 - f0) * dot(volume_basis_weights(a), moments);
     }
     float na = -a;

@@ -8,7 +8,7 @@
 #include "layouts.glsl"
 #include "envmap.glsl"
 #include "gbuffer_texel.glsl"
-#include "volume_basis.glsl"
+#include "fresnel_basis.glsl"
 
 layout(local_size_x_id = 0, local_size_y_id = 1) in;
 layout(constant_id = 2) const int INTERVALS = 4;
@@ -39,10 +39,11 @@ layout(constant_id = 12) const bool FRESNEL_POLYNOMIAL = false;
 // Every quadrature node reads the azimuthal table (the paper's); off: each part reads it at
 // three points and interpolates (cloth.glsl TableReads, docs/method.md §3.4).
 layout(constant_id = 17) const bool TABLE_AT_NODES = false;
-// The volume part reads the table's basis layer, one read per point instead of three
-// (volume_basis.glsl; docs/method.md §3.4): Schlick's F_t^2 only, read per part.
-const bool VOLUME_BASIS = FRESNEL && !FRESNEL_POLYNOMIAL && !TABLE_AT_NODES
-                       && !FROZEN_LAMBDA_PHI;
+// Each part reads its basis layer's moments, one read per point instead of two (surface) or
+// three (volume) (fresnel_basis.glsl; docs/method.md §3.4): Schlick's Fresnel only, read
+// per part.
+const bool SCHLICK_BASES = FRESNEL && !FRESNEL_POLYNOMIAL && !TABLE_AT_NODES
+                        && !FROZEN_LAMBDA_PHI;
 layout(push_constant) uniform Push { ShadeParams params; } pc;
 layout(set = 0, binding = 0) readonly buffer GBufferBuf { GpuGBufferTexel gbuffer[]; };
 // A uniform block, not a storage buffer: lavapipe cannot tell that lobes[j] is the same

@@ -20,11 +20,13 @@ use crate::gpu::pipeline::Resource;
 use crate::gpu::{ComputePipeline, Context, Image};
 use crate::layouts::TableParams;
 
-/// Table layers: N_1..N_4, N_5..N_8, N_9 N_10, and the volume basis's moments M_1..M_4
-/// (docs/method.md §3.4, [`crate::reference::volume_basis`]).
-pub const TABLE_LAYERS: u32 = 4;
+/// Table layers: N_1..N_4, N_5..N_8, N_9 N_10, the volume basis's moments M_1..M_4 and the
+/// surface basis's (docs/method.md §3.4, [`crate::reference::fresnel_basis`]).
+pub const TABLE_LAYERS: u32 = 5;
 /// The layer of the volume basis's moments (`VOLUME_BASIS_LAYER` in the shaders).
 pub const VOLUME_BASIS_LAYER: u32 = 3;
+/// The layer of the surface basis's moments (`SURFACE_BASIS_LAYER` in the shaders).
+pub const SURFACE_BASIS_LAYER: u32 = 4;
 /// Highest power p in the table (the F_t^2 expansion needs c^10).
 pub const TABLE_MAX_POWER: u32 = 10;
 /// Simpson panels per piece of each texel's integral (f32 accuracy ~1e-6 at 256).
@@ -64,7 +66,7 @@ impl AzimuthalTable {
             ctx,
             "azimuthal_table",
             spirv::AZIMUTHAL_TABLE,
-            &super::volume_basis_chebyshev(workgroup_2d())
+            &super::basis_chebyshev(workgroup_2d())
                 .set(TableSpec::Powers, powers.clamp(1, TABLE_MAX_POWER)),
         )?;
         pipeline.bind(&[Resource::Storage(&image)])?;
@@ -79,6 +81,12 @@ impl AzimuthalTable {
     /// all ten powers are filled).
     pub fn read_volume_basis(&self) -> Result<Vec<Vec<Vec<f32>>>> {
         self.read_channels(4, |k| (VOLUME_BASIS_LAYER as usize, k))
+    }
+
+    /// Reads the surface basis's moments back, as [`Self::read_volume_basis`] (0 unless the
+    /// six powers of the surface's Fresnel factor are filled).
+    pub fn read_surface_basis(&self) -> Result<Vec<Vec<Vec<f32>>>> {
+        self.read_channels(4, |k| (SURFACE_BASIS_LAYER as usize, k))
     }
 
     /// Reads the table back: `N_p` at `[p - 1][u_index][lambda_index]`.

@@ -17,7 +17,7 @@ pub mod shade;
 pub mod shade_full;
 
 use crate::gpu::Specialization;
-use crate::reference::volume_basis;
+use crate::reference::fresnel_basis::{self, RANK, SURFACE_DEGREE, VOLUME_DEGREE};
 
 /// SPIR-V of every shader, compiled by build.rs.
 pub mod spirv {
@@ -79,43 +79,73 @@ macro_rules! spec_range {
 }
 
 spec_range!(
-    /// The volume basis's weights (`glsl/include/volume_basis.glsl`, in both shade passes):
-    /// constant `32 + 4 (p - 2) + k` is the coefficient of `a^p` in `q_k(a)`, p = 2..10
-    /// ([`VolumeBasis::weight`](crate::reference::volume_basis::VolumeBasis::weight); rows 0
-    /// and 1 are zero).
+    /// The volume basis's weights (`glsl/include/fresnel_basis.glsl`, in both shade passes):
+    /// constant `32 + 4 (j - 2) + k` is the coefficient of `a^j` in `q_k(a)`, j = 2..10
+    /// ([`FresnelBasis::weight`](fresnel_basis::FresnelBasis::weight); rows 0 and 1 are
+    /// zero).
     VolumeBasisSpec,
     32,
-    (volume_basis::DEGREE - 1) * volume_basis::RANK
+    (VOLUME_DEGREE - 1) * RANK
+);
+
+spec_range!(
+    /// The surface basis's weights (`glsl/include/fresnel_basis.glsl`): constant
+    /// `68 + 4 j + k` is the coefficient of `a^j` in `q_k(a)`, j = 0..5 (row 6 is zero),
+    /// and `92 + k` the projection of `c` onto `v_k` (the `F0 c` term).
+    SurfaceBasisSpec,
+    68,
+    (SURFACE_DEGREE + 1) * RANK
 );
 
 spec_range!(
     /// The volume basis's Chebyshev coefficients (`glsl/azimuthal_table.comp`): constant
     /// `32 + 11 k + j` is coefficient `j` of function `k`
-    /// ([`VolumeBasis::chebyshev`](crate::reference::volume_basis::VolumeBasis::chebyshev)).
+    /// ([`FresnelBasis::chebyshev`](fresnel_basis::FresnelBasis::chebyshev)).
     TableBasisSpec,
     32,
-    (volume_basis::DEGREE + 1) * volume_basis::RANK
+    (VOLUME_DEGREE + 1) * RANK
 );
 
-/// `specialization` with the volume basis's weights set ([`VolumeBasisSpec`]).
-pub fn volume_basis_weights(mut specialization: Specialization) -> Specialization {
-    let basis = volume_basis::volume_basis();
+spec_range!(
+    /// The surface basis's Chebyshev coefficients (`glsl/azimuthal_table.comp`): constant
+    /// `76 + 7 k + j` is coefficient `j` of function `k`.
+    TableSurfaceBasisSpec,
+    76,
+    (SURFACE_DEGREE + 1) * RANK
+);
+
+/// `specialization` with the bases' weights set ([`VolumeBasisSpec`], [`SurfaceBasisSpec`]).
+pub fn basis_weights(mut specialization: Specialization) -> Specialization {
+    let volume = fresnel_basis::volume_basis();
     for (i, id) in VolumeBasisSpec::ALL.into_iter().enumerate() {
-        let (p, k) = (2 + i / volume_basis::RANK, i % volume_basis::RANK);
-        specialization = specialization.set(id, basis.weight[p][k] as f32);
+        let (j, k) = (2 + i / RANK, i % RANK);
+        specialization = specialization.set(id, volume.weight[j][k] as f32);
+    }
+    let surface = fresnel_basis::surface_basis();
+    for (i, id) in SurfaceBasisSpec::ALL.into_iter().enumerate() {
+        let (j, k) = (i / RANK, i % RANK);
+        let value = if j < SURFACE_DEGREE {
+            surface.weight[j][k]
+        } else {
+            surface.projection[1][k]
+        };
+        specialization = specialization.set(id, value as f32);
     }
     specialization
 }
 
-/// `specialization` with the volume basis's Chebyshev coefficients set ([`TableBasisSpec`]).
-pub fn volume_basis_chebyshev(mut specialization: Specialization) -> Specialization {
-    let basis = volume_basis::volume_basis();
+/// `specialization` with the bases' Chebyshev coefficients set ([`TableBasisSpec`],
+/// [`TableSurfaceBasisSpec`]).
+pub fn basis_chebyshev(mut specialization: Specialization) -> Specialization {
+    let volume = fresnel_basis::volume_basis();
     for (i, id) in TableBasisSpec::ALL.into_iter().enumerate() {
-        let (k, j) = (
-            i / (volume_basis::DEGREE + 1),
-            i % (volume_basis::DEGREE + 1),
-        );
-        specialization = specialization.set(id, basis.chebyshev[k][j] as f32);
+        let (k, j) = (i / (VOLUME_DEGREE + 1), i % (VOLUME_DEGREE + 1));
+        specialization = specialization.set(id, volume.chebyshev[k][j] as f32);
+    }
+    let surface = fresnel_basis::surface_basis();
+    for (i, id) in TableSurfaceBasisSpec::ALL.into_iter().enumerate() {
+        let (k, j) = (i / (SURFACE_DEGREE + 1), i % (SURFACE_DEGREE + 1));
+        specialization = specialization.set(id, surface.chebyshev[k][j] as f32);
     }
     specialization
 }
@@ -152,6 +182,7 @@ mod tests {
                 [
                     ids(azimuthal_table::TableSpec::ALL),
                     ids(&TableBasisSpec::ALL),
+                    ids(&TableSurfaceBasisSpec::ALL),
                 ]
                 .concat(),
             ),
@@ -176,7 +207,12 @@ mod tests {
                 "shade",
                 spirv::SHADE,
                 &[X, Y],
-                [ids(shade::ShadeSpec::ALL), ids(&VolumeBasisSpec::ALL)].concat(),
+                [
+                    ids(shade::ShadeSpec::ALL),
+                    ids(&VolumeBasisSpec::ALL),
+                    ids(&SurfaceBasisSpec::ALL),
+                ]
+                .concat(),
             ),
             (
                 "shade_full",
@@ -186,6 +222,7 @@ mod tests {
                     ids(shade::ShadeSpec::ALL),
                     ids(shade_full::ShadeFullSpec::ALL),
                     ids(&VolumeBasisSpec::ALL),
+                    ids(&SurfaceBasisSpec::ALL),
                 ]
                 .concat(),
             ),

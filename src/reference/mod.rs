@@ -10,9 +10,11 @@
 //! - [`quadrature`]: the composite Gauss–Legendre rules they share;
 //! - [`sg_closed`]: the f64 twin of the shade pass (the SG method itself);
 //! - [`sg_full`]: its full-model path (tangent samples, the visibility rule, §6).
-//! - [`volume_basis`]: the volume's Schlick Fresnel factor in four functions of `c` (§3.4).
+//! - [`fresnel_basis`]: the volume's and the surface's Schlick Fresnel factors, each in four
+//!   functions of `c` (§3.4).
 
 pub mod azimuthal;
+pub mod fresnel_basis;
 pub mod full;
 pub mod integrate;
 pub mod model;
@@ -21,4 +23,3 @@ pub mod quadrature;
 pub mod sampling;
 pub mod sg_closed;
 pub mod sg_full;
-pub mod volume_basis;

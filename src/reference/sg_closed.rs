@@ -7,8 +7,8 @@
 use std::f64::consts::PI;
 
 use super::azimuthal::bessel_i0_scaled;
+use super::fresnel_basis::{surface_basis, volume_basis};
 use super::model::{FibreFrame, PerTerm, Term, Terms};
-use super::volume_basis::volume_basis;
 use crate::fabric::{FresnelMode, Scattering, FRESNEL_DEGREE};
 use crate::sg::Lobe;
 
@@ -169,14 +169,18 @@ impl<'a> PartReads<'a> {
         }
     }
 
-    /// The reads as the volume part takes them from the table's basis layer (twin of
+    /// The reads as the volume part takes them from the table's volume basis layer (twin of
     /// `VOLUME_BASIS` in shade_lobe.glsl; docs/method.md §3.4): each point's powers replaced
     /// by those recovered from its basis moments.
     pub fn through_volume_basis(mut self) -> Self {
-        let basis = volume_basis();
-        for n in self.n.iter_mut() {
-            *n = basis.powers(&basis.moments(n));
-        }
+        self.n.iter_mut().for_each(|n| volume_basis().recover(n));
+        self
+    }
+
+    /// The reads as the surface part takes them from the surface basis layer (twin of
+    /// `SURFACE_BASIS`): `N_1..N_6` of each point recovered from its basis moments.
+    pub fn through_surface_basis(mut self) -> Self {
+        self.n.iter_mut().for_each(|n| surface_basis().recover(n));
         self
     }
 }
@@ -446,10 +450,18 @@ fn lobe_parts(
         PartReads::new(az, log_axis, lo, hi, l.lambda, l.cos_theta_xi, l.u)
     };
     let interpolated = mode == LambdaPhi::Interpolated;
+    // The parts read their bases' layers (docs/method.md §3.4) with Schlick's Fresnel.
+    let schlick_bases = l.fresnel && fabric.fresnel == FresnelMode::Schlick;
     let mut surface = 0.0;
     if gs.scale != 0.0 && gs.hi > gs.lo {
         let nodes = partition(gs.lo, gs.hi, k, theta_o);
         let r = reads(true, gs.lo, gs.hi);
+        // Schlick's F_r c through the surface basis, as the shade pass reads it.
+        let r = if schlick_bases {
+            r.through_surface_basis()
+        } else {
+            r
+        };
         let src: &dyn Azimuthal = if interpolated { &r } else { az };
         let hs: Vec<f64> = nodes
             .iter()
@@ -469,7 +481,7 @@ fn lobe_parts(
         );
         let r = reads(false, lo, hi);
         // Schlick's F_t^2 through the volume basis, as the shade pass reads it.
-        let r = if l.fresnel && fabric.fresnel == FresnelMode::Schlick {
+        let r = if schlick_bases {
             r.through_volume_basis()
         } else {
             r

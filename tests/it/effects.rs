@@ -209,18 +209,20 @@ fn fresnel_off_matches_the_twin_without_fresnel() {
 /// on lavapipe (LLVM's maxnum) turns NaN into 0, the very value of a disabled term, so NaN
 /// could not tell a term evaluated on poison from a term compiled out.
 ///
-/// Table layout (`AzimuthalTable`): N_p in layer (p - 1) / 4, channel (p - 1) % 4, and the
-/// volume basis's moments M_1..M_4 in layer `VOLUME_BASIS_LAYER`. With (Schlick) Fresnel
-/// the surface term reads N_1..N_6 (layers 0 and 1) and the volume terms the basis layer
-/// alone: M = (P, 0, 0, 0) gives them the powers P times the projections of `c^p` onto the
-/// leading basis function, which contract with F_t^2's coefficients to (1 - F0)^2 P f_0(a),
-/// f_0(a) > 0 the weight of that positive function in `T(a c)` (docs/method.md §3.4).
+/// Table layout (`AzimuthalTable`): N_p in layer (p - 1) / 4, channel (p - 1) % 4, the
+/// volume basis's moments in layer `VOLUME_BASIS_LAYER` and the surface basis's in
+/// `SURFACE_BASIS_LAYER`. With (Schlick) Fresnel each part reads its basis layer alone:
+/// M = (P, 0, 0, 0) gives it P times the weight of the leading basis function, which is
+/// positive (as the kernel is), in its Fresnel factor: (1 - F0)^2 P q_0(a) for the volume,
+/// P (F0 rho_0 + (1 - F0) r_0(a)) for the surface, both > 0 (docs/method.md §3.4).
 /// Without Fresnel the surface reads N_1 alone (layer 0, channel 0, coefficient 1) and the
 /// volume terms read no table at all.
 #[test]
 fn disabled_effects_read_nothing_of_the_table() {
     use ash::vk;
-    use sgcloth::passes::azimuthal_table::{AzimuthalTable, VOLUME_BASIS_LAYER};
+    use sgcloth::passes::azimuthal_table::{
+        AzimuthalTable, SURFACE_BASIS_LAYER, VOLUME_BASIS_LAYER,
+    };
     use sgcloth::render::{FrameMode, Renderer};
 
     /// The poison: table values are at most 1.
@@ -280,6 +282,7 @@ fn disabled_effects_read_nothing_of_the_table() {
     };
     let volume_poison = [P, 0.0, 0.0, 0.0];
     let volume_layer = VOLUME_BASIS_LAYER as usize;
+    let surface_layer = SURFACE_BASIS_LAYER as usize;
     let surface_poison = [P; 4];
     common::with_gpu(|ctx| {
         let lobes = fit(ctx, &env, FitConfig::default()).expect("fit").0.lobes;
@@ -326,6 +329,34 @@ fn disabled_effects_read_nothing_of_the_table() {
         assert_eq!(
             n, covered,
             "the full pipeline reads the basis layer at every covered pixel"
+        );
+
+        // With Fresnel the surface reads its basis layer at every covered pixel, and the
+        // volume alone reads nothing of it.
+        let (clean, poisoned, _) = clean_and_poisoned(
+            ctx,
+            &env,
+            &settings(linen, surface),
+            surface_layer,
+            volume_poison,
+        );
+        assert_eq!(
+            blown_up(&poisoned, &clean),
+            covered,
+            "the surface reads its basis layer"
+        );
+        let volume = Effects::parse("volume,kd,fresnel").expect("effects");
+        let (clean, poisoned, used) = clean_and_poisoned(
+            ctx,
+            &env,
+            &settings(linen, volume),
+            surface_layer,
+            volume_poison,
+        );
+        assert_eq!(used, vec![volume]);
+        assert_eq!(
+            clean, poisoned,
+            "the pipeline without the surface read its basis layer"
         );
 
         // Surface compiled out, Fresnel off: the volume reads no table, so a table poisoned

@@ -1,6 +1,6 @@
 //! The azimuthal table filled on the GPU against the f64 quadrature of N_p, at several
 //! table sizes, including the range edges (lambda_min, lambda_max, u = 0, u = pi), and the
-//! volume basis's moments against the same powers in f64.
+//! Fresnel bases' moments against the same powers in f64.
 
 use crate::common;
 
@@ -9,7 +9,7 @@ use sgcloth::frame::submit;
 use sgcloth::gpu::Timestamps;
 use sgcloth::passes::azimuthal_table::{AzimuthalTable, TABLE_MAX_POWER};
 use sgcloth::reference::azimuthal::n_p;
-use sgcloth::reference::volume_basis::{volume_basis, RANK};
+use sgcloth::reference::fresnel_basis::{surface_basis, volume_basis};
 
 #[test]
 fn table_texels_match_f64_quadrature() {
@@ -28,9 +28,10 @@ fn table_texels_match_f64_quadrature() {
             (
                 table.read().expect("read"),
                 table.read_volume_basis().expect("read"),
+                table.read_surface_basis().expect("read"),
             )
         });
-        let (values, moments) = values;
+        let (values, volume_moments, surface_moments) = values;
         let mut worst = (0.0f64, 0u32, 0u32, 0u32);
         for p in 1..=TABLE_MAX_POWER {
             for i in 0..h {
@@ -54,36 +55,44 @@ fn table_texels_match_f64_quadrature() {
         // f32 Simpson with 256 panels per piece: measured worst ~1e-6 on lavapipe.
         assert!(err < 2e-5, "table error {err:.3e} at p={p} k={k} i={i}");
 
-        // The basis layer: M_k = E[v_k(c)], in f64 from the exact powers.
-        let basis = volume_basis();
-        let mut worst = (0.0f64, 0usize, 0u32, 0u32);
-        for i in 0..h {
-            for k in 0..w {
-                let n: [f64; 10] =
-                    std::array::from_fn(|p| n_p(p as u32 + 1, config.lambda_at(k), config.u_at(i)));
-                let want = basis.moments(&n);
-                for (j, want) in want.iter().enumerate().take(RANK) {
-                    let got = moments[j][i as usize][k as usize] as f64;
-                    assert!(got.is_finite(), "M_{j} at k={k} i={i}: {got}");
-                    let err = (got - want).abs();
-                    if err > worst.0 {
-                        worst = (err, j, k, i);
+        // The basis layers: M_k = E[v_k(c)], in f64 from the exact powers.
+        for (name, moments) in [("volume", &volume_moments), ("surface", &surface_moments)] {
+            let mut worst = (0.0f64, 0usize, 0u32, 0u32);
+            for i in 0..h {
+                for k in 0..w {
+                    let n: [f64; 10] = std::array::from_fn(|p| {
+                        n_p(p as u32 + 1, config.lambda_at(k), config.u_at(i))
+                    });
+                    let want = if name == "volume" {
+                        volume_basis().moments(&n)
+                    } else {
+                        surface_basis().moments(&n)
+                    };
+                    for (j, want) in want.iter().enumerate() {
+                        let got = moments[j][i as usize][k as usize] as f64;
+                        assert!(got.is_finite(), "{name} M_{j} at k={k} i={i}: {got}");
+                        let err = (got - want).abs();
+                        if err > worst.0 {
+                            worst = (err, j, k, i);
+                        }
                     }
                 }
             }
+            let (err, j, k, i) = worst;
+            println!(
+                "{w}x{h}: worst |M_k GPU - f64| of the {name} basis = {err:.2e} at k={j}, \
+                 lambda={:.4e}, u={:.4}",
+                config.lambda_at(k),
+                config.u_at(i)
+            );
+            // The functions are of order 1 (mean square 1 on the Chebyshev nodes), evaluated
+            // by Clenshaw's recurrence in fp32 at each Simpson node. Measured 1.4e-5 (volume),
+            // at the texel of the powers' own worst error (9.3e-6): the quadrature's, not the
+            // basis's.
+            assert!(
+                err < 3e-5,
+                "{name} basis moment error {err:.3e} at k={j} k={k} i={i}"
+            );
         }
-        let (err, j, k, i) = worst;
-        println!(
-            "{w}x{h}: worst |M_k GPU - f64| = {err:.2e} at k={j}, lambda={:.4e}, u={:.4}",
-            config.lambda_at(k),
-            config.u_at(i)
-        );
-        // The functions are of order 1 (mean square 1 on the Chebyshev nodes), evaluated by
-        // Clenshaw's recurrence in fp32 at each Simpson node. Measured 1.4e-5, at the texel
-        // of the powers' own worst error (9.3e-6): the quadrature's, not the basis's.
-        assert!(
-            err < 3e-5,
-            "basis moment error {err:.3e} at k={j} k={k} i={i}"
-        );
     }
 }
