@@ -83,6 +83,13 @@ float cos_quarter(float h) {
     return 1.0 + h2 * (-0.5 + h2 * (1.0 / 24.0 + h2 * (-1.0 / 720.0 + h2 * (1.0 / 40320.0))));
 }
 
+// cos(theta) = sin(psi) for the pole distance psi = pi/2 - |theta| in [0, pi/2], as
+// 2 sin(psi/2) cos(psi/2): no argument reduction, and relative precision near the pole.
+float cos_from_pole(float psi) {
+    float h = 0.5 * psi;
+    return 2.0 * sin_quarter(h) * cos_quarter(h);
+}
+
 // The view's fibre angles as the nodes use them: theta_o, its pole distance psi_o, cos(theta_o)
 // and the sine and cosine of psi_o / 2 (smooth_part forms cos(theta_d) from half angles).
 struct ViewInFrame {
@@ -163,14 +170,19 @@ float table_axis(int part, float lambda_phi) {
 TableReads table_reads(int part, float lo, float hi, float scale, float frozen_cos, bool frozen,
                        float u) {
     TableReads r;
-    float c_hi = frozen ? frozen_cos : cos(clamp(0.0, lo, hi));
-    float c_lo = frozen ? frozen_cos : max(min(cos(lo), cos(hi)), 0.0);
-    float v0 = table_axis(part, scale * c_lo);
-    float v1 = table_axis(part, scale * c_hi);
-    float vm = 0.5 * (v0 + v1);
+    // cos is even and falls with |theta|: its largest value on [lo, hi] is 1 where the range
+    // holds 0, else at the end nearer 0; its smallest at the other end. Both cosines from
+    // the half angles, like the nodes' (cos_from_pole).
+    float cos_lo = cos_from_pole(max(HALF_PI - abs(lo), 0.0));
+    float cos_hi = cos_from_pole(max(HALF_PI - abs(hi), 0.0));
+    float c_hi = frozen ? frozen_cos : ((lo <= 0.0 && hi >= 0.0) ? 1.0 : max(cos_lo, cos_hi));
+    float c_lo = frozen ? frozen_cos : min(cos_lo, cos_hi);
     float l0 = scale * c_lo;
     float l1 = scale * c_hi;
-    float lm = part == SMOOTH_SURFACE ? exp(vm) - 1.0 : vm;
+    float v0 = table_axis(part, l0);
+    float v1 = table_axis(part, l1);
+    // The middle point: exp((v0 + v1) / 2) - 1 on the surface's axis, a geometric mean.
+    float lm = part == SMOOTH_SURFACE ? sqrt((1.0 + l0) * (1.0 + l1)) - 1.0 : 0.5 * (l0 + l1);
     r.v0 = v0;
     r.inv_span = v1 > v0 ? 1.0 / (v1 - v0) : 0.0;
     int layers = !FRESNEL ? (part == SMOOTH_SURFACE ? 1 : 0) : (part == SMOOTH_SURFACE ? 2 : 3);
@@ -336,10 +348,13 @@ float smooth_part(int part, float theta_i, ViewInFrame v, LobeInFrame l, float f
                                          : l.lambda * cos_i * l.cos_theta_xi;
     float z = TWO_PI * bessel_i0_scaled(lambda_phi);
     float a = cos_d;
-    float geometric = cos_i * cos_i / (cos_d * cos_d);
+    // cos^2(theta_i) / cos^2(theta_d), over (cos theta_i + cos theta_o) for the volume: one
+    // division.
+    float denominator = cos_d * cos_d;
     if (part != SMOOTH_SURFACE) {
-        geometric /= max(cos_i + cos_theta_o, 1e-7);
+        denominator *= max(cos_i + cos_theta_o, 1e-7);
     }
+    float geometric = cos_i * cos_i / denominator;
     float azimuthal = (SHARP_LOBES && beyond_table(lambda_phi))
         ? azimuthal_sharp(part, a, f0, lambda_phi, l.u)
         : azimuthal_from_table(part, a, f0, lambda_phi, l.u, r);
@@ -408,9 +423,10 @@ TermGaussian term_gaussian(bool isotropic, float gamma, float theta_o, LobeInFra
     float beta = isotropic ? 0.0 : 1.0 / (4.0 * gamma * gamma);
     float precision_ = l.lambda + beta;
     TermGaussian g;
-    g.m = (l.lambda * l.theta_xi - beta * theta_o) / precision_;
     g.s = inversesqrt(precision_);
-    float kappa = isotropic ? 0.0 : l.lambda * beta / precision_;
+    float variance = g.s * g.s; // 1 / P without a division
+    g.m = (l.lambda * l.theta_xi - beta * theta_o) * variance;
+    float kappa = isotropic ? 0.0 : l.lambda * beta * variance;
     float dt = l.theta_xi + theta_o;
     g.scale = exp(-0.5 * kappa * dt * dt) * (isotropic ? 1.0 : INV_SQRT_TWO_PI / gamma);
     g.lo = max(g.m - 4.0 * g.s, -HALF_PI);
