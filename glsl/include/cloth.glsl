@@ -148,11 +148,12 @@ float fresnel_factor(int part, float a, float f0, float c) {
 // table's layers read at three points spanning the part's range of lambda_phi, and
 // interpolated quadratically at each node. Only the powers change with lambda_phi along a
 // part (u is the lobe's), so this replaces 2 (surface) or 3 (volume) filtered reads per node
-// by 6 or 9 per part: on lavapipe each read is a call that spills every live register. The
-// points are equally spaced in the part's axis variable: ln(1 + lambda_phi) for the surface,
-// whose nodes crowd towards a pole where lambda_phi runs over decades, lambda_phi itself for
-// the volume and isotropic parts (measured: either part on the other's axis doubles the
-// closed form's error on the studio map).
+// by 6 or 9 per part (3 with SCHLICK_BASES: one basis layer): on lavapipe each read is a
+// call that spills every live register. The points are equally spaced in the part's axis
+// variable: ln(1 + lambda_phi) for the surface, whose nodes crowd towards a pole where
+// lambda_phi runs over decades, lambda_phi itself for the volume and isotropic parts
+// (measured: either part on the other's axis doubles the closed form's error on the studio
+// map).
 struct TableReads {
     vec4 a0, a1, a2; // layers 0-2 at the first point (SCHLICK_BASES: the moments in a0)
     vec4 b0, b1, b2; // at the middle one

@@ -1,5 +1,6 @@
 //! Azimuthal table pass (`glsl/azimuthal_table.comp`): fills the normalised azimuthal
-//! integrals `N_p(lambda_phi, u)`, p = 1..10, into a sampled RGBA32F texture array.
+//! integrals `N_p(lambda_phi, u)`, p = 1..10, and the Fresnel bases' moments into a sampled
+//! RGBA32F texture array.
 //!
 //! Texel mapping (also in the shaders): lambda sample `k` of `W` is
 //! `lambda_k = exp(ln lambda_min + k (ln lambda_max - ln lambda_min) / (W - 1))`, u sample

@@ -114,40 +114,47 @@ spec_range!(
     (SURFACE_DEGREE + 1) * RANK
 );
 
+/// `specialization` with the constants `ids` set to `values`, in order.
+fn set_range<T: crate::gpu::pipeline::SpecId + Copy>(
+    specialization: Specialization,
+    ids: &[T],
+    values: impl Iterator<Item = f64>,
+) -> Specialization {
+    ids.iter()
+        .zip(values)
+        .fold(specialization, |s, (&id, value)| s.set(id, value as f32))
+}
+
 /// `specialization` with the bases' weights set ([`VolumeBasisSpec`], [`SurfaceBasisSpec`]).
-pub fn basis_weights(mut specialization: Specialization) -> Specialization {
+pub fn basis_weights(specialization: Specialization) -> Specialization {
     let volume = fresnel_basis::volume_basis();
-    for (i, id) in VolumeBasisSpec::ALL.into_iter().enumerate() {
-        let (j, k) = (2 + i / RANK, i % RANK);
-        specialization = specialization.set(id, volume.weight[j][k] as f32);
-    }
     let surface = fresnel_basis::surface_basis();
-    for (i, id) in SurfaceBasisSpec::ALL.into_iter().enumerate() {
-        let (j, k) = (i / RANK, i % RANK);
-        let value = if j < SURFACE_DEGREE {
-            surface.weight[j][k]
-        } else {
-            surface.projection[1][k]
-        };
-        specialization = specialization.set(id, value as f32);
-    }
-    specialization
+    // The volume's rows 2..10; the surface's rows 0..5, then <c, w_k>.
+    let volume_rows = volume.weight[2..].iter().flatten().copied();
+    let surface_rows = surface.weight[..SURFACE_DEGREE]
+        .iter()
+        .chain(std::iter::once(&surface.projection[1]))
+        .flatten()
+        .copied();
+    let specialization = set_range(specialization, &VolumeBasisSpec::ALL, volume_rows);
+    set_range(specialization, &SurfaceBasisSpec::ALL, surface_rows)
 }
 
 /// `specialization` with the bases' Chebyshev coefficients set ([`TableBasisSpec`],
-/// [`TableSurfaceBasisSpec`]).
-pub fn basis_chebyshev(mut specialization: Specialization) -> Specialization {
-    let volume = fresnel_basis::volume_basis();
-    for (i, id) in TableBasisSpec::ALL.into_iter().enumerate() {
-        let (k, j) = (i / (VOLUME_DEGREE + 1), i % (VOLUME_DEGREE + 1));
-        specialization = specialization.set(id, volume.chebyshev[k][j] as f32);
-    }
-    let surface = fresnel_basis::surface_basis();
-    for (i, id) in TableSurfaceBasisSpec::ALL.into_iter().enumerate() {
-        let (k, j) = (i / (SURFACE_DEGREE + 1), i % (SURFACE_DEGREE + 1));
-        specialization = specialization.set(id, surface.chebyshev[k][j] as f32);
-    }
-    specialization
+/// [`TableSurfaceBasisSpec`]): function by function.
+pub fn basis_chebyshev(specialization: Specialization) -> Specialization {
+    let volume = fresnel_basis::volume_basis()
+        .chebyshev
+        .iter()
+        .flatten()
+        .copied();
+    let surface = fresnel_basis::surface_basis()
+        .chebyshev
+        .iter()
+        .flatten()
+        .copied();
+    let specialization = set_range(specialization, &TableBasisSpec::ALL, volume);
+    set_range(specialization, &TableSurfaceBasisSpec::ALL, surface)
 }
 
 /// The specialization of a 2D pass's workgroup size to [`WORKGROUP_2D`].
