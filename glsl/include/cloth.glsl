@@ -17,22 +17,27 @@
 #include "common.glsl"
 #include "terms.glsl"
 
-// e^{-x} I0(x) for x >= 0, Abramowitz & Stegun 9.8.1 and 9.8.2 (relative error < 2e-7).
-// I0 itself overflows fp32 near x = 90 and is never formed.
+// e^{-|x|} I0(x) as (c + |x|)^{-1/2} P(t), t = c / (c + |x|) in (0, 1], P of degree 8 fitted
+// for relative error (< 5.1e-5 for every x; twin and bound:
+// reference::azimuthal::bessel_i0_scaled_fast, passes::BesselSpec): one inversesqrt, no exp
+// and no branch, where Abramowitz & Stegun's two branches cost an exp and both polynomials
+// on lavapipe (docs/method.md §3.4). I0 itself overflows fp32 near x = 90 and is never formed.
+layout(constant_id = 96) const float BESSEL_SHIFT = 0.0;
+layout(constant_id = 97) const float BESSEL_P0 = 0.0;
+layout(constant_id = 98) const float BESSEL_P1 = 0.0;
+layout(constant_id = 99) const float BESSEL_P2 = 0.0;
+layout(constant_id = 100) const float BESSEL_P3 = 0.0;
+layout(constant_id = 101) const float BESSEL_P4 = 0.0;
+layout(constant_id = 102) const float BESSEL_P5 = 0.0;
+layout(constant_id = 103) const float BESSEL_P6 = 0.0;
+layout(constant_id = 104) const float BESSEL_P7 = 0.0;
+layout(constant_id = 105) const float BESSEL_P8 = 0.0;
+
 float bessel_i0_scaled(float x) {
-    x = abs(x);
-    if (x < 3.75) {
-        float t = x / 3.75;
-        t *= t;
-        float i0 = 1.0 + t * (3.5156229 + t * (3.0899424 + t * (1.2067492
-                 + t * (0.2659732 + t * (0.0360768 + t * 0.0045813)))));
-        return i0 * exp(-x);
-    }
-    float r = inversesqrt(x);
-    float t = 3.75 * r * r; // 3.75 / x without a division
-    float p = 0.39894228 + t * (0.01328592 + t * (0.00225319 + t * (-0.00157565
-            + t * (0.00916281 + t * (-0.02057706 + t * (0.02635537
-            + t * (-0.01647633 + t * 0.00392377)))))));
+    float r = inversesqrt(BESSEL_SHIFT + abs(x));
+    float t = BESSEL_SHIFT * r * r;
+    float p = BESSEL_P0 + t * (BESSEL_P1 + t * (BESSEL_P2 + t * (BESSEL_P3 + t * (BESSEL_P4
+            + t * (BESSEL_P5 + t * (BESSEL_P6 + t * (BESSEL_P7 + t * BESSEL_P8)))))));
     return p * r;
 }
 

@@ -17,6 +17,7 @@ pub mod shade;
 pub mod shade_full;
 
 use crate::gpu::Specialization;
+use crate::reference::azimuthal::{BESSEL_FAST_COEFFICIENTS, BESSEL_FAST_SHIFT};
 use crate::reference::fresnel_basis::{self, RANK, SURFACE_DEGREE, VOLUME_DEGREE};
 
 /// SPIR-V of every shader, compiled by build.rs.
@@ -114,6 +115,15 @@ spec_range!(
     (SURFACE_DEGREE + 1) * RANK
 );
 
+spec_range!(
+    /// The shade passes' `e^{-x} I0(x)` (`glsl/include/cloth.glsl`): constant 96 is the shift
+    /// `c`, `97 + j` the coefficient of `t^j`
+    /// ([`bessel_i0_scaled_fast`](crate::reference::azimuthal::bessel_i0_scaled_fast)).
+    BesselSpec,
+    96,
+    1 + BESSEL_FAST_COEFFICIENTS.len()
+);
+
 /// `specialization` with the constants `ids` set to `values`, in order.
 fn set_range<T: crate::gpu::pipeline::SpecId + Copy>(
     specialization: Specialization,
@@ -123,6 +133,12 @@ fn set_range<T: crate::gpu::pipeline::SpecId + Copy>(
     ids.iter()
         .zip(values)
         .fold(specialization, |s, (&id, value)| s.set(id, value as f32))
+}
+
+/// `specialization` with the shade passes' Bessel function set ([`BesselSpec`]).
+pub fn bessel_fast(specialization: Specialization) -> Specialization {
+    let values = std::iter::once(BESSEL_FAST_SHIFT).chain(BESSEL_FAST_COEFFICIENTS);
+    set_range(specialization, &BesselSpec::ALL, values)
 }
 
 /// `specialization` with the bases' weights set ([`VolumeBasisSpec`], [`SurfaceBasisSpec`]).
@@ -218,6 +234,7 @@ mod tests {
                     ids(shade::ShadeSpec::ALL),
                     ids(&VolumeBasisSpec::ALL),
                     ids(&SurfaceBasisSpec::ALL),
+                    ids(&BesselSpec::ALL),
                 ]
                 .concat(),
             ),
@@ -230,6 +247,7 @@ mod tests {
                     ids(shade_full::ShadeFullSpec::ALL),
                     ids(&VolumeBasisSpec::ALL),
                     ids(&SurfaceBasisSpec::ALL),
+                    ids(&BesselSpec::ALL),
                 ]
                 .concat(),
             ),

@@ -208,7 +208,7 @@ impl ShadeProgram {
         for term in Term::ALL {
             specialization = specialization.set(ShadeSpec::enable(term), effects.term(term));
         }
-        let specialization = super::basis_weights(specialization)
+        let specialization = super::bessel_fast(super::basis_weights(specialization))
             .set(
                 ShadeSpec::FrozenLambdaPhi,
                 config.lambda_phi == LambdaPhiMode::Frozen,

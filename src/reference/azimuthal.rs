@@ -124,6 +124,44 @@ pub fn bessel_i0_scaled(x: f64) -> f64 {
     }
 }
 
+/// The shift `c` of [`bessel_i0_scaled_fast`].
+pub const BESSEL_FAST_SHIFT: f64 = 3.0;
+
+/// The coefficients of `P`, lowest degree first, in [`bessel_i0_scaled_fast`]: fitted for
+/// relative error by Lawson's iteration (least squares reweighted by the error) on 500 points
+/// of `t` in `(0, 1]`, Chebyshev-spaced.
+pub const BESSEL_FAST_COEFFICIENTS: [f64; 9] = [
+    0.398_922_963_400_063_45,
+    0.215_749_493_855_288_16,
+    0.225_099_789_599_823,
+    -0.622_885_580_191_319_6,
+    5.458_837_380_560_369,
+    -17.311_924_305_224_885,
+    29.268_592_008_286_6,
+    -21.859_338_352_301_364,
+    5.959_082_567_375_396,
+];
+
+/// Bound on the relative error of [`bessel_i0_scaled_fast`] against [`bessel_i0_scaled`] for
+/// every `x` (tested; the largest, 5.0e-5, is near `x = 760`).
+pub const BESSEL_FAST_MAX_ERROR: f64 = 5.1e-5;
+
+/// `e^{-|x|} I0(x)` as the shade pass forms it at every quadrature node (docs/method.md §3.4):
+/// `(c + |x|)^{-1/2} P(t)`, `t = c / (c + |x|)`, `P` of degree 8 ([`BESSEL_FAST_SHIFT`],
+/// [`BESSEL_FAST_COEFFICIENTS`]); relative error below [`BESSEL_FAST_MAX_ERROR`]. One inverse
+/// square root, no exponential and no branch: `t` maps `[0, inf)` onto `(0, 1]`, the
+/// function is smooth in `t` at both ends (`P(0)` is `(2 pi)^{-1/2}` to the fit's error: Hankel's
+/// expansion is a series in `1/x`, which is proportional to `t` for large `x`).
+pub fn bessel_i0_scaled_fast(x: f64) -> f64 {
+    let r = (BESSEL_FAST_SHIFT + x.abs()).sqrt().recip();
+    let t = BESSEL_FAST_SHIFT * r * r;
+    let p = BESSEL_FAST_COEFFICIENTS
+        .iter()
+        .rev()
+        .fold(0.0, |p, &c| p * t + c);
+    p * r
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -201,6 +239,44 @@ mod tests {
         assert!(bessel_i0_scaled(f64::NAN).is_nan());
         let huge = bessel_i0_scaled(1e300);
         assert!(huge > 0.0 && huge.is_finite(), "i0e(1e300) = {huge}");
+    }
+
+    /// The shade pass's formula stays within its bound of the exact function from 0 to 1e8,
+    /// in f64 and evaluated in f32 as the shader does, and tends to the asymptote.
+    #[test]
+    fn fast_bessel_scaled_is_within_its_bound() {
+        let xs = std::iter::once(0.0).chain((-400..=800).map(|k| 10f64.powf(k as f64 / 100.0)));
+        let mut worst = (0.0f64, 0.0f64);
+        for x in xs {
+            let want = bessel_i0_scaled(x);
+            let e = rel(bessel_i0_scaled_fast(x), want);
+            if e > worst.0 {
+                worst = (e, x);
+            }
+            // fp32 Horner, as in cloth.glsl.
+            let shift = BESSEL_FAST_SHIFT as f32;
+            let r = 1.0 / (shift + x as f32).sqrt();
+            let t = shift * r * r;
+            let p = BESSEL_FAST_COEFFICIENTS
+                .iter()
+                .rev()
+                .fold(0.0f32, |p, &c| p * t + c as f32);
+            let e32 = rel((p * r) as f64, want);
+            assert!(e32 < BESSEL_FAST_MAX_ERROR + 2e-6, "fp32 at {x}: {e32:.3e}");
+        }
+        assert!(
+            worst.0 < BESSEL_FAST_MAX_ERROR,
+            "worst {:.3e} at {}",
+            worst.0,
+            worst.1
+        );
+        // The bound is tight (a looser fit would show here).
+        assert!(
+            worst.0 > 0.8 * BESSEL_FAST_MAX_ERROR,
+            "worst {:.3e}",
+            worst.0
+        );
+        assert_eq!(bessel_i0_scaled_fast(-3.0), bessel_i0_scaled_fast(3.0));
     }
 
     #[test]
