@@ -4,10 +4,10 @@
 //! For each environment map and fabric preset, one G-buffer (the built-in sphere) is
 //! rendered by
 //! - the reference pass over the map's texels (equation (1) exactly): the ground truth;
-//! - the SG method at each setting, one knob varied at a time around the paper's setting
-//!   (10 lobes, 4 intervals, 128 x 64 table, lambda_phi per node with the table read per
-//!   part, default fit), plus a few
-//!   combined settings; its lobes are also integrated by the reference pass
+//! - the SG method at each setting, one knob varied at a time around the default setting
+//!   (10 lobes, quadratic pieces on 2 intervals, 128 x 64 table, lambda_phi per node with
+//!   the table read per part, default fit), plus a few combined settings (the paper's 4
+//!   linear intervals among them); its lobes are also integrated by the reference pass
 //!   (`sg-reference`), which splits the error into the fit's (SG-reference vs reference) and
 //!   the closed form's (SG vs SG-reference);
 //! - Monte Carlo at N directions per pixel with each [`Sampling`] strategy: importance
@@ -21,7 +21,7 @@ use std::sync::Arc;
 
 use serde::Serialize;
 
-use crate::config::{Camera, FitConfig, LambdaPhiMode, ShadeConfig, Shape, TableConfig};
+use crate::config::{Camera, FitConfig, LambdaPhiMode, Pieces, ShadeConfig, Shape, TableConfig};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
 use crate::fabric::{Fabric, FresnelMode};
@@ -77,6 +77,8 @@ pub struct Setting {
     pub lobes: usize,
     /// Quadrature intervals.
     pub intervals: u32,
+    /// The quadrature's pieces.
+    pub pieces: Pieces,
     /// Table width (lambda samples).
     pub table_width: u32,
     /// Table height (u samples).
@@ -99,13 +101,16 @@ pub struct Setting {
     pub visibility_points: u32,
 }
 
-impl Setting {
-    /// The paper's setting: 10 lobes, 4 intervals, a 128 x 64 table, the default fit.
-    pub fn paper() -> Self {
+impl Default for Setting {
+    /// The default setting: 10 lobes, 2 intervals of quadratic pieces, a 128 x 64 table, the
+    /// default fit.
+    fn default() -> Self {
         let fit = FitConfig::default();
+        let shade = ShadeConfig::default();
         Setting {
             lobes: 10,
-            intervals: 4,
+            intervals: shade.intervals,
+            pieces: shade.pieces,
             table_width: 128,
             table_height: 64,
             lambda_phi: LambdaPhiMode::default(),
@@ -113,7 +118,18 @@ impl Setting {
             fit_steps: fit.steps,
             tangent_samples: 0,
             exact_fresnel: None,
-            visibility_points: ShadeConfig::default().visibility_points,
+            visibility_points: shade.visibility_points,
+        }
+    }
+}
+
+impl Setting {
+    /// The paper's quadrature (4 linear intervals) at the default setting otherwise.
+    pub fn paper_quadrature() -> Self {
+        Setting {
+            intervals: 4,
+            pieces: Pieces::Linear,
+            ..Setting::default()
         }
     }
 
@@ -152,13 +168,15 @@ impl Setting {
     }
 }
 
-/// Which values each knob takes (one knob varied at a time around [`Setting::paper`]).
+/// Which values each knob takes (one knob varied at a time around [`Setting::default`]).
 #[derive(Clone, Debug)]
 pub struct Knobs {
     /// Lobe counts J.
     pub lobes: Vec<usize>,
     /// Quadrature intervals.
     pub intervals: Vec<u32>,
+    /// The quadrature's pieces.
+    pub pieces: Vec<Pieces>,
     /// Table sizes.
     pub tables: Vec<(u32, u32)>,
     /// lambda_phi modes.
@@ -185,7 +203,7 @@ pub struct Knobs {
 impl Knobs {
     /// The full sweep.
     pub fn full() -> Self {
-        let p = Setting::paper();
+        let p = Setting::default();
         let with = |lobes, intervals, (table_width, table_height)| Setting {
             lobes,
             intervals,
@@ -196,11 +214,13 @@ impl Knobs {
         Knobs {
             lobes: vec![1, 2, 4, 8, 10, 16, 32, 64],
             intervals: vec![1, 2, 4, 8, 16],
+            pieces: vec![Pieces::Linear],
             tables: vec![(32, 16), (64, 32), (128, 64), (256, 128)],
             lambda_phi: LambdaPhiMode::ALL.to_vec(),
             fit_grid: vec![32, 64, 128],
             fit_steps: vec![0, 50, 150, 400],
             combined: vec![
+                Setting::paper_quadrature(),
                 with(4, 2, (64, 32)),
                 with(8, 2, (64, 32)),
                 with(16, 8, (128, 64)),
@@ -215,19 +235,22 @@ impl Knobs {
         }
     }
 
-    /// The race against Monte Carlo (`--race`) at the sizes users render: the paper's
-    /// setting, the knobs that trade time for error most (lobes, intervals) and two
-    /// combinations, Monte Carlo up to 1024 samples (extrapolated beyond along 1/sqrt(N)).
+    /// The race against Monte Carlo (`--race`) at the sizes users render: the default
+    /// setting, the paper's quadrature, the knobs that trade time for error most (lobes,
+    /// intervals) and two combinations, Monte Carlo up to 1024 samples (extrapolated beyond
+    /// along 1/sqrt(N)).
     pub fn race() -> Self {
-        let p = Setting::paper();
+        let p = Setting::default();
         Knobs {
             lobes: vec![4, 10, 16, 32],
             intervals: vec![2, 4, 8],
+            pieces: Vec::new(),
             tables: Vec::new(),
             lambda_phi: Vec::new(),
             fit_grid: Vec::new(),
             fit_steps: Vec::new(),
             combined: vec![
+                Setting::paper_quadrature(),
                 Setting {
                     lobes: 16,
                     intervals: 8,
@@ -252,6 +275,7 @@ impl Knobs {
         Knobs {
             lobes: vec![1, 4, 10],
             intervals: vec![1, 4],
+            pieces: vec![Pieces::Linear],
             tables: vec![(64, 32), (128, 64)],
             lambda_phi: LambdaPhiMode::ALL.to_vec(),
             fit_grid: vec![128],
@@ -267,9 +291,10 @@ impl Knobs {
 
     /// The SG knobs a sweep can vary, by the names of the CSV's `knob` column (Monte
     /// Carlo's is `samples`).
-    pub const NAMES: [&'static str; 10] = [
+    pub const NAMES: [&'static str; 11] = [
         "lobes",
         "intervals",
+        "pieces",
         "table",
         "lambda_phi",
         "fit_grid",
@@ -281,7 +306,7 @@ impl Knobs {
     ];
 
     /// These knobs with only the SG knobs named in `names` varied (of [`Knobs::NAMES`]);
-    /// the paper's setting and Monte Carlo stay.
+    /// the default setting and Monte Carlo stay.
     pub fn only(mut self, names: &[String]) -> Result<Self> {
         for n in names {
             if !Self::NAMES.contains(&n.as_str()) {
@@ -299,6 +324,7 @@ impl Knobs {
         }
         clear_unless(keep("lobes"), &mut self.lobes);
         clear_unless(keep("intervals"), &mut self.intervals);
+        clear_unless(keep("pieces"), &mut self.pieces);
         clear_unless(keep("table"), &mut self.tables);
         clear_unless(keep("lambda_phi"), &mut self.lambda_phi);
         clear_unless(keep("fit_grid"), &mut self.fit_grid);
@@ -310,16 +336,20 @@ impl Knobs {
         Ok(self)
     }
 
-    /// Every (knob, value, setting) of the sweep, the paper's setting in every knob's series.
+    /// Every (knob, value, setting) of the sweep, the default setting in every knob's series.
     pub fn points(&self) -> Vec<(String, String, Setting)> {
-        let p = Setting::paper();
-        let mut out = vec![("paper".to_string(), "paper".to_string(), p)];
+        let p = Setting::default();
+        let mut out = vec![("default".to_string(), "default".to_string(), p)];
         for &v in &self.lobes {
             out.push(("lobes".into(), v.to_string(), Setting { lobes: v, ..p }));
         }
         for &v in &self.intervals {
             let s = Setting { intervals: v, ..p };
             out.push(("intervals".into(), v.to_string(), s));
+        }
+        for &v in &self.pieces {
+            let s = Setting { pieces: v, ..p };
+            out.push(("pieces".into(), v.name().into(), s));
         }
         for &(w, h) in &self.tables {
             let s = Setting {
@@ -346,8 +376,15 @@ impl Knobs {
         }
         for s in &self.combined {
             let value = format!(
-                "J{} K{} {}x{}",
-                s.lobes, s.intervals, s.table_width, s.table_height
+                "J{} K{}{} {}x{}",
+                s.lobes,
+                s.intervals,
+                match s.pieces {
+                    Pieces::Quadratic => "",
+                    Pieces::Linear => " linear",
+                },
+                s.table_width,
+                s.table_height
             );
             out.push(("combined".into(), value, *s));
         }
@@ -446,7 +483,7 @@ pub struct Point {
     pub preset: String,
     /// `sg` or `monte-carlo`.
     pub method: String,
-    /// The knob this point varies (`paper`, `lobes`, ..., `samples` for Monte Carlo).
+    /// The knob this point varies (`default`, `lobes`, ..., `samples` for Monte Carlo).
     pub knob: String,
     /// Its value.
     pub value: String,
@@ -642,6 +679,7 @@ pub fn run(
                     progress(done, total, &format!("{case}: sg {knob} = {value}"));
                     let shade = ShadeConfig {
                         intervals: setting.intervals,
+                        pieces: setting.pieces,
                         lambda_phi: setting.lambda_phi,
                         visibility_points: setting.visibility_points,
                         ..ShadeConfig::default()
@@ -865,7 +903,7 @@ mod tests {
         let knobs: std::collections::BTreeSet<&str> = points.iter().map(|p| p.0.as_str()).collect();
         assert_eq!(
             knobs.into_iter().collect::<Vec<_>>(),
-            ["lobes", "paper", "visibility_points"]
+            ["default", "lobes", "visibility_points"]
         );
         assert!(points
             .iter()
@@ -914,7 +952,7 @@ mod tests {
     }
 
     #[test]
-    fn race_takes_the_paper_setting_and_the_pareto_point_furthest_ahead() {
+    fn race_takes_the_default_setting_and_the_pareto_point_furthest_ahead() {
         let sg = |knob: &str, ms: f64, err: f64| {
             let mut p = point(ms + 100.0, err, "sg");
             // A fit that costs far more than the rest: the cached frame is the shade pass.
@@ -929,21 +967,21 @@ mod tests {
             .map(|&t| point(t, 0.4 / f64::sqrt(t), "monte-carlo"))
             .collect();
         let pts = [
-            sg("paper", 2.0, 0.1),  // MC needs 16 ms: 8x
-            sg("lobes", 1.0, 0.2),  // 4 ms: 4x
-            sg("lobes", 4.0, 0.05), // 64 ms: 16x, on the front
-            sg("lobes", 8.0, 0.08), // dominated
+            sg("default", 2.0, 0.1), // MC needs 16 ms: 8x
+            sg("lobes", 1.0, 0.2),   // 4 ms: 4x
+            sg("lobes", 4.0, 0.05),  // 64 ms: 16x, on the front
+            sg("lobes", 8.0, 0.08),  // dominated
         ];
         let mut refs: Vec<&Point> = pts.iter().collect();
         refs.extend(mc.iter());
         let rows = race(&refs);
         assert_eq!(rows.len(), 2);
-        assert_eq!(rows[0].label, "paper");
+        assert_eq!(rows[0].label, "default");
         assert!((rows[0].ratio(Sampling::Mis).unwrap() - 8.0).abs() < 1e-9);
         assert_eq!(rows[1].label, "best");
         assert!((rows[1].cached_ms - 4.0).abs() < 1e-12);
         assert!((rows[1].ratio(Sampling::Mis).unwrap() - 16.0).abs() < 1e-9);
-        // Equal time: Monte Carlo's error in the paper frame's 2 ms.
+        // Equal time: Monte Carlo's error in the default frame's 2 ms.
         let (_, _, at) = rows[0].monte_carlo[0];
         let (e, extrapolated) = at.unwrap();
         assert!((e - 0.4 / 2f64.sqrt()).abs() < 1e-9 && !extrapolated, "{e}");

@@ -151,13 +151,14 @@ pub struct BenchAccuracyArgs {
     /// Monte Carlo estimates per strategy and sample count (errors averaged, time median).
     #[arg(long, value_name = "N", default_value_t = 3)]
     pub mc_frames: usize,
-    /// The race's knob set: the paper's setting, a few lobe counts, interval counts and
-    /// combinations, Monte Carlo up to 1024 samples, no SG reference (faster).
+    /// The race's knob set: the default setting, a few lobe counts, interval counts and
+    /// combinations (the paper's 4 linear intervals among them), Monte Carlo up to 1024
+    /// samples, no SG reference (faster).
     #[arg(long, conflicts_with = "quick")]
     pub race: bool,
-    /// Vary only these SG knobs, comma-separated: lobes, intervals, table, lambda_phi,
-    /// fit_grid, fit_steps, combined, tangent_samples, fresnel, visibility_points (the
-    /// paper's setting and Monte Carlo always run) [default: all of the knob set].
+    /// Vary only these SG knobs, comma-separated: lobes, intervals, pieces, table,
+    /// lambda_phi, fit_grid, fit_steps, combined, tangent_samples, fresnel, visibility_points
+    /// (the default setting and Monte Carlo always run) [default: all of the knob set].
     #[arg(long, value_name = "LIST", value_delimiter = ',')]
     pub knobs: Vec<String>,
     /// Box-average the map to at most this width for the reference, SG-reference and Monte
@@ -294,6 +295,15 @@ pub enum LambdaPhiArg {
     Frozen,
 }
 
+/// `render --pieces`.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum PiecesArg {
+    /// The parabola through each pair of intervals (the default; docs/method.md §3.5).
+    Quadratic,
+    /// Linear between consecutive nodes (the paper's).
+    Linear,
+}
+
 /// The environment map and device options shared by the subcommands.
 #[derive(Args)]
 pub struct EnvArgs {
@@ -397,11 +407,16 @@ pub struct RenderArgs {
     /// Save the lobes used to this JSON file.
     #[arg(long, value_name = "PATH")]
     pub save_lobes: Option<PathBuf>,
-    /// Piecewise-linear quadrature intervals in theta_i (1..=64) [default: 4]; views within
-    /// 30 degrees of the thread axis use twice as many, and the volume and isotropic parts'
-    /// shared partition two more unless the lobe is much sharper than the volume lobe.
+    /// Quadrature intervals in theta_i per part (1..=64) [default: 2]; views within 30
+    /// degrees of the thread axis use twice as many, and the volume and isotropic parts'
+    /// shared partition two more unless the lobe is much sharper than the volume lobe. With
+    /// quadratic pieces the count is rounded up to even, and doubled where a part's range
+    /// reaches the pole opposite the view.
     #[arg(long, value_name = "N")]
     pub intervals: Option<u32>,
+    /// The quadrature's pieces [default: quadratic; the paper's: linear with 4 intervals].
+    #[arg(long, value_enum)]
+    pub pieces: Option<PiecesArg>,
     /// Full-model fabrics with masking or reweighting: points per lobe of the SG frame's
     /// visibility rule (1..=256; docs/method.md §6.3) [default: 64].
     #[arg(long, value_name = "N")]

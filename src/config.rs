@@ -309,6 +309,66 @@ impl LambdaPhiMode {
     }
 }
 
+/// How a part's smooth part is interpolated between its quadrature nodes (docs/method.md
+/// §3.5).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Pieces {
+    /// The parabola through each pair of intervals: a partition of equal pieces has the
+    /// interval count rounded up to even, a graded one (a range reaching the pole opposite
+    /// the view) twice the intervals.
+    #[default]
+    Quadratic,
+    /// Linear between consecutive nodes (the paper's).
+    Linear,
+}
+
+impl Pieces {
+    /// Every kind, the default first.
+    pub const ALL: [Pieces; 2] = [Pieces::Quadratic, Pieces::Linear];
+
+    /// The kind's name on the command line, in scene files and in the sweep's CSV.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Pieces::Quadratic => "quadratic",
+            Pieces::Linear => "linear",
+        }
+    }
+
+    /// The kind named `name` ([`Pieces::name`]).
+    pub fn parse(name: &str) -> Option<Pieces> {
+        Pieces::ALL.into_iter().find(|m| m.name() == name)
+    }
+}
+
+/// The quadrature in theta_i of every part: intervals per part (before the doubling near
+/// the thread axis and the volume's extra intervals) and how the pieces interpolate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Quadrature {
+    /// Intervals, 1..=[`MAX_INTERVALS`].
+    pub intervals: u32,
+    /// Linear or quadratic pieces.
+    pub pieces: Pieces,
+}
+
+impl Quadrature {
+    /// `intervals` quadratic pieces' intervals (the default kind).
+    pub const fn quadratic(intervals: u32) -> Self {
+        Quadrature {
+            intervals,
+            pieces: Pieces::Quadratic,
+        }
+    }
+
+    /// `intervals` linear pieces (the paper's rule).
+    pub const fn linear(intervals: u32) -> Self {
+        Quadrature {
+            intervals,
+            pieces: Pieces::Linear,
+        }
+    }
+}
+
 /// Which effects of the model are evaluated; each reaches the shader as a specialization
 /// constant, so a disabled effect is compiled out (no ALU, no table fetches).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -420,9 +480,11 @@ impl Default for Effects {
 /// Settings of the shade pass.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShadeConfig {
-    /// Piecewise-linear quadrature intervals in theta_i (the paper uses 4; views within 30
-    /// degrees of the thread axis get twice as many).
+    /// Quadrature intervals in theta_i per part (views within 30 degrees of the thread axis
+    /// get twice as many; the paper uses 4 linear pieces).
     pub intervals: u32,
+    /// Quadratic (the default, on 2 intervals) or linear pieces (docs/method.md §3.5).
+    pub pieces: Pieces,
     /// Azimuthal sharpness mode.
     pub lambda_phi: LambdaPhiMode,
     /// Effects evaluated (before [`Effects::effective`]).
@@ -438,7 +500,8 @@ pub struct ShadeConfig {
 impl Default for ShadeConfig {
     fn default() -> Self {
         ShadeConfig {
-            intervals: 4,
+            intervals: 2,
+            pieces: Pieces::Quadratic,
             lambda_phi: LambdaPhiMode::Interpolated,
             effects: Effects::ALL,
             auto_effects: true,
@@ -448,6 +511,14 @@ impl Default for ShadeConfig {
 }
 
 impl ShadeConfig {
+    /// The quadrature of every part.
+    pub const fn quadrature(&self) -> Quadrature {
+        Quadrature {
+            intervals: self.intervals,
+            pieces: self.pieces,
+        }
+    }
+
     /// The effects a frame with `fabric` evaluates.
     pub fn effects_for(&self, fabric: &Scattering) -> Effects {
         if self.auto_effects {

@@ -229,15 +229,15 @@ pub fn pareto(sweep: &Sweep, path: &Path) -> Result<()> {
             .map_err(|e| plot_error(path, e))?
             .label("SG Pareto front")
             .legend(|(x, y)| PathElement::new(vec![(x - 10, y), (x + 10, y)], BLUE));
-        if let Some(paper) = sg.iter().find(|p| p.knob == "paper") {
+        if let Some(chosen) = sg.iter().find(|p| p.knob == "default") {
             chart
                 .draw_series(std::iter::once(Cross::new(
-                    (paper.timing.frame_ms, paper.error.relative_rmse),
+                    (chosen.timing.frame_ms, chosen.error.relative_rmse),
                     8,
                     BLACK.stroke_width(2),
                 )))
                 .map_err(|e| plot_error(path, e))?
-                .label("paper's setting (J 10, K 4, 128x64)")
+                .label("default setting (J 10, K 2 quadratic, 128x64)")
                 .legend(|(x, y)| Cross::new((x, y), 6, BLACK));
         }
         for (sampling, color) in Sampling::ALL.into_iter().zip(STRATEGY_COLORS) {
@@ -387,7 +387,7 @@ pub fn all(sweep: &Sweep, dir: &Path) -> Result<Vec<PathBuf>> {
     written.push(p);
     let mut knobs: Vec<String> = Vec::new();
     for p in &sweep.points {
-        if p.knob != "paper" && !knobs.contains(&p.knob) {
+        if p.knob != "default" && !knobs.contains(&p.knob) {
             knobs.push(p.knob.clone());
         }
     }

@@ -14,9 +14,11 @@ use std::sync::Arc;
 
 use clap::ValueEnum;
 
-use crate::cli::{parse_size, FitOptions, LambdaPhiArg, MethodArg, RenderArgs, ShapeArg};
+use crate::cli::{
+    parse_size, FitOptions, LambdaPhiArg, MethodArg, PiecesArg, RenderArgs, ShapeArg,
+};
 use crate::config::{
-    Camera, Effects, FitConfig, LambdaPhiMode, ShadeConfig, Shape, TableConfig, MAX_STEPS,
+    Camera, Effects, FitConfig, LambdaPhiMode, Pieces, ShadeConfig, Shape, TableConfig, MAX_STEPS,
 };
 use crate::envmap::{self, EnvMap, NonFinitePolicy};
 use crate::error::{Error, Result};
@@ -227,6 +229,12 @@ impl RenderRequest {
                 .intervals
                 .or(quality.map(|q| q.intervals))
                 .unwrap_or(ShadeConfig::default().intervals),
+            pieces: match (args.pieces, quality) {
+                (Some(PiecesArg::Quadratic), _) => Pieces::Quadratic,
+                (Some(PiecesArg::Linear), _) => Pieces::Linear,
+                (None, Some(q)) => q.pieces,
+                (None, None) => Pieces::default(),
+            },
             lambda_phi: match (args.lambda_phi, quality) {
                 (Some(LambdaPhiArg::Interpolated), _) => LambdaPhiMode::Interpolated,
                 (Some(LambdaPhiArg::Node), _) => LambdaPhiMode::PerNode,

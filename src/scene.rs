@@ -13,7 +13,7 @@ use serde::Deserialize;
 use toml::Spanned;
 
 use crate::config::{
-    validate_image_size, Camera, Effects, FitConfig, LambdaPhiMode, ShadeConfig, Shape,
+    validate_image_size, Camera, Effects, FitConfig, LambdaPhiMode, Pieces, ShadeConfig, Shape,
     TableConfig, EFFECT_NAMES,
 };
 use crate::envmap::EnvMap;
@@ -97,6 +97,8 @@ pub struct QualitySpec {
     pub table: TableConfig,
     /// Azimuthal sharpness mode (`lambda_phi = "interpolated"`, `"node"` or `"frozen"`).
     pub lambda_phi: LambdaPhiMode,
+    /// The quadrature's pieces (`pieces = "quadratic"` or `"linear"`).
+    pub pieces: Pieces,
 }
 
 impl Default for EnvironmentSpec {
@@ -132,6 +134,7 @@ impl Default for QualitySpec {
             intervals: shade.intervals,
             table: TableConfig::default(),
             lambda_phi: shade.lambda_phi,
+            pieces: shade.pieces,
         }
     }
 }
@@ -160,6 +163,7 @@ impl QualitySpec {
     pub fn shade_config(&self, effects: Effects) -> ShadeConfig {
         ShadeConfig {
             intervals: self.intervals,
+            pieces: self.pieces,
             lambda_phi: self.lambda_phi,
             effects,
             ..ShadeConfig::default()
@@ -278,6 +282,7 @@ struct RawQuality {
     intervals: Option<Spanned<i64>>,
     table_size: Option<Spanned<[i64; 2]>>,
     lambda_phi: Option<Spanned<String>>,
+    pieces: Option<Spanned<String>>,
 }
 
 // ---------------------------------------------------------------------------------------
@@ -511,6 +516,23 @@ impl Ctx<'_> {
                         "quality.lambda_phi",
                         format!(
                             "unknown mode \"{}\"; known: {}",
+                            m.get_ref(),
+                            known.join(", ")
+                        ),
+                    ));
+                }
+            };
+        }
+        if let Some(m) = q.pieces {
+            out.pieces = match Pieces::parse(m.get_ref()) {
+                Some(p) => p,
+                None => {
+                    let known: Vec<&str> = Pieces::ALL.iter().map(|p| p.name()).collect();
+                    return Err(self.err(
+                        m.span(),
+                        "quality.pieces",
+                        format!(
+                            "unknown pieces \"{}\"; known: {}",
                             m.get_ref(),
                             known.join(", ")
                         ),

@@ -6,7 +6,8 @@
 // of fresnel_coefficients, else Schlick's with F0: the Schlick path is kept as written so
 // that its images do not move by rounding), SHARP_LOBES (lobes may be sharper than the
 // table's last column), TABLE_AT_NODES (every node reads the table, else a part reads it
-// at three points; TableReads) and SCHLICK_BASES (each part reads its basis layer's
+// at three points; TableReads), QUADRATIC_PIECES (a parabola through each pair of
+// intervals, else linear pieces) and SCHLICK_BASES (each part reads its basis layer's
 // moments and weighs them, with `vec4 volume_basis_weights(float)`,
 // `vec4 surface_basis_weights(float, float)`, `int VOLUME_BASIS_LAYER` and
 // `int SURFACE_BASIS_LAYER`). The f64 twin is src/reference/sg_closed.rs (polynomial
@@ -440,10 +441,11 @@ TermGaussian term_gaussian(bool isotropic, float gamma, float theta_o, LobeInFra
     return g;
 }
 
-// One Gaussian's running piecewise-linear integral (Xu et al. 2011): on [x0, x1] with h
-// linear, Integral (h0 + k (x - x0)) G = h0 E + k (M - u0 E),
+// One Gaussian's running integral over a part's partition (twin: piecewise_linear,
+// piecewise_quadratic; docs/method.md §3.5). On [x0, x1] with h linear (Xu et al. 2011),
+//   Integral (h0 + k (x - x0)) G = h0 E + k (M - u0 E),
 //   E = s sqrt(pi/2) [erf(u1 / (sqrt2 s)) - erf(u0 / (sqrt2 s))],
-//   M = s^2 [exp(-u0^2 / 2s^2) - exp(-u1^2 / 2s^2)],  u_k = x_k - m, k = (h1 - h0) / (x1 - x0).
+//   M = s^2 (g0 - g1),  g_k = exp(-u_k^2 / 2s^2),  u_k = x_k - m,  k = (h1 - h0) / (x1 - x0).
 struct GaussianSum {
     float inv_s;
     GaussianTail t0;
@@ -470,13 +472,71 @@ void gaussian_sum_add(inout GaussianSum a, TermGaussian g, float x0, float x1, f
     a.t0 = t1;
 }
 
+// Where the Gaussian is this many times wider than a quadratic piece's half width, the
+// piece's bubble moment is taken by a three-point rule (twin: WIDE_GAUSSIAN): the moment
+// formula loses ~1e-7 (s / w)^3 of itself there in fp32.
+const float WIDE_GAUSSIAN = 8.0;
+
+// One piece of the quadratic rule: the parabola through (x0, h0), (xm, hm), (x2, h2) on
+// [x0, x2] (xm inside; the midpoint on equal pieces), the values and geometry shared by the
+// Gaussians integrated on it. The parabola is the chord from h0 to h2 plus delta l(x),
+//   l = (x - x0)(x2 - x) / ((xm - x0)(x2 - xm)) = w^2 (1 - v^2) / ((xm - x0)(x2 - xm)),
+// v = (x - c) / w about the midpoint c, delta = hm minus the chord at xm.
+struct QuadraticPiece {
+    float x0, x2, c, w;
+    float h0;
+    float chord;        // (h2 - h0) / (x2 - x0)
+    float bubble_scale; // delta w^2 / ((xm - x0)(x2 - xm))
+    float inv_w2;       // 1 / w^2
+};
+
+QuadraticPiece quadratic_piece(float x0, float xm, float x2, float h0, float hm, float h2) {
+    QuadraticPiece q;
+    q.x0 = x0;
+    q.x2 = x2;
+    q.w = 0.5 * (x2 - x0);
+    q.c = x0 + q.w;
+    float inv_w = 1.0 / max(q.w, 1e-30);
+    q.inv_w2 = inv_w * inv_w;
+    q.h0 = h0;
+    q.chord = 0.5 * (h2 - h0) * inv_w;
+    float delta = hm - h0 - q.chord * (xm - x0);
+    q.bubble_scale = delta * q.w * q.w / max((xm - x0) * (x2 - xm), 1e-30);
+    return q;
+}
+
+// Adds Integral q G on the piece: h0 E + chord (M - u0 E) + bubble_scale B, with the bubble
+// moment B = Integral (1 - v^2) G from the moments about c,
+//   B = E - [(s^2 + uc^2) E + s^2 uc (g2 - g0) - s^2 w (g0 + g2)] / w^2,
+// or, for s > WIDE_GAUSSIAN w, 4 E / 5 - 2 w (g0 + g2) / 15: the rule
+// w (2 g0 + 16 gc + 2 g2) / 15 with gc from Simpson's E = w (g0 + 4 gc + g2) / 3, both exact
+// for G cubic on the piece.
+void gaussian_sum_add_quadratic(inout GaussianSum a, TermGaussian g, QuadraticPiece q) {
+    GaussianTail t2 = gaussian_tail((q.x2 - g.m) * a.inv_s);
+    float e = g.s * SQRT_HALF_PI * erf_diff_tails(a.t0, t2);
+    float s2 = g.s * g.s;
+    float u0 = q.x0 - g.m;
+    float uc = q.c - g.m;
+    float g0 = a.t0.gauss;
+    float g2 = t2.gauss;
+    float bubble_moment = e - q.inv_w2 * ((s2 + uc * uc) * e + s2 * uc * (g2 - g0)
+                                          - s2 * q.w * (g0 + g2));
+    float bubble_wide = 0.8 * e - (2.0 / 15.0) * q.w * (g0 + g2);
+    float bubble = g.s > WIDE_GAUSSIAN * q.w ? bubble_wide : bubble_moment;
+    a.sum += q.h0 * e + q.chord * (s2 * (g0 - g2) - u0 * e) + q.bubble_scale * bubble;
+    a.t0 = t2;
+}
+
 // Integrals over theta_i of the smooth part h of `part` times the Gaussian `ga` and, when
-// `pair`, times `gb` too, h linear between the breakpoints of one partition of the hull of
-// the ranges (twin: piecewise_linear). The volume and isotropic parts share h exactly, so
-// one set of nodes serves both (docs/method.md §3.5).
+// `pair`, times `gb` too, on one partition of the hull of the ranges (twin: part_intervals
+// and piecewise_linear or piecewise_quadratic). The volume and isotropic parts share h exactly,
+// so one set of nodes serves both (docs/method.md §3.5). With QUADRATIC_PIECES, h is the
+// parabola through each pair of intervals: a partition of equal pieces has `intervals`
+// rounded up to even, a graded one `graded_count`. Otherwise h is linear between the
+// breakpoints of `intervals` pieces (the paper's rule).
 vec2 longitudinal_integrals(int part, TermGaussian ga, TermGaussian gb, bool pair,
-                            int intervals, ViewInFrame v, LobeInFrame l, float f0,
-                            bool frozen) {
+                            int intervals, int graded_count, ViewInFrame v,
+                            LobeInFrame l, float f0, bool frozen) {
     float lo = pair ? min(ga.lo, gb.lo) : ga.lo;
     float hi = pair ? max(ga.hi, gb.hi) : ga.hi;
     if (!(hi > lo)) {
@@ -484,7 +544,9 @@ vec2 longitudinal_integrals(int part, TermGaussian ga, TermGaussian gb, bool pai
     }
     int grade = (lo <= -HALF_PI + 1e-6 && v.theta > 0.0) ? -1
               : ((hi >= HALF_PI - 1e-6 && v.theta < 0.0) ? 1 : 0);
-    Breakpoints bp = breakpoints_start(lo, hi, grade, max(v.psi, MIN_GRADE_SCALE), intervals);
+    int count = !QUADRATIC_PIECES ? intervals
+              : (grade == 0 ? 2 * ((intervals + 1) / 2) : graded_count);
+    Breakpoints bp = breakpoints_start(lo, hi, grade, max(v.psi, MIN_GRADE_SCALE), count);
     TableReads r;
     if (!TABLE_AT_NODES) {
         r = table_reads(part, lo, hi, l.lambda * l.cos_theta_xi, l.cos_theta_xi, frozen, l.u);
@@ -496,16 +558,32 @@ vec2 longitudinal_integrals(int part, TermGaussian ga, TermGaussian gb, bool pai
     if (pair) {
         sb = gaussian_sum_start(gb, x0);
     }
-    for (int k = 1; k <= intervals; ++k) {
-        float x1 = breakpoint_next(bp, k, intervals);
-        float h1 = smooth_part(part, x1, v, l, f0, frozen, r);
-        float slope = (h1 - h0) / max(x1 - x0, 1e-30);
-        gaussian_sum_add(sa, ga, x0, x1, h0, slope);
-        if (pair) {
-            gaussian_sum_add(sb, gb, x0, x1, h0, slope);
+    if (QUADRATIC_PIECES) {
+        for (int k = 1; k < count; k += 2) {
+            float xm = breakpoint_next(bp, k, count);
+            float x2 = breakpoint_next(bp, k + 1, count);
+            float hm = smooth_part(part, xm, v, l, f0, frozen, r);
+            float h2 = smooth_part(part, x2, v, l, f0, frozen, r);
+            QuadraticPiece q = quadratic_piece(x0, xm, x2, h0, hm, h2);
+            gaussian_sum_add_quadratic(sa, ga, q);
+            if (pair) {
+                gaussian_sum_add_quadratic(sb, gb, q);
+            }
+            x0 = x2;
+            h0 = h2;
         }
-        x0 = x1;
-        h0 = h1;
+    } else {
+        for (int k = 1; k <= count; ++k) {
+            float x1 = breakpoint_next(bp, k, count);
+            float h1 = smooth_part(part, x1, v, l, f0, frozen, r);
+            float slope = (h1 - h0) / max(x1 - x0, 1e-30);
+            gaussian_sum_add(sa, ga, x0, x1, h0, slope);
+            if (pair) {
+                gaussian_sum_add(sb, gb, x0, x1, h0, slope);
+            }
+            x0 = x1;
+            h0 = h1;
+        }
     }
     return vec2(ga.scale * max(sa.sum, 0.0), pair ? gb.scale * max(sb.sum, 0.0) : 0.0);
 }
@@ -516,9 +594,22 @@ int effective_intervals(int intervals, float theta_o) {
     return abs(theta_o) > HALF_PI - PI / 6.0 ? 2 * intervals : intervals;
 }
 
+// The intervals of a graded partition with quadratic pieces (twin: graded_intervals): twice
+// effective_intervals, and twice again within 30 degrees of the axis, where the grading spans
+// decades and its widest pair half the range.
+int graded_intervals(int intervals, float theta_o) {
+    int k = 2 * effective_intervals(intervals, theta_o);
+    return abs(theta_o) > HALF_PI - PI / 6.0 ? 2 * k : k;
+}
+
 // The volume and isotropic parts' shared partition spans the hull of two ranges, so it gets
 // two intervals more than a part's own (twin: SHARED_EXTRA_INTERVALS).
 const int SHARED_EXTRA_INTERVALS = 2;
+// With quadratic pieces the shared partition gets 4 extra intervals for broad lobes and 2
+// for sharp ones (twin: QUADRATIC_EXTRA_INTERVALS): two parabolas miss a broad lobe's volume
+// and isotropic parts on silks by 1.5-2.1%, one a sharp lobe's on satins by 1.8-2.0%.
+const int QUADRATIC_EXTRA_INTERVALS = 4;
+const int QUADRATIC_SHARP_EXTRA_INTERVALS = 2;
 // Lobes at least this many times sharper than beta_v = 1 / (4 gamma_v^2) need no extra
 // intervals: their volume Gaussian is nearly their own, the hull barely wider than either
 // range (twin: SHARP_VOLUME_RATIO). Every lane reads the same lobe, so all lanes run the
@@ -530,7 +621,8 @@ float surface_integral(float gamma_s, ViewInFrame v, LobeInFrame l, float f0, in
                        bool frozen) {
     TermGaussian g = term_gaussian(false, gamma_s, v.theta, l);
     return longitudinal_integrals(SMOOTH_SURFACE, g, g, false,
-                                  effective_intervals(intervals, v.theta), v, l, f0, frozen).x;
+                                  effective_intervals(intervals, v.theta),
+                                  graded_intervals(intervals, v.theta), v, l, f0, frozen).x;
 }
 
 // The volume part (x, Gaussian in theta_h of width gamma_v) and the isotropic part (y) of
@@ -542,9 +634,12 @@ vec2 volume_isotropic_integrals(float gamma_v, ViewInFrame v, LobeInFrame l, flo
     TermGaussian gv = term_gaussian(false, gamma_v, v.theta, l);
     TermGaussian gi = term_gaussian(true, 1.0, v.theta, l);
     bool sharp = l.lambda >= SHARP_VOLUME_RATIO / (4.0 * gamma_v * gamma_v);
-    int extra = sharp ? 0 : SHARED_EXTRA_INTERVALS;
+    int extra = QUADRATIC_PIECES
+        ? (sharp ? QUADRATIC_SHARP_EXTRA_INTERVALS : QUADRATIC_EXTRA_INTERVALS)
+        : (sharp ? 0 : SHARED_EXTRA_INTERVALS);
     return longitudinal_integrals(SMOOTH_VOLUME, gv, gi, true,
-                                  effective_intervals(intervals, v.theta) + extra, v, l, f0,
+                                  effective_intervals(intervals, v.theta) + extra,
+                                  graded_intervals(intervals, v.theta) + extra, v, l, f0,
                                   frozen);
 }
 

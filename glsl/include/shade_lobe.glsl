@@ -39,6 +39,10 @@ layout(constant_id = 12) const bool FRESNEL_POLYNOMIAL = false;
 // Every quadrature node reads the azimuthal table (the paper's); off: each part reads it at
 // three points and interpolates (cloth.glsl TableReads, docs/method.md §3.4).
 layout(constant_id = 17) const bool TABLE_AT_NODES = false;
+// Each pair of a part's intervals integrates the parabola through its three nodes, graded
+// partitions taking more intervals (cloth.glsl longitudinal_integrals, docs/method.md §3.5);
+// off: h linear between consecutive nodes (the paper's).
+layout(constant_id = 18) const bool QUADRATIC_PIECES = true;
 // Each part reads its basis layer's moments, one read per point instead of two (surface) or
 // three (volume) (fresnel_basis.glsl; docs/method.md §3.4): Schlick's Fresnel only, read
 // per part.

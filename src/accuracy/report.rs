@@ -105,7 +105,7 @@ pub type Estimate = Option<(f64, bool)>;
 /// One SG point of the race against Monte Carlo.
 #[derive(Clone, Debug)]
 pub struct RaceRow {
-    /// `paper` (the default setting) or `best` (the Pareto point Monte Carlo (MIS) is
+    /// `default` (the default setting) or `best` (the Pareto point Monte Carlo (MIS) is
     /// furthest behind).
     pub label: &'static str,
     /// Knob and value of the point.
@@ -165,8 +165,8 @@ pub fn race(points: &[&Point]) -> Vec<RaceRow> {
         }
     };
     let mut out = Vec::new();
-    if let Some(paper) = sg.iter().find(|p| p.knob == "paper") {
-        out.push(row("paper", paper));
+    if let Some(chosen) = sg.iter().find(|p| p.knob == "default") {
+        out.push(row("default", chosen));
     }
     // The Pareto front over cached frame time.
     let mut order: Vec<&Point> = sg.clone();
@@ -204,7 +204,7 @@ pub fn write_csv(sweep: &Sweep, path: &std::path::Path) -> Result<()> {
         }
     }
     let mut s = String::from(
-        "map,preset,method,knob,value,lobes,intervals,table,lambda_phi,fit_grid,fit_steps,\
+        "map,preset,method,knob,value,lobes,intervals,pieces,table,lambda_phi,fit_grid,fit_steps,\
          tangent_samples,fresnel,visibility_points,samples,sampling,",
     );
     for n in &passes {
@@ -224,9 +224,10 @@ pub fn write_csv(sweep: &Sweep, path: &std::path::Path) -> Result<()> {
     for p in &sweep.points {
         let setting = match &p.setting {
             Some(x) => format!(
-                "{},{},{}x{},{},{},{},{},{},{}",
+                "{},{},{},{}x{},{},{},{},{},{},{}",
                 x.lobes,
                 x.intervals,
+                x.pieces.name(),
                 x.table_width,
                 x.table_height,
                 x.lambda_phi.name(),
@@ -240,7 +241,7 @@ pub fn write_csv(sweep: &Sweep, path: &std::path::Path) -> Result<()> {
                 },
                 x.visibility_points
             ),
-            None => ",,,,,,,,".to_string(),
+            None => ",,,,,,,,,".to_string(),
         };
         s.push_str(&format!(
             "{},{},{},{},\"{}\",{},{},{},",
@@ -296,8 +297,8 @@ pub fn line_fit(points: &[(f64, f64)]) -> (f64, f64, f64) {
     (slope, my - slope * mx, r2)
 }
 
-/// A text summary: per case, the reference's cost, the paper's setting, the Pareto front,
-/// and what Monte Carlo needs to match the paper's setting.
+/// A text summary: per case, the reference's cost, the default setting, the Pareto front,
+/// and what Monte Carlo needs to match the default setting.
 pub fn summary(sweep: &Sweep) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
@@ -390,10 +391,10 @@ pub fn summary(sweep: &Sweep) -> String {
                 100.0 * p.error.worst_1pct
             );
         };
-        let Some(paper) = sg.iter().find(|p| p.knob == "paper") else {
+        let Some(chosen) = sg.iter().find(|p| p.knob == "default") else {
             continue;
         };
-        row(&mut s, paper);
+        row(&mut s, chosen);
         let _ = writeln!(s, "  Pareto front (SG):");
         for i in pareto_front(&sg) {
             row(&mut s, sg[i]);
@@ -447,10 +448,10 @@ pub fn summary(sweep: &Sweep) -> String {
                 slope * 1e6 / r.covered_pixels.max(1) as f64
             );
         }
-        let ratio = r.reference_ms / paper.timing.frame_ms.max(1e-9);
+        let ratio = r.reference_ms / chosen.timing.frame_ms.max(1e-9);
         let _ = writeln!(
             s,
-            "  reference / SG frame at the paper's setting: {ratio:.0}x"
+            "  reference / SG frame at the default setting: {ratio:.0}x"
         );
         let strategies: Vec<Sampling> = Sampling::ALL
             .into_iter()
@@ -459,9 +460,9 @@ pub fn summary(sweep: &Sweep) -> String {
         if strategies.is_empty() {
             let _ = writeln!(s, "  Monte Carlo: no points");
         }
-        let cached = paper.timing.cached_frame_ms();
+        let cached = chosen.timing.cached_frame_ms();
         for sampling in strategies {
-            // The error at each sample count, then the time to the paper setting's error.
+            // The error at each sample count, then the time to the default setting's error.
             let mut by_n: Vec<(u32, f64)> = pts
                 .iter()
                 .filter(|p| p.sampling == Some(sampling))
@@ -478,22 +479,22 @@ pub fn summary(sweep: &Sweep) -> String {
                 list.join(", ")
             );
             if let Some((t, extrapolated)) =
-                monte_carlo_time_to(&pts, sampling, paper.error.relative_rmse)
+                monte_carlo_time_to(&pts, sampling, chosen.error.relative_rmse)
             {
                 let _ = writeln!(
                     s,
-                    "  Monte Carlo ({sampling}) reaches the paper setting's {:.2}% in {:.1} ms{}: \
+                    "  Monte Carlo ({sampling}) reaches the default setting's {:.2}% in {:.1} ms{}: \
                      {:.2}x the SG frame ({:.1} ms), {:.2}x the SG frame with fit and table \
                      cached ({:.1} ms)",
-                    100.0 * paper.error.relative_rmse,
+                    100.0 * chosen.error.relative_rmse,
                     t,
                     if extrapolated {
                         " (extrapolated along 1/sqrt(N))"
                     } else {
                         ""
                     },
-                    t / paper.timing.frame_ms.max(1e-9),
-                    paper.timing.frame_ms,
+                    t / chosen.timing.frame_ms.max(1e-9),
+                    chosen.timing.frame_ms,
                     t / cached.max(1e-9),
                     cached
                 );

@@ -8,7 +8,7 @@ use std::sync::Arc;
 
 use super::azimuthal_table::AzimuthalTable;
 use super::{spirv, workgroup_2d};
-use crate::config::{Effects, LambdaPhiMode, ShadeConfig, TableConfig};
+use crate::config::{Effects, LambdaPhiMode, Pieces, ShadeConfig, TableConfig};
 use crate::error::{Error, Result};
 use crate::fabric::{Fabric, FresnelMode};
 use crate::frame::{Commands, Pass};
@@ -92,6 +92,9 @@ crate::spec_constants! {
         /// [`LambdaPhiMode::Frozen`]); off, each part reads it at three points
         /// ([`LambdaPhiMode::Interpolated`]).
         TableAtNodes = 17,
+        /// `QUADRATIC_PIECES`: the parabola through each pair of intervals
+        /// ([`Pieces::Quadratic`]); off, linear pieces.
+        QuadraticPieces = 18,
     }
 }
 
@@ -204,7 +207,11 @@ impl ShadeProgram {
         config.validate()?;
         let mut specialization = workgroup_2d()
             .set(ShadeSpec::Intervals, config.intervals)
-            .set(ShadeSpec::MaxLobes, MAX_LOBES as u32);
+            .set(ShadeSpec::MaxLobes, MAX_LOBES as u32)
+            .set(
+                ShadeSpec::QuadraticPieces,
+                config.pieces == Pieces::Quadratic,
+            );
         for term in Term::ALL {
             specialization = specialization.set(ShadeSpec::enable(term), effects.term(term));
         }

@@ -9,10 +9,11 @@ use super::shade::ShadeModel;
 #[cfg(doc)]
 use super::shade::ShadeSpec;
 use super::MAX_LOOP_ITERATIONS;
-use crate::config::ShadeConfig;
+use crate::config::{Pieces, ShadeConfig};
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
 use crate::gpu::pipeline::Specialization;
+use crate::reference::sg_closed::{QUADRATIC_EXTRA_INTERVALS, SHARED_EXTRA_INTERVALS};
 use crate::reference::{full, sg_full};
 
 crate::spec_constants! {
@@ -46,16 +47,19 @@ pub fn specialise(
         .set(ShadeFullSpec::CapWidths, sg_full::CAP_WIDTHS as f32)
 }
 
-/// Loop iterations of the closed form of one lobe in one tangent sample's frame at `intervals`
-/// (a bound: the surface part's `2 K` nodes near the thread axis, the shared volume
-/// partition's `2 K + 2`, the per-part loops over the three terms; glsl/include/cloth.glsl).
-fn closed_form_iterations(intervals: u32) -> u64 {
-    let k = intervals as u64;
-    2 * k + (2 * k + SHARED_EXTRA_INTERVALS) + 16
+/// Loop iterations of the closed form of one lobe in one tangent sample's frame (a bound;
+/// glsl/include/cloth.glsl): with linear pieces the surface part's `2 K` intervals near the
+/// thread axis and the shared volume partition's `2 K + 2`; with quadratic ones, one
+/// iteration per pair of a graded partition near the axis, `8 K` and `8 K + 4` intervals;
+/// and the per-part loops over the three terms.
+fn closed_form_iterations(config: &ShadeConfig) -> u64 {
+    let k = config.intervals as u64;
+    let parts = match config.pieces {
+        Pieces::Linear => 2 * k + (2 * k + SHARED_EXTRA_INTERVALS as u64),
+        Pieces::Quadratic => 4 * k + (8 * k + QUADRATIC_EXTRA_INTERVALS[0] as u64) / 2,
+    };
+    parts + 16
 }
-
-/// `SHARED_EXTRA_INTERVALS` of glsl/include/cloth.glsl.
-const SHARED_EXTRA_INTERVALS: u64 = 2;
 
 /// Loop iterations one invocation of `glsl/shade_full.comp` runs per lobe for `fabric`
 /// (lavapipe counts every loop's back-edges in one counter, [`MAX_LOOP_ITERATIONS`]): with
@@ -68,8 +72,7 @@ pub fn loop_iterations_per_lobe(fabric: &Fabric, config: &ShadeConfig, model: Sh
         .sum();
     let points = config.visibility_points as u64;
     let visible = model.visibility && (fabric.masking || fabric.reweighting);
-    let per_sample =
-        1 + closed_form_iterations(config.intervals) + if visible { points } else { 0 };
+    let per_sample = 1 + closed_form_iterations(config) + if visible { points } else { 0 };
     let rule = if visible {
         points
             + if fabric.reweighting {

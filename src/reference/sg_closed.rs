@@ -9,6 +9,7 @@ use std::f64::consts::PI;
 use super::azimuthal::bessel_i0_scaled;
 use super::fresnel_basis::{surface_basis, volume_basis};
 use super::model::{FibreFrame, PerTerm, Term, Terms};
+use crate::config::{Pieces, Quadrature};
 use crate::fabric::{FresnelMode, Scattering, FRESNEL_DEGREE};
 use crate::sg::Lobe;
 
@@ -406,28 +407,102 @@ fn term_gaussian(iso: bool, gamma: f64, theta_o: f64, l: &LobeInFrame) -> TermGa
     }
 }
 
-/// `scale * Integral h G` with `h` linear between `nodes` (values `h`).
-fn piecewise_linear(g: &TermGaussian, nodes: &[f64], h: &[f64]) -> f64 {
+/// `E = Integral G` and `M = Integral (x - m) G` on `[x0, x1]` (docs/method.md §3.5).
+fn gaussian_moments(g: &TermGaussian, x0: f64, x1: f64) -> (f64, f64) {
     let (m, s) = (g.m, g.s);
     let inv = 1.0 / (2f64.sqrt() * s);
+    let (a0, a1) = ((x0 - m) * inv, (x1 - m) * inv);
+    let e = s * (PI / 2.0).sqrt() * erf_diff(a0, a1);
+    // exp(-a0^2) - exp(-a1^2) with the larger exponential factored out: no cancellation
+    // when a0 ~ a1, no 0 * inf far out in the tail (twin of gaussian_sum_add).
+    let d = (a0 - a1) * (a0 + a1);
+    let mm = s * s * -d.signum() * (-a0 * a0).max(-a1 * a1).exp() * -(-d.abs()).exp_m1();
+    (e, mm)
+}
+
+/// `scale * Integral h G` with `h` linear between `nodes` (values `h`).
+fn piecewise_linear(g: &TermGaussian, nodes: &[f64], h: &[f64]) -> f64 {
     let mut sum = 0.0;
     for k in 1..nodes.len() {
         let (x0, x1) = (nodes[k - 1], nodes[k]);
-        let (a0, a1) = ((x0 - m) * inv, (x1 - m) * inv);
-        let e = s * (PI / 2.0).sqrt() * erf_diff(a0, a1);
-        // exp(-a0^2) - exp(-a1^2) with the larger exponential factored out: no cancellation
-        // when a0 ~ a1, no 0 * inf far out in the tail (twin of gaussian_sum_add).
-        let d = (a0 - a1) * (a0 + a1);
-        let mm = s * s * -d.signum() * (-a0 * a0).max(-a1 * a1).exp() * -(-d.abs()).exp_m1();
+        let (e, mm) = gaussian_moments(g, x0, x1);
         let slope = (h[k] - h[k - 1]) / (x1 - x0).max(1e-30);
-        sum += h[k - 1] * e + slope * (mm - (x0 - m) * e);
+        sum += h[k - 1] * e + slope * (mm - (x0 - g.m) * e);
     }
     g.scale * sum.max(0.0)
 }
 
+/// Where the Gaussian is this many times wider than a quadratic piece's half width, the
+/// piece's bubble moment is taken by a three-point rule (twin of `WIDE_GAUSSIAN` in
+/// cloth.glsl): in fp32 the moment formula loses about `1e-7 (s / w)^3` of itself.
+pub const WIDE_GAUSSIAN: f64 = 8.0;
+
+/// The bubble moment `B = Integral (1 - v^2) G` on `[c - w, c + w]`, `v = (x - c) / w`, from
+/// `E` and the Gaussian's values `g0`, `g2` at the ends (twin of
+/// `gaussian_sum_add_quadratic`): from the moments about `c` where the Gaussian is at most
+/// [`WIDE_GAUSSIAN`] times wider than `w`, else by `4 E / 5 - 2 w (g0 + g2) / 15`, exact for
+/// a Gaussian cubic on the piece.
+pub fn bubble_moment(s: f64, uc: f64, w: f64, e: f64, g0: f64, g2: f64) -> f64 {
+    if s > WIDE_GAUSSIAN * w {
+        0.8 * e - (2.0 / 15.0) * w * (g0 + g2)
+    } else {
+        let s2 = s * s;
+        e - ((s2 + uc * uc) * e + s2 * uc * (g2 - g0) - s2 * w * (g0 + g2)) / (w * w)
+    }
+}
+
+/// `scale * Integral h G` with `h` the parabola through each pair of intervals of `nodes`
+/// (an odd count of nodes; twin of `gaussian_sum_add_quadratic`, docs/method.md §3.5): the
+/// chord from `h0` to `h2` plus `delta w^2 (1 - v^2) / ((xm - x0)(x2 - xm))`, `delta` the
+/// middle value less the chord's.
+fn piecewise_quadratic(g: &TermGaussian, nodes: &[f64], h: &[f64]) -> f64 {
+    let (m, s) = (g.m, g.s);
+    let gauss = |x: f64| (-0.5 * ((x - m) / s).powi(2)).exp();
+    let mut sum = 0.0;
+    for k in (2..nodes.len()).step_by(2) {
+        let (x0, xm, x2) = (nodes[k - 2], nodes[k - 1], nodes[k]);
+        let (h0, hm, h2) = (h[k - 2], h[k - 1], h[k]);
+        let w = 0.5 * (x2 - x0);
+        let chord = (h2 - h0) / (2.0 * w).max(1e-30);
+        let delta = hm - h0 - chord * (xm - x0);
+        let bubble_scale = delta * w * w / ((xm - x0) * (x2 - xm)).max(1e-30);
+        let (e, mm) = gaussian_moments(g, x0, x2);
+        let b = bubble_moment(s, x0 + w - m, w, e, gauss(x0), gauss(x2));
+        sum += h0 * e + chord * (mm - (x0 - m) * e) + bubble_scale * b;
+    }
+    g.scale * sum.max(0.0)
+}
+
+/// `scale * Integral h G` by the pieces of `pieces` on `nodes` (values `h`).
+fn pieces_integral(pieces: Pieces, g: &TermGaussian, nodes: &[f64], h: &[f64]) -> f64 {
+    match pieces {
+        Pieces::Linear => piecewise_linear(g, nodes, h),
+        Pieces::Quadratic => piecewise_quadratic(g, nodes, h),
+    }
+}
+
+/// The interval count of a part's partition on `[lo, hi]` (twin of the count in
+/// `longitudinal_integrals`): `intervals` with linear pieces; with quadratic ones,
+/// `intervals` rounded up to even on equal pieces and `graded_intervals` on graded ones
+/// ([`is_graded`]).
+pub fn part_intervals(
+    pieces: Pieces,
+    lo: f64,
+    hi: f64,
+    theta_o: f64,
+    intervals: u32,
+    graded_intervals: u32,
+) -> u32 {
+    match pieces {
+        Pieces::Linear => intervals,
+        Pieces::Quadratic if is_graded(lo, hi, theta_o) => graded_intervals,
+        Pieces::Quadratic => intervals.div_ceil(2) * 2,
+    }
+}
+
 /// The three parts of one lobe (without amplitude, `k_d` and albedo): the surface on its own
 /// partition, the volume and isotropic parts, whose smooth parts are identical, on one
-/// partition of the hull of their ranges with [`SHARED_EXTRA_INTERVALS`] more intervals
+/// partition of the hull of their ranges with [`shared_extra_intervals`] more intervals
 /// (docs/method.md §3.5).
 #[allow(clippy::too_many_arguments)]
 fn lobe_parts(
@@ -436,11 +511,13 @@ fn lobe_parts(
     psi_o: f64,
     l: &LobeInFrame,
     b: &FresnelPolynomial,
-    intervals: u32,
+    quadrature: Quadrature,
     mode: LambdaPhi,
     az: &dyn Azimuthal,
 ) -> PerTerm<f64> {
+    let Quadrature { intervals, pieces } = quadrature;
     let k = effective_intervals(intervals, theta_o);
+    let k_graded = graded_intervals(intervals, theta_o);
     let gs = term_gaussian(false, fabric.gamma_s, theta_o, l);
     let gv = term_gaussian(false, fabric.gamma_v, theta_o, l);
     let gi = term_gaussian(true, 1.0, theta_o, l);
@@ -454,7 +531,8 @@ fn lobe_parts(
     let schlick_bases = l.fresnel && fabric.fresnel == FresnelMode::Schlick;
     let mut surface = 0.0;
     if gs.scale != 0.0 && gs.hi > gs.lo {
-        let nodes = partition(gs.lo, gs.hi, k, theta_o);
+        let count = part_intervals(pieces, gs.lo, gs.hi, theta_o, k, k_graded);
+        let nodes = partition(gs.lo, gs.hi, count, theta_o);
         let r = reads(true, gs.lo, gs.hi);
         // Schlick's F_r c through the surface basis, as the shade pass reads it.
         let r = if schlick_bases {
@@ -467,18 +545,15 @@ fn lobe_parts(
             .iter()
             .map(|&x| h(SmoothPart::Surface, x, src))
             .collect();
-        surface = piecewise_linear(&gs, &nodes, &hs);
+        surface = pieces_integral(pieces, &gs, &nodes, &hs);
     }
     let mut volume = 0.0;
     let mut isotropic = 0.0;
     let (lo, hi) = (gv.lo.min(gi.lo), gv.hi.max(gi.hi));
     if hi > lo {
-        let nodes = partition(
-            lo,
-            hi,
-            k + shared_extra_intervals(l.lambda, fabric.gamma_v),
-            theta_o,
-        );
+        let extra = shared_extra_intervals(l.lambda, fabric.gamma_v, pieces);
+        let count = part_intervals(pieces, lo, hi, theta_o, k + extra, k_graded + extra);
+        let nodes = partition(lo, hi, count, theta_o);
         let r = reads(false, lo, hi);
         // Schlick's F_t^2 through the volume basis, as the shade pass reads it.
         let r = if schlick_bases {
@@ -491,8 +566,8 @@ fn lobe_parts(
             .iter()
             .map(|&x| h(SmoothPart::Volume, x, src))
             .collect();
-        volume = piecewise_linear(&gv, &nodes, &hv);
-        isotropic = piecewise_linear(&gi, &nodes, &hv);
+        volume = pieces_integral(pieces, &gv, &nodes, &hv);
+        isotropic = pieces_integral(pieces, &gi, &nodes, &hv);
     }
     PerTerm::from_fn(|term| match term {
         Term::Surface => surface,
@@ -513,12 +588,21 @@ pub const SHARED_EXTRA_INTERVALS: u32 = 2;
 /// [`SHARED_EXTRA_INTERVALS`] everywhere at 30, up to 0.2 at 10.
 pub const SHARP_VOLUME_RATIO: f64 = 30.0;
 
-/// The extra intervals of the shared partition for a lobe of sharpness `lambda`.
-pub fn shared_extra_intervals(lambda: f64, gamma_v: f64) -> u32 {
-    if lambda >= SHARP_VOLUME_RATIO / (4.0 * gamma_v * gamma_v) {
-        0
-    } else {
-        SHARED_EXTRA_INTERVALS
+/// The shared partition's extra intervals with quadratic pieces, for lobes broader and
+/// sharper than [`SHARP_VOLUME_RATIO`] (twin of `QUADRATIC_EXTRA_INTERVALS` and
+/// `QUADRATIC_SHARP_EXTRA_INTERVALS`): two parabolas for the volume and isotropic parts of a
+/// broad lobe miss by 1.5-2.1% on silk fabrics, one for a sharp lobe by 1.8-2.0% on satins
+/// (`tests/it/sg_full.rs`, normalised RMSE of the isotropic part); with these, 0.26-0.66%.
+pub const QUADRATIC_EXTRA_INTERVALS: [u32; 2] = [4, 2];
+
+/// The extra intervals of the shared partition for a lobe of sharpness `lambda` with
+/// `pieces`.
+pub fn shared_extra_intervals(lambda: f64, gamma_v: f64, pieces: Pieces) -> u32 {
+    let sharp = lambda >= SHARP_VOLUME_RATIO / (4.0 * gamma_v * gamma_v);
+    match pieces {
+        Pieces::Linear if sharp => 0,
+        Pieces::Linear => SHARED_EXTRA_INTERVALS,
+        Pieces::Quadratic => QUADRATIC_EXTRA_INTERVALS[sharp as usize],
     }
 }
 
@@ -539,8 +623,7 @@ pub fn partition(lo: f64, hi: f64, intervals: u32, theta_o: f64) -> Vec<f64> {
     let len = hi - lo;
     let e = (PI / 2.0 - theta_o.abs()).max(MIN_GRADE_SCALE);
     let graded = |t: f64| e * ((1.0 + len / e).powf(t) - 1.0);
-    let grade_lo = lo <= -PI / 2.0 + 1e-6 && theta_o > 0.0;
-    let grade_hi = hi >= PI / 2.0 - 1e-6 && theta_o < 0.0;
+    let (grade_lo, grade_hi) = grading(lo, hi, theta_o);
     (0..=k)
         .map(|i| {
             let t = i as f64 / k as f64;
@@ -559,6 +642,33 @@ pub fn partition(lo: f64, hi: f64, intervals: u32, theta_o: f64) -> Vec<f64> {
         .collect()
 }
 
+/// Whether [`partition`] grades `[lo, hi]` from `lo` and from `hi`: the range reaches the
+/// pole opposite the view.
+fn grading(lo: f64, hi: f64, theta_o: f64) -> (bool, bool) {
+    (
+        lo <= -PI / 2.0 + 1e-6 && theta_o > 0.0,
+        hi >= PI / 2.0 - 1e-6 && theta_o < 0.0,
+    )
+}
+
+/// Whether [`partition`] grades `[lo, hi]` for a view at `theta_o`.
+pub fn is_graded(lo: f64, hi: f64, theta_o: f64) -> bool {
+    let (from_lo, from_hi) = grading(lo, hi, theta_o);
+    from_lo || from_hi
+}
+
+/// The interval count of a graded partition with quadratic pieces at `intervals` (twin of
+/// `graded_intervals` in cloth.glsl): `2 K`, and `8 K` for views within [`NEAR_AXIS`] of the
+/// thread axis, where the grading spans decades and its widest pair half the range.
+pub fn graded_intervals(intervals: u32, theta_o: f64) -> u32 {
+    2 * effective_intervals(intervals, theta_o) * if near_axis(theta_o) { 2 } else { 1 }
+}
+
+/// Whether a view at `theta_o` lies within [`NEAR_AXIS`] of the thread axis.
+pub fn near_axis(theta_o: f64) -> bool {
+    theta_o.abs() > PI / 2.0 - NEAR_AXIS
+}
+
 /// Views within this angle of the thread axis get twice the intervals (radians): there the
 /// integrand is large and varies fast (`1/cos^2(theta_d)` and the pole of `cos^2(theta_i)`).
 pub const NEAR_AXIS: f64 = PI / 6.0;
@@ -567,7 +677,7 @@ pub const NEAR_AXIS: f64 = PI / 6.0;
 /// axis, else `K`. Measured on linen, 0.4 deg from the axis, a broad lobe: surface +9% at 4
 /// graded intervals, +3% at 8; a white furnace there: -11% / +2%.
 pub fn effective_intervals(intervals: u32, theta_o: f64) -> u32 {
-    if theta_o.abs() > PI / 2.0 - NEAR_AXIS {
+    if near_axis(theta_o) {
         2 * intervals
     } else {
         intervals
@@ -582,11 +692,11 @@ pub fn shade(
     fabric: &Scattering,
     frame: &FibreFrame,
     wo: [f64; 3],
-    intervals: u32,
+    quadrature: Quadrature,
     mode: LambdaPhi,
     az: &dyn Azimuthal,
 ) -> Terms {
-    shade_with_fresnel(lobes, fabric, frame, wo, intervals, mode, az, true)
+    shade_with_fresnel(lobes, fabric, frame, wo, quadrature, mode, az, true)
 }
 
 /// [`shade`] with Fresnel on or off (off: `F_r = F_t = 1`).
@@ -596,7 +706,7 @@ pub fn shade_with_fresnel(
     fabric: &Scattering,
     frame: &FibreFrame,
     wo: [f64; 3],
-    intervals: u32,
+    quadrature: Quadrature,
     mode: LambdaPhi,
     az: &dyn Azimuthal,
     fresnel: bool,
@@ -613,7 +723,7 @@ pub fn shade_with_fresnel(
             u: super::model::wrap_angle(phi_xi - phi_o).abs(),
             fresnel,
         };
-        let parts = lobe_parts(fabric, theta_o, psi_o, &l, &b, intervals, mode, az);
+        let parts = lobe_parts(fabric, theta_o, psi_o, &l, &b, quadrature, mode, az);
         for term in Term::ALL {
             let part = term.kd_weight(fabric) * parts[term];
             let tint = term.tint(fabric);
@@ -628,6 +738,94 @@ pub fn shade_with_fresnel(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::reference::quadrature::GaussLegendre;
+
+    fn gaussian(m: f64, s: f64, lo: f64, hi: f64) -> TermGaussian {
+        TermGaussian {
+            m,
+            s,
+            scale: 1.0,
+            lo,
+            hi,
+        }
+    }
+
+    /// The bubble moment against Gauss–Legendre quadrature of `(1 - v^2) G`: to rounding
+    /// from the moments up to `s = WIDE_GAUSSIAN w`, and by the three-point rule beyond it
+    /// within `1e-4` (exact for a Gaussian cubic on the piece; measured worst 7.1e-5, at
+    /// `s` just above the switch and the piece 4 s from the mean).
+    #[test]
+    fn bubble_moment_matches_quadrature() {
+        let rule = GaussLegendre::new(64);
+        let w = 0.3;
+        let mut worst = [0.0f64; 2];
+        for &ratio in &[0.25, 0.5, 1.0, 2.0, 4.0, 7.9, 8.1, 16.0, 100.0, 1e4] {
+            let s = ratio * w;
+            for &offset in &[0.0, 0.5, 1.0, 2.0, 3.0, 4.0] {
+                let (m, c) = (0.0, offset * s);
+                let g = gaussian(m, s, c - w, c + w);
+                let gauss = |x: f64| (-0.5 * ((x - m) / s).powi(2)).exp();
+                let (e, _) = gaussian_moments(&g, c - w, c + w);
+                let b = bubble_moment(s, c - m, w, e, gauss(c - w), gauss(c + w));
+                let want =
+                    rule.integrate(c - w, c + w, |x| (1.0 - ((x - c) / w).powi(2)) * gauss(x));
+                let err = (b - want).abs() / want;
+                let wide = (s > WIDE_GAUSSIAN * w) as usize;
+                worst[wide] = worst[wide].max(err);
+            }
+        }
+        assert!(worst[0] < 1e-10, "moment formula: {:.2e}", worst[0]);
+        assert!(worst[1] < 1e-4, "three-point rule: {:.2e}", worst[1]);
+    }
+
+    /// Quadratic pieces integrate a parabola exactly against any Gaussian, on equal and on
+    /// graded pieces (the middle node off the midpoint), to the bubble moment's accuracy
+    /// (the three-point rule's where the Gaussian is wide beside the narrowest piece).
+    #[test]
+    fn quadratic_pieces_are_exact_for_parabolas() {
+        let rule = GaussLegendre::new(64);
+        let h = |x: f64| 0.7 - 1.3 * x + 2.1 * x * x;
+        for &s in &[0.02, 0.3, 1.0, 30.0] {
+            for nodes in [
+                vec![-1.0, -0.5, 0.0, 0.5, 1.0],
+                vec![-1.0, -0.99, -0.9, -0.5, 1.0],
+            ] {
+                let g = gaussian(0.2, s, -1.0, 1.0);
+                let values: Vec<f64> = nodes.iter().map(|&x| h(x)).collect();
+                let got = piecewise_quadratic(&g, &nodes, &values);
+                let gauss = |x: f64| (-0.5 * ((x - g.m) / s).powi(2)).exp();
+                let want = rule.integrate_panels(&nodes, 64, |x| h(x) * gauss(x));
+                let tol = if s > WIDE_GAUSSIAN * 0.05 {
+                    1e-4
+                } else {
+                    1e-10
+                };
+                assert!(
+                    (got - want).abs() <= tol * want.abs(),
+                    "s {s}, nodes {nodes:?}: {got} vs {want}"
+                );
+            }
+        }
+    }
+
+    /// The counts of a part's partition: linear pieces take the count as it is; quadratic
+    /// ones round it up to even, and a graded range takes the graded count.
+    #[test]
+    fn quadratic_partitions_have_pairs_of_intervals() {
+        let half = PI / 2.0;
+        assert_eq!(part_intervals(Pieces::Linear, -0.5, 0.5, 0.3, 3, 12), 3);
+        assert_eq!(part_intervals(Pieces::Quadratic, -0.5, 0.5, 0.3, 3, 12), 4);
+        assert_eq!(part_intervals(Pieces::Quadratic, -0.5, 0.5, 0.3, 2, 12), 2);
+        // The range reaches the pole opposite a view at theta_o > 0.
+        assert!(is_graded(-half, 0.5, 0.3));
+        assert_eq!(
+            part_intervals(Pieces::Quadratic, -half, 0.5, 0.3, 2, 12),
+            12
+        );
+        assert!(!is_graded(-half, 0.5, -0.3));
+        assert_eq!(graded_intervals(2, 0.3), 4);
+        assert_eq!(graded_intervals(2, 1.3), 16);
+    }
 
     /// A source whose every power is `a + b v + c v^2` in the axis variable `v` of a part.
     struct Quadratic {

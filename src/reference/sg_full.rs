@@ -25,6 +25,7 @@
 use super::full::FullFrames;
 use super::model::{dot, normalize, PerTerm, Term, Terms};
 use super::sg_closed::{shade, Azimuthal, LambdaPhi};
+use crate::config::Quadrature;
 use crate::sg::Lobe;
 
 /// Points of the visibility rule per lobe, by default ([`crate::config::ShadeConfig`]'s
@@ -166,7 +167,7 @@ pub fn shade_full(
     lobes: &[Lobe],
     frames: &FullFrames,
     wo: [f64; 3],
-    intervals: u32,
+    quadrature: Quadrature,
     mode: LambdaPhi,
     az: &dyn Azimuthal,
     points: usize,
@@ -190,7 +191,7 @@ pub fn shade_full(
                 scattering,
                 &s.frame,
                 wo,
-                intervals,
+                quadrature,
                 mode,
                 az,
             );
@@ -239,12 +240,20 @@ mod tests {
             &lobes(),
             &frames,
             wo,
-            4,
+            Quadrature::quadratic(4),
             LambdaPhi::PerNode,
             &az,
             VISIBILITY_POINTS,
         );
-        let paper = shade(&lobes(), &s, &frame, wo, 4, LambdaPhi::PerNode, &az);
+        let paper = shade(
+            &lobes(),
+            &s,
+            &frame,
+            wo,
+            Quadrature::quadratic(4),
+            LambdaPhi::PerNode,
+            &az,
+        );
         for (a, b) in full.0.iter().flatten().zip(paper.0.iter().flatten()) {
             assert!((a - b).abs() <= 1e-12 * b.abs(), "{a} vs {b}");
         }

@@ -108,17 +108,17 @@ fn quick_sweep_writes_well_formed_csv_json_and_plots() {
     }
     assert!(sg > 0 && mc > 0, "sg {sg}, monte carlo {mc}");
     // Every strategy at every sample count of the quick sweep (1, 16, 256), and a line of the
-    // summary each: its error by N and its time to the paper setting's error.
+    // summary each: its error by N and its time to the default setting's error.
     for name in ["map", "bsdf", "mis"] {
         assert_eq!(strategies.get(name), Some(&3), "{strategies:?}");
-        for what in ["error by N", "reaches the paper setting"] {
+        for what in ["error by N", "reaches the default setting"] {
             let line = format!("Monte Carlo ({name}) {what}");
             assert!(stdout.contains(&line), "{line} missing: {stdout}");
         }
     }
     assert_eq!(strategies.len(), 3, "{strategies:?}");
     for k in [
-        "paper",
+        "default",
         "lobes",
         "intervals",
         "table",
@@ -146,7 +146,7 @@ fn quick_sweep_writes_well_formed_csv_json_and_plots() {
     // The errors are taken on the fixed subset of 200 covered pixels.
     assert_eq!(reference["error_pixels"].as_u64(), Some(200));
 
-    // The race: the paper's setting and the best Pareto point against every strategy, in the
+    // The race: the default setting and the best Pareto point against every strategy, in the
     // printed summary and in summary.txt.
     let summary = std::fs::read_to_string(dir.join("summary.txt")).expect("summary.txt");
     assert!(
@@ -155,7 +155,7 @@ fn quick_sweep_writes_well_formed_csv_json_and_plots() {
     );
     let race: Vec<&str> = summary.lines().filter(|l| l.contains(" | map: ")).collect();
     assert_eq!(race.len(), 2, "{summary}");
-    for (line, label) in race.iter().zip(["paper ", "best "]) {
+    for (line, label) in race.iter().zip(["default ", "best "]) {
         assert!(line.trim_start().starts_with(label), "{label} row: {line}");
         for name in ["| bsdf: ", "| mis: ", "x), "] {
             assert!(line.contains(name), "{name} missing from {line}");

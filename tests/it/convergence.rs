@@ -8,7 +8,7 @@ use crate::common;
 use std::path::PathBuf;
 
 use sgcloth::accuracy::compare;
-use sgcloth::config::{Camera, FitConfig, ShadeConfig, Shape};
+use sgcloth::config::{Camera, FitConfig, Pieces, ShadeConfig, Shape};
 use sgcloth::envmap::{self, EnvMap, NonFinitePolicy};
 use sgcloth::fabric::Scattering;
 use sgcloth::passes::gbuffer::GBufferInput;
@@ -92,7 +92,8 @@ fn integration_error_falls_as_intervals_grow() {
         ("linen", Scattering::linen_plain()),
         ("satin", Scattering::satin_charmeuse()),
     ] {
-        let errors: Vec<(u32, f64)> = common::with_gpu(|ctx| {
+        let counts = [1u32, 2, 4, 8, 16];
+        let errors: Vec<Vec<(u32, f64)>> = common::with_gpu(|ctx| {
             let (fit, _) = sgcloth::render::fit(ctx, &env, FitConfig::default()).expect("fit");
             let lobes = LobeSource::Given(fit.lobes);
             let base = sphere(20, fabric, lobes, 4);
@@ -104,31 +105,55 @@ fn integration_error_falls_as_intervals_grow() {
                     .with_method(Method::Reference(ReferenceSource::Lobes)),
             )
             .expect("sg-reference");
-            [1u32, 2, 4, 8, 16]
+            Pieces::ALL
                 .iter()
-                .map(|&k| {
-                    let settings = base.clone().with_shade(ShadeConfig {
-                        intervals: k,
-                        ..ShadeConfig::default()
-                    });
-                    let out = render(ctx, &grid, &settings).expect("sg render");
-                    (k, compare(&out.rgba, &sg_ref.rgba).relative_rmse)
+                .map(|&pieces| {
+                    counts
+                        .iter()
+                        .map(|&k| {
+                            let settings = base.clone().with_shade(ShadeConfig {
+                                intervals: k,
+                                pieces,
+                                ..ShadeConfig::default()
+                            });
+                            let out = render(ctx, &grid, &settings).expect("sg render");
+                            (k, compare(&out.rgba, &sg_ref.rgba).relative_rmse)
+                        })
+                        .collect()
                 })
                 .collect()
         });
-        println!("{name}: integration error (SG vs SG-reference) by intervals: {errors:?}");
-        for w in errors.windows(2) {
-            assert!(
-                w[1].1 <= w[0].1 * 1.05,
-                "more intervals must not integrate worse: {:?} -> {:?}",
-                w[0],
-                w[1]
+        for (pieces, errors) in Pieces::ALL.iter().zip(&errors) {
+            println!(
+                "{name}, {} pieces: integration error (SG vs SG-reference) by intervals: \
+                 {errors:?}",
+                pieces.name()
             );
+            for w in errors.windows(2) {
+                assert!(
+                    w[1].1 <= w[0].1 * 1.05,
+                    "{}: more intervals must not integrate worse: {:?} -> {:?}",
+                    pieces.name(),
+                    w[0],
+                    w[1]
+                );
+            }
         }
-        let (first, last) = (errors[0].1, errors[errors.len() - 1].1);
+        let (quadratic, linear) = (&errors[0], &errors[1]);
+        let (first, last) = (linear[0].1, linear[linear.len() - 1].1);
         assert!(
             last < 0.5 * first,
-            "16 intervals should halve the error of 1 or better: {first} -> {last}"
+            "16 linear intervals should halve the error of 1 or better: {first} -> {last}"
+        );
+        // The default (quadratic pieces on 2 intervals) integrates at least as well as the
+        // paper's 4 linear intervals (measured: linen 0.095% against 0.19%, satin 0.072%
+        // against 0.15%; both kinds level off near 0.05-0.07%, the table's and fp32's floor).
+        let default = ShadeConfig::default().intervals;
+        let of = |e: &Vec<(u32, f64)>, k: u32| e.iter().find(|p| p.0 == k).map(|p| p.1);
+        let (q, l) = (of(quadratic, default), of(linear, 4));
+        assert!(
+            q <= l,
+            "quadratic pieces on {default} intervals {q:?} vs 4 linear intervals {l:?}"
         );
     }
 }

@@ -181,7 +181,7 @@ fn fresnel_off_matches_the_twin_without_fresnel() {
             &fabric,
             &frame,
             f(*v),
-            4,
+            ShadeConfig::default().quadrature(),
             ShadeConfig::default().lambda_phi.into(),
             &table,
             false,

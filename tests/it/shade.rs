@@ -8,7 +8,7 @@ use common::{random_unit, unit};
 
 use rand::{Rng, SeedableRng};
 
-use sgcloth::config::{LambdaPhiMode, ShadeConfig, TableConfig};
+use sgcloth::config::{LambdaPhiMode, Pieces, Quadrature, ShadeConfig, TableConfig};
 use sgcloth::envmap::EnvMap;
 use sgcloth::fabric::{FresnelMode, Scattering};
 use sgcloth::layouts::GpuGBufferTexel;
@@ -128,13 +128,56 @@ fn check_against_twin_and_sg_lit(fabrics: &[Scattering]) {
     let env = EnvMap::constant(2, 1, [0.0; 3]);
     // The default (the table read at three points per part) and the paper's reads at every
     // node: each against its twin, both against the same exact integral.
+    // Both at the default quadrature, and the interpolated reads at the paper's (4 linear
+    // intervals).
     let modes = [
-        (LambdaPhiMode::Interpolated, LambdaPhi::Interpolated),
-        (LambdaPhiMode::PerNode, LambdaPhi::PerNode),
+        (
+            LambdaPhiMode::Interpolated,
+            LambdaPhi::Interpolated,
+            ShadeConfig::default().quadrature(),
+        ),
+        (
+            LambdaPhiMode::PerNode,
+            LambdaPhi::PerNode,
+            ShadeConfig::default().quadrature(),
+        ),
+        (
+            LambdaPhiMode::Interpolated,
+            LambdaPhi::Interpolated,
+            Quadrature::linear(4),
+        ),
     ];
-    for (&fabric, (gpu_mode, twin_mode)) in fabrics
-        .iter()
-        .flat_map(|f| modes.iter().map(move |&m| (f, m)))
+    for &fabric in fabrics {
+        let exact: Vec<[f64; 3]> = cases
+            .iter()
+            .map(|c| {
+                let frame = FibreFrame::new(c.tangent, c.normal).expect("frame");
+                sg_lit(&lobes, &fabric, &frame, c.view, Accuracy::default())
+            })
+            .collect();
+        for &(gpu_mode, twin_mode, quadrature) in &modes {
+            check_mode(
+                &cases, &lobes, &table, &cpu_table, &env, &fabric, &exact, gpu_mode, twin_mode,
+                quadrature,
+            );
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn check_mode(
+    cases: &[Case],
+    lobes: &[Lobe],
+    table: &TableConfig,
+    cpu_table: &TableAzimuthal,
+    env: &EnvMap,
+    fabric: &Scattering,
+    exact: &[[f64; 3]],
+    gpu_mode: LambdaPhiMode,
+    twin_mode: LambdaPhi,
+    quadrature: Quadrature,
+) {
+    let (table, fabric) = (*table, *fabric);
     {
         let gpu = common::with_gpu(|ctx| {
             let settings = SceneSettings {
@@ -142,26 +185,29 @@ fn check_against_twin_and_sg_lit(fabrics: &[Scattering]) {
                 ..SceneSettings::single(
                     cases.len() as u32,
                     1,
-                    GBufferInput::Texels(texels(&cases)),
+                    GBufferInput::Texels(texels(cases)),
                     fabric,
-                    LobeSource::Given(lobes.clone()),
+                    LobeSource::Given(lobes.to_vec()),
                     ShadeConfig {
-                        intervals: 4,
+                        intervals: quadrature.intervals,
+                        pieces: quadrature.pieces,
                         lambda_phi: gpu_mode,
                         ..ShadeConfig::default()
                     },
                 )
             };
-            render(ctx, &env, &settings).expect("render")
+            render(ctx, env, &settings).expect("render")
         });
         let mut worst_twin = (0.0f64, 0usize);
         let mut worst_method = (0.0f64, 0usize);
         let mut sq_method = 0.0;
         for (i, c) in cases.iter().enumerate() {
             let frame = FibreFrame::new(c.tangent, c.normal).expect("frame");
-            let twin =
-                sg_closed::shade(&lobes, &fabric, &frame, c.view, 4, twin_mode, &cpu_table).total();
-            let exact = sg_lit(&lobes, &fabric, &frame, c.view, Accuracy::default());
+            let twin = sg_closed::shade(
+                lobes, &fabric, &frame, c.view, quadrature, twin_mode, cpu_table,
+            )
+            .total();
+            let exact = exact[i];
             let g = gpu.rgba[i];
             let g = [g[0] as f64, g[1] as f64, g[2] as f64];
             assert!(
@@ -189,7 +235,7 @@ fn check_against_twin_and_sg_lit(fabrics: &[Scattering]) {
             )
         };
         println!(
-            "{fabric:?}, {gpu_mode:?}\n  GPU vs f64 twin: worst {:.2e} ({})\n  twin vs SG-lit quadrature: RMSE {:.2}%, worst {:.2}% ({})",
+            "{fabric:?}, {gpu_mode:?}, {quadrature:?}\n  GPU vs f64 twin: worst {:.2e} ({})\n  twin vs SG-lit quadrature: RMSE {:.2}%, worst {:.2}% ({})",
             worst_twin.0,
             describe(worst_twin.1),
             100.0 * rmse,
@@ -203,12 +249,17 @@ fn check_against_twin_and_sg_lit(fabrics: &[Scattering]) {
             worst_twin.0,
             describe(worst_twin.1)
         );
-        // The method's own error at 4 intervals (docs/method.md §3), measured on lavapipe with
-        // graded breakpoints and 8 intervals within 30 deg of the axis: linen RMSE 3.2%,
-        // worst 5.1%; satin RMSE 1.2%, worst 2.6%. Uniform breakpoints gave 11.7% and 32%.
-        assert!(rmse < 0.06, "SG method RMSE {:.3}", rmse);
+        // The method's own error (docs/method.md §3.7), measured: quadratic pieces on 2
+        // intervals, linen RMSE 0.31%, worst 0.99%; satin 0.46%, 1.80%. The paper's 4 linear
+        // intervals: linen 1.54%, 2.36%; satin 1.48%, 2.69% (uniform breakpoints near the
+        // axis gave 11.7% and 32%).
+        let (rmse_bound, worst_bound) = match quadrature.pieces {
+            Pieces::Quadratic => (0.01, 0.03),
+            Pieces::Linear => (0.03, 0.05),
+        };
+        assert!(rmse < rmse_bound, "SG method RMSE {:.3}", rmse);
         assert!(
-            worst_method.0 < 0.15,
+            worst_method.0 < worst_bound,
             "SG method worst {:.3} at {}",
             worst_method.0,
             describe(worst_method.1)

@@ -167,7 +167,7 @@ fn check(cases: &[Case], twin_tol: f64, method_tol: f64) -> Worst {
                 &case.fabric,
                 &frame,
                 p.v,
-                ShadeConfig::default().intervals,
+                ShadeConfig::default().quadrature(),
                 ShadeConfig::default().lambda_phi.into(),
                 &cpu_table,
             ));
