@@ -316,7 +316,7 @@ impl LambdaPhiMode {
 pub enum Pieces {
     /// The parabola through each pair of intervals: a partition of equal pieces has the
     /// interval count rounded up to even, a graded one (a range reaching the pole opposite
-    /// the view) twice the intervals.
+    /// the view) twice the intervals, four times within 30 degrees of the thread axis.
     #[default]
     Quadratic,
     /// Linear between consecutive nodes (the paper's).
