@@ -644,6 +644,10 @@ mod tests {
         assert_eq!(s.quality.lobes, 10);
         let s = parse(&format!("{OBJ}[quality]\nlambda_phi = \"node\"\n"), p()).unwrap();
         assert_eq!(s.quality.lambda_phi, LambdaPhiMode::PerNode);
+        assert_eq!(s.quality.pieces, Pieces::Quadratic);
+        let s = parse(&format!("{OBJ}[quality]\npieces = \"linear\"\n"), p()).unwrap();
+        assert_eq!(s.quality.pieces, Pieces::Linear);
+        assert_eq!(s.quality.shade_config(Effects::ALL).pieces, Pieces::Linear);
     }
 
     #[test]
@@ -784,6 +788,11 @@ mod tests {
             &format!("{OBJ}[quality]\nlambda_phi = \"fast\"\n"),
             4,
             "quality.lambda_phi",
+        );
+        fails(
+            &format!("{OBJ}[quality]\npieces = \"cubic\"\n"),
+            4,
+            "quality.pieces",
         );
         fails(
             &format!("{OBJ}fabric = \"velvet\"\n"),

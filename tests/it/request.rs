@@ -4,7 +4,7 @@
 use clap::Parser;
 use sgcloth::cache::{self, CacheUse};
 use sgcloth::cli::{Cli, Command, RenderArgs};
-use sgcloth::config::{Camera, FitConfig, LambdaPhiMode, ShadeConfig, Shape, TableConfig};
+use sgcloth::config::{Camera, FitConfig, LambdaPhiMode, Pieces, ShadeConfig, Shape, TableConfig};
 use sgcloth::envmap::EnvMap;
 use sgcloth::fabric::Scattering;
 use sgcloth::output::Exposure;
@@ -75,6 +75,7 @@ fn the_command_line_overrides_the_scene() {
         s.objects[0].gbuffer,
         GBufferInput::Shape(Shape::Drape, _)
     ));
+    assert_eq!(s.objects[0].shade.pieces, Pieces::Quadratic);
 
     let r = request(&[
         "--scene",
@@ -87,6 +88,8 @@ fn the_command_line_overrides_the_scene() {
         "0.5",
         "--lambda-phi",
         "frozen",
+        "--pieces",
+        "linear",
         "--shape",
         "sphere",
         "--no-cache",
@@ -106,6 +109,7 @@ fn the_command_line_overrides_the_scene() {
         "single parameters override the scene's fabric"
     );
     assert_eq!(o.shade.lambda_phi, LambdaPhiMode::Frozen);
+    assert_eq!(o.shade.pieces, Pieces::Linear);
     assert!(matches!(o.gbuffer, GBufferInput::Shape(Shape::Sphere, _)));
     assert!(
         matches!(s.lobes, LobeSource::Fit(c) if c.lobes == 3),
