@@ -507,38 +507,12 @@ impl Ctx<'_> {
             })?;
         }
         if let Some(m) = q.lambda_phi {
-            out.lambda_phi = match LambdaPhiMode::parse(m.get_ref()) {
-                Some(mode) => mode,
-                None => {
-                    let known: Vec<&str> = LambdaPhiMode::ALL.iter().map(|m| m.name()).collect();
-                    return Err(self.err(
-                        m.span(),
-                        "quality.lambda_phi",
-                        format!(
-                            "unknown mode \"{}\"; known: {}",
-                            m.get_ref(),
-                            known.join(", ")
-                        ),
-                    ));
-                }
-            };
+            let key = "quality.lambda_phi";
+            out.lambda_phi =
+                self.named(&m, key, "mode", &LambdaPhiMode::ALL, LambdaPhiMode::name)?;
         }
         if let Some(m) = q.pieces {
-            out.pieces = match Pieces::parse(m.get_ref()) {
-                Some(p) => p,
-                None => {
-                    let known: Vec<&str> = Pieces::ALL.iter().map(|p| p.name()).collect();
-                    return Err(self.err(
-                        m.span(),
-                        "quality.pieces",
-                        format!(
-                            "unknown pieces \"{}\"; known: {}",
-                            m.get_ref(),
-                            known.join(", ")
-                        ),
-                    ));
-                }
-            };
+            out.pieces = self.named(&m, "quality.pieces", "pieces", &Pieces::ALL, Pieces::name)?;
         }
         Ok(out)
     }

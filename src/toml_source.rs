@@ -49,6 +49,30 @@ impl Source<'_> {
         self.err(span, key, message)
     }
 
+    /// The one of `all` whose `name` is `value`'s string, or an error at `key` naming the
+    /// unknown value (`unknown WHAT "value"; known: ...`) and the known names.
+    pub(crate) fn named<T: Copy>(
+        &self,
+        value: &toml::Spanned<String>,
+        key: &str,
+        what: &str,
+        all: &[T],
+        name: fn(T) -> &'static str,
+    ) -> Result<T, Error> {
+        let given = value.get_ref();
+        all.iter()
+            .copied()
+            .find(|&v| name(v) == given)
+            .ok_or_else(|| {
+                let known: Vec<&str> = all.iter().map(|&v| name(v)).collect();
+                self.err(
+                    value.span(),
+                    key,
+                    format!("unknown {what} \"{given}\"; known: {}", known.join(", ")),
+                )
+            })
+    }
+
     pub(crate) fn toml_error(&self, e: &toml::de::Error) -> Error {
         let message = e.message().trim();
         match e.span() {
