@@ -20,35 +20,35 @@ layout(constant_id = 16) const float CAP_WIDTHS = 3.0;
 layout(set = 0, binding = 6) readonly buffer FabricBuf { GpuFabric fabrics[]; };
 layout(set = 0, binding = 7) readonly buffer SampleBuf { GpuTangentSample tangent_samples[]; };
 
-// theta of a direction in a fibre frame, asin(w . t) as atan(w . t, |w_perp|): full
-// precision near the thread axis, where asin loses half the digits.
-float longitude(FibreFrame f, vec3 w) {
-    float wt = dot(w, f.t);
-    return atan(wt, length(w - wt * f.t));
+// The largest angle by which theta_h = (theta(x) + theta_o) / 2 can lie closer to 0 at a
+// point x of a cap of radius r than at its axis is r / 2 (a latitude moves no faster than
+// the direction); the part's log weight -theta_h^2 / (2 gamma^2) is shifted by its least
+// value over the cap, (max(|theta_h(axis)| - r / 2, 0) / gamma)^2 / 2, so that its largest
+// over the cap is near 0 and a narrow band far from the cap cannot underflow every weight.
+// A self-normalised mean does not depend on the shift: the twin (sg_full's LogMean) takes
+// the running largest weight instead.
+float band_shift(float theta_h_axis, float half_radius, float gamma) {
+    float h = max(abs(theta_h_axis) - half_radius, 0.0) / gamma;
+    return 0.5 * h * h;
 }
 
-// A self-normalised weighted mean accumulated in log weights (twin: sg_full's LogMean).
-struct LogMean {
-    float top;
-    float num;
-    float den;
-};
-
-// Adds value with weight exp(ln_w): relative to the larger of ln_w and the running top,
-// with one exp (a new top rescales the sums by it; otherwise it is the weight) and selects
-// instead of a branch, whose both sides lavapipe would run.
-void log_mean_add(inout LogMean m, float ln_w, float value) {
-    float e = exp(-abs(ln_w - m.top));
-    bool up = ln_w > m.top;
-    float k = up ? e : 1.0;
-    float w = up ? 1.0 : e;
-    m.num = m.num * k + w * value;
-    m.den = m.den * k + w;
-    m.top = max(m.top, ln_w);
+// Sadeghi's pair factor (full_pair_factor) for 2D vectors of lengths r_i, r_o whose x
+// components are x_i, x_o, given the blend u(d) of their angle's difference.
+float pair_factor_from_blend(float x_i, float r_i, float x_o, float r_o, float u) {
+    float fi = r_i > 0.0 ? max(x_i / r_i, 0.0) : 1.0;
+    float fo = r_o > 0.0 ? max(x_o / r_o, 0.0) : 1.0;
+    return (1.0 - u) * fi * fo + u * min(fi, fo);
 }
 
-float log_mean(LogMean m) {
-    return m.den > 0.0 ? m.num / m.den : 0.0;
+// u(d) = exp(-d^2 / (2 blend^2)) of the angle d between the 2D vectors a_i and a_o (a zero
+// vector has angle 0, as in full_pair_factor).
+float pair_blend(vec2 a_i, vec2 a_o, float blend) {
+    float ri = length(a_i);
+    float ro = length(a_o);
+    vec2 ui = ri > 0.0 ? a_i / ri : vec2(1.0, 0.0);
+    vec2 uo = ro > 0.0 ? a_o / ro : vec2(1.0, 0.0);
+    float d = atan(uo.x * ui.y - uo.y * ui.x, dot(ui, uo));
+    return exp(-0.5 * d * d / (blend * blend));
 }
 
 // A direction's projections on a thread's frame of tilt 0, (w . u, w . n, w . b) with
@@ -115,6 +115,10 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
     float gaps = fab.fresnel.z * max(dot(wo, n), 0.0);
     // The view's projections on each thread's untilted frame, for Q (thread_projection).
     vec3 po[2] = vec3[2](thread_projection(wo, sf.t1, n), thread_projection(wo, sf.t2, n));
+    // Their lengths in each thread's (u, n) plane, which a tilt rotates: P's angles psi turn
+    // by the tilt, so the lengths and the difference psi_i - psi_o are the same for every
+    // tangent sample of a thread (only M's azimuths need each sample's frame).
+    float ro[2] = float[2](length(po[0].xy), length(po[1].xy));
     vec3 sum = vec3(0.0);
     for (uint j = lobe_first; j < lobe_end; ++j) {
         GpuLobe lobe = lobes[j];
@@ -123,28 +127,39 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
         }
         vec3 axis = lobe.axis_sharpness.xyz;
         float lambda = max(lobe.axis_sharpness.w, 0.0);
-        // The cap's frame and Q at its points (0: unlit or Q = 0), shared by the samples.
+        // The cap's frame, and at its points (shared by the samples) Q (0: unlit or Q = 0),
+        // the lobe's weight G (in [e^-4.5, 1] on a cap of 3 widths: no underflow) and P's
+        // blend u(psi_i - psi_o) per thread.
         vec3 helper = abs(axis.x) < 0.9 ? vec3(1.0, 0.0, 0.0) : vec3(0.0, 1.0, 0.0);
         vec3 e1 = normalize(helper - dot(helper, axis) * axis);
         vec3 e2 = cross(axis, e1);
-        float one_minus_cos_r = 1.0 - cos(min(CAP_WIDTHS / sqrt(max(lambda, 1e-30)), 0.5 * PI));
+        float radius = min(CAP_WIDTHS / sqrt(max(lambda, 1e-30)), 0.5 * PI);
+        float one_minus_cos_r = 1.0 - cos(radius);
         float q[VISIBILITY_POINTS];
+        float lobe_weight[VISIBILITY_POINTS];
+        float blend_p[2][VISIBILITY_POINTS];
         if (visible) {
             CapWalk walk = cap_walk(axis, e1, e2, one_minus_cos_r);
             for (uint k = 0u; k < VISIBILITY_POINTS; ++k) {
                 vec3 x = cap_next(walk, k);
                 bool lit = !masking || dot(x, n) > 0.0;
+                lobe_weight[k] = exp(lambda * (dot(x, axis) - 1.0));
                 float qk = 1.0;
                 if (reweighting) {
                     vec3 px[2] = vec3[2](thread_projection(x, sf.t1, n),
                                          thread_projection(x, sf.t2, n));
+                    float rx[2] = float[2](length(px[0].xy), length(px[1].xy));
+                    for (int th = 0; th < 2; ++th) {
+                        blend_p[th][k] = pair_blend(px[th].yx, po[th].yx, MASKING_BLEND);
+                    }
                     qk = gaps;
                     for (uint s = first; s < first + samples; ++s) {
                         vec4 tw = tangent_samples[s].tilt_weight;
                         uint th = tw.w > 0.5 ? 1u : 0u;
-                        qk += tw.z * full_factors(tilt_projection(px[th], tw.x, tw.y),
-                                                  tilt_projection(po[th], tw.x, tw.y), false,
-                                                  true, MASKING_BLEND).y;
+                        float xi = px[th].y * tw.x - px[th].x * tw.y;
+                        float xo = po[th].y * tw.x - po[th].x * tw.y;
+                        qk += tw.z * pair_factor_from_blend(xi, rx[th], xo, ro[th],
+                                                            blend_p[th][k]);
                     }
                 }
                 q[k] = lit && qk > 0.0 ? qk : 0.0;
@@ -153,7 +168,8 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
         for (uint s = first; s < first + samples; ++s) {
             GpuTangentSample ts = tangent_samples[s];
             FibreFrame fs = tangent_frame(sf, ts);
-            GpuThread th = fab.threads[tangent_thread(ts)];
+            uint thread = tangent_thread(ts);
+            GpuThread th = fab.threads[thread];
             ThreadParams p;
             p.f0 = fab.fresnel.x;
             p.gamma_s = th.widths.x;
@@ -162,31 +178,45 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
             p.kd = th.albedo_kd.w;
             float vis[TERM_COUNT] = float[TERM_COUNT](1.0, 1.0, 1.0);
             if (visible) {
-                float theta_o = longitude(fs, wo);
-                vec3 o = frame_projection(fs, wo);
-                LogMean m[TERM_COUNT];
-                for (int t = 0; t < TERM_COUNT; ++t) {
-                    m[t] = LogMean(-3.0e38, 0.0, 0.0);
-                }
+                vec3 u = thread == 0u ? sf.t1 : sf.t2;
+                float cos_a = ts.tilt_weight.x;
+                float sin_a = ts.tilt_weight.y;
+                vec3 o = tilt_projection(po[thread], cos_a, sin_a);
+                float theta_o = atan(o.x, length(o.yz));
+                vec3 pa = tilt_projection(thread_projection(axis, u, n), cos_a, sin_a);
+                float theta_h_axis = 0.5 * (atan(pa.x, length(pa.yz)) + theta_o);
+                float shift_s = band_shift(theta_h_axis, 0.5 * radius, p.gamma_s);
+                float shift_v = band_shift(theta_h_axis, 0.5 * radius, p.gamma_v);
+                // (sum of weight x W, sum of weights) per part.
+                vec2 mean[TERM_COUNT] = vec2[TERM_COUNT](vec2(0.0), vec2(0.0), vec2(0.0));
                 CapWalk walk = cap_walk(axis, e1, e2, one_minus_cos_r);
                 for (uint k = 0u; k < VISIBILITY_POINTS; ++k) {
                     vec3 x = cap_next(walk, k);
+                    vec3 px = thread_projection(x, u, n);
+                    vec3 xi = tilt_projection(px, cos_a, sin_a);
                     float w = 0.0;
                     if (q[k] > 0.0) {
-                        vec2 mp = full_factors(frame_projection(fs, x), o, masking, reweighting,
-                                               MASKING_BLEND);
-                        w = mp.x * mp.y / q[k];
+                        float m = masking ? full_pair_factor(xi.yz, o.yz, MASKING_BLEND) : 1.0;
+                        float pp = reweighting
+                            ? pair_factor_from_blend(xi.y, length(px.xy), o.y, ro[thread],
+                                                     blend_p[thread][k])
+                            : 1.0;
+                        w = m * pp / q[k];
                     }
-                    float theta_h = 0.5 * (longitude(fs, x) + theta_o);
-                    float ln_g = lambda * (dot(x, axis) - 1.0);
+                    // theta = asin(x . t') as atan(x . t', |x_perp|): full precision near
+                    // the thread axis, where asin loses half its digits.
+                    float theta_h = 0.5 * (atan(xi.x, length(xi.yz)) + theta_o);
                     float hs = theta_h / p.gamma_s;
                     float hv = theta_h / p.gamma_v;
-                    log_mean_add(m[TERM_SURFACE], ln_g - 0.5 * hs * hs, w);
-                    log_mean_add(m[TERM_VOLUME_GAUSSIAN], ln_g - 0.5 * hv * hv, w);
-                    log_mean_add(m[TERM_VOLUME_ISOTROPIC], ln_g, w);
+                    float gk = lobe_weight[k];
+                    float ws = gk * exp(shift_s - 0.5 * hs * hs);
+                    float wv = gk * exp(shift_v - 0.5 * hv * hv);
+                    mean[TERM_SURFACE] += vec2(ws * w, ws);
+                    mean[TERM_VOLUME_GAUSSIAN] += vec2(wv * w, wv);
+                    mean[TERM_VOLUME_ISOTROPIC] += vec2(gk * w, gk);
                 }
                 for (int t = 0; t < TERM_COUNT; ++t) {
-                    vis[t] = log_mean(m[t]);
+                    vis[t] = mean[t].y > 0.0 ? mean[t].x / mean[t].y : 0.0;
                 }
             }
             if (vis[0] == 0.0 && vis[1] == 0.0 && vis[2] == 0.0) {

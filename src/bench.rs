@@ -72,33 +72,36 @@ fn need_frames(frames: usize) -> Result<()> {
     Ok(())
 }
 
-/// Renders the default scene `frames` times in `mode` after a full first frame (which
-/// compiles every pipeline) and `warmup` untimed ones; each timed frame edits the fabric's
-/// k_d, so the shade pass never sees a constant input.
+/// Renders the default scene (the sphere) in `fabric` with `shade` `frames` times in `mode`
+/// after a full first frame (which compiles every pipeline) and `warmup` untimed ones; each
+/// timed frame edits every thread's k_d, so the shade pass never sees a constant input.
+#[allow(clippy::too_many_arguments)]
 pub fn frame_timings(
     ctx: &Arc<Context>,
     env: &EnvMap,
     width: u32,
     height: u32,
+    fabric: &Fabric,
+    shade: ShadeConfig,
     mode: FrameMode,
     frames: usize,
     warmup: usize,
 ) -> Result<FrameBench> {
     need_frames(frames)?;
-    let settings = default_scene(width, height, ShadeConfig::default());
-    let fabric = settings.objects[0].fabric.require_single()?;
+    let mut settings = default_scene(width, height, shade);
+    settings.objects[0].fabric = fabric.clone();
     let mut renderer = Renderer::new(ctx, env, &settings)?;
-    renderer.frame(&fabric, FrameMode::Full)?;
+    renderer.frame(fabric, FrameMode::Full)?;
     for _ in 0..warmup {
-        renderer.frame(&fabric, mode)?;
+        renderer.frame(fabric, mode)?;
     }
     let mut per_pass: Vec<(String, Vec<f64>)> = Vec::new();
     let (mut frame_gpu, mut wall) = (Vec::new(), Vec::new());
     for k in 0..frames {
-        let f = Scattering {
-            kd: 0.3 + 0.01 * (k % 10) as f64,
-            ..fabric
-        };
+        let mut f = fabric.clone();
+        for t in &mut f.threads {
+            t.kd = (t.kd + 0.01 * (k % 10) as f64).min(1.0);
+        }
         let t = renderer.frame(&f, mode)?;
         for (name, ms) in &t.pass_ms {
             match per_pass.iter_mut().find(|p| &p.0 == name) {
@@ -361,47 +364,93 @@ pub fn size_and_frames(size: &str, frames: usize) -> Result<(u32, u32)> {
 /// checked (the CLI loads the map and prints the device).
 pub type Setup<'a> = &'a mut dyn FnMut() -> Result<(EnvMap, Arc<Context>)>;
 
-/// `bench frame`: [`frame_timings`] of the default scene, reported per pass and per frame
-/// (min / median / p95), with the GPU/host cross-check and the device memory.
+/// `bench frame`: [`frame_timings`] of the default scene, per fabric of `--fabric` (linen-plain
+/// when none), reported per pass and per frame (min / median / p95), with the GPU/host
+/// cross-check, the shade pass's cost per covered pixel-lobe against the first fabric's, and
+/// the device memory.
 pub fn frame(args: &BenchFrameArgs, setup: Setup) -> Result<Report> {
     let (width, height) = size_and_frames(&args.size, args.frames)?;
+    let names = if args.fabrics.is_empty() {
+        vec!["linen-plain".to_string()]
+    } else {
+        args.fabrics.clone()
+    };
+    let fabrics = names
+        .iter()
+        .map(|n| Fabric::named(n))
+        .collect::<Result<Vec<_>>>()?;
+    let shade = ShadeConfig {
+        tangent_rule: args
+            .tangent_spacing
+            .unwrap_or(ShadeConfig::default().tangent_rule),
+        ..ShadeConfig::default()
+    };
     let (env, ctx) = setup()?;
     let (env, ctx) = (&env, &ctx);
     let mode = match args.mode {
         FrameModeArg::Full => FrameMode::Full,
         FrameModeArg::Shade => FrameMode::ShadeOnly,
     };
-    let b = frame_timings(ctx, env, width, height, mode, args.frames, args.warmup)?;
-    let mut r = Report::default();
     let mode_name = match mode {
         FrameMode::Full => "full",
         FrameMode::ShadeOnly => "shade",
     };
+    let mut r = Report::default();
     r.lines.push(format!(
         "{} frames of {width}x{height} after {} warm-up, mode {mode_name}; milliseconds min / \
          median / p95",
         args.frames, args.warmup
     ));
-    for (name, (a, m, c)) in &b.passes {
+    let mut first_ns = None;
+    for (name, fabric) in names.iter().zip(&fabrics) {
+        let b = frame_timings(
+            ctx,
+            env,
+            width,
+            height,
+            fabric,
+            shade,
+            mode,
+            args.frames,
+            args.warmup,
+        )?;
+        r.lines.push(format!("fabric {name}"));
+        for (pass, (a, m, c)) in &b.passes {
+            r.lines
+                .push(format!("gpu {pass:<16} {a:10.3} {m:10.3} {c:10.3}"));
+        }
+        let (a, gpu, c) = b.frame_gpu;
         r.lines
-            .push(format!("gpu {name:<16} {a:10.3} {m:10.3} {c:10.3}"));
-    }
-    let (a, gpu, c) = b.frame_gpu;
-    r.lines
-        .push(format!("gpu frame (sum)      {a:10.3} {gpu:10.3} {c:10.3}"));
-    let (wa, wall, wc) = b.wall;
-    r.lines.push(format!(
-        "host wall            {wa:10.3} {wall:10.3} {wc:10.3}"
-    ));
-    // Cross-check: on lavapipe, timestamps collapse after any draw call on the device; the
-    // GPU sum must stay close to (below) the host's submit-to-fence time.
-    let ratio = gpu / wall;
-    r.lines.push(format!("gpu/host median ratio {ratio:.3}"));
-    if let Some(ns) = b.shade_ns_per_pixel_lobe() {
+            .push(format!("gpu frame (sum)      {a:10.3} {gpu:10.3} {c:10.3}"));
+        let (wa, wall, wc) = b.wall;
         r.lines.push(format!(
-            "shade {ns:.1} ns per pixel-lobe ({} covered pixels x {} lobes, median)",
-            b.covered_pixels, b.lobes
+            "host wall            {wa:10.3} {wall:10.3} {wc:10.3}"
         ));
+        // Cross-check: on lavapipe, timestamps collapse after any draw call on the device;
+        // the GPU sum must stay close to (below) the host's submit-to-fence time.
+        let ratio = gpu / wall;
+        r.lines.push(format!("gpu/host median ratio {ratio:.3}"));
+        if let Some(ns) = b.shade_ns_per_pixel_lobe() {
+            let against = match first_ns {
+                None => {
+                    first_ns = Some((ns, name.clone()));
+                    String::new()
+                }
+                Some((base, ref base_name)) => {
+                    format!(", {:.2}x {base_name}'s", ns / base)
+                }
+            };
+            r.lines.push(format!(
+                "shade {ns:.1} ns per pixel-lobe ({} covered pixels x {} lobes, median){against}",
+                b.covered_pixels, b.lobes
+            ));
+        }
+        if !(0.5..=1.05).contains(&ratio) {
+            r.warnings.push(format!(
+                "warning: {name}: GPU timestamps ({gpu:.3} ms) and host wall time ({wall:.3} \
+                 ms) disagree; trust the host time"
+            ));
+        }
     }
     let mem = ctx.memory_usage();
     let mib = |b: u64| b as f64 / (1024.0 * 1024.0);
@@ -410,12 +459,6 @@ pub fn frame(args: &BenchFrameArgs, setup: Setup) -> Result<Report> {
         mib(mem.peak_reserved),
         mib(mem.allocated)
     ));
-    if !(0.5..=1.05).contains(&ratio) {
-        r.warnings.push(format!(
-            "warning: GPU timestamps ({gpu:.3} ms) and host wall time ({wall:.3} ms) disagree; \
-             trust the host time"
-        ));
-    }
     Ok(r)
 }
 

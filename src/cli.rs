@@ -9,6 +9,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use crate::config::FitConfig;
 use crate::error::{Error, Result};
+use crate::fabric::TangentRule;
 use crate::passes::monte_carlo::Sampling;
 
 /// `WxH` (`512x512`) as two positive integers; `what` names the option in the message.
@@ -236,6 +237,14 @@ pub struct BenchFrameArgs {
     /// Which passes each frame runs.
     #[arg(long, value_enum, default_value = "full")]
     pub mode: FrameModeArg,
+    /// Fabrics to time, one after another: preset names or fabric files, PATH.toml
+    /// (repeatable) [default: linen-plain]. The shade pass's cost per pixel-lobe of each is
+    /// also given against the first's.
+    #[arg(long = "fabric", value_name = "NAME")]
+    pub fabrics: Vec<String>,
+    /// The SG frame's tangent spacing for full-model fabrics (as `render --tangent-spacing`).
+    #[arg(long, value_name = "F|all", value_parser = parse_tangent_spacing, allow_hyphen_values = true)]
+    pub tangent_spacing: Option<TangentRule>,
 }
 
 /// `render --shape`.
@@ -421,6 +430,12 @@ pub struct RenderArgs {
     /// visibility rule (1..=256; docs/method.md §6.3) [default: 64].
     #[arg(long, value_name = "N")]
     pub visibility_points: Option<u32>,
+    /// Full-model fabrics with curved threads: the SG frame's tangent nodes along a sloped
+    /// segment of a curve at most F of the thread's surface widths gamma_s apart, fewer than
+    /// its samples where that suffices, or `all` for every sample (docs/method.md §6.3)
+    /// [default: 1]. The reference and Monte Carlo take every sample.
+    #[arg(long, value_name = "F|all", value_parser = parse_tangent_spacing, allow_hyphen_values = true)]
+    pub tangent_spacing: Option<TangentRule>,
     /// Effects to evaluate, comma-separated: surface, volume (its (1 - k_d) Gaussian part),
     /// kd (its isotropic part), fresnel (Schlick; off: F_r = F_t = 1), or all. Unlisted
     /// effects are off; effects the fabric makes zero (albedo 0, k_d 0 or 1) are off anyway
@@ -486,4 +501,15 @@ pub struct FitArgs {
     /// preset for a 1024x512 map at the default 32).
     #[arg(long, default_value_t = crate::fit_check::DEFAULT_SIZE, value_name = "N")]
     pub check_size: u32,
+}
+
+/// `--tangent-spacing`: `all` (every sample) or a positive spacing in surface widths.
+fn parse_tangent_spacing(value: &str) -> std::result::Result<TangentRule, String> {
+    if value == "all" {
+        return Ok(TangentRule::Samples);
+    }
+    match value.parse::<f64>() {
+        Ok(c) if c.is_finite() && c > 0.0 && c <= 1e6 => Ok(TangentRule::Spaced(c)),
+        _ => Err("expected `all` or a spacing in surface widths in (0, 1e6]".into()),
+    }
 }

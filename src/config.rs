@@ -14,7 +14,7 @@
 use glam::Vec3;
 
 use crate::error::{Error, Result};
-use crate::fabric::{Fabric, Scattering};
+use crate::fabric::{Fabric, Scattering, TangentRule};
 use crate::reference::model::{PerTerm, Term};
 use crate::reference::sg_full;
 
@@ -495,7 +495,14 @@ pub struct ShadeConfig {
     /// `1..=MAX_VISIBILITY_POINTS` ([`crate::reference::sg_full`]); unused by fabrics without
     /// masking or reweighting.
     pub visibility_points: u32,
+    /// How the full model's SG path sums a curved thread's tangent samples (docs/method.md
+    /// §6.3); the reference and Monte Carlo always take every sample.
+    pub tangent_rule: TangentRule,
 }
+
+/// The SG path's spacing of tangent nodes along a sloped segment of a curve, in the thread's
+/// surface widths `gamma_s`, by default ([`ShadeConfig::tangent_rule`], docs/method.md §6.3).
+pub const DEFAULT_TANGENT_SPACING: f64 = 1.0;
 
 impl Default for ShadeConfig {
     fn default() -> Self {
@@ -506,6 +513,7 @@ impl Default for ShadeConfig {
             effects: Effects::ALL,
             auto_effects: true,
             visibility_points: sg_full::VISIBILITY_POINTS as u32,
+            tangent_rule: TangentRule::Spaced(DEFAULT_TANGENT_SPACING),
         }
     }
 }
@@ -540,7 +548,7 @@ impl ShadeConfig {
         }
     }
 
-    /// Checks the interval and visibility point counts.
+    /// Checks the interval and visibility point counts and the tangent spacing.
     pub fn validate(&self) -> Result<()> {
         if !(1..=MAX_INTERVALS).contains(&self.intervals) {
             return Err(Error::param(
@@ -556,6 +564,15 @@ impl ShadeConfig {
                 self.visibility_points,
                 format!("must lie in 1..={most}"),
             ));
+        }
+        if let TangentRule::Spaced(c) = self.tangent_rule {
+            if !(c.is_finite() && c > 0.0) {
+                return Err(Error::param(
+                    "tangent spacing",
+                    c,
+                    "must be a positive number of surface widths",
+                ));
+            }
         }
         Ok(())
     }

@@ -400,17 +400,108 @@ impl OffsetCurve {
     /// The offset at arc length `s` in `[0, total]`: linear within a segment; a segment of
     /// length 0 is never inside, so a jump takes the value after it.
     fn at(&self, s: f64) -> f64 {
+        self.segment_at(s).1
+    }
+
+    /// The segment holding arc length `s` and the offset there ([`OffsetCurve::at`]).
+    fn segment_at(&self, s: f64) -> (usize, f64) {
         let mut start = 0.0;
         for (k, &len) in self.lengths.iter().enumerate() {
             let end = start + len;
             if len > 0.0 && s <= end {
                 let t = ((s - start) / len).clamp(0.0, 1.0);
-                return self.offsets[k] + t * (self.offsets[k + 1] - self.offsets[k]);
+                return (
+                    k,
+                    self.offsets[k] + t * (self.offsets[k + 1] - self.offsets[k]),
+                );
             }
             start = end;
         }
-        self.offsets[self.offsets.len() - 1]
+        let last = self.lengths.len() - 1;
+        (last, self.offsets[last + 1])
     }
+
+    /// The curve's `count` samples ([`OffsetCurve::samples`]) reduced by `rule` to weighted
+    /// nodes whose weights sum to 1 (docs/method.md §6.3). The `m` samples of one segment
+    /// are the midpoints of `m` equal pieces of an interval of offsets, `[first - h/2, last
+    /// + h/2]` with `h` their spacing: a flat segment's are one node of their total weight
+    /// (exactly); with [`TangentRule::Spaced`]`(c)` a sloped segment's become the midpoints
+    /// of `n = ceil(width / (c gamma_s))` equal pieces of that interval, each of `1 / n` of
+    /// their weight, and stay as they are when `n >= m`.
+    pub fn nodes(&self, count: u32, rule: TangentRule, gamma_s: f64) -> Vec<TangentNode> {
+        if self.is_constant() {
+            return vec![TangentNode {
+                alpha: self.offsets[0],
+                weight: 1.0,
+            }];
+        }
+        let count = count.max(1);
+        let total: f64 = self.lengths.iter().sum();
+        let unit = 1.0 / count as f64;
+        // Runs of consecutive samples in one segment: (segment, offsets).
+        let mut runs: Vec<(usize, Vec<f64>)> = Vec::new();
+        for k in 0..count {
+            let (seg, alpha) = self.segment_at((k as f64 + 0.5) * unit * total);
+            match runs.last_mut() {
+                Some(run) if run.0 == seg => run.1.push(alpha),
+                _ => runs.push((seg, vec![alpha])),
+            }
+        }
+        let mut out = Vec::new();
+        for (seg, alphas) in runs {
+            let m = alphas.len();
+            let weight = m as f64 * unit;
+            let (first, last) = (alphas[0], alphas[m - 1]);
+            let flat = self.offsets[seg] == self.offsets[seg + 1];
+            if flat || m == 1 {
+                out.push(TangentNode {
+                    alpha: first,
+                    weight,
+                });
+                continue;
+            }
+            let h = (last - first) / (m - 1) as f64;
+            let (a, b) = (first - 0.5 * h, last + 0.5 * h);
+            let n = match rule {
+                TangentRule::Samples => m,
+                TangentRule::Spaced(c) => {
+                    ((b - a).abs() / (c * gamma_s)).ceil().clamp(1.0, m as f64) as usize
+                }
+            };
+            if n == m {
+                out.extend(alphas.iter().map(|&alpha| TangentNode {
+                    alpha,
+                    weight: unit,
+                }));
+            } else {
+                out.extend((0..n).map(|i| TangentNode {
+                    alpha: a + (i as f64 + 0.5) / n as f64 * (b - a),
+                    weight: weight / n as f64,
+                }));
+            }
+        }
+        out
+    }
+}
+
+/// How the SG path sums a curved thread's tangent samples (docs/method.md §6.3): the
+/// reference and Monte Carlo passes always take every sample, which defines the model.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TangentRule {
+    /// Every sample (a flat segment's merged into one node: the same sum).
+    Samples,
+    /// Over each sloped segment, equally spaced nodes at most this many of the thread's
+    /// surface widths `gamma_s` apart (> 0), where that is fewer than its samples.
+    Spaced(f64),
+}
+
+/// One weighted tilt of a thread's tangent ([`OffsetCurve::nodes`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TangentNode {
+    /// The tilt `alpha`, radians.
+    pub alpha: f64,
+    /// The node's share of the thread, in (0, 1]; a thread's shares sum to 1.
+    pub weight: f64,
 }
 
 /// One thread of a fabric (docs/method.md §6): its scattering parameters (the fabric's
@@ -550,6 +641,21 @@ impl Fabric {
         self.threads[k].curve.samples(self.tangent_samples)
     }
 
+    /// Thread `k`'s tangent samples reduced by `rule` ([`OffsetCurve::nodes`]).
+    pub fn tangent_nodes(&self, k: usize, rule: TangentRule) -> Vec<TangentNode> {
+        let t = &self.threads[k];
+        t.curve.nodes(self.tangent_samples, rule, t.gamma_s)
+    }
+
+    /// A preset by name, or a fabric file when `name` ends in `.toml`.
+    pub fn named(name: &str) -> Result<Self> {
+        if name.ends_with(".toml") {
+            file::load(std::path::Path::new(name))
+        } else {
+            Fabric::preset(name)
+        }
+    }
+
     /// A preset by name ([`PRESET_NAMES`]): a fabric file of `assets/fabrics/`, built in.
     pub fn preset(name: &str) -> Result<Self> {
         file::preset(name)
@@ -627,6 +733,50 @@ mod tests {
         for (g, want) in got.iter().zip([-81.25, -63.75, 63.75, 81.25]) {
             assert!((g - want).abs() < 1e-12, "{got:?}");
         }
+    }
+
+    #[test]
+    fn tangent_nodes_keep_the_samples_mean() {
+        // A flat half, a jump, a ramp of 50 degrees: 16 samples, 8 on each side.
+        let curve =
+            OffsetCurve::from_degrees(&[-60.0, -60.0, -25.0, 25.0], &[0.5, 0.0, 0.5]).unwrap();
+        let samples = curve.samples(16);
+        let gamma_s = 11f64.to_radians();
+        let mean = |nodes: &[TangentNode], f: &dyn Fn(f64) -> f64| -> f64 {
+            nodes.iter().map(|n| n.weight * f(n.alpha)).sum()
+        };
+        let exact = |f: &dyn Fn(f64) -> f64| -> f64 {
+            samples.iter().map(|a| f(*a)).sum::<f64>() / samples.len() as f64
+        };
+        // Every sample: the flat half is one node of weight 1/2, the ramp's 8 stay.
+        let all = curve.nodes(16, TangentRule::Samples, gamma_s);
+        assert_eq!(all.len(), 9, "{all:?}");
+        assert_eq!(all[0].alpha, (-60f64).to_radians());
+        assert!((all[0].weight - 0.5).abs() < 1e-15);
+        for (n, a) in all[1..].iter().zip(&samples[8..]) {
+            assert_eq!(n.alpha, *a);
+        }
+        // Spaced by one width: the ramp's 50 degrees in ceil(50 / 11) = 5 nodes, and a
+        // wide spacing leaves one node at the ramp's middle.
+        for (c, count) in [(1.0, 6), (2.0, 4), (100.0, 2), (0.01, 9)] {
+            let nodes = curve.nodes(16, TangentRule::Spaced(c), gamma_s);
+            assert_eq!(nodes.len(), count, "spacing {c}: {nodes:?}");
+            let total: f64 = nodes.iter().map(|n| n.weight).sum();
+            assert!((total - 1.0).abs() < 1e-12, "spacing {c}: weights {total}");
+            // Midpoint rules over the same interval: exact for a linear function.
+            let linear = |a: f64| 3.0 * a - 1.0;
+            assert!((mean(&nodes, &linear) - exact(&linear)).abs() < 1e-12);
+            let cos = |a: f64| a.cos();
+            let err = (mean(&nodes, &cos) - exact(&cos)).abs();
+            assert!(err < 0.02, "spacing {c}: mean cos off by {err}");
+        }
+        assert_eq!(
+            OffsetCurve::straight().nodes(32, TangentRule::Spaced(1.0), gamma_s),
+            vec![TangentNode {
+                alpha: 0.0,
+                weight: 1.0
+            }]
+        );
     }
 
     #[test]

@@ -231,28 +231,39 @@ pub const FABRIC_MASKING: u32 = 1;
 /// [`GpuFabric::counts`] flag: reweighting on.
 pub const FABRIC_REWEIGHTING: u32 = 2;
 
-/// One tangent sample of a [`GpuFabric`]: `(cos alpha, sin alpha, a_k / N_k, thread k)`.
+/// One tangent sample of a [`GpuFabric`]: `(cos alpha, sin alpha, w_s, thread k)`, `w_s` the
+/// thread's coverage `a_k` times the node's share of it (`1 / N_k` per sample).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct GpuTangentSample {
-    /// cos alpha, sin alpha, weight a_k / N_k, thread index (0 or 1, as a float).
+    /// cos alpha, sin alpha, weight w_s, thread index (0 or 1, as a float).
     pub tilt_weight: [f32; 4],
 }
 
 impl GpuFabric {
-    /// The materials' fabrics and their tangent samples, concatenated in material order
-    /// (material `m`'s are `counts.y .. counts.y + counts.z`).
-    pub fn pack(fabrics: &[crate::fabric::Fabric]) -> (Vec<GpuFabric>, Vec<GpuTangentSample>) {
+    /// The materials' fabrics, each with its tangent samples reduced by its rule
+    /// ([`crate::fabric::Fabric::tangent_nodes`]), the samples concatenated in material
+    /// order (material `m`'s are `counts.y .. counts.y + counts.z`).
+    pub fn pack(
+        fabrics: &[(crate::fabric::Fabric, crate::fabric::TangentRule)],
+    ) -> (Vec<GpuFabric>, Vec<GpuTangentSample>) {
         let mut samples = Vec::new();
         let packed = fabrics
             .iter()
-            .map(|f| {
+            .map(|(f, rule)| {
                 let first = samples.len() as u32;
                 for k in 0..f.threads.len() {
-                    let offsets = f.tangent_offsets(k);
-                    let weight = f.threads[k].coverage / offsets.len() as f64;
-                    samples.extend(offsets.iter().map(|a| GpuTangentSample {
-                        tilt_weight: [a.cos() as f32, a.sin() as f32, weight as f32, k as f32],
+                    let coverage = f.threads[k].coverage;
+                    samples.extend(f.tangent_nodes(k, *rule).iter().map(|node| {
+                        let (sin_a, cos_a) = node.alpha.sin_cos();
+                        GpuTangentSample {
+                            tilt_weight: [
+                                cos_a as f32,
+                                sin_a as f32,
+                                (coverage * node.weight) as f32,
+                                k as f32,
+                            ],
+                        }
                     }));
                 }
                 let b = f.scattering(0).fresnel_polynomial().map(|x| x as f32);

@@ -48,6 +48,9 @@ pub use steps::{fit, gbuffer_texels, upload_environment, StandaloneFit};
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct ShadeKey {
     intervals: u32,
+    pieces: crate::config::Pieces,
+    visibility_points: u32,
+    tangent_rule: crate::fabric::TangentRule,
     lambda_phi: crate::config::LambdaPhiMode,
     effects: Effects,
     fresnel: crate::fabric::FresnelMode,
@@ -238,6 +241,9 @@ impl Renderer {
         };
         let key = ShadeKey {
             intervals: config.intervals,
+            pieces: config.pieces,
+            visibility_points: config.visibility_points,
+            tangent_rule: config.tangent_rule,
             lambda_phi: config.lambda_phi,
             effects: config.effects_for_fabric(fabric),
             fresnel: fabric.fresnel,
@@ -346,7 +352,10 @@ impl Renderer {
         // No submission is pending: the previous frame waited for its fence.
         sg.object_material
             .write(bytemuck::cast_slice(&object_material))?;
-        let material_fabrics: Vec<Fabric> = materials.iter().map(|(_, f)| f.clone()).collect();
+        let material_fabrics: Vec<(Fabric, crate::fabric::TangentRule)> = materials
+            .iter()
+            .map(|(p, f)| (f.clone(), sg.shades[*p].0.tangent_rule))
+            .collect();
         let (gpu_fabrics, samples) = GpuFabric::pack(&material_fabrics);
         sg.fabrics.write(bytemuck::cast_slice(&gpu_fabrics))?;
         sg.tangent_samples.write(bytemuck::cast_slice(&samples))?;

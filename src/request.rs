@@ -251,6 +251,9 @@ impl RenderRequest {
             visibility_points: args
                 .visibility_points
                 .unwrap_or(ShadeConfig::default().visibility_points),
+            tangent_rule: args
+                .tangent_spacing
+                .unwrap_or(ShadeConfig::default().tangent_rule),
         };
         shade.validate()?;
         let mut notes = Vec::new();

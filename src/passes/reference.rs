@@ -19,7 +19,7 @@ use super::gbuffer::GBufferPass;
 use super::{spirv, workgroup_2d};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
-use crate::fabric::{Fabric, Scattering, MAX_TANGENT_SAMPLES, MAX_THREADS};
+use crate::fabric::{Fabric, Scattering, TangentRule, MAX_TANGENT_SAMPLES, MAX_THREADS};
 use crate::frame::{accumulate, accumulate_costing, Accumulator, Commands, FrameTimes, Pass};
 use crate::gpu::pipeline::Resource;
 use crate::gpu::{Buffer, Context, DescriptorSets, Pipeline, Program, Timestamps};
@@ -75,7 +75,7 @@ impl FullModelBuffers {
     /// Writes `fabric` and its tangent samples ([`GpuFabric::pack`]); returns the sample
     /// count. No submission may be reading the buffers.
     pub fn upload(&mut self, fabric: &Fabric) -> Result<u64> {
-        let (packed, samples) = GpuFabric::pack(std::slice::from_ref(fabric));
+        let (packed, samples) = GpuFabric::pack(&[(fabric.clone(), TangentRule::Samples)]);
         if samples.len() > MAX_FABRIC_SAMPLES {
             return Err(Error::param(
                 "tangent_samples",

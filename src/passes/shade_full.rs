@@ -65,10 +65,11 @@ fn closed_form_iterations(config: &ShadeConfig) -> u64 {
 /// (lavapipe counts every loop's back-edges in one counter, [`MAX_LOOP_ITERATIONS`]): with
 /// `S` tangent samples, `P` visibility points and `C` the closed form's iterations, `1 + S
 /// (1 + C)` without visibility, plus `P` for the rule's points, `P S` for `Q` with
-/// reweighting and `S P` for the rule's mean in each sample.
+/// reweighting (and `2 P` for P's blend per thread) and `S P` for the rule's mean in each
+/// sample. `S` counts the tangent nodes of [`ShadeConfig::tangent_rule`].
 pub fn loop_iterations_per_lobe(fabric: &Fabric, config: &ShadeConfig, model: ShadeModel) -> u64 {
     let samples: u64 = (0..fabric.threads.len())
-        .map(|k| fabric.tangent_offsets(k).len() as u64)
+        .map(|k| fabric.tangent_nodes(k, config.tangent_rule).len() as u64)
         .sum();
     let points = config.visibility_points as u64;
     let visible = model.visibility && (fabric.masking || fabric.reweighting);
@@ -76,7 +77,7 @@ pub fn loop_iterations_per_lobe(fabric: &Fabric, config: &ShadeConfig, model: Sh
     let rule = if visible {
         points
             + if fabric.reweighting {
-                points * samples
+                points * (samples + 2)
             } else {
                 0
             }
@@ -94,7 +95,12 @@ pub fn lobes_per_dispatch(fabric: &Fabric, config: &ShadeConfig, model: ShadeMod
     let lobes = MAX_LOOP_ITERATIONS as u64 / per_lobe.max(1);
     if lobes == 0 {
         let samples: Vec<String> = (0..fabric.threads.len())
-            .map(|k| fabric.tangent_offsets(k).len().to_string())
+            .map(|k| {
+                fabric
+                    .tangent_nodes(k, config.tangent_rule)
+                    .len()
+                    .to_string()
+            })
             .collect();
         return Err(Error::param(
             "tangent samples x visibility points",
@@ -127,8 +133,10 @@ mod tests {
             assert!((lobes as u64 + 1) * per_lobe > MAX_LOOP_ITERATIONS as u64);
         }
         velvet.tangent_samples = 128;
+        // Every sample (the default spacing keeps velvet's nodes to 19 whatever the samples).
         let many = ShadeConfig {
             visibility_points: 256,
+            tangent_rule: crate::fabric::TangentRule::Samples,
             ..config
         };
         let e = lobes_per_dispatch(&velvet, &many, model)

@@ -20,7 +20,7 @@
 use super::integrate::EnvDirections;
 use super::model::{dot, f_s_terms, normalize, wrap_angle, FibreFrame, Terms};
 use crate::envmap::EnvMap;
-use crate::fabric::{Fabric, Scattering};
+use crate::fabric::{Fabric, Scattering, TangentRule};
 
 /// Width of the blend between the product and the minimum of the two masking factors,
 /// `u(x) = exp(-x^2 / (2 (20 deg)^2))` (Sadeghi et al. 2013, §4.3).
@@ -33,7 +33,7 @@ pub struct TangentSample {
     pub thread: usize,
     /// The tilt `alpha`, radians.
     pub alpha: f64,
-    /// `a_k / N_k`: the thread's coverage over its sample count.
+    /// `a_k` times the node's share of the thread (`a_k / N_k` for each of `N_k` samples).
     pub weight: f64,
     /// `(t', n', b')`.
     pub frame: FibreFrame,
@@ -74,6 +74,17 @@ impl FullFrames {
     /// `normal` (neither need be unit nor orthogonal; `T` is orthonormalised against `n`).
     /// `None` where the point has no frame (a zero, non-finite or parallel pair).
     pub fn new(fabric: &Fabric, tangent: [f64; 3], normal: [f64; 3]) -> Option<Self> {
+        Self::with_rule(fabric, tangent, normal, TangentRule::Samples)
+    }
+
+    /// [`FullFrames::new`] with the tangent samples reduced by `rule` (the SG path's nodes,
+    /// [`Fabric::tangent_nodes`]); [`TangentRule::Samples`] is the model's sum.
+    pub fn with_rule(
+        fabric: &Fabric,
+        tangent: [f64; 3],
+        normal: [f64; 3],
+        rule: TangentRule,
+    ) -> Option<Self> {
         // FibreFrame::new orthonormalises its second vector against the first: with n first,
         // its `n` is the thread direction t1 and its `b = n x t1` the weft t2.
         let base = FibreFrame::new(normal, tangent)?;
@@ -81,14 +92,12 @@ impl FullFrames {
         let mut samples = Vec::new();
         for (k, thread) in fabric.threads.iter().enumerate() {
             let u = if k == 0 { t1 } else { t2 };
-            let offsets = fabric.tangent_offsets(k);
-            let weight = thread.coverage / offsets.len() as f64;
-            for alpha in offsets {
+            for node in fabric.tangent_nodes(k, rule) {
                 samples.push(TangentSample {
                     thread: k,
-                    alpha,
-                    weight,
-                    frame: tilted_frame(u, n, alpha),
+                    alpha: node.alpha,
+                    weight: thread.coverage * node.weight,
+                    frame: tilted_frame(u, n, node.alpha),
                 });
             }
         }
@@ -353,7 +362,8 @@ mod tests {
         let fabric = Fabric::preset("sadeghi-satin-charmeuse").unwrap();
         let (t, n) = ([1.0, 0.0, 0.0], [0.0, 0.0, 1.0]);
         let frames = FullFrames::new(&fabric, t, n).unwrap();
-        assert_eq!(frames.samples.len(), 33); // 32 warp samples + the straight weft
+        // 32 warp samples (those of its flat segments merged: 21 nodes) + the straight weft.
+        assert_eq!(frames.samples.len(), 22);
         let wo = unit([0.2, 0.3, 0.9]);
         for wi in directions(400) {
             let f = frames.integrand(wi, wo);

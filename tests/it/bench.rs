@@ -6,8 +6,9 @@ use crate::common;
 
 use sgcloth::bench::{effects_timings, fit_timings, frame_timings};
 use sgcloth::cli::BenchCommand;
-use sgcloth::config::FitConfig;
+use sgcloth::config::{FitConfig, ShadeConfig};
 use sgcloth::envmap::EnvMap;
+use sgcloth::fabric::Fabric;
 use sgcloth::render::FrameMode;
 
 fn sky() -> EnvMap {
@@ -30,22 +31,34 @@ fn positive(s: (f64, f64, f64)) -> bool {
 #[test]
 fn benchmarks_return_every_pass_and_refuse_zero_frames() {
     let env = sky();
+    let linen = Fabric::preset("linen-plain").expect("preset");
+    let shade = ShadeConfig::default();
     common::with_gpu(|ctx| {
-        let full = frame_timings(ctx, &env, 8, 8, FrameMode::Full, 2, 0).expect("full frames");
+        let full = frame_timings(ctx, &env, 8, 8, &linen, shade, FrameMode::Full, 2, 0)
+            .expect("full frames");
         let names: Vec<&str> = full.passes.iter().map(|p| p.0.as_str()).collect();
         for pass in ["azimuthal table", "sg fit", "shade"] {
             assert!(names.contains(&pass), "{pass} missing from {names:?}");
         }
         assert!(full.passes.iter().all(|p| positive(p.1)), "{full:?}");
         assert!(positive(full.frame_gpu) && positive(full.wall), "{full:?}");
-        let edit = frame_timings(ctx, &env, 8, 8, FrameMode::ShadeOnly, 2, 1).expect("edits");
+        let edit = frame_timings(ctx, &env, 8, 8, &linen, shade, FrameMode::ShadeOnly, 2, 1)
+            .expect("edits");
         let names: Vec<&str> = edit.passes.iter().map(|p| p.0.as_str()).collect();
         assert_eq!(
             names,
             ["shade"],
             "a fabric edit re-runs only the shade pass"
         );
-        assert!(frame_timings(ctx, &env, 8, 8, FrameMode::Full, 0, 0).is_err());
+        assert!(frame_timings(ctx, &env, 8, 8, &linen, shade, FrameMode::Full, 0, 0).is_err());
+        // A full-model fabric's frame (the shade_full program), with its cost per pixel-lobe.
+        let mut velvet = Fabric::preset("sadeghi-velvet").expect("preset");
+        velvet.tangent_samples = 4;
+        let full_model = frame_timings(ctx, &env, 8, 8, &velvet, shade, FrameMode::ShadeOnly, 1, 0)
+            .expect("velvet");
+        assert!(full_model
+            .shade_ns_per_pixel_lobe()
+            .is_some_and(|ns| ns > 0.0));
 
         assert!(effects_timings(ctx, &env, 8, 8, 0).is_err());
 
@@ -85,6 +98,11 @@ fn bench_options_are_checked_before_the_map_and_the_device() {
     };
     let e = sgcloth::bench::frame(&frame, &mut setup).expect_err("0 frames");
     assert!(e.to_string().contains("--frames 0"), "{e}");
+    let BenchCommand::Frame(frame) = bench_command(&["frame", "--fabric", "no-such-cloth"]) else {
+        unreachable!("bench frame")
+    };
+    let e = sgcloth::bench::frame(&frame, &mut setup).expect_err("unknown fabric");
+    assert!(e.to_string().contains("no-such-cloth"), "{e}");
     let BenchCommand::Effects(effects) = bench_command(&["effects", "--size", "8"]) else {
         unreachable!("bench effects")
     };

@@ -6,7 +6,7 @@ use sgcloth::cache::{self, CacheUse};
 use sgcloth::cli::{Cli, Command, RenderArgs};
 use sgcloth::config::{Camera, FitConfig, LambdaPhiMode, Pieces, ShadeConfig, Shape, TableConfig};
 use sgcloth::envmap::EnvMap;
-use sgcloth::fabric::Scattering;
+use sgcloth::fabric::{Scattering, TangentRule};
 use sgcloth::output::Exposure;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::passes::reference::ReferenceSource;
@@ -95,6 +95,8 @@ fn the_command_line_overrides_the_scene() {
         "--no-cache",
         "--exposure",
         "2",
+        "--tangent-spacing",
+        "2.5",
     ])
     .expect("request");
     let s = &r.settings;
@@ -110,12 +112,33 @@ fn the_command_line_overrides_the_scene() {
     );
     assert_eq!(o.shade.lambda_phi, LambdaPhiMode::Frozen);
     assert_eq!(o.shade.pieces, Pieces::Linear);
+    assert_eq!(o.shade.tangent_rule, TangentRule::Spaced(2.5));
     assert!(matches!(o.gbuffer, GBufferInput::Shape(Shape::Sphere, _)));
     assert!(
         matches!(s.lobes, LobeSource::Fit(c) if c.lobes == 3),
         "--no-cache fits"
     );
     assert_eq!(r.exposure, Exposure::Fixed(2.0));
+
+    let r = request(&["--tangent-spacing", "all"]).expect("request");
+    assert_eq!(
+        r.settings.objects[0].shade.tangent_rule,
+        TangentRule::Samples
+    );
+    for bad in ["0", "-1", "nan", "inf", "some"] {
+        let argv = [
+            "sgcloth",
+            "render",
+            "--tangent-spacing",
+            bad,
+            "--out",
+            "x.exr",
+        ];
+        let e = Cli::try_parse_from(argv)
+            .err()
+            .expect("a bad spacing is refused");
+        assert!(e.to_string().contains("--tangent-spacing"), "{bad}: {e}");
+    }
 
     let r = request(&["--method", "sg-reference", "--size", "4x4"]).expect("request");
     assert_eq!(r.settings.method, Method::Reference(ReferenceSource::Lobes));

@@ -7,7 +7,7 @@ use crate::shade::{cases, Case};
 
 use sgcloth::config::{ShadeConfig, TableConfig};
 use sgcloth::envmap::EnvMap;
-use sgcloth::fabric::Fabric;
+use sgcloth::fabric::{Fabric, TangentRule};
 use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::reference::full::{brute_force_env_full, FullFrames};
@@ -95,6 +95,12 @@ fn twin(
         az,
         points,
     )
+}
+
+/// The tangent frames the SG path shades a point with at `config`'s tangent rule (the
+/// twin's), beside [`FullFrames::new`]'s every sample (the exact integral's).
+fn sg_frames(fabric: &Fabric, c: &Case, config: &ShadeConfig) -> FullFrames {
+    FullFrames::with_rule(fabric, c.tangent, c.normal, config.tangent_rule).expect("frame")
 }
 
 /// The CPU twin of the default azimuthal table.
@@ -205,7 +211,8 @@ fn full_model_shading_matches_twin() {
         let mut parts = PartError::default();
         for (i, c) in cases.iter().enumerate() {
             let frames = FullFrames::new(fabric, c.tangent, c.normal).expect("frame");
-            let twin = twin(&lobes, &frames, c.view, &cpu_table, VISIBILITY_POINTS);
+            let sg = sg_frames(fabric, c, &config);
+            let twin = twin(&lobes, &sg, c.view, &cpu_table, VISIBILITY_POINTS);
             let g = gpu[i];
             let g = [g[0] as f64, g[1] as f64, g[2] as f64];
             assert!(
@@ -247,7 +254,7 @@ fn full_model_shading_matches_twin() {
         // samples, exact integral over a 256 x 128 map): 5.4-7.5% RMSE for five fabrics, 11.9% for velvet, whose pile threads
         // stand along the normal, so that M's azimuth turns fast across every lobe near the
         // zenith (docs/method.md §6.3); the five-point lobe average it replaced gave 12-20%
-        // and 161%. Without masking and reweighting the same comparison gives 0.4-0.8%: the
+        // and 161%. Without masking and reweighting the same comparison gives 0.3-1.3%: the
         // closed form in the tilted frames is exact to the paper's error.
         let bound = if *name == "sadeghi-velvet" { 0.18 } else { 0.1 };
         assert!(
@@ -274,7 +281,7 @@ fn full_model_shading_matches_twin() {
 
 /// Without masking and reweighting the full model is a weighted sum of the paper's model
 /// over tangent samples, so the SG path's only error is the paper method's: the twin against
-/// the exact integral of the same lobes (measured 0.44-0.82% RMSE on these cases), in total
+/// the exact integral of the same lobes (measured 0.31-1.29% RMSE on these cases), in total
 /// and per part.
 #[test]
 fn without_visibility_the_full_model_is_exact_to_the_method() {
@@ -291,6 +298,8 @@ fn without_visibility_the_full_model_is_exact_to_the_method() {
         let (mut sq, mut n) = (0.0, 0usize);
         let mut parts = PartError::default();
         for c in &cases {
+            // Every sample on both sides: the tangent rule's own error is
+            // tangent_nodes_match_every_sample's.
             let frames = FullFrames::new(&f, c.tangent, c.normal).expect("frame");
             let sg = twin(&lobes, &frames, c.view, &ExactAzimuthal, VISIBILITY_POINTS);
             let t = lum(sg.total());
@@ -310,11 +319,12 @@ fn without_visibility_the_full_model_is_exact_to_the_method() {
             parts.describe()
         );
         assert!(n >= cases.len() / 2, "{name}: {n} lit cases");
-        assert!(rmse < 1.0, "{name}: RMSE {rmse:.4}");
-        // Per part (measured: surface 0.61-0.96%, volume 0.43-0.72%, isotropic 0.33-0.46%).
+        // Measured 0.31-1.29% (satin back the largest).
+        assert!(rmse < 0.02, "{name}: RMSE {rmse:.4}");
+        // Per part (measured: surface 0.59-1.06%, volume 0.35-0.60%, isotropic 0.26-0.66%).
         for term in Term::ALL {
             assert!(
-                parts.of(term) < 1.0,
+                parts.of(term) < 0.015,
                 "{name}: {} part {:.4}",
                 part_name(term),
                 parts.of(term)
@@ -356,7 +366,7 @@ fn full_model_shading_is_stable_at_the_edges_of_its_domain() {
         let twins: Vec<Option<[f64; 3]>> = pts
             .iter()
             .map(|(t, n, v)| {
-                FullFrames::new(fabric, *t, *n)
+                FullFrames::with_rule(fabric, *t, *n, ShadeConfig::default().tangent_rule)
                     .map(|frames| twin(&lobes, &frames, *v, &cpu_table, VISIBILITY_POINTS).total())
             })
             .collect();
@@ -424,7 +434,7 @@ fn visibility_point_count_reaches_the_shader() {
         .collect();
     let mut apart = 0.0f64;
     for (i, c) in cases.iter().enumerate() {
-        let frames = FullFrames::new(&fabric, c.tangent, c.normal).expect("frame");
+        let frames = sg_frames(&fabric, c, &ShadeConfig::default());
         let lums: Vec<f64> = counts
             .iter()
             .zip(&images)
@@ -464,7 +474,10 @@ fn full_model_dispatches_respect_the_loop_limit() {
     assert_eq!(lobes.len(), 12);
     let mut fabric = Fabric::preset("sadeghi-velvet").expect("preset");
     fabric.tangent_samples = 32;
-    let config = ShadeConfig::default();
+    let config = ShadeConfig {
+        tangent_rule: TangentRule::Samples,
+        ..ShadeConfig::default()
+    };
     let model = ShadeModel::of(&fabric);
     let per_lobe = loop_iterations_per_lobe(&fabric, &config, model);
     assert!(per_lobe * lobes.len() as u64 > 65535, "{per_lobe} per lobe");
@@ -480,7 +493,7 @@ fn full_model_dispatches_respect_the_loop_limit() {
     .remove(0);
     let mut lit = 0;
     for (i, c) in cases.iter().enumerate() {
-        let frames = FullFrames::new(&fabric, c.tangent, c.normal).expect("frame");
+        let frames = sg_frames(&fabric, c, &config);
         let twin = lum(twin(&lobes, &frames, c.view, &cpu_table, VISIBILITY_POINTS).total());
         lit += usize::from(twin > 0.0);
         let g = image[i];
@@ -493,4 +506,70 @@ fn full_model_dispatches_respect_the_loop_limit() {
         assert!(e < 1e-3, "case {i}: GPU {gpu} vs twin {twin} ({e:.2e})");
     }
     assert!(lit >= 3, "only {lit} lit cases");
+}
+
+/// The SG path's tangent rule ([`ShadeConfig::tangent_rule`], docs/method.md §6.3) against
+/// the model's every sample ([`FullFrames::new`]: a flat segment's samples merged into one
+/// node, the same sum), in the twin: equally spaced nodes over each sloped segment's samples
+/// (32 per curve, the presets' default), for the six fabrics with the switches off (the
+/// closed form alone) and on (the visibility rule too), under broad lobes and a sun of
+/// sharpness 3000. The default spacing needs fewer nodes than samples on every curved fabric
+/// and stays within 1.5% relative RMSE of the luminance over the lit cases without
+/// visibility and 2.5% with it (measured: at most 0.95% and 1.7%), and half the spacing
+/// within the same bounds.
+#[test]
+fn tangent_nodes_match_every_sample() {
+    let cases = cases(37, 32);
+    let lobes = crate::shade::lobes(11);
+    let cpu_table = cpu_table();
+    let points = 32;
+    let default = ShadeConfig::default().tangent_rule;
+    assert_eq!(default, TangentRule::Spaced(1.0));
+    for name in SADEGHI {
+        let preset = Fabric::preset(name).expect("preset");
+        let samples: usize = (0..preset.threads.len())
+            .map(|k| preset.tangent_offsets(k).len())
+            .sum();
+        let curved = preset.threads.iter().any(|t| !t.curve.is_constant());
+        for visible in [false, true] {
+            let mut fabric = preset.clone();
+            fabric.masking &= visible;
+            fabric.reweighting &= visible;
+            let reference: Vec<f64> = cases
+                .iter()
+                .map(|c| {
+                    let frames = FullFrames::new(&fabric, c.tangent, c.normal).expect("frame");
+                    lum(twin(&lobes, &frames, c.view, &cpu_table, points).total())
+                })
+                .collect();
+            let scale = reference.iter().fold(0.0f64, |m, x| m.max(*x));
+            assert!(scale > 0.0, "{name}: nothing lit");
+            let bound = if visible { 0.025 } else { 0.015 };
+            let mut line = Vec::new();
+            for rule in [default, TangentRule::Spaced(0.5)] {
+                let (mut sq, mut count, mut nodes) = (0.0, 0usize, 0usize);
+                for (c, r) in cases.iter().zip(&reference) {
+                    let frames =
+                        FullFrames::with_rule(&fabric, c.tangent, c.normal, rule).expect("frame");
+                    nodes = frames.samples.len();
+                    let t = lum(twin(&lobes, &frames, c.view, &cpu_table, points).total());
+                    if *r > 1e-3 * scale {
+                        sq += ((t - r) / r).powi(2);
+                        count += 1;
+                    }
+                }
+                assert!(count >= 8, "{name}: only {count} lit cases");
+                let rmse = (sq / count as f64).sqrt();
+                line.push(format!("{rule:?}: {:.3}% ({nodes} nodes)", 100.0 * rmse));
+                assert!(rmse <= bound, "{name} (visibility {visible}): {line:?}");
+                if rule == default && curved {
+                    assert!(nodes < samples, "{name}: {nodes} nodes of {samples}");
+                }
+            }
+            println!(
+                "{name} (visibility {visible}, {samples} samples) vs every sample: {}",
+                line.join(", ")
+            );
+        }
+    }
 }
