@@ -201,7 +201,8 @@ float full_bsdf_density(SurfaceFrame sf, GpuFabric fabric, vec3 w, vec3 view,
 // probability w_j / W (a scan of the running weights against u W; rounding past the end takes
 // the last sample of positive weight), draws a direction from its thread's mixture in its
 // tilted frame (sample_bsdf), and divides by full_bsdf_density at the drawn direction. The
-// integrand is the full model's at the centre of the texel the direction lands in; the MIS
+// integrand is the full model's over the texel the direction lands in as the reference
+// takes it (its centre; with masking, its part above the horizon, §6.4); the MIS
 // weights are main's, with full_bsdf_density at the texel centre. Each sample loops over the
 // tangent samples up to four times (the pass sizes its chunks for it). Twin of the BSDF
 // strategy: FullMixture in src/reference/sampling.rs.
@@ -222,6 +223,9 @@ void estimate_full_model(uint index) {
     uint sampling = pc.params.samples.w;
     uint map_width = pc.params.map.x;
     uint map_height = pc.params.map.y;
+    bool masking = (fabric.counts.w & FABRIC_MASKING) != 0u;
+    float half_theta = 0.5 * PI / float(map_height);
+    float half_phi = PI / float(map_width);
     uint n_map = sampling == SAMPLING_MAP ? total
                                           : (sampling == SAMPLING_BSDF ? 0u : (total + 1u) / 2u);
     uint n_bsdf = total - n_map;
@@ -285,8 +289,14 @@ void estimate_full_model(uint index) {
             factor = radiance[texel].radiance_density.rgb
                      * (inv_bsdf / full_bsdf_density(sf, fabric, w, view, inv_weight));
         }
+        // The texel's value is the reference's (§6.4): with masking, its part above the
+        // horizon at that part's direction; MIS weighs the strategies at its centre c.
         vec3 c = texels[texel].direction_keep.xyz;
-        if (factor == vec3(0.0) || !full_visible(sf, fabric, c, view)) {
+        vec4 part = vec4(c, 1.0);
+        if (masking) {
+            part = texel_above_horizon(c, sf.n, half_theta, half_phi);
+        }
+        if (factor == vec3(0.0) || part.w == 0.0 || !full_visible(sf, fabric, part.xyz, view)) {
             continue;
         }
         float weight = 1.0;
@@ -298,9 +308,9 @@ void estimate_full_model(uint index) {
         }
         FullSum fs = full_sum_begin(sf, fabric, view);
         for (uint j = first_sample; j < last_sample; ++j) {
-            full_sum_add(fs, sf, fabric, tangent_samples[j], c, view, MASKING_BLEND);
+            full_sum_add(fs, sf, fabric, tangent_samples[j], part.xyz, view, MASKING_BLEND);
         }
-        vec3 value = weight * factor * full_sum_value(fs, fabric);
+        vec3 value = (weight * part.w) * factor * full_sum_value(fs, fabric);
         precise vec3 y = value - comp;
         precise vec3 t = sum + y;
         comp = (t - sum) - y;

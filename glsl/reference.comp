@@ -3,8 +3,9 @@
 // that a 1024x512 map over a 512x512 image runs as many short submissions). Each texel
 // arrives as its radiance times its solid angle and its centre direction (FitTexel);
 // zero texels are skipped. With FULL_MODEL the integrand is the full Sadeghi model of the
-// fabric in FabricBuf and its tangent samples (docs/method.md §6.1, full_model.glsl), else the
-// paper's single thread from the push constants.
+// fabric in FabricBuf and its tangent samples (docs/method.md §6.1, full_model.glsl; with
+// masking, over each texel's part above the horizon, §6.4), else the paper's single thread
+// from the push constants.
 #version 460
 #include "common.glsl"
 #include "layouts.glsl"
@@ -40,6 +41,11 @@ void integrate_full_model(uint index) {
     uint last_sample = first_sample + fabric.counts.z;
     uint first = pc.params.map.z;
     uint last = first + pc.params.map.w;
+    // With masking a texel that straddles the horizon counts its part above it, taken at
+    // that part's direction (texel_above_horizon).
+    bool masking = (fabric.counts.w & FABRIC_MASKING) != 0u;
+    float half_theta = 0.5 * PI / float(pc.params.map.y);
+    float half_phi = PI / float(pc.params.map.x);
     precise vec3 sum = vec3(0.0);
     precise vec3 comp = vec3(0.0);
     for (uint k = first; k < last; ++k) {
@@ -47,15 +53,18 @@ void integrate_full_model(uint index) {
         if (l == vec3(0.0)) {
             continue;
         }
-        vec3 w = texels[k].direction.xyz;
-        if (!full_visible(s, fabric, w, view)) {
+        vec4 part = vec4(texels[k].direction.xyz, 1.0);
+        if (masking) {
+            part = texel_above_horizon(part.xyz, s.n, half_theta, half_phi);
+        }
+        if (part.w == 0.0 || !full_visible(s, fabric, part.xyz, view)) {
             continue;
         }
         FullSum f = full_sum_begin(s, fabric, view);
         for (uint j = first_sample; j < last_sample; ++j) {
-            full_sum_add(f, s, fabric, tangent_samples[j], w, view, MASKING_BLEND);
+            full_sum_add(f, s, fabric, tangent_samples[j], part.xyz, view, MASKING_BLEND);
         }
-        vec3 value = l * full_sum_value(f, fabric);
+        vec3 value = (part.w * l) * full_sum_value(f, fabric);
         precise vec3 y = value - comp;
         precise vec3 t = sum + y;
         comp = (t - sum) - y;

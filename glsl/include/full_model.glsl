@@ -77,6 +77,44 @@ bool full_visible(SurfaceFrame s, GpuFabric fabric, vec3 wi, vec3 wo) {
         || (dot(wi, s.n) > 0.0 && dot(wo, s.n) > 0.0);
 }
 
+// The part of a lat-long texel of unit centre w above the horizon of the unit normal n
+// (docs/method.md §6.4; twin: full::texel_above_horizon): (direction, share), the share of
+// the texel's solid angle where w . n > 0 and the direction at which that part is taken.
+// half_theta = pi / (2 H) and half_phi = pi / W are the cell's half extents. In the tangent
+// plane at w the cell is the rectangle |x| <= sin(theta) half_phi (east), |y| <= half_theta
+// (south), the height above the horizon h = w.n + x g_x + y g_y to first order; the share is
+// the rectangle's where h > 0 (a trapezoid's tail: the sum of two uniform variables), the
+// direction w moved along the gradient to the middle (w.n + r) / 2 of the heights above 0,
+// r the largest |h - w.n| over the cell. Wholly above: (w, 1); wholly below: (w, 0).
+vec4 texel_above_horizon(vec3 w, vec3 n, float half_theta, float half_phi) {
+    float h0 = dot(w, n);
+    float sin_theta = length(w.xz);
+    vec3 east = sin_theta > 0.0 ? vec3(w.z, 0.0, -w.x) / sin_theta : vec3(1.0, 0.0, 0.0);
+    vec3 south = cross(w, east);
+    float gx = dot(n, east);
+    float gy = dot(n, south);
+    float a = abs(gx) * sin_theta * half_phi;
+    float b = abs(gy) * half_theta;
+    float r = a + b;
+    if (h0 >= r) {
+        return vec4(w, 1.0);
+    }
+    if (h0 <= -r) {
+        return vec4(w, 0.0);
+    }
+    float big = max(a, b);
+    float small = min(a, b);
+    float c = -h0;
+    float ramp = max(8.0 * big * small, 1e-30);
+    float rise = c + big + small;
+    float fall = big + small - c;
+    float share = c < small - big ? 1.0 - rise * rise / ramp
+                : c <= big - small ? 0.5 - c / (2.0 * big)
+                : fall * fall / ramp;
+    float shift = 0.5 * (r - h0) / (gx * gx + gy * gy);
+    return vec4(normalize(w + shift * (gx * east + gy * south)), share);
+}
+
 // The sums before the first tangent sample: nothing scattered, Q = the gaps' share
 // (1 - sum a_k, GpuFabric.fresnel.z) times max(w_o . n, 0).
 FullSum full_sum_begin(SurfaceFrame s, GpuFabric fabric, vec3 wo) {

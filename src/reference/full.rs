@@ -160,6 +160,33 @@ impl FullFrames {
         out
     }
 
+    /// The integrand over a lat-long texel of unit centre `w` and half extents `half_theta`,
+    /// `half_phi` ([`texel_above_horizon`]), per unit of its solid angle: with masking, the
+    /// share of the texel above the horizon times the integrand at that part's direction (the
+    /// reference's sum, docs/method.md §6.4); without, the integrand at `w`.
+    pub fn texel_integrand(
+        &self,
+        w: [f64; 3],
+        half_theta: f64,
+        half_phi: f64,
+        wo: [f64; 3],
+    ) -> Terms {
+        if !self.masking {
+            return self.integrand(w, wo);
+        }
+        let (share, d) = texel_above_horizon(w, self.normal, half_theta, half_phi);
+        if share <= 0.0 {
+            return Terms::default();
+        }
+        let mut f = self.integrand(d, wo);
+        for part in f.0.iter_mut() {
+            for v in part.iter_mut() {
+                *v *= share;
+            }
+        }
+        f
+    }
+
     /// Whether light from `wi` reaches a view along `wo` at all: always without masking;
     /// with it, both above the surface.
     pub fn lit(&self, wi: [f64; 3], wo: [f64; 3]) -> bool {
@@ -228,9 +255,72 @@ pub fn pair_factor(d: f64, a_i: f64, a_o: f64) -> f64 {
     (1.0 - u) * fi * fo + u * fi.min(fo)
 }
 
+/// The part of a lat-long texel above the horizon of the unit normal `n` (docs/method.md
+/// §6.4): `(share, direction)`, the share of the texel's solid angle where `w . n > 0` and
+/// the direction at which that part's integrand is taken. `w` is the texel's unit centre,
+/// `half_theta = pi / (2 H)` and `half_phi = pi / W` its half extents in polar angle and
+/// longitude. In the tangent plane at `w` the texel is the rectangle `|x| <= a = sin(theta)
+/// half_phi` (east), `|y| <= b = half_theta` (south), and the height above the horizon is
+/// `h = w.n + x g_x + y g_y` to first order; the share is that of the rectangle where `h > 0`
+/// (the sum of two uniform variables: a trapezoid's tail), and the direction is `w` moved
+/// along the gradient to the middle `(w.n + r) / 2` of the heights above 0, `r = a |g_x| + b
+/// |g_y|`. A texel wholly above (`w.n >= r`) is `(1, w)`, wholly below `(0, w)`.
+pub fn texel_above_horizon(
+    w: [f64; 3],
+    n: [f64; 3],
+    half_theta: f64,
+    half_phi: f64,
+) -> (f64, [f64; 3]) {
+    let h0 = dot(w, n);
+    // East: (0, 1, 0) x w = (w.z, 0, -w.x), of length sin(theta); south completes the frame.
+    let sin_theta = w[0].hypot(w[2]);
+    let east = if sin_theta > 0.0 {
+        [w[2] / sin_theta, 0.0, -w[0] / sin_theta]
+    } else {
+        [1.0, 0.0, 0.0]
+    };
+    let south = [
+        w[1] * east[2] - w[2] * east[1],
+        w[2] * east[0] - w[0] * east[2],
+        w[0] * east[1] - w[1] * east[0],
+    ];
+    let (gx, gy) = (dot(n, east), dot(n, south));
+    let a = gx.abs() * sin_theta * half_phi;
+    let b = gy.abs() * half_theta;
+    let r = a + b;
+    if h0 >= r {
+        return (1.0, w);
+    }
+    if h0 <= -r {
+        return (0.0, w);
+    }
+    (trapezoid_tail(a.max(b), a.min(b), -h0), {
+        let shift = 0.5 * (r - h0) / (gx * gx + gy * gy);
+        let d: [f64; 3] = std::array::from_fn(|k| w[k] + shift * (gx * east[k] + gy * south[k]));
+        normalize(d).unwrap_or(w)
+    })
+}
+
+/// `P(X + Y > c)` for `X` uniform on `[-big, big]`, `Y` on `[-small, small]`, `big >=
+/// small >= 0`, `big > 0`, `|c| < big + small`: 1 minus the trapezoid's rising ramp below
+/// `-(big - small)`, linear between, its falling ramp above `big - small`.
+pub fn trapezoid_tail(big: f64, small: f64, c: f64) -> f64 {
+    let ramp = 8.0 * big * small;
+    if c < small - big {
+        let e = c + big + small;
+        1.0 - e * e / ramp
+    } else if c <= big - small {
+        0.5 - c / (2.0 * big)
+    } else {
+        let e = big + small - c;
+        e * e / ramp
+    }
+}
+
 /// `L_o` of the full model at one point, per part: the sum over every texel of `env` of
 /// `L(d) integrand(d, w_o) Omega` (the reference pass's sum, [`super::integrate`]'s midpoint
-/// rule on the lat-long grid), texels of zero radiance skipped.
+/// rule on the lat-long grid), texels of zero radiance skipped; with masking, a texel that
+/// straddles the point's horizon counts its part above it ([`FullFrames::texel_integrand`]).
 ///
 /// # Panics
 /// If `dirs` was built for another map size than `env`'s (a caller bug).
@@ -251,12 +341,14 @@ pub fn brute_force_env_full(
     let Some(wo) = normalize(wo) else {
         return Terms::default();
     };
+    let half_theta = 0.5 * std::f64::consts::PI / env.height as f64;
+    let half_phi = std::f64::consts::PI / env.width as f64;
     let mut sums = Terms::default();
     for (d, texel, omega) in dirs.texels().zip(&env.texels).map(|((d, o), t)| (d, t, o)) {
         if texel.iter().all(|&l| l == 0.0) {
             continue;
         }
-        let f = frames.integrand(d, wo);
+        let f = frames.texel_integrand(d, half_theta, half_phi, wo);
         for (sum, part) in sums.0.iter_mut().zip(f.0) {
             for c in 0..3 {
                 sum[c] += texel[c] as f64 * part[c] * omega;
@@ -413,6 +505,231 @@ mod tests {
                     assert!(v.0.iter().flatten().all(|x| x.is_finite() && *x >= 0.0));
                 }
             }
+        }
+    }
+
+    /// The share of a lat-long cell of `width x height` (row `j`, column `i`) where `w.n > 0`,
+    /// by `sub x sub` sub-cells weighted by their own solid angle, and whether any sub-cell
+    /// lies on each side.
+    fn dense_share(width: u32, height: u32, i: u32, j: u32, n: [f64; 3], sub: u32) -> f64 {
+        let (mut above, mut all) = (0.0, 0.0);
+        for b in 0..sub {
+            let theta = PI * (j as f64 + (b as f64 + 0.5) / sub as f64) / height as f64;
+            for a in 0..sub {
+                let phi = 2.0 * PI * (i as f64 + (a as f64 + 0.5) / sub as f64) / width as f64;
+                let d = [
+                    theta.sin() * phi.cos(),
+                    theta.cos(),
+                    theta.sin() * phi.sin(),
+                ];
+                let omega = theta.sin();
+                all += omega;
+                if dot(d, n) > 0.0 {
+                    above += omega;
+                }
+            }
+        }
+        above / all
+    }
+
+    #[test]
+    fn texel_shares_above_the_horizon_match_dense_subcells() {
+        // Every texel of a 64 x 32 map (cells of 5.6 degrees) against 40 random normals.
+        let (w, h) = (64u32, 32u32);
+        let (half_theta, half_phi) = (0.5 * PI / h as f64, PI / w as f64);
+        let normals = directions(40);
+        // Worst share error by a row's distance from the nearer pole: 0, 1 to 4, more. The
+        // rows at the poles are wedges, not rectangles (sin(theta) doubles across row 1), so
+        // their shares are cruder; rows 0 to 4 hold 1.2% of the sphere at H = 32, less at
+        // finer maps.
+        let mut worst = [0.0f64; 3];
+        let mut straddling = 0usize;
+        for n in &normals {
+            for j in 0..h {
+                for i in 0..w {
+                    let c = EnvMap::direction(w, h, i, j);
+                    let (share, d) = texel_above_horizon(c, *n, half_theta, half_phi);
+                    assert!((0.0..=1.0).contains(&share), "share {share}");
+                    if share > 0.0 {
+                        assert!(dot(d, *n) > 0.0, "{c:?} {n:?}: {d:?} below");
+                    }
+                    if share == 1.0 || share == 0.0 {
+                        assert_eq!(d, c);
+                    } else {
+                        straddling += 1;
+                        // The direction stays within the cell's neighbourhood.
+                        let apart = dot(d, c).clamp(-1.0, 1.0).acos();
+                        assert!(apart < 2.0 * half_theta.max(half_phi), "moved {apart}");
+                    }
+                    if dot(c, *n).abs() > 0.2 {
+                        continue; // wholly on one side: checked by the share's range
+                    }
+                    let err = (share - dense_share(w, h, i, j, *n, 48)).abs();
+                    let band = match j.min(h - 1 - j) {
+                        0 => 0,
+                        1..=4 => 1,
+                        _ => 2,
+                    };
+                    worst[band] = worst[band].max(err);
+                }
+            }
+        }
+        println!(
+            "share vs 48 x 48 sub-cells, worst: polar rows {:.4}, next four {:.4}, the rest \
+             {:.4} ({straddling} straddling)",
+            worst[0], worst[1], worst[2]
+        );
+        assert!(straddling > 40 * 64, "{straddling} straddling texels");
+        assert!(worst[2] < 0.03, "{worst:?}");
+        assert!(worst[1] < 0.1, "{worst:?}");
+        assert!(worst[0] < 0.3, "{worst:?}");
+    }
+
+    #[test]
+    fn a_masked_reference_converges_with_the_map_width() {
+        // Sky of 0.2 above the horizon and a sun of radius 0.27 degrees (the real sun's),
+        // 10^5 times brighter, at 12 degrees of elevation, on a 1024 x 512 map (its texels'
+        // coverage of the disc by sub-cells), box-averaged to 512, 256 and 128. Points whose
+        // horizon passes within 1 degree of the sun's centre, sadeghi-satin-charmeuse. The
+        // reference's sum at each width against the same map integrated with the texels that
+        // straddle the horizon on 16 x 16 sub-directions (their radiance constant, as in the
+        // sum), and against the 1024-wide map so integrated; beside it the sum that takes
+        // every texel whole at its centre.
+        let (w, h) = (1024u32, 512u32);
+        let elevation = 12f64.to_radians();
+        let sun = [elevation.cos(), elevation.sin(), 0.0];
+        let radius = 0.27f64.to_radians();
+        let cell = |i: u32, j: u32, width: u32, height: u32, sub: u32| {
+            // Sub-directions of a cell and their solid angles.
+            let mut out = Vec::with_capacity((sub * sub) as usize);
+            for b in 0..sub {
+                let theta = PI * (j as f64 + (b as f64 + 0.5) / sub as f64) / height as f64;
+                for a in 0..sub {
+                    let phi = 2.0 * PI * (i as f64 + (a as f64 + 0.5) / sub as f64) / width as f64;
+                    let d = [
+                        theta.sin() * phi.cos(),
+                        theta.cos(),
+                        theta.sin() * phi.sin(),
+                    ];
+                    let omega = 2.0 * PI * PI * theta.sin()
+                        / (width as f64 * height as f64 * (sub * sub) as f64);
+                    out.push((d, omega));
+                }
+            }
+            out
+        };
+        let mut texels = vec![[0.0f32; 3]; (w * h) as usize];
+        for j in 0..h {
+            for i in 0..w {
+                let c = EnvMap::direction(w, h, i, j);
+                let mut l = if c[1] > 0.0 { 0.2 } else { 0.0 };
+                if dot(c, sun).acos() < radius + 0.01 {
+                    let sub = cell(i, j, w, h, 8);
+                    let all: f64 = sub.iter().map(|s| s.1).sum();
+                    let inside: f64 = sub
+                        .iter()
+                        .filter(|(d, _)| dot(*d, sun).acos() < radius)
+                        .map(|s| s.1)
+                        .sum();
+                    l += 2e4 * inside / all;
+                }
+                texels[(j * w + i) as usize] = [l as f32; 3];
+            }
+        }
+        let fine = EnvMap {
+            width: w,
+            height: h,
+            texels,
+            source: Default::default(),
+            report: Default::default(),
+        };
+        let maps: Vec<EnvMap> = [128, 256, 512, 1024]
+            .iter()
+            .map(|&m| fine.downsample(m))
+            .collect();
+        let mut fabric = Fabric::preset("sadeghi-satin-charmeuse").unwrap();
+        fabric.tangent_samples = 4;
+        // Normals at 90 + delta degrees from the sun, turned about it: the sun's centre
+        // delta below each point's horizon.
+        let p1 = [-elevation.sin(), elevation.cos(), 0.0];
+        let p2 = [0.0, 0.0, 1.0];
+        let points: Vec<[f64; 3]> = (0..12)
+            .map(|k| {
+                let delta = (-1.0 + 2.0 * k as f64 / 11.0f64).to_radians();
+                let turn = 0.9 * k as f64;
+                let (c, s) = ((0.5 * PI + delta).cos(), (0.5 * PI + delta).sin());
+                std::array::from_fn(|q| c * sun[q] + s * (turn.cos() * p1[q] + turn.sin() * p2[q]))
+            })
+            .collect();
+        // (clipped, centres, sub-directions) luminance-free sums of RGB.
+        let sums = |map: &EnvMap, frames: &FullFrames, n: [f64; 3], wo: [f64; 3]| {
+            let dirs = EnvDirections::new(map.width, map.height);
+            let clipped: f64 = brute_force_env_full(&dirs, map, frames, wo)
+                .total()
+                .iter()
+                .sum();
+            let reach = 2.0 * PI / map.height as f64;
+            let (mut centres, mut subs) = (0.0, 0.0);
+            for (k, ((d, omega), l)) in dirs.texels().zip(&map.texels).enumerate() {
+                let l: f64 = l.iter().map(|&x| x as f64).sum::<f64>() / 3.0;
+                if l == 0.0 {
+                    continue;
+                }
+                let whole = frames.integrand(d, wo).total().iter().sum::<f64>() * omega;
+                centres += l * whole;
+                if dot(d, n).abs() > reach {
+                    subs += l * whole;
+                    continue;
+                }
+                let (i, j) = (k as u32 % map.width, k as u32 / map.width);
+                for (s, o) in cell(i, j, map.width, map.height, 16) {
+                    subs += l * frames.integrand(s, wo).total().iter().sum::<f64>() * o;
+                }
+            }
+            (clipped, centres, subs)
+        };
+        // [clipped, centres] against the same map's sub-directions, and against the finest.
+        let mut same = [[0.0f64; 4]; 2];
+        let mut finest = [[0.0f64; 4]; 2];
+        for n in &points {
+            let helper = if n[0].abs() < 0.9 {
+                [1.0, 0.0, 0.0]
+            } else {
+                [0.0, 1.0, 0.0]
+            };
+            let t = normalize(std::array::from_fn(|q| helper[q] - dot(helper, *n) * n[q])).unwrap();
+            let frames = FullFrames::new(&fabric, t, *n).unwrap();
+            let wo = normalize(std::array::from_fn(|q| n[q] + 0.5 * t[q])).unwrap();
+            let per_map: Vec<(f64, f64, f64)> =
+                maps.iter().map(|m| sums(m, &frames, *n, wo)).collect();
+            let truth = per_map[3].2;
+            assert!(truth > 0.0);
+            for (m, (clipped, centres, subs)) in per_map.iter().enumerate() {
+                same[0][m] += ((clipped - subs) / subs).powi(2);
+                same[1][m] += ((centres - subs) / subs).powi(2);
+                finest[0][m] += ((clipped - truth) / truth).powi(2);
+                finest[1][m] += ((centres - truth) / truth).powi(2);
+            }
+        }
+        let rms = |e: [[f64; 4]; 2]| e.map(|r| r.map(|x| 100.0 * (x / points.len() as f64).sqrt()));
+        let (same, finest) = (rms(same), rms(finest));
+        println!(
+            "relative RMSE at widths 128, 256, 512, 1024 against the same map's \
+             sub-directions: clipped {:.2?}%, centres {:.2?}%; against the 1024-wide map's: \
+             clipped {:.2?}%, centres {:.2?}%",
+            same[0], same[1], finest[0], finest[1]
+        );
+        // Measured: clipped 0.69, 0.25, 0.09, 0.02%; centres 1.9, 2.6, 1.2, 0.61%. Against
+        // the finest map the box filter's blur of the sun dominates at coarse widths (6.0,
+        // 2.2, 2.0% clipped; 5.6, 1.2, 1.7% centres), which no rule of the sum removes.
+        for m in 0..4 {
+            assert!(
+                same[0][m] < 1.0 && same[0][m] < 0.5 * same[1][m],
+                "{same:?}"
+            );
+        }
+        for m in 0..3 {
+            assert!(finest[0][m + 1] < finest[0][m], "{finest:?}");
         }
     }
 }

@@ -623,8 +623,8 @@ mod tests {
 
     #[test]
     fn full_model_estimators_are_unbiased_for_the_texel_sum() {
-        // The full model's estimators of docs/method.md §6.2 in f64: map samples at texel
-        // centres, BSDF samples from FullMixture through the piecewise-constant integrand,
+        // The full model's estimators of docs/method.md §6.2 in f64: map samples of texels
+        // (each as the reference takes it, §6.4), BSDF samples from FullMixture through the piecewise-constant integrand,
         // and their MIS combination. Each mean over 60000 samples lies within 5 standard
         // errors of brute_force_env_full.
         use crate::reference::full::brute_force_env_full;
@@ -660,12 +660,14 @@ mod tests {
             for wo in [[0.3, 0.2, 0.93], [-0.8, 0.5, 0.2]] {
                 let wo = crate::reference::model::normalize(wo).unwrap();
                 let reference = brute_force_env_full(&dirs, &env, &frames, wo).total();
-                // Per texel: the integrand at its centre and the two densities there.
+                // Per texel: its integrand as the reference takes it (with masking, its part
+                // above the horizon) and the two densities at its centre.
+                let (half_theta, half_phi) = (0.5 * PI / h as f64, PI / w as f64);
                 let texel: Vec<([f64; 3], f64, f64)> = (0..n_texels)
                     .map(|k| {
                         let d = EnvMap::direction(w, h, k as u32 % w, k as u32 / w);
                         (
-                            frames.integrand(d, wo).total(),
+                            frames.texel_integrand(d, half_theta, half_phi, wo).total(),
                             weights[k] / total / omega_exact(k),
                             mixture.density(d, wo),
                         )
