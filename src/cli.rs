@@ -143,7 +143,12 @@ pub struct BenchAccuracyArgs {
     pub fabrics: Vec<String>,
     /// Image sizes of the sphere, comma-separated; each gets its own sweep (in DIR/WxH when
     /// there are several) [default: 256x256,512x512; 32x32 with --quick].
-    #[arg(long, value_name = "WxH,...", value_delimiter = ',')]
+    #[arg(
+        long,
+        value_name = "WxH,...",
+        value_delimiter = ',',
+        allow_hyphen_values = true
+    )]
     pub size: Vec<String>,
     /// Covered pixels the errors are taken on, a fixed random subset (0: every covered
     /// pixel); the reference integrates the whole map at those pixels only.
@@ -195,7 +200,12 @@ pub struct BenchEffectsArgs {
     #[command(flatten)]
     pub env: EnvArgs,
     /// Image size.
-    #[arg(long, value_name = "WxH", default_value = "256x256")]
+    #[arg(
+        long,
+        value_name = "WxH",
+        default_value = "256x256",
+        allow_hyphen_values = true
+    )]
     pub size: String,
     /// Timed frames per combination.
     #[arg(long, value_name = "N", default_value_t = 7)]
@@ -204,7 +214,12 @@ pub struct BenchEffectsArgs {
     #[arg(long, value_name = "NAME", default_value = "sadeghi-satin-charmeuse")]
     pub full_model_fabric: String,
     /// Image size of the full-model timings (the full model costs S times the paper's).
-    #[arg(long, value_name = "WxH", default_value = "64x64")]
+    #[arg(
+        long,
+        value_name = "WxH",
+        default_value = "64x64",
+        allow_hyphen_values = true
+    )]
     pub full_model_size: String,
     /// Tangent samples per curved thread in the full-model timings.
     #[arg(long, value_name = "N", default_value_t = 8)]
@@ -226,7 +241,12 @@ pub struct BenchFrameArgs {
     #[command(flatten)]
     pub env: EnvArgs,
     /// Image size.
-    #[arg(long, value_name = "WxH", default_value = "512x512")]
+    #[arg(
+        long,
+        value_name = "WxH",
+        default_value = "512x512",
+        allow_hyphen_values = true
+    )]
     pub size: String,
     /// Timed frames.
     #[arg(long, value_name = "N", default_value_t = 20)]
@@ -357,7 +377,7 @@ pub struct RenderArgs {
     #[arg(long, value_name = "PATH")]
     pub mesh: Option<PathBuf>,
     /// Image size for built-in shapes [default: 512x512].
-    #[arg(long, value_name = "WxH")]
+    #[arg(long, value_name = "WxH", allow_hyphen_values = true)]
     pub size: Option<String>,
     /// Scene file (TOML, see assets/scenes/example.toml): map, camera, objects (each with
     /// its fabric and effects; several are depth-composited), quality. The other options
@@ -465,7 +485,7 @@ pub struct RenderArgs {
     pub lambda_phi: Option<LambdaPhiArg>,
     /// Azimuthal table size: lambda samples x u samples.
     /// [default: 128x64]
-    #[arg(long, value_name = "WxH")]
+    #[arg(long, value_name = "WxH", allow_hyphen_values = true)]
     pub table_size: Option<String>,
     /// Exposure multiplier for the PNG, or `auto` (the median luminance of the covered
     /// pixels maps to 0.5). The EXR is never scaled.

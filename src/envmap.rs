@@ -70,20 +70,30 @@ impl SanitizeReport {
         let mut parts = Vec::new();
         if self.negative > 0 {
             parts.push(format!(
-                "clamped {} texels with negative values to 0 (most negative {:e})",
-                self.negative, self.most_negative
+                "clamped {} with negative values to 0 (most negative {:e})",
+                texels(self.negative),
+                self.most_negative
             ));
         }
         if self.nan + self.inf > 0 {
             parts.push(format!(
-                "replaced {} non-finite texels ({} NaN, {} Inf) by the mean of their finite \
-                 neighbours",
-                self.nan + self.inf,
+                "replaced {} ({} NaN, {} Inf) by the mean of their finite neighbours (0 \
+                 where none is finite)",
+                texels(self.nan + self.inf).replace("texel", "non-finite texel"),
                 self.nan,
                 self.inf
             ));
         }
         Some(format!("sanitised: {}", parts.join("; ")))
+    }
+}
+
+/// `1 texel`, `n texels`.
+fn texels(n: usize) -> String {
+    if n == 1 {
+        "1 texel".into()
+    } else {
+        format!("{n} texels")
     }
 }
 
@@ -291,7 +301,7 @@ impl EnvMap {
 }
 
 /// Rec. 709 luminance of a linear RGB texel.
-fn luminance(t: [f32; 3]) -> f64 {
+pub fn luminance(t: [f32; 3]) -> f64 {
     LUMINANCE_709[0] * t[0] as f64 + LUMINANCE_709[1] * t[1] as f64 + LUMINANCE_709[2] * t[2] as f64
 }
 
@@ -503,10 +513,13 @@ fn sanitize(
             Err(Error::file(
                 path,
                 format!(
-                    "{} texels are not finite ({} NaN, {} Inf); the first is texel \
+                    "{} not finite ({} NaN, {} Inf); the first is texel \
                      (column {}, row {}) = [{r}, {g}, {b}] (the Replace policy, `sgcloth --fix-nonfinite`, \
                      replaces them by the mean of their neighbours)",
-                    non_finite.len(),
+                    match non_finite.len() {
+                        1 => "1 texel is".to_string(),
+                        n => format!("{n} texels are"),
+                    },
                     report.nan,
                     report.inf,
                     first % w,
@@ -514,6 +527,16 @@ fn sanitize(
                 ),
             ))
         }
+        NonFinitePolicy::Replace if non_finite.len() == texels.len() => Err(Error::file(
+            path,
+            format!(
+                "all {} texels are not finite ({} NaN, {} Inf): there is nothing to replace \
+                 them by",
+                non_finite.len(),
+                report.nan,
+                report.inf
+            ),
+        )),
         NonFinitePolicy::Replace => {
             let replacements: Vec<[f32; 3]> = non_finite
                 .iter()
@@ -850,6 +873,20 @@ mod tests {
     }
 
     #[test]
+    fn a_map_with_no_finite_texel_is_refused_even_with_replace() {
+        let dir = TempDir::new("envmap_all_nan");
+        let path = dir.join("all-nan.exr");
+        let mut texels = vec![[f32::NAN; 3]; 8 * 4];
+        texels[5] = [f32::INFINITY, 1.0, 1.0];
+        write_rgb(&path, 8, 4, &texels);
+        let e = message(load(&path, NonFinitePolicy::Replace).unwrap_err());
+        assert!(
+            e.contains("all-nan.exr") && e.contains("all 32 texels") && e.contains("nothing"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn non_finite_texels_are_replaced_by_the_finite_neighbour_mean() {
         let dir = TempDir::new("envmap_non_finite_replace");
         let path = dir.join("hot.exr");
@@ -901,7 +938,7 @@ mod tests {
 
         let summary = map.report.summary().unwrap();
         assert!(
-            summary.contains("3 non-finite") && summary.contains("1 texels"),
+            summary.contains("3 non-finite") && summary.contains("clamped 1 texel with"),
             "{summary}"
         );
     }
@@ -909,10 +946,24 @@ mod tests {
     #[test]
     fn replacement_without_finite_neighbours_is_zero() {
         let dir = TempDir::new("envmap_replace_isolated");
-        let path = dir.join("all_nan.exr");
-        write_rgb(&path, 2, 1, &[[f32::NAN; 3], [f32::INFINITY; 3]]);
+        let path = dir.join("nan_rows.exr");
+        // The top two rows NaN or Inf, the others finite: row 0 has no finite neighbour.
+        let texels: Vec<[f32; 3]> = (0..8 * 4)
+            .map(|k| match k / 8 {
+                0 => [f32::NAN; 3],
+                1 => [f32::INFINITY; 3],
+                _ => [2.0; 3],
+            })
+            .collect();
+        write_rgb(&path, 8, 4, &texels);
         let map = load(&path, NonFinitePolicy::Replace).unwrap();
-        assert_eq!(map.texels, vec![[0.0; 3]; 2]);
+        assert_eq!(map.texels[..8], [[0.0; 3]; 8]);
+        assert!(map.texels[8..16].iter().all(|t| *t == [2.0; 3]));
+        assert!(map
+            .report
+            .summary()
+            .unwrap()
+            .contains("0 where none is finite"));
     }
 
     #[test]

@@ -5,11 +5,12 @@ use std::path::PathBuf;
 /// Everything that can go wrong in sgcloth that is not a broken invariant.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// A file could not be opened, read or written.
-    #[error("{path}: {source}")]
+    /// A file could not be opened, read or written. The OS error is part of the message,
+    /// not a `source()`, so that a report of the error chain names it once.
+    #[error("{}: {error}", path.display())]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A file was read but its content is not acceptable (corrupt, wrong size, bad values).
     #[error("{path}: {message}")]
@@ -46,11 +47,12 @@ pub enum Error {
     /// something it cannot map, or a specialization does not fit it): an internal error.
     #[error("internal error: shader {shader}: {message}")]
     Shader { shader: String, message: String },
-    /// A GPU memory allocation failed; names the resource.
-    #[error("GPU allocation of '{name}' failed: {source}")]
+    /// A GPU memory allocation failed; names the resource (the allocator's error in the
+    /// message, not a `source()`, as for [`Error::Io`]).
+    #[error("GPU allocation of '{name}' failed: {error}")]
     Allocation {
         name: String,
-        source: gpu_allocator::AllocationError,
+        error: gpu_allocator::AllocationError,
     },
 }
 
@@ -99,8 +101,20 @@ impl Error {
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io {
             path: path.into(),
-            source,
+            error: source,
         }
+    }
+}
+
+/// A number as a message shows it: to f32's digits (a value converted from degrees and back
+/// shows as given), in exponent form outside `[1e-4, 1e6)`.
+pub fn show_number(x: f64) -> String {
+    let short = x.abs() <= f32::MAX as f64;
+    let exponent = x.is_finite() && x != 0.0 && !(1e-4..1e6).contains(&x.abs());
+    match (short, exponent) {
+        (true, true) => format!("{:e}", x as f32),
+        (true, false) => format!("{}", x as f32),
+        (false, _) => format!("{x:e}"),
     }
 }
 

@@ -110,7 +110,7 @@ fn validate_widths(albedo: [f64; 3], kd: f64, gamma_s: f64, gamma_v: f64) -> Res
         if !(MIN_WIDTH_DEG..=90.0).contains(&deg) {
             return Err(Error::param(
                 name,
-                format!("{deg} deg"),
+                format!("{} deg", crate::error::show_number(deg)),
                 format!("Gaussian width must lie in [{MIN_WIDTH_DEG}, 90] degrees"),
             ));
         }
@@ -353,7 +353,7 @@ impl OffsetCurve {
             if !(deg.is_finite() && (-90.0..=90.0).contains(&deg)) {
                 return Err(Error::param(
                     "offsets",
-                    format!("{deg} deg"),
+                    format!("{} deg", crate::error::show_number(deg)),
                     "tangent offsets must lie in [-90, 90] degrees",
                 ));
             }
@@ -837,6 +837,8 @@ mod tests {
             (1.5, [0.5; 3], 0.3, 0.0, 20.0, "gamma-s"),
             (1.5, [0.5; 3], 0.3, 10.0, -1.0, "gamma-v"),
             (f64::NAN, [0.5; 3], 0.3, 10.0, 20.0, "eta"),
+            (1.5, [0.5; 3], 0.3, 10.0, 1e30, "gamma-v = 1e30 deg"),
+            (1.5, [0.5; 3], 0.3, 0.001, 20.0, "gamma-s = 0.001 deg"),
         ];
         for (eta, a, kd, gs, gv, name) in cases {
             let e = Scattering::from_degrees(eta, a, kd, gs, gv).unwrap_err();

@@ -151,6 +151,17 @@ fn run_frames(request: &RenderRequest, ctx: &Arc<Context>) -> Result<()> {
 
 fn run_fit(args: &FitArgs) -> Result<()> {
     request::check_out_path(&args.out, "json")?;
+    if args.check_size > sgcloth::config::MAX_IMAGE_SIDE {
+        return Err(sgcloth::Error::param(
+            "--check-size",
+            args.check_size,
+            format!(
+                "the check sphere's side must lie in 0..={} (0: no check)",
+                sgcloth::config::MAX_IMAGE_SIDE
+            ),
+        )
+        .into());
+    }
     let config = request::fit_config(args.lobes, &args.fit)?;
     let (env, ctx) = setup(&args.env)?;
     let (result, ms) = sgcloth::render::fit(&ctx, &env, config)?;

@@ -270,11 +270,33 @@ fn weld_seams(mesh: &Mesh, tangents: &mut [Vec3]) {
     }
 }
 
+/// Refuses a face (`f` line) of fewer than three vertices, which the OBJ reader would drop
+/// silently, naming its line.
+fn check_faces(path: &Path, bytes: &[u8]) -> Result<()> {
+    for (k, line) in bytes.split(|&b| b == b'\n').enumerate() {
+        let line = String::from_utf8_lossy(line);
+        let mut words = line.split_whitespace();
+        if words.next() == Some("f") {
+            let corners = words.take_while(|w| !w.starts_with('#')).count();
+            if corners < 3 {
+                return Err(Error::file_at(
+                    path,
+                    k + 1,
+                    "",
+                    format!("a face of {corners} vertices; faces need at least 3"),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Loads an OBJ file (all its objects as one mesh), triangulating polygons. The file must
 /// have UVs; normals are computed when absent. Errors name the file.
 pub fn load_obj(path: impl AsRef<Path>) -> Result<Mesh> {
     let path = path.as_ref();
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    check_faces(path, &bytes)?;
     let options = tobj::LoadOptions {
         triangulate: true,
         single_index: true,

@@ -23,6 +23,7 @@ pub const MAX_AMPLITUDE: f64 = 1e30;
 
 /// One lobe `G(w) = mu exp(lambda (w . xi - 1))`, world space.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Lobe {
     /// Unit axis `xi`.
     pub axis: [f64; 3],
@@ -121,6 +122,14 @@ pub fn validate_lobes(lobes: &[Lobe], origin: &Path) -> Result<()> {
 /// Reads lobes from the JSON of docs/method.md §7; renormalises axes within 1e-3 of unit length.
 pub fn load_lobes(path: &Path) -> Result<Vec<Lobe>> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    // serde reads a struct from an array too (`[[...]]` as `{"lobes": [...]}`): only the
+    // documented object is a lobe file.
+    if !text.trim_start().starts_with('{') {
+        return Err(Error::file(
+            path,
+            "not a lobe file: expected a JSON object {\"lobes\": [...]} (docs/method.md §7)",
+        ));
+    }
     let file: LobeFile = serde_json::from_str(&text)
         .map_err(|e| Error::file(path, format!("not a lobe file: {e}")))?;
     validate_lobes(&file.lobes, path)?;
@@ -260,6 +269,30 @@ mod tests {
         .unwrap();
         let e = load_lobes(&path).unwrap_err().to_string();
         assert!(e.contains("lobes.json") && e.contains("unit"), "{e}");
+        // Strict: unknown fields of the file and of a lobe, and any other top level.
+        for (text, needle) in [
+            (
+                r#"{"lobes": [{"axis": [0,1,0], "sharpness": 1, "amplitude": [1,1,1]}], "x": 1}"#,
+                "unknown field `x`",
+            ),
+            (
+                r#"{"lobes": [{"axis": [0,1,0], "sharpness": 1, "amplitude": [1,1,1], "w": 2}]}"#,
+                "unknown field `w`",
+            ),
+            ("[]", "expected a JSON object"),
+            (
+                r#"[[{"axis": [0,1,0], "sharpness": 1, "amplitude": [1,1,1]}]]"#,
+                "JSON object",
+            ),
+            ("", "JSON object"),
+        ] {
+            std::fs::write(&path, text).unwrap();
+            let e = load_lobes(&path).unwrap_err().to_string();
+            assert!(
+                e.contains("lobes.json") && e.contains(needle),
+                "{text}: {e}"
+            );
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

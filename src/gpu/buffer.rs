@@ -60,7 +60,7 @@ impl Buffer {
                 unsafe { device.destroy_buffer(buffer, None) };
                 return Err(Error::Allocation {
                     name: name.to_string(),
-                    source,
+                    error: source,
                 });
             }
         };

@@ -93,7 +93,7 @@ impl Image {
                 unsafe { device.destroy_image(image, None) };
                 return Err(Error::Allocation {
                     name: name.to_string(),
-                    source,
+                    error: source,
                 });
             }
         };

@@ -70,6 +70,17 @@ fn bad_inputs_fail_cleanly() {
         &["input-missing.exr"],
         &dir,
     );
+    // The OS error is named once (the error's message holds it; it is not a source too).
+    for input in [missing.as_path(), dir.as_path()] {
+        let input = input.to_str().expect("utf8");
+        let run = bin()
+            .args(["render", "--env", input, "--out", out_s])
+            .output()
+            .expect("run sgcloth");
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{input}: {stderr}");
+        assert_eq!(stderr.matches("os error").count(), 1, "{input}: {stderr}");
+    }
     // Truncated EXR.
     let bytes = std::fs::read(&good).expect("read");
     let truncated = dir.join("input-truncated.exr");
@@ -181,6 +192,31 @@ fn bad_inputs_fail_cleanly() {
     fails(
         &["render", "--env", good_s, "--size", "0x8", "--out", out_s],
         &["size"],
+        &dir,
+    );
+    // A negative size reaches the size's parser (not "unexpected argument"), and the fit's
+    // check size names its option.
+    fails(
+        &[
+            "render", "--env", good_s, "--size", "-16x16", "--out", out_s,
+        ],
+        &["size", "-16x16", "positive integers"],
+        &dir,
+    );
+    let lobes_out = dir.join("lobes.json");
+    fails(
+        &[
+            "fit",
+            "--env",
+            good_s,
+            "--lobes",
+            "2",
+            "--check-size",
+            "100000",
+            "--out",
+            lobes_out.to_str().expect("utf8"),
+        ],
+        &["--check-size", "100000", "0..=8192"],
         &dir,
     );
     fails(

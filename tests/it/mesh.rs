@@ -214,7 +214,8 @@ impl Drop for TempDir {
 fn bad_obj_files_are_errors_naming_the_file() {
     let dir = TempDir::new("bad");
     let tri_uv = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n";
-    let cases: [(&str, &[u8], &str); 7] = [
+    let two = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\nf 1/1 2/2\n";
+    let cases: [(&str, &[u8], &str); 8] = [
         (
             "no_uvs.obj",
             b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
@@ -233,6 +234,8 @@ fn bad_obj_files_are_errors_naming_the_file() {
             b"v 0 0 0\nv 1 1 1\nv 2 2 2\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n",
             "degenerate",
         ),
+        // A face of two vertices (the reader would drop it): named with its line.
+        ("two.obj", two.as_bytes(), ":8: a face of 2 vertices"),
         ("ok.obj", tri_uv.as_bytes(), ""),
     ];
     for (name, bytes, want) in cases {
