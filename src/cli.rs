@@ -358,6 +358,33 @@ pub struct FitOptions {
     /// Largest width of the grid the map is averaged into for fitting (height is half).
     #[arg(long, default_value_t = FitConfig::default().grid_width, value_name = "W")]
     pub fit_grid: u32,
+    /// Take the map's compact bright sources (texels brighter than RATIO times its mean
+    /// luminance, up to 8 sources) out as lobes of their own, sharp as the sources, and fit
+    /// the lobes to the rest (docs/method.md §5.1); `on` for a ratio of 100 [default: off,
+    /// every lobe fitted to the whole map].
+    #[arg(long, value_name = "RATIO|on|off", value_parser = parse_sources, allow_hyphen_values = true)]
+    pub sources: Option<SourcesArg>,
+}
+
+/// The value of `--sources`: the rule, or `None` for `off`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SourcesArg(pub Option<crate::sources::SourceRule>);
+
+/// `--sources`: `off`, `on` (the default ratio) or a ratio > 1.
+fn parse_sources(value: &str) -> std::result::Result<SourcesArg, String> {
+    use crate::sources::SourceRule;
+    match value {
+        "off" => return Ok(SourcesArg(None)),
+        "on" => return Ok(SourcesArg(Some(SourceRule::default()))),
+        _ => {}
+    }
+    match value.parse::<f64>() {
+        Ok(ratio) if ratio.is_finite() && ratio > 1.0 => Ok(SourcesArg(Some(SourceRule {
+            ratio,
+            ..SourceRule::default()
+        }))),
+        _ => Err("expected `on`, `off` or a ratio > 1 over the map's mean luminance".into()),
+    }
 }
 
 /// `sgcloth render`.

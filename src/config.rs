@@ -136,6 +136,9 @@ pub struct FitConfig {
     /// Sharpness kappa of the vMF prefilter the map and the lobes are compared through
     /// (lowered to what the fit grid resolves: at most `(grid height / pi)^2`).
     pub prefilter: f32,
+    /// Take the map's compact bright sources out as lobes of their own and fit the `lobes`
+    /// to the rest (docs/method.md §5.1); `None`: every lobe fitted to the whole map.
+    pub sources: Option<crate::sources::SourceRule>,
 }
 
 impl Default for FitConfig {
@@ -149,14 +152,33 @@ impl Default for FitConfig {
             lambda_min: 1e-3,
             lambda_max: 1e4,
             prefilter: 50.0,
+            sources: None,
         }
     }
 }
 
 impl FitConfig {
+    /// Most lobes the fit gives: the fitted `lobes` and, with sources, at most `max` more.
+    pub fn lobe_capacity(&self) -> usize {
+        self.lobes + self.sources.map_or(0, |s| s.max)
+    }
+
     /// Checks every setting's range, naming the first one outside it.
     pub fn validate(&self) -> Result<()> {
         crate::sg::validate_lobe_count(self.lobes)?;
+        if let Some(rule) = self.sources {
+            rule.validate()?;
+            crate::sg::validate_lobe_count(self.lobe_capacity()).map_err(|_| {
+                Error::param(
+                    "lobes",
+                    format!("{} + {} sources", self.lobes, rule.max),
+                    format!(
+                        "fitted lobes and sources must together lie in 1..={}",
+                        crate::sg::MAX_LOBES
+                    ),
+                )
+            })?;
+        }
         if !(2..=MAX_GRID_WIDTH).contains(&self.grid_width) {
             return Err(Error::param(
                 "fit grid",

@@ -32,6 +32,7 @@ pub mod render;
 pub mod request;
 pub mod scene;
 pub mod sg;
+pub mod sources;
 pub mod subset;
 #[cfg(test)]
 mod testutil;

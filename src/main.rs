@@ -173,6 +173,13 @@ fn run_fit(args: &FitArgs) -> Result<()> {
         100.0 * result.relative_error,
         config.prefilter
     );
+    if config.sources.is_some() {
+        println!(
+            "sources: {} of the lobes are the map's sources, taken out before the fit (the \
+             error above is that of the other lobes against the rest of the map)",
+            result.lobes.len() - config.lobes
+        );
+    }
     println!("gpu sg fit {ms:.3} ms");
     if args.check_size > 0 {
         let checks = sgcloth::fit_check::check_presets(&ctx, &env, &result.lobes, args.check_size)?;

@@ -57,10 +57,14 @@ struct ShadeKey {
     model: ShadeModel,
 }
 
-/// The largest sharpness the lobes of `source` can have: the fit's bound, or the given
+/// The largest sharpness the lobes of `source` can have: the fit's bound (with sources,
+/// the largest a lobe may have), or the given
 /// lobes' largest (infinite when one is not finite, so that the safe path is compiled).
 fn max_lobe_sharpness(source: &LobeSource) -> f64 {
     match source {
+        LobeSource::Fit(c) | LobeSource::Cached(c) if c.sources.is_some() => {
+            crate::sg::MAX_SHARPNESS
+        }
         LobeSource::Fit(c) | LobeSource::Cached(c) => c.lambda_max as f64,
         LobeSource::Given(lobes) => lobes
             .iter()
@@ -178,13 +182,9 @@ impl Renderer {
         let geometry = Geometry::new(ctx, settings)?;
         let integrator = match settings.method {
             Method::Sg => {
-                let lobe_buffer = match &lobes {
-                    Lobes::Fit { pass, .. } => &pass.lobes,
-                    Lobes::Given(_, buffer) => buffer,
-                    Lobes::Unused => unreachable!("the SG method reads lobes"),
-                };
+                let lobe_buffer = lobes.buffer().expect("the SG method reads lobes");
                 let lobe_count = match &lobe_source {
-                    LobeSource::Fit(c) | LobeSource::Cached(c) => c.lobes,
+                    LobeSource::Fit(c) | LobeSource::Cached(c) => c.lobe_capacity(),
                     LobeSource::Given(l) => gpu_lobes(l).len(),
                 };
                 let environment = env_texture(ctx, env, &mut env_image)?;
@@ -312,9 +312,10 @@ impl Renderer {
                 self.integrated_frame(&fabrics[0], full, progress)?
             }
         };
-        if let (0, CacheUse::Miss { key }, Some(f)) = (self.frames, self.cache, self.lobes.fit()) {
-            let r = f.result()?;
-            crate::cache::store_under(key, &r.lobes, r.relative_error);
+        if let (0, CacheUse::Miss { key }) = (self.frames, self.cache) {
+            if let Some(r) = self.lobes.fitted()? {
+                crate::cache::store_under(key, &r.lobes, r.relative_error);
+            }
         }
         self.frames += 1;
         Ok(times)

@@ -138,6 +138,7 @@ pub fn fit_config(lobes: usize, opts: &FitOptions) -> Result<FitConfig> {
         lobes,
         steps: opts.fit_steps,
         grid_width: opts.fit_grid,
+        sources: opts.sources.and_then(|s| s.0),
         ..FitConfig::default()
     };
     config.validate()?;

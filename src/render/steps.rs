@@ -57,6 +57,9 @@ pub(super) enum Lobes {
     },
     /// Given lobes and their GPU copy (for the shade pass).
     Given(Vec<Lobe>, Buffer),
+    /// Lobes fitted with the map's sources taken out ([`fit`]) before the frame, and their
+    /// GPU copy.
+    Extracted(FitResult, Buffer),
     /// The method reads no lobes.
     Unused,
 }
@@ -71,6 +74,16 @@ impl Lobes {
         source: LobeSource,
     ) -> Result<Self> {
         Ok(match source {
+            LobeSource::Fit(config) | LobeSource::Cached(config) if config.sources.is_some() => {
+                let (result, _) = fit(ctx, env, config)?;
+                let buffer = Buffer::with_data(
+                    ctx,
+                    "fitted lobes and sources",
+                    &gpu_lobe_block(&result.lobes),
+                    vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::UNIFORM_BUFFER,
+                )?;
+                Lobes::Extracted(result, buffer)
+            }
             LobeSource::Fit(config) | LobeSource::Cached(config) => {
                 match fit_source(env, &config) {
                     None => {
@@ -108,6 +121,24 @@ impl Lobes {
             _ => None,
         }
     }
+
+    /// The fit's result, when the lobes were fitted (by the pass or before the frame).
+    pub(super) fn fitted(&self) -> Result<Option<FitResult>> {
+        Ok(match self {
+            Lobes::Fit { pass: f, .. } => Some(f.result()?),
+            Lobes::Extracted(r, _) => Some(r.clone()),
+            _ => None,
+        })
+    }
+
+    /// The GPU copy of the lobes the shade pass reads; `None` without lobes.
+    pub(super) fn buffer(&self) -> Option<&Buffer> {
+        match self {
+            Lobes::Fit { pass, .. } => Some(&pass.lobes),
+            Lobes::Given(_, buffer) | Lobes::Extracted(_, buffer) => Some(buffer),
+            Lobes::Unused => None,
+        }
+    }
 }
 
 impl Lobes {
@@ -118,6 +149,7 @@ impl Lobes {
                 let r = f.result()?;
                 Ok((r.lobes, Some(r.relative_error)))
             }
+            Lobes::Extracted(r, _) => Ok((r.lobes.clone(), Some(r.relative_error))),
             Lobes::Given(l, _) => match cache {
                 CacheUse::Hit { relative_error, .. } => Ok((l.clone(), Some(relative_error))),
                 _ => Ok((l.clone(), None)),
@@ -240,7 +272,20 @@ impl StandaloneFit {
     }
 }
 
-/// Fits lobes to `env` alone; returns the result and the fit pass's GPU time (ms).
+/// Fits lobes to `env` alone; returns the result and the fit pass's GPU time (ms). With
+/// [`FitConfig::sources`] the map's sources are taken out first
+/// ([`crate::sources::extract`]), the lobes fitted to the rest (the relative error is that
+/// fit's) and the sources' lobes appended.
 pub fn fit(ctx: &Arc<Context>, env: &EnvMap, config: FitConfig) -> Result<(FitResult, f64)> {
-    StandaloneFit::new(ctx, env, config)?.run(ctx)
+    let Some(rule) = config.sources else {
+        return StandaloneFit::new(ctx, env, config)?.run(ctx);
+    };
+    let sources = crate::sources::extract(env, rule);
+    let rest = FitConfig {
+        sources: None,
+        ..config
+    };
+    let (mut result, ms) = StandaloneFit::new(ctx, &sources.residual, rest)?.run(ctx)?;
+    result.lobes.extend(sources.lobes);
+    Ok((result, ms))
 }

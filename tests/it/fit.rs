@@ -351,3 +351,59 @@ fn a_constant_map_takes_one_lobe() {
     }
     assert!(r.relative_error < 5e-3, "error {}", r.relative_error);
 }
+
+/// With [`FitConfig::sources`] the sun is taken out as a lobe of its own size and energy,
+/// appended to lobes fitted to the rest (docs/method.md §5.1); the fit's cache key tells
+/// the two fits apart, and a rule that would pass the lobe limit is refused by name.
+#[test]
+fn sources_are_taken_out_before_the_fit() {
+    use sgcloth::sources::{extract, SourceRule};
+    let (w, h) = (256, 128);
+    let (si, sj) = (40, 30);
+    let env = sky_with_sun(w, h, si, sj);
+    let config = FitConfig {
+        lobes: 6,
+        sources: Some(SourceRule::default()),
+        ..FitConfig::default()
+    };
+    let (result, _) = common::with_gpu(|ctx| fit(ctx, &env, config).expect("fit"));
+    let taken = extract(&env, SourceRule::default());
+    assert_eq!(taken.lobes.len(), 1);
+    assert!(taken.share > 0.5, "the sun's share {}", taken.share);
+    // Six fitted lobes, then the sun's, exactly as extracted.
+    assert_eq!(result.lobes.len(), 7);
+    assert_eq!(result.lobes[6], taken.lobes[0]);
+    let sun_dir = EnvMap::direction(w, h, si, sj);
+    let cos: f64 = (0..3).map(|k| result.lobes[6].axis[k] * sun_dir[k]).sum();
+    assert!(cos > 1.0 - 1e-9, "the sun's lobe off its texel: cos {cos}");
+    // A texel's size (1.4 degrees), not the fit's prefiltered width.
+    let width = (2.0 / result.lobes[6].sharpness).sqrt().to_degrees();
+    assert!(width > 0.3 && width < 1.5, "sun lobe width {width} deg");
+    // The fitted lobes see the rest: their energy is the residual's within the fit's error.
+    let lum = |e: [f64; 3]| 0.2126 * e[0] + 0.7152 * e[1] + 0.0722 * e[2];
+    let fitted: f64 = result.lobes[..6].iter().map(|l| lum(l.energy())).sum();
+    let rest = taken.residual.luminance_integral();
+    assert!(
+        (fitted - rest).abs() < 0.1 * rest,
+        "fitted {fitted} vs residual {rest}"
+    );
+    assert!(result.relative_error.is_finite() && result.relative_error < 0.2);
+    assert_ne!(
+        sgcloth::cache::key(&env, &config),
+        sgcloth::cache::key(
+            &env,
+            &FitConfig {
+                sources: None,
+                ..config
+            }
+        )
+    );
+    let e = FitConfig {
+        lobes: 60,
+        ..config
+    }
+    .validate()
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("lobes") && e.contains("60 + 8 sources"), "{e}");
+}

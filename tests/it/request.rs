@@ -120,6 +120,26 @@ fn the_command_line_overrides_the_scene() {
     );
     assert_eq!(r.exposure, Exposure::Fixed(2.0));
 
+    // --sources: off by default, `on` the default rule, a ratio; 1 and below refused.
+    let fit_rule = |r: &RenderRequest| match r.settings.lobes {
+        LobeSource::Cached(c) | LobeSource::Fit(c) => c.sources,
+        LobeSource::Given(_) => panic!("fitted lobes expected"),
+    };
+    assert_eq!(fit_rule(&request(&[]).expect("request")), None);
+    let on = request(&["--sources", "on"]).expect("request");
+    assert_eq!(fit_rule(&on), Some(sgcloth::sources::SourceRule::default()));
+    let ratio = request(&["--sources", "30"]).expect("request");
+    assert_eq!(fit_rule(&ratio).map(|s| s.ratio), Some(30.0));
+    assert_eq!(
+        fit_rule(&request(&["--sources", "off"]).expect("request")),
+        None
+    );
+    for bad in ["1", "-5", "nan", "sun"] {
+        let argv = ["sgcloth", "render", "--sources", bad, "--out", "x.exr"];
+        let e = Cli::try_parse_from(argv).err().expect("refused");
+        assert!(e.to_string().contains("--sources"), "{bad}: {e}");
+    }
+
     let r = request(&["--tangent-spacing", "all"]).expect("request");
     assert_eq!(
         r.settings.objects[0].shade.tangent_rule,
