@@ -111,7 +111,10 @@ pub fn lookup(env: &EnvMap, config: &FitConfig) -> Option<(Vec<Lobe>, f64)> {
     let text = std::fs::read_to_string(&path).ok()?;
     let entry: Entry = serde_json::from_str(&text).ok()?;
     validate_lobes(&entry.lobes, &path).ok()?;
-    (entry.lobes.len() == config.lobes).then_some((entry.lobes, entry.relative_error))
+    // The fitted lobes, and with sources up to `max` more.
+    let count = entry.lobes.len();
+    let fits = count >= config.lobes && count <= config.lobe_capacity();
+    (fits && entry.relative_error.is_finite()).then_some((entry.lobes, entry.relative_error))
 }
 
 /// Stores a fit; failures (read-only disk, no home) only cost a refit later.
@@ -119,8 +122,13 @@ pub fn store(env: &EnvMap, config: &FitConfig, lobes: &[Lobe], relative_error: f
     store_under(key(env, config), lobes, relative_error);
 }
 
-/// Stores a fit under `key` ([`key`]); failures only cost a refit later.
+/// Stores a fit under `key` ([`key`]), unless it failed (a relative error that is not
+/// finite, lobes out of their ranges); failures to write only cost a refit later.
 pub fn store_under(key: u64, lobes: &[Lobe], relative_error: f64) {
+    // A failed fit (an error that is not finite, a lobe out of range) is never stored.
+    if !relative_error.is_finite() || validate_lobes(lobes, Path::new("fit")).is_err() {
+        return;
+    }
     let Some(dir) = dir() else { return };
     if std::fs::create_dir_all(&dir).is_err() {
         return;

@@ -40,6 +40,10 @@ pub enum Error {
     /// range); the message names the option and its value.
     #[error("{0}")]
     Usage(String),
+    /// A computation produced a value that is not finite (a frame, a fit); the message
+    /// names the stage. Nothing is written or cached from it.
+    #[error("{0}")]
+    NotFinite(String),
     /// No usable Vulkan device, or a Vulkan call failed.
     #[error("Vulkan: {0}")]
     Vulkan(String),

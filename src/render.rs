@@ -467,17 +467,42 @@ impl Renderer {
     /// The last frame's image: linear RGB and coverage. Every method shows the map along
     /// the camera ray where a shape or mesh covers no pixel (the shade pass, or the
     /// background pass after the reference and Monte Carlo integrations).
+    ///
+    /// A frame with a value that is not finite (which no input should cause) is an error
+    /// naming the passes that wrote it and the first such pixel, so that nothing is written.
     pub fn image(&self) -> Result<Vec<[f32; 4]>> {
         let n = (self.width * self.height) as usize;
-        match &self.integrator {
+        let (rgba, passes) = match &self.integrator {
             Integrator::Sg(sg) => {
                 let rgba: Vec<[f32; 4]> = sg.output.read()?;
-                Ok(rgba[..n].to_vec())
+                (rgba[..n].to_vec(), "shade pass")
             }
-            Integrator::Reference(_, Some(i), _) => i.pass.result(),
-            Integrator::Reference(_, None, _) => Ok(vec![[0.0; 4]; n]),
-            Integrator::MonteCarlo(i) => i.pass.result(),
+            Integrator::Reference(_, Some(i), _) => {
+                (i.pass.result()?, "reference and background passes")
+            }
+            Integrator::Reference(_, None, _) => (vec![[0.0; 4]; n], "reference pass"),
+            Integrator::MonteCarlo(i) => (i.pass.result()?, "Monte Carlo and background passes"),
+        };
+        let bad = rgba
+            .iter()
+            .filter(|p| !p.iter().all(|c| c.is_finite()))
+            .count();
+        if let Some(k) = rgba.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+            let w = self.width as usize;
+            return Err(Error::NotFinite(format!(
+                "the {passes} produced {bad} {} not finite (the first at column {}, row {}: \
+                 {:?}); nothing is written",
+                if bad == 1 {
+                    "pixel that is"
+                } else {
+                    "pixels that are"
+                },
+                k % w,
+                k / w,
+                rgba[k]
+            )));
         }
+        Ok(rgba)
     }
 
     /// The lobes in use and, when fitted, the fit's relative error (none for the methods

@@ -85,6 +85,7 @@ impl Lobes {
                 Lobes::Extracted(result, buffer)
             }
             LobeSource::Fit(config) | LobeSource::Cached(config) => {
+                check_fit_range(env)?;
                 match fit_source(env, &config) {
                     None => {
                         let image = env_texture(ctx, env, env_image)?;
@@ -272,11 +273,51 @@ impl StandaloneFit {
     }
 }
 
+/// The brightest texel luminance the fit takes: it sums squared radiance in fp32, which
+/// overflows from about 1e19 (measured on the bundled studio map: finite up to 1e18 times
+/// its radiance, NaN from 1e19).
+pub const MAX_FIT_LUMINANCE: f64 = 1e15;
+
+/// Refuses a map brighter than [`MAX_FIT_LUMINANCE`], naming its brightest texel.
+pub fn check_fit_range(env: &EnvMap) -> Result<()> {
+    let Some((k, y)) = env
+        .texels
+        .iter()
+        .map(|t| crate::envmap::luminance(*t))
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+    else {
+        return Ok(());
+    };
+    if y <= MAX_FIT_LUMINANCE {
+        return Ok(());
+    }
+    let w = env.width as usize;
+    let origin = if env.source.as_os_str().is_empty() {
+        "the map".to_string()
+    } else {
+        env.source.display().to_string()
+    };
+    Err(Error::param(
+        "environment radiance",
+        format!(
+            "{y:e} at texel (column {}, row {}) of {origin}",
+            k % w,
+            k / w
+        ),
+        format!(
+            "the SG fit takes texel luminances up to {MAX_FIT_LUMINANCE:e}: scale the map \
+             (or the scene's environment.intensity) down"
+        ),
+    ))
+}
+
 /// Fits lobes to `env` alone; returns the result and the fit pass's GPU time (ms). With
 /// [`FitConfig::sources`] the map's sources are taken out first
 /// ([`crate::sources::extract`]), the lobes fitted to the rest (the relative error is that
 /// fit's) and the sources' lobes appended.
 pub fn fit(ctx: &Arc<Context>, env: &EnvMap, config: FitConfig) -> Result<(FitResult, f64)> {
+    check_fit_range(env)?;
     let Some(rule) = config.sources else {
         return StandaloneFit::new(ctx, env, config)?.run(ctx);
     };

@@ -81,6 +81,52 @@ fn bad_inputs_fail_cleanly() {
         assert!(!run.status.success(), "{input}: {stderr}");
         assert_eq!(stderr.matches("os error").count(), 1, "{input}: {stderr}");
     }
+    // A scene whose intensity would overflow the fit: refused naming the limit, and the
+    // reference, which has no fit, overflows: an error naming its passes; no file either way.
+    let bright = dir.join("input-bright.toml");
+    let studio = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/envmaps/studio.exr");
+    std::fs::write(
+        &bright,
+        format!(
+            "[environment]\npath = {studio:?}\nintensity = 1e38\n[[object]]\nshape = \"sphere\"\n"
+        ),
+    )
+    .expect("write scene");
+    fails(
+        &[
+            "render",
+            "--scene",
+            bright.to_str().expect("utf8"),
+            "--size",
+            "8x8",
+            "--no-cache",
+            "--out",
+            out_s,
+        ],
+        &["environment radiance", "studio.exr", "up to 1e15"],
+        &dir,
+    );
+    fails(
+        &[
+            "render",
+            "--scene",
+            bright.to_str().expect("utf8"),
+            "--size",
+            "8x8",
+            "--method",
+            "reference",
+            "--reference-width",
+            "64",
+            "--out",
+            out_s,
+        ],
+        &[
+            "reference and background passes",
+            "not finite",
+            "nothing is written",
+        ],
+        &dir,
+    );
     // Truncated EXR.
     let bytes = std::fs::read(&good).expect("read");
     let truncated = dir.join("input-truncated.exr");
@@ -501,7 +547,7 @@ fn lobe_cache_hits_and_misses() {
     write_map(&env, 32, 16, |x, y| {
         [0.5 + y as f32 * 0.05, 0.4 + x as f32 * 0.01, 1.0]
     });
-    let run = |map: &Path| {
+    let run_with = |map: &Path, extra: &[&str]| {
         let out = bin()
             .env("SGCLOTH_CACHE_DIR", &cache)
             .args([
@@ -513,6 +559,7 @@ fn lobe_cache_hits_and_misses() {
                 "--lobes",
                 "3",
             ])
+            .args(extra)
             .args(["--out", dir.join("r.exr").to_str().expect("utf8")])
             .output()
             .expect("run");
@@ -523,6 +570,7 @@ fn lobe_cache_hits_and_misses() {
         );
         String::from_utf8_lossy(&out.stdout).into_owned()
     };
+    let run = |map: &Path| run_with(map, &[]);
     let first = run(&env);
     assert!(
         first.contains("gpu sg fit") && !first.contains("cached"),
@@ -545,6 +593,19 @@ fn lobe_cache_hits_and_misses() {
     assert!(
         third.contains("gpu sg fit") && !third.contains("cached"),
         "changed map: {third}"
+    );
+    // With sources (the texel of 9 is one at a ratio of 5): fitted before the frame, then
+    // cached with the source's lobe.
+    let sources = ["--sources", "5"];
+    let fourth = run_with(&env, &sources);
+    assert!(
+        fourth.contains("fit: 4 lobes") && !fourth.contains("cached"),
+        "sources, miss: {fourth}"
+    );
+    let fifth = run_with(&env, &sources);
+    assert!(
+        fifth.contains("fit: cached (4 lobes"),
+        "sources, hit: {fifth}"
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
