@@ -77,7 +77,12 @@ pub struct CompareArgs {
     pub maxes: Vec<f64>,
     /// Floor of the per-pixel relative error's denominator, as a fraction of the mean
     /// expected pixel (as in bench accuracy).
-    #[arg(long, value_name = "F", default_value_t = 0.01)]
+    #[arg(
+        long,
+        value_name = "F",
+        default_value_t = 0.01,
+        allow_hyphen_values = true
+    )]
     pub floor: f64,
     /// Exposure of the tone mapping of EXRs for FLIP and the diff images, or `auto` (from
     /// the expected image, as `render` picks it; one exposure for both). PNGs are used as
@@ -121,13 +126,23 @@ pub struct BenchFitArgs {
     #[command(flatten)]
     pub env: EnvArgs,
     /// Lobe counts, comma-separated.
-    #[arg(long, value_name = "N,N,...", value_delimiter = ',', default_values_t = [1usize, 4, 10, 32, 64])]
+    #[arg(long, value_name = "N,N,...", value_delimiter = ',', default_values_t = [1usize, 4, 10, 32, 64], allow_hyphen_values = true)]
     pub lobes: Vec<usize>,
     /// Timed runs per lobe count.
-    #[arg(long, value_name = "N", default_value_t = 10)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 10,
+        allow_negative_numbers = true
+    )]
     pub frames: usize,
     /// Untimed runs first (lavapipe compiles each pipeline at its first dispatch).
-    #[arg(long, value_name = "N", default_value_t = 1)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 1,
+        allow_negative_numbers = true
+    )]
     pub warmup: usize,
 }
 
@@ -152,10 +167,20 @@ pub struct BenchAccuracyArgs {
     pub size: Vec<String>,
     /// Covered pixels the errors are taken on, a fixed random subset (0: every covered
     /// pixel); the reference integrates the whole map at those pixels only.
-    #[arg(long, value_name = "N", default_value_t = 2048)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 2048,
+        allow_negative_numbers = true
+    )]
     pub error_pixels: usize,
     /// Monte Carlo estimates per strategy and sample count (errors averaged, time median).
-    #[arg(long, value_name = "N", default_value_t = 3)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 3,
+        allow_negative_numbers = true
+    )]
     pub mc_frames: usize,
     /// The race's knob set: the default setting, a few lobe counts, interval counts and
     /// combinations (the paper's 4 linear intervals among them), Monte Carlo up to 1024
@@ -169,19 +194,34 @@ pub struct BenchAccuracyArgs {
     pub knobs: Vec<String>,
     /// Box-average the map to at most this width for the reference, SG-reference and Monte
     /// Carlo [default: the full map; 256 with --quick].
-    #[arg(long, value_name = "W")]
+    #[arg(long, value_name = "W", allow_negative_numbers = true)]
     pub reference_width: Option<u32>,
     /// Timed frames per point (at least 10).
-    #[arg(long, value_name = "N", default_value_t = 10)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 10,
+        allow_negative_numbers = true
+    )]
     pub frames: usize,
     /// Untimed frames before them.
-    #[arg(long, value_name = "N", default_value_t = 1)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 1,
+        allow_negative_numbers = true
+    )]
     pub warmup: usize,
     /// A small subset: the first map and preset, a few values per knob (under two minutes).
     #[arg(long)]
     pub quick: bool,
     /// Seed of the Monte Carlo streams.
-    #[arg(long, value_name = "N", default_value_t = 1)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 1,
+        allow_negative_numbers = true
+    )]
     pub seed: u32,
     /// Output directory: accuracy.csv, accuracy.json, pareto.png, knob-*.png.
     #[arg(long, value_name = "DIR")]
@@ -208,7 +248,12 @@ pub struct BenchEffectsArgs {
     )]
     pub size: String,
     /// Timed frames per combination.
-    #[arg(long, value_name = "N", default_value_t = 7)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 7,
+        allow_negative_numbers = true
+    )]
     pub frames: usize,
     /// Full-model fabric whose parts are timed (masking, reweighting, curves, second thread).
     #[arg(long, value_name = "NAME", default_value = "sadeghi-satin-charmeuse")]
@@ -222,7 +267,12 @@ pub struct BenchEffectsArgs {
     )]
     pub full_model_size: String,
     /// Tangent samples per curved thread in the full-model timings.
-    #[arg(long, value_name = "N", default_value_t = 8)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 8,
+        allow_negative_numbers = true
+    )]
     pub tangent_samples: u32,
 }
 
@@ -249,10 +299,20 @@ pub struct BenchFrameArgs {
     )]
     pub size: String,
     /// Timed frames.
-    #[arg(long, value_name = "N", default_value_t = 20)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 20,
+        allow_negative_numbers = true
+    )]
     pub frames: usize,
     /// Untimed frames first (lavapipe compiles each pipeline at its first dispatch).
-    #[arg(long, value_name = "N", default_value_t = 2)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 2,
+        allow_negative_numbers = true
+    )]
     pub warmup: usize,
     /// Which passes each frame runs.
     #[arg(long, value_enum, default_value = "full")]
@@ -353,10 +413,10 @@ pub struct EnvArgs {
 #[derive(Args)]
 pub struct FitOptions {
     /// Adam steps of the lobe optimisation.
-    #[arg(long, default_value_t = FitConfig::default().steps, value_name = "N")]
+    #[arg(long, default_value_t = FitConfig::default().steps, value_name = "N", allow_negative_numbers = true)]
     pub fit_steps: u32,
     /// Largest width of the grid the map is averaged into for fitting (height is half).
-    #[arg(long, default_value_t = FitConfig::default().grid_width, value_name = "W")]
+    #[arg(long, default_value_t = FitConfig::default().grid_width, value_name = "W", allow_negative_numbers = true)]
     pub fit_grid: u32,
     /// Take the map's compact bright sources (texels brighter than RATIO times its mean
     /// luminance, up to 8 sources) out as lobes of their own, sharp as the sources, and fit
@@ -440,10 +500,15 @@ pub struct RenderArgs {
     pub fresnel: Option<String>,
     /// Tangent samples per curved thread of a full-model fabric (1..=128; default: the
     /// fabric file's tangent_samples, else 32); a constant curve takes one.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub tangent_samples: Option<u32>,
     /// Number of SG lobes to fit (1..=64) [default: 10].
-    #[arg(long, value_name = "N", conflicts_with = "lobes_file")]
+    #[arg(
+        long,
+        value_name = "N",
+        conflicts_with = "lobes_file",
+        allow_negative_numbers = true
+    )]
     pub lobes: Option<usize>,
     /// Use lobes from a JSON file (docs/method.md §7) instead of fitting.
     #[arg(long, value_name = "PATH")]
@@ -454,7 +519,12 @@ pub struct RenderArgs {
     pub no_cache: bool,
     /// Render this many frames (SG method); after the first, only the shade pass runs.
     /// Outputs are numbered: out_0000.exr, out_0001.exr, ...
-    #[arg(long, value_name = "N", default_value_t = 1)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 1,
+        allow_negative_numbers = true
+    )]
     pub frames: usize,
     /// Animate one fabric parameter linearly over the frames: kd|eta|gamma-s|gamma-v:FROM:TO
     /// (widths in degrees), e.g. kd:0:1.
@@ -468,14 +538,14 @@ pub struct RenderArgs {
     /// shared partition two more unless the lobe is much sharper than the volume lobe. With
     /// quadratic pieces the count is rounded up to even, and doubled where a part's range
     /// reaches the pole opposite the view.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub intervals: Option<u32>,
     /// The quadrature's pieces [default: quadratic; the paper's: linear with 4 intervals].
     #[arg(long, value_enum)]
     pub pieces: Option<PiecesArg>,
     /// Full-model fabrics with masking or reweighting: points per lobe of the SG frame's
     /// visibility rule (1..=256; docs/method.md §6.3) [default: 64].
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub visibility_points: Option<u32>,
     /// Full-model fabrics with curved threads: the SG frame's tangent nodes along a sloped
     /// segment of a curve at most F of the thread's surface widths gamma_s apart, fewer than
@@ -494,17 +564,27 @@ pub struct RenderArgs {
     pub method: MethodArg,
     /// For --method reference|sg-reference|monte-carlo: box-average the map to at most this
     /// width first (default: the map as loaded, up to 4096 wide).
-    #[arg(long, value_name = "W")]
+    #[arg(long, value_name = "W", allow_negative_numbers = true)]
     pub reference_width: Option<u32>,
     /// For --method monte-carlo: directions per pixel (1..=1048576), all strategies together.
-    #[arg(long, value_name = "N", default_value_t = 256)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 256,
+        allow_negative_numbers = true
+    )]
     pub samples: u32,
     /// For --method monte-carlo: what the directions sample (mis: even samples from the map,
     /// odd ones from the model).
     #[arg(long, value_enum, default_value = "mis")]
     pub sampling: SamplingArg,
     /// For --method monte-carlo: seed of the random streams.
-    #[arg(long, value_name = "N", default_value_t = 1)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 1,
+        allow_negative_numbers = true
+    )]
     pub seed: u32,
     /// How the azimuthal sharpness lambda_phi is evaluated.
     /// [default: node]
@@ -536,7 +616,7 @@ pub struct FitArgs {
     #[command(flatten)]
     pub env: EnvArgs,
     /// Number of lobes (1..=64).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub lobes: usize,
     #[command(flatten)]
     pub fit: FitOptions,
@@ -546,7 +626,7 @@ pub struct FitArgs {
     /// Side of the test sphere rendered with the lobes in each preset and compared with the
     /// brute-force reference over the map (0: no check; the reference takes about 10 s per
     /// preset for a 1024x512 map at the default 32).
-    #[arg(long, default_value_t = crate::fit_check::DEFAULT_SIZE, value_name = "N")]
+    #[arg(long, default_value_t = crate::fit_check::DEFAULT_SIZE, value_name = "N", allow_negative_numbers = true)]
     pub check_size: u32,
 }
 

@@ -473,11 +473,16 @@ fn check_comparable(actual: &Image, expected: &Image) -> Result<()> {
         ));
     }
     if actual.space != expected.space {
-        return Err(Error::param(
-            "image kinds",
-            format!("{:?} and {:?}", actual.space, expected.space),
-            "compare an EXR with an EXR (linear) or a PNG with a PNG (display space)",
-        ));
+        let kind = |s: Space| match s {
+            Space::Linear => "an EXR (linear radiance)",
+            Space::Display => "a PNG (display space)",
+        };
+        return Err(Error::usage(format!(
+            "the actual image is {} and the expected image {}: compare an EXR with an EXR or \
+             a PNG with a PNG",
+            kind(actual.space),
+            kind(expected.space)
+        )));
     }
     let n = actual.width as usize * actual.height as usize;
     if actual.rgba.len() != n || expected.rgba.len() != n {
@@ -940,6 +945,10 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("EXR") && e.contains("PNG"), "{e}");
+        assert!(
+            e.contains("actual image is an EXR") && !e.contains("Linear"),
+            "{e}"
+        );
     }
 
     #[test]

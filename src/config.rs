@@ -18,6 +18,9 @@ use crate::fabric::{Fabric, Scattering, TangentRule};
 use crate::reference::model::{PerTerm, Term};
 use crate::reference::sg_full;
 
+/// Largest camera coordinate accepted: squares of differences stay finite in fp32.
+pub const MAX_CAMERA_COORDINATE: f32 = 1e18;
+
 /// Largest image side accepted (the device's storage-buffer range may allow less).
 pub const MAX_IMAGE_SIDE: u32 = 8192;
 
@@ -84,15 +87,40 @@ impl Camera {
         }
     }
 
-    /// Checks that the eye differs from the target and the field of view lies in (0, 180)
-    /// degrees.
+    /// Checks that the eye and the target are finite, within [`MAX_CAMERA_COORDINATE`] and
+    /// apart, and that the field of view lies in (0, 180) degrees.
     pub fn validate(&self) -> Result<()> {
-        let finite = self.eye.is_finite() && self.target.is_finite();
-        if !finite || (self.target - self.eye).normalize_or_zero() == Vec3::ZERO {
+        let shown = || {
+            format!(
+                "position {:?}, target {:?}",
+                self.eye.to_array(),
+                self.target.to_array()
+            )
+        };
+        if !(self.eye.is_finite() && self.target.is_finite()) {
             return Err(Error::param(
                 "camera",
-                format!("{self:?}"),
-                "eye and target must be finite and differ",
+                shown(),
+                "position and target must be finite",
+            ));
+        }
+        if self.eye.abs().max_element() > MAX_CAMERA_COORDINATE
+            || self.target.abs().max_element() > MAX_CAMERA_COORDINATE
+        {
+            return Err(Error::param(
+                "camera",
+                shown(),
+                format!(
+                    "position and target coordinates must lie within +-{MAX_CAMERA_COORDINATE:e} \
+                     (the view is computed in fp32)"
+                ),
+            ));
+        }
+        if (self.target - self.eye).normalize_or_zero() == Vec3::ZERO {
+            return Err(Error::param(
+                "camera",
+                shown(),
+                "position and target must differ",
             ));
         }
         if !(self.fov_y_deg > 0.0 && self.fov_y_deg < 180.0) {
@@ -742,5 +770,18 @@ mod tests {
             ..c
         };
         assert_eq!(refused(infinite.validate()).0, "camera");
+        // Each cause in its own words: equal, not finite, too far for fp32.
+        let far = Camera {
+            eye: Vec3::new(0.0, 0.0, 1e38),
+            ..c
+        };
+        for (camera, cause) in [
+            (same, "must differ"),
+            (infinite, "must be finite"),
+            (far, "within +-1e18"),
+        ] {
+            let e = camera.validate().unwrap_err().to_string();
+            assert!(e.contains(cause), "{e}");
+        }
     }
 }

@@ -70,6 +70,13 @@ fn exr_error(path: &Path, e: exr::error::Error) -> Error {
 /// rejected, naming its size, before any pixel memory is allocated. Reading is pedantic: a
 /// missing or damaged chunk is an error, not a hole silently filled with zeros.
 pub(crate) fn read_layers(path: &Path, max_size: Option<(usize, usize)>) -> Result<Vec<ExrLayer>> {
+    // An empty file is said to be one (the exr crate reports "reference to missing bytes").
+    let len = std::fs::metadata(path)
+        .map_err(|e| Error::io(path, e))?
+        .len();
+    if len == 0 {
+        return Err(Error::file(path, "empty file"));
+    }
     let meta = exr::meta::MetaData::read_from_file(path, true).map_err(|e| exr_error(path, e))?;
     if let Some((max_w, max_h)) = max_size {
         for header in &meta.headers {

@@ -381,5 +381,9 @@ mod tests {
         assert!(e.contains("g.exr"), "{e}");
         let e = load(&dir.join("absent.exr")).unwrap_err().to_string();
         assert!(e.contains("absent.exr"), "{e}");
+        // An empty file says so, as an empty map does.
+        std::fs::write(&path, b"").unwrap();
+        let e = load(&path).unwrap_err().to_string();
+        assert!(e.contains("g.exr: empty file"), "{e}");
     }
 }

@@ -553,6 +553,39 @@ mod tests {
     const OBJ: &str = "[[object]]\nshape = \"sphere\"\n";
 
     #[test]
+    fn unparsable_and_repeated_values_name_their_own_key() {
+        // A float out of range and a key given twice name that key, not the one before.
+        let camera = "[camera]\ntarget = [0.0, 0.0, 0.0]\nsize = [64, 64]\n";
+        fails(&format!("{camera}fov = 1e400\n{OBJ}"), 4, "camera.fov");
+        fails(
+            &format!("{camera}fov = 40.0\nfov = 50.0\n{OBJ}"),
+            5,
+            "camera.fov",
+        );
+        fails(
+            &format!("[environment]\nrotation = 0.0\nintensity = 1e400\n{OBJ}"),
+            3,
+            "environment.intensity",
+        );
+        fails(
+            &format!("{OBJ}[object.fabric]\neta = 1e999\n"),
+            4,
+            "object[0].fabric.eta",
+        );
+        fails(
+            &format!("[camera]\nfov = 40.0\ntarget = [0.0, 0.0, 1e400]\n{OBJ}"),
+            3,
+            "camera.target[2]",
+        );
+        // Not TOML at all: said so, with no made-up key.
+        let e = parse("%%% garbage\n", p()).unwrap_err().to_string();
+        assert!(
+            e.contains("bad.toml:1: not a valid TOML file") && !e.contains("top level"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn example_files_parse() {
         let s = load(&Path::new(SCENES).join("example.toml")).unwrap();
         let env = s.environment.path.clone().unwrap();

@@ -80,8 +80,11 @@ impl Source<'_> {
                 // The tokens the parser expected, back-quoted in its message.
                 let expected: Vec<&str> = message.split('`').skip(1).step_by(2).collect();
                 let key = key_at(self.text, span.start, &expected);
-                let key = if key.is_empty() { "(top level)" } else { &key };
-                self.err(span, key, message)
+                if key.is_empty() {
+                    // Before any key: the text is not TOML at all, or starts badly.
+                    return self.err(span, "", format!("not a valid TOML file: {message}"));
+                }
+                self.err(span, &key, message)
             }
             None => Error::file_at(self.path, 1, "", message),
         }

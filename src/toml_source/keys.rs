@@ -109,6 +109,9 @@ pub(crate) fn key_at(text: &str, offset: usize, expected: &[&str]) -> String {
     let Some(before) = text.get(..offset) else {
         return String::new();
     };
+    if let Some(key) = scalar_line_key(text, offset) {
+        return key;
+    }
     for ending in std::iter::once(&"").chain(expected) {
         if let Some(starts) = key_starts(&format!("{before}{ending}")) {
             return last_key_before(&starts, offset);
@@ -118,6 +121,38 @@ pub(crate) fn key_at(text: &str, offset: usize, expected: &[&str]) -> String {
     key_starts(&text[..line_start])
         .map(|starts| last_key_before(&starts, line_start))
         .unwrap_or_default()
+}
+
+/// The key of a `key = value` line holding byte `offset` (a value that does not parse,
+/// `fov = 1e400`, or a key given twice), in the table the text before that line leaves
+/// open; in a one-line array of scalars, with the element's index (`target[2]`). `None`
+/// for other lines (headers, inline tables, nested arrays: [`key_at`] reads those).
+fn scalar_line_key(text: &str, offset: usize) -> Option<String> {
+    let line_start = text.get(..offset)?.rfind('\n').map_or(0, |i| i + 1);
+    let line_end = text[line_start..]
+        .find('\n')
+        .map_or(text.len(), |i| line_start + i);
+    let line = &text[line_start..line_end];
+    let (key, value) = line.split_once('=')?;
+    let key = key.trim();
+    let value = value.trim_start();
+    let bare = |c: char| c.is_ascii_alphanumeric() || c == '_' || c == '-';
+    if key.is_empty() || !key.chars().all(bare) || value.starts_with('{') {
+        return None;
+    }
+    let mut index = String::new();
+    if let Some(inner) = value.strip_prefix('[') {
+        if inner.contains(['[', '{']) {
+            return None;
+        }
+        let value_start = line_end - value.len();
+        let before = text.get(value_start + 1..offset.max(value_start + 1))?;
+        index = format!("[{}]", before.matches(',').count());
+    }
+    const PROBE: &str = "sgcloth_key_probe";
+    let starts = key_starts(&format!("{}{PROBE} = 0\n", &text[..line_start]))?;
+    let probe = last_key_before(&starts, usize::MAX);
+    Some(format!("{}{key}{index}", probe.strip_suffix(PROBE)?))
 }
 
 /// Where the table or inline table `path` (`object[1]`) starts in `text`.

@@ -20,6 +20,7 @@ mod loop_limits;
 mod memory;
 mod mesh;
 mod monte_carlo;
+mod parsers;
 mod reference_pass;
 mod render;
 mod request;
