@@ -508,11 +508,10 @@ mod tests {
         }
     }
 
-    /// The share of a lat-long cell of `width x height` (row `j`, column `i`) where `w.n > 0`,
-    /// by `sub x sub` sub-cells weighted by their own solid angle, and whether any sub-cell
-    /// lies on each side.
-    fn dense_share(width: u32, height: u32, i: u32, j: u32, n: [f64; 3], sub: u32) -> f64 {
-        let (mut above, mut all) = (0.0, 0.0);
+    /// The `sub x sub` sub-directions of cell `(i, j)` (column, row) of a `width x height`
+    /// lat-long map, each with its solid angle (the cell's §7 solid angle split by rows).
+    fn sub_cells(width: u32, height: u32, i: u32, j: u32, sub: u32) -> Vec<([f64; 3], f64)> {
+        let mut out = Vec::with_capacity((sub * sub) as usize);
         for b in 0..sub {
             let theta = PI * (j as f64 + (b as f64 + 0.5) / sub as f64) / height as f64;
             for a in 0..sub {
@@ -522,13 +521,24 @@ mod tests {
                     theta.cos(),
                     theta.sin() * phi.sin(),
                 ];
-                let omega = theta.sin();
-                all += omega;
-                if dot(d, n) > 0.0 {
-                    above += omega;
-                }
+                let omega = 2.0 * PI * PI * theta.sin()
+                    / (width as f64 * height as f64 * (sub * sub) as f64);
+                out.push((d, omega));
             }
         }
+        out
+    }
+
+    /// The share of cell `(i, j)` of a `width x height` map where `w.n > 0`, by its
+    /// [`sub_cells`].
+    fn dense_share(width: u32, height: u32, i: u32, j: u32, n: [f64; 3], sub: u32) -> f64 {
+        let cells = sub_cells(width, height, i, j, sub);
+        let all: f64 = cells.iter().map(|c| c.1).sum();
+        let above: f64 = cells
+            .iter()
+            .filter(|c| dot(c.0, n) > 0.0)
+            .map(|c| c.1)
+            .sum();
         above / all
     }
 
@@ -599,32 +609,13 @@ mod tests {
         let elevation = 12f64.to_radians();
         let sun = [elevation.cos(), elevation.sin(), 0.0];
         let radius = 0.27f64.to_radians();
-        let cell = |i: u32, j: u32, width: u32, height: u32, sub: u32| {
-            // Sub-directions of a cell and their solid angles.
-            let mut out = Vec::with_capacity((sub * sub) as usize);
-            for b in 0..sub {
-                let theta = PI * (j as f64 + (b as f64 + 0.5) / sub as f64) / height as f64;
-                for a in 0..sub {
-                    let phi = 2.0 * PI * (i as f64 + (a as f64 + 0.5) / sub as f64) / width as f64;
-                    let d = [
-                        theta.sin() * phi.cos(),
-                        theta.cos(),
-                        theta.sin() * phi.sin(),
-                    ];
-                    let omega = 2.0 * PI * PI * theta.sin()
-                        / (width as f64 * height as f64 * (sub * sub) as f64);
-                    out.push((d, omega));
-                }
-            }
-            out
-        };
         let mut texels = vec![[0.0f32; 3]; (w * h) as usize];
         for j in 0..h {
             for i in 0..w {
                 let c = EnvMap::direction(w, h, i, j);
                 let mut l = if c[1] > 0.0 { 0.2 } else { 0.0 };
                 if dot(c, sun).acos() < radius + 0.01 {
-                    let sub = cell(i, j, w, h, 8);
+                    let sub = sub_cells(w, h, i, j, 8);
                     let all: f64 = sub.iter().map(|s| s.1).sum();
                     let inside: f64 = sub
                         .iter()
@@ -682,7 +673,7 @@ mod tests {
                     continue;
                 }
                 let (i, j) = (k as u32 % map.width, k as u32 / map.width);
-                for (s, o) in cell(i, j, map.width, map.height, 16) {
+                for (s, o) in sub_cells(map.width, map.height, i, j, 16) {
                     subs += l * frames.integrand(s, wo).total().iter().sum::<f64>() * o;
                 }
             }

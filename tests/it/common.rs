@@ -121,3 +121,21 @@ pub fn smooth_map(width: u32, height: u32) -> sgcloth::envmap::EnvMap {
     }
     env
 }
+
+/// A fresh directory under the system's temp dir, removed when dropped: `sgcloth-NAME-PID`.
+pub struct TempDir(pub std::path::PathBuf);
+
+impl TempDir {
+    pub fn new(name: &str) -> Self {
+        let d = std::env::temp_dir().join(format!("sgcloth-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).expect("temp dir");
+        TempDir(d)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}

@@ -194,25 +194,11 @@ fn raster_of_the_sphere_matches_the_analytic_sphere() {
     assert!(worst_t < SPHERE_RASTER_TOL, "tangent error {worst_t} rad");
 }
 
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(name: &str) -> Self {
-        let p = std::env::temp_dir().join(format!("sgcloth-mesh-{name}-{}", std::process::id()));
-        std::fs::create_dir_all(&p).unwrap();
-        TempDir(p)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
+use crate::common::TempDir;
 
 #[test]
 fn bad_obj_files_are_errors_naming_the_file() {
-    let dir = TempDir::new("bad");
+    let dir = TempDir::new("mesh-bad");
     let tri_uv = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n";
     let two = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\nf 1/1 2/2\n";
     let cases: [(&str, &[u8], &str); 8] = [

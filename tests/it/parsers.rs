@@ -50,22 +50,7 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(name: &str) -> Self {
-        let d = std::env::temp_dir().join(format!("sgcloth-parsers-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).expect("temp dir");
-        TempDir(d)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
+use crate::common::TempDir;
 
 /// One to four random edits of `seed`: a byte changed, a run deleted or repeated, random
 /// bytes or a hostile value inserted, a line duplicated, the tail cut.
@@ -228,7 +213,7 @@ fn fabric_files() {
 
 #[test]
 fn lobe_files() {
-    let dir = TempDir::new("lobes");
+    let dir = TempDir::new("parsers-lobes");
     let good = dir.0.join("good.json");
     let lobes = [
         Lobe {
@@ -265,7 +250,7 @@ fn lobe_files() {
 
 #[test]
 fn obj_files() {
-    let dir = TempDir::new("obj");
+    let dir = TempDir::new("parsers-obj");
     let quad = b"v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n\
                  vn 0 0 1\nf 1/1/1 2/2/1 3/3/1 4/4/1\n# a comment\nf 1/1/1 2/2/1 3/3/1\n";
     // The bundled drape's first 60 lines and its faces' lines are seeds too.
@@ -301,7 +286,7 @@ fn obj_files() {
 
 #[test]
 fn environment_maps() {
-    let dir = TempDir::new("maps");
+    let dir = TempDir::new("parsers-maps");
     let exr = dir.0.join("good.exr");
     crate::common::write_map(&exr, 16, 8, |x, y| [x as f32 * 0.5, y as f32, 1.0]);
     // A small Radiance file: header, resolution line, flat RGBE pixels.
@@ -340,7 +325,7 @@ fn environment_maps() {
 
 #[test]
 fn gbuffers() {
-    let dir = TempDir::new("gbuffer");
+    let dir = TempDir::new("parsers-gbuffer");
     let good = dir.0.join("good.exr");
     let texel = GBufferTexel {
         normal: [0.0, 0.0, 1.0],
@@ -404,7 +389,7 @@ fn command_line_values() {
         "--tangent-samples",
         "--intervals",
     ];
-    let dir = TempDir::new("cli");
+    let dir = TempDir::new("parsers-cli");
     let map = dir.0.join("map.exr");
     crate::common::write_map(&map, 16, 8, |_, y| [1.0 + y as f32; 3]);
     let map = map.to_str().expect("utf8").to_string();
