@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Renders the README's gallery of Sadeghi's six fabrics: the drape under both bundled maps by
+# Renders the gallery (docs/guide.md) of Sadeghi's six fabrics: the drape under both bundled maps by
 # the SG method (10 fitted lobes, 8 tangent samples per curved thread), 160x160, into
 # docs/images/fabrics/. Needs a built binary: SGCLOTH=path/to/sgcloth (default: cargo run).
 set -euo pipefail
