@@ -1,7 +1,7 @@
 // Azimuthal table pass: N_p(lambda, u) = T_p(lambda, u) / (2 pi e^{-lambda} I0(lambda)) for
 // p = 1..10 into a 5-layer RGBA32F array (layer 0: p = 1..4, 1: 5..8, 2: 9, 10, 0, 0), in
 // layer 3 the volume basis's moments M_k = E[v_k(c)] and in layer 4 the surface basis's
-// (docs/method.md §3.4, "Fresnel bases"; src/reference/fresnel_basis.rs), the same mean of
+// (docs/method.md §3.4, "Fresnel bases"; src/model/fresnel_basis.rs), the same mean of
 // the four functions of each basis.
 //
 //   T_p(lambda, u) = Integral_{-pi..pi} |cos(x/2)|^p exp(lambda (cos(x - u) - 1)) dx.

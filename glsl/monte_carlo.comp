@@ -35,7 +35,7 @@ layout(constant_id = 3) const float MIN_COS_THETA = 1e-20;
 layout(constant_id = 4) const uint MIXTURE_ENTRIES = 33u;
 // The full model (passes::monte_carlo::MonteCarloSpec::FullModel); false: the paper's model.
 layout(constant_id = 5) const bool FULL_MODEL = false;
-// Width of the masking blend u(d), radians (reference::full::MASKING_BLEND_DEG).
+// Width of the masking blend u(d), radians (model::visibility::MASKING_BLEND_DEG).
 layout(constant_id = 6) const float MASKING_BLEND = 0.34906585;
 
 layout(push_constant) uniform Push { MonteCarloParams params; } pc;

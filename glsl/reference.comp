@@ -16,7 +16,7 @@
 layout(local_size_x_id = 0, local_size_y_id = 1) in;
 // The full model (passes::reference::ReferenceSpec::FullModel); false: the paper's model.
 layout(constant_id = 2) const bool FULL_MODEL = false;
-// Width of the masking blend u(d), radians (reference::full::MASKING_BLEND_DEG).
+// Width of the masking blend u(d), radians (model::visibility::MASKING_BLEND_DEG).
 layout(constant_id = 3) const float MASKING_BLEND = 0.34906585;
 
 layout(push_constant) uniform Push { ReferenceParams params; } pc;

@@ -10,10 +10,10 @@
 // Some material of the dispatch has masking or reweighting: the visibility rule runs (its
 // flags, per material, say which factors).
 layout(constant_id = 13) const bool VISIBILITY = false;
-// The pair factor's blend width, radians (reference::full::MASKING_BLEND_DEG).
+// The pair factor's blend width, radians (model::visibility::MASKING_BLEND_DEG).
 layout(constant_id = 14) const float MASKING_BLEND = 0.34906585;
 // The visibility rule's points per lobe, on a cap of CAP_WIDTHS lobe widths
-// (reference::sg_full::VISIBILITY_POINTS, CAP_WIDTHS).
+// (model::visibility::VISIBILITY_POINTS, CAP_WIDTHS).
 layout(constant_id = 15) const uint VISIBILITY_POINTS = 64;
 layout(constant_id = 16) const float CAP_WIDTHS = 3.0;
 

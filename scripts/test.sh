@@ -11,4 +11,11 @@ export MESA_SHADER_CACHE_DISABLE=true
 export RUST_MIN_STACK=${RUST_MIN_STACK:-16777216}
 cargo fmt --all -- --check
 cargo clippy --all-targets -- -D warnings
+# The renderer alone (no command line, benchmarks or plots) builds clean and pulls in none of
+# the tools' dependencies.
+cargo clippy --lib --no-default-features -- -D warnings
+if cargo tree -e normal --no-default-features --prefix none | grep -E '^(clap|plotters|indicatif|nv-flip) '; then
+    echo "the core depends on a tool's crate (above)" >&2
+    exit 1
+fi
 cargo test -- --test-threads=2

@@ -3,17 +3,17 @@
 //!
 //! The key is a 64-bit FNV-1a hash of the map's size and texels (after sanitising), the fit
 //! settings, and [`CACHE_VERSION`]; the file is `<dir>/lobes-<key>.json` in the lobe JSON
-//! format with the fit error beside the lobes. The directory is `$SGCLOTH_CACHE_DIR`, else
-//! `$XDG_CACHE_HOME/sgcloth`, else `~/.cache/sgcloth`. A missing, unreadable or corrupt entry
-//! is a miss, never an error.
+//! format with the fit error beside the lobes. The directory is the caller's
+//! ([`LobeSource::Cached`]); the library reads no environment variable and writes nowhere
+//! else (the command line's default is `$SGCLOTH_CACHE_DIR`, else `$XDG_CACHE_HOME/sgcloth`,
+//! else `~/.cache/sgcloth`). A missing, unreadable or corrupt entry is a miss, never an error.
 
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::FitConfig;
+use crate::config::{FitConfig, LobeSource};
 use crate::envmap::EnvMap;
-use crate::render::LobeSource;
 use crate::sg::{validate_lobes, Lobe};
 
 /// Bumped whenever the fit's algorithm changes, so older entries stop matching.
@@ -51,17 +51,6 @@ pub fn key(env: &EnvMap, config: &FitConfig) -> u64 {
     h.0
 }
 
-/// The cache directory.
-pub fn dir() -> Option<PathBuf> {
-    if let Some(d) = std::env::var_os("SGCLOTH_CACHE_DIR") {
-        return Some(PathBuf::from(d));
-    }
-    if let Some(d) = std::env::var_os("XDG_CACHE_HOME") {
-        return Some(PathBuf::from(d).join("sgcloth"));
-    }
-    std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache/sgcloth"))
-}
-
 fn entry_path(dir: &Path, key: u64) -> PathBuf {
     dir.join(format!("lobes-{key:016x}.json"))
 }
@@ -89,11 +78,11 @@ pub enum CacheUse {
 /// ([`LobeSource::Given`]) on a hit and [`LobeSource::Fit`] on a miss; other sources are
 /// returned as they are, with [`CacheUse::Off`].
 pub fn resolve(env: &EnvMap, source: &LobeSource) -> (LobeSource, CacheUse) {
-    let LobeSource::Cached(config) = source else {
+    let LobeSource::Cached { fit: config, dir } = source else {
         return (source.clone(), CacheUse::Off);
     };
     let key = key(env, config);
-    match lookup(env, config) {
+    match lookup(dir, env, config) {
         Some((lobes, relative_error)) => (
             LobeSource::Given(lobes),
             CacheUse::Hit {
@@ -105,9 +94,9 @@ pub fn resolve(env: &EnvMap, source: &LobeSource) -> (LobeSource, CacheUse) {
     }
 }
 
-/// The cached fit of `env` with `config`, if any: lobes and relative error.
-pub fn lookup(env: &EnvMap, config: &FitConfig) -> Option<(Vec<Lobe>, f64)> {
-    let path = entry_path(&dir()?, key(env, config));
+/// The fit of `env` with `config` cached in `dir`, if any: lobes and relative error.
+pub fn lookup(dir: &Path, env: &EnvMap, config: &FitConfig) -> Option<(Vec<Lobe>, f64)> {
+    let path = entry_path(dir, key(env, config));
     let text = std::fs::read_to_string(&path).ok()?;
     let entry: Entry = serde_json::from_str(&text).ok()?;
     validate_lobes(&entry.lobes, &path).ok()?;
@@ -117,20 +106,19 @@ pub fn lookup(env: &EnvMap, config: &FitConfig) -> Option<(Vec<Lobe>, f64)> {
     (fits && entry.relative_error.is_finite()).then_some((entry.lobes, entry.relative_error))
 }
 
-/// Stores a fit; failures (read-only disk, no home) only cost a refit later.
-pub fn store(env: &EnvMap, config: &FitConfig, lobes: &[Lobe], relative_error: f64) {
-    store_under(key(env, config), lobes, relative_error);
+/// Stores a fit in `dir`; failures (read-only disk) only cost a refit later.
+pub fn store(dir: &Path, env: &EnvMap, config: &FitConfig, lobes: &[Lobe], relative_error: f64) {
+    store_under(dir, key(env, config), lobes, relative_error);
 }
 
-/// Stores a fit under `key` ([`key`]), unless it failed (a relative error that is not
-/// finite, lobes out of their ranges); failures to write only cost a refit later.
-pub fn store_under(key: u64, lobes: &[Lobe], relative_error: f64) {
+/// Stores a fit in `dir` under `key` ([`key`]), unless it failed (a relative error that is
+/// not finite, lobes out of their ranges); failures to write only cost a refit later.
+pub fn store_under(dir: &Path, key: u64, lobes: &[Lobe], relative_error: f64) {
     // A failed fit (an error that is not finite, a lobe out of range) is never stored.
     if !relative_error.is_finite() || validate_lobes(lobes, Path::new("fit")).is_err() {
         return;
     }
-    let Some(dir) = dir() else { return };
-    if std::fs::create_dir_all(&dir).is_err() {
+    if std::fs::create_dir_all(dir).is_err() {
         return;
     }
     let entry = Entry {
@@ -138,6 +126,6 @@ pub fn store_under(key: u64, lobes: &[Lobe], relative_error: f64) {
         relative_error,
     };
     if let Ok(text) = serde_json::to_string(&entry) {
-        let _ = crate::output::write_atomically(&entry_path(&dir, key), text.as_bytes());
+        let _ = crate::output::write_atomically(&entry_path(dir, key), text.as_bytes());
     }
 }

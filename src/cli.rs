@@ -7,6 +7,7 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
+pub use crate::compare::CompareArgs;
 use crate::config::FitConfig;
 use crate::error::{Error, Result};
 use crate::fabric::TangentRule;
@@ -57,50 +58,6 @@ pub enum Command {
     /// when every metric is within its --max, 1 when one exceeds it (or a pixel is NaN or
     /// infinite, or coverage differs), 2 on bad input.
     Compare(CompareArgs),
-}
-
-/// `sgcloth compare`.
-#[derive(Args)]
-pub struct CompareArgs {
-    /// The image under test: .exr (linear; A is coverage) or .png (display space).
-    pub actual: PathBuf,
-    /// The expected image: same size and kind. Its coverage (A > 0) decides which pixels
-    /// count.
-    pub expected: PathBuf,
-    /// A metric to report (repeatable; default: all): rel-rmse, mean-rel, p99, max-rel,
-    /// max-abs, flip. Definitions: docs/guide.md, "sgcloth in your CI".
-    #[arg(long = "metric", value_name = "NAME")]
-    pub metrics: Vec<String>,
-    /// The limit of the metric at the same position: the first --max goes with the first
-    /// --metric, and so on (repeatable; a metric without one is only reported).
-    #[arg(long = "max", value_name = "VALUE", allow_hyphen_values = true)]
-    pub maxes: Vec<f64>,
-    /// Floor of the per-pixel relative error's denominator, as a fraction of the mean
-    /// expected pixel (as in bench accuracy).
-    #[arg(
-        long,
-        value_name = "F",
-        default_value_t = 0.01,
-        allow_hyphen_values = true
-    )]
-    pub floor: f64,
-    /// Exposure of the tone mapping of EXRs for FLIP and the diff images, or `auto` (from
-    /// the expected image, as `render` picks it; one exposure for both). PNGs are used as
-    /// stored.
-    #[arg(
-        long,
-        value_name = "F|auto",
-        default_value = "auto",
-        allow_hyphen_values = true
-    )]
-    pub exposure: String,
-    /// Write a heat map of the per-pixel relative error (PNG with a colour bar) here, and
-    /// the two images in display space beside it (DIFF-actual.png, DIFF-expected.png).
-    #[arg(long, value_name = "DIFF.png")]
-    pub diff: Option<PathBuf>,
-    /// Print the report as JSON instead of text.
-    #[arg(long)]
-    pub json: bool,
 }
 
 /// The benchmarks of `sgcloth bench`.

@@ -15,8 +15,10 @@ use glam::Vec3;
 
 use crate::error::{Error, Result};
 use crate::fabric::{Fabric, Scattering, TangentRule};
-use crate::reference::model::{PerTerm, Term};
-use crate::reference::sg_full;
+pub use crate::model::quadrature::{Pieces, Quadrature};
+use crate::model::terms::{PerTerm, Term};
+use crate::model::visibility::{MAX_VISIBILITY_POINTS, VISIBILITY_POINTS};
+use crate::sg::Lobe;
 
 /// Largest camera coordinate accepted: squares of differences stay finite in fp32.
 pub const MAX_CAMERA_COORDINATE: f32 = 1e18;
@@ -138,7 +140,7 @@ impl Camera {
 // The fit.
 
 /// Widest fit grid: the Gram kernel loops over every grid texel in one invocation, which
-/// must stay within [`crate::passes::MAX_LOOP_ITERATIONS`] (256 x 128 = 32768 texels).
+/// must stay within [`crate::gpu::MAX_LOOP_ITERATIONS`] (256 x 128 = 32768 texels).
 pub const MAX_GRID_WIDTH: u32 = 256;
 
 /// Accepted prefilter sharpness.
@@ -359,66 +361,6 @@ impl LambdaPhiMode {
     }
 }
 
-/// How a part's smooth part is interpolated between its quadrature nodes (docs/method.md
-/// §3.5).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Pieces {
-    /// The parabola through each pair of intervals: a partition of equal pieces has the
-    /// interval count rounded up to even, a graded one (a range reaching the pole opposite
-    /// the view) twice the intervals, four times within 30 degrees of the thread axis.
-    #[default]
-    Quadratic,
-    /// Linear between consecutive nodes (the paper's).
-    Linear,
-}
-
-impl Pieces {
-    /// Every kind, the default first.
-    pub const ALL: [Pieces; 2] = [Pieces::Quadratic, Pieces::Linear];
-
-    /// The kind's name on the command line, in scene files and in the sweep's CSV.
-    pub const fn name(self) -> &'static str {
-        match self {
-            Pieces::Quadratic => "quadratic",
-            Pieces::Linear => "linear",
-        }
-    }
-
-    /// The kind named `name` ([`Pieces::name`]).
-    pub fn parse(name: &str) -> Option<Pieces> {
-        Pieces::ALL.into_iter().find(|m| m.name() == name)
-    }
-}
-
-/// The quadrature in theta_i of every part: intervals per part (before the doubling near
-/// the thread axis and the volume's extra intervals) and how the pieces interpolate.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Quadrature {
-    /// Intervals, 1..=[`MAX_INTERVALS`].
-    pub intervals: u32,
-    /// Linear or quadratic pieces.
-    pub pieces: Pieces,
-}
-
-impl Quadrature {
-    /// `intervals` quadratic pieces' intervals (the default kind).
-    pub const fn quadratic(intervals: u32) -> Self {
-        Quadrature {
-            intervals,
-            pieces: Pieces::Quadratic,
-        }
-    }
-
-    /// `intervals` linear pieces (the paper's rule).
-    pub const fn linear(intervals: u32) -> Self {
-        Quadrature {
-            intervals,
-            pieces: Pieces::Linear,
-        }
-    }
-}
-
 /// Which effects of the model are evaluated; each reaches the shader as a specialization
 /// constant, so a disabled effect is compiled out (no ALU, no table fetches).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -499,12 +441,12 @@ impl Effects {
         Ok(e)
     }
 
-    /// These effects less the parts the fabric's parameters make zero ([`Term::is_present`]):
+    /// These effects less the parts the fabric's parameters make zero ([`Scattering::has_term`](crate::fabric::Scattering::has_term)):
     /// the volume's Gaussian part when the albedo is 0 or k_d = 1, its isotropic part when the
     /// albedo is 0 or k_d = 0.
     pub fn effective(self, fabric: &Scattering) -> Effects {
         Effects {
-            terms: PerTerm::from_fn(|term| self.term(term) && term.is_present(fabric)),
+            terms: PerTerm::from_fn(|term| self.term(term) && fabric.has_term(term)),
             ..self
         }
     }
@@ -562,7 +504,7 @@ impl Default for ShadeConfig {
             lambda_phi: LambdaPhiMode::Interpolated,
             effects: Effects::ALL,
             auto_effects: true,
-            visibility_points: sg_full::VISIBILITY_POINTS as u32,
+            visibility_points: VISIBILITY_POINTS as u32,
             tangent_rule: TangentRule::Spaced(DEFAULT_TANGENT_SPACING),
         }
     }
@@ -607,7 +549,7 @@ impl ShadeConfig {
                 format!("must lie in 1..={MAX_INTERVALS}"),
             ));
         }
-        let most = sg_full::MAX_VISIBILITY_POINTS as u32;
+        let most = MAX_VISIBILITY_POINTS as u32;
         if !(1..=most).contains(&self.visibility_points) {
             return Err(Error::param(
                 "visibility points",
@@ -626,6 +568,23 @@ impl ShadeConfig {
         }
         Ok(())
     }
+}
+
+/// Where the lobes come from.
+#[derive(Clone, Debug)]
+pub enum LobeSource {
+    /// Fitted on the GPU.
+    Fit(FitConfig),
+    /// Fitted on the GPU unless the on-disk cache ([`crate::cache`]) in `dir` holds this fit
+    /// of the map; a fit is stored there after the first frame.
+    Cached {
+        /// The fit.
+        fit: FitConfig,
+        /// The cache's directory (created when the first fit is stored).
+        dir: std::path::PathBuf,
+    },
+    /// Given (e.g. loaded from a lobe file).
+    Given(Vec<Lobe>),
 }
 
 #[cfg(test)]

@@ -1,11 +1,12 @@
 //! Fabrics of the Sadeghi microcylinder model (docs/method.md §2 and §6): one thread's
 //! scattering function ([`Scattering`]), a thread with its coverage and tangent-offset curve
 //! ([`Thread`], [`OffsetCurve`]) and a fabric of one or two threads ([`Fabric`]). Fabric files
-//! (TOML) and the presets in `assets/fabrics/` are read by [`file`].
+//! (TOML) and the presets in `assets/fabrics/` are read by [`file`](mod@file).
 
 use crate::error::{Error, Result};
-use crate::reference::model::{fresnel_r_exact, fresnel_t_exact};
-use crate::reference::quadrature::GaussLegendre;
+use crate::model::fresnel::{fresnel_r_exact, fresnel_t_exact};
+use crate::model::quadrature::GaussLegendre;
+use crate::model::terms::Term;
 
 pub mod file;
 pub use file::PRESET_NAMES;
@@ -119,6 +120,38 @@ fn validate_widths(albedo: [f64; 3], kd: f64, gamma_s: f64, gamma_v: f64) -> Res
 }
 
 impl Scattering {
+    /// What multiplies `term` per channel: the albedo `A` for the volume parts, 1 for the
+    /// grey surface part (a product with 1 is exact, so loops over parts may apply it to
+    /// every part).
+    pub fn tint(&self, term: Term) -> [f64; 3] {
+        if term.is_volume() {
+            self.albedo
+        } else {
+            [1.0; 3]
+        }
+    }
+
+    /// `term`'s share of the volume scattering: 1 for the surface, `1 - k_d` for the
+    /// Gaussian part, `k_d` for the isotropic part.
+    pub fn kd_weight(&self, term: Term) -> f64 {
+        match term {
+            Term::Surface => 1.0,
+            Term::VolumeGaussian => 1.0 - self.kd,
+            Term::VolumeIsotropic => self.kd,
+        }
+    }
+
+    /// Whether `term` can be non-zero with these parameters: the volume parts not with
+    /// albedo 0, the Gaussian part not with `k_d = 1`, the isotropic part not with `k_d = 0`.
+    pub fn has_term(&self, term: Term) -> bool {
+        let dark = self.albedo.iter().all(|a| *a == 0.0);
+        match term {
+            Term::Surface => true,
+            Term::VolumeGaussian => !dark && self.kd < 1.0,
+            Term::VolumeIsotropic => !dark && self.kd > 0.0,
+        }
+    }
+
     /// Linen Plain (Table 1).
     pub fn linen_plain() -> Self {
         Scattering {

@@ -20,9 +20,9 @@ use gpu_allocator::MemoryLocation;
 
 use crate::error::Result;
 use crate::gpu::pipeline::compute_barrier;
+use crate::gpu::MAX_LOOP_ITERATIONS;
 use crate::gpu::{Buffer, Context, Timestamps};
 use crate::layouts::ReferenceAccum;
-use crate::passes::MAX_LOOP_ITERATIONS;
 
 /// A GPU pass, as a frame records it.
 pub trait Pass {

@@ -7,23 +7,13 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::accuracy::{pareto_front, Point, Sweep};
+use crate::compare::{register_font, FONT};
 use crate::error::{Error, Result};
 use crate::passes::monte_carlo::Sampling;
 
-/// The family the bundled DejaVu Sans is registered under.
-pub(crate) const FONT: &str = "sans-serif";
 const SIZE: (u32, u32) = (1200, 900);
 /// The colours of the Monte Carlo strategies, in the order of [`Sampling::ALL`].
 const STRATEGY_COLORS: [RGBColor; 3] = [RED, MAGENTA, RGBColor(230, 120, 0)];
-
-/// Registers the bundled DejaVu Sans as [`FONT`] (once per process).
-pub(crate) fn register_font() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        // The bundled DejaVu Sans is a valid font; a failure would only lose the labels.
-        let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
-    });
-}
 
 /// Draws `line` in `color`, with `label` and a stroke of the colour in the legend.
 fn legend_line<'a, DB, X, Y>(

@@ -62,10 +62,10 @@ struct ShadeKey {
 /// lobes' largest (infinite when one is not finite, so that the safe path is compiled).
 fn max_lobe_sharpness(source: &LobeSource) -> f64 {
     match source {
-        LobeSource::Fit(c) | LobeSource::Cached(c) if c.sources.is_some() => {
+        LobeSource::Fit(c) | LobeSource::Cached { fit: c, .. } if c.sources.is_some() => {
             crate::sg::MAX_SHARPNESS
         }
-        LobeSource::Fit(c) | LobeSource::Cached(c) => c.lambda_max as f64,
+        LobeSource::Fit(c) | LobeSource::Cached { fit: c, .. } => c.lambda_max as f64,
         LobeSource::Given(lobes) => lobes
             .iter()
             .map(|l| {
@@ -145,6 +145,8 @@ pub struct Renderer {
     height: u32,
     method: Method,
     cache: CacheUse,
+    /// Where a fit is stored after the first frame ([`LobeSource::Cached`]).
+    cache_dir: Option<std::path::PathBuf>,
     timestamps: Timestamps,
     lobes: Lobes,
     geometry: Geometry,
@@ -184,7 +186,7 @@ impl Renderer {
             Method::Sg => {
                 let lobe_buffer = lobes.buffer().expect("the SG method reads lobes");
                 let lobe_count = match &lobe_source {
-                    LobeSource::Fit(c) | LobeSource::Cached(c) => c.lobe_capacity(),
+                    LobeSource::Fit(c) | LobeSource::Cached { fit: c, .. } => c.lobe_capacity(),
                     LobeSource::Given(l) => gpu_lobes(l).len(),
                 };
                 let environment = env_texture(ctx, env, &mut env_image)?;
@@ -217,6 +219,10 @@ impl Renderer {
             height: h,
             method: settings.method,
             cache,
+            cache_dir: match &settings.lobes {
+                LobeSource::Cached { dir, .. } => Some(dir.clone()),
+                _ => None,
+            },
             timestamps: Timestamps::new(ctx),
             lobes,
             geometry,
@@ -314,7 +320,9 @@ impl Renderer {
         };
         if let (0, CacheUse::Miss { key }) = (self.frames, self.cache) {
             if let Some(r) = self.lobes.fitted()? {
-                crate::cache::store_under(key, &r.lobes, r.relative_error);
+                if let Some(dir) = &self.cache_dir {
+                    crate::cache::store_under(dir, key, &r.lobes, r.relative_error);
+                }
             }
         }
         self.frames += 1;

@@ -125,6 +125,19 @@ pub fn load_env(
     Ok(env)
 }
 
+/// The command line's lobe cache directory ([`crate::cache`]): `$SGCLOTH_CACHE_DIR`, else
+/// `$XDG_CACHE_HOME/sgcloth`, else `~/.cache/sgcloth`; none without a home (no cache).
+pub fn default_cache_dir() -> Option<std::path::PathBuf> {
+    use std::path::PathBuf;
+    if let Some(d) = std::env::var_os("SGCLOTH_CACHE_DIR") {
+        return Some(PathBuf::from(d));
+    }
+    if let Some(d) = std::env::var_os("XDG_CACHE_HOME") {
+        return Some(PathBuf::from(d).join("sgcloth"));
+    }
+    std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache/sgcloth"))
+}
+
 /// The fit settings of `--lobes`, `--fit-steps` and `--fit-grid`, checked by
 /// [`FitConfig::validate`]; the command line also refuses 0 steps (a fit without its
 /// optimiser is for the accuracy sweep only).
@@ -181,8 +194,13 @@ impl RenderRequest {
             .unwrap_or(FitConfig::default().lobes);
         let lobes = match &args.lobes_file {
             Some(p) => LobeSource::Given(sg::load_lobes(p)?),
-            None if args.no_cache => LobeSource::Fit(fit_config(lobe_count, &args.fit)?),
-            None => LobeSource::Cached(fit_config(lobe_count, &args.fit)?),
+            None => {
+                let fit = fit_config(lobe_count, &args.fit)?;
+                match default_cache_dir() {
+                    Some(dir) if !args.no_cache => LobeSource::Cached { fit, dir },
+                    _ => LobeSource::Fit(fit),
+                }
+            }
         };
         if !(1..=MAX_FRAMES).contains(&args.frames) {
             return Err(Error::usage(format!(

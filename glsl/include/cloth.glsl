@@ -20,7 +20,7 @@
 
 // e^{-|x|} I0(x) as (c + |x|)^{-1/2} P(t), t = c / (c + |x|) in (0, 1], P of degree 8 fitted
 // for relative error (< 5.1e-5 for every x; twin and bound:
-// reference::azimuthal::bessel_i0_scaled_fast, passes::BesselSpec): one inversesqrt, no exp
+// model::bessel::bessel_i0_scaled_fast, passes::BesselSpec): one inversesqrt, no exp
 // and no branch, where Abramowitz & Stegun's two branches cost an exp and both polynomials
 // on lavapipe (docs/method.md §3.4). I0 itself overflows fp32 near x = 90 and is never formed.
 layout(constant_id = 96) const float BESSEL_SHIFT = 0.0;

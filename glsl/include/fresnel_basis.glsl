@@ -1,5 +1,5 @@
 // Schlick's Fresnel factors in four functions of c each (docs/method.md §3.4, "Fresnel
-// bases"; src/reference/fresnel_basis.rs): the volume's T(a c) ~ sum_k q_k(a) v_k(c) and the
+// bases"; src/model/fresnel_basis.rs): the volume's T(a c) ~ sum_k q_k(a) v_k(c) and the
 // surface's c (1 - a c)^5 ~ sum_k r_k(a) w_k(c). The table's layers VOLUME_BASIS_LAYER and
 // SURFACE_BASIS_LAYER hold the moments E[v_k(c)] and E[w_k(c)], so a part's azimuthal
 // integral is the dot product of its weights with its moments. The weights' coefficients

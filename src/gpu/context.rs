@@ -18,18 +18,26 @@ pub struct ContextOptions {
     /// Enable the Khronos validation layer (with synchronisation validation) and collect its
     /// messages; see [`validation_messages`].
     pub validation: bool,
+    /// Also print each validation message to stderr as it arrives (the command line's
+    /// choice; the library only collects them).
+    pub print_validation: bool,
 }
 
 impl ContextOptions {
     /// Validation on when `SGCLOTH_VALIDATION=1`, or in debug builds unless
-    /// `SGCLOTH_VALIDATION=0`.
+    /// `SGCLOTH_VALIDATION=0`, its messages printed (the command line's options: only this
+    /// constructor reads the environment).
     pub fn from_env(device: Option<String>) -> Self {
         let validation = match std::env::var("SGCLOTH_VALIDATION").as_deref() {
             Ok("1") => true,
             Ok("0") => false,
             _ => cfg!(debug_assertions),
         };
-        ContextOptions { device, validation }
+        ContextOptions {
+            device,
+            validation,
+            print_validation: true,
+        }
     }
 }
 
@@ -44,20 +52,35 @@ pub fn validation_messages() -> Vec<String> {
 }
 
 /// The validation messages of one context: shared with its debug messengers (their user data
-/// is the address of the shared `Mutex`, which never moves), so it outlives the context and
-/// holds what the layer reports while the device and instance are destroyed (leaked objects).
+/// is the address of the shared lines and echo flag, which never move), so it outlives the
+/// context and holds what the layer reports while the device and instance are destroyed (leaked objects).
 /// Contexts running side by side in one process (tests on several threads) each see only their
 /// own messages here.
 #[derive(Clone, Debug, Default)]
-pub struct ValidationLog(Arc<Mutex<Vec<String>>>);
+pub struct ValidationLog(Arc<LogInner>);
+
+/// A log's lines and whether they are echoed to stderr.
+#[derive(Debug, Default)]
+struct LogInner {
+    lines: Mutex<Vec<String>>,
+    print: bool,
+}
 
 impl ValidationLog {
     /// The messages so far.
     pub fn messages(&self) -> Vec<String> {
-        match self.0.lock() {
+        match self.0.lines.lock() {
             Ok(m) => m.clone(),
             Err(poisoned) => poisoned.into_inner().clone(),
         }
+    }
+
+    /// A log that echoes its lines to stderr when `print` is set.
+    fn new(print: bool) -> Self {
+        ValidationLog(Arc::new(LogInner {
+            lines: Mutex::new(Vec::new()),
+            print,
+        }))
     }
 
     /// The address the messengers get as user data.
@@ -74,9 +97,12 @@ unsafe fn push_to_log(user: *mut c_void, line: String) {
     if user.is_null() {
         return;
     }
-    // SAFETY: per the contract, `user` points to the `Mutex` inside a live log's `Arc`.
-    let log = unsafe { &*(user as *const Mutex<Vec<String>>) };
-    match log.lock() {
+    // SAFETY: per the contract, `user` points to the `LogInner` inside a live log's `Arc`.
+    let log = unsafe { &*(user as *const LogInner) };
+    if log.print {
+        eprintln!("validation: {line}");
+    }
+    match log.lines.lock() {
         Ok(mut m) => m.push(line),
         Err(poisoned) => poisoned.into_inner().push(line),
     }
@@ -118,7 +144,7 @@ pub struct Context {
     debug_device: Option<ash::ext::debug_utils::Device>,
     messenger: vk::DebugUtilsMessengerEXT,
     validation: bool,
-    /// Its `Mutex` is the messengers' user data; dropped after the instance (fields drop
+    /// Its shared part is the messengers' user data; dropped after the instance (fields drop
     /// after `Drop::drop`).
     validation_log: ValidationLog,
 }
@@ -137,7 +163,6 @@ unsafe extern "system" fn debug_callback(
         .map(|m| m.to_string_lossy().into_owned())
         .unwrap_or_default();
     let line = format!("[{severity:?}] {msg}");
-    eprintln!("validation: {line}");
     // SAFETY: the user data is the log of the context whose instance reports, and the
     // context keeps the log alive until after its instance is destroyed.
     unsafe { push_to_log(user, line.clone()) };
@@ -199,7 +224,7 @@ impl Context {
         let message_types = vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
             | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
             | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE;
-        let validation_log = ValidationLog::default();
+        let validation_log = ValidationLog::new(options.print_validation);
         let log_ptr = validation_log.user_data();
         let mut messenger_info = vk::DebugUtilsMessengerCreateInfoEXT::default()
             .message_severity(severity)

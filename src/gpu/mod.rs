@@ -15,3 +15,11 @@ pub use context::{Context, ContextOptions};
 pub use image::Image;
 pub use pipeline::{ComputePipeline, DescriptorSets, Pipeline, Program, Specialization};
 pub use timestamps::Timestamps;
+
+/// Most loop iterations one shader invocation may run, all loops together. Lavapipe's LLVM
+/// backend counts the back-edges of every loop of an invocation in one counter that is never
+/// reset, and ends every loop once it reaches 65535 (`LP_MAX_TGSI_LOOP_ITERATIONS`): a
+/// longer loop silently stops early. Passes size their work per dispatch to stay within
+/// half of that (the reference pass's texel chunks, Monte Carlo's sample chunks, the fit's
+/// NNLS sweeps and grid).
+pub const MAX_LOOP_ITERATIONS: u32 = 32768;

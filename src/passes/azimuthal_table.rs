@@ -22,7 +22,7 @@ use crate::gpu::{ComputePipeline, Context, Image};
 use crate::layouts::TableParams;
 
 /// Table layers: N_1..N_4, N_5..N_8, N_9 N_10, the volume basis's moments M_1..M_4 and the
-/// surface basis's (docs/method.md §3.4, [`crate::reference::fresnel_basis`]).
+/// surface basis's (docs/method.md §3.4, [`crate::model::fresnel_basis`]).
 pub const TABLE_LAYERS: u32 = 5;
 /// The layer of the volume basis's moments (`VOLUME_BASIS_LAYER` in the shaders).
 pub const VOLUME_BASIS_LAYER: u32 = 3;

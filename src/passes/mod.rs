@@ -17,8 +17,8 @@ pub mod shade;
 pub mod shade_full;
 
 use crate::gpu::Specialization;
-use crate::reference::azimuthal::{BESSEL_FAST_COEFFICIENTS, BESSEL_FAST_SHIFT};
-use crate::reference::fresnel_basis::{self, RANK, SURFACE_DEGREE, VOLUME_DEGREE};
+use crate::model::bessel::{BESSEL_FAST_COEFFICIENTS, BESSEL_FAST_SHIFT};
+use crate::model::fresnel_basis::{self, RANK, SURFACE_DEGREE, VOLUME_DEGREE};
 
 /// SPIR-V of every shader, compiled by build.rs.
 pub mod spirv {
@@ -31,13 +31,7 @@ pub const WORKGROUP_2D: [u32; 2] = [8, 8];
 /// Workgroup of the 1D and reduction kernels (a power of two, <= 1024 for `shared` arrays).
 pub const WORKGROUP_1D: u32 = 256;
 
-/// Most loop iterations one shader invocation may run, all loops together. Lavapipe's LLVM
-/// backend counts the back-edges of every loop of an invocation in one counter that is never
-/// reset, and ends every loop once it reaches 65535 (`LP_MAX_TGSI_LOOP_ITERATIONS`): a
-/// longer loop silently stops early. Passes size their work per dispatch to stay within
-/// half of that (the reference pass's texel chunks, Monte Carlo's sample chunks, the fit's
-/// NNLS sweeps and grid).
-pub const MAX_LOOP_ITERATIONS: u32 = 32768;
+pub use crate::gpu::MAX_LOOP_ITERATIONS;
 
 crate::spec_constants! {
     /// The workgroup size's specialization constants (`local_size_x_id = 0`,
@@ -118,7 +112,7 @@ spec_range!(
 spec_range!(
     /// The shade passes' `e^{-x} I0(x)` (`glsl/include/cloth.glsl`): constant 96 is the shift
     /// `c`, `97 + j` the coefficient of `t^j`
-    /// ([`bessel_i0_scaled_fast`](crate::reference::azimuthal::bessel_i0_scaled_fast)).
+    /// ([`bessel_i0_scaled_fast`](crate::model::bessel::bessel_i0_scaled_fast)).
     BesselSpec,
     96,
     1 + BESSEL_FAST_COEFFICIENTS.len()

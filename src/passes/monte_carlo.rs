@@ -38,7 +38,7 @@ use crate::frame::{accumulate_costing, Accumulator, Commands, FrameTimes, Pass};
 use crate::gpu::pipeline::Resource;
 use crate::gpu::{Buffer, Context, DescriptorSets, Pipeline, Program, Timestamps};
 use crate::layouts::{MonteCarloParams, MonteCarloRadiance, MonteCarloTexel};
-use crate::reference::full::MASKING_BLEND_DEG;
+use crate::model::visibility::MASKING_BLEND_DEG;
 use crate::reference::sampling::{
     alternating_counts, MixtureTable, MIN_COS_THETA, MIXTURE_ENTRIES, MIXTURE_FLOOR,
 };

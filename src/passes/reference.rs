@@ -24,7 +24,7 @@ use crate::frame::{accumulate, accumulate_costing, Accumulator, Commands, FrameT
 use crate::gpu::pipeline::Resource;
 use crate::gpu::{Buffer, Context, DescriptorSets, Pipeline, Program, Timestamps};
 use crate::layouts::{FitTexel, GpuFabric, GpuTangentSample, ReferenceParams};
-use crate::reference::full::MASKING_BLEND_DEG;
+use crate::model::visibility::MASKING_BLEND_DEG;
 use crate::sg::Lobe;
 
 crate::spec_constants! {

@@ -7,6 +7,7 @@
 use std::sync::Arc;
 
 use super::azimuthal_table::AzimuthalTable;
+pub use super::shade_full::ShadeModel;
 use super::{spirv, workgroup_2d};
 use crate::config::{Effects, LambdaPhiMode, Pieces, ShadeConfig, TableConfig};
 use crate::error::{Error, Result};
@@ -15,7 +16,7 @@ use crate::frame::{Commands, Pass};
 use crate::gpu::pipeline::Resource;
 use crate::gpu::{Buffer, Context, DescriptorSets, Image, Pipeline, Program};
 use crate::layouts::ShadeParams;
-use crate::reference::model::Term;
+use crate::model::terms::Term;
 use crate::sg::{LOBE_BUFFER_BYTES, MAX_LOBES};
 
 /// Whether lobes of sharpness up to `max_sharpness` can reach beyond the last column of
@@ -86,7 +87,7 @@ crate::spec_constants! {
         /// `SHARP_LOBES` ([`ShadeBindings::sharp_lobes`]).
         SharpLobes = 11,
         /// `FRESNEL_POLYNOMIAL` (the fabric's [`FresnelMode::Exact`], as the polynomial of
-        /// [`Scattering::fresnel_polynomial`]; off: Schlick's formula).
+        /// [`Scattering::fresnel_polynomial`](crate::fabric::Scattering::fresnel_polynomial); off: Schlick's formula).
         FresnelPolynomial = 12,
         /// `TABLE_AT_NODES`: every node reads the table ([`LambdaPhiMode::PerNode`],
         /// [`LambdaPhiMode::Frozen`]); off, each part reads it at three points
@@ -95,28 +96,6 @@ crate::spec_constants! {
         /// `QUADRATIC_PIECES`: the parabola through each pair of intervals
         /// ([`Pieces::Quadratic`]); off, linear pieces.
         QuadraticPieces = 18,
-    }
-}
-
-/// Which model a shade pipeline evaluates.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct ShadeModel {
-    /// The full Sadeghi model from the fabric buffers (docs/method.md §6.3,
-    /// `glsl/shade_full.comp`); off: the paper's one-thread model from the push constants
-    /// (`glsl/shade.comp`).
-    pub full: bool,
-    /// The visibility rule of masking and reweighting (some material has either).
-    pub visibility: bool,
-}
-
-impl ShadeModel {
-    /// What `fabric` needs: the paper's model when it is one ([`Fabric::as_single`]).
-    pub fn of(fabric: &Fabric) -> Self {
-        let full = fabric.as_single().is_none();
-        ShadeModel {
-            full,
-            visibility: full && (fabric.masking || fabric.reweighting),
-        }
     }
 }
 

@@ -1,36 +1,55 @@
 //! Shade pass of the full Sadeghi model (`glsl/shade_full.comp`, docs/method.md §6.3): each
 //! material's threads and tangent samples from the fabric buffers, the SG closed form in each
 //! sample's tilted frame, weighted by the visibility rule of masking and reweighting. It
-//! shares [`super::shade`]'s bindings, push constants and constants ([`ShadeSpec`]); its own
+//! shares [`super::shade`]'s bindings, push constants and constants ([`ShadeSpec`](super::shade::ShadeSpec)); its own
 //! constants are [`ShadeFullSpec`]. Its pipelines come from [`super::shade::ShadeProgram`],
 //! which picks this program for a [`ShadeModel`] with `full` set.
 
-use super::shade::ShadeModel;
-#[cfg(doc)]
-use super::shade::ShadeSpec;
 use super::MAX_LOOP_ITERATIONS;
 use crate::config::{Pieces, ShadeConfig};
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
 use crate::gpu::pipeline::Specialization;
-use crate::reference::sg_closed::{QUADRATIC_EXTRA_INTERVALS, SHARED_EXTRA_INTERVALS};
-use crate::reference::{full, sg_full};
+use crate::model::quadrature::{QUADRATIC_EXTRA_INTERVALS, SHARED_EXTRA_INTERVALS};
+use crate::model::visibility::{CAP_WIDTHS, MASKING_BLEND_DEG};
 
 crate::spec_constants! {
-    /// Specialization constants of `glsl/shade_full.comp` beside [`ShadeSpec`].
+    /// Specialization constants of `glsl/shade_full.comp` beside [`ShadeSpec`](super::shade::ShadeSpec).
     pub enum ShadeFullSpec {
         /// `VISIBILITY` ([`ShadeModel::visibility`]).
         Visibility = 13,
-        /// `MASKING_BLEND`: [`full::MASKING_BLEND_DEG`] in radians.
+        /// `MASKING_BLEND`: [`MASKING_BLEND_DEG`] in radians.
         MaskingBlend = 14,
         /// `VISIBILITY_POINTS`: [`ShadeConfig::visibility_points`].
         VisibilityPoints = 15,
-        /// `CAP_WIDTHS`: [`sg_full::CAP_WIDTHS`].
+        /// `CAP_WIDTHS`: [`CAP_WIDTHS`].
         CapWidths = 16,
     }
 }
 
-/// `shared` (the [`ShadeSpec`] values) with the full model's constants for `model` and
+/// Which model a shade pipeline evaluates.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ShadeModel {
+    /// The full Sadeghi model from the fabric buffers (docs/method.md §6.3,
+    /// `glsl/shade_full.comp`); off: the paper's one-thread model from the push constants
+    /// (`glsl/shade.comp`).
+    pub full: bool,
+    /// The visibility rule of masking and reweighting (some material has either).
+    pub visibility: bool,
+}
+
+impl ShadeModel {
+    /// What `fabric` needs: the paper's model when it is one ([`Fabric::as_single`]).
+    pub fn of(fabric: &Fabric) -> Self {
+        let full = fabric.as_single().is_none();
+        ShadeModel {
+            full,
+            visibility: full && (fabric.masking || fabric.reweighting),
+        }
+    }
+}
+
+/// `shared` (the [`ShadeSpec`](super::shade::ShadeSpec) values) with the full model's constants for `model` and
 /// `config`.
 pub fn specialise(
     shared: Specialization,
@@ -41,10 +60,10 @@ pub fn specialise(
         .set(ShadeFullSpec::Visibility, model.visibility)
         .set(
             ShadeFullSpec::MaskingBlend,
-            full::MASKING_BLEND_DEG.to_radians() as f32,
+            MASKING_BLEND_DEG.to_radians() as f32,
         )
         .set(ShadeFullSpec::VisibilityPoints, config.visibility_points)
-        .set(ShadeFullSpec::CapWidths, sg_full::CAP_WIDTHS as f32)
+        .set(ShadeFullSpec::CapWidths, CAP_WIDTHS as f32)
 }
 
 /// Loop iterations of the closed form of one lobe in one tangent sample's frame (a bound;

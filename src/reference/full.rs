@@ -18,13 +18,12 @@
 //! comes from the upper hemisphere only and a view below the surface renders 0.
 
 use super::integrate::EnvDirections;
-use super::model::{dot, f_s_terms, normalize, wrap_angle, FibreFrame, Terms};
+use super::model::{dot, f_s_terms, normalize, wrap_angle, FibreFrame};
 use crate::envmap::EnvMap;
 use crate::fabric::{Fabric, Scattering, TangentRule};
+use crate::model::terms::Terms;
 
-/// Width of the blend between the product and the minimum of the two masking factors,
-/// `u(x) = exp(-x^2 / (2 (20 deg)^2))` (Sadeghi et al. 2013, §4.3).
-pub const MASKING_BLEND_DEG: f64 = 20.0;
+use crate::model::visibility::MASKING_BLEND_DEG;
 
 /// One tilted tangent of one thread at a shaded point.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -12,12 +12,12 @@
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use super::model::{
-    azimuthal_factor, azimuthal_factors, wrap_angle, FibreFrame, Fresnel, Longitudinal, PerTerm,
-    Term, Terms,
+    azimuthal_factor, azimuthal_factors, wrap_angle, FibreFrame, Fresnel, Longitudinal,
 };
-use super::quadrature::{for_each_panel, Breaks, GaussLegendre};
 use crate::envmap::EnvMap;
 use crate::fabric::Scattering;
+use crate::model::quadrature::{for_each_panel, Breaks, GaussLegendre};
+use crate::model::terms::{PerTerm, Term, Terms};
 use crate::sg::Lobe;
 
 /// Node counts of the fine quadrature of [`sg_lit`] and [`directional_albedo`].
@@ -226,7 +226,7 @@ pub fn brute_force_env_terms(
         }
     }
     Terms::from_fn(|term| {
-        let tint = term.tint(fabric);
+        let tint = fabric.tint(term);
         std::array::from_fn(|k| sums[term][k] * tint[k])
     })
 }
@@ -400,7 +400,7 @@ fn phi_integrals(
 /// times the volume parts.
 fn lobe_terms(fabric: &Scattering, s: ScalarTerms, mu: [f64; 3]) -> Terms {
     Terms::from_fn(|term| {
-        let tint = term.tint(fabric);
+        let tint = fabric.tint(term);
         std::array::from_fn(|k| mu[k] * tint[k] * s[term])
     })
 }

@@ -1,5 +1,6 @@
 //! f64 CPU references of the model and of the SG integrals: the ground truth the GPU passes
-//! are tested against.
+//! are tested against. The data they share with the passes (parts, Fresnel, quadrature rules)
+//! is in [`crate::model`].
 //!
 //! - [`model`]: the microcylinder scattering function (docs/method.md §1–2);
 //! - [`full`]: the full Sadeghi model, threads, tangent curves, masking, reweighting (§6);
@@ -7,19 +8,14 @@
 //! - [`integrate`]: equation (1) by brute force over a map, against SG lobes, and under
 //!   constant light;
 //! - [`prefilter`]: the SG fit's prefiltered map and blurred lobes (§5);
-//! - [`quadrature`]: the composite Gauss–Legendre rules they share;
 //! - [`sg_closed`]: the f64 twin of the shade pass (the SG method itself);
 //! - [`sg_full`]: its full-model path (tangent samples, the visibility rule, §6).
-//! - [`fresnel_basis`]: the volume's and the surface's Schlick Fresnel factors, each in four
-//!   functions of `c` (§3.4).
 
 pub mod azimuthal;
-pub mod fresnel_basis;
 pub mod full;
 pub mod integrate;
 pub mod model;
 pub mod prefilter;
-pub mod quadrature;
 pub mod sampling;
 pub mod sg_closed;
 pub mod sg_full;

@@ -13,6 +13,8 @@
 use std::f64::consts::PI;
 
 use crate::fabric::{FresnelMode, Scattering};
+use crate::model::fresnel::{fresnel_r, fresnel_r_exact, fresnel_t, fresnel_t_exact};
+use crate::model::terms::{PerTerm, Term, Terms};
 
 /// An orthonormal frame around a thread: unit tangent `t`, unit normal `n` orthogonal to
 /// `t`, and `b = t x n` (docs/method.md §1).
@@ -88,146 +90,6 @@ impl FibreFrame {
     }
 }
 
-/// The parts of the scattering function `f_s` (docs/method.md §2), kept apart by every
-/// integrator and shader. The discriminant is the part's index in all per-part data: in
-/// [`PerTerm`], in the GLSL `TERM_*` defines of `glsl/include/terms.glsl` (a test checks that
-/// they agree) and in the order of the shade pass's `ENABLE_*` constants.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Term {
-    /// Surface reflection `f_rs / cos^2(theta_d)` (grey; Sadeghi et al. 2013, eq. 6).
-    Surface = 0,
-    /// Volume scattering, Gaussian part: `F_t^2 (1 - k_d) g(gamma_v, theta_h) A /
-    /// (cos theta_i + cos theta_o) / cos^2(theta_d)` (Sadeghi et al. 2013, eq. 11).
-    VolumeGaussian = 1,
-    /// Volume scattering, isotropic part: `F_t^2 k_d A / (cos theta_i + cos theta_o) /
-    /// cos^2(theta_d)` (Sadeghi et al. 2013, eq. 11).
-    VolumeIsotropic = 2,
-}
-
-impl Term {
-    /// How many parts there are.
-    pub const COUNT: usize = 3;
-
-    /// Every part, in index order.
-    pub const ALL: [Term; Term::COUNT] =
-        [Term::Surface, Term::VolumeGaussian, Term::VolumeIsotropic];
-
-    /// The part's index in per-part data.
-    pub const fn index(self) -> usize {
-        self as usize
-    }
-
-    /// The part's name in reports and test messages.
-    pub const fn name(self) -> &'static str {
-        match self {
-            Term::Surface => "surface",
-            Term::VolumeGaussian => "volume_gaussian",
-            Term::VolumeIsotropic => "volume_isotropic",
-        }
-    }
-
-    /// Whether the part is light refracted through the thread (`F_t^2`, scaled by the albedo
-    /// `A`), rather than reflected off its surface (`F_r cos(phi_d / 2)`, grey).
-    pub const fn is_volume(self) -> bool {
-        !matches!(self, Term::Surface)
-    }
-
-    /// What multiplies the part per channel: the albedo `A` for the volume parts, 1 for the
-    /// grey surface part (a product with 1 is exact, so loops over parts may apply it to
-    /// every part).
-    pub fn tint(self, fabric: &Scattering) -> [f64; 3] {
-        if self.is_volume() {
-            fabric.albedo
-        } else {
-            [1.0; 3]
-        }
-    }
-
-    /// The part's share of the volume scattering: 1 for the surface, `1 - k_d` for the
-    /// Gaussian part, `k_d` for the isotropic part.
-    pub fn kd_weight(self, fabric: &Scattering) -> f64 {
-        match self {
-            Term::Surface => 1.0,
-            Term::VolumeGaussian => 1.0 - fabric.kd,
-            Term::VolumeIsotropic => fabric.kd,
-        }
-    }
-
-    /// Whether the part can be non-zero with `fabric`'s parameters: the volume parts not with
-    /// albedo 0, the Gaussian part not with `k_d = 1`, the isotropic part not with `k_d = 0`.
-    pub fn is_present(self, fabric: &Scattering) -> bool {
-        let dark = fabric.albedo.iter().all(|a| *a == 0.0);
-        match self {
-            Term::Surface => true,
-            Term::VolumeGaussian => !dark && fabric.kd < 1.0,
-            Term::VolumeIsotropic => !dark && fabric.kd > 0.0,
-        }
-    }
-}
-
-/// One value per part of the model, indexed by [`Term`].
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-pub struct PerTerm<T>(pub [T; Term::COUNT]);
-
-impl<T> PerTerm<T> {
-    /// The value `f(term)` for every part.
-    pub fn from_fn(f: impl FnMut(Term) -> T) -> Self {
-        PerTerm(Term::ALL.map(f))
-    }
-
-    /// The parts with their values, in index order.
-    pub fn iter(&self) -> impl Iterator<Item = (Term, &T)> {
-        Term::ALL.into_iter().zip(&self.0)
-    }
-}
-
-impl<T> std::ops::Index<Term> for PerTerm<T> {
-    type Output = T;
-    fn index(&self, term: Term) -> &T {
-        &self.0[term.index()]
-    }
-}
-
-impl<T> std::ops::IndexMut<Term> for PerTerm<T> {
-    fn index_mut(&mut self, term: Term) -> &mut T {
-        &mut self.0[term.index()]
-    }
-}
-
-/// The parts of the scattering function (or of an integral of it), RGB, each already divided
-/// by `cos^2(theta_d)` as in `f_s` ([`Term`] says what each is); their sum is `f_s`.
-pub type Terms = PerTerm<[f64; 3]>;
-
-impl Terms {
-    /// The sum of the parts, added in index order.
-    pub fn total(&self) -> [f64; 3] {
-        std::array::from_fn(|k| {
-            self.0[1..]
-                .iter()
-                .fold(self.0[0][k], |sum, part| sum + part[k])
-        })
-    }
-
-    /// The parts with their names, in index order, for loops in tests and reports.
-    pub fn parts(&self) -> [(&'static str, [f64; 3]); Term::COUNT] {
-        Term::ALL.map(|term| (term.name(), self[term]))
-    }
-
-    /// Adds `other` part by part.
-    pub fn add(&mut self, other: &Terms) {
-        for (part, other) in self.0.iter_mut().zip(&other.0) {
-            for k in 0..3 {
-                part[k] += other[k];
-            }
-        }
-    }
-
-    /// Every part multiplied channel-wise by `rgb`.
-    pub fn scaled(&self, rgb: [f64; 3]) -> Terms {
-        PerTerm(self.0.map(|part| std::array::from_fn(|k| part[k] * rgb[k])))
-    }
-}
-
 /// Wraps an angle into `[-pi, pi]`.
 pub fn wrap_angle(a: f64) -> f64 {
     if (-PI..=PI).contains(&a) {
@@ -246,57 +108,6 @@ pub fn cos_half_phi_d(phi_d: f64) -> f64 {
 /// the standard deviation in radians (Sadeghi et al. 2013, eq. 6 and 11).
 pub fn gaussian(gamma: f64, a: f64) -> f64 {
     (-a * a / (2.0 * gamma * gamma)).exp() / ((2.0 * PI).sqrt() * gamma)
-}
-
-/// Schlick's reflectance `F_r = F0 + (1 - F0)(1 - x)^5` at incidence cosine `x` on the
-/// cylinder (Sadeghi et al. 2013 use the full dielectric Fresnel term; the sgcloth paper uses
-/// Schlick's approximation).
-pub fn fresnel_r(f0: f64, x: f64) -> f64 {
-    f0 + (1.0 - f0) * (1.0 - x).powi(5)
-}
-
-/// Transmittance `F_t = 1 - F_r = (1 - F0)(1 - (1 - x)^5)`, with
-/// `1 - (1 - x)^5 = x (5 - 10 x + 10 x^2 - 5 x^3 + x^4)` expanded so that it keeps full
-/// relative precision near grazing incidence (`x -> 0`, where `F_t -> 0`).
-pub fn fresnel_t(f0: f64, x: f64) -> f64 {
-    (1.0 - f0) * x * (5.0 + x * (-10.0 + x * (10.0 + x * (-5.0 + x))))
-}
-
-/// `s = eta cos(theta_t) = sqrt(eta^2 - 1 + x^2)` by Snell's law from air into `eta` at
-/// incidence cosine `x` (no total internal reflection from the optically thinner side), and
-/// `eta^2 - 1` formed as `(eta - 1)(eta + 1)`.
-fn refracted(eta: f64, x: f64) -> (f64, f64) {
-    let e2m1 = (eta - 1.0) * (eta + 1.0);
-    (e2m1, (e2m1 + x * x).sqrt())
-}
-
-/// The exact unpolarised dielectric reflectance `F_r = (R_s + R_p) / 2` of a smooth interface
-/// from air into index `eta > 1` at incidence cosine `x` in `[0, 1]` (Sadeghi et al. 2013
-/// and every public implementation). With `s = eta cos(theta_t)`:
-/// `R_s = ((x - s) / (x + s))^2`, `R_p = ((eta^2 x - s) / (eta^2 x + s))^2`, the numerators
-/// rewritten as `-(eta^2 - 1) / (x + s)` and `(eta^2 - 1)((eta^2 + 1) x^2 - 1) / (eta^2 x + s)`
-/// so that `F_r` keeps full relative precision as `eta -> 1`. `F_r(0) = 1`, `F_r(1) = F0`.
-pub fn fresnel_r_exact(eta: f64, x: f64) -> f64 {
-    let x = x.clamp(0.0, 1.0);
-    let (e2m1, s) = refracted(eta, x);
-    let e2 = eta * eta;
-    let ds = x + s;
-    let dp = e2 * x + s;
-    let rs = e2m1 / (ds * ds);
-    let rp = e2m1 * ((e2 + 1.0) * x * x - 1.0) / (dp * dp);
-    0.5 * (rs * rs + rp * rp)
-}
-
-/// The exact transmittance `F_t = 1 - F_r = (T_s + T_p) / 2` of [`fresnel_r_exact`], with
-/// `T_s = 4 x s / (x + s)^2` and `T_p = 4 eta^2 x s / (eta^2 x + s)^2` written out, so that it
-/// keeps full relative precision near grazing incidence (`x -> 0`, where `F_t -> 0`).
-pub fn fresnel_t_exact(eta: f64, x: f64) -> f64 {
-    let x = x.clamp(0.0, 1.0);
-    let (_, s) = refracted(eta, x);
-    let e2 = eta * eta;
-    let ds = x + s;
-    let dp = e2 * x + s;
-    2.0 * x * s * (1.0 / (ds * ds) + e2 / (dp * dp))
 }
 
 /// A fabric's Fresnel term, ready to evaluate at incidence cosines `x`.
@@ -774,7 +585,7 @@ mod tests {
     #[test]
     fn gaussian_has_unit_area() {
         let gamma = 2.5f64.to_radians();
-        let rule = super::super::quadrature::GaussLegendre::new(40);
+        let rule = crate::model::quadrature::GaussLegendre::new(40);
         let area: f64 = (-10..10)
             .map(|k| {
                 let a = k as f64 * gamma;

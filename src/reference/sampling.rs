@@ -26,8 +26,9 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use super::full::FullFrames;
 use super::integrate::{directional_albedo_terms, Accuracy};
-use super::model::{cos_half_phi_d, gaussian, wrap_angle, Angles, FibreFrame, Term};
+use super::model::{cos_half_phi_d, gaussian, wrap_angle, Angles, FibreFrame};
 use crate::fabric::{Fabric, Scattering};
+use crate::model::terms::Term;
 
 /// Least share of each component in the mixture, as a fraction of the three directional
 /// integrals' sum: keeps the density positive wherever the model is (the Gaussians underflow
@@ -251,9 +252,9 @@ pub fn mis_weights(n_map: u32, p_map: f64, n_bsdf: u32, p_bsdf: f64) -> (f64, f6
 mod tests {
     use super::*;
     use crate::envmap::EnvMap;
+    use crate::model::quadrature::GaussLegendre;
     use crate::reference::integrate::brute_force_env;
     use crate::reference::model::{f_s_dirs, FibreFrame};
-    use crate::reference::quadrature::GaussLegendre;
     use rand::{Rng, SeedableRng};
 
     fn presets() -> [(&'static str, Scattering); 2] {

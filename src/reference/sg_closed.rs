@@ -7,10 +7,11 @@
 use std::f64::consts::PI;
 
 use super::azimuthal::bessel_i0_scaled;
-use super::fresnel_basis::{surface_basis, volume_basis};
-use super::model::{FibreFrame, PerTerm, Term, Terms};
-use crate::config::{Pieces, Quadrature};
+use super::model::FibreFrame;
 use crate::fabric::{FresnelMode, Scattering, FRESNEL_DEGREE};
+use crate::model::fresnel_basis::{surface_basis, volume_basis};
+use crate::model::quadrature::{shared_extra_intervals, Pieces, Quadrature};
+use crate::model::terms::{PerTerm, Term, Terms};
 use crate::sg::Lobe;
 
 /// Source of `N_p(lambda_phi, u)` for p = 1..=10.
@@ -576,36 +577,6 @@ fn lobe_parts(
     })
 }
 
-/// Intervals the volume and isotropic parts' shared partition gets beyond a part's own
-/// count (twin of `SHARED_EXTRA_INTERVALS` in cloth.glsl): it spans the hull of two ranges,
-/// the volume's narrow one (satin's `gamma_v` is 5 deg) inside the lobe's broad one.
-pub const SHARED_EXTRA_INTERVALS: u32 = 2;
-
-/// Lobes at least this many times sharper than the volume's `beta_v = 1 / (4 gamma_v^2)`
-/// need no extra intervals (twin of `SHARP_VOLUME_RATIO`): their volume Gaussian is nearly
-/// the lobe's own, so the hull is barely wider than either range. Measured on six maps and
-/// both presets (10 fitted lobes, 200 random frames): within 0.05 percentage point of
-/// [`SHARED_EXTRA_INTERVALS`] everywhere at 30, up to 0.2 at 10.
-pub const SHARP_VOLUME_RATIO: f64 = 30.0;
-
-/// The shared partition's extra intervals with quadratic pieces, for lobes broader and
-/// sharper than [`SHARP_VOLUME_RATIO`] (twin of `QUADRATIC_EXTRA_INTERVALS` and
-/// `QUADRATIC_SHARP_EXTRA_INTERVALS`): two parabolas for the volume and isotropic parts of a
-/// broad lobe miss by 1.5-2.1% on silk fabrics, one for a sharp lobe by 1.8-2.0% on satins
-/// (`tests/it/sg_full.rs`, normalised RMSE of the isotropic part); with these, 0.26-0.66%.
-pub const QUADRATIC_EXTRA_INTERVALS: [u32; 2] = [4, 2];
-
-/// The extra intervals of the shared partition for a lobe of sharpness `lambda` with
-/// `pieces`.
-pub fn shared_extra_intervals(lambda: f64, gamma_v: f64, pieces: Pieces) -> u32 {
-    let sharp = lambda >= SHARP_VOLUME_RATIO / (4.0 * gamma_v * gamma_v);
-    match pieces {
-        Pieces::Linear if sharp => 0,
-        Pieces::Linear => SHARED_EXTRA_INTERVALS,
-        Pieces::Quadratic => QUADRATIC_EXTRA_INTERVALS[sharp as usize],
-    }
-}
-
 /// Smallest grading scale of [`partition`], radians.
 pub const MIN_GRADE_SCALE: f64 = 1e-3;
 
@@ -725,8 +696,8 @@ pub fn shade_with_fresnel(
         };
         let parts = lobe_parts(fabric, theta_o, psi_o, &l, &b, quadrature, mode, az);
         for term in Term::ALL {
-            let part = term.kd_weight(fabric) * parts[term];
-            let tint = term.tint(fabric);
+            let part = fabric.kd_weight(term) * parts[term];
+            let tint = fabric.tint(term);
             for c in 0..3 {
                 out[term][c] += lobe.amplitude[c] * tint[c] * part;
             }
@@ -738,7 +709,7 @@ pub fn shade_with_fresnel(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::reference::quadrature::GaussLegendre;
+    use crate::model::quadrature::GaussLegendre;
 
     fn gaussian(m: f64, s: f64, lo: f64, hi: f64) -> TermGaussian {
         TermGaussian {

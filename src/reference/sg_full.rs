@@ -23,21 +23,15 @@
 //! masked integral: docs/method.md §6.3.
 
 use super::full::FullFrames;
-use super::model::{dot, normalize, PerTerm, Term, Terms};
+use super::model::{dot, normalize};
 use super::sg_closed::{shade, Azimuthal, LambdaPhi};
-use crate::config::Quadrature;
+use crate::model::quadrature::Quadrature;
+use crate::model::terms::{PerTerm, Term, Terms};
 use crate::sg::Lobe;
 
-/// Points of the visibility rule per lobe, by default ([`crate::config::ShadeConfig`]'s
-/// `visibility_points`).
-pub const VISIBILITY_POINTS: usize = 64;
-
-/// The most points per lobe a shade pipeline takes (each invocation keeps `Q` at every
-/// point).
-pub const MAX_VISIBILITY_POINTS: usize = 256;
-
-/// Radius of the rule's cap in lobe widths `1 / sqrt(lambda)` (at most `pi / 2`).
-pub const CAP_WIDTHS: f64 = 3.0;
+use crate::model::visibility::CAP_WIDTHS;
+#[cfg(any(test, doc))]
+use crate::model::visibility::VISIBILITY_POINTS;
 
 /// The rule's `n` points for a lobe of unit `axis` and `sharpness`: `(x_k, ln G(x_k))`, the
 /// golden-angle spiral uniform in solid angle over the cap (`x_k` at `z_k = 1 - (1 - cos R)

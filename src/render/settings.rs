@@ -2,25 +2,14 @@
 //! the integration [`Method`], the renderer's mode) and what it returns ([`RenderOutput`]).
 
 use crate::cache::CacheUse;
-use crate::config::{FitConfig, ShadeConfig, TableConfig};
+pub use crate::config::LobeSource;
+use crate::config::{ShadeConfig, TableConfig};
 use crate::error::{Error, Result};
 use crate::fabric::Fabric;
 use crate::passes::gbuffer::GBufferInput;
 use crate::passes::monte_carlo::Sampling;
 use crate::passes::reference::ReferenceSource;
 use crate::sg::Lobe;
-
-/// Where the lobes come from.
-#[derive(Clone, Debug)]
-pub enum LobeSource {
-    /// Fitted on the GPU.
-    Fit(FitConfig),
-    /// Fitted on the GPU unless the on-disk cache ([`crate::cache`]) holds this fit of the
-    /// map; a fit is stored there after the first frame.
-    Cached(FitConfig),
-    /// Given (e.g. loaded from a lobe file).
-    Given(Vec<Lobe>),
-}
 
 /// How equation (1) is integrated: the renderer's mode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]

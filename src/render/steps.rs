@@ -74,7 +74,9 @@ impl Lobes {
         source: LobeSource,
     ) -> Result<Self> {
         Ok(match source {
-            LobeSource::Fit(config) | LobeSource::Cached(config) if config.sources.is_some() => {
+            LobeSource::Fit(config) | LobeSource::Cached { fit: config, .. }
+                if config.sources.is_some() =>
+            {
                 let (result, _) = fit(ctx, env, config)?;
                 let buffer = Buffer::with_data(
                     ctx,
@@ -84,7 +86,7 @@ impl Lobes {
                 )?;
                 Lobes::Extracted(result, buffer)
             }
-            LobeSource::Fit(config) | LobeSource::Cached(config) => {
+            LobeSource::Fit(config) | LobeSource::Cached { fit: config, .. } => {
                 check_fit_range(env)?;
                 match fit_source(env, &config) {
                     None => {

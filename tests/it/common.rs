@@ -13,6 +13,7 @@ pub fn gpu() -> Arc<Context> {
     let options = ContextOptions {
         device: std::env::var("SGCLOTH_TEST_DEVICE").ok(),
         validation: true,
+        print_validation: true,
     };
     match Context::new(&options) {
         Ok(c) => c,

@@ -9,8 +9,8 @@ use crate::common;
 use sgcloth::config::{Camera, Effects, FitConfig, ShadeConfig, Shape};
 use sgcloth::envmap::{self, NonFinitePolicy};
 use sgcloth::fabric::Scattering;
+use sgcloth::model::terms::PerTerm;
 use sgcloth::passes::gbuffer::GBufferInput;
-use sgcloth::reference::model::PerTerm;
 use sgcloth::render::{fit, render, LobeSource, SceneSettings};
 use sgcloth::sg::Lobe;
 

@@ -5,7 +5,7 @@
 use crate::common;
 
 use sgcloth::fabric::{fit_fresnel_polynomial, FresnelMode, Scattering};
-use sgcloth::reference::model::{fresnel_r_exact, fresnel_t_exact};
+use sgcloth::model::fresnel::{fresnel_r_exact, fresnel_t_exact};
 
 /// The unpolarised reflectance from air into `eta` at incidence cosine `x`, from the angles:
 /// Snell's law `sin(t) = sin(i) / eta` and Fresnel's equations for s and p polarisation.
@@ -118,7 +118,7 @@ fn fitted_polynomial_is_close_to_the_exact_fresnel() {
     let b = linen.fresnel_polynomial();
     for x in [0.0, 0.3, 0.7, 1.0] {
         let poly = b.iter().rev().fold(0.0, |acc, bk| acc * x + bk);
-        let schlick = sgcloth::reference::model::fresnel_r(linen.f0(), x);
+        let schlick = sgcloth::model::fresnel::fresnel_r(linen.f0(), x);
         assert!(
             (poly - schlick).abs() < 1e-15,
             "Schlick at {x}: {poly} vs {schlick}"

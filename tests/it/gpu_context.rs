@@ -9,6 +9,7 @@ fn unknown_device_name_is_a_clear_error() {
     let e = Context::new(&ContextOptions {
         device: Some("no-such-gpu-xyz".into()),
         validation: false,
+        print_validation: false,
     })
     .err()
     .expect("no device should match");

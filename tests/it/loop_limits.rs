@@ -1,4 +1,4 @@
-//! Work sized to lavapipe's loop limit (`passes::MAX_LOOP_ITERATIONS`): lavapipe ends every
+//! Work sized to lavapipe's loop limit (`gpu::MAX_LOOP_ITERATIONS`): lavapipe ends every
 //! loop of an invocation once 65535 loop iterations have run in it, all loops together, so a
 //! pass that loops longer silently drops work. Each case here runs a pass at the largest
 //! size it accepts and checks that no work was dropped.

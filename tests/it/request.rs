@@ -52,7 +52,7 @@ fn defaults_without_a_scene() {
     assert_eq!(o.fabric.as_single(), Some(Scattering::linen_plain()));
     assert_eq!(o.shade, ShadeConfig::default());
     assert_eq!(s.table, TableConfig::default());
-    assert!(matches!(s.lobes, LobeSource::Cached(c) if c == FitConfig::default()));
+    assert!(matches!(s.lobes, LobeSource::Cached { fit: c, .. } if c == FitConfig::default()));
     assert_eq!(r.settings.method, Method::Sg);
     assert_eq!((r.frames, r.exposure), (1, Exposure::Auto));
     // Without --size: 512 x 512.
@@ -70,7 +70,7 @@ fn the_command_line_overrides_the_scene() {
         s.objects[0].fabric.as_single(),
         Some(Scattering::satin_charmeuse())
     );
-    assert!(matches!(s.lobes, LobeSource::Cached(c) if c.lobes == 16));
+    assert!(matches!(s.lobes, LobeSource::Cached { fit: c, .. } if c.lobes == 16));
     assert!(matches!(
         s.objects[0].gbuffer,
         GBufferInput::Shape(Shape::Drape, _)
@@ -122,7 +122,7 @@ fn the_command_line_overrides_the_scene() {
 
     // --sources: off by default, `on` the default rule, a ratio; 1 and below refused.
     let fit_rule = |r: &RenderRequest| match r.settings.lobes {
-        LobeSource::Cached(c) | LobeSource::Fit(c) => c.sources,
+        LobeSource::Cached { fit: c, .. } | LobeSource::Fit(c) => c.sources,
         LobeSource::Given(_) => panic!("fitted lobes expected"),
     };
     assert_eq!(fit_rule(&request(&[]).expect("request")), None);
@@ -207,22 +207,48 @@ fn bad_values_fail_before_any_gpu_work() {
 }
 
 #[test]
-fn the_lobe_cache_resolves_only_a_cached_source() {
-    // A map no test stores a fit of: a miss, whatever the cache directory holds (the hit is
-    // checked through the binary, tests/it/cli.rs, with a cache directory of its own).
+fn the_lobe_cache_resolves_only_a_cached_source_in_its_own_directory() {
+    // The cache reads and writes the directory it is given and nowhere else: a miss in an
+    // empty one, a hit once a fit is stored there, a miss in another directory.
+    let dir = crate::common::TempDir::new("cache-resolve");
+    let other = crate::common::TempDir::new("cache-resolve-other");
     let env = EnvMap::constant(16, 8, [1.0, 0.5, 0.25]);
     let config = FitConfig {
         lobes: 1,
         ..FitConfig::default()
     };
-    let (source, used) = cache::resolve(&env, &LobeSource::Cached(config));
+    let cached = |d: &std::path::Path| LobeSource::Cached {
+        fit: config,
+        dir: d.to_path_buf(),
+    };
+    let key = cache::key(&env, &config);
+    let (source, used) = cache::resolve(&env, &cached(&dir.0));
     assert!(matches!(source, LobeSource::Fit(c) if c == config));
+    assert_eq!(used, CacheUse::Miss { key });
+    let lobe = sgcloth::sg::Lobe {
+        axis: [0.0, 1.0, 0.0],
+        sharpness: 2.0,
+        amplitude: [0.5, 0.25, 0.125],
+    };
+    cache::store(&dir.0, &env, &config, &[lobe], 0.03);
+    let (source, used) = cache::resolve(&env, &cached(&dir.0));
+    assert!(
+        matches!(&source, LobeSource::Given(l) if l == &vec![lobe]),
+        "{source:?}"
+    );
     assert_eq!(
         used,
-        CacheUse::Miss {
-            key: cache::key(&env, &config)
+        CacheUse::Hit {
+            key,
+            relative_error: 0.03
         }
     );
+    let (_, used) = cache::resolve(&env, &cached(&other.0));
+    assert_eq!(used, CacheUse::Miss { key });
+    assert_eq!(std::fs::read_dir(&other.0).expect("dir").count(), 0);
+    // A failed fit is never stored.
+    cache::store(&other.0, &env, &config, &[lobe], f64::NAN);
+    assert_eq!(std::fs::read_dir(&other.0).expect("dir").count(), 0);
     // Other sources do not touch the cache.
     let (source, used) = cache::resolve(&env, &LobeSource::Fit(config));
     assert!(matches!(source, LobeSource::Fit(c) if c == config));

@@ -9,12 +9,13 @@ use sgcloth::config::{ShadeConfig, TableConfig};
 use sgcloth::envmap::EnvMap;
 use sgcloth::fabric::{Fabric, TangentRule};
 use sgcloth::layouts::GpuGBufferTexel;
+use sgcloth::model::terms::{Term, Terms};
+use sgcloth::model::visibility::VISIBILITY_POINTS;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::reference::full::{brute_force_env_full, FullFrames};
 use sgcloth::reference::integrate::EnvDirections;
-use sgcloth::reference::model::{Term, Terms};
 use sgcloth::reference::sg_closed::{Azimuthal, TableAzimuthal};
-use sgcloth::reference::sg_full::{shade_full, VISIBILITY_POINTS};
+use sgcloth::reference::sg_full::shade_full;
 use sgcloth::render::{FrameMode, LobeSource, Renderer, SceneSettings};
 use sgcloth::sg::Lobe;
 

@@ -18,9 +18,10 @@ use sgcloth::config::{Effects, ShadeConfig, TableConfig};
 use sgcloth::envmap::EnvMap;
 use sgcloth::fabric::Scattering;
 use sgcloth::layouts::GpuGBufferTexel;
+use sgcloth::model::terms::{PerTerm, Term};
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::reference::integrate::{sg_lit_terms, Accuracy};
-use sgcloth::reference::model::{self, FibreFrame, PerTerm, Term};
+use sgcloth::reference::model::FibreFrame;
 use sgcloth::reference::sg_closed::{self, TableAzimuthal};
 use sgcloth::render::{render, LobeSource, SceneSettings};
 use sgcloth::sg::Lobe;
@@ -103,7 +104,7 @@ fn gpu_terms(
     out
 }
 
-fn parts(t: &model::Terms) -> [[f64; 3]; Term::COUNT] {
+fn parts(t: &sgcloth::model::terms::Terms) -> [[f64; 3]; Term::COUNT] {
     t.0
 }
 

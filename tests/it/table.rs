@@ -7,9 +7,9 @@ use crate::common;
 use sgcloth::config::TableConfig;
 use sgcloth::frame::submit;
 use sgcloth::gpu::Timestamps;
+use sgcloth::model::fresnel_basis::{surface_basis, volume_basis};
 use sgcloth::passes::azimuthal_table::{AzimuthalTable, TABLE_MAX_POWER};
 use sgcloth::reference::azimuthal::n_p;
-use sgcloth::reference::fresnel_basis::{surface_basis, volume_basis};
 
 #[test]
 fn table_texels_match_f64_quadrature() {

@@ -1,4 +1,6 @@
-//! Composite Gauss–Legendre quadrature on graded panels, shared by the reference integrators.
+//! Quadrature: the shade pass's rule in theta_i ([`Quadrature`], [`Pieces`] and the shared
+//! partition's extra intervals, docs/method.md §3.5), and the composite Gauss–Legendre rules on
+//! graded panels that the reference integrators share.
 //!
 //! Every reference integral here is a smooth function times one or more peaks whose centres
 //! and widths are known in advance (a circular Gaussian, the specular cone, a pole of the
@@ -8,6 +10,96 @@
 //! on every panel. Gauss–Legendre is exact for polynomials of degree `2n - 1` and converges
 //! exponentially on analytic integrands, so a Gaussian spread over a few panels of width
 //! comparable to its standard deviation is integrated to near machine precision.
+
+/// How a part's smooth part is interpolated between its quadrature nodes (docs/method.md
+/// §3.5).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Pieces {
+    /// The parabola through each pair of intervals: a partition of equal pieces has the
+    /// interval count rounded up to even, a graded one (a range reaching the pole opposite
+    /// the view) twice the intervals, four times within 30 degrees of the thread axis.
+    #[default]
+    Quadratic,
+    /// Linear between consecutive nodes (the paper's).
+    Linear,
+}
+
+impl Pieces {
+    /// Every kind, the default first.
+    pub const ALL: [Pieces; 2] = [Pieces::Quadratic, Pieces::Linear];
+
+    /// The kind's name on the command line, in scene files and in the sweep's CSV.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Pieces::Quadratic => "quadratic",
+            Pieces::Linear => "linear",
+        }
+    }
+
+    /// The kind named `name` ([`Pieces::name`]).
+    pub fn parse(name: &str) -> Option<Pieces> {
+        Pieces::ALL.into_iter().find(|m| m.name() == name)
+    }
+}
+
+/// The quadrature in theta_i of every part: intervals per part (before the doubling near
+/// the thread axis and the volume's extra intervals) and how the pieces interpolate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Quadrature {
+    /// Intervals, 1..=[`MAX_INTERVALS`](crate::config::MAX_INTERVALS).
+    pub intervals: u32,
+    /// Linear or quadratic pieces.
+    pub pieces: Pieces,
+}
+
+impl Quadrature {
+    /// `intervals` quadratic pieces' intervals (the default kind).
+    pub const fn quadratic(intervals: u32) -> Self {
+        Quadrature {
+            intervals,
+            pieces: Pieces::Quadratic,
+        }
+    }
+
+    /// `intervals` linear pieces (the paper's rule).
+    pub const fn linear(intervals: u32) -> Self {
+        Quadrature {
+            intervals,
+            pieces: Pieces::Linear,
+        }
+    }
+}
+
+/// Intervals the volume and isotropic parts' shared partition gets beyond a part's own
+/// count (twin of `SHARED_EXTRA_INTERVALS` in cloth.glsl): it spans the hull of two ranges,
+/// the volume's narrow one (satin's `gamma_v` is 5 deg) inside the lobe's broad one.
+pub const SHARED_EXTRA_INTERVALS: u32 = 2;
+
+/// Lobes at least this many times sharper than the volume's `beta_v = 1 / (4 gamma_v^2)`
+/// need no extra intervals (twin of `SHARP_VOLUME_RATIO`): their volume Gaussian is nearly
+/// the lobe's own, so the hull is barely wider than either range. Measured on six maps and
+/// both presets (10 fitted lobes, 200 random frames): within 0.05 percentage point of
+/// [`SHARED_EXTRA_INTERVALS`] everywhere at 30, up to 0.2 at 10.
+pub const SHARP_VOLUME_RATIO: f64 = 30.0;
+
+/// The shared partition's extra intervals with quadratic pieces, for lobes broader and
+/// sharper than [`SHARP_VOLUME_RATIO`] (twin of `QUADRATIC_EXTRA_INTERVALS` and
+/// `QUADRATIC_SHARP_EXTRA_INTERVALS`): two parabolas for the volume and isotropic parts of a
+/// broad lobe miss by 1.5-2.1% on silk fabrics, one for a sharp lobe by 1.8-2.0% on satins
+/// (`tests/it/sg_full.rs`, normalised RMSE of the isotropic part); with these, 0.26-0.66%.
+pub const QUADRATIC_EXTRA_INTERVALS: [u32; 2] = [4, 2];
+
+/// The extra intervals of the shared partition for a lobe of sharpness `lambda` with
+/// `pieces`.
+pub fn shared_extra_intervals(lambda: f64, gamma_v: f64, pieces: Pieces) -> u32 {
+    let sharp = lambda >= SHARP_VOLUME_RATIO / (4.0 * gamma_v * gamma_v);
+    match pieces {
+        Pieces::Linear if sharp => 0,
+        Pieces::Linear => SHARED_EXTRA_INTERVALS,
+        Pieces::Quadratic => QUADRATIC_EXTRA_INTERVALS[sharp as usize],
+    }
+}
 
 /// Gauss–Legendre nodes and weights on `[-1, 1]`.
 #[derive(Clone, Debug)]
