@@ -19,3 +19,8 @@ if cargo tree -e normal --no-default-features --prefix none | grep -E '^(clap|pl
     exit 1
 fi
 cargo test -- --test-threads=2
+# The examples, as an embedding application and a library user run them.
+examples=$(mktemp -d)
+trap 'rm -rf "$examples"' EXIT
+cargo run --quiet --example embed_device -- "$examples/embed.exr"
+cargo run --quiet --example turntable -- "$examples/turntable" 3

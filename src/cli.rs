@@ -40,6 +40,7 @@ pub fn parse_size(s: &str, what: &str) -> Result<(u32, u32)> {
                   layer on or off (on by default in debug builds)."
 )]
 pub struct Cli {
+    /// The subcommand.
     #[command(subcommand)]
     pub command: Command,
 }
@@ -80,6 +81,7 @@ pub enum BenchCommand {
 /// `sgcloth bench fit`.
 #[derive(Args)]
 pub struct BenchFitArgs {
+    /// The environment map.
     #[command(flatten)]
     pub env: EnvArgs,
     /// Lobe counts, comma-separated.
@@ -194,6 +196,7 @@ pub struct BenchAccuracyArgs {
 /// `sgcloth bench effects`.
 #[derive(Args)]
 pub struct BenchEffectsArgs {
+    /// The environment map.
     #[command(flatten)]
     pub env: EnvArgs,
     /// Image size.
@@ -245,6 +248,7 @@ pub enum FrameModeArg {
 /// `sgcloth bench frame`.
 #[derive(Args)]
 pub struct BenchFrameArgs {
+    /// The environment map.
     #[command(flatten)]
     pub env: EnvArgs,
     /// Image size.
@@ -407,6 +411,7 @@ fn parse_sources(value: &str) -> std::result::Result<SourcesArg, String> {
 /// `sgcloth render`.
 #[derive(Args)]
 pub struct RenderArgs {
+    /// The environment map.
     #[command(flatten)]
     pub env: EnvArgs,
     /// G-buffer EXR (channels N.X N.Y N.Z T.X T.Y T.Z, optional V.X V.Y V.Z and A);
@@ -560,6 +565,7 @@ pub struct RenderArgs {
         allow_hyphen_values = true
     )]
     pub exposure: String,
+    /// The fit's options.
     #[command(flatten)]
     pub fit: FitOptions,
     /// Output EXR path; a tone-mapped PNG is written beside it.
@@ -570,11 +576,13 @@ pub struct RenderArgs {
 /// `sgcloth fit`.
 #[derive(Args)]
 pub struct FitArgs {
+    /// The environment map.
     #[command(flatten)]
     pub env: EnvArgs,
     /// Number of lobes (1..=64).
     #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub lobes: usize,
+    /// The fit's options.
     #[command(flatten)]
     pub fit: FitOptions,
     /// Output JSON path.

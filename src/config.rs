@@ -62,6 +62,7 @@ pub enum Shape {
     Drape,
 }
 
+/// A pinhole camera: where it is, what it looks at, its field of view.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera {
     /// Eye position.

@@ -9,12 +9,19 @@ pub enum Error {
     /// not a `source()`, so that a report of the error chain names it once.
     #[error("{}: {error}", path.display())]
     Io {
+        /// The file.
         path: PathBuf,
+        /// The operating system's error.
         error: std::io::Error,
     },
     /// A file was read but its content is not acceptable (corrupt, wrong size, bad values).
     #[error("{path}: {message}")]
-    BadFile { path: PathBuf, message: String },
+    BadFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with its content.
+        message: String,
+    },
     /// A text file (a scene) was read but a value at a known line is not acceptable;
     /// displayed as compilers print locations: `file.toml:LINE: key: message`, or
     /// `file.toml:LINE: message` when no key applies (`key` empty).
@@ -32,8 +39,11 @@ pub enum Error {
     /// A parameter given by the user is out of its valid range.
     #[error("invalid parameter {name} = {value}: {message}")]
     BadParameter {
+        /// The parameter.
         name: String,
+        /// Its value as given.
         value: String,
+        /// What is wrong, and the valid range.
         message: String,
     },
     /// A request that cannot be done as given (options that conflict, or one out of its
@@ -50,12 +60,19 @@ pub enum Error {
     /// A shader's SPIR-V does not have the interface the code expects (reflection found
     /// something it cannot map, or a specialization does not fit it): an internal error.
     #[error("internal error: shader {shader}: {message}")]
-    Shader { shader: String, message: String },
+    Shader {
+        /// The shader.
+        shader: String,
+        /// What does not fit.
+        message: String,
+    },
     /// A GPU memory allocation failed; names the resource (the allocator's error in the
     /// message, not a `source()`, as for [`Error::Io`]).
     #[error("GPU allocation of '{name}' failed: {error}")]
     Allocation {
+        /// The resource.
         name: String,
+        /// The allocator's error.
         error: gpu_allocator::AllocationError,
     },
 }

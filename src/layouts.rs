@@ -170,6 +170,16 @@ const _: () = assert!(std::mem::size_of::<FitLevel>() == 32);
 const _: () = assert!(std::mem::size_of::<GBufferParams>() == 80);
 const _: () = assert!(std::mem::size_of::<CompositeParams>() == 16);
 const _: () = assert!(std::mem::size_of::<BackgroundParams>() == 16);
+const _: () = assert!(std::mem::size_of::<ImageIoParams>() == 16);
+
+/// Parameters of the passes between an embedding application's images and the renderer's
+/// buffers (`gbuffer_import`, `radiance_export`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct ImageIoParams {
+    /// Image width, height, unused, unused.
+    pub dims: [u32; 4],
+}
 
 /// Parameters of one chunk of the reference pass.
 #[repr(C)]

@@ -23,7 +23,7 @@ use crate::config::{validate_image_size, Effects, ShadeConfig};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
 use crate::fabric::{Fabric, MAX_TANGENT_SAMPLES, MAX_THREADS};
-use crate::frame::{submit, Accumulator};
+use crate::frame::{submit, Accumulator, Commands, Pass};
 use crate::gpu::{Buffer, Context, Image, Timestamps};
 use crate::layouts::{GpuFabric, GpuGBufferTexel, GpuTangentSample};
 use crate::passes::azimuthal_table::AzimuthalTable;
@@ -98,6 +98,9 @@ struct SgShading {
     fabrics: Buffer,
     tangent_samples: Buffer,
     output: Buffer,
+    // The last frame's materials, (pipeline, fabric), which [`Renderer::record_shade`]
+    // records again.
+    last_materials: Vec<(usize, Fabric)>,
 }
 
 /// What integrates equation (1), by method.
@@ -369,6 +372,7 @@ impl Renderer {
         sg.fabrics.write(bytemuck::cast_slice(&gpu_fabrics))?;
         sg.tangent_samples.write(bytemuck::cast_slice(&samples))?;
         sg.materials = materials.len();
+        sg.last_materials = materials.clone();
         let (sg, lobes, geometry) = (&**sg, &self.lobes, &self.geometry);
         submit(&self.ctx, &mut self.timestamps, |rec| {
             if full {
@@ -519,9 +523,63 @@ impl Renderer {
         self.lobes.read(self.cache)
     }
 
+    /// Replaces the lobes of a renderer built with given lobes ([`LobeSource::Given`]) by
+    /// `lobes`, at most as many: e.g. the same fit rotated with the map
+    /// ([`Lobe::rotated_about_y`]), never fitted again. The next frame shades with them,
+    /// [`FrameMode::ShadeOnly`] included (the G-buffer and the table stay). An error for fitted
+    /// lobes and for the methods that read none.
+    pub fn set_lobes(&mut self, lobes: &[Lobe]) -> Result<()> {
+        let Some(sg) = self.sg() else {
+            return Err(Error::param(
+                "method",
+                format!("{:?}", self.method),
+                "only the SG method shades with lobes that can be replaced",
+            ));
+        };
+        let capacity = sg.lobe_count;
+        self.lobes.replace(lobes, capacity)
+    }
+
     /// What the lobe cache did for this renderer's lobes.
     pub fn cache_use(&self) -> CacheUse {
         self.cache
+    }
+
+    /// Records the last SG frame's shade dispatches (one per material, barriers between
+    /// them) into `c`, as the frame recorded them, for an embedding application's command
+    /// buffer ([`crate::embed`]): the G-buffer buffer ([`Renderer::gbuffer_buffer`]) must
+    /// hold the texels to shade, the shading goes to [`Renderer::output_buffer`]. An error
+    /// for the other methods and before the first frame.
+    pub fn record_shade(&self, c: &Commands<'_>) -> Result<()> {
+        let Some(sg) = self.sg().filter(|_| self.frames > 0) else {
+            return Err(Error::param(
+                "renderer",
+                format!("{:?}", self.method),
+                "records shading only for the SG method, after its first frame",
+            ));
+        };
+        for (m, (pipeline, fabric)) in sg.last_materials.iter().enumerate() {
+            if m > 0 {
+                c.barrier();
+            }
+            sg.shades[*pipeline]
+                .1
+                .material(fabric, sg.lobe_count, m as u32)?
+                .record(c);
+        }
+        Ok(())
+    }
+
+    /// The G-buffer the shade pass reads, `width * height` [`GpuGBufferTexel`]s (the
+    /// composited one for several objects).
+    pub fn gbuffer_buffer(&self) -> &Buffer {
+        self.geometry.buffer()
+    }
+
+    /// The SG method's output, one RGBA32F (radiance, coverage) per pixel (none for the
+    /// other methods).
+    pub fn output_buffer(&self) -> Option<&Buffer> {
+        self.sg().map(|sg| &sg.output)
     }
 
     /// The SG shading (none for the other methods).
@@ -657,6 +715,7 @@ impl SgShading {
             fabrics,
             tangent_samples,
             output,
+            last_materials: Vec::new(),
         })
     }
 }

@@ -58,6 +58,20 @@ impl Lobe {
     pub fn is_used(&self) -> bool {
         self.amplitude.iter().any(|&a| a > 0.0)
     }
+
+    /// The lobe of the map rotated about +Y by `rotation_deg`, as a scene's
+    /// `[environment] rotation` rotates the map (right-handed: a feature at azimuth `phi`,
+    /// direction `(sin theta cos phi, cos theta, sin theta sin phi)`, moves to
+    /// `phi - rotation`). A map's fit rotated so is the fit of the rotated map, without
+    /// fitting again: the same sum of lobes with turned axes.
+    pub fn rotated_about_y(&self, rotation_deg: f64) -> Lobe {
+        let (s, c) = rotation_deg.to_radians().sin_cos();
+        let [x, y, z] = self.axis;
+        Lobe {
+            axis: [x * c + z * s, y, z * c - x * s],
+            ..*self
+        }
+    }
 }
 
 /// `(1 - e^{-2x}) / x`: the integral of `exp(x (w.xi - 1))` over the sphere over 2 pi.
@@ -199,6 +213,35 @@ fn gpu_lobe(l: &Lobe, used: f32) -> GpuLobe {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_rotated_lobe_follows_the_maps_rotation() {
+        // Rotating the map by k texel widths moves texel i's direction to texel i - k's.
+        let (w, h) = (64, 32);
+        for (k, j) in [(5u32, 7u32), (13, 20), (60, 2)] {
+            let rotation = 360.0 * k as f64 / w as f64;
+            for i in [0u32, 9, 40] {
+                let lobe = Lobe {
+                    axis: crate::envmap::EnvMap::direction(w, h, i, j),
+                    sharpness: 30.0,
+                    amplitude: [1.0, 2.0, 3.0],
+                };
+                let moved = crate::envmap::EnvMap::direction(w, h, (i + w - k) % w, j);
+                let r = lobe.rotated_about_y(rotation);
+                for c in 0..3 {
+                    assert!((r.axis[c] - moved[c]).abs() < 1e-12, "{r:?} vs {moved:?}");
+                }
+                assert_eq!((r.sharpness, r.amplitude), (lobe.sharpness, lobe.amplitude));
+                // A full turn is the identity; rotations compose.
+                let back = r.rotated_about_y(-rotation);
+                let turn = lobe.rotated_about_y(360.0);
+                for c in 0..3 {
+                    assert!((back.axis[c] - lobe.axis[c]).abs() < 1e-12);
+                    assert!((turn.axis[c] - lobe.axis[c]).abs() < 1e-12);
+                }
+            }
+        }
+    }
 
     fn lobe(amplitude: f64) -> Lobe {
         Lobe {

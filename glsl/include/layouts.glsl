@@ -99,6 +99,12 @@ struct CompositeParams {
 struct BackgroundParams {
     uvec4 dims;           // width, height, 1 to show the map (shapes, meshes) else 0, unused
 };
+
+// Parameters of the passes between an embedding application's images and the buffers
+// (gbuffer_import, radiance_export).
+struct ImageIoParams {
+    uvec4 dims;           // width, height, unused, unused
+};
 #endif
 
 #ifndef SGCLOTH_REFERENCE_LAYOUTS

@@ -21,12 +21,15 @@ pub struct ContextOptions {
     /// Also print each validation message to stderr as it arrives (the command line's
     /// choice; the library only collects them).
     pub print_validation: bool,
+    /// Collect the layer's informational messages too, not only warnings and errors.
+    pub verbose_validation: bool,
 }
 
 impl ContextOptions {
     /// Validation on when `SGCLOTH_VALIDATION=1`, or in debug builds unless
-    /// `SGCLOTH_VALIDATION=0`, its messages printed (the command line's options: only this
-    /// constructor reads the environment).
+    /// `SGCLOTH_VALIDATION=0`, its messages printed, informational ones too with
+    /// `SGCLOTH_VALIDATION_VERBOSE` set (the command line's options: only this constructor
+    /// reads the environment).
     pub fn from_env(device: Option<String>) -> Self {
         let validation = match std::env::var("SGCLOTH_VALIDATION").as_deref() {
             Ok("1") => true,
@@ -37,6 +40,7 @@ impl ContextOptions {
             device,
             validation,
             print_validation: true,
+            verbose_validation: std::env::var_os("SGCLOTH_VALIDATION_VERBOSE").is_some(),
         }
     }
 }
@@ -119,6 +123,49 @@ pub struct MemoryUsage {
     pub peak_reserved: u64,
 }
 
+/// Where a context's memory comes from.
+enum Memory {
+    /// Its own allocator, dropped before the device.
+    Own(Box<ManuallyDrop<Mutex<Allocator>>>),
+    /// An embedding application's, shared with it.
+    Shared(Arc<Mutex<Allocator>>),
+}
+
+impl Memory {
+    fn lock(&self) -> std::sync::MutexGuard<'_, Allocator> {
+        let m: &Mutex<Allocator> = match self {
+            Memory::Own(m) => m,
+            Memory::Shared(m) => m,
+        };
+        match m.lock() {
+            Ok(g) => g,
+            Err(poisoned) => poisoned.into_inner(),
+        }
+    }
+}
+
+/// A Vulkan device an embedding application created and keeps ([`Context::from_external`]):
+/// sgcloth destroys none of it.
+pub struct ExternalDevice {
+    /// The loader the instance was created with.
+    pub entry: ash::Entry,
+    /// The application's instance (Vulkan 1.2 or later).
+    pub instance: ash::Instance,
+    /// The physical device of `device`.
+    pub physical_device: vk::PhysicalDevice,
+    /// The application's logical device.
+    pub device: ash::Device,
+    /// A queue family of `device` with compute, and timestamps for `bench`-style timing.
+    pub queue_family: u32,
+    /// A queue of that family: sgcloth submits to it only while it builds what does not
+    /// change between frames (the azimuthal table, the fit) and in [`crate::render::Renderer`]
+    /// frames; what an application records with [`crate::embed`] it submits itself.
+    pub queue: vk::Queue,
+    /// The application's allocator for `device`, shared; `None`: sgcloth creates its own on
+    /// `device`.
+    pub allocator: Option<Arc<Mutex<Allocator>>>,
+}
+
 /// The Vulkan context every pass runs on. Shared by `Arc`; resources keep it alive.
 pub struct Context {
     _entry: ash::Entry,
@@ -138,8 +185,10 @@ pub struct Context {
     pub properties: vk::PhysicalDeviceProperties,
     /// Driver name and info, for reports.
     pub driver: String,
-    allocator: ManuallyDrop<Mutex<Allocator>>,
+    allocator: Memory,
     memory_peak: std::sync::atomic::AtomicU64,
+    /// Whether the context created the instance and device (and destroys them when dropped).
+    owns_device: bool,
     debug_instance: Option<ash::ext::debug_utils::Instance>,
     debug_device: Option<ash::ext::debug_utils::Device>,
     messenger: vk::DebugUtilsMessengerEXT,
@@ -218,7 +267,7 @@ impl Context {
             vk::ValidationFeaturesEXT::default().enabled_validation_features(&enabled_validation);
         let mut severity = vk::DebugUtilsMessageSeverityFlagsEXT::ERROR
             | vk::DebugUtilsMessageSeverityFlagsEXT::WARNING;
-        if std::env::var("SGCLOTH_VALIDATION_VERBOSE").is_ok() {
+        if options.verbose_validation {
             severity |= vk::DebugUtilsMessageSeverityFlagsEXT::INFO;
         }
         let message_types = vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
@@ -283,21 +332,7 @@ impl Context {
         };
         // SAFETY: valid physical device.
         let properties = unsafe { instance.get_physical_device_properties(physical_device) };
-        let mut driver_props = vk::PhysicalDeviceDriverProperties::default();
-        let mut props2 = vk::PhysicalDeviceProperties2::default().push_next(&mut driver_props);
-        // SAFETY: valid physical device; Vulkan 1.2 guarantees the driver properties struct.
-        unsafe { instance.get_physical_device_properties2(physical_device, &mut props2) };
-        let driver = format!(
-            "{} {}",
-            driver_props
-                .driver_name_as_c_str()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-            driver_props
-                .driver_info_as_c_str()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default()
-        );
+        let driver = Self::driver_name(&instance, physical_device);
 
         let priorities = [1.0f32];
         let queue_info = [vk::DeviceQueueCreateInfo::default()
@@ -324,20 +359,12 @@ impl Context {
         let pool_and_allocator = unsafe { device.create_command_pool(&pool_info, None) }
             .map_err(Error::from)
             .and_then(|pool| {
-                Allocator::new(&AllocatorCreateDesc {
-                    instance: instance.clone(),
-                    device: device.clone(),
-                    physical_device,
-                    debug_settings: Default::default(),
-                    buffer_device_address: false,
-                    allocation_sizes: Default::default(),
-                })
-                .map(|a| (pool, a))
-                .map_err(|e| {
-                    // SAFETY: the pool is unused.
-                    unsafe { device.destroy_command_pool(pool, None) };
-                    Error::Vulkan(format!("gpu-allocator: {e}"))
-                })
+                own_allocator(&instance, &device, physical_device)
+                    .map(|a| (pool, a))
+                    .inspect_err(|_| {
+                        // SAFETY: the pool is unused.
+                        unsafe { device.destroy_command_pool(pool, None) };
+                    })
             });
         let (command_pool, allocator) = match pool_and_allocator {
             Ok(p) => p,
@@ -364,8 +391,9 @@ impl Context {
             command_pool,
             properties,
             driver,
-            allocator: ManuallyDrop::new(Mutex::new(allocator)),
+            allocator: Memory::Own(Box::new(ManuallyDrop::new(Mutex::new(allocator)))),
             memory_peak: std::sync::atomic::AtomicU64::new(0),
+            owns_device: true,
             debug_instance,
             debug_device,
             messenger,
@@ -375,6 +403,101 @@ impl Context {
         ctx.name(ctx.queue, "compute queue");
         ctx.name(ctx.command_pool, "command pool");
         Ok(Arc::new(ctx))
+    }
+
+    /// A context on an embedding application's device ([`ExternalDevice`]): it owns none of
+    /// the instance, device, queue or (when given) allocator, and destroys none of them; it
+    /// creates a command pool of its own on `queue_family` (and an allocator when none is
+    /// given). No validation layer or debug messenger of its own: the application's
+    /// instance reports to the application. Errors when the device is older than Vulkan 1.2
+    /// or the family has no compute queue.
+    pub fn from_external(external: ExternalDevice) -> Result<Arc<Self>> {
+        let ExternalDevice {
+            entry,
+            instance,
+            physical_device,
+            device,
+            queue_family,
+            queue,
+            allocator,
+        } = external;
+        // SAFETY: the application's valid physical device.
+        let properties = unsafe { instance.get_physical_device_properties(physical_device) };
+        if properties.api_version < vk::API_VERSION_1_2 {
+            return Err(Error::Vulkan(format!(
+                "the application's device supports Vulkan {}.{}; sgcloth needs 1.2",
+                vk::api_version_major(properties.api_version),
+                vk::api_version_minor(properties.api_version)
+            )));
+        }
+        // SAFETY: as above.
+        let families =
+            unsafe { instance.get_physical_device_queue_family_properties(physical_device) };
+        let compute = families
+            .get(queue_family as usize)
+            .is_some_and(|f| f.queue_flags.contains(vk::QueueFlags::COMPUTE));
+        if !compute {
+            return Err(Error::Vulkan(format!(
+                "queue family {queue_family} of the application's device has no compute queue \
+                 ({} families)",
+                families.len()
+            )));
+        }
+        let driver = Self::driver_name(&instance, physical_device);
+        let pool_info = vk::CommandPoolCreateInfo::default()
+            .queue_family_index(queue_family)
+            .flags(vk::CommandPoolCreateFlags::RESET_COMMAND_BUFFER);
+        // SAFETY: the application's valid device.
+        let command_pool = unsafe { device.create_command_pool(&pool_info, None) }?;
+        let memory = match allocator {
+            Some(shared) => Memory::Shared(shared),
+            None => match own_allocator(&instance, &device, physical_device) {
+                Ok(a) => Memory::Own(Box::new(ManuallyDrop::new(Mutex::new(a)))),
+                Err(e) => {
+                    // SAFETY: the pool is unused.
+                    unsafe { device.destroy_command_pool(command_pool, None) };
+                    return Err(e);
+                }
+            },
+        };
+        Ok(Arc::new(Context {
+            _entry: entry,
+            instance,
+            physical_device,
+            device,
+            queue,
+            queue_family,
+            command_pool,
+            properties,
+            driver,
+            allocator: memory,
+            memory_peak: std::sync::atomic::AtomicU64::new(0),
+            owns_device: false,
+            debug_instance: None,
+            debug_device: None,
+            messenger: vk::DebugUtilsMessengerEXT::null(),
+            validation: false,
+            validation_log: ValidationLog::new(false),
+        }))
+    }
+
+    /// The driver's name and info, for reports.
+    fn driver_name(instance: &ash::Instance, physical_device: vk::PhysicalDevice) -> String {
+        let mut driver_props = vk::PhysicalDeviceDriverProperties::default();
+        let mut props2 = vk::PhysicalDeviceProperties2::default().push_next(&mut driver_props);
+        // SAFETY: valid physical device; Vulkan 1.2 guarantees the driver properties struct.
+        unsafe { instance.get_physical_device_properties2(physical_device, &mut props2) };
+        format!(
+            "{} {}",
+            driver_props
+                .driver_name_as_c_str()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            driver_props
+                .driver_info_as_c_str()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default()
+        )
     }
 
     fn pick_device(
@@ -512,10 +635,7 @@ impl Context {
 
     /// Locks the memory allocator.
     pub fn allocator(&self) -> std::sync::MutexGuard<'_, Allocator> {
-        match self.allocator.lock() {
-            Ok(g) => g,
-            Err(poisoned) => poisoned.into_inner(),
-        }
+        self.allocator.lock()
     }
 
     /// This context's validation messages; the handle stays valid after the context is
@@ -587,6 +707,23 @@ impl Context {
     }
 }
 
+/// An allocator of sgcloth's own on `device`.
+fn own_allocator(
+    instance: &ash::Instance,
+    device: &ash::Device,
+    physical_device: vk::PhysicalDevice,
+) -> Result<Allocator> {
+    Allocator::new(&AllocatorCreateDesc {
+        instance: instance.clone(),
+        device: device.clone(),
+        physical_device,
+        debug_settings: Default::default(),
+        buffer_device_address: false,
+        allocation_sizes: Default::default(),
+    })
+    .map_err(|e| Error::Vulkan(format!("gpu-allocator: {e}")))
+}
+
 /// Destroys the debug messenger (when there is one) and the instance.
 ///
 /// # Safety
@@ -608,11 +745,26 @@ unsafe fn destroy_instance(
 
 impl Drop for Context {
     fn drop(&mut self) {
+        if !self.owns_device {
+            // The application's device: only the pool is ours. Its queue may be busy with
+            // the application's own work; ours ran in the submissions sgcloth waited for, or
+            // in command buffers the application must have seen complete before dropping
+            // what they use (every resource holds an Arc on the context).
+            // SAFETY: no command buffer of the pool is pending (the contract above).
+            unsafe { self.device.destroy_command_pool(self.command_pool, None) };
+            if let Memory::Own(a) = &mut self.allocator {
+                // SAFETY: no allocation of it is alive (resources hold the context).
+                unsafe { ManuallyDrop::drop(a) };
+            }
+            return;
+        }
         // SAFETY: every resource holds an Arc on the context, so none is alive here; tear
         // down in reverse order of creation.
         unsafe {
             let _ = self.device.device_wait_idle();
-            ManuallyDrop::drop(&mut self.allocator);
+            if let Memory::Own(a) = &mut self.allocator {
+                ManuallyDrop::drop(a);
+            }
             self.device.destroy_command_pool(self.command_pool, None);
             self.device.destroy_device(None);
             destroy_instance(&self.instance, self.debug_instance.as_ref(), self.messenger);

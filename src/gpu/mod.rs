@@ -11,7 +11,7 @@ pub mod reflect;
 pub mod timestamps;
 
 pub use buffer::Buffer;
-pub use context::{Context, ContextOptions};
+pub use context::{Context, ContextOptions, ExternalDevice};
 pub use image::Image;
 pub use pipeline::{ComputePipeline, DescriptorSets, Pipeline, Program, Specialization};
 pub use timestamps::Timestamps;

@@ -20,6 +20,9 @@ pub enum Resource<'a> {
     Sampled(&'a Image),
     /// A storage image, image in `GENERAL`.
     Storage(&'a Image),
+    /// A storage image the caller owns (an embedding application's), by its view, in
+    /// `GENERAL`.
+    StorageView(vk::ImageView),
 }
 
 /// A specialization constant of one program, named by a Rust enum whose discriminants are
@@ -402,6 +405,9 @@ impl DescriptorSets {
             .map(|r| match r {
                 Resource::Sampled(i) => [i.sampled_descriptor()],
                 Resource::Storage(i) => [i.storage_descriptor()],
+                Resource::StorageView(view) => [vk::DescriptorImageInfo::default()
+                    .image_view(*view)
+                    .image_layout(vk::ImageLayout::GENERAL)],
                 _ => [vk::DescriptorImageInfo::default()],
             })
             .collect();
@@ -413,6 +419,7 @@ impl DescriptorSets {
                     | (Resource::Buffer(_), DescriptorKind::UniformBuffer)
                     | (Resource::Sampled(_), DescriptorKind::CombinedImageSampler)
                     | (Resource::Storage(_), DescriptorKind::StorageImage)
+                    | (Resource::StorageView(_), DescriptorKind::StorageImage)
             );
             if !matches || b.count != 1 {
                 return Err(err(format!(

@@ -712,6 +712,16 @@ mod tests {
                 size_of::<BackgroundParams>(),
             ),
             ("composite", spirv::COMPOSITE, size_of::<CompositeParams>()),
+            (
+                "gbuffer_import",
+                spirv::GBUFFER_IMPORT,
+                size_of::<ImageIoParams>(),
+            ),
+            (
+                "radiance_export",
+                spirv::RADIANCE_EXPORT,
+                size_of::<ImageIoParams>(),
+            ),
             ("gbuffer", spirv::GBUFFER, size_of::<GBufferParams>()),
             (
                 "monte_carlo",

@@ -23,6 +23,34 @@ fn refracted(eta: f64, x: f64) -> (f64, f64) {
     (e2m1, (e2m1 + x * x).sqrt())
 }
 
+/// The quantities of [`fresnel_r_exact`] and [`fresnel_t_exact`] at incidence cosine `x`
+/// (clamped to `[0, 1]`): `eta^2 - 1`, `s = eta cos(theta_t)`, `eta^2`, and the
+/// denominators' roots `x + s` and `eta^2 x + s`.
+struct Interface {
+    x: f64,
+    e2m1: f64,
+    s: f64,
+    e2: f64,
+    ds: f64,
+    dp: f64,
+}
+
+impl Interface {
+    fn new(eta: f64, x: f64) -> Self {
+        let x = x.clamp(0.0, 1.0);
+        let (e2m1, s) = refracted(eta, x);
+        let e2 = eta * eta;
+        Interface {
+            x,
+            e2m1,
+            s,
+            e2,
+            ds: x + s,
+            dp: e2 * x + s,
+        }
+    }
+}
+
 /// The exact unpolarised dielectric reflectance `F_r = (R_s + R_p) / 2` of a smooth interface
 /// from air into index `eta > 1` at incidence cosine `x` in `[0, 1]` (Sadeghi et al. 2013
 /// and every public implementation). With `s = eta cos(theta_t)`:
@@ -30,11 +58,14 @@ fn refracted(eta: f64, x: f64) -> (f64, f64) {
 /// rewritten as `-(eta^2 - 1) / (x + s)` and `(eta^2 - 1)((eta^2 + 1) x^2 - 1) / (eta^2 x + s)`
 /// so that `F_r` keeps full relative precision as `eta -> 1`. `F_r(0) = 1`, `F_r(1) = F0`.
 pub fn fresnel_r_exact(eta: f64, x: f64) -> f64 {
-    let x = x.clamp(0.0, 1.0);
-    let (e2m1, s) = refracted(eta, x);
-    let e2 = eta * eta;
-    let ds = x + s;
-    let dp = e2 * x + s;
+    let Interface {
+        x,
+        e2m1,
+        e2,
+        ds,
+        dp,
+        ..
+    } = Interface::new(eta, x);
     let rs = e2m1 / (ds * ds);
     let rp = e2m1 * ((e2 + 1.0) * x * x - 1.0) / (dp * dp);
     0.5 * (rs * rs + rp * rp)
@@ -44,10 +75,8 @@ pub fn fresnel_r_exact(eta: f64, x: f64) -> f64 {
 /// `T_s = 4 x s / (x + s)^2` and `T_p = 4 eta^2 x s / (eta^2 x + s)^2` written out, so that it
 /// keeps full relative precision near grazing incidence (`x -> 0`, where `F_t -> 0`).
 pub fn fresnel_t_exact(eta: f64, x: f64) -> f64 {
-    let x = x.clamp(0.0, 1.0);
-    let (_, s) = refracted(eta, x);
-    let e2 = eta * eta;
-    let ds = x + s;
-    let dp = e2 * x + s;
+    let Interface {
+        x, s, e2, ds, dp, ..
+    } = Interface::new(eta, x);
     2.0 * x * s * (1.0 / (ds * ds) + e2 / (dp * dp))
 }

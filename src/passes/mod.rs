@@ -9,14 +9,20 @@ pub mod azimuthal_table;
 pub mod background;
 pub mod composite;
 pub mod gbuffer;
+pub mod gbuffer_import;
 pub mod monte_carlo;
+pub mod radiance_export;
 pub mod raster;
 pub mod reference;
 pub mod sg_fit;
 pub mod shade;
 pub mod shade_full;
 
-use crate::gpu::Specialization;
+use crate::error::Result;
+use crate::frame::Commands;
+use crate::gpu::pipeline::Resource;
+use crate::gpu::{Context, DescriptorSets, Pipeline, Program, Specialization};
+use crate::layouts::ImageIoParams;
 use crate::model::bessel::{BESSEL_FAST_COEFFICIENTS, BESSEL_FAST_SHIFT};
 use crate::model::fresnel_basis::{self, RANK, SURFACE_DEGREE, VOLUME_DEGREE};
 
@@ -174,6 +180,49 @@ pub fn workgroup_2d() -> Specialization {
         .set(Workgroup::Y, WORKGROUP_2D[1])
 }
 
+/// The shape of the passes between an embedding application's images and the renderer's
+/// buffers ([`gbuffer_import`], [`radiance_export`]): one program over a `width x height`
+/// grid, one descriptor set per set of the application's images.
+struct ImageIo {
+    program: std::sync::Arc<Program>,
+    pipeline: Pipeline,
+    params: ImageIoParams,
+}
+
+impl ImageIo {
+    fn new(
+        ctx: &std::sync::Arc<Context>,
+        name: &str,
+        spirv: &[u8],
+        width: u32,
+        height: u32,
+    ) -> Result<Self> {
+        let program = Program::new(ctx, name, spirv)?;
+        let pipeline = program.pipeline(name, &workgroup_2d())?;
+        Ok(ImageIo {
+            program,
+            pipeline,
+            params: ImageIoParams {
+                dims: [width, height, 0, 0],
+            },
+        })
+    }
+
+    /// A descriptor set bound to `resources`.
+    fn bind(&self, resources: &[Resource]) -> Result<DescriptorSets> {
+        let sets = self.program.descriptor_sets(self.program.name(), 1)?;
+        sets.bind(0, resources)?;
+        Ok(sets)
+    }
+
+    /// Records the dispatch over the grid through `sets`.
+    fn record(&self, c: &Commands<'_>, sets: &DescriptorSets) {
+        let [w, h, _, _] = self.params.dims;
+        self.pipeline
+            .dispatch_threads(c.cmd, sets, 0, [w, h, 1], bytemuck::bytes_of(&self.params));
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -191,7 +240,7 @@ mod tests {
         use Workgroup::{X, Y};
         // (shader, SPIR-V, the workgroup ids of its local size, its own enum's ids)
         type Shader<'a> = (&'a str, &'a [u8], &'a [Workgroup], Vec<u32>);
-        let shaders: [Shader; 10] = [
+        let shaders: [Shader; 12] = [
             (
                 "azimuthal_table",
                 spirv::AZIMUTHAL_TABLE,
@@ -206,12 +255,14 @@ mod tests {
             ("background", spirv::BACKGROUND, &[X, Y], vec![]),
             ("composite", spirv::COMPOSITE, &[X, Y], vec![]),
             ("gbuffer", spirv::GBUFFER, &[X, Y], vec![]),
+            ("gbuffer_import", spirv::GBUFFER_IMPORT, &[X, Y], vec![]),
             (
                 "monte_carlo",
                 spirv::MONTE_CARLO,
                 &[X, Y],
                 ids(monte_carlo::MonteCarloSpec::ALL),
             ),
+            ("radiance_export", spirv::RADIANCE_EXPORT, &[X, Y], vec![]),
             ("raster", spirv::RASTER, &[X, Y], vec![]),
             (
                 "reference",

@@ -530,22 +530,26 @@ fn lobe_parts(
     let interpolated = mode == LambdaPhi::Interpolated;
     // The parts read their bases' layers (docs/method.md §3.4) with Schlick's Fresnel.
     let schlick_bases = l.fresnel && fabric.fresnel == FresnelMode::Schlick;
-    let mut surface = 0.0;
-    if gs.scale != 0.0 && gs.hi > gs.lo {
-        let count = part_intervals(pieces, gs.lo, gs.hi, theta_o, k, k_graded);
-        let nodes = partition(gs.lo, gs.hi, count, theta_o);
-        let r = reads(true, gs.lo, gs.hi);
-        // Schlick's F_r c through the surface basis, as the shade pass reads it.
-        let r = if schlick_bases {
-            r.through_surface_basis()
-        } else {
-            r
+    // A part's partition of [lo, hi] with `extra` more intervals and its smooth values at
+    // the nodes, Schlick's Fresnel read through the part's basis as the shade pass reads it
+    // (F_r c through the surface basis, F_t^2 through the volume basis).
+    let sample = |part: SmoothPart, lo: f64, hi: f64, extra: u32| -> (Vec<f64>, Vec<f64>) {
+        let count = part_intervals(pieces, lo, hi, theta_o, k + extra, k_graded + extra);
+        let nodes = partition(lo, hi, count, theta_o);
+        let surface = matches!(part, SmoothPart::Surface);
+        let r = reads(surface, lo, hi);
+        let r = match (schlick_bases, surface) {
+            (false, _) => r,
+            (true, true) => r.through_surface_basis(),
+            (true, false) => r.through_volume_basis(),
         };
         let src: &dyn Azimuthal = if interpolated { &r } else { az };
-        let hs: Vec<f64> = nodes
-            .iter()
-            .map(|&x| h(SmoothPart::Surface, x, src))
-            .collect();
+        let values = nodes.iter().map(|&x| h(part, x, src)).collect();
+        (nodes, values)
+    };
+    let mut surface = 0.0;
+    if gs.scale != 0.0 && gs.hi > gs.lo {
+        let (nodes, hs) = sample(SmoothPart::Surface, gs.lo, gs.hi, 0);
         surface = pieces_integral(pieces, &gs, &nodes, &hs);
     }
     let mut volume = 0.0;
@@ -553,20 +557,7 @@ fn lobe_parts(
     let (lo, hi) = (gv.lo.min(gi.lo), gv.hi.max(gi.hi));
     if hi > lo {
         let extra = shared_extra_intervals(l.lambda, fabric.gamma_v, pieces);
-        let count = part_intervals(pieces, lo, hi, theta_o, k + extra, k_graded + extra);
-        let nodes = partition(lo, hi, count, theta_o);
-        let r = reads(false, lo, hi);
-        // Schlick's F_t^2 through the volume basis, as the shade pass reads it.
-        let r = if schlick_bases {
-            r.through_volume_basis()
-        } else {
-            r
-        };
-        let src: &dyn Azimuthal = if interpolated { &r } else { az };
-        let hv: Vec<f64> = nodes
-            .iter()
-            .map(|&x| h(SmoothPart::Volume, x, src))
-            .collect();
+        let (nodes, hv) = sample(SmoothPart::Volume, lo, hi, extra);
         volume = pieces_integral(pieces, &gv, &nodes, &hv);
         isotropic = pieces_integral(pieces, &gi, &nodes, &hv);
     }

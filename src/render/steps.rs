@@ -118,6 +118,29 @@ impl Lobes {
         })
     }
 
+    /// Replaces given lobes by `lobes` (at most as many as the renderer shades), on the
+    /// host: no submission reading them may be pending. An error for fitted lobes.
+    pub(super) fn replace(&mut self, lobes: &[Lobe], capacity: usize) -> Result<()> {
+        let Lobes::Given(given, buffer) = self else {
+            return Err(Error::param(
+                "lobes",
+                "fitted",
+                "only given lobes can be replaced: fit once (render::fit) and give them",
+            ));
+        };
+        if lobes.len() > capacity {
+            return Err(Error::param(
+                "lobes",
+                lobes.len(),
+                format!("this renderer shades at most {capacity}"),
+            ));
+        }
+        crate::sg::validate_lobes(lobes, std::path::Path::new("replaced lobes"))?;
+        buffer.write(bytemuck::cast_slice(&gpu_lobe_block(lobes)))?;
+        *given = lobes.to_vec();
+        Ok(())
+    }
+
     pub(super) fn fit(&self) -> Option<&SgFit> {
         match self {
             Lobes::Fit { pass: f, .. } => Some(f),

@@ -14,6 +14,7 @@ pub fn gpu() -> Arc<Context> {
         device: std::env::var("SGCLOTH_TEST_DEVICE").ok(),
         validation: true,
         print_validation: true,
+        verbose_validation: false,
     };
     match Context::new(&options) {
         Ok(c) => c,

@@ -10,6 +10,7 @@ fn unknown_device_name_is_a_clear_error() {
         device: Some("no-such-gpu-xyz".into()),
         validation: false,
         print_validation: false,
+        verbose_validation: false,
     })
     .err()
     .expect("no device should match");

@@ -200,6 +200,23 @@ fn shared_structs_match_their_glsl_twins() {
             ],
         ),
         (
+            "gbuffer_import",
+            spirv::GBUFFER_IMPORT,
+            vec![
+                layout!(GpuGBufferTexel {
+                    normal_coverage,
+                    tangent,
+                    view
+                }),
+                layout!(ImageIoParams { dims }),
+            ],
+        ),
+        (
+            "radiance_export",
+            spirv::RADIANCE_EXPORT,
+            vec![layout!(ImageIoParams { dims })],
+        ),
+        (
             "composite",
             spirv::COMPOSITE,
             vec![

@@ -9,6 +9,7 @@ mod bench_accuracy;
 mod cli;
 mod convergence;
 mod effects;
+mod embed;
 mod fit;
 mod frame;
 mod fresnel;

@@ -143,3 +143,68 @@ fn shade_only_frames_match_full_renders() {
         "reused table, lobes and G-buffer give the same image"
     );
 }
+
+/// A turntable of the map without fitting again: the fit of the first frame rotated with the
+/// map ([`Lobe::rotated_about_y`]) and given to the same renderer (`set_lobes`), each frame
+/// shade-only, equals a fresh render with those lobes; fitted lobes cannot be replaced.
+#[test]
+fn a_turntable_rotates_the_fit_without_fitting_again() {
+    use sgcloth::config::{Camera, Shape};
+    use sgcloth::render::{fit, FrameMode, Renderer};
+    let env = envmap::load(&asset("sunrise.exr"), NonFinitePolicy::Error)
+        .expect("map")
+        .downsample(256);
+    let (frames, refused) = common::with_gpu(|ctx| {
+        let (fitted, _) = fit(ctx, &env, FitConfig::default()).expect("fit");
+        let settings = |lobes: Vec<sgcloth::sg::Lobe>| {
+            SceneSettings::single(
+                24,
+                24,
+                GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere)),
+                Scattering::satin_charmeuse(),
+                LobeSource::Given(lobes),
+                ShadeConfig::default(),
+            )
+        };
+        let mut r = Renderer::new(ctx, &env, &settings(fitted.lobes.clone())).expect("renderer");
+        r.frame(&Scattering::satin_charmeuse(), FrameMode::Full)
+            .expect("first frame");
+        let mut frames = Vec::new();
+        for rotation in [0.0, 90.0, 200.0] {
+            let lobes: Vec<_> = fitted
+                .lobes
+                .iter()
+                .map(|l| l.rotated_about_y(rotation))
+                .collect();
+            r.set_lobes(&lobes).expect("set lobes");
+            let t = r
+                .frame(&Scattering::satin_charmeuse(), FrameMode::ShadeOnly)
+                .expect("frame");
+            let names: Vec<String> = t.pass_ms.iter().map(|p| p.0.clone()).collect();
+            let fresh = render(ctx, &env, &settings(lobes)).expect("fresh render");
+            frames.push((rotation, names, r.image().expect("image"), fresh.rgba));
+        }
+        let mut fitting = Renderer::new(
+            ctx,
+            &env,
+            &settings(Vec::new()).with_lobes(LobeSource::Fit(FitConfig::default())),
+        )
+        .expect("renderer");
+        fitting
+            .frame(&Scattering::satin_charmeuse(), FrameMode::Full)
+            .expect("frame");
+        let refused = fitting.set_lobes(&fitted.lobes).err();
+        (frames, refused)
+    });
+    for (rotation, names, turned, fresh) in &frames {
+        assert_eq!(
+            names,
+            &["shade"],
+            "{rotation} deg: only the shade pass runs"
+        );
+        assert_eq!(turned, fresh, "{rotation} deg: differs from a fresh render");
+    }
+    assert_ne!(frames[0].2, frames[1].2, "the rotation changes the image");
+    let e = refused.expect("fitted lobes refused");
+    assert!(e.to_string().contains("given lobes"), "{e}");
+}
