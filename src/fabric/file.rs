@@ -606,65 +606,28 @@ mod tests {
         assert!(e.contains("1.5") && e.contains("[0, 1]"), "{e}");
         let ok = two.replace("kd = 1.5", "kd = 0.5");
         parse(&ok, Path::new("my.toml")).unwrap();
-        let e = fails(
-            &ok.replace("coverage = 0.5\n[[", "coverage = 0.9\n[["),
-            1,
-            "thread",
-        );
-        assert!(e.contains("sum to 1.4"), "{e}");
-        fails(&ok.replace("coverage = 0.5\n[[", "[["), 2, "thread[0]");
-        let e = fails(
-            &ok.replace("kd = 0.5", "kd = 0.5\noffsets = [0, 95]\nlengths = [1]"),
-            11,
-            "thread[1].offsets",
-        );
-        assert!(e.contains("95"), "{e}");
-        fails(
-            &ok.replace("kd = 0.5", "kd = 0.5\noffsets = [0, 5]\nlengths = [1, 2]"),
-            11,
-            "thread[1].offsets",
-        );
-        fails(
-            &ok.replace("kd = 0.5", "kd = 0.5\noffsets = [0, 5]\nlengths = [0]"),
-            12,
-            "thread[1].lengths",
-        );
-        let e = fails(
-            &ok.replace(
-                "albedo = [0.5, 0.5, 0.5]\nkd = 0.5",
-                "albedo = [0.5, 2, 0.5]\nkd = 0.5",
-            ),
-            9,
-            "thread[1].albedo[1]",
-        );
-        assert!(e.contains('2'), "{e}");
-        fails(
-            &ok.replace("kd = 0.5", "kd = 0.5\nalbedo_scale = -1"),
-            11,
-            "thread[1].albedo_scale",
-        );
-        fails(
-            &ok.replacen("gamma_s = 5", "gamma_s = 0", 1),
-            5,
-            "thread[0].gamma_s",
-        );
-        fails(&ok.replace("eta = 1.5", "eta = 1"), 1, "eta");
-        fails(
-            &ok.replace("eta = 1.5", "eta = 1.5\nfresnel = \"fast\""),
-            2,
-            "fresnel",
-        );
-        fails(
-            &ok.replace("eta = 1.5", "eta = 1.5\ntangent_samples = 0"),
-            2,
-            "tangent_samples",
-        );
-        fails(&ok.replace("eta = 1.5", "eta = 1.5\nspeed = 3"), 2, "speed");
-        fails(
-            &ok.replace("eta = 1.5", "eta = 1.5\npreset = \"silk\""),
-            2,
-            "preset",
-        );
+        // (replaced, by, line, key, a value the message names)
+        #[rustfmt::skip]
+        let edits: &[(&str, &str, usize, &str, &str)] = &[
+            ("coverage = 0.5\n[[", "coverage = 0.9\n[[", 1, "thread", "sum to 1.4"),
+            ("coverage = 0.5\n[[", "[[", 2, "thread[0]", ""),
+            ("kd = 0.5", "kd = 0.5\noffsets = [0, 95]\nlengths = [1]", 11, "thread[1].offsets", "95"),
+            ("kd = 0.5", "kd = 0.5\noffsets = [0, 5]\nlengths = [1, 2]", 11, "thread[1].offsets", ""),
+            ("kd = 0.5", "kd = 0.5\noffsets = [0, 5]\nlengths = [0]", 12, "thread[1].lengths", ""),
+            ("albedo = [0.5, 0.5, 0.5]\nkd = 0.5", "albedo = [0.5, 2, 0.5]\nkd = 0.5", 9, "thread[1].albedo[1]", "2"),
+            ("kd = 0.5", "kd = 0.5\nalbedo_scale = -1", 11, "thread[1].albedo_scale", ""),
+            // Both threads' gamma_s: the first is reported.
+            ("gamma_s = 5", "gamma_s = 0", 5, "thread[0].gamma_s", ""),
+            ("eta = 1.5", "eta = 1", 1, "eta", ""),
+            ("eta = 1.5", "eta = 1.5\nfresnel = \"fast\"", 2, "fresnel", ""),
+            ("eta = 1.5", "eta = 1.5\ntangent_samples = 0", 2, "tangent_samples", ""),
+            ("eta = 1.5", "eta = 1.5\nspeed = 3", 2, "speed", ""),
+            ("eta = 1.5", "eta = 1.5\npreset = \"silk\"", 2, "preset", ""),
+        ];
+        for &(from, to, line, key, names) in edits {
+            let e = fails(&ok.replace(from, to), line, key);
+            assert!(e.contains(names), "{e}");
+        }
         fails(&ok.replace("eta = 1.5\n", ""), 1, "eta");
         fails(&format!("{ok}[[thread]]\nkd = 0.1\n"), 1, "thread");
         assert!(fails("eta = 1.5\n", 1, "").contains("albedo"));

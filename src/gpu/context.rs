@@ -330,10 +330,6 @@ impl Context {
                 return Err(e);
             }
         };
-        // SAFETY: valid physical device.
-        let properties = unsafe { instance.get_physical_device_properties(physical_device) };
-        let driver = Self::driver_name(&instance, physical_device);
-
         let priorities = [1.0f32];
         let queue_info = [vk::DeviceQueueCreateInfo::default()
             .queue_family_index(queue_family)
@@ -352,22 +348,19 @@ impl Context {
         };
         // SAFETY: the queue family was requested with one queue.
         let queue = unsafe { device.get_device_queue(queue_family, 0) };
-        let pool_info = vk::CommandPoolCreateInfo::default()
-            .queue_family_index(queue_family)
-            .flags(vk::CommandPoolCreateFlags::RESET_COMMAND_BUFFER);
-        // SAFETY: valid device.
-        let pool_and_allocator = unsafe { device.create_command_pool(&pool_info, None) }
-            .map_err(Error::from)
-            .and_then(|pool| {
-                own_allocator(&instance, &device, physical_device)
-                    .map(|a| (pool, a))
-                    .inspect_err(|_| {
-                        // SAFETY: the pool is unused.
-                        unsafe { device.destroy_command_pool(pool, None) };
-                    })
-            });
-        let (command_pool, allocator) = match pool_and_allocator {
-            Ok(p) => p,
+        // The pool and allocator as for an application's device, then what this context
+        // owns besides: the device, the instance and their validation.
+        let on_device = Self::on_device(ExternalDevice {
+            entry,
+            instance: instance.clone(),
+            physical_device,
+            device: device.clone(),
+            queue_family,
+            queue,
+            allocator: None,
+        });
+        let mut ctx = match on_device {
+            Ok(c) => c,
             Err(e) => {
                 // SAFETY: reverse-order teardown of what exists.
                 unsafe {
@@ -377,29 +370,14 @@ impl Context {
                 return Err(e);
             }
         };
-        let debug_device = debug_instance
+        ctx.debug_device = debug_instance
             .as_ref()
             .map(|_| ash::ext::debug_utils::Device::new(&instance, &device));
-
-        let ctx = Context {
-            _entry: entry,
-            instance,
-            physical_device,
-            device,
-            queue,
-            queue_family,
-            command_pool,
-            properties,
-            driver,
-            allocator: Memory::Own(Box::new(ManuallyDrop::new(Mutex::new(allocator)))),
-            memory_peak: std::sync::atomic::AtomicU64::new(0),
-            owns_device: true,
-            debug_instance,
-            debug_device,
-            messenger,
-            validation: options.validation,
-            validation_log,
-        };
+        ctx.debug_instance = debug_instance;
+        ctx.messenger = messenger;
+        ctx.validation = options.validation;
+        ctx.validation_log = validation_log;
+        ctx.owns_device = true;
         ctx.name(ctx.queue, "compute queue");
         ctx.name(ctx.command_pool, "command pool");
         Ok(Arc::new(ctx))
@@ -412,6 +390,12 @@ impl Context {
     /// instance reports to the application. Errors when the device is older than Vulkan 1.2
     /// or the family has no compute queue.
     pub fn from_external(external: ExternalDevice) -> Result<Arc<Self>> {
+        Self::on_device(external).map(Arc::new)
+    }
+
+    /// A context that owns nothing of `external` but its own command pool (and allocator
+    /// when none is given), after checking the device's version and the family.
+    fn on_device(external: ExternalDevice) -> Result<Self> {
         let ExternalDevice {
             entry,
             instance,
@@ -460,7 +444,7 @@ impl Context {
                 }
             },
         };
-        Ok(Arc::new(Context {
+        Ok(Context {
             _entry: entry,
             instance,
             physical_device,
@@ -478,7 +462,7 @@ impl Context {
             messenger: vk::DebugUtilsMessengerEXT::null(),
             validation: false,
             validation_log: ValidationLog::new(false),
-        }))
+        })
     }
 
     /// The driver's name and info, for reports.

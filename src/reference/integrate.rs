@@ -467,10 +467,14 @@ pub fn directional_albedo_terms(
     wo: [f64; 3],
     accuracy: Accuracy,
 ) -> Terms {
-    let view = View::new(frame, wo);
-    let rule = accuracy.rule();
-    let s = integrate_lobe(fabric, &view, 0.0, view.phi, 0.0, &rule, accuracy.split());
-    lobe_terms(fabric, s, [1.0; 3])
+    // The white furnace: one lobe of sharpness 0 and amplitude 1 (radiance 1 everywhere),
+    // its axis on the view's meridian.
+    let constant = Lobe {
+        axis: frame.direction(0.0, View::new(frame, wo).phi),
+        sharpness: 0.0,
+        amplitude: [1.0; 3],
+    };
+    sg_lit_terms(&[constant], fabric, frame, wo, accuracy)
 }
 
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -479,6 +483,11 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    /// Asserts `error < tol`; the message says `what` and both numbers.
+    fn assert_below(error: f64, tol: f64, what: String) {
+        assert!(error < tol, "{what} (error {error:e}, bound {tol:e})");
+    }
+
     use super::super::model::{f_s_terms_dirs, norm};
     use super::*;
     use rand::{Rng, SeedableRng};
@@ -615,10 +624,10 @@ mod tests {
         let f = f_s_terms_dirs(&fab, &frame, d, wo).total();
         for k in 0..3 {
             let want = f[k] * env.texels[(j * w + i) as usize][k] as f64 * wgt;
-            assert!(
-                rel(got[k], want) < 1e-12,
-                "channel {k}: got {}, want {want}",
-                got[k]
+            assert_below(
+                rel(got[k], want),
+                1e-12,
+                format!("channel {k}: {} vs {want}", got[k]),
             );
         }
     }
@@ -678,12 +687,7 @@ mod tests {
                     let want = directional_albedo_terms(&fab, &frame, wo, Accuracy::default());
                     let r = terms_rel(&got, &want);
                     worst = worst.max(r);
-                    assert!(
-                        r < tol,
-                        "{name} {w}x{h} view ({to}, {po}): map {:?}, quadrature {:?}, rel {r:e} > {tol:e}",
-                        got.total(),
-                        want.total()
-                    );
+                    assert_below(r, tol, format!("{name} {w}x{h} view ({to}, {po}): map {:?}, quadrature {:?}, rel {r:e} > {tol:e}", got.total(), want.total()));
                 }
                 println!("{name} {w}x{h}: worst rel {worst:.2e}");
             }
@@ -752,12 +756,7 @@ mod tests {
                     let got = sg_lit_terms(lobes, &fab, &frame, wo, Accuracy::default());
                     let want = brute_force_env_terms(&dirs, &env, &fab, &frame, wo);
                     let r = terms_rel(&got, &want);
-                    assert!(
-                        r < *tol,
-                        "{case} {name} view ({to}, {po}): sg_lit {:?}, map {:?}, rel {r:e} > {tol:e}",
-                        got.total(),
-                        want.total()
-                    );
+                    assert_below(r, *tol, format!("{case} {name} view ({to}, {po}): sg_lit {:?}, map {:?}, rel {r:e} > {tol:e}", got.total(), want.total()));
                 }
             }
         }
@@ -783,20 +782,10 @@ mod tests {
                             sg_lit_terms(&lobes, &fab, &frame, wo, Accuracy::default().doubled());
                         let r = terms_rel(&a, &b);
                         worst = worst.max(r);
-                        assert!(
-                            r < 1e-5,
-                            "{name} view ({to}, {po}) lambda {lambda} axis {axis:?}: {:?} vs doubled {:?}, rel {r:e}",
-                            a.total(),
-                            b.total()
-                        );
+                        assert_below(r, 1e-5, format!("{name} view ({to}, {po}) lambda {lambda} axis {axis:?}: {:?} vs doubled {:?}, rel {r:e}", a.total(), b.total()));
                         let f = sg_lit_terms(&lobes, &fab, &frame, wo, Accuracy::FAST);
                         let r_fast = terms_rel(&a, &f);
-                        assert!(
-                            r_fast < 1e-7,
-                            "{name} view ({to}, {po}) lambda {lambda} axis {axis:?}: {:?} vs FAST {:?}, rel {r_fast:e}",
-                            a.total(),
-                            f.total()
-                        );
+                        assert_below(r_fast, 1e-7, format!("{name} view ({to}, {po}) lambda {lambda} axis {axis:?}: {:?} vs FAST {:?}, rel {r_fast:e}", a.total(), f.total()));
                         // Higher order on the same panels: converges exponentially (order 8
                         // is already within ~1e-10), so a missed feature would show here.
                         let c = sg_lit_terms(
@@ -811,12 +800,7 @@ mod tests {
                         );
                         let r = terms_rel(&a, &c);
                         worst = worst.max(r);
-                        assert!(
-                            r < 1e-9,
-                            "{name} view ({to}, {po}) lambda {lambda} axis {axis:?}: {:?} vs order 20 {:?}, rel {r:e}",
-                            a.total(),
-                            c.total()
-                        );
+                        assert_below(r, 1e-9, format!("{name} view ({to}, {po}) lambda {lambda} axis {axis:?}: {:?} vs order 20 {:?}, rel {r:e}", a.total(), c.total()));
                     }
                 }
             }
@@ -857,18 +841,11 @@ mod tests {
                 })
                 .collect();
             for k in 0..3 {
-                assert!(
-                    rel(a[k], b[k]) < 1e-9,
-                    "{name}[{k}]: {} vs rotated {}",
-                    a[k],
-                    b[k]
-                );
+                let what = format!("{name}[{k}]: {} vs rotated {}", a[k], b[k]);
+                assert_below(rel(a[k], b[k]), 1e-9, what);
                 let s = sum[0][k] + sum[1][k];
-                assert!(
-                    rel(a[k], s) < 1e-12,
-                    "{name}[{k}]: {} vs sum of lobes {s}",
-                    a[k]
-                );
+                let what = format!("{name}[{k}]: {} vs sum of lobes {s}", a[k]);
+                assert_below(rel(a[k], s), 1e-12, what);
             }
         }
     }
@@ -964,12 +941,7 @@ mod tests {
                         let r = terms_rel(&got, &want);
                         worst = worst.max(r);
                         // Measured worst: 1.3e-8 (the own-frame rule's error).
-                        assert!(
-                            r < 1e-7,
-                            "{name} view ({to}, {po}) lambda {lambda} axis {axis:?}: sg_lit {:?}, own frame {:?}, rel {r:e}",
-                            got.total(),
-                            want.total()
-                        );
+                        assert_below(r, 1e-7, format!("{name} view ({to}, {po}) lambda {lambda} axis {axis:?}: sg_lit {:?}, own frame {:?}, rel {r:e}", got.total(), want.total()));
                     }
                 }
             }

@@ -511,27 +511,139 @@ mod tests {
         env
     }
 
+    /// Importance sampling of `env`'s texels by their largest channel times solid angle, as
+    /// the Monte Carlo pass draws them, and the check both estimator tests make with it.
+    struct MapSampler<'a> {
+        env: &'a EnvMap,
+        weights: Vec<f64>,
+        total: f64,
+        cdf: Vec<f64>,
+    }
+
+    impl<'a> MapSampler<'a> {
+        fn new(env: &'a EnvMap) -> Self {
+            let n = (env.width * env.height) as usize;
+            let mut sampler = MapSampler {
+                env,
+                weights: Vec::new(),
+                total: 0.0,
+                cdf: Vec::new(),
+            };
+            sampler.weights = (0..n)
+                .map(|k| {
+                    env.texels[k].iter().fold(0.0f32, |m, &x| m.max(x)) as f64 * sampler.omega(k)
+                })
+                .collect();
+            sampler.total = sampler.weights.iter().sum();
+            let total = sampler.total;
+            sampler.cdf = sampler
+                .weights
+                .iter()
+                .scan(0.0, |acc, x| {
+                    *acc += x / total;
+                    Some(*acc)
+                })
+                .collect();
+            sampler
+        }
+
+        fn omega(&self, k: usize) -> f64 {
+            EnvMap::solid_angle(self.env.width, self.env.height, k as u32 / self.env.width)
+        }
+
+        fn omega_exact(&self, k: usize) -> f64 {
+            EnvMap::exact_solid_angle(self.env.width, self.env.height, k as u32 / self.env.width)
+        }
+
+        /// The map strategy's density at texel `k`, per steradian.
+        fn p_map(&self, k: usize) -> f64 {
+            self.weights[k] / self.total / self.omega_exact(k)
+        }
+
+        /// For each strategy (map, BSDF, both by MIS) of `samples` samples: map samples
+        /// drawn from the texels, BSDF samples from `bsdf` (the texel hit and the density,
+        /// `None` when no direction is drawn), each value `f l omega` weighted by
+        /// `mis_weights` with `texel(k) = (f cos theta_i, p_map, p_bsdf)`; the estimate lies
+        /// within 5 standard errors of `reference`.
+        fn check(
+            &self,
+            rng: &mut rand::rngs::StdRng,
+            texel: &dyn Fn(usize) -> ([f64; 3], f64, f64),
+            bsdf: &mut dyn FnMut(&mut rand::rngs::StdRng) -> Option<(usize, f64)>,
+            samples: u32,
+            reference: [f64; 3],
+            what: &str,
+        ) {
+            let n_texels = self.weights.len();
+            for strategy in ["map", "bsdf", "mis"] {
+                let (n_map, n_bsdf) = match strategy {
+                    "map" => (samples, 0),
+                    "bsdf" => (0, samples),
+                    _ => alternating_counts(samples),
+                };
+                // Per strategy: the sum and sum of squares of its sample values.
+                let mut moments = [[[0.0f64; 3]; 2]; 2];
+                let mut add = |g: usize, v: [f64; 3]| {
+                    for c in 0..3 {
+                        moments[g][0][c] += v[c];
+                        moments[g][1][c] += v[c] * v[c];
+                    }
+                };
+                for _ in 0..n_map {
+                    let u: f64 = rng.gen();
+                    let k = self.cdf.partition_point(|&c| c <= u).min(n_texels - 1);
+                    let (f, p_map, p_bsdf) = texel(k);
+                    let (wa, _) = mis_weights(n_map, p_map, n_bsdf, p_bsdf);
+                    let l = self.env.texels[k].map(|x| x as f64);
+                    let p_k = self.weights[k] / self.total;
+                    add(
+                        0,
+                        std::array::from_fn(|c| f[c] * l[c] * self.omega(k) / p_k * wa),
+                    );
+                }
+                for _ in 0..n_bsdf {
+                    let Some((k, p)) = bsdf(rng) else {
+                        add(1, [0.0; 3]);
+                        continue;
+                    };
+                    let (f, p_map, p_bsdf) = texel(k);
+                    let (_, wb) = mis_weights(n_map, p_map, n_bsdf, p_bsdf);
+                    let l = self.env.texels[k].map(|x| x as f64);
+                    let area = self.omega(k) / self.omega_exact(k);
+                    add(1, std::array::from_fn(|c| f[c] * l[c] * area * wb / p));
+                }
+                for c in 0..3 {
+                    // The estimate is the sum of each strategy's mean; its variance the sum
+                    // of each strategy's sample variance over its count.
+                    let (mut mean, mut var) = (0.0, 0.0);
+                    for (g, n) in [(0, n_map), (1, n_bsdf)] {
+                        if n > 1 {
+                            let n = n as f64;
+                            let m = moments[g][0][c] / n;
+                            mean += m;
+                            var += (moments[g][1][c] / n - m * m) * n / (n - 1.0) / n;
+                        }
+                    }
+                    let se = var.max(0.0).sqrt();
+                    let err = (mean - reference[c]).abs();
+                    assert!(
+                        err <= 5.0 * se + 1e-12 * reference[c],
+                        "{what}, {strategy}, channel {c}: {mean} vs {} (standard error {se})",
+                        reference[c]
+                    );
+                }
+            }
+        }
+    }
+
     #[test]
     fn estimators_are_unbiased_for_the_texel_sum() {
         // The whole estimator of docs/method.md §2.1 in f64: map samples at texel centres,
         // BSDF samples through the piecewise-constant integrand, and their MIS combination.
-        // Each mean over 100000 samples lies within 5 standard errors of brute_force_env.
+        // Each mean over 150000 samples lies within 5 standard errors of brute_force_env.
         let env = small_map();
         let (w, h) = (env.width, env.height);
-        let n_texels = (w * h) as usize;
-        let omega = |k: usize| EnvMap::solid_angle(w, h, k as u32 / w);
-        let omega_exact = |k: usize| EnvMap::exact_solid_angle(w, h, k as u32 / w);
-        let weights: Vec<f64> = (0..n_texels)
-            .map(|k| env.texels[k].iter().fold(0.0f32, |m, &x| m.max(x)) as f64 * omega(k))
-            .collect();
-        let total: f64 = weights.iter().sum();
-        let cdf: Vec<f64> = weights
-            .iter()
-            .scan(0.0, |acc, x| {
-                *acc += x / total;
-                Some(*acc)
-            })
-            .collect();
+        let map = MapSampler::new(&env);
         let frame = FibreFrame::new([0.4, 0.8, 0.3], [0.1, -0.3, 1.0]).unwrap();
         let mut rng = rand::rngs::StdRng::seed_from_u64(5);
         for (name, fabric) in presets() {
@@ -546,78 +658,16 @@ mod tests {
                     let d = EnvMap::direction(w, h, k as u32 % w, k as u32 / w);
                     let i = frame.angles(d);
                     let f = f_s_dirs(&fabric, &frame, d, wo).map(|x| x * i.theta.cos());
-                    (
-                        f,
-                        weights[k] / total / omega_exact(k),
-                        density(&fabric, &mix, o, i),
-                    )
+                    (f, map.p_map(k), density(&fabric, &mix, o, i))
                 };
-                let samples = 150_000u32;
-                for strategy in ["map", "bsdf", "mis"] {
-                    let (n_map, n_bsdf) = match strategy {
-                        "map" => (samples, 0),
-                        "bsdf" => (0, samples),
-                        _ => alternating_counts(samples),
-                    };
-                    // Per strategy: the sum and sum of squares of its sample values.
-                    let mut moments = [[[0.0f64; 3]; 2]; 2];
-                    let mut add = |g: usize, v: [f64; 3]| {
-                        for c in 0..3 {
-                            moments[g][0][c] += v[c];
-                            moments[g][1][c] += v[c] * v[c];
-                        }
-                    };
-                    for _ in 0..n_map {
-                        let u: f64 = rng.gen();
-                        let k = cdf.partition_point(|&c| c <= u).min(n_texels - 1);
-                        let (f, p_map, p_bsdf) = texel(k);
-                        let (wa, _) = mis_weights(n_map, p_map, n_bsdf, p_bsdf);
-                        let l = env.texels[k].map(|x| x as f64);
-                        let p_k = weights[k] / total;
-                        let v: [f64; 3] =
-                            std::array::from_fn(|c| f[c] * l[c] * omega(k) / p_k * wa);
-                        add(0, v);
-                    }
-                    for _ in 0..n_bsdf {
-                        let u = [rng.gen(), rng.gen(), rng.gen(), rng.gen()];
-                        let Some(i) = sample(&fabric, &mix, o, u) else {
-                            add(1, [0.0; 3]);
-                            continue;
-                        };
-                        let d = frame.direction(i.theta, i.phi);
-                        let (ti, tj) = EnvMap::texel_of(w, h, d);
-                        let k = (tj * w + ti) as usize;
-                        let (f, p_map, p_bsdf) = texel(k);
-                        let (_, wb) = mis_weights(n_map, p_map, n_bsdf, p_bsdf);
-                        let l = env.texels[k].map(|x| x as f64);
-                        let p = density(&fabric, &mix, o, i);
-                        let v: [f64; 3] = std::array::from_fn(|c| {
-                            f[c] * l[c] * omega(k) / omega_exact(k) * wb / p
-                        });
-                        add(1, v);
-                    }
-                    for c in 0..3 {
-                        // The estimate is the sum of each strategy's mean; its variance the
-                        // sum of each strategy's sample variance over its count.
-                        let (mut mean, mut var) = (0.0, 0.0);
-                        for (g, n) in [(0, n_map), (1, n_bsdf)] {
-                            if n > 1 {
-                                let n = n as f64;
-                                let m = moments[g][0][c] / n;
-                                mean += m;
-                                var += (moments[g][1][c] / n - m * m) * n / (n - 1.0) / n;
-                            }
-                        }
-                        let se = var.max(0.0).sqrt();
-                        let err = (mean - reference[c]).abs();
-                        assert!(
-                            err <= 5.0 * se + 1e-12 * reference[c],
-                            "{name}, {strategy}, view ({theta_o}, {phi_o}), channel {c}: \
-                             {mean} vs {} (standard error {se})",
-                            reference[c]
-                        );
-                    }
-                }
+                let mut bsdf = |rng: &mut rand::rngs::StdRng| {
+                    let u = [rng.gen(), rng.gen(), rng.gen(), rng.gen()];
+                    let i = sample(&fabric, &mix, o, u)?;
+                    let (ti, tj) = EnvMap::texel_of(w, h, frame.direction(i.theta, i.phi));
+                    Some(((tj * w + ti) as usize, density(&fabric, &mix, o, i)))
+                };
+                let what = format!("{name}, view ({theta_o}, {phi_o})");
+                map.check(&mut rng, &texel, &mut bsdf, 150_000, reference, &what);
             }
         }
     }
@@ -625,28 +675,15 @@ mod tests {
     #[test]
     fn full_model_estimators_are_unbiased_for_the_texel_sum() {
         // The full model's estimators of docs/method.md §6.2 in f64: map samples of texels
-        // (each as the reference takes it, §6.4), BSDF samples from FullMixture through the piecewise-constant integrand,
-        // and their MIS combination. Each mean over 60000 samples lies within 5 standard
-        // errors of brute_force_env_full.
+        // (each as the reference takes it, §6.4), BSDF samples from FullMixture through the
+        // piecewise-constant integrand, and their MIS combination. Each mean over 60000
+        // samples lies within 5 standard errors of brute_force_env_full.
         use crate::reference::full::brute_force_env_full;
         use crate::reference::integrate::EnvDirections;
         let env = small_map();
         let (w, h) = (env.width, env.height);
-        let n_texels = (w * h) as usize;
         let dirs = EnvDirections::new(w, h);
-        let omega = |k: usize| EnvMap::solid_angle(w, h, k as u32 / w);
-        let omega_exact = |k: usize| EnvMap::exact_solid_angle(w, h, k as u32 / w);
-        let weights: Vec<f64> = (0..n_texels)
-            .map(|k| env.texels[k].iter().fold(0.0f32, |m, &x| m.max(x)) as f64 * omega(k))
-            .collect();
-        let total: f64 = weights.iter().sum();
-        let cdf: Vec<f64> = weights
-            .iter()
-            .scan(0.0, |acc, x| {
-                *acc += x / total;
-                Some(*acc)
-            })
-            .collect();
+        let map = MapSampler::new(&env);
         let mut rng = rand::rngs::StdRng::seed_from_u64(9);
         for name in [
             "sadeghi-velvet",
@@ -664,81 +701,25 @@ mod tests {
                 // Per texel: its integrand as the reference takes it (with masking, its part
                 // above the horizon) and the two densities at its centre.
                 let (half_theta, half_phi) = (0.5 * PI / h as f64, PI / w as f64);
-                let texel: Vec<([f64; 3], f64, f64)> = (0..n_texels)
+                let texels: Vec<([f64; 3], f64, f64)> = (0..w * h)
                     .map(|k| {
-                        let d = EnvMap::direction(w, h, k as u32 % w, k as u32 / w);
+                        let d = EnvMap::direction(w, h, k % w, k / w);
                         (
                             frames.texel_integrand(d, half_theta, half_phi, wo).total(),
-                            weights[k] / total / omega_exact(k),
+                            map.p_map(k as usize),
                             mixture.density(d, wo),
                         )
                     })
                     .collect();
-                let samples = 60_000u32;
-                for strategy in ["map", "bsdf", "mis"] {
-                    let (n_map, n_bsdf) = match strategy {
-                        "map" => (samples, 0),
-                        "bsdf" => (0, samples),
-                        _ => alternating_counts(samples),
-                    };
-                    let mut moments = [[[0.0f64; 3]; 2]; 2];
-                    let mut add = |g: usize, v: [f64; 3]| {
-                        for c in 0..3 {
-                            moments[g][0][c] += v[c];
-                            moments[g][1][c] += v[c] * v[c];
-                        }
-                    };
-                    for _ in 0..n_map {
-                        let u: f64 = rng.gen();
-                        let k = cdf.partition_point(|&c| c <= u).min(n_texels - 1);
-                        let (f, p_map, p_bsdf) = texel[k];
-                        let (wa, _) = mis_weights(n_map, p_map, n_bsdf, p_bsdf);
-                        let l = env.texels[k].map(|x| x as f64);
-                        let p_k = weights[k] / total;
-                        add(
-                            0,
-                            std::array::from_fn(|c| f[c] * l[c] * omega(k) / p_k * wa),
-                        );
-                    }
-                    for _ in 0..n_bsdf {
-                        let u = [rng.gen(), rng.gen(), rng.gen(), rng.gen(), rng.gen()];
-                        let Some(d) = mixture.sample(wo, u) else {
-                            add(1, [0.0; 3]);
-                            continue;
-                        };
-                        let (ti, tj) = EnvMap::texel_of(w, h, d);
-                        let k = (tj * w + ti) as usize;
-                        let (f, p_map, p_bsdf) = texel[k];
-                        let (_, wb) = mis_weights(n_map, p_map, n_bsdf, p_bsdf);
-                        let l = env.texels[k].map(|x| x as f64);
-                        let p = mixture.density(d, wo);
-                        add(
-                            1,
-                            std::array::from_fn(|c| {
-                                f[c] * l[c] * omega(k) / omega_exact(k) * wb / p
-                            }),
-                        );
-                    }
-                    for c in 0..3 {
-                        let (mut mean, mut var) = (0.0, 0.0);
-                        for (g, n) in [(0, n_map), (1, n_bsdf)] {
-                            if n > 1 {
-                                let n = n as f64;
-                                let m = moments[g][0][c] / n;
-                                mean += m;
-                                var += (moments[g][1][c] / n - m * m) * n / (n - 1.0) / n;
-                            }
-                        }
-                        let se = var.max(0.0).sqrt();
-                        let err = (mean - reference[c]).abs();
-                        assert!(
-                            err <= 5.0 * se + 1e-12 * reference[c],
-                            "{name}, {strategy}, view {wo:?}, channel {c}: {mean} vs {} \
-                             (standard error {se})",
-                            reference[c]
-                        );
-                    }
-                }
+                let texel = |k: usize| texels[k];
+                let mut bsdf = |rng: &mut rand::rngs::StdRng| {
+                    let u = [rng.gen(), rng.gen(), rng.gen(), rng.gen(), rng.gen()];
+                    let d = mixture.sample(wo, u)?;
+                    let (ti, tj) = EnvMap::texel_of(w, h, d);
+                    Some(((tj * w + ti) as usize, mixture.density(d, wo)))
+                };
+                let what = format!("{name}, view {wo:?}");
+                map.check(&mut rng, &texel, &mut bsdf, 60_000, reference, &what);
             }
         }
     }

@@ -658,21 +658,43 @@ pub fn shade(
     mode: LambdaPhi,
     az: &dyn Azimuthal,
 ) -> Terms {
-    shade_with_fresnel(lobes, fabric, frame, wo, quadrature, mode, az, true)
+    let method = ClosedForm {
+        quadrature,
+        mode,
+        az,
+        fresnel: true,
+    };
+    shade_closed_form(lobes, fabric, frame, wo, &method)
 }
 
-/// [`shade`] with Fresnel on or off (off: `F_r = F_t = 1`).
-#[allow(clippy::too_many_arguments)]
-pub fn shade_with_fresnel(
+/// How [`shade_closed_form`] integrates: the quadrature, the lambda_phi mode, the azimuthal
+/// source and whether Fresnel is on (off: `F_r = F_t = 1`).
+#[derive(Clone, Copy)]
+pub struct ClosedForm<'a> {
+    /// The quadrature in theta_i.
+    pub quadrature: Quadrature,
+    /// How lambda_phi is formed and the table read.
+    pub mode: LambdaPhi,
+    /// The azimuthal integrals (the table's twin or exact).
+    pub az: &'a dyn Azimuthal,
+    /// Fresnel on.
+    pub fresnel: bool,
+}
+
+/// [`shade`] by `method`, Fresnel on or off.
+pub fn shade_closed_form(
     lobes: &[Lobe],
     fabric: &Scattering,
     frame: &FibreFrame,
     wo: [f64; 3],
-    quadrature: Quadrature,
-    mode: LambdaPhi,
-    az: &dyn Azimuthal,
-    fresnel: bool,
+    method: &ClosedForm<'_>,
 ) -> Terms {
+    let ClosedForm {
+        quadrature,
+        mode,
+        az,
+        fresnel,
+    } = *method;
     let (theta_o, phi_o, psi_o) = fibre_angles(frame, wo);
     let b = fabric.fresnel_polynomial();
     let mut out = Terms::default();

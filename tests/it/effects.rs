@@ -123,7 +123,7 @@ fn fresnel_off_matches_the_twin_without_fresnel() {
     use sgcloth::envmap::EnvMap;
     use sgcloth::layouts::GpuGBufferTexel;
     use sgcloth::reference::model::FibreFrame;
-    use sgcloth::reference::sg_closed::{shade_with_fresnel, TableAzimuthal};
+    use sgcloth::reference::sg_closed::{shade_closed_form, ClosedForm, TableAzimuthal};
     use sgcloth::sg::Lobe;
     let lobes = vec![
         Lobe {
@@ -176,17 +176,13 @@ fn fresnel_off_matches_the_twin_without_fresnel() {
     for (i, (t, n, v)) in pts.iter().enumerate() {
         let f = |a: [f32; 3]| a.map(|x| x as f64);
         let frame = FibreFrame::new(f(*t), f(*n)).expect("frame");
-        let want = shade_with_fresnel(
-            &lobes,
-            &fabric,
-            &frame,
-            f(*v),
-            ShadeConfig::default().quadrature(),
-            ShadeConfig::default().lambda_phi.into(),
-            &table,
-            false,
-        )
-        .total();
+        let method = ClosedForm {
+            quadrature: ShadeConfig::default().quadrature(),
+            mode: ShadeConfig::default().lambda_phi.into(),
+            az: &table,
+            fresnel: false,
+        };
+        let want = shade_closed_form(&lobes, &fabric, &frame, f(*v), &method).total();
         for c in 0..3 {
             let e = (out.rgba[i][c] as f64 - want[c]).abs() / want[c].abs().max(1e-12);
             assert!(
