@@ -557,7 +557,8 @@ pub struct RenderArgs {
     #[arg(long, value_name = "WxH", allow_hyphen_values = true)]
     pub table_size: Option<String>,
     /// Exposure multiplier for the PNG, or `auto` (the median luminance of the covered
-    /// pixels maps to 0.5). The EXR is never scaled.
+    /// pixels maps to 0.5; with --frames, the first frame's, for every frame). The EXR is
+    /// never scaled. The exposure used is printed.
     #[arg(
         long,
         value_name = "F|auto",

@@ -109,7 +109,9 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     }
     print_render(&out);
     check_validation()?;
-    let png = request.write(&request.out, &out.rgba, Some(&out.lobes))?;
+    let exposure = request.exposure.for_image(&out.rgba);
+    let png = request.write_exposed(&request.out, &out.rgba, Some(&out.lobes), exposure)?;
+    println!("exposure {exposure} (PNG; the EXR is linear)");
     println!("wrote {} and {}", request.out.display(), png.display());
     if let Some(p) = &request.save_lobes {
         println!("wrote {}", p.display());
@@ -118,6 +120,9 @@ fn run_render(args: &RenderArgs) -> Result<()> {
 }
 
 fn run_frames(request: &RenderRequest, ctx: &Arc<Context>) -> Result<()> {
+    // One exposure for the whole sequence: given, or the first frame's, so that the PNGs do
+    // not flicker.
+    let mut exposure = None;
     let renderer = request.render_frames(ctx, |k, times, rgba| {
         let passes: Vec<String> = times
             .pass_ms
@@ -130,7 +135,12 @@ fn run_frames(request: &RenderRequest, ctx: &Arc<Context>) -> Result<()> {
             times.wall_s * 1e3
         );
         check_validation()?;
-        request.write(&request.numbered_out(k), &rgba, None)?;
+        let e = *exposure.get_or_insert_with(|| {
+            let e = request.exposure.for_image(&rgba);
+            println!("exposure {e} for every frame's PNG (from frame {k}; the EXRs are linear)");
+            e
+        });
+        request.write_exposed(&request.numbered_out(k), &rgba, None, e)?;
         Ok::<(), anyhow::Error>(())
     })?;
     if let CacheUse::Hit { key, .. } = renderer.cache_use() {

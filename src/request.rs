@@ -381,8 +381,18 @@ impl RenderRequest {
     /// and, when asked for, the lobe file; all or nothing: the lobe file is written first and
     /// removed again if the images fail. Returns the PNG's path.
     pub fn write(&self, path: &Path, rgba: &[[f32; 4]], lobes: Option<&[Lobe]>) -> Result<PathBuf> {
+        self.write_exposed(path, rgba, lobes, self.exposure.for_image(rgba))
+    }
+
+    /// [`RenderRequest::write`] with the PNG at `exposure` (a sequence's one exposure).
+    pub fn write_exposed(
+        &self,
+        path: &Path,
+        rgba: &[[f32; 4]],
+        lobes: Option<&[Lobe]>,
+        exposure: f32,
+    ) -> Result<PathBuf> {
         let (w, h) = (self.settings.width, self.settings.height);
-        let exposure = self.exposure.for_image(rgba);
         let lobe_file = self.save_lobes.as_ref().zip(lobes);
         if let Some((p, lobes)) = lobe_file {
             sg::save_lobes(p, lobes)?;

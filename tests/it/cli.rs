@@ -647,6 +647,37 @@ fn animated_frames_rerun_only_the_shade_pass() {
     for k in 0..3 {
         assert!(dir.join(format!("anim_{k:04}.exr")).exists());
     }
+    // One exposure, printed once, for every frame's PNG: each PNG is its EXR tone mapped at
+    // it (the frames differ in brightness: kd goes from 0 to 1).
+    let exposures: Vec<&str> = stdout
+        .lines()
+        .filter(|l| l.starts_with("exposure "))
+        .collect();
+    assert_eq!(exposures.len(), 1, "{stdout}");
+    let exposure: f32 = exposures[0]
+        .split_whitespace()
+        .nth(1)
+        .and_then(|e| e.parse().ok())
+        .expect("exposure value");
+    for k in 0..3 {
+        let exr = dir.join(format!("anim_{k:04}.exr"));
+        let (w, h, rgba) = sgcloth::output::read_exr_rgba(&exr).expect("exr");
+        let png = image::open(exr.with_extension("png"))
+            .expect("png")
+            .to_rgba8();
+        assert_eq!((png.width(), png.height()), (w, h));
+        for (p, q) in rgba.iter().zip(png.pixels()) {
+            assert_eq!(
+                sgcloth::output::tonemap_pixel(*p, exposure),
+                q.0,
+                "frame {k}: PNG not at the sequence's exposure {exposure}"
+            );
+        }
+        let own = sgcloth::output::auto_exposure(&rgba);
+        if k > 0 {
+            assert_ne!(own, exposure, "frame {k} would pick its own exposure");
+        }
+    }
     let bad = bin()
         .args([
             "render",
