@@ -88,7 +88,6 @@ struct SgShading {
     shades: Vec<(ShadeKey, ShadePass)>,
     // The program and descriptor set every shade pipeline shares.
     program: ShadeProgram,
-    materials: usize,
     table: AzimuthalTable,
     table_powers: u32,
     lobe_count: usize,
@@ -98,8 +97,8 @@ struct SgShading {
     fabrics: Buffer,
     tangent_samples: Buffer,
     output: Buffer,
-    // The last frame's materials, (pipeline, fabric), which [`Renderer::record_shade`]
-    // records again.
+    // The last frame's materials, (pipeline, fabric): what each frame's shade step records
+    // ([`SgShading::material_passes`]), and [`Renderer::record_shade`] again.
     last_materials: Vec<(usize, Fabric)>,
 }
 
@@ -371,8 +370,7 @@ impl Renderer {
         let (gpu_fabrics, samples) = GpuFabric::pack(&material_fabrics);
         sg.fabrics.write(bytemuck::cast_slice(&gpu_fabrics))?;
         sg.tangent_samples.write(bytemuck::cast_slice(&samples))?;
-        sg.materials = materials.len();
-        sg.last_materials = materials.clone();
+        sg.last_materials = materials;
         let (sg, lobes, geometry) = (&**sg, &self.lobes, &self.geometry);
         submit(&self.ctx, &mut self.timestamps, |rec| {
             if full {
@@ -382,15 +380,11 @@ impl Renderer {
                 }
                 geometry.record(rec)?;
             }
-            for (m, (pipeline, fabric)) in materials.iter().enumerate() {
-                // Materials write disjoint pixels of one buffer, but the dispatches are
-                // ordered anyway by the recorder's barrier (synchronisation validation sees
-                // one buffer written twice).
-                rec.record(
-                    &sg.shades[*pipeline]
-                        .1
-                        .material(fabric, sg.lobe_count, m as u32)?,
-                )?;
+            // Materials write disjoint pixels of one buffer, but the dispatches are ordered
+            // anyway by the recorder's barrier (synchronisation validation sees one buffer
+            // written twice).
+            for pass in sg.material_passes()? {
+                rec.record(&pass)?;
             }
             Ok(())
         })
@@ -558,14 +552,11 @@ impl Renderer {
                 "records shading only for the SG method, after its first frame",
             ));
         };
-        for (m, (pipeline, fabric)) in sg.last_materials.iter().enumerate() {
+        for (m, pass) in sg.material_passes()?.iter().enumerate() {
             if m > 0 {
                 c.barrier();
             }
-            sg.shades[*pipeline]
-                .1
-                .material(fabric, sg.lobe_count, m as u32)?
-                .record(c);
+            pass.record(c);
         }
         Ok(())
     }
@@ -611,7 +602,7 @@ impl Renderer {
 
     /// How many materials (shade dispatches) the last frame had.
     pub fn material_count(&self) -> usize {
-        self.sg().map_or(0, |sg| sg.materials)
+        self.sg().map_or(0, |sg| sg.last_materials.len())
     }
 
     /// The composited G-buffer of the last full frame (object index in `tangent.w`), or
@@ -642,6 +633,19 @@ struct SgInputs<'a> {
 }
 
 impl SgShading {
+    /// The shade dispatches of the last frame's materials, in order.
+    fn material_passes(&self) -> Result<Vec<crate::passes::shade::ShadeMaterial<'_>>> {
+        self.last_materials
+            .iter()
+            .enumerate()
+            .map(|(m, (pipeline, fabric))| {
+                self.shades[*pipeline]
+                    .1
+                    .material(fabric, self.lobe_count, m as u32)
+            })
+            .collect()
+    }
+
     /// The table, the output and the shade program of `settings` reading `inputs`.
     fn new(ctx: &Arc<Context>, settings: &SceneSettings, inputs: &SgInputs<'_>) -> Result<Self> {
         // One table for every object: the union of the powers their effects need (each
@@ -707,7 +711,6 @@ impl SgShading {
             shade_configs: settings.objects.iter().map(|o| o.shade).collect(),
             shades: Vec::new(),
             program,
-            materials: 0,
             table,
             table_powers,
             lobe_count: inputs.lobe_count,

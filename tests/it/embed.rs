@@ -238,6 +238,22 @@ impl App {
         }
     }
 
+    /// Records a pipeline barrier from `src` to `dst` stages.
+    fn barrier(
+        &self,
+        cmd: vk::CommandBuffer,
+        (src, dst): (vk::PipelineStageFlags, vk::PipelineStageFlags),
+        memory: &[vk::MemoryBarrier<'_>],
+        images: &[vk::ImageMemoryBarrier<'_>],
+    ) {
+        let flags = vk::DependencyFlags::empty();
+        // SAFETY: cmd is recording; the barriers name live images.
+        unsafe {
+            self.device
+                .cmd_pipeline_barrier(cmd, src, dst, flags, memory, &[], images)
+        };
+    }
+
     fn messages(&self) -> Vec<String> {
         self.messages.lock().expect("log").clone()
     }
@@ -496,12 +512,12 @@ fn shade_in_app(
                     )
                 })
                 .collect();
-            app.device.cmd_pipeline_barrier(
+            app.barrier(
                 cmd,
-                vk::PipelineStageFlags::TOP_OF_PIPE,
-                vk::PipelineStageFlags::TRANSFER,
-                vk::DependencyFlags::empty(),
-                &[],
+                (
+                    vk::PipelineStageFlags::TOP_OF_PIPE,
+                    vk::PipelineStageFlags::TRANSFER,
+                ),
                 &[],
                 &to_dst,
             );
@@ -535,12 +551,12 @@ fn shade_in_app(
                 (vk::ImageLayout::UNDEFINED, vk::ImageLayout::GENERAL),
                 (vk::AccessFlags::empty(), vk::AccessFlags::SHADER_WRITE),
             ));
-            app.device.cmd_pipeline_barrier(
+            app.barrier(
                 cmd,
-                vk::PipelineStageFlags::TRANSFER,
-                vk::PipelineStageFlags::COMPUTE_SHADER,
-                vk::DependencyFlags::empty(),
-                &[],
+                (
+                    vk::PipelineStageFlags::TRANSFER,
+                    vk::PipelineStageFlags::COMPUTE_SHADER,
+                ),
                 &[],
                 &to_general,
             );
@@ -567,57 +583,41 @@ fn shade_in_app(
     for _ in 0..frames {
         app.run(|cmd| {
             shading.record(cmd, &target).expect("record");
+            let (compute, transfer) = (
+                vk::PipelineStageFlags::COMPUTE_SHADER,
+                vk::PipelineStageFlags::TRANSFER,
+            );
+            let (general, src) = (
+                vk::ImageLayout::GENERAL,
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+            );
+            let (write, read) = (
+                vk::AccessFlags::SHADER_WRITE,
+                vk::AccessFlags::TRANSFER_READ,
+            );
+            let to_src = [image_barrier(output.image, (general, src), (write, read))];
+            app.barrier(cmd, (compute, transfer), &[], &to_src);
             // SAFETY: cmd is recording; every object is alive.
             unsafe {
-                app.device.cmd_pipeline_barrier(
-                    cmd,
-                    vk::PipelineStageFlags::COMPUTE_SHADER,
-                    vk::PipelineStageFlags::TRANSFER,
-                    vk::DependencyFlags::empty(),
-                    &[],
-                    &[],
-                    &[image_barrier(
-                        output.image,
-                        (
-                            vk::ImageLayout::GENERAL,
-                            vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-                        ),
-                        (
-                            vk::AccessFlags::SHADER_WRITE,
-                            vk::AccessFlags::TRANSFER_READ,
-                        ),
-                    )],
-                );
                 app.device.cmd_copy_image_to_buffer(
                     cmd,
                     output.image,
-                    vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                    src,
                     readback.buffer,
                     &[copy_region(w, h)],
-                );
-                // Back to GENERAL for the next frame's writes; the host reads the copy.
-                app.device.cmd_pipeline_barrier(
-                    cmd,
-                    vk::PipelineStageFlags::TRANSFER,
-                    vk::PipelineStageFlags::COMPUTE_SHADER | vk::PipelineStageFlags::HOST,
-                    vk::DependencyFlags::empty(),
-                    &[vk::MemoryBarrier::default()
-                        .src_access_mask(vk::AccessFlags::TRANSFER_WRITE)
-                        .dst_access_mask(vk::AccessFlags::HOST_READ)],
-                    &[],
-                    &[image_barrier(
-                        output.image,
-                        (
-                            vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-                            vk::ImageLayout::GENERAL,
-                        ),
-                        (
-                            vk::AccessFlags::TRANSFER_READ,
-                            vk::AccessFlags::SHADER_WRITE,
-                        ),
-                    )],
-                );
-            }
+                )
+            };
+            // Back to GENERAL for the next frame's writes; the host reads the copy.
+            let host = [vk::MemoryBarrier::default()
+                .src_access_mask(vk::AccessFlags::TRANSFER_WRITE)
+                .dst_access_mask(vk::AccessFlags::HOST_READ)];
+            let back = [image_barrier(output.image, (src, general), (read, write))];
+            app.barrier(
+                cmd,
+                (transfer, compute | vk::PipelineStageFlags::HOST),
+                &host,
+                &back,
+            );
         });
         let pixels: &[[f32; 4]] = bytemuck::cast_slice(&readback.bytes()[..bytes as usize]);
         images.push(pixels.to_vec());
