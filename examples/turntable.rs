@@ -1,9 +1,8 @@
 //! A turntable of the environment through the library: the map is fitted once, and each
-//! frame turns the fitted lobes with the map (`Lobe::rotated_about_y`) and shades the same
-//! G-buffer again; the table, the G-buffer and the pipelines are built once. One exposure,
-//! from the first frame, for every PNG. The sphere's G-buffer is taken once from the
-//! built-in shape, with its background pixels cleared (black): the map behind the sphere
-//! would not turn with the lobes.
+//! frame turns the fitted lobes and the background with the map
+//! (`Renderer::set_environment_rotation`) and shades the same G-buffer again; the table, the
+//! G-buffer and the pipelines are built once. One exposure, from the first frame, for every
+//! PNG.
 //!
 //! ```text
 //! cargo run --release --example turntable -- [OUT_DIR] [FRAMES]
@@ -17,7 +16,7 @@ use sgcloth::fabric::Fabric;
 use sgcloth::gpu::{Context, ContextOptions};
 use sgcloth::output::{auto_exposure, write_png_tonemapped};
 use sgcloth::passes::gbuffer::GBufferInput;
-use sgcloth::render::{fit, gbuffer_texels, FrameMode, LobeSource, Renderer, SceneSettings};
+use sgcloth::render::{resolve_lobes, FrameMode, LobeSource, Renderer, SceneSettings};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
@@ -32,47 +31,31 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let ctx = Context::new(&ContextOptions::default())?;
     let map = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/envmaps/sunrise.exr");
     let env = envmap::load(&map, NonFinitePolicy::Error)?;
-    let (fitted, fit_ms) = fit(&ctx, &env, FitConfig::default())?;
+    // One fit (no cache: LobeSource::Cached { fit, dir } would read and store one).
+    let fitted = resolve_lobes(&ctx, &env, &LobeSource::Fit(FitConfig::default()))?;
     println!(
-        "{}: one fit, {} lobes, {:.2}% error, {fit_ms:.0} ms",
+        "{}: one fit, {} lobes, {:.2}% error, {:.0} ms",
         ctx.describe(),
         fitted.lobes.len(),
-        100.0 * fitted.relative_error
+        100.0 * fitted.relative_error.unwrap_or(f64::NAN),
+        fitted.fit_ms.unwrap_or(0.0)
     );
     let (w, h) = (128, 128);
     let fabric = Fabric::preset("satin-charmeuse")?;
     let sphere = GBufferInput::Shape(Shape::Sphere, Camera::default_for(Shape::Sphere));
-    let lobes = LobeSource::Given(fitted.lobes.clone());
-    let shape = SceneSettings::single(
+    let settings = SceneSettings::single(
         w,
         h,
         sphere,
         fabric.clone(),
-        lobes.clone(),
-        ShadeConfig::default(),
-    );
-    let mut texels = gbuffer_texels(&ctx, &shape)?;
-    for t in texels.iter_mut().filter(|t| t.normal_coverage[3] <= 0.0) {
-        t.view = [0.0; 4];
-    }
-    let settings = SceneSettings::single(
-        w,
-        h,
-        GBufferInput::Texels(texels),
-        fabric.clone(),
-        lobes,
+        LobeSource::Given(fitted.lobes),
         ShadeConfig::default(),
     );
     let mut renderer = Renderer::new(&ctx, &env, &settings)?;
     let mut exposure = None;
     for frame in 0..frames {
         let rotation = 360.0 * frame as f64 / frames as f64;
-        let lobes: Vec<_> = fitted
-            .lobes
-            .iter()
-            .map(|l| l.rotated_about_y(rotation))
-            .collect();
-        renderer.set_lobes(&lobes)?;
+        renderer.set_environment_rotation(rotation)?;
         let mode = if frame == 0 {
             FrameMode::Full
         } else {

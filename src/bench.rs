@@ -8,9 +8,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use crate::accuracy::{self, Knobs, Sweep, SweepOptions};
-use crate::cli::{
-    parse_size, BenchAccuracyArgs, BenchEffectsArgs, BenchFitArgs, BenchFrameArgs, FrameModeArg,
-};
+use crate::cli::{parse_size, BenchAccuracyArgs, BenchEffectsArgs, BenchFitArgs};
 use crate::config::{Camera, Effects, FitConfig, ShadeConfig, Shape};
 use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
@@ -19,6 +17,10 @@ use crate::gpu::Context;
 use crate::passes::gbuffer::GBufferInput;
 use crate::render::{FrameMode, LobeSource, Renderer, SceneSettings, StandaloneFit};
 use crate::request::{load_env, BUNDLED_ENV};
+
+mod frame;
+
+pub use frame::{frame, frame_timings, scene_timings, BenchMode, FrameBench};
 
 /// Minimum, median and 95th percentile, milliseconds.
 pub type Spread = (f64, f64, f64);
@@ -36,32 +38,7 @@ pub fn default_scene(width: u32, height: u32, shade: ShadeConfig) -> SceneSettin
     )
 }
 
-/// What [`frame_timings`] measured.
-#[derive(Clone, Debug)]
-pub struct FrameBench {
-    /// Each pass that ran, in order, with its GPU time.
-    pub passes: Vec<(String, Spread)>,
-    /// Sum of the passes per frame.
-    pub frame_gpu: Spread,
-    /// Host time from submit to fence per frame.
-    pub wall: Spread,
-    /// Pixels the object covers (coverage > 0).
-    pub covered_pixels: usize,
-    /// Lobes shaded per pixel.
-    pub lobes: usize,
-}
-
-impl FrameBench {
-    /// Median shade time per covered pixel and lobe, nanoseconds (None without a shade pass
-    /// or coverage).
-    pub fn shade_ns_per_pixel_lobe(&self) -> Option<f64> {
-        let (_, ms, _) = self.passes.iter().find(|p| p.0 == "shade")?.1;
-        let terms = self.covered_pixels * self.lobes;
-        (terms > 0).then(|| ms * 1e6 / terms as f64)
-    }
-}
-
-fn need_frames(frames: usize) -> Result<()> {
+pub(crate) fn need_frames(frames: usize) -> Result<()> {
     if frames == 0 {
         return Err(Error::param(
             "frames",
@@ -70,60 +47,6 @@ fn need_frames(frames: usize) -> Result<()> {
         ));
     }
     Ok(())
-}
-
-/// Renders the default scene (the sphere) in `fabric` with `shade` `frames` times in `mode`
-/// after a full first frame (which compiles every pipeline) and `warmup` untimed ones; each
-/// timed frame edits every thread's k_d, so the shade pass never sees a constant input.
-#[allow(clippy::too_many_arguments)]
-pub fn frame_timings(
-    ctx: &Arc<Context>,
-    env: &EnvMap,
-    width: u32,
-    height: u32,
-    fabric: &Fabric,
-    shade: ShadeConfig,
-    mode: FrameMode,
-    frames: usize,
-    warmup: usize,
-) -> Result<FrameBench> {
-    need_frames(frames)?;
-    let mut settings = default_scene(width, height, shade);
-    settings.objects[0].fabric = fabric.clone();
-    let mut renderer = Renderer::new(ctx, env, &settings)?;
-    renderer.frame(fabric, FrameMode::Full)?;
-    for _ in 0..warmup {
-        renderer.frame(fabric, mode)?;
-    }
-    let mut per_pass: Vec<(String, Vec<f64>)> = Vec::new();
-    let (mut frame_gpu, mut wall) = (Vec::new(), Vec::new());
-    for k in 0..frames {
-        let mut f = fabric.clone();
-        for t in &mut f.threads {
-            t.kd = (t.kd + 0.01 * (k % 10) as f64).min(1.0);
-        }
-        let t = renderer.frame(&f, mode)?;
-        for (name, ms) in &t.pass_ms {
-            match per_pass.iter_mut().find(|p| &p.0 == name) {
-                Some(p) => p.1.push(*ms),
-                None => per_pass.push((name.clone(), vec![*ms])),
-            }
-        }
-        frame_gpu.push(t.pass_ms.iter().map(|p| p.1).sum::<f64>());
-        wall.push(t.wall_s * 1e3);
-    }
-    let covered_pixels = renderer.image()?.iter().filter(|p| p[3] > 0.0).count();
-    let (lobes, _) = renderer.lobes()?;
-    Ok(FrameBench {
-        passes: per_pass
-            .into_iter()
-            .map(|(name, mut v)| (name, percentiles(&mut v)))
-            .collect(),
-        frame_gpu: percentiles(&mut frame_gpu),
-        wall: percentiles(&mut wall),
-        covered_pixels,
-        lobes: lobes.len(),
-    })
 }
 
 /// The effect combinations `bench effects` times, all effects first.
@@ -170,11 +93,17 @@ pub fn effects_timings(
     width: u32,
     height: u32,
     frames: usize,
+    tick: Tick,
 ) -> Result<EffectsBench> {
     need_frames(frames)?;
     let median = |v: &mut Vec<f64>| percentiles(v).1;
     let (mut rows, mut fit_ms, mut full_frame) = (Vec::new(), Vec::new(), Vec::new());
     for (i, combo) in EFFECT_COMBINATIONS.iter().enumerate() {
+        tick(&format!(
+            "effects {combo} ({} of {})",
+            i + 1,
+            EFFECT_COMBINATIONS.len()
+        ));
         let effects = Effects::parse(combo)?;
         let settings = default_scene(
             width,
@@ -314,12 +243,14 @@ pub fn fit_timings(
     lobes: &[usize],
     runs: usize,
     warmup: usize,
+    tick: Tick,
 ) -> Result<Vec<FitTiming>> {
     if runs == 0 {
         return Err(Error::param("runs", runs, "need at least one timed run"));
     }
     let mut out = Vec::new();
-    for &j in lobes {
+    for (i, &j) in lobes.iter().enumerate() {
+        tick(&format!("J = {j} ({} of {})", i + 1, lobes.len()));
         // `SgFit::new` checks the settings.
         let config = FitConfig { lobes: j, ..*base };
         let mut fit = StandaloneFit::new(ctx, env, config)?;
@@ -352,118 +283,30 @@ pub struct Report {
 
 /// The image size of `--size` and a check of `--frames`, before anything is loaded.
 pub fn size_and_frames(size: &str, frames: usize) -> Result<(u32, u32)> {
+    frames_option(frames)?;
+    parse_size(size, "--size")
+}
+
+/// Checks `--frames`: at least one timed frame.
+pub(crate) fn frames_option(frames: usize) -> Result<()> {
     if frames == 0 {
         return Err(Error::usage(
             "invalid --frames 0: need at least one timed frame",
         ));
     }
-    parse_size(size, "--size")
+    Ok(())
 }
 
 /// The map and the context a benchmark runs on, made by the caller once the options are
 /// checked (the CLI loads the map and prints the device).
 pub type Setup<'a> = &'a mut dyn FnMut() -> Result<(EnvMap, Arc<Context>)>;
 
-/// `bench frame`: [`frame_timings`] of the default scene, per fabric of `--fabric` (linen-plain
-/// when none), reported per pass and per frame (min / median / p95), with the GPU/host
-/// cross-check, the shade pass's cost per covered pixel-lobe against the first fabric's, and
-/// the device memory.
-pub fn frame(args: &BenchFrameArgs, setup: Setup) -> Result<Report> {
-    let (width, height) = size_and_frames(&args.size, args.frames)?;
-    let names = if args.fabrics.is_empty() {
-        vec!["linen-plain".to_string()]
-    } else {
-        args.fabrics.clone()
-    };
-    let fabrics = names
-        .iter()
-        .map(|n| Fabric::named(n))
-        .collect::<Result<Vec<_>>>()?;
-    let shade = ShadeConfig {
-        tangent_rule: args
-            .tangent_spacing
-            .unwrap_or(ShadeConfig::default().tangent_rule),
-        ..ShadeConfig::default()
-    };
-    let (env, ctx) = setup()?;
-    let (env, ctx) = (&env, &ctx);
-    let mode = match args.mode {
-        FrameModeArg::Full => FrameMode::Full,
-        FrameModeArg::Shade => FrameMode::ShadeOnly,
-    };
-    let mode_name = match mode {
-        FrameMode::Full => "full",
-        FrameMode::ShadeOnly => "shade",
-    };
-    let mut r = Report::default();
-    r.lines.push(format!(
-        "{} frames of {width}x{height} after {} warm-up, mode {mode_name}; milliseconds min / \
-         median / p95",
-        args.frames, args.warmup
-    ));
-    let mut first_ns = None;
-    for (name, fabric) in names.iter().zip(&fabrics) {
-        let b = frame_timings(
-            ctx,
-            env,
-            width,
-            height,
-            fabric,
-            shade,
-            mode,
-            args.frames,
-            args.warmup,
-        )?;
-        r.lines.push(format!("fabric {name}"));
-        for (pass, (a, m, c)) in &b.passes {
-            r.lines
-                .push(format!("gpu {pass:<16} {a:10.3} {m:10.3} {c:10.3}"));
-        }
-        let (a, gpu, c) = b.frame_gpu;
-        r.lines
-            .push(format!("gpu frame (sum)      {a:10.3} {gpu:10.3} {c:10.3}"));
-        let (wa, wall, wc) = b.wall;
-        r.lines.push(format!(
-            "host wall            {wa:10.3} {wall:10.3} {wc:10.3}"
-        ));
-        // Cross-check: on lavapipe, timestamps collapse after any draw call on the device;
-        // the GPU sum must stay close to (below) the host's submit-to-fence time.
-        let ratio = gpu / wall;
-        r.lines.push(format!("gpu/host median ratio {ratio:.3}"));
-        if let Some(ns) = b.shade_ns_per_pixel_lobe() {
-            let against = match first_ns {
-                None => {
-                    first_ns = Some((ns, name.clone()));
-                    String::new()
-                }
-                Some((base, ref base_name)) => {
-                    format!(", {:.2}x {base_name}'s", ns / base)
-                }
-            };
-            r.lines.push(format!(
-                "shade {ns:.1} ns per pixel-lobe ({} covered pixels x {} lobes, median){against}",
-                b.covered_pixels, b.lobes
-            ));
-        }
-        if !(0.5..=1.05).contains(&ratio) {
-            r.warnings.push(format!(
-                "warning: {name}: GPU timestamps ({gpu:.3} ms) and host wall time ({wall:.3} \
-                 ms) disagree; trust the host time"
-            ));
-        }
-    }
-    let mem = ctx.memory_usage();
-    let mib = |b: u64| b as f64 / (1024.0 * 1024.0);
-    r.lines.push(format!(
-        "device memory: peak {:.1} MiB reserved, {:.1} MiB in live buffers and images",
-        mib(mem.peak_reserved),
-        mib(mem.allocated)
-    ));
-    Ok(r)
-}
+/// Told what a benchmark is doing at each step (`"satin-charmeuse: frame 3 of 22"`), for a
+/// progress display (the CLI's, on a terminal).
+pub type Tick<'a> = &'a mut dyn FnMut(&str);
 
 /// `bench effects`: [`effects_timings`] as a table, and what each cache saves.
-pub fn effects(args: &BenchEffectsArgs, setup: Setup) -> Result<Report> {
+pub fn effects(args: &BenchEffectsArgs, setup: Setup, tick: Tick) -> Result<Report> {
     let (width, height) = size_and_frames(&args.size, args.frames)?;
     let (env, ctx) = setup()?;
     let (env, ctx) = (&env, &ctx);
@@ -477,7 +320,7 @@ pub fn effects(args: &BenchEffectsArgs, setup: Setup) -> Result<Report> {
         "{:<28} {:>10} {:>10} {:>8}",
         "effects", "shade", "table", "powers"
     ));
-    let b = effects_timings(ctx, env, width, height, args.frames)?;
+    let b = effects_timings(ctx, env, width, height, args.frames, &mut *tick)?;
     for row in &b.rows {
         r.lines.push(format!(
             "{:<28} {:>10.3} {:>10.3} {:>8}",
@@ -504,6 +347,7 @@ pub fn effects(args: &BenchEffectsArgs, setup: Setup) -> Result<Report> {
     fabric.validate()?;
     let paper = Scattering::satin_charmeuse();
     let settings = default_scene(fw, fh, ShadeConfig::default()).with_fabric(paper);
+    tick("full model: the paper's satin for comparison");
     let mut renderer = Renderer::new(ctx, env, &settings)?;
     renderer.frame(&paper, FrameMode::Full)?;
     let mut paper_ms = Vec::new();
@@ -520,6 +364,7 @@ pub fn effects(args: &BenchEffectsArgs, setup: Setup) -> Result<Report> {
         "paper model (satin-charmeuse)",
         percentiles(&mut paper_ms).1
     ));
+    tick(&format!("full model: {} variants", args.full_model_fabric));
     for (variant, ms) in full_model_timings(ctx, env, fw, fh, args.frames, &fabric)? {
         r.lines.push(format!("  {variant:<28} {ms:>10.3}"));
     }
@@ -527,7 +372,7 @@ pub fn effects(args: &BenchEffectsArgs, setup: Setup) -> Result<Report> {
 }
 
 /// `bench fit`: [`fit_timings`] at each lobe count of `--lobes`.
-pub fn fit(args: &BenchFitArgs, setup: Setup) -> Result<Report> {
+pub fn fit(args: &BenchFitArgs, setup: Setup, tick: Tick) -> Result<Report> {
     if args.lobes.is_empty() {
         return Err(Error::usage(
             "invalid --lobes: give at least one lobe count",
@@ -549,7 +394,7 @@ pub fn fit(args: &BenchFitArgs, setup: Setup) -> Result<Report> {
         args.frames,
         args.warmup
     ));
-    for t in fit_timings(ctx, env, &base, &args.lobes, args.frames, args.warmup)? {
+    for t in fit_timings(ctx, env, &base, &args.lobes, args.frames, args.warmup, tick)? {
         r.lines.push(format!(
             "J = {:>2}: sg fit min {:.1} ms, median {:.1} ms, p95 {:.1} ms; relative error {:.2}%",
             t.lobes,

@@ -243,6 +243,12 @@ pub enum FrameModeArg {
     Full,
     /// Only the shade pass after the first frame (a fabric edit).
     Shade,
+    /// A turntable of the map: each frame turns it by 360 / frames degrees (the lobes,
+    /// fitted once, and the background turned; the shade pass only).
+    Turntable,
+    /// A camera orbit: each frame orbits the camera by 360 / frames degrees about its target
+    /// (the G-buffer again, and the shade pass).
+    Orbit,
 }
 
 /// `sgcloth bench frame`.
@@ -251,14 +257,16 @@ pub struct BenchFrameArgs {
     /// The environment map.
     #[command(flatten)]
     pub env: EnvArgs,
-    /// Image size.
-    #[arg(
-        long,
-        value_name = "WxH",
-        default_value = "512x512",
-        allow_hyphen_values = true
-    )]
-    pub size: String,
+    /// Image size [default: 512x512, or the scene camera's size].
+    #[arg(long, value_name = "WxH", allow_hyphen_values = true)]
+    pub size: Option<String>,
+    /// Time this scene file as `render --scene` renders it (its map unless --env, objects,
+    /// camera, quality; --fabric replaces every object's fabric) instead of the sphere.
+    #[arg(long, value_name = "PATH")]
+    pub scene: Option<PathBuf>,
+    /// Lobes to fit (1..=64) [default: 10, or the scene's].
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    pub lobes: Option<usize>,
     /// Timed frames.
     #[arg(
         long,
@@ -279,8 +287,8 @@ pub struct BenchFrameArgs {
     #[arg(long, value_enum, default_value = "full")]
     pub mode: FrameModeArg,
     /// Fabrics to time, one after another: preset names or fabric files, PATH.toml
-    /// (repeatable) [default: linen-plain]. The shade pass's cost per pixel-lobe of each is
-    /// also given against the first's.
+    /// (repeatable) [default: linen-plain, or the scene's]. The shade pass's cost per
+    /// pixel-lobe of each is also given against the first's.
     #[arg(long = "fabric", value_name = "NAME")]
     pub fabrics: Vec<String>,
     /// The SG frame's tangent spacing for full-model fabrics (as `render --tangent-spacing`).
@@ -479,19 +487,23 @@ pub struct RenderArgs {
     /// the fit settings; in $SGCLOTH_CACHE_DIR, $XDG_CACHE_HOME/sgcloth or ~/.cache/sgcloth).
     #[arg(long)]
     pub no_cache: bool,
-    /// Render this many frames (SG method); after the first, only the shade pass runs.
-    /// Outputs are numbered: out_0000.exr, out_0001.exr, ...
-    #[arg(
-        long,
-        value_name = "N",
-        default_value_t = 1,
-        allow_negative_numbers = true
-    )]
-    pub frames: usize,
-    /// Animate one fabric parameter linearly over the frames: kd|eta|gamma-s|gamma-v:FROM:TO
-    /// (widths in degrees), e.g. kd:0:1.
-    #[arg(long, value_name = "PARAM:FROM:TO", allow_hyphen_values = true)]
-    pub animate: Option<String>,
+    /// Frames of the sequence (SG method) [default: the scene's animation.frames, else 1].
+    /// Outputs are numbered: out_0000.exr, out_0001.exr, ...; every PNG takes one exposure.
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    pub frames: Option<usize>,
+    /// Animate a channel linearly from the first frame to the last, PARAM:FROM:TO (may be
+    /// repeated): rotation (the map about +Y, degrees), orbit (the camera about its target,
+    /// degrees), fov (degrees), kd, eta, gamma-s, gamma-v (widths in degrees), e.g.
+    /// rotation:0:330. Keys and camera position/target: a scene file's [animation]. What a
+    /// frame does not change is not computed again: the map turns the fitted lobes (fitted
+    /// once) and the background; a moving camera generates the G-buffer again.
+    #[arg(long, value_name = "PARAM:FROM:TO", allow_hyphen_values = true, action = clap::ArgAction::Append)]
+    pub animate: Vec<String>,
+    /// Render only the frames A..B of the sequence (both included, counted from 0), exactly
+    /// as a run of the whole sequence renders them (for render farms); with --exposure auto
+    /// frame 0 is rendered first, unwritten, for the exposure.
+    #[arg(long, value_name = "A..B")]
+    pub frame_range: Option<String>,
     /// Save the lobes used to this JSON file.
     #[arg(long, value_name = "PATH")]
     pub save_lobes: Option<PathBuf>,

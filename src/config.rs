@@ -74,6 +74,20 @@ pub struct Camera {
 }
 
 impl Camera {
+    /// The camera orbited about its target around +Y by `orbit_deg`, as the environment
+    /// turns ([`crate::sg::Lobe::rotated_about_y`]: an eye at azimuth `phi` about the target
+    /// moves to `phi - orbit`), so that a camera orbited and a map rotated by the same angle
+    /// see a shape symmetric about +Y as before.
+    pub fn orbited(&self, orbit_deg: f64) -> Camera {
+        let (s, c) = orbit_deg.to_radians().sin_cos();
+        let (s, c) = (s as f32, c as f32);
+        let d = self.eye - self.target;
+        Camera {
+            eye: self.target + Vec3::new(d.x * c + d.z * s, d.y, d.z * c - d.x * s),
+            ..*self
+        }
+    }
+
     /// The default view of a shape.
     pub fn default_for(shape: Shape) -> Self {
         match shape {

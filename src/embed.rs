@@ -178,6 +178,14 @@ impl ClothShading {
         self.renderer.set_lobes(lobes)
     }
 
+    /// Turns the environment by `rotation_deg` about +Y for the next recorded frames
+    /// ([`Renderer::set_environment_rotation`]): the lobes given at creation and the
+    /// background turn with the map, never fitted again. Written on the host: no recorded
+    /// frame of this shading may be pending.
+    pub fn set_environment_rotation(&mut self, rotation_deg: f64) -> Result<()> {
+        self.renderer.set_environment_rotation(rotation_deg)
+    }
+
     /// The lobes the shading uses and, when fitted, the fit's relative error.
     pub fn lobes(&self) -> Result<(Vec<Lobe>, Option<f64>)> {
         self.renderer.lobes()

@@ -585,6 +585,47 @@ fn finite_neighbour_mean(texels: &[[f32; 3]], width: usize, k: usize) -> [f32; 3
 pub const MAX_UPLOAD_WIDTH: u32 = 4096;
 
 impl EnvMap {
+    /// Rotates the map about +Y by `rotation_deg` (a feature at azimuth `phi` moves to
+    /// `phi - rotation`) and multiplies it by `intensity`.
+    ///
+    /// The rotation is a cyclic shift of every row in u: output column `i` takes the input at
+    /// column `i + rotation / 360 * W` (wrapping), a whole-texel copy when that shift is an
+    /// integer and linear interpolation between the two neighbouring columns otherwise.
+    pub fn rotate_and_scale(&mut self, rotation_deg: f64, intensity: f64) {
+        let w = self.width as usize;
+        if w == 0 {
+            return;
+        }
+        let turns = (rotation_deg / 360.0).rem_euclid(1.0);
+        let shift = turns * w as f64;
+        let whole = shift.round();
+        let exact = (shift - whole).abs() <= 1e-9 * w as f64;
+        let k = intensity as f32;
+        if exact && (whole as usize).is_multiple_of(w) && k == 1.0 {
+            return;
+        }
+        let mut row = vec![[0f32; 3]; w];
+        for src in self.texels.chunks_exact_mut(w) {
+            if exact {
+                let s = whole as usize % w;
+                for (i, out) in row.iter_mut().enumerate() {
+                    *out = src[(i + s) % w];
+                }
+            } else {
+                let base = shift.floor() as usize % w;
+                let f = (shift - shift.floor()) as f32;
+                for (i, out) in row.iter_mut().enumerate() {
+                    let a = src[(i + base) % w];
+                    let b = src[(i + base + 1) % w];
+                    *out = std::array::from_fn(|c| a[c] + f * (b[c] - a[c]));
+                }
+            }
+            for (dst, t) in src.iter_mut().zip(&row) {
+                *dst = t.map(|c| c * k);
+            }
+        }
+    }
+
     /// The map as the renderer uploads it: itself, or its box average when wider than
     /// [`MAX_UPLOAD_WIDTH`].
     pub fn for_upload(&self) -> std::borrow::Cow<'_, EnvMap> {

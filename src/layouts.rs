@@ -79,12 +79,15 @@ pub struct ShadeParams {
     ///
     /// [`Scattering::fresnel_polynomial`]: crate::fabric::Scattering::fresnel_polynomial
     pub fresnel_low: [f32; 4],
-    /// `b_5`, unused x3.
+    /// `b_5`; the background's rotation in turns (the map is read at `u` + this: the
+    /// environment's rotation / 360, [`crate::scene::EnvironmentSpec::rotation_deg`]'s
+    /// convention); unused x2.
     pub fresnel_high: [f32; 4],
     /// The full model's lobes of this dispatch, `[first, end)`, and whether it is the last
-    /// of the pixel's dispatches (1: clamp and store; 0: store the partial sum), unused
-    /// ([`crate::passes::shade_full::lobes_per_dispatch`]). The paper's model shades every
-    /// lobe in one dispatch.
+    /// of the pixel's dispatches (1: clamp and store; 0: store the partial sum)
+    /// ([`crate::passes::shade_full::lobes_per_dispatch`]; the paper's model shades every
+    /// lobe in one dispatch); the rows it shades, every `step`-th from `first`, as
+    /// `first | step << 16` (0: every row; [`crate::passes::shade::ShadeMaterial::band`]).
     pub lobe_range: [u32; 4],
 }
 

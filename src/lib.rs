@@ -61,6 +61,7 @@
 
 #[cfg(feature = "cli")]
 pub mod accuracy;
+pub mod animation;
 #[cfg(feature = "cli")]
 pub mod bench;
 pub mod cache;

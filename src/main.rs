@@ -13,6 +13,7 @@ use sgcloth::cache::CacheUse;
 use sgcloth::cli::{BenchAccuracyArgs, BenchCommand, Cli, Command, EnvArgs, FitArgs, RenderArgs};
 use sgcloth::envmap::EnvMap;
 use sgcloth::gpu::{Context, ContextOptions};
+use sgcloth::output::Exposure;
 use sgcloth::render::Method;
 use sgcloth::render::RenderOutput;
 use sgcloth::request::{self, RenderRequest};
@@ -81,32 +82,90 @@ fn print_render(out: &RenderOutput) {
     println!("host wall (submit to fence) {:.3} ms", out.wall_s * 1e3);
 }
 
+/// A progress bar on a terminal, hidden in logs, with the lines printed beside it.
+struct Progress {
+    bar: indicatif::ProgressBar,
+}
+
+impl Progress {
+    fn new(template: &str, len: u64) -> Self {
+        let bar = indicatif::ProgressBar::new(len);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(template)
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        Progress { bar }
+    }
+
+    /// Prints `line` above the bar, or alone without a terminal.
+    fn line(&self, line: String) {
+        if self.bar.is_hidden() {
+            println!("{line}");
+        } else {
+            self.bar.println(line);
+        }
+    }
+}
+
+/// Times the full model's row bands of a frame (each every `FULL_MODEL_BANDS`-th row, a
+/// sample of the whole image): from the second band (the first also compiles the pipeline
+/// on lavapipe), the estimate of the shading.
+#[derive(Default)]
+struct BandClock {
+    started: Option<std::time::Instant>,
+    told: bool,
+}
+
+impl BandClock {
+    /// `done` of `total` steps (the first is the frame's other passes); the estimate line,
+    /// once, after the second band.
+    fn tick(&mut self, done: u64, total: u64) -> Option<String> {
+        if self.told || total <= 3 {
+            return None;
+        }
+        if done == 2 {
+            self.started = Some(std::time::Instant::now());
+            return None;
+        }
+        let band = self.started.filter(|_| done == 3)?.elapsed().as_secs_f64();
+        self.told = true;
+        Some(format!(
+            "full model: about {:.1} s to shade a frame ({} row bands; the second took {band:.2} s)",
+            band * (total - 1) as f64,
+            total - 1
+        ))
+    }
+}
+
 fn run_render(args: &RenderArgs) -> Result<()> {
-    let request = RenderRequest::from_args(args)?;
+    let mut request = RenderRequest::from_args(args)?;
     print_notes(&request.notes);
     let ctx = context(request.device.clone())?;
-    if request.frames > 1 {
-        return run_frames(&request, &ctx);
+    for note in request.cost_notes() {
+        println!("{note}");
     }
-    let bar = matches!(request.settings.method, Method::Reference(_)).then(|| {
-        let bar = indicatif::ProgressBar::new(0);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "reference {bar:40} {pos}/{len} texels, {elapsed} (eta {eta})",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        bar
-    });
+    if request.animation.frames > 1 {
+        return run_frames(&mut request, &ctx);
+    }
+    let (what, unit) = match request.settings.method {
+        Method::Sg => ("shade", "bands"),
+        Method::Reference(_) => ("reference", "texels"),
+        Method::MonteCarlo { .. } => ("monte carlo", "samples"),
+    };
+    let progress = Progress::new(
+        &format!("{what} {{bar:40}} {{pos}}/{{len}} {unit}, {{elapsed}} (eta {{eta}})"),
+        0,
+    );
+    let mut clock = BandClock::default();
+    let sg = request.settings.method == Method::Sg;
     let out = request.render(&ctx, |done, total| {
-        if let Some(bar) = &bar {
-            bar.set_length(total);
-            bar.set_position(done);
+        progress.bar.set_length(total);
+        progress.bar.set_position(done);
+        if let Some(line) = clock.tick(done, total).filter(|_| sg) {
+            progress.line(line);
         }
     })?;
-    if let Some(bar) = bar {
-        bar.finish_and_clear();
-    }
+    progress.bar.finish_and_clear();
     print_render(&out);
     check_validation()?;
     let exposure = request.exposure.for_image(&out.rgba);
@@ -119,42 +178,121 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     Ok(())
 }
 
-fn run_frames(request: &RenderRequest, ctx: &Arc<Context>) -> Result<()> {
-    // One exposure for the whole sequence: given, or the first frame's, so that the PNGs do
-    // not flicker.
+fn run_frames(request: &mut RenderRequest, ctx: &Arc<Context>) -> Result<()> {
+    let range = request.frame_range.clone();
+    let animated: Vec<&str> = request
+        .animation
+        .tracks
+        .iter()
+        .map(|t| t.channel.name())
+        .collect();
+    println!(
+        "sequence: {} frames, writing {}..{}; animated: {}",
+        request.animation.frames,
+        range.start(),
+        range.end(),
+        if animated.is_empty() {
+            "nothing".to_string()
+        } else {
+            animated.join(", ")
+        }
+    );
+    // One fit (or cache read) for the sequence: the lobes turn with the map.
+    let resolved = request.resolve_lobes(ctx)?;
+    let fit_error = resolved.as_ref().and_then(|r| r.relative_error);
+    if let Some(r) = &resolved {
+        let error = fit_error.map_or(String::new(), |e| {
+            format!(", relative error {:.2}%", 100.0 * e)
+        });
+        match (r.cache, r.fit_ms) {
+            (CacheUse::Hit { key, .. }, _) => {
+                println!(
+                    "fit: cached ({} lobes, key {key:016x}{error}), for every frame",
+                    r.lobes.len()
+                )
+            }
+            (_, ms) => println!(
+                "fit: {} lobes{error}, fitted once for every frame (gpu sg fit {:.3} ms)",
+                r.lobes.len(),
+                ms.unwrap_or(0.0)
+            ),
+        }
+    }
+    let request = &*request;
+    // One exposure for the whole sequence: given, or frame 0's (rendered first, unwritten,
+    // when the range starts later), so that the PNGs do not flicker.
+    let for_exposure = (*range.start() > 0 && request.exposure == Exposure::Auto).then_some(0);
+    let frames: Vec<usize> = for_exposure.into_iter().chain(range.clone()).collect();
+    let progress = Progress::new(
+        "frames {bar:30} {pos}/{len}, {elapsed} (eta {eta}) {msg}",
+        frames.len() as u64,
+    );
+    let clock = std::cell::RefCell::new(BandClock::default());
     let mut exposure = None;
-    let renderer = request.render_frames(ctx, |k, times, rgba| {
+    let turns = request.animation.turns_environment();
+    let on_bands = |k: usize, done: u64, total: u64| {
+        if total > 1 {
+            progress
+                .bar
+                .set_message(format!("frame {k}: shade {done}/{total}"));
+        }
+        if let Some(line) = clock.borrow_mut().tick(done, total) {
+            progress.line(line);
+        }
+    };
+    let renderer = request.render_frames(ctx, frames, on_bands, |k, times, rgba| {
         let passes: Vec<String> = times
             .pass_ms
             .iter()
             .map(|(n, ms)| format!("{n} {ms:.3} ms"))
             .collect();
-        println!(
-            "frame {k}: {} (host {:.3} ms)",
+        let state = match (turns, fit_error) {
+            (true, Some(e)) => format!(
+                "rotation {:.2} deg, fit error {:.2}%, ",
+                request.animation.rotation_at(k),
+                100.0 * e
+            ),
+            (true, None) => format!("rotation {:.2} deg, ", request.animation.rotation_at(k)),
+            _ => String::new(),
+        };
+        let written = if range.contains(&k) {
+            ""
+        } else {
+            " (for the exposure; not written)"
+        };
+        progress.line(format!(
+            "frame {k}: {state}{} (host {:.3} ms){written}",
             passes.join(", "),
             times.wall_s * 1e3
-        );
+        ));
         check_validation()?;
         let e = *exposure.get_or_insert_with(|| {
             let e = request.exposure.for_image(&rgba);
-            println!("exposure {e} for every frame's PNG (from frame {k}; the EXRs are linear)");
+            progress.line(format!(
+                "exposure {e} for every frame's PNG (from frame {k}; the EXRs are linear)"
+            ));
             e
         });
-        request.write_exposed(&request.numbered_out(k), &rgba, None, e)?;
+        if range.contains(&k) {
+            request.write_exposed(&request.numbered_out(k), &rgba, None, e)?;
+        }
+        progress.bar.inc(1);
         Ok::<(), anyhow::Error>(())
     })?;
-    if let CacheUse::Hit { key, .. } = renderer.cache_use() {
-        let lobes = renderer.lobes()?.0.len();
-        println!("fit: cached ({lobes} lobes, key {key:016x})");
-    }
+    progress.bar.finish_and_clear();
     println!(
         "wrote {} .. {}",
-        request.numbered_out(0).display(),
-        request.numbered_out(request.frames - 1).display()
+        request.numbered_out(*range.start()).display(),
+        request.numbered_out(*range.end()).display()
     );
     if let Some(p) = &request.save_lobes {
-        sg::save_lobes(p, &renderer.lobes()?.0)?;
-        println!("wrote {}", p.display());
+        // The lobes as resolved, unturned: the frames' are these rotated by their angle.
+        let lobes = match &request.settings.lobes {
+            sgcloth::render::LobeSource::Given(l) => l.clone(),
+            _ => renderer.lobes()?.0,
+        };
+        sg::save_lobes(p, &lobes)?;
+        println!("wrote {} (the lobes before any rotation)", p.display());
     }
     Ok(())
 }
@@ -192,7 +330,16 @@ fn run_fit(args: &FitArgs) -> Result<()> {
     }
     println!("gpu sg fit {ms:.3} ms");
     if args.check_size > 0 {
-        let checks = sgcloth::fit_check::check_presets(&ctx, &env, &result.lobes, args.check_size)?;
+        let progress = Progress::new("check {spinner} {elapsed} {msg}", 0);
+        progress
+            .bar
+            .set_message("the test spheres against the brute-force reference");
+        progress
+            .bar
+            .enable_steady_tick(std::time::Duration::from_millis(200));
+        let checks = sgcloth::fit_check::check_presets(&ctx, &env, &result.lobes, args.check_size);
+        progress.bar.finish_and_clear();
+        let checks = checks?;
         for c in checks {
             println!(
                 "check: {n}x{n} sphere ({} pixels), {}: SG render vs reference over {}x{} \
@@ -252,12 +399,23 @@ fn run_bench_accuracy(args: &BenchAccuracyArgs) -> Result<()> {
 }
 
 fn run_bench(command: &BenchCommand) -> Result<()> {
+    // A spinner with the step and the time on a terminal; hidden in logs.
+    let progress = Progress::new("bench {spinner} {elapsed} {msg}", 0);
+    progress
+        .bar
+        .enable_steady_tick(std::time::Duration::from_millis(200));
+    let mut tick = |what: &str| progress.bar.set_message(what.to_string());
     let report = match command {
-        BenchCommand::Frame(a) => bench::frame(a, &mut || setup(&a.env))?,
-        BenchCommand::Effects(a) => bench::effects(a, &mut || setup(&a.env))?,
-        BenchCommand::Fit(a) => bench::fit(a, &mut || setup(&a.env))?,
-        BenchCommand::Accuracy(a) => return run_bench_accuracy(a),
+        BenchCommand::Frame(a) => bench::frame(a, &mut || setup(&a.env), &mut tick),
+        BenchCommand::Effects(a) => bench::effects(a, &mut || setup(&a.env), &mut tick),
+        BenchCommand::Fit(a) => bench::fit(a, &mut || setup(&a.env), &mut tick),
+        BenchCommand::Accuracy(a) => {
+            progress.bar.finish_and_clear();
+            return run_bench_accuracy(a);
+        }
     };
+    progress.bar.finish_and_clear();
+    let report = report?;
     print_report(&report);
     check_validation()
 }

@@ -37,12 +37,19 @@ use crate::passes::shade::{
 use crate::sg::{gpu_lobes, Lobe};
 use steps::{env_texture, Geometry, Lobes};
 
+mod motion;
 mod settings;
 pub mod steps;
 
 pub use crate::frame::FrameTimes;
+pub use motion::{resolve_lobes, ResolvedLobes};
 pub use settings::{FrameMode, LobeSource, Method, ObjectSettings, RenderOutput, SceneSettings};
 pub use steps::{fit, gbuffer_texels, upload_environment, StandaloneFit};
+
+/// Bands of rows (submissions) of a frame's full-model shading, each every this-many-th row
+/// so that each samples the whole image: a frame of seconds reports its progress and, from
+/// its first band, an estimate of its cost. The texels do not depend on them.
+pub const FULL_MODEL_BANDS: u32 = 16;
 
 /// What a shade pipeline is specialised to.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -100,6 +107,8 @@ struct SgShading {
     // The last frame's materials, (pipeline, fabric): what each frame's shade step records
     // ([`SgShading::material_passes`]), and [`Renderer::record_shade`] again.
     last_materials: Vec<(usize, Fabric)>,
+    // The background's rotation, turns ([`crate::layouts::ShadeParams::fresnel_high`]).
+    background_turns: f32,
 }
 
 /// What integrates equation (1), by method.
@@ -155,6 +164,10 @@ pub struct Renderer {
     integrator: Integrator,
     _env_image: Option<Image>,
     frames: u64,
+    /// The environment's rotation about +Y, degrees ([`Renderer::set_environment_rotation`]).
+    rotation_deg: f64,
+    /// The camera moved since the G-buffer was last generated ([`Renderer::set_camera`]).
+    geometry_stale: bool,
 }
 
 impl Renderer {
@@ -231,6 +244,8 @@ impl Renderer {
             integrator,
             _env_image: env_image,
             frames: 0,
+            rotation_deg: 0.0,
+            geometry_stale: false,
         };
         // The pipelines of the first frame's materials (the SG method's).
         if matches!(renderer.integrator, Integrator::Sg(_)) {
@@ -290,7 +305,8 @@ impl Renderer {
     }
 
     /// As [`Renderer::frame_objects`], with `progress(done, total)` reporting the texels the
-    /// reference methods have integrated.
+    /// reference methods have integrated, the samples Monte Carlo has drawn, or the SG
+    /// frame's submissions (the full model's row bands, [`FULL_MODEL_BANDS`]).
     pub fn frame_objects_reporting<F: Clone + Into<Fabric>>(
         &mut self,
         fabrics: &[F],
@@ -315,7 +331,7 @@ impl Renderer {
         let fabrics = fabrics.as_slice();
         let full = mode == FrameMode::Full || self.frames == 0;
         let times = match self.method {
-            Method::Sg => self.sg_frame(fabrics, full)?,
+            Method::Sg => self.sg_frame(fabrics, full, progress)?,
             Method::Reference(_) | Method::MonteCarlo { .. } => {
                 self.integrated_frame(&fabrics[0], full, progress)?
             }
@@ -332,8 +348,14 @@ impl Renderer {
     }
 
     /// The SG recipe: table, lobes and geometry (full frames), then one shade per material,
-    /// in one submission.
-    fn sg_frame(&mut self, fabrics: &[Fabric], full: bool) -> Result<FrameTimes> {
+    /// in one submission; the full model's materials then follow in bands of rows, one
+    /// submission each ([`FULL_MODEL_BANDS`]), `progress(done, total)` counting them.
+    fn sg_frame(
+        &mut self,
+        fabrics: &[Fabric],
+        full: bool,
+        mut progress: impl FnMut(u64, u64),
+    ) -> Result<FrameTimes> {
         // Materials in order of first appearance: (pipeline, fabric).
         let mut materials: Vec<(usize, Fabric)> = Vec::new();
         let mut object_material = Vec::with_capacity(fabrics.len());
@@ -372,22 +394,55 @@ impl Renderer {
         sg.tangent_samples.write(bytemuck::cast_slice(&samples))?;
         sg.last_materials = materials;
         let (sg, lobes, geometry) = (&**sg, &self.lobes, &self.geometry);
-        submit(&self.ctx, &mut self.timestamps, |rec| {
+        let with_geometry = full || self.geometry_stale;
+        self.geometry_stale = false;
+        let passes = sg.material_passes()?;
+        // Materials write disjoint pixels, so the full model's may follow the others.
+        type Material<'a> = crate::passes::shade::ShadeMaterial<'a>;
+        let (banded, first): (Vec<&Material<'_>>, Vec<&Material<'_>>) =
+            passes.iter().partition(|p| p.is_full_model());
+        let bands = banded
+            .first()
+            .map_or(0, |p: &&Material<'_>| FULL_MODEL_BANDS.min(p.height()));
+        let steps = 1 + (banded.len() as u64) * bands as u64;
+        let mut times = submit(&self.ctx, &mut self.timestamps, |rec| {
             if full {
                 rec.record(&sg.table)?;
                 if let Some(fit) = lobes.fit() {
                     rec.record(fit)?;
                 }
+            }
+            if with_geometry {
                 geometry.record(rec)?;
             }
             // Materials write disjoint pixels of one buffer, but the dispatches are ordered
             // anyway by the recorder's barrier (synchronisation validation sees one buffer
             // written twice).
-            for pass in sg.material_passes()? {
-                rec.record(&pass)?;
+            for pass in &first {
+                rec.record(*pass)?;
             }
             Ok(())
-        })
+        })?;
+        progress(1, steps);
+        let mut done = 1;
+        for pass in banded {
+            // One entry per material, as unbanded.
+            let mut shade = FrameTimes::default();
+            for b in 0..bands {
+                let band = pass.band(b, bands);
+                let t = submit(&self.ctx, &mut self.timestamps, |rec| rec.record(&band))?;
+                shade.wall_s += t.wall_s;
+                let ms: f64 = t.pass_ms.iter().map(|p| p.1).sum();
+                match shade.pass_ms.first_mut() {
+                    Some(entry) => entry.1 += ms,
+                    None => shade.pass_ms = t.pass_ms,
+                }
+                done += 1;
+                progress(done, steps);
+            }
+            times.extend(shade);
+        }
+        Ok(times)
     }
 
     /// The reference and Monte Carlo recipes: lobes (the SG reference's fit) and the
@@ -399,21 +454,22 @@ impl Renderer {
         progress: impl FnMut(u64, u64),
     ) -> Result<FrameTimes> {
         let mut times = FrameTimes::default();
-        if full {
+        if full || self.geometry_stale {
             let (lobes, geometry) = (&self.lobes, &self.geometry);
             times = submit(&self.ctx, &mut self.timestamps, |rec| {
-                if let Some(fit) = lobes.fit() {
+                if let Some(fit) = lobes.fit().filter(|_| full) {
                     rec.record(fit)?;
                 }
                 geometry.record(rec)
             })?;
+            self.geometry_stale = false;
         }
         let (integration, background) = match (&mut self.integrator, self.method) {
             (Integrator::Reference(source, integration, env), _) => {
                 let Integration { pass, background } = match integration {
                     Some(integration) => integration,
                     None => {
-                        let (lobes, _) = self.lobes.read(self.cache)?;
+                        let (lobes, _) = self.lobes.read(self.cache, 0.0)?;
                         let g = self.geometry.first();
                         let pass = ReferencePass::new(&self.ctx, g, env, &lobes, *source)?;
                         let environment = env_texture(&self.ctx, env, &mut self._env_image)?;
@@ -440,7 +496,14 @@ impl Renderer {
                     seed,
                 },
             ) => (
-                pass.run(&mut self.timestamps, fabric, sampling, samples, seed)?,
+                pass.run(
+                    &mut self.timestamps,
+                    fabric,
+                    sampling,
+                    samples,
+                    seed,
+                    progress,
+                )?,
                 &*background,
             ),
             _ => unreachable!("the integrator follows the method"),
@@ -514,12 +577,12 @@ impl Renderer {
     /// The lobes in use and, when fitted, the fit's relative error (none for the methods
     /// that read no lobes).
     pub fn lobes(&self) -> Result<(Vec<Lobe>, Option<f64>)> {
-        self.lobes.read(self.cache)
+        self.lobes.read(self.cache, self.rotation_deg)
     }
 
     /// Replaces the lobes of a renderer built with given lobes ([`LobeSource::Given`]) by
-    /// `lobes`, at most as many: e.g. the same fit rotated with the map
-    /// ([`Lobe::rotated_about_y`]), never fitted again. The next frame shades with them,
+    /// `lobes`, at most as many (turned by the environment's rotation, if one is set:
+    /// [`Renderer::set_environment_rotation`]). The next frame shades with them,
     /// [`FrameMode::ShadeOnly`] included (the G-buffer and the table stay). An error for fitted
     /// lobes and for the methods that read none.
     pub fn set_lobes(&mut self, lobes: &[Lobe]) -> Result<()> {
@@ -531,7 +594,7 @@ impl Renderer {
             ));
         };
         let capacity = sg.lobe_count;
-        self.lobes.replace(lobes, capacity)
+        self.lobes.replace(lobes, capacity, self.rotation_deg)
     }
 
     /// What the lobe cache did for this renderer's lobes.
@@ -639,9 +702,12 @@ impl SgShading {
             .iter()
             .enumerate()
             .map(|(m, (pipeline, fabric))| {
-                self.shades[*pipeline]
-                    .1
-                    .material(fabric, self.lobe_count, m as u32)
+                self.shades[*pipeline].1.material(
+                    fabric,
+                    self.lobe_count,
+                    m as u32,
+                    self.background_turns,
+                )
             })
             .collect()
     }
@@ -719,6 +785,7 @@ impl SgShading {
             tangent_samples,
             output,
             last_materials: Vec::new(),
+            background_turns: 0.0,
         })
     }
 }
@@ -728,8 +795,8 @@ pub fn render(ctx: &Arc<Context>, env: &EnvMap, settings: &SceneSettings) -> Res
     render_reporting(ctx, env, settings, |_, _| {})
 }
 
-/// As [`render`], with `progress(done, total)` reporting the texels the reference methods
-/// have integrated.
+/// As [`render`], with `progress(done, total)` reporting its steps
+/// ([`Renderer::frame_objects_reporting`]).
 pub fn render_reporting(
     ctx: &Arc<Context>,
     env: &EnvMap,

@@ -14,6 +14,7 @@ use std::sync::Arc;
 
 use clap::ValueEnum;
 
+use crate::animation::{self, Animation};
 use crate::cli::{
     parse_size, FitOptions, LambdaPhiArg, MethodArg, PiecesArg, RenderArgs, ShapeArg,
 };
@@ -27,7 +28,9 @@ use crate::gpu::Context;
 use crate::output::Exposure;
 use crate::passes::gbuffer::GBufferInput;
 use crate::passes::reference::ReferenceSource;
-use crate::render::{self, FrameMode, FrameTimes, LobeSource, Method, ObjectSettings};
+use crate::render::{
+    self, FrameMode, FrameTimes, LobeSource, Method, ObjectSettings, ResolvedLobes,
+};
 use crate::render::{RenderOutput, Renderer, SceneSettings};
 use crate::scene::{self, ObjectSource, Scene};
 use crate::sg::{self, Lobe};
@@ -35,19 +38,7 @@ use crate::sg::{self, Lobe};
 /// The environment map used when neither `--env` nor the scene names one.
 pub const BUNDLED_ENV: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/envmaps/sunrise.exr");
 
-/// Most frames of one `render --frames` call.
-pub const MAX_FRAMES: usize = 100_000;
-
-/// A fabric parameter animated linearly over the frames (`--animate PARAM:FROM:TO`).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Animation {
-    /// `kd`, `eta`, `gamma-s` or `gamma-v`.
-    pub param: String,
-    /// Value at the first frame (widths in degrees).
-    pub from: f64,
-    /// Value at the last frame.
-    pub to: f64,
-}
+pub use crate::animation::MAX_FRAMES;
 
 /// Everything a `render` needs, loaded and checked.
 #[derive(Clone, Debug)]
@@ -58,10 +49,13 @@ pub struct RenderRequest {
     pub settings: SceneSettings,
     /// For the reference and Monte Carlo methods: box-average the map to at most this width.
     pub reference_width: Option<u32>,
-    /// Frames to render (SG only); after the first, only the shade pass runs.
-    pub frames: usize,
-    /// The fabric parameter animated over the frames.
-    pub animation: Option<Animation>,
+    /// The sequence: its frames (SG only beyond one) and what they animate.
+    pub animation: Animation,
+    /// The frames to write, `first..=last` (the whole sequence unless `--frame-range`).
+    pub frame_range: std::ops::RangeInclusive<usize>,
+    /// The camera every object is seen by (none when an object is a G-buffer given as
+    /// texels); the animation moves it.
+    pub camera: Option<Camera>,
     /// Exposure of the PNG.
     pub exposure: Exposure,
     /// The output EXR (the PNG goes beside it); numbered when there are several frames.
@@ -202,26 +196,22 @@ impl RenderRequest {
                 }
             }
         };
-        if !(1..=MAX_FRAMES).contains(&args.frames) {
+        let spec = scene.as_ref().and_then(|s| s.animation.as_ref());
+        let frames = args.frames.or(spec.map(|a| a.frames)).unwrap_or(1);
+        if !(1..=MAX_FRAMES).contains(&frames) {
             return Err(Error::usage(format!(
-                "invalid --frames {}: must lie in 1..={MAX_FRAMES}",
-                args.frames
+                "invalid --frames {frames}: must lie in 1..={MAX_FRAMES}"
             )));
         }
-        if args.frames > 1 && args.method != MethodArg::Sg {
-            return Err(Error::usage("--frames needs --method sg"));
+        if frames > 1 && args.method != MethodArg::Sg {
+            return Err(Error::usage(
+                "a sequence of frames (--frames, a scene's animation) needs --method sg",
+            ));
         }
-        let animated_fabrics = match several {
-            Some(sc) => sc
-                .objects
-                .iter()
-                .map(|o| fabric_from(args, Some(&o.fabric)))
-                .collect::<Result<Vec<_>>>()?,
-            None => vec![fabric.clone()],
-        };
-        let animation = match &args.animate {
-            Some(a) => Some(parse_animation(a, &animated_fabrics, args.frames)?),
-            None => None,
+        let animation = sequence(args, spec, frames)?;
+        let frame_range = match &args.frame_range {
+            Some(r) => parse_frame_range(r, frames)?,
+            None => 0..=frames - 1,
         };
         let table = match (&args.table_size, quality) {
             (Some(t), _) => {
@@ -282,7 +272,7 @@ impl RenderRequest {
         if let Some(sc) = &scene {
             sc.apply_rotation_intensity(&mut env);
         }
-        let (objects, width, height) = match (several, &args.scene) {
+        let (mut objects, width, height) = match (several, &args.scene) {
             (Some(sc), Some(p)) => scene_objects(args, sc, p, shade, &mut notes)?,
             _ => {
                 let (gbuffer, width, height) = gbuffer_input(args, scene.as_ref(), &mut notes)?;
@@ -294,6 +284,35 @@ impl RenderRequest {
                 (vec![object], width, height)
             }
         };
+        let camera = objects
+            .iter()
+            .map(|o| match &o.gbuffer {
+                GBufferInput::Shape(_, c) | GBufferInput::Mesh(_, c) => Some(*c),
+                GBufferInput::Texels(_) => None,
+            })
+            .collect::<Option<Vec<Camera>>>()
+            .and_then(|c| c.first().copied());
+        let fabrics: Vec<Fabric> = objects.iter().map(|o| o.fabric.clone()).collect();
+        animation
+            .check(&fabrics, camera.as_ref())
+            .map_err(|e| match (&args.scene, spec) {
+                (Some(p), Some(_)) => {
+                    Error::file(p, format!("{e} (the file's [animation] and --animate)"))
+                }
+                _ => e,
+            })?;
+        if animation.frames == 1 {
+            // One frame: its state is the scene's (any method renders it).
+            for o in &mut objects {
+                o.fabric = animation.fabric_at(&o.fabric, 0);
+                if let (GBufferInput::Shape(_, c) | GBufferInput::Mesh(_, c), Some(base)) =
+                    (&mut o.gbuffer, &camera)
+                {
+                    *c = animation.camera_at(base, 0);
+                }
+            }
+            env.rotate_and_scale(animation.rotation_at(0), 1.0);
+        }
         let method = match args.method {
             MethodArg::Sg => Method::Sg,
             MethodArg::Reference => Method::Reference(ReferenceSource::Map),
@@ -315,8 +334,9 @@ impl RenderRequest {
                 method,
             },
             reference_width: args.reference_width,
-            frames: args.frames,
             animation,
+            frame_range,
+            camera,
             exposure,
             out: args.out.clone(),
             save_lobes: args.save_lobes.clone(),
@@ -325,8 +345,8 @@ impl RenderRequest {
         })
     }
 
-    /// Renders one frame by the request's method; `progress(done, total)` reports the
-    /// texels the reference methods have integrated. The reference and Monte Carlo methods
+    /// Renders one frame by the request's method; `progress(done, total)` reports its steps
+    /// ([`Renderer::frame_objects_reporting`]). The reference and Monte Carlo methods
     /// integrate the map box-averaged to [`RenderRequest::reference_width`].
     pub fn render(
         &self,
@@ -340,31 +360,103 @@ impl RenderRequest {
         render::render_reporting(ctx, &env, &self.settings, progress)
     }
 
-    /// Renders [`RenderRequest::frames`] frames with the fabrics animated (SG only): the
-    /// first runs every pass, the others only the shade pass. `each(k, times, rgba)` takes
-    /// frame `k`; returns the renderer, for its lobes.
+    /// Fits the lobes once, or reads them from the cache, for a sequence: the renderer then
+    /// takes them as given, turns them with the map in every frame and never fits again.
+    /// Returns what was resolved (`None` when the lobes were given already).
+    pub fn resolve_lobes(&mut self, ctx: &Arc<Context>) -> Result<Option<ResolvedLobes>> {
+        if matches!(self.settings.lobes, LobeSource::Given(_)) {
+            return Ok(None);
+        }
+        let resolved = render::resolve_lobes(ctx, &self.env, &self.settings.lobes)?;
+        self.settings.lobes = LobeSource::Given(resolved.lobes.clone());
+        Ok(Some(resolved))
+    }
+
+    /// Renders the frames `frames` (indices into the sequence, increasing) by the SG method:
+    /// the first runs every pass; each later one turns the lobes and the background with
+    /// the map, generates the G-buffer again where the camera moved, and shades (one
+    /// renderer, table and pipelines throughout). A frame's state depends on its index
+    /// alone, so frame `k` is the same in any run that renders it. `progress(k, done,
+    /// total)` reports a frame's full-model shading bands; `each(k, times, rgba)` takes
+    /// frame `k`. Returns the renderer.
     pub fn render_frames<E: From<Error>>(
         &self,
         ctx: &Arc<Context>,
+        frames: impl IntoIterator<Item = usize>,
+        mut progress: impl FnMut(usize, u64, u64),
         mut each: impl FnMut(usize, &FrameTimes, Vec<[f32; 4]>) -> std::result::Result<(), E>,
     ) -> std::result::Result<Renderer, E> {
+        let a = &self.animation;
         let mut renderer = Renderer::new(ctx, &self.env, &self.settings)?;
-        for k in 0..self.frames {
+        for (i, k) in frames.into_iter().enumerate() {
+            if a.turns_environment() {
+                renderer.set_environment_rotation(a.rotation_at(k))?;
+            }
+            if let (true, Some(base)) = (a.moves_camera(), &self.camera) {
+                renderer.set_camera(&a.camera_at(base, k))?;
+            }
             let fabrics: Vec<Fabric> = self
                 .settings
                 .objects
                 .iter()
-                .map(|o| animated(&o.fabric, self.animation.as_ref(), k, self.frames))
+                .map(|o| a.fabric_at(&o.fabric, k))
                 .collect();
-            let mode = if k == 0 {
+            let mode = if i == 0 {
                 FrameMode::Full
             } else {
                 FrameMode::ShadeOnly
             };
-            let times = renderer.frame_objects(&fabrics, mode)?;
+            let times = renderer
+                .frame_objects_reporting(&fabrics, mode, |done, total| progress(k, done, total))?;
             each(k, &times, renderer.image()?)?;
         }
         Ok(renderer)
+    }
+
+    /// For each material of the full model (SG method), its sampling and the work it costs
+    /// per covered pixel, one line each, for the caller to print before the render: the cost
+    /// grows with the tangent samples and the visibility points.
+    pub fn cost_notes(&self) -> Vec<String> {
+        use crate::passes::shade::ShadeModel;
+        use crate::passes::shade_full::loop_iterations_per_lobe;
+        if self.settings.method != Method::Sg {
+            return Vec::new();
+        }
+        let lobes = match &self.settings.lobes {
+            LobeSource::Fit(c) | LobeSource::Cached { fit: c, .. } => c.lobe_capacity(),
+            LobeSource::Given(l) => l.len(),
+        };
+        let mut notes: Vec<String> = Vec::new();
+        for o in &self.settings.objects {
+            let (f, config) = (&o.fabric, &o.shade);
+            let model = ShadeModel::of(f);
+            if !model.full {
+                continue;
+            }
+            let nodes: Vec<String> = (0..f.threads.len())
+                .map(|k| f.tangent_nodes(k, config.tangent_rule).len().to_string())
+                .collect();
+            let visibility = if f.masking || f.reweighting {
+                format!(", {} visibility points per lobe", config.visibility_points)
+            } else {
+                String::new()
+            };
+            let per_pixel = loop_iterations_per_lobe(f, config, model) * lobes as u64;
+            let note = format!(
+                "full model: {} thread(s), {} tangent samples, {} nodes per lobe{visibility}, \
+                 {lobes} lobes: about {per_pixel} loop steps per covered pixel of {}x{} (the \
+                 cost grows with --tangent-samples and --visibility-points)",
+                f.threads.len(),
+                f.tangent_samples,
+                nodes.join(" + "),
+                self.settings.width,
+                self.settings.height
+            );
+            if !notes.contains(&note) {
+                notes.push(note);
+            }
+        }
+        notes
     }
 
     /// The output path of frame `k` of several: `out.exr` -> `out_0007.exr`.
@@ -609,57 +701,57 @@ fn gbuffer_input(
     Ok((GBufferInput::Shape(shape, camera), size.0, size.1))
 }
 
-/// Parses `--animate`; the parameter is animated on every fabric of `bases` (one per
-/// object), whose fabrics at both ends must be valid.
-fn parse_animation(arg: &str, bases: &[Fabric], frames: usize) -> Result<Animation> {
-    let parts: Vec<&str> = arg.split(':').collect();
-    let bad = || {
-        Error::usage(format!(
-            "invalid --animate {arg:?}: expected PARAM:FROM:TO with PARAM kd, eta, gamma-s or \
-             gamma-v"
-        ))
+/// The sequence of `frames` frames: the scene's `[animation]` (if any), each channel given
+/// by `--animate` replacing the scene's of the same name.
+fn sequence(
+    args: &RenderArgs,
+    spec: Option<&scene::AnimationSpec>,
+    frames: usize,
+) -> Result<Animation> {
+    let mut tracks = match spec {
+        Some(s) => s.animation(frames)?.tracks,
+        None => Vec::new(),
     };
-    if parts.len() != 3 || !["kd", "eta", "gamma-s", "gamma-v"].contains(&parts[0]) {
-        return Err(bad());
+    let mut given: Vec<animation::Channel> = Vec::new();
+    for a in &args.animate {
+        let track = animation::parse_linear(a, frames)?;
+        if given.contains(&track.channel) {
+            return Err(Error::usage(format!(
+                "--animate {a}: {} is animated twice",
+                track.channel.name()
+            )));
+        }
+        given.push(track.channel);
+        tracks.retain(|t| t.channel != track.channel);
+        tracks.push(track);
     }
-    let from: f64 = parts[1].trim().parse().map_err(|_| bad())?;
-    let to: f64 = parts[2].trim().parse().map_err(|_| bad())?;
-    let a = Animation {
-        param: parts[0].to_string(),
-        from,
-        to,
-    };
-    // Both ends must be valid fabrics.
-    for base in bases {
-        animated(base, Some(&a), 0, frames).validate()?;
-        animated(base, Some(&a), frames.saturating_sub(1), frames).validate()?;
-    }
-    Ok(a)
+    Animation::new(frames, tracks, "--animate")
 }
 
-/// `base` at frame `k` of `frames` of the animation `a` (`base` itself without one); `kd`
-/// and the widths are animated on every thread.
-fn animated(base: &Fabric, a: Option<&Animation>, k: usize, frames: usize) -> Fabric {
-    let Some(a) = a else {
-        return base.clone();
+/// Parses `--frame-range A..B` (both included) within `frames` frames.
+fn parse_frame_range(arg: &str, frames: usize) -> Result<std::ops::RangeInclusive<usize>> {
+    let bad = |why: &str| {
+        Error::usage(format!(
+            "invalid --frame-range {arg:?}: {why} (A..B, both included, within the sequence's \
+             frames 0..{})",
+            frames - 1
+        ))
     };
-    let t = if frames > 1 {
-        k as f64 / (frames - 1) as f64
-    } else {
-        0.0
-    };
-    let v = a.from + t * (a.to - a.from);
-    let mut f = base.clone();
-    if a.param == "eta" {
-        f.eta = v;
+    let (a, b) = arg.split_once("..").ok_or_else(|| bad("expected A..B"))?;
+    let a: usize = a
+        .trim()
+        .parse()
+        .map_err(|_| bad("A is not a frame number"))?;
+    let b: usize = b
+        .trim()
+        .trim_start_matches('=')
+        .parse()
+        .map_err(|_| bad("B is not a frame number"))?;
+    if a > b {
+        return Err(bad("A is after B"));
     }
-    for t in &mut f.threads {
-        match a.param.as_str() {
-            "kd" => t.kd = v,
-            "gamma-s" => t.gamma_s = v.to_radians(),
-            "gamma-v" => t.gamma_v = v.to_radians(),
-            _ => {}
-        }
+    if b >= frames {
+        return Err(bad("B is past the last frame"));
     }
-    f
+    Ok(a..=b)
 }

@@ -24,6 +24,10 @@ use crate::fabric::{self, Fabric, Scattering};
 use crate::toml_source::keys::start_of;
 use crate::toml_source::Source as Ctx;
 
+mod animation;
+
+pub use animation::AnimationSpec;
+
 /// A loaded scene, every default filled in and every path resolved.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Scene {
@@ -35,6 +39,8 @@ pub struct Scene {
     pub objects: Vec<ObjectSpec>,
     /// Quality settings.
     pub quality: QualitySpec,
+    /// `[animation]`: a sequence of frames, if the file makes one.
+    pub animation: Option<AnimationSpec>,
 }
 
 /// `[environment]`.
@@ -175,50 +181,9 @@ impl Scene {
     /// Rotates `env` about +Y by [`EnvironmentSpec::rotation_deg`] and multiplies it by
     /// [`EnvironmentSpec::intensity`].
     ///
-    /// The rotation is a cyclic shift of every row in u: output column `i` takes the input at
-    /// column `i + rotation / 360 * W` (wrapping), a whole-texel copy when that shift is an
-    /// integer and linear interpolation between the two neighbouring columns otherwise.
+    /// See [`EnvMap::rotate_and_scale`].
     pub fn apply_rotation_intensity(&self, env: &mut EnvMap) {
-        rotate_and_scale(
-            env,
-            self.environment.rotation_deg,
-            self.environment.intensity,
-        );
-    }
-}
-
-fn rotate_and_scale(env: &mut EnvMap, rotation_deg: f64, intensity: f64) {
-    let w = env.width as usize;
-    if w == 0 {
-        return;
-    }
-    let turns = (rotation_deg / 360.0).rem_euclid(1.0);
-    let shift = turns * w as f64;
-    let whole = shift.round();
-    let exact = (shift - whole).abs() <= 1e-9 * w as f64;
-    let k = intensity as f32;
-    if exact && (whole as usize).is_multiple_of(w) && k == 1.0 {
-        return;
-    }
-    let mut row = vec![[0f32; 3]; w];
-    for src in env.texels.chunks_exact_mut(w) {
-        if exact {
-            let s = whole as usize % w;
-            for (i, out) in row.iter_mut().enumerate() {
-                *out = src[(i + s) % w];
-            }
-        } else {
-            let base = shift.floor() as usize % w;
-            let f = (shift - shift.floor()) as f32;
-            for (i, out) in row.iter_mut().enumerate() {
-                let a = src[(i + base) % w];
-                let b = src[(i + base + 1) % w];
-                *out = std::array::from_fn(|c| a[c] + f * (b[c] - a[c]));
-            }
-        }
-        for (dst, t) in src.iter_mut().zip(&row) {
-            *dst = t.map(|c| c * k);
-        }
+        env.rotate_and_scale(self.environment.rotation_deg, self.environment.intensity);
     }
 }
 
@@ -246,6 +211,7 @@ struct RawScene {
     #[serde(default)]
     object: Vec<RawObject>,
     quality: Option<RawQuality>,
+    animation: Option<animation::RawAnimation>,
 }
 
 #[derive(Deserialize)]
@@ -311,11 +277,19 @@ impl Ctx<'_> {
             Some(q) => self.quality(q)?,
             None => QualitySpec::default(),
         };
+        let animation = match raw.animation {
+            Some(a) => {
+                let start = start_of(self.text, "animation").unwrap_or(0..0);
+                Some(animation::build(self, a, start)?)
+            }
+            None => None,
+        };
         Ok(Scene {
             environment,
             camera,
             objects,
             quality,
+            animation,
         })
     }
 

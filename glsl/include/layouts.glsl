@@ -33,8 +33,8 @@ struct ShadeParams {
     vec4 table_lambda;   // ln lambda_min, ln lambda_max, table width, table height
     uvec4 dims;          // image width, height, lobe count, material index
     vec4 fresnel_low;    // b_1 .. b_4 of F_r(x) = 1 + sum_k b_k x^k (FRESNEL_POLYNOMIAL)
-    vec4 fresnel_high;   // b_5, unused x3
-    uvec4 lobe_range;    // full model: first lobe, end lobe, last dispatch (1) or not (0), unused
+    vec4 fresnel_high;   // b_5; the background's rotation (turns: the map is read at u + this); unused x2
+    uvec4 lobe_range;    // full model: first lobe, end lobe, last dispatch (1) or not (0); row band (first row | step << 16)
 };
 
 #endif

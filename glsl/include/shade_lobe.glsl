@@ -147,7 +147,12 @@ vec3 lobe_radiance(FibreFrame f, vec3 ang_o, GpuLobe lobe, ThreadParams p) {
 // dispatch owns it: material 0, or every pixel without material selection). f and view: the
 // orthonormal fibre frame (docs/method.md §1) and the view.
 bool shade_texel(out uint index, out GpuGBufferTexel g, out FibreFrame f, out vec3 view) {
-    uvec2 px = gl_GlobalInvocationID.xy;
+    // A dispatch may shade every step-th row from a first one (lobe_range.w: the first row
+    // in the low 16 bits, the step in the high 16, 0 meaning 1): the host splits long frames
+    // into such bands to report progress; the texels do not depend on the split.
+    uint band = pc.params.lobe_range.w;
+    uint step = max(band >> 16, 1u);
+    uvec2 px = uvec2(gl_GlobalInvocationID.x, (band & 0xffffu) + gl_GlobalInvocationID.y * step);
     uint width = pc.params.dims.x;
     uint height = pc.params.dims.y;
     index = px.y * width + px.x;
@@ -161,10 +166,12 @@ bool shade_texel(out uint index, out GpuGBufferTexel g, out FibreFrame f, out ve
         if (SELECT_MATERIAL && material != 0u) {
             return false;
         }
-        // Background: coverage 0; built-in shapes show the map along the camera ray.
+        // Background: coverage 0; built-in shapes show the map along the camera ray, turned
+        // with the environment (the sampler repeats in u).
         vec4 bg = vec4(0.0);
         if (BACKGROUND_ENV && view != vec3(0.0)) {
-            bg = vec4(textureLod(environment, latlong_uv(-view), 0.0).rgb, 0.0);
+            vec2 uv = latlong_uv(-view) + vec2(pc.params.fresnel_high.y, 0.0);
+            bg = vec4(textureLod(environment, uv, 0.0).rgb, 0.0);
         }
         radiance[index] = bg;
         return false;

@@ -74,7 +74,8 @@ pub enum GBufferInput {
 enum Generator {
     Given,
     Shape(ShapePass),
-    Mesh(Box<RasterPass>),
+    /// The rasterisation and the mesh (binned again when the camera moves).
+    Mesh(Box<RasterPass>, Box<Mesh>),
 }
 
 /// The pass of `glsl/gbuffer.comp`: a built-in shape seen by a camera.
@@ -130,7 +131,8 @@ impl GBufferPass {
             }
             GBufferInput::Mesh(mesh, camera) => {
                 let params = camera_params(camera, 0, width, height)?;
-                Generator::Mesh(Box::new(RasterPass::new(ctx, mesh, params, &buffer)?))
+                let raster = RasterPass::new(ctx, mesh, params, &buffer)?;
+                Generator::Mesh(Box::new(raster), Box::new(mesh.clone()))
             }
             GBufferInput::Shape(shape, camera) => {
                 let params = camera_params(camera, shape_id(*shape), width, height)?;
@@ -153,6 +155,29 @@ impl GBufferPass {
     pub fn is_shape(&self) -> bool {
         !matches!(self.generate, Generator::Given)
     }
+
+    /// Moves the camera of a shape or mesh (a mesh is binned again for it); the next
+    /// recording generates the texels it sees. No submission writing this G-buffer may be
+    /// pending. An error for given texels, which no camera sees.
+    pub fn set_camera(&mut self, ctx: &Arc<Context>, camera: &Camera) -> Result<()> {
+        let (w, h) = (self.width, self.height);
+        match &mut self.generate {
+            Generator::Given => Err(Error::param(
+                "camera",
+                format!("{camera:?}"),
+                "a G-buffer given as texels has no camera to move",
+            )),
+            Generator::Shape(shape) => {
+                shape.params = camera_params(camera, shape.params.dims[2], w, h)?;
+                Ok(())
+            }
+            Generator::Mesh(raster, mesh) => {
+                let params = camera_params(camera, 0, w, h)?;
+                **raster = RasterPass::new(ctx, mesh, params, &self.buffer)?;
+                Ok(())
+            }
+        }
+    }
 }
 
 impl GBufferPass {
@@ -160,7 +185,7 @@ impl GBufferPass {
     /// rasterisation ([`RasterPass`], "raster"); nothing for given texels.
     pub fn record(&self, rec: &mut Recorder<'_>) -> Result<()> {
         match &self.generate {
-            Generator::Mesh(raster) => rec.record(&**raster),
+            Generator::Mesh(raster, _) => rec.record(&**raster),
             Generator::Shape(shape) => rec.record(shape),
             Generator::Given => Ok(()),
         }

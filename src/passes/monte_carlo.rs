@@ -341,6 +341,7 @@ impl MonteCarloPass {
         sampling: Sampling,
         samples: u32,
         seed: u32,
+        progress: impl FnMut(u64, u64),
     ) -> Result<FrameTimes> {
         if !(1..=MAX_SAMPLES).contains(&samples) {
             return Err(Error::param(
@@ -381,24 +382,26 @@ impl MonteCarloPass {
             // invocation that sums the weights, at most MAX_FABRIC_SAMPLES iterations, fits
             // in the half of lavapipe's limit that MAX_LOOP_ITERATIONS leaves.)
             let loops = if sampling == Sampling::Map { 1 } else { 4 };
-            return self.run_chunks(timestamps, full, params, 1 + loops * tangent_samples);
+            let cost = 1 + loops * tangent_samples;
+            return self.run_chunks(timestamps, full, params, cost, progress);
         };
         let params = params(single.gpu_params().into());
         if sampling != Sampling::Map {
             self.mixture_if_needed(&[single])?;
         }
-        self.run_chunks(timestamps, &self.single, params, 1)
+        self.run_chunks(timestamps, &self.single, params, 1, progress)
     }
 
     /// The chunks of one estimate by `pipeline`: `params` with each chunk's first sample and
     /// count filled in; `cost` the loop iterations per sample (`1 + tangent samples` for the
-    /// full model).
+    /// full model); `progress(done, total)` counts the samples after each chunk.
     fn run_chunks(
         &self,
         timestamps: &mut Timestamps,
         pipeline: &Pipeline,
         params: MonteCarloParams,
         cost: u64,
+        progress: impl FnMut(u64, u64),
     ) -> Result<FrameTimes> {
         let chunk = |first: u64, count: u64| {
             let mut params = params;
@@ -417,7 +420,7 @@ impl MonteCarloPass {
             params.samples[2] as u64,
             cost,
             chunk,
-            |_, _| {},
+            progress,
         )
     }
 

@@ -243,12 +243,14 @@ impl ShadePass {
     /// pixels without material selection), as a pass to record: one dispatch for the paper's
     /// model, as many as lavapipe's loop limit needs for the full model
     /// ([`super::shade_full::lobes_per_dispatch`], which refuses a fabric of which one lobe
-    /// alone is too long).
+    /// alone is too long). The background shows the map turned by `background_turns`
+    /// ([`ShadeParams::fresnel_high`]).
     pub fn material(
         &self,
         fabric: &Fabric,
         lobe_count: usize,
         material: u32,
+        background_turns: f32,
     ) -> Result<ShadeMaterial<'_>> {
         let lobe_count = lobe_count.min(MAX_LOBES) as u32;
         let lobes_per_dispatch = if self.model.full {
@@ -261,6 +263,7 @@ impl ShadePass {
         let b = scattering.fresnel_polynomial().map(|x| x as f32);
         Ok(ShadeMaterial {
             pass: self,
+            band: [0, 1],
             lobes_per_dispatch,
             params: ShadeParams {
                 albedo_kd,
@@ -268,21 +271,48 @@ impl ShadePass {
                 table_lambda: self.table.shader_range(),
                 dims: [self.width, self.height, lobe_count, material],
                 fresnel_low: [b[1], b[2], b[3], b[4]],
-                fresnel_high: [b[5], 0.0, 0.0, 0.0],
+                fresnel_high: [b[5], background_turns, 0.0, 0.0],
                 lobe_range: [0, lobe_count, 1, 0],
             },
         })
     }
 }
 
-/// One material's dispatches of a [`ShadePass`] ([`ShadePass::material`]).
+/// One material's dispatches of a [`ShadePass`] ([`ShadePass::material`]): every row, or
+/// a band of them.
+#[derive(Clone, Copy)]
 pub struct ShadeMaterial<'a> {
     pass: &'a ShadePass,
     params: ShadeParams,
+    // The rows shaded: every band[1]-th from band[0].
+    band: [u32; 2],
     lobes_per_dispatch: u32,
 }
 
 impl ShadeMaterial<'_> {
+    /// The same shading of band `k` of `bands` (`1..=MAX_IMAGE_SIDE`): every `bands`-th
+    /// row from row `k`, so that each band samples the whole image. Every pixel is shaded as
+    /// in the whole image: the bands recorded one after the other (in any submissions) give
+    /// the same texels.
+    pub fn band(&self, k: u32, bands: u32) -> Self {
+        let bands = bands.clamp(1, crate::config::MAX_IMAGE_SIDE);
+        ShadeMaterial {
+            band: [k.min(bands), bands],
+            ..*self
+        }
+    }
+
+    /// Whether this is the full model's shading (seconds for a large frame, where the paper's
+    /// takes milliseconds).
+    pub fn is_full_model(&self) -> bool {
+        self.pass.model.full
+    }
+
+    /// Image rows.
+    pub fn height(&self) -> u32 {
+        self.pass.height
+    }
+
     /// The lobe range `[first, end)` of each dispatch, every lobe in one of them (one empty
     /// range for no lobes: the background is still written).
     pub fn lobe_ranges(&self) -> Vec<(u32, u32)> {
@@ -304,6 +334,11 @@ impl Pass for ShadeMaterial<'_> {
 
     fn record(&self, c: &Commands<'_>) {
         let pass = self.pass;
+        let [first_row, step] = self.band;
+        let rows = pass.height.saturating_sub(first_row).div_ceil(step);
+        if rows == 0 {
+            return;
+        }
         let ranges = self.lobe_ranges();
         for (k, &(first, end)) in ranges.iter().enumerate() {
             if k > 0 {
@@ -312,14 +347,14 @@ impl Pass for ShadeMaterial<'_> {
             }
             let last = k + 1 == ranges.len();
             let params = ShadeParams {
-                lobe_range: [first, end, last as u32, 0],
+                lobe_range: [first, end, last as u32, first_row | step << 16],
                 ..self.params
             };
             pass.pipeline.dispatch_threads(
                 c.cmd,
                 &pass.sets,
                 0,
-                [pass.width, pass.height, 1],
+                [pass.width, rows, 1],
                 bytemuck::bytes_of(&params),
             );
         }

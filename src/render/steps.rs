@@ -118,14 +118,21 @@ impl Lobes {
         })
     }
 
-    /// Replaces given lobes by `lobes` (at most as many as the renderer shades), on the
-    /// host: no submission reading them may be pending. An error for fitted lobes.
-    pub(super) fn replace(&mut self, lobes: &[Lobe], capacity: usize) -> Result<()> {
-        let Lobes::Given(given, buffer) = self else {
+    /// Replaces given lobes by `lobes` (at most as many as the renderer shades), written
+    /// turned by `rotation_deg` about +Y, on the host: no submission reading them may be
+    /// pending. An error for fitted lobes.
+    pub(super) fn replace(
+        &mut self,
+        lobes: &[Lobe],
+        capacity: usize,
+        rotation_deg: f64,
+    ) -> Result<()> {
+        let Lobes::Given(given, _) = self else {
             return Err(Error::param(
                 "lobes",
                 "fitted",
-                "only given lobes can be replaced: fit once (render::fit) and give them",
+                "only given lobes can be replaced: fit once (render::resolve_lobes) and give \
+                 them",
             ));
         };
         if lobes.len() > capacity {
@@ -136,9 +143,32 @@ impl Lobes {
             ));
         }
         crate::sg::validate_lobes(lobes, std::path::Path::new("replaced lobes"))?;
-        buffer.write(bytemuck::cast_slice(&gpu_lobe_block(lobes)))?;
         *given = lobes.to_vec();
-        Ok(())
+        self.write_rotated(rotation_deg)
+    }
+
+    /// Writes the lobes known before the frame (given, replaced or fitted with the sources
+    /// taken out) turned by `rotation_deg` about +Y ([`Lobe::rotated_about_y`]) into the
+    /// buffer the shade pass reads; they stay as they were, so turns never accumulate. No
+    /// submission reading them may be pending. An error for lobes the frame fits.
+    pub(super) fn write_rotated(&mut self, rotation_deg: f64) -> Result<()> {
+        let (lobes, buffer) = match self {
+            Lobes::Given(lobes, buffer) => (&*lobes, buffer),
+            Lobes::Extracted(result, buffer) => (&result.lobes, buffer),
+            Lobes::Fit { .. } | Lobes::Unused => {
+                return Err(Error::param(
+                    "lobes",
+                    "fitted in the frame",
+                    "only lobes known before the frame turn with the map: fit once \
+                     (render::resolve_lobes) and give them",
+                ))
+            }
+        };
+        let turned: Vec<Lobe> = lobes
+            .iter()
+            .map(|l| l.rotated_about_y(rotation_deg))
+            .collect();
+        buffer.write(bytemuck::cast_slice(&gpu_lobe_block(&turned)))
     }
 
     pub(super) fn fit(&self) -> Option<&SgFit> {
@@ -168,8 +198,22 @@ impl Lobes {
 }
 
 impl Lobes {
-    /// The lobes and, when fitted (or cached), the fit's relative error.
-    pub(super) fn read(&self, cache: CacheUse) -> Result<(Vec<Lobe>, Option<f64>)> {
+    /// The lobes as the shade pass reads them (turned by `rotation_deg`) and, when fitted
+    /// (or cached), the fit's relative error.
+    pub(super) fn read(
+        &self,
+        cache: CacheUse,
+        rotation_deg: f64,
+    ) -> Result<(Vec<Lobe>, Option<f64>)> {
+        let (lobes, error) = self.read_unturned(cache)?;
+        if rotation_deg == 0.0 {
+            return Ok((lobes, error));
+        }
+        let turned = lobes.iter().map(|l| l.rotated_about_y(rotation_deg));
+        Ok((turned.collect(), error))
+    }
+
+    fn read_unturned(&self, cache: CacheUse) -> Result<(Vec<Lobe>, Option<f64>)> {
         match self {
             Lobes::Fit { pass: f, .. } => {
                 let r = f.result()?;

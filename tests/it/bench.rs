@@ -60,16 +60,16 @@ fn benchmarks_return_every_pass_and_refuse_zero_frames() {
             .shade_ns_per_pixel_lobe()
             .is_some_and(|ns| ns > 0.0));
 
-        assert!(effects_timings(ctx, &env, 8, 8, 0).is_err());
+        assert!(effects_timings(ctx, &env, 8, 8, 0, &mut |_| {}).is_err());
 
         let base = FitConfig::default();
-        let fits = fit_timings(ctx, &env, &base, &[3], 2, 0).expect("fits");
+        let fits = fit_timings(ctx, &env, &base, &[3], 2, 0, &mut |_| {}).expect("fits");
         assert_eq!(fits.iter().map(|f| f.lobes).collect::<Vec<_>>(), [3]);
         assert!(fits
             .iter()
             .all(|f| positive(f.ms) && f.relative_error.is_finite()));
-        assert!(fit_timings(ctx, &env, &base, &[1], 0, 0).is_err());
-        assert!(fit_timings(ctx, &env, &base, &[65], 1, 0).is_err());
+        assert!(fit_timings(ctx, &env, &base, &[1], 0, 0, &mut |_| {}).is_err());
+        assert!(fit_timings(ctx, &env, &base, &[65], 1, 0, &mut |_| {}).is_err());
     });
 }
 
@@ -96,23 +96,23 @@ fn bench_options_are_checked_before_the_map_and_the_device() {
     let BenchCommand::Frame(frame) = bench_command(&["frame", "--frames", "0"]) else {
         unreachable!("bench frame")
     };
-    let e = sgcloth::bench::frame(&frame, &mut setup).expect_err("0 frames");
+    let e = sgcloth::bench::frame(&frame, &mut setup, &mut |_| {}).expect_err("0 frames");
     assert!(e.to_string().contains("--frames 0"), "{e}");
     let BenchCommand::Frame(frame) = bench_command(&["frame", "--fabric", "no-such-cloth"]) else {
         unreachable!("bench frame")
     };
-    let e = sgcloth::bench::frame(&frame, &mut setup).expect_err("unknown fabric");
+    let e = sgcloth::bench::frame(&frame, &mut setup, &mut |_| {}).expect_err("unknown fabric");
     assert!(e.to_string().contains("no-such-cloth"), "{e}");
     let BenchCommand::Effects(effects) = bench_command(&["effects", "--size", "8"]) else {
         unreachable!("bench effects")
     };
-    let e = sgcloth::bench::effects(&effects, &mut setup).expect_err("bad size");
+    let e = sgcloth::bench::effects(&effects, &mut setup, &mut |_| {}).expect_err("bad size");
     assert!(e.to_string().contains("--size"), "{e}");
     let BenchCommand::Fit(mut fit) = bench_command(&["fit"]) else {
         unreachable!("bench fit")
     };
     fit.lobes.clear();
-    let e = sgcloth::bench::fit(&fit, &mut setup).expect_err("no lobe count");
+    let e = sgcloth::bench::fit(&fit, &mut setup, &mut |_| {}).expect_err("no lobe count");
     assert!(e.to_string().contains("--lobes"), "{e}");
     assert_eq!(calls, 0);
 }
@@ -123,7 +123,8 @@ fn bench_fit_reports_each_lobe_count() {
         unreachable!("bench fit")
     };
     common::with_gpu(|ctx| {
-        let report = sgcloth::bench::fit(&args, &mut || Ok((sky(), ctx.clone()))).expect("fit");
+        let report =
+            sgcloth::bench::fit(&args, &mut || Ok((sky(), ctx.clone())), &mut |_| {}).expect("fit");
         for j in ["J =  1: sg fit min", "J =  4: sg fit min"] {
             assert!(
                 report.lines.iter().any(|l| l.starts_with(j)),

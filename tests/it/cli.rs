@@ -536,6 +536,48 @@ fn bench_frame_reports_pass_statistics() {
             "bench frame output lacks {needle:?}:\n{stdout}"
         );
     }
+    // A user's scene, as a turntable (the shade pass alone a frame) and an orbit (the
+    // G-buffer and the shade pass).
+    let scene = dir.join("scene.toml");
+    std::fs::write(
+        &scene,
+        "[camera]\nsize = [12, 10]\n[[object]]\nshape = \"drape\"\nfabric = \"satin-charmeuse\"\n",
+    )
+    .expect("scene");
+    for (mode, passes) in [
+        ("turntable", &["shade"][..]),
+        ("orbit", &["gbuffer", "shade"][..]),
+    ] {
+        let out = bin()
+            .args([
+                "bench", "frame", "--frames", "2", "--warmup", "0", "--lobes", "3",
+            ])
+            .args(["--mode", mode, "--env"])
+            .arg(&map)
+            .arg("--scene")
+            .arg(&scene)
+            .output()
+            .expect("run");
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(
+            stdout.contains("12x10") && stdout.contains(&format!("mode {mode}")),
+            "{stdout}"
+        );
+        let timed: Vec<&str> = stdout
+            .lines()
+            .filter(|l| {
+                l.starts_with("gpu ") && !l.starts_with("gpu frame") && !l.starts_with("gpu/")
+            })
+            .filter_map(|l| l.split_whitespace().nth(1))
+            .collect();
+        assert_eq!(timed, passes, "{mode}: {stdout}");
+        assert!(stdout.contains("x 3 lobes"), "{stdout}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -1203,4 +1245,255 @@ fn every_method_renders_the_full_model() {
         );
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The lines of `stdout` that report a frame.
+fn frame_lines(stdout: &str) -> Vec<&str> {
+    stdout.lines().filter(|l| l.starts_with("frame ")).collect()
+}
+
+/// A turntable of the bundled map: one fit (or cache read) for the sequence, the same fit
+/// error in every frame, only the shade pass after the first; `--frame-range 4..7` writes
+/// exactly those frames, bit for bit as the whole run (EXRs and PNGs: one exposure, frame
+/// 0's); a camera orbit generates the G-buffer again and nothing else; bad sequences fail
+/// without output.
+#[test]
+fn turntables_fit_once_and_frame_ranges_render_as_the_whole_sequence() {
+    let dir = temp_dir("turntable");
+    let run = |extra: &[&str], out: &str| {
+        let o = bin()
+            .args(["render", "--size", "64x64", "--fabric", "satin-charmeuse"])
+            .args(["--frames", "12", "--animate", "rotation:0:330"])
+            .args(extra)
+            .arg("--out")
+            .arg(dir.join(out))
+            .output()
+            .expect("run");
+        let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        stdout
+    };
+    let whole = run(&[], "all.exr");
+    let fits: Vec<&str> = whole.lines().filter(|l| l.starts_with("fit:")).collect();
+    assert_eq!(fits.len(), 1, "one fit for the sequence:\n{whole}");
+    let frames = frame_lines(&whole);
+    assert_eq!(frames.len(), 12, "{whole}");
+    let error = |line: &str| {
+        line.split("fit error ")
+            .nth(1)
+            .and_then(|s| s.split('%').next())
+            .map(str::to_string)
+            .unwrap_or_else(|| panic!("no fit error in {line}"))
+    };
+    for (k, f) in frames.iter().enumerate() {
+        assert_eq!(error(f), error(frames[0]), "the fit error moved: {f}");
+        assert!(
+            f.starts_with(&format!("frame {k}: rotation {:.2} deg", 30.0 * k as f64)),
+            "{f}"
+        );
+        if k > 0 {
+            assert!(
+                !f.contains("gbuffer") && !f.contains("table") && f.contains("shade"),
+                "{f}"
+            );
+        }
+    }
+    let part = run(&["--frame-range", "4..7"], "part.exr");
+    assert!(
+        part.contains("frame 0: ") && part.contains("not written"),
+        "{part}"
+    );
+    let mut written: Vec<String> = std::fs::read_dir(&dir)
+        .expect("dir")
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("part_"))
+        .collect();
+    written.sort();
+    let want: Vec<String> = (4..=7)
+        .flat_map(|k| [format!("part_{k:04}.exr"), format!("part_{k:04}.png")])
+        .collect();
+    assert_eq!(written, want);
+    for k in 4..=7 {
+        for ext in ["exr", "png"] {
+            let a = std::fs::read(dir.join(format!("all_{k:04}.{ext}"))).expect("whole run");
+            let b = std::fs::read(dir.join(format!("part_{k:04}.{ext}"))).expect("range");
+            assert!(
+                a == b,
+                "frame {k}: the range's {ext} differs from the whole run's"
+            );
+        }
+    }
+    let orbit = bin()
+        .args(["render", "--size", "16x16", "--lobes", "2", "--frames", "3"])
+        .args(["--animate", "orbit:0:60", "--animate", "fov:40:30", "--out"])
+        .arg(dir.join("orbit.exr"))
+        .output()
+        .expect("run");
+    let stdout = String::from_utf8_lossy(&orbit.stdout);
+    assert!(
+        orbit.status.success(),
+        "{}",
+        String::from_utf8_lossy(&orbit.stderr)
+    );
+    for f in &frame_lines(&stdout)[1..] {
+        assert!(
+            f.contains("gbuffer") && f.contains("shade") && !f.contains("table"),
+            "{f}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    let bad = temp_dir("turntable-bad");
+    let g = bad.join("input-g.exr");
+    let texel = sgcloth::gbuffer::GBufferTexel {
+        normal: [0.0, 0.0, 1.0],
+        tangent: [1.0, 0.0, 0.0],
+        view: [0.0, 0.0, 1.0],
+        coverage: 1.0,
+        depth: None,
+    };
+    sgcloth::gbuffer::GBuffer {
+        width: 4,
+        height: 4,
+        texels: vec![texel; 16],
+        invalid: 0,
+    }
+    .save(&g)
+    .expect("save G-buffer");
+    let g = g.to_str().expect("utf8");
+    let seq = ["render", "--lobes", "2", "--size", "8x8", "--frames", "12"];
+    let out = bad.join("o.exr");
+    let out = out.to_str().expect("utf8");
+    let cases: Vec<(Vec<&str>, Vec<&str>)> = vec![
+        (
+            vec!["--frame-range", "5..3"],
+            vec!["--frame-range", "after"],
+        ),
+        (
+            vec!["--frame-range", "0..12"],
+            vec!["--frame-range", "past the last"],
+        ),
+        (vec!["--frame-range", "x"], vec!["--frame-range", "A..B"]),
+        (
+            vec!["--animate", "rotation:0:1", "--animate", "rotation:0:2"],
+            vec!["twice"],
+        ),
+        (
+            vec!["--animate", "position:0:1"],
+            vec!["--animate", "scene file"],
+        ),
+        (vec!["--animate", "fov:40:190"], vec!["frame 11", "fov"]),
+        (
+            vec!["--animate", "orbit:0:90", "--gbuffer", g],
+            vec!["camera"],
+        ),
+    ];
+    for (extra, needles) in cases {
+        let mut args: Vec<&str> = seq.to_vec();
+        if extra.contains(&"--gbuffer") {
+            args.retain(|a| *a != "--size" && *a != "8x8");
+        }
+        args.extend(extra);
+        args.extend(["--out", out]);
+        fails(&args, &needles, &bad);
+    }
+    let _ = std::fs::remove_dir_all(&bad);
+}
+
+/// A scene file's `[animation]`: linear channels and keys render as a sequence (the
+/// camera's keys generate the G-buffer again in each frame), `--frames` stretches the
+/// linear channels, and bad animations name the file, line and key.
+#[test]
+fn scene_animations_render_and_bad_ones_name_file_line_and_key() {
+    let dir = temp_dir("scene-animation");
+    let scene = dir.join("input-turn.toml");
+    let body = "[camera]\nsize = [12, 10]\n[[object]]\nshape = \"sphere\"\n\
+                [quality]\nlobes = 2\n[animation]\nframes = 3\nrotation = [0, 90]\n\
+                [[animation.key]]\nframe = 0\nfov = 40\nposition = [0, 0, 3.2]\n\
+                [[animation.key]]\nframe = 2\nfov = 30\nposition = [0, 1, 3]\n";
+    std::fs::write(&scene, body).expect("scene");
+    let o = bin()
+        .args(["render", "--scene"])
+        .arg(&scene)
+        .arg("--out")
+        .arg(dir.join("turn.exr"))
+        .output()
+        .expect("run");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        stdout.contains("animated: rotation, position, fov"),
+        "{stdout}"
+    );
+    let frames = frame_lines(&stdout);
+    assert_eq!(frames.len(), 3, "{stdout}");
+    assert!(
+        frames[2].starts_with("frame 2: rotation 90.00 deg"),
+        "{}",
+        frames[2]
+    );
+    assert!(frames[1].contains("gbuffer"), "{}", frames[1]);
+    let o = bin()
+        .args(["render", "--scene"])
+        .arg(&scene)
+        .args([
+            "--frames",
+            "5",
+            "--frame-range",
+            "4..4",
+            "--exposure",
+            "1",
+            "--out",
+        ])
+        .arg(dir.join("longer.exr"))
+        .output()
+        .expect("run");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("frame 4: rotation 90.00 deg"), "{stdout}");
+    assert!(
+        !stdout.contains("frame 0:"),
+        "a given exposure needs no frame 0: {stdout}"
+    );
+    let bad_dir = temp_dir("scene-animation-bad");
+    let cases = [
+        ("[animation]\nrotation = [0, 90]\n", "animation.frames"),
+        (
+            "[animation]\nframes = 3\n[[animation.key]]\nframe = 5\nfov = 30\n",
+            "animation.key[0].frame",
+        ),
+        (
+            "[animation]\nframes = 3\nfov = [40, 30]\n[[animation.key]]\nframe = 1\nfov = 30\n",
+            "already linear",
+        ),
+        (
+            "[animation]\nframes = 3\n[[animation.key]]\nfov = 30\n",
+            "needs the frame",
+        ),
+        ("[animation]\nframes = 3\nspin = [0, 1]\n", "spin"),
+        ("[animation]\nframes = 3\nkd = [0, 2]\n", "frame 2"),
+    ];
+    for (section, needle) in cases {
+        let path = bad_dir.join("input-bad.toml");
+        std::fs::write(&path, format!("[[object]]\nshape = \"sphere\"\n{section}")).expect("scene");
+        let p = path.to_str().expect("utf8").to_string();
+        let out = bad_dir.join("o.exr");
+        fails(
+            &[
+                "render",
+                "--scene",
+                &p,
+                "--size",
+                "4x4",
+                "--lobes",
+                "1",
+                "--out",
+                out.to_str().expect("utf8"),
+            ],
+            &["input-bad.toml", needle],
+            &bad_dir,
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&bad_dir);
 }

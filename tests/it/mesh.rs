@@ -194,6 +194,36 @@ fn raster_of_the_sphere_matches_the_analytic_sphere() {
     assert!(worst_t < SPHERE_RASTER_TOL, "tangent error {worst_t} rad");
 }
 
+/// A mesh's camera moved on the pass (binned again) rasterises what a new pass with that
+/// camera does, bit for bit.
+#[test]
+fn a_moved_mesh_camera_rasterises_as_a_new_pass() {
+    let camera = Camera {
+        eye: Vec3::new(0.0, 0.0, 3.2),
+        target: Vec3::ZERO,
+        fov_y_deg: 40.0,
+    };
+    let moved = Camera {
+        eye: Vec3::new(1.5, 0.8, 2.0),
+        target: Vec3::new(0.1, 0.0, 0.0),
+        fov_y_deg: 30.0,
+    };
+    let m = mesh::uv_sphere(24, 48);
+    let (w, h) = (40, 32);
+    let (a, b, first) = common::with_gpu(|ctx| {
+        let mut pass =
+            GBufferPass::new(ctx, w, h, &GBufferInput::Mesh(m.clone(), camera)).expect("pass");
+        submit(ctx, &mut Timestamps::new(ctx), |rec| pass.record(rec)).expect("submit");
+        let first = pass.buffer.read::<GpuGBufferTexel>().expect("read");
+        pass.set_camera(ctx, &moved).expect("move");
+        submit(ctx, &mut Timestamps::new(ctx), |rec| pass.record(rec)).expect("submit");
+        let a = pass.buffer.read::<GpuGBufferTexel>().expect("read");
+        (a, raster(ctx, &m, moved, w, h).0, first)
+    });
+    assert_eq!(a, b, "the moved camera's texels");
+    assert_ne!(a, first, "the camera moved");
+}
+
 use crate::common::TempDir;
 
 #[test]

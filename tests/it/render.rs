@@ -144,9 +144,11 @@ fn shade_only_frames_match_full_renders() {
     );
 }
 
-/// A turntable of the map without fitting again: the fit of the first frame rotated with the
-/// map ([`Lobe::rotated_about_y`]) and given to the same renderer (`set_lobes`), each frame
-/// shade-only, equals a fresh render with those lobes; fitted lobes cannot be replaced.
+/// A turntable of the map without fitting again: the map's fit, given once, turned with the
+/// map by `set_environment_rotation` on the same renderer, each frame shade-only, equals a
+/// fresh render of the rotated map (a whole-texel shift) with the turned lobes: the covered
+/// pixels bit for bit, the background (the map read at a shifted u) to float rounding.
+/// Lobes the frame fits cannot be turned.
 #[test]
 fn a_turntable_rotates_the_fit_without_fitting_again() {
     use sgcloth::config::{Camera, Shape};
@@ -170,18 +172,26 @@ fn a_turntable_rotates_the_fit_without_fitting_again() {
         r.frame(&Scattering::satin_charmeuse(), FrameMode::Full)
             .expect("first frame");
         let mut frames = Vec::new();
-        for rotation in [0.0, 90.0, 200.0] {
+        // 90 and 225 degrees shift the 256-texel rows by 64 and 160 texels.
+        for rotation in [0.0, 90.0, 225.0, -135.0] {
+            r.set_environment_rotation(rotation).expect("rotation");
+            let t = r
+                .frame(&Scattering::satin_charmeuse(), FrameMode::ShadeOnly)
+                .expect("frame");
+            let names: Vec<String> = t.pass_ms.iter().map(|p| p.0.clone()).collect();
             let lobes: Vec<_> = fitted
                 .lobes
                 .iter()
                 .map(|l| l.rotated_about_y(rotation))
                 .collect();
-            r.set_lobes(&lobes).expect("set lobes");
-            let t = r
-                .frame(&Scattering::satin_charmeuse(), FrameMode::ShadeOnly)
-                .expect("frame");
-            let names: Vec<String> = t.pass_ms.iter().map(|p| p.0.clone()).collect();
-            let fresh = render(ctx, &env, &settings(lobes)).expect("fresh render");
+            assert_eq!(
+                r.lobes().expect("lobes").0,
+                lobes,
+                "{rotation} deg: lobes in use"
+            );
+            let mut rotated = env.clone();
+            rotated.rotate_and_scale(rotation, 1.0);
+            let fresh = render(ctx, &rotated, &settings(lobes)).expect("fresh render");
             frames.push((rotation, names, r.image().expect("image"), fresh.rgba));
         }
         let mut fitting = Renderer::new(
@@ -193,7 +203,7 @@ fn a_turntable_rotates_the_fit_without_fitting_again() {
         fitting
             .frame(&Scattering::satin_charmeuse(), FrameMode::Full)
             .expect("frame");
-        let refused = fitting.set_lobes(&fitted.lobes).err();
+        let refused = fitting.set_environment_rotation(30.0).err();
         (frames, refused)
     });
     for (rotation, names, turned, fresh) in &frames {
@@ -202,9 +212,107 @@ fn a_turntable_rotates_the_fit_without_fitting_again() {
             &["shade"],
             "{rotation} deg: only the shade pass runs"
         );
-        assert_eq!(turned, fresh, "{rotation} deg: differs from a fresh render");
+        let mut background = 0;
+        for (a, b) in turned.iter().zip(fresh) {
+            if b[3] > 0.0 {
+                assert_eq!(a, b, "{rotation} deg: a covered pixel differs");
+            } else {
+                background += 1;
+                for c in 0..3 {
+                    let tol = 1e-3 * b[c].abs().max(1e-3);
+                    assert!(
+                        (a[c] - b[c]).abs() <= tol,
+                        "{rotation} deg: background {a:?} against {b:?}"
+                    );
+                }
+            }
+        }
+        assert!(
+            background > 50,
+            "{rotation} deg: {background} background pixels"
+        );
     }
     assert_ne!(frames[0].2, frames[1].2, "the rotation changes the image");
     let e = refused.expect("fitted lobes refused");
-    assert!(e.to_string().contains("given lobes"), "{e}");
+    assert!(e.to_string().contains("resolve_lobes"), "{e}");
+}
+
+/// Orbiting the camera and turning the map by the same angle turns the whole scene rigidly:
+/// the sphere (symmetric about +Y, threads along its meridians) looks as before, its
+/// background too. `set_camera` generates the G-buffer again in a shade-only frame (and
+/// nothing else runs); a G-buffer given as texels has no camera to move.
+#[test]
+fn an_orbit_with_the_map_turned_alike_leaves_the_sphere_as_it_was() {
+    use sgcloth::config::{Camera, Shape};
+    use sgcloth::render::{fit, FrameMode, Renderer};
+    let env = envmap::load(&asset("sunrise.exr"), NonFinitePolicy::Error)
+        .expect("map")
+        .downsample(256);
+    let camera = Camera::default_for(Shape::Sphere);
+    let (base, turned, refused) = common::with_gpu(|ctx| {
+        let (fitted, _) = fit(ctx, &env, FitConfig::default()).expect("fit");
+        let settings = SceneSettings::single(
+            32,
+            32,
+            GBufferInput::Shape(Shape::Sphere, camera),
+            Scattering::satin_charmeuse(),
+            LobeSource::Given(fitted.lobes.clone()),
+            ShadeConfig::default(),
+        );
+        let mut r = Renderer::new(ctx, &env, &settings).expect("renderer");
+        r.frame(&Scattering::satin_charmeuse(), FrameMode::Full)
+            .expect("first frame");
+        let base = r.image().expect("image");
+        let mut turned = Vec::new();
+        for angle in [40.0, 130.0, -75.0] {
+            r.set_camera(&camera.orbited(angle)).expect("camera");
+            r.set_environment_rotation(angle).expect("rotation");
+            let t = r
+                .frame(&Scattering::satin_charmeuse(), FrameMode::ShadeOnly)
+                .expect("frame");
+            let names: Vec<String> = t.pass_ms.iter().map(|p| p.0.clone()).collect();
+            turned.push((angle, names, r.image().expect("image")));
+        }
+        let texels = vec![GpuGBufferTexel::default(); 4];
+        let given = SceneSettings::single(
+            2,
+            2,
+            GBufferInput::Texels(texels),
+            Scattering::satin_charmeuse(),
+            LobeSource::Given(fitted.lobes),
+            ShadeConfig::default(),
+        );
+        let mut g = Renderer::new(ctx, &env, &given).expect("renderer");
+        let refused = g.set_camera(&camera.orbited(10.0)).err();
+        (base, turned, refused)
+    });
+    let lum = |p: &[f32; 4]| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
+    for (angle, names, image) in &turned {
+        assert_eq!(names, &["gbuffer", "shade"], "{angle} deg: passes");
+        let (mut num, mut den, mut worst) = (0.0f64, 0.0f64, 0.0f32);
+        let mut coverage_changed = 0;
+        for (a, b) in image.iter().zip(&base) {
+            if (a[3] > 0.0) != (b[3] > 0.0) {
+                coverage_changed += 1;
+                continue;
+            }
+            let (la, lb) = (lum(a), lum(b));
+            num += ((la - lb) as f64).powi(2);
+            den += (lb as f64).powi(2);
+            worst = worst.max((la - lb).abs() / lb.max(1e-3));
+        }
+        let rmse = (num / den).sqrt();
+        eprintln!("{angle} deg: relative RMSE {rmse:.2e}, worst {worst:.2e}, {coverage_changed} coverage changes");
+        assert!(
+            coverage_changed <= 2,
+            "{angle} deg: {coverage_changed} pixels changed coverage"
+        );
+        assert!(
+            rmse < 1e-4,
+            "{angle} deg: relative RMSE {rmse:e} from the unturned frame"
+        );
+        assert!(worst < 1e-3, "{angle} deg: worst pixel {worst:e} off");
+    }
+    let e = refused.expect("a given G-buffer has no camera");
+    assert!(e.to_string().contains("no camera"), "{e}");
 }

@@ -54,7 +54,7 @@ fn defaults_without_a_scene() {
     assert_eq!(s.table, TableConfig::default());
     assert!(matches!(s.lobes, LobeSource::Cached { fit: c, .. } if c == FitConfig::default()));
     assert_eq!(r.settings.method, Method::Sg);
-    assert_eq!((r.frames, r.exposure), (1, Exposure::Auto));
+    assert_eq!((r.animation.frames, r.exposure), (1, Exposure::Auto));
     // Without --size: 512 x 512.
     let r = request(&[]).expect("request");
     assert_eq!((r.settings.width, r.settings.height), (512, 512));
