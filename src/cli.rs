@@ -430,10 +430,41 @@ pub struct RenderArgs {
     #[arg(long, value_enum, conflicts_with = "mesh")]
     pub shape: Option<ShapeArg>,
     /// OBJ mesh with UVs (thread tangents from the UVs by MikkTSpace, along increasing u),
-    /// ray-cast into the G-buffer in compute; seen by the drape's default camera.
+    /// rasterised into the G-buffer in compute; framed unless a camera is placed (see
+    /// --camera-position).
     #[arg(long, value_name = "PATH")]
     pub mesh: Option<PathBuf>,
-    /// Image size for built-in shapes [default: 512x512].
+    /// The camera's eye, over the scene's camera.position. Where neither this, nor
+    /// --camera-target, nor the scene places the camera, a mesh or a scene of several
+    /// objects is framed: the camera looks at the centre of their bounding box from the
+    /// front (+Z, about 10 degrees to the right and 6 above), as far as makes the box's
+    /// bounding sphere fit the narrower field of view; a built-in shape alone keeps its
+    /// default view.
+    #[arg(
+        long,
+        value_name = "X,Y,Z",
+        allow_hyphen_values = true,
+        conflicts_with = "gbuffer"
+    )]
+    pub camera_position: Option<String>,
+    /// The point the camera looks at, over the scene's camera.target.
+    #[arg(
+        long,
+        value_name = "X,Y,Z",
+        allow_hyphen_values = true,
+        conflicts_with = "gbuffer"
+    )]
+    pub camera_target: Option<String>,
+    /// The camera's vertical field of view, degrees in (0, 180), over the scene's camera.fov
+    /// [default: 40].
+    #[arg(
+        long,
+        value_name = "DEG",
+        allow_hyphen_values = true,
+        conflicts_with = "gbuffer"
+    )]
+    pub fov: Option<f32>,
+    /// Image size (shapes, meshes, scenes) [default: 512x512, or the scene camera's size].
     #[arg(long, value_name = "WxH", allow_hyphen_values = true)]
     pub size: Option<String>,
     /// Scene file (TOML, see assets/scenes/example.toml): map, camera, objects (each with

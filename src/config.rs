@@ -62,6 +62,22 @@ pub enum Shape {
     Drape,
 }
 
+impl Shape {
+    /// The box the shape lies in: the unit sphere's, the drape's (x in [-1.2, 1.2], y in
+    /// [-1, 1], z in [-0.4, 0.3], `glsl/gbuffer.comp`).
+    pub fn bounds(self) -> (Vec3, Vec3) {
+        match self {
+            Shape::Sphere => (Vec3::splat(-1.0), Vec3::splat(1.0)),
+            Shape::Drape => (Vec3::new(-1.2, -1.0, -0.4), Vec3::new(1.2, 1.0, 0.3)),
+        }
+    }
+}
+
+/// From the target toward the eye of [`Camera::framing`]: the built-in drape's default
+/// view ([`Camera::default_for`]), from the front (+Z), about 10 degrees to the right and 6
+/// above.
+pub const FRAMING_DIRECTION: [f32; 3] = [0.6, 0.35, 3.4];
+
 /// A pinhole camera: where it is, what it looks at, its field of view.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera {
@@ -85,6 +101,31 @@ impl Camera {
         Camera {
             eye: self.target + Vec3::new(d.x * c + d.z * s, d.y, d.z * c - d.x * s),
             ..*self
+        }
+    }
+
+    /// The camera that frames the box `[min, max]` in an image of `aspect` = width / height
+    /// with a vertical field of view of `fov_y_deg`: it looks at the box's centre along
+    /// [`FRAMING_DIRECTION`] (from the front, +Z, a little to the right and above, as the
+    /// built-in drape's default view), from the distance at which the box's bounding sphere
+    /// just fits the narrower of the two fields of view. An empty or degenerate box is
+    /// framed as a sphere of radius 1 (about its centre).
+    pub fn framing(min: Vec3, max: Vec3, fov_y_deg: f32, aspect: f32) -> Camera {
+        let centre = 0.5 * (min + max);
+        let radius = 0.5 * (max - min).length();
+        let radius = if radius.is_finite() && radius > 0.0 {
+            radius
+        } else {
+            1.0
+        };
+        let half_y = 0.5 * fov_y_deg.to_radians();
+        let half_x = (half_y.tan() * aspect.max(1e-3)).atan();
+        let half = half_y.min(half_x);
+        let distance = radius / half.sin().max(1e-3);
+        Camera {
+            eye: centre + distance * Vec3::from(FRAMING_DIRECTION).normalize(),
+            target: centre,
+            fov_y_deg,
         }
     }
 
@@ -605,6 +646,48 @@ pub enum LobeSource {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn framing_shows_every_corner_of_the_box() {
+        let boxes = [
+            (Vec3::splat(-1.0), Vec3::splat(1.0)),
+            (Vec3::new(1.0, 1.0, 1.0), Vec3::new(590.0, 40.0, 300.0)),
+            (Vec3::new(-0.01, 5.0, 2.0), Vec3::new(0.01, 5.02, 2.0)),
+            (Vec3::ZERO, Vec3::ZERO),
+        ];
+        for (lo, hi) in boxes {
+            for (fov, aspect) in [(40.0f32, 1.0f32), (40.0, 0.5), (90.0, 2.0), (10.0, 1.7)] {
+                let c = Camera::framing(lo, hi, fov, aspect);
+                assert!(c.validate().is_ok(), "{c:?}");
+                assert_eq!(c.target, 0.5 * (lo + hi));
+                let forward = (c.target - c.eye).normalize();
+                let right = forward.cross(Vec3::Y).normalize();
+                let up = right.cross(forward);
+                let tan_y = (0.5 * fov.to_radians()).tan();
+                for k in 0..8 {
+                    let corner = Vec3::new(
+                        if k & 1 == 0 { lo.x } else { hi.x },
+                        if k & 2 == 0 { lo.y } else { hi.y },
+                        if k & 4 == 0 { lo.z } else { hi.z },
+                    );
+                    let d = corner - c.eye;
+                    let depth = d.dot(forward);
+                    assert!(depth > 0.0, "corner behind the eye: {c:?}");
+                    let x = d.dot(right) / (depth * tan_y * aspect);
+                    let y = d.dot(up) / (depth * tan_y);
+                    assert!(
+                        x.abs() <= 1.0 && y.abs() <= 1.0,
+                        "{corner} at ({x}, {y}) out of {c:?}"
+                    );
+                }
+            }
+        }
+        // The direction is the drape's default view's.
+        let d = Camera::default_for(Shape::Drape);
+        let f = Camera::framing(Vec3::splat(-1.0), Vec3::splat(1.0), 40.0, 1.0);
+        let a = (d.eye - d.target).normalize().dot(f.eye.normalize());
+        assert!(a > 0.999, "{a}");
+    }
 
     /// The name and value a refused setting's error carries.
     fn refused(r: Result<()>) -> (String, String) {

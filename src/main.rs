@@ -166,6 +166,7 @@ fn run_render(args: &RenderArgs) -> Result<()> {
         }
     })?;
     progress.bar.finish_and_clear();
+    print_notes(&request.coverage_warnings(&out.object_pixels));
     print_render(&out);
     check_validation()?;
     let exposure = request.exposure.for_image(&out.rgba);
@@ -280,6 +281,7 @@ fn run_frames(request: &mut RenderRequest, ctx: &Arc<Context>) -> Result<()> {
         Ok::<(), anyhow::Error>(())
     })?;
     progress.bar.finish_and_clear();
+    print_notes(&request.coverage_warnings(&renderer.object_coverage()?));
     println!(
         "wrote {} .. {}",
         request.numbered_out(*range.start()).display(),

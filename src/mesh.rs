@@ -35,6 +35,17 @@ impl Mesh {
         self.indices.len() / 3
     }
 
+    /// The box of the vertices the triangles use: `(min, max)`.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        self.indices.iter().fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), &i| {
+                let p = Vec3::from(self.positions[i as usize]);
+                (lo.min(p), hi.max(p))
+            },
+        )
+    }
+
     /// Builds a mesh from positions, UVs, indices and (optionally) normals; computes the
     /// normals when absent and the tangents always. `name` names the source in errors.
     pub fn from_parts(

@@ -815,5 +815,6 @@ pub fn render_reporting(
         pass_ms: times.pass_ms,
         wall_s: times.wall_s,
         cache: renderer.cache_use(),
+        object_pixels: renderer.object_coverage()?,
     })
 }

@@ -67,6 +67,8 @@ pub struct RenderRequest {
     /// Warnings about the inputs (non-finite texels replaced, invalid G-buffer texels), one
     /// line each, for the caller to print.
     pub notes: Vec<String>,
+    /// Each object as its source names it (`mesh cloth.obj`), for messages.
+    pub object_names: Vec<String>,
 }
 
 /// Checks an output path before any work: its directory exists, it is not a directory, and
@@ -342,6 +344,7 @@ impl RenderRequest {
             save_lobes: args.save_lobes.clone(),
             device: args.env.device.clone(),
             notes,
+            object_names: object_names(args, scene.as_ref()),
         })
     }
 
@@ -411,6 +414,26 @@ impl RenderRequest {
             each(k, &times, renderer.image()?)?;
         }
         Ok(renderer)
+    }
+
+    /// A warning for each object that covers no pixel (`pixels`: each object's covered
+    /// pixels, [`Renderer::object_coverage`]), naming it and what moves the camera.
+    pub fn coverage_warnings(&self, pixels: &[usize]) -> Vec<String> {
+        let (w, h) = (self.settings.width, self.settings.height);
+        pixels
+            .iter()
+            .zip(&self.object_names)
+            .filter(|(n, _)| **n == 0)
+            .map(|(_, name)| {
+                let fix = if self.camera.is_some() {
+                    ": place the camera (--camera-position, --camera-target, --fov, the \
+                     scene's [camera]), or give none to frame the objects"
+                } else {
+                    " (its G-buffer has no covered texel)"
+                };
+                format!("warning: {name} covers no pixel of the {w}x{h} image{fix}")
+            })
+            .collect()
     }
 
     /// For each material of the full model (SG method), its sampling and the work it costs
@@ -619,14 +642,41 @@ fn scene_objects(
         Some(s) => parse_size(s, "--size")?,
         None => (scene.camera.width, scene.camera.height),
     };
-    let camera = scene.camera.camera();
     let effects = args.effects.as_deref().map(Effects::parse).transpose()?;
+    // The meshes first: their bounds, with the shapes', frame the camera.
+    let meshes = scene
+        .objects
+        .iter()
+        .map(|o| match &o.source {
+            ObjectSource::Mesh(p) => crate::mesh::load_obj(p).map(Some),
+            _ => Ok(None),
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let bounds = scene
+        .objects
+        .iter()
+        .zip(&meshes)
+        .filter_map(|(o, m)| match (&o.source, m) {
+            (ObjectSource::Shape(s), _) => Some(s.bounds()),
+            (_, Some(m)) => Some(m.bounds()),
+            _ => None,
+        })
+        .reduce(|(a, b), (c, d)| (a.min(c), b.max(d)));
+    let camera = camera_for(
+        args,
+        Some(scene),
+        bounds,
+        Camera::default_for(Shape::Sphere),
+        width,
+        height,
+    )?;
     let mut objects = Vec::with_capacity(n);
-    for (i, o) in scene.objects.iter().enumerate() {
-        let gbuffer = match &o.source {
-            ObjectSource::Shape(shape) => GBufferInput::Shape(*shape, camera),
-            ObjectSource::Mesh(p) => GBufferInput::Mesh(crate::mesh::load_obj(p)?, camera),
-            ObjectSource::GBuffer(p) => {
+    for (i, (o, mesh)) in scene.objects.iter().zip(meshes).enumerate() {
+        let gbuffer = match (&o.source, mesh) {
+            (ObjectSource::Shape(shape), _) => GBufferInput::Shape(*shape, camera),
+            (_, Some(mesh)) => GBufferInput::Mesh(mesh, camera),
+            (ObjectSource::Mesh(p), None) => GBufferInput::Mesh(crate::mesh::load_obj(p)?, camera),
+            (ObjectSource::GBuffer(p), _) => {
                 let (input, w, h) = load_gbuffer(p, notes)?;
                 if (w, h) != (width, height) {
                     return Err(Error::file(
@@ -654,8 +704,8 @@ fn scene_objects(
 }
 
 /// The G-buffer: `--gbuffer`/`--mesh`/`--shape` first, then the scene's object, then the
-/// sphere; the image is `--size`, else the scene camera's size, else 512 x 512 (a mesh
-/// without a scene is seen by the drape's default camera).
+/// sphere; the image is `--size`, else the scene camera's size, else 512 x 512. A mesh is
+/// framed unless a camera is placed ([`camera_for`]).
 fn gbuffer_input(
     args: &RenderArgs,
     scene: Option<&Scene>,
@@ -665,40 +715,116 @@ fn gbuffer_input(
         return load_gbuffer(path, notes);
     }
     let object = scene.and_then(|s| s.objects.first());
-    let mesh_camera = || {
-        scene
-            .map(|sc| sc.camera.camera())
-            .unwrap_or(Camera::default_for(Shape::Drape))
-    };
-    if let Some(path) = &args.mesh {
-        let (w, h) = match &args.size {
-            Some(s) => parse_size(s, "--size")?,
-            None => (512, 512),
-        };
-        let mesh = crate::mesh::load_obj(path)?;
-        return Ok((GBufferInput::Mesh(mesh, mesh_camera()), w, h));
-    }
-    let size = match (&args.size, scene) {
+    let (w, h) = match (&args.size, scene) {
         (Some(s), _) => parse_size(s, "--size")?,
         (None, Some(sc)) => (sc.camera.width, sc.camera.height),
         (None, None) => (512, 512),
     };
+    let mesh = match (&args.mesh, args.shape, object.map(|o| &o.source)) {
+        (Some(path), _, _) => Some(crate::mesh::load_obj(path)?),
+        (None, None, Some(ObjectSource::Mesh(p))) => Some(crate::mesh::load_obj(p)?),
+        _ => None,
+    };
+    if let Some(mesh) = mesh {
+        let camera = camera_for(
+            args,
+            scene,
+            Some(mesh.bounds()),
+            Camera::default_for(Shape::Drape),
+            w,
+            h,
+        )?;
+        return Ok((GBufferInput::Mesh(mesh, camera), w, h));
+    }
     let shape = match (args.shape, object.map(|o| &o.source)) {
         (Some(ShapeArg::Sphere), _) => Shape::Sphere,
         (Some(ShapeArg::Drape), _) => Shape::Drape,
         (None, Some(ObjectSource::Shape(s))) => *s,
         (None, Some(ObjectSource::GBuffer(p))) => return load_gbuffer(p, notes),
-        (None, Some(ObjectSource::Mesh(p))) => {
-            let mesh = crate::mesh::load_obj(p)?;
-            return Ok((GBufferInput::Mesh(mesh, mesh_camera()), size.0, size.1));
+        (None, _) => Shape::Sphere,
+    };
+    let camera = camera_for(args, scene, None, Camera::default_for(shape), w, h)?;
+    Ok((GBufferInput::Shape(shape, camera), w, h))
+}
+
+/// The camera: `--camera-position`, `--camera-target` and `--fov` over the scene's camera
+/// over a base view: the scene's when its file places the camera, else the framing of
+/// `bounds` (a mesh, several objects; [`Camera::framing`]) at the field of view asked for,
+/// else `default` (a built-in shape's view).
+fn camera_for(
+    args: &RenderArgs,
+    scene: Option<&Scene>,
+    bounds: Option<(glam::Vec3, glam::Vec3)>,
+    default: Camera,
+    width: u32,
+    height: u32,
+) -> Result<Camera> {
+    let spec = scene.map(|s| &s.camera);
+    let fov = args
+        .fov
+        .or(spec.map(|c| c.fov_deg))
+        .unwrap_or(default.fov_y_deg);
+    let base = match (spec.filter(|c| c.placed), bounds) {
+        (Some(c), _) => c.camera(),
+        (None, Some((lo, hi))) => Camera::framing(lo, hi, fov, width as f32 / height as f32),
+        (None, None) => default,
+    };
+    let point = |arg: &Option<String>, name: &str| -> Result<Option<glam::Vec3>> {
+        let Some(v) = arg else {
+            return Ok(None);
+        };
+        let parts: Vec<Option<f32>> = v.split(',').map(|c| c.trim().parse().ok()).collect();
+        match parts.as_slice() {
+            [Some(x), Some(y), Some(z)] if x.is_finite() && y.is_finite() && z.is_finite() => {
+                Ok(Some(glam::Vec3::new(*x, *y, *z)))
+            }
+            _ => Err(Error::usage(format!(
+                "invalid {name} {v:?}: expected X,Y,Z, three finite numbers"
+            ))),
         }
-        (None, None) => Shape::Sphere,
     };
-    let camera = match scene {
-        Some(sc) => sc.camera.camera(),
-        None => Camera::default_for(shape),
+    let camera = Camera {
+        eye: point(&args.camera_position, "--camera-position")?.unwrap_or(base.eye),
+        target: point(&args.camera_target, "--camera-target")?.unwrap_or(base.target),
+        fov_y_deg: fov,
     };
-    Ok((GBufferInput::Shape(shape, camera), size.0, size.1))
+    camera.validate().map_err(|e| {
+        let from = match (&args.camera_position, &args.camera_target, args.fov) {
+            (None, None, None) => "the scene's camera",
+            _ => "--camera-position, --camera-target and --fov",
+        };
+        Error::usage(format!("{from}: {e}"))
+    })?;
+    Ok(camera)
+}
+
+/// Each object's source, as messages name it: `mesh cloth.obj`, `object[1] (shape drape)`.
+fn object_names(args: &RenderArgs, scene: Option<&Scene>) -> Vec<String> {
+    let source = |s: &ObjectSource| match s {
+        ObjectSource::Shape(Shape::Sphere) => "shape sphere".to_string(),
+        ObjectSource::Shape(Shape::Drape) => "shape drape".to_string(),
+        ObjectSource::Mesh(p) => format!("mesh {}", p.display()),
+        ObjectSource::GBuffer(p) => format!("G-buffer {}", p.display()),
+    };
+    match scene.map(|s| s.objects.as_slice()) {
+        Some(objects) if objects.len() > 1 => objects
+            .iter()
+            .enumerate()
+            .map(|(i, o)| format!("object[{i}] ({})", source(&o.source)))
+            .collect(),
+        objects => {
+            let first = objects.and_then(|o| o.first()).map(|o| &o.source);
+            let name = match (&args.gbuffer, &args.mesh, args.shape, first) {
+                (Some(p), _, _, _) => format!("G-buffer {}", p.display()),
+                (_, Some(p), _, _) => format!("mesh {}", p.display()),
+                (_, _, Some(ShapeArg::Sphere), _) => "shape sphere".to_string(),
+                (_, _, Some(ShapeArg::Drape), _) => "shape drape".to_string(),
+                (_, _, None, Some(s)) => source(s),
+                (_, _, None, None) => "shape sphere".to_string(),
+            };
+            vec![name]
+        }
+    }
 }
 
 /// The sequence of `frames` frames: the scene's `[animation]` (if any), each channel given

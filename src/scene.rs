@@ -68,6 +68,9 @@ pub struct CameraSpec {
     pub width: u32,
     /// Image height, 1..=[`crate::config::MAX_IMAGE_SIDE`].
     pub height: u32,
+    /// Whether the file places the camera (gives its position or target); a camera not
+    /// placed frames a mesh or several objects ([`Camera::framing`]).
+    pub placed: bool,
 }
 
 /// Where an object's G-buffer comes from.
@@ -127,6 +130,7 @@ impl Default for CameraSpec {
             fov_deg: c.fov_y_deg,
             width: 512,
             height: 512,
+            placed: false,
         }
     }
 }
@@ -343,6 +347,7 @@ impl Ctx<'_> {
         if let Some(f) = &c.fov {
             out.fov_deg = *f.get_ref() as f32;
         }
+        out.placed = c.position.is_some() || c.target.is_some();
         if let Err(e) = out.camera().validate() {
             // The fov's own range, else the eye and target: blame the key given last.
             let (key, span, shown) = match (&e, &c.fov, &c.target, &c.position) {
@@ -569,8 +574,14 @@ mod tests {
         assert_eq!(s.objects[0].source, ObjectSource::Shape(Shape::Sphere));
         assert_eq!(s.objects[0].fabric, Fabric::from(Scattering::linen_plain()));
         assert_eq!(s.objects[0].effects, Effects::ALL);
-        // The example spells out the defaults.
-        assert_eq!(s.camera, CameraSpec::default());
+        // The example spells out the defaults (and so places the camera).
+        assert_eq!(
+            s.camera,
+            CameraSpec {
+                placed: true,
+                ..CameraSpec::default()
+            }
+        );
         assert_eq!(s.quality, QualitySpec::default());
         assert_eq!(
             (s.environment.rotation_deg, s.environment.intensity),

@@ -95,6 +95,23 @@ impl Renderer {
         self.rotation_deg
     }
 
+    /// The pixels each object covers in the G-buffer last generated (coverage > 0; with
+    /// several objects, the composite's nearest object), so that a caller can say which
+    /// object its camera does not see.
+    pub fn object_coverage(&self) -> Result<Vec<usize>> {
+        let n = self.geometry.gbuffers.len();
+        let mut counts = vec![0; n];
+        for t in self.geometry.texels()? {
+            if t.normal_coverage[3] > 0.0 {
+                let i = if n > 1 { t.tangent[3] as usize } else { 0 };
+                if let Some(c) = counts.get_mut(i) {
+                    *c += 1;
+                }
+            }
+        }
+        Ok(counts)
+    }
+
     /// Moves every object's camera to `camera` (shapes and meshes; a mesh is binned again):
     /// the next frame generates the G-buffer again, [`super::FrameMode::ShadeOnly`] included,
     /// and keeps the table, the lobes and the pipelines. An error, with nothing changed,

@@ -169,6 +169,8 @@ pub struct RenderOutput {
     pub wall_s: f64,
     /// What the lobe cache did ([`LobeSource::Cached`]).
     pub cache: CacheUse,
+    /// The pixels each object covers ([`super::Renderer::object_coverage`]).
+    pub object_pixels: Vec<usize>,
 }
 
 /// Which passes a frame runs.

@@ -1497,3 +1497,91 @@ fn scene_animations_render_and_bad_ones_name_file_line_and_key() {
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&bad_dir);
 }
+
+/// A mesh far from the origin (as simulation outputs are) is framed when no camera is
+/// placed; a camera placed away from it warns, naming the mesh; the camera options take
+/// their values or refuse bad ones by name.
+#[test]
+fn meshes_are_framed_unless_a_camera_is_placed() {
+    let dir = temp_dir("framing");
+    // The bundled drape, moved to x in 300..303 and scaled by 1.5.
+    let drape = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/meshes/drape.obj"),
+    )
+    .expect("drape.obj");
+    let moved: String = drape
+        .lines()
+        .map(|l| match l.strip_prefix("v ") {
+            Some(rest) => {
+                let p: Vec<f32> = rest
+                    .split_whitespace()
+                    .map(|c| c.parse().expect("coordinate"))
+                    .collect();
+                format!(
+                    "v {} {} {}\n",
+                    300.0 + 1.5 * p[0],
+                    20.0 + 1.5 * p[1],
+                    1.5 * p[2]
+                )
+            }
+            None => format!("{l}\n"),
+        })
+        .collect();
+    let mesh = dir.join("input-far.obj");
+    std::fs::write(&mesh, moved).expect("mesh");
+    let render = |extra: &[&str], out: &str| {
+        let o = bin()
+            .args(["render", "--size", "24x16", "--lobes", "2", "--mesh"])
+            .arg(&mesh)
+            .args(extra)
+            .arg("--out")
+            .arg(dir.join(out))
+            .output()
+            .expect("run");
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let (_, _, px) = sgcloth::output::read_exr_rgba(&dir.join(out)).expect("exr");
+        let covered = px.iter().filter(|p| p[3] > 0.0).count();
+        (covered, String::from_utf8_lossy(&o.stderr).into_owned())
+    };
+    let (covered, stderr) = render(&[], "framed.exr");
+    assert!(
+        covered > 24 * 16 / 4,
+        "the framed mesh covers {covered} of 384 pixels"
+    );
+    assert!(!stderr.contains("covers no pixel"), "{stderr}");
+    let (covered, stderr) = render(
+        &["--camera-position", "0,0,3", "--camera-target", "0,0,0"],
+        "away.exr",
+    );
+    assert_eq!(covered, 0);
+    assert!(
+        stderr.contains("covers no pixel") && stderr.contains("input-far.obj"),
+        "{stderr}"
+    );
+    // Only the target given: the eye of the framing, the target given.
+    let (covered, _) = render(
+        &["--camera-target", "301.5,20,0", "--fov", "30"],
+        "aimed.exr",
+    );
+    assert!(covered > 0);
+    let bad = temp_dir("framing-bad");
+    let m = mesh.to_str().expect("utf8");
+    let out = bad.join("o.exr");
+    let out = out.to_str().expect("utf8");
+    for (args, needle) in [
+        (vec!["--camera-position", "1,2"], "--camera-position"),
+        (vec!["--camera-target", "a,b,c"], "--camera-target"),
+        (
+            vec!["--camera-position", "0,0,0", "--camera-target", "0,0,0"],
+            "--camera-position",
+        ),
+        (vec!["--fov", "180"], "fov"),
+    ] {
+        let mut a = vec!["render", "--mesh", m, "--lobes", "1", "--size", "4x4"];
+        a.extend(args);
+        a.extend(["--out", out]);
+        fails(&a, &[needle], &bad);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&bad);
+}
