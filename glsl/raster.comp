@@ -1,7 +1,8 @@
 // Raster pass: a triangle mesh seen by a perspective camera, into the G-buffer, by ray
 // casting in compute (no draw calls: lavapipe's timestamps break after one). The host bins
-// the triangles into the screen tiles their projected bounding boxes touch (one tile per
-// workgroup); each invocation tests its pixel's ray against its tile's triangles
+// the small triangles into the pixels whose centres their projected boxes hold, the others
+// into the screen tiles their boxes touch (one tile per workgroup; passes/raster.rs); each
+// invocation tests its pixel's ray against its pixel's and its tile's triangles
 // (Moller-Trumbore, both faces), keeps the nearest hit and interpolates the vertex normals
 // and tangents barycentrically, the tangent made orthogonal to the normal (Gram-Schmidt).
 // Same conventions as gbuffer.comp: row 0 at the top, view = unit direction toward the eye,
@@ -17,9 +18,12 @@ layout(push_constant) uniform Push { GBufferParams params; } pc;
 layout(set = 0, binding = 0) writeonly buffer GBufferBuf { GpuGBufferTexel gbuffer[]; };
 layout(set = 0, binding = 1) readonly buffer TriangleBuf { GpuTriangle triangles[]; };
 layout(set = 0, binding = 2) readonly buffer ShadingBuf { GpuTriangleShading shading[]; };
-// Tile t's triangles are tile_list[tile_start[t] .. tile_start[t + 1]].
+// Tile t's triangles are tile_list[tile_start[t] .. tile_start[t + 1]], pixel p's
+// pixel_list[pixel_start[p] .. pixel_start[p + 1]].
 layout(set = 0, binding = 3) readonly buffer TileStartBuf { uint tile_start[]; };
 layout(set = 0, binding = 4) readonly buffer TileListBuf { uint tile_list[]; };
+layout(set = 0, binding = 5) readonly buffer PixelStartBuf { uint pixel_start[]; };
+layout(set = 0, binding = 6) readonly buffer PixelListBuf { uint pixel_list[]; };
 
 // Barycentric slack so that rays through a shared edge never fall between its triangles.
 const float EDGE_EPS = 1e-6;
@@ -40,13 +44,17 @@ void main() {
     vec3 o = pc.params.eye_tan.xyz;
 
     uint tile = gl_WorkGroupID.y * pc.params.dims.w + gl_WorkGroupID.x;
-    uint begin = tile_start[tile];
-    uint end = tile_start[tile + 1];
+    uint pixel = px.y * width + px.x;
+    // The pixel's list, then the tile's, as one range: k < split reads the pixel's.
+    uint pixel_begin = pixel_start[pixel];
+    uint split = pixel_start[pixel + 1] - pixel_begin;
+    uint tile_begin = tile_start[tile];
+    uint count = split + (tile_start[tile + 1] - tile_begin);
     float best = 1.0 / 0.0;
     uint best_tri = 0xffffffffu;
     vec2 best_uv = vec2(0.0);
-    for (uint k = begin; k < end; ++k) {
-        uint i = tile_list[k];
+    for (uint k = 0u; k < count; ++k) {
+        uint i = k < split ? pixel_list[pixel_begin + k] : tile_list[tile_begin + k - split];
         GpuTriangle tri = triangles[i];
         vec3 e1 = tri.e1.xyz;
         vec3 e2 = tri.e2.xyz;

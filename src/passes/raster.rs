@@ -1,9 +1,13 @@
 //! Raster pass (`glsl/raster.comp`): a triangle mesh seen by a perspective camera, into the
 //! G-buffer, by ray casting in compute (no draw calls, so lavapipe's timestamps stay right).
 //!
-//! The host bins the triangles into screen tiles of one workgroup each, by the bounding box
-//! of their projected vertices widened by a pixel; a triangle reaching behind the camera
-//! plane goes into every tile. Each pixel then tests only its tile's triangles.
+//! The host bins the triangles on two levels by the bounding box of their projected
+//! vertices: a small triangle (its box holds at most [`SMALL_TRIANGLE_PIXELS`] pixel centres)
+//! goes into the list of each pixel whose centre its box holds (widened by
+//! [`BIN_SLACK_PIXELS`]); a larger one, or one reaching behind the camera plane, into the list
+//! of each screen tile (one workgroup) its box touches. Each pixel's ray then tests its own
+//! list and its tile's: about the triangles that can cover its centre, so that a mesh of a
+//! million triangles costs tens of tests per pixel rather than the thousand of a tile.
 
 use std::sync::Arc;
 
@@ -18,15 +22,21 @@ use crate::gpu::{Buffer, ComputePipeline, Context};
 use crate::layouts::{GBufferParams, GpuTriangle, GpuTriangleShading};
 use crate::mesh::Mesh;
 
-/// The mesh on the GPU, its tile bins and the pipeline that rasterises it.
+/// Largest number of pixel centres in a triangle's projected box for it to be binned per
+/// pixel; larger triangles are binned per tile.
+pub const SMALL_TRIANGLE_PIXELS: u32 = 16;
+
+/// How far, in pixels, a triangle's projected box is widened before the pixel centres in it
+/// are taken: the host's projection and the shader's rays round differently (and the ray
+/// test has a barycentric slack), so a centre just outside the box may still hit.
+pub const BIN_SLACK_PIXELS: f32 = 0.05;
+
+/// The mesh on the GPU, its bins and the pipeline that rasterises it.
 pub struct RasterPass {
     pipeline: ComputePipeline,
     params: GBufferParams,
-    _triangles: Buffer,
-    _shading: Buffer,
-    _tile_start: Buffer,
-    _tile_list: Buffer,
-    /// Triangle references in all tiles (a measure of the binning's work).
+    _buffers: Vec<Buffer>,
+    /// Triangle references in all bins (a measure of the binning's work).
     pub binned: usize,
 }
 
@@ -34,70 +44,110 @@ fn v4(v: Vec3) -> [f32; 4] {
     [v.x, v.y, v.z, 0.0]
 }
 
-/// Per tile of `tile` pixels (row-major, `tiles_x` per row), the triangles whose projection
-/// may touch it, as offsets (`tiles + 1`) into one list.
-fn bin(
-    mesh: &Mesh,
-    params: &GBufferParams,
-    tile: [u32; 2],
-    tiles_x: u32,
-    tiles_y: u32,
-) -> (Vec<u32>, Vec<u32>) {
-    let [w, h] = [params.dims[0] as f32, params.dims[1] as f32];
+/// Lists of triangle indices per cell, as offsets (`cells + 1`) into one list, filled by
+/// counting first (no list per cell).
+struct Bins {
+    start: Vec<u32>,
+    list: Vec<u32>,
+}
+
+impl Bins {
+    /// `entries` yields `(cell, triangle)` twice: once to count, once to fill, in the same
+    /// order, so each cell's triangles keep their index order.
+    fn build<I: Iterator<Item = (u32, u32)>>(cells: usize, entries: impl Fn() -> I) -> Bins {
+        let mut start = vec![0u32; cells + 1];
+        for (c, _) in entries() {
+            start[c as usize + 1] += 1;
+        }
+        for k in 0..cells {
+            start[k + 1] += start[k];
+        }
+        let mut fill = start.clone();
+        let mut list = vec![0u32; start[cells] as usize];
+        for (c, t) in entries() {
+            let at = &mut fill[c as usize];
+            list[*at as usize] = t;
+            *at += 1;
+        }
+        Bins { start, list }
+    }
+
+    fn len(&self, cell: usize) -> u32 {
+        self.start[cell + 1] - self.start[cell]
+    }
+}
+
+/// Where a triangle goes: the pixel centres of its box (columns, rows, inclusive), the
+/// tiles of its box, or nowhere (behind the camera, off screen, between pixel centres).
+#[derive(Clone, Copy)]
+enum Footprint {
+    Pixels([u32; 4]),
+    Tiles([u32; 4]),
+    None,
+}
+
+/// Each triangle's [`Footprint`] for the camera in `params`, with `tile` pixels per tile.
+fn footprints(mesh: &Mesh, params: &GBufferParams, tile: [u32; 2]) -> Vec<Footprint> {
+    let [wi, hi] = [params.dims[0], params.dims[1]];
+    let [w, h] = [wi as f32, hi as f32];
     let eye = Vec3::from_slice(&params.eye_tan[..3]);
     let tan_half = params.eye_tan[3];
     let aspect = params.forward_aspect[3];
     let forward = Vec3::from_slice(&params.forward_aspect[..3]);
     let right = Vec3::from_slice(&params.right[..3]);
     let up = Vec3::from_slice(&params.up[..3]);
-    let [tw, th] = [tile[0] as f32, tile[1] as f32];
-    let mut lists: Vec<Vec<u32>> = vec![Vec::new(); (tiles_x * tiles_y) as usize];
-    for (i, t) in mesh.indices.chunks_exact(3).enumerate() {
-        let cam = [0, 1, 2].map(|k| {
-            let p = Vec3::from(mesh.positions[t[k] as usize]) - eye;
+    let [tiles_x, tiles_y] = [wi.div_ceil(tile[0]), hi.div_ceil(tile[1])];
+    let all_tiles = Footprint::Tiles([0, tiles_x - 1, 0, tiles_y - 1]);
+    // Camera space of every vertex once.
+    let cam: Vec<Vec3> = mesh
+        .positions
+        .iter()
+        .map(|p| {
+            let p = Vec3::from(*p) - eye;
             Vec3::new(p.dot(right), p.dot(up), p.dot(forward))
-        });
-        if cam.iter().all(|c| c.z <= 0.0) {
-            continue;
-        }
-        let (x0, x1, y0, y1) = if cam.iter().any(|c| c.z <= 1e-6) {
-            (0, tiles_x - 1, 0, tiles_y - 1)
-        } else {
+        })
+        .collect();
+    mesh.indices
+        .chunks_exact(3)
+        .map(|t| {
+            let c = [0, 1, 2].map(|k| cam[t[k] as usize]);
+            if c.iter().all(|c| c.z <= 0.0) {
+                return Footprint::None;
+            }
+            if c.iter().any(|c| c.z <= 1e-6) {
+                return all_tiles;
+            }
             // Pixel coordinates (x right, y down; pixel centres at +0.5).
-            let px = cam.map(|c| {
+            let px = c.map(|c| {
                 let ndc_x = c.x / (c.z * tan_half * aspect);
                 let ndc_y = c.y / (c.z * tan_half);
                 ((ndc_x + 1.0) * 0.5 * w, (1.0 - ndc_y) * 0.5 * h)
             });
-            let min_x = px.iter().map(|p| p.0).fold(f32::INFINITY, f32::min) - 1.0;
-            let max_x = px.iter().map(|p| p.0).fold(f32::NEG_INFINITY, f32::max) + 1.0;
-            let min_y = px.iter().map(|p| p.1).fold(f32::INFINITY, f32::min) - 1.0;
-            let max_y = px.iter().map(|p| p.1).fold(f32::NEG_INFINITY, f32::max) + 1.0;
-            if max_x < 0.0 || max_y < 0.0 || min_x > w || min_y > h {
-                continue;
+            let s = BIN_SLACK_PIXELS;
+            let min_x = px.iter().map(|p| p.0).fold(f32::INFINITY, f32::min) - s;
+            let max_x = px.iter().map(|p| p.0).fold(f32::NEG_INFINITY, f32::max) + s;
+            let min_y = px.iter().map(|p| p.1).fold(f32::INFINITY, f32::min) - s;
+            let max_y = px.iter().map(|p| p.1).fold(f32::NEG_INFINITY, f32::max) + s;
+            if !(max_x >= 0.0 && max_y >= 0.0 && min_x <= w && min_y <= h) {
+                return Footprint::None;
             }
-            let tile = |v: f32, size: f32, n: u32| ((v.max(0.0) / size) as u32).min(n - 1);
-            (
-                tile(min_x, tw, tiles_x),
-                tile(max_x, tw, tiles_x),
-                tile(min_y, th, tiles_y),
-                tile(max_y, th, tiles_y),
-            )
-        };
-        for ty in y0..=y1 {
-            for tx in x0..=x1 {
-                lists[(ty * tiles_x + tx) as usize].push(i as u32);
+            // The pixel centres i + 0.5 within [min, max], clamped to the image.
+            let first = |v: f32, n: u32| ((v - 0.5).ceil().max(0.0) as u32).min(n);
+            let last = |v: f32, n: u32| (v - 0.5).floor().clamp(-1.0, n as f32 - 1.0);
+            let (x0, y0) = (first(min_x, wi), first(min_y, hi));
+            let (x1, y1) = (last(max_x, wi), last(max_y, hi));
+            if x1 < x0 as f32 || y1 < y0 as f32 {
+                return Footprint::None;
             }
-        }
-    }
-    let mut start = Vec::with_capacity(lists.len() + 1);
-    let mut list = Vec::new();
-    start.push(0);
-    for l in &lists {
-        list.extend_from_slice(l);
-        start.push(list.len() as u32);
-    }
-    (start, list)
+            let (x1, y1) = (x1 as u32, y1 as u32);
+            let centres = (x1 - x0 + 1) as u64 * (y1 - y0 + 1) as u64;
+            if centres <= SMALL_TRIANGLE_PIXELS as u64 {
+                Footprint::Pixels([x0, x1, y0, y1])
+            } else {
+                Footprint::Tiles([x0 / tile[0], x1 / tile[0], y0 / tile[1], y1 / tile[1]])
+            }
+        })
+        .collect()
 }
 
 impl RasterPass {
@@ -145,16 +195,40 @@ impl RasterPass {
             pipeline
                 .pipeline()
                 .groups_for([params.dims[0], params.dims[1], 1]);
-        let (start, list) = bin(mesh, &params, [tile_w, tile_h], tiles_x, tiles_y);
-        // Each invocation loops over its tile's triangles (see MAX_LOOP_ITERATIONS).
-        let densest = start.windows(2).map(|w| w[1] - w[0]).max().unwrap_or(0);
+        let (w, h) = (params.dims[0], params.dims[1]);
+        let feet = footprints(mesh, &params, [tile_w, tile_h]);
+        let each = |want_pixels: bool| {
+            let feet = &feet;
+            move || {
+                feet.iter().enumerate().flat_map(move |(i, f)| {
+                    let (r, row) = match (*f, want_pixels) {
+                        (Footprint::Pixels(r), true) => (r, w),
+                        (Footprint::Tiles(r), false) => (r, tiles_x),
+                        _ => ([1, 0, 1, 0], 0),
+                    };
+                    (r[2]..=r[3])
+                        .flat_map(move |y| (r[0]..=r[1]).map(move |x| (y * row + x, i as u32)))
+                })
+            }
+        };
+        let pixels = Bins::build((w * h) as usize, each(true));
+        let tiles = Bins::build((tiles_x * tiles_y) as usize, each(false));
+        // Each invocation loops over its pixel's and its tile's triangles (see
+        // MAX_LOOP_ITERATIONS).
+        let densest = (0..(w * h) as usize)
+            .map(|k| {
+                let (x, y) = (k as u32 % w, k as u32 / w);
+                pixels.len(k) + tiles.len(((y / tile_h) * tiles_x + x / tile_w) as usize)
+            })
+            .max()
+            .unwrap_or(0);
         if densest > MAX_LOOP_ITERATIONS {
             return Err(Error::param(
                 "mesh",
                 format!("{} triangles", mesh.indices.len() / 3),
                 format!(
-                    "{densest} triangles overlap one {tile_w}x{tile_h} pixel tile; at most \
-                     {MAX_LOOP_ITERATIONS} can (decimate the mesh or render it larger)"
+                    "{densest} triangles may cover one pixel; at most {MAX_LOOP_ITERATIONS} can \
+                     (decimate the mesh or render it larger)"
                 ),
             ));
         }
@@ -169,25 +243,22 @@ impl RasterPass {
                 Buffer::with_data(ctx, name, bytes, usage)
             }
         };
-        let triangle_buffer = storage("raster triangles", bytemuck::cast_slice(&triangles))?;
-        let shading_buffer = storage("raster shading", bytemuck::cast_slice(&shading))?;
-        let start_buffer = storage("raster tile starts", bytemuck::cast_slice(&start))?;
-        let list_buffer = storage("raster tile lists", bytemuck::cast_slice(&list))?;
-        pipeline.bind(&[
-            Resource::Buffer(gbuffer),
-            Resource::Buffer(&triangle_buffer),
-            Resource::Buffer(&shading_buffer),
-            Resource::Buffer(&start_buffer),
-            Resource::Buffer(&list_buffer),
-        ])?;
+        let buffers = vec![
+            storage("raster triangles", bytemuck::cast_slice(&triangles))?,
+            storage("raster shading", bytemuck::cast_slice(&shading))?,
+            storage("raster tile starts", bytemuck::cast_slice(&tiles.start))?,
+            storage("raster tile lists", bytemuck::cast_slice(&tiles.list))?,
+            storage("raster pixel starts", bytemuck::cast_slice(&pixels.start))?,
+            storage("raster pixel lists", bytemuck::cast_slice(&pixels.list))?,
+        ];
+        let mut bound = vec![Resource::Buffer(gbuffer)];
+        bound.extend(buffers.iter().map(Resource::Buffer));
+        pipeline.bind(&bound)?;
         Ok(RasterPass {
             pipeline,
             params,
-            _triangles: triangle_buffer,
-            _shading: shading_buffer,
-            _tile_start: start_buffer,
-            _tile_list: list_buffer,
-            binned: list.len(),
+            binned: tiles.list.len() + pixels.list.len(),
+            _buffers: buffers,
         })
     }
 }

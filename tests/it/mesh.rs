@@ -224,6 +224,86 @@ fn a_moved_mesh_camera_rasterises_as_a_new_pass() {
     assert_ne!(a, first, "the camera moved");
 }
 
+/// Small triangles (binned per pixel) in front of large ones (binned per tile) and one that
+/// reaches behind the camera (every tile): each pixel's nearest hit is the one a brute force
+/// over every triangle finds (f64, Moller-Trumbore), coverage and depth, away from edges.
+#[test]
+fn two_level_bins_find_the_nearest_of_all_triangles() {
+    let sphere = mesh::uv_sphere(32, 64);
+    let plane = mesh::uv_plane(2);
+    let mut positions = sphere.positions.clone();
+    let mut uvs = sphere.uvs.clone();
+    let mut indices = sphere.indices.clone();
+    let base = positions.len() as u32;
+    positions.extend(
+        plane
+            .positions
+            .iter()
+            .map(|p| [3.0 * p[0], 3.0 * p[1], -0.5]),
+    );
+    uvs.extend(&plane.uvs);
+    indices.extend(plane.indices.iter().map(|i| i + base));
+    // A long sliver from behind the eye to the front of the sphere.
+    let base = positions.len() as u32;
+    positions.extend([[-0.6, -0.55, 5.0], [-0.5, -0.6, 5.0], [0.1, -0.3, 0.9]]);
+    uvs.extend([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]);
+    indices.extend([base, base + 1, base + 2]);
+    let m = Mesh::from_parts(std::path::Path::new("mixed"), positions, None, uvs, indices)
+        .expect("mesh");
+    let camera = Camera {
+        eye: Vec3::new(0.2, 0.1, 3.0),
+        target: Vec3::ZERO,
+        fov_y_deg: 50.0,
+    };
+    let (w, h) = (48, 40);
+    let (texels, _) = common::with_gpu(|ctx| raster(ctx, &m, camera, w, h));
+    let eye = camera.eye.as_dvec3();
+    let (mut checked, mut covered) = (0, 0);
+    for j in 0..h {
+        for i in 0..w {
+            let d = ray(&camera, i, j, w, h).as_dvec3();
+            // Nearest hit, and how close to an edge of its triangle (barycentric).
+            let mut best: Option<(f64, f64)> = None;
+            for t in m.indices.chunks_exact(3) {
+                let p = [0, 1, 2].map(|k| Vec3::from(m.positions[t[k] as usize]).as_dvec3());
+                let (e1, e2) = (p[1] - p[0], p[2] - p[0]);
+                let pv = d.cross(e2);
+                let det = e1.dot(pv);
+                if det.abs() < 1e-12 {
+                    continue;
+                }
+                let tv = eye - p[0];
+                let u = tv.dot(pv) / det;
+                let qv = tv.cross(e1);
+                let v = d.dot(qv) / det;
+                let s = e2.dot(qv) / det;
+                let edge = u.min(v).min(1.0 - u - v);
+                if edge >= -1e-9 && s > 0.0 && best.is_none_or(|b| s < b.0) {
+                    best = Some((s, edge));
+                }
+            }
+            let g = &texels[(j * w + i) as usize];
+            match best {
+                Some((_, edge)) if edge < 1e-4 => {}
+                Some((s, _)) => {
+                    covered += 1;
+                    checked += 1;
+                    assert_eq!(g.normal_coverage[3], 1.0, "coverage at ({i}, {j})");
+                    assert!(
+                        ((g.view[3] as f64) - s).abs() < 1e-4 * s,
+                        "depth at ({i}, {j})"
+                    );
+                }
+                None => {
+                    checked += 1;
+                    assert_eq!(g.normal_coverage[3], 0.0, "background at ({i}, {j})");
+                }
+            }
+        }
+    }
+    assert!(checked > 1800 && covered > 1000, "{checked} {covered}");
+}
+
 use crate::common::TempDir;
 
 #[test]
