@@ -429,9 +429,11 @@ pub struct RenderArgs {
     /// Built-in shape (default sphere).
     #[arg(long, value_enum, conflicts_with = "mesh")]
     pub shape: Option<ShapeArg>,
-    /// OBJ mesh with UVs (thread tangents from the UVs by MikkTSpace, along increasing u),
-    /// rasterised into the G-buffer in compute; framed unless a camera is placed (see
-    /// --camera-position).
+    /// Mesh with UVs: OBJ, or glTF 2.0 (.gltf, .glb: every triangle primitive of the scene
+    /// under its node transforms, its TANGENTs when given, its first camera). Thread
+    /// tangents from the UVs by MikkTSpace (along increasing u) where the file has none;
+    /// rasterised into the G-buffer in compute; seen by the scene's camera, else the file's,
+    /// else framed (see --camera-position).
     #[arg(long, value_name = "PATH")]
     pub mesh: Option<PathBuf>,
     /// The camera's eye, over the scene's camera.position. Where neither this, nor

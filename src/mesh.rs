@@ -13,6 +13,8 @@ use glam::Vec3;
 
 use crate::error::{Error, Result};
 
+pub mod gltf;
+
 /// An indexed triangle mesh with one normal, tangent and UV per vertex.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Mesh {
@@ -135,6 +137,29 @@ impl Mesh {
         };
         mesh.tangents = tangents(&mesh);
         Ok(mesh)
+    }
+
+    /// Replaces the MikkTSpace tangents by `given` (a file's own, one per vertex: xyz the
+    /// direction of increasing u, w the bitangent sign), where finite and not zero; `name`
+    /// names the source in errors.
+    pub fn use_tangents(&mut self, name: &Path, given: &[[f32; 4]]) -> Result<()> {
+        if given.len() != self.positions.len() {
+            return Err(Error::file(
+                name,
+                format!(
+                    "{} tangents for {} vertices",
+                    given.len(),
+                    self.positions.len()
+                ),
+            ));
+        }
+        for (t, g) in self.tangents.iter_mut().zip(given) {
+            let v = Vec3::new(g[0], g[1], g[2]);
+            if v.is_finite() && g[3].is_finite() && v.length_squared() > 0.0 {
+                *t = *g;
+            }
+        }
+        Ok(())
     }
 
     /// The mesh as OBJ text (positions, UVs, normals, faces), after `header` as `#` comments.
@@ -350,6 +375,27 @@ pub fn load_obj(path: impl AsRef<Path>) -> Result<Mesh> {
     }
     let normals = (all_normals && !normals.is_empty()).then_some(normals);
     Mesh::from_parts(path, positions, normals, uvs, indices)
+}
+
+/// Loads a mesh file by its extension: OBJ ([`load_obj`]), or glTF 2.0 `.gltf`/`.glb`
+/// ([`gltf::load`], with the scene's first camera). Errors name the file.
+pub fn load(path: impl AsRef<Path>) -> Result<(Mesh, Option<crate::config::Camera>)> {
+    let path = path.as_ref();
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    match ext.as_str() {
+        "obj" => Ok((load_obj(path)?, None)),
+        "gltf" | "glb" => {
+            let g = gltf::load(path)?;
+            Ok((g.mesh, g.camera))
+        }
+        _ => Err(Error::file(
+            path,
+            "not a mesh file this reads: .obj, .gltf or .glb",
+        )),
+    }
 }
 
 fn generated(name: &str) -> PathBuf {

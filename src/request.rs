@@ -644,14 +644,17 @@ fn scene_objects(
     };
     let effects = args.effects.as_deref().map(Effects::parse).transpose()?;
     // The meshes first: their bounds, with the shapes', frame the camera.
-    let meshes = scene
+    let loaded = scene
         .objects
         .iter()
         .map(|o| match &o.source {
-            ObjectSource::Mesh(p) => crate::mesh::load_obj(p).map(Some),
+            ObjectSource::Mesh(p) => crate::mesh::load(p).map(Some),
             _ => Ok(None),
         })
         .collect::<Result<Vec<_>>>()?;
+    let file_camera = loaded.iter().flatten().find_map(|(_, c)| *c);
+    let meshes: Vec<Option<crate::mesh::Mesh>> =
+        loaded.into_iter().map(|m| m.map(|(m, _)| m)).collect();
     let bounds = scene
         .objects
         .iter()
@@ -665,6 +668,7 @@ fn scene_objects(
     let camera = camera_for(
         args,
         Some(scene),
+        file_camera,
         bounds,
         Camera::default_for(Shape::Sphere),
         width,
@@ -675,7 +679,7 @@ fn scene_objects(
         let gbuffer = match (&o.source, mesh) {
             (ObjectSource::Shape(shape), _) => GBufferInput::Shape(*shape, camera),
             (_, Some(mesh)) => GBufferInput::Mesh(mesh, camera),
-            (ObjectSource::Mesh(p), None) => GBufferInput::Mesh(crate::mesh::load_obj(p)?, camera),
+            (ObjectSource::Mesh(p), None) => GBufferInput::Mesh(crate::mesh::load(p)?.0, camera),
             (ObjectSource::GBuffer(p), _) => {
                 let (input, w, h) = load_gbuffer(p, notes)?;
                 if (w, h) != (width, height) {
@@ -721,14 +725,15 @@ fn gbuffer_input(
         (None, None) => (512, 512),
     };
     let mesh = match (&args.mesh, args.shape, object.map(|o| &o.source)) {
-        (Some(path), _, _) => Some(crate::mesh::load_obj(path)?),
-        (None, None, Some(ObjectSource::Mesh(p))) => Some(crate::mesh::load_obj(p)?),
+        (Some(path), _, _) => Some(crate::mesh::load(path)?),
+        (None, None, Some(ObjectSource::Mesh(p))) => Some(crate::mesh::load(p)?),
         _ => None,
     };
-    if let Some(mesh) = mesh {
+    if let Some((mesh, file_camera)) = mesh {
         let camera = camera_for(
             args,
             scene,
+            file_camera,
             Some(mesh.bounds()),
             Camera::default_for(Shape::Drape),
             w,
@@ -743,31 +748,37 @@ fn gbuffer_input(
         (None, Some(ObjectSource::GBuffer(p))) => return load_gbuffer(p, notes),
         (None, _) => Shape::Sphere,
     };
-    let camera = camera_for(args, scene, None, Camera::default_for(shape), w, h)?;
+    let camera = camera_for(args, scene, None, None, Camera::default_for(shape), w, h)?;
     Ok((GBufferInput::Shape(shape, camera), w, h))
 }
 
-/// The camera: `--camera-position`, `--camera-target` and `--fov` over the scene's camera
-/// over a base view: the scene's when its file places the camera, else the framing of
-/// `bounds` (a mesh, several objects; [`Camera::framing`]) at the field of view asked for,
-/// else `default` (a built-in shape's view).
+/// The camera: `--camera-position`, `--camera-target` and `--fov` over a base view: the
+/// scene's when its file places the camera, else the mesh file's own (a glTF scene's
+/// first camera), else the framing of `bounds` (a mesh, several objects;
+/// [`Camera::framing`]) at the field of view asked for, else `default` (a built-in shape's
+/// view).
 fn camera_for(
     args: &RenderArgs,
     scene: Option<&Scene>,
+    file_camera: Option<Camera>,
     bounds: Option<(glam::Vec3, glam::Vec3)>,
     default: Camera,
     width: u32,
     height: u32,
 ) -> Result<Camera> {
     let spec = scene.map(|s| &s.camera);
+    let placed = spec.filter(|c| c.placed);
     let fov = args
         .fov
+        .or(placed.map(|c| c.fov_deg))
+        .or(file_camera.map(|c| c.fov_y_deg))
         .or(spec.map(|c| c.fov_deg))
         .unwrap_or(default.fov_y_deg);
-    let base = match (spec.filter(|c| c.placed), bounds) {
-        (Some(c), _) => c.camera(),
-        (None, Some((lo, hi))) => Camera::framing(lo, hi, fov, width as f32 / height as f32),
-        (None, None) => default,
+    let base = match (placed, file_camera, bounds) {
+        (Some(c), _, _) => c.camera(),
+        (None, Some(c), _) => c,
+        (None, None, Some((lo, hi))) => Camera::framing(lo, hi, fov, width as f32 / height as f32),
+        (None, None, None) => default,
     };
     let point = |arg: &Option<String>, name: &str| -> Result<Option<glam::Vec3>> {
         let Some(v) = arg else {

@@ -1558,6 +1558,40 @@ fn meshes_are_framed_unless_a_camera_is_placed() {
         stderr.contains("covers no pixel") && stderr.contains("input-far.obj"),
         "{stderr}"
     );
+    // A glTF file (the Khronos BoxTextured sample), framed, from the command line and from
+    // a scene file.
+    let gltf =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/gltf/BoxTextured.gltf");
+    let scene = dir.join("input-box.toml");
+    std::fs::write(
+        &scene,
+        format!(
+            "[camera]\nsize = [16, 16]\n[[object]]\nmesh = {:?}\nfabric = \"satin-charmeuse\"\n",
+            gltf
+        ),
+    )
+    .expect("scene");
+    for source in [
+        ["--mesh", gltf.to_str().expect("utf8")],
+        ["--scene", scene.to_str().expect("utf8")],
+    ] {
+        let out = dir.join("box.exr");
+        let o = bin()
+            .args(["render", "--lobes", "2", "--size", "16x16"])
+            .args(source)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .expect("run");
+        assert!(
+            o.status.success(),
+            "{source:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let (_, _, px) = sgcloth::output::read_exr_rgba(&out).expect("exr");
+        let covered = px.iter().filter(|p| p[3] > 0.0).count();
+        assert!(covered > 40, "{source:?}: the box covers {covered} pixels");
+    }
     // Only the target given: the eye of the framing, the target given.
     let (covered, _) = render(
         &["--camera-target", "301.5,20,0", "--fov", "30"],

@@ -465,3 +465,135 @@ fn bundled_drape_loads_and_renders_finite() {
     let background_lit = out.rgba.iter().any(|p| p[3] == 0.0 && p[0] > 0.0);
     assert!(background_lit, "the map shows in the background");
 }
+
+fn gltf_path(name: &str) -> PathBuf {
+    root().join("tests/data/gltf").join(name)
+}
+
+/// The Khronos BoxTextured sample (a node matrix turning +Y to -Z over a cube with normals
+/// and UVs): its 12 triangles, in world space, every normal outward once transformed with
+/// the positions, and MikkTSpace tangents (the file has none) orthogonal to the normals.
+#[test]
+fn a_gltf_sample_loads_in_world_space() {
+    let (m, camera) = mesh::load(gltf_path("BoxTextured.gltf")).expect("BoxTextured");
+    assert!(camera.is_none());
+    assert_eq!((m.triangle_count(), m.positions.len()), (12, 24));
+    let (lo, hi) = m.bounds();
+    assert!((lo + Vec3::splat(0.5)).length() < 1e-6 && (hi - Vec3::splat(0.5)).length() < 1e-6);
+    // The first vertex's normal is +Z in the file; the node turns it to +Y.
+    assert!(
+        (Vec3::from(m.normals[0]) - Vec3::Y).length() < 1e-6,
+        "{:?}",
+        m.normals[0]
+    );
+    for (p, n) in m.positions.iter().zip(&m.normals) {
+        let (p, n) = (Vec3::from(*p), Vec3::from(*n));
+        assert!(p.dot(n) > 0.49, "normal {n} not outward at {p}");
+    }
+    for (t, n) in m.tangents.iter().zip(&m.normals) {
+        let t = Vec3::new(t[0], t[1], t[2]);
+        assert!((t.length() - 1.0).abs() < 1e-4 && t.dot(Vec3::from(*n)).abs() < 1e-4);
+    }
+}
+
+/// A GLB container of `json` and the binary chunk `bin`.
+fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
+    let mut j = json.as_bytes().to_vec();
+    while !j.len().is_multiple_of(4) {
+        j.push(b' ');
+    }
+    let mut b = bin.to_vec();
+    while !b.len().is_multiple_of(4) {
+        b.push(0);
+    }
+    let total = 12 + 8 + j.len() + 8 + b.len();
+    let mut out = Vec::new();
+    out.extend(b"glTF");
+    out.extend(2u32.to_le_bytes());
+    out.extend((total as u32).to_le_bytes());
+    out.extend((j.len() as u32).to_le_bytes());
+    out.extend(b"JSON");
+    out.extend(j);
+    out.extend((b.len() as u32).to_le_bytes());
+    out.extend(b"BIN\0");
+    out.extend(b);
+    out
+}
+
+/// One triangle (positions, UVs, tangents, indices in one binary chunk) under a translated
+/// and scaled node, and a camera node: the GLB loads with the file's tangents (turned by the
+/// node) and camera; broken files are errors naming the file and the part.
+#[test]
+fn gltf_tangents_cameras_and_bad_files() {
+    let f = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+    let mut bin = f(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0]); // 36 B positions
+    bin.extend(f(&[0.0, 0.0, 1.0, 0.0, 0.0, 1.0])); // 24 B UVs
+    bin.extend(f(&[
+        0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0,
+    ])); // 48 B tangents
+    bin.extend([0u16, 1, 2].iter().flat_map(|i| i.to_le_bytes())); // 6 B indices
+    let json = |attributes: &str, mode: u32| {
+        format!(
+            r#"{{"asset": {{"version": "2.0"}}, "scene": 0,
+            "scenes": [{{"nodes": [0, 1]}}],
+            "nodes": [
+              {{"mesh": 0, "translation": [10, 0, 0], "scale": [2, 2, 2]}},
+              {{"camera": 0, "translation": [10.5, 0.5, 6]}}],
+            "cameras": [{{"type": "perspective", "perspective": {{"yfov": 0.5, "znear": 0.1}}}}],
+            "meshes": [{{"name": "cloth", "primitives": [{{"attributes": {{{attributes}}},
+              "indices": 3, "mode": {mode}}}]}}],
+            "buffers": [{{"byteLength": {len}}}],
+            "bufferViews": [
+              {{"buffer": 0, "byteOffset": 0, "byteLength": 36}},
+              {{"buffer": 0, "byteOffset": 36, "byteLength": 24}},
+              {{"buffer": 0, "byteOffset": 60, "byteLength": 48}},
+              {{"buffer": 0, "byteOffset": 108, "byteLength": 6}}],
+            "accessors": [
+              {{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+                "min": [0, 0, 0], "max": [1, 1, 0]}},
+              {{"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC2"}},
+              {{"bufferView": 2, "componentType": 5126, "count": 3, "type": "VEC4"}},
+              {{"bufferView": 3, "componentType": 5123, "count": 3, "type": "SCALAR"}}]}}"#,
+            len = bin.len()
+        )
+    };
+    let all = r#""POSITION": 0, "TEXCOORD_0": 1, "TANGENT": 2"#;
+    let dir = TempDir::new("gltf");
+    let good = dir.0.join("tri.glb");
+    std::fs::write(&good, glb(&json(all, 4), &bin)).expect("write");
+    let (m, camera) = mesh::load(&good).expect("GLB");
+    assert_eq!(m.positions[1], [12.0, 0.0, 0.0]);
+    // The file's tangent (0, 1, 0), not the UVs' direction of increasing u (+X).
+    assert_eq!(m.tangents[0], [0.0, 1.0, 0.0, 1.0]);
+    let c = camera.expect("the file's camera");
+    assert_eq!(c.eye, Vec3::new(10.5, 0.5, 6.0));
+    assert!((c.target - Vec3::new(10.5, 0.5, 5.0)).length() < 1e-6);
+    assert!((c.fov_y_deg - 0.5f32.to_degrees()).abs() < 1e-4);
+    let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        (
+            "no-uv.glb",
+            glb(&json(r#""POSITION": 0"#, 4), &bin),
+            "TEXCOORD_0",
+        ),
+        ("lines.glb", glb(&json(all, 1), &bin), "primitive 0"),
+        ("short.glb", glb(&json(all, 4), &bin[..50]), "buffer 0"),
+        (
+            "broken.gltf",
+            b"{\"asset\": {\"version\": \"2.0\"}, \"meshes\": [".to_vec(),
+            "glTF",
+        ),
+        ("empty.glb", Vec::new(), "glTF"),
+        ("cloth.fbx", b"Kaydara".to_vec(), ".obj, .gltf or .glb"),
+    ];
+    for (name, bytes, needle) in cases {
+        let p = dir.0.join(name);
+        std::fs::write(&p, bytes).expect("write");
+        let e = mesh::load(&p).map(|_| ()).expect_err(name).to_string();
+        assert!(e.contains(name) && e.contains(needle), "{name}: {e}");
+    }
+    let e = mesh::load(dir.0.join("absent.gltf"))
+        .map(|_| ())
+        .expect_err("absent")
+        .to_string();
+    assert!(e.contains("absent.gltf"), "{e}");
+}

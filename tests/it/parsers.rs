@@ -285,6 +285,31 @@ fn obj_files() {
 }
 
 #[test]
+fn gltf_files() {
+    let dir = TempDir::new("parsers-gltf");
+    // The Khronos sample, and a compact copy of it (the mutations then reach the buffers).
+    let sample = std::fs::read(root().join("tests/data/gltf/BoxTextured.gltf")).expect("sample");
+    let compact: serde_json::Value = serde_json::from_slice(&sample).expect("json");
+    let seeds = vec![sample, compact.to_string().into_bytes()];
+    let path = dir.0.join("mutated.gltf");
+    property("gltf", &seeds, |bytes| {
+        std::fs::write(&path, bytes).map_err(|e| e.to_string())?;
+        match sgcloth::mesh::load(&path) {
+            Ok((m, _)) => {
+                let finite = m.positions.iter().flatten().all(|c| c.is_finite())
+                    && m.normals.iter().flatten().all(|c| c.is_finite())
+                    && m.tangents.iter().flatten().all(|c| c.is_finite());
+                if m.triangle_count() == 0 || !finite {
+                    return Err("an empty or non-finite mesh accepted".into());
+                }
+                Ok(true)
+            }
+            Err(e) => names(&e, "mutated.gltf"),
+        }
+    });
+}
+
+#[test]
 fn environment_maps() {
     let dir = TempDir::new("parsers-maps");
     let exr = dir.0.join("good.exr");
