@@ -377,19 +377,38 @@ pub fn load_obj(path: impl AsRef<Path>) -> Result<Mesh> {
     Mesh::from_parts(path, positions, normals, uvs, indices)
 }
 
+/// A mesh file as loaded: the mesh, the file's camera (a glTF scene's first), and what was
+/// left out of it, one line each.
+pub struct LoadedMesh {
+    /// Every triangle, in world space.
+    pub mesh: Mesh,
+    /// The file's own camera.
+    pub camera: Option<crate::config::Camera>,
+    /// Parts left out (a glTF primitive of lines, say), for the caller to print.
+    pub notes: Vec<String>,
+}
+
 /// Loads a mesh file by its extension: OBJ ([`load_obj`]), or glTF 2.0 `.gltf`/`.glb`
 /// ([`gltf::load`], with the scene's first camera). Errors name the file.
-pub fn load(path: impl AsRef<Path>) -> Result<(Mesh, Option<crate::config::Camera>)> {
+pub fn load(path: impl AsRef<Path>) -> Result<LoadedMesh> {
     let path = path.as_ref();
     let ext = path
         .extension()
         .map(|e| e.to_string_lossy().to_ascii_lowercase())
         .unwrap_or_default();
     match ext.as_str() {
-        "obj" => Ok((load_obj(path)?, None)),
+        "obj" => Ok(LoadedMesh {
+            mesh: load_obj(path)?,
+            camera: None,
+            notes: Vec::new(),
+        }),
         "gltf" | "glb" => {
             let g = gltf::load(path)?;
-            Ok((g.mesh, g.camera))
+            Ok(LoadedMesh {
+                mesh: g.mesh,
+                camera: g.camera,
+                notes: g.notes,
+            })
         }
         _ => Err(Error::file(
             path,

@@ -188,7 +188,7 @@ impl RenderRequest {
             .lobes
             .or(quality.map(|q| q.lobes))
             .unwrap_or(FitConfig::default().lobes);
-        let lobes = match &args.lobes_file {
+        let mut lobes = match &args.lobes_file {
             Some(p) => LobeSource::Given(sg::load_lobes(p)?),
             None => {
                 let fit = fit_config(lobe_count, &args.fit)?;
@@ -313,7 +313,12 @@ impl RenderRequest {
                     *c = animation.camera_at(base, 0);
                 }
             }
-            env.rotate_and_scale(animation.rotation_at(0), 1.0);
+            // The map turns; given lobes turn with it (fitted ones are fitted to it).
+            let rotation = animation.rotation_at(0);
+            env.rotate_and_scale(rotation, 1.0);
+            if let LobeSource::Given(l) = &mut lobes {
+                *l = l.iter().map(|l| l.rotated_about_y(rotation)).collect();
+            }
         }
         let method = match args.method {
             MethodArg::Sg => Method::Sg,
@@ -423,9 +428,10 @@ impl RenderRequest {
         pixels
             .iter()
             .zip(&self.object_names)
-            .filter(|(n, _)| **n == 0)
-            .map(|(_, name)| {
-                let fix = if self.camera.is_some() {
+            .zip(&self.settings.objects)
+            .filter(|((n, _), _)| **n == 0)
+            .map(|((_, name), object)| {
+                let fix = if !matches!(object.gbuffer, GBufferInput::Texels(_)) {
                     ": place the camera (--camera-position, --camera-target, --fov, the \
                      scene's [camera]), or give none to frame the objects"
                 } else {
@@ -652,9 +658,16 @@ fn scene_objects(
             _ => Ok(None),
         })
         .collect::<Result<Vec<_>>>()?;
-    let file_camera = loaded.iter().flatten().find_map(|(_, c)| *c);
-    let meshes: Vec<Option<crate::mesh::Mesh>> =
-        loaded.into_iter().map(|m| m.map(|(m, _)| m)).collect();
+    let file_camera = loaded.iter().flatten().find_map(|m| m.camera);
+    let meshes: Vec<Option<crate::mesh::Mesh>> = loaded
+        .into_iter()
+        .map(|m| {
+            m.map(|m| {
+                notes.extend(m.notes);
+                m.mesh
+            })
+        })
+        .collect();
     let bounds = scene
         .objects
         .iter()
@@ -679,7 +692,7 @@ fn scene_objects(
         let gbuffer = match (&o.source, mesh) {
             (ObjectSource::Shape(shape), _) => GBufferInput::Shape(*shape, camera),
             (_, Some(mesh)) => GBufferInput::Mesh(mesh, camera),
-            (ObjectSource::Mesh(p), None) => GBufferInput::Mesh(crate::mesh::load(p)?.0, camera),
+            (ObjectSource::Mesh(p), None) => GBufferInput::Mesh(crate::mesh::load(p)?.mesh, camera),
             (ObjectSource::GBuffer(p), _) => {
                 let (input, w, h) = load_gbuffer(p, notes)?;
                 if (w, h) != (width, height) {
@@ -729,7 +742,9 @@ fn gbuffer_input(
         (None, None, Some(ObjectSource::Mesh(p))) => Some(crate::mesh::load(p)?),
         _ => None,
     };
-    if let Some((mesh, file_camera)) = mesh {
+    if let Some(loaded) = mesh {
+        notes.extend(loaded.notes);
+        let (mesh, file_camera) = (loaded.mesh, loaded.camera);
         let camera = camera_for(
             args,
             scene,

@@ -21,7 +21,13 @@ pub struct GltfScene {
     pub mesh: Mesh,
     /// The first perspective camera met walking the scene (`None` without one).
     pub camera: Option<Camera>,
+    /// What was left out (primitives of points or lines), one line each.
+    pub notes: Vec<String>,
 }
+
+/// Deepest node hierarchy walked: a file whose nodes nest deeper (or loop, which glTF
+/// forbids) is refused.
+const MAX_NODE_DEPTH: usize = 256;
 
 /// Vertices gathered from the primitives, in world space.
 #[derive(Default)]
@@ -34,6 +40,7 @@ struct Gathered {
     uvs: Vec<[f32; 2]>,
     indices: Vec<u32>,
     camera: Option<Camera>,
+    notes: Vec<String>,
 }
 
 /// Loads the glTF (or GLB) file at `path`.
@@ -52,9 +59,9 @@ pub fn load(path: &Path) -> Result<GltfScene> {
         ..Gathered::default()
     };
     for node in scene.nodes() {
-        walk(path, &node, Mat4::IDENTITY, &buffers, &mut g)?;
+        walk(path, &node, Mat4::IDENTITY, &buffers, &mut g, 0)?;
     }
-    if g.indices.is_empty() {
+    if g.indices.is_empty() || g.positions.len() > u32::MAX as usize {
         return Err(Error::file(
             path,
             format!(
@@ -73,7 +80,39 @@ pub fn load(path: &Path) -> Result<GltfScene> {
     Ok(GltfScene {
         mesh,
         camera: g.camera,
+        notes: g.notes,
     })
+}
+
+/// Checks that `accessor` (of `what`) can be read as `dimensions` of one of `types`: not
+/// empty, strided no tighter than its elements (the `gltf` crate asserts these).
+fn check_accessor(
+    accessor: &gltf::Accessor<'_>,
+    what: &str,
+    dimensions: gltf::accessor::Dimensions,
+    types: &[gltf::accessor::DataType],
+) -> std::result::Result<(), String> {
+    if accessor.count() == 0 {
+        return Err(format!("{what}: accessor {} is empty", accessor.index()));
+    }
+    if accessor.dimensions() != dimensions || !types.contains(&accessor.data_type()) {
+        return Err(format!(
+            "{what}: accessor {} is {:?} of {:?}, expected {dimensions:?} of {types:?}",
+            accessor.index(),
+            accessor.dimensions(),
+            accessor.data_type()
+        ));
+    }
+    if let Some(view) = accessor.view() {
+        let element = accessor.size();
+        if view.stride().is_some_and(|s| s < element) {
+            return Err(format!(
+                "{what}: accessor {}'s stride is below its {element}-byte elements",
+                accessor.index()
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The message of a `gltf` error, without its debug form.
@@ -98,7 +137,17 @@ fn walk(
     parent: Mat4,
     buffers: &[gltf::buffer::Data],
     g: &mut Gathered,
+    depth: usize,
 ) -> Result<()> {
+    if depth > MAX_NODE_DEPTH {
+        return Err(Error::file(
+            path,
+            format!(
+                "node {}: the node hierarchy is deeper than {MAX_NODE_DEPTH} (or loops)",
+                node.index()
+            ),
+        ));
+    }
     let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
     if !world.is_finite() {
         return Err(Error::file(
@@ -133,44 +182,91 @@ fn walk(
                 )
             };
             if prim.mode() != gltf::mesh::Mode::Triangles {
-                return Err(Error::file(
-                    path,
-                    format!(
-                        "{}: mode {:?}; only triangle lists are read",
-                        part(),
-                        prim.mode()
-                    ),
+                g.notes.push(format!(
+                    "{}: {}: mode {:?} left out (only triangle lists are read)",
+                    path.display(),
+                    part(),
+                    prim.mode()
                 ));
+                continue;
             }
+            let bad = |m: String| Error::file(path, format!("{}: {m}", part()));
+            use gltf::accessor::{DataType as T, Dimensions as D};
+            use gltf::Semantic;
+            let Some(pos) = prim.get(&Semantic::Positions) else {
+                return Err(bad("no POSITION".into()));
+            };
+            check_accessor(&pos, "POSITION", D::Vec3, &[T::F32]).map_err(bad)?;
+            let Some(uv) = prim.get(&Semantic::TexCoords(0)) else {
+                return Err(bad("no TEXCOORD_0; thread tangents need UVs".into()));
+            };
+            check_accessor(&uv, "TEXCOORD_0", D::Vec2, &[T::F32, T::U8, T::U16]).map_err(bad)?;
+            let normal = prim.get(&Semantic::Normals);
+            if let Some(a) = &normal {
+                check_accessor(a, "NORMAL", D::Vec3, &[T::F32]).map_err(bad)?;
+            }
+            let tangent = prim.get(&Semantic::Tangents);
+            if let Some(a) = &tangent {
+                check_accessor(a, "TANGENT", D::Vec4, &[T::F32]).map_err(bad)?;
+            }
+            if let Some(a) = prim.indices() {
+                check_accessor(&a, "indices", D::Scalar, &[T::U8, T::U16, T::U32]).map_err(bad)?;
+            }
+            let unreadable = |what: &str| bad(format!("{what} lies outside its buffer"));
             let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
-            let Some(positions) = reader.read_positions() else {
-                return Err(Error::file(path, format!("{}: no POSITION", part())));
-            };
-            let positions: Vec<[f32; 3]> = positions.collect();
-            let Some(uvs) = reader.read_tex_coords(0) else {
-                return Err(Error::file(
-                    path,
-                    format!("{}: no TEXCOORD_0; thread tangents need UVs", part()),
-                ));
-            };
-            let uvs: Vec<[f32; 2]> = uvs.into_f32().collect();
+            let positions: Vec<[f32; 3]> = reader
+                .read_positions()
+                .ok_or_else(|| unreadable("POSITION"))?
+                .collect();
             let n = positions.len();
-            if uvs.len() != n {
-                return Err(Error::file(
-                    path,
-                    format!("{}: {} TEXCOORD_0 for {n} positions", part(), uvs.len()),
-                ));
-            }
-            let indices: Vec<u32> = match reader.read_indices() {
-                Some(i) => i.into_u32().collect(),
+            let uvs: Vec<[f32; 2]> = reader
+                .read_tex_coords(0)
+                .ok_or_else(|| unreadable("TEXCOORD_0"))?
+                .into_f32()
+                .collect();
+            let count = |what: &str, k: usize| {
+                if k == n {
+                    Ok(())
+                } else {
+                    Err(bad(format!("{k} {what} for {n} positions")))
+                }
+            };
+            count("TEXCOORD_0", uvs.len())?;
+            let indices: Vec<u32> = match prim.indices() {
+                Some(_) => reader
+                    .read_indices()
+                    .ok_or_else(|| unreadable("indices"))?
+                    .into_u32()
+                    .collect(),
                 None => (0..n as u32).collect(),
             };
-            if let Some(i) = indices.iter().find(|&&i| i as usize >= n) {
-                return Err(Error::file(
-                    path,
-                    format!("{}: index {i} out of range of {n} vertices", part()),
-                ));
+            if !indices.len().is_multiple_of(3) {
+                return Err(bad(format!(
+                    "{} indices is not a whole number of triangles",
+                    indices.len()
+                )));
             }
+            if let Some(i) = indices.iter().find(|&&i| i as usize >= n) {
+                return Err(bad(format!("index {i} out of range of {n} vertices")));
+            }
+            let normals: Option<Vec<[f32; 3]>> = match normal {
+                Some(_) => Some(
+                    reader
+                        .read_normals()
+                        .ok_or_else(|| unreadable("NORMAL"))?
+                        .collect(),
+                ),
+                None => None,
+            };
+            let tangents: Option<Vec<[f32; 4]>> = match tangent {
+                Some(_) => Some(
+                    reader
+                        .read_tangents()
+                        .ok_or_else(|| unreadable("TANGENT"))?
+                        .collect(),
+                ),
+                None => None,
+            };
             let base = g.positions.len() as u32;
             g.positions.extend(
                 positions
@@ -178,28 +274,34 @@ fn walk(
                     .map(|p| world.transform_point3(Vec3::from(*p)).to_array()),
             );
             g.uvs.extend(uvs);
-            match reader.read_normals() {
-                Some(normals) => g.normals.extend(normals.map(|v| {
-                    (normal_matrix * Vec3::from(v))
-                        .normalize_or_zero()
-                        .to_array()
-                })),
+            match normals {
+                Some(normals) => {
+                    count("NORMAL", normals.len())?;
+                    g.normals.extend(normals.iter().map(|v| {
+                        (normal_matrix * Vec3::from(*v))
+                            .normalize_or_zero()
+                            .to_array()
+                    }));
+                }
                 None => g.all_normals = false,
             }
-            match reader.read_tangents() {
-                Some(tangents) => g.tangents.extend(tangents.map(|t| {
-                    let v = world
-                        .transform_vector3(Vec3::from_slice(&t[..3]))
-                        .normalize_or_zero();
-                    Vec4::from((v, t[3])).to_array()
-                })),
+            match tangents {
+                Some(tangents) => {
+                    count("TANGENT", tangents.len())?;
+                    g.tangents.extend(tangents.iter().map(|t| {
+                        let v = world
+                            .transform_vector3(Vec3::from_slice(&t[..3]))
+                            .normalize_or_zero();
+                        Vec4::from((v, t[3])).to_array()
+                    }));
+                }
                 None => g.all_tangents = false,
             }
             g.indices.extend(indices.iter().map(|i| i + base));
         }
     }
     for child in node.children() {
-        walk(path, &child, world, buffers, g)?;
+        walk(path, &child, world, buffers, g, depth + 1)?;
     }
     Ok(())
 }

@@ -70,6 +70,15 @@ pub enum GBufferInput {
     Mesh(Mesh, Camera),
 }
 
+/// A camera move of one G-buffer, made and not yet applied
+/// ([`GBufferPass::prepare_camera`]).
+pub enum CameraMove {
+    /// A shape's new camera parameters.
+    Shape(GBufferParams),
+    /// A mesh binned for the new camera.
+    Mesh(Box<RasterPass>),
+}
+
 /// How the texels are generated.
 enum Generator {
     Given,
@@ -158,24 +167,43 @@ impl GBufferPass {
 
     /// Moves the camera of a shape or mesh (a mesh is binned again for it); the next
     /// recording generates the texels it sees. No submission writing this G-buffer may be
-    /// pending. An error for given texels, which no camera sees.
+    /// pending. An error for given texels, which no camera sees, and nothing changed.
     pub fn set_camera(&mut self, ctx: &Arc<Context>, camera: &Camera) -> Result<()> {
+        let m = self.prepare_camera(ctx, camera)?;
+        self.apply_camera(m);
+        Ok(())
+    }
+
+    /// What [`GBufferPass::set_camera`] would change, made (a mesh's new bins) but not yet
+    /// applied, so that several G-buffers move together or not at all.
+    pub fn prepare_camera(&self, ctx: &Arc<Context>, camera: &Camera) -> Result<CameraMove> {
         let (w, h) = (self.width, self.height);
-        match &mut self.generate {
+        match &self.generate {
             Generator::Given => Err(Error::param(
                 "camera",
                 format!("{camera:?}"),
                 "a G-buffer given as texels has no camera to move",
             )),
-            Generator::Shape(shape) => {
-                shape.params = camera_params(camera, shape.params.dims[2], w, h)?;
-                Ok(())
-            }
-            Generator::Mesh(raster, mesh) => {
+            Generator::Shape(shape) => Ok(CameraMove::Shape(camera_params(
+                camera,
+                shape.params.dims[2],
+                w,
+                h,
+            )?)),
+            Generator::Mesh(_, mesh) => {
                 let params = camera_params(camera, 0, w, h)?;
-                **raster = RasterPass::new(ctx, mesh, params, &self.buffer)?;
-                Ok(())
+                let raster = RasterPass::new(ctx, mesh, params, &self.buffer)?;
+                Ok(CameraMove::Mesh(Box::new(raster)))
             }
+        }
+    }
+
+    /// Applies a move [`GBufferPass::prepare_camera`] made for this G-buffer.
+    pub fn apply_camera(&mut self, m: CameraMove) {
+        match (&mut self.generate, m) {
+            (Generator::Shape(shape), CameraMove::Shape(params)) => shape.params = params,
+            (Generator::Mesh(raster, _), CameraMove::Mesh(new)) => *raster = new,
+            _ => {}
         }
     }
 }

@@ -51,29 +51,40 @@ struct Bins {
     list: Vec<u32>,
 }
 
+/// Most triangle references the bins of one mesh may hold (128 MiB of indices, what one
+/// storage buffer holds on lavapipe).
+pub const MAX_BIN_ENTRIES: u64 = 1 << 25;
+
+/// The number of `(cell, triangle)` entries per cell.
+fn count<I: Iterator<Item = (u32, u32)>>(cells: usize, entries: I) -> Vec<u64> {
+    let mut counts = vec![0u64; cells];
+    for (c, _) in entries {
+        counts[c as usize] += 1;
+    }
+    counts
+}
+
 impl Bins {
-    /// `entries` yields `(cell, triangle)` twice: once to count, once to fill, in the same
-    /// order, so each cell's triangles keep their index order.
-    fn build<I: Iterator<Item = (u32, u32)>>(cells: usize, entries: impl Fn() -> I) -> Bins {
-        let mut start = vec![0u32; cells + 1];
-        for (c, _) in entries() {
-            start[c as usize + 1] += 1;
+    /// The bins of `counts` ([`count`]), filled from `entries` (the same entries again, in the
+    /// same order, so each cell's triangles keep their index order); at most
+    /// [`MAX_BIN_ENTRIES`] in all (checked by the caller).
+    fn fill<I: Iterator<Item = (u32, u32)>>(counts: &[u64], entries: I) -> Bins {
+        let mut start = Vec::with_capacity(counts.len() + 1);
+        start.push(0u32);
+        let mut total = 0u32;
+        for &c in counts {
+            total += c as u32;
+            start.push(total);
         }
-        for k in 0..cells {
-            start[k + 1] += start[k];
-        }
+        let cells = counts.len();
         let mut fill = start.clone();
         let mut list = vec![0u32; start[cells] as usize];
-        for (c, t) in entries() {
+        for (c, t) in entries {
             let at = &mut fill[c as usize];
             list[*at as usize] = t;
             *at += 1;
         }
         Bins { start, list }
-    }
-
-    fn len(&self, cell: usize) -> u32 {
-        self.start[cell + 1] - self.start[cell]
     }
 }
 
@@ -211,27 +222,43 @@ impl RasterPass {
                 })
             }
         };
-        let pixels = Bins::build((w * h) as usize, each(true));
-        let tiles = Bins::build((tiles_x * tiles_y) as usize, each(false));
-        // Each invocation loops over its pixel's and its tile's triangles (see
-        // MAX_LOOP_ITERATIONS).
+        // Counted first: each invocation loops over its pixel's and its tile's triangles (see
+        // MAX_LOOP_ITERATIONS), and the lists must fit one buffer, before any list is made.
+        let pixel_counts = count((w * h) as usize, each(true)());
+        let tile_counts = count((tiles_x * tiles_y) as usize, each(false)());
         let densest = (0..(w * h) as usize)
             .map(|k| {
                 let (x, y) = (k as u32 % w, k as u32 / w);
-                pixels.len(k) + tiles.len(((y / tile_h) * tiles_x + x / tile_w) as usize)
+                pixel_counts[k] + tile_counts[((y / tile_h) * tiles_x + x / tile_w) as usize]
             })
             .max()
             .unwrap_or(0);
-        if densest > MAX_LOOP_ITERATIONS {
+        let triangles_shown = format!("{} triangles", mesh.indices.len() / 3);
+        if densest > MAX_LOOP_ITERATIONS as u64 {
             return Err(Error::param(
                 "mesh",
-                format!("{} triangles", mesh.indices.len() / 3),
+                triangles_shown,
                 format!(
                     "{densest} triangles may cover one pixel; at most {MAX_LOOP_ITERATIONS} can \
-                     (decimate the mesh or render it larger)"
+                     (decimate the mesh, render it larger, or move the camera out of it: \
+                     triangles crossing the eye's plane are tested by every pixel)"
                 ),
             ));
         }
+        let entries: u64 = pixel_counts.iter().chain(&tile_counts).sum();
+        if entries > MAX_BIN_ENTRIES {
+            return Err(Error::param(
+                "mesh",
+                triangles_shown,
+                format!(
+                    "its bins would hold {entries} triangle references for this camera, more \
+                     than the {MAX_BIN_ENTRIES} one buffer takes (decimate the mesh or render \
+                     it smaller)"
+                ),
+            ));
+        }
+        let pixels = Bins::fill(&pixel_counts, each(true)());
+        let tiles = Bins::fill(&tile_counts, each(false)());
         let mut params = params;
         params.dims[2] = triangles.len() as u32;
         params.dims[3] = tiles_x;

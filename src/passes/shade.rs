@@ -278,6 +278,9 @@ impl ShadePass {
     }
 }
 
+// A band packs its first row and its step in 16 bits each (`ShadeParams::lobe_range.w`).
+const _: () = assert!(crate::config::MAX_IMAGE_SIDE < 1 << 16);
+
 /// One material's dispatches of a [`ShadePass`] ([`ShadePass::material`]): every row, or
 /// a band of them.
 #[derive(Clone, Copy)]

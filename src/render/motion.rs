@@ -125,8 +125,15 @@ impl Renderer {
                 format!("object {i} is a G-buffer given as texels, which no camera sees"),
             ));
         }
-        for g in &mut self.geometry.gbuffers {
-            g.set_camera(&self.ctx, camera)?;
+        // Every G-buffer's move is made before any is applied: all move, or none.
+        let moves = self
+            .geometry
+            .gbuffers
+            .iter()
+            .map(|g| g.prepare_camera(&self.ctx, camera))
+            .collect::<Result<Vec<_>>>()?;
+        for (g, m) in self.geometry.gbuffers.iter_mut().zip(moves) {
+            g.apply_camera(m);
         }
         self.geometry_stale = true;
         Ok(())

@@ -25,6 +25,17 @@ fn temp_dir(name: &str) -> PathBuf {
     d
 }
 
+/// Runs `c`, which must succeed (else its stderr is shown); returns its stdout.
+fn succeeds(c: &mut Command) -> String {
+    let out = c.output().expect("run sgcloth");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
 /// Runs and expects failure whose stderr contains every `needle`; no file may appear in `dir`.
 fn fails(args: &[&str], needles: &[&str], dir: &Path) {
     let out = bin().args(args).output().expect("run sgcloth");
@@ -295,24 +306,15 @@ fn render_and_fit_write_their_outputs() {
     });
     let env_s = env.to_str().expect("utf8");
     let json = dir.join("lobes.json");
-    let out = bin()
-        .args([
-            "fit",
-            "--env",
-            env_s,
-            "--lobes",
-            "4",
-            "--out",
-            json.to_str().expect("utf8"),
-        ])
-        .output()
-        .expect("run");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let stdout = succeeds(bin().args([
+        "fit",
+        "--env",
+        env_s,
+        "--lobes",
+        "4",
+        "--out",
+        json.to_str().expect("utf8"),
+    ]));
     assert!(stdout.contains("relative error"), "{stdout}");
     for preset in sgcloth::fabric::PAPER_PRESETS {
         assert!(
@@ -325,30 +327,21 @@ fn render_and_fit_write_their_outputs() {
     assert_eq!(lobes.len(), 4);
 
     let exr = dir.join("render.exr");
-    let out = bin()
-        .args([
-            "render",
-            "--env",
-            env_s,
-            "--shape",
-            "drape",
-            "--size",
-            "24x16",
-            "--fabric",
-            "satin-charmeuse",
-            "--lobes-file",
-            json.to_str().expect("utf8"),
-            "--out",
-            exr.to_str().expect("utf8"),
-        ])
-        .output()
-        .expect("run");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let stdout = succeeds(bin().args([
+        "render",
+        "--env",
+        env_s,
+        "--shape",
+        "drape",
+        "--size",
+        "24x16",
+        "--fabric",
+        "satin-charmeuse",
+        "--lobes-file",
+        json.to_str().expect("utf8"),
+        "--out",
+        exr.to_str().expect("utf8"),
+    ]));
     assert!(
         stdout.contains("gpu shade"),
         "render prints pass times: {stdout}"
@@ -510,18 +503,12 @@ fn bench_frame_reports_pass_statistics() {
     let dir = temp_dir("bench-frame");
     let map = dir.join("sky.exr");
     common::write_small_sky(&map, 64);
-    let out = bin()
-        .args([
-            "bench", "frame", "--size", "16x16", "--frames", "3", "--warmup", "1", "--env",
-        ])
-        .arg(&map)
-        .output()
-        .expect("run");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let stdout = succeeds(
+        bin()
+            .args([
+                "bench", "frame", "--size", "16x16", "--frames", "3", "--warmup", "1", "--env",
+            ])
+            .arg(&map),
     );
     for needle in [
         "device:",
@@ -548,21 +535,15 @@ fn bench_frame_reports_pass_statistics() {
         ("turntable", &["shade"][..]),
         ("orbit", &["gbuffer", "shade"][..]),
     ] {
-        let out = bin()
-            .args([
-                "bench", "frame", "--frames", "2", "--warmup", "0", "--lobes", "3",
-            ])
-            .args(["--mode", mode, "--env"])
-            .arg(&map)
-            .arg("--scene")
-            .arg(&scene)
-            .output()
-            .expect("run");
-        let stdout = String::from_utf8_lossy(&out.stdout);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
+        let stdout = succeeds(
+            bin()
+                .args([
+                    "bench", "frame", "--frames", "2", "--warmup", "0", "--lobes", "3",
+                ])
+                .args(["--mode", mode, "--env"])
+                .arg(&map)
+                .arg("--scene")
+                .arg(&scene),
         );
         assert!(
             stdout.contains("12x10") && stdout.contains(&format!("mode {mode}")),
@@ -657,25 +638,19 @@ fn animated_frames_rerun_only_the_shade_pass() {
     let dir = temp_dir("frames");
     let env = dir.join("input-sky.exr");
     write_map(&env, 32, 16, |_, y| [0.5 + y as f32 * 0.05; 3]);
-    let out = bin()
-        .args([
-            "render",
-            "--env",
-            env.to_str().expect("utf8"),
-            "--size",
-            "8x8",
-            "--lobes",
-            "2",
-        ])
-        .args(["--frames", "3", "--animate", "kd:0:1", "--out"])
-        .arg(dir.join("anim.exr"))
-        .output()
-        .expect("run");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let stdout = succeeds(
+        bin()
+            .args([
+                "render",
+                "--env",
+                env.to_str().expect("utf8"),
+                "--size",
+                "8x8",
+                "--lobes",
+                "2",
+            ])
+            .args(["--frames", "3", "--animate", "kd:0:1", "--out"])
+            .arg(dir.join("anim.exr")),
     );
     let frames: Vec<&str> = stdout.lines().filter(|l| l.starts_with("frame ")).collect();
     assert_eq!(frames.len(), 3, "{stdout}");
@@ -745,28 +720,22 @@ fn bench_effects_lists_every_combination() {
     let dir = temp_dir("bench-effects");
     let map = dir.join("sky.exr");
     common::write_small_sky(&map, 64);
-    let out = bin()
-        .args([
-            "bench",
-            "effects",
-            "--size",
-            "8x8",
-            "--frames",
-            "1",
-            "--full-model-size",
-            "8x8",
-            "--tangent-samples",
-            "2",
-            "--env",
-        ])
-        .arg(&map)
-        .output()
-        .expect("run");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let stdout = succeeds(
+        bin()
+            .args([
+                "bench",
+                "effects",
+                "--size",
+                "8x8",
+                "--frames",
+                "1",
+                "--full-model-size",
+                "8x8",
+                "--tangent-samples",
+                "2",
+                "--env",
+            ])
+            .arg(&map),
     );
     for needle in [
         "surface,volume,kd,fresnel",
@@ -848,17 +817,11 @@ fn scenes_of_several_objects_render_and_refuse_what_does_not_apply() {
     let scene_s = scene.to_str().expect("utf8");
     // The bundled example: two shapes, two fabrics, two effect sets.
     let exr = dir.join("two.exr");
-    let out = bin()
-        .args(["render", "--scene", scene_s])
-        .args(["--size", "16x12", "--lobes", "2", "--out"])
-        .arg(&exr)
-        .output()
-        .expect("run");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let stdout = succeeds(
+        bin()
+            .args(["render", "--scene", scene_s])
+            .args(["--size", "16x12", "--lobes", "2", "--out"])
+            .arg(&exr),
     );
     for pass in ["gpu composite", "gpu shade[0]", "gpu shade[1]"] {
         assert!(stdout.contains(pass), "lacks {pass:?}:\n{stdout}");
@@ -870,18 +833,12 @@ fn scenes_of_several_objects_render_and_refuse_what_does_not_apply() {
     // Frames with an animated parameter: every object's fabric is animated; after the
     // first frame only the shade dispatches run.
     let frames = dir.join("anim.exr");
-    let out = bin()
-        .args(["render", "--scene", scene_s])
-        .args(["--size", "8x6", "--lobes", "2", "--frames", "2"])
-        .args(["--animate", "kd:0.2:0.7", "--out"])
-        .arg(&frames)
-        .output()
-        .expect("run");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let stdout = succeeds(
+        bin()
+            .args(["render", "--scene", scene_s])
+            .args(["--size", "8x6", "--lobes", "2", "--frames", "2"])
+            .args(["--animate", "kd:0.2:0.7", "--out"])
+            .arg(&frames),
     );
     assert!(
         stdout.contains("frame 1: shade[0]") && !stdout.contains("frame 1: azimuthal"),
@@ -1165,18 +1122,9 @@ fn bench_fit_times_each_lobe_count() {
         }
     });
     let env_s = env.to_str().expect("utf8");
-    let out = bin()
-        .args([
-            "bench", "fit", "--env", env_s, "--lobes", "1,4", "--frames", "2",
-        ])
-        .output()
-        .expect("run");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let stdout = succeeds(bin().args([
+        "bench", "fit", "--env", env_s, "--lobes", "1,4", "--frames", "2",
+    ]));
     for j in ["J =  1: sg fit min", "J =  4: sg fit min"] {
         assert!(stdout.contains(j), "{j}: {stdout}");
     }
@@ -1261,16 +1209,14 @@ fn frame_lines(stdout: &str) -> Vec<&str> {
 fn turntables_fit_once_and_frame_ranges_render_as_the_whole_sequence() {
     let dir = temp_dir("turntable");
     let run = |extra: &[&str], out: &str| {
-        let o = bin()
-            .args(["render", "--size", "64x64", "--fabric", "satin-charmeuse"])
-            .args(["--frames", "12", "--animate", "rotation:0:330"])
-            .args(extra)
-            .arg("--out")
-            .arg(dir.join(out))
-            .output()
-            .expect("run");
-        let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let stdout = succeeds(
+            bin()
+                .args(["render", "--size", "64x64", "--fabric", "satin-charmeuse"])
+                .args(["--frames", "12", "--animate", "rotation:0:330"])
+                .args(extra)
+                .arg("--out")
+                .arg(dir.join(out)),
+        );
         stdout
     };
     let whole = run(&[], "all.exr");
@@ -1324,17 +1270,11 @@ fn turntables_fit_once_and_frame_ranges_render_as_the_whole_sequence() {
             );
         }
     }
-    let orbit = bin()
-        .args(["render", "--size", "16x16", "--lobes", "2", "--frames", "3"])
-        .args(["--animate", "orbit:0:60", "--animate", "fov:40:30", "--out"])
-        .arg(dir.join("orbit.exr"))
-        .output()
-        .expect("run");
-    let stdout = String::from_utf8_lossy(&orbit.stdout);
-    assert!(
-        orbit.status.success(),
-        "{}",
-        String::from_utf8_lossy(&orbit.stderr)
+    let stdout = succeeds(
+        bin()
+            .args(["render", "--size", "16x16", "--lobes", "2", "--frames", "3"])
+            .args(["--animate", "orbit:0:60", "--animate", "fov:40:30", "--out"])
+            .arg(dir.join("orbit.exr")),
     );
     for f in &frame_lines(&stdout)[1..] {
         assert!(
@@ -1412,15 +1352,13 @@ fn scene_animations_render_and_bad_ones_name_file_line_and_key() {
                 [[animation.key]]\nframe = 0\nfov = 40\nposition = [0, 0, 3.2]\n\
                 [[animation.key]]\nframe = 2\nfov = 30\nposition = [0, 1, 3]\n";
     std::fs::write(&scene, body).expect("scene");
-    let o = bin()
-        .args(["render", "--scene"])
-        .arg(&scene)
-        .arg("--out")
-        .arg(dir.join("turn.exr"))
-        .output()
-        .expect("run");
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = succeeds(
+        bin()
+            .args(["render", "--scene"])
+            .arg(&scene)
+            .arg("--out")
+            .arg(dir.join("turn.exr")),
+    );
     assert!(
         stdout.contains("animated: rotation, position, fov"),
         "{stdout}"
@@ -1433,23 +1371,21 @@ fn scene_animations_render_and_bad_ones_name_file_line_and_key() {
         frames[2]
     );
     assert!(frames[1].contains("gbuffer"), "{}", frames[1]);
-    let o = bin()
-        .args(["render", "--scene"])
-        .arg(&scene)
-        .args([
-            "--frames",
-            "5",
-            "--frame-range",
-            "4..4",
-            "--exposure",
-            "1",
-            "--out",
-        ])
-        .arg(dir.join("longer.exr"))
-        .output()
-        .expect("run");
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = succeeds(
+        bin()
+            .args(["render", "--scene"])
+            .arg(&scene)
+            .args([
+                "--frames",
+                "5",
+                "--frame-range",
+                "4..4",
+                "--exposure",
+                "1",
+                "--out",
+            ])
+            .arg(dir.join("longer.exr")),
+    );
     assert!(stdout.contains("frame 4: rotation 90.00 deg"), "{stdout}");
     assert!(
         !stdout.contains("frame 0:"),

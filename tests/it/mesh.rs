@@ -475,7 +475,8 @@ fn gltf_path(name: &str) -> PathBuf {
 /// the positions, and MikkTSpace tangents (the file has none) orthogonal to the normals.
 #[test]
 fn a_gltf_sample_loads_in_world_space() {
-    let (m, camera) = mesh::load(gltf_path("BoxTextured.gltf")).expect("BoxTextured");
+    let loaded = mesh::load(gltf_path("BoxTextured.gltf")).expect("BoxTextured");
+    let (m, camera) = (loaded.mesh, loaded.camera);
     assert!(camera.is_none());
     assert_eq!((m.triangle_count(), m.positions.len()), (12, 24));
     let (lo, hi) = m.bounds();
@@ -561,7 +562,8 @@ fn gltf_tangents_cameras_and_bad_files() {
     let dir = TempDir::new("gltf");
     let good = dir.0.join("tri.glb");
     std::fs::write(&good, glb(&json(all, 4), &bin)).expect("write");
-    let (m, camera) = mesh::load(&good).expect("GLB");
+    let loaded = mesh::load(&good).expect("GLB");
+    let (m, camera) = (loaded.mesh, loaded.camera);
     assert_eq!(m.positions[1], [12.0, 0.0, 0.0]);
     // The file's tangent (0, 1, 0), not the UVs' direction of increasing u (+X).
     assert_eq!(m.tangents[0], [0.0, 1.0, 0.0, 1.0]);
@@ -575,7 +577,16 @@ fn gltf_tangents_cameras_and_bad_files() {
             glb(&json(r#""POSITION": 0"#, 4), &bin),
             "TEXCOORD_0",
         ),
-        ("lines.glb", glb(&json(all, 1), &bin), "primitive 0"),
+        (
+            "lines.glb",
+            glb(&json(all, 1), &bin),
+            "no triangle primitive",
+        ),
+        (
+            "vec4-uv.glb",
+            glb(&json(r#""POSITION": 0, "TEXCOORD_0": 2"#, 4), &bin),
+            "TEXCOORD_0: accessor 2 is Vec4",
+        ),
         ("short.glb", glb(&json(all, 4), &bin[..50]), "buffer 0"),
         (
             "broken.gltf",

@@ -295,7 +295,8 @@ fn gltf_files() {
     property("gltf", &seeds, |bytes| {
         std::fs::write(&path, bytes).map_err(|e| e.to_string())?;
         match sgcloth::mesh::load(&path) {
-            Ok((m, _)) => {
+            Ok(loaded) => {
+                let m = loaded.mesh;
                 let finite = m.positions.iter().flatten().all(|c| c.is_finite())
                     && m.normals.iter().flatten().all(|c| c.is_finite())
                     && m.tangents.iter().flatten().all(|c| c.is_finite());
