@@ -37,6 +37,35 @@ impl Mesh {
         self.indices.len() / 3
     }
 
+    /// The mesh of the triangles of `runs`, `(first triangle, count)` each (their vertices
+    /// only, renumbered; normals, tangents and UVs kept).
+    pub fn part(&self, runs: &[(usize, usize)]) -> Mesh {
+        let mut map: HashMap<u32, u32> = HashMap::new();
+        let mut out = Mesh {
+            positions: Vec::new(),
+            normals: Vec::new(),
+            tangents: Vec::new(),
+            uvs: Vec::new(),
+            indices: Vec::new(),
+        };
+        let triangles = runs.iter().flat_map(|&(first, count)| {
+            let end = (first + count).min(self.triangle_count());
+            first.min(end)..end
+        });
+        for i in triangles.flat_map(|t| self.indices[3 * t..3 * t + 3].to_vec()) {
+            let k = *map.entry(i).or_insert_with(|| {
+                let v = i as usize;
+                out.positions.push(self.positions[v]);
+                out.normals.push(self.normals[v]);
+                out.tangents.push(self.tangents[v]);
+                out.uvs.push(self.uvs[v]);
+                out.positions.len() as u32 - 1
+            });
+            out.indices.push(k);
+        }
+        out
+    }
+
     /// The box of the vertices the triangles use: `(min, max)`.
     pub fn bounds(&self) -> (Vec3, Vec3) {
         self.indices.iter().fold(
@@ -330,7 +359,12 @@ fn check_faces(path: &Path, bytes: &[u8]) -> Result<()> {
 /// Loads an OBJ file (all its objects as one mesh), triangulating polygons. The file must
 /// have UVs; normals are computed when absent. Errors name the file.
 pub fn load_obj(path: impl AsRef<Path>) -> Result<Mesh> {
-    let path = path.as_ref();
+    load_obj_parts(path.as_ref()).map(|(m, _)| m)
+}
+
+/// [`load_obj`], with each object's or group's material name (from the materials of its
+/// `mtllib` files, read beside it; an absent or unreadable one leaves the names out).
+fn load_obj_parts(path: &Path) -> Result<(Mesh, Vec<MaterialPart>)> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     check_faces(path, &bytes)?;
     let options = tobj::LoadOptions {
@@ -338,11 +372,15 @@ pub fn load_obj(path: impl AsRef<Path>) -> Result<Mesh> {
         single_index: true,
         ..Default::default()
     };
-    let (models, _) = tobj::load_obj_buf(&mut std::io::Cursor::new(bytes), &options, |_| {
-        // Materials are not used.
-        Ok(Default::default())
-    })
-    .map_err(|e| Error::file(path, format!("not a valid OBJ file: {e}")))?;
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let (models, materials) =
+        tobj::load_obj_buf(&mut std::io::Cursor::new(bytes), &options, |mtl| {
+            // Only the materials' names are used; a missing library leaves them out.
+            Ok(tobj::load_mtl(dir.join(mtl)).unwrap_or_default())
+        })
+        .map_err(|e| Error::file(path, format!("not a valid OBJ file: {e}")))?;
+    let materials = materials.unwrap_or_default();
+    let mut parts: Vec<MaterialPart> = Vec::new();
     let mut positions = Vec::new();
     let mut normals = Vec::new();
     let mut uvs = Vec::new();
@@ -371,17 +409,29 @@ pub fn load_obj(path: impl AsRef<Path>) -> Result<Mesh> {
         } else {
             all_normals = false;
         }
+        let name = m
+            .material_id
+            .and_then(|k| materials.get(k))
+            .map(|mat| mat.name.clone());
+        parts.push((name, indices.len() / 3, m.indices.len() / 3));
         indices.extend(m.indices.iter().map(|i| i + base));
     }
     let normals = (all_normals && !normals.is_empty()).then_some(normals);
-    Mesh::from_parts(path, positions, normals, uvs, indices)
+    let mesh = Mesh::from_parts(path, positions, normals, uvs, indices)?;
+    Ok((mesh, parts))
 }
+
+/// A run of a mesh's triangles with one material: `(name, first triangle, count)`.
+pub type MaterialPart = (Option<String>, usize, usize);
 
 /// A mesh file as loaded: the mesh, the file's camera (a glTF scene's first), and what was
 /// left out of it, one line each.
 pub struct LoadedMesh {
     /// Every triangle, in world space.
     pub mesh: Mesh,
+    /// The triangles' materials by name, in runs covering every triangle in order (an OBJ's
+    /// `usemtl` names from its `mtllib`, a glTF primitive's material name).
+    pub parts: Vec<MaterialPart>,
     /// The file's own camera.
     pub camera: Option<crate::config::Camera>,
     /// Parts left out (a glTF primitive of lines, say), for the caller to print.
@@ -397,15 +447,20 @@ pub fn load(path: impl AsRef<Path>) -> Result<LoadedMesh> {
         .map(|e| e.to_string_lossy().to_ascii_lowercase())
         .unwrap_or_default();
     match ext.as_str() {
-        "obj" => Ok(LoadedMesh {
-            mesh: load_obj(path)?,
-            camera: None,
-            notes: Vec::new(),
-        }),
+        "obj" => {
+            let (mesh, parts) = load_obj_parts(path)?;
+            Ok(LoadedMesh {
+                mesh,
+                parts,
+                camera: None,
+                notes: Vec::new(),
+            })
+        }
         "gltf" | "glb" => {
             let g = gltf::load(path)?;
             Ok(LoadedMesh {
                 mesh: g.mesh,
+                parts: g.parts,
                 camera: g.camera,
                 notes: g.notes,
             })

@@ -165,7 +165,10 @@ impl RenderRequest {
         let exposure = Exposure::parse(&args.exposure)?;
         let scene = args.scene.as_deref().map(scene::load).transpose()?;
         // A scene of several objects; one object (or none) takes the single-object path.
-        let several = scene.as_ref().filter(|s| s.objects.len() > 1);
+        // A mesh whose materials map to fabrics is split into an object per fabric.
+        let several = scene
+            .as_ref()
+            .filter(|s| s.objects.len() > 1 || s.objects.iter().any(|o| !o.materials.is_empty()));
         if let (Some(sc), Some(p)) = (several, &args.scene) {
             if args.method != MethodArg::Sg {
                 let method = args
@@ -274,7 +277,7 @@ impl RenderRequest {
         if let Some(sc) = &scene {
             sc.apply_rotation_intensity(&mut env);
         }
-        let (mut objects, width, height) = match (several, &args.scene) {
+        let (mut objects, object_names, width, height) = match (several, &args.scene) {
             (Some(sc), Some(p)) => scene_objects(args, sc, p, shade, &mut notes)?,
             _ => {
                 let (gbuffer, width, height) = gbuffer_input(args, scene.as_ref(), &mut notes)?;
@@ -283,7 +286,8 @@ impl RenderRequest {
                     fabric,
                     shade,
                 };
-                (vec![object], width, height)
+                let names = object_names(args, scene.as_ref());
+                (vec![object], names, width, height)
             }
         };
         let camera = objects
@@ -349,7 +353,7 @@ impl RenderRequest {
             save_lobes: args.save_lobes.clone(),
             device: args.env.device.clone(),
             notes,
-            object_names: object_names(args, scene.as_ref()),
+            object_names,
         })
     }
 
@@ -635,7 +639,7 @@ fn scene_objects(
     path: &Path,
     shade: ShadeConfig,
     notes: &mut Vec<String>,
-) -> Result<(Vec<ObjectSettings>, u32, u32)> {
+) -> Result<(Vec<ObjectSettings>, Vec<String>, u32, u32)> {
     let n = scene.objects.len();
     if args.gbuffer.is_some() || args.shape.is_some() || args.mesh.is_some() {
         return Err(Error::usage(format!(
@@ -659,15 +663,19 @@ fn scene_objects(
         })
         .collect::<Result<Vec<_>>>()?;
     let file_camera = loaded.iter().flatten().find_map(|m| m.camera);
-    let meshes: Vec<Option<crate::mesh::Mesh>> = loaded
+    let (meshes, parts): (
+        Vec<Option<crate::mesh::Mesh>>,
+        Vec<Vec<crate::mesh::MaterialPart>>,
+    ) = loaded
         .into_iter()
-        .map(|m| {
-            m.map(|m| {
+        .map(|m| match m {
+            Some(m) => {
                 notes.extend(m.notes);
-                m.mesh
-            })
+                (Some(m.mesh), m.parts)
+            }
+            None => (None, Vec::new()),
         })
-        .collect();
+        .unzip();
     let bounds = scene
         .objects
         .iter()
@@ -688,7 +696,24 @@ fn scene_objects(
         height,
     )?;
     let mut objects = Vec::with_capacity(n);
-    for (i, (o, mesh)) in scene.objects.iter().zip(meshes).enumerate() {
+    let mut names = Vec::with_capacity(n);
+    for (i, ((o, mesh), parts)) in scene.objects.iter().zip(meshes).zip(parts).enumerate() {
+        let shade = ShadeConfig {
+            effects: effects.unwrap_or(o.effects),
+            ..shade
+        };
+        if let (Some(mesh), false) = (&mesh, o.materials.is_empty()) {
+            for (fabric, runs, label) in material_groups(path, i, o, &parts)? {
+                objects.push(ObjectSettings {
+                    gbuffer: GBufferInput::Mesh(mesh.part(&runs), camera),
+                    fabric: fabric_from(args, Some(&fabric))?,
+                    shade,
+                });
+                names.push(format!("object[{i}] ({}, {label})", source_name(&o.source)));
+            }
+            continue;
+        }
+        names.push(format!("object[{i}] ({})", source_name(&o.source)));
         let gbuffer = match (&o.source, mesh) {
             (ObjectSource::Shape(shape), _) => GBufferInput::Shape(*shape, camera),
             (_, Some(mesh)) => GBufferInput::Mesh(mesh, camera),
@@ -711,13 +736,73 @@ fn scene_objects(
         objects.push(ObjectSettings {
             gbuffer,
             fabric: fabric_from(args, Some(&o.fabric))?,
-            shade: ShadeConfig {
-                effects: effects.unwrap_or(o.effects),
-                ..shade
-            },
+            shade,
         });
     }
-    Ok((objects, width, height))
+    Ok((objects, names, width, height))
+}
+
+/// A fabric, the runs of triangles `(first, count)` it covers, and a label for messages.
+type MaterialGroup = (Fabric, Vec<(usize, usize)>, String);
+
+/// A mesh object's triangles grouped by fabric: each named material of `o.materials` that
+/// the mesh has, then the rest in `o.fabric` (if any), with their runs of triangles and a
+/// label; an error for a name the mesh does not have, listing the ones it has.
+fn material_groups(
+    path: &Path,
+    i: usize,
+    o: &scene::ObjectSpec,
+    parts: &[crate::mesh::MaterialPart],
+) -> Result<Vec<MaterialGroup>> {
+    let has = |name: &str| parts.iter().any(|p| p.0.as_deref() == Some(name));
+    if let Some((name, _)) = o.materials.iter().find(|(n, _)| !has(n)) {
+        let mut known: Vec<&str> = parts.iter().filter_map(|p| p.0.as_deref()).collect();
+        known.sort_unstable();
+        known.dedup();
+        return Err(Error::file(
+            path,
+            format!(
+                "object[{i}].materials: the mesh has no material '{name}' (its materials: {})",
+                if known.is_empty() {
+                    "none named".to_string()
+                } else {
+                    known.join(", ")
+                }
+            ),
+        ));
+    }
+    let mut groups = Vec::new();
+    for (name, fabric) in &o.materials {
+        let runs: Vec<(usize, usize)> = parts
+            .iter()
+            .filter(|p| p.0.as_deref() == Some(name.as_str()))
+            .map(|p| (p.1, p.2))
+            .collect();
+        groups.push((fabric.clone(), runs, format!("material '{name}'")));
+    }
+    let rest: Vec<(usize, usize)> = parts
+        .iter()
+        .filter(|p| {
+            !p.0.as_ref()
+                .is_some_and(|n| o.materials.iter().any(|(m, _)| m == n))
+        })
+        .map(|p| (p.1, p.2))
+        .filter(|r| r.1 > 0)
+        .collect();
+    if !rest.is_empty() {
+        groups.push((o.fabric.clone(), rest, "its other materials".to_string()));
+    }
+    Ok(groups)
+}
+
+/// An object's source, as messages name it: `shape sphere`, `mesh cloth.obj`.
+fn source_name(s: &ObjectSource) -> String {
+    match s {
+        ObjectSource::Shape(Shape::Sphere) => "shape sphere".to_string(),
+        ObjectSource::Shape(Shape::Drape) => "shape drape".to_string(),
+        ObjectSource::Mesh(p) => format!("mesh {}", p.display()),
+        ObjectSource::GBuffer(p) => format!("G-buffer {}", p.display()),
+    }
 }
 
 /// The G-buffer: `--gbuffer`/`--mesh`/`--shape` first, then the scene's object, then the
@@ -824,33 +909,18 @@ fn camera_for(
     Ok(camera)
 }
 
-/// Each object's source, as messages name it: `mesh cloth.obj`, `object[1] (shape drape)`.
+/// The one object's source, as messages name it: `mesh cloth.obj`.
 fn object_names(args: &RenderArgs, scene: Option<&Scene>) -> Vec<String> {
-    let source = |s: &ObjectSource| match s {
-        ObjectSource::Shape(Shape::Sphere) => "shape sphere".to_string(),
-        ObjectSource::Shape(Shape::Drape) => "shape drape".to_string(),
-        ObjectSource::Mesh(p) => format!("mesh {}", p.display()),
-        ObjectSource::GBuffer(p) => format!("G-buffer {}", p.display()),
+    let first = scene.and_then(|s| s.objects.first()).map(|o| &o.source);
+    let name = match (&args.gbuffer, &args.mesh, args.shape, first) {
+        (Some(p), _, _, _) => format!("G-buffer {}", p.display()),
+        (_, Some(p), _, _) => format!("mesh {}", p.display()),
+        (_, _, Some(ShapeArg::Sphere), _) => "shape sphere".to_string(),
+        (_, _, Some(ShapeArg::Drape), _) => "shape drape".to_string(),
+        (_, _, None, Some(s)) => source_name(s),
+        (_, _, None, None) => "shape sphere".to_string(),
     };
-    match scene.map(|s| s.objects.as_slice()) {
-        Some(objects) if objects.len() > 1 => objects
-            .iter()
-            .enumerate()
-            .map(|(i, o)| format!("object[{i}] ({})", source(&o.source)))
-            .collect(),
-        objects => {
-            let first = objects.and_then(|o| o.first()).map(|o| &o.source);
-            let name = match (&args.gbuffer, &args.mesh, args.shape, first) {
-                (Some(p), _, _, _) => format!("G-buffer {}", p.display()),
-                (_, Some(p), _, _) => format!("mesh {}", p.display()),
-                (_, _, Some(ShapeArg::Sphere), _) => "shape sphere".to_string(),
-                (_, _, Some(ShapeArg::Drape), _) => "shape drape".to_string(),
-                (_, _, None, Some(s)) => source(s),
-                (_, _, None, None) => "shape sphere".to_string(),
-            };
-            vec![name]
-        }
-    }
+    vec![name]
 }
 
 /// The sequence of `frames` frames: the scene's `[animation]` (if any), each channel given

@@ -93,6 +93,9 @@ pub struct ObjectSpec {
     pub fabric: Fabric,
     /// Its effects (default: all).
     pub effects: Effects,
+    /// A mesh's materials mapped to fabrics by name (`materials = { Silk = "satin-charmeuse" }`):
+    /// the mesh's triangles of each named material take that fabric, the others `fabric`.
+    pub materials: Vec<(String, Fabric)>,
 }
 
 /// `[quality]`.
@@ -243,6 +246,7 @@ struct RawObject {
     gbuffer: Option<Spanned<String>>,
     fabric: Option<Spanned<FabricValue>>,
     effects: Option<Spanned<Vec<Spanned<String>>>>,
+    materials: Option<Spanned<std::collections::BTreeMap<String, Spanned<FabricValue>>>>,
 }
 
 #[derive(Deserialize)]
@@ -435,10 +439,34 @@ impl Ctx<'_> {
             None => Effects::ALL,
             Some(e) => self.effects(&format!("{key}.effects"), e)?,
         };
+        let materials = match o.materials {
+            None => Vec::new(),
+            Some(m) => {
+                if !matches!(source, ObjectSource::Mesh(_)) {
+                    return Err(self.err(
+                        m.span(),
+                        &format!("{key}.materials"),
+                        "only a mesh has materials",
+                    ));
+                }
+                m.into_inner()
+                    .into_iter()
+                    .map(|(name, value)| {
+                        let fabric = fabric::file::from_value(
+                            self,
+                            &format!("{key}.materials.{name}"),
+                            value,
+                        )?;
+                        Ok((name, fabric))
+                    })
+                    .collect::<Result<Vec<_>>>()?
+            }
+        };
         Ok(ObjectSpec {
             source,
             fabric,
             effects,
+            materials,
         })
     }
 

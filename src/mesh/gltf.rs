@@ -23,6 +23,8 @@ pub struct GltfScene {
     pub camera: Option<Camera>,
     /// What was left out (primitives of points or lines), one line each.
     pub notes: Vec<String>,
+    /// The triangles' material names, per primitive ([`super::MaterialPart`]).
+    pub parts: Vec<super::MaterialPart>,
 }
 
 /// Deepest node hierarchy walked: a file whose nodes nest deeper (or loop, which glTF
@@ -41,6 +43,7 @@ struct Gathered {
     indices: Vec<u32>,
     camera: Option<Camera>,
     notes: Vec<String>,
+    parts: Vec<super::MaterialPart>,
 }
 
 /// Loads the glTF (or GLB) file at `path`.
@@ -81,6 +84,7 @@ pub fn load(path: &Path) -> Result<GltfScene> {
         mesh,
         camera: g.camera,
         notes: g.notes,
+        parts: g.parts,
     })
 }
 
@@ -297,6 +301,8 @@ fn walk(
                 }
                 None => g.all_tangents = false,
             }
+            let name = prim.material().name().map(str::to_string);
+            g.parts.push((name, g.indices.len() / 3, indices.len() / 3));
             g.indices.extend(indices.iter().map(|i| i + base));
         }
     }

@@ -542,7 +542,8 @@ fn gltf_tangents_cameras_and_bad_files() {
               {{"camera": 0, "translation": [10.5, 0.5, 6]}}],
             "cameras": [{{"type": "perspective", "perspective": {{"yfov": 0.5, "znear": 0.1}}}}],
             "meshes": [{{"name": "cloth", "primitives": [{{"attributes": {{{attributes}}},
-              "indices": 3, "mode": {mode}}}]}}],
+              "indices": 3, "mode": {mode}, "material": 0}}]}}],
+            "materials": [{{"name": "Silk"}}],
             "buffers": [{{"byteLength": {len}}}],
             "bufferViews": [
               {{"buffer": 0, "byteOffset": 0, "byteLength": 36}},
@@ -563,6 +564,7 @@ fn gltf_tangents_cameras_and_bad_files() {
     let good = dir.0.join("tri.glb");
     std::fs::write(&good, glb(&json(all, 4), &bin)).expect("write");
     let loaded = mesh::load(&good).expect("GLB");
+    assert_eq!(loaded.parts, [(Some("Silk".to_string()), 0, 1)]);
     let (m, camera) = (loaded.mesh, loaded.camera);
     assert_eq!(m.positions[1], [12.0, 0.0, 0.0]);
     // The file's tangent (0, 1, 0), not the UVs' direction of increasing u (+X).

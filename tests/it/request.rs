@@ -376,3 +376,69 @@ fn fabric_files_and_presets_from_the_command_line_and_the_scene() {
     assert!(e.contains("tangent curves") && e.contains("masking"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// An OBJ as users write it: groups with `usemtl` names from its `mtllib`, a polygon of five
+/// corners, negative (relative) indices. A scene maps one material to a fabric: the mesh is
+/// split into an object per fabric, the unmapped triangles in the object's fabric; a name
+/// the mesh does not have is refused, listing the ones it has.
+#[test]
+fn mesh_materials_map_to_fabrics_by_name() {
+    let dir = std::env::temp_dir().join(format!("sgcloth-request-mtl-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    std::fs::write(
+        dir.join("cloth.mtl"),
+        "newmtl Silk\nKd 1 1 1\nnewmtl Trim\nKd 1 0 0\n",
+    )
+    .expect("mtl");
+    let obj = "mtllib cloth.mtl\n\
+               o panel\nusemtl Silk\n\
+               v -1 -1 0\nv 0 -1 0\nv 0 0 0\nv -1 0 0\n\
+               vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n\
+               f -4/-4 -3/-3 -2/-2 -1/-1\n\
+               g hem\nusemtl Trim\n\
+               v 0 -1 0\nv 1 -1 0\nv 1.2 -0.5 0\nv 1 0 0\nv 0 0 0\n\
+               vt 0 0\nvt 1 0\nvt 1 0.5\nvt 1 1\nvt 0 1\n\
+               f 5/5 6/6 7/7 8/8 9/9\n";
+    std::fs::write(dir.join("cloth.obj"), obj).expect("obj");
+    let loaded = sgcloth::mesh::load(dir.join("cloth.obj")).expect("obj");
+    // A quad and a pentagon: 2 + 3 triangles, in two named runs.
+    assert_eq!(loaded.mesh.triangle_count(), 5);
+    let names: Vec<(Option<String>, usize, usize)> = loaded.parts.clone();
+    assert_eq!(
+        names,
+        [(Some("Silk".into()), 0, 2), (Some("Trim".into()), 2, 3)]
+    );
+    let scene = |materials: &str| {
+        let p = dir.join("scene.toml");
+        std::fs::write(
+            &p,
+            format!(
+                "[camera]\nsize = [8, 8]\n[[object]]\nmesh = \"cloth.obj\"\n\
+                 fabric = \"linen-plain\"\nmaterials = {materials}\n"
+            ),
+        )
+        .expect("scene");
+        p.to_str().expect("utf8").to_string()
+    };
+    let r = request(&["--scene", &scene("{ Silk = \"satin-charmeuse\" }")]).expect("request");
+    let o = &r.settings.objects;
+    assert_eq!(o.len(), 2);
+    assert_eq!(o[0].fabric.as_single(), Some(Scattering::satin_charmeuse()));
+    assert_eq!(o[1].fabric.as_single(), Some(Scattering::linen_plain()));
+    let triangles = |g: &GBufferInput| match g {
+        GBufferInput::Mesh(m, _) => m.triangle_count(),
+        _ => 0,
+    };
+    assert_eq!((triangles(&o[0].gbuffer), triangles(&o[1].gbuffer)), (2, 3));
+    assert!(
+        r.object_names[0].contains("material 'Silk'"),
+        "{:?}",
+        r.object_names
+    );
+    let e = request(&["--scene", &scene("{ Velvet = \"satin-charmeuse\" }")])
+        .map(|_| ())
+        .expect_err("unknown material");
+    let e = e.to_string();
+    assert!(e.contains("'Velvet'") && e.contains("Silk, Trim"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
