@@ -537,6 +537,12 @@ pub struct RenderArgs {
     /// frame 0 is rendered first, unwritten, for the exposure.
     #[arg(long, value_name = "A..B")]
     pub frame_range: Option<String>,
+    /// Also write the G-buffer the frame is shaded from, in the format --gbuffer reads
+    /// (N, T, V, A, Z, and B: where its background shows the map), so that rendering it with
+    /// --gbuffer gives the same image (one fabric for all; a scene of several objects saves
+    /// their composite). One frame only.
+    #[arg(long, value_name = "PATH.exr")]
+    pub save_gbuffer: Option<PathBuf>,
     /// Save the lobes used to this JSON file.
     #[arg(long, value_name = "PATH")]
     pub save_lobes: Option<PathBuf>,

@@ -8,6 +8,11 @@
 //! orthogonal (the shader orthonormalises, §1). Samples may be half, f32 or u32; row 0 is the
 //! top row.
 //!
+//! `B` (background shows the map), optional: written by `render --save-gbuffer`, 1 on the
+//! background texels of a render, whose view is the negated camera ray. A file with a `B`
+//! channel is a saved render: its background texels with `B` = 1 show the map along `-V`, as
+//! in the render it was saved from ([`load_render`]); without it the background is black.
+//!
 //! Depth only matters in scenes of several objects, where G-buffers are composited by it
 //! (the nearest surface wins): a texel without one (no `Z` channel, or a `Z` that is not
 //! finite and positive) lies behind every surface that has a depth, and of two surfaces at
@@ -57,6 +62,19 @@ impl GBufferTexel {
         depth: None,
     };
 
+    /// A texel as the G-buffer passes wrote it (depth in `view.w`, none when not positive;
+    /// a composite's object index in `tangent.w` is dropped).
+    pub fn from_gpu(t: &GpuGBufferTexel) -> GBufferTexel {
+        let [n, tg, v] = [t.normal_coverage, t.tangent, t.view];
+        GBufferTexel {
+            normal: [n[0], n[1], n[2]],
+            tangent: [tg[0], tg[1], tg[2]],
+            view: [v[0], v[1], v[2]],
+            coverage: n[3],
+            depth: (v[3].is_finite() && v[3] > 0.0).then_some(v[3]),
+        }
+    }
+
     /// The texel as the GPU passes take it: depth in `view.w` (0 when none).
     pub fn gpu(&self) -> GpuGBufferTexel {
         let [n, t, v] = [self.normal, self.tangent, self.view];
@@ -89,10 +107,19 @@ const VIEW: [&str; 3] = ["V.X", "V.Y", "V.Z"];
 const COVERAGE: &str = "A";
 /// The optional depth channel.
 const DEPTH: &str = "Z";
+/// The optional channel of a saved render's background (1: the map along `-V`).
+const BACKGROUND_MAP: &str = "B";
 
 /// Loads a G-buffer from an OpenEXR file (see the module docs for the channels and what
 /// happens to non-finite values). Uses the first layer that has all the required channels.
 pub fn load(path: &Path) -> Result<GBuffer> {
+    load_render(path).map(|(g, _)| g)
+}
+
+/// [`load`], and whether the file is a saved render (it has a `B` channel): then its
+/// background texels without `B` = 1 get a zero view (the shade pass shows the map only
+/// along a texel's view).
+pub fn load_render(path: &Path) -> Result<(GBuffer, bool)> {
     let max = MAX_SIDE as usize;
     let layers = exrio::read_layers(path, Some((max, max)))?;
     let Some(layer) = layers
@@ -122,6 +149,7 @@ pub fn load(path: &Path) -> Result<GBuffer> {
     let view: Option<Vec<&[f32]>> = VIEW.iter().map(|n| get(n)).collect();
     let coverage = get(COVERAGE);
     let depth = get(DEPTH);
+    let background_map = get(BACKGROUND_MAP);
 
     let n = layer.width * layer.height;
     let mut texels = Vec::with_capacity(n);
@@ -157,6 +185,10 @@ pub fn load(path: &Path) -> Result<GBuffer> {
             }
         };
         let depth = depth.map(|z| z[k]).filter(|z| z.is_finite() && *z > 0.0);
+        let view = match background_map {
+            Some(b) if coverage == 0.0 && (b[k].is_nan() || b[k] <= 0.5) => [0.0; 3],
+            _ => view,
+        };
         texels.push(GBufferTexel {
             normal,
             tangent,
@@ -166,12 +198,13 @@ pub fn load(path: &Path) -> Result<GBuffer> {
         });
     }
     // Sizes were bounded by `read_layers`, so they fit in u32.
-    Ok(GBuffer {
+    let g = GBuffer {
         width: layer.width as u32,
         height: layer.height as u32,
         texels,
         invalid,
-    })
+    };
+    Ok((g, background_map.is_some()))
 }
 
 impl GBuffer {
@@ -185,6 +218,13 @@ impl GBuffer {
     ///
     /// Panics if `texels.len() != width * height` (a broken invariant).
     pub fn save(&self, path: &Path) -> Result<()> {
+        self.save_render(path, false)
+    }
+
+    /// [`GBuffer::save`]; with `background_map`, a saved render's: a `B` channel, 1 on the
+    /// background texels with a view (coverage 0), so that [`load_render`] shows the map
+    /// there again.
+    pub fn save_render(&self, path: &Path, background_map: bool) -> Result<()> {
         assert_eq!(
             self.texels.len(),
             self.width as usize * self.height as usize,
@@ -207,6 +247,10 @@ impl GBuffer {
         ];
         if self.texels.iter().any(|t| t.depth.is_some()) {
             channels.push((DEPTH, channel(&|t| t.depth.unwrap_or(0.0))));
+        }
+        if background_map {
+            let shows = |t: &GBufferTexel| t.coverage == 0.0 && t.view != [0.0; 3];
+            channels.push((BACKGROUND_MAP, channel(&|t| f32::from(u8::from(shows(t))))));
         }
         let bytes = exrio::encode(path, self.width as usize, self.height as usize, channels)?;
         crate::output::write_atomically(path, &bytes)

@@ -170,9 +170,25 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     print_render(&out);
     check_validation()?;
     let exposure = request.exposure.for_image(&out.rgba);
-    let png = request.write_exposed(&request.out, &out.rgba, Some(&out.lobes), exposure)?;
+    // All or nothing: the G-buffer first, removed again if the images fail.
+    if let Some(p) = &request.save_gbuffer {
+        request.save_gbuffer_to(&ctx, p)?;
+    }
+    let png = request
+        .write_exposed(&request.out, &out.rgba, Some(&out.lobes), exposure)
+        .inspect_err(|_| {
+            if let Some(p) = &request.save_gbuffer {
+                let _ = std::fs::remove_file(p);
+            }
+        })?;
     println!("exposure {exposure} (PNG; the EXR is linear)");
     println!("wrote {} and {}", request.out.display(), png.display());
+    if let Some(p) = &request.save_gbuffer {
+        println!(
+            "wrote {} (the G-buffer; render it with --gbuffer)",
+            p.display()
+        );
+    }
     if let Some(p) = &request.save_lobes {
         println!("wrote {}", p.display());
     }

@@ -207,7 +207,7 @@ impl Renderer {
                 let environment = env_texture(ctx, env, &mut env_image)?;
                 let inputs = SgInputs {
                     gbuffer: geometry.buffer(),
-                    background_env: geometry.gbuffers.iter().any(GBufferPass::is_shape),
+                    background_env: geometry.gbuffers.iter().any(GBufferPass::shows_map),
                     select_material: geometry.composite.is_some(),
                     lobes: lobe_buffer,
                     lobe_count,

@@ -62,6 +62,8 @@ pub struct RenderRequest {
     pub out: PathBuf,
     /// Where the lobes used are saved.
     pub save_lobes: Option<PathBuf>,
+    /// Where the frame's G-buffer is saved ([`RenderRequest::save_gbuffer_to`]).
+    pub save_gbuffer: Option<PathBuf>,
     /// The Vulkan device asked for (a substring of its name).
     pub device: Option<String>,
     /// Warnings about the inputs (non-finite texels replaced, invalid G-buffer texels), one
@@ -162,6 +164,15 @@ impl RenderRequest {
         if let Some(p) = &args.save_lobes {
             check_out_path(p, "json")?;
         }
+        if let Some(p) = &args.save_gbuffer {
+            check_out_path(p, "exr")?;
+            if p == &args.out {
+                return Err(Error::usage(format!(
+                    "--save-gbuffer {}: the same file as --out",
+                    p.display()
+                )));
+            }
+        }
         let exposure = Exposure::parse(&args.exposure)?;
         let scene = args.scene.as_deref().map(scene::load).transpose()?;
         // A scene of several objects; one object (or none) takes the single-object path.
@@ -214,6 +225,11 @@ impl RenderRequest {
             ));
         }
         let animation = sequence(args, spec, frames)?;
+        if frames > 1 && args.save_gbuffer.is_some() {
+            return Err(Error::usage(
+                "--save-gbuffer saves one frame's G-buffer: not with a sequence of frames",
+            ));
+        }
         let frame_range = match &args.frame_range {
             Some(r) => parse_frame_range(r, frames)?,
             None => 0..=frames - 1,
@@ -294,7 +310,7 @@ impl RenderRequest {
             .iter()
             .map(|o| match &o.gbuffer {
                 GBufferInput::Shape(_, c) | GBufferInput::Mesh(_, c) => Some(*c),
-                GBufferInput::Texels(_) => None,
+                GBufferInput::Texels(_) | GBufferInput::Rendered(_) => None,
             })
             .collect::<Option<Vec<Camera>>>()
             .and_then(|c| c.first().copied());
@@ -351,6 +367,7 @@ impl RenderRequest {
             exposure,
             out: args.out.clone(),
             save_lobes: args.save_lobes.clone(),
+            save_gbuffer: args.save_gbuffer.clone(),
             device: args.env.device.clone(),
             notes,
             object_names,
@@ -435,7 +452,11 @@ impl RenderRequest {
             .zip(&self.settings.objects)
             .filter(|((n, _), _)| **n == 0)
             .map(|((_, name), object)| {
-                let fix = if !matches!(object.gbuffer, GBufferInput::Texels(_)) {
+                let texels = matches!(
+                    object.gbuffer,
+                    GBufferInput::Texels(_) | GBufferInput::Rendered(_)
+                );
+                let fix = if !texels {
                     ": place the camera (--camera-position, --camera-target, --fov, the \
                      scene's [camera]), or give none to frame the objects"
                 } else {
@@ -444,6 +465,28 @@ impl RenderRequest {
                 format!("warning: {name} covers no pixel of the {w}x{h} image{fix}")
             })
             .collect()
+    }
+
+    /// Writes the G-buffer the request's frame is shaded from (generated again on `ctx`,
+    /// [`render::gbuffer_texels`]: the same texels) to `path`, with its background marked as
+    /// showing the map where the frame's does ([`crate::gbuffer::GBuffer::save_render`]).
+    pub fn save_gbuffer_to(&self, ctx: &Arc<Context>, path: &Path) -> Result<()> {
+        let texels = render::gbuffer_texels(ctx, &self.settings)?;
+        let shows_map = self
+            .settings
+            .objects
+            .iter()
+            .any(|o| !matches!(o.gbuffer, GBufferInput::Texels(_)));
+        let g = crate::gbuffer::GBuffer {
+            width: self.settings.width,
+            height: self.settings.height,
+            texels: texels
+                .iter()
+                .map(crate::gbuffer::GBufferTexel::from_gpu)
+                .collect(),
+            invalid: 0,
+        };
+        g.save_render(path, shows_map)
     }
 
     /// For each material of the full model (SG method), its sampling and the work it costs
@@ -618,7 +661,7 @@ fn fabric_from(args: &RenderArgs, base: Option<&Fabric>) -> Result<Fabric> {
 
 /// A G-buffer file as given texels and its size.
 fn load_gbuffer(path: &Path, notes: &mut Vec<String>) -> Result<(GBufferInput, u32, u32)> {
-    let g = crate::gbuffer::load(path)?;
+    let (g, rendered) = crate::gbuffer::load_render(path)?;
     if g.invalid > 0 {
         notes.push(format!(
             "{}: {} texels with NaN/Inf vectors treated as background",
@@ -626,7 +669,13 @@ fn load_gbuffer(path: &Path, notes: &mut Vec<String>) -> Result<(GBufferInput, u
             g.invalid
         ));
     }
-    Ok((GBufferInput::Texels(g.gpu_texels()), g.width, g.height))
+    let texels = g.gpu_texels();
+    let input = if rendered {
+        GBufferInput::Rendered(texels)
+    } else {
+        GBufferInput::Texels(texels)
+    };
+    Ok((input, g.width, g.height))
 }
 
 /// The objects of a scene of several: each source with the scene's camera, each fabric and

@@ -116,7 +116,7 @@ pub fn scene_timings(
     };
     let camera = settings.objects.iter().find_map(|o| match &o.gbuffer {
         GBufferInput::Shape(_, c) | GBufferInput::Mesh(_, c) => Some(*c),
-        GBufferInput::Texels(_) => None,
+        GBufferInput::Texels(_) | GBufferInput::Rendered(_) => None,
     });
     let camera: Option<Camera> = match (mode, camera) {
         (BenchMode::Orbit, None) => {

@@ -36,7 +36,7 @@ impl BackgroundPass {
         Ok(BackgroundPass {
             pipeline,
             params: BackgroundParams {
-                dims: [gbuffer.width, gbuffer.height, gbuffer.is_shape() as u32, 0],
+                dims: [gbuffer.width, gbuffer.height, gbuffer.shows_map() as u32, 0],
             },
         })
     }

@@ -64,8 +64,11 @@ pub(crate) fn camera_params(
 pub enum GBufferInput {
     /// A built-in shape seen by a camera, generated on the GPU.
     Shape(Shape, Camera),
-    /// Texels given by the user (row-major, row 0 at the top).
+    /// Texels given by the user (row-major, row 0 at the top); the background is black.
     Texels(Vec<GpuGBufferTexel>),
+    /// Texels saved from a render (`render --save-gbuffer`): as [`GBufferInput::Texels`],
+    /// but its background texels with a view show the map along it, as in that render.
+    Rendered(Vec<GpuGBufferTexel>),
     /// A mesh (world space) seen by a camera, rasterised on the GPU.
     Mesh(Mesh, Camera),
 }
@@ -112,6 +115,7 @@ pub struct GBufferPass {
     /// Image size.
     pub height: u32,
     generate: Generator,
+    shows_map: bool,
 }
 
 impl GBufferPass {
@@ -127,7 +131,7 @@ impl GBufferPass {
             MemoryLocation::CpuToGpu,
         )?;
         let generate = match source {
-            GBufferInput::Texels(texels) => {
+            GBufferInput::Texels(texels) | GBufferInput::Rendered(texels) => {
                 if texels.len() as u64 != n {
                     return Err(Error::param(
                         "gbuffer",
@@ -156,6 +160,7 @@ impl GBufferPass {
             width,
             height,
             generate,
+            shows_map: !matches!(source, GBufferInput::Texels(_)),
         })
     }
 
@@ -163,6 +168,12 @@ impl GBufferPass {
     /// background shows the map).
     pub fn is_shape(&self) -> bool {
         !matches!(self.generate, Generator::Given)
+    }
+
+    /// Whether the background shows the map (along each background texel's view): shapes,
+    /// meshes and saved renders ([`GBufferInput::Rendered`]).
+    pub fn shows_map(&self) -> bool {
+        self.shows_map
     }
 
     /// Moves the camera of a shape or mesh (a mesh is binned again for it); the next

@@ -1555,3 +1555,94 @@ fn meshes_are_framed_unless_a_camera_is_placed() {
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&bad);
 }
+
+/// `--save-gbuffer` writes what `--gbuffer` reads: rendering the saved G-buffer gives the
+/// same image bit for bit, the background (the map along the camera ray) included, for a
+/// shape and for a mesh; a sequence or the output's own path is refused.
+#[test]
+fn saved_gbuffers_render_the_same_image() {
+    let dir = temp_dir("save-gbuffer");
+    let drape = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/meshes/drape.obj");
+    for (name, source) in [
+        ("sphere", vec!["--shape", "sphere"]),
+        ("mesh", vec!["--mesh", drape.to_str().expect("utf8")]),
+    ] {
+        let g = dir.join(format!("{name}-gbuffer.exr"));
+        let first = dir.join(format!("{name}.exr"));
+        let again = dir.join(format!("{name}-again.exr"));
+        let common = [
+            "--lobes",
+            "3",
+            "--fabric",
+            "satin-charmeuse",
+            "--exposure",
+            "1",
+        ];
+        succeeds(
+            bin()
+                .args(["render", "--size", "20x14"])
+                .args(&source)
+                .args(common)
+                .arg("--save-gbuffer")
+                .arg(&g)
+                .arg("--out")
+                .arg(&first),
+        );
+        succeeds(
+            bin()
+                .args(["render", "--gbuffer"])
+                .arg(&g)
+                .args(common)
+                .arg("--out")
+                .arg(&again),
+        );
+        let (w, h, a) = sgcloth::output::read_exr_rgba(&first).expect("first");
+        let (w2, h2, b) = sgcloth::output::read_exr_rgba(&again).expect("again");
+        assert_eq!((w, h), (w2, h2));
+        let background = a.iter().filter(|p| p[3] == 0.0 && p[0] > 0.0).count();
+        assert!(
+            background > 20,
+            "{name}: {background} background pixels show the map"
+        );
+        assert!(a == b, "{name}: the saved G-buffer renders another image");
+    }
+    let bad = temp_dir("save-gbuffer-bad");
+    let g = bad.join("g.exr");
+    let g_s = g.to_str().expect("utf8");
+    let o = bad.join("o.exr");
+    let o_s = o.to_str().expect("utf8");
+    fails(
+        &[
+            "render",
+            "--size",
+            "4x4",
+            "--lobes",
+            "1",
+            "--frames",
+            "2",
+            "--save-gbuffer",
+            g_s,
+            "--out",
+            o_s,
+        ],
+        &["--save-gbuffer"],
+        &bad,
+    );
+    fails(
+        &[
+            "render",
+            "--size",
+            "4x4",
+            "--lobes",
+            "1",
+            "--save-gbuffer",
+            o_s,
+            "--out",
+            o_s,
+        ],
+        &["--save-gbuffer"],
+        &bad,
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&bad);
+}
