@@ -452,25 +452,17 @@ fn gbuffer_exr_renders_with_coverage() {
     let gpath = dir.join("input-gbuffer.exr");
     gb.save(&gpath).expect("save G-buffer");
     let exr = dir.join("shaded.exr");
-    let out = bin()
-        .args([
-            "render",
-            "--env",
-            env.to_str().expect("utf8"),
-            "--gbuffer",
-            gpath.to_str().expect("utf8"),
-            "--lobes",
-            "2",
-            "--out",
-            exr.to_str().expect("utf8"),
-        ])
-        .output()
-        .expect("run");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeds(bin().args([
+        "render",
+        "--env",
+        env.to_str().expect("utf8"),
+        "--gbuffer",
+        gpath.to_str().expect("utf8"),
+        "--lobes",
+        "2",
+        "--out",
+        exr.to_str().expect("utf8"),
+    ]));
     let (w, h, px) = sgcloth::output::read_exr_rgba(&exr).expect("output");
     assert_eq!((w, h), (4, 2));
     for (i, p) in px.iter().enumerate() {
@@ -760,18 +752,13 @@ fn scenes_and_meshes_render_and_broken_scenes_name_file_key_and_line() {
     let dir = temp_dir("scene");
     let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let exr = dir.join("scene.exr");
-    let out = bin()
-        .arg("render")
-        .arg("--scene")
-        .arg(root.join("assets/scenes/example.toml"))
-        .args(["--size", "12x12", "--lobes", "2", "--out"])
-        .arg(&exr)
-        .output()
-        .expect("run");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeeds(
+        bin()
+            .arg("render")
+            .arg("--scene")
+            .arg(root.join("assets/scenes/example.toml"))
+            .args(["--size", "12x12", "--lobes", "2", "--out"])
+            .arg(&exr),
     );
     let (w, h, _) = sgcloth::output::read_exr_rgba(&exr).expect("output");
     assert_eq!((w, h), (12, 12), "--size overrides the scene's camera size");
