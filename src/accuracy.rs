@@ -349,7 +349,12 @@ pub fn run(
                             fabric: sg_fabric.clone(),
                             ..base.objects[0].clone()
                         }],
-                        lobes: LobeSource::Fit(setting.fit_config()),
+                        // The map's sources as disc lights where the fabric masks, as
+                        // `render` takes them (docs/method.md §5.1).
+                        lobes: LobeSource::Fit(FitConfig {
+                            sources: crate::sources::auto_rule(std::slice::from_ref(&sg_fabric)),
+                            ..setting.fit_config()
+                        }),
                         table: TableConfig {
                             lambda_samples: setting.table_width,
                             u_samples: setting.table_height,

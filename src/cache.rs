@@ -16,8 +16,9 @@ use crate::config::{FitConfig, LobeSource};
 use crate::envmap::EnvMap;
 use crate::sg::{validate_lobes, Lobe};
 
-/// Bumped whenever the fit's algorithm changes, so older entries stop matching.
-pub const CACHE_VERSION: u64 = 2;
+/// Bumped whenever the fit's algorithm or the meaning of its lobes changes, so older entries
+/// stop matching (3: sources marked as disc lights).
+pub const CACHE_VERSION: u64 = 3;
 
 #[derive(Serialize, Deserialize)]
 struct Entry {

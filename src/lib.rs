@@ -21,7 +21,7 @@
 //! # fn main() -> sgcloth::Result<()> {
 //! let ctx = Context::new(&ContextOptions { validation: true, ..Default::default() })?;
 //! // A sky of one broad lobe, given rather than fitted to a map.
-//! let sky = vec![Lobe { axis: [0.0, 1.0, 0.0], sharpness: 2.0, amplitude: [1.0; 3] }];
+//! let sky = vec![Lobe { axis: [0.0, 1.0, 0.0], sharpness: 2.0, amplitude: [1.0; 3], source: false }];
 //! let settings = SceneSettings::single(
 //!     16,
 //!     16,

@@ -64,17 +64,28 @@ fn check_validation() -> Result<()> {
     Ok(())
 }
 
+/// "N lobes", and "and M sources as disc lights (the error is the lobes' against the rest)"
+/// where the map's sources were taken out (docs/method.md §5.1).
+fn lobe_count_text(lobes: &[sgcloth::sg::Lobe]) -> String {
+    let sources = lobes.iter().filter(|l| l.source).count();
+    let fitted = lobes.len() - sources;
+    if sources == 0 {
+        return format!("{fitted} lobes");
+    }
+    format!(
+        "{fitted} lobes and {sources} source(s) as disc lights (the error: the lobes against \
+         the map without the sources)"
+    )
+}
+
 /// The fit, the cache and the GPU and host times of a render.
 fn print_render(out: &RenderOutput) {
+    let lobes = lobe_count_text(&out.lobes);
     if let CacheUse::Hit { key, .. } = out.cache {
-        println!("fit: cached ({} lobes, key {key:016x})", out.lobes.len());
+        println!("fit: cached ({lobes}, key {key:016x})");
     }
     if let Some(e) = out.fit_error {
-        println!(
-            "fit: {} lobes, relative error {:.2}%",
-            out.lobes.len(),
-            100.0 * e
-        );
+        println!("fit: {lobes}, relative error {:.2}%", 100.0 * e);
     }
     for (name, ms) in &out.pass_ms {
         println!("gpu {name:<16} {ms:10.3} ms");
@@ -224,13 +235,13 @@ fn run_frames(request: &mut RenderRequest, ctx: &Arc<Context>) -> Result<()> {
         match (r.cache, r.fit_ms) {
             (CacheUse::Hit { key, .. }, _) => {
                 println!(
-                    "fit: cached ({} lobes, key {key:016x}{error}), for every frame",
-                    r.lobes.len()
+                    "fit: cached ({}, key {key:016x}{error}), for every frame",
+                    lobe_count_text(&r.lobes)
                 )
             }
             (_, ms) => println!(
-                "fit: {} lobes{error}, fitted once for every frame (gpu sg fit {:.3} ms)",
-                r.lobes.len(),
+                "fit: {}{error}, fitted once for every frame (gpu sg fit {:.3} ms)",
+                lobe_count_text(&r.lobes),
                 ms.unwrap_or(0.0)
             ),
         }

@@ -396,7 +396,7 @@ impl Renderer {
         let (sg, lobes, geometry) = (&**sg, &self.lobes, &self.geometry);
         let with_geometry = full || self.geometry_stale;
         self.geometry_stale = false;
-        let passes = sg.material_passes()?;
+        let passes = sg.material_passes(lobes.first_disc())?;
         // Materials write disjoint pixels, so the full model's may follow the others.
         type Material<'a> = crate::passes::shade::ShadeMaterial<'a>;
         let (banded, first): (Vec<&Material<'_>>, Vec<&Material<'_>>) =
@@ -615,7 +615,11 @@ impl Renderer {
                 "records shading only for the SG method, after its first frame",
             ));
         };
-        for (m, pass) in sg.material_passes()?.iter().enumerate() {
+        for (m, pass) in sg
+            .material_passes(self.lobes.first_disc())?
+            .iter()
+            .enumerate()
+        {
             if m > 0 {
                 c.barrier();
             }
@@ -696,8 +700,12 @@ struct SgInputs<'a> {
 }
 
 impl SgShading {
-    /// The shade dispatches of the last frame's materials, in order.
-    fn material_passes(&self) -> Result<Vec<crate::passes::shade::ShadeMaterial<'_>>> {
+    /// The shade dispatches of the last frame's materials, in order; lobes `first_disc` on are
+    /// disc lights.
+    fn material_passes(
+        &self,
+        first_disc: u32,
+    ) -> Result<Vec<crate::passes::shade::ShadeMaterial<'_>>> {
         self.last_materials
             .iter()
             .enumerate()
@@ -705,6 +713,7 @@ impl SgShading {
                 self.shades[*pipeline].1.material(
                     fabric,
                     self.lobe_count,
+                    first_disc,
                     m as u32,
                     self.background_turns,
                 )

@@ -315,6 +315,13 @@ impl RenderRequest {
             .collect::<Option<Vec<Camera>>>()
             .and_then(|c| c.first().copied());
         let fabrics: Vec<Fabric> = objects.iter().map(|o| o.fabric.clone()).collect();
+        if args.fit.sources.is_none() {
+            // Without --sources, the map's sources are disc lights where a fabric masks
+            // (docs/method.md §5.1).
+            if let LobeSource::Fit(c) | LobeSource::Cached { fit: c, .. } = &mut lobes {
+                c.sources = crate::sources::auto_rule(&fabrics);
+            }
+        }
         animation
             .check(&fabrics, camera.as_ref())
             .map_err(|e| match (&args.scene, spec) {
@@ -494,13 +501,19 @@ impl RenderRequest {
     /// grows with the tangent samples and the visibility points.
     pub fn cost_notes(&self) -> Vec<String> {
         use crate::passes::shade::ShadeModel;
-        use crate::passes::shade_full::loop_iterations_per_lobe;
+        use crate::passes::shade_full::{loop_iterations_per_disc, loop_iterations_per_lobe};
         if self.settings.method != Method::Sg {
             return Vec::new();
         }
-        let lobes = match &self.settings.lobes {
-            LobeSource::Fit(c) | LobeSource::Cached { fit: c, .. } => c.lobe_capacity(),
-            LobeSource::Given(l) => l.len(),
+        // Lobes, and the map's sources shaded as disc lights (at most this many).
+        let (lobes, discs) = match &self.settings.lobes {
+            LobeSource::Fit(c) | LobeSource::Cached { fit: c, .. } => {
+                (c.lobes, c.lobe_capacity() - c.lobes)
+            }
+            LobeSource::Given(l) => {
+                let discs = l.iter().filter(|l| l.source).count();
+                (l.len() - discs, discs)
+            }
         };
         let mut notes: Vec<String> = Vec::new();
         for o in &self.settings.objects {
@@ -517,10 +530,16 @@ impl RenderRequest {
             } else {
                 String::new()
             };
-            let per_pixel = loop_iterations_per_lobe(f, config, model) * lobes as u64;
+            let per_pixel = loop_iterations_per_lobe(f, config, model) * lobes as u64
+                + loop_iterations_per_disc(f, config) * discs as u64;
+            let discs = if discs > 0 {
+                format!(" and up to {discs} disc lights")
+            } else {
+                String::new()
+            };
             let note = format!(
                 "full model: {} thread(s), {} tangent samples, {} nodes per lobe{visibility}, \
-                 {lobes} lobes: about {per_pixel} loop steps per covered pixel of {}x{} (the \
+                 {lobes} lobes{discs}: about {per_pixel} loop steps per covered pixel of {}x{} (the \
                  cost grows with --tangent-samples and --visibility-points)",
                 f.threads.len(),
                 f.tangent_samples,

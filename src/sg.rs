@@ -31,6 +31,10 @@ pub struct Lobe {
     pub sharpness: f64,
     /// RGB amplitude `mu` (>= 0).
     pub amplitude: [f64; 3],
+    /// A compact bright source of the map ([`crate::sources`]), shaded as a disc light of
+    /// the lobe's energy and spread rather than as a lobe (docs/method.md §5.1).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub source: bool,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -168,22 +172,38 @@ pub fn save_lobes(path: &Path, lobes: &[Lobe]) -> Result<()> {
 }
 
 /// Converts lobes to their GPU form: the lobes that carry light ([`Lobe::is_used`]) first,
-/// each marked used (`amplitude.w = 1`), then one unused lobe (`amplitude.w = 0`) where
+/// each marked used (`amplitude.w` = [`GPU_LOBE`]; the sources, [`GPU_DISC`], after the
+/// others), then one unused lobe (`amplitude.w = 0`) where
 /// some were dropped or none is left. The shade pass stops at the first unused lobe, as it
 /// does after a fit's matching pursuit (docs/method.md §3): dark lobes cost nothing.
 pub fn gpu_lobes(lobes: &[Lobe]) -> Vec<GpuLobe> {
-    let used: Vec<&Lobe> = lobes.iter().filter(|l| l.is_used()).collect();
-    let mut out: Vec<GpuLobe> = used.iter().map(|l| gpu_lobe(l, 1.0)).collect();
+    // The sources (disc lights) after the lobes, each in its order.
+    let used: Vec<&Lobe> = lobes
+        .iter()
+        .filter(|l| l.is_used() && !l.source)
+        .chain(lobes.iter().filter(|l| l.is_used() && l.source))
+        .collect();
+    let mut out: Vec<GpuLobe> = used
+        .iter()
+        .map(|l| gpu_lobe(l, if l.source { GPU_DISC } else { GPU_LOBE }))
+        .collect();
     if out.len() < lobes.len() || out.is_empty() {
         let dark = Lobe {
             axis: [0.0, 1.0, 0.0],
             sharpness: 1.0,
             amplitude: [0.0; 3],
+            source: false,
         };
         out.push(gpu_lobe(&dark, 0.0));
     }
     out
 }
+
+/// `GpuLobe::amplitude[3]` of a lobe shaded as a lobe.
+pub const GPU_LOBE: f32 = 1.0;
+/// `GpuLobe::amplitude[3]` of a source shaded as a disc light ([`Lobe::source`]; the shade
+/// passes test `amplitude.w > 1.5`).
+pub const GPU_DISC: f32 = 2.0;
 
 /// [`gpu_lobes`] padded with zero lobes to `MAX_LOBES`: the contents of a lobe buffer the
 /// shade passes read ([`LOBE_BUFFER_BYTES`]).
@@ -225,6 +245,7 @@ mod tests {
                     axis: crate::envmap::EnvMap::direction(w, h, i, j),
                     sharpness: 30.0,
                     amplitude: [1.0, 2.0, 3.0],
+                    source: false,
                 };
                 let moved = crate::envmap::EnvMap::direction(w, h, (i + w - k) % w, j);
                 let r = lobe.rotated_about_y(rotation);
@@ -248,6 +269,7 @@ mod tests {
             axis: [0.0, 0.0, 1.0],
             sharpness: 5.0,
             amplitude: [amplitude, 0.5 * amplitude, 0.0],
+            source: false,
         }
     }
 
@@ -296,11 +318,13 @@ mod tests {
                 axis: [0.0, 1.0, 0.0],
                 sharpness: 3.5,
                 amplitude: [1.0, 2.0, 3.0],
+                source: false,
             },
             Lobe {
                 axis: [0.6, 0.0, 0.8],
                 sharpness: 1200.0,
                 amplitude: [1e4, 9e3, 8e3],
+                source: false,
             },
         ];
         save_lobes(&path, &lobes).unwrap();

@@ -1,18 +1,20 @@
 //! Compact bright sources of an environment map (a sun, lamps) taken out of the fit and
-//! given as sharp lobes of their own (docs/method.md §5.1).
+//! shaded as disc lights (docs/method.md §5.1).
 //!
 //! The fit sees the map through a broad prefilter on a coarse grid, so a fitted sun is
 //! broader than the real one; with masking each point sees only its upper hemisphere and
-//! that broad lobe leaks across the horizon of points that face away from the sun. The rule:
+//! that broad lobe leaks across the horizon of points that face away from it. The rule:
 //! a texel whose luminance exceeds `ratio` times the map's mean luminance (solid-angle
 //! weighted) is a source texel; its light above that threshold `T` (its RGB scaled by `1 -
 //! T / Y`) is taken out, the rest stays in the map the lobes are fitted to. Source texels
 //! that touch (8 neighbours, columns wrap) form one source; the brightest `max` sources by
-//! their energy are kept, the light of the others stays in the map. Each source becomes
-//! one lobe `mu exp(lambda (w . xi - 1))`: `xi` the centroid of its excess luminance,
+//! their energy are kept, the light of the others stays in the map. Each source is stored
+//! as a lobe `mu exp(lambda (w . xi - 1))`: `xi` the centroid of its excess luminance,
 //! `lambda = 2 / E[theta^2]` from the spread of that luminance about `xi` (each texel
 //! counting its own extent, so one texel gives the lobe of a texel's size), and `mu` such
-//! that the lobe's energy is the source's excess, per channel.
+//! that the lobe's energy is the source's excess, per channel; marked [`Lobe::source`] where
+//! its disc ([`disc_radius`]) is at most [`MAX_DISC_RADIUS_DEG`], so that the shade passes
+//! light it as the uniform disc of that energy and spread (`crate::reference::disc`).
 
 use crate::envmap::{luminance, EnvMap};
 use crate::error::{Error, Result};
@@ -30,6 +32,22 @@ pub struct SourceRule {
 
 /// Most sources a map gives.
 pub const MAX_SOURCES: usize = 8;
+
+/// The largest radius of a source shaded as a disc light: a wider one stays a lobe.
+pub const MAX_DISC_RADIUS_DEG: f64 = 5.0;
+
+/// The angular radius of the disc light of a source lobe of sharpness `lambda`: the uniform
+/// disc of the lobe's spread, `E[theta^2] = r^2 / 2 = 2 / lambda`.
+pub fn disc_radius(lambda: f64) -> f64 {
+    2.0 / lambda.max(f64::MIN_POSITIVE).sqrt()
+}
+
+/// The rule where none is asked for: the default one where some fabric has masking (where a
+/// fitted sun would leak across the horizons, docs/method.md §5.1), none otherwise (the
+/// paper's all-SG fit).
+pub fn auto_rule(fabrics: &[crate::fabric::Fabric]) -> Option<SourceRule> {
+    fabrics.iter().any(|f| f.masking).then(SourceRule::default)
+}
 
 /// The default threshold over the map's mean luminance.
 pub const DEFAULT_SOURCE_RATIO: f64 = 100.0;
@@ -69,7 +87,7 @@ impl SourceRule {
 pub struct Sources {
     /// The map without the sources' excess light: what the lobes are fitted to.
     pub residual: EnvMap,
-    /// One lobe per source, brightest first.
+    /// One lobe per source, brightest first (the compact ones marked [`Lobe::source`]).
     pub lobes: Vec<Lobe>,
     /// The share of the map's luminance integral the sources carry, in [0, 1].
     pub share: f64,
@@ -203,6 +221,7 @@ pub fn extract(env: &EnvMap, rule: SourceRule) -> Sources {
             axis,
             sharpness: lambda,
             amplitude: rgb.map(|e| e / mass),
+            source: disc_radius(lambda) <= MAX_DISC_RADIUS_DEG.to_radians(),
         });
         for &k in members {
             let e = excess(k);
@@ -263,6 +282,7 @@ mod tests {
         let s = extract(&env, SourceRule::default());
         assert_eq!(s.lobes.len(), 1);
         let lobe = s.lobes[0];
+        assert!(lobe.source, "a sun of 3 x 2 texels is a disc light");
         // Energy kept: the residual plus the lobe is the map.
         let kept = s.residual.luminance_integral() + energy(&lobe);
         let total = env.luminance_integral();
@@ -331,6 +351,17 @@ mod tests {
             "{:?}",
             s.lobes[0].axis
         );
+    }
+
+    #[test]
+    fn sources_are_discs_by_default_where_a_fabric_masks() {
+        let paper = crate::fabric::Fabric::preset("satin-charmeuse").expect("preset");
+        let full = crate::fabric::Fabric::preset("sadeghi-velvet").expect("preset");
+        assert_eq!(auto_rule(std::slice::from_ref(&paper)), None);
+        assert_eq!(auto_rule(&[paper, full]), Some(SourceRule::default()));
+        // A sun of a few texels is a disc light; a source wider than the limit stays a lobe.
+        assert!(disc_radius(2e4) < MAX_DISC_RADIUS_DEG.to_radians());
+        assert!(disc_radius(100.0) > MAX_DISC_RADIUS_DEG.to_radians());
     }
 
     #[test]

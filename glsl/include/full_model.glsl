@@ -176,9 +176,12 @@ vec3 frame_projection(FibreFrame f, vec3 w) {
 
 // Adds one tangent sample ts of the point s to the sums for light wi and view wo: Q gains
 // w_s P_s, the scattering sum w_s f_s M_s P_s cos(theta_i) in the tilted frame (t', n', b')
-// with the sample's thread's parameters. blend: the width of u(d), radians.
-void full_sum_add(inout FullSum sum, SurfaceFrame s, GpuFabric fabric, GpuTangentSample ts,
-                  vec3 wi, vec3 wo, float blend) {
+// with the sample's thread's parameters; Fresnel by eta_exact (fresnel_terms: the fabric's
+// fresnel.y, or -1 for none), only the parts TERM_* where `parts` is true. blend: the width
+// of u(d), radians.
+void full_sum_add_parts(inout FullSum sum, SurfaceFrame s, GpuFabric fabric,
+                        GpuTangentSample ts, vec3 wi, vec3 wo, float blend, float eta_exact,
+                        bvec3 parts) {
     float weight = ts.tilt_weight.z;
     uint k = tangent_thread(ts);
     FibreFrame f = tangent_frame(s, ts);
@@ -195,10 +198,19 @@ void full_sum_add(inout FullSum sum, SurfaceFrame s, GpuFabric fabric, GpuTangen
     }
     GpuThread thread = fabric.threads[k];
     float terms[TERM_COUNT] = scattering_terms(fibre_dir(f, wi), fibre_dir(f, wo),
-                                               fabric.fresnel.x, fabric.fresnel.y,
+                                               fabric.fresnel.x, eta_exact,
                                                thread.widths.x, thread.widths.y,
                                                thread.albedo_kd.w);
+    for (int t = 0; t < TERM_COUNT; ++t) {
+        terms[t] = parts[t] ? terms[t] : 0.0;
+    }
     sum.value += scale * SUM_TERMS(terms, thread.albedo_kd.rgb);
+}
+
+// full_sum_add_parts with the fabric's Fresnel and every part.
+void full_sum_add(inout FullSum sum, SurfaceFrame s, GpuFabric fabric, GpuTangentSample ts,
+                  vec3 wi, vec3 wo, float blend) {
+    full_sum_add_parts(sum, s, fabric, ts, wi, wo, blend, fabric.fresnel.y, bvec3(true));
 }
 
 // The integrand from the sums: the scattering sum over Q with reweighting (0 where Q = 0),

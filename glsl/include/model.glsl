@@ -34,11 +34,15 @@ float unit_gaussian(float gamma, float a) {
     return INV_SQRT_TWO_PI / gamma * exp(-0.5 * a * a / (gamma * gamma));
 }
 
-// (F_r, F_t) at incidence cosine x: Schlick's with normal-incidence reflectance f0 when
-// eta_exact is 0, else the exact unpolarised dielectric Fresnel from air into eta_exact
+// (F_r, F_t) at incidence cosine x: (1, 1) when eta_exact < 0 (no Fresnel: the shade pass's
+// disc lights with the fresnel effect off), Schlick's with normal-incidence reflectance f0
+// when eta_exact is 0, else the exact unpolarised dielectric Fresnel from air into eta_exact
 // (twin: fresnel_r_exact and fresnel_t_exact of src/reference/model.rs, whose forms keep
 // F_r's relative precision as eta -> 1 and F_t's as x -> 0).
 vec2 fresnel_terms(float x, float f0, float eta_exact) {
+    if (eta_exact < 0.0) {
+        return vec2(1.0);
+    }
     if (eta_exact > 0.0) {
         x = clamp(x, 0.0, 1.0);
         float e2m1 = (eta_exact - 1.0) * (eta_exact + 1.0);

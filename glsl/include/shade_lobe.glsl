@@ -86,6 +86,7 @@ float[6] fresnel_coefficients() {
 }
 
 #include "cloth.glsl"
+#include "model.glsl"
 
 // Whether a term (TERM_*) is evaluated: constant for a constant argument, so that a disabled
 // term is compiled out.
@@ -140,6 +141,77 @@ float[TERM_COUNT] lobe_terms(FibreFrame f, vec3 ang_o, GpuLobe lobe, ThreadParam
 vec3 lobe_radiance(FibreFrame f, vec3 ang_o, GpuLobe lobe, ThreadParams p) {
     float terms[TERM_COUNT] = lobe_terms(f, ang_o, lobe, p);
     return lobe.amplitude.rgb * SUM_TERMS(terms, p.albedo);
+}
+
+// Whether a lobe is a source of the map shaded as a disc light (amplitude.w, sg::GPU_DISC;
+// such lobes come after the others, from pc.params.fresnel_high.z on).
+bool lobe_is_disc(GpuLobe lobe) {
+    return lobe.amplitude.w > 1.5;
+}
+
+// The disc light of a source lobe (docs/method.md §5.1): the uniform disc of the lobe's
+// spread, radius r = 2 / sqrt(lambda) (E[theta^2] = r^2 / 2 = 2 / lambda), and its energy
+// 2 pi mu (1 - e^(-2 lambda)) / lambda, per channel.
+struct Disc {
+    vec3 axis;
+    vec3 e1;
+    vec3 e2;
+    float radius;
+    vec3 energy;
+};
+
+Disc lobe_disc(GpuLobe lobe) {
+    Disc d;
+    d.axis = lobe.axis_sharpness.xyz;
+    float lambda = max(lobe.axis_sharpness.w, 1e-6);
+    vec3 helper = abs(d.axis.x) < 0.9 ? vec3(1.0, 0.0, 0.0) : vec3(0.0, 1.0, 0.0);
+    d.e1 = normalize(helper - dot(helper, d.axis) * d.axis);
+    d.e2 = cross(d.axis, d.e1);
+    d.radius = 2.0 / sqrt(lambda);
+    d.energy = 2.0 * PI * lobe.amplitude.rgb * ((1.0 - exp(-2.0 * lambda)) / lambda);
+    return d;
+}
+
+// The 7-point rule of degree 5 on a disc (Stroud): the centre with weight 1/4 and six points
+// at sqrt(2/3) of the radius, 60 degrees apart, 1/8 each.
+const uint DISC_POINTS = 7u;
+
+float disc_weight(uint k) {
+    return k == 0u ? 0.25 : 0.125;
+}
+
+// Point k of the rule on disc d, offset angle rho = r sqrt(2/3) from the axis.
+vec3 disc_point(Disc d, uint k) {
+    if (k == 0u) {
+        return d.axis;
+    }
+    float a = (PI / 3.0) * float(k - 1u);
+    float rho = d.radius * 0.81649658;
+    return normalize(cos(rho) * d.axis + sin(rho) * (cos(a) * d.e1 + sin(a) * d.e2));
+}
+
+// The paper's model lit by the disc light of a source lobe: the disc rule over its
+// scattering f_s cos(theta_i) (the reference pass's integrand), the enabled parts only;
+// without FRESNEL, F_r = F_t = 1.
+vec3 disc_radiance(FibreFrame f, vec3 wo, GpuLobe lobe, ThreadParams p, float eta_exact) {
+    Disc d = lobe_disc(lobe);
+    FibreDir o = fibre_dir(f, wo);
+    float eta = FRESNEL ? eta_exact : -1.0;
+    vec3 sum = vec3(0.0);
+    for (uint k = 0u; k < DISC_POINTS; ++k) {
+        float terms[TERM_COUNT] = scattering_terms(fibre_dir(f, disc_point(d, k)), o, p.f0,
+                                                   eta, p.gamma_s, p.gamma_v, p.kd);
+        for (int t = 0; t < TERM_COUNT; ++t) {
+            terms[t] = term_enabled(t) ? terms[t] : 0.0;
+        }
+        sum += disc_weight(k) * SUM_TERMS(terms, p.albedo);
+    }
+    return d.energy * sum;
+}
+
+// The index of the first disc light among the lobes (pc.params.fresnel_high.z).
+uint shade_first_disc() {
+    return uint(pc.params.fresnel_high.z);
 }
 
 // The texel of this invocation if this dispatch shades it: false for a pixel outside the

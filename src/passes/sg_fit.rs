@@ -443,6 +443,7 @@ impl SgFit {
                     l.amplitude[1] as f64,
                     l.amplitude[2] as f64,
                 ],
+                source: false,
             })
             .collect();
         let stats: Vec<[f32; 4]> = self.stats.read()?;

@@ -243,12 +243,14 @@ impl ShadePass {
     /// pixels without material selection), as a pass to record: one dispatch for the paper's
     /// model, as many as lavapipe's loop limit needs for the full model
     /// ([`super::shade_full::lobes_per_dispatch`], which refuses a fabric of which one lobe
-    /// alone is too long). The background shows the map turned by `background_turns`
+    /// alone is too long). Lobes `first_disc` on are the map's sources, shaded as disc lights
+    /// ([`crate::sg::GPU_DISC`]). The background shows the map turned by `background_turns`
     /// ([`ShadeParams::fresnel_high`]).
     pub fn material(
         &self,
         fabric: &Fabric,
         lobe_count: usize,
+        first_disc: u32,
         material: u32,
         background_turns: f32,
     ) -> Result<ShadeMaterial<'_>> {
@@ -271,7 +273,12 @@ impl ShadePass {
                 table_lambda: self.table.shader_range(),
                 dims: [self.width, self.height, lobe_count, material],
                 fresnel_low: [b[1], b[2], b[3], b[4]],
-                fresnel_high: [b[5], background_turns, 0.0, 0.0],
+                fresnel_high: [
+                    b[5],
+                    background_turns,
+                    first_disc.min(lobe_count) as f32,
+                    0.0,
+                ],
                 lobe_range: [0, lobe_count, 1, 0],
             },
         })

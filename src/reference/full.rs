@@ -192,6 +192,11 @@ impl FullFrames {
         !self.masking || (dot(wi, self.normal) > 0.0 && dot(wo, self.normal) > 0.0)
     }
 
+    /// Whether the fabric has masking (light from the upper hemisphere only).
+    pub fn masking(&self) -> bool {
+        self.masking
+    }
+
     /// Whether the fabric has masking or reweighting (a visibility factor to approximate).
     pub fn has_visibility(&self) -> bool {
         self.masking || self.reweighting

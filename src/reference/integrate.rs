@@ -473,6 +473,7 @@ pub fn directional_albedo_terms(
         axis: frame.direction(0.0, View::new(frame, wo).phi),
         sharpness: 0.0,
         amplitude: [1.0; 3],
+        source: false,
     };
     sg_lit_terms(&[constant], fabric, frame, wo, accuracy)
 }
@@ -540,6 +541,7 @@ mod tests {
             axis: axis.map(|a| a / l),
             sharpness,
             amplitude,
+            source: false,
         }
     }
 

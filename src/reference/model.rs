@@ -264,6 +264,27 @@ pub fn f_s_terms(fabric: &Scattering, theta_i: f64, theta_o: f64, phi_d: f64) ->
     })
 }
 
+/// [`f_s_terms`] with `F_r = F_t = 1` (the fresnel effect off).
+pub fn f_s_terms_without_fresnel(
+    fabric: &Scattering,
+    theta_i: f64,
+    theta_o: f64,
+    phi_d: f64,
+) -> Terms {
+    let inv_cos2_d = 1.0 / (0.5 * (theta_i - theta_o)).cos().powi(2);
+    let c = cos_half_phi_d(phi_d);
+    let theta_h = 0.5 * (theta_i + theta_o);
+    let volume = inv_cos2_d / (theta_i.cos() + theta_o.cos());
+    Terms::from_fn(|term| match term {
+        Term::Surface => [c * gaussian(fabric.gamma_s, theta_h) * inv_cos2_d; 3],
+        Term::VolumeGaussian => {
+            let g = (1.0 - fabric.kd) * gaussian(fabric.gamma_v, theta_h) * volume;
+            fabric.albedo.map(|a| a * g)
+        }
+        Term::VolumeIsotropic => fabric.albedo.map(|a| a * fabric.kd * volume),
+    })
+}
+
 /// The scattering function `f_s = (f_rs + f_rv) / cos^2(theta_d)` (Sadeghi et al. 2013,
 /// eq. 4), RGB.
 ///

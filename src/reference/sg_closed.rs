@@ -699,6 +699,11 @@ pub fn shade_closed_form(
     let b = fabric.fresnel_polynomial();
     let mut out = Terms::default();
     for lobe in lobes {
+        if lobe.source {
+            // A source: its disc light, as the shade pass lights it.
+            out.add(&super::disc::disc_paper(lobe, fabric, frame, wo, fresnel));
+            continue;
+        }
         let (theta_xi, phi_xi, psi_xi) = fibre_angles(frame, lobe.axis);
         let l = LobeInFrame {
             lambda: lobe.sharpness,

@@ -174,6 +174,10 @@ pub fn shade_full(
         return out;
     }
     for lobe in lobes {
+        if lobe.source {
+            out.add(&super::disc::disc_full(lobe, frames, wo));
+            continue;
+        }
         let vis = lobe_visibility(frames, lobe, wo, points);
         for (s, v) in frames.samples.iter().zip(vis) {
             if v.iter().all(|(_, w)| *w == 0.0) {
@@ -213,11 +217,13 @@ mod tests {
                 axis: normalize([0.3, 0.4, 0.8]).unwrap(),
                 sharpness: 40.0,
                 amplitude: [2.0, 1.5, 1.0],
+                source: false,
             },
             Lobe {
                 axis: normalize([-0.5, 0.2, 0.3]).unwrap(),
                 sharpness: 3.0,
                 amplitude: [0.3, 0.4, 0.5],
+                source: false,
             },
         ]
     }
@@ -305,6 +311,7 @@ mod tests {
             axis: [0.0, 0.0, -1.0],
             sharpness: 1000.0,
             amplitude: [1.0; 3],
+            source: false,
         };
         assert!(lobe_visibility(&frames, &below, wo, VISIBILITY_POINTS)
             .iter()

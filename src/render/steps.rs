@@ -187,6 +187,22 @@ impl Lobes {
         })
     }
 
+    /// The index of the first disc light among the lobes the shade pass reads
+    /// ([`crate::sg::gpu_lobes`] puts the sources last); [`MAX_LOBES`] without any.
+    ///
+    /// [`MAX_LOBES`]: crate::sg::MAX_LOBES
+    pub(super) fn first_disc(&self) -> u32 {
+        let lobes = match self {
+            Lobes::Given(lobes, _) => lobes,
+            Lobes::Extracted(result, _) => &result.lobes,
+            Lobes::Fit { .. } | Lobes::Unused => return crate::sg::MAX_LOBES as u32,
+        };
+        if !lobes.iter().any(|l| l.source && l.is_used()) {
+            return crate::sg::MAX_LOBES as u32;
+        }
+        lobes.iter().filter(|l| l.is_used() && !l.source).count() as u32
+    }
+
     /// The GPU copy of the lobes the shade pass reads; `None` without lobes.
     pub(super) fn buffer(&self) -> Option<&Buffer> {
         match self {

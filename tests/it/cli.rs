@@ -1130,11 +1130,11 @@ fn bench_fit_times_each_lobe_count() {
 fn every_method_renders_the_full_model() {
     let dir = temp_dir("full-model");
     let env = dir.join("input-sky.exr");
-    write_map(&env, 16, 8, |x, y| {
-        if (x, y) == (3, 2) {
-            [50.0, 40.0, 30.0]
+    write_map(&env, 64, 32, |x, y| {
+        if (x, y) == (12, 8) {
+            [500.0, 400.0, 300.0]
         } else {
-            [0.5 + y as f32 / 8.0; 3]
+            [0.5 + y as f32 / 32.0; 3]
         }
     });
     let env_s = env.to_str().expect("utf8");
@@ -1157,7 +1157,19 @@ fn every_method_renders_the_full_model() {
     };
     for method in ["sg", "reference", "monte-carlo"] {
         let _ = std::fs::remove_file(&out);
-        let run = bin().args(args(method)).output().expect("run sgcloth");
+        // --sources 20 makes the bright texel a source: a disc light for the SG method.
+        let run = bin()
+            .args(args(method))
+            .args(["--sources", "20"])
+            .output()
+            .expect("run sgcloth");
+        if method == "sg" {
+            let stdout = String::from_utf8_lossy(&run.stdout);
+            assert!(
+                stdout.contains("and 1 source(s) as disc lights"),
+                "{stdout}"
+            );
+        }
         assert!(
             run.status.success(),
             "{}",

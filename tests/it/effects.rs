@@ -130,11 +130,13 @@ fn fresnel_off_matches_the_twin_without_fresnel() {
             axis: [0.0, 0.6, 0.8],
             sharpness: 20.0,
             amplitude: [1.0, 0.9, 0.8],
+            source: false,
         },
         Lobe {
             axis: [0.6, 0.8, 0.0],
             sharpness: 2e4,
             amplitude: [50.0, 50.0, 40.0],
+            source: false,
         },
     ];
     let pts: Vec<([f32; 3], [f32; 3], [f32; 3])> = vec![

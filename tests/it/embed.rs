@@ -459,11 +459,13 @@ fn lobes() -> Vec<Lobe> {
             axis: common::unit([0.3, 0.8, 0.5]),
             sharpness: 40.0,
             amplitude: [3.0, 2.5, 2.0],
+            source: false,
         },
         Lobe {
             axis: common::unit([-0.6, 0.2, 0.7]),
             sharpness: 2.0,
             amplitude: [0.4, 0.5, 0.7],
+            source: false,
         },
     ]
 }

@@ -127,11 +127,13 @@ fn shading_evaluates_every_lobe_at_the_most_lobes_and_intervals() {
         axis: common::unit([0.3, 0.2, 1.0]),
         sharpness: 5e4,
         amplitude: [64.0, 32.0, 16.0],
+        source: false,
     };
     let broad = Lobe {
         axis: common::unit([-0.5, 0.8, 0.3]),
         sharpness: 2.0,
         amplitude: [2.0, 2.0, 2.0],
+        source: false,
     };
     let split = |l: &Lobe, k: usize| -> Vec<Lobe> {
         vec![

@@ -8,6 +8,7 @@ mod bench;
 mod bench_accuracy;
 mod cli;
 mod convergence;
+mod discs;
 mod effects;
 mod embed;
 mod fit;

@@ -440,11 +440,13 @@ fn bundled_drape_loads_and_renders_finite() {
             axis: [0.0, 1.0, 0.0],
             sharpness: 4.0,
             amplitude: [1.0, 0.9, 0.8],
+            source: false,
         },
         Lobe {
             axis: [0.6, 0.0, 0.8],
             sharpness: 20.0,
             amplitude: [2.0, 1.5, 1.0],
+            source: false,
         },
     ];
     let settings = SceneSettings::single(

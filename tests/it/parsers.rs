@@ -220,11 +220,13 @@ fn lobe_files() {
             axis: [0.0, 1.0, 0.0],
             sharpness: 3.5,
             amplitude: [1.0, 2.0, 3.0],
+            source: false,
         },
         Lobe {
             axis: [0.6, 0.0, 0.8],
             sharpness: 1200.0,
             amplitude: [1e4, 9e3, 8e3],
+            source: false,
         },
     ];
     sg::save_lobes(&good, &lobes).expect("save");

@@ -119,16 +119,19 @@ fn sg_reference_matches_brute_force_of_the_sg_map() {
             axis: unit([0.3, 0.8, 0.5]),
             sharpness: 40.0,
             amplitude: [20.0, 18.0, 15.0],
+            source: false,
         },
         Lobe {
             axis: [0.0, 1.0, 0.0],
             sharpness: 1.0,
             amplitude: [0.5, 0.7, 1.0],
+            source: false,
         },
         Lobe {
             axis: unit([-0.5, -0.2, 0.8]),
             sharpness: 5.0,
             amplitude: [0.8, 0.4, 0.2],
+            source: false,
         },
     ];
     // The map the SG-reference integrates: the SG sum at every texel centre.

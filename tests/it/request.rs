@@ -229,6 +229,7 @@ fn the_lobe_cache_resolves_only_a_cached_source_in_its_own_directory() {
         axis: [0.0, 1.0, 0.0],
         sharpness: 2.0,
         amplitude: [0.5, 0.25, 0.125],
+        source: false,
     };
     cache::store(&dir.0, &env, &config, &[lobe], 0.03);
     let (source, used) = cache::resolve(&env, &cached(&dir.0));

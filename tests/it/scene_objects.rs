@@ -347,11 +347,13 @@ fn gbuffer_inputs_composite_by_depth_and_without_depth_lie_behind() {
             axis: [0.0, 0.6, 0.8],
             sharpness: 20.0,
             amplitude: [1.0, 0.9, 0.8],
+            source: false,
         },
         Lobe {
             axis: [0.6, 0.8, 0.0],
             sharpness: 200.0,
             amplitude: [5.0, 5.0, 4.0],
+            source: false,
         },
     ];
     let (rgba, composited, solos) = common::with_gpu(|ctx| {

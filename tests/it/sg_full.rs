@@ -55,6 +55,7 @@ pub fn lobes() -> Vec<Lobe> {
         axis: common::unit([0.3, 0.8, 0.5]),
         sharpness: 200.0,
         amplitude: [40.0, 38.0, 35.0],
+        source: false,
     });
     l
 }

@@ -69,6 +69,7 @@ pub fn lobes(seed: u64) -> Vec<Lobe> {
                 rng.gen_range(0.2..2.0),
                 rng.gen_range(0.2..2.0),
             ],
+            source: false,
         })
         .collect();
     // A sun.
@@ -76,6 +77,7 @@ pub fn lobes(seed: u64) -> Vec<Lobe> {
         axis: unit([0.3, 0.8, 0.5]),
         sharpness: 3000.0,
         amplitude: [400.0, 380.0, 350.0],
+        source: false,
     });
     lobes
 }

@@ -233,6 +233,7 @@ fn lobe(axis: [f64; 3], sharpness: f64) -> Lobe {
         axis: unit(axis),
         sharpness,
         amplitude: [1.0, 0.8, 0.6],
+        source: false,
     }
 }
 
@@ -525,6 +526,7 @@ fn white_furnace_matches_directional_albedo() {
         axis: [0.0, 1.0, 0.0],
         sharpness: 1e-4,
         amplitude: [1.0; 3],
+        source: false,
     }];
     let mut points = random_points(&mut rng, 10);
     for deg in [0.01, 1.0, 10.0, 45.0, 89.99] {

@@ -1,0 +1,282 @@
+//! The disc lights of a map's sources (docs/method.md §5.1): both shade programs against
+//! their f64 twin (`reference::disc`, through `sg_closed::shade` and `sg_full::shade_full`),
+//! discs wholly above, straddling and below each point's horizon; the 7-point rule against a
+//! dense quadrature of the same uniform disc; and a render with the sources taken out of a
+//! map against the reference over the map.
+
+use crate::common;
+use crate::sg_full::{lum, SADEGHI};
+use crate::shade::{cases, Case};
+
+use sgcloth::config::{ShadeConfig, TableConfig};
+use sgcloth::envmap::EnvMap;
+use sgcloth::fabric::Fabric;
+use sgcloth::layouts::GpuGBufferTexel;
+use sgcloth::model::terms::Terms;
+use sgcloth::model::visibility::VISIBILITY_POINTS;
+use sgcloth::passes::gbuffer::GBufferInput;
+use sgcloth::reference::disc::{disc_dense, disc_full, disc_paper, Disc};
+use sgcloth::reference::full::FullFrames;
+use sgcloth::reference::model::FibreFrame;
+use sgcloth::reference::sg_closed::{self, TableAzimuthal};
+use sgcloth::reference::sg_full::shade_full;
+use sgcloth::render::{FrameMode, LobeSource, Renderer, SceneSettings};
+use sgcloth::sg::Lobe;
+
+/// Two sources (radii 1.15 and 2.9 degrees) and a broad lobe between them, in that order (the
+/// shade pass takes the sources after the lobes).
+fn lights() -> Vec<Lobe> {
+    vec![
+        Lobe {
+            axis: common::unit([0.3, 0.8, 0.5]),
+            sharpness: 1e4,
+            amplitude: [4e3, 3.5e3, 3e3],
+            source: true,
+        },
+        Lobe {
+            axis: [0.0, 1.0, 0.0],
+            sharpness: 3.0,
+            amplitude: [0.5, 0.6, 0.7],
+            source: false,
+        },
+        Lobe {
+            axis: common::unit([-0.6, 0.2, 0.7]),
+            sharpness: 1500.0,
+            amplitude: [300.0, 200.0, 100.0],
+            source: true,
+        },
+    ]
+}
+
+/// Random points, and points whose horizon cuts the first source at `t` radii below to above
+/// its axis (t in -1.2 .. 1.2), each with a view above it.
+fn disc_cases(source: &Lobe) -> Vec<Case> {
+    let mut out = cases(31, 40);
+    let disc = Disc::of(source);
+    for (k, t) in [-1.2, -0.9, -0.5, -0.1, 0.0, 0.2, 0.6, 0.95, 1.2]
+        .into_iter()
+        .enumerate()
+    {
+        let h: f64 = t * disc.radius;
+        let a = k as f64 * 0.7;
+        let p: [f64; 3] = std::array::from_fn(|i| a.cos() * disc.e1[i] + a.sin() * disc.e2[i]);
+        let normal: [f64; 3] = std::array::from_fn(|i| h.sin() * disc.axis[i] + h.cos() * p[i]);
+        // Perpendicular to the axis and to p, so to the normal.
+        let x = disc.axis;
+        let side = [
+            x[1] * p[2] - x[2] * p[1],
+            x[2] * p[0] - x[0] * p[2],
+            x[0] * p[1] - x[1] * p[0],
+        ];
+        let tangent = common::unit(std::array::from_fn(|i| side[i] + 0.3 * x[i]));
+        let view = common::unit(std::array::from_fn(|i| {
+            normal[i] + 0.4 * side[i] - 0.3 * x[i]
+        }));
+        out.push(Case {
+            tangent,
+            normal,
+            view,
+            near_axis: false,
+        });
+    }
+    out
+}
+
+fn texels(cases: &[Case]) -> Vec<GpuGBufferTexel> {
+    cases
+        .iter()
+        .map(|c| {
+            let f = |v: [f64; 3]| [v[0] as f32, v[1] as f32, v[2] as f32, 1.0];
+            GpuGBufferTexel {
+                normal_coverage: f(c.normal),
+                tangent: f(c.tangent),
+                view: f(c.view),
+            }
+        })
+        .collect()
+}
+
+/// The SG frame of `cases` (a row) for each fabric.
+fn images(cases: &[Case], lobes: &[Lobe], fabrics: &[Fabric]) -> Vec<Vec<[f32; 4]>> {
+    let env = EnvMap::constant(2, 1, [0.0; 3]);
+    common::with_gpu(|ctx| {
+        let settings = SceneSettings {
+            table: TableConfig::default(),
+            ..SceneSettings::single(
+                cases.len() as u32,
+                1,
+                GBufferInput::Texels(texels(cases)),
+                fabrics[0].clone(),
+                LobeSource::Given(lobes.to_vec()),
+                ShadeConfig::default(),
+            )
+        };
+        let mut r = Renderer::new(ctx, &env, &settings).expect("renderer");
+        fabrics
+            .iter()
+            .map(|fabric| {
+                r.frame(fabric, FrameMode::Full).expect("frame");
+                r.image().expect("image")
+            })
+            .collect()
+    })
+}
+
+fn cpu_table() -> TableAzimuthal {
+    let table = TableConfig::default();
+    TableAzimuthal::exact(
+        table.lambda_min as f64,
+        table.lambda_max as f64,
+        table.lambda_samples as usize,
+        table.u_samples as usize,
+    )
+}
+
+/// The worst relative difference of the GPU's luminance from the twin's over the cases, and
+/// its case.
+fn worst(gpu: &[[f32; 4]], twin: &[Terms]) -> (f64, usize) {
+    let mut w = (0.0f64, 0usize);
+    for (i, (g, t)) in gpu.iter().zip(twin).enumerate() {
+        assert!(
+            g[..3].iter().all(|v| v.is_finite() && *v >= 0.0),
+            "case {i}: {g:?}"
+        );
+        let t = lum(t.total());
+        let g = lum([g[0] as f64, g[1] as f64, g[2] as f64]);
+        let e = common::rel(g, t, 1e-6 + 1e-4 * t);
+        if e > w.0 {
+            w = (e, i);
+        }
+    }
+    w
+}
+
+#[test]
+fn disc_lights_match_their_twin() {
+    let lights = lights();
+    let cases = disc_cases(&lights[0]);
+    let table = cpu_table();
+    let config = ShadeConfig::default();
+    let mode = config.lambda_phi.into();
+    // The paper's model (shade.comp).
+    let names = ["linen-plain", "satin-charmeuse"];
+    let paper: Vec<Fabric> = names
+        .iter()
+        .map(|n| Fabric::preset(n).expect("preset"))
+        .collect();
+    let gpu = images(&cases, &lights, &paper);
+    for ((name, fabric), gpu) in names.iter().zip(&paper).zip(&gpu) {
+        let s = fabric.scattering(0);
+        let twin: Vec<Terms> = cases
+            .iter()
+            .map(|c| {
+                let frame = FibreFrame::new(c.tangent, c.normal).expect("frame");
+                sg_closed::shade(
+                    &lights,
+                    &s,
+                    &frame,
+                    c.view,
+                    config.quadrature(),
+                    mode,
+                    &table,
+                )
+            })
+            .collect();
+        let (e, i) = worst(gpu, &twin);
+        println!("{}: GPU vs twin worst {e:.2e} (case {i})", name);
+        assert!(e < 1e-3, "{}: GPU vs twin {e:.3e} at case {i}", name);
+    }
+    // The full model (shade_full.comp), straddling discs included.
+    let full: Vec<Fabric> = SADEGHI
+        .iter()
+        .map(|n| {
+            let mut f = Fabric::preset(n).expect("preset");
+            f.tangent_samples = 4;
+            f
+        })
+        .collect();
+    let gpu = images(&cases, &lights, &full);
+    for ((name, fabric), gpu) in SADEGHI.iter().zip(&full).zip(&gpu) {
+        let twin: Vec<Terms> = cases
+            .iter()
+            .map(|c| {
+                let frames =
+                    FullFrames::with_rule(fabric, c.tangent, c.normal, config.tangent_rule)
+                        .expect("frame");
+                shade_full(
+                    &lights,
+                    &frames,
+                    c.view,
+                    config.quadrature(),
+                    mode,
+                    &table,
+                    VISIBILITY_POINTS,
+                )
+            })
+            .collect();
+        let (e, i) = worst(gpu, &twin);
+        println!("{}: GPU vs twin worst {e:.2e} (case {i})", name);
+        assert!(e < 1e-3, "{}: GPU vs twin {e:.3e} at case {i}", name);
+        // A disc wholly below the horizon lights nothing: the twin of the first source alone
+        // is 0 at the first crafted case (t = -1.2).
+        let c = &cases[40];
+        let frames =
+            FullFrames::with_rule(fabric, c.tangent, c.normal, config.tangent_rule).expect("frame");
+        assert_eq!(disc_full(&lights[0], &frames, c.view).total(), [0.0; 3]);
+    }
+}
+
+/// The rule against the dense quadrature of the same uniform disc (60 rings, 21 600 cells,
+/// each cut by the horizon at its centre): the rule's own error, per fabric, over random
+/// points and the straddling ones, for discs of 0.5, 1.5 and 3 degrees.
+#[test]
+fn the_disc_rule_integrates_the_uniform_disc() {
+    let base = lights()[0];
+    for radius_deg in [0.5f64, 1.5, 3.0] {
+        let lobe = Lobe {
+            sharpness: 4.0 / radius_deg.to_radians().powi(2),
+            ..base
+        };
+        let cases = disc_cases(&lobe);
+        let mut names: Vec<&str> = vec!["linen-plain", "satin-charmeuse"];
+        names.extend(SADEGHI);
+        for name in names {
+            let mut fabric = Fabric::preset(name).expect("preset");
+            fabric.tangent_samples = 8;
+            let (mut sq, mut norm) = (0.0, 0.0);
+            for c in &cases {
+                let (rule, dense) = if fabric.as_single().is_some() {
+                    let s = fabric.scattering(0);
+                    let frame = FibreFrame::new(c.tangent, c.normal).expect("frame");
+                    let rule = disc_paper(&lobe, &s, &frame, c.view, true);
+                    let dense = disc_dense(&lobe, 60, |w| {
+                        let cos = frame.angles(w).theta.cos();
+                        let o = frame.angles(c.view);
+                        let i = frame.angles(w);
+                        sgcloth::reference::model::f_s_terms(&s, i.theta, o.theta, i.phi - o.phi)
+                            .scaled([cos; 3])
+                    });
+                    (rule, dense)
+                } else {
+                    let frames = FullFrames::new(&fabric, c.tangent, c.normal).expect("frame");
+                    let rule = disc_full(&lobe, &frames, c.view);
+                    let dense = disc_dense(&lobe, 60, |w| frames.integrand(w, c.view));
+                    (rule, dense)
+                };
+                let (r, d) = (lum(rule.total()), lum(dense.total()));
+                sq += (r - d) * (r - d);
+                norm += d * d;
+            }
+            let e = (sq / norm.max(1e-300)).sqrt();
+            println!("{name}, disc of {radius_deg} deg: rule vs dense, normalised RMSE {e:.2e}");
+            // Measured: at most 2.7e-4, 3.7e-3 and 1.2e-2 (satin back: a narrow surface band,
+            // 2.5 degrees, on a curved thread).
+            let bound = match radius_deg {
+                r if r < 1.0 => 1e-3,
+                r if r < 2.0 => 6e-3,
+                _ => 1.5e-2,
+            };
+            assert!(e < bound, "{name}, {radius_deg} deg: {e:.3e}");
+        }
+    }
+}
