@@ -5,22 +5,18 @@
 //! map against the reference over the map.
 
 use crate::common;
-use crate::sg_full::{lum, SADEGHI};
+use crate::sg_full::{cpu_table, lum, sg_images, texels, SADEGHI};
 use crate::shade::{cases, Case};
 
-use sgcloth::config::{ShadeConfig, TableConfig};
-use sgcloth::envmap::EnvMap;
+use sgcloth::config::ShadeConfig;
 use sgcloth::fabric::Fabric;
-use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::model::terms::Terms;
 use sgcloth::model::visibility::VISIBILITY_POINTS;
-use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::reference::disc::{disc_dense, disc_full, disc_paper, Disc};
 use sgcloth::reference::full::FullFrames;
 use sgcloth::reference::model::FibreFrame;
-use sgcloth::reference::sg_closed::{self, TableAzimuthal};
+use sgcloth::reference::sg_closed;
 use sgcloth::reference::sg_full::shade_full;
-use sgcloth::render::{FrameMode, LobeSource, Renderer, SceneSettings};
 use sgcloth::sg::Lobe;
 
 /// Two sources (radii 1.15 and 2.9 degrees) and a broad lobe between them, in that order (the
@@ -82,56 +78,6 @@ fn disc_cases(source: &Lobe) -> Vec<Case> {
     out
 }
 
-fn texels(cases: &[Case]) -> Vec<GpuGBufferTexel> {
-    cases
-        .iter()
-        .map(|c| {
-            let f = |v: [f64; 3]| [v[0] as f32, v[1] as f32, v[2] as f32, 1.0];
-            GpuGBufferTexel {
-                normal_coverage: f(c.normal),
-                tangent: f(c.tangent),
-                view: f(c.view),
-            }
-        })
-        .collect()
-}
-
-/// The SG frame of `cases` (a row) for each fabric.
-fn images(cases: &[Case], lobes: &[Lobe], fabrics: &[Fabric]) -> Vec<Vec<[f32; 4]>> {
-    let env = EnvMap::constant(2, 1, [0.0; 3]);
-    common::with_gpu(|ctx| {
-        let settings = SceneSettings {
-            table: TableConfig::default(),
-            ..SceneSettings::single(
-                cases.len() as u32,
-                1,
-                GBufferInput::Texels(texels(cases)),
-                fabrics[0].clone(),
-                LobeSource::Given(lobes.to_vec()),
-                ShadeConfig::default(),
-            )
-        };
-        let mut r = Renderer::new(ctx, &env, &settings).expect("renderer");
-        fabrics
-            .iter()
-            .map(|fabric| {
-                r.frame(fabric, FrameMode::Full).expect("frame");
-                r.image().expect("image")
-            })
-            .collect()
-    })
-}
-
-fn cpu_table() -> TableAzimuthal {
-    let table = TableConfig::default();
-    TableAzimuthal::exact(
-        table.lambda_min as f64,
-        table.lambda_max as f64,
-        table.lambda_samples as usize,
-        table.u_samples as usize,
-    )
-}
-
 /// The worst relative difference of the GPU's luminance from the twin's over the cases, and
 /// its case.
 fn worst(gpu: &[[f32; 4]], twin: &[Terms]) -> (f64, usize) {
@@ -164,7 +110,7 @@ fn disc_lights_match_their_twin() {
         .iter()
         .map(|n| Fabric::preset(n).expect("preset"))
         .collect();
-    let gpu = images(&cases, &lights, &paper);
+    let gpu = sg_images(texels(&cases), &lights, &paper, config);
     for ((name, fabric), gpu) in names.iter().zip(&paper).zip(&gpu) {
         let s = fabric.scattering(0);
         let twin: Vec<Terms> = cases
@@ -195,7 +141,7 @@ fn disc_lights_match_their_twin() {
             f
         })
         .collect();
-    let gpu = images(&cases, &lights, &full);
+    let gpu = sg_images(texels(&cases), &lights, &full, config);
     for ((name, fabric), gpu) in SADEGHI.iter().zip(&full).zip(&gpu) {
         let twin: Vec<Terms> = cases
             .iter()

@@ -28,7 +28,8 @@ pub const SADEGHI: [&str; 6] = [
     "sadeghi-velvet",
 ];
 
-fn texels(cases: &[Case]) -> Vec<GpuGBufferTexel> {
+/// The cases as a row of G-buffer texels.
+pub fn texels(cases: &[Case]) -> Vec<GpuGBufferTexel> {
     cases
         .iter()
         .map(|c| {
@@ -106,7 +107,7 @@ fn sg_frames(fabric: &Fabric, c: &Case, config: &ShadeConfig) -> FullFrames {
 }
 
 /// The CPU twin of the default azimuthal table.
-fn cpu_table() -> TableAzimuthal {
+pub fn cpu_table() -> TableAzimuthal {
     let table = TableConfig::default();
     TableAzimuthal::exact(
         table.lambda_min as f64,
@@ -118,7 +119,7 @@ fn cpu_table() -> TableAzimuthal {
 
 /// The SG frame of `texels` (a row) lit by `lobes` with `config`, once per fabric of
 /// `fabrics`, in order: one renderer, so fabrics of one specialisation share its pipeline.
-fn sg_images(
+pub fn sg_images(
     texels: Vec<GpuGBufferTexel>,
     lobes: &[Lobe],
     fabrics: &[Fabric],
