@@ -188,8 +188,7 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
         // The cap's frame, and at its points (shared by the samples) Q (0: unlit or Q = 0),
         // the lobe's weight G (in [e^-4.5, 1] on a cap of 3 widths: no underflow) and P's
         // blend u(psi_i - psi_o) per thread.
-        vec3 helper = abs(axis.x) < 0.9 ? vec3(1.0, 0.0, 0.0) : vec3(0.0, 1.0, 0.0);
-        vec3 e1 = normalize(helper - dot(helper, axis) * axis);
+        vec3 e1 = any_perpendicular(axis);
         vec3 e2 = cross(axis, e1);
         float radius = min(CAP_WIDTHS / sqrt(max(lambda, 1e-30)), 0.5 * PI);
         float one_minus_cos_r = 1.0 - cos(radius);

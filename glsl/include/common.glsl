@@ -70,4 +70,11 @@ vec3 scaled_direction(vec3 v) {
     return normalize(v / m);
 }
 
+// A unit vector perpendicular to the unit vector a: the part of x (of y, near the x axis)
+// perpendicular to it (twin: reference::model::perpendicular_frame).
+vec3 any_perpendicular(vec3 a) {
+    vec3 helper = abs(a.x) < 0.9 ? vec3(1.0, 0.0, 0.0) : vec3(0.0, 1.0, 0.0);
+    return normalize(helper - dot(helper, a) * a);
+}
+
 #endif

@@ -31,12 +31,6 @@ struct SurfaceFrame {
     vec3 t2;
 };
 
-// Any unit vector perpendicular to the unit vector a.
-vec3 any_perpendicular(vec3 a) {
-    vec3 helper = abs(a.x) < 0.9 ? vec3(1.0, 0.0, 0.0) : vec3(0.0, 1.0, 0.0);
-    return normalize(helper - dot(helper, a) * a);
-}
-
 // The surface frame and the view of a G-buffer texel; false for background and degenerate
 // texels (texel_covered). Unlike texel_frame (the paper's convention, n orthonormalised
 // against T), T is orthonormalised against n. Where the f64 FullFrames::new has no frame

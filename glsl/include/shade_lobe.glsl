@@ -164,8 +164,7 @@ Disc lobe_disc(GpuLobe lobe) {
     Disc d;
     d.axis = lobe.axis_sharpness.xyz;
     float lambda = max(lobe.axis_sharpness.w, 1e-6);
-    vec3 helper = abs(d.axis.x) < 0.9 ? vec3(1.0, 0.0, 0.0) : vec3(0.0, 1.0, 0.0);
-    d.e1 = normalize(helper - dot(helper, d.axis) * d.axis);
+    d.e1 = any_perpendicular(d.axis);
     d.e2 = cross(d.axis, d.e1);
     d.radius = 2.0 / sqrt(lambda);
     d.energy = 2.0 * PI * lobe.amplitude.rgb * ((1.0 - exp(-2.0 * lambda)) / lambda);

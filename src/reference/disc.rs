@@ -12,7 +12,7 @@
 //! share of a disc beyond a chord), taken at that part's centroid.
 
 use super::full::FullFrames;
-use super::model::{f_s_terms, f_s_terms_without_fresnel, FibreFrame};
+use super::model::{dot, f_s_terms, f_s_terms_without_fresnel, perpendicular_frame, FibreFrame};
 use crate::fabric::Scattering;
 use crate::model::terms::Terms;
 use crate::sg::Lobe;
@@ -43,21 +43,11 @@ impl Disc {
     /// The disc of a lobe (its axis taken as unit).
     pub fn of(lobe: &Lobe) -> Disc {
         let axis = normalize(lobe.axis);
-        let helper = if axis[0].abs() < 0.9 {
-            [1.0, 0.0, 0.0]
-        } else {
-            [0.0, 1.0, 0.0]
-        };
-        let h = dot(helper, axis);
-        let e1 = normalize([
-            helper[0] - h * axis[0],
-            helper[1] - h * axis[1],
-            helper[2] - h * axis[2],
-        ]);
+        let (e1, e2) = perpendicular_frame(axis);
         Disc {
             axis,
             e1,
-            e2: cross(axis, e1),
+            e2,
             radius: crate::sources::disc_radius(lobe.sharpness),
             energy: lobe.energy(),
         }
@@ -183,25 +173,9 @@ pub fn disc_dense(lobe: &Lobe, rings: usize, integrand: impl Fn([f64; 3]) -> Ter
     out.scaled(disc.energy.map(|e| e / weight))
 }
 
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
+/// `v / |v|`, +z for a zero vector.
 fn normalize(v: [f64; 3]) -> [f64; 3] {
-    let l = dot(v, v).sqrt();
-    if l > 0.0 {
-        v.map(|x| x / l)
-    } else {
-        [0.0, 0.0, 1.0]
-    }
+    super::model::normalize(v).unwrap_or([0.0, 0.0, 1.0])
 }
 
 #[cfg(test)]

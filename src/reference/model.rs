@@ -331,12 +331,26 @@ fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
     a.map(|x| x * s)
 }
 
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [
         a[1] * b[2] - a[2] * b[1],
         a[2] * b[0] - a[0] * b[2],
         a[0] * b[1] - a[1] * b[0],
     ]
+}
+
+/// Two unit vectors `(e1, e2)` completing the unit `axis` to a right-handed frame, `e1` the
+/// component of x (or of y, near the x axis) perpendicular to it, `e2 = axis x e1`: the
+/// shaders' choice (`any_perpendicular` of `glsl/include/common.glsl`).
+pub(crate) fn perpendicular_frame(axis: [f64; 3]) -> ([f64; 3], [f64; 3]) {
+    let helper = if axis[0].abs() < 0.9 {
+        [1.0, 0.0, 0.0]
+    } else {
+        [0.0, 1.0, 0.0]
+    };
+    let h = dot(helper, axis);
+    let e1 = normalize(std::array::from_fn(|k| helper[k] - h * axis[k])).unwrap_or([0.0, 0.0, 1.0]);
+    (e1, cross(axis, e1))
 }
 
 /// `a / |a|`, or `None` for a zero or non-finite vector.

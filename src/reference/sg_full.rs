@@ -40,18 +40,7 @@ use crate::model::visibility::VISIBILITY_POINTS;
 pub fn cap_points(axis: [f64; 3], sharpness: f64, n: usize) -> Vec<([f64; 3], f64)> {
     let lambda = sharpness.max(0.0);
     let r = (CAP_WIDTHS / lambda.max(1e-30).sqrt()).min(std::f64::consts::FRAC_PI_2);
-    let helper = if axis[0].abs() < 0.9 {
-        [1.0, 0.0, 0.0]
-    } else {
-        [0.0, 1.0, 0.0]
-    };
-    let h = dot(helper, axis);
-    let e1 = normalize(std::array::from_fn(|k| helper[k] - h * axis[k])).unwrap_or([0.0, 0.0, 1.0]);
-    let e2 = [
-        axis[1] * e1[2] - axis[2] * e1[1],
-        axis[2] * e1[0] - axis[0] * e1[2],
-        axis[0] * e1[1] - axis[1] * e1[0],
-    ];
+    let (e1, e2) = super::model::perpendicular_frame(axis);
     let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
     (0..n)
         .map(|k| {

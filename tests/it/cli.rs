@@ -859,16 +859,11 @@ fn scenes_of_several_objects_render_and_refuse_what_does_not_apply() {
     let sized = bad.join("input-sized.toml");
     std::fs::write(&sized, with_size("[4, 2]")).expect("write");
     let ok = dir.join("patch.exr");
-    let out = bin()
-        .args(["render", "--scene", sized.to_str().expect("utf8")])
-        .args(["--lobes", "2", "--out"])
-        .arg(&ok)
-        .output()
-        .expect("run");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeeds(
+        bin()
+            .args(["render", "--scene", sized.to_str().expect("utf8")])
+            .args(["--lobes", "2", "--out"])
+            .arg(&ok),
     );
     let (w, h, px) = sgcloth::output::read_exr_rgba(&ok).expect("output");
     assert_eq!((w, h), (4, 2));
@@ -1511,17 +1506,12 @@ fn meshes_are_framed_unless_a_camera_is_placed() {
         ["--scene", scene.to_str().expect("utf8")],
     ] {
         let out = dir.join("box.exr");
-        let o = bin()
-            .args(["render", "--lobes", "2", "--size", "16x16"])
-            .args(source)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .expect("run");
-        assert!(
-            o.status.success(),
-            "{source:?}: {}",
-            String::from_utf8_lossy(&o.stderr)
+        succeeds(
+            bin()
+                .args(["render", "--lobes", "2", "--size", "16x16"])
+                .args(source)
+                .arg("--out")
+                .arg(&out),
         );
         let (_, _, px) = sgcloth::output::read_exr_rgba(&out).expect("exr");
         let covered = px.iter().filter(|p| p[3] > 0.0).count();
