@@ -84,8 +84,8 @@ pub struct BenchFitArgs {
     /// The environment map.
     #[command(flatten)]
     pub env: EnvArgs,
-    /// Lobe counts, comma-separated.
-    #[arg(long, value_name = "N,N,...", value_delimiter = ',', default_values_t = [1usize, 4, 10, 32, 64], allow_hyphen_values = true)]
+    /// Lobe counts, comma-separated [default: 1,4,10,32,64].
+    #[arg(long, value_name = "N,N,...", value_delimiter = ',', default_values_t = [1usize, 4, 10, 32, 64], hide_default_value = true, allow_hyphen_values = true)]
     pub lobes: Vec<usize>,
     /// Timed runs per lobe count.
     #[arg(
@@ -601,7 +601,7 @@ pub struct RenderArgs {
     )]
     pub seed: u32,
     /// How the azimuthal sharpness lambda_phi is evaluated.
-    /// [default: node]
+    /// [default: interpolated]
     #[arg(long, value_enum)]
     pub lambda_phi: Option<LambdaPhiArg>,
     /// Azimuthal table size: lambda samples x u samples.

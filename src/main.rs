@@ -457,6 +457,13 @@ fn main() -> ExitCode {
             return match sgcloth::compare::run(args) {
                 Ok(outcome) => {
                     println!("{}", outcome.report);
+                    if args.maxes.is_empty() {
+                        eprintln!(
+                            "note: no --max given: the metrics are only reported, and the exit \
+                             status is 0 at any difference (the non-finite pixels and coverage \
+                             excepted)"
+                        );
+                    }
                     for f in &outcome.failures {
                         eprintln!("fail: {f}");
                     }

@@ -949,10 +949,13 @@ fn compare_judges_images_with_exit_codes_0_1_2() {
         assert!(out.contains(m), "{m} missing:\n{out}");
     }
     assert!(out.contains("coverage mismatches: 0"), "{out}");
+    // Without a limit the exit status judges nothing, and stderr says so.
+    assert!(err.contains("no --max given"), "{err}");
     // Within the limit.
     let within = [b.clone(), a.clone(), "--metric".into(), "rel-rmse".into()];
     let (code, out, err) = run(&[&within[..], &["--max".into(), "0.02".into()]].concat());
     assert_eq!(code, Some(0), "{out}\n{err}");
+    assert!(!err.contains("no --max given"), "{err}");
     // Over it: exit 1, the metric named with its value and the ratio.
     let (code, out, err) = run(&[&within[..], &["--max".into(), "0.005".into()]].concat());
     assert_eq!(code, Some(1), "{out}\n{err}");
