@@ -467,7 +467,8 @@ pub struct RenderArgs {
         conflicts_with = "gbuffer"
     )]
     pub fov: Option<f32>,
-    /// Image size (shapes, meshes, scenes) [default: 512x512, or the scene camera's size].
+    /// Image size (shapes, meshes, scenes) [default: the scene camera's size, else 512 high
+    /// (or wide) at a glTF camera's aspect ratio, else 512x512].
     #[arg(long, value_name = "WxH", allow_hyphen_values = true)]
     pub size: Option<String>,
     /// Scene file (TOML, see assets/scenes/example.toml): map, camera, objects (each with

@@ -434,6 +434,9 @@ pub struct LoadedMesh {
     pub parts: Vec<MaterialPart>,
     /// The file's own camera.
     pub camera: Option<crate::config::Camera>,
+    /// Its aspect ratio (width / height), where the file gives one (a glTF camera's
+    /// `aspectRatio`): the image's shape when no size is asked for.
+    pub camera_aspect: Option<f32>,
     /// Parts left out (a glTF primitive of lines, say), for the caller to print.
     pub notes: Vec<String>,
 }
@@ -453,6 +456,7 @@ pub fn load(path: impl AsRef<Path>) -> Result<LoadedMesh> {
                 mesh,
                 parts,
                 camera: None,
+                camera_aspect: None,
                 notes: Vec::new(),
             })
         }
@@ -462,6 +466,7 @@ pub fn load(path: impl AsRef<Path>) -> Result<LoadedMesh> {
                 mesh: g.mesh,
                 parts: g.parts,
                 camera: g.camera,
+                camera_aspect: g.camera_aspect,
                 notes: g.notes,
             })
         }

@@ -716,10 +716,6 @@ fn scene_objects(
             path.display()
         )));
     }
-    let (width, height) = match &args.size {
-        Some(s) => parse_size(s, "--size")?,
-        None => (scene.camera.width, scene.camera.height),
-    };
     let effects = args.effects.as_deref().map(Effects::parse).transpose()?;
     // The meshes first: their bounds, with the shapes', frame the camera.
     let loaded = scene
@@ -730,7 +726,14 @@ fn scene_objects(
             _ => Ok(None),
         })
         .collect::<Result<Vec<_>>>()?;
-    let file_camera = loaded.iter().flatten().find_map(|m| m.camera);
+    let file_mesh = loaded.iter().flatten().find(|m| m.camera.is_some());
+    let file_camera = file_mesh.and_then(|m| m.camera);
+    let (width, height) = image_size(
+        args,
+        Some(scene),
+        file_mesh.and_then(|m| m.camera_aspect),
+        notes,
+    )?;
     let (meshes, parts): (
         Vec<Option<crate::mesh::Mesh>>,
         Vec<Vec<crate::mesh::MaterialPart>>,
@@ -885,16 +888,13 @@ fn gbuffer_input(
         return load_gbuffer(path, notes);
     }
     let object = scene.and_then(|s| s.objects.first());
-    let (w, h) = match (&args.size, scene) {
-        (Some(s), _) => parse_size(s, "--size")?,
-        (None, Some(sc)) => (sc.camera.width, sc.camera.height),
-        (None, None) => (512, 512),
-    };
     let mesh = match (&args.mesh, args.shape, object.map(|o| &o.source)) {
         (Some(path), _, _) => Some(crate::mesh::load(path)?),
         (None, None, Some(ObjectSource::Mesh(p))) => Some(crate::mesh::load(p)?),
         _ => None,
     };
+    let aspect = mesh.as_ref().and_then(|m| m.camera_aspect);
+    let (w, h) = image_size(args, scene, aspect, notes)?;
     if let Some(loaded) = mesh {
         notes.extend(loaded.notes);
         let (mesh, file_camera) = (loaded.mesh, loaded.camera);
@@ -920,9 +920,40 @@ fn gbuffer_input(
     Ok((GBufferInput::Shape(shape, camera), w, h))
 }
 
+/// The image size: `--size`, else the scene file's `camera.size`, else 512 pixels high (or
+/// wide) at the aspect ratio of the mesh file's camera where it gives one (glTF's
+/// `aspectRatio`, noted), else 512 x 512.
+fn image_size(
+    args: &RenderArgs,
+    scene: Option<&Scene>,
+    aspect: Option<f32>,
+    notes: &mut Vec<String>,
+) -> Result<(u32, u32)> {
+    if let Some(s) = &args.size {
+        return parse_size(s, "--size");
+    }
+    if let Some(sc) = scene.filter(|sc| sc.camera.sized || aspect.is_none()) {
+        return Ok((sc.camera.width, sc.camera.height));
+    }
+    let Some(a) = aspect else {
+        return Ok((512, 512));
+    };
+    let side = |x: f32| (x.round() as u32).clamp(1, crate::config::MAX_IMAGE_SIDE);
+    let size = if a >= 1.0 {
+        (side(512.0 * a), 512)
+    } else {
+        (512, side(512.0 / a))
+    };
+    notes.push(format!(
+        "image {}x{}: the mesh file's camera has aspect ratio {a} (--size to choose)",
+        size.0, size.1
+    ));
+    Ok(size)
+}
+
 /// The camera: `--camera-position`, `--camera-target` and `--fov` over a base view: the
 /// scene's when its file places the camera, else the mesh file's own (a glTF scene's
-/// first camera), else the framing of `bounds` (a mesh, several objects;
+/// first camera, with the scene file's fov where it gives one), else the framing of `bounds` (a mesh, several objects;
 /// [`Camera::framing`]) at the field of view asked for, else `default` (a built-in shape's
 /// view).
 fn camera_for(
@@ -936,12 +967,13 @@ fn camera_for(
 ) -> Result<Camera> {
     let spec = scene.map(|s| &s.camera);
     let placed = spec.filter(|c| c.placed);
+    // A field of view the scene file gives, or that of the camera it places, holds over
+    // the mesh file's.
     let fov = args
         .fov
-        .or(placed.map(|c| c.fov_deg))
+        .or(spec.filter(|c| c.placed || c.fov_given).map(|c| c.fov_deg))
         .or(file_camera.map(|c| c.fov_y_deg))
-        .or(spec.map(|c| c.fov_deg))
-        .unwrap_or(default.fov_y_deg);
+        .unwrap_or(spec.map_or(default.fov_y_deg, |c| c.fov_deg));
     let base = match (placed, file_camera, bounds) {
         (Some(c), _, _) => c.camera(),
         (None, Some(c), _) => c,

@@ -71,6 +71,12 @@ pub struct CameraSpec {
     /// Whether the file places the camera (gives its position or target); a camera not
     /// placed frames a mesh or several objects ([`Camera::framing`]).
     pub placed: bool,
+    /// Whether the file gives the field of view (which then holds over a mesh file's
+    /// camera, placed or not).
+    pub fov_given: bool,
+    /// Whether the file gives the image size (else a mesh file's camera aspect ratio may
+    /// shape the default).
+    pub sized: bool,
 }
 
 /// Where an object's G-buffer comes from.
@@ -134,6 +140,8 @@ impl Default for CameraSpec {
             width: 512,
             height: 512,
             placed: false,
+            fov_given: false,
+            sized: false,
         }
     }
 }
@@ -352,6 +360,8 @@ impl Ctx<'_> {
             out.fov_deg = *f.get_ref() as f32;
         }
         out.placed = c.position.is_some() || c.target.is_some();
+        out.fov_given = c.fov.is_some();
+        out.sized = c.size.is_some();
         if let Err(e) = out.camera().validate() {
             // The fov's own range, else the eye and target: blame the key given last.
             let (key, span, shown) = match (&e, &c.fov, &c.target, &c.position) {
@@ -607,6 +617,8 @@ mod tests {
             s.camera,
             CameraSpec {
                 placed: true,
+                fov_given: true,
+                sized: true,
                 ..CameraSpec::default()
             }
         );

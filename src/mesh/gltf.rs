@@ -21,6 +21,8 @@ pub struct GltfScene {
     pub mesh: Mesh,
     /// The first perspective camera met walking the scene (`None` without one).
     pub camera: Option<Camera>,
+    /// That camera's aspect ratio (width / height), where the file gives one.
+    pub camera_aspect: Option<f32>,
     /// What was left out (primitives of points or lines), one line each.
     pub notes: Vec<String>,
     /// The triangles' material names, per primitive ([`super::MaterialPart`]).
@@ -42,6 +44,7 @@ struct Gathered {
     uvs: Vec<[f32; 2]>,
     indices: Vec<u32>,
     camera: Option<Camera>,
+    camera_aspect: Option<f32>,
     notes: Vec<String>,
     parts: Vec<super::MaterialPart>,
 }
@@ -83,6 +86,7 @@ pub fn load(path: &Path) -> Result<GltfScene> {
     Ok(GltfScene {
         mesh,
         camera: g.camera,
+        camera_aspect: g.camera_aspect,
         notes: g.notes,
         parts: g.parts,
     })
@@ -171,6 +175,7 @@ fn walk(
             };
             if c.validate().is_ok() {
                 g.camera = Some(c);
+                g.camera_aspect = p.aspect_ratio().filter(|a| a.is_finite() && *a > 0.0);
             }
         }
     }

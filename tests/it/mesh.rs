@@ -542,7 +542,8 @@ fn gltf_tangents_cameras_and_bad_files() {
             "nodes": [
               {{"mesh": 0, "translation": [10, 0, 0], "scale": [2, 2, 2]}},
               {{"camera": 0, "translation": [10.5, 0.5, 6]}}],
-            "cameras": [{{"type": "perspective", "perspective": {{"yfov": 0.5, "znear": 0.1}}}}],
+            "cameras": [{{"type": "perspective",
+              "perspective": {{"yfov": 0.5, "aspectRatio": 2.0, "znear": 0.1}}}}],
             "meshes": [{{"name": "cloth", "primitives": [{{"attributes": {{{attributes}}},
               "indices": 3, "mode": {mode}, "material": 0}}]}}],
             "materials": [{{"name": "Silk"}}],
@@ -567,6 +568,50 @@ fn gltf_tangents_cameras_and_bad_files() {
     std::fs::write(&good, glb(&json(all, 4), &bin)).expect("write");
     let loaded = mesh::load(&good).expect("GLB");
     assert_eq!(loaded.parts, [(Some("Silk".to_string()), 0, 1)]);
+    assert_eq!(loaded.camera_aspect, Some(2.0));
+    // As a render takes it: without a size, 512 high at the camera's aspect; the scene file's
+    // field of view, given without placing the camera, holds over the file camera's.
+    let request = |args: &[&str]| {
+        let out = dir.0.join("out.exr");
+        let argv = ["sgcloth", "render"]
+            .into_iter()
+            .chain(args.iter().copied())
+            .chain(["--out", out.to_str().expect("utf8")]);
+        match <sgcloth::cli::Cli as clap::Parser>::try_parse_from(argv)
+            .expect("parse")
+            .command
+        {
+            sgcloth::cli::Command::Render(a) => {
+                sgcloth::request::RenderRequest::from_args(&a).expect("request")
+            }
+            _ => unreachable!("a render command"),
+        }
+    };
+    let glb_path = good.to_str().expect("utf8");
+    let r = request(&["--mesh", glb_path]);
+    assert_eq!((r.settings.width, r.settings.height), (1024, 512));
+    assert!(
+        r.notes.iter().any(|n| n.contains("aspect ratio 2")),
+        "{:?}",
+        r.notes
+    );
+    let r = request(&["--mesh", glb_path, "--size", "64x64"]);
+    assert_eq!((r.settings.width, r.settings.height), (64, 64));
+    assert!((r.camera.expect("camera").fov_y_deg - 0.5f32.to_degrees()).abs() < 1e-4);
+    let toml = dir.0.join("fov.toml");
+    std::fs::write(
+        &toml,
+        format!(
+            "[camera]\nfov = 25\n[[object]]\nmesh = \"{}\"\n",
+            glb_path.replace('\\', "/")
+        ),
+    )
+    .expect("write");
+    let r = request(&["--scene", toml.to_str().expect("utf8")]);
+    let c = r.camera.expect("camera");
+    assert_eq!(c.fov_y_deg, 25.0, "the scene's fov over the file camera's");
+    assert_eq!(c.eye, Vec3::new(10.5, 0.5, 6.0), "the file camera's place");
+    assert_eq!((r.settings.width, r.settings.height), (1024, 512));
     let (m, camera) = (loaded.mesh, loaded.camera);
     assert_eq!(m.positions[1], [12.0, 0.0, 0.0]);
     // The file's tangent (0, 1, 0), not the UVs' direction of increasing u (+X).
