@@ -1096,12 +1096,26 @@ mod tests {
     }
 
     #[test]
-    fn studio_map_loads_and_its_negatives_are_counted() {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/envmaps/studio.exr");
+    fn bundled_maps_load_clean_and_negatives_are_counted() {
+        for name in ["studio", "sunrise"] {
+            let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("assets/envmaps")
+                .join(format!("{name}.exr"));
+            let map = load(&path, NonFinitePolicy::Error).unwrap();
+            assert_eq!((map.width, map.height), (1024, 512));
+            assert!(map.report.summary().is_none(), "{name}: {:?}", map.report);
+        }
+        // A map with negative texels (a lossy codec's): counted, clamped, reported.
+        let mut dirty = EnvMap::constant(8, 4, [1.0; 3]);
+        dirty.texels[3] = [-0.5, 1.0, -2e-3];
+        dirty.texels[9] = [1.0, -1e-6, 1.0];
+        let path =
+            std::env::temp_dir().join(format!("sgcloth-negative-{}.exr", std::process::id()));
+        dirty.save_exr(&path).unwrap();
         let map = load(&path, NonFinitePolicy::Error).unwrap();
-        assert_eq!((map.width, map.height), (1024, 512));
-        assert!(map.report.negative > 0, "{:?}", map.report);
-        assert!(map.report.most_negative < 0.0);
+        let _ = std::fs::remove_file(&path);
+        assert_eq!(map.report.negative, 2, "{:?}", map.report);
+        assert_eq!(map.report.most_negative, -0.5);
         assert!(map
             .texels
             .iter()
