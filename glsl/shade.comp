@@ -23,8 +23,8 @@ void main() {
     p.kd = pc.params.albedo_kd.w;
     vec3 sum = vec3(0.0);
     uint count = shade_lobe_count();
-    uint discs = min(shade_first_disc(), count);
-    for (uint j = 0u; j < discs; ++j) {
+    uint spots = min(shade_first_spot(), count);
+    for (uint j = 0u; j < spots; ++j) {
         GpuLobe lobe = lobes[j];
         // Unused lobes come last (the fit's pursuit, sg::gpu_lobes): every lane reads the
         // same lobe, so all leave the loop together and the rest cost nothing.
@@ -33,13 +33,13 @@ void main() {
         }
         sum += lobe_radiance(f, ang_o, lobe, p);
     }
-    // The map's sources as disc lights (docs/method.md §5.1).
-    for (uint j = discs; j < count; ++j) {
+    // The map's sources as spot lights (docs/method.md §5.1).
+    for (uint j = spots; j < count; ++j) {
         GpuLobe lobe = lobes[j];
         if (lobe.amplitude.w == 0.0) {
             break;
         }
-        sum += disc_radiance(f, wo, lobe, p, pc.params.fabric.w);
+        sum += spot_radiance(f, wo, lobe, p, pc.params.fabric.w);
     }
     shade_store(index, g, sum);
 }

@@ -93,42 +93,42 @@ vec3 cap_next(inout CapWalk w, uint k) {
     return x;
 }
 
-// The full model lit by the disc light of a source lobe (docs/method.md §5.1): the disc rule
-// over the reference pass's integrand, every tangent sample; with masking, a disc that
-// straddles the horizon counts its part above it, taken at that part's centroid. The view
-// is above the horizon (the caller returns 0 otherwise).
-vec3 full_disc_radiance(SurfaceFrame sf, vec3 wo, GpuFabric fab, GpuLobe lobe, bool masking) {
-    Disc d = lobe_disc(lobe);
+// The full model lit by the spot light of a source lobe (docs/method.md §5.1): the rule over
+// the reference pass's integrand, every tangent node; with masking, a spot within 3 sigma
+// of the horizon counts its part above it, Phi(h / sigma) for an axis h above the horizon,
+// taken at that part's centroid, sigma phi(h / sigma) / Phi(h / sigma) from the axis toward
+// the normal; one lower adds nothing. The view is above the horizon (the caller returns 0
+// otherwise).
+vec3 full_spot_radiance(SurfaceFrame sf, vec3 wo, GpuFabric fab, GpuLobe lobe, bool masking) {
+    Spot d = lobe_spot(lobe);
     uint first = fab.counts.y;
     uint samples = fab.counts.z;
     float eta = FRESNEL ? fab.fresnel.y : -1.0;
     bvec3 parts = bvec3(term_enabled(TERM_SURFACE), term_enabled(TERM_VOLUME_GAUSSIAN),
                         term_enabled(TERM_VOLUME_ISOTROPIC));
-    // The axis's angle above the horizon over the radius: t >= 1 wholly above, t <= -1 below.
+    // The axis's angle above the horizon in deviations.
     float nc = dot(d.axis, sf.n);
     vec3 up = sf.n - nc * d.axis;
     float up_length = length(up);
-    float t = atan(nc, up_length) / d.radius;
-    uint points = DISC_POINTS;
+    float t = atan(nc, up_length) / d.sigma;
+    uint points = SPOT_POINTS;
     float share = 1.0;
     vec3 centre = d.axis;
-    if (masking && t < 1.0) {
-        if (t <= -1.0) {
+    if (masking && t < SPOT_HORIZON) {
+        if (t <= -SPOT_HORIZON) {
             return vec3(0.0);
         }
-        // The disc's part beyond a chord t radii below its centre: area (pi - acos t +
-        // t sqrt(1 - t^2)) r^2, first moment (2/3) (1 - t^2)^(3/2) r^3 toward the normal.
-        float c = sqrt(max(1.0 - t * t, 0.0));
-        float area = PI - acos(t) + t * c;
-        share = area / PI;
-        float offset = (2.0 / 3.0) * c * c * c / max(area, 1e-30) * d.radius;
+        // Phi(t) = erfc(-t / sqrt 2) / 2.
+        float tail = 0.5 * gaussian_tail(t * 0.70710678).erfc_abs;
+        share = t >= 0.0 ? 1.0 - tail : tail;
+        float offset = d.sigma * 0.39894228 * exp(-0.5 * t * t) / max(share, 1e-30);
         vec3 toward = up_length > 0.0 ? up / up_length : d.e1;
         centre = normalize(cos(offset) * d.axis + sin(offset) * toward);
         points = 1u;
     }
     vec3 sum = vec3(0.0);
     for (uint k = 0u; k < points; ++k) {
-        vec3 x = points == 1u ? centre : disc_point(d, k);
+        vec3 x = points == 1u ? centre : spot_point(d, k);
         if (!full_visible(sf, fab, x, wo)) {
             continue;
         }
@@ -137,7 +137,7 @@ vec3 full_disc_radiance(SurfaceFrame sf, vec3 wo, GpuFabric fab, GpuLobe lobe, b
             full_sum_add_parts(f, sf, fab, tangent_samples[s], x, wo, MASKING_BLEND, eta,
                                parts);
         }
-        sum += (points == 1u ? 1.0 : disc_weight(k)) * full_sum_value(f, fab);
+        sum += (points == 1u ? 1.0 : spot_weight(k)) * full_sum_value(f, fab);
     }
     return share * d.energy * sum;
 }
@@ -146,7 +146,7 @@ vec3 full_disc_radiance(SurfaceFrame sf, vec3 wo, GpuFabric fab, GpuLobe lobe, b
 // sum_j sum_s w_s sum_p W_sjp L_sjp, L_sjp part p of lobe j's closed form in sample s's
 // tilted frame, W_sjp the visibility M P / Q averaged over the lobe with the part's
 // longitudinal Gaussian as weight, at VISIBILITY_POINTS points of a cap around the axis;
-// lobes lobe_first .. lobe_end - 1, those from shade_first_disc() on as disc lights.
+// lobes lobe_first .. lobe_end - 1, those from shade_first_spot() on as spot lights.
 vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_first,
                          uint lobe_end) {
     SurfaceFrame sf;
@@ -169,16 +169,16 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
     // tangent sample of a thread (only M's azimuths need each sample's frame).
     float ro[2] = float[2](length(po[0].xy), length(po[1].xy));
     vec3 sum = vec3(0.0);
-    // The map's sources, lobes first_disc on, as disc lights.
-    uint first_disc = shade_first_disc();
-    for (uint j = max(lobe_first, first_disc); j < lobe_end; ++j) {
+    // The map's sources, lobes first_spot on, as spot lights.
+    uint first_spot = shade_first_spot();
+    for (uint j = max(lobe_first, first_spot); j < lobe_end; ++j) {
         GpuLobe lobe = lobes[j];
         if (lobe.amplitude.w == 0.0) {
             break;
         }
-        sum += full_disc_radiance(sf, wo, fab, lobe, masking);
+        sum += full_spot_radiance(sf, wo, fab, lobe, masking);
     }
-    for (uint j = lobe_first; j < min(lobe_end, first_disc); ++j) {
+    for (uint j = lobe_first; j < min(lobe_end, first_spot); ++j) {
         GpuLobe lobe = lobes[j];
         if (lobe.amplitude.w == 0.0) {
             break;

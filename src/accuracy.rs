@@ -349,7 +349,7 @@ pub fn run(
                             fabric: sg_fabric.clone(),
                             ..base.objects[0].clone()
                         }],
-                        // The map's sources as disc lights where the fabric masks, as
+                        // The map's sources as spot lights where the fabric masks, as
                         // `render` takes them (docs/method.md §5.1).
                         lobes: LobeSource::Fit(FitConfig {
                             sources: crate::sources::auto_rule(std::slice::from_ref(&sg_fabric)),

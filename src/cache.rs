@@ -17,7 +17,7 @@ use crate::envmap::EnvMap;
 use crate::sg::{validate_lobes, Lobe};
 
 /// Bumped whenever the fit's algorithm or the meaning of its lobes changes, so older entries
-/// stop matching (3: sources marked as disc lights).
+/// stop matching (3: sources marked as spot lights).
 pub const CACHE_VERSION: u64 = 3;
 
 #[derive(Serialize, Deserialize)]

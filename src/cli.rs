@@ -388,8 +388,8 @@ pub struct FitOptions {
     #[arg(long, default_value_t = FitConfig::default().grid_width, value_name = "W", allow_negative_numbers = true)]
     pub fit_grid: u32,
     /// Take the map's compact bright sources (texels brighter than RATIO times its mean
-    /// luminance, up to 8 sources) out as disc lights, shaded exactly by the model, and fit
-    /// the lobes to the rest (docs/method.md §5.1); `on` for a ratio of 100, `off` for every
+    /// luminance, up to 8 sources) out as spot lights, shaded by a quadrature of the model,
+    /// and fit the lobes to the rest (docs/method.md §5.1); `on` for a ratio of 100, `off` for every
     /// lobe fitted to the whole map (the paper's) [default: on for a fabric with masking (the
     /// full model), else off].
     #[arg(long, value_name = "RATIO|on|off", value_parser = parse_sources, allow_hyphen_values = true)]

@@ -222,7 +222,7 @@ pub struct FitConfig {
     /// Sharpness kappa of the vMF prefilter the map and the lobes are compared through
     /// (lowered to what the fit grid resolves: at most `(grid height / pi)^2`).
     pub prefilter: f32,
-    /// Take the map's compact bright sources out as disc lights ([`crate::sg::Lobe::source`])
+    /// Take the map's compact bright sources out as spot lights ([`crate::sg::Lobe::source`])
     /// and fit the `lobes` to the rest (docs/method.md §5.1); `None`: every lobe fitted to the
     /// whole map. The command line's default is [`crate::sources::auto_rule`].
     pub sources: Option<crate::sources::SourceRule>,

@@ -64,7 +64,7 @@ fn check_validation() -> Result<()> {
     Ok(())
 }
 
-/// "N lobes", and "and M sources as disc lights (the error is the lobes' against the rest)"
+/// "N lobes", and "and M sources as spot lights (the error is the lobes' against the rest)"
 /// where the map's sources were taken out (docs/method.md §5.1).
 fn lobe_count_text(lobes: &[sgcloth::sg::Lobe]) -> String {
     let sources = lobes.iter().filter(|l| l.source).count();
@@ -73,7 +73,7 @@ fn lobe_count_text(lobes: &[sgcloth::sg::Lobe]) -> String {
         return format!("{fitted} lobes");
     }
     format!(
-        "{fitted} lobes and {sources} source(s) as disc lights (the error: the lobes against \
+        "{fitted} lobes and {sources} source(s) as spot lights (the error: the lobes against \
          the map without the sources)"
     )
 }

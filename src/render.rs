@@ -396,7 +396,7 @@ impl Renderer {
         let (sg, lobes, geometry) = (&**sg, &self.lobes, &self.geometry);
         let with_geometry = full || self.geometry_stale;
         self.geometry_stale = false;
-        let passes = sg.material_passes(lobes.first_disc())?;
+        let passes = sg.material_passes(lobes.first_spot())?;
         // Materials write disjoint pixels, so the full model's may follow the others.
         type Material<'a> = crate::passes::shade::ShadeMaterial<'a>;
         let (banded, first): (Vec<&Material<'_>>, Vec<&Material<'_>>) =
@@ -616,7 +616,7 @@ impl Renderer {
             ));
         };
         for (m, pass) in sg
-            .material_passes(self.lobes.first_disc())?
+            .material_passes(self.lobes.first_spot())?
             .iter()
             .enumerate()
         {
@@ -700,11 +700,11 @@ struct SgInputs<'a> {
 }
 
 impl SgShading {
-    /// The shade dispatches of the last frame's materials, in order; lobes `first_disc` on are
-    /// disc lights.
+    /// The shade dispatches of the last frame's materials, in order; lobes `first_spot` on are
+    /// spot lights.
     fn material_passes(
         &self,
-        first_disc: u32,
+        first_spot: u32,
     ) -> Result<Vec<crate::passes::shade::ShadeMaterial<'_>>> {
         self.last_materials
             .iter()
@@ -713,7 +713,7 @@ impl SgShading {
                 self.shades[*pipeline].1.material(
                     fabric,
                     self.lobe_count,
-                    first_disc,
+                    first_spot,
                     m as u32,
                     self.background_turns,
                 )

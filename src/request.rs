@@ -316,7 +316,7 @@ impl RenderRequest {
             .and_then(|c| c.first().copied());
         let fabrics: Vec<Fabric> = objects.iter().map(|o| o.fabric.clone()).collect();
         if args.fit.sources.is_none() {
-            // Without --sources, the map's sources are disc lights where a fabric masks
+            // Without --sources, the map's sources are spot lights where a fabric masks
             // (docs/method.md §5.1).
             if let LobeSource::Fit(c) | LobeSource::Cached { fit: c, .. } = &mut lobes {
                 c.sources = crate::sources::auto_rule(&fabrics);
@@ -501,18 +501,18 @@ impl RenderRequest {
     /// grows with the tangent samples and the visibility points.
     pub fn cost_notes(&self) -> Vec<String> {
         use crate::passes::shade::ShadeModel;
-        use crate::passes::shade_full::{loop_iterations_per_disc, loop_iterations_per_lobe};
+        use crate::passes::shade_full::{loop_iterations_per_lobe, loop_iterations_per_spot};
         if self.settings.method != Method::Sg {
             return Vec::new();
         }
-        // Lobes, and the map's sources shaded as disc lights (at most this many).
-        let (lobes, discs) = match &self.settings.lobes {
+        // Lobes, and the map's sources shaded as spot lights (at most this many).
+        let (lobes, spots) = match &self.settings.lobes {
             LobeSource::Fit(c) | LobeSource::Cached { fit: c, .. } => {
                 (c.lobes, c.lobe_capacity() - c.lobes)
             }
             LobeSource::Given(l) => {
-                let discs = l.iter().filter(|l| l.source).count();
-                (l.len() - discs, discs)
+                let spots = l.iter().filter(|l| l.source).count();
+                (l.len() - spots, spots)
             }
         };
         let mut notes: Vec<String> = Vec::new();
@@ -531,15 +531,15 @@ impl RenderRequest {
                 String::new()
             };
             let per_pixel = loop_iterations_per_lobe(f, config, model) * lobes as u64
-                + loop_iterations_per_disc(f, config) * discs as u64;
-            let discs = if discs > 0 {
-                format!(" and up to {discs} disc lights")
+                + loop_iterations_per_spot(f, config) * spots as u64;
+            let spots = if spots > 0 {
+                format!(" and up to {spots} spot lights")
             } else {
                 String::new()
             };
             let note = format!(
                 "full model: {} thread(s), {} tangent samples, {} nodes per lobe{visibility}, \
-                 {lobes} lobes{discs}: about {per_pixel} loop steps per covered pixel of {}x{} (the \
+                 {lobes} lobes{spots}: about {per_pixel} loop steps per covered pixel of {}x{} (the \
                  cost grows with --tangent-samples and --visibility-points)",
                 f.threads.len(),
                 f.tangent_samples,

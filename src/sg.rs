@@ -31,8 +31,9 @@ pub struct Lobe {
     pub sharpness: f64,
     /// RGB amplitude `mu` (>= 0).
     pub amplitude: [f64; 3],
-    /// A compact bright source of the map ([`crate::sources`]), shaded as a disc light of
-    /// the lobe's energy and spread rather than as a lobe (docs/method.md §5.1).
+    /// A compact bright source of the map ([`crate::sources`]), shaded as a spot light: a
+    /// quadrature of the model under the lobe's own profile, with its horizon cut, not the
+    /// closed form (docs/method.md §5.1).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub source: bool,
 }
@@ -172,12 +173,12 @@ pub fn save_lobes(path: &Path, lobes: &[Lobe]) -> Result<()> {
 }
 
 /// Converts lobes to their GPU form: the lobes that carry light ([`Lobe::is_used`]) first,
-/// each marked used (`amplitude.w` = [`GPU_LOBE`]; the sources, [`GPU_DISC`], after the
+/// each marked used (`amplitude.w` = [`GPU_LOBE`]; the sources, [`GPU_SPOT`], after the
 /// others), then one unused lobe (`amplitude.w = 0`) where
 /// some were dropped or none is left. The shade pass stops at the first unused lobe, as it
 /// does after a fit's matching pursuit (docs/method.md §3): dark lobes cost nothing.
 pub fn gpu_lobes(lobes: &[Lobe]) -> Vec<GpuLobe> {
-    // The sources (disc lights) after the lobes, each in its order.
+    // The sources (spot lights) after the lobes, each in its order.
     let used: Vec<&Lobe> = lobes
         .iter()
         .filter(|l| l.is_used() && !l.source)
@@ -185,7 +186,7 @@ pub fn gpu_lobes(lobes: &[Lobe]) -> Vec<GpuLobe> {
         .collect();
     let mut out: Vec<GpuLobe> = used
         .iter()
-        .map(|l| gpu_lobe(l, if l.source { GPU_DISC } else { GPU_LOBE }))
+        .map(|l| gpu_lobe(l, if l.source { GPU_SPOT } else { GPU_LOBE }))
         .collect();
     if out.len() < lobes.len() || out.is_empty() {
         let dark = Lobe {
@@ -201,9 +202,9 @@ pub fn gpu_lobes(lobes: &[Lobe]) -> Vec<GpuLobe> {
 
 /// `GpuLobe::amplitude[3]` of a lobe shaded as a lobe.
 pub const GPU_LOBE: f32 = 1.0;
-/// `GpuLobe::amplitude[3]` of a source shaded as a disc light ([`Lobe::source`]; the shade
+/// `GpuLobe::amplitude[3]` of a source shaded as a spot light ([`Lobe::source`]; the shade
 /// passes test `amplitude.w > 1.5`).
-pub const GPU_DISC: f32 = 2.0;
+pub const GPU_SPOT: f32 = 2.0;
 
 /// [`gpu_lobes`] padded with zero lobes to `MAX_LOBES`: the contents of a lobe buffer the
 /// shade passes read ([`LOBE_BUFFER_BYTES`]).

@@ -1,5 +1,5 @@
 //! Compact bright sources of an environment map (a sun, lamps) taken out of the fit and
-//! shaded as disc lights (docs/method.md §5.1).
+//! shaded as spot lights (docs/method.md §5.1).
 //!
 //! The fit sees the map through a broad prefilter on a coarse grid, so a fitted sun is
 //! broader than the real one; with masking each point sees only its upper hemisphere and
@@ -13,8 +13,8 @@
 //! `lambda = 2 / E[theta^2]` from the spread of that luminance about `xi` (each texel
 //! counting its own extent, so one texel gives the lobe of a texel's size), and `mu` such
 //! that the lobe's energy is the source's excess, per channel; marked [`Lobe::source`] where
-//! its disc ([`disc_radius`]) is at most [`MAX_DISC_RADIUS_DEG`], so that the shade passes
-//! light it as the uniform disc of that energy and spread (`crate::reference::disc`).
+//! its spot ([`spot_radius`]) is at most [`MAX_SPOT_RADIUS_DEG`], so that the shade passes
+//! light it by a quadrature of the lobe's own profile (`crate::reference::spot`).
 
 use crate::envmap::{luminance, EnvMap};
 use crate::error::{Error, Result};
@@ -33,12 +33,14 @@ pub struct SourceRule {
 /// Most sources a map gives.
 pub const MAX_SOURCES: usize = 8;
 
-/// The largest radius of a source shaded as a disc light: a wider one stays a lobe.
-pub const MAX_DISC_RADIUS_DEG: f64 = 5.0;
+/// The largest radius of a source shaded as a spot light ([`spot_radius`]): a wider one
+/// stays a lobe.
+pub const MAX_SPOT_RADIUS_DEG: f64 = 5.0;
 
-/// The angular radius of the disc light of a source lobe of sharpness `lambda`: the uniform
-/// disc of the lobe's spread, `E[theta^2] = r^2 / 2 = 2 / lambda`.
-pub fn disc_radius(lambda: f64) -> f64 {
+/// The radius of the spot light of a source lobe of sharpness `lambda`: two deviations of
+/// its profile, `2 sigma = 2 / sqrt(lambda)` (`E[theta^2] = 2 sigma^2 = 2 / lambda`), where
+/// the shade passes' rule takes its outer points.
+pub fn spot_radius(lambda: f64) -> f64 {
     2.0 / lambda.max(f64::MIN_POSITIVE).sqrt()
 }
 
@@ -221,7 +223,7 @@ pub fn extract(env: &EnvMap, rule: SourceRule) -> Sources {
             axis,
             sharpness: lambda,
             amplitude: rgb.map(|e| e / mass),
-            source: disc_radius(lambda) <= MAX_DISC_RADIUS_DEG.to_radians(),
+            source: spot_radius(lambda) <= MAX_SPOT_RADIUS_DEG.to_radians(),
         });
         for &k in members {
             let e = excess(k);
@@ -282,7 +284,7 @@ mod tests {
         let s = extract(&env, SourceRule::default());
         assert_eq!(s.lobes.len(), 1);
         let lobe = s.lobes[0];
-        assert!(lobe.source, "a sun of 3 x 2 texels is a disc light");
+        assert!(lobe.source, "a sun of 3 x 2 texels is a spot light");
         // Energy kept: the residual plus the lobe is the map.
         let kept = s.residual.luminance_integral() + energy(&lobe);
         let total = env.luminance_integral();
@@ -354,14 +356,14 @@ mod tests {
     }
 
     #[test]
-    fn sources_are_discs_by_default_where_a_fabric_masks() {
+    fn sources_are_spots_by_default_where_a_fabric_masks() {
         let paper = crate::fabric::Fabric::preset("satin-charmeuse").expect("preset");
         let full = crate::fabric::Fabric::preset("sadeghi-velvet").expect("preset");
         assert_eq!(auto_rule(std::slice::from_ref(&paper)), None);
         assert_eq!(auto_rule(&[paper, full]), Some(SourceRule::default()));
-        // A sun of a few texels is a disc light; a source wider than the limit stays a lobe.
-        assert!(disc_radius(2e4) < MAX_DISC_RADIUS_DEG.to_radians());
-        assert!(disc_radius(100.0) > MAX_DISC_RADIUS_DEG.to_radians());
+        // A sun of a few texels is a spot light; a source wider than the limit stays a lobe.
+        assert!(spot_radius(2e4) < MAX_SPOT_RADIUS_DEG.to_radians());
+        assert!(spot_radius(100.0) > MAX_SPOT_RADIUS_DEG.to_radians());
     }
 
     #[test]

@@ -35,7 +35,7 @@ float unit_gaussian(float gamma, float a) {
 }
 
 // (F_r, F_t) at incidence cosine x: (1, 1) when eta_exact < 0 (no Fresnel: the shade pass's
-// disc lights with the fresnel effect off), Schlick's with normal-incidence reflectance f0
+// spot lights with the fresnel effect off), Schlick's with normal-incidence reflectance f0
 // when eta_exact is 0, else the exact unpolarised dielectric Fresnel from air into eta_exact
 // (twin: fresnel_r_exact and fresnel_t_exact of src/reference/model.rs, whose forms keep
 // F_r's relative precision as eta -> 1 and F_t's as x -> 0).

@@ -143,73 +143,77 @@ vec3 lobe_radiance(FibreFrame f, vec3 ang_o, GpuLobe lobe, ThreadParams p) {
     return lobe.amplitude.rgb * SUM_TERMS(terms, p.albedo);
 }
 
-// Whether a lobe is a source of the map shaded as a disc light (amplitude.w, sg::GPU_DISC;
+// Whether a lobe is a source of the map shaded as a spot light (amplitude.w, sg::GPU_SPOT;
 // such lobes come after the others, from pc.params.fresnel_high.z on).
-bool lobe_is_disc(GpuLobe lobe) {
+bool lobe_is_spot(GpuLobe lobe) {
     return lobe.amplitude.w > 1.5;
 }
 
-// The disc light of a source lobe (docs/method.md §5.1): the uniform disc of the lobe's
-// spread, radius r = 2 / sqrt(lambda) (E[theta^2] = r^2 / 2 = 2 / lambda), and its energy
+// The spot light of a source lobe (docs/method.md §5.1): the lobe's own profile
+// exp(lambda (w . xi - 1)) about its axis, taken as the 2D Gaussian of deviation
+// sigma = 1 / sqrt(lambda) per axis of the tangent plane, and its energy
 // 2 pi mu (1 - e^(-2 lambda)) / lambda, per channel.
-struct Disc {
+struct Spot {
     vec3 axis;
     vec3 e1;
     vec3 e2;
-    float radius;
+    float sigma;
     vec3 energy;
 };
 
-Disc lobe_disc(GpuLobe lobe) {
-    Disc d;
+Spot lobe_spot(GpuLobe lobe) {
+    Spot d;
     d.axis = lobe.axis_sharpness.xyz;
     float lambda = max(lobe.axis_sharpness.w, 1e-6);
     d.e1 = any_perpendicular(d.axis);
     d.e2 = cross(d.axis, d.e1);
-    d.radius = 2.0 / sqrt(lambda);
+    d.sigma = 1.0 / sqrt(lambda);
     d.energy = 2.0 * PI * lobe.amplitude.rgb * ((1.0 - exp(-2.0 * lambda)) / lambda);
     return d;
 }
 
-// The 7-point rule of degree 5 on a disc (Stroud): the centre with weight 1/4 and six points
-// at sqrt(2/3) of the radius, 60 degrees apart, 1/8 each.
-const uint DISC_POINTS = 7u;
+// The 7-point rule of degree 5 for the 2D Gaussian: the centre with weight 1/2 and six
+// points at 2 sigma, 60 degrees apart, 1/12 each.
+const uint SPOT_POINTS = 7u;
+// With masking, a spot whose axis lies at least this many deviations above the horizon is
+// taken whole, one as far below adds nothing (Phi(3) = 0.99865).
+const float SPOT_HORIZON = 3.0;
 
-float disc_weight(uint k) {
-    return k == 0u ? 0.25 : 0.125;
+float spot_weight(uint k) {
+    return k == 0u ? 0.5 : 1.0 / 12.0;
 }
 
-// Point k of the rule on disc d, offset angle rho = r sqrt(2/3) from the axis.
-vec3 disc_point(Disc d, uint k) {
+// Point k of the rule on spot d.
+vec3 spot_point(Spot d, uint k) {
     if (k == 0u) {
         return d.axis;
     }
     float a = (PI / 3.0) * float(k - 1u);
-    float rho = d.radius * 0.81649658;
+    float rho = 2.0 * d.sigma;
     return normalize(cos(rho) * d.axis + sin(rho) * (cos(a) * d.e1 + sin(a) * d.e2));
 }
 
-// The paper's model lit by the disc light of a source lobe: the disc rule over its
-// scattering f_s cos(theta_i) (the reference pass's integrand), the enabled parts only;
-// without FRESNEL, F_r = F_t = 1.
-vec3 disc_radiance(FibreFrame f, vec3 wo, GpuLobe lobe, ThreadParams p, float eta_exact) {
-    Disc d = lobe_disc(lobe);
+// The paper's model lit by the spot light of a source lobe: the rule over its scattering
+// f_s cos(theta_i) (the reference pass's integrand), the enabled parts only; without
+// FRESNEL, F_r = F_t = 1.
+vec3 spot_radiance(FibreFrame f, vec3 wo, GpuLobe lobe, ThreadParams p, float eta_exact) {
+    Spot d = lobe_spot(lobe);
     FibreDir o = fibre_dir(f, wo);
     float eta = FRESNEL ? eta_exact : -1.0;
     vec3 sum = vec3(0.0);
-    for (uint k = 0u; k < DISC_POINTS; ++k) {
-        float terms[TERM_COUNT] = scattering_terms(fibre_dir(f, disc_point(d, k)), o, p.f0,
+    for (uint k = 0u; k < SPOT_POINTS; ++k) {
+        float terms[TERM_COUNT] = scattering_terms(fibre_dir(f, spot_point(d, k)), o, p.f0,
                                                    eta, p.gamma_s, p.gamma_v, p.kd);
         for (int t = 0; t < TERM_COUNT; ++t) {
             terms[t] = term_enabled(t) ? terms[t] : 0.0;
         }
-        sum += disc_weight(k) * SUM_TERMS(terms, p.albedo);
+        sum += spot_weight(k) * SUM_TERMS(terms, p.albedo);
     }
     return d.energy * sum;
 }
 
-// The index of the first disc light among the lobes (pc.params.fresnel_high.z).
-uint shade_first_disc() {
+// The index of the first spot light among the lobes (pc.params.fresnel_high.z).
+uint shade_first_spot() {
     return uint(pc.params.fresnel_high.z);
 }
 

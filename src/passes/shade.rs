@@ -243,14 +243,14 @@ impl ShadePass {
     /// pixels without material selection), as a pass to record: one dispatch for the paper's
     /// model, as many as lavapipe's loop limit needs for the full model
     /// ([`super::shade_full::lobes_per_dispatch`], which refuses a fabric of which one lobe
-    /// alone is too long). Lobes `first_disc` on are the map's sources, shaded as disc lights
-    /// ([`crate::sg::GPU_DISC`]). The background shows the map turned by `background_turns`
+    /// alone is too long). Lobes `first_spot` on are the map's sources, shaded as spot lights
+    /// ([`crate::sg::GPU_SPOT`]). The background shows the map turned by `background_turns`
     /// ([`ShadeParams::fresnel_high`]).
     pub fn material(
         &self,
         fabric: &Fabric,
         lobe_count: usize,
-        first_disc: u32,
+        first_spot: u32,
         material: u32,
         background_turns: f32,
     ) -> Result<ShadeMaterial<'_>> {
@@ -276,7 +276,7 @@ impl ShadePass {
                 fresnel_high: [
                     b[5],
                     background_turns,
-                    first_disc.min(lobe_count) as f32,
+                    first_spot.min(lobe_count) as f32,
                     0.0,
                 ],
                 lobe_range: [0, lobe_count, 1, 0],

@@ -103,20 +103,20 @@ pub fn loop_iterations_per_lobe(fabric: &Fabric, config: &ShadeConfig, model: Sh
     } else {
         0
     };
-    (1 + rule + samples * per_sample).max(loop_iterations_per_disc(fabric, config))
+    (1 + rule + samples * per_sample).max(loop_iterations_per_spot(fabric, config))
 }
 
-/// The loop iterations one disc light (a source of the map, docs/method.md §5.1) takes in
+/// The loop iterations one spot light (a source of the map, docs/method.md §5.1) takes in
 /// the full model's shade pass: the rule's points, each over the tangent nodes.
-pub fn loop_iterations_per_disc(fabric: &Fabric, config: &ShadeConfig) -> u64 {
+pub fn loop_iterations_per_spot(fabric: &Fabric, config: &ShadeConfig) -> u64 {
     let nodes: u64 = (0..fabric.threads.len())
         .map(|k| fabric.tangent_nodes(k, config.tangent_rule).len() as u64)
         .sum();
-    1 + DISC_POINTS * (1 + nodes)
+    1 + SPOT_POINTS * (1 + nodes)
 }
 
-/// The points of the shade pass's disc rule (`DISC_POINTS` of `glsl/include/shade_lobe.glsl`).
-pub const DISC_POINTS: u64 = 7;
+/// The points of the shade pass's spot rule (`SPOT_POINTS` of `glsl/include/shade_lobe.glsl`).
+pub const SPOT_POINTS: u64 = 7;
 
 /// How many lobes of `fabric` one dispatch of the full model shades within
 /// [`MAX_LOOP_ITERATIONS`] ([`loop_iterations_per_lobe`]); an error naming the tangent

@@ -4,7 +4,7 @@
 //!
 //! - [`model`]: the microcylinder scattering function (docs/method.md §1–2);
 //! - [`full`]: the full Sadeghi model, threads, tangent curves, masking, reweighting (§6);
-//! - [`disc`]: the disc lights of a map's sources (§5.1);
+//! - [`spot`]: the spot lights of a map's sources (§5.1);
 //! - [`azimuthal`]: the azimuthal integrals `T_p`, `N_p` and `e^{-x} I0(x)` (§3);
 //! - [`integrate`]: equation (1) by brute force over a map, against SG lobes, and under
 //!   constant light;
@@ -13,7 +13,6 @@
 //! - [`sg_full`]: its full-model path (tangent samples, the visibility rule, §6).
 
 pub mod azimuthal;
-pub mod disc;
 pub mod full;
 pub mod integrate;
 pub mod model;
@@ -21,3 +20,4 @@ pub mod prefilter;
 pub mod sampling;
 pub mod sg_closed;
 pub mod sg_full;
+pub mod spot;

@@ -700,8 +700,8 @@ pub fn shade_closed_form(
     let mut out = Terms::default();
     for lobe in lobes {
         if lobe.source {
-            // A source: its disc light, as the shade pass lights it.
-            out.add(&super::disc::disc_paper(lobe, fabric, frame, wo, fresnel));
+            // A source: its spot light, as the shade pass lights it.
+            out.add(&super::spot::spot_paper(lobe, fabric, frame, wo, fresnel));
             continue;
         }
         let (theta_xi, phi_xi, psi_xi) = fibre_angles(frame, lobe.axis);

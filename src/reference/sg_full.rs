@@ -164,7 +164,7 @@ pub fn shade_full(
     }
     for lobe in lobes {
         if lobe.source {
-            out.add(&super::disc::disc_full(lobe, frames, wo));
+            out.add(&super::spot::spot_full(lobe, frames, wo));
             continue;
         }
         let vis = lobe_visibility(frames, lobe, wo, points);

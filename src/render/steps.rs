@@ -187,11 +187,11 @@ impl Lobes {
         })
     }
 
-    /// The index of the first disc light among the lobes the shade pass reads
+    /// The index of the first spot light among the lobes the shade pass reads
     /// ([`crate::sg::gpu_lobes`] puts the sources last); [`MAX_LOBES`] without any.
     ///
     /// [`MAX_LOBES`]: crate::sg::MAX_LOBES
-    pub(super) fn first_disc(&self) -> u32 {
+    pub(super) fn first_spot(&self) -> u32 {
         let lobes = match self {
             Lobes::Given(lobes, _) => lobes,
             Lobes::Extracted(result, _) => &result.lobes,

@@ -1155,7 +1155,7 @@ fn every_method_renders_the_full_model() {
     };
     for method in ["sg", "reference", "monte-carlo"] {
         let _ = std::fs::remove_file(&out);
-        // --sources 20 makes the bright texel a source: a disc light for the SG method.
+        // --sources 20 makes the bright texel a source: a spot light for the SG method.
         let run = bin()
             .args(args(method))
             .args(["--sources", "20"])
@@ -1164,7 +1164,7 @@ fn every_method_renders_the_full_model() {
         if method == "sg" {
             let stdout = String::from_utf8_lossy(&run.stdout);
             assert!(
-                stdout.contains("and 1 source(s) as disc lights"),
+                stdout.contains("and 1 source(s) as spot lights"),
                 "{stdout}"
             );
         }

@@ -1,8 +1,7 @@
-//! The disc lights of a map's sources (docs/method.md §5.1): both shade programs against
-//! their f64 twin (`reference::disc`, through `sg_closed::shade` and `sg_full::shade_full`),
-//! discs wholly above, straddling and below each point's horizon; the 7-point rule against a
-//! dense quadrature of the same uniform disc; and a render with the sources taken out of a
-//! map against the reference over the map.
+//! The spot lights of a map's sources (docs/method.md §5.1): both shade programs against
+//! their f64 twin (`reference::spot`, through `sg_closed::shade` and `sg_full::shade_full`),
+//! spots wholly above, across and below each point's horizon; and the 7-point rule against a
+//! dense quadrature of the source lobe itself.
 
 use crate::common;
 use crate::sg_full::{cpu_table, lum, sg_images, texels, SADEGHI};
@@ -12,14 +11,14 @@ use sgcloth::config::ShadeConfig;
 use sgcloth::fabric::Fabric;
 use sgcloth::model::terms::Terms;
 use sgcloth::model::visibility::VISIBILITY_POINTS;
-use sgcloth::reference::disc::{disc_dense, disc_full, disc_paper, Disc};
 use sgcloth::reference::full::FullFrames;
 use sgcloth::reference::model::FibreFrame;
 use sgcloth::reference::sg_closed;
 use sgcloth::reference::sg_full::shade_full;
+use sgcloth::reference::spot::{spot_dense, spot_full, spot_paper, Spot};
 use sgcloth::sg::Lobe;
 
-/// Two sources (radii 1.15 and 2.9 degrees) and a broad lobe between them, in that order (the
+/// Two sources (deviations 0.57 and 1.5 degrees) and a broad lobe between them, in that order (the
 /// shade pass takes the sources after the lobes).
 fn lights() -> Vec<Lobe> {
     vec![
@@ -44,21 +43,21 @@ fn lights() -> Vec<Lobe> {
     ]
 }
 
-/// Random points, and points whose horizon cuts the first source at `t` radii below to above
-/// its axis (t in -1.2 .. 1.2), each with a view above it.
-fn disc_cases(source: &Lobe) -> Vec<Case> {
+/// Random points, and points whose horizon passes `t` deviations below to above the first
+/// source's axis (t in -3.5 .. 3.5), each with a view above it.
+fn spot_cases(source: &Lobe) -> Vec<Case> {
     let mut out = cases(31, 40);
-    let disc = Disc::of(source);
-    for (k, t) in [-1.2, -0.9, -0.5, -0.1, 0.0, 0.2, 0.6, 0.95, 1.2]
+    let spot = Spot::of(source);
+    for (k, t) in [-3.5, -2.5, -1.0, -0.3, 0.0, 0.5, 1.5, 2.9, 3.5]
         .into_iter()
         .enumerate()
     {
-        let h: f64 = t * disc.radius;
+        let h: f64 = t * spot.sigma;
         let a = k as f64 * 0.7;
-        let p: [f64; 3] = std::array::from_fn(|i| a.cos() * disc.e1[i] + a.sin() * disc.e2[i]);
-        let normal: [f64; 3] = std::array::from_fn(|i| h.sin() * disc.axis[i] + h.cos() * p[i]);
+        let p: [f64; 3] = std::array::from_fn(|i| a.cos() * spot.e1[i] + a.sin() * spot.e2[i]);
+        let normal: [f64; 3] = std::array::from_fn(|i| h.sin() * spot.axis[i] + h.cos() * p[i]);
         // Perpendicular to the axis and to p, so to the normal.
-        let x = disc.axis;
+        let x = spot.axis;
         let side = [
             x[1] * p[2] - x[2] * p[1],
             x[2] * p[0] - x[0] * p[2],
@@ -98,9 +97,9 @@ fn worst(gpu: &[[f32; 4]], twin: &[Terms]) -> (f64, usize) {
 }
 
 #[test]
-fn disc_lights_match_their_twin() {
+fn spot_lights_match_their_twin() {
     let lights = lights();
-    let cases = disc_cases(&lights[0]);
+    let cases = spot_cases(&lights[0]);
     let table = cpu_table();
     let config = ShadeConfig::default();
     let mode = config.lambda_phi.into();
@@ -163,27 +162,28 @@ fn disc_lights_match_their_twin() {
         let (e, i) = worst(gpu, &twin);
         println!("{}: GPU vs twin worst {e:.2e} (case {i})", name);
         assert!(e < 1e-3, "{}: GPU vs twin {e:.3e} at case {i}", name);
-        // A disc wholly below the horizon lights nothing: the twin of the first source alone
-        // is 0 at the first crafted case (t = -1.2).
+        // A spot far below the horizon lights nothing: the twin of the first source alone is
+        // 0 at the first crafted case (t = -3.5).
         let c = &cases[40];
         let frames =
             FullFrames::with_rule(fabric, c.tangent, c.normal, config.tangent_rule).expect("frame");
-        assert_eq!(disc_full(&lights[0], &frames, c.view).total(), [0.0; 3]);
+        assert_eq!(spot_full(&lights[0], &frames, c.view).total(), [0.0; 3]);
     }
 }
 
-/// The rule against the dense quadrature of the same uniform disc (60 rings, 21 600 cells,
-/// each cut by the horizon at its centre): the rule's own error, per fabric, over random
-/// points and the straddling ones, for discs of 0.5, 1.5 and 3 degrees.
+/// The rule against the dense quadrature of the source lobe itself (80 rings of cells out to
+/// 6 deviations, 38 400 cells, each cut by the horizon at its centre): the rule's own error,
+/// per fabric, over random points and those near the horizon, for lobes of deviation 0.25,
+/// 0.75 and 1.5 degrees.
 #[test]
-fn the_disc_rule_integrates_the_uniform_disc() {
+fn the_spot_rule_integrates_the_source_lobe() {
     let base = lights()[0];
-    for radius_deg in [0.5f64, 1.5, 3.0] {
+    for sigma_deg in [0.25f64, 0.75, 1.5] {
         let lobe = Lobe {
-            sharpness: 4.0 / radius_deg.to_radians().powi(2),
+            sharpness: 1.0 / sigma_deg.to_radians().powi(2),
             ..base
         };
-        let cases = disc_cases(&lobe);
+        let cases = spot_cases(&lobe);
         let mut names: Vec<&str> = vec!["linen-plain", "satin-charmeuse"];
         names.extend(SADEGHI);
         for name in names {
@@ -194,8 +194,8 @@ fn the_disc_rule_integrates_the_uniform_disc() {
                 let (rule, dense) = if fabric.as_single().is_some() {
                     let s = fabric.scattering(0);
                     let frame = FibreFrame::new(c.tangent, c.normal).expect("frame");
-                    let rule = disc_paper(&lobe, &s, &frame, c.view, true);
-                    let dense = disc_dense(&lobe, 60, |w| {
+                    let rule = spot_paper(&lobe, &s, &frame, c.view, true);
+                    let dense = spot_dense(&lobe, 80, |w| {
                         let cos = frame.angles(w).theta.cos();
                         let o = frame.angles(c.view);
                         let i = frame.angles(w);
@@ -205,8 +205,8 @@ fn the_disc_rule_integrates_the_uniform_disc() {
                     (rule, dense)
                 } else {
                     let frames = FullFrames::new(&fabric, c.tangent, c.normal).expect("frame");
-                    let rule = disc_full(&lobe, &frames, c.view);
-                    let dense = disc_dense(&lobe, 60, |w| frames.integrand(w, c.view));
+                    let rule = spot_full(&lobe, &frames, c.view);
+                    let dense = spot_dense(&lobe, 80, |w| frames.integrand(w, c.view));
                     (rule, dense)
                 };
                 let (r, d) = (lum(rule.total()), lum(dense.total()));
@@ -214,15 +214,14 @@ fn the_disc_rule_integrates_the_uniform_disc() {
                 norm += d * d;
             }
             let e = (sq / norm.max(1e-300)).sqrt();
-            println!("{name}, disc of {radius_deg} deg: rule vs dense, normalised RMSE {e:.2e}");
-            // Measured: at most 2.7e-4, 3.7e-3 and 1.2e-2 (satin back: a narrow surface band,
-            // 2.5 degrees, on a curved thread).
-            let bound = match radius_deg {
-                r if r < 1.0 => 1e-3,
-                r if r < 2.0 => 6e-3,
-                _ => 1.5e-2,
+            println!("{name}, spot of {sigma_deg} deg: rule vs dense, normalised RMSE {e:.2e}");
+            // Measured: at most 5.7e-4, 2.7e-3 (satin back) and 1.6e-2 (the paper's linen).
+            let bound = match sigma_deg {
+                s if s < 0.5 => 1e-3,
+                s if s < 1.0 => 4e-3,
+                _ => 2.5e-2,
             };
-            assert!(e < bound, "{name}, {radius_deg} deg: {e:.3e}");
+            assert!(e < bound, "{name}, {sigma_deg} deg: {e:.3e}");
         }
     }
 }
