@@ -6,13 +6,22 @@
 //           would not show the folds: the model depends on the tangent, not the normal.)
 // Background pixels get coverage 0 and view = -ray, so the shade pass can show the map;
 // covered pixels carry their depth (the distance from the eye) in view.w, background 0.
+// UVs (for the object's textures, surface_texture.glsl): sphere u = phi / 2 pi (phi =
+// atan2(z, x)), v = 1 - theta / pi (theta from +Y); drape u = (x + 1.2) / 2.4, v = (y + 1) / 2.
+// Their change over a pixel: the UVs where the rays through the pixel's edges (half a pixel
+// either side) meet the surface's tangent plane at the hit.
 #version 460
 #include "common.glsl"
 #include "layouts.glsl"
+#include "surface_texture.glsl"
 
 layout(local_size_x_id = 0, local_size_y_id = 1) in;
 layout(push_constant) uniform Push { GBufferParams params; } pc;
 layout(set = 0, binding = 0) writeonly buffer GBufferBuf { GpuGBufferTexel gbuffer[]; };
+// The object's albedo and rotation textures (1 x 1 placeholders when pc.params.texture says
+// it has none).
+layout(set = 0, binding = 1) uniform sampler2D albedo_texture;
+layout(set = 0, binding = 2) uniform sampler2D rotation_texture;
 
 const float DRAPE_X = 1.2;
 const float DRAPE_Y = 1.0;
@@ -116,6 +125,43 @@ bool hit_drape(vec3 o, vec3 d, out vec3 n, out vec3 t, out float dist) {
     return false;
 }
 
+// The camera ray through the point `pixel` of the image (in pixels, +y down).
+vec3 pixel_ray(vec2 pixel) {
+    vec2 ndc = vec2(pixel.x / float(pc.params.dims.x) * 2.0 - 1.0,
+                    1.0 - pixel.y / float(pc.params.dims.y) * 2.0);
+    float tan_half = pc.params.eye_tan.w;
+    float aspect = pc.params.forward_aspect.w;
+    return normalize(pc.params.forward_aspect.xyz
+                     + ndc.x * tan_half * aspect * pc.params.right.xyz
+                     + ndc.y * tan_half * pc.params.up.xyz);
+}
+
+// The UV of a point p of the shape (the sphere's: p's direction from the centre).
+vec2 shape_uv(vec3 p) {
+    if (pc.params.dims.z == GBUFFER_SHAPE_SPHERE) {
+        vec3 n = normalize(p);
+        float phi = atan(n.z, n.x);
+        return vec2(fract(phi / (2.0 * PI)), 1.0 - acos(clamp(n.y, -1.0, 1.0)) / PI);
+    }
+    return vec2((p.x + DRAPE_X) / (2.0 * DRAPE_X), (p.y + DRAPE_Y) / (2.0 * DRAPE_Y));
+}
+
+// The change of the UV between the rays through pixel points a and b, both met on the
+// plane through p of normal n; u's wrap on the sphere taken the short way.
+vec2 uv_change(vec3 o, vec3 p, vec3 n, vec2 a, vec2 b) {
+    vec3 da = pixel_ray(a);
+    vec3 db = pixel_ray(b);
+    float ca = dot(da, n);
+    float cb = dot(db, n);
+    if (abs(ca) < 1e-6 || abs(cb) < 1e-6) {
+        return UNKNOWN_UV_DERIVATIVE;
+    }
+    float h = dot(p - o, n);
+    vec2 d = shape_uv(o + db * (h / cb)) - shape_uv(o + da * (h / ca));
+    d.x -= round(d.x);
+    return d;
+}
+
 void main() {
     uvec2 px = gl_GlobalInvocationID.xy;
     uint width = pc.params.dims.x;
@@ -123,13 +169,9 @@ void main() {
     if (px.x >= width || px.y >= height) {
         return;
     }
-    // Pixel centre in normalised device coordinates, +y up (row 0 is the top row).
-    vec2 ndc = vec2((float(px.x) + 0.5) / float(width) * 2.0 - 1.0,
-                    1.0 - (float(px.y) + 0.5) / float(height) * 2.0);
-    float tan_half = pc.params.eye_tan.w;
-    float aspect = pc.params.forward_aspect.w;
-    vec3 d = normalize(pc.params.forward_aspect.xyz + ndc.x * tan_half * aspect * pc.params.right.xyz
-                       + ndc.y * tan_half * pc.params.up.xyz);
+    // Pixel centre, +y down (row 0 is the top row).
+    vec2 centre = vec2(px) + 0.5;
+    vec3 d = pixel_ray(centre);
     vec3 o = pc.params.eye_tan.xyz;
     vec3 n = vec3(0.0);
     vec3 t = vec3(0.0);
@@ -138,10 +180,19 @@ void main() {
                                                          : hit_drape(o, d, n, t, dist);
     GpuGBufferTexel g;
     g.view = vec4(-d, hit ? dist : 0.0);
+    g.albedo = vec4(0.0);
     if (hit) {
         n = faceforward(n, d, n);
         g.normal_coverage = vec4(n, 1.0);
         g.tangent = vec4(t, 0.0);
+        vec4 textures = pc.params.texture;
+        if (textures.z > 0.5 || textures.w > 0.5) {
+            vec3 p = o + dist * d;
+            vec2 dx = uv_change(o, p, n, centre - vec2(0.5, 0.0), centre + vec2(0.5, 0.0));
+            vec2 dy = uv_change(o, p, n, centre - vec2(0.0, 0.5), centre + vec2(0.0, 0.5));
+            apply_surface_textures(g, shape_uv(p), dx, dy, textures, albedo_texture,
+                                   rotation_texture);
+        }
     } else {
         g.normal_coverage = vec4(0.0);
         g.tangent = vec4(0.0);

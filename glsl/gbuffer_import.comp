@@ -2,7 +2,8 @@
 // shade passes read (GpuGBufferTexel), one invocation per pixel. The images are rgba32f
 // storage images in GENERAL layout, each the field of the same name of GpuGBufferTexel:
 // normal (xyz) and coverage (w), thread tangent (xyz; w unused), direction toward the
-// viewer (xyz) and depth (w, unused by the shading). Vectors need not be unit.
+// viewer (xyz) and depth (w, unused by the shading). Vectors need not be unit; the albedo
+// is the fabric's (no factors).
 #version 460
 #include "layouts.glsl"
 
@@ -23,5 +24,5 @@ void main() {
     // The object index of a composited G-buffer (tangent.w) is 0: one material.
     vec4 t = vec4(imageLoad(tangent, at).xyz, 0.0);
     gbuffer[px.y * width + px.x] =
-        GpuGBufferTexel(imageLoad(normal_coverage, at), t, imageLoad(view, at));
+        GpuGBufferTexel(imageLoad(normal_coverage, at), t, imageLoad(view, at), vec4(0.0));
 }

@@ -212,7 +212,7 @@ void estimate_full_model(uint index) {
     if (!full_texel_frame(gbuffer[index], sf, view)) {
         return;
     }
-    GpuFabric fabric = fabrics[0];
+    GpuFabric fabric = fabric_with_albedo(fabrics[0], texel_albedo(gbuffer[index]));
     uint first_sample = fabric.counts.y;
     uint last_sample = first_sample + fabric.counts.z;
     uint slots = pc.params.dims.z;
@@ -347,7 +347,7 @@ void main() {
     float gamma_v = pc.params.fabric.z;
     float eta_exact = pc.params.fabric.w; // 0: Schlick
     float kd = pc.params.albedo_kd.w;
-    vec3 albedo = pc.params.albedo_kd.rgb;
+    vec3 albedo = pc.params.albedo_kd.rgb * texel_albedo(gbuffer[index]);
     uint slots = pc.params.dims.z;
     uint seed = pc.params.dims.w;
     uint first = pc.params.samples.x;

@@ -8,9 +8,13 @@
 // Same conventions as gbuffer.comp: row 0 at the top, view = unit direction toward the eye,
 // the normal faces the viewer, background pixels get coverage 0 and view = -ray, covered
 // pixels carry their depth (the distance from the eye) in view.w, background 0.
+// The UV (for the object's textures, surface_texture.glsl) is interpolated like the normal;
+// its change over a pixel is that between the rays through the pixel's edges (half a pixel
+// either side) on the hit triangle's plane.
 #version 460
 #include "common.glsl"
 #include "layouts.glsl"
+#include "surface_texture.glsl"
 
 layout(local_size_x_id = 0, local_size_y_id = 1) in;
 // dims: width, height, triangle count, tiles per row.
@@ -24,9 +28,52 @@ layout(set = 0, binding = 3) readonly buffer TileStartBuf { uint tile_start[]; }
 layout(set = 0, binding = 4) readonly buffer TileListBuf { uint tile_list[]; };
 layout(set = 0, binding = 5) readonly buffer PixelStartBuf { uint pixel_start[]; };
 layout(set = 0, binding = 6) readonly buffer PixelListBuf { uint pixel_list[]; };
+// The object's albedo and rotation textures (1 x 1 placeholders when pc.params.texture says
+// it has none).
+layout(set = 0, binding = 7) uniform sampler2D albedo_texture;
+layout(set = 0, binding = 8) uniform sampler2D rotation_texture;
 
 // Barycentric slack so that rays through a shared edge never fall between its triangles.
 const float EDGE_EPS = 1e-6;
+
+// The camera ray through the point `pixel` of the image (in pixels, +y down).
+vec3 pixel_ray(vec2 pixel) {
+    vec2 ndc = vec2(pixel.x / float(pc.params.dims.x) * 2.0 - 1.0,
+                    1.0 - pixel.y / float(pc.params.dims.y) * 2.0);
+    float tan_half = pc.params.eye_tan.w;
+    float aspect = pc.params.forward_aspect.w;
+    return normalize(pc.params.forward_aspect.xyz
+                     + ndc.x * tan_half * aspect * pc.params.right.xyz
+                     + ndc.y * tan_half * pc.params.up.xyz);
+}
+
+// The UV where the ray (o, d) meets the plane of triangle tri (barycentric, unbounded);
+// false when it runs along the plane.
+bool plane_uv(GpuTriangle tri, GpuTriangleShading sh, vec3 o, vec3 d, out vec2 uv) {
+    vec3 pvec = cross(d, tri.e2.xyz);
+    float det = dot(tri.e1.xyz, pvec);
+    uv = vec2(0.0);
+    if (abs(det) < 1e-30) {
+        return false;
+    }
+    vec3 tvec = o - tri.p0.xyz;
+    float u = dot(tvec, pvec) / det;
+    float v = dot(d, cross(tvec, tri.e1.xyz)) / det;
+    vec3 w = vec3(1.0 - u - v, u, v);
+    uv = w.x * vec2(sh.n0.w, sh.t0.w) + w.y * vec2(sh.n1.w, sh.t1.w)
+       + w.z * vec2(sh.n2.w, sh.t2.w);
+    return all_finite(vec3(uv, 0.0));
+}
+
+// The change of the UV between the rays through pixel points a and b on tri's plane.
+vec2 uv_change(GpuTriangle tri, GpuTriangleShading sh, vec3 o, vec2 a, vec2 b) {
+    vec2 ua;
+    vec2 ub;
+    if (!plane_uv(tri, sh, o, pixel_ray(a), ua) || !plane_uv(tri, sh, o, pixel_ray(b), ub)) {
+        return UNKNOWN_UV_DERIVATIVE;
+    }
+    return ub - ua;
+}
 
 void main() {
     uvec2 px = gl_GlobalInvocationID.xy;
@@ -35,12 +82,8 @@ void main() {
     if (px.x >= width || px.y >= height) {
         return;
     }
-    vec2 ndc = vec2((float(px.x) + 0.5) / float(width) * 2.0 - 1.0,
-                    1.0 - (float(px.y) + 0.5) / float(height) * 2.0);
-    float tan_half = pc.params.eye_tan.w;
-    float aspect = pc.params.forward_aspect.w;
-    vec3 d = normalize(pc.params.forward_aspect.xyz + ndc.x * tan_half * aspect * pc.params.right.xyz
-                       + ndc.y * tan_half * pc.params.up.xyz);
+    vec2 centre = vec2(px) + 0.5;
+    vec3 d = pixel_ray(centre);
     vec3 o = pc.params.eye_tan.xyz;
 
     uint tile = gl_WorkGroupID.y * pc.params.dims.w + gl_WorkGroupID.x;
@@ -84,6 +127,7 @@ void main() {
 
     GpuGBufferTexel g;
     g.view = vec4(-d, best_tri != 0xffffffffu ? best : 0.0);
+    g.albedo = vec4(0.0);
     if (best_tri != 0xffffffffu) {
         GpuTriangle tri = triangles[best_tri];
         GpuTriangleShading sh = shading[best_tri];
@@ -98,6 +142,14 @@ void main() {
         t = scaled_direction(t - dot(t, n) * n);
         g.normal_coverage = vec4(n, 1.0);
         g.tangent = vec4(t, 0.0);
+        vec4 textures = pc.params.texture;
+        if ((textures.z > 0.5 || textures.w > 0.5) && t != vec3(0.0)) {
+            vec2 uv = w.x * vec2(sh.n0.w, sh.t0.w) + w.y * vec2(sh.n1.w, sh.t1.w)
+                    + w.z * vec2(sh.n2.w, sh.t2.w);
+            vec2 dx = uv_change(tri, sh, o, centre - vec2(0.5, 0.0), centre + vec2(0.5, 0.0));
+            vec2 dy = uv_change(tri, sh, o, centre - vec2(0.0, 0.5), centre + vec2(0.0, 0.5));
+            apply_surface_textures(g, uv, dx, dy, textures, albedo_texture, rotation_texture);
+        }
     } else {
         g.normal_coverage = vec4(0.0);
         g.tangent = vec4(0.0);

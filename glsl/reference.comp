@@ -36,7 +36,7 @@ void integrate_full_model(uint index) {
     if (!full_texel_frame(gbuffer[index], s, view)) {
         return;
     }
-    GpuFabric fabric = fabrics[0];
+    GpuFabric fabric = fabric_with_albedo(fabrics[0], texel_albedo(gbuffer[index]));
     uint first_sample = fabric.counts.y;
     uint last_sample = first_sample + fabric.counts.z;
     uint first = pc.params.map.z;
@@ -101,7 +101,7 @@ void main() {
     float gamma_v = pc.params.fabric.z;
     float eta_exact = pc.params.fabric.w; // 0: Schlick
     float kd = pc.params.albedo_kd.w;
-    vec3 albedo = pc.params.albedo_kd.rgb;
+    vec3 albedo = pc.params.albedo_kd.rgb * texel_albedo(gbuffer[index]);
     uint first = pc.params.map.z;
     uint last = first + pc.params.map.w;
     // Kahan sums of the RGB radiance over the chunk.

@@ -19,7 +19,7 @@ void main() {
     p.f0 = pc.params.fabric.x;
     p.gamma_s = pc.params.fabric.y;
     p.gamma_v = pc.params.fabric.z;
-    p.albedo = pc.params.albedo_kd.rgb;
+    p.albedo = pc.params.albedo_kd.rgb * texel_albedo(g);
     p.kd = pc.params.albedo_kd.w;
     vec3 sum = vec3(0.0);
     uint count = shade_lobe_count();

@@ -302,7 +302,8 @@ void main() {
     uint first = pc.params.lobe_range.x;
     uint end = min(pc.params.lobe_range.y, shade_lobe_count());
     vec3 sum = first > 0u ? radiance[index].rgb : vec3(0.0);
-    sum += full_model_radiance(g, wo, fabrics[pc.params.dims.w], first, end);
+    GpuFabric fabric = fabric_with_albedo(fabrics[pc.params.dims.w], texel_albedo(g));
+    sum += full_model_radiance(g, wo, fabric, first, end);
     if (pc.params.lobe_range.z != 0u) {
         shade_store(index, g, sum);
     } else {

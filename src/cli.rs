@@ -503,6 +503,20 @@ pub struct RenderArgs {
     /// Sadeghi et al.; the SG method integrates a degree-5 polynomial fitted to it).
     #[arg(long, value_name = "schlick|exact")]
     pub fresnel: Option<String>,
+    /// Albedo texture over the object's UVs (a shape's or a mesh's): sRGB PNG or linear
+    /// EXR, each value in [0, 1], scaling the fabric's volume albedo per channel (every
+    /// thread's), mipmapped; over every object of a scene, and over its object.texture.
+    #[arg(long, value_name = "PATH", conflicts_with = "gbuffer")]
+    pub albedo_texture: Option<PathBuf>,
+    /// Thread-rotation texture over the UVs: the warp turned about the normal by an angle
+    /// per texel, counter-clockwise seen from the normal's side (EXR: R or Y in degrees;
+    /// PNG: the first channel v as 360 v degrees).
+    #[arg(long, value_name = "PATH", conflicts_with = "gbuffer")]
+    pub rotation_texture: Option<PathBuf>,
+    /// Repetitions of the textures per unit of u and v, S or U,V (> 0) [default: the scene's
+    /// object.texture.scale, else 1].
+    #[arg(long, value_name = "S|U,V", conflicts_with = "gbuffer")]
+    pub texture_scale: Option<String>,
     /// Tangent samples per curved thread of a full-model fabric (1..=128; default: the
     /// fabric file's tangent_samples, else 32); a constant curve takes one.
     #[arg(long, value_name = "N", allow_negative_numbers = true)]

@@ -388,7 +388,7 @@ pub fn load(path: &Path, policy: NonFinitePolicy) -> Result<EnvMap> {
 
 /// Finds the colour channels: `R G B` before `<prefix>.R G B`, before `Y`, before
 /// `<prefix>.Y` (luminance is expanded to grey), each searched over all layers in order.
-fn find_colour(layers: &[exrio::ExrLayer]) -> Option<(&exrio::ExrLayer, [&[f32]; 3])> {
+pub(crate) fn find_colour(layers: &[exrio::ExrLayer]) -> Option<(&exrio::ExrLayer, [&[f32]; 3])> {
     for rgb in [true, false] {
         for plain in [true, false] {
             for layer in layers {

@@ -8,6 +8,11 @@
 //! orthogonal (the shader orthonormalises, §1). Samples may be half, f32 or u32; row 0 is the
 //! top row.
 //!
+//! `albedo.R albedo.G albedo.B` (the factors of the volume albedo an albedo texture gave the
+//! texel, each clamped to [0, 1]), optional: written by `render --save-gbuffer` when the
+//! object has an albedo texture, so that a saved textured render renders the same; a texel
+//! without them, or with all three 1, takes the fabric's albedo as it is.
+//!
 //! `B` (background shows the map), optional: written by `render --save-gbuffer`, 1 on the
 //! background texels of a render, whose view is the negated camera ray. A file with a `B`
 //! channel is a saved render: its background texels with `B` = 1 show the map along `-V`, as
@@ -50,6 +55,8 @@ pub struct GBufferTexel {
     /// Distance from the eye to the surface point (finite, > 0), or none (composited behind
     /// every surface that has a depth).
     pub depth: Option<f32>,
+    /// Factors of the volume albedo, each in [0, 1] (an albedo texture's), or none (1).
+    pub albedo: Option<[f32; 3]>,
 }
 
 impl GBufferTexel {
@@ -60,6 +67,7 @@ impl GBufferTexel {
         view: DEFAULT_VIEW,
         coverage: 0.0,
         depth: None,
+        albedo: None,
     };
 
     /// A texel as the G-buffer passes wrote it (depth in `view.w`, none when not positive;
@@ -72,6 +80,10 @@ impl GBufferTexel {
             view: [v[0], v[1], v[2]],
             coverage: n[3],
             depth: (v[3].is_finite() && v[3] > 0.0).then_some(v[3]),
+            albedo: (t.albedo[3] > 0.0).then(|| {
+                let a = t.albedo_factor();
+                [a[0], a[1], a[2]]
+            }),
         }
     }
 
@@ -82,6 +94,7 @@ impl GBufferTexel {
             normal_coverage: [n[0], n[1], n[2], self.coverage],
             tangent: [t[0], t[1], t[2], 0.0],
             view: [v[0], v[1], v[2], self.depth.unwrap_or(0.0)],
+            albedo: self.albedo.map_or([0.0; 4], |a| [a[0], a[1], a[2], 1.0]),
         }
     }
 }
@@ -107,6 +120,8 @@ const VIEW: [&str; 3] = ["V.X", "V.Y", "V.Z"];
 const COVERAGE: &str = "A";
 /// The optional depth channel.
 const DEPTH: &str = "Z";
+/// The optional albedo-factor channels.
+const ALBEDO: [&str; 3] = ["albedo.R", "albedo.G", "albedo.B"];
 /// The optional channel of a saved render's background (1: the map along `-V`).
 const BACKGROUND_MAP: &str = "B";
 
@@ -150,6 +165,7 @@ pub fn load_render(path: &Path) -> Result<(GBuffer, bool)> {
     let coverage = get(COVERAGE);
     let depth = get(DEPTH);
     let background_map = get(BACKGROUND_MAP);
+    let albedo: Option<Vec<&[f32]>> = ALBEDO.iter().map(|n| get(n)).collect();
 
     let n = layer.width * layer.height;
     let mut texels = Vec::with_capacity(n);
@@ -161,11 +177,13 @@ pub fn load_render(path: &Path) -> Result<(GBuffer, bool)> {
             .as_ref()
             .map_or(DEFAULT_VIEW, |v| [v[0][k], v[1][k], v[2][k]]);
         let a = coverage.map(|a| a[k]);
+        let factors = albedo.as_ref().map(|c| [c[0][k], c[1][k], c[2][k]]);
         let finite = normal
             .iter()
             .chain(&tangent)
             .chain(&view)
             .chain(a.as_ref())
+            .chain(factors.iter().flatten())
             .all(|c| c.is_finite());
         if !finite {
             invalid += 1;
@@ -195,6 +213,10 @@ pub fn load_render(path: &Path) -> Result<(GBuffer, bool)> {
             view,
             coverage,
             depth,
+            // Factors of 1 are no factors (what `save` writes for a texel without them).
+            albedo: factors
+                .map(|f| f.map(|c| c.clamp(0.0, 1.0)))
+                .filter(|f| *f != [1.0; 3]),
         });
     }
     // Sizes were bounded by `read_layers`, so they fit in u32.
@@ -213,8 +235,9 @@ impl GBuffer {
         self.texels.iter().map(GBufferTexel::gpu).collect()
     }
 
-    /// Writes the G-buffer as f32 channels `N.* T.* V.* A` (ZIP), and `Z` when any texel
-    /// has a depth (0 where one has none), atomically.
+    /// Writes the G-buffer as f32 channels `N.* T.* V.* A` (ZIP), `Z` when any texel
+    /// has a depth (0 where one has none) and `albedo.*` when any has albedo factors (1
+    /// where one has none), atomically.
     ///
     /// Panics if `texels.len() != width * height` (a broken invariant).
     pub fn save(&self, path: &Path) -> Result<()> {
@@ -248,6 +271,11 @@ impl GBuffer {
         if self.texels.iter().any(|t| t.depth.is_some()) {
             channels.push((DEPTH, channel(&|t| t.depth.unwrap_or(0.0))));
         }
+        if self.texels.iter().any(|t| t.albedo.is_some()) {
+            for (c, name) in ALBEDO.iter().enumerate() {
+                channels.push((name, channel(&|t| t.albedo.map_or(1.0, |a| a[c]))));
+            }
+        }
         if background_map {
             let shows = |t: &GBufferTexel| t.coverage == 0.0 && t.view != [0.0; 3];
             channels.push((BACKGROUND_MAP, channel(&|t| f32::from(u8::from(shows(t))))));
@@ -274,6 +302,7 @@ mod tests {
                     view: [0.0, 0.6, 0.8],
                     coverage: (k % 2) as f32 * 0.5,
                     depth: None,
+                    albedo: (k % 3 == 0).then_some([0.25, x / 15.0, 1.0]),
                 }
             })
             .collect();

@@ -28,6 +28,23 @@ pub struct GpuGBufferTexel {
     /// w: depth, the distance from the eye to the surface point, or 0 (or anything not
     /// positive) for "no depth", which composites behind every object that has one.
     pub view: [f32; 4],
+    /// The volume albedo's factors from the object's albedo texture in xyz (each in
+    /// [0, 1]) when w is 1; w = 0: untextured, every factor 1 (the passes read it as
+    /// [`GpuGBufferTexel::albedo_factor`] does).
+    pub albedo: [f32; 4],
+}
+
+impl GpuGBufferTexel {
+    /// The factors the passes scale the fabric's volume albedo by: `albedo.xyz` when
+    /// `albedo.w > 0`, else 1.
+    pub fn albedo_factor(&self) -> [f32; 3] {
+        let a = self.albedo;
+        if a[3] > 0.0 {
+            [a[0], a[1], a[2]]
+        } else {
+            [1.0; 3]
+        }
+    }
 }
 
 /// Push constants of the composite pass.
@@ -158,19 +175,22 @@ pub struct GBufferParams {
     pub right: [f32; 4],
     /// Camera up (unit).
     pub up: [f32; 4],
-    /// Image width, height, shape, unused.
+    /// Image width, height, shape, unused (the raster pass: tiles per row).
     pub dims: [u32; 4],
+    /// The object's textures: repetitions per unit of u and v, 1 when it has an albedo
+    /// texture else 0, 1 when it has a rotation texture else 0.
+    pub texture: [f32; 4],
 }
 
 const _: () = assert!(std::mem::size_of::<GpuLobe>() == 32);
-const _: () = assert!(std::mem::size_of::<GpuGBufferTexel>() == 48);
+const _: () = assert!(std::mem::size_of::<GpuGBufferTexel>() == 64);
 const _: () = assert!(std::mem::size_of::<TableParams>() == 32);
 const _: () = assert!(std::mem::size_of::<ShadeParams>() == 112);
 const _: () = assert!(std::mem::size_of::<FitTexel>() == 32);
 const _: () = assert!(std::mem::size_of::<FitLobeState>() == 96);
 const _: () = assert!(std::mem::size_of::<FitParams>() == 64);
 const _: () = assert!(std::mem::size_of::<FitLevel>() == 32);
-const _: () = assert!(std::mem::size_of::<GBufferParams>() == 80);
+const _: () = assert!(std::mem::size_of::<GBufferParams>() == 96);
 const _: () = assert!(std::mem::size_of::<CompositeParams>() == 16);
 const _: () = assert!(std::mem::size_of::<BackgroundParams>() == 16);
 const _: () = assert!(std::mem::size_of::<ImageIoParams>() == 16);
@@ -325,17 +345,17 @@ pub struct GpuTriangle {
     pub e2: [f32; 4],
 }
 
-/// Vertex normals and tangents of one triangle of the raster pass.
+/// Vertex normals, tangents and UVs of one triangle of the raster pass.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct GpuTriangleShading {
-    /// Normal of the first vertex.
+    /// Normal of the first vertex (xyz), its u (w).
     pub n0: [f32; 4],
-    /// Normal of the second vertex.
+    /// Normal of the second vertex, its u.
     pub n1: [f32; 4],
-    /// Normal of the third vertex.
+    /// Normal of the third vertex, its u.
     pub n2: [f32; 4],
-    /// Tangent of the first vertex (xyz), bitangent sign (w).
+    /// Tangent of the first vertex (xyz), its v (w).
     pub t0: [f32; 4],
     /// Tangent of the second vertex.
     pub t1: [f32; 4],

@@ -97,6 +97,7 @@ pub mod sources;
 pub mod subset;
 #[cfg(test)]
 mod testutil;
+pub mod texture;
 mod toml_source;
 
 pub use error::{Error, Result};

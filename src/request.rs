@@ -297,10 +297,12 @@ impl RenderRequest {
             (Some(sc), Some(p)) => scene_objects(args, sc, p, shade, &mut notes)?,
             _ => {
                 let (gbuffer, width, height) = gbuffer_input(args, scene.as_ref(), &mut notes)?;
+                let textures = textures_from(args, object.map(|o| &o.texture), Some(&gbuffer))?;
                 let object = ObjectSettings {
                     gbuffer,
                     fabric,
                     shade,
+                    textures,
                 };
                 let names = object_names(args, scene.as_ref());
                 (vec![object], names, width, height)
@@ -592,6 +594,49 @@ impl RenderRequest {
     }
 }
 
+/// An object's textures: `base` (the scene object's `texture`), with `--albedo-texture`,
+/// `--rotation-texture` and `--texture-scale` over it, loaded; none when none is named.
+/// An error for textures on a given G-buffer, which has no UVs.
+fn textures_from(
+    args: &RenderArgs,
+    base: Option<&crate::texture::TextureSpec>,
+    gbuffer: Option<&GBufferInput>,
+) -> Result<Option<std::sync::Arc<crate::texture::SurfaceTextures>>> {
+    let mut spec = base.cloned().unwrap_or_default();
+    if let Some(p) = &args.albedo_texture {
+        spec.albedo = Some(p.clone());
+    }
+    if let Some(p) = &args.rotation_texture {
+        spec.rotation = Some(p.clone());
+    }
+    if let Some(s) = &args.texture_scale {
+        let parts: Vec<Option<f32>> = s.split(',').map(|c| c.trim().parse().ok()).collect();
+        spec.scale = match parts.as_slice() {
+            [Some(x)] => [*x, *x],
+            [Some(u), Some(v)] => [*u, *v],
+            _ => {
+                return Err(Error::usage(format!(
+                    "invalid --texture-scale {s}: expected S or U,V (repetitions per unit of u \
+                     and v)"
+                )))
+            }
+        };
+        crate::texture::validate_scale(spec.scale)?;
+    }
+    if spec.any()
+        && matches!(
+            gbuffer,
+            Some(GBufferInput::Texels(_) | GBufferInput::Rendered(_))
+        )
+    {
+        return Err(Error::usage(
+            "textures follow a shape's or a mesh's UVs; a G-buffer file has none (a saved \
+             render keeps its albedo factors)",
+        ));
+    }
+    spec.load()
+}
+
 /// The fabric: `--fabric` (a preset name, or a fabric file's path ending in `.toml`), else
 /// `base` (the scene object's), else linen-plain, with the single-parameter options over it
 /// (`--eta`, `--fresnel` on the fabric; `--albedo`, `--kd`, `--gamma-s`, `--gamma-v` on its
@@ -774,11 +819,14 @@ fn scene_objects(
             ..shade
         };
         if let (Some(mesh), false) = (&mesh, o.materials.is_empty()) {
+            // A mesh: the textures follow its UVs.
+            let textures = textures_from(args, Some(&o.texture), None)?;
             for (fabric, runs, label) in material_groups(path, i, o, &parts)? {
                 objects.push(ObjectSettings {
                     gbuffer: GBufferInput::Mesh(mesh.part(&runs), camera),
                     fabric: fabric_from(args, Some(&fabric))?,
                     shade,
+                    textures: textures.clone(),
                 });
                 names.push(format!("object[{i}] ({}, {label})", source_name(&o.source)));
             }
@@ -804,10 +852,12 @@ fn scene_objects(
                 input
             }
         };
+        let textures = textures_from(args, Some(&o.texture), Some(&gbuffer))?;
         objects.push(ObjectSettings {
             gbuffer,
             fabric: fabric_from(args, Some(&o.fabric))?,
             shade,
+            textures,
         });
     }
     Ok((objects, names, width, height))

@@ -20,6 +20,7 @@ use crate::envmap::EnvMap;
 use crate::error::{Error, Result};
 use crate::fabric::file::FabricValue;
 use crate::fabric::{self, Fabric, Scattering};
+use crate::texture::TextureSpec;
 
 use crate::toml_source::keys::start_of;
 use crate::toml_source::Source as Ctx;
@@ -102,6 +103,9 @@ pub struct ObjectSpec {
     /// A mesh's materials mapped to fabrics by name (`materials = { Silk = "satin-charmeuse" }`):
     /// the mesh's triangles of each named material take that fabric, the others `fabric`.
     pub materials: Vec<(String, Fabric)>,
+    /// Its textures (`[object.texture]`: `albedo`, `rotation`, `scale`), paths resolved
+    /// against the scene file's directory; a shape's or a mesh's only.
+    pub texture: TextureSpec,
 }
 
 /// `[quality]`.
@@ -255,6 +259,15 @@ struct RawObject {
     fabric: Option<Spanned<FabricValue>>,
     effects: Option<Spanned<Vec<Spanned<String>>>>,
     materials: Option<Spanned<std::collections::BTreeMap<String, Spanned<FabricValue>>>>,
+    texture: Option<Spanned<RawTexture>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTexture {
+    albedo: Option<Spanned<String>>,
+    rotation: Option<Spanned<String>>,
+    scale: Option<Spanned<toml::Value>>,
 }
 
 #[derive(Deserialize)]
@@ -472,12 +485,77 @@ impl Ctx<'_> {
                     .collect::<Result<Vec<_>>>()?
             }
         };
+        let texture = match o.texture {
+            None => TextureSpec::default(),
+            Some(t) => {
+                if matches!(source, ObjectSource::GBuffer(_)) {
+                    return Err(self.err(
+                        t.span(),
+                        &format!("{key}.texture"),
+                        "textures follow a shape's or a mesh's UVs; a G-buffer has none",
+                    ));
+                }
+                let span = t.span();
+                self.texture(&format!("{key}.texture"), span, t.into_inner())?
+            }
+        };
         Ok(ObjectSpec {
             source,
             fabric,
             effects,
             materials,
+            texture,
         })
+    }
+
+    fn texture(
+        &self,
+        key: &str,
+        span: std::ops::Range<usize>,
+        t: RawTexture,
+    ) -> Result<TextureSpec> {
+        let path = |name: &str, v: Option<Spanned<String>>| -> Result<Option<PathBuf>> {
+            match v {
+                None => Ok(None),
+                Some(v) if v.get_ref().is_empty() => {
+                    Err(self.err(v.span(), &format!("{key}.{name}"), "empty path"))
+                }
+                Some(v) => Ok(Some(self.resolve(v.get_ref()))),
+            }
+        };
+        let mut spec = TextureSpec {
+            albedo: path("albedo", t.albedo)?,
+            rotation: path("rotation", t.rotation)?,
+            ..TextureSpec::default()
+        };
+        if let Some(s) = t.scale {
+            let number = |v: &toml::Value| match v {
+                toml::Value::Float(f) => Some(*f as f32),
+                toml::Value::Integer(i) => Some(*i as f32),
+                _ => None,
+            };
+            let scale = match s.get_ref() {
+                toml::Value::Array(a) if a.len() == 2 => {
+                    number(&a[0]).zip(number(&a[1])).map(|(u, v)| [u, v])
+                }
+                v => number(v).map(|x| [x, x]),
+            };
+            let key = format!("{key}.scale");
+            let Some(scale) = scale else {
+                return Err(self.err(
+                    s.span(),
+                    &key,
+                    "a number (repetitions per unit of u and v) or [u, v]",
+                ));
+            };
+            crate::texture::validate_scale(scale)
+                .map_err(|e| self.range_err(s.span(), &key, &s.get_ref().to_string(), e))?;
+            spec.scale = scale;
+        }
+        if !spec.any() {
+            return Err(self.err(span, key, "names no texture: give albedo, rotation or both"));
+        }
+        Ok(spec)
     }
 
     fn effects(&self, key: &str, e: Spanned<Vec<Spanned<String>>>) -> Result<Effects> {

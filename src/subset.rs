@@ -88,6 +88,7 @@ mod tests {
             normal_coverage: [0.0, 0.0, 1.0, if covered { 1.0 } else { 0.0 }],
             tangent: [1.0, 0.0, 0.0, 0.0],
             view: [0.0, 0.0, 1.0, 0.0],
+            albedo: [0.0; 4],
         }
     }
 

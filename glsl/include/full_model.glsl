@@ -153,6 +153,14 @@ FibreFrame tangent_frame(SurfaceFrame s, GpuTangentSample ts) {
     return f;
 }
 
+// The fabric with every thread's volume albedo scaled by a texel's factors (texel_albedo).
+GpuFabric fabric_with_albedo(GpuFabric fabric, vec3 factor) {
+    for (int k = 0; k < 2; ++k) {
+        fabric.threads[k].albedo_kd.rgb *= factor;
+    }
+    return fabric;
+}
+
 // (M, P) of a tangent sample for light wi and view wo from their projections on the sample's
 // tilted frame, i = (wi . t', wi . n', wi . b') and o likewise: M the pair factor of the
 // azimuths phi = atan2(w . b', w . n'), P of the angles psi = atan2(w . t', w . n'), each 1

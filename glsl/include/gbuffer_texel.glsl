@@ -48,6 +48,12 @@ float texel_depth(GpuGBufferTexel g) {
     return g.view.w > 0.0 ? g.view.w : uintBitsToFloat(0x7f800000u);
 }
 
+// The factors of the fabric's volume albedo at a texel: its albedo texture's (albedo.w = 1),
+// else 1 (twin: GpuGBufferTexel::albedo_factor).
+vec3 texel_albedo(GpuGBufferTexel g) {
+    return g.albedo.w > 0.0 ? g.albedo.xyz : vec3(1.0);
+}
+
 // The object a texel of a composited G-buffer shows (tangent.w holds it as a float).
 uint texel_object(GpuGBufferTexel g) {
     return uint(g.tangent.w);

@@ -18,6 +18,7 @@ struct GpuGBufferTexel {
     vec4 normal_coverage;
     vec4 tangent;
     vec4 view;
+    vec4 albedo;          // albedo texture's factors (xyz) when w = 1; w = 0: all 1
 };
 
 // Azimuthal table: lambda axis (x) log-spaced in [lambda_min, lambda_max], u axis (y) in [0, pi].
@@ -84,7 +85,9 @@ struct GBufferParams {
     vec4 forward_aspect;  // forward (unit), width / height
     vec4 right;           // right (unit)
     vec4 up;              // up (unit)
-    uvec4 dims;           // width, height, shape (GBUFFER_SHAPE_*), unused
+    uvec4 dims;           // width, height, shape (GBUFFER_SHAPE_*), unused (raster: tiles per row)
+    vec4 texture;         // repetitions per unit of u and v, albedo texture (1) or none (0),
+                          // rotation texture (1) or none (0)
 };
 
 const uint GBUFFER_SHAPE_SPHERE = 0u;
@@ -155,7 +158,7 @@ struct GpuTriangle {
     vec4 e2;
 };
 
-// Vertex normals and tangents (xyz; w = bitangent sign) of one triangle.
+// Vertex normals (xyz; w = the vertex's u) and tangents (xyz; w = its v) of one triangle.
 struct GpuTriangleShading {
     vec4 n0;
     vec4 n1;

@@ -16,6 +16,8 @@ pub enum Addressing {
     Clamp,
     /// Repeat on u, clamp on v (lat-long maps).
     RepeatU,
+    /// Repeat on both axes, filtered between mip levels too (surface textures).
+    Repeat,
 }
 
 /// An image, its view and a linear sampler; freed on drop.
@@ -33,6 +35,8 @@ pub struct Image {
     pub height: u32,
     /// Array layers.
     pub layers: u32,
+    /// Mip levels (1 but for [`Image::mipmapped`]).
+    pub levels: u32,
     /// Texel format.
     pub format: vk::Format,
     allocation: Option<Allocation>,
@@ -46,6 +50,66 @@ impl Image {
         width: u32,
         height: u32,
         layers: u32,
+        addressing: Addressing,
+    ) -> Result<Self> {
+        Self::create(ctx, name, [width, height], layers, 1, addressing)
+    }
+
+    /// A sampled RGBA32F texture with a mip level per entry of `levels` (largest first,
+    /// each `(width, height, texels)`, sides halving), uploaded, repeating on both axes and
+    /// filtered trilinearly; left in `SHADER_READ_ONLY_OPTIMAL`.
+    pub fn mipmapped(
+        ctx: &Arc<Context>,
+        name: &str,
+        levels: &[(u32, u32, &[[f32; 4]])],
+    ) -> Result<Self> {
+        let Some(&(width, height, _)) = levels.first() else {
+            return Err(Error::Vulkan(format!("texture '{name}' has no levels")));
+        };
+        let image = Self::create(
+            ctx,
+            name,
+            [width, height],
+            1,
+            levels.len() as u32,
+            Addressing::Repeat,
+        )?;
+        let mut data: Vec<[f32; 4]> = Vec::new();
+        let mut regions = Vec::with_capacity(levels.len());
+        for (level, &(w, h, texels)) in levels.iter().enumerate() {
+            if texels.len() != (w * h) as usize {
+                return Err(Error::Vulkan(format!(
+                    "texture '{name}' level {level}: {} texels for {w}x{h}",
+                    texels.len()
+                )));
+            }
+            regions.push(
+                vk::BufferImageCopy::default()
+                    .buffer_offset((data.len() * 16) as u64)
+                    .image_subresource(vk::ImageSubresourceLayers {
+                        aspect_mask: vk::ImageAspectFlags::COLOR,
+                        mip_level: level as u32,
+                        base_array_layer: 0,
+                        layer_count: 1,
+                    })
+                    .image_extent(vk::Extent3D {
+                        width: w,
+                        height: h,
+                        depth: 1,
+                    }),
+            );
+            data.extend_from_slice(texels);
+        }
+        image.upload_regions(&data, &regions)?;
+        Ok(image)
+    }
+
+    fn create(
+        ctx: &Arc<Context>,
+        name: &str,
+        [width, height]: [u32; 2],
+        layers: u32,
+        levels: u32,
         addressing: Addressing,
     ) -> Result<Self> {
         let max = ctx.properties.limits.max_image_dimension2_d;
@@ -63,7 +127,7 @@ impl Image {
                 height,
                 depth: 1,
             })
-            .mip_levels(1)
+            .mip_levels(levels)
             .array_layers(layers)
             .samples(vk::SampleCountFlags::TYPE_1)
             .tiling(vk::ImageTiling::OPTIMAL)
@@ -106,6 +170,7 @@ impl Image {
             width,
             height,
             layers,
+            levels,
             format,
             allocation: None,
         };
@@ -122,21 +187,35 @@ impl Image {
                 vk::ImageViewType::TYPE_2D
             })
             .format(format)
-            .subresource_range(Self::range(layers));
+            .subresource_range(img.subresources());
         // SAFETY: valid image with bound memory.
         img.view = unsafe { device.create_image_view(&view_info, None) }?;
-        let u_mode = match addressing {
-            Addressing::Clamp => vk::SamplerAddressMode::CLAMP_TO_EDGE,
-            Addressing::RepeatU => vk::SamplerAddressMode::REPEAT,
+        let (u_mode, v_mode) = match addressing {
+            Addressing::Clamp => (
+                vk::SamplerAddressMode::CLAMP_TO_EDGE,
+                vk::SamplerAddressMode::CLAMP_TO_EDGE,
+            ),
+            Addressing::RepeatU => (
+                vk::SamplerAddressMode::REPEAT,
+                vk::SamplerAddressMode::CLAMP_TO_EDGE,
+            ),
+            Addressing::Repeat => (
+                vk::SamplerAddressMode::REPEAT,
+                vk::SamplerAddressMode::REPEAT,
+            ),
         };
         let sampler_info = vk::SamplerCreateInfo::default()
             .mag_filter(vk::Filter::LINEAR)
             .min_filter(vk::Filter::LINEAR)
-            .mipmap_mode(vk::SamplerMipmapMode::NEAREST)
+            .mipmap_mode(if levels > 1 {
+                vk::SamplerMipmapMode::LINEAR
+            } else {
+                vk::SamplerMipmapMode::NEAREST
+            })
             .address_mode_u(u_mode)
-            .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+            .address_mode_v(v_mode)
             .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-            .max_lod(0.0);
+            .max_lod((levels - 1) as f32);
         // SAFETY: valid device.
         img.sampler = unsafe { device.create_sampler(&sampler_info, None) }?;
         ctx.name(image, name);
@@ -145,14 +224,14 @@ impl Image {
         Ok(img)
     }
 
-    /// The subresource range of all layers.
-    pub fn range(layers: u32) -> vk::ImageSubresourceRange {
+    /// The subresource range of all layers and levels.
+    pub fn subresources(&self) -> vk::ImageSubresourceRange {
         vk::ImageSubresourceRange {
             aspect_mask: vk::ImageAspectFlags::COLOR,
             base_mip_level: 0,
-            level_count: 1,
+            level_count: self.levels,
             base_array_layer: 0,
-            layer_count: layers,
+            layer_count: self.layers,
         }
     }
 
@@ -166,7 +245,7 @@ impl Image {
             .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
             .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
             .image(self.image)
-            .subresource_range(Self::range(self.layers));
+            .subresource_range(self.subresources());
         // SAFETY: cmd is recording; the image belongs to this device.
         unsafe {
             self.ctx.device.cmd_pipeline_barrier(
@@ -185,15 +264,22 @@ impl Image {
     /// `SHADER_READ_ONLY_OPTIMAL`.
     pub fn upload(&self, texels: &[[f32; 4]]) -> Result<()> {
         let expected = (self.width * self.height * self.layers) as usize;
-        if texels.len() != expected {
+        if texels.len() != expected || self.levels != 1 {
             return Err(Error::Vulkan(format!(
-                "image upload of {} texels into {}x{}x{}",
+                "image upload of {} texels into {}x{}x{} of {} levels",
                 texels.len(),
                 self.width,
                 self.height,
-                self.layers
+                self.layers,
+                self.levels
             )));
         }
+        self.upload_regions(texels, &[self.whole_region()])
+    }
+
+    /// Uploads `texels` by the copy `regions` (offsets into them) and leaves every level in
+    /// `SHADER_READ_ONLY_OPTIMAL`.
+    fn upload_regions(&self, texels: &[[f32; 4]], regions: &[vk::BufferImageCopy]) -> Result<()> {
         let staging = Buffer::with_data(
             &self.ctx,
             "image upload staging",
@@ -206,15 +292,14 @@ impl Image {
                 vk::ImageLayout::UNDEFINED,
                 vk::ImageLayout::TRANSFER_DST_OPTIMAL,
             );
-            let region = self.whole_region();
-            // SAFETY: recording; staging holds exactly the image's texels.
+            // SAFETY: recording; the regions lie within staging and the image.
             unsafe {
                 self.ctx.device.cmd_copy_buffer_to_image(
                     cmd,
                     staging.buffer,
                     self.image,
                     vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-                    &[region],
+                    regions,
                 )
             };
             self.transition(

@@ -228,10 +228,12 @@ fn walk(
                 .ok_or_else(|| unreadable("POSITION"))?
                 .collect();
             let n = positions.len();
+            // glTF's v runs down from the image's top row; the mesh's (OBJ's) runs up.
             let uvs: Vec<[f32; 2]> = reader
                 .read_tex_coords(0)
                 .ok_or_else(|| unreadable("TEXCOORD_0"))?
                 .into_f32()
+                .map(|[u, v]| [u, 1.0 - v])
                 .collect();
             let count = |what: &str, k: usize| {
                 if k == n {

@@ -1,6 +1,7 @@
 //! G-buffer pass (`glsl/gbuffer.comp`): built-in shapes seen by a perspective camera, a mesh
 //! rasterised by [`super::raster`], or a G-buffer given by the user, in one host-visible
-//! buffer the shade pass reads.
+//! buffer the shade pass reads. Shapes and meshes sample the object's textures
+//! ([`SurfaceTextures`], `glsl/include/surface_texture.glsl`) as they write each texel.
 
 use std::sync::Arc;
 
@@ -13,9 +14,11 @@ use super::{spirv, workgroup_2d};
 use crate::error::{Error, Result};
 use crate::frame::{Commands, Pass, Recorder};
 use crate::gpu::pipeline::Resource;
+use crate::gpu::Image;
 use crate::gpu::{Buffer, ComputePipeline, Context};
 use crate::layouts::{GBufferParams, GpuGBufferTexel};
 use crate::mesh::Mesh;
+use crate::texture::{SurfaceTextures, Texture};
 
 use crate::config::{Camera, Shape};
 
@@ -27,12 +30,14 @@ fn shape_id(shape: Shape) -> u32 {
     }
 }
 
-/// The pass parameters of `camera` for a `width` x `height` image; `dims.z` = `id`.
+/// The pass parameters of `camera` for a `width` x `height` image; `dims.z` = `id`, the
+/// object's `textures`.
 pub(crate) fn camera_params(
     camera: &Camera,
     id: u32,
     width: u32,
     height: u32,
+    textures: &TextureImages,
 ) -> Result<GBufferParams> {
     camera.validate()?;
     let forward = (camera.target - camera.eye).normalize();
@@ -56,6 +61,7 @@ pub(crate) fn camera_params(
         right: [right.x, right.y, right.z, 0.0],
         up: [up.x, up.y, up.z, 0.0],
         dims: [width, height, id, 0],
+        texture: textures.params,
     })
 }
 
@@ -80,6 +86,50 @@ pub enum CameraMove {
     Shape(GBufferParams),
     /// A mesh binned for the new camera.
     Mesh(Box<RasterPass>),
+}
+
+/// An object's textures on the GPU, as the shape and raster passes bind them: a 1 x 1
+/// placeholder for a texture it lacks.
+pub struct TextureImages {
+    /// The albedo texture (or placeholder).
+    pub albedo: Image,
+    /// The rotation texture (or placeholder).
+    pub rotation: Image,
+    /// `GBufferParams::texture`: repetitions of u and v, albedo given, rotation given.
+    pub params: [f32; 4],
+}
+
+impl TextureImages {
+    /// Uploads `textures` (none: two placeholders, nothing sampled).
+    pub fn new(ctx: &Arc<Context>, textures: Option<&SurfaceTextures>) -> Result<Self> {
+        let upload = |name: &str, t: Option<&Texture>| -> Result<Image> {
+            let placeholder = [(1, 1, &[[0.0f32; 4]][..])];
+            match t {
+                Some(t) => {
+                    let levels: Vec<(u32, u32, &[[f32; 4]])> = t
+                        .levels
+                        .iter()
+                        .map(|l| (l.width, l.height, l.texels.as_slice()))
+                        .collect();
+                    Image::mipmapped(ctx, name, &levels)
+                }
+                None => Image::mipmapped(ctx, name, &placeholder),
+            }
+        };
+        let albedo = textures.and_then(|t| t.albedo.as_ref());
+        let rotation = textures.and_then(|t| t.rotation.as_ref());
+        let scale = textures.map_or([1.0; 2], |t| t.scale);
+        Ok(TextureImages {
+            albedo: upload("albedo texture", albedo)?,
+            rotation: upload("rotation texture", rotation)?,
+            params: [
+                scale[0],
+                scale[1],
+                f32::from(u8::from(albedo.is_some())),
+                f32::from(u8::from(rotation.is_some())),
+            ],
+        })
+    }
 }
 
 /// How the texels are generated.
@@ -116,11 +166,32 @@ pub struct GBufferPass {
     pub height: u32,
     generate: Generator,
     shows_map: bool,
+    // After `generate`, whose pipelines read them, so that they are dropped first.
+    textures: TextureImages,
 }
 
 impl GBufferPass {
-    /// Prepares the G-buffer of a `width` x `height` image.
-    pub fn new(ctx: &Arc<Context>, width: u32, height: u32, source: &GBufferInput) -> Result<Self> {
+    /// Prepares the G-buffer of a `width` x `height` image, with the object's `textures`
+    /// (shapes and meshes only: a given G-buffer has no UVs).
+    pub fn new(
+        ctx: &Arc<Context>,
+        width: u32,
+        height: u32,
+        source: &GBufferInput,
+        textures: Option<&SurfaceTextures>,
+    ) -> Result<Self> {
+        let textured = textures.filter(|t| t.any());
+        if textured.is_some()
+            && matches!(source, GBufferInput::Texels(_) | GBufferInput::Rendered(_))
+        {
+            return Err(Error::param(
+                "textures",
+                "given",
+                "textures follow a shape's or a mesh's UVs; a given G-buffer has none (its \
+                 albedo factors, if any, are in the file)",
+            ));
+        }
+        let textures = TextureImages::new(ctx, textured)?;
         let n = width as u64 * height as u64;
         let size = n * std::mem::size_of::<GpuGBufferTexel>() as u64;
         let mut buffer = Buffer::new(
@@ -143,15 +214,19 @@ impl GBufferPass {
                 Generator::Given
             }
             GBufferInput::Mesh(mesh, camera) => {
-                let params = camera_params(camera, 0, width, height)?;
-                let raster = RasterPass::new(ctx, mesh, params, &buffer)?;
+                let params = camera_params(camera, 0, width, height, &textures)?;
+                let raster = RasterPass::new(ctx, mesh, params, &buffer, &textures)?;
                 Generator::Mesh(Box::new(raster), Box::new(mesh.clone()))
             }
             GBufferInput::Shape(shape, camera) => {
-                let params = camera_params(camera, shape_id(*shape), width, height)?;
+                let params = camera_params(camera, shape_id(*shape), width, height, &textures)?;
                 let pipeline =
                     ComputePipeline::new(ctx, "gbuffer", spirv::GBUFFER, &workgroup_2d())?;
-                pipeline.bind(&[Resource::Buffer(&buffer)])?;
+                pipeline.bind(&[
+                    Resource::Buffer(&buffer),
+                    Resource::Sampled(&textures.albedo),
+                    Resource::Sampled(&textures.rotation),
+                ])?;
                 Generator::Shape(ShapePass { pipeline, params })
             }
         };
@@ -161,6 +236,7 @@ impl GBufferPass {
             height,
             generate,
             shows_map: !matches!(source, GBufferInput::Texels(_)),
+            textures,
         })
     }
 
@@ -200,10 +276,11 @@ impl GBufferPass {
                 shape.params.dims[2],
                 w,
                 h,
+                &self.textures,
             )?)),
             Generator::Mesh(_, mesh) => {
-                let params = camera_params(camera, 0, w, h)?;
-                let raster = RasterPass::new(ctx, mesh, params, &self.buffer)?;
+                let params = camera_params(camera, 0, w, h, &self.textures)?;
+                let raster = RasterPass::new(ctx, mesh, params, &self.buffer, &self.textures)?;
                 Ok(CameraMove::Mesh(Box::new(raster)))
             }
         }

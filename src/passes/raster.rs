@@ -14,6 +14,7 @@ use std::sync::Arc;
 use ash::vk;
 use glam::Vec3;
 
+use super::gbuffer::TextureImages;
 use super::{spirv, workgroup_2d, MAX_LOOP_ITERATIONS};
 use crate::error::{Error, Result};
 use crate::frame::{Commands, Pass};
@@ -169,6 +170,7 @@ impl RasterPass {
         mesh: &Mesh,
         params: GBufferParams,
         gbuffer: &Buffer,
+        textures: &TextureImages,
     ) -> Result<Self> {
         let position = |i: u32| Vec3::from(mesh.positions[i as usize]);
         let triangles: Vec<GpuTriangle> = mesh
@@ -187,8 +189,16 @@ impl RasterPass {
             .indices
             .chunks_exact(3)
             .map(|t| {
-                let n = |k: usize| v4(Vec3::from(mesh.normals[t[k] as usize]));
-                let tg = |k: usize| mesh.tangents[t[k] as usize];
+                // The UV rides in the w components: u with the normal, v with the tangent.
+                let uv = |k: usize| mesh.uvs[t[k] as usize];
+                let n = |k: usize| {
+                    let n = mesh.normals[t[k] as usize];
+                    [n[0], n[1], n[2], uv(k)[0]]
+                };
+                let tg = |k: usize| {
+                    let g = mesh.tangents[t[k] as usize];
+                    [g[0], g[1], g[2], uv(k)[1]]
+                };
                 GpuTriangleShading {
                     n0: n(0),
                     n1: n(1),
@@ -280,6 +290,8 @@ impl RasterPass {
         ];
         let mut bound = vec![Resource::Buffer(gbuffer)];
         bound.extend(buffers.iter().map(Resource::Buffer));
+        bound.push(Resource::Sampled(&textures.albedo));
+        bound.push(Resource::Sampled(&textures.rotation));
         pipeline.bind(&bound)?;
         Ok(RasterPass {
             pipeline,

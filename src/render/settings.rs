@@ -10,6 +10,8 @@ use crate::passes::gbuffer::GBufferInput;
 use crate::passes::monte_carlo::Sampling;
 use crate::passes::reference::ReferenceSource;
 use crate::sg::Lobe;
+use crate::texture::SurfaceTextures;
+use std::sync::Arc;
 
 /// How equation (1) is integrated: the renderer's mode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -50,6 +52,8 @@ pub struct ObjectSettings {
     /// Its shade settings: its effects, and the intervals and lambda_phi mode of its
     /// pipeline.
     pub shade: ShadeConfig,
+    /// Its textures over the UVs of a shape or mesh (none: the fabric as it is).
+    pub textures: Option<Arc<SurfaceTextures>>,
 }
 
 /// Everything a render of a scene of one or more objects needs besides the map. The
@@ -96,6 +100,7 @@ impl SceneSettings {
                 gbuffer,
                 fabric: fabric.into(),
                 shade,
+                textures: None,
             }],
             lobes,
             table: TableConfig::default(),

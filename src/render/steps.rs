@@ -266,7 +266,7 @@ impl Geometry {
         let gbuffers = settings
             .objects
             .iter()
-            .map(|o| GBufferPass::new(ctx, w, h, &o.gbuffer))
+            .map(|o| GBufferPass::new(ctx, w, h, &o.gbuffer, o.textures.as_deref()))
             .collect::<Result<Vec<_>>>()?;
         let composite = if gbuffers.len() > 1 {
             // The first shape or mesh goes first: its background texels carry the camera

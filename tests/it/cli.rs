@@ -437,6 +437,7 @@ fn gbuffer_exr_renders_with_coverage() {
         view: [0.0, 0.3, 1.0],
         coverage: 1.0,
         depth: None,
+        albedo: None,
     };
     let mut texels = vec![covered; 8];
     texels[1].coverage = 0.0;
@@ -840,6 +841,7 @@ fn scenes_of_several_objects_render_and_refuse_what_does_not_apply() {
         view: [0.0, 0.3, 1.0],
         coverage: 1.0,
         depth: None,
+        albedo: None,
     };
     let gb = GBuffer {
         width: 4,
@@ -1288,6 +1290,7 @@ fn turntables_fit_once_and_frame_ranges_render_as_the_whole_sequence() {
         view: [0.0, 0.0, 1.0],
         coverage: 1.0,
         depth: None,
+        albedo: None,
     };
     sgcloth::gbuffer::GBuffer {
         width: 4,
@@ -1637,4 +1640,174 @@ fn saved_gbuffers_render_the_same_image() {
     );
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&bad);
+}
+
+/// Textures as a user brings them: the Khronos box's own logo over its UVs and a rotation
+/// PNG on the sphere render with every method; a textured render's saved G-buffer (which
+/// keeps the albedo factors) renders the same image; bad textures and misplaced texture
+/// options fail cleanly, naming the file or value, without output.
+#[test]
+fn textures_render_round_trip_and_fail_cleanly() {
+    let dir = temp_dir("textures");
+    let map = dir.join("input-sky.exr");
+    common::write_small_sky(&map, 32);
+    let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/gltf");
+    let logo = data.join("CesiumLogoFlat.png");
+    let box_file = data.join("BoxTextured.gltf");
+    let rotation = dir.join("input-rotation.png");
+    image::GrayImage::from_fn(8, 8, |x, _| image::Luma([(x * 16) as u8]))
+        .save(&rotation)
+        .expect("png");
+    let common_args = |c: &mut Command| {
+        c.arg("--env")
+            .arg(&map)
+            .args(["--lobes", "3", "--exposure", "1"]);
+    };
+    let g = dir.join("box-gbuffer.exr");
+    let first = dir.join("box.exr");
+    let again = dir.join("box-again.exr");
+    let mut c = bin();
+    c.args(["render", "--size", "24x24", "--mesh"])
+        .arg(&box_file)
+        .arg("--albedo-texture")
+        .arg(&logo)
+        .arg("--save-gbuffer")
+        .arg(&g)
+        .arg("--out")
+        .arg(&first);
+    common_args(&mut c);
+    succeeds(&mut c);
+    let mut c = bin();
+    c.args(["render", "--gbuffer"])
+        .arg(&g)
+        .arg("--out")
+        .arg(&again);
+    common_args(&mut c);
+    succeeds(&mut c);
+    let (_, _, a) = sgcloth::output::read_exr_rgba(&first).expect("first");
+    let (_, _, b) = sgcloth::output::read_exr_rgba(&again).expect("again");
+    assert!(a == b, "the saved textured G-buffer renders another image");
+    let saved = sgcloth::gbuffer::load(&g).expect("saved G-buffer");
+    let factors: Vec<[f32; 3]> = saved
+        .texels
+        .iter()
+        .filter(|t| t.coverage > 0.0)
+        // A texel where the logo is pure white has factors of 1, which load as none.
+        .map(|t| t.albedo.unwrap_or([1.0; 3]))
+        .collect();
+    assert!(factors.len() > 100, "{} covered", factors.len());
+    let distinct = factors
+        .iter()
+        .filter(|f| (f[0] - factors[0][0]).abs() > 0.05)
+        .count();
+    assert!(
+        distinct > 10,
+        "the logo's colours: {distinct} texels differ"
+    );
+    let textured = saved.texels.iter().filter(|t| t.albedo.is_some()).count();
+    assert!(
+        textured * 2 > factors.len(),
+        "{textured} texels with factors"
+    );
+    assert!(factors.iter().flatten().all(|c| (0.0..=1.0).contains(c)));
+    for method in ["sg", "reference", "monte-carlo"] {
+        let out = dir.join(format!("sphere-{method}.exr"));
+        let mut c = bin();
+        c.args(["render", "--size", "10x10", "--method", method])
+            .args(["--fabric", "sadeghi-silk-shot", "--tangent-samples", "2"])
+            .args(["--samples", "4", "--texture-scale", "2,1"])
+            .arg("--albedo-texture")
+            .arg(&logo)
+            .arg("--rotation-texture")
+            .arg(&rotation)
+            .arg("--out")
+            .arg(&out);
+        common_args(&mut c);
+        succeeds(&mut c);
+    }
+
+    let bad = temp_dir("textures-bad");
+    let o = bad.join("o.exr");
+    let o_s = o.to_str().expect("utf8");
+    let map_s = map.to_str().expect("utf8");
+    let corrupt = bad.join("input-corrupt.png");
+    std::fs::write(&corrupt, b"\x89PNG\r\n\x1a\nnot really").expect("write");
+    let bright = bad.join("input-bright.exr");
+    write_map(&bright, 4, 2, |x, _| {
+        [if x == 3 { 1.5 } else { 0.5 }, 0.5, 0.5]
+    });
+    let missing = bad.join("input-missing.png");
+    let base = [
+        "render", "--size", "4x4", "--lobes", "1", "--env", map_s, "--out", o_s,
+    ];
+    fn with<'a>(base: &[&'a str], extra: &[&'a str]) -> Vec<&'a str> {
+        [base, extra].concat()
+    }
+    let corrupt_s = corrupt.to_str().expect("utf8");
+    let bright_s = bright.to_str().expect("utf8");
+    let missing_s = missing.to_str().expect("utf8");
+    let logo_s = logo.to_str().expect("utf8");
+    fails(
+        &with(&base, &["--albedo-texture", missing_s]),
+        &["input-missing.png"],
+        &bad,
+    );
+    fails(
+        &with(&base, &["--albedo-texture", corrupt_s]),
+        &["input-corrupt.png", "PNG"],
+        &bad,
+    );
+    fails(
+        &with(&base, &["--albedo-texture", bright_s]),
+        &["input-bright.exr", "(column 3, row 0)", "1.5", "[0, 1]"],
+        &bad,
+    );
+    fails(
+        &with(&base, &["--albedo-texture", logo_s, "--texture-scale", "0"]),
+        &["texture scale", "positive"],
+        &bad,
+    );
+    fails(
+        &with(
+            &base,
+            &["--albedo-texture", logo_s, "--texture-scale", "a,b"],
+        ),
+        &["--texture-scale", "a,b"],
+        &bad,
+    );
+    let g_s = g.to_str().expect("utf8");
+    fails(
+        &[
+            "render",
+            "--gbuffer",
+            g_s,
+            "--albedo-texture",
+            logo_s,
+            "--out",
+            o_s,
+        ],
+        &["--albedo-texture"],
+        &bad,
+    );
+    let scene = bad.join("input-scene.toml");
+    std::fs::write(
+        &scene,
+        format!("[[object]]\ngbuffer = {g_s:?}\n[object.texture]\nalbedo = {logo_s:?}\n"),
+    )
+    .expect("scene");
+    fails(
+        &with(&base, &["--scene", scene.to_str().expect("utf8")]),
+        &["input-scene.toml:3", "object[0].texture", "UVs"],
+        &bad,
+    );
+    std::fs::write(
+        &scene,
+        "[[object]]\nshape = \"sphere\"\n[object.texture]\nscale = 2\n",
+    )
+    .expect("scene");
+    fails(
+        &with(&base, &["--scene", scene.to_str().expect("utf8")]),
+        &["object[0].texture", "names no texture"],
+        &bad,
+    );
 }

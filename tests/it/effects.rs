@@ -150,6 +150,7 @@ fn fresnel_off_matches_the_twin_without_fresnel() {
             normal_coverage: [n[0], n[1], n[2], 1.0],
             tangent: [t[0], t[1], t[2], 0.0],
             view: [v[0], v[1], v[2], 0.0],
+            albedo: [0.0; 4],
         })
         .collect();
     let fabric = Scattering::satin_charmeuse();

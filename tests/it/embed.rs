@@ -441,10 +441,12 @@ fn sphere_texels(w: u32, h: u32) -> Vec<GpuGBufferTexel> {
                     normal_coverage: [n[0], n[1], n[2], 1.0],
                     tangent: [n[2], 0.0, -n[0], 0.0],
                     view: [0.0, 0.0, 1.0, 3.0],
+                    albedo: [0.0; 4],
                 }
             } else {
                 GpuGBufferTexel {
                     view: [0.3 * x, 0.3 * y, 1.0, 0.0],
+                    albedo: [0.0; 4],
                     ..GpuGBufferTexel::default()
                 }
             });

@@ -100,7 +100,8 @@ fn shared_structs_match_their_glsl_twins() {
         layout!(GpuGBufferTexel {
             normal_coverage,
             tangent,
-            view
+            view,
+            albedo
         }),
         layout!(ShadeParams {
             albedo_kd,
@@ -175,14 +176,16 @@ fn shared_structs_match_their_glsl_twins() {
                 layout!(GpuGBufferTexel {
                     normal_coverage,
                     tangent,
-                    view
+                    view,
+                    albedo
                 }),
                 layout!(GBufferParams {
                     eye_tan,
                     forward_aspect,
                     right,
                     up,
-                    dims
+                    dims,
+                    texture
                 }),
             ],
         ),
@@ -193,7 +196,8 @@ fn shared_structs_match_their_glsl_twins() {
                 layout!(GpuGBufferTexel {
                     normal_coverage,
                     tangent,
-                    view
+                    view,
+                    albedo
                 }),
                 layout!(BackgroundParams { dims }),
                 layout!(ReferenceAccum { sum, compensation }),
@@ -206,7 +210,8 @@ fn shared_structs_match_their_glsl_twins() {
                 layout!(GpuGBufferTexel {
                     normal_coverage,
                     tangent,
-                    view
+                    view,
+                    albedo
                 }),
                 layout!(ImageIoParams { dims }),
             ],
@@ -223,7 +228,8 @@ fn shared_structs_match_their_glsl_twins() {
                 layout!(GpuGBufferTexel {
                     normal_coverage,
                     tangent,
-                    view
+                    view,
+                    albedo
                 }),
                 layout!(CompositeParams { dims }),
             ],
@@ -235,14 +241,16 @@ fn shared_structs_match_their_glsl_twins() {
                 layout!(GpuGBufferTexel {
                     normal_coverage,
                     tangent,
-                    view
+                    view,
+                    albedo
                 }),
                 layout!(GBufferParams {
                     eye_tan,
                     forward_aspect,
                     right,
                     up,
-                    dims
+                    dims,
+                    texture
                 }),
                 layout!(GpuTriangle { p0, e1, e2 }),
                 layout!(GpuTriangleShading {

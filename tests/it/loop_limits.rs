@@ -42,6 +42,7 @@ fn texels(points: &[([f64; 3], [f64; 3], [f64; 3])]) -> Vec<GpuGBufferTexel> {
             normal_coverage: f(*n, 1.0),
             tangent: f(*t, 0.0),
             view: f(*v, 0.0),
+            albedo: [0.0; 4],
         })
         .collect()
 }

@@ -31,4 +31,5 @@ mod shade;
 mod spots;
 mod stability;
 mod table;
+mod textures;
 mod validation_catch;

@@ -85,7 +85,7 @@ fn raster(
     h: u32,
 ) -> (Vec<GpuGBufferTexel>, f64) {
     let pass =
-        GBufferPass::new(ctx, w, h, &GBufferInput::Mesh(mesh.clone(), camera)).expect("pass");
+        GBufferPass::new(ctx, w, h, &GBufferInput::Mesh(mesh.clone(), camera), None).expect("pass");
     assert!(pass.is_shape());
     let times = submit(ctx, &mut Timestamps::new(ctx), |rec| pass.record(rec))
         .expect("submit")
@@ -211,8 +211,8 @@ fn a_moved_mesh_camera_rasterises_as_a_new_pass() {
     let m = mesh::uv_sphere(24, 48);
     let (w, h) = (40, 32);
     let (a, b, first) = common::with_gpu(|ctx| {
-        let mut pass =
-            GBufferPass::new(ctx, w, h, &GBufferInput::Mesh(m.clone(), camera)).expect("pass");
+        let mut pass = GBufferPass::new(ctx, w, h, &GBufferInput::Mesh(m.clone(), camera), None)
+            .expect("pass");
         submit(ctx, &mut Timestamps::new(ctx), |rec| pass.record(rec)).expect("submit");
         let first = pass.buffer.read::<GpuGBufferTexel>().expect("read");
         pass.set_camera(ctx, &moved).expect("move");

@@ -77,6 +77,7 @@ fn points(fabric: Scattering) -> (SceneSettings, Vec<bool>) {
                 normal_coverage: f(n, 1.0),
                 tangent: f(t, 0.0),
                 view: f(v, 0.0),
+                albedo: [0.0; 4],
             }
         })
         .collect();

@@ -352,6 +352,52 @@ fn environment_maps() {
 }
 
 #[test]
+fn textures() {
+    use sgcloth::texture::{Texture, TextureKind};
+    let dir = TempDir::new("parsers-textures");
+    let exr = dir.0.join("good.exr");
+    crate::common::write_map(&exr, 6, 4, |x, y| [x as f32 * 0.1, y as f32 * 0.2, 0.5]);
+    let png = dir.0.join("good.png");
+    image::RgbImage::from_fn(5, 3, |x, y| image::Rgb([(x * 40) as u8, (y * 60) as u8, 7]))
+        .save(&png)
+        .expect("png");
+    let seeds = vec![
+        std::fs::read(&exr).expect("read"),
+        std::fs::read(&png).expect("read"),
+    ];
+    for kind in [TextureKind::Albedo, TextureKind::Rotation] {
+        let path = dir.0.join("mutated.tex");
+        property(&format!("texture {kind:?}"), &seeds, |bytes| {
+            std::fs::write(&path, bytes).map_err(|e| e.to_string())?;
+            match Texture::load(&path, kind) {
+                Ok(t) => {
+                    let last = t.levels.last().ok_or("no levels")?;
+                    if (last.width, last.height) != (1, 1) {
+                        return Err(format!("the chain ends at {}x{}", last.width, last.height));
+                    }
+                    for l in &t.levels {
+                        if l.texels.len() != (l.width * l.height) as usize {
+                            return Err("a level of the wrong size".into());
+                        }
+                        let ok = l.texels.iter().all(|c| match kind {
+                            TextureKind::Albedo => c[..3].iter().all(|v| (0.0..=1.0).contains(v)),
+                            TextureKind::Rotation => {
+                                c.iter().all(|v| v.is_finite()) && c[0].hypot(c[1]) <= 1.0 + 1e-5
+                            }
+                        });
+                        if !ok {
+                            return Err(format!("a texel outside the kind's range: {kind:?}"));
+                        }
+                    }
+                    Ok(true)
+                }
+                Err(e) => names(&e, "mutated.tex"),
+            }
+        });
+    }
+}
+
+#[test]
 fn gbuffers() {
     let dir = TempDir::new("parsers-gbuffer");
     let good = dir.0.join("good.exr");
@@ -361,6 +407,7 @@ fn gbuffers() {
         view: [0.0, 0.3, 1.0],
         coverage: 1.0,
         depth: Some(2.0),
+        albedo: None,
     };
     let mut texels = vec![texel; 12];
     texels[3].coverage = 0.0;

@@ -39,6 +39,7 @@ fn texels(points: &[([f64; 3], [f64; 3], [f64; 3])]) -> Vec<GpuGBufferTexel> {
             normal_coverage: [n[0] as f32, n[1] as f32, n[2] as f32, 1.0],
             tangent: [t[0] as f32, t[1] as f32, t[2] as f32, 0.0],
             view: [v[0] as f32, v[1] as f32, v[2] as f32, 0.0],
+            albedo: [0.0; 4],
         })
         .collect()
 }
@@ -202,7 +203,7 @@ fn a_second_run_of_one_pass_gives_the_same_image() {
     let (first, second) = common::with_gpu(|ctx| {
         let (w, h) = (settings.width, settings.height);
         let input = &settings.objects[0].gbuffer;
-        let gbuffer = GBufferPass::new(ctx, w, h, input).expect("gbuffer");
+        let gbuffer = GBufferPass::new(ctx, w, h, input, None).expect("gbuffer");
         let mut timestamps = Timestamps::new(ctx);
         submit(ctx, &mut timestamps, |rec| gbuffer.record(rec)).expect("gbuffer pass");
         let mut pass =

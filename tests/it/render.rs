@@ -63,6 +63,7 @@ fn render_matches_brute_force_over_the_map() {
             normal_coverage: [n[0] as f32, n[1] as f32, n[2] as f32, 1.0],
             tangent: [t[0] as f32, t[1] as f32, t[2] as f32, 0.0],
             view: [v[0] as f32, v[1] as f32, v[2] as f32, 0.0],
+            albedo: [0.0; 4],
         })
         .collect();
     let dirs = EnvDirections::new(env.width, env.height);

@@ -45,6 +45,7 @@ fn object(gbuffer: GBufferInput, fabric: Scattering, effects: Effects) -> Object
             effects,
             ..ShadeConfig::default()
         },
+        textures: None,
     }
 }
 
@@ -94,10 +95,12 @@ fn texels(
                     normal_coverage: [0.0, tilt, 1.0, 1.0],
                     tangent: [1.0, 0.2, -tilt, 0.0],
                     view: [0.1, 0.3, 0.95, depth(x, y)],
+                    albedo: [0.0; 4],
                 }
             } else {
                 GpuGBufferTexel {
                     view: [0.0, 0.0, 1.0, 0.0],
+                    albedo: [0.0; 4],
                     ..GpuGBufferTexel::default()
                 }
             });
@@ -191,7 +194,8 @@ fn shape_gbuffer(
     w: u32,
     h: u32,
 ) -> Vec<GpuGBufferTexel> {
-    let pass = GBufferPass::new(ctx, w, h, &GBufferInput::Shape(shape, camera)).expect("pass");
+    let pass =
+        GBufferPass::new(ctx, w, h, &GBufferInput::Shape(shape, camera), None).expect("pass");
     submit(ctx, &mut Timestamps::new(ctx), |rec| pass.record(rec)).expect("submit");
     let t: Vec<GpuGBufferTexel> = pass.buffer.read().expect("read");
     t[..(w * h) as usize].to_vec()

@@ -38,6 +38,7 @@ pub fn texels(cases: &[Case]) -> Vec<GpuGBufferTexel> {
                 normal_coverage: f(c.normal),
                 tangent: f(c.tangent),
                 view: f(c.view),
+                albedo: [0.0; 4],
             }
         })
         .collect()

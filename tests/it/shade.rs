@@ -91,6 +91,7 @@ fn texels(cases: &[Case]) -> Vec<GpuGBufferTexel> {
                 normal_coverage: f(c.normal),
                 tangent: f(c.tangent),
                 view: f(c.view),
+                albedo: [0.0; 4],
             }
         })
         .collect()

@@ -65,6 +65,7 @@ fn texel(p: &Point) -> GpuGBufferTexel {
         normal_coverage: f(p.n, 1.0),
         tangent: f(p.t, 0.0),
         view: f(p.v, 0.0),
+        albedo: [0.0; 4],
     }
 }
 
@@ -449,6 +450,7 @@ fn degenerate_gbuffer_texels() {
         normal_coverage: [n[0], n[1], n[2], a],
         tangent: [t[0], t[1], t[2], 0.0],
         view: [v[0], v[1], v[2], 0.0],
+        albedo: [0.0; 4],
     };
     let nan = f32::NAN;
     let inf = f32::INFINITY;
@@ -789,6 +791,7 @@ fn monte_carlo_hard_cases_stay_finite() {
         normal_coverage: [n[0], n[1], n[2], a],
         tangent: [t[0], t[1], t[2], 0.0],
         view: [v[0], v[1], v[2], 0.0],
+        albedo: [0.0; 4],
     };
     let (t32, v32) = ([0.3f32, 0.8, 0.2], [0.1f32, 0.2, 0.97]);
     let background = texels.len();
