@@ -543,7 +543,7 @@ pub struct RenderArgs {
     /// Animate a channel linearly from the first frame to the last, PARAM:FROM:TO (may be
     /// repeated): rotation (the map about +Y, degrees), orbit (the camera about its target,
     /// degrees), fov (degrees), kd, eta, gamma-s, gamma-v (widths in degrees), e.g.
-    /// rotation:0:330. Keys and camera position/target: a scene file's [animation]. What a
+    /// rotation:0:330. Keys and camera position/target: a scene file's `[animation]`. What a
     /// frame does not change is not computed again: the map turns the fitted lobes (fitted
     /// once) and the background; a moving camera generates the G-buffer again.
     #[arg(long, value_name = "PARAM:FROM:TO", allow_hyphen_values = true, action = clap::ArgAction::Append)]

@@ -60,7 +60,8 @@ vec3 fibre_angles(FibreFrame f, vec3 w) {
 // ratio varies on the scale of the view's pole distance, which fp32 rounding of unit vectors
 // perturbs by ~1e-8; at 1e-4 that noise moves a node's value by ~1e-4, and the node stays
 // well inside the first graded piece (>= 1.5e-3 wide).
-const float MIN_POLE_DISTANCE = 1e-4;
+// Set from sg_closed::MIN_POLE_DISTANCE (passes::ClothSpec).
+layout(constant_id = 106) const float MIN_POLE_DISTANCE = 1e-4;
 
 // The smooth parts of f_s: the surface's, and the one the volume and isotropic parts share
 // (they differ only in their Gaussian in theta_i, docs/method.md §3.5). Twin: SmoothPart.
@@ -369,7 +370,7 @@ float smooth_part(int part, float theta_i, ViewInFrame v, LobeInFrame l, float f
 }
 
 // Smallest grading scale of the breakpoints, radians (twin: MIN_GRADE_SCALE).
-const float MIN_GRADE_SCALE = 1e-3;
+layout(constant_id = 107) const float MIN_GRADE_SCALE = 1e-3;
 
 // The breakpoints of K pieces on [lo, hi] (twin: reference::sg_closed::partition): equal
 // pieces, except where the range reaches the pole opposite the view, where cos^2(theta_i) /
@@ -475,7 +476,7 @@ void gaussian_sum_add(inout GaussianSum a, TermGaussian g, float x0, float x1, f
 // Where the Gaussian is this many times wider than a quadratic piece's half width, the
 // piece's bubble moment is taken by a three-point rule (twin: WIDE_GAUSSIAN): the moment
 // formula loses ~1e-7 (s / w)^3 of itself there in fp32.
-const float WIDE_GAUSSIAN = 8.0;
+layout(constant_id = 108) const float WIDE_GAUSSIAN = 8.0;
 
 // One piece of the quadratic rule: the parabola through (x0, h0), (xm, hm), (x2, h2) on
 // [x0, x2] (xm inside; the midpoint on equal pieces), the values and geometry shared by the
@@ -588,10 +589,14 @@ vec2 longitudinal_integrals(int part, TermGaussian ga, TermGaussian gb, bool pai
     return vec2(ga.scale * max(sa.sum, 0.0), pair ? gb.scale * max(sb.sum, 0.0) : 0.0);
 }
 
+// Views within this angle of the thread axis (radians) take twice the intervals (twin:
+// sg_closed::NEAR_AXIS, 30 degrees).
+layout(constant_id = 113) const float NEAR_AXIS = 0.52359878;
+
 // Views within 30 degrees of the thread axis get twice the intervals (twin:
 // effective_intervals): there the integrand is large and varies fast.
 int effective_intervals(int intervals, float theta_o) {
-    return abs(theta_o) > HALF_PI - PI / 6.0 ? 2 * intervals : intervals;
+    return abs(theta_o) > HALF_PI - NEAR_AXIS ? 2 * intervals : intervals;
 }
 
 // The intervals of a graded partition with quadratic pieces (twin: graded_intervals): twice
@@ -599,22 +604,22 @@ int effective_intervals(int intervals, float theta_o) {
 // decades and its widest pair half the range.
 int graded_intervals(int intervals, float theta_o) {
     int k = 2 * effective_intervals(intervals, theta_o);
-    return abs(theta_o) > HALF_PI - PI / 6.0 ? 2 * k : k;
+    return abs(theta_o) > HALF_PI - NEAR_AXIS ? 2 * k : k;
 }
 
 // The volume and isotropic parts' shared partition spans the hull of two ranges, so it gets
 // two intervals more than a part's own (twin: SHARED_EXTRA_INTERVALS).
-const int SHARED_EXTRA_INTERVALS = 2;
+layout(constant_id = 109) const int SHARED_EXTRA_INTERVALS = 2;
 // With quadratic pieces the shared partition gets 4 extra intervals for broad lobes and 2
 // for sharp ones (twin: QUADRATIC_EXTRA_INTERVALS): two parabolas miss a broad lobe's volume
 // and isotropic parts on silks by 1.5-2.1%, one a sharp lobe's on satins by 1.8-2.0%.
-const int QUADRATIC_EXTRA_INTERVALS = 4;
-const int QUADRATIC_SHARP_EXTRA_INTERVALS = 2;
+layout(constant_id = 110) const int QUADRATIC_EXTRA_INTERVALS = 4;
+layout(constant_id = 111) const int QUADRATIC_SHARP_EXTRA_INTERVALS = 2;
 // Lobes at least this many times sharper than beta_v = 1 / (4 gamma_v^2) need no extra
 // intervals: their volume Gaussian is nearly their own, the hull barely wider than either
 // range (twin: SHARP_VOLUME_RATIO). Every lane reads the same lobe, so all lanes run the
 // same number of nodes and the saving is real on lavapipe.
-const float SHARP_VOLUME_RATIO = 30.0;
+layout(constant_id = 112) const float SHARP_VOLUME_RATIO = 30.0;
 
 // The surface part of one lobe (without the amplitude).
 float surface_integral(float gamma_s, ViewInFrame v, LobeInFrame l, float f0, int intervals,

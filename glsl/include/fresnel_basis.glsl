@@ -10,8 +10,10 @@
 #ifndef SGCLOTH_FRESNEL_BASIS_GLSL
 #define SGCLOTH_FRESNEL_BASIS_GLSL
 
-const int VOLUME_BASIS_LAYER = 3;
-const int SURFACE_BASIS_LAYER = 4;
+// The table's layers of the bases' moments (passes::azimuthal_table::VOLUME_BASIS_LAYER,
+// SURFACE_BASIS_LAYER).
+layout(constant_id = 116) const int VOLUME_BASIS_LAYER = 3;
+layout(constant_id = 117) const int SURFACE_BASIS_LAYER = 4;
 
 #define BASIS_CONSTANT(id) layout(constant_id = id) const float BASIS_W##id = 0.0;
 BASIS_CONSTANT(32) BASIS_CONSTANT(33) BASIS_CONSTANT(34) BASIS_CONSTANT(35)

@@ -174,10 +174,12 @@ Spot lobe_spot(GpuLobe lobe) {
 
 // The 7-point rule of degree 5 for the 2D Gaussian: the centre with weight 1/2 and six
 // points at 2 sigma, 60 degrees apart, 1/12 each.
-const uint SPOT_POINTS = 7u;
+// (twin: reference::spot::WEIGHTS, passes::shade_full::SPOT_POINTS)
+layout(constant_id = 114) const uint SPOT_POINTS = 7u;
 // With masking, a spot whose axis lies at least this many deviations above the horizon is
 // taken whole, one as far below adds nothing (Phi(3) = 0.99865).
-const float SPOT_HORIZON = 3.0;
+// (twin: reference::spot::HORIZON)
+layout(constant_id = 115) const float SPOT_HORIZON = 3.0;
 
 float spot_weight(uint k) {
     return k == 0u ? 0.5 : 1.0 / 12.0;

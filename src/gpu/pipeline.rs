@@ -102,6 +102,11 @@ impl Specialization {
         Self::default()
     }
 
+    /// The value set for constant `id`, if any.
+    pub fn value(&self, id: u32) -> Option<SpecValue> {
+        self.values.iter().find(|(i, _)| *i == id).map(|(_, v)| *v)
+    }
+
     /// Sets constant `id` to `value` (a later value for the same id replaces it).
     pub fn set(mut self, id: impl SpecId, value: impl Into<SpecValue>) -> Self {
         let id = id.id();

@@ -21,6 +21,7 @@ pub mod shade_full;
 use crate::error::Result;
 use crate::frame::Commands;
 use crate::gpu::pipeline::Resource;
+use crate::gpu::pipeline::SpecValue;
 use crate::gpu::{Context, DescriptorSets, Pipeline, Program, Specialization};
 use crate::layouts::ImageIoParams;
 use crate::model::bessel::{BESSEL_FAST_COEFFICIENTS, BESSEL_FAST_SHIFT};
@@ -123,6 +124,75 @@ spec_range!(
     96,
     1 + BESSEL_FAST_COEFFICIENTS.len()
 );
+
+crate::spec_constants! {
+    /// The shade programs' constants that the f64 twins define (`glsl/include/cloth.glsl`,
+    /// `shade_lobe.glsl`, `fresnel_basis.glsl`), set from them ([`shared_constants`]): the
+    /// GLSL literals are defaults only, tested equal.
+    pub enum SharedSpec {
+        /// `MIN_POLE_DISTANCE` ([`crate::reference::sg_closed::MIN_POLE_DISTANCE`]).
+        MinPoleDistance = 106,
+        /// `MIN_GRADE_SCALE` ([`crate::reference::sg_closed::MIN_GRADE_SCALE`]).
+        MinGradeScale = 107,
+        /// `WIDE_GAUSSIAN` ([`crate::reference::sg_closed::WIDE_GAUSSIAN`]).
+        WideGaussian = 108,
+        /// `SHARED_EXTRA_INTERVALS` ([`crate::model::quadrature::SHARED_EXTRA_INTERVALS`]).
+        SharedExtraIntervals = 109,
+        /// `QUADRATIC_EXTRA_INTERVALS` ([`crate::model::quadrature::QUADRATIC_EXTRA_INTERVALS`]`[0]`).
+        QuadraticExtraIntervals = 110,
+        /// `QUADRATIC_SHARP_EXTRA_INTERVALS` ([`crate::model::quadrature::QUADRATIC_EXTRA_INTERVALS`]`[1]`).
+        QuadraticSharpExtraIntervals = 111,
+        /// `SHARP_VOLUME_RATIO` ([`crate::model::quadrature::SHARP_VOLUME_RATIO`]).
+        SharpVolumeRatio = 112,
+        /// `NEAR_AXIS` ([`crate::reference::sg_closed::NEAR_AXIS`]).
+        NearAxis = 113,
+        /// `SPOT_POINTS` ([`shade_full::SPOT_POINTS`], the length of [`crate::reference::spot::WEIGHTS`]).
+        SpotPoints = 114,
+        /// `SPOT_HORIZON` ([`crate::reference::spot::HORIZON`]).
+        SpotHorizon = 115,
+        /// `VOLUME_BASIS_LAYER` ([`azimuthal_table::VOLUME_BASIS_LAYER`]).
+        VolumeBasisLayer = 116,
+        /// `SURFACE_BASIS_LAYER` ([`azimuthal_table::SURFACE_BASIS_LAYER`]).
+        SurfaceBasisLayer = 117,
+    }
+}
+
+/// The value of each [`SharedSpec`] constant, from its one definition in Rust.
+pub fn shared_constant(c: SharedSpec) -> SpecValue {
+    use crate::model::quadrature;
+    use crate::reference::{sg_closed, spot};
+    match c {
+        SharedSpec::MinPoleDistance => SpecValue::F32(sg_closed::MIN_POLE_DISTANCE as f32),
+        SharedSpec::MinGradeScale => SpecValue::F32(sg_closed::MIN_GRADE_SCALE as f32),
+        SharedSpec::WideGaussian => SpecValue::F32(sg_closed::WIDE_GAUSSIAN as f32),
+        SharedSpec::SharedExtraIntervals => {
+            SpecValue::Int(i64::from(quadrature::SHARED_EXTRA_INTERVALS))
+        }
+        SharedSpec::QuadraticExtraIntervals => {
+            SpecValue::Int(i64::from(quadrature::QUADRATIC_EXTRA_INTERVALS[0]))
+        }
+        SharedSpec::QuadraticSharpExtraIntervals => {
+            SpecValue::Int(i64::from(quadrature::QUADRATIC_EXTRA_INTERVALS[1]))
+        }
+        SharedSpec::SharpVolumeRatio => SpecValue::F32(quadrature::SHARP_VOLUME_RATIO as f32),
+        SharedSpec::NearAxis => SpecValue::F32(sg_closed::NEAR_AXIS as f32),
+        SharedSpec::SpotPoints => SpecValue::Int(shade_full::SPOT_POINTS as i64),
+        SharedSpec::SpotHorizon => SpecValue::F32(spot::HORIZON as f32),
+        SharedSpec::VolumeBasisLayer => {
+            SpecValue::Int(i64::from(azimuthal_table::VOLUME_BASIS_LAYER))
+        }
+        SharedSpec::SurfaceBasisLayer => {
+            SpecValue::Int(i64::from(azimuthal_table::SURFACE_BASIS_LAYER))
+        }
+    }
+}
+
+/// `specialization` with every [`SharedSpec`] constant set ([`shared_constant`]).
+pub fn shared_constants(specialization: Specialization) -> Specialization {
+    SharedSpec::ALL
+        .iter()
+        .fold(specialization, |s, &c| s.set(c, shared_constant(c)))
+}
 
 /// `specialization` with the constants `ids` set to `values`, in order.
 fn set_range<T: crate::gpu::pipeline::SpecId + Copy>(
@@ -280,6 +350,7 @@ mod tests {
                     ids(&VolumeBasisSpec::ALL),
                     ids(&SurfaceBasisSpec::ALL),
                     ids(&BesselSpec::ALL),
+                    ids(SharedSpec::ALL),
                 ]
                 .concat(),
             ),
@@ -293,6 +364,7 @@ mod tests {
                     ids(&VolumeBasisSpec::ALL),
                     ids(&SurfaceBasisSpec::ALL),
                     ids(&BesselSpec::ALL),
+                    ids(SharedSpec::ALL),
                 ]
                 .concat(),
             ),
@@ -326,5 +398,32 @@ mod tests {
             let declared: Vec<u32> = r.spec_constants.iter().map(|c| c.id).collect();
             assert_eq!(declared, expected, "{name}: SpecIds vs the Rust enums");
         }
+    }
+
+    /// Each constant the shade programs share with the twins is set from Rust, and the GLSL
+    /// literal it replaces (the default) is that value too, so that the two cannot drift.
+    #[test]
+    fn shared_constants_are_the_rust_values() {
+        let set = shared_constants(Specialization::default());
+        for (name, code) in [("shade", spirv::SHADE), ("shade_full", spirv::SHADE_FULL)] {
+            let r = Reflection::new(name, &words(name, code).unwrap()).unwrap();
+            for &c in SharedSpec::ALL {
+                let id = crate::gpu::pipeline::SpecId::id(c);
+                let declared = r
+                    .spec_constant(id)
+                    .unwrap_or_else(|| panic!("{name}: {c:?}"));
+                let bits = match shared_constant(c) {
+                    SpecValue::F32(v) => v.to_bits(),
+                    SpecValue::Int(v) => v as u32,
+                    SpecValue::Bool(b) => u32::from(b),
+                };
+                assert_eq!(declared.default, bits, "{name}: {c:?}'s GLSL literal");
+                assert!(set.value(id) == Some(shared_constant(c)), "{c:?} not set");
+            }
+        }
+        assert_eq!(
+            shade_full::SPOT_POINTS as usize,
+            crate::reference::spot::WEIGHTS.len()
+        );
     }
 }

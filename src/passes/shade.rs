@@ -194,20 +194,22 @@ impl ShadeProgram {
         for term in Term::ALL {
             specialization = specialization.set(ShadeSpec::enable(term), effects.term(term));
         }
-        let specialization = super::bessel_fast(super::basis_weights(specialization))
-            .set(
-                ShadeSpec::FrozenLambdaPhi,
-                config.lambda_phi == LambdaPhiMode::Frozen,
-            )
-            .set(ShadeSpec::BackgroundEnv, self.background_env)
-            .set(ShadeSpec::Fresnel, effects.fresnel)
-            .set(ShadeSpec::SelectMaterial, self.select_material)
-            .set(ShadeSpec::SharpLobes, self.sharp_lobes)
-            .set(ShadeSpec::FresnelPolynomial, fresnel == FresnelMode::Exact)
-            .set(
-                ShadeSpec::TableAtNodes,
-                config.lambda_phi != LambdaPhiMode::Interpolated,
-            );
+        let specialization = super::bessel_fast(super::basis_weights(super::shared_constants(
+            specialization,
+        )))
+        .set(
+            ShadeSpec::FrozenLambdaPhi,
+            config.lambda_phi == LambdaPhiMode::Frozen,
+        )
+        .set(ShadeSpec::BackgroundEnv, self.background_env)
+        .set(ShadeSpec::Fresnel, effects.fresnel)
+        .set(ShadeSpec::SelectMaterial, self.select_material)
+        .set(ShadeSpec::SharpLobes, self.sharp_lobes)
+        .set(ShadeSpec::FresnelPolynomial, fresnel == FresnelMode::Exact)
+        .set(
+            ShadeSpec::TableAtNodes,
+            config.lambda_phi != LambdaPhiMode::Interpolated,
+        );
         let (name, (program, sets), specialization) = if model.full {
             let s = super::shade_full::specialise(specialization, model, &config);
             ("shade_full", &self.full, s)
