@@ -13,6 +13,7 @@ use super::{Buffer, Context, Image};
 use crate::error::{Error, Result};
 
 /// A resource bound to one binding.
+#[derive(Clone, Copy)]
 pub enum Resource<'a> {
     /// A storage buffer.
     Buffer(&'a Buffer),
@@ -379,21 +380,38 @@ pub struct DescriptorSets {
 }
 
 impl DescriptorSets {
-    /// Points set `set` at `resources`, one per binding in binding order. Must not be called
-    /// while a submission using the set is pending.
-    pub fn bind(&self, set: usize, resources: &[Resource]) -> Result<()> {
+    /// Points set `set` at `resources`, each named as the shader names its binding
+    /// ([`ReflectedBinding::name`](super::reflect::ReflectedBinding::name): the variable, or
+    /// an unnamed block's block), in any order; every binding must be given once. Must not
+    /// be called while a submission using the set is pending.
+    pub fn bind(&self, set: usize, named: &[(&str, Resource)]) -> Result<()> {
         let bindings = &self.program.reflection.bindings;
         let err = |m: String| Error::Shader {
             shader: self.program.name.clone(),
             message: format!("{}: {m}", self.name),
         };
-        if resources.len() != bindings.len() {
-            return Err(err(format!(
-                "{} resources for {} bindings",
-                resources.len(),
-                bindings.len()
-            )));
+        let known = || {
+            let names: Vec<&str> = bindings.iter().map(|b| b.name.as_str()).collect();
+            names.join(", ")
+        };
+        for (i, (name, _)) in named.iter().enumerate() {
+            if !bindings.iter().any(|b| b.name == *name) {
+                return Err(err(format!("no binding named {name} (it has {})", known())));
+            }
+            if named[..i].iter().any(|(n, _)| n == name) {
+                return Err(err(format!("binding {name} given twice")));
+            }
         }
+        let resources = bindings
+            .iter()
+            .map(|b| {
+                named
+                    .iter()
+                    .find(|(n, _)| *n == b.name)
+                    .map(|(_, r)| *r)
+                    .ok_or_else(|| err(format!("binding {} ({}) not given", b.name, b.binding)))
+            })
+            .collect::<Result<Vec<Resource>>>()?;
         let dst = *self
             .sets
             .get(set)
@@ -589,12 +607,12 @@ impl ComputePipeline {
     }
 
     /// Points the descriptor set at `resources`, one per binding in order.
-    pub fn bind(&self, resources: &[Resource]) -> Result<()> {
+    pub fn bind(&self, resources: &[(&str, Resource)]) -> Result<()> {
         self.sets.bind(0, resources)
     }
 
     /// Points descriptor set `set` at `resources`, as [`ComputePipeline::bind`].
-    pub fn bind_set(&self, set: usize, resources: &[Resource]) -> Result<()> {
+    pub fn bind_set(&self, set: usize, resources: &[(&str, Resource)]) -> Result<()> {
         self.sets.bind(set, resources)
     }
 

@@ -144,8 +144,11 @@ pub enum DescriptorKind {
 }
 
 /// One descriptor binding.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ReflectedBinding {
+    /// Its name: the variable's (`sampler2D environment`), or for a block without an
+    /// instance name the block's (`buffer GBufferBuf { ... };`); the passes bind by it.
+    pub name: String,
     /// `layout(set = ...)`.
     pub set: u32,
     /// `layout(binding = ...)`.
@@ -290,6 +293,7 @@ struct Parser {
     local_size: Option<[u32; 3]>,
     local_size_ids: Option<[u32; 3]>,
     variables: Vec<u32>,
+    names: HashMap<u32, String>,
 }
 
 impl Parser {
@@ -330,6 +334,10 @@ impl Parser {
                 }
                 op::EXECUTION_MODE_ID if at(1)? == MODE_LOCAL_SIZE_ID => {
                     self.local_size_ids = Some([at(2)?, at(3)?, at(4)?]);
+                }
+                op::NAME => {
+                    let name = literal_string(o.get(1..).unwrap_or_default());
+                    self.names.insert(at(0)?, name);
                 }
                 op::TYPE_BOOL => _ = self.defs.insert(at(0)?, Def::Bool),
                 op::TYPE_INT => {
@@ -475,7 +483,15 @@ impl Parser {
                             )))
                         }
                     };
+                    let name = self
+                        .names
+                        .get(&v)
+                        .filter(|n| !n.is_empty())
+                        .or_else(|| self.names.get(&element))
+                        .cloned()
+                        .unwrap_or_default();
                     bindings.push(ReflectedBinding {
+                        name,
                         set,
                         binding,
                         kind,
@@ -494,6 +510,14 @@ impl Parser {
                 "set {} binding {} declared twice",
                 w[0].set, w[0].binding
             )));
+        }
+        for (i, b) in bindings.iter().enumerate() {
+            if b.name.is_empty() || bindings[..i].iter().any(|a| a.name == b.name) {
+                return Err(err(format!(
+                    "binding {} has no name of its own (\"{}\"): the passes bind by name",
+                    b.binding, b.name
+                )));
+            }
         }
 
         let mut spec_constants = Vec::new();
@@ -630,6 +654,22 @@ mod tests {
     fn reflects_the_fit_shader() {
         let r = reflect("sg_fit", spirv::SG_FIT);
         assert_eq!(r.bindings.len(), 9);
+        // Named by the variable (the sampler) or, for an unnamed block, by the block.
+        let names: Vec<&str> = r.bindings.iter().map(|b| b.name.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "source_map",
+                "FitGrid",
+                "Scratch",
+                "Lobes",
+                "State",
+                "Normal",
+                "Stats",
+                "Candidates",
+                "Levels"
+            ]
+        );
         assert_eq!(r.bindings[0].kind, DescriptorKind::CombinedImageSampler);
         for (i, b) in r.bindings.iter().enumerate() {
             assert_eq!((b.set, b.binding, b.count), (0, i as u32, 1));

@@ -70,7 +70,7 @@ impl AzimuthalTable {
             &super::basis_chebyshev(workgroup_2d())
                 .set(TableSpec::Powers, powers.clamp(1, TABLE_MAX_POWER)),
         )?;
-        pipeline.bind(&[Resource::Storage(&image)])?;
+        pipeline.bind(&[("table", Resource::Storage(&image))])?;
         Ok(AzimuthalTable {
             image,
             config,

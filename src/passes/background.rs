@@ -29,9 +29,9 @@ impl BackgroundPass {
     ) -> Result<Self> {
         let pipeline = ComputePipeline::new(ctx, "background", spirv::BACKGROUND, &workgroup_2d())?;
         pipeline.bind(&[
-            Resource::Buffer(&gbuffer.buffer),
-            Resource::Sampled(environment),
-            Resource::Buffer(&accum.buffer),
+            ("GBufferBuf", Resource::Buffer(&gbuffer.buffer)),
+            ("environment", Resource::Sampled(environment)),
+            ("AccumBuf", Resource::Buffer(&accum.buffer)),
         ])?;
         Ok(BackgroundPass {
             pipeline,

@@ -71,7 +71,13 @@ impl CompositePass {
             objects.len() as u32,
         )?;
         for (i, b) in objects.iter().enumerate() {
-            pipeline.bind_set(i, &[Resource::Buffer(b), Resource::Buffer(&buffer)])?;
+            pipeline.bind_set(
+                i,
+                &[
+                    ("ObjectBuf", Resource::Buffer(b)),
+                    ("SceneBuf", Resource::Buffer(&buffer)),
+                ],
+            )?;
         }
         let order = std::iter::once(first)
             .chain((0..objects.len()).filter(|i| *i != first))

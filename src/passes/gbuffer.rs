@@ -223,9 +223,9 @@ impl GBufferPass {
                 let pipeline =
                     ComputePipeline::new(ctx, "gbuffer", spirv::GBUFFER, &workgroup_2d())?;
                 pipeline.bind(&[
-                    Resource::Buffer(&buffer),
-                    Resource::Sampled(&textures.albedo),
-                    Resource::Sampled(&textures.rotation),
+                    ("GBufferBuf", Resource::Buffer(&buffer)),
+                    ("albedo_texture", Resource::Sampled(&textures.albedo)),
+                    ("rotation_texture", Resource::Sampled(&textures.rotation)),
                 ])?;
                 Generator::Shape(ShapePass { pipeline, params })
             }

@@ -41,10 +41,13 @@ impl GBufferImport {
     /// A descriptor set reading `images` into `gbuffer` (at least `width * height` texels).
     pub fn bind(&self, images: &GBufferImages, gbuffer: &Buffer) -> Result<DescriptorSets> {
         self.0.bind(&[
-            Resource::StorageView(images.normal_coverage),
-            Resource::StorageView(images.tangent),
-            Resource::StorageView(images.view),
-            Resource::Buffer(gbuffer),
+            (
+                "normal_coverage",
+                Resource::StorageView(images.normal_coverage),
+            ),
+            ("tangent", Resource::StorageView(images.tangent)),
+            ("view", Resource::StorageView(images.view)),
+            ("GBufferBuf", Resource::Buffer(gbuffer)),
         ])
     }
 

@@ -279,7 +279,7 @@ impl ImageIo {
     }
 
     /// A descriptor set bound to `resources`.
-    fn bind(&self, resources: &[Resource]) -> Result<DescriptorSets> {
+    fn bind(&self, resources: &[(&str, Resource)]) -> Result<DescriptorSets> {
         let sets = self.program.descriptor_sets(self.program.name(), 1)?;
         sets.bind(0, resources)?;
         Ok(sets)

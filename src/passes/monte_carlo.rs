@@ -283,13 +283,13 @@ impl MonteCarloPass {
         sets.bind(
             0,
             &[
-                Resource::Buffer(&gbuffer.buffer),
-                Resource::Buffer(&texels),
-                Resource::Buffer(&accum.buffer),
-                Resource::Buffer(&radiance),
-                Resource::Buffer(&mixture),
-                Resource::Buffer(&full_inputs.fabric),
-                Resource::Buffer(&full_inputs.samples),
+                ("GBufferBuf", Resource::Buffer(&gbuffer.buffer)),
+                ("AliasBuf", Resource::Buffer(&texels)),
+                ("AccumBuf", Resource::Buffer(&accum.buffer)),
+                ("RadianceBuf", Resource::Buffer(&radiance)),
+                ("MixtureBuf", Resource::Buffer(&mixture)),
+                ("FabricBuf", Resource::Buffer(&full_inputs.fabric)),
+                ("TangentBuf", Resource::Buffer(&full_inputs.samples)),
             ],
         )?;
         let single = program.pipeline("monte carlo", &specialization(false))?;

@@ -31,8 +31,10 @@ impl RadianceExport {
     /// A descriptor set writing `radiance` (one RGBA32F per pixel) into `image`, an
     /// `R32G32B32A32_SFLOAT` 2D view with `STORAGE` usage, in `GENERAL` layout when it runs.
     pub fn bind(&self, radiance: &Buffer, image: vk::ImageView) -> Result<DescriptorSets> {
-        self.0
-            .bind(&[Resource::Buffer(radiance), Resource::StorageView(image)])
+        self.0.bind(&[
+            ("RadianceBuf", Resource::Buffer(radiance)),
+            ("image", Resource::StorageView(image)),
+        ])
     }
 
     /// Records the export through `sets` ([`RadianceExport::bind`]).

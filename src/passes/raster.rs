@@ -288,10 +288,18 @@ impl RasterPass {
             storage("raster pixel starts", bytemuck::cast_slice(&pixels.start))?,
             storage("raster pixel lists", bytemuck::cast_slice(&pixels.list))?,
         ];
-        let mut bound = vec![Resource::Buffer(gbuffer)];
-        bound.extend(buffers.iter().map(Resource::Buffer));
-        bound.push(Resource::Sampled(&textures.albedo));
-        bound.push(Resource::Sampled(&textures.rotation));
+        let names = [
+            "TriangleBuf",
+            "ShadingBuf",
+            "TileStartBuf",
+            "TileListBuf",
+            "PixelStartBuf",
+            "PixelListBuf",
+        ];
+        let mut bound = vec![("GBufferBuf", Resource::Buffer(gbuffer))];
+        bound.extend(names.into_iter().zip(buffers.iter().map(Resource::Buffer)));
+        bound.push(("albedo_texture", Resource::Sampled(&textures.albedo)));
+        bound.push(("rotation_texture", Resource::Sampled(&textures.rotation)));
         pipeline.bind(&bound)?;
         Ok(RasterPass {
             pipeline,

@@ -174,11 +174,11 @@ impl ReferencePass {
         sets.bind(
             0,
             &[
-                Resource::Buffer(&gbuffer.buffer),
-                Resource::Buffer(&texels),
-                Resource::Buffer(&accum.buffer),
-                Resource::Buffer(&full_inputs.fabric),
-                Resource::Buffer(&full_inputs.samples),
+                ("GBufferBuf", Resource::Buffer(&gbuffer.buffer)),
+                ("MapBuf", Resource::Buffer(&texels)),
+                ("AccumBuf", Resource::Buffer(&accum.buffer)),
+                ("FabricBuf", Resource::Buffer(&full_inputs.fabric)),
+                ("TangentBuf", Resource::Buffer(&full_inputs.samples)),
             ],
         )?;
         let single = program.pipeline("reference", &specialization(false))?;

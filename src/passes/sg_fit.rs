@@ -342,15 +342,15 @@ impl SgFit {
         sets.bind(
             0,
             &[
-                Resource::Sampled(env_image),
-                Resource::Buffer(&grid),
-                Resource::Buffer(&scratch),
-                Resource::Buffer(&lobes),
-                Resource::Buffer(&state),
-                Resource::Buffer(&normal),
-                Resource::Buffer(&stats),
-                Resource::Buffer(&candidates),
-                Resource::Buffer(&levels),
+                ("source_map", Resource::Sampled(env_image)),
+                ("FitGrid", Resource::Buffer(&grid)),
+                ("Scratch", Resource::Buffer(&scratch)),
+                ("Lobes", Resource::Buffer(&lobes)),
+                ("State", Resource::Buffer(&state)),
+                ("Normal", Resource::Buffer(&normal)),
+                ("Stats", Resource::Buffer(&stats)),
+                ("Candidates", Resource::Buffer(&candidates)),
+                ("Levels", Resource::Buffer(&levels)),
             ],
         )?;
         let pipelines = Kernel::ALL

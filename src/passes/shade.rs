@@ -144,18 +144,21 @@ impl ShadeProgram {
                 ),
             ));
         }
-        // Bindings 0-5 of both programs, then the full model's 6 and 7.
+        // The bindings of both programs, then the full model's two.
         let resources = [
-            Resource::Buffer(bindings.gbuffer),
-            Resource::Buffer(bindings.lobes),
-            Resource::Sampled(&bindings.table.image),
-            Resource::Sampled(bindings.environment),
-            Resource::Buffer(bindings.output),
-            Resource::Buffer(bindings.object_material),
-            Resource::Buffer(bindings.fabrics),
-            Resource::Buffer(bindings.tangent_samples),
+            ("GBufferBuf", Resource::Buffer(bindings.gbuffer)),
+            ("LobeBuf", Resource::Buffer(bindings.lobes)),
+            ("azimuthal_table", Resource::Sampled(&bindings.table.image)),
+            ("environment", Resource::Sampled(bindings.environment)),
+            ("OutBuf", Resource::Buffer(bindings.output)),
+            (
+                "ObjectMaterialBuf",
+                Resource::Buffer(bindings.object_material),
+            ),
+            ("FabricBuf", Resource::Buffer(bindings.fabrics)),
+            ("SampleBuf", Resource::Buffer(bindings.tangent_samples)),
         ];
-        let program = |name: &str, code: &[u8], resources: &[Resource]| -> Result<_> {
+        let program = |name: &str, code: &[u8], resources: &[(&str, Resource)]| -> Result<_> {
             let program = Program::new(ctx, name, code)?;
             let sets = program.descriptor_sets(name, 1)?;
             sets.bind(0, resources)?;
