@@ -83,21 +83,8 @@ impl Image {
                     texels.len()
                 )));
             }
-            regions.push(
-                vk::BufferImageCopy::default()
-                    .buffer_offset((data.len() * 16) as u64)
-                    .image_subresource(vk::ImageSubresourceLayers {
-                        aspect_mask: vk::ImageAspectFlags::COLOR,
-                        mip_level: level as u32,
-                        base_array_layer: 0,
-                        layer_count: 1,
-                    })
-                    .image_extent(vk::Extent3D {
-                        width: w,
-                        height: h,
-                        depth: 1,
-                    }),
-            );
+            regions
+                .push(copy_region(level as u32, w, h, 1).buffer_offset((data.len() * 16) as u64));
             data.extend_from_slice(texels);
         }
         image.upload_regions(&data, &regions)?;
@@ -314,18 +301,7 @@ impl Image {
 
     /// The copy region of every texel of every layer (mip 0), tightly packed.
     fn whole_region(&self) -> vk::BufferImageCopy {
-        vk::BufferImageCopy::default()
-            .image_subresource(vk::ImageSubresourceLayers {
-                aspect_mask: vk::ImageAspectFlags::COLOR,
-                mip_level: 0,
-                base_array_layer: 0,
-                layer_count: self.layers,
-            })
-            .image_extent(vk::Extent3D {
-                width: self.width,
-                height: self.height,
-                depth: 1,
-            })
+        copy_region(0, self.width, self.height, self.layers)
     }
 
     /// Reads all texels back (layer-major), the image being in `layout`; it is left there.
@@ -389,6 +365,22 @@ impl Image {
             image_layout: vk::ImageLayout::GENERAL,
         }
     }
+}
+
+/// The tightly packed copy region of a `width` x `height` mip level (`layers` layers from 0).
+fn copy_region(level: u32, width: u32, height: u32, layers: u32) -> vk::BufferImageCopy {
+    vk::BufferImageCopy::default()
+        .image_subresource(vk::ImageSubresourceLayers {
+            aspect_mask: vk::ImageAspectFlags::COLOR,
+            mip_level: level,
+            base_array_layer: 0,
+            layer_count: layers,
+        })
+        .image_extent(vk::Extent3D {
+            width,
+            height,
+            depth: 1,
+        })
 }
 
 impl Drop for Image {

@@ -1811,3 +1811,94 @@ fn textures_render_round_trip_and_fail_cleanly() {
         &bad,
     );
 }
+
+/// Each option's `[default: ...]` in the help, as clap prints it or as a doc comment writes
+/// it, keyed by the long option.
+fn help_defaults(args: &[&str]) -> std::collections::HashMap<String, String> {
+    let out = bin().args(args).arg("--help").output().expect("run");
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    let mut map = std::collections::HashMap::new();
+    let mut current: Option<(String, String)> = None;
+    let mut flush = |c: Option<(String, String)>| {
+        if let Some((name, body)) = c {
+            if let Some(start) = body.find("[default: ") {
+                let rest = &body[start + 10..];
+                let end = rest.find(']').unwrap_or(rest.len());
+                map.insert(name, rest[..end].trim().to_string());
+            }
+        }
+    };
+    for line in text.lines() {
+        let t = line.trim_start();
+        let t = t
+            .strip_prefix("-")
+            .and_then(|r| r.get(3..))
+            .filter(|_| t.as_bytes().get(2) == Some(&b','))
+            .unwrap_or(t);
+        if let Some(rest) = t.strip_prefix("--") {
+            flush(current.take());
+            let name: String = rest
+                .chars()
+                .take_while(|c| c.is_ascii_alphanumeric() || *c == '-')
+                .collect();
+            current = Some((format!("--{name}"), t.to_string()));
+        } else if let Some((_, body)) = current.as_mut() {
+            body.push(' ');
+            body.push_str(t);
+        }
+    }
+    flush(current);
+    map
+}
+
+/// The defaults the help states are the ones the code applies: every `[default: ...]`
+/// written by hand in a doc comment is checked against the constant it names.
+#[test]
+fn help_defaults_are_the_code_defaults() {
+    use sgcloth::config::{Camera, FitConfig, ShadeConfig, Shape, TableConfig};
+    use sgcloth::fabric::TangentRule;
+    let render = help_defaults(&["render"]);
+    let fit = FitConfig::default();
+    let shade = ShadeConfig::default();
+    let table = TableConfig::default();
+    let get = |m: &std::collections::HashMap<String, String>, k: &str| {
+        m.get(k)
+            .cloned()
+            .unwrap_or_else(|| panic!("no [default: ...] for {k}"))
+    };
+    assert_eq!(get(&render, "--lobes"), fit.lobes.to_string());
+    assert_eq!(get(&render, "--intervals"), shade.intervals.to_string());
+    assert_eq!(
+        get(&render, "--visibility-points"),
+        shade.visibility_points.to_string()
+    );
+    let TangentRule::Spaced(spacing) = shade.tangent_rule else {
+        panic!("the default tangent rule is a spacing");
+    };
+    assert_eq!(get(&render, "--tangent-spacing"), spacing.to_string());
+    assert_eq!(
+        get(&render, "--fov"),
+        Camera::default_for(Shape::Sphere).fov_y_deg.to_string()
+    );
+    assert_eq!(
+        get(&render, "--table-size"),
+        format!("{}x{}", table.lambda_samples, table.u_samples)
+    );
+    assert!(get(&render, "--size").ends_with("512x512"));
+    assert_eq!(get(&render, "--lambda-phi"), shade.lambda_phi.name());
+    let pieces = format!("{:?}", shade.pieces).to_lowercase();
+    assert!(get(&render, "--pieces").starts_with(&format!("{pieces};")));
+    assert_eq!(get(&render, "--fit-steps"), fit.steps.to_string());
+    assert_eq!(get(&render, "--fit-grid"), fit.grid_width.to_string());
+    let frame = help_defaults(&["bench", "frame"]);
+    assert!(get(&frame, "--lobes").starts_with(&format!("{},", fit.lobes)));
+    // bench fit's list is hidden from clap and written by hand.
+    let listed = get(&help_defaults(&["bench", "fit"]), "--lobes");
+    use clap::Parser;
+    let cli = sgcloth::cli::Cli::try_parse_from(["sgcloth", "bench", "fit"]).expect("parse");
+    let sgcloth::cli::Command::Bench(sgcloth::cli::BenchCommand::Fit(args)) = cli.command else {
+        panic!("bench fit parsed as another command");
+    };
+    let parsed: Vec<String> = args.lobes.iter().map(|j| j.to_string()).collect();
+    assert_eq!(listed, parsed.join(","));
+}
