@@ -1,7 +1,8 @@
 // Shade pass: SG-integrated cloth radiance for every G-buffer texel with the paper's
 // one-thread model (docs/method.md §3), the fabric in the push constants.
 // L_o = sum_j mu_j (S_j + A (V_j + I_j)), each term integrated in closed form in phi (the
-// azimuthal table) and by piecewise-linear Gaussian quadrature in theta_i. The full model
+// azimuthal table) and by piecewise Gaussian quadrature in theta_i (a parabola through each
+// pair of intervals by default, QUADRATIC_PIECES; linear pieces otherwise). The full model
 // (two threads, tangent curves, masking) is shade_full.comp.
 #version 460
 #include "shade_lobe.glsl"

@@ -320,6 +320,10 @@ pub fn effects(args: &BenchEffectsArgs, setup: Setup, tick: Tick) -> Result<Repo
         "{:<28} {:>10} {:>10} {:>8}",
         "effects", "shade", "table", "powers"
     ));
+    r.lines.push(
+        "(powers: the highest power of cos(phi_d / 2) the azimuthal table holds for them)"
+            .to_string(),
+    );
     let b = effects_timings(ctx, env, width, height, args.frames, &mut *tick)?;
     for row in &b.rows {
         r.lines.push(format!(
@@ -361,7 +365,7 @@ pub fn effects(args: &BenchEffectsArgs, setup: Setup, tick: Tick) -> Result<Repo
     ));
     r.lines.push(format!(
         "  {:<28} {:>10.3}",
-        "paper model (satin-charmeuse)",
+        "the paper's satin (comparison)",
         percentiles(&mut paper_ms).1
     ));
     tick(&format!("full model: {} variants", args.full_model_fabric));

@@ -365,9 +365,9 @@ pub enum PiecesArg {
 /// The environment map and device options shared by the subcommands.
 #[derive(Args)]
 pub struct EnvArgs {
-    /// Environment map, lat-long EXR or Radiance .hdr (width = 2 x height, +Y up).
-    /// Default: the bundled assets/envmaps/sunrise.exr.
-    #[arg(long, value_name = "PATH")]
+    /// Environment map, lat-long EXR or Radiance .hdr (width = 2 x height, +Y up), or a
+    /// bundled map's name: sunrise (the default, assets/envmaps/sunrise.exr) or studio.
+    #[arg(long, value_name = "PATH|NAME")]
     pub env: Option<PathBuf>,
     /// Replace NaN/Inf texels by the mean of their finite neighbours instead of failing.
     #[arg(long)]

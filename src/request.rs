@@ -110,7 +110,11 @@ pub fn load_env(
     fix_nonfinite: bool,
     notes: &mut Vec<String>,
 ) -> Result<EnvMap> {
-    let path = path.unwrap_or(Path::new(BUNDLED_ENV));
+    let path = match path {
+        None => Path::new(BUNDLED_ENV).to_path_buf(),
+        Some(p) => bundled_map(p).unwrap_or_else(|| p.to_path_buf()),
+    };
+    let path = path.as_path();
     let policy = if fix_nonfinite {
         NonFinitePolicy::Replace
     } else {
@@ -121,6 +125,20 @@ pub fn load_env(
         notes.push(format!("{}: {summary}", path.display()));
     }
     Ok(env)
+}
+
+/// The bundled maps, by name (`--env studio`): the files of `assets/envmaps/`.
+pub const BUNDLED_MAPS: [&str; 2] = ["sunrise", "studio"];
+
+/// The bundled map a bare name stands for: `NAME` of [`BUNDLED_MAPS`] when no file of that
+/// name exists.
+fn bundled_map(p: &Path) -> Option<std::path::PathBuf> {
+    let name = p.to_str()?;
+    if p.exists() || !BUNDLED_MAPS.contains(&name) {
+        return None;
+    }
+    let dir = Path::new(BUNDLED_ENV).parent()?;
+    Some(dir.join(format!("{name}.exr")))
 }
 
 /// The command line's lobe cache directory ([`crate::cache`]): `$SGCLOTH_CACHE_DIR`, else

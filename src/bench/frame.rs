@@ -368,7 +368,8 @@ pub fn frame(args: &BenchFrameArgs, setup: Setup, tick: Tick) -> Result<Report> 
     let mem = ctx.memory_usage();
     let mib = |b: u64| b as f64 / (1024.0 * 1024.0);
     r.lines.push(format!(
-        "device memory: peak {:.1} MiB reserved, {:.1} MiB in live buffers and images",
+        "device memory: peak {:.1} MiB reserved by the allocator during the run, {:.1} MiB \
+         still allocated at its end (the run's buffers and images are freed by then)",
         mib(mem.peak_reserved),
         mib(mem.allocated)
     ));

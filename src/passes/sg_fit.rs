@@ -1,7 +1,7 @@
 //! SG fit pass (`glsl/sg_fit.comp`): fits J spherical Gaussians to the environment map on
 //! the GPU (docs/method.md §5), deterministically. The map is fitted as seen through a
-//! normalised von Mises-Fisher prefilter of sharpness kappa (about 6 degrees at the default
-//! 100), with every lobe seen through the same prefilter, so that what the fit matches is
+//! normalised von Mises-Fisher prefilter of sharpness kappa (a width 1 / sqrt(kappa) of about
+//! 8 degrees at the default 50), with every lobe seen through the same prefilter, so that what the fit matches is
 //! what a cloth lobe of a few degrees or more integrates:
 //!
 //! 1. The map is box-averaged into a fit grid of at most `grid_width` x `grid_width / 2`

@@ -736,7 +736,8 @@ fn bench_effects_lists_every_combination() {
         "lobe cache hit",
         "table reused",
         "fabric edit",
-        "paper model (satin-charmeuse)",
+        "the paper's satin (comparison)",
+        "(powers: the highest power",
         "no masking, no reweighting",
         "warp only",
     ] {
@@ -1901,4 +1902,52 @@ fn help_defaults_are_the_code_defaults() {
     };
     let parsed: Vec<String> = args.lobes.iter().map(|j| j.to_string()).collect();
     assert_eq!(listed, parsed.join(","));
+}
+
+/// `--env` takes a bundled map's name as `--fabric` takes a preset's; a file of that name in
+/// the working directory would win, and an unknown bare name is a missing file.
+#[test]
+fn bundled_maps_are_taken_by_name() {
+    let dir = temp_dir("env-names");
+    let out = dir.join("studio.exr");
+    let stderr = |c: &mut Command| {
+        let o = c.output().expect("run sgcloth");
+        (
+            o.status.success(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+        )
+    };
+    let (ok, err) = stderr(
+        bin()
+            .args([
+                "render",
+                "--env",
+                "studio",
+                "--size",
+                "4x4",
+                "--lobes",
+                "1",
+                "--no-cache",
+            ])
+            .arg("--out")
+            .arg(&out),
+    );
+    assert!(ok, "{err}");
+    assert!(out.exists());
+    let bad = temp_dir("env-names-bad");
+    let o = bad.join("o.exr");
+    let o_s = o.to_str().expect("utf8");
+    fails(
+        &[
+            "render",
+            "--env",
+            "nosuchmap",
+            "--size",
+            "4x4",
+            "--out",
+            o_s,
+        ],
+        &["nosuchmap"],
+        &bad,
+    );
 }
