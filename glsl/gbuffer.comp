@@ -14,6 +14,7 @@
 #include "common.glsl"
 #include "layouts.glsl"
 #include "surface_texture.glsl"
+#include "camera_ray.glsl"
 
 layout(local_size_x_id = 0, local_size_y_id = 1) in;
 layout(push_constant) uniform Push { GBufferParams params; } pc;
@@ -125,17 +126,6 @@ bool hit_drape(vec3 o, vec3 d, out vec3 n, out vec3 t, out float dist) {
     return false;
 }
 
-// The camera ray through the point `pixel` of the image (in pixels, +y down).
-vec3 pixel_ray(vec2 pixel) {
-    vec2 ndc = vec2(pixel.x / float(pc.params.dims.x) * 2.0 - 1.0,
-                    1.0 - pixel.y / float(pc.params.dims.y) * 2.0);
-    float tan_half = pc.params.eye_tan.w;
-    float aspect = pc.params.forward_aspect.w;
-    return normalize(pc.params.forward_aspect.xyz
-                     + ndc.x * tan_half * aspect * pc.params.right.xyz
-                     + ndc.y * tan_half * pc.params.up.xyz);
-}
-
 // The UV of a point p of the shape (the sphere's: p's direction from the centre).
 vec2 shape_uv(vec3 p) {
     if (pc.params.dims.z == GBUFFER_SHAPE_SPHERE) {
@@ -149,8 +139,8 @@ vec2 shape_uv(vec3 p) {
 // The change of the UV between the rays through pixel points a and b, both met on the
 // plane through p of normal n; u's wrap on the sphere taken the short way.
 vec2 uv_change(vec3 o, vec3 p, vec3 n, vec2 a, vec2 b) {
-    vec3 da = pixel_ray(a);
-    vec3 db = pixel_ray(b);
+    vec3 da = camera_ray(pc.params, a);
+    vec3 db = camera_ray(pc.params, b);
     float ca = dot(da, n);
     float cb = dot(db, n);
     if (abs(ca) < 1e-6 || abs(cb) < 1e-6) {
@@ -171,7 +161,7 @@ void main() {
     }
     // Pixel centre, +y down (row 0 is the top row).
     vec2 centre = vec2(px) + 0.5;
-    vec3 d = pixel_ray(centre);
+    vec3 d = camera_ray(pc.params, centre);
     vec3 o = pc.params.eye_tan.xyz;
     vec3 n = vec3(0.0);
     vec3 t = vec3(0.0);

@@ -15,6 +15,7 @@
 #include "common.glsl"
 #include "layouts.glsl"
 #include "surface_texture.glsl"
+#include "camera_ray.glsl"
 
 layout(local_size_x_id = 0, local_size_y_id = 1) in;
 // dims: width, height, triangle count, tiles per row.
@@ -35,17 +36,6 @@ layout(set = 0, binding = 8) uniform sampler2D rotation_texture;
 
 // Barycentric slack so that rays through a shared edge never fall between its triangles.
 const float EDGE_EPS = 1e-6;
-
-// The camera ray through the point `pixel` of the image (in pixels, +y down).
-vec3 pixel_ray(vec2 pixel) {
-    vec2 ndc = vec2(pixel.x / float(pc.params.dims.x) * 2.0 - 1.0,
-                    1.0 - pixel.y / float(pc.params.dims.y) * 2.0);
-    float tan_half = pc.params.eye_tan.w;
-    float aspect = pc.params.forward_aspect.w;
-    return normalize(pc.params.forward_aspect.xyz
-                     + ndc.x * tan_half * aspect * pc.params.right.xyz
-                     + ndc.y * tan_half * pc.params.up.xyz);
-}
 
 // The UV where the ray (o, d) meets the plane of triangle tri (barycentric, unbounded);
 // false when it runs along the plane.
@@ -69,7 +59,8 @@ bool plane_uv(GpuTriangle tri, GpuTriangleShading sh, vec3 o, vec3 d, out vec2 u
 vec2 uv_change(GpuTriangle tri, GpuTriangleShading sh, vec3 o, vec2 a, vec2 b) {
     vec2 ua;
     vec2 ub;
-    if (!plane_uv(tri, sh, o, pixel_ray(a), ua) || !plane_uv(tri, sh, o, pixel_ray(b), ub)) {
+    if (!plane_uv(tri, sh, o, camera_ray(pc.params, a), ua)
+        || !plane_uv(tri, sh, o, camera_ray(pc.params, b), ub)) {
         return UNKNOWN_UV_DERIVATIVE;
     }
     return ub - ua;
@@ -83,7 +74,7 @@ void main() {
         return;
     }
     vec2 centre = vec2(px) + 0.5;
-    vec3 d = pixel_ray(centre);
+    vec3 d = camera_ray(pc.params, centre);
     vec3 o = pc.params.eye_tan.xyz;
 
     uint tile = gl_WorkGroupID.y * pc.params.dims.w + gl_WorkGroupID.x;

@@ -80,10 +80,7 @@ impl GBufferTexel {
             view: [v[0], v[1], v[2]],
             coverage: n[3],
             depth: (v[3].is_finite() && v[3] > 0.0).then_some(v[3]),
-            albedo: (t.albedo[3] > 0.0).then(|| {
-                let a = t.albedo_factor();
-                [a[0], a[1], a[2]]
-            }),
+            albedo: (t.albedo[3] > 0.0).then(|| t.albedo_factor()),
         }
     }
 

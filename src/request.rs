@@ -628,8 +628,7 @@ fn textures_from(
         spec.rotation = Some(p.clone());
     }
     if let Some(s) = &args.texture_scale {
-        let parts: Vec<Option<f32>> = s.split(',').map(|c| c.trim().parse().ok()).collect();
-        spec.scale = match parts.as_slice() {
+        spec.scale = match comma_numbers(s).as_slice() {
             [Some(x)] => [*x, *x],
             [Some(u), Some(v)] => [*u, *v],
             _ => {
@@ -641,18 +640,18 @@ fn textures_from(
         };
         crate::texture::validate_scale(spec.scale)?;
     }
-    if spec.any()
-        && matches!(
-            gbuffer,
-            Some(GBufferInput::Texels(_) | GBufferInput::Rendered(_))
-        )
-    {
+    if spec.any() && gbuffer.is_some_and(|g| !g.has_uvs()) {
         return Err(Error::usage(
             "textures follow a shape's or a mesh's UVs; a G-buffer file has none (a saved \
              render keeps its albedo factors)",
         ));
     }
     spec.load()
+}
+
+/// The numbers of a comma-separated option value (`1,2.5,3`), each `None` where it is not one.
+fn comma_numbers(v: &str) -> Vec<Option<f32>> {
+    v.split(',').map(|c| c.trim().parse().ok()).collect()
 }
 
 /// The fabric: `--fabric` (a preset name, or a fabric file's path ending in `.toml`), else
@@ -1052,8 +1051,7 @@ fn camera_for(
         let Some(v) = arg else {
             return Ok(None);
         };
-        let parts: Vec<Option<f32>> = v.split(',').map(|c| c.trim().parse().ok()).collect();
-        match parts.as_slice() {
+        match comma_numbers(v).as_slice() {
             [Some(x), Some(y), Some(z)] if x.is_finite() && y.is_finite() && z.is_finite() => {
                 Ok(Some(glam::Vec3::new(*x, *y, *z)))
             }

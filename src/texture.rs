@@ -182,15 +182,7 @@ impl Texture {
 
     /// A texture of one texel (for tests and for textures made in code).
     pub fn constant(kind: TextureKind, value: [f32; 4]) -> Self {
-        Texture {
-            path: PathBuf::new(),
-            kind,
-            levels: vec![MipLevel {
-                width: 1,
-                height: 1,
-                texels: vec![value],
-            }],
-        }
+        Texture::from_texels(kind, 1, 1, vec![value])
     }
 
     /// A texture of `kind` from level-0 texels as the passes read them (albedo `(r, g, b,

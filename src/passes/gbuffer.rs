@@ -79,6 +79,14 @@ pub enum GBufferInput {
     Mesh(Mesh, Camera),
 }
 
+impl GBufferInput {
+    /// Whether its texels come with UVs that textures can follow: shapes and meshes, not
+    /// given G-buffers.
+    pub fn has_uvs(&self) -> bool {
+        matches!(self, GBufferInput::Shape(..) | GBufferInput::Mesh(..))
+    }
+}
+
 /// A camera move of one G-buffer, made and not yet applied
 /// ([`GBufferPass::prepare_camera`]).
 pub enum CameraMove {
@@ -181,9 +189,7 @@ impl GBufferPass {
         textures: Option<&SurfaceTextures>,
     ) -> Result<Self> {
         let textured = textures.filter(|t| t.any());
-        if textured.is_some()
-            && matches!(source, GBufferInput::Texels(_) | GBufferInput::Rendered(_))
-        {
+        if textured.is_some() && !source.has_uvs() {
             return Err(Error::param(
                 "textures",
                 "given",
