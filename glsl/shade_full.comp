@@ -186,11 +186,12 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
         vec3 axis = lobe.axis_sharpness.xyz;
         float lambda = max(lobe.axis_sharpness.w, 0.0);
         // The cap's frame, and at its points (shared by the samples) Q (0: unlit or Q = 0),
-        // the lobe's weight G (in [e^-4.5, 1] on a cap of 3 widths: no underflow) and P's
-        // blend u(psi_i - psi_o) per thread.
+        // the lobe's weight G (in [e^-4.5, 1] on a cap of 3 widths, and above e^-7.3 on the
+        // whole sphere of a lobe broader than that: no underflow) and P's blend
+        // u(psi_i - psi_o) per thread.
         vec3 e1 = any_perpendicular(axis);
         vec3 e2 = cross(axis, e1);
-        float radius = min(CAP_WIDTHS / sqrt(max(lambda, 1e-30)), 0.5 * PI);
+        float radius = min(CAP_WIDTHS / sqrt(max(lambda, 1e-30)), PI);
         float one_minus_cos_r = 1.0 - cos(radius);
         float q[VISIBILITY_POINTS];
         float lobe_weight[VISIBILITY_POINTS];

@@ -39,7 +39,7 @@ use crate::model::visibility::VISIBILITY_POINTS;
 /// perpendicular of the axis).
 pub fn cap_points(axis: [f64; 3], sharpness: f64, n: usize) -> Vec<([f64; 3], f64)> {
     let lambda = sharpness.max(0.0);
-    let r = (CAP_WIDTHS / lambda.max(1e-30).sqrt()).min(std::f64::consts::FRAC_PI_2);
+    let r = (CAP_WIDTHS / lambda.max(1e-30).sqrt()).min(std::f64::consts::PI);
     let (e1, e2) = super::model::perpendicular_frame(axis);
     let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
     (0..n)
@@ -257,7 +257,7 @@ mod tests {
         ] {
             let pts = cap_points(axis, lambda, VISIBILITY_POINTS);
             assert_eq!(pts.len(), VISIBILITY_POINTS);
-            let r = (CAP_WIDTHS / f64::sqrt(lambda)).min(std::f64::consts::FRAC_PI_2);
+            let r = (CAP_WIDTHS / f64::sqrt(lambda)).min(std::f64::consts::PI);
             for (x, ln_g) in pts {
                 assert!((dot(x, x) - 1.0).abs() < 1e-12);
                 assert!(dot(x, axis) >= r.cos() - 1e-12);

@@ -283,6 +283,75 @@ fn full_model_shading_matches_twin() {
     }
 }
 
+/// Lobes broader than the hemisphere about their axis (sharpness below about 3.6, as a fit
+/// of a sky gives) light the far side of their axis too: the visibility rule's cap takes them
+/// whole. A cap held to 90 degrees about the axis averages a lobe that points below a point's
+/// horizon over mostly unlit directions.
+#[test]
+fn broad_lobes_are_seen_whole_by_the_visibility_rule() {
+    let cases = cases(23, 40);
+    let lobes = vec![
+        Lobe {
+            axis: common::unit([0.2, -0.9, 0.3]),
+            sharpness: 0.3,
+            amplitude: [1.0, 0.9, 0.8],
+            source: false,
+        },
+        Lobe {
+            axis: common::unit([-0.6, -0.3, 0.7]),
+            sharpness: 2.0,
+            amplitude: [2.0, 2.2, 2.5],
+            source: false,
+        },
+    ];
+    let cpu_table = cpu_table();
+    let exact_map = lobe_map(&lobes, 256);
+    let dirs = EnvDirections::new(exact_map.width, exact_map.height);
+    let names = [
+        "sadeghi-linen-plain",
+        "sadeghi-satin-charmeuse",
+        "sadeghi-velvet",
+    ];
+    let fabrics: Vec<Fabric> = names
+        .iter()
+        .map(|name| {
+            let mut f = Fabric::preset(name).expect("preset");
+            f.tangent_samples = 4;
+            f
+        })
+        .collect();
+    let config = ShadeConfig::default();
+    let images = sg_images(texels(&cases), &lobes, &fabrics, config);
+    for ((name, fabric), gpu) in names.iter().zip(&fabrics).zip(&images) {
+        let (mut sq, mut n, mut worst_twin) = (0.0, 0usize, 0.0f64);
+        for (i, c) in cases.iter().enumerate() {
+            let frames = FullFrames::new(fabric, c.tangent, c.normal).expect("frame");
+            let sg = sg_frames(fabric, c, &config);
+            let t = lum(twin(&lobes, &sg, c.view, &cpu_table, VISIBILITY_POINTS).total());
+            let g = lum([gpu[i][0] as f64, gpu[i][1] as f64, gpu[i][2] as f64]);
+            worst_twin = worst_twin.max(common::rel(g, t, 1e-6 + 1e-4 * t));
+            let exact = lum(brute_force_env_full(&dirs, &exact_map, &frames, c.view).total());
+            if exact > 1e-3 {
+                let r = (t - exact) / exact;
+                sq += r * r;
+                n += 1;
+            }
+        }
+        let rmse = (sq / n.max(1) as f64).sqrt();
+        println!(
+            "{name}, broad lobes: GPU vs twin worst {worst_twin:.2e}; twin vs exact masked \
+             integral RMSE {:.1}% over {n} lit cases",
+            100.0 * rmse
+        );
+        assert!(worst_twin < 1e-3, "{name}: GPU vs twin {worst_twin:.3e}");
+        assert!(n > cases.len() / 4, "{name}: only {n} lit cases");
+        // Measured: linen 5.4%, satin charmeuse 11.7%, velvet 25.7% (its pile threads, as in
+        // full_model_shading_matches_twin); with a 90-degree cap 33.0%, 57.6%, 46.2%.
+        let bound = if *name == "sadeghi-velvet" { 0.3 } else { 0.15 };
+        assert!(rmse < bound, "{name}: broad lobes, RMSE {rmse:.3}");
+    }
+}
+
 /// Without masking and reweighting the full model is a weighted sum of the paper's model
 /// over tangent samples, so the SG path's only error is the paper method's: the twin against
 /// the exact integral of the same lobes (measured 0.31-1.29% RMSE on these cases), in total
