@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Renders the gallery (docs/guide.md) of Sadeghi's six fabrics: the drape under both bundled maps by
-# the SG method (10 fitted lobes, 8 tangent samples per curved thread), 160x160, into
-# docs/images/fabrics/. Needs a built binary: SGCLOTH=path/to/sgcloth (default: cargo run).
+# Renders the README's gallery of Sadeghi's six fabrics: the drape under both bundled maps by
+# the SG method at the defaults (10 fitted lobes, the map's sources as spot lights, the
+# fabrics' own tangent samples), 160x160, into docs/images/fabrics/.
+# Needs a built binary: SGCLOTH=path/to/sgcloth (default: cargo run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export VK_DRIVER_FILES=${VK_DRIVER_FILES:-/usr/share/vulkan/icd.d/lvp_icd.x86_64.json}
@@ -13,7 +14,7 @@ mkdir -p "$out"
 for map in sunrise studio; do
   for fabric in linen-plain silk-crepe satin-charmeuse satin-back silk-shot velvet; do
     run render --env "assets/envmaps/$map.exr" --shape drape --size 160x160 \
-      --fabric "sadeghi-$fabric" --tangent-samples 8 --out "$tmp/$fabric-$map.exr" >/dev/null
+      --fabric "sadeghi-$fabric" --out "$tmp/$fabric-$map.exr" >/dev/null
     cp "$tmp/$fabric-$map.png" "$out/$fabric-$map.png"
   done
 done

@@ -37,7 +37,9 @@ pub fn parse_size(s: &str, what: &str) -> Result<(u32, u32)> {
                   scattering, Fresnel) under an environment map fitted with spherical Gaussians, \
                   integrated per lobe almost in closed form, on Vulkan compute shaders.\n\n\
                   Environment variables: SGCLOTH_VALIDATION=1|0 turns the Khronos validation \
-                  layer on or off (on by default in debug builds)."
+                  layer on or off (on by default in debug builds), SGCLOTH_VALIDATION_VERBOSE \
+                  prints its informational messages too; SGCLOTH_CACHE_DIR (else \
+                  $XDG_CACHE_HOME/sgcloth, else ~/.cache/sgcloth) holds the fitted lobes' cache."
 )]
 pub struct Cli {
     /// The subcommand.
@@ -108,12 +110,13 @@ pub struct BenchFitArgs {
 /// `sgcloth bench accuracy`.
 #[derive(Args)]
 pub struct BenchAccuracyArgs {
-    /// Environment maps to sweep (default: every bundled map, assets/envmaps/*.exr).
-    #[arg(long = "env", value_name = "PATH")]
+    /// Environment maps to sweep: files or the bundled maps' names, sunrise and studio
+    /// (repeatable; default: every bundled map, assets/envmaps/*.exr).
+    #[arg(long = "env", value_name = "PATH|NAME")]
     pub envs: Vec<PathBuf>,
     /// Fabrics to sweep: preset names (the sadeghi-* ones too) or fabric files, PATH.toml
     /// (default: linen-plain and satin-charmeuse).
-    #[arg(long = "fabric", value_name = "NAME")]
+    #[arg(long = "fabric", value_name = "NAME|PATH.toml")]
     pub fabrics: Vec<String>,
     /// Image sizes of the sphere, comma-separated; each gets its own sweep (in DIR/WxH when
     /// there are several) [default: 256x256,512x512; 32x32 with --quick].
@@ -243,10 +246,10 @@ pub enum FrameModeArg {
     Full,
     /// Only the shade pass after the first frame (a fabric edit).
     Shade,
-    /// A turntable of the map: each frame turns it by 360 / frames degrees (the lobes,
+    /// A turntable of the map: each frame turns it by 360 / (warmup + frames) degrees (the lobes,
     /// fitted once, and the background turned; the shade pass only).
     Turntable,
-    /// A camera orbit: each frame orbits the camera by 360 / frames degrees about its target
+    /// A camera orbit: each frame orbits the camera by 360 / (warmup + frames) degrees about its target
     /// (the G-buffer again, and the shade pass).
     Orbit,
 }
@@ -289,7 +292,7 @@ pub struct BenchFrameArgs {
     /// Fabrics to time, one after another: preset names or fabric files, PATH.toml
     /// (repeatable) [default: linen-plain, or the scene's]. The shade pass's cost per
     /// pixel-lobe of each is also given against the first's.
-    #[arg(long = "fabric", value_name = "NAME")]
+    #[arg(long = "fabric", value_name = "NAME|PATH.toml")]
     pub fabrics: Vec<String>,
     /// The SG frame's tangent spacing for full-model fabrics (as `render --tangent-spacing`).
     #[arg(long, value_name = "F|all", value_parser = parse_tangent_spacing, allow_hyphen_values = true)]
@@ -390,8 +393,8 @@ pub struct FitOptions {
     /// Take the map's compact bright sources (texels brighter than RATIO times its mean
     /// luminance, up to 8 sources) out as spot lights, shaded by a quadrature of the model,
     /// and fit the lobes to the rest (docs/method.md §5.1); `on` for a ratio of 100, `off` for every
-    /// lobe fitted to the whole map (the paper's) [default: on for a fabric with masking (the
-    /// full model), else off].
+    /// lobe fitted to the whole map (the paper's) [default: render: on when an object's
+    /// fabric has masking (the full model), else off; fit: off].
     #[arg(long, value_name = "RATIO|on|off", value_parser = parse_sources, allow_hyphen_values = true)]
     pub sources: Option<SourcesArg>,
 }
@@ -423,8 +426,8 @@ pub struct RenderArgs {
     /// The environment map.
     #[command(flatten)]
     pub env: EnvArgs,
-    /// G-buffer EXR (channels N.X N.Y N.Z T.X T.Y T.Z, optional V.X V.Y V.Z and A);
-    /// the image takes its size.
+    /// G-buffer EXR (channels N.X N.Y N.Z T.X T.Y T.Z, optional V.X V.Y V.Z, A, Z, B and
+    /// albedo.R albedo.G albedo.B, as --save-gbuffer writes them); the image takes its size.
     #[arg(long, value_name = "PATH", conflicts_with_all = ["shape", "size", "mesh"])]
     pub gbuffer: Option<PathBuf>,
     /// Built-in shape (default sphere).
@@ -493,10 +496,10 @@ pub struct RenderArgs {
     /// Isotropic scattering fraction k_d in [0, 1].
     #[arg(long, value_name = "F", allow_hyphen_values = true)]
     pub kd: Option<f64>,
-    /// Surface reflection width gamma_s, degrees (> 0).
+    /// Surface reflection width gamma_s, degrees in [0.01, 90].
     #[arg(long = "gamma-s", value_name = "DEG", allow_hyphen_values = true)]
     pub gamma_s: Option<f64>,
-    /// Volume scattering width gamma_v, degrees (> 0).
+    /// Volume scattering width gamma_v, degrees in [0.01, 90].
     #[arg(long = "gamma-v", value_name = "DEG", allow_hyphen_values = true)]
     pub gamma_v: Option<f64>,
     /// Fresnel term: schlick (the paper's, default) or exact (the dielectric Fresnel of

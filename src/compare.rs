@@ -573,7 +573,7 @@ pub struct CompareArgs {
     /// count.
     pub expected: PathBuf,
     /// A metric to report (repeatable; default: all): rel-rmse, mean-rel, p99, max-rel,
-    /// max-abs, flip. Definitions: docs/guide.md, "sgcloth in your CI".
+    /// max-abs, flip. Definitions: docs/ci.md.
     #[arg(long = "metric", value_name = "NAME")]
     pub metrics: Vec<String>,
     /// The limit of the metric at the same position: the first --max goes with the first

@@ -101,3 +101,8 @@ pub mod texture;
 mod toml_source;
 
 pub use error::{Error, Result};
+
+/// The README's Rust snippet, compiled with the doctests so that it stays true to the API.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

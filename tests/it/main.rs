@@ -4,6 +4,8 @@
 
 mod common;
 
+mod docs;
+
 mod bench;
 mod bench_accuracy;
 mod cli;
