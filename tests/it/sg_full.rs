@@ -107,6 +107,39 @@ fn sg_frames(fabric: &Fabric, c: &Case, config: &ShadeConfig) -> FullFrames {
     FullFrames::with_rule(fabric, c.tangent, c.normal, config.tangent_rule).expect("frame")
 }
 
+/// The presets of `names` at 4 tangent samples per curved thread (what the twin tests
+/// afford).
+fn presets(names: &[&str]) -> Vec<Fabric> {
+    names
+        .iter()
+        .map(|name| {
+            let mut f = Fabric::preset(name).expect("preset");
+            f.tangent_samples = 4;
+            f
+        })
+        .collect()
+}
+
+/// The relative RMSE of luminances against exact ones, over the points lit above 1e-3.
+#[derive(Default)]
+struct LitRmse {
+    sq: f64,
+    n: usize,
+}
+
+impl LitRmse {
+    fn add(&mut self, value: f64, exact: f64) {
+        if exact > 1e-3 {
+            self.sq += ((value - exact) / exact).powi(2);
+            self.n += 1;
+        }
+    }
+
+    fn value(&self) -> f64 {
+        (self.sq / self.n.max(1) as f64).sqrt()
+    }
+}
+
 /// The CPU twin of the default azimuthal table.
 pub fn cpu_table() -> TableAzimuthal {
     let table = TableConfig::default();
@@ -199,19 +232,12 @@ fn full_model_shading_matches_twin() {
     let cpu_table = cpu_table();
     let exact_map = lobe_map(&lobes, 256);
     let dirs = EnvDirections::new(exact_map.width, exact_map.height);
-    let fabrics: Vec<Fabric> = SADEGHI
-        .iter()
-        .map(|name| {
-            let mut f = Fabric::preset(name).expect("preset");
-            f.tangent_samples = 4;
-            f
-        })
-        .collect();
+    let fabrics = presets(&SADEGHI);
     let config = ShadeConfig::default();
     let images = sg_images(texels(&cases), &lobes, &fabrics, config);
     for ((name, fabric), gpu) in SADEGHI.iter().zip(&fabrics).zip(&images) {
         let mut worst_twin = (0.0f64, 0usize);
-        let (mut sq, mut n) = (0.0, 0usize);
+        let mut lit = LitRmse::default();
         let mut parts = PartError::default();
         for (i, c) in cases.iter().enumerate() {
             let frames = FullFrames::new(fabric, c.tangent, c.normal).expect("frame");
@@ -230,14 +256,9 @@ fn full_model_shading_matches_twin() {
             }
             let exact_terms = brute_force_env_full(&dirs, &exact_map, &frames, c.view);
             parts.add(&twin, &exact_terms);
-            let exact = lum(exact_terms.total());
-            if exact > 1e-3 {
-                let r = (t - exact) / exact;
-                sq += r * r;
-                n += 1;
-            }
+            lit.add(t, lum(exact_terms.total()));
         }
-        let rmse = (sq / n.max(1) as f64).sqrt();
+        let (rmse, n) = (lit.value(), lit.n);
         println!(
             "{name}: GPU vs twin worst {:.2e} (case {}); twin vs exact masked integral \
              (same lobes, 4 tangent samples): RMSE {:.1}% over {n} lit cases; per part \
@@ -312,32 +333,23 @@ fn broad_lobes_are_seen_whole_by_the_visibility_rule() {
         "sadeghi-satin-charmeuse",
         "sadeghi-velvet",
     ];
-    let fabrics: Vec<Fabric> = names
-        .iter()
-        .map(|name| {
-            let mut f = Fabric::preset(name).expect("preset");
-            f.tangent_samples = 4;
-            f
-        })
-        .collect();
+    let fabrics = presets(&names);
     let config = ShadeConfig::default();
     let images = sg_images(texels(&cases), &lobes, &fabrics, config);
     for ((name, fabric), gpu) in names.iter().zip(&fabrics).zip(&images) {
-        let (mut sq, mut n, mut worst_twin) = (0.0, 0usize, 0.0f64);
+        let (mut lit, mut worst_twin) = (LitRmse::default(), 0.0f64);
         for (i, c) in cases.iter().enumerate() {
             let frames = FullFrames::new(fabric, c.tangent, c.normal).expect("frame");
             let sg = sg_frames(fabric, c, &config);
             let t = lum(twin(&lobes, &sg, c.view, &cpu_table, VISIBILITY_POINTS).total());
             let g = lum([gpu[i][0] as f64, gpu[i][1] as f64, gpu[i][2] as f64]);
             worst_twin = worst_twin.max(common::rel(g, t, 1e-6 + 1e-4 * t));
-            let exact = lum(brute_force_env_full(&dirs, &exact_map, &frames, c.view).total());
-            if exact > 1e-3 {
-                let r = (t - exact) / exact;
-                sq += r * r;
-                n += 1;
-            }
+            lit.add(
+                t,
+                lum(brute_force_env_full(&dirs, &exact_map, &frames, c.view).total()),
+            );
         }
-        let rmse = (sq / n.max(1) as f64).sqrt();
+        let (rmse, n) = (lit.value(), lit.n);
         println!(
             "{name}, broad lobes: GPU vs twin worst {worst_twin:.2e}; twin vs exact masked \
              integral RMSE {:.1}% over {n} lit cases",
@@ -368,7 +380,7 @@ fn without_visibility_the_full_model_is_exact_to_the_method() {
         f.tangent_samples = 4;
         f.masking = false;
         f.reweighting = false;
-        let (mut sq, mut n) = (0.0, 0usize);
+        let mut lit = LitRmse::default();
         let mut parts = PartError::default();
         for c in &cases {
             // Every sample on both sides: the tangent rule's own error is
@@ -378,13 +390,9 @@ fn without_visibility_the_full_model_is_exact_to_the_method() {
             let t = lum(sg.total());
             let exact = brute_force_env_full(&dirs, &map, &frames, c.view);
             parts.add(&sg, &exact);
-            let e = lum(exact.total());
-            if e > 1e-3 {
-                sq += ((t - e) / e).powi(2);
-                n += 1;
-            }
+            lit.add(t, lum(exact.total()));
         }
-        let rmse = (sq / n.max(1) as f64).sqrt();
+        let (rmse, n) = (lit.value(), lit.n);
         println!(
             "{name} without visibility: SG vs exact RMSE {:.2}% ({n} cases); per part \
              (normalised RMSE): {}",
