@@ -1902,6 +1902,11 @@ fn help_defaults_are_the_code_defaults() {
     };
     let parsed: Vec<String> = args.lobes.iter().map(|j| j.to_string()).collect();
     assert_eq!(listed, parsed.join(","));
+    // The widths' range, written in the help of --gamma-s and --gamma-v.
+    let out = bin().args(["render", "--help"]).output().expect("run");
+    let help = String::from_utf8_lossy(&out.stdout);
+    let range = format!("degrees in [{}, 90]", sgcloth::fabric::MIN_WIDTH_DEG);
+    assert_eq!(help.matches(&range).count(), 2, "{range} in render --help");
 }
 
 /// `--env` takes a bundled map's name as `--fabric` takes a preset's; a file of that name in

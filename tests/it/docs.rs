@@ -111,6 +111,7 @@ fn the_readme_is_short() {
 fn every_link_and_image_of_the_docs_resolves() {
     let mut broken = Vec::new();
     let mut checked = 0;
+    let mut headings: std::collections::HashMap<PathBuf, HashSet<String>> = Default::default();
     for doc in documents() {
         let text = std::fs::read_to_string(&doc).expect("a readable document");
         let dir = doc.parent().expect("a document's folder");
@@ -135,7 +136,10 @@ fn every_link_and_image_of_the_docs_resolves() {
                     continue;
                 }
                 if let Some(anchor) = anchor {
-                    if !anchors(&path).contains(anchor) {
+                    let known = headings
+                        .entry(path.clone())
+                        .or_insert_with(|| anchors(&path));
+                    if !known.contains(anchor) {
                         broken.push(format!("{name}: no heading with that anchor"));
                     }
                 }
