@@ -297,6 +297,10 @@ pub struct BenchFrameArgs {
     /// The SG frame's tangent spacing for full-model fabrics (as `render --tangent-spacing`).
     #[arg(long, value_name = "F|all", value_parser = parse_tangent_spacing, allow_hyphen_values = true)]
     pub tangent_spacing: Option<TangentRule>,
+    /// Points per lobe of the full model's visibility rule (as `render --visibility-points`,
+    /// 1..=256) [default: 64].
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    pub visibility_points: Option<u32>,
 }
 
 /// `render --shape`.

@@ -222,6 +222,10 @@ fn scene_request(args: &BenchFrameArgs, path: &std::path::Path) -> Result<Render
             TangentRule::Spaced(c) => c.to_string(),
         }),
     );
+    option(
+        "--visibility-points",
+        args.visibility_points.map(|n| n.to_string()),
+    );
     if args.env.fix_nonfinite {
         argv.push("--fix-nonfinite".into());
     }
@@ -273,8 +277,12 @@ pub fn frame(args: &BenchFrameArgs, setup: Setup, tick: Tick) -> Result<Report> 
                 tangent_rule: args
                     .tangent_spacing
                     .unwrap_or(ShadeConfig::default().tangent_rule),
+                visibility_points: args
+                    .visibility_points
+                    .unwrap_or(ShadeConfig::default().visibility_points),
                 ..ShadeConfig::default()
             };
+            shade.validate()?;
             let lobes = args.lobes.unwrap_or(FitConfig::default().lobes);
             crate::sg::validate_lobe_count(lobes)?;
             default_scene(width, height, shade).with_lobes(LobeSource::Fit(FitConfig {
