@@ -20,35 +20,57 @@ layout(constant_id = 16) const float CAP_WIDTHS = 3.0;
 layout(set = 0, binding = 6) readonly buffer FabricBuf { GpuFabric fabrics[]; };
 layout(set = 0, binding = 7) readonly buffer SampleBuf { GpuTangentSample tangent_samples[]; };
 
-// The largest angle by which theta_h = (theta(x) + theta_o) / 2 can lie closer to 0 at a
-// point x of a cap of radius r than at its axis is r / 2 (a latitude moves no faster than
-// the direction); the part's log weight -theta_h^2 / (2 gamma^2) is shifted by its least
-// value over the cap, (max(|theta_h(axis)| - r / 2, 0) / gamma)^2 / 2, so that its largest
-// over the cap is near 0 and a narrow band far from the cap cannot underflow every weight.
-// A self-normalised mean does not depend on the shift: the twin (sg_full's LogMean) takes
-// the running largest weight instead.
-float band_shift(float theta_h_axis, float half_radius, float gamma) {
-    float h = max(abs(theta_h_axis) - half_radius, 0.0) / gamma;
-    return 0.5 * h * h;
+// The rule's theta_h^2 from cos(theta_i + theta_o) (twin: model::visibility::
+// half_angle_square): y^2 = sin^2 theta_h = (1 - cos(theta_i + theta_o)) / 2 and the first
+// four terms of asin(y)^2's series, increasing in |theta_h|; no arctangent per point and node.
+float half_angle_square(float cos_sum) {
+    float y2 = clamp(0.5 * (1.0 - cos_sum), 0.0, 1.0);
+    return y2 * (1.0 + y2 * (1.0 / 3.0 + y2 * (8.0 / 45.0 + y2 * (4.0 / 35.0))));
 }
 
-// Sadeghi's pair factor (full_pair_factor) for 2D vectors of lengths r_i, r_o whose x
-// components are x_i, x_o, given the blend u(d) of their angle's difference.
-float pair_factor_from_blend(float x_i, float r_i, float x_o, float r_o, float u) {
-    float fi = r_i > 0.0 ? max(x_i / r_i, 0.0) : 1.0;
-    float fo = r_o > 0.0 ? max(x_o / r_o, 0.0) : 1.0;
+// The largest angle by which theta_h = (theta(x) + theta_o) / 2 can lie closer to 0 at a
+// point x of a cap of radius r than at its axis is r / 2 (a latitude moves no faster than
+// the direction); the part's log weight -h / (2 gamma^2), h = half_angle_square, is shifted
+// by its least value over the cap, h at max(|theta_h(axis)| - r / 2, 0) (h increases with
+// |theta_h|), so that its largest over the cap is near 0 and a narrow band far from the cap
+// cannot underflow every weight. A self-normalised mean does not depend on the shift: the
+// twin (sg_full's LogMean) takes the running largest weight instead. Returns that least h.
+float band_least(float theta_h_axis, float half_radius) {
+    float t = min(max(abs(theta_h_axis) - half_radius, 0.0), 0.5 * PI);
+    return half_angle_square(cos(2.0 * t));
+}
+
+// The blend u(d) = exp(-d^2 / (2 blend^2)) of two unit 2D vectors from the cosine c of the
+// angle d between them: d^2 = acos(c)^2 = 2x + x^2 / 3 + 4x^3 / 45 + x^4 / 35 + ... with
+// x = 1 - c, four terms (within 1e-5 of u where d <= 80 degrees; u < 1e-11 at 180 degrees,
+// where the series falls short): the pair factors without an arctangent.
+float blend_from_cos(float c, float blend) {
+    float x = 1.0 - c;
+    float d2 = x * (2.0 + x * (1.0 / 3.0 + x * (4.0 / 45.0 + x * (1.0 / 35.0))));
+    return exp(-0.5 * d2 / (blend * blend));
+}
+
+// A 2D vector over its length ((1, 0) for the zero vector, whose angle is 0 as atan2(0, 0)
+// in the twin).
+vec2 unit_or_x(vec2 a) {
+    float r2 = dot(a, a);
+    return r2 > 0.0 ? a * inversesqrt(r2) : vec2(1.0, 0.0);
+}
+
+// Sadeghi's pair factor (full_pair_factor) in the rule: the blend by blend_from_cos, the view's
+// unit vector uo given.
+float rule_pair_factor(vec2 a_i, vec2 uo, float blend) {
+    vec2 ui = unit_or_x(a_i);
+    float fi = max(ui.x, 0.0);
+    float fo = max(uo.x, 0.0);
+    float u = blend_from_cos(dot(ui, uo), blend);
     return (1.0 - u) * fi * fo + u * min(fi, fo);
 }
 
-// u(d) = exp(-d^2 / (2 blend^2)) of the angle d between the 2D vectors a_i and a_o (a zero
-// vector has angle 0, as in full_pair_factor).
+// u(d) of the angle d between the 2D vectors a_i and a_o (a zero vector has angle 0, as in
+// full_pair_factor), by blend_from_cos.
 float pair_blend(vec2 a_i, vec2 a_o, float blend) {
-    float ri = length(a_i);
-    float ro = length(a_o);
-    vec2 ui = ri > 0.0 ? a_i / ri : vec2(1.0, 0.0);
-    vec2 uo = ro > 0.0 ? a_o / ro : vec2(1.0, 0.0);
-    float d = atan(uo.x * ui.y - uo.y * ui.x, dot(ui, uo));
-    return exp(-0.5 * d * d / (blend * blend));
+    return blend_from_cos(dot(unit_or_x(a_i), unit_or_x(a_o)), blend);
 }
 
 // A direction's projections on a thread's frame of tilt 0, (w . u, w . n, w . b) with
@@ -168,6 +190,8 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
     // by the tilt, so the lengths and the difference psi_i - psi_o are the same for every
     // tangent sample of a thread (only M's azimuths need each sample's frame).
     float ro[2] = float[2](length(po[0].xy), length(po[1].xy));
+    float iro0 = ro[0] > 0.0 ? 1.0 / ro[0] : 0.0;
+    float iro1 = ro[1] > 0.0 ? 1.0 / ro[1] : 0.0;
     vec3 sum = vec3(0.0);
     // The map's sources, lobes first_spot on, as spot lights.
     uint first_spot = shade_first_spot();
@@ -185,7 +209,7 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
         }
         vec3 axis = lobe.axis_sharpness.xyz;
         float lambda = max(lobe.axis_sharpness.w, 0.0);
-        // The cap's frame, and at its points (shared by the samples) Q (0: unlit or Q = 0),
+        // The cap's frame, and at its points (shared by the samples) 1 / Q (0: unlit or Q = 0),
         // the lobe's weight G (in [e^-4.5, 1] on a cap of 3 widths, and above e^-7.3 on the
         // whole sphere of a lobe broader than that: no underflow) and P's blend
         // u(psi_i - psi_o) per thread.
@@ -204,23 +228,36 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
                 lobe_weight[k] = exp(lambda * (dot(x, axis) - 1.0));
                 float qk = 1.0;
                 if (reweighting) {
-                    vec3 px[2] = vec3[2](thread_projection(x, sf.t1, n),
-                                         thread_projection(x, sf.t2, n));
-                    float rx[2] = float[2](length(px[0].xy), length(px[1].xy));
-                    for (int th = 0; th < 2; ++th) {
-                        blend_p[th][k] = pair_blend(px[th].yx, po[th].yx, MASKING_BLEND);
-                    }
+                    // Per thread: the point's projections, 1 / their length in the (u, n)
+                    // plane (0 for none: F = 1) and P's blend; a node picks its thread's by
+                    // selects, not by indexing (lavapipe gathers an indexed local lane by lane).
+                    vec3 p0 = thread_projection(x, sf.t1, n);
+                    vec3 p1 = thread_projection(x, sf.t2, n);
+                    float r0 = dot(p0.xy, p0.xy);
+                    float r1 = dot(p1.xy, p1.xy);
+                    float ir0 = r0 > 0.0 ? inversesqrt(r0) : 0.0;
+                    float ir1 = r1 > 0.0 ? inversesqrt(r1) : 0.0;
+                    float b0 = pair_blend(p0.yx, po[0].yx, MASKING_BLEND);
+                    float b1 = pair_blend(p1.yx, po[1].yx, MASKING_BLEND);
+                    blend_p[0][k] = b0;
+                    blend_p[1][k] = b1;
                     qk = gaps;
                     for (uint s = first; s < first + samples; ++s) {
                         vec4 tw = tangent_samples[s].tilt_weight;
-                        uint th = tw.w > 0.5 ? 1u : 0u;
-                        float xi = px[th].y * tw.x - px[th].x * tw.y;
-                        float xo = po[th].y * tw.x - po[th].x * tw.y;
-                        qk += tw.z * pair_factor_from_blend(xi, rx[th], xo, ro[th],
-                                                            blend_p[th][k]);
+                        bool second = tw.w > 0.5;
+                        vec3 pi = second ? p1 : p0;
+                        vec3 pv = second ? po[1] : po[0];
+                        float ir = second ? ir1 : ir0;
+                        float iro = second ? iro1 : iro0;
+                        float u = second ? b1 : b0;
+                        float xi = pi.y * tw.x - pi.x * tw.y;
+                        float xo = pv.y * tw.x - pv.x * tw.y;
+                        float fi = ir > 0.0 ? max(xi * ir, 0.0) : 1.0;
+                        float fo = iro > 0.0 ? max(xo * iro, 0.0) : 1.0;
+                        qk += tw.z * ((1.0 - u) * fi * fo + u * min(fi, fo));
                     }
                 }
-                q[k] = lit && qk > 0.0 ? qk : 0.0;
+                q[k] = lit && qk > 0.0 ? 1.0 / qk : 0.0;
             }
         }
         for (uint s = first; s < first + samples; ++s) {
@@ -240,11 +277,18 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
                 float cos_a = ts.tilt_weight.x;
                 float sin_a = ts.tilt_weight.y;
                 vec3 o = tilt_projection(po[thread], cos_a, sin_a);
-                float theta_o = atan(o.x, length(o.yz));
+                float cos_o = length(o.yz);
+                float theta_o = atan(o.x, cos_o);
                 vec3 pa = tilt_projection(thread_projection(axis, u, n), cos_a, sin_a);
                 float theta_h_axis = 0.5 * (atan(pa.x, length(pa.yz)) + theta_o);
-                float shift_s = band_shift(theta_h_axis, 0.5 * radius, p.gamma_s);
-                float shift_v = band_shift(theta_h_axis, 0.5 * radius, p.gamma_v);
+                // Each band's -1 / (2 gamma^2) and shift; the view's side of M and P.
+                float scale_s = -0.5 / (p.gamma_s * p.gamma_s);
+                float scale_v = -0.5 / (p.gamma_v * p.gamma_v);
+                float least = band_least(theta_h_axis, 0.5 * radius);
+                float shift_s = -least * scale_s;
+                float shift_v = -least * scale_v;
+                vec2 uo_m = unit_or_x(o.yz);
+                float fo_p = ro[thread] > 0.0 ? max(o.y / ro[thread], 0.0) : 1.0;
                 // (sum of weight x W, sum of weights) per part.
                 vec2 mean[TERM_COUNT] = vec2[TERM_COUNT](vec2(0.0), vec2(0.0), vec2(0.0));
                 CapWalk walk = cap_walk(axis, e1, e2, one_minus_cos_r);
@@ -253,22 +297,24 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
                     vec3 px = thread_projection(x, u, n);
                     vec3 xi = tilt_projection(px, cos_a, sin_a);
                     float w = 0.0;
-                    if (q[k] > 0.0) {
-                        float m = masking ? full_pair_factor(xi.yz, o.yz, MASKING_BLEND) : 1.0;
-                        float pp = reweighting
-                            ? pair_factor_from_blend(xi.y, length(px.xy), o.y, ro[thread],
-                                                     blend_p[thread][k])
-                            : 1.0;
-                        w = m * pp / q[k];
+                    float inv_q = q[k];
+                    if (inv_q > 0.0) {
+                        float m = masking ? rule_pair_factor(xi.yz, uo_m, MASKING_BLEND) : 1.0;
+                        float pp = 1.0;
+                        if (reweighting) {
+                            float r2 = dot(px.xy, px.xy);
+                            float fi = r2 > 0.0 ? max(xi.y * inversesqrt(r2), 0.0) : 1.0;
+                            float u = blend_p[thread][k];
+                            pp = (1.0 - u) * fi * fo_p + u * min(fi, fo_p);
+                        }
+                        w = m * pp * inv_q;
                     }
-                    // theta = asin(x . t') as atan(x . t', |x_perp|): full precision near
-                    // the thread axis, where asin loses half its digits.
-                    float theta_h = 0.5 * (atan(xi.x, length(xi.yz)) + theta_o);
-                    float hs = theta_h / p.gamma_s;
-                    float hv = theta_h / p.gamma_v;
+                    // cos(theta_i + theta_o), cos theta the length of the part normal to t'
+                    // (full precision near the thread axis).
+                    float h2 = half_angle_square(length(xi.yz) * cos_o - xi.x * o.x);
                     float gk = lobe_weight[k];
-                    float ws = gk * exp(shift_s - 0.5 * hs * hs);
-                    float wv = gk * exp(shift_v - 0.5 * hv * hv);
+                    float ws = gk * exp(shift_s + h2 * scale_s);
+                    float wv = gk * exp(shift_v + h2 * scale_v);
                     mean[TERM_SURFACE] += vec2(ws * w, ws);
                     mean[TERM_VOLUME_GAUSSIAN] += vec2(wv * w, wv);
                     mean[TERM_VOLUME_ISOTROPIC] += vec2(gk * w, gk);

@@ -15,9 +15,10 @@
 //! ```
 //!
 //! over `N` points `x_k` ([`VISIBILITY_POINTS`] by default) spread uniformly in solid angle (a golden-angle
-//! spiral) over the cap of angular radius `min(3 / sqrt(lambda), pi / 2)` around the lobe's
+//! spiral) over the cap of angular radius `min(3 / sqrt(lambda), pi)` around the lobe's
 //! axis; `g_p` is `exp(-theta_h^2 / (2 gamma^2))` with the part's width (surface `gamma_s`,
-//! volume `gamma_v`; the isotropic part has none), `theta_h` in the sample's tilted frame.
+//! volume `gamma_v`; the isotropic part has none), `theta_h` in the sample's tilted frame,
+//! its square by [`half_angle_square`].
 //! The points and `Q` at them are shared by the samples; the weights are formed relative to
 //! their largest, so that a narrow Gaussian does not underflow. Measured against the exact
 //! masked integral: docs/method.md §6.3.
@@ -29,9 +30,10 @@ use crate::model::quadrature::Quadrature;
 use crate::model::terms::{PerTerm, Term, Terms};
 use crate::sg::Lobe;
 
-use crate::model::visibility::CAP_WIDTHS;
+use super::model::FibreFrame;
 #[cfg(any(test, doc))]
 use crate::model::visibility::VISIBILITY_POINTS;
+use crate::model::visibility::{half_angle_square, CAP_WIDTHS};
 
 /// The rule's `n` points for a lobe of unit `axis` and `sharpness`: `(x_k, ln G(x_k))`, the
 /// golden-angle spiral uniform in solid angle over the cap (`x_k` at `z_k = 1 - (1 - cos R)
@@ -51,6 +53,12 @@ pub fn cap_points(axis: [f64; 3], sharpness: f64, n: usize) -> Vec<([f64; 3], f6
             (x, lambda * (z - 1.0))
         })
         .collect()
+}
+
+/// `(sin theta, cos theta)` of a unit direction in a fibre frame: `w . t'` and the length of
+/// its part normal to `t'`.
+fn sin_cos_theta(w: [f64; 3], f: &FibreFrame) -> (f64, f64) {
+    (dot(w, f.t), dot(w, f.n).hypot(dot(w, f.b)))
 }
 
 /// A self-normalised weighted mean accumulated in log weights (no underflow).
@@ -117,7 +125,7 @@ pub fn lobe_visibility(
         .iter()
         .map(|s| {
             let scattering = frames.scattering(s.thread);
-            let theta_o = dot(wo, s.frame.t).clamp(-1.0, 1.0).asin();
+            let (sin_o, cos_o) = sin_cos_theta(wo, &s.frame);
             let mut means = [LogMean::EMPTY; Term::COUNT];
             for &(x, ln_g, q) in &points {
                 let w = if q > 0.0 {
@@ -126,11 +134,12 @@ pub fn lobe_visibility(
                 } else {
                     0.0
                 };
-                let theta_h = 0.5 * (dot(x, s.frame.t).clamp(-1.0, 1.0).asin() + theta_o);
+                let (sin_i, cos_i) = sin_cos_theta(x, &s.frame);
+                let theta_h2 = half_angle_square(cos_i * cos_o - sin_i * sin_o);
                 for term in Term::ALL {
                     let ln_part = match term {
-                        Term::Surface => -0.5 * (theta_h / scattering.gamma_s).powi(2),
-                        Term::VolumeGaussian => -0.5 * (theta_h / scattering.gamma_v).powi(2),
+                        Term::Surface => -0.5 * theta_h2 / scattering.gamma_s.powi(2),
+                        Term::VolumeGaussian => -0.5 * theta_h2 / scattering.gamma_v.powi(2),
                         Term::VolumeIsotropic => 0.0,
                     };
                     means[term.index()].add(ln_g + ln_part, w);
