@@ -50,11 +50,17 @@ float blend_from_cos(float c, float blend) {
     return exp(-0.5 * d2 / (blend * blend));
 }
 
+// 1 / |a|, 0 for the zero vector.
+float inverse_length(vec2 a) {
+    float r2 = dot(a, a);
+    return r2 > 0.0 ? inversesqrt(r2) : 0.0;
+}
+
 // A 2D vector over its length ((1, 0) for the zero vector, whose angle is 0 as atan2(0, 0)
 // in the twin).
 vec2 unit_or_x(vec2 a) {
-    float r2 = dot(a, a);
-    return r2 > 0.0 ? a * inversesqrt(r2) : vec2(1.0, 0.0);
+    float ir = inverse_length(a);
+    return ir > 0.0 ? a * ir : vec2(1.0, 0.0);
 }
 
 // Sadeghi's pair factor (full_pair_factor) in the rule: the blend by blend_from_cos, the view's
@@ -63,8 +69,7 @@ float rule_pair_factor(vec2 a_i, vec2 uo, float blend) {
     vec2 ui = unit_or_x(a_i);
     float fi = max(ui.x, 0.0);
     float fo = max(uo.x, 0.0);
-    float u = blend_from_cos(dot(ui, uo), blend);
-    return (1.0 - u) * fi * fo + u * min(fi, fo);
+    return pair_combine(fi, fo, blend_from_cos(dot(ui, uo), blend));
 }
 
 // u(d) of the angle d between the 2D vectors a_i and a_o (a zero vector has angle 0, as in
@@ -186,12 +191,12 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
     float gaps = fab.fresnel.z * max(dot(wo, n), 0.0);
     // The view's projections on each thread's untilted frame, for Q (thread_projection).
     vec3 po[2] = vec3[2](thread_projection(wo, sf.t1, n), thread_projection(wo, sf.t2, n));
-    // Their lengths in each thread's (u, n) plane, which a tilt rotates: P's angles psi turn
-    // by the tilt, so the lengths and the difference psi_i - psi_o are the same for every
-    // tangent sample of a thread (only M's azimuths need each sample's frame).
-    float ro[2] = float[2](length(po[0].xy), length(po[1].xy));
-    float iro0 = ro[0] > 0.0 ? 1.0 / ro[0] : 0.0;
-    float iro1 = ro[1] > 0.0 ? 1.0 / ro[1] : 0.0;
+    // The inverses of their lengths in each thread's (u, n) plane (0 for a view along b:
+    // F = 1), which a tilt rotates: P's angles psi turn by the tilt, so the lengths and the
+    // difference psi_i - psi_o are the same for every tangent sample of a thread (only M's
+    // azimuths need each sample's frame).
+    float iro0 = inverse_length(po[0].xy);
+    float iro1 = inverse_length(po[1].xy);
     vec3 sum = vec3(0.0);
     // The map's sources, lobes first_spot on, as spot lights.
     uint first_spot = shade_first_spot();
@@ -233,10 +238,8 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
                     // selects, not by indexing (lavapipe gathers an indexed local lane by lane).
                     vec3 p0 = thread_projection(x, sf.t1, n);
                     vec3 p1 = thread_projection(x, sf.t2, n);
-                    float r0 = dot(p0.xy, p0.xy);
-                    float r1 = dot(p1.xy, p1.xy);
-                    float ir0 = r0 > 0.0 ? inversesqrt(r0) : 0.0;
-                    float ir1 = r1 > 0.0 ? inversesqrt(r1) : 0.0;
+                    float ir0 = inverse_length(p0.xy);
+                    float ir1 = inverse_length(p1.xy);
                     float b0 = pair_blend(p0.yx, po[0].yx, MASKING_BLEND);
                     float b1 = pair_blend(p1.yx, po[1].yx, MASKING_BLEND);
                     blend_p[0][k] = b0;
@@ -254,7 +257,7 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
                         float xo = pv.y * tw.x - pv.x * tw.y;
                         float fi = ir > 0.0 ? max(xi * ir, 0.0) : 1.0;
                         float fo = iro > 0.0 ? max(xo * iro, 0.0) : 1.0;
-                        qk += tw.z * ((1.0 - u) * fi * fo + u * min(fi, fo));
+                        qk += tw.z * pair_combine(fi, fo, u);
                     }
                 }
                 q[k] = lit && qk > 0.0 ? 1.0 / qk : 0.0;
@@ -288,7 +291,8 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
                 float shift_s = -least * scale_s;
                 float shift_v = -least * scale_v;
                 vec2 uo_m = unit_or_x(o.yz);
-                float fo_p = ro[thread] > 0.0 ? max(o.y / ro[thread], 0.0) : 1.0;
+                float iro = thread == 0u ? iro0 : iro1;
+                float fo_p = iro > 0.0 ? max(o.y * iro, 0.0) : 1.0;
                 // (sum of weight x W, sum of weights) per part.
                 vec2 mean[TERM_COUNT] = vec2[TERM_COUNT](vec2(0.0), vec2(0.0), vec2(0.0));
                 CapWalk walk = cap_walk(axis, e1, e2, one_minus_cos_r);
@@ -302,10 +306,9 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
                         float m = masking ? rule_pair_factor(xi.yz, uo_m, MASKING_BLEND) : 1.0;
                         float pp = 1.0;
                         if (reweighting) {
-                            float r2 = dot(px.xy, px.xy);
-                            float fi = r2 > 0.0 ? max(xi.y * inversesqrt(r2), 0.0) : 1.0;
-                            float u = blend_p[thread][k];
-                            pp = (1.0 - u) * fi * fo_p + u * min(fi, fo_p);
+                            float ir = inverse_length(px.xy);
+                            float fi = ir > 0.0 ? max(xi.y * ir, 0.0) : 1.0;
+                            pp = pair_combine(fi, fo_p, blend_p[thread][k]);
                         }
                         w = m * pp * inv_q;
                     }

@@ -118,6 +118,12 @@ FullSum full_sum_begin(SurfaceFrame s, GpuFabric fabric, vec3 wo) {
     return sum;
 }
 
+// The pair factor from its single factors F_i, F_o and the blend u(d): the product for
+// independent directions, the minimum for nearly equal ones.
+float pair_combine(float fi, float fo, float u) {
+    return (1.0 - u) * fi * fo + u * min(fi, fo);
+}
+
 // Sadeghi's pair factor (2013, eq. 17-18; pair_factor of full.rs) of the angles of the 2D
 // vectors a_i and a_o (x: the cosine's axis): (1 - u(d)) F_i F_o + u(d) min(F_i, F_o) with
 // F = max(cos, 0) and u(d) = exp(-d^2 / (2 blend^2)), d the angle between them in [-pi, pi]
@@ -132,7 +138,7 @@ float full_pair_factor(vec2 a_i, vec2 a_o, float blend) {
     float fo = max(uo.x, 0.0);
     float d = atan(uo.x * ui.y - uo.y * ui.x, dot(ui, uo));
     float u = exp(-0.5 * d * d / (blend * blend));
-    return (1.0 - u) * fi * fo + u * min(fi, fo);
+    return pair_combine(fi, fo, u);
 }
 
 // The thread (0 or 1) of a tangent sample.

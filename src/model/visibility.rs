@@ -13,7 +13,8 @@ pub const VISIBILITY_POINTS: usize = 64;
 /// point).
 pub const MAX_VISIBILITY_POINTS: usize = 256;
 
-/// Radius of the rule's cap in lobe widths `1 / sqrt(lambda)` (at most `pi / 2`).
+/// Radius of the rule's cap in lobe widths `1 / sqrt(lambda)` (at most `pi`: a broad lobe's
+/// whole sphere).
 pub const CAP_WIDTHS: f64 = 3.0;
 
 /// The visibility rule's `theta_h^2` of a direction and the view in a tilted frame, from
