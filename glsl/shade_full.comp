@@ -63,15 +63,6 @@ vec2 unit_or_x(vec2 a) {
     return ir > 0.0 ? a * ir : vec2(1.0, 0.0);
 }
 
-// Sadeghi's pair factor (full_pair_factor) in the rule: the blend by blend_from_cos, the view's
-// unit vector uo given.
-float rule_pair_factor(vec2 a_i, vec2 uo, float blend) {
-    vec2 ui = unit_or_x(a_i);
-    float fi = max(ui.x, 0.0);
-    float fo = max(uo.x, 0.0);
-    return pair_combine(fi, fo, blend_from_cos(dot(ui, uo), blend));
-}
-
 // u(d) of the angle d between the 2D vectors a_i and a_o (a zero vector has angle 0, as in
 // full_pair_factor), by blend_from_cos.
 float pair_blend(vec2 a_i, vec2 a_o, float blend) {
@@ -291,6 +282,8 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
                 float shift_s = -least * scale_s;
                 float shift_v = -least * scale_v;
                 vec2 uo_m = unit_or_x(o.yz);
+                float fo_m = max(uo_m.x, 0.0);
+                float f0 = fab.fresnel.x;
                 float iro = thread == 0u ? iro0 : iro1;
                 float fo_p = iro > 0.0 ? max(o.y * iro, 0.0) : 1.0;
                 // (sum of weight x W, sum of weights) per part.
@@ -300,10 +293,19 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
                     vec3 x = cap_next(walk, k);
                     vec3 px = thread_projection(x, u, n);
                     vec3 xi = tilt_projection(px, cos_a, sin_a);
+                    // cos theta_i, the length of the part normal to t' (full precision near
+                    // the thread axis), and the azimuth's unit vector in the (n', b') plane.
+                    float r2 = dot(xi.yz, xi.yz);
+                    float ir_i = r2 > 0.0 ? inversesqrt(r2) : 0.0;
+                    float cos_i = r2 * ir_i;
+                    vec2 ui = ir_i > 0.0 ? xi.yz * ir_i : vec2(1.0, 0.0);
+                    float cos_phi = dot(ui, uo_m);
                     float w = 0.0;
                     float inv_q = q[k];
                     if (inv_q > 0.0) {
-                        float m = masking ? rule_pair_factor(xi.yz, uo_m, MASKING_BLEND) : 1.0;
+                        float m = masking ? pair_combine(max(ui.x, 0.0), fo_m,
+                                                         blend_from_cos(cos_phi, MASKING_BLEND))
+                                          : 1.0;
                         float pp = 1.0;
                         if (reweighting) {
                             float ir = inverse_length(px.xy);
@@ -312,15 +314,29 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
                         }
                         w = m * pp * inv_q;
                     }
-                    // cos(theta_i + theta_o), cos theta the length of the part normal to t'
-                    // (full precision near the thread axis).
-                    float h2 = half_angle_square(length(xi.yz) * cos_o - xi.x * o.x);
+                    // theta_h^2 from cos(theta_i + theta_o); the parts' other factors
+                    // (part_shapes): cos^2(theta_d) = (1 + cos(theta_i - theta_o)) / 2,
+                    // c = cos(phi_d / 2), Schlick's F_r at cos(theta_d) c.
+                    float h2 = half_angle_square(cos_i * cos_o - xi.x * o.x);
+                    float cos2_d = 0.5 * (1.0 + cos_i * cos_o + xi.x * o.x);
+                    float c = sqrt(max(0.5 * (1.0 + cos_phi), 0.0));
+                    float fr = 1.0;
+                    float ft = 1.0;
+                    if (FRESNEL) {
+                        float y = 1.0 - sqrt(max(cos2_d, 0.0)) * c;
+                        float y2 = y * y;
+                        fr = f0 + (1.0 - f0) * y2 * y2 * y;
+                        ft = 1.0 - fr;
+                    }
+                    float cos_sum = cos_i + cos_o;
+                    float inverse = 1.0 / max(cos2_d * cos_sum, 1e-30);
                     float gk = lobe_weight[k];
-                    float ws = gk * exp(shift_s + h2 * scale_s);
-                    float wv = gk * exp(shift_v + h2 * scale_v);
+                    float gv = gk * ft * ft * cos_i * inverse;
+                    float ws = gk * fr * c * cos_i * cos_sum * inverse * exp(shift_s + h2 * scale_s);
+                    float wv = gv * exp(shift_v + h2 * scale_v);
                     mean[TERM_SURFACE] += vec2(ws * w, ws);
                     mean[TERM_VOLUME_GAUSSIAN] += vec2(wv * w, wv);
-                    mean[TERM_VOLUME_ISOTROPIC] += vec2(gk * w, gk);
+                    mean[TERM_VOLUME_ISOTROPIC] += vec2(gv * w, gv);
                 }
                 for (int t = 0; t < TERM_COUNT; ++t) {
                     vis[t] = mean[t].y > 0.0 ? mean[t].x / mean[t].y : 0.0;

@@ -7,18 +7,21 @@
 //! sample's integral is the closed form of [`super::sg_closed`] in the sample's tilted frame:
 //! no approximation beyond the paper's. With them, `W` multiplies the integrand; it is not in
 //! closed form, so per lobe `j`, sample `s` and part `p` it is replaced by its average over
-//! the lobe weighted by the part's own longitudinal Gaussian,
+//! the lobe weighted by the rest of the part's own integrand,
 //!
 //! ```text
-//! W_sjp = sum_k G_j(x_k) g_p(theta_h,s(x_k)) W_s(x_k) / sum_k G_j(x_k) g_p(theta_h,s(x_k))
+//! W_sjp = sum_k G_j(x_k) h_sp(x_k) W_s(x_k) / sum_k G_j(x_k) h_sp(x_k)
 //! W_s(x) = [x . n > 0] M_s(x, w_o) P_s(x, w_o) / Q(x, w_o)
+//! h_sp(x) = g_p(theta_h,s(x)) shape_sp(x)
 //! ```
 //!
 //! over `N` points `x_k` ([`VISIBILITY_POINTS`] by default) spread uniformly in solid angle (a golden-angle
 //! spiral) over the cap of angular radius `min(3 / sqrt(lambda), pi)` around the lobe's
 //! axis; `g_p` is `exp(-theta_h^2 / (2 gamma^2))` with the part's width (surface `gamma_s`,
 //! volume `gamma_v`; the isotropic part has none), `theta_h` in the sample's tilted frame,
-//! its square by [`half_angle_square`].
+//! its square by [`half_angle_square`]; `shape_sp` the part's other factors
+//! (`part_shapes`), so that `W_sjp L_sjp` tends to the masked integral of the lobe as the
+//! points grow dense.
 //! The points and `Q` at them are shared by the samples; the weights are formed relative to
 //! their largest, so that a narrow Gaussian does not underflow. Measured against the exact
 //! masked integral: docs/method.md §6.3.
@@ -59,6 +62,46 @@ pub fn cap_points(axis: [f64; 3], sharpness: f64, n: usize) -> Vec<([f64; 3], f6
 /// its part normal to `t'`.
 fn sin_cos_theta(w: [f64; 3], f: &FibreFrame) -> (f64, f64) {
     (dot(w, f.t), dot(w, f.n).hypot(dot(w, f.b)))
+}
+
+/// The factors of each part's integrand `f_p cos(theta_i)` besides its longitudinal
+/// Gaussian, for light `x` and view `wo` in the fibre frame `f` (docs/method.md §2), the
+/// rule's weights beside the lobe's and the Gaussian's: the surface's
+/// `F_r c cos(theta_i) / cos^2(theta_d)`, the volume parts'
+/// `F_t^2 cos(theta_i) / ((cos theta_i + cos theta_o) cos^2(theta_d))`, with
+/// `c = cos(phi_d / 2)`, `cos^2(theta_d) = (1 + cos(theta_i - theta_o)) / 2` and Schlick's
+/// `F_r` of `eta` at `x = cos(theta_d) c` (`F_t = 1 - F_r`; the weights need the shape, not the
+/// closed form's polynomial). One denominator `max(cos^2(theta_d) (cos theta_i + cos theta_o),
+/// 1e-30)` for both, as the shader takes it.
+fn part_shapes(
+    x: [f64; 3],
+    wo: [f64; 3],
+    f: &FibreFrame,
+    (sin_i, cos_i): (f64, f64),
+    (sin_o, cos_o): (f64, f64),
+    eta: f64,
+) -> PerTerm<f64> {
+    let cos2_d = 0.5 * (1.0 + cos_i * cos_o + sin_i * sin_o);
+    // cos(phi_d) from the azimuths' unit vectors in the (n', b') plane (angle 0 for none).
+    let unit = |a: f64, b: f64| {
+        let r = a.hypot(b);
+        if r > 0.0 {
+            (a / r, b / r)
+        } else {
+            (1.0, 0.0)
+        }
+    };
+    let (xn, xb) = unit(dot(x, f.n), dot(x, f.b));
+    let (on, ob) = unit(dot(wo, f.n), dot(wo, f.b));
+    let c = (0.5 * (1.0 + xn * on + xb * ob)).max(0.0).sqrt();
+    let f0 = ((eta - 1.0) / (eta + 1.0)).powi(2);
+    let fr = f0 + (1.0 - f0) * (1.0 - cos2_d.max(0.0).sqrt() * c).powi(5);
+    let sum = cos_i + cos_o;
+    let inverse = 1.0 / (cos2_d * sum).max(1e-30);
+    PerTerm::from_fn(|term| match term {
+        Term::Surface => fr * c * cos_i * sum * inverse,
+        Term::VolumeGaussian | Term::VolumeIsotropic => (1.0 - fr).powi(2) * cos_i * inverse,
+    })
 }
 
 /// A self-normalised weighted mean accumulated in log weights (no underflow).
@@ -136,13 +179,24 @@ pub fn lobe_visibility(
                 };
                 let (sin_i, cos_i) = sin_cos_theta(x, &s.frame);
                 let theta_h2 = half_angle_square(cos_i * cos_o - sin_i * sin_o);
+                let shape = part_shapes(
+                    x,
+                    wo,
+                    &s.frame,
+                    (sin_i, cos_i),
+                    (sin_o, cos_o),
+                    scattering.eta,
+                );
                 for term in Term::ALL {
+                    if shape[term] <= 0.0 {
+                        continue;
+                    }
                     let ln_part = match term {
                         Term::Surface => -0.5 * theta_h2 / scattering.gamma_s.powi(2),
                         Term::VolumeGaussian => -0.5 * theta_h2 / scattering.gamma_v.powi(2),
                         Term::VolumeIsotropic => 0.0,
                     };
-                    means[term.index()].add(ln_g + ln_part, w);
+                    means[term.index()].add(ln_g + ln_part + shape[term].ln(), w);
                 }
             }
             PerTerm::from_fn(|term| means[term.index()].mean())

@@ -276,23 +276,28 @@ fn full_model_shading_matches_twin() {
         );
         assert!(n > cases.len() / 4, "{name}: only {n} lit cases");
         // The visibility rule's error (measured on this machine, 60 cases, 4 tangent
-        // samples, exact integral over a 256 x 128 map): 5.4-7.5% RMSE for five fabrics, 11.9% for velvet, whose pile threads
-        // stand along the normal, so that M's azimuth turns fast across every lobe near the
-        // zenith (docs/method.md §6.3); the five-point lobe average it replaced gave 12-20%
-        // and 161%. Without masking and reweighting the same comparison gives 0.3-1.3%: the
-        // closed form in the tilted frames is exact to the paper's error.
-        let bound = if *name == "sadeghi-velvet" { 0.18 } else { 0.1 };
+        // samples, exact integral over a 256 x 128 map): 1.5-6.6% RMSE, velvet 6.5%, with
+        // each part's integrand shape in the weights (docs/method.md §6.3); weighted by the
+        // longitudinal Gaussian alone 5.4-7.5% and 11.9% (velvet, whose pile threads stand
+        // along the normal), a five-point lobe average 12-20% and 161%. Without
+        // masking and reweighting the same comparison gives 0.3-1.3%: the closed form in
+        // the tilted frames is exact to the paper's error.
+        let bound = if *name == "sadeghi-velvet" {
+            0.09
+        } else {
+            0.085
+        };
         assert!(
             rmse < bound,
             "{name}: SG vs exact masked integral RMSE {rmse:.3}"
         );
-        // Per part, normalised RMSE over the same cases (measured: surface 3.3-12.8%, the
-        // narrow surface band resolved by the rule's points least; volume 2.8-7.1%,
-        // isotropic 3.5-5.0%).
+        // Per part, normalised RMSE over the same cases (measured: surface 3.1-4.5%, the
+        // narrow surface band resolved by the rule's points least; volume 0.7-2.2%,
+        // isotropic 0.6-1.5%).
         for (term, bound) in [
-            (Term::Surface, 0.2),
-            (Term::VolumeGaussian, 0.12),
-            (Term::VolumeIsotropic, 0.1),
+            (Term::Surface, 0.06),
+            (Term::VolumeGaussian, 0.03),
+            (Term::VolumeIsotropic, 0.02),
         ] {
             assert!(
                 parts.of(term) < bound,
@@ -357,9 +362,14 @@ fn broad_lobes_are_seen_whole_by_the_visibility_rule() {
         );
         assert!(worst_twin < 1e-3, "{name}: GPU vs twin {worst_twin:.3e}");
         assert!(n > cases.len() / 4, "{name}: only {n} lit cases");
-        // Measured: linen 5.4%, satin charmeuse 11.7%, velvet 25.7% (its pile threads, as in
-        // full_model_shading_matches_twin); with a 90-degree cap 33.0%, 57.6%, 46.2%.
-        let bound = if *name == "sadeghi-velvet" { 0.3 } else { 0.15 };
+        // Measured: linen 2.8%, satin charmeuse 13.2%, velvet 8.8% (weighted by the
+        // longitudinal Gaussian alone 5.4%, 11.7%, 25.7%; with a 90-degree cap 33.0%, 57.6%,
+        // 46.2%).
+        let bound = if *name == "sadeghi-velvet" {
+            0.12
+        } else {
+            0.15
+        };
         assert!(rmse < bound, "{name}: broad lobes, RMSE {rmse:.3}");
     }
 }
