@@ -16,6 +16,15 @@
 //   7 GRAM        normal equations of the amplitudes on the fit grid
 //   8 NNLS        non-negative least squares of the amplitudes (projected Gauss-Seidel)
 //   9 ERROR       relative L2 error of the blurred lobes against B, solid-angle weighted
+//  10 HEMI_TARGET   one workgroup per normal of the hemispheres' term: B's irradiance E_n
+//  11 HEMI_RESIDUAL one workgroup per normal: the model's irradiance, the term's d / d E_n
+//  12 HEMI_GRADIENT per fit texel: the term's d loss / d model added to LOSS_GRAD's
+//  13 HEMI_LOBES    per (normal, lobe): the blurred lobe's irradiance, for GRAM
+// The hemispheres' term (weight pc.params.hemisphere.x, 0: off) adds to the L2 loss the mean
+// squared relative error of the cosine-weighted irradiance at HEMISPHERE_NORMALS normals
+// spread over the sphere: a masked fabric's point sees only its normal's hemisphere, and
+// the L2 loss alone leaves the dim half of a map (the ground) to whatever the bright half's
+// lobes spill.
 // Every reduction runs in a fixed order inside one workgroup, so the fit is deterministic.
 // A lobe whose amplitude.w is 0 is unused (the matching pursuit found nothing worth adding):
 // its amplitude stays 0 through the optimiser and the amplitude solve.
@@ -28,6 +37,7 @@ layout(local_size_x_id = 0) in;
 layout(constant_id = 1) const uint KERNEL = 0u;
 layout(constant_id = 2) const uint MAX_LOBES = 64u;
 layout(constant_id = 3) const uint MAX_LOOP_ITERATIONS = 32768u;
+layout(constant_id = 4) const uint HEMISPHERE_NORMALS = 64u;
 
 const uint DOWNSAMPLE = 0u;
 const uint BLUR = 1u;
@@ -39,6 +49,10 @@ const uint ADAM = 6u;
 const uint GRAM = 7u;
 const uint NNLS = 8u;
 const uint ERROR = 9u;
+const uint HEMI_TARGET = 10u;
+const uint HEMI_RESIDUAL = 11u;
+const uint HEMI_GRADIENT = 12u;
+const uint HEMI_LOBES = 13u;
 
 // Sweeps of the amplitude solve after each matching-pursuit step (fewer when J is large, to
 // stay within MAX_LOOP_ITERATIONS; every step starts from the previous solution).
@@ -56,6 +70,10 @@ layout(set = 0, binding = 5) coherent buffer Normal { float normal_eq[]; };     
 layout(set = 0, binding = 6) buffer Stats { vec4 stats[]; };            // [0] error, [1] |B|^2
 layout(set = 0, binding = 7) buffer Candidates { vec4 candidates[]; };  // P rgb, gain
 layout(set = 0, binding = 8) readonly buffer Levels { FitLevel levels[]; };
+// The hemispheres' term, N normals: [0, N) B's irradiance per normal, [N, 2N) the normals,
+// [2N, 2N + J N) each blurred lobe's irradiance per unit amplitude (x), [2N + J N,
+// 3N + J N) the loss's derivative by the model's irradiance.
+layout(set = 0, binding = 9) buffer Hemisphere { vec4 hemisphere[]; };
 
 shared float red[1024];
 shared uint red_index[1024];
@@ -415,9 +433,120 @@ void loss_grad() {
         return;
     }
     FitTexel g = grid[t];
-    vec3 r = fitted(g.direction.xyz) - g.radiance_weight.rgb;
+    vec3 model = fitted(g.direction.xyz);
+    vec3 r = model - g.radiance_weight.rgb;
     // Loss sum_t w_t |model - B|^2 / |B|^2: scale-free, so Adam's epsilon never matters.
     scratch[t] = vec4(2.0 * g.radiance_weight.w * r / max(stats[1].x, 1e-30), 0.0);
+    // The model at the texel, for the hemispheres' term (BLUR is done with this half).
+    scratch[texel_count() + t] = vec4(model, 0.0);
+}
+
+// Normal n of the hemispheres' term: a Fibonacci spiral, uniform over the sphere
+// (HEMI_TARGET stores them beside B's irradiance; later kernels read them there).
+vec3 hemisphere_normal(uint n) {
+    float z = 1.0 - (2.0 * float(n) + 1.0) / float(HEMISPHERE_NORMALS);
+    float rho = sqrt(max(1.0 - z * z, 0.0));
+    float phi = 2.39996323 * float(n);
+    return vec3(rho * cos(phi), z, rho * sin(phi));
+}
+
+// The normal n as HEMI_TARGET stored it.
+vec3 stored_normal(uint n) {
+    return hemisphere[HEMISPHERE_NORMALS + n].xyz;
+}
+
+// The hemispheres' term's weight of normal n: weight / (N (Y_n + floor mean(Y))^2), Y_n the
+// luminance of B's irradiance at n: a relative error, floored at pc.params.hemisphere.y of
+// the mean so that a black hemisphere does not take every lobe.
+float hemisphere_weight(uint n) {
+    float mean = 0.0;
+    for (uint m = 0u; m < HEMISPHERE_NORMALS; ++m) {
+        mean += luminance(hemisphere[m].rgb);
+    }
+    mean /= float(HEMISPHERE_NORMALS);
+    float y = luminance(hemisphere[n].rgb) + pc.params.hemisphere.y * mean;
+    return y > 0.0 ? pc.params.hemisphere.x / (float(HEMISPHERE_NORMALS) * y * y) : 0.0;
+}
+
+shared vec3 red3[1024];
+
+// sum_t w_t v_t max(n . w_t, 0) over the fit grid within one workgroup (one reduction of
+// vec3 in a fixed order), v_t = B (model false) or the model LOSS_GRAD stored (model true).
+vec3 grid_irradiance(vec3 normal, bool model) {
+    uint lid = gl_LocalInvocationID.x;
+    vec3 sum = vec3(0.0);
+    for (uint t = lid; t < texel_count(); t += gl_WorkGroupSize.x) {
+        FitTexel g = grid[t];
+        vec3 v = model ? scratch[texel_count() + t].rgb : g.radiance_weight.rgb;
+        sum += g.radiance_weight.w * max(dot(normal, g.direction.xyz), 0.0) * v;
+    }
+    red3[lid] = sum;
+    for (uint s = gl_WorkGroupSize.x / 2u; s > 0u; s >>= 1u) {
+        barrier();
+        if (lid < s) {
+            red3[lid] += red3[lid + s];
+        }
+    }
+    barrier();
+    return red3[0];
+}
+
+void hemi_target() {
+    uint n = gl_WorkGroupID.x;
+    vec3 normal = hemisphere_normal(n);
+    vec3 e = grid_irradiance(normal, false);
+    if (gl_LocalInvocationID.x == 0u) {
+        hemisphere[n] = vec4(e, 0.0);
+        hemisphere[HEMISPHERE_NORMALS + n] = vec4(normal, 0.0);
+    }
+}
+
+void hemi_residual() {
+    uint n = gl_WorkGroupID.x;
+    vec3 e = grid_irradiance(stored_normal(n), true);
+    if (gl_LocalInvocationID.x == 0u) {
+        hemisphere[(2u + lobe_count()) * HEMISPHERE_NORMALS + n] =
+            vec4(2.0 * hemisphere_weight(n) * (e - hemisphere[n].rgb), 0.0);
+    }
+}
+
+void hemi_gradient() {
+    uint t = gl_GlobalInvocationID.x;
+    if (t >= texel_count()) {
+        return;
+    }
+    FitTexel g = grid[t];
+    vec3 sum = vec3(0.0);
+    for (uint n = 0u; n < HEMISPHERE_NORMALS; ++n) {
+        float c = max(dot(stored_normal(n), g.direction.xyz), 0.0);
+        sum += c * hemisphere[(2u + lobe_count()) * HEMISPHERE_NORMALS + n].rgb;
+    }
+    scratch[t].rgb += g.radiance_weight.w * sum;
+}
+
+// The irradiance of blurred lobe i per unit amplitude at normal n (HEMI_LOBES).
+float lobe_irradiance(uint i, uint n) {
+    return hemisphere[(2u + i) * HEMISPHERE_NORMALS + n].x;
+}
+
+void hemi_lobes() {
+    uint id = gl_GlobalInvocationID.x;
+    if (id >= lobe_count() * HEMISPHERE_NORMALS) {
+        return;
+    }
+    uint i = id / HEMISPHERE_NORMALS;
+    uint n = id % HEMISPHERE_NORMALS;
+    GpuLobe l = lobes[i];
+    float lb = blurred_sharpness(l.axis_sharpness.w);
+    vec3 normal = stored_normal(n);
+    float sum = 0.0;
+    for (uint t = 0u; t < texel_count(); ++t) {
+        FitTexel g = grid[t];
+        vec3 w = g.direction.xyz;
+        sum += g.radiance_weight.w * max(dot(normal, w), 0.0)
+             * sg_shape(w, l.axis_sharpness.xyz, lb);
+    }
+    hemisphere[(2u + i) * HEMISPHERE_NORMALS + n] = vec4(blur_scale(l.axis_sharpness.w, lb) * sum);
 }
 
 void adam() {
@@ -530,7 +659,17 @@ void gram() {
             sum += g.radiance_weight.w * sg_shape(w, li.axis_sharpness.xyz, lbi)
                  * sg_shape(w, lk.axis_sharpness.xyz, lbk);
         }
-        normal_eq[i * count + k] = si * sk * sum;
+        float g_ik = si * sk * sum;
+        if (pc.params.hemisphere.x > 0.0) {
+            // The hemispheres' term in the normal equations of sum_t w_t |model - B|^2,
+            // which is |B|^2 times the loss.
+            float h = 0.0;
+            for (uint m = 0u; m < HEMISPHERE_NORMALS; ++m) {
+                h += hemisphere_weight(m) * lobe_irradiance(i, m) * lobe_irradiance(k, m);
+            }
+            g_ik += stats[1].x * h;
+        }
+        normal_eq[i * count + k] = g_ik;
     } else {
         vec3 sum = vec3(0.0);
         for (uint t = 0u; t < n; ++t) {
@@ -539,6 +678,13 @@ void gram() {
                  * sg_shape(g.direction.xyz, li.axis_sharpness.xyz, lbi);
         }
         sum *= si;
+        if (pc.params.hemisphere.x > 0.0) {
+            vec3 h = vec3(0.0);
+            for (uint m = 0u; m < HEMISPHERE_NORMALS; ++m) {
+                h += hemisphere_weight(m) * lobe_irradiance(i, m) * hemisphere[m].rgb;
+            }
+            sum += stats[1].x * h;
+        }
         uint base = count * count + 3u * i;
         normal_eq[base] = sum.r;
         normal_eq[base + 1u] = sum.g;
@@ -620,6 +766,10 @@ void main() {
     case GRAM: gram(); break;
     case NNLS: nnls(); break;
     case ERROR: fit_error(); break;
+    case HEMI_TARGET: hemi_target(); break;
+    case HEMI_RESIDUAL: hemi_residual(); break;
+    case HEMI_GRADIENT: hemi_gradient(); break;
+    case HEMI_LOBES: hemi_lobes(); break;
     default: break;
     }
 }

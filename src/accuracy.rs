@@ -353,6 +353,9 @@ pub fn run(
                         // `render` takes them (docs/method.md §5.1).
                         lobes: LobeSource::Fit(FitConfig {
                             sources: crate::sources::auto_rule(std::slice::from_ref(&sg_fabric)),
+                            hemisphere: crate::sources::auto_hemisphere(std::slice::from_ref(
+                                &sg_fabric,
+                            )),
                             ..setting.fit_config()
                         }),
                         table: TableConfig {

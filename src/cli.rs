@@ -401,6 +401,12 @@ pub struct FitOptions {
     /// fabric has masking (the full model), else off; fit: off].
     #[arg(long, value_name = "RATIO|on|off", value_parser = parse_sources, allow_hyphen_values = true)]
     pub sources: Option<SourcesArg>,
+    /// Weight of the fit's hemispheres' term: the relative error of the irradiance over
+    /// normals spread on the sphere added to the L2 loss (docs/method.md §5), 0 for the L2
+    /// loss alone [default: render: 0.1 when an object's fabric has masking (the full
+    /// model), else 0; fit: 0].
+    #[arg(long, value_name = "W", allow_negative_numbers = true)]
+    pub fit_hemisphere: Option<f32>,
 }
 
 /// The value of `--sources`: the rule, or `None` for `off`.

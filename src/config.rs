@@ -202,6 +202,9 @@ pub const MAX_GRID_WIDTH: u32 = 256;
 /// Accepted prefilter sharpness.
 pub const PREFILTER_RANGE: std::ops::RangeInclusive<f32> = 1.0..=1000.0;
 
+/// Accepted weight of the fit's hemispheres' term (NaN lies outside).
+pub const HEMISPHERE_RANGE: std::ops::RangeInclusive<f32> = 0.0..=1000.0;
+
 /// Settings of the fit.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FitConfig {
@@ -226,6 +229,10 @@ pub struct FitConfig {
     /// and fit the `lobes` to the rest (docs/method.md §5.1); `None`: every lobe fitted to the
     /// whole map. The command line's default is [`crate::sources::auto_rule`].
     pub sources: Option<crate::sources::SourceRule>,
+    /// Weight of the loss's hemispheres' term (docs/method.md §5; 0: the L2 loss alone): the
+    /// mean squared relative error of the cosine-weighted irradiance over normals spread on
+    /// the sphere. The command line's default is [`crate::sources::auto_hemisphere`].
+    pub hemisphere: f32,
 }
 
 impl Default for FitConfig {
@@ -240,6 +247,7 @@ impl Default for FitConfig {
             lambda_max: 1e4,
             prefilter: 50.0,
             sources: None,
+            hemisphere: 0.0,
         }
     }
 }
@@ -289,6 +297,17 @@ impl FitConfig {
             }
         }
         validate_lambda_range("fit sharpness range", self.lambda_min, self.lambda_max)?;
+        if !HEMISPHERE_RANGE.contains(&self.hemisphere) {
+            return Err(Error::param(
+                "fit hemisphere weight",
+                self.hemisphere,
+                format!(
+                    "must lie in {}..={}",
+                    HEMISPHERE_RANGE.start(),
+                    HEMISPHERE_RANGE.end()
+                ),
+            ));
+        }
         if !PREFILTER_RANGE.contains(&self.prefilter) {
             return Err(Error::param(
                 "fit prefilter",
@@ -760,6 +779,24 @@ mod tests {
                 .validate(),
                 "fit sharpness range",
                 "[0.001, 0.0001]",
+            ),
+            (
+                FitConfig {
+                    hemisphere: -0.5,
+                    ..fit
+                }
+                .validate(),
+                "fit hemisphere weight",
+                "-0.5",
+            ),
+            (
+                FitConfig {
+                    hemisphere: f32::NAN,
+                    ..fit
+                }
+                .validate(),
+                "fit hemisphere weight",
+                "NaN",
             ),
             (
                 FitConfig {

@@ -150,6 +150,9 @@ pub struct FitParams {
     /// ln lambda_min, ln lambda_max, prefilter sharpness kappa, stopping gain (fraction of
     /// the prefiltered map's squared norm).
     pub limits: [f32; 4],
+    /// The hemispheres' term of the loss: its weight (0: off), the floor of each normal's
+    /// irradiance (a fraction of their mean), unused x2.
+    pub hemisphere: [f32; 4],
 }
 
 /// One sharpness level of the fit's matching pursuit: its candidates are the texel centres of
@@ -188,7 +191,7 @@ const _: () = assert!(std::mem::size_of::<TableParams>() == 32);
 const _: () = assert!(std::mem::size_of::<ShadeParams>() == 112);
 const _: () = assert!(std::mem::size_of::<FitTexel>() == 32);
 const _: () = assert!(std::mem::size_of::<FitLobeState>() == 96);
-const _: () = assert!(std::mem::size_of::<FitParams>() == 64);
+const _: () = assert!(std::mem::size_of::<FitParams>() == 80);
 const _: () = assert!(std::mem::size_of::<FitLevel>() == 32);
 const _: () = assert!(std::mem::size_of::<GBufferParams>() == 96);
 const _: () = assert!(std::mem::size_of::<CompositeParams>() == 16);

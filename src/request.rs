@@ -168,6 +168,7 @@ pub fn fit_config(lobes: usize, opts: &FitOptions) -> Result<FitConfig> {
         steps: opts.fit_steps,
         grid_width: opts.fit_grid,
         sources: opts.sources.and_then(|s| s.0),
+        hemisphere: opts.fit_hemisphere.unwrap_or(0.0),
         ..FitConfig::default()
     };
     config.validate()?;
@@ -340,6 +341,12 @@ impl RenderRequest {
             // (docs/method.md §5.1).
             if let LobeSource::Fit(c) | LobeSource::Cached { fit: c, .. } = &mut lobes {
                 c.sources = crate::sources::auto_rule(&fabrics);
+            }
+        }
+        if args.fit.fit_hemisphere.is_none() {
+            // Without --fit-hemisphere, the hemispheres' term where a fabric masks.
+            if let LobeSource::Fit(c) | LobeSource::Cached { fit: c, .. } = &mut lobes {
+                c.hemisphere = crate::sources::auto_hemisphere(&fabrics);
             }
         }
         animation

@@ -51,6 +51,20 @@ pub fn auto_rule(fabrics: &[crate::fabric::Fabric]) -> Option<SourceRule> {
     fabrics.iter().any(|f| f.masking).then(SourceRule::default)
 }
 
+/// The fit's hemispheres' term where none is asked for ([`crate::config::FitConfig::hemisphere`]):
+/// [`DEFAULT_HEMISPHERE_WEIGHT`] where some fabric has masking (its points see their
+/// normal's hemisphere only, docs/method.md §5), 0 otherwise (the paper's L2 fit).
+pub fn auto_hemisphere(fabrics: &[crate::fabric::Fabric]) -> f32 {
+    if fabrics.iter().any(|f| f.masking) {
+        DEFAULT_HEMISPHERE_WEIGHT
+    } else {
+        0.0
+    }
+}
+
+/// The weight of the fit's hemispheres' term for masked fabrics.
+pub const DEFAULT_HEMISPHERE_WEIGHT: f32 = 0.1;
+
 /// The default threshold over the map's mean luminance.
 pub const DEFAULT_SOURCE_RATIO: f64 = 100.0;
 
@@ -356,10 +370,15 @@ mod tests {
     }
 
     #[test]
-    fn sources_are_spots_by_default_where_a_fabric_masks() {
+    fn sources_and_the_hemispheres_term_are_on_by_default_where_a_fabric_masks() {
         let paper = crate::fabric::Fabric::preset("satin-charmeuse").expect("preset");
         let full = crate::fabric::Fabric::preset("sadeghi-velvet").expect("preset");
         assert_eq!(auto_rule(std::slice::from_ref(&paper)), None);
+        assert_eq!(auto_hemisphere(std::slice::from_ref(&paper)), 0.0);
+        assert_eq!(
+            auto_hemisphere(&[paper.clone(), full.clone()]),
+            DEFAULT_HEMISPHERE_WEIGHT
+        );
         assert_eq!(auto_rule(&[paper, full]), Some(SourceRule::default()));
         // A sun of a few texels is a spot light; a source wider than the limit stays a lobe.
         assert!(spot_radius(2e4) < MAX_SPOT_RADIUS_DEG.to_radians());

@@ -67,6 +67,7 @@ struct FitParams {
     uvec4 source;   // source width, source height, block size, sharpness level count
     vec4 adam;      // learning rate of ln parameters, of the axis, beta1, beta2
     vec4 limits;    // ln lambda_min, ln lambda_max, prefilter kappa, stopping gain (of |B|^2)
+    vec4 hemisphere; // the hemispheres' term: weight (0: off), floor (of the mean), unused x2
 };
 
 // One sharpness level of the fit's matching pursuit: its candidates are the texel centres of

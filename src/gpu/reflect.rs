@@ -653,7 +653,7 @@ mod tests {
     #[test]
     fn reflects_the_fit_shader() {
         let r = reflect("sg_fit", spirv::SG_FIT);
-        assert_eq!(r.bindings.len(), 9);
+        assert_eq!(r.bindings.len(), 10);
         // Named by the variable (the sampler) or, for an unnamed block, by the block.
         let names: Vec<&str> = r.bindings.iter().map(|b| b.name.as_str()).collect();
         assert_eq!(
@@ -667,7 +667,8 @@ mod tests {
                 "Normal",
                 "Stats",
                 "Candidates",
-                "Levels"
+                "Levels",
+                "Hemisphere"
             ]
         );
         assert_eq!(r.bindings[0].kind, DescriptorKind::CombinedImageSampler);
@@ -692,7 +693,7 @@ mod tests {
         );
         assert_eq!(r.local_size_with(&[(0, 256)]), [256, 1, 1]);
         let ids: Vec<u32> = r.spec_constants.iter().map(|c| c.id).collect();
-        assert_eq!(ids, [0, 1, 2, 3]);
+        assert_eq!(ids, [0, 1, 2, 3, 4]);
         assert!(r.spec_constants.iter().all(|c| c.ty == SpecType::U32));
     }
 

@@ -16,8 +16,12 @@
 //!    re-solved by NNLS (closed-form Gram matrix). It stops adding lobes once the best gain
 //!    is below [`STOP_GAIN`] of |B|^2: later lobes stay unused (amplitude 0).
 //! 4. Adam on every used lobe's axis, ln lambda and ln mu, minimising the solid-angle
-//!    weighted L2 distance of the blurred lobes to B, with a cosine-decayed learning rate.
-//! 5. The amplitudes are re-solved by NNLS on the fit grid with axes and sharpness fixed.
+//!    weighted L2 distance of the blurred lobes to B, with a cosine-decayed learning rate;
+//!    with [`FitConfig::hemisphere`] > 0 the loss adds that weight times the mean squared
+//!    relative error of the cosine-weighted irradiance at [`HEMISPHERE_NORMALS`] normals
+//!    (what a masked fabric's point sees of the map).
+//! 5. The amplitudes are re-solved by NNLS on the fit grid with axes and sharpness fixed,
+//!    for the same loss.
 //! 6. The relative L2 error of the blurred lobes against B is measured.
 //!
 //! The stored lobes are the unblurred ones: a lobe of sharpness lambda is seen through the
@@ -49,6 +53,14 @@ pub const STOP_GAIN: f32 = 1e-7;
 
 /// Ratio of successive sharpness levels of the matching pursuit.
 pub const LEVEL_RATIO: f32 = 2.0;
+
+/// Normals of the loss's hemispheres' term (a Fibonacci spiral over the sphere; at 64,
+/// about 25 degrees apart, finer than a cosine lobe needs).
+pub const HEMISPHERE_NORMALS: u32 = 64;
+
+/// Floor of each normal's irradiance in the hemispheres' term, as a fraction of their mean:
+/// below it an error counts as absolute, so a black hemisphere does not take every lobe.
+pub const HEMISPHERE_FLOOR: f32 = 0.05;
 
 /// Narrowest candidate grid (8 x 4 texels of 22.5 degrees).
 pub const MIN_CANDIDATE_WIDTH: u32 = 8;
@@ -105,6 +117,8 @@ crate::spec_constants! {
         MaxLobes = 2,
         /// `MAX_LOOP_ITERATIONS` ([`MAX_LOOP_ITERATIONS`]).
         MaxLoopIterations = 3,
+        /// `HEMISPHERE_NORMALS` ([`HEMISPHERE_NORMALS`]).
+        HemisphereNormals = 4,
     }
 }
 
@@ -133,11 +147,19 @@ pub enum Kernel {
     Nnls = 8,
     /// Relative error of the fit.
     Error = 9,
+    /// The prefiltered map's irradiance at the hemispheres' normals.
+    HemiTarget = 10,
+    /// The model's irradiance there and the loss's derivative by it.
+    HemiResidual = 11,
+    /// The hemispheres' term's per-texel derivative, added to the L2 one.
+    HemiGradient = 12,
+    /// Every blurred lobe's irradiance at every normal, for the normal equations.
+    HemiLobes = 13,
 }
 
 impl Kernel {
     /// Every kernel, in specialization-constant order.
-    pub const ALL: [Kernel; 10] = [
+    pub const ALL: [Kernel; 14] = [
         Kernel::Downsample,
         Kernel::Blur,
         Kernel::Project,
@@ -148,6 +170,10 @@ impl Kernel {
         Kernel::Gram,
         Kernel::Nnls,
         Kernel::Error,
+        Kernel::HemiTarget,
+        Kernel::HemiResidual,
+        Kernel::HemiGradient,
+        Kernel::HemiLobes,
     ];
 
     /// The pipeline's debug name.
@@ -163,6 +189,10 @@ impl Kernel {
             Kernel::Gram => "sg_fit gram",
             Kernel::Nnls => "sg_fit nnls",
             Kernel::Error => "sg_fit error",
+            Kernel::HemiTarget => "sg_fit hemisphere target",
+            Kernel::HemiResidual => "sg_fit hemisphere residual",
+            Kernel::HemiGradient => "sg_fit hemisphere gradient",
+            Kernel::HemiLobes => "sg_fit hemisphere lobes",
         }
     }
 
@@ -179,6 +209,10 @@ impl Kernel {
             Kernel::Gram => "gram",
             Kernel::Nnls => "nnls",
             Kernel::Error => "fit_error",
+            Kernel::HemiTarget => "hemi_target",
+            Kernel::HemiResidual => "hemi_residual",
+            Kernel::HemiGradient => "hemi_gradient",
+            Kernel::HemiLobes => "hemi_lobes",
         }
     }
 }
@@ -274,6 +308,7 @@ pub struct SgFit {
     _normal: Buffer,
     _candidates: Buffer,
     _levels: Buffer,
+    _hemisphere: Buffer,
 }
 
 impl SgFit {
@@ -337,6 +372,11 @@ impl SgFit {
             MemoryLocation::GpuOnly,
         )?;
         let levels = Buffer::with_data(ctx, "sg_fit levels", &plan.levels, storage)?;
+        let hemisphere = buffer(
+            "sg_fit hemisphere",
+            (3 + j) * HEMISPHERE_NORMALS as u64 * 16,
+            MemoryLocation::GpuOnly,
+        )?;
         let program = Program::new(ctx, "sg_fit", spirv::SG_FIT)?;
         let sets = program.descriptor_sets("sg_fit", 1)?;
         sets.bind(
@@ -351,6 +391,7 @@ impl SgFit {
                 ("Stats", Resource::Buffer(&stats)),
                 ("Candidates", Resource::Buffer(&candidates)),
                 ("Levels", Resource::Buffer(&levels)),
+                ("Hemisphere", Resource::Buffer(&hemisphere)),
             ],
         )?;
         let pipelines = Kernel::ALL
@@ -360,7 +401,8 @@ impl SgFit {
                     .set(Workgroup::X, WORKGROUP_1D)
                     .set(FitSpec::Kernel, kernel as u32)
                     .set(FitSpec::MaxLobes, MAX_LOBES as u32)
-                    .set(FitSpec::MaxLoopIterations, MAX_LOOP_ITERATIONS);
+                    .set(FitSpec::MaxLoopIterations, MAX_LOOP_ITERATIONS)
+                    .set(FitSpec::HemisphereNormals, HEMISPHERE_NORMALS);
                 program.pipeline(kernel.name(), &specialization)
             })
             .collect::<Result<Vec<_>>>()?;
@@ -380,6 +422,7 @@ impl SgFit {
             _normal: normal,
             _candidates: candidates,
             _levels: levels,
+            _hemisphere: hemisphere,
         })
     }
 
@@ -402,6 +445,7 @@ impl SgFit {
                 self.plan.kappa,
                 STOP_GAIN,
             ],
+            hemisphere: [c.hemisphere, HEMISPHERE_FLOOR, 0.0, 0.0],
         }
     }
 
@@ -476,6 +520,10 @@ impl Pass for SgFit {
         let candidates = self.plan.candidates();
         self.dispatch_threads(c, Kernel::Downsample, n, p0);
         self.dispatch_threads(c, Kernel::Blur, n, p0);
+        let hemispheres = self.config.hemisphere > 0.0;
+        if hemispheres {
+            self.dispatch(c, Kernel::HemiTarget, HEMISPHERE_NORMALS, p0);
+        }
         self.dispatch_threads(c, Kernel::Project, candidates, p0);
         for lobe in 0..j {
             let p = self.params(lobe);
@@ -491,7 +539,14 @@ impl Pass for SgFit {
             p.adam[0] *= decay;
             p.adam[1] *= decay;
             self.dispatch_threads(c, Kernel::LossGrad, n, p);
+            if hemispheres {
+                self.dispatch(c, Kernel::HemiResidual, HEMISPHERE_NORMALS, p);
+                self.dispatch_threads(c, Kernel::HemiGradient, n, p);
+            }
             self.dispatch(c, Kernel::Adam, j, p);
+        }
+        if hemispheres {
+            self.dispatch_threads(c, Kernel::HemiLobes, j * HEMISPHERE_NORMALS, p0);
         }
         self.dispatch_threads(c, Kernel::Gram, j * (j + 1), p0);
         let per_dispatch = nnls_sweeps_per_dispatch(j);

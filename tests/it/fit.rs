@@ -407,3 +407,125 @@ fn sources_are_taken_out_before_the_fit() {
     .to_string();
     assert!(e.contains("lobes") && e.contains("60 + 8 sources"), "{e}");
 }
+
+/// The cosine-weighted irradiance of `lum(radiance(w))` at unit `normal`, summed over the
+/// texel centres of a `w x h` lat-long grid.
+fn irradiance(
+    w: u32,
+    h: u32,
+    normal: [f64; 3],
+    radiance: &dyn Fn(u32, u32, [f64; 3]) -> f64,
+) -> f64 {
+    let mut sum = 0.0;
+    for j in 0..h {
+        let omega = EnvMap::solid_angle(w, h, j);
+        for i in 0..w {
+            let d = EnvMap::direction(w, h, i, j);
+            let c = d[0] * normal[0] + d[1] * normal[1] + d[2] * normal[2];
+            if c > 0.0 {
+                sum += omega * c * radiance(i, j, d);
+            }
+        }
+    }
+    sum
+}
+
+/// The loss's hemispheres' term (FitConfig::hemisphere, docs/method.md §5) makes the lobes
+/// give each normal's hemisphere its irradiance, where the L2 fit leaves the dim ground to
+/// the sky's lobes: the lobes fitted to the rest of sunrise (its sun taken out), judged at
+/// 100 normals that are not the term's own, in relative RMS error of the irradiance; the
+/// L2 error of the map barely moves. A sky over a black ground (the floor of the term's
+/// relative errors) fits finite and close.
+#[test]
+fn the_hemispheres_term_gives_each_normal_its_irradiance() {
+    use sgcloth::sources::{extract, SourceRule, DEFAULT_HEMISPHERE_WEIGHT};
+    let lum = |c: [f64; 3]| 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
+    let rest = extract(&bundled("sunrise").downsample(512), SourceRule::default()).residual;
+    let grid = rest.downsample(128);
+    let (gw, gh) = (grid.width, grid.height);
+    let normals: Vec<[f64; 3]> = (0..100)
+        .map(|k| {
+            let z = 1.0 - (2.0 * k as f64 + 1.0) / 100.0;
+            let rho = (1.0 - z * z).max(0.0).sqrt();
+            let phi = 2.0 * PI * k as f64 * 0.381966;
+            [rho * phi.cos(), z, rho * phi.sin()]
+        })
+        .collect();
+    let target: Vec<f64> = normals
+        .iter()
+        .map(|&n| {
+            irradiance(gw, gh, n, &|i, j, _| {
+                let t = grid.texels[(j * gw + i) as usize];
+                lum([t[0] as f64, t[1] as f64, t[2] as f64])
+            })
+        })
+        .collect();
+    let error_of = |lobes: &[sgcloth::sg::Lobe]| {
+        let sum: f64 = normals
+            .iter()
+            .zip(&target)
+            .map(|(&n, &e)| {
+                let fit = irradiance(gw, gh, n, &|_, _, d| {
+                    lobes.iter().map(|l| lum(l.eval(d))).sum()
+                });
+                ((fit - e) / e).powi(2)
+            })
+            .sum();
+        (sum / normals.len() as f64).sqrt()
+    };
+    let fits: Vec<(f64, f64)> = [0.0, DEFAULT_HEMISPHERE_WEIGHT]
+        .iter()
+        .map(|&hemisphere| {
+            let config = FitConfig {
+                hemisphere,
+                ..FitConfig::default()
+            };
+            let (r, _) = common::with_gpu(|ctx| fit(ctx, &rest, config).expect("fit"));
+            let e = error_of(&r.lobes);
+            println!(
+                "sunrise's rest, J = 10, hemisphere weight {hemisphere}: irradiance RMS \
+                 relative error {:.2}% over 100 normals, map L2 error {:.2}%",
+                100.0 * e,
+                100.0 * r.relative_error
+            );
+            (e, r.relative_error)
+        })
+        .collect();
+    let ((plain, plain_l2), (term, term_l2)) = (fits[0], fits[1]);
+    // Measured: 17.6% -> 3.0%, the map's L2 error 9.98% -> 9.87%.
+    assert!(
+        term < 0.25 * plain,
+        "irradiance error {term:.4} vs {plain:.4} without the term"
+    );
+    assert!(
+        term_l2 < plain_l2 + 0.005,
+        "map error {term_l2:.4} vs {plain_l2:.4}"
+    );
+
+    let mut sky = smooth_sky(128, 64);
+    for j in 32..64 {
+        for i in 0..128 {
+            sky.texels[(j * 128 + i) as usize] = [0.0; 3];
+        }
+    }
+    let (r, _) = common::with_gpu(|ctx| {
+        fit(
+            ctx,
+            &sky,
+            FitConfig {
+                hemisphere: DEFAULT_HEMISPHERE_WEIGHT,
+                ..FitConfig::default()
+            },
+        )
+        .expect("fit")
+    });
+    assert!(r
+        .lobes
+        .iter()
+        .all(|l| l.amplitude.iter().chain(&l.axis).all(|v| v.is_finite())));
+    assert!(
+        r.relative_error < 0.1,
+        "sky over black: map error {}",
+        r.relative_error
+    );
+}

@@ -161,6 +161,7 @@ fn fitted(lobes: usize, fabrics: &[Fabric]) -> LobeSource {
     LobeSource::Fit(FitConfig {
         lobes,
         sources: sgcloth::sources::auto_rule(fabrics),
+        hemisphere: sgcloth::sources::auto_hemisphere(fabrics),
         ..FitConfig::default()
     })
 }

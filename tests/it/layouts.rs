@@ -164,7 +164,8 @@ fn shared_structs_match_their_glsl_twins() {
                     dims,
                     source,
                     adam,
-                    limits
+                    limits,
+                    hemisphere
                 }),
                 layout!(FitLevel { grid, sharpness }),
             ],
