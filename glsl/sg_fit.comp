@@ -19,7 +19,8 @@
 //  10 HEMI_TARGET   one workgroup per normal of the hemispheres' term: B's irradiance E_n
 //  11 HEMI_RESIDUAL one workgroup per normal: the model's irradiance, the term's d / d E_n
 //  12 HEMI_GRADIENT per fit texel: the term's d loss / d model added to LOSS_GRAD's
-//  13 HEMI_LOBES    per (normal, lobe): the blurred lobe's irradiance, for GRAM
+//  13 HEMI_LOBES    one workgroup per (lobe, normal): the blurred lobe's irradiance
+//  14 HEMI_GRAM     the hemispheres' term added to GRAM's normal equations
 // The hemispheres' term (weight pc.params.hemisphere.x, 0: off) adds to the L2 loss the mean
 // squared relative error of the cosine-weighted irradiance at HEMISPHERE_NORMALS normals
 // spread over the sphere: a masked fabric's point sees only its normal's hemisphere, and
@@ -53,6 +54,7 @@ const uint HEMI_TARGET = 10u;
 const uint HEMI_RESIDUAL = 11u;
 const uint HEMI_GRADIENT = 12u;
 const uint HEMI_LOBES = 13u;
+const uint HEMI_GRAM = 14u;
 
 // Sweeps of the amplitude solve after each matching-pursuit step (fewer when J is large, to
 // stay within MAX_LOOP_ITERATIONS; every step starts from the previous solution).
@@ -530,23 +532,28 @@ float lobe_irradiance(uint i, uint n) {
 }
 
 void hemi_lobes() {
-    uint id = gl_GlobalInvocationID.x;
-    if (id >= lobe_count() * HEMISPHERE_NORMALS) {
-        return;
-    }
+    // One workgroup per (lobe, normal): a strided sum and one reduction, so that no
+    // invocation loops over the whole grid.
+    uint id = gl_WorkGroupID.x;
     uint i = id / HEMISPHERE_NORMALS;
     uint n = id % HEMISPHERE_NORMALS;
+    uint lid = gl_LocalInvocationID.x;
     GpuLobe l = lobes[i];
     float lb = blurred_sharpness(l.axis_sharpness.w);
     vec3 normal = stored_normal(n);
     float sum = 0.0;
-    for (uint t = 0u; t < texel_count(); ++t) {
+    for (uint t = lid; t < texel_count(); t += gl_WorkGroupSize.x) {
         FitTexel g = grid[t];
         vec3 w = g.direction.xyz;
         sum += g.radiance_weight.w * max(dot(normal, w), 0.0)
              * sg_shape(w, l.axis_sharpness.xyz, lb);
     }
-    hemisphere[(2u + i) * HEMISPHERE_NORMALS + n] = vec4(blur_scale(l.axis_sharpness.w, lb) * sum);
+    red[lid] = sum;
+    reduce_sum();
+    if (lid == 0u) {
+        hemisphere[(2u + i) * HEMISPHERE_NORMALS + n] =
+            vec4(blur_scale(l.axis_sharpness.w, lb) * red[0]);
+    }
 }
 
 void adam() {
@@ -659,17 +666,7 @@ void gram() {
             sum += g.radiance_weight.w * sg_shape(w, li.axis_sharpness.xyz, lbi)
                  * sg_shape(w, lk.axis_sharpness.xyz, lbk);
         }
-        float g_ik = si * sk * sum;
-        if (pc.params.hemisphere.x > 0.0) {
-            // The hemispheres' term in the normal equations of sum_t w_t |model - B|^2,
-            // which is |B|^2 times the loss.
-            float h = 0.0;
-            for (uint m = 0u; m < HEMISPHERE_NORMALS; ++m) {
-                h += hemisphere_weight(m) * lobe_irradiance(i, m) * lobe_irradiance(k, m);
-            }
-            g_ik += stats[1].x * h;
-        }
-        normal_eq[i * count + k] = g_ik;
+        normal_eq[i * count + k] = si * sk * sum;
     } else {
         vec3 sum = vec3(0.0);
         for (uint t = 0u; t < n; ++t) {
@@ -678,17 +675,40 @@ void gram() {
                  * sg_shape(g.direction.xyz, li.axis_sharpness.xyz, lbi);
         }
         sum *= si;
-        if (pc.params.hemisphere.x > 0.0) {
-            vec3 h = vec3(0.0);
-            for (uint m = 0u; m < HEMISPHERE_NORMALS; ++m) {
-                h += hemisphere_weight(m) * lobe_irradiance(i, m) * hemisphere[m].rgb;
-            }
-            sum += stats[1].x * h;
-        }
         uint base = count * count + 3u * i;
         normal_eq[base] = sum.r;
         normal_eq[base + 1u] = sum.g;
         normal_eq[base + 2u] = sum.b;
+    }
+}
+
+void hemi_gram() {
+    // Invocation (i, k) as in GRAM: the hemispheres' term added to G_ik (k < J) or b_i
+    // (k == J), in the normal equations of sum_t w_t |model - B|^2, which is |B|^2 times
+    // the loss. Its own kernel: GRAM's loop over the grid leaves no room under the loop
+    // limit on the widest grid.
+    uint count = lobe_count();
+    uint id = gl_GlobalInvocationID.x;
+    if (id >= count * (count + 1u)) {
+        return;
+    }
+    uint i = id / (count + 1u);
+    uint k = id % (count + 1u);
+    if (k < count) {
+        float h = 0.0;
+        for (uint m = 0u; m < HEMISPHERE_NORMALS; ++m) {
+            h += hemisphere_weight(m) * lobe_irradiance(i, m) * lobe_irradiance(k, m);
+        }
+        normal_eq[i * count + k] += stats[1].x * h;
+    } else {
+        vec3 h = vec3(0.0);
+        for (uint m = 0u; m < HEMISPHERE_NORMALS; ++m) {
+            h += hemisphere_weight(m) * lobe_irradiance(i, m) * hemisphere[m].rgb;
+        }
+        uint base = count * count + 3u * i;
+        normal_eq[base] += stats[1].x * h.r;
+        normal_eq[base + 1u] += stats[1].x * h.g;
+        normal_eq[base + 2u] += stats[1].x * h.b;
     }
 }
 
@@ -770,6 +790,7 @@ void main() {
     case HEMI_RESIDUAL: hemi_residual(); break;
     case HEMI_GRADIENT: hemi_gradient(); break;
     case HEMI_LOBES: hemi_lobes(); break;
+    case HEMI_GRAM: hemi_gram(); break;
     default: break;
     }
 }

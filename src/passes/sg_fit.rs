@@ -153,13 +153,15 @@ pub enum Kernel {
     HemiResidual = 11,
     /// The hemispheres' term's per-texel derivative, added to the L2 one.
     HemiGradient = 12,
-    /// Every blurred lobe's irradiance at every normal, for the normal equations.
+    /// Every blurred lobe's irradiance at every normal.
     HemiLobes = 13,
+    /// The hemispheres' term added to the normal equations.
+    HemiGram = 14,
 }
 
 impl Kernel {
     /// Every kernel, in specialization-constant order.
-    pub const ALL: [Kernel; 14] = [
+    pub const ALL: [Kernel; 15] = [
         Kernel::Downsample,
         Kernel::Blur,
         Kernel::Project,
@@ -174,6 +176,7 @@ impl Kernel {
         Kernel::HemiResidual,
         Kernel::HemiGradient,
         Kernel::HemiLobes,
+        Kernel::HemiGram,
     ];
 
     /// The pipeline's debug name.
@@ -193,6 +196,7 @@ impl Kernel {
             Kernel::HemiResidual => "sg_fit hemisphere residual",
             Kernel::HemiGradient => "sg_fit hemisphere gradient",
             Kernel::HemiLobes => "sg_fit hemisphere lobes",
+            Kernel::HemiGram => "sg_fit hemisphere gram",
         }
     }
 
@@ -213,6 +217,7 @@ impl Kernel {
             Kernel::HemiResidual => "hemi_residual",
             Kernel::HemiGradient => "hemi_gradient",
             Kernel::HemiLobes => "hemi_lobes",
+            Kernel::HemiGram => "hemi_gram",
         }
     }
 }
@@ -546,9 +551,12 @@ impl Pass for SgFit {
             self.dispatch(c, Kernel::Adam, j, p);
         }
         if hemispheres {
-            self.dispatch_threads(c, Kernel::HemiLobes, j * HEMISPHERE_NORMALS, p0);
+            self.dispatch(c, Kernel::HemiLobes, j * HEMISPHERE_NORMALS, p0);
         }
         self.dispatch_threads(c, Kernel::Gram, j * (j + 1), p0);
+        if hemispheres {
+            self.dispatch_threads(c, Kernel::HemiGram, j * (j + 1), p0);
+        }
         let per_dispatch = nnls_sweeps_per_dispatch(j);
         let mut done = 0;
         while done < NNLS_SWEEPS {

@@ -434,8 +434,9 @@ fn irradiance(
 /// give each normal's hemisphere its irradiance, where the L2 fit leaves the dim ground to
 /// the sky's lobes: the lobes fitted to the rest of sunrise (its sun taken out), judged at
 /// 100 normals that are not the term's own, in relative RMS error of the irradiance; the
-/// L2 error of the map barely moves. A sky over a black ground (the floor of the term's
-/// relative errors) fits finite and close.
+/// L2 error of the map barely moves; without the optimiser's steps (the accuracy sweep's 0)
+/// the amplitude solve alone serves the term. A sky over a black ground (the floor of the
+/// term's relative errors) fits finite and close.
 #[test]
 fn the_hemispheres_term_gives_each_normal_its_irradiance() {
     use sgcloth::sources::{extract, SourceRule, DEFAULT_HEMISPHERE_WEIGHT};
@@ -501,6 +502,29 @@ fn the_hemispheres_term_gives_each_normal_its_irradiance() {
         term_l2 < plain_l2 + 0.005,
         "map error {term_l2:.4} vs {plain_l2:.4}"
     );
+
+    // Without the optimiser (the accuracy sweep's 0 steps) the amplitudes still solve the
+    // term's normal equations from the target alone.
+    let (r, _) = common::with_gpu(|ctx| {
+        fit(
+            ctx,
+            &rest,
+            FitConfig {
+                hemisphere: DEFAULT_HEMISPHERE_WEIGHT,
+                steps: 0,
+                ..FitConfig::default()
+            },
+        )
+        .expect("fit")
+    });
+    let e = error_of(&r.lobes);
+    println!(
+        "0 steps: irradiance error {:.2}%, map error {:.2}%",
+        100.0 * e,
+        100.0 * r.relative_error
+    );
+    assert!(e.is_finite() && e < plain, "0 steps: irradiance error {e}");
+    assert!(r.relative_error.is_finite() && r.relative_error < 0.5);
 
     let mut sky = smooth_sky(128, 64);
     for j in 32..64 {

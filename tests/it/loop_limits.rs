@@ -14,11 +14,13 @@ use sgcloth::layouts::GpuGBufferTexel;
 use sgcloth::passes::gbuffer::GBufferInput;
 use sgcloth::passes::monte_carlo::Sampling;
 use sgcloth::passes::reference::ReferenceSource;
+use sgcloth::passes::sg_fit::{HEMISPHERE_FLOOR, HEMISPHERE_NORMALS};
 use sgcloth::reference::integrate::{brute_force_env_terms, EnvDirections};
 use sgcloth::reference::model::FibreFrame;
 use sgcloth::reference::prefilter::{blurred_lobe, PrefilteredGrid};
 use sgcloth::render::{render, LobeSource, Method, SceneSettings, StandaloneFit};
 use sgcloth::sg::{Lobe, MAX_LOBES};
+use sgcloth::sources::DEFAULT_HEMISPHERE_WEIGHT;
 
 fn sunrise() -> EnvMap {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/envmaps/sunrise.exr");
@@ -170,17 +172,40 @@ fn shading_evaluates_every_lobe_at_the_most_lobes_and_intervals() {
     }
 }
 
+/// The hemispheres' term's normals as the fit shader spreads them (`hemisphere_normal`).
+fn hemisphere_normals() -> Vec<[f64; 3]> {
+    let n = HEMISPHERE_NORMALS as usize;
+    (0..n)
+        .map(|k| {
+            let z = 1.0 - (2.0 * k as f64 + 1.0) / n as f64;
+            let rho = (1.0 - z * z).max(0.0).sqrt();
+            let phi = 2.39996323 * k as f64;
+            [rho * phi.cos(), z, rho * phi.sin()]
+        })
+        .collect()
+}
+
 #[test]
 fn fit_amplitudes_solve_the_nonnegative_least_squares_at_the_most_lobes() {
     // With J lobes the amplitude solve runs 400 J (J + 1) loop iterations; at J = 64 that is
     // 1.7 million, split over dispatches. Its result must satisfy the KKT conditions of
     // min |sum_j mu_j G_j - B|^2 over mu >= 0 on the prefiltered fit grid (G_j the lobes seen
     // through the prefilter): zero gradient where mu > 0, non-negative gradient where mu = 0.
+    // With the hemispheres' term the loss adds |B|^2 W sum_n w_n |sum_j mu_j A_nj - E_n|^2
+    // (A_nj lobe j's irradiance at normal n, E_n B's); its case runs on the widest grid,
+    // where the Gram kernel's loop over every texel and the term's normals is longest.
     let env = sunrise();
-    for lobes in [16usize, MAX_LOBES] {
+    let lum = |c: [f64; 3]| 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
+    for (lobes, grid_width, hemisphere) in [
+        (16usize, MAX_GRID_WIDTH / 2, 0.0),
+        (MAX_LOBES, MAX_GRID_WIDTH / 2, 0.0),
+        (16, MAX_GRID_WIDTH / 2, DEFAULT_HEMISPHERE_WEIGHT),
+        (16, MAX_GRID_WIDTH, DEFAULT_HEMISPHERE_WEIGHT),
+    ] {
         let config = FitConfig {
             lobes,
-            grid_width: MAX_GRID_WIDTH / 2,
+            grid_width,
+            hemisphere,
             ..FitConfig::default()
         };
         let (fitted, gpu_error, kappa) = common::with_gpu(|ctx| {
@@ -214,9 +239,74 @@ fn fit_amplitudes_solve_the_nonnegative_least_squares_at_the_most_lobes() {
                 }
             }
         }
+        if hemisphere > 0.0 {
+            let normals = hemisphere_normals();
+            let cos = |n: [f64; 3], w: [f64; 3]| (n[0] * w[0] + n[1] * w[1] + n[2] * w[2]).max(0.0);
+            let norm2: f64 = grid
+                .texels
+                .iter()
+                .map(|t| t.solid_angle * t.radiance.iter().map(|r| r * r).sum::<f64>())
+                .sum();
+            let target: Vec<[f64; 3]> = normals
+                .iter()
+                .map(|&n| {
+                    let mut e = [0.0; 3];
+                    for t in &grid.texels {
+                        let c = t.solid_angle * cos(n, t.direction);
+                        for (ec, r) in e.iter_mut().zip(&t.radiance) {
+                            *ec += c * r;
+                        }
+                    }
+                    e
+                })
+                .collect();
+            let mean = target.iter().map(|&e| lum(e)).sum::<f64>() / normals.len() as f64;
+            let weights: Vec<f64> = target
+                .iter()
+                .map(|&e| {
+                    let y = lum(e) + HEMISPHERE_FLOOR as f64 * mean;
+                    hemisphere as f64 / (normals.len() as f64 * y * y)
+                })
+                .collect();
+            // a[n][i]: lobe i's blurred irradiance per unit amplitude at normal n.
+            let a: Vec<Vec<f64>> = normals
+                .iter()
+                .map(|&n| {
+                    fitted
+                        .iter()
+                        .map(|l| {
+                            let unit = Lobe {
+                                amplitude: [1.0; 3],
+                                ..*l
+                            };
+                            grid.texels
+                                .iter()
+                                .map(|t| {
+                                    t.solid_angle
+                                        * cos(n, t.direction)
+                                        * blurred_lobe(&unit, kappa, t.direction)[0]
+                                })
+                                .sum()
+                        })
+                        .collect()
+                })
+                .collect();
+            for (m, row) in a.iter().enumerate() {
+                let k = norm2 * weights[m];
+                for i in 0..j {
+                    for l in 0..j {
+                        gram[i * j + l] += k * row[i] * row[l];
+                    }
+                    for (bc, e) in b[i].iter_mut().zip(&target[m]) {
+                        *bc += k * row[i] * e;
+                    }
+                }
+            }
+        }
         let host_error = grid.relative_error(&fitted);
         println!(
-            "J = {lobes}: fit error {gpu_error:.5} on the GPU, {host_error:.5} by the f64 twin"
+            "J = {lobes}, grid {grid_width}, hemispheres' term {hemisphere}: fit error \
+             {gpu_error:.5} on the GPU, {host_error:.5} by the f64 twin"
         );
         assert!(
             (gpu_error - host_error).abs() < 1e-3 * host_error.max(0.01),
