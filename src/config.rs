@@ -38,6 +38,18 @@ pub fn validate_image_size(width: u32, height: u32) -> Result<()> {
     Ok(())
 }
 
+/// `value` within `range` (NaN lies outside), else an error naming the setting `name`.
+fn validate_in(name: &str, value: f32, range: &std::ops::RangeInclusive<f32>) -> Result<()> {
+    if range.contains(&value) {
+        return Ok(());
+    }
+    Err(Error::param(
+        name,
+        value,
+        format!("must lie in {}..={}", range.start(), range.end()),
+    ))
+}
+
 /// Checks a sharpness range `[lambda_min, lambda_max]`: `0 < lambda_min < lambda_max < inf`.
 fn validate_lambda_range(name: &str, lambda_min: f32, lambda_max: f32) -> Result<()> {
     if !(lambda_min > 0.0 && lambda_max > lambda_min && lambda_max.is_finite()) {
@@ -297,28 +309,8 @@ impl FitConfig {
             }
         }
         validate_lambda_range("fit sharpness range", self.lambda_min, self.lambda_max)?;
-        if !HEMISPHERE_RANGE.contains(&self.hemisphere) {
-            return Err(Error::param(
-                "fit hemisphere weight",
-                self.hemisphere,
-                format!(
-                    "must lie in {}..={}",
-                    HEMISPHERE_RANGE.start(),
-                    HEMISPHERE_RANGE.end()
-                ),
-            ));
-        }
-        if !PREFILTER_RANGE.contains(&self.prefilter) {
-            return Err(Error::param(
-                "fit prefilter",
-                self.prefilter,
-                format!(
-                    "must lie in {}..={}",
-                    PREFILTER_RANGE.start(),
-                    PREFILTER_RANGE.end()
-                ),
-            ));
-        }
+        validate_in("fit hemisphere weight", self.hemisphere, &HEMISPHERE_RANGE)?;
+        validate_in("fit prefilter", self.prefilter, &PREFILTER_RANGE)?;
         Ok(())
     }
 }
