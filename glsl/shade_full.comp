@@ -16,6 +16,9 @@ layout(constant_id = 14) const float MASKING_BLEND = 0.34906585;
 // (model::visibility::VISIBILITY_POINTS, CAP_WIDTHS).
 layout(constant_id = 15) const uint VISIBILITY_POINTS = 64;
 layout(constant_id = 16) const float CAP_WIDTHS = 3.0;
+// Entries per thread of the table of Q over a direction's angle psi about the thread
+// (model::visibility::Q_TABLE_SIZE).
+layout(constant_id = 19) const uint Q_TABLE_SIZE = 64;
 
 layout(set = 0, binding = 6) readonly buffer FabricBuf { GpuFabric fabrics[]; };
 layout(set = 0, binding = 7) readonly buffer SampleBuf { GpuTangentSample tangent_samples[]; };
@@ -111,6 +114,93 @@ vec3 cap_next(inout CapWalk w, uint k) {
     return x;
 }
 
+// Q of reweighting as a table per thread (twin: sg_full::QTable): Q(x) = gaps +
+// sum_k Q_k(psi_k(x)), psi_k = atan2(x . u_k, x . n) the direction's angle in thread k's
+// (u, n) plane, which the tilt alpha_s turns (P's angle in sample s's frame is psi + alpha_s
+// and u(d) sees psi_i - psi_o), so that thread k's share of Q is a function of psi alone for
+// the pixel's view: Q_k(psi) = sum_{s of k} w_s pair(max(cos(psi + alpha_s), 0), F_o,s,
+// u(psi - psi_o)), tabulated at Q_TABLE_SIZE angles h apart over [-range, range] (range
+// pi / 2 with masking, whose lit directions have x . n > 0, pi without; h = 2 range /
+// (Q_TABLE_SIZE - 2)), one of them at psi_o, where every sample's min(F_i, F_o) has its
+// kink, and interpolated linearly; a direction with no part in the plane takes q_axis
+// (F = 1 for every sample).
+// The table is the invocation's own (module-scope private variables, not a value passed
+// to each lookup, which would copy it).
+float q_entries[2][Q_TABLE_SIZE];
+float q_axis[2];
+float q_origin[2]; // each thread's first angle, psi_o less a whole number of steps
+float q_step;
+
+void q_table(SurfaceFrame sf, GpuFabric fab, vec3 po[2], bool masking) {
+    float range = masking ? 0.5 * PI : PI;
+    uint first = fab.counts.y;
+    uint samples = fab.counts.z;
+    // The view's unit vectors (cos psi_o, sin psi_o) and 1 / length per thread.
+    vec2 uo0 = unit_or_x(po[0].yx);
+    vec2 uo1 = unit_or_x(po[1].yx);
+    float iro0 = inverse_length(po[0].xy);
+    float iro1 = inverse_length(po[1].xy);
+    q_step = 2.0 * range / float(Q_TABLE_SIZE - 2u);
+    // psi_o - origin a whole number of steps, origin in (-range - step, -range].
+    q_origin[0] = -range - q_step * fract(-(atan(uo0.y, uo0.x) + range) / q_step);
+    q_origin[1] = -range - q_step * fract(-(atan(uo1.y, uo1.x) + range) / q_step);
+    for (uint i = 0u; i < Q_TABLE_SIZE; ++i) {
+        float psi0 = q_origin[0] + q_step * float(i);
+        float psi1 = q_origin[1] + q_step * float(i);
+        vec2 ui0 = vec2(cos(psi0), sin(psi0));
+        vec2 ui1 = vec2(cos(psi1), sin(psi1));
+        float b0 = blend_from_cos(dot(ui0, uo0), MASKING_BLEND);
+        float b1 = blend_from_cos(dot(ui1, uo1), MASKING_BLEND);
+        float q0 = 0.0;
+        float q1 = 0.0;
+        for (uint s = first; s < first + samples; ++s) {
+            vec4 tw = tangent_samples[s].tilt_weight;
+            bool second = tw.w > 0.5;
+            vec3 pv = second ? po[1] : po[0];
+            float iro = second ? iro1 : iro0;
+            vec2 ui = second ? ui1 : ui0;
+            float fi = max(ui.x * tw.x - ui.y * tw.y, 0.0);
+            float xo = pv.y * tw.x - pv.x * tw.y;
+            float fo = iro > 0.0 ? max(xo * iro, 0.0) : 1.0;
+            float v = tw.z * pair_combine(fi, fo, second ? b1 : b0);
+            q0 += second ? 0.0 : v;
+            q1 += second ? v : 0.0;
+        }
+        q_entries[0][i] = q0;
+        q_entries[1][i] = q1;
+    }
+    // A direction along b: angle 0 (unit_or_x) and F = 1.
+    float a0 = 0.0;
+    float a1 = 0.0;
+    float ba0 = blend_from_cos(uo0.x, MASKING_BLEND);
+    float ba1 = blend_from_cos(uo1.x, MASKING_BLEND);
+    for (uint s = first; s < first + samples; ++s) {
+        vec4 tw = tangent_samples[s].tilt_weight;
+        bool second = tw.w > 0.5;
+        vec3 pv = second ? po[1] : po[0];
+        float iro = second ? iro1 : iro0;
+        float xo = pv.y * tw.x - pv.x * tw.y;
+        float fo = iro > 0.0 ? max(xo * iro, 0.0) : 1.0;
+        float v = tw.z * pair_combine(1.0, fo, second ? ba1 : ba0);
+        a0 += second ? 0.0 : v;
+        a1 += second ? v : 0.0;
+    }
+    q_axis[0] = a0;
+    q_axis[1] = a1;
+}
+
+// Thread k's share of Q at a direction of projections p on its untilted frame
+// (thread_projection).
+float q_table_share(uint k, vec3 p) {
+    if (dot(p.xy, p.xy) <= 0.0) {
+        return q_axis[k];
+    }
+    float x = clamp((atan(p.x, p.y) - q_origin[k]) / q_step, 0.0, float(Q_TABLE_SIZE - 1u));
+    uint i = min(uint(x), Q_TABLE_SIZE - 2u);
+    float f = x - float(i);
+    return mix(q_entries[k][i], q_entries[k][i + 1u], f);
+}
+
 // The full model lit by the spot light of a source lobe (docs/method.md §5.1): the rule over
 // the reference pass's integrand, every tangent node; with masking, a spot within 3 sigma
 // of the horizon counts its part above it, Phi(h / sigma) for an axis h above the horizon,
@@ -188,6 +278,10 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
     // azimuths need each sample's frame).
     float iro0 = inverse_length(po[0].xy);
     float iro1 = inverse_length(po[1].xy);
+    // Q's table for the pixel's view, shared by the lobes.
+    if (visible && reweighting) {
+        q_table(sf, fab, po, masking);
+    }
     vec3 sum = vec3(0.0);
     // The map's sources, lobes first_spot on, as spot lights.
     uint first_spot = shade_first_spot();
@@ -208,7 +302,7 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
         // The cap's frame, and at its points (shared by the samples) 1 / Q (0: unlit or Q = 0),
         // the lobe's weight G (in [e^-4.5, 1] on a cap of 3 widths, and above e^-7.3 on the
         // whole sphere of a lobe broader than that: no underflow) and P's blend
-        // u(psi_i - psi_o) per thread.
+        // u(psi_i - psi_o) per thread; Q from its table (q_table).
         vec3 e1 = any_perpendicular(axis);
         vec3 e2 = cross(axis, e1);
         float radius = min(CAP_WIDTHS / sqrt(max(lambda, 1e-30)), PI);
@@ -224,32 +318,12 @@ vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_fi
                 lobe_weight[k] = exp(lambda * (dot(x, axis) - 1.0));
                 float qk = 1.0;
                 if (reweighting) {
-                    // Per thread: the point's projections, 1 / their length in the (u, n)
-                    // plane (0 for none: F = 1) and P's blend; a node picks its thread's by
-                    // selects, not by indexing (lavapipe gathers an indexed local lane by lane).
+                    // Per thread: the point's projections, P's blend and Q from its table.
                     vec3 p0 = thread_projection(x, sf.t1, n);
                     vec3 p1 = thread_projection(x, sf.t2, n);
-                    float ir0 = inverse_length(p0.xy);
-                    float ir1 = inverse_length(p1.xy);
-                    float b0 = pair_blend(p0.yx, po[0].yx, MASKING_BLEND);
-                    float b1 = pair_blend(p1.yx, po[1].yx, MASKING_BLEND);
-                    blend_p[0][k] = b0;
-                    blend_p[1][k] = b1;
-                    qk = gaps;
-                    for (uint s = first; s < first + samples; ++s) {
-                        vec4 tw = tangent_samples[s].tilt_weight;
-                        bool second = tw.w > 0.5;
-                        vec3 pi = second ? p1 : p0;
-                        vec3 pv = second ? po[1] : po[0];
-                        float ir = second ? ir1 : ir0;
-                        float iro = second ? iro1 : iro0;
-                        float u = second ? b1 : b0;
-                        float xi = pi.y * tw.x - pi.x * tw.y;
-                        float xo = pv.y * tw.x - pv.x * tw.y;
-                        float fi = ir > 0.0 ? max(xi * ir, 0.0) : 1.0;
-                        float fo = iro > 0.0 ? max(xo * iro, 0.0) : 1.0;
-                        qk += tw.z * pair_combine(fi, fo, u);
-                    }
+                    blend_p[0][k] = pair_blend(p0.yx, po[0].yx, MASKING_BLEND);
+                    blend_p[1][k] = pair_blend(p1.yx, po[1].yx, MASKING_BLEND);
+                    qk = gaps + q_table_share(0u, p0) + q_table_share(1u, p1);
                 }
                 q[k] = lit && qk > 0.0 ? 1.0 / qk : 0.0;
             }

@@ -528,7 +528,9 @@ impl RenderRequest {
     /// grows with the tangent samples and the visibility points.
     pub fn cost_notes(&self) -> Vec<String> {
         use crate::passes::shade::ShadeModel;
-        use crate::passes::shade_full::{loop_iterations_per_lobe, loop_iterations_per_spot};
+        use crate::passes::shade_full::{
+            loop_iterations_per_invocation, loop_iterations_per_lobe, loop_iterations_per_spot,
+        };
         if self.settings.method != Method::Sg {
             return Vec::new();
         }
@@ -557,7 +559,8 @@ impl RenderRequest {
             } else {
                 String::new()
             };
-            let per_pixel = loop_iterations_per_lobe(f, config, model) * lobes as u64
+            let per_pixel = loop_iterations_per_invocation(f, config, model)
+                + loop_iterations_per_lobe(f, config, model) * lobes as u64
                 + loop_iterations_per_spot(f, config) * spots as u64;
             let spots = if spots > 0 {
                 format!(" and up to {spots} spot lights")

@@ -13,6 +13,10 @@ pub const VISIBILITY_POINTS: usize = 64;
 /// point).
 pub const MAX_VISIBILITY_POINTS: usize = 256;
 
+/// Entries per thread of the SG path's table of `Q` over a direction's angle about the
+/// thread ([`crate::reference::sg_full::QTable`]).
+pub const Q_TABLE_SIZE: usize = 64;
+
 /// Radius of the rule's cap in lobe widths `1 / sqrt(lambda)` (at most `pi`: a broad lobe's
 /// whole sphere).
 pub const CAP_WIDTHS: f64 = 3.0;

@@ -11,7 +11,7 @@ use crate::error::{Error, Result};
 use crate::fabric::Fabric;
 use crate::gpu::pipeline::Specialization;
 use crate::model::quadrature::{QUADRATIC_EXTRA_INTERVALS, SHARED_EXTRA_INTERVALS};
-use crate::model::visibility::{CAP_WIDTHS, MASKING_BLEND_DEG};
+use crate::model::visibility::{CAP_WIDTHS, MASKING_BLEND_DEG, Q_TABLE_SIZE};
 
 crate::spec_constants! {
     /// Specialization constants of `glsl/shade_full.comp` beside [`ShadeSpec`](super::shade::ShadeSpec).
@@ -24,6 +24,8 @@ crate::spec_constants! {
         VisibilityPoints = 15,
         /// `CAP_WIDTHS`: [`CAP_WIDTHS`].
         CapWidths = 16,
+        /// `Q_TABLE_SIZE`: [`Q_TABLE_SIZE`].
+        QTableSize = 19,
     }
 }
 
@@ -64,6 +66,7 @@ pub fn specialise(
         )
         .set(ShadeFullSpec::VisibilityPoints, config.visibility_points)
         .set(ShadeFullSpec::CapWidths, CAP_WIDTHS as f32)
+        .set(ShadeFullSpec::QTableSize, Q_TABLE_SIZE as u32)
 }
 
 /// Loop iterations of the closed form of one lobe in one tangent sample's frame (a bound;
@@ -83,47 +86,58 @@ fn closed_form_iterations(config: &ShadeConfig) -> u64 {
 /// Loop iterations one invocation of `glsl/shade_full.comp` runs per lobe for `fabric`
 /// (lavapipe counts every loop's back-edges in one counter, [`MAX_LOOP_ITERATIONS`]): with
 /// `S` tangent samples, `P` visibility points and `C` the closed form's iterations, `1 + S
-/// (1 + C)` without visibility, plus `P` for the rule's points, `P S` for `Q` with
-/// reweighting (and `2 P` for P's blend per thread) and `S P` for the rule's mean in each
-/// sample. `S` counts the tangent nodes of [`ShadeConfig::tangent_rule`].
+/// (1 + C)` without visibility, plus `P` for the rule's points (each `Q` from its table with
+/// reweighting) and `S P` for the rule's mean in each sample. `S` counts the tangent nodes of
+/// [`ShadeConfig::tangent_rule`]. The table itself is [`loop_iterations_per_invocation`].
 pub fn loop_iterations_per_lobe(fabric: &Fabric, config: &ShadeConfig, model: ShadeModel) -> u64 {
-    let samples: u64 = (0..fabric.threads.len())
-        .map(|k| fabric.tangent_nodes(k, config.tangent_rule).len() as u64)
-        .sum();
+    let samples = tangent_nodes(fabric, config);
     let points = config.visibility_points as u64;
     let visible = model.visibility && (fabric.masking || fabric.reweighting);
     let per_sample = 1 + closed_form_iterations(config) + if visible { points } else { 0 };
-    let rule = if visible {
-        points
-            + if fabric.reweighting {
-                points * (samples + 2)
-            } else {
-                0
-            }
+    let rule = if visible { points } else { 0 };
+    (1 + rule + samples * per_sample).max(loop_iterations_per_spot(fabric, config))
+}
+
+/// Loop iterations one invocation runs once, whatever its lobes: `Q`'s table with
+/// reweighting, [`Q_TABLE_SIZE`] entries over the `S` tangent nodes and its value along the
+/// threads' binormals (`S` more).
+pub fn loop_iterations_per_invocation(
+    fabric: &Fabric,
+    config: &ShadeConfig,
+    model: ShadeModel,
+) -> u64 {
+    if model.visibility && fabric.reweighting {
+        let samples = tangent_nodes(fabric, config);
+        Q_TABLE_SIZE as u64 * (samples + 1) + samples + 1
     } else {
         0
-    };
-    (1 + rule + samples * per_sample).max(loop_iterations_per_spot(fabric, config))
+    }
+}
+
+/// The tangent nodes of every thread of `fabric` under `config`'s rule.
+fn tangent_nodes(fabric: &Fabric, config: &ShadeConfig) -> u64 {
+    (0..fabric.threads.len())
+        .map(|k| fabric.tangent_nodes(k, config.tangent_rule).len() as u64)
+        .sum()
 }
 
 /// The loop iterations one spot light (a source of the map, docs/method.md §5.1) takes in
 /// the full model's shade pass: the rule's points, each over the tangent nodes.
 pub fn loop_iterations_per_spot(fabric: &Fabric, config: &ShadeConfig) -> u64 {
-    let nodes: u64 = (0..fabric.threads.len())
-        .map(|k| fabric.tangent_nodes(k, config.tangent_rule).len() as u64)
-        .sum();
-    1 + SPOT_POINTS * (1 + nodes)
+    1 + SPOT_POINTS * (1 + tangent_nodes(fabric, config))
 }
 
 /// The points of the shade pass's spot rule (`SPOT_POINTS` of `glsl/include/shade_lobe.glsl`).
 pub const SPOT_POINTS: u64 = 7;
 
 /// How many lobes of `fabric` one dispatch of the full model shades within
-/// [`MAX_LOOP_ITERATIONS`] ([`loop_iterations_per_lobe`]); an error naming the tangent
+/// [`MAX_LOOP_ITERATIONS`] ([`loop_iterations_per_lobe`] each, after
+/// [`loop_iterations_per_invocation`]); an error naming the tangent
 /// samples and visibility points when one lobe alone needs more.
 pub fn lobes_per_dispatch(fabric: &Fabric, config: &ShadeConfig, model: ShadeModel) -> Result<u32> {
     let per_lobe = loop_iterations_per_lobe(fabric, config, model);
-    let lobes = MAX_LOOP_ITERATIONS as u64 / per_lobe.max(1);
+    let once = loop_iterations_per_invocation(fabric, config, model);
+    let lobes = (MAX_LOOP_ITERATIONS as u64).saturating_sub(once) / per_lobe.max(1);
     if lobes == 0 {
         let samples: Vec<String> = (0..fabric.threads.len())
             .map(|k| {
@@ -159,9 +173,11 @@ mod tests {
         for samples in [1, 8, 32, 64] {
             velvet.tangent_samples = samples;
             let per_lobe = loop_iterations_per_lobe(&velvet, &config, model);
+            let once = loop_iterations_per_invocation(&velvet, &config, model);
+            assert!(once > 0);
             let lobes = lobes_per_dispatch(&velvet, &config, model).expect("fits");
-            assert!(lobes as u64 * per_lobe <= MAX_LOOP_ITERATIONS as u64);
-            assert!((lobes as u64 + 1) * per_lobe > MAX_LOOP_ITERATIONS as u64);
+            assert!(once + lobes as u64 * per_lobe <= MAX_LOOP_ITERATIONS as u64);
+            assert!(once + (lobes as u64 + 1) * per_lobe > MAX_LOOP_ITERATIONS as u64);
         }
         velvet.tangent_samples = 128;
         // Every sample (the default spacing keeps velvet's nodes to 19 whatever the samples).
@@ -182,9 +198,21 @@ mod tests {
             visibility: false,
             ..model
         };
-        assert!(
-            loop_iterations_per_lobe(&velvet, &many, plain)
-                < loop_iterations_per_lobe(&velvet, &many, model) / 10
+        let (s, p) = (256, 256);
+        assert_eq!(
+            loop_iterations_per_lobe(&velvet, &many, plain),
+            1 + s * (1 + closed_form_iterations(&many))
+        );
+        assert_eq!(loop_iterations_per_invocation(&velvet, &many, plain), 0);
+        // With it: the points, and the points at each node; Q's table once.
+        assert_eq!(
+            loop_iterations_per_lobe(&velvet, &many, model)
+                - loop_iterations_per_lobe(&velvet, &many, plain),
+            p + s * p
+        );
+        assert_eq!(
+            loop_iterations_per_invocation(&velvet, &many, model),
+            Q_TABLE_SIZE as u64 * (s + 1) + s + 1
         );
     }
 }

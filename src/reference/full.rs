@@ -45,6 +45,8 @@ pub struct FullFrames {
     pub samples: Vec<TangentSample>,
     /// The unit surface normal.
     pub normal: [f64; 3],
+    /// Each thread's untilted direction `u` (`t1`, then `t2 = n x t1`).
+    pub axes: Vec<[f64; 3]>,
     /// Each thread's scattering function.
     scattering: Vec<Scattering>,
     /// `1 - sum_k a_k`: the gaps between threads (in `Q`).
@@ -89,8 +91,11 @@ impl FullFrames {
         let base = FibreFrame::new(normal, tangent)?;
         let (n, t1, t2) = (base.t, base.n, base.b);
         let mut samples = Vec::new();
+        let axes: Vec<[f64; 3]> = (0..fabric.threads.len())
+            .map(|k| if k == 0 { t1 } else { t2 })
+            .collect();
         for (k, thread) in fabric.threads.iter().enumerate() {
-            let u = if k == 0 { t1 } else { t2 };
+            let u = axes[k];
             for node in fabric.tangent_nodes(k, rule) {
                 samples.push(TangentSample {
                     thread: k,
@@ -104,6 +109,7 @@ impl FullFrames {
         Some(FullFrames {
             samples,
             normal: n,
+            axes,
             scattering: (0..fabric.threads.len())
                 .map(|k| fabric.scattering(k))
                 .collect(),
@@ -227,17 +233,27 @@ impl FullFrames {
         (m, p)
     }
 
+    /// Whether the fabric has reweighting (`P` and `Q`).
+    pub fn reweighting(&self) -> bool {
+        self.reweighting
+    }
+
+    /// The gaps' share of `Q` for a view along `wo`: `(1 - sum_k a_k) max(w_o . n, 0)`.
+    pub fn gaps(&self, wo: [f64; 3]) -> f64 {
+        self.gap * dot(wo, self.normal).max(0.0)
+    }
+
     /// `Q(w_i, w_o)` (1 without reweighting).
     pub fn q(&self, wi: [f64; 3], wo: [f64; 3]) -> f64 {
         if !self.reweighting {
             return 1.0;
         }
-        let gaps = self.gap * dot(wo, self.normal).max(0.0);
-        gaps + self
-            .samples
-            .iter()
-            .map(|s| s.weight * self.factors(s, wi, wo).1)
-            .sum::<f64>()
+        self.gaps(wo)
+            + self
+                .samples
+                .iter()
+                .map(|s| s.weight * self.factors(s, wi, wo).1)
+                .sum::<f64>()
     }
 }
 

@@ -22,8 +22,9 @@
 //! its square by [`half_angle_square`]; `shape_sp` the part's other factors
 //! (`part_shapes`), so that `W_sjp L_sjp` tends to the masked integral of the lobe as the
 //! points grow dense.
-//! The points and `Q` at them are shared by the samples; the weights are formed relative to
-//! their largest, so that a narrow Gaussian does not underflow. Measured against the exact
+//! The points and `Q` at them are shared by the samples, `Q` from a table per view
+//! ([`QTable`]); the weights are formed relative to their largest, so that a narrow Gaussian
+//! does not underflow. Measured against the exact
 //! masked integral: docs/method.md §6.3.
 
 use super::full::FullFrames;
@@ -36,7 +37,7 @@ use crate::sg::Lobe;
 use super::model::FibreFrame;
 #[cfg(any(test, doc))]
 use crate::model::visibility::VISIBILITY_POINTS;
-use crate::model::visibility::{half_angle_square, CAP_WIDTHS};
+use crate::model::visibility::{half_angle_square, CAP_WIDTHS, MASKING_BLEND_DEG, Q_TABLE_SIZE};
 
 /// The rule's `n` points for a lobe of unit `axis` and `sharpness`: `(x_k, ln G(x_k))`, the
 /// golden-angle spiral uniform in solid angle over the cap (`x_k` at `z_k = 1 - (1 - cos R)
@@ -56,6 +57,138 @@ pub fn cap_points(axis: [f64; 3], sharpness: f64, n: usize) -> Vec<([f64; 3], f6
             (x, lambda * (z - 1.0))
         })
         .collect()
+}
+
+/// `Q` of reweighting as the SG path takes it (`q_table` of `glsl/shade_full.comp`): per
+/// thread `k`, a function of a direction's angle `psi = atan2(x . u_k, x . n)` in the thread's
+/// `(u, n)` plane alone for a given view, since sample `s`'s `P` sees the angle
+/// `psi + alpha_s` and the blend `u(psi_i - psi_o)`:
+/// `Q_k(psi) = sum_{s of k} w_s pair(max(cos(psi + alpha_s), 0), F_o,s, u(psi - psi_o))`,
+/// tabulated at [`Q_TABLE_SIZE`] angles `h` apart over `[-range, range]` (`pi / 2` with
+/// masking, whose lit directions have `x . n > 0`; `pi` without; `h = 2 range / (size - 2)`),
+/// one of them at `psi_o`, where every sample's `min(F_i, F_o)` has its kink, and
+/// interpolated linearly. A
+/// direction (or view) with no part in the plane takes the angle 0 and `F = 1`, as the
+/// shader's `unit_or_x`. `Q(x) = gaps + sum_k Q_k(psi_k(x))`; its departure from the exact
+/// `Q` is part of the rule's error (docs/method.md §6.3).
+pub struct QTable {
+    entries: Vec<Vec<f64>>,
+    /// Each thread's first angle, `psi_o` less a whole number of steps.
+    origins: Vec<f64>,
+    step: f64,
+    axis: Vec<f64>,
+    axes: Vec<[f64; 3]>,
+    normal: [f64; 3],
+    gaps: f64,
+}
+
+/// `(cos, sin)` of a 2D vector's angle, `(1, 0)` for the zero vector.
+fn unit_or_x(a: f64, b: f64) -> (f64, f64) {
+    let r = a.hypot(b);
+    if r > 0.0 {
+        (a / r, b / r)
+    } else {
+        (1.0, 0.0)
+    }
+}
+
+impl QTable {
+    /// The table of `frames` for a view along unit `wo`.
+    pub fn new(frames: &FullFrames, wo: [f64; 3]) -> Self {
+        let n = frames.normal;
+        let range = if frames.masking() {
+            0.5 * std::f64::consts::PI
+        } else {
+            std::f64::consts::PI
+        };
+        let width = MASKING_BLEND_DEG.to_radians();
+        let blend = |a: (f64, f64), b: (f64, f64)| {
+            let d = (a.0 * b.1 - a.1 * b.0).atan2(a.0 * b.0 + a.1 * b.1);
+            (-0.5 * d * d / (width * width)).exp()
+        };
+        let threads = frames.axes.len();
+        // Per thread: the view's (cos psi_o, sin psi_o) and whether it has a part in the plane.
+        let views: Vec<((f64, f64), bool)> = frames
+            .axes
+            .iter()
+            .map(|&u| {
+                let (ou, on) = (dot(wo, u), dot(wo, n));
+                (unit_or_x(on, ou), ou.hypot(on) > 0.0)
+            })
+            .collect();
+        let share = |k: usize, fi: &dyn Fn(f64) -> f64, b: f64| -> f64 {
+            let ((co, so), seen) = views[k];
+            frames
+                .samples
+                .iter()
+                .filter(|s| s.thread == k)
+                .map(|s| {
+                    let (sa, ca) = s.alpha.sin_cos();
+                    let fo = if seen {
+                        (co * ca - so * sa).max(0.0)
+                    } else {
+                        1.0
+                    };
+                    let fi = fi(s.alpha);
+                    s.weight * ((1.0 - b) * fi * fo + b * fi.min(fo))
+                })
+                .sum()
+        };
+        let size = Q_TABLE_SIZE;
+        let step = 2.0 * range / (size - 2) as f64;
+        let origins: Vec<f64> = views
+            .iter()
+            .map(|&((co, so), _)| {
+                // psi_o - origin a whole number of steps, origin in (-range - step, -range].
+                let shift = (-(so.atan2(co) + range) / step).rem_euclid(1.0);
+                -range - step * shift
+            })
+            .collect();
+        let entries = (0..threads)
+            .map(|k| {
+                (0..size)
+                    .map(|i| {
+                        let psi = origins[k] + step * i as f64;
+                        let ui = (psi.cos(), psi.sin());
+                        let fi = |alpha: f64| (psi + alpha).cos().max(0.0);
+                        share(k, &fi, blend(ui, views[k].0))
+                    })
+                    .collect()
+            })
+            .collect();
+        let axis = (0..threads)
+            .map(|k| share(k, &|_| 1.0, blend((1.0, 0.0), views[k].0)))
+            .collect();
+        QTable {
+            entries,
+            origins,
+            step,
+            axis,
+            axes: frames.axes.clone(),
+            normal: n,
+            gaps: frames.gaps(wo),
+        }
+    }
+
+    /// `Q` at the unit direction `x`.
+    pub fn q(&self, x: [f64; 3]) -> f64 {
+        let size = Q_TABLE_SIZE;
+        self.gaps
+            + (0..self.axes.len())
+                .map(|k| {
+                    let (xu, xn) = (dot(x, self.axes[k]), dot(x, self.normal));
+                    if xu * xu + xn * xn <= 0.0 {
+                        return self.axis[k];
+                    }
+                    let t = ((xu.atan2(xn) - self.origins[k]) / self.step)
+                        .clamp(0.0, (size - 1) as f64);
+                    let i = (t as usize).min(size - 2);
+                    let f = t - i as f64;
+                    let e = &self.entries[k];
+                    e[i] + f * (e[i + 1] - e[i])
+                })
+                .sum::<f64>()
+    }
 }
 
 /// `(sin theta, cos theta)` of a unit direction in a fibre frame: `w . t'` and the length of
@@ -152,13 +285,14 @@ pub fn lobe_visibility(
     if !frames.has_visibility() {
         return vec![PerTerm::from_fn(|_| 1.0); frames.samples.len()];
     }
+    let table = frames.reweighting().then(|| QTable::new(frames, wo));
     let points: Vec<([f64; 3], f64, f64)> = cap_points(lobe.axis, lobe.sharpness, points)
         .into_iter()
         .map(|(x, ln_g)| {
-            let q = if frames.lit(x, wo) {
-                frames.q(x, wo)
-            } else {
-                0.0
+            let q = match (frames.lit(x, wo), &table) {
+                (false, _) => 0.0,
+                (true, Some(table)) => table.q(x),
+                (true, None) => 1.0,
             };
             (x, ln_g, q)
         })
@@ -325,6 +459,54 @@ mod tests {
                 assert!((dot(x, x) - 1.0).abs() < 1e-12);
                 assert!(dot(x, axis) >= r.cos() - 1e-12);
                 assert!((ln_g - lambda * (dot(x, axis) - 1.0)).abs() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn q_table_follows_the_exact_q() {
+        // Directions on a spiral over the sphere; views above and at grazing.
+        let dirs: Vec<[f64; 3]> = cap_points([0.0, 0.0, 1.0], 0.0, 400)
+            .into_iter()
+            .map(|(x, _)| x)
+            .collect();
+        for name in [
+            "sadeghi-satin-charmeuse",
+            "sadeghi-velvet",
+            "sadeghi-linen-plain",
+        ] {
+            let mut fabric = Fabric::preset(name).unwrap();
+            for masking in [true, false] {
+                fabric.masking = masking;
+                let frames = FullFrames::with_rule(
+                    &fabric,
+                    [0.8, 0.6, 0.0],
+                    [0.0, 0.1, 1.0],
+                    crate::fabric::TangentRule::Spaced(1.0),
+                )
+                .unwrap();
+                let n = frames.normal;
+                let mut worst = 0.0f64;
+                for wo in [[0.3, -0.2, 0.9], [0.9, 0.3, 0.05], [-0.1, 0.7, 0.7]] {
+                    let wo = normalize(wo).unwrap();
+                    let table = QTable::new(&frames, wo);
+                    let lit: Vec<[f64; 3]> = dirs
+                        .iter()
+                        .copied()
+                        .filter(|&x| !masking || dot(x, n) > 0.0)
+                        .collect();
+                    let scale = lit.iter().map(|&x| frames.q(x, wo)).fold(0.0, f64::max);
+                    assert!(scale > 0.0);
+                    for x in lit {
+                        let e = (table.q(x) - frames.q(x, wo)).abs() / scale;
+                        worst = worst.max(e);
+                    }
+                }
+                println!("{name}, masking {masking}: Q table vs exact, worst {worst:.2e} of max Q");
+                // Linear interpolation across the kinks of F at psi + alpha_s = +-90 degrees,
+                // steps of 2.9 degrees with masking and 5.8 without.
+                let bound = if masking { 1e-2 } else { 2.5e-2 };
+                assert!(worst < bound, "{name}, masking {masking}: {worst:.3e}");
             }
         }
     }
