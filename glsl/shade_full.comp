@@ -252,8 +252,8 @@ vec3 full_spot_radiance(SurfaceFrame sf, vec3 wo, GpuFabric fab, GpuLobe lobe, b
 
 // The full model (docs/method.md §6.3; twin: reference::sg_full::shade_full):
 // sum_j sum_s w_s sum_p W_sjp L_sjp, L_sjp part p of lobe j's closed form in sample s's
-// tilted frame, W_sjp the visibility M P / Q averaged over the lobe with the part's
-// longitudinal Gaussian as weight, at VISIBILITY_POINTS points of a cap around the axis;
+// tilted frame, W_sjp the visibility M P / Q averaged over the lobe with the rest of the
+// part's integrand as weight, at VISIBILITY_POINTS points of a cap around the axis;
 // lobes lobe_first .. lobe_end - 1, those from shade_first_spot() on as spot lights.
 vec3 full_model_radiance(GpuGBufferTexel g, vec3 wo, GpuFabric fab, uint lobe_first,
                          uint lobe_end) {
