@@ -273,23 +273,29 @@ impl LogMean {
     }
 }
 
+/// `Q`'s table for a view along `wo`, where the fabric has reweighting (the argument of
+/// [`lobe_visibility`], built once per shaded point for all its lobes).
+pub fn q_table(frames: &FullFrames, wo: [f64; 3]) -> Option<QTable> {
+    frames.reweighting().then(|| QTable::new(frames, wo))
+}
+
 /// The visibility `W_sjp` of every tangent sample and part for one lobe by the rule of
-/// `points` points (see the module's derivation); all 1 when the fabric has neither masking
-/// nor reweighting.
+/// `points` points (see the module's derivation), `Q` from `table` ([`q_table`] of the same
+/// view); all 1 when the fabric has neither masking nor reweighting.
 pub fn lobe_visibility(
     frames: &FullFrames,
     lobe: &Lobe,
     wo: [f64; 3],
+    table: Option<&QTable>,
     points: usize,
 ) -> Vec<PerTerm<f64>> {
     if !frames.has_visibility() {
         return vec![PerTerm::from_fn(|_| 1.0); frames.samples.len()];
     }
-    let table = frames.reweighting().then(|| QTable::new(frames, wo));
     let points: Vec<([f64; 3], f64, f64)> = cap_points(lobe.axis, lobe.sharpness, points)
         .into_iter()
         .map(|(x, ln_g)| {
-            let q = match (frames.lit(x, wo), &table) {
+            let q = match (frames.lit(x, wo), table) {
                 (false, _) => 0.0,
                 (true, Some(table)) => table.q(x),
                 (true, None) => 1.0,
@@ -359,12 +365,13 @@ pub fn shade_full(
     if frames.has_visibility() && !frames.lit(frames.normal, wo) {
         return out;
     }
+    let table = q_table(frames, wo);
     for lobe in lobes {
         if lobe.source {
             out.add(&super::spot::spot_full(lobe, frames, wo));
             continue;
         }
-        let vis = lobe_visibility(frames, lobe, wo, points);
+        let vis = lobe_visibility(frames, lobe, wo, table.as_ref(), points);
         for (s, v) in frames.samples.iter().zip(vis) {
             if v.iter().all(|(_, w)| *w == 0.0) {
                 continue;
@@ -531,7 +538,8 @@ mod tests {
         let frames = FullFrames::new(&fabric, [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]).unwrap();
         let wo = normalize([0.2, 0.1, 0.9]).unwrap();
         for lobe in lobes() {
-            let vis = lobe_visibility(&frames, &lobe, wo, VISIBILITY_POINTS);
+            let table = q_table(&frames, wo);
+            let vis = lobe_visibility(&frames, &lobe, wo, table.as_ref(), VISIBILITY_POINTS);
             // Per part, sum_s w_s W_s is a weighted mean of sum_s w_s M_s P_s / Q <= 1 when
             // the weights do not depend on s; with the parts' Gaussians they do, so bound
             // each: M <= 1 and w_s P_s <= Q give W_s <= 1 / w_s.
@@ -547,8 +555,11 @@ mod tests {
             amplitude: [1.0; 3],
             source: false,
         };
-        assert!(lobe_visibility(&frames, &below, wo, VISIBILITY_POINTS)
-            .iter()
-            .all(|v| v.iter().all(|(_, w)| *w == 0.0)));
+        let table = q_table(&frames, wo);
+        assert!(
+            lobe_visibility(&frames, &below, wo, table.as_ref(), VISIBILITY_POINTS)
+                .iter()
+                .all(|v| v.iter().all(|(_, w)| *w == 0.0))
+        );
     }
 }
